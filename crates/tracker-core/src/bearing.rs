@@ -1,0 +1,1 @@
+//! Bearing extraction from a 64-pixel scan (in progress).

@@ -1,0 +1,1 @@
+//! K213 camera rendering (in progress).

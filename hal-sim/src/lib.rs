@@ -1,0 +1,3 @@
+//! A deterministic simulated Khepera II world.
+pub mod camera;
+pub mod target;

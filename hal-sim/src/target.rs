@@ -1,0 +1,1 @@
+//! Target motions (in progress).
