@@ -1,1 +1,655 @@
-//! K213 camera rendering (in progress).
+//! K213 linear camera rendering: the 64-pixel grey scan a robot sees of the target.
+//!
+//! Pixel geometry (shared with the bearing extractor in `tracker-core`): with half view
+//! `h = fov / 2` and pixel width `w = fov / 64`, pixel `i` covers the relative bearings
+//! `[h - (i + 1) w, h - i w]`, so the pixel coordinate `c` (pixel `i` spans `[i, i + 1)`)
+//! maps to `alpha = (32 - c) w` and pixel 0 is at the left of the view (positive alpha).
+//!
+//! The target is a narrow bright vertical cylinder. Each pixel is the background level
+//! blended towards the target level by the fraction of its angular interval the cylinder
+//! covers, computed as an exact interval overlap: the lit area then equals the subtended
+//! angle and the coverage-weighted centroid of the pixel centres sits on the true
+//! bearing up to at most `1 / (8 n)` pixel for a blob `n` pixels wide (the two partial
+//! edge pixels), and exactly for a symmetric blob.
+//!
+//! Noise follows the paper's error model: one bearing perturbation per scan on the
+//! global bearing beta, then independent Gaussian grey-level noise on every pixel.
+
+use rand::{Rng, RngExt};
+use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
+use tracker_core::geometry::{Point2, Pose, wrap_angle};
+use tracker_core::robot::{SCAN_PIXELS, Scan};
+
+/// How the global bearing at which the target is drawn is perturbed, once per scan.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum BearingNoise {
+    /// The target is drawn at its true bearing.
+    None,
+    /// U(-half_width, half_width): the paper's simulated error (half width 0.02 rad).
+    Uniform { half_width_rad: f64 },
+    /// N(0, std^2).
+    Gaussian { std_rad: f64 },
+}
+
+impl Default for BearingNoise {
+    fn default() -> Self {
+        BearingNoise::Uniform {
+            half_width_rad: 0.02,
+        }
+    }
+}
+
+impl BearingNoise {
+    /// Draws one bearing perturbation. `None` draws nothing, so switching noise off does
+    /// not shift the rest of the stream in a way that depends on geometry.
+    fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> f64 {
+        match *self {
+            BearingNoise::None => 0.0,
+            // Scaling a unit draw (rather than `random_range`) keeps a zero half width
+            // valid and the draw count fixed.
+            BearingNoise::Uniform { half_width_rad } => {
+                half_width_rad * (2.0 * rng.random::<f64>() - 1.0)
+            }
+            BearingNoise::Gaussian { std_rad } => std_rad * rng.sample::<f64, _>(StandardNormal),
+        }
+    }
+}
+
+/// Optical and photometric model of a simulated K213 camera.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraModel {
+    /// Full horizontal view; the K213 sees about 36 degrees.
+    pub field_of_view_rad: f64,
+    /// Closer than this the lens is out of focus and the target is not rendered.
+    pub min_range_m: f64,
+    /// Farther than this the target is too small and dim to be rendered.
+    pub max_range_m: f64,
+    /// Radius of the bright target cylinder.
+    pub target_radius_m: f64,
+    /// Grey level of the background, 0..=255.
+    pub background_level: f64,
+    /// Grey level of the target, 0..=255, brighter than the background.
+    pub target_level: f64,
+    /// Standard deviation of the per-pixel Gaussian grey-level noise.
+    pub pixel_noise_std: f64,
+    /// Per-scan perturbation of the global bearing at which the target is drawn.
+    pub bearing_noise: BearingNoise,
+}
+
+impl Default for CameraModel {
+    fn default() -> Self {
+        Self {
+            field_of_view_rad: 36.0_f64.to_radians(),
+            min_range_m: 0.03,
+            max_range_m: 0.25,
+            target_radius_m: 0.005,
+            background_level: 60.0,
+            target_level: 200.0,
+            pixel_noise_std: 1.0,
+            bearing_noise: BearingNoise::default(),
+        }
+    }
+}
+
+/// A camera model parameter out of its valid range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CameraConfigError {
+    #[error("camera.{field} = {value}: {reason}")]
+    Invalid {
+        field: &'static str,
+        value: f64,
+        reason: &'static str,
+    },
+}
+
+fn invalid(field: &'static str, value: f64, reason: &'static str) -> CameraConfigError {
+    CameraConfigError::Invalid {
+        field,
+        value,
+        reason,
+    }
+}
+
+impl CameraModel {
+    /// Angular width `w` of one pixel.
+    pub fn pixel_width_rad(&self) -> f64 {
+        self.field_of_view_rad / SCAN_PIXELS as f64
+    }
+
+    /// Renders the scan seen from `camera` (the robot pose; the camera looks along the
+    /// heading) of the target at `target`.
+    ///
+    /// The bearing noise perturbs the global bearing beta at which the target is drawn;
+    /// pixel noise is added per pixel; levels are rounded and clamped to 0..=255. The
+    /// generator is always consumed in the same order (the bearing draw, then pixels 0
+    /// to 63) whatever the geometry, so a seeded generator reproduces a run bit for bit
+    /// even when the target leaves the view.
+    pub fn render<R: rand::Rng + ?Sized>(
+        &self,
+        camera: &Pose,
+        target: &Point2<f64>,
+        rng: &mut R,
+    ) -> Scan {
+        let bearing_offset = self.bearing_noise.sample(rng);
+        let coverage = self.coverage(camera, target, bearing_offset);
+        let contrast = self.target_level - self.background_level;
+        let mut pixels = [0u8; SCAN_PIXELS];
+        for (pixel, covered) in pixels.iter_mut().zip(coverage) {
+            // Drawn even when the noise std is zero, to keep the draw count fixed.
+            let noise: f64 = rng.sample(StandardNormal);
+            let level = self.background_level + covered * contrast + self.pixel_noise_std * noise;
+            // `as u8` after the clamp is exact; a NaN (only from a NaN pose) becomes 0.
+            *pixel = level.round().clamp(0.0, 255.0) as u8;
+        }
+        Scan(pixels)
+    }
+
+    /// Whether the target centre is geometrically inside the view and range, without
+    /// noise: what the camera "should" see.
+    pub fn in_view(&self, camera: &Pose, target: &Point2<f64>) -> bool {
+        let distance = (target - camera.position).norm();
+        self.renders_at(distance)
+            && camera.relative_bearing_to(target).abs() <= 0.5 * self.field_of_view_rad
+    }
+
+    /// Checks every parameter; the error names the first offending field.
+    pub fn validate(&self) -> Result<(), CameraConfigError> {
+        let fov = self.field_of_view_rad;
+        // The upper bound keeps the view and a behind-the-robot target disjoint.
+        if !(fov > 0.0 && fov < std::f64::consts::PI) {
+            return Err(invalid("field_of_view_rad", fov, "must be in (0, pi)"));
+        }
+        if !(self.min_range_m >= 0.0 && self.min_range_m.is_finite()) {
+            return Err(invalid(
+                "min_range_m",
+                self.min_range_m,
+                "must be finite and non-negative",
+            ));
+        }
+        if !(self.max_range_m > self.min_range_m && self.max_range_m.is_finite()) {
+            return Err(invalid(
+                "max_range_m",
+                self.max_range_m,
+                "must be finite and greater than min_range_m",
+            ));
+        }
+        if !(self.target_radius_m > 0.0 && self.target_radius_m.is_finite()) {
+            return Err(invalid(
+                "target_radius_m",
+                self.target_radius_m,
+                "must be finite and positive",
+            ));
+        }
+        let level_ok = |level: f64| (0.0..=255.0).contains(&level);
+        if !level_ok(self.background_level) {
+            return Err(invalid(
+                "background_level",
+                self.background_level,
+                "must be in 0..=255",
+            ));
+        }
+        if !level_ok(self.target_level) {
+            return Err(invalid(
+                "target_level",
+                self.target_level,
+                "must be in 0..=255",
+            ));
+        }
+        if self.target_level <= self.background_level {
+            return Err(invalid(
+                "target_level",
+                self.target_level,
+                "must be brighter than background_level",
+            ));
+        }
+        if !(self.pixel_noise_std >= 0.0 && self.pixel_noise_std.is_finite()) {
+            return Err(invalid(
+                "pixel_noise_std",
+                self.pixel_noise_std,
+                "must be finite and non-negative",
+            ));
+        }
+        match self.bearing_noise {
+            BearingNoise::None => {}
+            BearingNoise::Uniform { half_width_rad } => {
+                if !(half_width_rad >= 0.0 && half_width_rad.is_finite()) {
+                    return Err(invalid(
+                        "bearing_noise.half_width_rad",
+                        half_width_rad,
+                        "must be finite and non-negative",
+                    ));
+                }
+            }
+            BearingNoise::Gaussian { std_rad } => {
+                if !(std_rad >= 0.0 && std_rad.is_finite()) {
+                    return Err(invalid(
+                        "bearing_noise.std_rad",
+                        std_rad,
+                        "must be finite and non-negative",
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether a target at `distance` is drawn at all. Inside the cylinder (distance at
+    /// most its radius) there is no meaningful image, so that counts as out of range.
+    fn renders_at(&self, distance: f64) -> bool {
+        distance >= self.min_range_m
+            && distance <= self.max_range_m
+            && distance > self.target_radius_m
+    }
+
+    /// Noise-free fraction of each pixel's angular interval covered by the target drawn
+    /// at global bearing `beta + bearing_offset`.
+    fn coverage(
+        &self,
+        camera: &Pose,
+        target: &Point2<f64>,
+        bearing_offset: f64,
+    ) -> [f64; SCAN_PIXELS] {
+        let mut coverage = [0.0; SCAN_PIXELS];
+        let offset = target - camera.position;
+        let distance = offset.norm();
+        if !self.renders_at(distance) {
+            return coverage;
+        }
+        let beta = offset.y.atan2(offset.x);
+        let alpha_centre = wrap_angle(beta + bearing_offset - camera.heading);
+        // Tangent lines from the camera to the cylinder; distance > radius so asin is defined.
+        let half_angle = (self.target_radius_m / distance).asin();
+        let (low, high) = (alpha_centre - half_angle, alpha_centre + half_angle);
+        // A target near +-pi needs no wrap handling: half_angle <= pi/2 and the half view
+        // is below pi/2, so its interval cannot reach the view.
+        let half_view = 0.5 * self.field_of_view_rad;
+        let width = self.pixel_width_rad();
+        for (i, covered) in coverage.iter_mut().enumerate() {
+            // Both edges from the same expression, so neighbouring pixels tile exactly.
+            let top = half_view - i as f64 * width;
+            let bottom = half_view - (i + 1) as f64 * width;
+            let overlap = high.min(top) - low.max(bottom);
+            *covered = overlap.max(0.0) / width;
+        }
+        coverage
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use rand::SeedableRng;
+    use rand::rngs::ChaCha8Rng;
+    use std::f64::consts::{FRAC_PI_2, PI};
+    use tracker_core::geometry::unit;
+
+    fn noise_free() -> CameraModel {
+        CameraModel {
+            pixel_noise_std: 0.0,
+            bearing_noise: BearingNoise::None,
+            ..CameraModel::default()
+        }
+    }
+
+    /// Pixel coordinate of the background-subtracted centroid (pixel centres at i + 0.5).
+    fn centroid(model: &CameraModel, scan: &Scan) -> Option<f64> {
+        let (mut mass, mut moment) = (0.0, 0.0);
+        for (i, &v) in scan.0.iter().enumerate() {
+            let weight = f64::from(v) - model.background_level;
+            mass += weight;
+            moment += weight * (i as f64 + 0.5);
+        }
+        (mass > 0.0).then(|| moment / mass)
+    }
+
+    fn alpha_of(model: &CameraModel, c: f64) -> f64 {
+        (32.0 - c) * model.pixel_width_rad()
+    }
+
+    fn render_once(model: &CameraModel, camera: &Pose, target: &Point2<f64>) -> Scan {
+        model.render(camera, target, &mut ChaCha8Rng::seed_from_u64(1))
+    }
+
+    #[test]
+    fn default_model_validates() {
+        assert_eq!(CameraModel::default().validate(), Ok(()));
+        assert_eq!(noise_free().validate(), Ok(()));
+    }
+
+    #[test]
+    fn dead_ahead_target_renders_symmetric_blob_centred_on_pixel_32() {
+        let model = noise_free();
+        for heading in [0.0, 1.0, -2.5, PI] {
+            let camera = Pose::new(0.3, -0.2, heading);
+            let target = camera.position + 0.12 * camera.forward();
+            let scan = render_once(&model, &camera, &target);
+            for i in 0..SCAN_PIXELS {
+                assert_eq!(
+                    scan.0[i],
+                    scan.0[SCAN_PIXELS - 1 - i],
+                    "pixel {i}: {scan:?}"
+                );
+            }
+            assert!(scan.0[31] > 190 && scan.0[32] > 190, "{scan:?}");
+            let c = centroid(&model, &scan).expect("target visible");
+            assert!((c - 32.0).abs() < 0.01, "centroid {c}");
+        }
+    }
+
+    #[test]
+    fn target_on_left_gives_positive_alpha_and_low_pixel_indices() {
+        let model = noise_free();
+        // Looking along +y, the robot's left is -x.
+        let camera = Pose::new(0.0, 0.0, FRAC_PI_2);
+        let target = Point2::new(-0.03, 0.15);
+        assert!(camera.relative_bearing_to(&target) > 0.0);
+        assert!(model.in_view(&camera, &target));
+        let scan = render_once(&model, &camera, &target);
+        let lit: Vec<usize> = (0..SCAN_PIXELS)
+            .filter(|&i| f64::from(scan.0[i]) > model.background_level)
+            .collect();
+        assert!(!lit.is_empty());
+        assert!(lit.iter().all(|&i| i < 32), "lit pixels {lit:?}");
+        let c = centroid(&model, &scan).expect("target visible");
+        let expected = camera.relative_bearing_to(&target);
+        assert!((alpha_of(&model, c) - expected).abs() < 1e-3);
+    }
+
+    #[test]
+    fn coverage_sum_equals_subtended_angle_over_pixel_width() {
+        let model = noise_free();
+        let w = model.pixel_width_rad();
+        let camera = Pose::new(0.1, 0.2, 0.4);
+        for distance in [0.031, 0.05, 0.1, 0.17, 0.249] {
+            let half_angle = (model.target_radius_m / distance).asin();
+            let limit = 0.5 * model.field_of_view_rad - half_angle;
+            for alpha in [
+                -0.99 * limit,
+                -0.3 * limit,
+                0.0,
+                0.123 * limit,
+                0.99 * limit,
+            ] {
+                let target = camera.position + distance * unit(camera.heading + alpha);
+                let coverage = model.coverage(&camera, &target, 0.0);
+                let sum: f64 = coverage.iter().sum();
+                assert!(
+                    (sum - 2.0 * half_angle / w).abs() < 1e-9,
+                    "{distance} {alpha}"
+                );
+                assert!(coverage.iter().all(|c| (0.0..=1.0 + 1e-12).contains(c)));
+                // The rounded scan carries the same energy up to half a level per pixel.
+                let scan = render_once(&model, &camera, &target);
+                let contrast = model.target_level - model.background_level;
+                let energy: f64 = scan
+                    .0
+                    .iter()
+                    .map(|&v| (f64::from(v) - model.background_level) / contrast)
+                    .sum();
+                assert!((energy - sum).abs() <= 64.0 * 0.5 / contrast);
+            }
+        }
+        // Half outside the view: only the visible half is lit.
+        let distance = 0.1;
+        let half_angle = (model.target_radius_m / distance).asin();
+        let edge = unit(camera.heading + 0.5 * model.field_of_view_rad);
+        let target = camera.position + distance * edge;
+        let sum: f64 = model.coverage(&camera, &target, 0.0).iter().sum();
+        assert!((sum - half_angle / w).abs() < 1e-9);
+    }
+
+    #[test]
+    fn out_of_range_behind_and_beside_render_flat_background() {
+        let model = noise_free();
+        let camera = Pose::new(0.0, 0.0, 0.0);
+        let cases = [
+            Point2::new(0.26, 0.0),  // too far
+            Point2::new(0.025, 0.0), // too close, out of focus
+            Point2::new(-0.1, 0.0),  // behind
+            Point2::new(0.0, 0.1),   // beside, at 90 degrees
+            Point2::new(0.0, 0.0),   // at the camera
+        ];
+        for target in cases {
+            assert!(!model.in_view(&camera, &target), "{target:?}");
+            let scan = render_once(&model, &camera, &target);
+            assert!(scan.0.iter().all(|&v| v == 60), "{target:?}: {scan:?}");
+        }
+        // Just inside the range limits is drawn.
+        for target in [Point2::new(0.249, 0.0), Point2::new(0.031, 0.0)] {
+            assert!(model.in_view(&camera, &target));
+            assert!(
+                render_once(&model, &camera, &target)
+                    .0
+                    .iter()
+                    .any(|&v| v > 60)
+            );
+        }
+    }
+
+    #[test]
+    fn seeded_render_is_reproducible_and_seeds_differ() {
+        let model = CameraModel::default();
+        let camera = Pose::new(0.0, 0.0, 0.3);
+        let targets = [
+            camera.position + 0.15 * camera.forward(),
+            Point2::new(5.0, 5.0), // out of view: the stream must advance identically
+            camera.position + 0.1 * unit(camera.heading + 0.2),
+        ];
+        let run = |seed: u64| {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            (0..20)
+                .map(|k| model.render(&camera, &targets[k % targets.len()], &mut rng))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(run(7), run(7));
+        assert_ne!(run(7), run(8));
+        assert_ne!(run(7)[0], run(8)[0]);
+    }
+
+    #[test]
+    fn uniform_bearing_noise_has_the_papers_spread() {
+        let model = CameraModel {
+            pixel_noise_std: 0.0,
+            ..CameraModel::default()
+        };
+        let camera = Pose::new(0.0, 0.0, 0.0);
+        let target = Point2::new(0.15, 0.0);
+        let mut rng = ChaCha8Rng::seed_from_u64(2024);
+        let n = 10_000;
+        let alphas: Vec<f64> = (0..n)
+            .map(|_| {
+                let scan = model.render(&camera, &target, &mut rng);
+                alpha_of(&model, centroid(&model, &scan).expect("target visible"))
+            })
+            .collect();
+        let mean = alphas.iter().sum::<f64>() / n as f64;
+        let var = alphas.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+        let expected = 0.02 / 3.0_f64.sqrt();
+        assert!(mean.abs() < 1e-3, "mean {mean}");
+        assert!(
+            (var.sqrt() / expected - 1.0).abs() < 0.1,
+            "std {}",
+            var.sqrt()
+        );
+        assert!(alphas.iter().all(|a| a.abs() < 0.02 + 1e-3));
+    }
+
+    #[test]
+    fn gaussian_bearing_noise_has_its_std() {
+        let model = CameraModel {
+            pixel_noise_std: 0.0,
+            bearing_noise: BearingNoise::Gaussian { std_rad: 0.01 },
+            ..CameraModel::default()
+        };
+        let camera = Pose::new(0.0, 0.0, 0.0);
+        let target = Point2::new(0.15, 0.0);
+        let mut rng = ChaCha8Rng::seed_from_u64(99);
+        let n = 5_000;
+        let alphas: Vec<f64> = (0..n)
+            .map(|_| {
+                let scan = model.render(&camera, &target, &mut rng);
+                alpha_of(&model, centroid(&model, &scan).expect("target visible"))
+            })
+            .collect();
+        let mean = alphas.iter().sum::<f64>() / n as f64;
+        let std = (alphas.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+        assert!((std / 0.01 - 1.0).abs() < 0.1, "std {std}");
+    }
+
+    #[test]
+    fn pixel_noise_has_its_std_and_levels_clamp() {
+        let model = CameraModel {
+            pixel_noise_std: 4.0,
+            bearing_noise: BearingNoise::None,
+            ..CameraModel::default()
+        };
+        let camera = Pose::new(0.0, 0.0, 0.0);
+        let far = Point2::new(10.0, 0.0);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let values: Vec<f64> = (0..200)
+            .flat_map(|_| model.render(&camera, &far, &mut rng).0)
+            .map(f64::from)
+            .collect();
+        let n = values.len() as f64;
+        let mean = values.iter().sum::<f64>() / n;
+        let std = (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
+        assert!((mean - 60.0).abs() < 0.2, "mean {mean}");
+        assert!((std - 4.0).abs() < 0.3, "std {std}");
+
+        let loud = CameraModel {
+            background_level: 0.0,
+            target_level: 255.0,
+            pixel_noise_std: 50.0,
+            ..model
+        };
+        let near = Point2::new(0.05, 0.0);
+        let scan = loud.render(&camera, &near, &mut rng);
+        assert!(scan.0.contains(&0) && scan.0.contains(&255), "{scan:?}");
+    }
+
+    #[test]
+    fn validate_names_the_bad_field() {
+        let base = CameraModel::default();
+        let cases: Vec<(CameraModel, &str)> = vec![
+            (
+                CameraModel {
+                    field_of_view_rad: 0.0,
+                    ..base.clone()
+                },
+                "field_of_view_rad",
+            ),
+            (
+                CameraModel {
+                    field_of_view_rad: PI,
+                    ..base.clone()
+                },
+                "field_of_view_rad",
+            ),
+            (
+                CameraModel {
+                    min_range_m: -0.01,
+                    ..base.clone()
+                },
+                "min_range_m",
+            ),
+            (
+                CameraModel {
+                    max_range_m: 0.03,
+                    ..base.clone()
+                },
+                "max_range_m",
+            ),
+            (
+                CameraModel {
+                    max_range_m: f64::INFINITY,
+                    ..base.clone()
+                },
+                "max_range_m",
+            ),
+            (
+                CameraModel {
+                    target_radius_m: 0.0,
+                    ..base.clone()
+                },
+                "target_radius_m",
+            ),
+            (
+                CameraModel {
+                    background_level: -1.0,
+                    ..base.clone()
+                },
+                "background_level",
+            ),
+            (
+                CameraModel {
+                    target_level: 256.0,
+                    ..base.clone()
+                },
+                "target_level",
+            ),
+            (
+                CameraModel {
+                    target_level: 60.0,
+                    ..base.clone()
+                },
+                "target_level",
+            ),
+            (
+                CameraModel {
+                    pixel_noise_std: f64::NAN,
+                    ..base.clone()
+                },
+                "pixel_noise_std",
+            ),
+            (
+                CameraModel {
+                    bearing_noise: BearingNoise::Uniform {
+                        half_width_rad: -0.02,
+                    },
+                    ..base.clone()
+                },
+                "bearing_noise.half_width_rad",
+            ),
+            (
+                CameraModel {
+                    bearing_noise: BearingNoise::Gaussian { std_rad: f64::NAN },
+                    ..base.clone()
+                },
+                "bearing_noise.std_rad",
+            ),
+        ];
+        for (model, field) in cases {
+            let err = model.validate().expect_err(field);
+            let CameraConfigError::Invalid { field: named, .. } = &err;
+            assert_eq!(*named, field);
+            assert!(err.to_string().contains(field), "{err}");
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn noise_free_centroid_recovers_alpha(
+            x in -2.0..2.0f64,
+            y in -2.0..2.0f64,
+            heading in -PI..PI,
+            distance in 0.035..0.25f64,
+            position_in_view in -1.0..1.0f64,
+        ) {
+            let model = noise_free();
+            let camera = Pose::new(x, y, heading);
+            // Keep the whole blob, plus a pixel, inside the view.
+            let half_angle = (model.target_radius_m / distance).asin();
+            let limit = 0.5 * model.field_of_view_rad - half_angle - model.pixel_width_rad();
+            let alpha = position_in_view * limit;
+            let target = camera.position + distance * unit(camera.heading + alpha);
+            prop_assert!(model.in_view(&camera, &target));
+            let scan = render_once(&model, &camera, &target);
+            let c = centroid(&model, &scan).expect("target visible");
+            prop_assert!((alpha_of(&model, c) - alpha).abs() < 1e-3, "c {} alpha {}", c, alpha);
+        }
+    }
+}

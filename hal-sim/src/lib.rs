@@ -1,3 +1,16 @@
 //! A deterministic simulated Khepera II world.
+//!
+//! Physics lives here and nowhere else. The world hands the tracker raw readings, integer
+//! encoder counters and 64-pixel grey scans, through the same `Robot` trait a real robot
+//! implements, so the conversion code that runs in simulation is the code that runs on
+//! hardware.
+
+pub mod body;
 pub mod camera;
+pub mod radio;
+pub mod server;
 pub mod target;
+pub mod world;
+
+pub use server::{SimError, SimRobot, Simulation};
+pub use world::{RobotSpec, World, WorldConfig, WorldError};

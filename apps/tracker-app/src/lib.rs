@@ -1,1 +1,7 @@
+//! The tracker application as a library, so the integration tests run exactly what
+//! the binary runs.
 
+pub mod metrics;
+pub mod record;
+pub mod scenario;
+pub mod sim_run;

@@ -10,7 +10,11 @@ pub use nalgebra::{Isometry2, Point2, Vector2};
 pub fn wrap_angle(angle: f64) -> f64 {
     let wrapped = (angle + PI).rem_euclid(2.0 * PI) - PI;
     // rem_euclid maps +pi to -pi; the convention keeps +pi and drops -pi.
-    if wrapped <= -PI { wrapped + 2.0 * PI } else { wrapped }
+    if wrapped <= -PI {
+        wrapped + 2.0 * PI
+    } else {
+        wrapped
+    }
 }
 
 /// Unit vector at angle `phi`: e(phi) = (cos phi, sin phi).

@@ -8,9 +8,14 @@
 //! what teammates share.
 
 pub mod bearing;
+pub mod control;
+pub mod driver;
 pub mod estimation;
 pub mod geometry;
+pub mod odometry;
+pub mod planning;
 pub mod radio;
 pub mod robot;
+pub mod tracker;
 
 pub use nalgebra;

@@ -1,1 +1,20 @@
-//! Estimation (in progress).
+//! Target estimation: bearing fixes, their accuracy limit, and target motion.
+//!
+//! - [`triangulation`]: the two-robot fix of the algorithm note, section 1, and the
+//!   corrected equation (3).
+//! - [`least_squares`]: the weighted least-squares intersection of N bearing lines.
+//! - [`bound`]: the linearised Cramer-Rao bound of a single snapshot.
+//! - [`motion`]: target speed and heading from successive fixes, behind the
+//!   [`TargetEstimator`] trait that a recursive filter can implement later.
+
+pub mod bound;
+pub mod least_squares;
+pub mod motion;
+pub mod triangulation;
+
+pub use bound::{crb_rms, fisher_information, pair_crb_rms, uniform_sigma};
+pub use least_squares::triangulate_least_squares;
+pub use motion::{
+    EstimatorConfig, LineFitEstimator, TargetEstimate, TargetEstimator, TwoFixEstimator,
+};
+pub use triangulation::{BearingRay, NoFix, PairFix, range_from_teammate, triangulate_pair};

@@ -1,0 +1,229 @@
+//! Scenario files: the world, the target, the robots and every tuning constant.
+
+use std::path::Path;
+
+use hal_sim::camera::BearingNoise;
+use hal_sim::target::{TargetMotion, TargetPath};
+use hal_sim::{RobotSpec, World, WorldConfig};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+use tracker_core::geometry::Pose;
+use tracker_core::planning::Role;
+use tracker_core::tracker::{RobotIdentity, TrackerConfig};
+
+/// Scenarios shipped in the repository, by name.
+pub const BUILT_IN: &[(&str, &str)] = &[(
+    "paper-simulation",
+    include_str!("../../../scenarios/paper-simulation.toml"),
+)];
+
+/// The scenario `tracker-app --backend sim` runs when given none.
+pub const DEFAULT_SCENARIO: &str = "paper-simulation";
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseConfig {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub heading_rad: f64,
+}
+
+impl From<PoseConfig> for Pose {
+    fn from(p: PoseConfig) -> Pose {
+        Pose::new(p.x_m, p.y_m, p.heading_rad)
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotConfig {
+    /// Radio id, 1..=15.
+    pub id: u8,
+    pub role: Role,
+    pub start: PoseConfig,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    #[serde(default = "default_duration")]
+    pub duration_s: f64,
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    #[serde(default)]
+    pub tracker: TrackerConfig,
+    #[serde(default)]
+    pub world: WorldConfig,
+    pub target: TargetMotion,
+    pub robots: Vec<RobotConfig>,
+}
+
+fn default_duration() -> f64 {
+    120.0
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+#[derive(Debug, Error)]
+pub enum ScenarioError {
+    #[error("cannot read scenario file {path}: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("scenario {origin}: {source}")]
+    Parse {
+        origin: String,
+        source: toml::de::Error,
+    },
+    #[error("no built-in scenario named '{0}' (known: {known})", known = known_names())]
+    UnknownName(String),
+    #[error("scenario {origin}: {reason}")]
+    Invalid { origin: String, reason: String },
+}
+
+fn known_names() -> String {
+    BUILT_IN
+        .iter()
+        .map(|(name, _)| *name)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+impl Scenario {
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self, ScenarioError> {
+        let scenario: Scenario = toml::from_str(text).map_err(|source| ScenarioError::Parse {
+            origin: origin.to_string(),
+            source,
+        })?;
+        scenario.validate(origin)?;
+        Ok(scenario)
+    }
+
+    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_toml(&text, &path.display().to_string())
+    }
+
+    pub fn built_in(name: &str) -> Result<Self, ScenarioError> {
+        let (_, text) = BUILT_IN
+            .iter()
+            .find(|(n, _)| *n == name)
+            .ok_or_else(|| ScenarioError::UnknownName(name.to_string()))?;
+        Self::from_toml(text, &format!("'{name}' (built in)"))
+    }
+
+    /// Every check that can be made before anything moves.
+    pub fn validate(&self, origin: &str) -> Result<(), ScenarioError> {
+        let invalid = |reason: String| ScenarioError::Invalid {
+            origin: origin.to_string(),
+            reason,
+        };
+        if !(self.duration_s.is_finite() && self.duration_s > 0.0) {
+            return Err(invalid(format!(
+                "duration_s = {} must be positive",
+                self.duration_s
+            )));
+        }
+        if self.robots.len() < 2 {
+            return Err(invalid(format!(
+                "robots: {} given, triangulation needs at least 2",
+                self.robots.len()
+            )));
+        }
+        for index in 0..self.robots.len() {
+            let identity = self.identity(index);
+            identity.validate().map_err(|e| invalid(e.to_string()))?;
+            self.tracker
+                .validate(&identity.offsets_m(&self.tracker.formation))
+                .map_err(|e| invalid(e.to_string()))?;
+        }
+        self.world_config_check().map_err(invalid)?;
+        TargetPath::new(&self.target).map_err(|e| invalid(format!("target: {e}")))?;
+        Ok(())
+    }
+
+    fn world_config_check(&self) -> Result<(), String> {
+        // Building the world runs all of its own checks.
+        World::new(self.world.clone(), &self.target, &self.robot_specs(), 0)
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    }
+
+    /// What robot `index` is told about itself and its teammates.
+    pub fn identity(&self, index: usize) -> RobotIdentity {
+        let me = &self.robots[index];
+        RobotIdentity {
+            id: me.id,
+            role: me.role,
+            start: me.start.into(),
+            teammates: self
+                .robots
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| *i != index)
+                .map(|(_, r)| (r.id, r.role))
+                .collect(),
+        }
+    }
+
+    pub fn robot_specs(&self) -> Vec<RobotSpec> {
+        self.robots
+            .iter()
+            .map(|r| RobotSpec {
+                radio_id: r.id,
+                start: r.start.into(),
+            })
+            .collect()
+    }
+
+    /// The bearing noise sigma the simulated camera really has, for the bound.
+    pub fn true_bearing_sigma(&self) -> f64 {
+        match self.world.camera.bearing_noise {
+            BearingNoise::None => 0.0,
+            BearingNoise::Uniform { half_width_rad } => half_width_rad / 3f64.sqrt(),
+            BearingNoise::Gaussian { std_rad } => std_rad,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_built_in_scenario_loads() {
+        for (name, _) in BUILT_IN {
+            Scenario::built_in(name).expect("built-in scenario is valid");
+        }
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_values_are_named() {
+        let base = BUILT_IN[0].1;
+        let unknown = format!("{base}\nbogus_key = 3\n");
+        let err = Scenario::from_toml(&unknown, "test")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("bogus_key"), "{err}");
+        let negative = base.replace("max_range_m = 0.25", "max_range_m = -0.25");
+        assert_ne!(negative, base, "the default scenario sets max_range_m");
+        let err = Scenario::from_toml(&negative, "test")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("max_range_m"), "{err}");
+        let wide = base.replace("separation_m = 0.09", "separation_m = 0.2");
+        let err = Scenario::from_toml(&wide, "test").unwrap_err().to_string();
+        assert!(err.contains("formation"), "{err}");
+        let err = Scenario::built_in("nope").unwrap_err().to_string();
+        assert!(err.contains("paper-simulation"), "{err}");
+    }
+}

@@ -1,0 +1,283 @@
+//! Low-level tracking: the virtual-vehicle controller and the wheel-command quantiser.
+
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::{Point2, Pose, left_normal, unit};
+use crate::odometry::WheelGeometry;
+use crate::planning::ReferenceArc;
+use crate::robot::WheelCommand;
+
+/// Which heading the controller's feed-forward uses (algorithm note section 5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ReferenceHeading {
+    /// The plan's own heading at tau: keeps the convergence argument.
+    #[default]
+    Plan,
+    /// The estimated target heading, as the paper's (8) suggests.
+    Target,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerConfig {
+    /// L: distance of the look-ahead point ahead of the wheel axis.
+    pub look_ahead_m: f64,
+    /// k: position gain on the look-ahead error.
+    pub position_gain: f64,
+    /// a: plan time advances at g = exp(-a e), e the look-ahead error.
+    pub progress_gain_per_m: f64,
+    /// k_alpha: turn-rate gain on the robot's own bearing error (the one quantity it
+    /// measures directly).
+    pub bearing_gain: f64,
+    pub max_speed_mps: f64,
+    pub max_turn_rate_rad_s: f64,
+    pub reference_heading: ReferenceHeading,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            look_ahead_m: 0.05,
+            position_gain: 1.0,
+            progress_gain_per_m: 20.0,
+            bearing_gain: 2.0,
+            max_speed_mps: 0.15,
+            max_turn_rate_rad_s: 1.5,
+            reference_heading: ReferenceHeading::Plan,
+        }
+    }
+}
+
+/// A unicycle command and what the controller aimed at.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlOutput {
+    pub speed_mps: f64,
+    pub turn_rate_rad_s: f64,
+    /// The point on the plan the robot itself should be at now (r without the look-ahead).
+    pub reference: Point2<f64>,
+    /// |P - r|: the look-ahead point's distance from its reference.
+    pub tracking_error_m: f64,
+}
+
+/// The virtual vehicle: a reference point that moves along the arc at a pace slowed by
+/// the tracking error, and a look-ahead point steered onto it.
+#[derive(Debug, Clone, Default)]
+pub struct VirtualVehicle {
+    /// Plan time tau on the current arc.
+    tau: f64,
+}
+
+impl VirtualVehicle {
+    /// Starts following a new arc from its beginning.
+    pub fn restart(&mut self) {
+        self.tau = 0.0;
+    }
+
+    pub fn plan_time(&self) -> f64 {
+        self.tau
+    }
+
+    /// One control step of length `dt_s` from the robot's `pose`. `bearing_error_rad`
+    /// is alpha_measured - alpha_desired when the robot has one; `target_heading` is
+    /// used only with [`ReferenceHeading::Target`].
+    pub fn step(
+        &mut self,
+        config: &ControllerConfig,
+        pose: &Pose,
+        arc: &ReferenceArc,
+        dt_s: f64,
+        bearing_error_rad: Option<f64>,
+        target_heading: Option<f64>,
+    ) -> ControlOutput {
+        let look_ahead = config.look_ahead_m;
+        let point = pose.position + look_ahead * pose.forward();
+        let (reference, mut reference_velocity) = arc.look_ahead_at(self.tau, look_ahead);
+        if let (ReferenceHeading::Target, Some(heading)) =
+            (config.reference_heading, target_heading)
+        {
+            // The paper's variant: the reference's speed along the target's heading.
+            reference_velocity = arc.speed_mps * unit(heading);
+        }
+        let error = (reference - point).norm();
+        let pace = (-config.progress_gain_per_m * error).exp();
+        // u = g V_r + k (r - P); v and omega make the look-ahead point move with u.
+        let u = pace * reference_velocity + config.position_gain * (reference - point);
+        let speed = pose.forward().dot(&u);
+        let mut turn_rate = left_normal(pose.heading).dot(&u) / look_ahead;
+        if let Some(bearing_error) = bearing_error_rad {
+            turn_rate += config.bearing_gain * bearing_error;
+        }
+        self.tau += pace * dt_s.max(0.0);
+        ControlOutput {
+            speed_mps: speed.clamp(-config.max_speed_mps, config.max_speed_mps),
+            turn_rate_rad_s: turn_rate
+                .clamp(-config.max_turn_rate_rad_s, config.max_turn_rate_rad_s),
+            reference: arc.position_at(self.tau),
+            tracking_error_m: error,
+        }
+    }
+}
+
+/// Turns unicycle commands into integer wheel speeds, carrying each wheel's rounding
+/// remainder into the next command: at 3 cm/s a wheel needs about 4 units, so plain
+/// rounding would be a 10% speed error and would lose most turn differences.
+#[derive(Debug, Clone, Default)]
+pub struct WheelQuantizer {
+    remainder: [f64; 2],
+}
+
+impl WheelQuantizer {
+    pub fn command(
+        &mut self,
+        geometry: &WheelGeometry,
+        speed_mps: f64,
+        turn_rate: f64,
+    ) -> WheelCommand {
+        let (left, right) = geometry.wheel_speeds(speed_mps, turn_rate);
+        let unit = geometry.speed_unit_mps();
+        let limit = f64::from(geometry.max_speed_units);
+        let mut quantise = |wheel: usize, mps: f64| -> i16 {
+            let wanted = mps / unit + self.remainder[wheel];
+            let rounded = wanted.round().clamp(-limit, limit);
+            // A saturated wheel must not wind up a remainder it can never pay back.
+            self.remainder[wheel] = (wanted - rounded).clamp(-0.5, 0.5);
+            if !rounded.is_finite() {
+                self.remainder[wheel] = 0.0;
+                return 0;
+            }
+            rounded as i16
+        };
+        WheelCommand {
+            left: quantise(0, left),
+            right: quantise(1, right),
+        }
+    }
+
+    pub fn reset(&mut self) {
+        self.remainder = [0.0; 2];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::odometry::advance;
+    use approx::assert_relative_eq;
+
+    fn straight_arc(speed: f64) -> ReferenceArc {
+        ReferenceArc {
+            start: Pose::new(0.0, 0.0, 0.0),
+            speed_mps: speed,
+            turn_rate_rad_s: 0.0,
+            start_time_s: 0.0,
+            duration_s: 10.0,
+        }
+    }
+
+    #[test]
+    fn on_the_plan_the_command_is_the_feed_forward() {
+        // Robot exactly on the arc: e = 0, g = 1, u = V_r, so v = v_ref and omega = omega_ref.
+        let arc = ReferenceArc {
+            turn_rate_rad_s: 0.3,
+            ..straight_arc(0.04)
+        };
+        let mut vehicle = VirtualVehicle::default();
+        let out = vehicle.step(
+            &ControllerConfig::default(),
+            &arc.start,
+            &arc,
+            0.05,
+            None,
+            None,
+        );
+        assert_relative_eq!(out.speed_mps, 0.04, epsilon = 1e-12);
+        assert_relative_eq!(out.turn_rate_rad_s, 0.3, epsilon = 1e-12);
+        assert_relative_eq!(vehicle.plan_time(), 0.05, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn matches_the_papers_equation_eight_for_a_straight_plan() {
+        // Paper (8) with theta_r = plan heading and V_r = v0 e(theta_r):
+        // v = k (rho cos dphi - L) + v0 g cos(theta_r - theta),
+        // omega = (k rho / L) sin dphi + (v0 / L) g sin(theta_r - theta),
+        // rho, dphi measured from the robot to r.
+        let config = ControllerConfig {
+            bearing_gain: 0.0,
+            max_speed_mps: 10.0,
+            max_turn_rate_rad_s: 100.0,
+            ..ControllerConfig::default()
+        };
+        let arc = straight_arc(0.03);
+        let pose = Pose::new(-0.01, 0.02, 0.2);
+        let mut vehicle = VirtualVehicle::default();
+        let out = vehicle.step(&config, &pose, &arc, 0.05, None, None);
+        let r = arc.look_ahead_at(0.0, config.look_ahead_m).0;
+        let to_r = r - pose.position;
+        let rho = to_r.norm();
+        let dphi = crate::geometry::direction(&to_r) - pose.heading;
+        let point = pose.position + config.look_ahead_m * pose.forward();
+        let g = (-config.progress_gain_per_m * (r - point).norm()).exp();
+        let k = config.position_gain;
+        let l = config.look_ahead_m;
+        let v = k * (rho * dphi.cos() - l) + 0.03 * g * (0.0 - pose.heading).cos();
+        let omega = k * rho / l * dphi.sin() + 0.03 / l * g * (0.0 - pose.heading).sin();
+        assert_relative_eq!(out.speed_mps, v, epsilon = 1e-12);
+        assert_relative_eq!(out.turn_rate_rad_s, omega, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn converges_onto_a_turning_plan_without_sideways_lag() {
+        let config = ControllerConfig {
+            bearing_gain: 0.0,
+            ..ControllerConfig::default()
+        };
+        let arc = ReferenceArc {
+            turn_rate_rad_s: 0.15,
+            ..straight_arc(0.03)
+        };
+        let mut pose = Pose::new(-0.01, 0.01, 0.1);
+        let mut vehicle = VirtualVehicle::default();
+        let dt = 0.01;
+        let mut out = vehicle.step(&config, &pose, &arc, 0.0, None, None);
+        for _ in 0..3000 {
+            out = vehicle.step(&config, &pose, &arc, dt, None, None);
+            pose = advance(pose, out.speed_mps * dt, out.turn_rate_rad_s * dt);
+        }
+        let planned = arc.pose_at(vehicle.plan_time());
+        assert!((planned.position - pose.position).norm() < 1e-3);
+        assert!(out.tracking_error_m < 1e-3);
+    }
+
+    #[test]
+    fn bearing_term_turns_towards_the_target_and_output_saturates() {
+        let config = ControllerConfig::default();
+        let arc = straight_arc(0.0);
+        let mut vehicle = VirtualVehicle::default();
+        // Target further left than desired: positive error, turn left.
+        let out = vehicle.step(&config, &arc.start, &arc, 0.05, Some(0.1), None);
+        assert_relative_eq!(out.turn_rate_rad_s, 0.2, epsilon = 1e-12);
+        let far = Pose::new(-5.0, 3.0, 0.0);
+        let out = vehicle.step(&config, &far, &arc, 0.05, Some(10.0), None);
+        assert!(out.speed_mps.abs() <= config.max_speed_mps);
+        assert_relative_eq!(out.turn_rate_rad_s, config.max_turn_rate_rad_s);
+    }
+
+    #[test]
+    fn quantiser_carries_the_remainder() {
+        let geometry = WheelGeometry::default();
+        let mut quantiser = WheelQuantizer::default();
+        // 0.03 m/s is 3.6 units: the average over many commands must be 3.6, not 4.
+        let total: i32 = (0..100)
+            .map(|_| i32::from(quantiser.command(&geometry, 0.03, 0.0).left))
+            .sum();
+        assert_eq!(total, 360);
+        // Saturation clamps and does not wind up.
+        let big = quantiser.command(&geometry, 10.0, 0.0);
+        assert_eq!(big.left, geometry.max_speed_units);
+        let after = quantiser.command(&geometry, 0.0, 0.0);
+        assert!(after.left.abs() <= 1);
+        let nan = quantiser.command(&geometry, f64::NAN, 0.0);
+        assert_eq!(nan, WheelCommand::STOP);
+    }
+}

@@ -1,0 +1,393 @@
+//! One planner event: re-anchor the formation and choose (v_m, omega_m) until the next.
+
+use serde::{Deserialize, Serialize};
+
+use super::arc::ReferenceArc;
+use super::formation::FormationConfig;
+use crate::estimation::TargetEstimate;
+use crate::geometry::{Point2, Pose, direction, left_normal, unit, wrap_angle};
+
+/// How the formation's start points are chosen at an event (paper section III.A).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Reanchoring {
+    /// Strategy 1 (the paper's): keep the robots' actual midpoint, turn the formation
+    /// to face the target estimate.
+    #[default]
+    TowardsTarget,
+    /// Strategy 2: heading along the target's estimated motion, midpoint d_m behind it.
+    BehindTarget,
+}
+
+/// How (v_m, omega_m) are chosen for the interval (algorithm note section 4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum StepReading {
+    /// (a) Formation-keeping velocities with the estimated target velocity, plus a term
+    /// that closes part of the distance error over the interval.
+    #[default]
+    FeedForward,
+    /// (b) The constant-curvature arc from the start point through the desired midpoint
+    /// at the next event.
+    WaypointArc,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerConfig {
+    pub reanchoring: Reanchoring,
+    pub reading: StepReading,
+    /// k_d in (0, 1]: the share of the distance error closed per interval.
+    pub distance_gain: f64,
+    /// Below this estimated target speed strategy 2 has no heading and falls back to 1.
+    pub min_heading_speed_mps: f64,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        Self {
+            reanchoring: Reanchoring::TowardsTarget,
+            reading: StepReading::FeedForward,
+            distance_gain: 0.5,
+            min_heading_speed_mps: 0.005,
+        }
+    }
+}
+
+/// A robot's position at the event and its lateral offset in the formation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TeammatePosition {
+    pub position: Point2<f64>,
+    pub lateral_offset_m: f64,
+}
+
+/// The formation's plan for one interval, shared by all robots.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EventPlan {
+    pub time_s: f64,
+    pub period_s: f64,
+    /// (x_m^f, y_m^f, theta^f): the re-anchored formation midpoint.
+    pub midpoint_start: Pose,
+    pub midpoint_speed_mps: f64,
+    pub midpoint_turn_rate_rad_s: f64,
+    /// The target estimate the plan used, at the event time.
+    pub target: TargetEstimate,
+    /// The target extrapolated to the next event.
+    pub predicted_target: Point2<f64>,
+}
+
+impl EventPlan {
+    /// The reference arc of the robot at lateral offset `offset_m`: paper (6),
+    /// v_i = v_m - omega_m * offset, omega_i = omega_m.
+    pub fn arc_for(&self, offset_m: f64) -> ReferenceArc {
+        let heading = self.midpoint_start.heading;
+        ReferenceArc {
+            start: Pose {
+                position: FormationConfig::slot_position(
+                    self.midpoint_start.position,
+                    heading,
+                    offset_m,
+                ),
+                heading,
+            },
+            speed_mps: self.midpoint_speed_mps - self.midpoint_turn_rate_rad_s * offset_m,
+            turn_rate_rad_s: self.midpoint_turn_rate_rad_s,
+            start_time_s: self.time_s,
+            duration_s: self.period_s,
+        }
+    }
+}
+
+/// Plans the interval [time_s, time_s + period_s] from the target estimate at `time_s`
+/// and the robots' positions (every robot of the formation that is known, own included).
+pub fn plan_event(
+    config: &PlannerConfig,
+    formation: &FormationConfig,
+    target: &TargetEstimate,
+    robots: &[TeammatePosition],
+    time_s: f64,
+    period_s: f64,
+) -> EventPlan {
+    let midpoint_start = reanchor(config, formation, target, robots);
+    let (speed, turn_rate) = match config.reading {
+        StepReading::FeedForward => {
+            feed_forward(config, formation, target, &midpoint_start, period_s)
+        }
+        StepReading::WaypointArc => waypoint_arc(formation, target, &midpoint_start, period_s),
+    };
+    EventPlan {
+        time_s,
+        period_s,
+        midpoint_start,
+        midpoint_speed_mps: speed,
+        midpoint_turn_rate_rad_s: turn_rate,
+        target: *target,
+        predicted_target: target.position + target.velocity * period_s,
+    }
+}
+
+/// The formation midpoint and heading the interval starts from.
+fn reanchor(
+    config: &PlannerConfig,
+    formation: &FormationConfig,
+    target: &TargetEstimate,
+    robots: &[TeammatePosition],
+) -> Pose {
+    let speed = target.velocity.norm();
+    if config.reanchoring == Reanchoring::BehindTarget && speed >= config.min_heading_speed_mps {
+        let heading = direction(&target.velocity);
+        return Pose {
+            position: target.position - formation.target_distance_m * unit(heading),
+            heading,
+        };
+    }
+    // Strategy 1. With no robot known (cannot happen in the tracker, which always knows
+    // itself) the formation would sit d_m behind the target.
+    let count = robots.len().max(1) as f64;
+    let centroid = robots
+        .iter()
+        .fold(Point2::origin(), |sum, r| sum + r.position.coords / count);
+    let mean_offset = robots.iter().map(|r| r.lateral_offset_m).sum::<f64>() / count;
+    let heading = direction(&(target.position - centroid));
+    // Offsets need not be symmetric: the midpoint is where offset zero would stand.
+    Pose {
+        position: centroid - mean_offset * left_normal(heading),
+        heading,
+    }
+}
+
+/// Reading (a): the formation-keeping velocities of the algorithm note, section 3.
+fn feed_forward(
+    config: &PlannerConfig,
+    formation: &FormationConfig,
+    target: &TargetEstimate,
+    midpoint: &Pose,
+    period_s: f64,
+) -> (f64, f64) {
+    let to_target = target.position - midpoint.position;
+    let distance = to_target.norm();
+    if distance < 1e-3 {
+        return (0.0, 0.0);
+    }
+    let beta_m = direction(&to_target);
+    // Strategy 1 makes alpha_m zero; strategy 2 can leave it anywhere, and 1/cos alpha_m
+    // must stay bounded.
+    let alpha_m = wrap_angle(beta_m - midpoint.heading).clamp(-1.2, 1.2);
+    let velocity = target.velocity;
+    let mut speed = velocity.dot(&unit(beta_m)) / alpha_m.cos();
+    let turn_rate = (speed * alpha_m.sin() + velocity.dot(&left_normal(beta_m))) / distance;
+    speed += config.distance_gain * (distance - formation.target_distance_m) / period_s;
+    (speed, turn_rate)
+}
+
+/// Reading (b): the constant-curvature arc through the desired midpoint at t_{k+1}.
+fn waypoint_arc(
+    formation: &FormationConfig,
+    target: &TargetEstimate,
+    midpoint: &Pose,
+    period_s: f64,
+) -> (f64, f64) {
+    let predicted = target.position + target.velocity * period_s;
+    let goal_heading = direction(&(predicted - midpoint.position));
+    let goal = predicted - formation.target_distance_m * unit(goal_heading);
+    let chord = goal - midpoint.position;
+    let length = chord.norm();
+    if length < 1e-6 {
+        return (0.0, 0.0);
+    }
+    // An arc turning by 2 phi has chord direction theta + phi and length 2R sin(phi).
+    let mut phi = wrap_angle(direction(&chord) - midpoint.heading);
+    let mut sign = 1.0;
+    if phi.cos() < 0.0 {
+        // The goal is behind: reverse along the arc instead of turning more than pi.
+        phi = wrap_angle(phi - std::f64::consts::PI);
+        sign = -1.0;
+    }
+    let arc_length = if phi.abs() < 1e-9 {
+        length
+    } else {
+        length * phi / phi.sin()
+    };
+    (sign * arc_length / period_s, 2.0 * phi / period_s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Vector2;
+    use approx::assert_relative_eq;
+
+    fn estimate(x: f64, y: f64, vx: f64, vy: f64) -> TargetEstimate {
+        TargetEstimate {
+            time_s: 0.0,
+            position: Point2::new(x, y),
+            velocity: Vector2::new(vx, vy),
+        }
+    }
+
+    fn pair(left: Point2<f64>, right: Point2<f64>) -> [TeammatePosition; 2] {
+        [
+            TeammatePosition {
+                position: left,
+                lateral_offset_m: 0.045,
+            },
+            TeammatePosition {
+                position: right,
+                lateral_offset_m: -0.045,
+            },
+        ]
+    }
+
+    #[test]
+    fn strategy_one_faces_the_target_from_the_actual_midpoint() {
+        let config = PlannerConfig::default();
+        let formation = FormationConfig::default();
+        // Robots at (0, 0.05) and (0, -0.03): midpoint (0, 0.01); target (0.2, 0.21).
+        let robots = pair(Point2::new(0.0, 0.05), Point2::new(0.0, -0.03));
+        let plan = plan_event(
+            &config,
+            &formation,
+            &estimate(0.2, 0.21, 0.0, 0.0),
+            &robots,
+            1.0,
+            0.5,
+        );
+        assert_relative_eq!(plan.midpoint_start.x(), 0.0, epsilon = 1e-12);
+        assert_relative_eq!(plan.midpoint_start.y(), 0.01, epsilon = 1e-12);
+        assert_relative_eq!(
+            plan.midpoint_start.heading,
+            std::f64::consts::FRAC_PI_4,
+            epsilon = 1e-12
+        );
+        // Start points at +/- p/2 across the heading (the corrected offsets).
+        let left = plan.arc_for(0.045).start.position;
+        let expected = Point2::new(-0.045 / 2f64.sqrt(), 0.01 + 0.045 / 2f64.sqrt());
+        assert_relative_eq!(left.x, expected.x, epsilon = 1e-12);
+        assert_relative_eq!(left.y, expected.y, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn feed_forward_by_hand() {
+        // Midpoint at the origin heading +x, target 0.25 m ahead moving (0.03, 0.02):
+        // alpha_m = 0, v_m = 0.03 + 0.5 * (0.25 - 0.20) / 0.5 = 0.08,
+        // omega_m = 0.02 / 0.25 = 0.08; left robot v = 0.08 - 0.08 * 0.045 = 0.0764.
+        let config = PlannerConfig::default();
+        let formation = FormationConfig::default();
+        let robots = pair(Point2::new(0.0, 0.045), Point2::new(0.0, -0.045));
+        let plan = plan_event(
+            &config,
+            &formation,
+            &estimate(0.25, 0.0, 0.03, 0.02),
+            &robots,
+            0.0,
+            0.5,
+        );
+        assert_relative_eq!(plan.midpoint_speed_mps, 0.08, epsilon = 1e-12);
+        assert_relative_eq!(plan.midpoint_turn_rate_rad_s, 0.08, epsilon = 1e-12);
+        assert_relative_eq!(plan.arc_for(0.045).speed_mps, 0.0764, epsilon = 1e-12);
+        assert_relative_eq!(plan.arc_for(-0.045).speed_mps, 0.0836, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn formation_keeping_velocities_hold_the_formation() {
+        // Integrate the rigid formation under (v_m, omega_m) recomputed continuously
+        // with k_d = 0 and check that d_m and alpha_m stay constant for a target on a
+        // circle.
+        let formation = FormationConfig::default();
+        let config = PlannerConfig {
+            distance_gain: 0.0,
+            ..PlannerConfig::default()
+        };
+        let target_at = |t: f64| {
+            let omega = 0.03 / 0.4;
+            (
+                Point2::new(0.4 * (omega * t).cos(), 0.4 * (omega * t).sin()),
+                Vector2::new(-0.03 * (omega * t).sin(), 0.03 * (omega * t).cos()),
+            )
+        };
+        let (t0, v0) = target_at(0.0);
+        // Start in formation, target straight ahead (alpha_m = 0) at d_m.
+        let mut midpoint = Pose {
+            position: t0 - 0.2 * unit(0.3),
+            heading: 0.3,
+        };
+        let _ = v0;
+        let dt = 1e-3;
+        for step in 0..20_000 {
+            let t = step as f64 * dt;
+            let (position, velocity) = target_at(t);
+            let target = TargetEstimate {
+                time_s: t,
+                position,
+                velocity,
+            };
+            let (v, omega) = feed_forward(&config, &formation, &target, &midpoint, 0.5);
+            midpoint = crate::odometry::advance(midpoint, v * dt, omega * dt);
+        }
+        let (position, _) = target_at(20.0);
+        assert_relative_eq!((position - midpoint.position).norm(), 0.2, epsilon = 1e-4);
+        assert_relative_eq!(
+            wrap_angle(midpoint.bearing_to(&position) - midpoint.heading),
+            0.0,
+            epsilon = 1e-3
+        );
+    }
+
+    #[test]
+    fn strategy_two_sits_behind_the_target() {
+        let config = PlannerConfig {
+            reanchoring: Reanchoring::BehindTarget,
+            ..PlannerConfig::default()
+        };
+        let formation = FormationConfig::default();
+        let robots = pair(Point2::new(0.0, 0.045), Point2::new(0.0, -0.045));
+        let plan = plan_event(
+            &config,
+            &formation,
+            &estimate(0.3, 0.3, 0.0, 0.03),
+            &robots,
+            0.0,
+            0.5,
+        );
+        assert_relative_eq!(
+            plan.midpoint_start.heading,
+            std::f64::consts::FRAC_PI_2,
+            epsilon = 1e-12
+        );
+        assert_relative_eq!(plan.midpoint_start.x(), 0.3, epsilon = 1e-12);
+        assert_relative_eq!(plan.midpoint_start.y(), 0.1, epsilon = 1e-12);
+        // A still target has no heading: strategy 1 instead.
+        let still = plan_event(
+            &config,
+            &formation,
+            &estimate(0.3, 0.0, 0.0, 0.0),
+            &robots,
+            0.0,
+            0.5,
+        );
+        assert_relative_eq!(still.midpoint_start.heading, 0.0, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn waypoint_arc_reaches_the_goal() {
+        let config = PlannerConfig {
+            reading: StepReading::WaypointArc,
+            ..PlannerConfig::default()
+        };
+        let formation = FormationConfig::default();
+        let robots = pair(Point2::new(0.0, 0.045), Point2::new(0.0, -0.045));
+        let target = estimate(0.25, 0.05, 0.02, 0.03);
+        let plan = plan_event(&config, &formation, &target, &robots, 0.0, 0.5);
+        let predicted = Point2::new(0.26, 0.065);
+        let reached = plan.arc_for(0.0).position_at(0.5);
+        // The goal is d_m short of the prediction, on the line from the start midpoint.
+        assert_relative_eq!((predicted - reached).norm(), 0.2, epsilon = 1e-9);
+        let start_to_goal = reached - plan.midpoint_start.position;
+        let start_to_prediction = predicted - plan.midpoint_start.position;
+        assert_relative_eq!(
+            direction(&start_to_goal),
+            direction(&start_to_prediction),
+            epsilon = 1e-9
+        );
+    }
+}

@@ -1,0 +1,234 @@
+//! Everything a robot's tracker is tuned by, with the algorithm note's defaults.
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::bearing::{BearingConfig, CalibrationError, PixelCalibration};
+use crate::control::ControllerConfig;
+use crate::estimation::EstimatorConfig;
+use crate::geometry::Pose;
+use crate::odometry::WheelGeometry;
+use crate::planning::{FeasibilityError, FormationConfig, PlannerConfig, Role};
+
+/// The camera as the tracker knows it: calibration and usable range.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraConfig {
+    /// Full view; with no table the pixel-to-angle map is linear over it.
+    pub field_of_view_rad: f64,
+    /// Optional calibration table of [pixel centre, alpha rad] points.
+    pub calibration_table: Option<Vec<[f64; 2]>>,
+    pub min_range_m: f64,
+    pub max_range_m: f64,
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        Self {
+            field_of_view_rad: 36f64.to_radians(),
+            calibration_table: None,
+            min_range_m: 0.05,
+            max_range_m: 0.25,
+        }
+    }
+}
+
+impl CameraConfig {
+    pub fn calibration(&self) -> Result<PixelCalibration, CalibrationError> {
+        match &self.calibration_table {
+            None => Ok(PixelCalibration::linear(self.field_of_view_rad)),
+            Some(table) => {
+                PixelCalibration::from_table(table.iter().map(|p| (p[0], p[1])).collect())
+            }
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackerConfig {
+    /// How often the control loop runs.
+    pub control_period_s: f64,
+    /// t_{k+1} - t_k: how often the formation is re-planned.
+    pub event_period_s: f64,
+    /// Bearing noise sigma assumed for weighting fixes (U(-0.02, 0.02) has 0.02/sqrt 3).
+    pub bearing_sigma_rad: f64,
+    /// Smallest |sin(beta_1 - beta_2)| that still gives a fix.
+    pub min_crossing_sin: f64,
+    /// Own and teammate bearings pair into one fix when their times differ by less.
+    pub pairing_tolerance_s: f64,
+    /// A teammate heard from longer ago than this is left out of the formation midpoint.
+    pub teammate_timeout_s: f64,
+    /// With no fix for this long the estimate is too old to plan on; the robots hold.
+    pub estimate_timeout_s: f64,
+    /// Required spare angle between the desired bearings and the edge of the view.
+    pub view_margin_rad: f64,
+    /// While the target is lost, the bearing error steered on is clamped to this.
+    pub lost_bearing_error_limit_rad: f64,
+    pub formation: FormationConfig,
+    pub planner: PlannerConfig,
+    pub controller: ControllerConfig,
+    pub estimator: EstimatorConfig,
+    pub bearing: BearingConfig,
+    pub camera: CameraConfig,
+    pub wheels: WheelGeometry,
+}
+
+impl Default for TrackerConfig {
+    fn default() -> Self {
+        Self {
+            control_period_s: 0.05,
+            event_period_s: 0.5,
+            bearing_sigma_rad: 0.02 / 3f64.sqrt(),
+            min_crossing_sin: 5f64.to_radians().sin(),
+            pairing_tolerance_s: 0.02,
+            teammate_timeout_s: 1.0,
+            estimate_timeout_s: 3.0,
+            view_margin_rad: 3f64.to_radians(),
+            lost_bearing_error_limit_rad: 0.3,
+            formation: FormationConfig::default(),
+            planner: PlannerConfig::default(),
+            controller: ControllerConfig::default(),
+            estimator: EstimatorConfig::LineFit { window_s: 1.0 },
+            bearing: BearingConfig::default(),
+            camera: CameraConfig::default(),
+            wheels: WheelGeometry::default(),
+        }
+    }
+}
+
+/// Who this robot is: its radio id, its place in the formation and where it starts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotIdentity {
+    pub id: u8,
+    pub role: Role,
+    /// Start pose in the shared frame (from the scenario or configuration).
+    pub start: Pose,
+    /// The other robots of the formation: radio id and role.
+    pub teammates: Vec<(u8, Role)>,
+}
+
+/// A configuration value that cannot work, named by its path in the file.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ConfigError {
+    #[error("tracker.{field} = {value}: {reason}")]
+    Invalid {
+        field: &'static str,
+        value: f64,
+        reason: &'static str,
+    },
+    #[error("tracker.camera.calibration_table: {0}")]
+    Calibration(#[from] CalibrationError),
+    #[error("tracker.formation: {0}")]
+    Formation(#[from] FeasibilityError),
+    #[error("robot ids: {0}")]
+    Identity(String),
+}
+
+impl TrackerConfig {
+    /// Checks every value before anything moves.
+    pub fn validate(&self, offsets_m: &[f64]) -> Result<(), ConfigError> {
+        let positive: [(&'static str, f64); 11] = [
+            ("control_period_s", self.control_period_s),
+            ("event_period_s", self.event_period_s),
+            ("bearing_sigma_rad", self.bearing_sigma_rad),
+            ("min_crossing_sin", self.min_crossing_sin),
+            ("pairing_tolerance_s", self.pairing_tolerance_s),
+            ("teammate_timeout_s", self.teammate_timeout_s),
+            ("estimate_timeout_s", self.estimate_timeout_s),
+            ("camera.field_of_view_rad", self.camera.field_of_view_rad),
+            ("camera.max_range_m", self.camera.max_range_m),
+            ("controller.look_ahead_m", self.controller.look_ahead_m),
+            ("wheels.wheel_base_m", self.wheels.wheel_base_m),
+        ];
+        for (field, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ConfigError::Invalid {
+                    field,
+                    value,
+                    reason: "must be a positive finite number",
+                });
+            }
+        }
+        let non_negative: [(&'static str, f64); 5] = [
+            ("view_margin_rad", self.view_margin_rad),
+            ("camera.min_range_m", self.camera.min_range_m),
+            ("controller.position_gain", self.controller.position_gain),
+            (
+                "controller.progress_gain_per_m",
+                self.controller.progress_gain_per_m,
+            ),
+            ("controller.bearing_gain", self.controller.bearing_gain),
+        ];
+        for (field, value) in non_negative {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ConfigError::Invalid {
+                    field,
+                    value,
+                    reason: "must be a non-negative finite number",
+                });
+            }
+        }
+        if self.event_period_s < self.control_period_s {
+            return Err(ConfigError::Invalid {
+                field: "event_period_s",
+                value: self.event_period_s,
+                reason: "must be at least control_period_s",
+            });
+        }
+        if self.camera.min_range_m >= self.camera.max_range_m {
+            return Err(ConfigError::Invalid {
+                field: "camera.min_range_m",
+                value: self.camera.min_range_m,
+                reason: "must be below camera.max_range_m",
+            });
+        }
+        if !(self.planner.distance_gain > 0.0 && self.planner.distance_gain <= 1.0) {
+            return Err(ConfigError::Invalid {
+                field: "planner.distance_gain",
+                value: self.planner.distance_gain,
+                reason: "k_d must be in (0, 1]",
+            });
+        }
+        if self.min_crossing_sin >= 1.0 {
+            return Err(ConfigError::Invalid {
+                field: "min_crossing_sin",
+                value: self.min_crossing_sin,
+                reason: "must be below 1",
+            });
+        }
+        let calibration = self.camera.calibration()?;
+        self.formation.check_feasible(
+            offsets_m,
+            calibration.half_field_of_view(),
+            self.view_margin_rad,
+            (self.camera.min_range_m, self.camera.max_range_m),
+        )?;
+        Ok(())
+    }
+}
+
+impl RobotIdentity {
+    /// Ids are radio ids 1..=15 and must be distinct.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let mut ids: Vec<u8> = self.teammates.iter().map(|(id, _)| *id).collect();
+        ids.push(self.id);
+        if let Some(bad) = ids.iter().find(|id| !(1..=15).contains(*id)) {
+            return Err(ConfigError::Identity(format!(
+                "{bad} is not a radio id in 1..=15"
+            )));
+        }
+        ids.sort_unstable();
+        if let Some(pair) = ids.windows(2).find(|pair| pair[0] == pair[1]) {
+            return Err(ConfigError::Identity(format!("{} is used twice", pair[0])));
+        }
+        Ok(())
+    }
+
+    pub fn offsets_m(&self, formation: &FormationConfig) -> Vec<f64> {
+        std::iter::once(self.role)
+            .chain(self.teammates.iter().map(|(_, role)| *role))
+            .map(|role| role.lateral_offset_m(formation))
+            .collect()
+    }
+}

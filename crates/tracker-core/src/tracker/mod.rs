@@ -1,0 +1,478 @@
+//! The per-robot tracker: one robot's readings and its teammates' messages in, wheel
+//! commands and its own message out. It knows only what that robot could know.
+
+mod config;
+mod teammates;
+
+use std::collections::VecDeque;
+
+pub use config::{CameraConfig, ConfigError, RobotIdentity, TrackerConfig};
+pub use teammates::{FrameRejection, RadioCounters, TeammateReport, Teammates};
+
+use crate::bearing::{BearingExtractor, NoTarget};
+use crate::control::{ControlOutput, VirtualVehicle, WheelQuantizer};
+use crate::estimation::{
+    BearingRay, NoFix, TargetEstimate, TargetEstimator, triangulate_least_squares, triangulate_pair,
+};
+use crate::geometry::{Point2, Pose, unit, wrap_angle};
+use crate::odometry::Odometry;
+use crate::planning::{EventPlan, ReferenceArc, TeammatePosition, plan_event};
+use crate::radio::{EncodeError, FrameFlags, RADIO_PAYLOAD_LEN, RadioFrame, wrap_time_ms};
+use crate::robot::{EncoderCounts, RadioPacket, Scan, WheelCommand};
+
+/// How long the robot remembers its own bearings, to pair them with late messages.
+const OWN_HISTORY_S: f64 = 2.0;
+/// Refinement passes of the N-robot least-squares fix.
+const LEAST_SQUARES_ITERATIONS: usize = 2;
+
+/// One control cycle's inputs, all read from the robot by the caller.
+#[derive(Debug, Clone, Copy)]
+pub struct StepInput<'a> {
+    /// This robot's clock.
+    pub time_s: f64,
+    pub encoders: EncoderCounts,
+    pub scan: &'a Scan,
+    /// Radio packets received since the previous cycle.
+    pub radio: &'a [RadioPacket],
+}
+
+/// A triangulated fix and the bearings it came from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FixRecord {
+    pub time_s: f64,
+    pub position: Point2<f64>,
+    /// Radio ids whose bearings went into it, own first.
+    pub robots: Vec<u8>,
+}
+
+/// Something worth a line in the log.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TrackerEvent {
+    /// A planner event t_k.
+    Planned {
+        index: u64,
+    },
+    /// The planner had no usable estimate and held the robot.
+    Held {
+        index: u64,
+    },
+    /// This robot's camera lost the target; the tracker predicts it from now on.
+    TargetLost {
+        reason: NoTarget,
+    },
+    /// Seen again after `after_s` seconds.
+    TargetReacquired {
+        after_s: f64,
+    },
+    /// Bearings that did not triangulate.
+    NoFix {
+        time_s: f64,
+        reason: NoFix,
+    },
+    FrameRejected(FrameRejection),
+}
+
+/// What one cycle computed, for the caller to act on and to log.
+#[derive(Debug, Clone)]
+pub struct StepOutput {
+    pub wheels: WheelCommand,
+    /// The frame to broadcast to the teammates.
+    pub radio: [u8; RADIO_PAYLOAD_LEN],
+    pub pose: Pose,
+    pub bearing: Result<f64, NoTarget>,
+    pub fixes: Vec<FixRecord>,
+    /// The target estimate at this cycle's time.
+    pub estimate: Option<TargetEstimate>,
+    /// The plan made this cycle, if an event fell in it.
+    pub plan: Option<EventPlan>,
+    pub control: Option<ControlOutput>,
+    pub events: Vec<TrackerEvent>,
+}
+
+impl std::fmt::Display for TrackerEvent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TrackerEvent::Planned { index } => write!(f, "event {index} planned"),
+            TrackerEvent::Held { index } => write!(f, "event {index} held: no usable estimate"),
+            TrackerEvent::TargetLost { reason } => write!(f, "target lost: {reason}"),
+            TrackerEvent::TargetReacquired { after_s } => {
+                write!(f, "target reacquired after {after_s:.2} s")
+            }
+            TrackerEvent::NoFix { time_s, reason } => {
+                write!(f, "no fix at {time_s:.3} s: {reason}")
+            }
+            TrackerEvent::FrameRejected(rejection) => write!(f, "frame rejected: {rejection}"),
+        }
+    }
+}
+
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum TrackerError {
+    #[error("cannot encode this robot's radio frame: {0}")]
+    Encode(#[from] EncodeError),
+    #[error("time went backwards: {now_s} s after {previous_s} s")]
+    TimeWentBackwards { now_s: f64, previous_s: f64 },
+}
+
+#[derive(Debug, Clone, Copy)]
+struct OwnSample {
+    time_s: f64,
+    pose: Pose,
+    bearing: Option<f64>,
+}
+
+pub struct RobotTracker {
+    config: TrackerConfig,
+    identity: RobotIdentity,
+    lateral_offset_m: f64,
+    desired_bearing_rad: f64,
+    extractor: BearingExtractor,
+    odometry: Odometry,
+    estimator: Box<dyn TargetEstimator>,
+    teammates: Teammates,
+    history: VecDeque<OwnSample>,
+    vehicle: VirtualVehicle,
+    quantizer: WheelQuantizer,
+    arc: Option<ReferenceArc>,
+    next_event: u64,
+    last_time_s: Option<f64>,
+    lost_since_s: Option<f64>,
+    sequence: u8,
+}
+
+impl RobotTracker {
+    /// Builds a tracker after checking the configuration.
+    pub fn new(config: TrackerConfig, identity: RobotIdentity) -> Result<Self, ConfigError> {
+        identity.validate()?;
+        config.validate(&identity.offsets_m(&config.formation))?;
+        let calibration = config.camera.calibration()?;
+        let lateral_offset_m = identity.role.lateral_offset_m(&config.formation);
+        Ok(Self {
+            desired_bearing_rad: config.formation.desired_bearing(lateral_offset_m),
+            extractor: BearingExtractor::new(config.bearing.clone(), calibration),
+            odometry: Odometry::new(config.wheels, identity.start),
+            estimator: config.estimator.build(),
+            teammates: Teammates::new(&identity.teammates),
+            history: VecDeque::new(),
+            vehicle: VirtualVehicle::default(),
+            quantizer: WheelQuantizer::default(),
+            arc: None,
+            next_event: 0,
+            last_time_s: None,
+            lost_since_s: None,
+            sequence: 0,
+            lateral_offset_m,
+            config,
+            identity,
+        })
+    }
+
+    pub fn id(&self) -> u8 {
+        self.identity.id
+    }
+
+    pub fn config(&self) -> &TrackerConfig {
+        &self.config
+    }
+
+    pub fn desired_bearing(&self) -> f64 {
+        self.desired_bearing_rad
+    }
+
+    pub fn radio_counters(&self) -> RadioCounters {
+        self.teammates.counters
+    }
+
+    /// One control cycle. Sensors -> estimation -> planning -> control -> wheels.
+    pub fn step(&mut self, input: StepInput<'_>) -> Result<StepOutput, TrackerError> {
+        let now = input.time_s;
+        let dt = match self.last_time_s {
+            Some(previous) if now < previous => {
+                return Err(TrackerError::TimeWentBackwards {
+                    now_s: now,
+                    previous_s: previous,
+                });
+            }
+            Some(previous) => now - previous,
+            None => 0.0,
+        };
+        self.last_time_s = Some(now);
+        let mut events = Vec::new();
+
+        let pose = self.odometry.update(input.encoders);
+        let bearing = self.extractor.extract(input.scan).map(|b| b.alpha_rad);
+        self.track_visibility(now, &bearing, &mut events);
+        self.remember(OwnSample {
+            time_s: now,
+            pose,
+            bearing: bearing.ok(),
+        });
+
+        for packet in input.radio {
+            if let Err(rejection) = self.teammates.receive(packet, now) {
+                events.push(TrackerEvent::FrameRejected(rejection));
+            }
+        }
+        let fixes = self.triangulate_fresh(&mut events);
+
+        let plan = self.plan_if_due(now, pose, &mut events);
+        let estimate = self.estimator.estimate_at(now);
+        let control = self.arc.map(|arc| {
+            let bearing_error = self.bearing_error(now, &pose, &bearing, estimate.as_ref());
+            self.vehicle.step(
+                &self.config.controller,
+                &pose,
+                &arc,
+                dt,
+                bearing_error,
+                estimate.map(|e| crate::geometry::direction(&e.velocity)),
+            )
+        });
+        let wheels = match control {
+            Some(out) => {
+                self.quantizer
+                    .command(&self.config.wheels, out.speed_mps, out.turn_rate_rad_s)
+            }
+            None => WheelCommand::STOP,
+        };
+
+        let radio = self.outgoing_frame(now, pose, &bearing)?;
+        Ok(StepOutput {
+            wheels,
+            radio,
+            pose,
+            bearing,
+            fixes,
+            estimate,
+            plan,
+            control,
+            events,
+        })
+    }
+
+    fn track_visibility(
+        &mut self,
+        now: f64,
+        bearing: &Result<f64, NoTarget>,
+        events: &mut Vec<TrackerEvent>,
+    ) {
+        match (bearing, self.lost_since_s) {
+            (Err(reason), None) if self.last_seen_ever() => {
+                self.lost_since_s = Some(now);
+                events.push(TrackerEvent::TargetLost { reason: *reason });
+            }
+            (Ok(_), Some(since)) => {
+                self.lost_since_s = None;
+                events.push(TrackerEvent::TargetReacquired {
+                    after_s: now - since,
+                });
+            }
+            _ => {}
+        }
+    }
+
+    /// A robot that has never seen the target has not lost it.
+    fn last_seen_ever(&self) -> bool {
+        self.history.iter().any(|s| s.bearing.is_some())
+    }
+
+    fn remember(&mut self, sample: OwnSample) {
+        self.history.push_back(sample);
+        while let Some(oldest) = self.history.front() {
+            if sample.time_s - oldest.time_s > OWN_HISTORY_S {
+                self.history.pop_front();
+            } else {
+                break;
+            }
+        }
+    }
+
+    /// Own sample nearest to `time_s`, if within the pairing tolerance.
+    fn own_sample_at(&self, time_s: f64) -> Option<OwnSample> {
+        self.history
+            .iter()
+            .min_by(|a, b| {
+                (a.time_s - time_s)
+                    .abs()
+                    .total_cmp(&(b.time_s - time_s).abs())
+            })
+            .filter(|s| (s.time_s - time_s).abs() <= self.config.pairing_tolerance_s)
+            .copied()
+    }
+
+    fn ray(&self, pose: &Pose, alpha: f64) -> BearingRay {
+        BearingRay {
+            origin: pose.position,
+            bearing_rad: wrap_angle(pose.heading + alpha),
+            sigma_rad: self.config.bearing_sigma_rad,
+        }
+    }
+
+    /// Pairs each teammate bearing that just arrived with this robot's bearing taken at
+    /// the same time (and with any other teammate's of that time) into a fix.
+    fn triangulate_fresh(&mut self, events: &mut Vec<TrackerEvent>) -> Vec<FixRecord> {
+        let mut fresh = self.teammates.take_fresh();
+        fresh.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
+        let tolerance = self.config.pairing_tolerance_s;
+        let mut fixes: Vec<FixRecord> = Vec::new();
+        for report in &fresh {
+            if fixes
+                .iter()
+                .any(|f| (f.time_s - report.time_s).abs() <= tolerance)
+            {
+                continue;
+            }
+            let Some(own) = self.own_sample_at(report.time_s) else {
+                continue;
+            };
+            let Some(own_alpha) = own.bearing else {
+                continue;
+            };
+            let mut rays = vec![self.ray(&own.pose, own_alpha)];
+            let mut robots = vec![self.identity.id];
+            for other in self.teammates.reports() {
+                if (other.time_s - report.time_s).abs() <= tolerance
+                    && let Some(alpha) = other.frame.bearing
+                {
+                    rays.push(self.ray(&other.frame.pose, alpha));
+                    robots.push(other.id);
+                }
+            }
+            if rays.len() < 2 {
+                continue;
+            }
+            let result = if rays.len() == 2 {
+                triangulate_pair(&rays[0], &rays[1], self.config.min_crossing_sin)
+                    .map(|fix| fix.position)
+            } else {
+                triangulate_least_squares(
+                    &rays,
+                    self.config.min_crossing_sin,
+                    LEAST_SQUARES_ITERATIONS,
+                )
+            };
+            match result {
+                Ok(position) => {
+                    self.estimator.observe_fix(own.time_s, position);
+                    fixes.push(FixRecord {
+                        time_s: own.time_s,
+                        position,
+                        robots,
+                    });
+                }
+                Err(reason) => events.push(TrackerEvent::NoFix {
+                    time_s: own.time_s,
+                    reason,
+                }),
+            }
+        }
+        fixes
+    }
+
+    /// At each event time t_k = k * period, re-plans the formation.
+    fn plan_if_due(
+        &mut self,
+        now: f64,
+        pose: Pose,
+        events: &mut Vec<TrackerEvent>,
+    ) -> Option<EventPlan> {
+        let period = self.config.event_period_s;
+        // Small slack so a clock that lands a hair early on t_k still counts.
+        let slack = 1e-6;
+        if now + slack < self.next_event as f64 * period {
+            return None;
+        }
+        let index = self.next_event;
+        // Skip events a stalled loop missed rather than replaying them.
+        self.next_event = ((now + slack) / period).floor() as u64 + 1;
+        self.vehicle.restart();
+        let estimate = self
+            .estimator
+            .last_fix_time()
+            .filter(|&t| now - t <= self.config.estimate_timeout_s)
+            .and_then(|_| self.estimator.estimate_at(now));
+        let Some(estimate) = estimate else {
+            self.arc = Some(ReferenceArc::hold(pose, now, period));
+            events.push(TrackerEvent::Held { index });
+            return None;
+        };
+        let mut robots = vec![TeammatePosition {
+            position: pose.position,
+            lateral_offset_m: self.lateral_offset_m,
+        }];
+        for report in self.teammates.recent(now, self.config.teammate_timeout_s) {
+            robots.push(TeammatePosition {
+                position: report.frame.pose.position,
+                lateral_offset_m: report.role.lateral_offset_m(&self.config.formation),
+            });
+        }
+        let plan = plan_event(
+            &self.config.planner,
+            &self.config.formation,
+            &estimate,
+            &robots,
+            now,
+            period,
+        );
+        self.arc = Some(plan.arc_for(self.lateral_offset_m));
+        events.push(TrackerEvent::Planned { index });
+        Some(plan)
+    }
+
+    /// alpha - alpha_desired from the camera, or while the target is lost, from where the
+    /// prediction (pulled onto a teammate's bearing line when one sees it) says it is.
+    fn bearing_error(
+        &self,
+        now: f64,
+        pose: &Pose,
+        bearing: &Result<f64, NoTarget>,
+        estimate: Option<&TargetEstimate>,
+    ) -> Option<f64> {
+        if let Ok(alpha) = bearing {
+            return Some(wrap_angle(alpha - self.desired_bearing_rad));
+        }
+        let mut predicted = estimate?.position;
+        let seen_by_teammate = self
+            .teammates
+            .recent(
+                now,
+                2.0 * self.config.control_period_s + self.config.pairing_tolerance_s,
+            )
+            .filter_map(|r| r.frame.bearing.map(|alpha| (r.frame.pose, alpha)))
+            .next();
+        if let Some((mate, alpha)) = seen_by_teammate {
+            let direction = unit(mate.heading + alpha);
+            let along = (predicted - mate.position).dot(&direction);
+            if along > 0.0 {
+                predicted = mate.position + along * direction;
+            }
+        }
+        let limit = self.config.lost_bearing_error_limit_rad;
+        Some(
+            wrap_angle(pose.relative_bearing_to(&predicted) - self.desired_bearing_rad)
+                .clamp(-limit, limit),
+        )
+    }
+
+    fn outgoing_frame(
+        &mut self,
+        now: f64,
+        pose: Pose,
+        bearing: &Result<f64, NoTarget>,
+    ) -> Result<[u8; RADIO_PAYLOAD_LEN], TrackerError> {
+        let mut flags = FrameFlags::default();
+        if self.lost_since_s.is_some() {
+            flags.insert(FrameFlags::TARGET_LOST);
+        }
+        let frame = RadioFrame {
+            sender: self.identity.id,
+            sequence: self.sequence,
+            time_ms: wrap_time_ms(now),
+            pose,
+            bearing: bearing.ok(),
+            flags,
+        };
+        self.sequence = self.sequence.wrapping_add(1);
+        Ok(frame.encode()?)
+    }
+}

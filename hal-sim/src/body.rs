@@ -1,0 +1,122 @@
+//! A differential-drive Khepera II body: integer speed commands in, integer encoder
+//! counters out, with optional wheel slip so odometry drifts as on a real floor.
+
+use serde::{Deserialize, Serialize};
+use tracker_core::geometry::Pose;
+use tracker_core::odometry::{WheelGeometry, advance};
+use tracker_core::robot::{EncoderCounts, WheelCommand};
+
+/// How the floor lets the wheels slip.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SlipConfig {
+    /// Standard deviation of each wheel's travel lost to slip, as a fraction of its
+    /// commanded travel, drawn per physics step (the encoder still counts it all).
+    pub std_fraction: f64,
+}
+
+impl Default for SlipConfig {
+    fn default() -> Self {
+        Self { std_fraction: 0.0 }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct Body {
+    pub pose: Pose,
+    pub command: WheelCommand,
+    /// Wheel rotation in pulses, kept exact so sub-pulse motion is not lost between steps.
+    rotation: [f64; 2],
+    counter_offset: i64,
+}
+
+impl Body {
+    pub fn new(pose: Pose, counter_start: i32) -> Self {
+        Self {
+            pose,
+            command: WheelCommand::STOP,
+            rotation: [0.0; 2],
+            counter_offset: i64::from(counter_start),
+        }
+    }
+
+    /// The firmware's 32-bit counters, which wrap.
+    pub fn encoders(&self) -> EncoderCounts {
+        let count = |wheel: usize| {
+            // Truncating to 32 bits is exactly the wrap a real counter does.
+            (self.counter_offset + self.rotation[wheel].floor() as i64) as i32
+        };
+        EncoderCounts {
+            left: count(0),
+            right: count(1),
+        }
+    }
+
+    /// Advances by `dt_s` with the current command; `slip` holds each wheel's fraction of
+    /// travel lost this step.
+    pub fn advance(&mut self, geometry: &WheelGeometry, dt_s: f64, slip: [f64; 2]) {
+        let pulses_per_step = dt_s / geometry.speed_unit_period_s;
+        let turned = [
+            f64::from(self.command.left) * pulses_per_step,
+            f64::from(self.command.right) * pulses_per_step,
+        ];
+        self.rotation[0] += turned[0];
+        self.rotation[1] += turned[1];
+        let metres = geometry.metres_per_pulse();
+        let left = turned[0] * metres * (1.0 - slip[0]);
+        let right = turned[1] * metres * (1.0 - slip[1]);
+        self.pose = advance(
+            self.pose,
+            0.5 * (left + right),
+            (right - left) / geometry.wheel_base_m,
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tracker_core::odometry::Odometry;
+
+    #[test]
+    fn odometry_of_a_slip_free_body_matches_its_true_pose() {
+        let geometry = WheelGeometry::default();
+        let start = Pose::new(0.1, 0.2, 0.3);
+        let mut body = Body::new(start, 0);
+        let mut odometry = Odometry::new(geometry, start);
+        odometry.update(body.encoders());
+        body.command = WheelCommand { left: 3, right: 5 };
+        for _ in 0..500 {
+            body.advance(&geometry, 0.01, [0.0, 0.0]);
+            odometry.update(body.encoders());
+        }
+        let error = (odometry.pose().position - body.pose.position).norm();
+        assert!(error < 1e-9, "odometry off by {error} m");
+    }
+
+    #[test]
+    fn counters_wrap_like_the_firmware() {
+        let geometry = WheelGeometry::default();
+        let mut body = Body::new(Pose::default(), i32::MAX - 10);
+        body.command = WheelCommand {
+            left: 20,
+            right: 20,
+        };
+        body.advance(&geometry, 0.01, [0.0, 0.0]);
+        assert_eq!(body.encoders().left, i32::MIN + 9);
+    }
+
+    #[test]
+    fn slip_moves_the_body_less_than_the_encoders_say() {
+        let geometry = WheelGeometry::default();
+        let mut body = Body::new(Pose::default(), 0);
+        body.command = WheelCommand {
+            left: 10,
+            right: 10,
+        };
+        body.advance(&geometry, 0.01, [0.1, 0.1]);
+        assert_eq!(body.encoders().left, 10);
+        let travelled = body.pose.x();
+        assert!((travelled - 0.9 * 10.0 / 12_000.0).abs() < 1e-12);
+    }
+}
