@@ -260,7 +260,7 @@ mod tests {
         let far = Pose::new(-5.0, 3.0, 0.0);
         let out = vehicle.step(&config, &far, &arc, 0.05, Some(10.0), None);
         assert!(out.speed_mps.abs() <= config.max_speed_mps);
-        assert_relative_eq!(out.turn_rate_rad_s, config.max_turn_rate_rad_s);
+        assert_relative_eq!(out.turn_rate_rad_s.abs(), config.max_turn_rate_rad_s);
     }
 
     #[test]

@@ -10,16 +10,14 @@
 //! | 8-9   | heading    | i16 LE, units of 2 pi / 65536; +pi wraps to `i16::MIN`       |
 //! | 10-11 | bearing    | i16 LE, units of 2 pi / 65536; `i16::MIN` = no bearing       |
 //! | 12-13 | flags      | u16 LE, see [`FrameFlags`]                                   |
-//! | 14-15 | CRC        | u16 LE, CRC-16/CCITT-FALSE of bytes 0-13                     |
+//! | 14-15 | CRC        | u16 BE, CRC-16/CCITT-FALSE of bytes 0-13                     |
 //!
 //! A CRC still lets random garbage through one time in 65536, so decoding also checks
 //! that the contents are plausible (version, sender, flags, bearing in the camera view).
 //!
-//! Stored little-endian, the CRC alone misses a few bursts of 13-16 bits that straddle
-//! byte 13 and the CRC (it would miss none stored big-endian, the order its register
-//! shifts out). Every one of them flips a bit of byte 13, which no defined flag uses, so
-//! decode still rejects them; defining a flag in bits 8-15 means storing the CRC
-//! big-endian first (the exhaustive burst test would fail otherwise).
+//! The CRC is stored big-endian, the order its register shifts out: stored that way it
+//! alone catches every burst of up to 16 bits sent most significant bit first (stored
+//! little-endian it would miss a dozen bursts that straddle byte 13 and the CRC).
 
 use std::f64::consts::PI;
 
@@ -140,7 +138,7 @@ impl RadioFrame {
         out[10..12].copy_from_slice(&bearing.to_le_bytes());
         out[12..14].copy_from_slice(&self.flags.bits().to_le_bytes());
         let crc = CRC16.checksum(&out[..CRC_START]);
-        out[CRC_START..].copy_from_slice(&crc.to_le_bytes());
+        out[CRC_START..].copy_from_slice(&crc.to_be_bytes());
         Ok(out)
     }
 
@@ -148,7 +146,7 @@ impl RadioFrame {
     pub fn decode(bytes: &[u8; RADIO_PAYLOAD_LEN]) -> Result<RadioFrame, DecodeError> {
         // The CRC first: nothing else in a corrupted frame means anything.
         let computed = CRC16.checksum(&bytes[..CRC_START]);
-        let received = u16_at(bytes, CRC_START);
+        let received = u16::from_be_bytes([bytes[CRC_START], bytes[CRC_START + 1]]);
         if computed != received {
             return Err(DecodeError::BadChecksum { computed, received });
         }
@@ -300,7 +298,7 @@ mod tests {
     /// Recomputes the CRC so that a deliberately edited frame reaches the later checks.
     fn with_crc(mut bytes: [u8; RADIO_PAYLOAD_LEN]) -> [u8; RADIO_PAYLOAD_LEN] {
         let crc = CRC16.checksum(&bytes[..CRC_START]);
-        bytes[CRC_START..].copy_from_slice(&crc.to_le_bytes());
+        bytes[CRC_START..].copy_from_slice(&crc.to_be_bytes());
         bytes
     }
 
@@ -341,10 +339,10 @@ mod tests {
         // bytes 10-11: bearing 10 deg = 65536 * 10 / 360 = 1820.44 -> 1820 = 0x071C -> 1C 07
         // bytes 12-13: TARGET_LOST = 0x0001 -> 01 00
         // bytes 14-15: CRC of bytes 0-13 = 0x4E5C (from an independent bitwise CRC,
-        //              checked against the catalogue value) -> 5C 4E
+        //              checked against the catalogue value) -> 4E 5C, big-endian
         let expected = [
             0x13, 0xC8, 0x34, 0x12, 0x3A, 0x30, 0x78, 0xEC, 0x00, 0x80, 0x1C, 0x07, 0x01, 0x00,
-            0x5C, 0x4E,
+            0x4E, 0x5C,
         ];
         assert_eq!(encoded(&hand_worked_frame()), expected);
 
@@ -408,6 +406,16 @@ mod tests {
                                 RadioFrame::decode(&bad).is_err(),
                                 "burst {pattern:#x} << {offset} (lsb first: {lsb_first}) accepted"
                             );
+                            if !lsb_first {
+                                // In the CRC's own bit order the CRC alone catches it.
+                                assert!(
+                                    matches!(
+                                        RadioFrame::decode(&bad),
+                                        Err(DecodeError::BadChecksum { .. })
+                                    ),
+                                    "burst {pattern:#x} << {offset} passed the CRC"
+                                );
+                            }
                             tried += 1;
                         }
                     }
@@ -416,27 +424,6 @@ mod tests {
         }
         // Per frame and bit order: sum over L of max(1, 2^(L-2)) * (129 - L) bursts.
         assert_eq!(tried, 4 * 3_735_551);
-    }
-
-    #[test]
-    fn burst_missed_by_the_crc_is_caught_by_the_reserved_flag_byte() {
-        // Flipping bit 0 of byte 13 changes the CRC by the polynomial 0x1021, stored as
-        // 21 10: the flips 01 | 21 | 10 form one 13-bit burst, 0x1211, 4 bits from the end.
-        let good = encoded(&hand_worked_frame());
-        let bad = with_burst(&good, 0x1211, 4, false);
-        assert_eq!(
-            bad[13..],
-            [good[13] ^ 0x01, good[14] ^ 0x21, good[15] ^ 0x10]
-        );
-        assert_eq!(
-            CRC16.checksum(&bad[..CRC_START]),
-            u16_at(&bad, CRC_START),
-            "the CRC alone accepts it"
-        );
-        assert_eq!(
-            RadioFrame::decode(&bad),
-            Err(DecodeError::UnknownFlags(0x0101))
-        );
     }
 
     #[test]
@@ -506,7 +493,7 @@ mod tests {
             RadioFrame::decode(&bad),
             Err(DecodeError::BadChecksum {
                 computed: 0x4E5C,
-                received: 0xB15C
+                received: 0x4EA3
             })
         );
     }
