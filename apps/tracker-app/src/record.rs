@@ -77,6 +77,7 @@ impl RunRecord {
                 "alpha_rad",
                 "estimate_x_m",
                 "estimate_y_m",
+                "fix_time_s",
                 "fix_x_m",
                 "fix_y_m",
                 "reference_x_m",
@@ -110,10 +111,9 @@ impl RunRecord {
                 push_pose(&mut line, r.map(|r| r.odometry));
                 push_opt(&mut line, r.and_then(|r| r.bearing));
                 push_point(&mut line, r.and_then(|r| r.estimate).map(|e| e.position));
-                push_point(
-                    &mut line,
-                    r.and_then(|r| r.fixes.last()).map(|f| f.position),
-                );
+                let fix = r.and_then(|r| r.fixes.last());
+                push_opt(&mut line, fix.map(|f| f.time_s));
+                push_point(&mut line, fix.map(|f| f.position));
                 push_point(&mut line, r.and_then(|r| r.reference));
                 push_point(
                     &mut line,

@@ -58,3 +58,116 @@ fn cycle<R: Robot>(
     robot.send_radio(&output.radio).map_err(CycleError::Robot)?;
     Ok(output)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Pose;
+    use crate::planning::Role;
+    use crate::radio::RADIO_PAYLOAD_LEN;
+    use crate::robot::{EncoderCounts, ErrorKind, RadioPacket, Scan};
+    use crate::tracker::{RobotIdentity, TrackerConfig};
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("mock robot: {0:?}")]
+    struct MockError(ErrorKind);
+
+    impl crate::robot::Error for MockError {
+        fn kind(&self) -> ErrorKind {
+            self.0
+        }
+    }
+
+    /// A robot whose radio fails on demand, recording every wheel command.
+    #[derive(Default)]
+    struct MockRobot {
+        fail_send: bool,
+        commands: Vec<WheelCommand>,
+        inbox: Vec<RadioPacket>,
+    }
+
+    impl Robot for MockRobot {
+        type Error = MockError;
+        fn read_encoders(&mut self) -> Result<EncoderCounts, MockError> {
+            Ok(EncoderCounts::default())
+        }
+        fn read_scan(&mut self) -> Result<Scan, MockError> {
+            Ok(Scan([60; 64]))
+        }
+        fn set_wheel_speeds(&mut self, command: WheelCommand) -> Result<(), MockError> {
+            self.commands.push(command);
+            Ok(())
+        }
+        fn send_radio(&mut self, _: &[u8; RADIO_PAYLOAD_LEN]) -> Result<(), MockError> {
+            if self.fail_send {
+                Err(MockError(ErrorKind::Timeout))
+            } else {
+                Ok(())
+            }
+        }
+        fn receive_radio(&mut self) -> Result<Option<RadioPacket>, MockError> {
+            Ok(self.inbox.pop())
+        }
+    }
+
+    fn tracker() -> RobotTracker {
+        RobotTracker::new(
+            TrackerConfig::default(),
+            RobotIdentity {
+                id: 1,
+                role: Role::Left,
+                start: Pose::new(0.0, 0.0, 0.0),
+                teammates: vec![(2, Role::Right)],
+            },
+        )
+        .expect("default configuration is valid")
+    }
+
+    #[test]
+    fn a_failing_cycle_stops_the_wheels_and_reports_the_error() {
+        let mut robot = MockRobot {
+            fail_send: true,
+            ..MockRobot::default()
+        };
+        let mut tracker = tracker();
+        let error = run_cycle(&mut robot, &mut tracker, 0.0).unwrap_err();
+        assert!(matches!(error, CycleError::Robot(MockError(ErrorKind::Timeout))));
+        assert_eq!(robot.commands.last(), Some(&WheelCommand::STOP));
+    }
+
+    #[test]
+    fn a_tracker_error_also_stops_the_wheels() {
+        let mut robot = MockRobot::default();
+        let mut tracker = tracker();
+        run_cycle(&mut robot, &mut tracker, 1.0).expect("first cycle");
+        let error = run_cycle(&mut robot, &mut tracker, 0.5).unwrap_err();
+        assert!(matches!(
+            error,
+            CycleError::Tracker(TrackerError::TimeWentBackwards { .. })
+        ));
+        assert_eq!(robot.commands.last(), Some(&WheelCommand::STOP));
+    }
+
+    #[test]
+    fn a_flooded_radio_is_drained_a_bounded_amount_per_cycle() {
+        let packet = RadioPacket {
+            from: 2,
+            payload: [0; RADIO_PAYLOAD_LEN],
+        };
+        let mut robot = MockRobot {
+            inbox: vec![packet; 3 * MAX_RADIO_PER_CYCLE],
+            ..MockRobot::default()
+        };
+        let mut tracker = tracker();
+        let output = run_cycle(&mut robot, &mut tracker, 0.0).expect("cycle");
+        assert_eq!(robot.inbox.len(), 2 * MAX_RADIO_PER_CYCLE);
+        // All-zero frames fail their check sum: each is rejected and said so.
+        let rejected = output
+            .events
+            .iter()
+            .filter(|e| matches!(e, crate::tracker::TrackerEvent::FrameRejected(_)))
+            .count();
+        assert_eq!(rejected, MAX_RADIO_PER_CYCLE);
+        assert_eq!(tracker.radio_counters().rejected, MAX_RADIO_PER_CYCLE as u64);
+    }
+}

@@ -1,0 +1,82 @@
+//! The tracker against the simulated Khepera II, with the words of the algorithm note,
+//! section 8: "in view", "converged", "snapshot RMSE" and "tracks".
+
+use integration_tests::{csv, default_scenario, run, run_seeds};
+
+const TEN_SEEDS: [u64; 10] = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10];
+
+#[test]
+fn target_stays_in_both_views_in_99_percent_of_steps_for_ten_seeds() {
+    let scenario = default_scenario();
+    for (seed, summary) in run_seeds(&scenario, &TEN_SEEDS, 120.0) {
+        assert!(
+            summary.all_in_view_share >= 0.99,
+            "seed {seed}: target in both views in only {:.2} % of steps",
+            summary.all_in_view_share * 100.0
+        );
+        // Converged within 5 events from the default initial error.
+        let events = summary
+            .events_to_converge
+            .unwrap_or_else(|| panic!("seed {seed}: the formation never converged"));
+        assert!(events <= 5, "seed {seed}: converged only after {events} events");
+        // Snapshot RMSE within 1.25 times the bound computed along the same run.
+        let ratio = summary.snapshot_rmse_over_bound.expect("fixes and a bound");
+        assert!(
+            ratio <= 1.25,
+            "seed {seed}: snapshot RMSE {:.2} mm is {ratio:.2} times the bound",
+            summary.snapshot_rmse_m.unwrap_or(f64::NAN) * 1e3
+        );
+        assert!(summary.tracks, "seed {seed}: does not track");
+        // Nearly every control step paired the two bearings into a fix.
+        assert!(summary.fixes > summary.ticks * 2 * 9 / 10, "seed {seed}: too few fixes");
+    }
+}
+
+#[test]
+fn same_seed_gives_an_identical_csv_and_another_seed_does_not() {
+    let scenario = default_scenario();
+    let first = csv(&run(&scenario, 7, 20.0).0);
+    let again = csv(&run(&scenario, 7, 20.0).0);
+    assert!(first == again, "two runs with seed 7 differ");
+    let other = csv(&run(&scenario, 8, 20.0).0);
+    assert!(first != other, "seeds 7 and 8 gave the same run");
+    assert_eq!(first.lines().count(), 20 * 20 + 2, "header plus 401 ticks");
+}
+
+#[test]
+fn twenty_percent_radio_loss_still_tracks() {
+    let mut scenario = default_scenario();
+    scenario.world.radio.loss_probability = 0.2;
+    let (_, summary) = run(&scenario, 3, 120.0);
+    assert!(summary.tracks, "does not track with 20 % loss: {summary:?}");
+    assert!(
+        summary.all_in_view_after_convergence.unwrap_or(0.0) >= 0.95,
+        "{summary:?}"
+    );
+    // The loss is real: about 20 % of the frames, so of the possible fixes, are missing.
+    let possible = summary.ticks * 2;
+    assert!(summary.fixes < possible * 85 / 100, "{} fixes of {possible}", summary.fixes);
+    assert!(summary.fixes > possible * 70 / 100, "{} fixes of {possible}", summary.fixes);
+}
+
+#[test]
+fn without_the_radio_nobody_triangulates_and_the_robots_hold() {
+    // Each tracker knows only its own readings and its teammates' messages: with every
+    // frame lost there is no fix, no estimate, and no plan to drive on.
+    let mut scenario = default_scenario();
+    scenario.world.radio.loss_probability = 1.0;
+    let (record, summary) = run(&scenario, 1, 10.0);
+    assert_eq!(summary.fixes, 0);
+    let last = record.ticks.last().expect("ticks");
+    let first = record.ticks.first().expect("ticks");
+    for index in 0..2 {
+        let start = first.truth.as_ref().expect("truth").robots[index];
+        let end = last.truth.as_ref().expect("truth").robots[index];
+        assert!(
+            (end.position - start.position).norm() < 0.01,
+            "robot {index} drove off without an estimate"
+        );
+        let robot = last.robots[index].as_ref().expect("robot ran");
+        assert!(robot.estimate.is_none());
+    }
+}

@@ -1,0 +1,4 @@
+//! One integration-test binary: the tracker against the simulated Khepera II.
+
+mod camera_convention;
+mod closed_loop;
