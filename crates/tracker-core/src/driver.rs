@@ -131,7 +131,10 @@ mod tests {
         };
         let mut tracker = tracker();
         let error = run_cycle(&mut robot, &mut tracker, 0.0).unwrap_err();
-        assert!(matches!(error, CycleError::Robot(MockError(ErrorKind::Timeout))));
+        assert!(matches!(
+            error,
+            CycleError::Robot(MockError(ErrorKind::Timeout))
+        ));
         assert_eq!(robot.commands.last(), Some(&WheelCommand::STOP));
     }
 
@@ -168,6 +171,9 @@ mod tests {
             .filter(|e| matches!(e, crate::tracker::TrackerEvent::FrameRejected(_)))
             .count();
         assert_eq!(rejected, MAX_RADIO_PER_CYCLE);
-        assert_eq!(tracker.radio_counters().rejected, MAX_RADIO_PER_CYCLE as u64);
+        assert_eq!(
+            tracker.radio_counters().rejected,
+            MAX_RADIO_PER_CYCLE as u64
+        );
     }
 }

@@ -21,7 +21,10 @@ fn target_on_the_left_is_a_low_pixel_and_a_positive_bearing() {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let scan = camera.render(&robot, &target, &mut rng);
     let brightest = (0..64).max_by_key(|&i| scan.0[i]).expect("64 pixels");
-    assert!(brightest < 32, "brightest pixel {brightest} is not on the left half");
+    assert!(
+        brightest < 32,
+        "brightest pixel {brightest} is not on the left half"
+    );
     let bearing = BearingExtractor::default()
         .extract(&scan)
         .expect("target seen");
@@ -45,7 +48,8 @@ fn rendered_and_extracted_bearings_agree_across_the_view() {
     for tenth_degree in -150..=150 {
         let alpha = f64::from(tenth_degree).to_radians() / 10.0;
         let direction = robot.heading + alpha;
-        let target = robot.position + 0.18 * nalgebra::Vector2::new(direction.cos(), direction.sin());
+        let target =
+            robot.position + 0.18 * nalgebra::Vector2::new(direction.cos(), direction.sin());
         let scan = camera.render(&robot, &Point2::from(target.coords), &mut rng);
         let bearing = extractor.extract(&scan).expect("target seen");
         assert!(

@@ -18,7 +18,10 @@ fn target_stays_in_both_views_in_99_percent_of_steps_for_ten_seeds() {
         let events = summary
             .events_to_converge
             .unwrap_or_else(|| panic!("seed {seed}: the formation never converged"));
-        assert!(events <= 5, "seed {seed}: converged only after {events} events");
+        assert!(
+            events <= 5,
+            "seed {seed}: converged only after {events} events"
+        );
         // Snapshot RMSE within 1.25 times the bound computed along the same run.
         let ratio = summary.snapshot_rmse_over_bound.expect("fixes and a bound");
         assert!(
@@ -28,7 +31,10 @@ fn target_stays_in_both_views_in_99_percent_of_steps_for_ten_seeds() {
         );
         assert!(summary.tracks, "seed {seed}: does not track");
         // Nearly every control step paired the two bearings into a fix.
-        assert!(summary.fixes > summary.ticks * 2 * 9 / 10, "seed {seed}: too few fixes");
+        assert!(
+            summary.fixes > summary.ticks * 2 * 9 / 10,
+            "seed {seed}: too few fixes"
+        );
     }
 }
 
@@ -55,8 +61,16 @@ fn twenty_percent_radio_loss_still_tracks() {
     );
     // The loss is real: about 20 % of the frames, so of the possible fixes, are missing.
     let possible = summary.ticks * 2;
-    assert!(summary.fixes < possible * 85 / 100, "{} fixes of {possible}", summary.fixes);
-    assert!(summary.fixes > possible * 70 / 100, "{} fixes of {possible}", summary.fixes);
+    assert!(
+        summary.fixes < possible * 85 / 100,
+        "{} fixes of {possible}",
+        summary.fixes
+    );
+    assert!(
+        summary.fixes > possible * 70 / 100,
+        "{} fixes of {possible}",
+        summary.fixes
+    );
 }
 
 #[test]
