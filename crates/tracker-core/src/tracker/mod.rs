@@ -476,3 +476,258 @@ impl RobotTracker {
         Ok(frame.encode()?)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bearing::PixelCalibration;
+    use crate::planning::Role;
+    use approx::assert_relative_eq;
+
+    /// A scan with a 5-pixel coverage-weighted blob where the linear lens puts `alpha`.
+    fn scan_at(alpha: f64) -> Scan {
+        let centre = PixelCalibration::default().pixel_at(alpha);
+        let (lo, hi) = (centre - 2.5, centre + 2.5);
+        let mut pixels = [60u8; 64];
+        for (i, pixel) in pixels.iter_mut().enumerate() {
+            let overlap = (hi.min(i as f64 + 1.0) - lo.max(i as f64)).clamp(0.0, 1.0);
+            *pixel = (60.0 + 140.0 * overlap).round() as u8;
+        }
+        Scan(pixels)
+    }
+
+    fn flat_scan() -> Scan {
+        Scan([60; 64])
+    }
+
+    fn tracker(id: u8, role: Role, start: Pose, mate: (u8, Role)) -> RobotTracker {
+        RobotTracker::new(
+            TrackerConfig::default(),
+            RobotIdentity {
+                id,
+                role,
+                start,
+                teammates: vec![mate],
+            },
+        )
+        .expect("valid configuration")
+    }
+
+    fn pair() -> (RobotTracker, RobotTracker) {
+        let left = tracker(1, Role::Left, Pose::new(-0.045, 0.0, 0.0), (2, Role::Right));
+        let right = tracker(2, Role::Right, Pose::new(0.045, 0.0, 0.0), (1, Role::Left));
+        (left, right)
+    }
+
+    fn step(
+        tracker: &mut RobotTracker,
+        time_s: f64,
+        scan: &Scan,
+        radio: &[RadioPacket],
+    ) -> StepOutput {
+        tracker
+            .step(StepInput {
+                time_s,
+                encoders: EncoderCounts::default(),
+                scan,
+                radio,
+            })
+            .expect("step")
+    }
+
+    fn packet(from: u8, output: &StepOutput) -> RadioPacket {
+        RadioPacket {
+            from,
+            payload: output.radio,
+        }
+    }
+
+    #[test]
+    fn teammate_bearings_pair_by_time_into_the_geometric_fix() {
+        // Robots 9 cm apart facing +y, the target 20 cm ahead of their midpoint.
+        let heading = std::f64::consts::FRAC_PI_2;
+        let mut left = tracker(
+            1,
+            Role::Left,
+            Pose::new(-0.045, 0.0, heading),
+            (2, Role::Right),
+        );
+        let mut right = tracker(
+            2,
+            Role::Right,
+            Pose::new(0.045, 0.0, heading),
+            (1, Role::Left),
+        );
+        let target = Point2::new(0.0, 0.2);
+        let left_scan = scan_at(Pose::new(-0.045, 0.0, heading).relative_bearing_to(&target));
+        let right_scan = scan_at(Pose::new(0.045, 0.0, heading).relative_bearing_to(&target));
+        let l0 = step(&mut left, 0.0, &left_scan, &[]);
+        let r0 = step(&mut right, 0.0, &right_scan, &[]);
+        assert!(l0.fixes.is_empty(), "no teammate bearing yet");
+        // Next cycle: each hears the other's frame from t = 0 and pairs it with its own
+        // bearing of t = 0.
+        let l1 = step(&mut left, 0.05, &left_scan, &[packet(2, &r0)]);
+        let r1 = step(&mut right, 0.05, &right_scan, &[packet(1, &l0)]);
+        for output in [&l1, &r1] {
+            assert_eq!(output.fixes.len(), 1);
+            let fix = &output.fixes[0];
+            assert_relative_eq!(fix.time_s, 0.0);
+            // Pixel rendering and frame quantisation leave well under a millimetre.
+            assert!(
+                (fix.position - target).norm() < 1e-3,
+                "fix {:?}",
+                fix.position
+            );
+        }
+        assert_eq!(l1.fixes[0].robots, vec![1, 2]);
+        assert_eq!(r1.fixes[0].robots, vec![2, 1]);
+    }
+
+    #[test]
+    fn strangers_replays_and_garbage_are_rejected_and_counted() {
+        let (mut left, mut right) = pair();
+        let scan = scan_at(0.1);
+        let r0 = step(&mut right, 0.0, &scan, &[]);
+        let mut stranger = tracker(3, Role::Right, Pose::new(0.0, 0.0, 0.0), (1, Role::Left));
+        let s0 = step(&mut stranger, 0.0, &scan, &[]);
+        let mut garbled = packet(2, &r0);
+        garbled.payload[5] ^= 0x10;
+        let inbox = [
+            packet(2, &r0),
+            packet(2, &r0), // the same frame again: a replay
+            packet(3, &s0),
+            garbled,
+            RadioPacket {
+                from: 4,
+                payload: r0.radio,
+            }, // robot 2's frame through another radio
+        ];
+        let out = step(&mut left, 0.05, &scan, &inbox);
+        let reasons: Vec<_> = out
+            .events
+            .iter()
+            .filter_map(|e| match e {
+                TrackerEvent::FrameRejected(r) => Some(r.clone()),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(reasons.len(), 4, "{reasons:?}");
+        assert!(matches!(
+            reasons[0],
+            FrameRejection::Stale { sender: 2, .. }
+        ));
+        assert!(matches!(
+            reasons[1],
+            FrameRejection::UnknownSender { sender: 3 }
+        ));
+        assert!(matches!(
+            reasons[2],
+            FrameRejection::Undecodable { from: 2, .. }
+        ));
+        assert!(matches!(
+            reasons[3],
+            FrameRejection::SenderMismatch { sender: 2, from: 4 }
+        ));
+        assert_eq!(
+            left.radio_counters(),
+            RadioCounters {
+                accepted: 1,
+                rejected: 4
+            }
+        );
+    }
+
+    #[test]
+    fn losing_the_target_is_logged_predicted_and_recovered() {
+        let heading = std::f64::consts::FRAC_PI_2;
+        let left_pose = Pose::new(-0.045, 0.0, heading);
+        let right_pose = Pose::new(0.045, 0.0, heading);
+        let mut left = tracker(1, Role::Left, left_pose, (2, Role::Right));
+        let mut right = tracker(2, Role::Right, right_pose, (1, Role::Left));
+        let target = Point2::new(0.0, 0.2);
+        let left_scan = scan_at(left_pose.relative_bearing_to(&target));
+        let right_scan = scan_at(right_pose.relative_bearing_to(&target));
+        // Both see the target for a second: fixes, an estimate, a plan.
+        let mut to_left = Vec::new();
+        let mut to_right = Vec::new();
+        let mut time = 0.0;
+        for _ in 0..20 {
+            let l = step(&mut left, time, &left_scan, &to_left);
+            let r = step(&mut right, time, &right_scan, &to_right);
+            to_left = vec![packet(2, &r)];
+            to_right = vec![packet(1, &l)];
+            time += 0.05;
+        }
+        // The left camera goes blind; the right still sees the target.
+        let l = step(&mut left, time, &flat_scan(), &to_left);
+        assert!(
+            l.events
+                .iter()
+                .any(|e| matches!(e, TrackerEvent::TargetLost { .. }))
+        );
+        assert!(l.bearing.is_err());
+        let estimate = l.estimate.expect("the estimate survives the loss");
+        assert!((estimate.position - target).norm() < 2e-3);
+        // Still driving on its plan, not stopped and not spinning.
+        assert!(l.control.is_some());
+        let r = step(&mut right, time, &right_scan, &to_right);
+        time += 0.05;
+        let l2 = step(&mut left, time, &flat_scan(), &[packet(2, &r)]);
+        assert!(
+            !l2.events
+                .iter()
+                .any(|e| matches!(e, TrackerEvent::TargetLost { .. })),
+            "a loss is reported once"
+        );
+        time += 0.05;
+        let l3 = step(&mut left, time, &left_scan, &[]);
+        let after = l3
+            .events
+            .iter()
+            .find_map(|e| match e {
+                TrackerEvent::TargetReacquired { after_s } => Some(*after_s),
+                _ => None,
+            })
+            .expect("reacquisition is reported");
+        assert_relative_eq!(after, 0.1, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn lost_robot_steers_towards_the_predicted_target() {
+        let (mut left, _) = pair();
+        // Teach the left robot an estimate straight ahead and to the left of it by
+        // observing a fix directly, then blind it.
+        left.estimator.observe_fix(0.0, Point2::new(0.3, 0.15));
+        let pose = Pose::new(-0.045, 0.0, 0.0);
+        let error = left
+            .bearing_error(
+                0.0,
+                &pose,
+                &Err(NoTarget::Saturated),
+                left.estimator.estimate_at(0.0).as_ref(),
+            )
+            .expect("a bearing error from the prediction");
+        let expected = pose.relative_bearing_to(&Point2::new(0.3, 0.15)) - left.desired_bearing();
+        assert_relative_eq!(error, expected.min(0.3), epsilon = 1e-12);
+        assert!(
+            error > 0.0,
+            "the target is left of where it should be: turn left"
+        );
+    }
+
+    #[test]
+    fn time_going_backwards_is_an_error() {
+        let (mut left, _) = pair();
+        step(&mut left, 1.0, &flat_scan(), &[]);
+        let result = left.step(StepInput {
+            time_s: 0.5,
+            encoders: EncoderCounts::default(),
+            scan: &flat_scan(),
+            radio: &[],
+        });
+        assert!(matches!(
+            result,
+            Err(TrackerError::TimeWentBackwards { .. })
+        ));
+    }
+}

@@ -1,0 +1,128 @@
+//! The binary as a user meets it: exit codes, messages, and the files a run writes.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn tracker_app(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tracker-app"))
+        .args(args)
+        .env_remove("RUST_LOG")
+        .output()
+        .expect("tracker-app starts")
+}
+
+fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+const DEFAULT: &str = include_str!("../../../scenarios/paper-simulation.toml");
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let path = dir.join(name);
+    std::fs::write(&path, text).expect("write scenario");
+    path.display().to_string()
+}
+
+#[test]
+fn a_short_run_writes_its_outputs_and_the_config_reloads() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = dir.path().join("run");
+    let out_str = out.display().to_string();
+    let output = tracker_app(&[
+        "--backend",
+        "sim",
+        "--duration",
+        "5",
+        "--seed",
+        "4",
+        "--output",
+        &out_str,
+        "--log-level",
+        "warn",
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(stdout.contains("snapshot RMSE"), "{stdout}");
+    let csv = std::fs::read_to_string(out.join("run.csv")).expect("run.csv");
+    assert_eq!(csv.lines().count(), 5 * 20 + 2);
+    let summary = std::fs::read_to_string(out.join("summary.json")).expect("summary.json");
+    assert!(summary.contains("\"snapshot_rmse_over_bound\""));
+    // The effective configuration is a scenario file in its own right, with the seed
+    // and duration that were used.
+    let config = out.join("config.toml").display().to_string();
+    let again = tracker_app(&[
+        "--config",
+        &config,
+        "--output",
+        &out_str,
+        "--log-level",
+        "warn",
+    ]);
+    assert!(again.status.success(), "{}", stderr(&again));
+    let csv_again = std::fs::read_to_string(out.join("run.csv")).expect("run.csv");
+    assert_eq!(
+        csv, csv_again,
+        "re-running the written config reproduces the run"
+    );
+}
+
+#[test]
+fn bad_input_exits_2_and_names_what_was_wrong() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let cases = [
+        (
+            DEFAULT.replace("[target]", "colour = \"red\"\n[target]"),
+            "colour",
+        ),
+        (
+            DEFAULT.replace("radius_m = 0.4", "radius_m = -0.4"),
+            "radius_m",
+        ),
+        (
+            DEFAULT.replace("target_distance_m = 0.20", "target_distance_m = 0.12"),
+            "formation",
+        ),
+        (DEFAULT.replace("id = 2", "id = 1"), "used twice"),
+        ("this is not toml".to_string(), "scenario"),
+    ];
+    for (index, (text, needle)) in cases.iter().enumerate() {
+        let path = write(dir.path(), &format!("bad{index}.toml"), text);
+        let output = tracker_app(&["--config", &path, "--output", "unused"]);
+        assert_eq!(
+            output.status.code(),
+            Some(2),
+            "case {index}: {}",
+            stderr(&output)
+        );
+        assert!(
+            stderr(&output).contains(needle),
+            "case {index}: expected '{needle}' in: {}",
+            stderr(&output)
+        );
+    }
+    let missing = tracker_app(&["--config", "no/such/file.toml"]);
+    assert_eq!(missing.status.code(), Some(2));
+    assert!(stderr(&missing).contains("no/such/file.toml"));
+    let negative = tracker_app(&["--duration", "-3"]);
+    assert_eq!(negative.status.code(), Some(2), "{}", stderr(&negative));
+    let unknown = tracker_app(&["--scenario", "nope"]);
+    assert_eq!(unknown.status.code(), Some(2));
+    assert!(stderr(&unknown).contains("paper-simulation"));
+}
+
+#[test]
+fn help_explains_the_options() {
+    let output = tracker_app(&["--help"]);
+    assert!(output.status.success());
+    let text = String::from_utf8_lossy(&output.stdout);
+    for option in [
+        "--backend",
+        "--config",
+        "--seed",
+        "--duration",
+        "--output",
+        "--log-level",
+    ] {
+        assert!(text.contains(option), "--help lacks {option}");
+    }
+}
