@@ -33,6 +33,11 @@ pub struct ControllerConfig {
     pub max_speed_mps: f64,
     pub max_turn_rate_rad_s: f64,
     pub reference_heading: ReferenceHeading,
+    /// Largest (position_gain + bearing_gain) * period: a command is held for a whole
+    /// control period, so a heading loop with gain K corrects K * T of its error per
+    /// cycle and overshoots once K * T passes 1. Long periods (a 9600 baud link) scale
+    /// both gains down to keep K * T at this value.
+    pub max_gain_period_product: f64,
 }
 
 impl Default for ControllerConfig {
@@ -45,6 +50,7 @@ impl Default for ControllerConfig {
             max_speed_mps: 0.15,
             max_turn_rate_rad_s: 1.5,
             reference_heading: ReferenceHeading::Plan,
+            max_gain_period_product: 0.5,
         }
     }
 }
@@ -78,7 +84,20 @@ impl VirtualVehicle {
         self.tau
     }
 
-    /// One control step of length `dt_s` from the robot's `pose`. `bearing_error_rad`
+    /// Gains for a command held `period_s`: (position, bearing), scaled together so
+    /// their sum times the period stays within `max_gain_period_product`.
+    pub fn gains_for_period(config: &ControllerConfig, period_s: f64) -> (f64, f64) {
+        let total = (config.position_gain + config.bearing_gain) * period_s;
+        let scale = if total > config.max_gain_period_product && total > 0.0 {
+            config.max_gain_period_product / total
+        } else {
+            1.0
+        };
+        (config.position_gain * scale, config.bearing_gain * scale)
+    }
+
+    /// One control step of length `dt_s` from the robot's `pose`; the command will be
+    /// held for about `period_s`. `bearing_error_rad`
     /// is alpha_measured - alpha_desired when the robot has one; `target_heading` is
     /// used only with [`ReferenceHeading::Target`].
     pub fn step(
@@ -87,9 +106,11 @@ impl VirtualVehicle {
         pose: &Pose,
         arc: &ReferenceArc,
         dt_s: f64,
+        period_s: f64,
         bearing_error_rad: Option<f64>,
         target_heading: Option<f64>,
     ) -> ControlOutput {
+        let (position_gain, bearing_gain) = Self::gains_for_period(config, period_s);
         let look_ahead = config.look_ahead_m;
         let point = pose.position + look_ahead * pose.forward();
         let (reference, mut reference_velocity) = arc.look_ahead_at(self.tau, look_ahead);
@@ -102,11 +123,11 @@ impl VirtualVehicle {
         let error = (reference - point).norm();
         let pace = (-config.progress_gain_per_m * error).exp();
         // u = g V_r + k (r - P); v and omega make the look-ahead point move with u.
-        let u = pace * reference_velocity + config.position_gain * (reference - point);
+        let u = pace * reference_velocity + position_gain * (reference - point);
         let speed = pose.forward().dot(&u);
         let mut turn_rate = left_normal(pose.heading).dot(&u) / look_ahead;
         if let Some(bearing_error) = bearing_error_rad {
-            turn_rate += config.bearing_gain * bearing_error;
+            turn_rate += bearing_gain * bearing_error;
         }
         self.tau += pace * dt_s.max(0.0);
         ControlOutput {
@@ -211,7 +232,7 @@ mod tests {
         let arc = straight_arc(0.03);
         let pose = Pose::new(-0.01, 0.02, 0.2);
         let mut vehicle = VirtualVehicle::default();
-        let out = vehicle.step(&config, &pose, &arc, 0.05, None, None);
+        let out = vehicle.step(&config, &pose, &arc, 0.05, 0.05, None, None);
         let r = arc.look_ahead_at(0.0, config.look_ahead_m).0;
         let to_r = r - pose.position;
         let rho = to_r.norm();
@@ -239,9 +260,9 @@ mod tests {
         let mut pose = Pose::new(-0.01, 0.01, 0.1);
         let mut vehicle = VirtualVehicle::default();
         let dt = 0.01;
-        let mut out = vehicle.step(&config, &pose, &arc, 0.0, None, None);
+        let mut out = vehicle.step(&config, &pose, &arc, 0.0, 0.05, None, None);
         for _ in 0..3000 {
-            out = vehicle.step(&config, &pose, &arc, dt, None, None);
+            out = vehicle.step(&config, &pose, &arc, dt, 0.05, None, None);
             pose = advance(pose, out.speed_mps * dt, out.turn_rate_rad_s * dt);
         }
         let planned = arc.pose_at(vehicle.plan_time());
@@ -255,10 +276,10 @@ mod tests {
         let arc = straight_arc(0.0);
         let mut vehicle = VirtualVehicle::default();
         // Target further left than desired: positive error, turn left.
-        let out = vehicle.step(&config, &arc.start, &arc, 0.05, Some(0.1), None);
+        let out = vehicle.step(&config, &arc.start, &arc, 0.05, 0.05, Some(0.1), None);
         assert_relative_eq!(out.turn_rate_rad_s, 0.2, epsilon = 1e-12);
         let far = Pose::new(-5.0, 3.0, 0.0);
-        let out = vehicle.step(&config, &far, &arc, 0.05, Some(10.0), None);
+        let out = vehicle.step(&config, &far, &arc, 0.05, 0.05, Some(10.0), None);
         assert!(out.speed_mps.abs() <= config.max_speed_mps);
         assert_relative_eq!(out.turn_rate_rad_s.abs(), config.max_turn_rate_rad_s);
     }

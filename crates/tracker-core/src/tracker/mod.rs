@@ -224,6 +224,7 @@ impl RobotTracker {
                 &pose,
                 &arc,
                 dt,
+                self.config.control_period_s,
                 bearing_error,
                 estimate.map(|e| crate::geometry::direction(&e.velocity)),
             )
@@ -401,8 +402,14 @@ impl RobotTracker {
             lateral_offset_m: self.lateral_offset_m,
         }];
         for report in self.teammates.recent(now, self.config.teammate_timeout_s) {
+            // The report is up to a control period old. In formation the two robots
+            // move alike, so carry the teammate forward by this robot's own motion
+            // since then rather than plan from where it was.
+            let moved = self
+                .own_sample_at(report.time_s)
+                .map_or(Default::default(), |then| pose.position - then.pose.position);
             robots.push(TeammatePosition {
-                position: report.frame.pose.position,
+                position: report.frame.pose.position + moved,
                 lateral_offset_m: report.role.lateral_offset_m(&self.config.formation),
             });
         }
