@@ -209,6 +209,7 @@ mod tests {
             &arc.start,
             &arc,
             0.05,
+            0.05,
             None,
             None,
         );
@@ -282,6 +283,17 @@ mod tests {
         let out = vehicle.step(&config, &far, &arc, 0.05, 0.05, Some(10.0), None);
         assert!(out.speed_mps.abs() <= config.max_speed_mps);
         assert_relative_eq!(out.turn_rate_rad_s.abs(), config.max_turn_rate_rad_s);
+    }
+
+    #[test]
+    fn long_periods_scale_the_gains_down() {
+        let config = ControllerConfig::default();
+        // k + k_alpha = 3 /s: at 50 ms K T = 0.15, untouched; at 0.5 s K T = 1.5, scaled
+        // by a third to 0.5.
+        assert_eq!(VirtualVehicle::gains_for_period(&config, 0.05), (1.0, 2.0));
+        let (k, k_alpha) = VirtualVehicle::gains_for_period(&config, 0.5);
+        assert_relative_eq!(k, 1.0 / 3.0, epsilon = 1e-12);
+        assert_relative_eq!(k_alpha, 2.0 / 3.0, epsilon = 1e-12);
     }
 
     #[test]
