@@ -52,6 +52,16 @@ impl Body {
         }
     }
 
+    /// Sets the counters, as the firmware's G command does.
+    pub fn set_encoders(&mut self, counts: EncoderCounts) {
+        // One offset for both wheels is not enough: fold each wheel's difference into
+        // its rotation instead, keeping the sub-pulse fraction.
+        for (wheel, value) in [(0, counts.left), (1, counts.right)] {
+            let current = self.counter_offset + self.rotation[wheel].floor() as i64;
+            self.rotation[wheel] += (i64::from(value) - current) as f64;
+        }
+    }
+
     /// Advances by `dt_s` with the current command; `slip` holds each wheel's fraction of
     /// travel lost this step.
     pub fn advance(&mut self, geometry: &WheelGeometry, dt_s: f64, slip: [f64; 2]) {
@@ -104,6 +114,33 @@ mod tests {
         };
         body.advance(&geometry, 0.01, [0.0, 0.0]);
         assert_eq!(body.encoders().left, i32::MIN + 9);
+    }
+
+    #[test]
+    fn set_encoders_sets_both_counters_and_they_count_on() {
+        let geometry = WheelGeometry::default();
+        let mut body = Body::new(Pose::default(), 0);
+        body.command = WheelCommand { left: 3, right: -2 };
+        body.advance(&geometry, 0.015, [0.0, 0.0]);
+        body.set_encoders(EncoderCounts {
+            left: 0,
+            right: 1000,
+        });
+        assert_eq!(
+            body.encoders(),
+            EncoderCounts {
+                left: 0,
+                right: 1000
+            }
+        );
+        body.advance(&geometry, 0.01, [0.0, 0.0]);
+        assert_eq!(
+            body.encoders(),
+            EncoderCounts {
+                left: 3,
+                right: 998
+            }
+        );
     }
 
     #[test]

@@ -8,6 +8,7 @@
 pub mod body;
 pub mod camera;
 pub mod radio;
+pub mod scenario;
 pub mod server;
 pub mod target;
 pub mod world;

@@ -35,6 +35,11 @@ struct InFlight {
     packet: RadioPacket,
 }
 
+/// A frame sent in the same instant is never delivered in it, whatever the latency.
+fn deliverable(frame: &InFlight, now_s: f64) -> bool {
+    frame.deliver_at_s <= now_s + 1e-9 && frame.sent_at_s < now_s
+}
+
 #[derive(Debug, Clone)]
 pub struct SimRadio {
     config: RadioConfig,
@@ -51,8 +56,9 @@ impl SimRadio {
         }
     }
 
-    /// Sends from robot `from_index` (radio id `from_id`); losses are drawn from the
-    /// sender's own generator so the outcome does not depend on thread order.
+    /// Sends from robot `from_index` (radio id `from_id`) to every other robot; losses
+    /// are drawn from the sender's own generator so the outcome does not depend on
+    /// thread order.
     pub fn send(
         &mut self,
         from_index: usize,
@@ -61,27 +67,51 @@ impl SimRadio {
         now_s: f64,
         rng: &mut ChaCha8Rng,
     ) {
+        for to in 0..self.queues.len() {
+            if to != from_index {
+                self.send_to(from_index, from_id, to, payload, now_s, rng);
+            }
+        }
+    }
+
+    /// Sends to one robot, as the radio turret addresses one destination. Returns
+    /// whether the frame got through (the turret reports a failed send).
+    pub fn send_to(
+        &mut self,
+        from_index: usize,
+        from_id: u8,
+        to_index: usize,
+        payload: [u8; RADIO_PAYLOAD_LEN],
+        now_s: f64,
+        rng: &mut ChaCha8Rng,
+    ) -> bool {
         let serial = self.serials[from_index];
         self.serials[from_index] += 1;
-        for (to, queue) in self.queues.iter_mut().enumerate() {
-            if to == from_index {
-                continue;
-            }
-            let lost = rng.random::<f64>() < self.config.loss_probability;
-            if lost {
-                continue;
-            }
-            queue.push(InFlight {
-                deliver_at_s: now_s + self.config.latency_s,
-                sent_at_s: now_s,
-                from_index,
-                serial,
-                packet: RadioPacket {
-                    from: from_id,
-                    payload,
-                },
-            });
+        let lost = rng.random::<f64>() < self.config.loss_probability;
+        let Some(queue) = self.queues.get_mut(to_index) else {
+            return false;
+        };
+        if lost || to_index == from_index {
+            return false;
         }
+        queue.push(InFlight {
+            deliver_at_s: now_s + self.config.latency_s,
+            sent_at_s: now_s,
+            from_index,
+            serial,
+            packet: RadioPacket {
+                from: from_id,
+                payload,
+            },
+        });
+        true
+    }
+
+    /// Whether a frame for `to_index` has arrived by `now_s`.
+    pub fn has_waiting(&self, to_index: usize, now_s: f64) -> bool {
+        self.queues
+            .get(to_index)
+            .is_some_and(|q| q.iter().any(|f| deliverable(f, now_s)))
     }
 
     /// The next frame for robot `to_index` that has arrived by `now_s`. A frame sent in
@@ -92,7 +122,7 @@ impl SimRadio {
         let position = queue
             .iter()
             .enumerate()
-            .filter(|(_, f)| f.deliver_at_s <= now_s + 1e-9 && f.sent_at_s < now_s)
+            .filter(|(_, f)| deliverable(f, now_s))
             .min_by(|(_, a), (_, b)| {
                 a.deliver_at_s
                     .total_cmp(&b.deliver_at_s)

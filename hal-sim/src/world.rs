@@ -200,6 +200,11 @@ impl World {
         self.bodies[index].encoders()
     }
 
+    /// Sets robot `index`'s encoder counters (the firmware's G command).
+    pub fn set_encoders(&mut self, index: usize, counts: EncoderCounts) {
+        self.bodies[index].set_encoders(counts);
+    }
+
     pub fn command(&self, index: usize) -> WheelCommand {
         self.bodies[index].command
     }
@@ -227,6 +232,27 @@ impl World {
         let now = self.time_s;
         self.radio
             .send(index, id, payload, now, &mut self.streams[index].radio);
+    }
+
+    /// Sends to the robot with radio id `destination`, as the radio turret does;
+    /// returns whether it got through (false for an unknown id or a lost frame).
+    pub fn send_radio_to(
+        &mut self,
+        index: usize,
+        destination: u8,
+        payload: [u8; RADIO_PAYLOAD_LEN],
+    ) -> bool {
+        let Some(to) = self.ids.iter().position(|&id| id == destination) else {
+            return false;
+        };
+        let id = self.ids[index];
+        let now = self.time_s;
+        self.radio
+            .send_to(index, id, to, payload, now, &mut self.streams[index].radio)
+    }
+
+    pub fn radio_waiting(&self, index: usize) -> bool {
+        self.radio.has_waiting(index, self.time_s)
     }
 
     pub fn receive_radio(&mut self, index: usize) -> Option<RadioPacket> {

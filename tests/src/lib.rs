@@ -1,9 +1,9 @@
 //! Shared helpers for the closed-loop tests: run a built-in scenario, with changes, and
 //! summarise it exactly as `tracker-app` does.
 
+use hal_sim::scenario::Scenario;
 use tracker_app::metrics::Summary;
 use tracker_app::record::RunRecord;
-use tracker_app::scenario::Scenario;
 use tracker_app::sim_run::{RunOptions, expectation, run_simulation};
 
 /// The default scenario, `paper-simulation`.

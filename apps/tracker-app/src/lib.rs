@@ -3,5 +3,4 @@
 
 pub mod metrics;
 pub mod record;
-pub mod scenario;
 pub mod sim_run;

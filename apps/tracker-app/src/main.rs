@@ -7,8 +7,8 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use clap::{Parser, ValueEnum};
+use hal_sim::scenario::{DEFAULT_SCENARIO, Scenario};
 use tracker_app::metrics::Summary;
-use tracker_app::scenario::{DEFAULT_SCENARIO, Scenario};
 use tracker_app::sim_run::{RunOptions, expectation, run_simulation};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

@@ -9,7 +9,7 @@ use tracker_core::tracker::{ConfigError, RobotTracker, TrackerEvent};
 
 use crate::metrics::Expectation;
 use crate::record::{RobotTick, RunRecord, Tick, Truth};
-use crate::scenario::Scenario;
+use hal_sim::scenario::Scenario;
 
 #[derive(Debug, Error)]
 pub enum RunError {

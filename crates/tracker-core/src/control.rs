@@ -66,6 +66,21 @@ pub struct ControlOutput {
     pub tracking_error_m: f64,
 }
 
+/// What the controller is given each cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlInput {
+    /// The robot's pose (odometry).
+    pub pose: Pose,
+    /// Time since the previous step.
+    pub dt_s: f64,
+    /// How long the command will be held: the control period.
+    pub period_s: f64,
+    /// alpha_measured - alpha_desired, when the robot has one.
+    pub bearing_error_rad: Option<f64>,
+    /// Estimated target heading, used only with [`ReferenceHeading::Target`].
+    pub target_heading: Option<f64>,
+}
+
 /// The virtual vehicle: a reference point that moves along the arc at a pace slowed by
 /// the tracking error, and a look-ahead point steered onto it.
 #[derive(Debug, Clone, Default)]
@@ -96,20 +111,22 @@ impl VirtualVehicle {
         (config.position_gain * scale, config.bearing_gain * scale)
     }
 
-    /// One control step of length `dt_s` from the robot's `pose`; the command will be
-    /// held for about `period_s`. `bearing_error_rad`
+    /// One control step. `bearing_error_rad`
     /// is alpha_measured - alpha_desired when the robot has one; `target_heading` is
     /// used only with [`ReferenceHeading::Target`].
     pub fn step(
         &mut self,
         config: &ControllerConfig,
-        pose: &Pose,
         arc: &ReferenceArc,
-        dt_s: f64,
-        period_s: f64,
-        bearing_error_rad: Option<f64>,
-        target_heading: Option<f64>,
+        input: &ControlInput,
     ) -> ControlOutput {
+        let ControlInput {
+            pose,
+            dt_s,
+            period_s,
+            bearing_error_rad,
+            target_heading,
+        } = *input;
         let (position_gain, bearing_gain) = Self::gains_for_period(config, period_s);
         let look_ahead = config.look_ahead_m;
         let point = pose.position + look_ahead * pose.forward();
@@ -129,12 +146,15 @@ impl VirtualVehicle {
         if let Some(bearing_error) = bearing_error_rad {
             turn_rate += bearing_gain * bearing_error;
         }
+        let planned = arc.position_at(self.tau);
         self.tau += pace * dt_s.max(0.0);
+        // Limits are validated positive; abs() keeps a bad one from panicking clamp.
+        let max_speed = config.max_speed_mps.abs();
+        let max_turn = config.max_turn_rate_rad_s.abs();
         ControlOutput {
-            speed_mps: speed.clamp(-config.max_speed_mps, config.max_speed_mps),
-            turn_rate_rad_s: turn_rate
-                .clamp(-config.max_turn_rate_rad_s, config.max_turn_rate_rad_s),
-            reference: arc.position_at(self.tau),
+            speed_mps: speed.clamp(-max_speed, max_speed),
+            turn_rate_rad_s: turn_rate.clamp(-max_turn, max_turn),
+            reference: planned,
             tracking_error_m: error,
         }
     }
@@ -206,12 +226,14 @@ mod tests {
         let mut vehicle = VirtualVehicle::default();
         let out = vehicle.step(
             &ControllerConfig::default(),
-            &arc.start,
             &arc,
-            0.05,
-            0.05,
-            None,
-            None,
+            &ControlInput {
+                pose: arc.start,
+                dt_s: 0.05,
+                period_s: 0.05,
+                bearing_error_rad: None,
+                target_heading: None,
+            },
         );
         assert_relative_eq!(out.speed_mps, 0.04, epsilon = 1e-12);
         assert_relative_eq!(out.turn_rate_rad_s, 0.3, epsilon = 1e-12);
@@ -233,7 +255,17 @@ mod tests {
         let arc = straight_arc(0.03);
         let pose = Pose::new(-0.01, 0.02, 0.2);
         let mut vehicle = VirtualVehicle::default();
-        let out = vehicle.step(&config, &pose, &arc, 0.05, 0.05, None, None);
+        let out = vehicle.step(
+            &config,
+            &arc,
+            &ControlInput {
+                pose,
+                dt_s: 0.05,
+                period_s: 0.05,
+                bearing_error_rad: None,
+                target_heading: None,
+            },
+        );
         let r = arc.look_ahead_at(0.0, config.look_ahead_m).0;
         let to_r = r - pose.position;
         let rho = to_r.norm();
@@ -261,9 +293,29 @@ mod tests {
         let mut pose = Pose::new(-0.01, 0.01, 0.1);
         let mut vehicle = VirtualVehicle::default();
         let dt = 0.01;
-        let mut out = vehicle.step(&config, &pose, &arc, 0.0, 0.05, None, None);
+        let mut out = vehicle.step(
+            &config,
+            &arc,
+            &ControlInput {
+                pose,
+                dt_s: 0.0,
+                period_s: 0.05,
+                bearing_error_rad: None,
+                target_heading: None,
+            },
+        );
         for _ in 0..3000 {
-            out = vehicle.step(&config, &pose, &arc, dt, 0.05, None, None);
+            out = vehicle.step(
+                &config,
+                &arc,
+                &ControlInput {
+                    pose,
+                    dt_s: dt,
+                    period_s: 0.05,
+                    bearing_error_rad: None,
+                    target_heading: None,
+                },
+            );
             pose = advance(pose, out.speed_mps * dt, out.turn_rate_rad_s * dt);
         }
         let planned = arc.pose_at(vehicle.plan_time());
@@ -277,10 +329,30 @@ mod tests {
         let arc = straight_arc(0.0);
         let mut vehicle = VirtualVehicle::default();
         // Target further left than desired: positive error, turn left.
-        let out = vehicle.step(&config, &arc.start, &arc, 0.05, 0.05, Some(0.1), None);
+        let out = vehicle.step(
+            &config,
+            &arc,
+            &ControlInput {
+                pose: arc.start,
+                dt_s: 0.05,
+                period_s: 0.05,
+                bearing_error_rad: Some(0.1),
+                target_heading: None,
+            },
+        );
         assert_relative_eq!(out.turn_rate_rad_s, 0.2, epsilon = 1e-12);
         let far = Pose::new(-5.0, 3.0, 0.0);
-        let out = vehicle.step(&config, &far, &arc, 0.05, 0.05, Some(10.0), None);
+        let out = vehicle.step(
+            &config,
+            &arc,
+            &ControlInput {
+                pose: far,
+                dt_s: 0.05,
+                period_s: 0.05,
+                bearing_error_rad: Some(10.0),
+                target_heading: None,
+            },
+        );
         assert!(out.speed_mps.abs() <= config.max_speed_mps);
         assert_relative_eq!(out.turn_rate_rad_s.abs(), config.max_turn_rate_rad_s);
     }

@@ -65,6 +65,9 @@ pub struct TrackerConfig {
     pub view_margin_rad: f64,
     /// While the target is lost, the bearing error steered on is clamped to this.
     pub lost_bearing_error_limit_rad: f64,
+    /// A teammate frame stamped further ahead of this robot's clock than this is
+    /// implausible (clocks are assumed synchronised to well within it) and rejected.
+    pub max_clock_skew_s: f64,
     pub formation: FormationConfig,
     pub planner: PlannerConfig,
     pub controller: ControllerConfig,
@@ -86,6 +89,7 @@ impl Default for TrackerConfig {
             estimate_timeout_s: 3.0,
             view_margin_rad: 3f64.to_radians(),
             lost_bearing_error_limit_rad: 0.3,
+            max_clock_skew_s: 1.0,
             formation: FormationConfig::default(),
             planner: PlannerConfig::default(),
             controller: ControllerConfig::default(),
@@ -128,7 +132,7 @@ pub enum ConfigError {
 impl TrackerConfig {
     /// Checks every value before anything moves.
     pub fn validate(&self, offsets_m: &[f64]) -> Result<(), ConfigError> {
-        let positive: [(&'static str, f64); 11] = [
+        let positive = [
             ("control_period_s", self.control_period_s),
             ("event_period_s", self.event_period_s),
             ("bearing_sigma_rad", self.bearing_sigma_rad),
@@ -136,10 +140,33 @@ impl TrackerConfig {
             ("pairing_tolerance_s", self.pairing_tolerance_s),
             ("teammate_timeout_s", self.teammate_timeout_s),
             ("estimate_timeout_s", self.estimate_timeout_s),
+            ("max_clock_skew_s", self.max_clock_skew_s),
+            (
+                "lost_bearing_error_limit_rad",
+                self.lost_bearing_error_limit_rad,
+            ),
             ("camera.field_of_view_rad", self.camera.field_of_view_rad),
             ("camera.max_range_m", self.camera.max_range_m),
             ("controller.look_ahead_m", self.controller.look_ahead_m),
+            ("controller.max_speed_mps", self.controller.max_speed_mps),
+            (
+                "controller.max_turn_rate_rad_s",
+                self.controller.max_turn_rate_rad_s,
+            ),
+            (
+                "controller.max_gain_period_product",
+                self.controller.max_gain_period_product,
+            ),
             ("wheels.wheel_base_m", self.wheels.wheel_base_m),
+            ("wheels.pulses_per_mm", self.wheels.pulses_per_mm),
+            (
+                "wheels.speed_unit_period_s",
+                self.wheels.speed_unit_period_s,
+            ),
+            (
+                "wheels.max_speed_units",
+                f64::from(self.wheels.max_speed_units),
+            ),
         ];
         for (field, value) in positive {
             if !(value.is_finite() && value > 0.0) {
@@ -150,7 +177,7 @@ impl TrackerConfig {
                 });
             }
         }
-        let non_negative: [(&'static str, f64); 5] = [
+        let non_negative = [
             ("view_margin_rad", self.view_margin_rad),
             ("camera.min_range_m", self.camera.min_range_m),
             ("controller.position_gain", self.controller.position_gain),
@@ -168,6 +195,13 @@ impl TrackerConfig {
                     reason: "must be a non-negative finite number",
                 });
             }
+        }
+        if let Some(&offset) = offsets_m.iter().find(|o| !o.is_finite()) {
+            return Err(ConfigError::Invalid {
+                field: "role.offset",
+                value: offset,
+                reason: "must be a finite lateral offset in metres",
+            });
         }
         if self.event_period_s < self.control_period_s {
             return Err(ConfigError::Invalid {
@@ -198,6 +232,14 @@ impl TrackerConfig {
             });
         }
         let calibration = self.camera.calibration()?;
+        let half_view = calibration.half_field_of_view();
+        if half_view >= std::f64::consts::FRAC_PI_2 {
+            return Err(ConfigError::Invalid {
+                field: "camera",
+                value: half_view,
+                reason: "half field of view must be below pi/2 rad (the radio frame carries bearings inside it)",
+            });
+        }
         self.formation.check_feasible(
             offsets_m,
             calibration.half_field_of_view(),

@@ -10,7 +10,7 @@ pub use config::{CameraConfig, ConfigError, RobotIdentity, TrackerConfig};
 pub use teammates::{FrameRejection, RadioCounters, TeammateReport, Teammates};
 
 use crate::bearing::{BearingExtractor, NoTarget};
-use crate::control::{ControlOutput, VirtualVehicle, WheelQuantizer};
+use crate::control::{ControlInput, ControlOutput, VirtualVehicle, WheelQuantizer};
 use crate::estimation::{
     BearingRay, NoFix, TargetEstimate, TargetEstimator, triangulate_least_squares, triangulate_pair,
 };
@@ -152,7 +152,7 @@ impl RobotTracker {
             extractor: BearingExtractor::new(config.bearing.clone(), calibration),
             odometry: Odometry::new(config.wheels, identity.start),
             estimator: config.estimator.build(),
-            teammates: Teammates::new(&identity.teammates),
+            teammates: Teammates::new(&identity.teammates, config.max_clock_skew_s),
             history: VecDeque::new(),
             vehicle: VirtualVehicle::default(),
             quantizer: WheelQuantizer::default(),
@@ -221,12 +221,14 @@ impl RobotTracker {
             let bearing_error = self.bearing_error(now, &pose, &bearing, estimate.as_ref());
             self.vehicle.step(
                 &self.config.controller,
-                &pose,
                 &arc,
-                dt,
-                self.config.control_period_s,
-                bearing_error,
-                estimate.map(|e| crate::geometry::direction(&e.velocity)),
+                &ControlInput {
+                    pose,
+                    dt_s: dt,
+                    period_s: self.config.control_period_s,
+                    bearing_error_rad: bearing_error,
+                    target_heading: estimate.map(|e| crate::geometry::direction(&e.velocity)),
+                },
             )
         });
         let wheels = match control {
@@ -407,7 +409,9 @@ impl RobotTracker {
             // since then rather than plan from where it was.
             let moved = self
                 .own_sample_at(report.time_s)
-                .map_or(Default::default(), |then| pose.position - then.pose.position);
+                .map_or(Default::default(), |then| {
+                    pose.position - then.pose.position
+                });
             robots.push(TeammatePosition {
                 position: report.frame.pose.position + moved,
                 lateral_offset_m: report.role.lateral_offset_m(&self.config.formation),

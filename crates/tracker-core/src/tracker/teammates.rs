@@ -28,6 +28,8 @@ pub enum FrameRejection {
     SenderMismatch { sender: u8, from: u8 },
     #[error("frame from robot {sender} at {time_s:.3} s is not newer than the last one")]
     Stale { sender: u8, time_s: f64 },
+    #[error("frame from robot {sender} is stamped {ahead_s:.3} s ahead of this robot's clock")]
+    FromTheFuture { sender: u8, ahead_s: f64 },
 }
 
 /// Counters of what the radio brought.
@@ -40,14 +42,17 @@ pub struct RadioCounters {
 #[derive(Debug, Clone, Default)]
 pub struct Teammates {
     roles: BTreeMap<u8, Role>,
+    max_skew_s: f64,
     latest: BTreeMap<u8, TeammateReport>,
     pub counters: RadioCounters,
 }
 
 impl Teammates {
-    pub fn new(teammates: &[(u8, Role)]) -> Self {
+    /// `max_skew_s`: how far ahead of our clock a frame's stamp may be.
+    pub fn new(teammates: &[(u8, Role)], max_skew_s: f64) -> Self {
         Self {
             roles: teammates.iter().copied().collect(),
+            max_skew_s,
             latest: BTreeMap::new(),
             counters: RadioCounters::default(),
         }
@@ -81,6 +86,14 @@ impl Teammates {
             });
         }
         let time_s = unwrap_time_ms(frame.time_ms, now_s);
+        // One corrupted stamp from the future would otherwise make every genuine frame
+        // look stale until our clock caught up.
+        if time_s - now_s > self.max_skew_s {
+            return Err(FrameRejection::FromTheFuture {
+                sender,
+                ahead_s: time_s - now_s,
+            });
+        }
         if let Some(previous) = self.latest.get(&sender)
             && time_s <= previous.time_s
         {

@@ -1,10 +1,13 @@
 //! Scenario files: the world, the target, the robots and every tuning constant.
+//!
+//! A scenario is what the simulator and the emulator run; it carries the trackers'
+//! configuration too, so one file describes a whole experiment.
 
 use std::path::Path;
 
-use hal_sim::camera::BearingNoise;
-use hal_sim::target::{TargetMotion, TargetPath};
-use hal_sim::{RobotSpec, World, WorldConfig};
+use crate::camera::BearingNoise;
+use crate::target::{TargetMotion, TargetPath};
+use crate::world::{RobotSpec, World, WorldConfig};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 use tracker_core::geometry::Pose;
@@ -14,7 +17,7 @@ use tracker_core::tracker::{RobotIdentity, TrackerConfig};
 /// Scenarios shipped in the repository, by name.
 pub const BUILT_IN: &[(&str, &str)] = &[(
     "paper-simulation",
-    include_str!("../../../scenarios/paper-simulation.toml"),
+    include_str!("../../scenarios/paper-simulation.toml"),
 )];
 
 /// The scenario `tracker-app --backend sim` runs when given none.

@@ -1,0 +1,76 @@
+//! The Khepera II serial protocol, the K213 linear camera turret and the radio turret,
+//! as a pure codec: typed commands and replies, and the exact bytes of each.
+//!
+//! No I/O, no threads, no clock. The driver (`hal-khepera`) encodes [`Command`]s and
+//! parses [`Reply`]s; the emulator does the opposite. For every valid value
+//! `Command::parse(&c.encode()) == Ok(c)` and `Reply::parse(&r.encode()) == Ok(r)`;
+//! [`Command::try_encode`] and [`Reply::try_encode`] check that a value is valid.
+//! Parsing never panics, whatever the bytes, and never clamps: a value outside its
+//! documented range is a [`ParseError`].
+//!
+//! Syntax: a command is one uppercase letter then optional comma-separated signed
+//! decimal integers, no spaces, ended by one [`TERMINATOR`]; a reply is the same letter
+//! in lower case then optional comma-separated fields, ended by [`REPLY_TERMINATOR`].
+//! Turret commands `T,<id>,<text>` are answered by `t,<id>,<text>`.
+//!
+//! Facts tagged **assumed** in `shared/docs/khepera-ii-protocol.md` are named constants
+//! whose docs start with "Assumed", so they can be corrected against a real robot:
+//! [`ERROR_REPLY_PREFIX`], [`command::SPEED_LIMIT`], [`reply::MOTION_STATUS_FIELDS`],
+//! [`camera::WINDOW8_START`], [`camera::WINDOW16_START`],
+//! [`camera::EXTREME_PIXEL_INDEX_BASE`], [`camera::ACQUISITION_PERIOD_IDS`],
+//! [`camera::SUBSAMPLE_LAYOUT`], [`camera::FOUR_BIT_SHIFT`],
+//! [`radio::RADIO_STATUS_MASK`] and [`radio::RECEIVED_LAYOUT`].
+
+pub mod camera;
+pub mod command;
+pub mod error;
+mod line;
+pub mod radio;
+pub mod reply;
+
+#[cfg(test)]
+mod command_tests;
+#[cfg(test)]
+mod proptests;
+#[cfg(test)]
+mod reply_tests;
+
+pub use camera::{CameraCommand, CameraReply, unpack_4bit};
+pub use command::{Command, LedAction};
+pub use error::{EncodeError, ParseError};
+pub use radio::{RadioCommand, RadioReply, RadioStatus};
+pub use reply::{AxisStatus, Reply};
+
+/// Ends every command the driver sends: exactly one per command. The parser also
+/// accepts CR, CR LF or nothing.
+pub const TERMINATOR: u8 = b'\n';
+
+/// Ends every reply the robot sends.
+pub const REPLY_TERMINATOR: &[u8] = b"\r\n";
+
+/// The longest line, terminator included, that is encoded or accepted. A full K213
+/// image reply is about 260 characters; the robot's own buffers are 512 bytes or more.
+pub const MAX_LINE_LEN: usize = 1024;
+
+/// The longest line without its terminator that is accepted: room is kept for a
+/// CR LF, so every value that parses encodes within [`MAX_LINE_LEN`].
+pub const MAX_CONTENT_LEN: usize = MAX_LINE_LEN - REPLY_TERMINATOR.len();
+
+/// Turret id of the K213 linear vision turret.
+pub const CAMERA_TURRET_ID: u8 = 2;
+
+/// Turret id of the radio turret.
+pub const RADIO_TURRET_ID: u8 = 4;
+
+/// Pixels in one K213 scan, pixel 0 at the left of the view.
+pub const SCAN_PIXELS: usize = 64;
+
+/// Most data bytes one radio message carries.
+pub const RADIO_DATA_LEN: usize = 16;
+
+/// The whole reply line to an unknown command (one source): it has no reply letter.
+pub const COMMAND_NOT_FOUND: &str = "Command not found";
+
+/// Assumed: a line starting with this is an error reply to a command with wrong
+/// arguments (e.g. `z,Protocol error`), whatever follows.
+pub const ERROR_REPLY_PREFIX: &str = "z,";

@@ -1,0 +1,121 @@
+//! How the driver reads the K213, and how each reply becomes a 64-pixel scan for the
+//! core's bearing extractor.
+
+use khepera_protocol::{CameraCommand, CameraReply};
+use serde::{Deserialize, Serialize};
+use tracker_core::robot::{SCAN_PIXELS, Scan};
+
+/// Camera reads, from the most to the least bytes on the wire. At 9600 baud a full
+/// image alone takes about 0.3 s.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum CameraRead {
+    /// `N`: 64 values, about 260 characters.
+    #[default]
+    Full,
+    /// `M`: 64 pixels at 4 bits, 32 values.
+    FourBit,
+    /// `S`: every second pixel, 32 values.
+    Subsampled2,
+    /// `T`: every fourth pixel, 16 values.
+    Subsampled4,
+    /// `O`: only the index of the brightest pixel: a whole-pixel bearing (9.8 mrad
+    /// steps) and no contrast check, for the slowest links.
+    Brightest,
+}
+
+impl CameraRead {
+    pub fn command(self) -> CameraCommand {
+        match self {
+            CameraRead::Full => CameraCommand::FullImage,
+            CameraRead::FourBit => CameraCommand::Image4Bit,
+            CameraRead::Subsampled2 => CameraCommand::Subsampled2,
+            CameraRead::Subsampled4 => CameraCommand::Subsampled4,
+            CameraRead::Brightest => CameraCommand::BrightestPixel,
+        }
+    }
+}
+
+/// Grey level of the synthetic blob drawn for a brightest-pixel read.
+const BRIGHTEST_LEVEL: u8 = 255;
+
+/// The 64-pixel scan a camera reply stands for, or None if the reply is of another kind.
+pub fn scan_from_reply(reply: &CameraReply) -> Option<Scan> {
+    match reply {
+        CameraReply::FullImage(pixels) => Some(Scan(*pixels)),
+        CameraReply::Image4Bit(packed) => Some(Scan(khepera_protocol::camera::unpack_4bit(packed))),
+        CameraReply::Subsampled2(values) => Some(expand(values)),
+        CameraReply::Subsampled4(values) => Some(expand(values)),
+        CameraReply::BrightestPixel(index) => {
+            let mut pixels = [0u8; SCAN_PIXELS];
+            // One lit pixel: the extractor's centroid lands on its centre.
+            pixels[usize::from(*index).min(SCAN_PIXELS - 1)] = BRIGHTEST_LEVEL;
+            Some(Scan(pixels))
+        }
+        _ => None,
+    }
+}
+
+/// Spreads sub-sampled values back over 64 pixels by linear interpolation between the
+/// centres of the pixels they were taken from (the protocol crate's assumed layout),
+/// so the blob's centroid stays where it was.
+fn expand<const N: usize>(values: &[u8; N]) -> Scan {
+    let factor = SCAN_PIXELS / N;
+    let source_centre = |k: usize| {
+        let pixels = khepera_protocol::camera::SUBSAMPLE_LAYOUT.source_pixels(factor, k);
+        (pixels.start + pixels.end) as f64 / 2.0
+    };
+    let mut pixels = [0u8; SCAN_PIXELS];
+    for (i, pixel) in pixels.iter_mut().enumerate() {
+        let centre = i as f64 + 0.5;
+        // The two samples around this pixel's centre (clamped at the ends).
+        let mut k = 0;
+        while k + 1 < N && source_centre(k + 1) <= centre {
+            k += 1;
+        }
+        let (c0, c1) = (source_centre(k), source_centre((k + 1).min(N - 1)));
+        let (v0, v1) = (f64::from(values[k]), f64::from(values[(k + 1).min(N - 1)]));
+        let w = if c1 > c0 {
+            ((centre - c0) / (c1 - c0)).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        *pixel = (v0 + w * (v1 - v0)).round().clamp(0.0, 255.0) as u8;
+    }
+    Scan(pixels)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tracker_core::bearing::BearingExtractor;
+
+    #[test]
+    fn brightest_pixel_becomes_a_bearing_at_its_centre() {
+        let scan = scan_from_reply(&CameraReply::BrightestPixel(20)).expect("a scan");
+        let bearing = BearingExtractor::default().extract(&scan).expect("seen");
+        assert!((bearing.centre_px - 20.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn subsampled_blob_keeps_its_centre_within_a_pixel() {
+        // A blob centred at 30.5 (pixels 28..=32 lit), sampled every 2nd pixel.
+        let mut full = [60u8; SCAN_PIXELS];
+        for p in &mut full[28..=32] {
+            *p = 200;
+        }
+        let sampled = khepera_protocol::camera::subsample2(&full);
+        let scan = scan_from_reply(&CameraReply::Subsampled2(sampled)).expect("a scan");
+        let bearing = BearingExtractor::default().extract(&scan).expect("seen");
+        assert!(
+            (bearing.centre_px - 30.5).abs() < 1.0,
+            "{}",
+            bearing.centre_px
+        );
+    }
+
+    #[test]
+    fn other_replies_are_not_scans() {
+        assert!(scan_from_reply(&CameraReply::LightLevel(3)).is_none());
+    }
+}

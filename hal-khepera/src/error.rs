@@ -1,0 +1,66 @@
+//! The driver's one error type, mapped onto the core's small error kinds.
+
+use khepera_protocol::ParseError;
+use thiserror::Error;
+use tracker_core::robot::{self, ErrorKind};
+
+#[derive(Debug, Error)]
+pub enum KheperaError {
+    #[error("cannot open serial port {path}: {source}")]
+    Open {
+        path: String,
+        source: serialport::Error,
+    },
+    #[error("serial I/O failed: {0}")]
+    Io(#[from] std::io::Error),
+    #[error("the serial port closed")]
+    Disconnected,
+    #[error("no reply to {command} after {attempts} attempts of {timeout_ms} ms each")]
+    Timeout {
+        command: String,
+        attempts: u32,
+        timeout_ms: u64,
+    },
+    #[error("the robot does not know {command} ('Command not found', {attempts} attempts)")]
+    CommandNotFound { command: String, attempts: u32 },
+    #[error("the robot rejected {command}: z,{message}")]
+    Rejected { command: String, message: String },
+    #[error("garbled reply to {command} ({attempts} attempts): {error}; last line {line:?}")]
+    Garbled {
+        command: String,
+        line: String,
+        error: ParseError,
+        attempts: u32,
+    },
+    #[error("a reply line passed {max} bytes without an end")]
+    LineTooLong { max: usize },
+    #[error("unexpected reply to {command}: {reply}")]
+    Unexpected { command: String, reply: String },
+    #[error("invalid argument: {0}")]
+    InvalidArgument(String),
+}
+
+impl robot::Error for KheperaError {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            KheperaError::Open { .. } | KheperaError::Disconnected => ErrorKind::Disconnected,
+            KheperaError::Io(_) => ErrorKind::Other,
+            KheperaError::Timeout { .. } => ErrorKind::Timeout,
+            KheperaError::CommandNotFound { .. }
+            | KheperaError::Rejected { .. }
+            | KheperaError::Garbled { .. }
+            | KheperaError::LineTooLong { .. }
+            | KheperaError::Unexpected { .. } => ErrorKind::Protocol,
+            KheperaError::InvalidArgument(_) => ErrorKind::InvalidArgument,
+        }
+    }
+}
+
+/// I/O errors that mean the port is gone rather than a passing fault.
+pub(crate) fn is_disconnect(error: &std::io::Error) -> bool {
+    use std::io::ErrorKind as K;
+    matches!(
+        error.kind(),
+        K::BrokenPipe | K::NotConnected | K::ConnectionReset | K::UnexpectedEof
+    ) || error.raw_os_error() == Some(5) // EIO: the other end of a pseudo-terminal closed
+}

@@ -1,0 +1,18 @@
+//! The real Khepera II backend: the core's `Robot` trait over a serial link, using the
+//! D, H, G, E and B commands and the K213 camera (turret 2) and radio (turret 4).
+//!
+//! The link drains the boot banner, checks every reply's letter, re-synchronises on a
+//! wrong or partial line, retries a bounded number of times, and times out with a typed
+//! error: it never blocks forever. Dropping a robot commands its wheels to stop.
+
+pub mod camera;
+pub mod error;
+pub mod link;
+pub mod robot;
+pub mod transport;
+
+pub use camera::CameraRead;
+pub use error::KheperaError;
+pub use link::{Link, LinkConfig, LinkStats};
+pub use robot::{KheperaConfig, KheperaRobot, Versions};
+pub use transport::{SerialTransport, Transport};

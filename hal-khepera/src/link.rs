@@ -1,0 +1,245 @@
+//! Command and reply over a byte transport: framing, time-outs, re-synchronisation and
+//! bounded retries. Only this module and the protocol crate know the wire format.
+
+use std::time::{Duration, Instant};
+
+use khepera_protocol::{CameraCommand, Command, MAX_LINE_LEN, RadioCommand, Reply};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{KheperaError, is_disconnect};
+use crate::transport::Transport;
+
+/// Bits on the wire per character: start, 8 data, 2 stop.
+pub const BITS_PER_CHAR: u32 = 11;
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LinkConfig {
+    pub baud: u32,
+    /// Time-out on top of the time the bytes take on the wire at `baud`.
+    pub reply_slack_ms: u64,
+    /// Further attempts after the first, for a time-out or a garbled reply.
+    pub retries: u32,
+    /// Quiet time that ends draining (after a bad reply, and the boot banner).
+    pub drain_quiet_ms: u64,
+}
+
+impl Default for LinkConfig {
+    fn default() -> Self {
+        Self {
+            baud: 9600,
+            reply_slack_ms: 150,
+            retries: 3,
+            drain_quiet_ms: 30,
+        }
+    }
+}
+
+impl LinkConfig {
+    /// Wire time of `chars` characters.
+    pub fn wire_time(&self, chars: usize) -> Duration {
+        Duration::from_secs_f64(chars as f64 * f64::from(BITS_PER_CHAR) / f64::from(self.baud))
+    }
+}
+
+/// Longest reply a command can get, for its time-out.
+fn longest_reply(command: &Command) -> usize {
+    // "t,2,n," plus 64 values of up to 3 digits and a comma, and CR LF.
+    let values = |n: usize| 8 + 4 * n;
+    match command {
+        Command::Camera(CameraCommand::FullImage) => values(64),
+        Command::Camera(CameraCommand::Image4Bit | CameraCommand::Subsampled2) => values(32),
+        Command::Camera(CameraCommand::Subsampled4 | CameraCommand::Window16 { .. }) => values(16),
+        Command::Radio(RadioCommand::Read) => values(18),
+        _ => 48,
+    }
+}
+
+/// Counters of what the link has been through, for logs and the probe.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LinkStats {
+    pub transactions: u64,
+    pub retries: u64,
+    pub stale_lines: u64,
+    pub bytes_sent: u64,
+    pub bytes_received: u64,
+}
+
+pub struct Link<T: Transport> {
+    transport: T,
+    config: LinkConfig,
+    pending: Vec<u8>,
+    pub stats: LinkStats,
+}
+
+/// What one attempt ended with.
+enum Attempt {
+    Reply(Reply),
+    /// Worth sending again, with the error to report if no attempt succeeds.
+    Retry(KheperaError),
+}
+
+impl<T: Transport> Link<T> {
+    pub fn new(transport: T, config: LinkConfig) -> Self {
+        Self {
+            transport,
+            config,
+            pending: Vec::new(),
+            stats: LinkStats::default(),
+        }
+    }
+
+    pub fn config(&self) -> &LinkConfig {
+        &self.config
+    }
+
+    /// Reads and throws away input until the line has been quiet for the drain time
+    /// or `at_most` has passed: the boot banner, the rest of a garbled line.
+    pub fn drain(&mut self, at_most: Duration) -> Result<usize, KheperaError> {
+        let quiet = Duration::from_millis(self.config.drain_quiet_ms);
+        let end = Instant::now() + at_most;
+        let mut buf = [0u8; 256];
+        let mut drained = self.pending.len();
+        self.pending.clear();
+        while Instant::now() < end {
+            let n = self.read(&mut buf, quiet.min(end - Instant::now()))?;
+            if n == 0 {
+                break;
+            }
+            drained += n;
+        }
+        Ok(drained)
+    }
+
+    /// Sends `command` and returns its reply, retrying a bounded number of times.
+    pub fn transact(&mut self, command: &Command) -> Result<Reply, KheperaError> {
+        self.stats.transactions += 1;
+        let bytes = command.encode();
+        let timeout = self.config.wire_time(bytes.len() + longest_reply(command))
+            + Duration::from_millis(self.config.reply_slack_ms);
+        let attempts = self.config.retries + 1;
+        let mut last_error = None;
+        for attempt in 1..=attempts {
+            if attempt > 1 {
+                self.stats.retries += 1;
+                // Whatever is still arriving belongs to the failed attempt.
+                self.drain(timeout)?;
+            }
+            self.write(&bytes)?;
+            match self.await_reply(command, timeout, attempt)? {
+                Attempt::Reply(reply) => return Ok(reply),
+                Attempt::Retry(error) => {
+                    tracing::debug!(%error, attempt, "retrying {}", describe(command));
+                    last_error = Some(error);
+                }
+            }
+        }
+        Err(last_error.unwrap_or(KheperaError::Timeout {
+            command: describe(command),
+            attempts,
+            timeout_ms: timeout.as_millis() as u64,
+        }))
+    }
+
+    /// Reads lines until one answers `command` or the time-out passes. Lines that are
+    /// well formed but answer something else are left-overs of an earlier, timed-out
+    /// command: skipping them is how the link re-synchronises.
+    fn await_reply(
+        &mut self,
+        command: &Command,
+        timeout: Duration,
+        attempt: u32,
+    ) -> Result<Attempt, KheperaError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            let Some(line) = self.read_line(deadline)? else {
+                return Ok(Attempt::Retry(KheperaError::Timeout {
+                    command: describe(command),
+                    attempts: attempt,
+                    timeout_ms: timeout.as_millis() as u64,
+                }));
+            };
+            if line.is_empty() {
+                continue;
+            }
+            match Reply::parse(&line) {
+                Ok(reply) if reply.answers(command) => return Ok(Attempt::Reply(reply)),
+                Ok(Reply::CommandNotFound) => {
+                    // A command garbled on the way in looks unknown: worth a retry.
+                    return Ok(Attempt::Retry(KheperaError::CommandNotFound {
+                        command: describe(command),
+                        attempts: attempt,
+                    }));
+                }
+                Ok(Reply::Error(message)) => {
+                    return Ok(Attempt::Retry(KheperaError::Rejected {
+                        command: describe(command),
+                        message,
+                    }));
+                }
+                Ok(_) => self.stats.stale_lines += 1,
+                Err(error) => {
+                    return Ok(Attempt::Retry(KheperaError::Garbled {
+                        command: describe(command),
+                        line: String::from_utf8_lossy(&line).into_owned(),
+                        error,
+                        attempts: attempt,
+                    }));
+                }
+            }
+        }
+    }
+
+    /// The next line without its CR LF, or None at the deadline.
+    fn read_line(&mut self, deadline: Instant) -> Result<Option<Vec<u8>>, KheperaError> {
+        let mut buf = [0u8; 512];
+        loop {
+            if let Some(end) = self.pending.iter().position(|&b| b == b'\n') {
+                let mut line: Vec<u8> = self.pending.drain(..=end).collect();
+                line.pop();
+                while line.last() == Some(&b'\r') {
+                    line.pop();
+                }
+                return Ok(Some(line));
+            }
+            if self.pending.len() > MAX_LINE_LEN {
+                self.pending.clear();
+                return Err(KheperaError::LineTooLong { max: MAX_LINE_LEN });
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Ok(None);
+            }
+            let n = self.read(&mut buf, deadline - now)?;
+            self.pending.extend_from_slice(&buf[..n]);
+        }
+    }
+
+    fn read(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, KheperaError> {
+        match self.transport.read_timeout(buf, timeout) {
+            Ok(n) => {
+                self.stats.bytes_received += n as u64;
+                Ok(n)
+            }
+            Err(e) if is_disconnect(&e) => Err(KheperaError::Disconnected),
+            Err(e) => Err(KheperaError::Io(e)),
+        }
+    }
+
+    fn write(&mut self, bytes: &[u8]) -> Result<(), KheperaError> {
+        match self.transport.write_all(bytes) {
+            Ok(()) => {
+                self.stats.bytes_sent += bytes.len() as u64;
+                Ok(())
+            }
+            Err(e) if is_disconnect(&e) => Err(KheperaError::Disconnected),
+            Err(e) => Err(KheperaError::Io(e)),
+        }
+    }
+}
+
+/// A command as text for messages, without its terminator.
+pub fn describe(command: &Command) -> String {
+    let bytes = command.encode();
+    String::from_utf8_lossy(&bytes).trim_end().to_string()
+}

@@ -1,0 +1,59 @@
+//! The byte pipe under the driver: a serial port, or anything else that moves bytes
+//! (an in-memory emulator in tests).
+
+use std::io;
+use std::time::Duration;
+
+/// A narrow, blocking byte transport.
+pub trait Transport: Send {
+    fn write_all(&mut self, bytes: &[u8]) -> io::Result<()>;
+
+    /// Reads what arrives within `timeout` into `buf`; `Ok(0)` when nothing came.
+    fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize>;
+
+    /// Throws away whatever is waiting to be read.
+    fn discard_input(&mut self) -> io::Result<()>;
+}
+
+/// The Khepera II link framing: 8 data bits, no parity, 2 stop bits, no flow control.
+pub struct SerialTransport {
+    port: Box<dyn serialport::SerialPort>,
+}
+
+impl SerialTransport {
+    pub fn open(path: &str, baud: u32) -> Result<Self, serialport::Error> {
+        let port = serialport::new(path, baud)
+            .data_bits(serialport::DataBits::Eight)
+            .parity(serialport::Parity::None)
+            .stop_bits(serialport::StopBits::Two)
+            .flow_control(serialport::FlowControl::None)
+            .timeout(Duration::from_millis(50))
+            .open()?;
+        Ok(Self { port })
+    }
+}
+
+impl Transport for SerialTransport {
+    fn write_all(&mut self, bytes: &[u8]) -> io::Result<()> {
+        self.port.write_all(bytes)?;
+        self.port.flush()
+    }
+
+    fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+        // serialport rejects a zero timeout on some platforms.
+        self.port
+            .set_timeout(timeout.max(Duration::from_millis(1)))
+            .map_err(io::Error::other)?;
+        match self.port.read(buf) {
+            Ok(n) => Ok(n),
+            Err(e) if e.kind() == io::ErrorKind::TimedOut => Ok(0),
+            Err(e) => Err(e),
+        }
+    }
+
+    fn discard_input(&mut self) -> io::Result<()> {
+        self.port
+            .clear(serialport::ClearBuffer::Input)
+            .map_err(io::Error::other)
+    }
+}
