@@ -18,6 +18,8 @@ pub struct Expectation {
     pub formation: FormationConfig,
     /// Per robot: desired relative bearing alpha_i.
     pub desired_bearings: Vec<f64>,
+    /// Per robot: lateral offset in the formation (+p/2 left, -p/2 right).
+    pub lateral_offsets: Vec<f64>,
     pub event_period_s: f64,
     /// The camera's true bearing noise sigma, for the bound.
     pub bearing_sigma_rad: f64,
@@ -51,7 +53,7 @@ pub struct Summary {
     pub ticks: usize,
     /// Time the formation first converged and stayed so for an event period.
     pub converged_at_s: Option<f64>,
-    /// Event periods elapsed before that.
+    /// Planner events (re-plans, not holds) before that.
     pub events_to_converge: Option<u64>,
     /// Share of ticks with the target in every robot's view.
     pub all_in_view_share: f64,
@@ -64,7 +66,7 @@ pub struct Summary {
     /// RMS of the Cramer-Rao bound along the same fixes (true poses, true noise).
     pub snapshot_bound_m: Option<f64>,
     pub snapshot_rmse_over_bound: Option<f64>,
-    /// RMS error of the tracker's (filtered, predicted) estimate at each tick.
+    /// RMS error of every robot's (filtered, predicted) estimate at each tick.
     pub estimate_rmse_m: Option<f64>,
     pub formation_after_convergence: Option<FormationErrors>,
     pub robots: Vec<RobotSummary>,
@@ -89,18 +91,28 @@ fn formation_errors(
     let midpoint = robots
         .iter()
         .fold(Point2::origin(), |m, r| m + r.position.coords / count);
-    let separation = if robots.len() >= 2 {
-        (robots[0].position - robots[robots.len() - 1].position).norm()
-    } else {
-        0.0
-    };
+    // The worst pair: every two robots should be as far apart as their offsets say.
+    let mut separation: f64 = 0.0;
+    for i in 0..robots.len() {
+        for j in i + 1..robots.len() {
+            let (Some(oi), Some(oj)) =
+                (expect.lateral_offsets.get(i), expect.lateral_offsets.get(j))
+            else {
+                continue;
+            };
+            let error = (robots[i].position - robots[j].position).norm() - (oi - oj).abs();
+            if error.abs() > separation.abs() {
+                separation = error;
+            }
+        }
+    }
     let bearings = robots
         .iter()
         .zip(&expect.desired_bearings)
         .map(|(pose, desired)| wrap_angle(pose.relative_bearing_to(target) - desired))
         .collect();
     (
-        separation - expect.formation.separation_m,
+        separation,
         (target - midpoint).norm() - expect.formation.target_distance_m,
         bearings,
     )
@@ -124,8 +136,7 @@ impl Summary {
             .collect();
         let converged_index = first_sustained(ticks, &within, expect.event_period_s);
         let converged_at_s = converged_index.map(|i| ticks[i].time_s);
-        let events_to_converge =
-            converged_at_s.map(|t| (t / expect.event_period_s - 1e-9).ceil().max(0.0) as u64);
+        let events_to_converge = converged_at_s.map(|t| planned_events_before(record, t));
 
         let all_seen: Vec<bool> = ticks
             .iter()
@@ -155,10 +166,11 @@ impl Summary {
 
         let estimate_errors: Vec<f64> = ticks
             .iter()
-            .filter_map(|tick| {
-                let truth = tick.truth.as_ref()?;
-                let estimate = tick.robots.first()?.as_ref()?.estimate?;
-                Some((estimate.position - truth.target).norm())
+            .flat_map(|tick| {
+                tick.robots.iter().flatten().filter_map(|robot| {
+                    let truth = tick.truth.as_ref()?;
+                    Some((robot.estimate?.position - truth.target).norm())
+                })
             })
             .collect();
 
@@ -191,6 +203,18 @@ impl Summary {
     }
 }
 
+/// Planner events (with a plan, not a hold) the first robot made before `time_s`.
+fn planned_events_before(record: &RunRecord, time_s: f64) -> u64 {
+    record
+        .ticks
+        .iter()
+        .take_while(|tick| tick.time_s < time_s)
+        .filter_map(|tick| tick.robots.first()?.as_ref())
+        .flat_map(|robot| &robot.events)
+        .filter(|event| matches!(event, TrackerEvent::Planned { .. }))
+        .count() as u64
+}
+
 /// First tick from which `within` holds for a whole event period.
 fn first_sustained(ticks: &[crate::record::Tick], within: &[bool], period_s: f64) -> Option<usize> {
     let mut start: Option<usize> = None;
@@ -219,7 +243,6 @@ fn snapshot_errors(record: &RunRecord, expect: &Expectation) -> (Vec<f64>, Vec<f
                 let Some(truth) = truth_at(record, fix.time_s) else {
                     continue;
                 };
-                errors.push((fix.position - truth.target).norm());
                 let observers: Vec<(Point2<f64>, f64)> = fix
                     .robots
                     .iter()
@@ -227,7 +250,9 @@ fn snapshot_errors(record: &RunRecord, expect: &Expectation) -> (Vec<f64>, Vec<f
                     .filter_map(|index| truth.robots.get(index))
                     .map(|pose| (pose.position, expect.bearing_sigma_rad))
                     .collect();
+                // Errors and bounds over the same fixes, or their ratio means nothing.
                 if let Some(bound) = crb_rms(&observers, &truth.target) {
+                    errors.push((fix.position - truth.target).norm());
                     bounds.push(bound);
                 }
             }

@@ -51,6 +51,11 @@ pub fn expectation(scenario: &Scenario) -> Expectation {
             .iter()
             .map(|r| formation.desired_bearing(r.role.lateral_offset_m(&formation)))
             .collect(),
+        lateral_offsets: scenario
+            .robots
+            .iter()
+            .map(|r| r.role.lateral_offset_m(&formation))
+            .collect(),
         event_period_s: scenario.tracker.event_period_s,
         bearing_sigma_rad: scenario.true_bearing_sigma(),
     }

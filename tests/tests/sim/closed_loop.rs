@@ -39,14 +39,49 @@ fn target_stays_in_both_views_in_99_percent_of_steps_for_ten_seeds() {
 }
 
 #[test]
-fn same_seed_gives_an_identical_csv_and_another_seed_does_not() {
+fn same_seed_gives_an_identical_run_and_another_seed_does_not() {
     let scenario = default_scenario();
-    let first = csv(&run(&scenario, 7, 20.0).0);
-    let again = csv(&run(&scenario, 7, 20.0).0);
-    assert!(first == again, "two runs with seed 7 differ");
-    let other = csv(&run(&scenario, 8, 20.0).0);
-    assert!(first != other, "seeds 7 and 8 gave the same run");
-    assert_eq!(first.lines().count(), 20 * 20 + 2, "header plus 401 ticks");
+    let (first, _) = run(&scenario, 7, 20.0);
+    let (again, _) = run(&scenario, 7, 20.0);
+    // Debug prints every f64 in its shortest exact form: equal text is equal bits.
+    assert!(
+        format!("{first:?}") == format!("{again:?}"),
+        "two runs with seed 7 differ"
+    );
+    assert!(csv(&first) == csv(&again), "their CSV files differ");
+    let (other, _) = run(&scenario, 8, 20.0);
+    assert!(
+        csv(&first) != csv(&other),
+        "seeds 7 and 8 gave the same run"
+    );
+    assert_eq!(
+        csv(&first).lines().count(),
+        20 * 20 + 2,
+        "header plus 401 ticks"
+    );
+}
+
+#[test]
+fn wheel_slip_makes_odometry_drift_and_the_formation_still_tracks() {
+    // Slip the encoders do not see: the odometry frame drifts from the world's, which
+    // the bound does not know about, but the formation is relative and holds.
+    let mut scenario = default_scenario();
+    scenario.world.slip.std_fraction = 0.005;
+    let (record, summary) = run(&scenario, 2, 60.0);
+    assert!(summary.tracks, "{summary:?}");
+    let last = record.ticks.last().expect("ticks");
+    let truth = last.truth.as_ref().expect("truth").robots[0];
+    let odometry = last.robots[0].as_ref().expect("robot ran").odometry;
+    let drift = (truth.position - odometry.position).norm();
+    assert!(
+        drift > 1e-3,
+        "slip should make odometry drift, got {drift} m"
+    );
+    let ratio = summary.snapshot_rmse_over_bound.expect("ratio");
+    assert!(
+        ratio > 1.0,
+        "drift should show in the snapshot error, ratio {ratio}"
+    );
 }
 
 #[test]
