@@ -1,6 +1,8 @@
 //! The tracker application as a library, so the integration tests run exactly what
 //! the binary runs.
 
+pub mod hardware;
 pub mod metrics;
+pub mod probe;
 pub mod record;
 pub mod sim_run;

@@ -3,19 +3,23 @@
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use anyhow::Context as _;
-use clap::{Parser, ValueEnum};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use hal_sim::scenario::{DEFAULT_SCENARIO, Scenario};
+use tracker_app::hardware::{HardwareConfig, HardwareRun, run_hardware};
 use tracker_app::metrics::Summary;
+use tracker_app::probe;
 use tracker_app::sim_run::{RunOptions, expectation, run_simulation};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Backend {
     /// The deterministic simulated Khepera II world.
     Sim,
-    /// Real robots over serial (not built yet).
+    /// A real Khepera II (or the emulator) on a serial port: one process per robot.
     Khepera,
 }
 
@@ -24,32 +28,91 @@ enum Backend {
 /// With `--backend sim` it runs a scenario in the simulator (by default the paper's
 /// simulation: a target on a circle, bearing noise U(-0.02, 0.02) rad), writes the run
 /// as CSV with the effective configuration and a JSON summary, and prints the summary.
+///
+/// With `--backend khepera --port PATH --robot-id N --config FILE` it drives one real
+/// robot: run one such process per robot; they share bearings over the radio turrets.
+/// Ctrl-C stops the wheels and writes the run.
+///
 /// Exit status: 0 success, 1 failure at run time, 2 bad usage or bad input.
 #[derive(Debug, Parser)]
-#[command(version, about, long_about)]
+#[command(version, about, long_about, args_conflicts_with_subcommands = true)]
 struct Cli {
+    #[command(subcommand)]
+    command: Option<Commands>,
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+#[derive(Debug, Subcommand)]
+enum Commands {
+    /// Check a robot's serial link: versions, sensors, and the K213 scan as a text plot.
+    Probe(ProbeArgs),
+}
+
+#[derive(Debug, Args)]
+struct RunArgs {
     /// Which robots to drive.
     #[arg(long, value_enum, default_value_t = Backend::Sim)]
     backend: Backend,
-    /// A TOML scenario file (see scenarios/ in the repository).
-    #[arg(long, value_name = "FILE", conflicts_with = "scenario")]
+    /// A TOML scenario (sim) or robot team configuration (khepera); see scenarios/
+    /// and config/ in the repository.
+    #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
-    /// A scenario shipped with the program, by name.
+    /// A scenario shipped with the program, by name (sim only).
     #[arg(long, value_name = "NAME", default_value = DEFAULT_SCENARIO)]
     scenario: String,
     /// Seed of the simulation's random generators (default: the scenario's).
     #[arg(long)]
     seed: Option<u64>,
-    /// Simulated seconds to run (default: the scenario's).
+    /// Seconds to run (sim: simulated, default the scenario's; khepera: wall clock,
+    /// default until Ctrl-C).
     #[arg(long, value_name = "SECONDS")]
     duration: Option<f64>,
     /// Directory for run.csv, config.toml and summary.json
-    /// (default: runs/<scenario>-seed<seed>).
+    /// (default: runs/<scenario>-seed<seed>, or runs/<config>-robot<id>).
     #[arg(long, value_name = "DIR")]
     output: Option<PathBuf>,
+    /// Serial port of the robot (khepera).
+    #[arg(long, value_name = "PATH")]
+    port: Option<String>,
+    /// Baud rate, as set by the robot's mode switch (khepera).
+    #[arg(long, default_value_t = 9600, value_parser = parse_baud)]
+    baud: u32,
+    /// This robot's radio id in the configuration (khepera).
+    #[arg(long, value_name = "N")]
+    robot_id: Option<u8>,
     /// Log level on stderr: error, warn, info, debug or trace (RUST_LOG overrides).
     #[arg(long, default_value = "info")]
     log_level: String,
+}
+
+#[derive(Debug, Args)]
+struct ProbeArgs {
+    /// Serial port of the robot.
+    #[arg(long, value_name = "PATH")]
+    port: String,
+    /// Baud rate, as set by the robot's mode switch.
+    #[arg(long, default_value_t = 9600, value_parser = parse_baud)]
+    baud: u32,
+    /// Log level on stderr.
+    #[arg(long, default_value = "warn")]
+    log_level: String,
+}
+
+/// The rates a Khepera II mode switch offers.
+const BAUD_RATES: [u32; 5] = [9600, 19200, 38400, 57600, 115200];
+
+fn parse_baud(text: &str) -> Result<u32, String> {
+    let baud: u32 = text
+        .parse()
+        .map_err(|_| format!("'{text}' is not a number"))?;
+    if BAUD_RATES.contains(&baud) {
+        Ok(baud)
+    } else {
+        Err(format!(
+            "{baud} is not a Khepera II rate (9600, 19200, 38400, 57600, 115200)"
+        ))
+    }
 }
 
 /// Failures sorted by whose fault they are, for the exit status.
@@ -60,11 +123,28 @@ enum Failure {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    if let Err(message) = init_logging(&cli.log_level) {
+    let level = match &cli.command {
+        Some(Commands::Probe(probe)) => &probe.log_level,
+        None => &cli.run.log_level,
+    };
+    if let Err(message) = init_logging(level) {
         eprintln!("error: {message}");
         return ExitCode::from(2);
     }
-    match run(&cli) {
+    let result = match &cli.command {
+        Some(Commands::Probe(probe)) => probe::run(&probe.port, probe.baud).map_err(|e| {
+            if e.is_bad_input() {
+                Failure::BadInput(e.into())
+            } else {
+                Failure::Runtime(e.into())
+            }
+        }),
+        None => match cli.run.backend {
+            Backend::Sim => run(&cli.run),
+            Backend::Khepera => run_khepera(&cli.run),
+        },
+    };
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure::BadInput(error)) => {
             eprintln!("error: {error:#}");
@@ -92,12 +172,7 @@ fn init_logging(level: &str) -> Result<(), String> {
         .map_err(|e| e.to_string())
 }
 
-fn run(cli: &Cli) -> Result<(), Failure> {
-    if cli.backend == Backend::Khepera {
-        return Err(Failure::BadInput(anyhow::anyhow!(
-            "the khepera backend is not built yet; use --backend sim"
-        )));
-    }
+fn run(cli: &RunArgs) -> Result<(), Failure> {
     let mut scenario = match &cli.config {
         Some(path) => Scenario::load(path),
         None => Scenario::built_in(&cli.scenario),
@@ -140,13 +215,78 @@ fn run(cli: &Cli) -> Result<(), Failure> {
     let elapsed = started.elapsed().as_secs_f64();
     let summary = Summary::compute(&record, &expectation(&scenario));
     write_outputs(&output, &scenario, &record, &summary).map_err(Failure::Runtime)?;
-    print_summary(&scenario, &summary, elapsed, &output);
+    let title = format!("scenario {} seed {}", scenario.name, scenario.seed);
+    print_summary(&title, &summary, elapsed, &output);
+    Ok(())
+}
+
+fn run_khepera(cli: &RunArgs) -> Result<(), Failure> {
+    let bad = |message: String| Failure::BadInput(anyhow::anyhow!(message));
+    let port = cli.port.as_deref().ok_or_else(|| {
+        bad("--backend khepera needs --port PATH (the robot's serial port)".into())
+    })?;
+    let robot_id = cli.robot_id.ok_or_else(|| {
+        bad("--backend khepera needs --robot-id N (this robot's radio id)".into())
+    })?;
+    let path = cli.config.as_ref().ok_or_else(|| {
+        bad("--backend khepera needs --config FILE with the team's robots (see config/)".into())
+    })?;
+    if let Some(duration) = cli.duration
+        && !(duration.is_finite() && duration > 0.0)
+    {
+        return Err(bad(format!(
+            "--duration {duration}: must be a positive number of seconds"
+        )));
+    }
+    let config = HardwareConfig::load(path).map_err(|e| Failure::BadInput(e.into()))?;
+    // Check the configuration before the port is touched.
+    config
+        .identity(robot_id)
+        .map_err(|e| Failure::BadInput(e.into()))?;
+    let output = cli
+        .output
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("runs/{}-robot{robot_id}", config.name)));
+    std::fs::create_dir_all(&output)
+        .with_context(|| format!("cannot create output directory {}", output.display()))
+        .map_err(Failure::BadInput)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let handler_flag = stop.clone();
+    ctrlc::set_handler(move || handler_flag.store(true, Ordering::Relaxed))
+        .context("cannot install the Ctrl-C handler")
+        .map_err(Failure::Runtime)?;
+    tracing::info!(
+        robot_id,
+        port,
+        baud = cli.baud,
+        "running on a real robot; Ctrl-C stops"
+    );
+    let started = Instant::now();
+    let run = HardwareRun {
+        config: &config,
+        robot_id,
+        port,
+        baud: cli.baud,
+        duration_s: cli.duration,
+        stop,
+    };
+    let record = run_hardware(&run).map_err(|e| {
+        if e.is_bad_input() {
+            Failure::BadInput(e.into())
+        } else {
+            Failure::Runtime(e.into())
+        }
+    })?;
+    let summary = Summary::compute(&record, &tracker_app::hardware::expectation(&config));
+    write_outputs(&output, &config, &record, &summary).map_err(Failure::Runtime)?;
+    let title = format!("robot {robot_id} on {port} at {} baud", cli.baud);
+    print_summary(&title, &summary, started.elapsed().as_secs_f64(), &output);
     Ok(())
 }
 
 fn write_outputs(
     dir: &Path,
-    scenario: &Scenario,
+    config: &impl serde::Serialize,
     record: &tracker_app::record::RunRecord,
     summary: &Summary,
 ) -> anyhow::Result<()> {
@@ -156,19 +296,19 @@ fn write_outputs(
     let mut writer = std::io::BufWriter::new(file);
     record.write_csv(&mut writer)?;
     writer.flush()?;
-    let config = toml::to_string_pretty(scenario).context("cannot serialise the configuration")?;
+    let config = toml::to_string_pretty(config).context("cannot serialise the configuration")?;
     std::fs::write(dir.join("config.toml"), config)?;
     let json = serde_json::to_string_pretty(summary)?;
     std::fs::write(dir.join("summary.json"), json + "\n")?;
     Ok(())
 }
 
-fn print_summary(scenario: &Scenario, s: &Summary, elapsed_s: f64, dir: &Path) {
+fn print_summary(title: &str, s: &Summary, elapsed_s: f64, dir: &Path) {
     let mm = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{:.2} mm", v * 1e3));
     let pct = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{:.2} %", v * 100.0));
     println!(
-        "scenario {} seed {}: {:.1} simulated s in {:.2} s wall",
-        scenario.name, scenario.seed, s.duration_s, elapsed_s
+        "{title}: {:.1} s of robot time in {elapsed_s:.2} s wall",
+        s.duration_s
     );
     match (s.events_to_converge, s.converged_at_s) {
         (Some(events), Some(at)) => {

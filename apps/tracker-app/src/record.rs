@@ -7,7 +7,7 @@ use tracker_core::estimation::TargetEstimate;
 use tracker_core::geometry::{Point2, Pose};
 use tracker_core::planning::EventPlan;
 use tracker_core::robot::WheelCommand;
-use tracker_core::tracker::{FixRecord, TrackerEvent};
+use tracker_core::tracker::{FixRecord, StepOutput, TrackerEvent};
 
 /// One robot's cycle as its tracker saw it.
 #[derive(Debug, Clone)]
@@ -22,6 +22,22 @@ pub struct RobotTick {
     pub plan: Option<EventPlan>,
     pub wheels: WheelCommand,
     pub events: Vec<TrackerEvent>,
+}
+
+impl RobotTick {
+    /// What a tracker cycle's output contributes to the record.
+    pub fn from_output(output: StepOutput) -> Self {
+        Self {
+            odometry: output.pose,
+            bearing: output.bearing.ok(),
+            fixes: output.fixes,
+            estimate: output.estimate,
+            reference: output.control.map(|c| c.reference),
+            plan: output.plan,
+            wheels: output.wheels,
+            events: output.events,
+        }
+    }
 }
 
 /// Ground truth at one tick (simulation only).

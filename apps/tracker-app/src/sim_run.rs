@@ -145,6 +145,22 @@ pub fn run_simulation(scenario: &Scenario, options: RunOptions) -> Result<RunRec
     Ok(record)
 }
 
+/// Logs a cycle's events: losses and recoveries as info, rejected frames and failed
+/// fixes as warnings, the rest as debug.
+pub fn log_events(time_s: f64, events: &[TrackerEvent]) {
+    for event in events {
+        match event {
+            TrackerEvent::TargetLost { .. } | TrackerEvent::TargetReacquired { .. } => {
+                tracing::info!(time_s, "{event}")
+            }
+            TrackerEvent::FrameRejected(_) | TrackerEvent::NoFix { .. } => {
+                tracing::warn!(time_s, "{event}")
+            }
+            _ => tracing::debug!(time_s, "{event}"),
+        }
+    }
+}
+
 /// One robot's control loop: wait for the tick, run a cycle, report, repeat.
 fn robot_loop(
     index: usize,
@@ -172,27 +188,8 @@ fn robot_loop(
                 });
             }
         };
-        for event in &output.events {
-            match event {
-                TrackerEvent::TargetLost { .. } | TrackerEvent::TargetReacquired { .. } => {
-                    tracing::info!(time_s, "{event}")
-                }
-                TrackerEvent::FrameRejected(_) | TrackerEvent::NoFix { .. } => {
-                    tracing::warn!(time_s, "{event}")
-                }
-                _ => tracing::debug!(time_s, "{event}"),
-            }
-        }
-        let record = RobotTick {
-            odometry: output.pose,
-            bearing: output.bearing.ok(),
-            fixes: output.fixes,
-            estimate: output.estimate,
-            reference: output.control.map(|c| c.reference),
-            plan: output.plan,
-            wheels: output.wheels,
-            events: output.events,
-        };
+        log_events(time_s, &output.events);
+        let record = RobotTick::from_output(output);
         let tick = (time_s / period).round() as u64;
         // The receiver lives until the run ends; a send can only fail after that.
         let _ = telemetry.send(Telemetry {

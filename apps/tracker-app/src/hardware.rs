@@ -1,0 +1,318 @@
+//! `--backend khepera`: one process per robot, tethered to it by serial cable, running
+//! the same tracker as in simulation on the wall clock.
+
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use hal_khepera::{
+    CameraRead, KheperaConfig, KheperaError, KheperaRobot, LinkConfig, SerialTransport, Transport,
+};
+use hal_sim::scenario::{RobotConfig, ScenarioError};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+use tracker_core::driver::{CycleError, run_cycle};
+use tracker_core::robot::Robot;
+use tracker_core::tracker::{ConfigError, RobotIdentity, RobotTracker};
+
+use crate::record::{RobotTick, RunRecord, Tick};
+
+/// Robot clocks are the host's wall clock counted from this instant (2023-11-14), so
+/// that two processes, even on two hosts with synchronised clocks, share event times
+/// t_k = k * period and their bearing time stamps pair. The offset only keeps the
+/// numbers small; f64 resolves microseconds here for centuries.
+pub const CLOCK_EPOCH_UNIX_S: f64 = 1_700_000_000.0;
+
+pub fn wall_clock_s() -> f64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+        - CLOCK_EPOCH_UNIX_S
+}
+
+/// The serial link section of a robot configuration file.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LinkSection {
+    pub camera_read: CameraRead,
+    pub reply_slack_ms: u64,
+    pub retries: u32,
+    pub drain_quiet_ms: u64,
+    /// Zero both encoder counters on connecting (odometry works either way).
+    pub reset_counters: bool,
+}
+
+impl Default for LinkSection {
+    fn default() -> Self {
+        let link = LinkConfig::default();
+        Self {
+            camera_read: CameraRead::Brightest,
+            reply_slack_ms: link.reply_slack_ms,
+            retries: link.retries,
+            drain_quiet_ms: link.drain_quiet_ms,
+            reset_counters: true,
+        }
+    }
+}
+
+/// A team's configuration for real robots: every robot's id, role and start pose in
+/// the shared frame, the tracker's tuning, and the link.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct HardwareConfig {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    #[serde(default)]
+    pub tracker: tracker_core::tracker::TrackerConfig,
+    #[serde(default)]
+    pub link: LinkSection,
+    pub robots: Vec<RobotConfig>,
+}
+
+#[derive(Debug, Error)]
+pub enum HardwareError {
+    #[error("cannot read robot configuration {path}: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("robot configuration {path}: {source}")]
+    Parse {
+        path: String,
+        source: toml::de::Error,
+    },
+    #[error("--robot-id {0} is not among the configuration's robots ({1})")]
+    UnknownRobot(u8, String),
+    #[error("robot configuration: {0}")]
+    Invalid(#[from] ConfigError),
+    #[error("robot configuration: {0}")]
+    Scenario(#[from] ScenarioError),
+    #[error("cannot open {port}: {source}")]
+    Open {
+        port: String,
+        source: serialport::Error,
+    },
+    #[error("robot {id}: {source}")]
+    Robot { id: u8, source: KheperaError },
+    #[error("robot {id}'s control loop failed at {time_s:.2} s (wheels stopped): {message}")]
+    Cycle {
+        id: u8,
+        time_s: f64,
+        message: String,
+    },
+}
+
+impl HardwareError {
+    /// Whether the user gave something wrong (exit 2) rather than the run failing.
+    pub fn is_bad_input(&self) -> bool {
+        matches!(
+            self,
+            HardwareError::Read { .. }
+                | HardwareError::Parse { .. }
+                | HardwareError::UnknownRobot(..)
+                | HardwareError::Invalid(_)
+                | HardwareError::Scenario(_)
+        )
+    }
+}
+
+impl HardwareConfig {
+    pub fn load(path: &Path) -> Result<Self, HardwareError> {
+        let display = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| HardwareError::Read {
+            path: display.clone(),
+            source,
+        })?;
+        toml::from_str(&text).map_err(|source| HardwareError::Parse {
+            path: display,
+            source,
+        })
+    }
+
+    /// This robot's identity and its teammates', checked.
+    pub fn identity(&self, robot_id: u8) -> Result<RobotIdentity, HardwareError> {
+        let me = self
+            .robots
+            .iter()
+            .find(|r| r.id == robot_id)
+            .ok_or_else(|| {
+                let ids: Vec<String> = self.robots.iter().map(|r| r.id.to_string()).collect();
+                HardwareError::UnknownRobot(robot_id, ids.join(", "))
+            })?;
+        let identity = RobotIdentity {
+            id: me.id,
+            role: me.role,
+            start: me.start.into(),
+            teammates: self
+                .robots
+                .iter()
+                .filter(|r| r.id != robot_id)
+                .map(|r| (r.id, r.role))
+                .collect(),
+        };
+        identity.validate()?;
+        self.tracker
+            .validate(&identity.offsets_m(&self.tracker.formation))?;
+        Ok(identity)
+    }
+
+    pub fn khepera_config(&self, baud: u32, identity: &RobotIdentity) -> KheperaConfig {
+        KheperaConfig {
+            link: LinkConfig {
+                baud,
+                reply_slack_ms: self.link.reply_slack_ms,
+                retries: self.link.retries,
+                drain_quiet_ms: self.link.drain_quiet_ms,
+            },
+            camera_read: self.link.camera_read,
+            radio_destinations: identity.teammates.iter().map(|(id, _)| *id).collect(),
+        }
+    }
+}
+
+/// The evaluation's expectations for a hardware run (no ground truth: only what the
+/// robot itself measured is summarised).
+pub fn expectation(config: &HardwareConfig) -> crate::metrics::Expectation {
+    let formation = config.tracker.formation;
+    crate::metrics::Expectation {
+        formation,
+        desired_bearings: config
+            .robots
+            .iter()
+            .map(|r| formation.desired_bearing(r.role.lateral_offset_m(&formation)))
+            .collect(),
+        lateral_offsets: config
+            .robots
+            .iter()
+            .map(|r| r.role.lateral_offset_m(&formation))
+            .collect(),
+        event_period_s: config.tracker.event_period_s,
+        bearing_sigma_rad: config.tracker.bearing_sigma_rad,
+    }
+}
+
+/// What a hardware run needs besides the configuration.
+pub struct HardwareRun<'a> {
+    pub config: &'a HardwareConfig,
+    pub robot_id: u8,
+    pub port: &'a str,
+    pub baud: u32,
+    /// Stop after this many seconds; None runs until `stop` is set.
+    pub duration_s: Option<f64>,
+    pub stop: Arc<AtomicBool>,
+}
+
+/// Opens the port, connects, and runs the control loop until the duration passes or
+/// `stop` is set. The wheels are stopped on every way out.
+pub fn run_hardware(run: &HardwareRun<'_>) -> Result<RunRecord, HardwareError> {
+    let identity = run.config.identity(run.robot_id)?;
+    let transport =
+        SerialTransport::open(run.port, run.baud).map_err(|source| HardwareError::Open {
+            port: run.port.to_string(),
+            source,
+        })?;
+    let id = identity.id;
+    let robot_error = |source| HardwareError::Robot { id, source };
+    let mut robot =
+        KheperaRobot::connect(transport, run.config.khepera_config(run.baud, &identity))
+            .map_err(robot_error)?;
+    if run.config.link.reset_counters {
+        robot.set_counters(0, 0).map_err(robot_error)?;
+    }
+    let tracker = RobotTracker::new(run.config.tracker.clone(), identity)?;
+    let result = control_loop(&mut robot, tracker, run);
+    // Stop first, report after; dropping the robot tries once more.
+    if let Err(error) = robot.stop() {
+        tracing::warn!(%error, "could not stop the wheels");
+    }
+    let stats = robot.link_stats();
+    tracing::info!(
+        transactions = stats.transactions,
+        retries = stats.retries,
+        stale_lines = stats.stale_lines,
+        bytes_sent = stats.bytes_sent,
+        bytes_received = stats.bytes_received,
+        "link statistics"
+    );
+    result
+}
+
+/// Sleeps until the wall clock reaches `time_s`, waking early if `stop` is set.
+fn sleep_until(time_s: f64, stop: &AtomicBool) {
+    loop {
+        let remaining = time_s - wall_clock_s();
+        if remaining <= 0.0 || stop.load(Ordering::Relaxed) {
+            return;
+        }
+        std::thread::sleep(Duration::from_secs_f64(remaining.min(0.05)));
+    }
+}
+
+fn control_loop<T: Transport>(
+    robot: &mut KheperaRobot<T>,
+    mut tracker: RobotTracker,
+    run: &HardwareRun<'_>,
+) -> Result<RunRecord, HardwareError> {
+    let id = tracker.id();
+    let period = tracker.config().control_period_s;
+    let mut record = RunRecord {
+        robot_ids: vec![id],
+        ticks: Vec::new(),
+    };
+    // Cycles start on multiples of the period of the shared clock, so every robot
+    // samples at the same instants.
+    let mut next = (wall_clock_s() / period).floor() * period + period;
+    let start = next;
+    let end = run.duration_s.map(|d| start + d);
+    let mut overruns = 0u64;
+    while !run.stop.load(Ordering::Relaxed) && end.is_none_or(|end| next <= end) {
+        sleep_until(next, &run.stop);
+        if run.stop.load(Ordering::Relaxed) {
+            break;
+        }
+        let time_s = next;
+        let output = run_cycle(robot, &mut tracker, time_s).map_err(|error| {
+            let message = match &error {
+                CycleError::Robot(e) => e.to_string(),
+                CycleError::Tracker(e) => e.to_string(),
+            };
+            HardwareError::Cycle {
+                id,
+                time_s: time_s - start,
+                message,
+            }
+        })?;
+        crate::sim_run::log_events(time_s - start, &output.events);
+        let mut tick = RobotTick::from_output(output);
+        for fix in &mut tick.fixes {
+            fix.time_s -= start;
+        }
+        record.ticks.push(Tick {
+            time_s: time_s - start,
+            truth: None,
+            robots: vec![Some(tick)],
+        });
+        next += period;
+        let now = wall_clock_s();
+        if now > next {
+            // The link could not keep up: skip the slots already missed.
+            overruns += 1;
+            let missed = ((now - next) / period).ceil();
+            next += missed * period;
+            tracing::warn!(
+                cycle_s = now - time_s,
+                period_s = period,
+                "control cycle overran its period"
+            );
+        }
+    }
+    if overruns > 0 {
+        tracing::warn!(
+            overruns,
+            "cycles overran; consider a longer control period or a cheaper camera read"
+        );
+    }
+    Ok(record)
+}

@@ -1,0 +1,146 @@
+//! `tracker-app probe`: checks a robot's link and shows what its sensors see, for
+//! setting a robot up.
+
+use std::fmt::Write as _;
+
+use hal_khepera::{KheperaConfig, KheperaRobot, LinkConfig, SerialTransport, Transport};
+use khepera_protocol::CameraCommand;
+use tracker_core::bearing::BearingExtractor;
+use tracker_core::robot::{Robot, Scan};
+
+use crate::hardware::HardwareError;
+
+/// Rows of the scan plot.
+const PLOT_ROWS: u8 = 8;
+
+/// Opens `port` and prints the versions, sensors and a K213 scan.
+pub fn run(port: &str, baud: u32) -> Result<(), HardwareError> {
+    let transport = SerialTransport::open(port, baud).map_err(|source| HardwareError::Open {
+        port: port.to_string(),
+        source,
+    })?;
+    let config = KheperaConfig {
+        link: LinkConfig {
+            baud,
+            ..LinkConfig::default()
+        },
+        ..KheperaConfig::default()
+    };
+    // The robot's own radio id is not known here, so the probe never sends.
+    let mut robot = KheperaRobot::connect(transport, config)
+        .map_err(|source| HardwareError::Robot { id: 0, source })?;
+    let report = probe(&mut robot).map_err(|source| HardwareError::Robot { id: 0, source })?;
+    println!("{report}");
+    Ok(())
+}
+
+/// Reads everything the probe shows and formats it.
+pub fn probe<T: Transport>(
+    robot: &mut KheperaRobot<T>,
+) -> Result<String, hal_khepera::KheperaError> {
+    let mut out = String::new();
+    let versions = robot.versions()?;
+    let _ = writeln!(
+        out,
+        "robot:      BIOS {} protocol {}",
+        versions.bios, versions.protocol
+    );
+    match robot.camera(CameraCommand::Version)? {
+        khepera_protocol::CameraReply::Version { version, revision } => {
+            let _ = writeln!(out, "K213:       version {version} revision {revision}");
+        }
+        other => {
+            let _ = writeln!(out, "K213:       unexpected version reply {other:?}");
+        }
+    }
+    if let khepera_protocol::CameraReply::LightLevel(level) =
+        robot.camera(CameraCommand::LightLevel)?
+    {
+        let _ = writeln!(out, "light:      {level} (higher is darker)");
+    }
+    let status = robot.radio_status()?;
+    let _ = writeln!(
+        out,
+        "radio:      ready {} / message waiting {} / last send failed {}",
+        status.ready_to_send, status.message_waiting, status.last_send_failed
+    );
+    let counts = robot.read_encoders()?;
+    let _ = writeln!(
+        out,
+        "encoders:   left {} right {} pulses",
+        counts.left, counts.right
+    );
+    let (left, right) = robot.measured_speeds()?;
+    let _ = writeln!(
+        out,
+        "speeds:     left {left} right {right} (pulses per 10 ms)"
+    );
+    let _ = writeln!(
+        out,
+        "proximity:  {:?} (0 left .. 5 right, 6-7 rear)",
+        robot.proximity()?
+    );
+    let _ = writeln!(out, "ambient:    {:?}", robot.ambient()?);
+    let scan = robot.read_scan()?;
+    out.push_str(&plot_scan(&scan));
+    match BearingExtractor::default().extract(&scan) {
+        Ok(bearing) => {
+            let _ = writeln!(
+                out,
+                "bearing:    {:.2} deg at pixel {:.2} (contrast {}, {} px wide)",
+                bearing.alpha_rad.to_degrees(),
+                bearing.centre_px,
+                bearing.contrast,
+                bearing.width_px
+            );
+        }
+        Err(reason) => {
+            let _ = writeln!(out, "bearing:    none: {reason}");
+        }
+    }
+    let stats = robot.link_stats();
+    let _ = write!(
+        out,
+        "link:       {} transactions, {} retries, {} bytes sent, {} received",
+        stats.transactions, stats.retries, stats.bytes_sent, stats.bytes_received
+    );
+    Ok(out)
+}
+
+/// The scan as a small bar plot, pixel 0 (the left of the view) first.
+pub fn plot_scan(scan: &Scan) -> String {
+    let mut out = String::from("K213 scan (pixel 0 = left of view):\n");
+    for row in (0..PLOT_ROWS).rev() {
+        let threshold = u16::from(row) * 256 / u16::from(PLOT_ROWS);
+        out.push_str("  |");
+        for &value in &scan.0 {
+            out.push(if u16::from(value) > threshold {
+                '#'
+            } else {
+                ' '
+            });
+        }
+        out.push_str("|\n");
+    }
+    out.push_str("   0");
+    out.push_str(&" ".repeat(26));
+    out.push_str("32");
+    out.push_str(&" ".repeat(28));
+    out.push_str("63\n");
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plot_shows_a_blob_where_it_is() {
+        let mut pixels = [30u8; 64];
+        pixels[10] = 250;
+        let plot = plot_scan(&Scan(pixels));
+        let top = plot.lines().nth(1).expect("top row");
+        assert_eq!(top.find('#'), Some(3 + 10));
+        assert_eq!(top.matches('#').count(), 1);
+    }
+}
