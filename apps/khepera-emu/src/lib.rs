@@ -1,1 +1,23 @@
-//! (in progress)
+//! A Khepera II firmware emulator: a `hal-sim` world whose robots answer the serial
+//! protocol (with the K213 camera and radio turrets) on pseudo-terminals, so the real
+//! driver (`hal-khepera`) can be tested end to end without hardware.
+//!
+//! - [`firmware`]: what one robot answers to each command, against the world.
+//! - [`session`]: one robot's byte stream: line framing, answers, injected faults.
+//! - [`faults`]: the faults, random (seeded) or scripted per reply.
+//! - [`emulator`]: the world in real time, one pty and thread per robot.
+//! - [`truth`]: the ground truth the emulator records, and its CSV.
+//!
+//! The wire format is the `khepera-protocol` codec's alone; physics is `hal-sim`'s.
+
+pub mod emulator;
+pub mod faults;
+pub mod firmware;
+pub mod session;
+pub mod truth;
+
+pub use emulator::{EmuError, Emulator, EmulatorConfig};
+pub use faults::{Fault, FaultConfig, FaultConfigError, FaultInjector};
+pub use firmware::Firmware;
+pub use session::{Output, Session};
+pub use truth::TruthSample;

@@ -151,7 +151,10 @@ pub struct BearingConfig {
     /// A blob wider than this (pixels) is not the target: a wall, a lamp.
     pub max_blob_width_px: usize,
     /// A blob touching pixel 0 or 63 is clipped by the edge of the view, so its centre is
-    /// biased towards the inside: give no bearing for it.
+    /// biased towards the inside (by up to half its width, about 12 mrad for the
+    /// simulator's default target at 20 cm). Off by default: with an 18 degree half view
+    /// and 12.7 degree desired bearings, a biased bearing costs far less than none (at a
+    /// 500 ms control period rejecting them lost the target in 30% of the steps).
     pub reject_edge_blobs: bool,
 }
 
@@ -161,7 +164,7 @@ impl Default for BearingConfig {
             min_contrast: 40,
             blob_fraction: 0.25,
             max_blob_width_px: 24,
-            reject_edge_blobs: true,
+            reject_edge_blobs: false,
         }
     }
 }
@@ -552,15 +555,19 @@ mod tests {
     }
 
     #[test]
-    fn edge_blobs_are_rejected() {
-        let left = scan_with(BG, &[(0, 200), (1, 200), (2, 150)]);
-        assert_eq!(
-            extractor().extract(&left),
-            Err(NoTarget::AtEdge { pixel: 0 })
+    fn edge_blobs_are_rejected_when_asked() {
+        let rejecting = BearingExtractor::new(
+            BearingConfig {
+                reject_edge_blobs: true,
+                ..BearingConfig::default()
+            },
+            PixelCalibration::default(),
         );
+        let left = scan_with(BG, &[(0, 200), (1, 200), (2, 150)]);
+        assert_eq!(rejecting.extract(&left), Err(NoTarget::AtEdge { pixel: 0 }));
         let right = scan_with(BG, &[(61, 150), (62, 200), (63, 200)]);
         assert_eq!(
-            extractor().extract(&right),
+            rejecting.extract(&right),
             Err(NoTarget::AtEdge { pixel: 63 })
         );
     }

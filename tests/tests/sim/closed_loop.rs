@@ -129,3 +129,22 @@ fn without_the_radio_nobody_triangulates_and_the_robots_hold() {
         assert!(robot.estimate.is_none());
     }
 }
+
+#[test]
+fn tracks_at_the_control_periods_a_serial_link_allows() {
+    // A 9600 baud link allows a cycle every 250 to 500 ms: the tracker must hold the
+    // target there too, with a longer estimator window for the fewer fixes.
+    for period in [0.1, 0.25, 0.5] {
+        let mut scenario = default_scenario();
+        scenario.tracker.control_period_s = period;
+        scenario.tracker.estimator =
+            tracker_core::estimation::EstimatorConfig::LineFit { window_s: 2.0 };
+        let (_, summary) = run(&scenario, 5, 120.0);
+        assert!(
+            summary.all_in_view_share >= 0.95,
+            "period {period} s: target in both views in {:.1} % of steps",
+            summary.all_in_view_share * 100.0
+        );
+        assert!(summary.tracks, "period {period} s: {summary:?}");
+    }
+}

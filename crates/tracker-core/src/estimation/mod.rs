@@ -10,6 +10,7 @@
 pub mod bound;
 pub mod least_squares;
 pub mod motion;
+pub mod quadratic;
 pub mod triangulation;
 
 pub use bound::{crb_rms, fisher_information, pair_crb_rms, uniform_sigma};
@@ -17,4 +18,5 @@ pub use least_squares::triangulate_least_squares;
 pub use motion::{
     EstimatorConfig, LineFitEstimator, TargetEstimate, TargetEstimator, TwoFixEstimator,
 };
+pub use quadratic::QuadraticFitEstimator;
 pub use triangulation::{BearingRay, NoFix, PairFix, range_from_teammate, triangulate_pair};

@@ -264,6 +264,7 @@ impl TargetEstimator for LineFitEstimator {
 pub enum EstimatorConfig {
     TwoFix { min_baseline_s: f64 },
     LineFit { window_s: f64 },
+    QuadraticFit { window_s: f64 },
 }
 
 impl Default for EstimatorConfig {
@@ -280,6 +281,9 @@ impl EstimatorConfig {
         match *self {
             Self::TwoFix { min_baseline_s } => Box::new(TwoFixEstimator::new(min_baseline_s)),
             Self::LineFit { window_s } => Box::new(LineFitEstimator::new(window_s)),
+            Self::QuadraticFit { window_s } => {
+                Box::new(super::quadratic::QuadraticFitEstimator::new(window_s))
+            }
         }
     }
 }

@@ -1,0 +1,395 @@
+//! The world in real time, each robot on its own pseudo-terminal.
+//!
+//! One thread steps the physics on the wall clock; one thread per robot owns the
+//! master side of that robot's pty, feeds what the client writes to the robot's
+//! [`Session`] and writes the replies back, paced as a real serial wire would.
+
+use std::io::{self, Read, Write};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::thread::{self, JoinHandle};
+use std::time::{Duration, Instant};
+
+use hal_sim::World;
+use serialport::{SerialPort, TTYPort};
+
+use crate::faults::{FaultConfig, FaultConfigError};
+use crate::session::{Output, Session};
+pub use crate::truth::TruthSample;
+
+/// Bits on the wire per character: start, 8 data, 2 stop.
+pub const BITS_PER_CHAR: u32 = 11;
+
+/// The longest any thread sleeps or blocks before looking at the stop flag.
+const STOP_POLL: Duration = Duration::from_millis(10);
+
+/// `TTYPort::pair` is not thread-safe on every platform (`ptsname`).
+static PTY_LOCK: Mutex<()> = Mutex::new(());
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct EmulatorConfig {
+    /// The wire speed whose timing the replies follow (the pty itself has none).
+    pub baud: u32,
+    pub faults: FaultConfig,
+    /// World time between two truth samples.
+    pub truth_period_s: f64,
+}
+
+impl Default for EmulatorConfig {
+    fn default() -> Self {
+        Self {
+            baud: 9600,
+            faults: FaultConfig::default(),
+            truth_period_s: 0.1,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum EmuError {
+    #[error("baud rate {0}: must be positive")]
+    Baud(u32),
+    #[error("truth period {0} s: must be a positive number of seconds")]
+    TruthPeriod(f64),
+    #[error("faults: {0}")]
+    Faults(#[from] FaultConfigError),
+    #[error("cannot create a pseudo-terminal for robot {robot}: {source}")]
+    Pty {
+        robot: u8,
+        source: serialport::Error,
+    },
+    #[error("the pseudo-terminal of robot {robot} has no device path")]
+    NoDevicePath { robot: u8 },
+    #[error("cannot start the {what} thread: {source}")]
+    Thread { what: String, source: io::Error },
+}
+
+pub struct Emulator {
+    world: Arc<Mutex<World>>,
+    truth: Arc<Mutex<Vec<TruthSample>>>,
+    stop: Arc<AtomicBool>,
+    threads: Vec<JoinHandle<()>>,
+    /// Held open so that a client closing its end does not hang up the master.
+    slaves: Vec<TTYPort>,
+    paths: Vec<PathBuf>,
+    radio_ids: Vec<u8>,
+}
+
+/// A poisoned lock only means another thread panicked; the world is still usable.
+fn lock<T>(mutex: &Mutex<T>) -> MutexGuard<'_, T> {
+    mutex
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// Sleeps until `deadline` in short naps; false if the stop flag came up first.
+fn sleep_until(deadline: Instant, stop: &AtomicBool) -> bool {
+    loop {
+        if stop.load(Ordering::Relaxed) {
+            return false;
+        }
+        let now = Instant::now();
+        if now >= deadline {
+            return true;
+        }
+        thread::sleep((deadline - now).min(STOP_POLL));
+    }
+}
+
+impl Emulator {
+    /// Starts the world clock (world time 0 is now) and one pty per robot.
+    pub fn start(world: World, config: EmulatorConfig) -> Result<Emulator, EmuError> {
+        if config.baud == 0 {
+            return Err(EmuError::Baud(config.baud));
+        }
+        let period = config.truth_period_s;
+        if !(period.is_finite() && period > 0.0) {
+            return Err(EmuError::TruthPeriod(period));
+        }
+        config.faults.validate()?;
+        let radio_ids: Vec<u8> = (0..world.robot_count())
+            .map(|i| world.radio_id(i))
+            .collect();
+        let mut masters = Vec::new();
+        let mut slaves = Vec::new();
+        let mut paths = Vec::new();
+        for &robot in &radio_ids {
+            let (master, slave) = open_pty(robot)?;
+            paths.push(PathBuf::from(
+                slave.name().ok_or(EmuError::NoDevicePath { robot })?,
+            ));
+            masters.push(master);
+            slaves.push(slave);
+        }
+        let truth = Arc::new(Mutex::new(vec![TruthSample::of(&world)]));
+        let mut emulator = Emulator {
+            world: Arc::new(Mutex::new(world)),
+            truth,
+            stop: Arc::new(AtomicBool::new(false)),
+            threads: Vec::new(),
+            slaves,
+            paths,
+            radio_ids,
+        };
+        let start = Instant::now();
+        let clock = WorldClock {
+            world: Arc::clone(&emulator.world),
+            truth: Arc::clone(&emulator.truth),
+            stop: Arc::clone(&emulator.stop),
+            start,
+            truth_period_s: period,
+        };
+        // On an error, dropping `emulator` stops the threads already started.
+        emulator.spawn("world".to_string(), move || clock.run())?;
+        for (index, master) in masters.into_iter().enumerate() {
+            let port = RobotPort {
+                index,
+                master,
+                session: Session::new(config.faults.clone(), index),
+                world: Arc::clone(&emulator.world),
+                stop: Arc::clone(&emulator.stop),
+                wire: Wire::new(config.baud, start),
+            };
+            let name = format!("robot {}", emulator.radio_ids[index]);
+            emulator.spawn(name, move || port.run())?;
+        }
+        tracing::info!(
+            robots = emulator.paths.len(),
+            baud = config.baud,
+            "emulator running"
+        );
+        Ok(emulator)
+    }
+
+    fn spawn(
+        &mut self,
+        what: String,
+        body: impl FnOnce() + Send + 'static,
+    ) -> Result<(), EmuError> {
+        let handle = thread::Builder::new()
+            .name(format!("khepera-emu {what}"))
+            .spawn(body)
+            .map_err(|source| EmuError::Thread { what, source })?;
+        self.threads.push(handle);
+        Ok(())
+    }
+
+    /// Each robot's serial device, in world (scenario) order.
+    pub fn device_paths(&self) -> Vec<PathBuf> {
+        self.paths.clone()
+    }
+
+    /// Each robot's radio id, in world order.
+    pub fn radio_ids(&self) -> Vec<u8> {
+        self.radio_ids.clone()
+    }
+
+    /// The truth recorded so far, one sample per truth period from time 0.
+    pub fn truth(&self) -> Vec<TruthSample> {
+        lock(&self.truth).clone()
+    }
+
+    /// Runs `f` on the world, holding it still: for inspection and tests.
+    pub fn with_world<R>(&self, f: impl FnOnce(&mut World) -> R) -> R {
+        f(&mut lock(&self.world))
+    }
+
+    /// Stops every thread and waits for them.
+    pub fn shutdown(mut self) {
+        self.stop_threads();
+    }
+
+    fn stop_threads(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for handle in self.threads.drain(..) {
+            if handle.join().is_err() {
+                tracing::error!("an emulator thread panicked");
+            }
+        }
+        self.slaves.clear();
+    }
+}
+
+impl Drop for Emulator {
+    fn drop(&mut self) {
+        self.stop_threads();
+    }
+}
+
+fn open_pty(robot: u8) -> Result<(TTYPort, TTYPort), EmuError> {
+    let pty_error = |source| EmuError::Pty { robot, source };
+    let (mut master, slave) = {
+        let _guard = lock(&PTY_LOCK);
+        TTYPort::pair().map_err(pty_error)?
+    };
+    // Short reads, so the robot thread sees the stop flag in time.
+    master.set_timeout(STOP_POLL).map_err(pty_error)?;
+    Ok((master, slave))
+}
+
+/// The world thread: physics steps on deadlines computed from the start instant, so
+/// the clock never drifts; a late thread steps several times to catch up.
+struct WorldClock {
+    world: Arc<Mutex<World>>,
+    truth: Arc<Mutex<Vec<TruthSample>>>,
+    stop: Arc<AtomicBool>,
+    start: Instant,
+    truth_period_s: f64,
+}
+
+impl WorldClock {
+    fn run(self) {
+        let step_s = lock(&self.world).config().physics_step_s;
+        let mut steps: u64 = 0;
+        let mut next_truth_s = self.truth_period_s;
+        loop {
+            let deadline = self.start + Duration::from_secs_f64(step_s * (steps + 1) as f64);
+            if !sleep_until(deadline, &self.stop) {
+                return;
+            }
+            // At least the step whose deadline passed, more if the thread was late.
+            let due = ((self.start.elapsed().as_secs_f64() / step_s).floor() as u64).max(steps + 1);
+            let mut world = lock(&self.world);
+            while steps < due {
+                world.step();
+                steps += 1;
+                // The tolerance absorbs the rounding of step counts times the step.
+                if world.time_s() + 1e-9 >= next_truth_s {
+                    lock(&self.truth).push(TruthSample::of(&world));
+                    while next_truth_s <= world.time_s() + 1e-9 {
+                        next_truth_s += self.truth_period_s;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The timing of the emulated wire: a pty moves bytes at once, a 9600-baud cable
+/// does not, and the driver's time-outs are computed for the cable.
+struct Wire {
+    baud: u32,
+    /// When the last byte written so far would have left the robot.
+    free_at: Instant,
+}
+
+impl Wire {
+    fn new(baud: u32, now: Instant) -> Self {
+        Self { baud, free_at: now }
+    }
+
+    fn time(&self, chars: usize) -> Duration {
+        Duration::from_secs_f64(chars as f64 * f64::from(BITS_PER_CHAR) / f64::from(self.baud))
+    }
+}
+
+/// What became of a robot's port.
+enum Flow {
+    Open,
+    Closed,
+}
+
+/// One robot's thread: the pty master and the robot's session.
+struct RobotPort {
+    index: usize,
+    master: TTYPort,
+    session: Session,
+    world: Arc<Mutex<World>>,
+    stop: Arc<AtomicBool>,
+    wire: Wire,
+}
+
+impl RobotPort {
+    fn run(mut self) {
+        let mut buf = [0u8; 512];
+        // Bytes of the command line being received, for its wire time.
+        let mut line_bytes = 0usize;
+        let mut warned = false;
+        while !self.stop.load(Ordering::Relaxed) {
+            let n = match self.master.read(&mut buf) {
+                Ok(n) => n,
+                Err(e) if e.kind() == io::ErrorKind::TimedOut => continue,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                Err(error) => {
+                    // Not expected while the slave is held open; do not spin on it.
+                    if !warned {
+                        tracing::warn!(robot = self.index, %error, "pty read failed");
+                        warned = true;
+                    }
+                    thread::sleep(STOP_POLL);
+                    continue;
+                }
+            };
+            if n == 0 {
+                thread::sleep(STOP_POLL);
+                continue;
+            }
+            let arrival = Instant::now();
+            let chunk = &buf[..n];
+            // One line at a time, so each reply is paced from its own command.
+            for piece in chunk.split_inclusive(|&b| b == b'\r' || b == b'\n') {
+                line_bytes += piece.len();
+                let outputs = {
+                    let mut world = lock(&self.world);
+                    self.session.receive(piece, &mut world, self.index)
+                };
+                let command_bytes = line_bytes;
+                if piece.last().is_some_and(|&b| b == b'\r' || b == b'\n') {
+                    line_bytes = 0;
+                }
+                if let Flow::Closed = self.deliver(outputs, arrival, command_bytes) {
+                    tracing::info!(robot = self.index, "port closed by fault injection");
+                    return;
+                }
+            }
+        }
+    }
+
+    /// Writes the outputs of one command line, each when the emulated wire would
+    /// have delivered its last byte.
+    fn deliver(&mut self, outputs: Vec<Output>, arrival: Instant, command_bytes: usize) -> Flow {
+        if outputs.is_empty() {
+            return Flow::Open;
+        }
+        let mut at = (arrival + self.wire.time(command_bytes)).max(self.wire.free_at);
+        for output in outputs {
+            match output {
+                Output::Stall(duration) => at += duration,
+                Output::Close => return Flow::Closed,
+                Output::Bytes(bytes) => {
+                    at += self.wire.time(bytes.len());
+                    if !sleep_until(at, &self.stop) {
+                        return Flow::Open;
+                    }
+                    if let Err(error) = self.write(&bytes) {
+                        tracing::warn!(robot = self.index, %error, "pty write failed");
+                    }
+                }
+            }
+            self.wire.free_at = at;
+        }
+        Flow::Open
+    }
+
+    /// Writes everything unless the emulator stops; a full pty buffer (a client that
+    /// does not read) only delays.
+    fn write(&mut self, mut bytes: &[u8]) -> io::Result<()> {
+        while !bytes.is_empty() {
+            if self.stop.load(Ordering::Relaxed) {
+                return Ok(());
+            }
+            match self.master.write(bytes) {
+                Ok(0) => return Err(io::ErrorKind::WriteZero.into()),
+                Ok(n) => bytes = &bytes[n..],
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        io::ErrorKind::TimedOut | io::ErrorKind::Interrupted
+                    ) => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,453 @@
+//! One robot's firmware: what a Khepera II with a K213 camera and a radio turret
+//! answers to each command, against the simulated world.
+//!
+//! Every value the protocol notes tag **assumed** is a named constant here, so it can
+//! be corrected against a real robot. Commands the world does not model (position
+//! moves, PID and profile settings, PWM, ADC, extension bus) are accepted and
+//! remembered but change nothing: see [`Firmware::handle`].
+
+use std::f64::consts::FRAC_PI_2;
+
+use hal_sim::World;
+use khepera_protocol::camera::{self, acquisition_period_ms};
+use khepera_protocol::command::{DEFAULT_POSITION_PID, DEFAULT_PROFILE, DEFAULT_SPEED_PID};
+use khepera_protocol::reply::{SENSOR_COUNT, SENSOR_RANGE};
+use khepera_protocol::{
+    AxisStatus, CameraCommand, CameraReply, Command, LedAction, ParseError, RADIO_DATA_LEN,
+    RadioCommand, RadioReply, RadioStatus, Reply, SCAN_PIXELS,
+};
+use tracker_core::geometry::{Pose, wrap_angle};
+use tracker_core::nalgebra::Vector2;
+use tracker_core::robot::{EncoderCounts, WheelCommand};
+
+/// Assumed: the BIOS version `B` reports.
+pub const BIOS_VERSION: i32 = 6;
+
+/// Assumed: the protocol version `B` reports.
+pub const PROTOCOL_VERSION: i32 = 1;
+
+/// Assumed: the K213 turret version `T,2,B` reports.
+pub const CAMERA_VERSION: i32 = 1;
+
+/// Assumed: the K213 turret revision `T,2,B` reports.
+pub const CAMERA_REVISION: i32 = 0;
+
+/// Assumed: the text after `z,` in the reply to a line with wrong arguments.
+pub const PROTOCOL_ERROR_TEXT: &str = "Protocol error";
+
+/// Assumed: what every ambient light sensor (`O`) reads: an evenly lit room (larger
+/// is darker). The world has no light model.
+pub const AMBIENT_LEVEL: u16 = 450;
+
+/// Assumed: the K213's global light level (`T,2,L`, higher is darker). The world has
+/// no light model.
+pub const CAMERA_LIGHT_LEVEL: u16 = 300;
+
+/// The acquisition period id at power-on. Assumed: id 0 (like the other
+/// undocumented ids 1 to 3) acquires afresh on every read.
+pub const DEFAULT_ACQUISITION_PERIOD_ID: u8 = 0;
+
+/// Assumed: the sender an empty `T,4,R` reply names when nothing is waiting (it is
+/// sent with length 0); 0 is the base station's id, never a robot's.
+pub const NO_MESSAGE_SENDER: u8 = 0;
+
+/// Assumed: what an `I` (ADC) read returns; the world has no analogue inputs.
+pub const ADC_VALUE: i32 = 0;
+
+/// Assumed: what an `R` (extension bus) read returns; the world has no bus.
+pub const BUS_VALUE: i32 = 0;
+
+/// The robot body's radius: 70 mm in diameter (sure). Proximity sensors sit on it.
+pub const BODY_RADIUS_M: f64 = 0.035;
+
+/// Assumed: where each proximity sensor looks, relative to the heading, in the `N`
+/// order: left, front-left, front, front, front-right, right, rear-right, rear-left.
+pub const SENSOR_DIRECTIONS_RAD: [f64; SENSOR_COUNT] = {
+    const DEG: f64 = std::f64::consts::PI / 180.0;
+    [
+        90.0 * DEG,
+        45.0 * DEG,
+        10.0 * DEG,
+        -10.0 * DEG,
+        -45.0 * DEG,
+        -90.0 * DEG,
+        -170.0 * DEG,
+        170.0 * DEG,
+    ]
+};
+
+/// Assumed: a proximity sensor reads 0 when the nearest body is this far from it or
+/// farther (the real sensors see about 5 cm).
+pub const PROXIMITY_RANGE_M: f64 = 0.05;
+
+/// Assumed: half the width of a proximity sensor's beam; bodies outside it are not seen.
+pub const PROXIMITY_HALF_BEAM_RAD: f64 = 30.0 * std::f64::consts::PI / 180.0;
+
+/// Assumed: the infrared proximity model. A body `gap_m` from the sensor and
+/// `off_axis_rad` off its axis reads the full scale at contact, falling with the square
+/// of the gap to 0 at [`PROXIMITY_RANGE_M`], and as a cosine to 0 at the beam's edge.
+pub fn proximity_reading(gap_m: f64, off_axis_rad: f64) -> u16 {
+    let off_axis = off_axis_rad.abs();
+    if !(gap_m < PROXIMITY_RANGE_M && off_axis < PROXIMITY_HALF_BEAM_RAD) {
+        return 0;
+    }
+    let closeness = 1.0 - gap_m.max(0.0) / PROXIMITY_RANGE_M;
+    let beam = (off_axis / PROXIMITY_HALF_BEAM_RAD * FRAC_PI_2).cos();
+    let full = f64::from(*SENSOR_RANGE.end());
+    // In 0..=1023 by the clamp, so the conversion is exact.
+    (full * closeness * closeness * beam)
+        .round()
+        .clamp(0.0, full) as u16
+}
+
+/// The seconds a camera acquisition lasts for a `U` id: 0 means a fresh image on
+/// every read (assumed for ids 0 to 3, whose periods are unknown).
+pub fn acquisition_period_s(id: u8) -> f64 {
+    acquisition_period_ms(id).map_or(0.0, |ms| f64::from(ms) / 1000.0)
+}
+
+/// The reply to a line that did not parse: an unknown command (or turret sub-command)
+/// gets [`Reply::CommandNotFound`], anything else (wrong arguments) a `z,` error.
+pub fn parse_error_reply(line: &[u8], error: &ParseError) -> Reply {
+    let unknown_letter = line.first().is_some_and(|b| !b.is_ascii());
+    match error {
+        ParseError::UnknownCommand(_) | ParseError::UnknownTurretCommand { .. } => {
+            Reply::CommandNotFound
+        }
+        ParseError::NotAscii if unknown_letter => Reply::CommandNotFound,
+        _ => Reply::Error(PROTOCOL_ERROR_TEXT.to_string()),
+    }
+}
+
+/// The last K213 image and the world time it was taken.
+#[derive(Debug, Clone, Copy)]
+struct Acquisition {
+    time_s: f64,
+    pixels: [u8; SCAN_PIXELS],
+}
+
+/// One robot's firmware state. The world holds the body (wheels, encoders), the
+/// camera's view and the radio; this holds what the firmware itself remembers.
+#[derive(Debug, Clone)]
+pub struct Firmware {
+    leds: [bool; 2],
+    acquisition_period_id: u8,
+    acquisition: Option<Acquisition>,
+    last_send_failed: bool,
+    speed_pid: [i32; 3],
+    position_pid: [i32; 3],
+    profile: [i32; 4],
+    position_target: Option<(i32, i32)>,
+    pwm: Option<(i32, i32)>,
+}
+
+impl Default for Firmware {
+    fn default() -> Self {
+        let (speed, acc) = DEFAULT_PROFILE;
+        Self {
+            leds: [false; 2],
+            acquisition_period_id: DEFAULT_ACQUISITION_PERIOD_ID,
+            acquisition: None,
+            last_send_failed: false,
+            speed_pid: DEFAULT_SPEED_PID,
+            position_pid: DEFAULT_POSITION_PID,
+            profile: [speed, acc, speed, acc],
+            position_target: None,
+            pwm: None,
+        }
+    }
+}
+
+impl Firmware {
+    /// The firmware as it is at power-on.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// LEDs 0 and 1, on or off.
+    pub fn leds(&self) -> [bool; 2] {
+        self.leds
+    }
+
+    /// The K213 acquisition period id last set with `U`.
+    pub fn acquisition_period_id(&self) -> u8 {
+        self.acquisition_period_id
+    }
+
+    /// Whether the last radio send failed (status bit 2).
+    pub fn last_send_failed(&self) -> bool {
+        self.last_send_failed
+    }
+
+    /// The speed PID (`A`): Kp, Ki, Kd.
+    pub fn speed_pid(&self) -> [i32; 3] {
+        self.speed_pid
+    }
+
+    /// The position PID (`F`): Kp, Ki, Kd.
+    pub fn position_pid(&self) -> [i32; 3] {
+        self.position_pid
+    }
+
+    /// The position move profile (`J`): max speed and acceleration, left then right.
+    pub fn profile(&self) -> [i32; 4] {
+        self.profile
+    }
+
+    /// The last position target (`C`), which the world does not move to.
+    pub fn position_target(&self) -> Option<(i32, i32)> {
+        self.position_target
+    }
+
+    /// The last PWM setting (`P`), which the world does not apply.
+    pub fn pwm(&self) -> Option<(i32, i32)> {
+        self.pwm
+    }
+
+    /// Parses one line and answers it: [`parse_error_reply`] if it does not parse.
+    pub fn handle_line(&mut self, world: &mut World, index: usize, line: &[u8]) -> Reply {
+        match Command::parse(line) {
+            Ok(command) => self.handle(world, index, &command),
+            Err(error) => parse_error_reply(line, &error),
+        }
+    }
+
+    /// Answers one command for robot `index` of `world`.
+    ///
+    /// Not simulated, only acknowledged (and remembered where there is a value):
+    /// `C` (position move), `J` (profile), `A` and `F` (PIDs), `P` (PWM), `W` (bus
+    /// write); `I` and `R` return [`ADC_VALUE`] and [`BUS_VALUE`]. `K` always reports
+    /// speed mode with no error, since `C` does not switch to position mode here.
+    pub fn handle(&mut self, world: &mut World, index: usize, command: &Command) -> Reply {
+        match command {
+            Command::Versions => Reply::Versions {
+                bios: BIOS_VERSION,
+                protocol: PROTOCOL_VERSION,
+            },
+            Command::SetSpeed { left, right } => {
+                // Past i16 saturates; the world then clamps to the firmware limit.
+                world.set_command(
+                    index,
+                    WheelCommand {
+                        left: saturate_i16(*left),
+                        right: saturate_i16(*right),
+                    },
+                );
+                Reply::Ack(b'd')
+            }
+            Command::ReadSpeed => {
+                // The world's wheels follow the command exactly.
+                let WheelCommand { left, right } = world.command(index);
+                Reply::Speed {
+                    left: i32::from(left),
+                    right: i32::from(right),
+                }
+            }
+            Command::SetPositionCounters { left, right } => {
+                let counts = EncoderCounts {
+                    left: *left,
+                    right: *right,
+                };
+                world.set_encoders(index, counts);
+                Reply::Ack(b'g')
+            }
+            Command::ReadPosition => {
+                let EncoderCounts { left, right } = world.encoders(index);
+                Reply::Position { left, right }
+            }
+            Command::MotionStatus => {
+                let axis = AxisStatus {
+                    on_target: false,
+                    position_mode: false,
+                    error: 0,
+                };
+                Reply::MotionStatus {
+                    left: axis,
+                    right: axis,
+                }
+            }
+            Command::Led { led, action } => {
+                if let Some(state) = self.leds.get_mut(usize::from(*led)) {
+                    *state = match action {
+                        LedAction::Off => false,
+                        LedAction::On => true,
+                        LedAction::Toggle => !*state,
+                    };
+                }
+                Reply::Ack(b'l')
+            }
+            Command::ReadProximity => Reply::Proximity(proximity(world, index)),
+            Command::ReadAmbient => Reply::Ambient([AMBIENT_LEVEL; SENSOR_COUNT]),
+            Command::MoveTo { left, right } => {
+                self.position_target = Some((*left, *right));
+                Reply::Ack(b'c')
+            }
+            Command::SetProfile {
+                max_speed_left,
+                acc_left,
+                max_speed_right,
+                acc_right,
+            } => {
+                self.profile = [*max_speed_left, *acc_left, *max_speed_right, *acc_right];
+                Reply::Ack(b'j')
+            }
+            Command::SetSpeedPid { kp, ki, kd } => {
+                self.speed_pid = [*kp, *ki, *kd];
+                Reply::Ack(b'a')
+            }
+            Command::SetPositionPid { kp, ki, kd } => {
+                self.position_pid = [*kp, *ki, *kd];
+                Reply::Ack(b'f')
+            }
+            Command::SetPwm { left, right } => {
+                self.pwm = Some((*left, *right));
+                Reply::Ack(b'p')
+            }
+            Command::ReadAdc { .. } => Reply::Adc(ADC_VALUE),
+            Command::ReadBus { .. } => Reply::Bus(BUS_VALUE),
+            Command::WriteBus { .. } => Reply::Ack(b'w'),
+            Command::Camera(camera) => Reply::Camera(self.camera(world, index, *camera)),
+            Command::Radio(radio) => Reply::Radio(self.radio(world, index, radio)),
+            // No other turret is fitted.
+            Command::Turret { .. } => Reply::CommandNotFound,
+        }
+    }
+
+    fn camera(&mut self, world: &mut World, index: usize, command: CameraCommand) -> CameraReply {
+        match command {
+            CameraCommand::Version => CameraReply::Version {
+                version: CAMERA_VERSION,
+                revision: CAMERA_REVISION,
+            },
+            CameraCommand::LightLevel => CameraReply::LightLevel(CAMERA_LIGHT_LEVEL),
+            CameraCommand::AcquisitionPeriod { id } => {
+                self.acquisition_period_id = id;
+                CameraReply::AcquisitionPeriodSet
+            }
+            CameraCommand::FullImage => CameraReply::FullImage(self.acquire(world, index)),
+            CameraCommand::Image4Bit => {
+                CameraReply::Image4Bit(camera::pack_4bit(&self.acquire(world, index)))
+            }
+            CameraCommand::Subsampled2 => {
+                CameraReply::Subsampled2(camera::subsample2(&self.acquire(world, index)))
+            }
+            CameraCommand::Subsampled4 => {
+                CameraReply::Subsampled4(camera::subsample4(&self.acquire(world, index)))
+            }
+            CameraCommand::Window8 { start } => CameraReply::Window8 {
+                values: window(&self.acquire(world, index), start),
+            },
+            CameraCommand::Window16 { start } => CameraReply::Window16 {
+                values: window(&self.acquire(world, index), start),
+            },
+            CameraCommand::BrightestPixel => {
+                CameraReply::BrightestPixel(first_extreme(&self.acquire(world, index), |a, b| {
+                    a > b
+                }))
+            }
+            CameraCommand::DarkestPixel => {
+                CameraReply::DarkestPixel(first_extreme(&self.acquire(world, index), |a, b| a < b))
+            }
+        }
+    }
+
+    /// The latest acquisition: the cached one while it is younger than the period (in
+    /// world time), else a fresh scan of the world.
+    fn acquire(&mut self, world: &mut World, index: usize) -> [u8; SCAN_PIXELS] {
+        let now = world.time_s();
+        let period = acquisition_period_s(self.acquisition_period_id);
+        if let Some(cached) = self.acquisition
+            && period > 0.0
+            // The tolerance keeps a period that ends exactly on a step from slipping.
+            && now - cached.time_s < period - 1e-9
+        {
+            return cached.pixels;
+        }
+        let pixels = world.scan(index).0;
+        self.acquisition = Some(Acquisition {
+            time_s: now,
+            pixels,
+        });
+        pixels
+    }
+
+    fn radio(&mut self, world: &mut World, index: usize, command: &RadioCommand) -> RadioReply {
+        match command {
+            RadioCommand::Send { destination, data } => {
+                // The turret always carries 16 bytes; the codec keeps only the message.
+                let mut payload = [0u8; RADIO_DATA_LEN];
+                for (slot, byte) in payload.iter_mut().zip(data) {
+                    *slot = *byte;
+                }
+                self.last_send_failed = !world.send_radio_to(index, *destination, payload);
+                RadioReply::Sent
+            }
+            RadioCommand::Status => RadioReply::Status(RadioStatus {
+                ready_to_send: true,
+                message_waiting: world.radio_waiting(index),
+                last_send_failed: self.last_send_failed,
+            }),
+            RadioCommand::Read => match world.receive_radio(index) {
+                Some(packet) => RadioReply::Received {
+                    sender: packet.from,
+                    data: packet.payload.to_vec(),
+                },
+                None => RadioReply::Received {
+                    sender: NO_MESSAGE_SENDER,
+                    data: Vec::new(),
+                },
+            },
+        }
+    }
+}
+
+fn saturate_i16(value: i32) -> i16 {
+    i16::try_from(value).unwrap_or(if value < 0 { i16::MIN } else { i16::MAX })
+}
+
+/// `N` pixels from `start`; the codec has checked that they fit.
+fn window<const N: usize>(pixels: &[u8; SCAN_PIXELS], start: u8) -> [u8; N] {
+    let start = usize::from(start);
+    std::array::from_fn(|k| pixels.get(start + k).copied().unwrap_or(0))
+}
+
+/// The index of the first pixel that no later pixel beats under `better`.
+fn first_extreme(pixels: &[u8; SCAN_PIXELS], better: impl Fn(u8, u8) -> bool) -> u8 {
+    let mut best = 0usize;
+    for (i, &value) in pixels.iter().enumerate() {
+        if better(value, pixels[best]) {
+            best = i;
+        }
+    }
+    // 64 pixels: always fits.
+    u8::try_from(best).unwrap_or(u8::MAX)
+}
+
+/// The 8 proximity readings of robot `index`: for each sensor the strongest echo from
+/// any other robot's body.
+fn proximity(world: &World, index: usize) -> [u16; SENSOR_COUNT] {
+    let me = world.true_pose(index);
+    let others: Vec<Pose> = (0..world.robot_count())
+        .filter(|&j| j != index)
+        .map(|j| world.true_pose(j))
+        .collect();
+    std::array::from_fn(|s| {
+        let direction = wrap_angle(me.heading + SENSOR_DIRECTIONS_RAD[s]);
+        let axis = Vector2::new(direction.cos(), direction.sin());
+        let sensor = me.position + axis * BODY_RADIUS_M;
+        others
+            .iter()
+            .map(|other| {
+                let to_centre = other.position - sensor;
+                let gap = to_centre.norm() - BODY_RADIUS_M;
+                let off_axis = wrap_angle(to_centre.y.atan2(to_centre.x) - direction);
+                proximity_reading(gap, off_axis)
+            })
+            .max()
+            .unwrap_or(0)
+    })
+}
+
+#[cfg(test)]
+#[path = "firmware_tests.rs"]
+mod tests;

@@ -1,0 +1,236 @@
+//! `khepera-emu`: runs a scenario's world in real time and presents each robot as a
+//! pseudo-terminal speaking the Khepera II protocol.
+//!
+//! Prints `robot <radio id>: <device path>` per robot on stdout, then runs until
+//! `--duration` seconds have passed, or (without it) until stdin closes; Ctrl-C ends
+//! either early. Then writes the ground truth to `--truth` if given. Exit status 0 on
+//! success, 2 for bad arguments or scenarios, 1 for failures while running.
+
+use std::fs::File;
+use std::io::{self, BufWriter, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::mpsc;
+use std::time::Duration;
+
+use anyhow::Context;
+use clap::Parser;
+use hal_sim::World;
+use hal_sim::scenario::{DEFAULT_SCENARIO, Scenario};
+use khepera_emu::faults::DEFAULT_STALL_MS;
+use khepera_emu::{Emulator, EmulatorConfig, FaultConfig, truth};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "khepera-emu",
+    version,
+    about = "Khepera II robots on pseudo-terminals"
+)]
+struct Cli {
+    /// Built-in scenario to run [default: paper-simulation].
+    #[arg(long, conflicts_with = "config", value_name = "NAME")]
+    scenario: Option<String>,
+    /// Scenario file (TOML) to run.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Seed for the world and the faults [default: the scenario's].
+    #[arg(long, value_name = "N")]
+    seed: Option<u64>,
+    /// Wire speed the reply timing follows.
+    #[arg(long, value_name = "N", default_value_t = 9600, value_parser = parse_baud)]
+    baud: u32,
+    /// Seconds to run [default: until stdin closes].
+    #[arg(long, value_name = "S", value_parser = parse_duration)]
+    duration: Option<f64>,
+    /// Write the ground truth as CSV here at the end.
+    #[arg(long, value_name = "FILE")]
+    truth: Option<PathBuf>,
+    /// Probability that a reply is garbled.
+    #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = parse_probability)]
+    garble: f64,
+    /// Probability that a reply is dropped.
+    #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = parse_probability)]
+    drop: f64,
+    /// Probability that a reply is delayed by --stall-ms.
+    #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = parse_probability)]
+    stall: f64,
+    /// How long a stalled reply is delayed, in milliseconds.
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_STALL_MS)]
+    stall_ms: u64,
+    /// Log filter (RUST_LOG wins when set).
+    #[arg(long, value_name = "L", default_value = "info")]
+    log_level: String,
+}
+
+/// The rates a Khepera II mode switch offers.
+const BAUD_RATES: [u32; 5] = [9600, 19200, 38400, 57600, 115200];
+
+fn parse_baud(text: &str) -> Result<u32, String> {
+    let baud: u32 = text
+        .parse()
+        .map_err(|_| format!("'{text}' is not a number"))?;
+    if BAUD_RATES.contains(&baud) {
+        Ok(baud)
+    } else {
+        Err(format!("{baud} is not a Khepera II rate ({BAUD_RATES:?})"))
+    }
+}
+
+fn parse_duration(text: &str) -> Result<f64, String> {
+    let seconds: f64 = text
+        .parse()
+        .map_err(|_| format!("'{text}' is not a number"))?;
+    if seconds.is_finite() && seconds > 0.0 {
+        Ok(seconds)
+    } else {
+        Err(format!("{seconds}: must be a positive number of seconds"))
+    }
+}
+
+fn parse_probability(text: &str) -> Result<f64, String> {
+    let p: f64 = text
+        .parse()
+        .map_err(|_| format!("'{text}' is not a number"))?;
+    if (0.0..=1.0).contains(&p) {
+        Ok(p)
+    } else {
+        Err(format!("{p}: a probability must be in [0, 1]"))
+    }
+}
+
+/// Failures sorted by whose fault they are, for the exit status.
+enum Failure {
+    BadInput(anyhow::Error),
+    Runtime(anyhow::Error),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    if let Err(message) = init_logging(&cli.log_level) {
+        eprintln!("error: {message}");
+        return ExitCode::from(2);
+    }
+    match run(&cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::BadInput(error)) => {
+            eprintln!("error: {error:#}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Runtime(error)) => {
+            eprintln!("error: {error:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn init_logging(level: &str) -> Result<(), String> {
+    use tracing_subscriber::EnvFilter;
+    let filter = match std::env::var("RUST_LOG") {
+        Ok(value) if !value.is_empty() => EnvFilter::try_new(value),
+        _ => EnvFilter::try_new(level),
+    }
+    .map_err(|e| format!("bad log level '{level}': {e}"))?;
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(io::stderr)
+        .with_target(false)
+        .try_init()
+        .map_err(|e| e.to_string())
+}
+
+fn run(cli: &Cli) -> Result<(), Failure> {
+    let bad_input = |e: anyhow::Error| Failure::BadInput(e);
+    let scenario = match &cli.config {
+        Some(path) => Scenario::load(path),
+        None => Scenario::built_in(cli.scenario.as_deref().unwrap_or(DEFAULT_SCENARIO)),
+    }
+    .map_err(|e| bad_input(e.into()))?;
+    let seed = cli.seed.unwrap_or(scenario.seed);
+    let world = World::new(
+        scenario.world.clone(),
+        &scenario.target,
+        &scenario.robot_specs(),
+        seed,
+    )
+    .with_context(|| format!("scenario {}", scenario.name))
+    .map_err(bad_input)?;
+    // Opened now, so a bad path fails before the run rather than after it.
+    let truth_file = cli
+        .truth
+        .as_ref()
+        .map(|path| {
+            File::create(path)
+                .map(|file| (path, file))
+                .with_context(|| format!("cannot create truth file {}", path.display()))
+        })
+        .transpose()
+        .map_err(bad_input)?;
+    let config = EmulatorConfig {
+        baud: cli.baud,
+        faults: FaultConfig {
+            garble_probability: cli.garble,
+            drop_probability: cli.drop,
+            stall_probability: cli.stall,
+            stall_ms: cli.stall_ms,
+            seed,
+            ..FaultConfig::default()
+        },
+        ..EmulatorConfig::default()
+    };
+    let emulator = Emulator::start(world, config)
+        .context("cannot start the emulator")
+        .map_err(Failure::Runtime)?;
+    announce(&emulator)
+        .context("cannot write to stdout")
+        .map_err(Failure::Runtime)?;
+    let why = wait(cli.duration);
+    tracing::info!("stopping: {why}");
+    let ids = emulator.radio_ids();
+    let samples = emulator.truth();
+    emulator.shutdown();
+    if let Some((path, file)) = truth_file {
+        truth::write_csv(BufWriter::new(file), &ids, &samples)
+            .with_context(|| format!("cannot write truth file {}", path.display()))
+            .map_err(Failure::Runtime)?;
+        tracing::info!(samples = samples.len(), path = %path.display(), "truth written");
+    }
+    Ok(())
+}
+
+/// One line per robot, flushed: a parent process reads the paths from here.
+fn announce(emulator: &Emulator) -> io::Result<()> {
+    let mut out = io::stdout().lock();
+    for (id, path) in emulator.radio_ids().iter().zip(emulator.device_paths()) {
+        writeln!(out, "robot {id}: {}", path.display())?;
+    }
+    out.flush()
+}
+
+/// Blocks until the run should end, and says why.
+fn wait(duration: Option<f64>) -> &'static str {
+    let (sender, receiver) = mpsc::channel();
+    let interrupt = sender.clone();
+    if let Err(error) = ctrlc::set_handler(move || {
+        let _ = interrupt.send("interrupted");
+    }) {
+        tracing::warn!(%error, "Ctrl-C will end the process without writing the truth");
+    }
+    match duration {
+        Some(seconds) => receiver
+            .recv_timeout(Duration::from_secs_f64(seconds))
+            .unwrap_or("duration reached"),
+        None => {
+            // The thread is left blocked on stdin if Ctrl-C comes first; exit ends it.
+            let spawned = std::thread::Builder::new()
+                .name("stdin watch".into())
+                .spawn(move || {
+                    let _ = io::copy(&mut io::stdin().lock(), &mut io::sink());
+                    let _ = sender.send("stdin closed");
+                });
+            if spawned.is_err() {
+                return "cannot watch stdin";
+            }
+            receiver.recv().unwrap_or("stdin closed")
+        }
+    }
+}
