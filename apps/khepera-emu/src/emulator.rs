@@ -145,6 +145,7 @@ impl Emulator {
         for (index, master) in masters.into_iter().enumerate() {
             let port = RobotPort {
                 index,
+                radio_id: emulator.radio_ids[index],
                 master,
                 session: Session::new(config.faults.clone(), index),
                 world: Arc::clone(&emulator.world),
@@ -293,6 +294,7 @@ enum Flow {
 /// One robot's thread: the pty master and the robot's session.
 struct RobotPort {
     index: usize,
+    radio_id: u8,
     master: TTYPort,
     session: Session,
     world: Arc<Mutex<World>>,
@@ -314,7 +316,7 @@ impl RobotPort {
                 Err(error) => {
                     // Not expected while the slave is held open; do not spin on it.
                     if !warned {
-                        tracing::warn!(robot = self.index, %error, "pty read failed");
+                        tracing::warn!(robot = self.radio_id, %error, "pty read failed");
                         warned = true;
                     }
                     thread::sleep(STOP_POLL);
@@ -339,7 +341,7 @@ impl RobotPort {
                     line_bytes = 0;
                 }
                 if let Flow::Closed = self.deliver(outputs, arrival, command_bytes) {
-                    tracing::info!(robot = self.index, "port closed by fault injection");
+                    tracing::info!(robot = self.radio_id, "port closed by fault injection");
                     return;
                 }
             }
@@ -363,7 +365,7 @@ impl RobotPort {
                         return Flow::Open;
                     }
                     if let Err(error) = self.write(&bytes) {
-                        tracing::warn!(robot = self.index, %error, "pty write failed");
+                        tracing::warn!(robot = self.radio_id, %error, "pty write failed");
                     }
                 }
             }

@@ -1,24 +1,23 @@
 //! One robot's firmware: what a Khepera II with a K213 camera and a radio turret
 //! answers to each command, against the simulated world.
 //!
-//! Every value the protocol notes tag **assumed** is a named constant here, so it can
-//! be corrected against a real robot. Commands the world does not model (position
-//! moves, PID and profile settings, PWM, ADC, extension bus) are accepted and
-//! remembered but change nothing: see [`Firmware::handle`].
-
-use std::f64::consts::FRAC_PI_2;
+//! Every value the protocol notes tag **assumed** is a named constant here (or, for
+//! the proximity model, in [`crate::proximity`]), so it can be corrected against a
+//! real robot. Commands the world does not model (position moves, PID and profile
+//! settings, PWM, ADC, extension bus) are accepted and remembered but change nothing:
+//! see [`Firmware::handle`].
 
 use hal_sim::World;
 use khepera_protocol::camera::{self, acquisition_period_ms};
 use khepera_protocol::command::{DEFAULT_POSITION_PID, DEFAULT_PROFILE, DEFAULT_SPEED_PID};
-use khepera_protocol::reply::{SENSOR_COUNT, SENSOR_RANGE};
+use khepera_protocol::reply::SENSOR_COUNT;
 use khepera_protocol::{
     AxisStatus, CameraCommand, CameraReply, Command, LedAction, ParseError, RADIO_DATA_LEN,
     RadioCommand, RadioReply, RadioStatus, Reply, SCAN_PIXELS,
 };
-use tracker_core::geometry::{Pose, wrap_angle};
-use tracker_core::nalgebra::Vector2;
 use tracker_core::robot::{EncoderCounts, WheelCommand};
+
+use crate::proximity::proximity;
 
 /// Assumed: the BIOS version `B` reports.
 pub const BIOS_VERSION: i32 = 6;
@@ -56,49 +55,6 @@ pub const ADC_VALUE: i32 = 0;
 
 /// Assumed: what an `R` (extension bus) read returns; the world has no bus.
 pub const BUS_VALUE: i32 = 0;
-
-/// The robot body's radius: 70 mm in diameter (sure). Proximity sensors sit on it.
-pub const BODY_RADIUS_M: f64 = 0.035;
-
-/// Assumed: where each proximity sensor looks, relative to the heading, in the `N`
-/// order: left, front-left, front, front, front-right, right, rear-right, rear-left.
-pub const SENSOR_DIRECTIONS_RAD: [f64; SENSOR_COUNT] = {
-    const DEG: f64 = std::f64::consts::PI / 180.0;
-    [
-        90.0 * DEG,
-        45.0 * DEG,
-        10.0 * DEG,
-        -10.0 * DEG,
-        -45.0 * DEG,
-        -90.0 * DEG,
-        -170.0 * DEG,
-        170.0 * DEG,
-    ]
-};
-
-/// Assumed: a proximity sensor reads 0 when the nearest body is this far from it or
-/// farther (the real sensors see about 5 cm).
-pub const PROXIMITY_RANGE_M: f64 = 0.05;
-
-/// Assumed: half the width of a proximity sensor's beam; bodies outside it are not seen.
-pub const PROXIMITY_HALF_BEAM_RAD: f64 = 30.0 * std::f64::consts::PI / 180.0;
-
-/// Assumed: the infrared proximity model. A body `gap_m` from the sensor and
-/// `off_axis_rad` off its axis reads the full scale at contact, falling with the square
-/// of the gap to 0 at [`PROXIMITY_RANGE_M`], and as a cosine to 0 at the beam's edge.
-pub fn proximity_reading(gap_m: f64, off_axis_rad: f64) -> u16 {
-    let off_axis = off_axis_rad.abs();
-    if !(gap_m < PROXIMITY_RANGE_M && off_axis < PROXIMITY_HALF_BEAM_RAD) {
-        return 0;
-    }
-    let closeness = 1.0 - gap_m.max(0.0) / PROXIMITY_RANGE_M;
-    let beam = (off_axis / PROXIMITY_HALF_BEAM_RAD * FRAC_PI_2).cos();
-    let full = f64::from(*SENSOR_RANGE.end());
-    // In 0..=1023 by the clamp, so the conversion is exact.
-    (full * closeness * closeness * beam)
-        .round()
-        .clamp(0.0, full) as u16
-}
 
 /// The seconds a camera acquisition lasts for a `U` id: 0 means a fresh image on
 /// every read (assumed for ids 0 to 3, whose periods are unknown).
@@ -421,31 +377,6 @@ fn first_extreme(pixels: &[u8; SCAN_PIXELS], better: impl Fn(u8, u8) -> bool) ->
     }
     // 64 pixels: always fits.
     u8::try_from(best).unwrap_or(u8::MAX)
-}
-
-/// The 8 proximity readings of robot `index`: for each sensor the strongest echo from
-/// any other robot's body.
-fn proximity(world: &World, index: usize) -> [u16; SENSOR_COUNT] {
-    let me = world.true_pose(index);
-    let others: Vec<Pose> = (0..world.robot_count())
-        .filter(|&j| j != index)
-        .map(|j| world.true_pose(j))
-        .collect();
-    std::array::from_fn(|s| {
-        let direction = wrap_angle(me.heading + SENSOR_DIRECTIONS_RAD[s]);
-        let axis = Vector2::new(direction.cos(), direction.sin());
-        let sensor = me.position + axis * BODY_RADIUS_M;
-        others
-            .iter()
-            .map(|other| {
-                let to_centre = other.position - sensor;
-                let gap = to_centre.norm() - BODY_RADIUS_M;
-                let off_axis = wrap_angle(to_centre.y.atan2(to_centre.x) - direction);
-                proximity_reading(gap, off_axis)
-            })
-            .max()
-            .unwrap_or(0)
-    })
 }
 
 #[cfg(test)]

@@ -1,1 +1,380 @@
 use super::*;
+use hal_sim::scenario::Scenario;
+use khepera_protocol::camera::{pack_4bit, subsample2, subsample4};
+
+/// The paper's two robots, both seeing the target at the start.
+fn world() -> World {
+    let scenario = Scenario::built_in("paper-simulation").expect("built-in scenario");
+    World::new(
+        scenario.world.clone(),
+        &scenario.target,
+        &scenario.robot_specs(),
+        scenario.seed,
+    )
+    .expect("valid world")
+}
+
+fn ask(firmware: &mut Firmware, world: &mut World, index: usize, line: &str) -> Reply {
+    firmware.handle_line(world, index, line.as_bytes())
+}
+
+fn full_image(firmware: &mut Firmware, world: &mut World) -> [u8; SCAN_PIXELS] {
+    match ask(firmware, world, 0, "T,2,N") {
+        Reply::Camera(CameraReply::FullImage(pixels)) => pixels,
+        other => panic!("not an image: {other:?}"),
+    }
+}
+
+#[test]
+fn every_command_gets_the_reply_that_answers_it() {
+    let mut world = world();
+    let mut firmware = Firmware::new();
+    let lines = [
+        "B",
+        "D,3,-3",
+        "E",
+        "G,0,0",
+        "H",
+        "K",
+        "L,1,2",
+        "N",
+        "O",
+        "C,100,100",
+        "J,20,64,20,64",
+        "A,3800,800,100",
+        "F,3000,20,4000",
+        "P,10,10",
+        "I,2",
+        "R,5",
+        "W,5,1",
+        "T,2,B",
+        "T,2,N",
+        "T,2,M",
+        "T,2,S",
+        "T,2,T",
+        "T,2,Q,56",
+        "T,2,R,0",
+        "T,2,O",
+        "T,2,P",
+        "T,2,L",
+        "T,2,U,6",
+        "T,4,S,2,16,1,2,3,4,5,6,7,8,9,10,11,12,13,14,15,16",
+        "T,4,F",
+        "T,4,R",
+    ];
+    for line in lines {
+        let command = Command::parse(line.as_bytes()).expect("a valid command");
+        let reply = firmware.handle(&mut world, 0, &command);
+        assert!(reply.answers(&command), "{line} answered by {reply:?}");
+        // Every reply is one the driver's parser gives back exactly.
+        assert!(
+            reply.try_encode().is_ok(),
+            "{line}: {reply:?} is not canonical"
+        );
+    }
+    assert_eq!(
+        ask(&mut firmware, &mut world, 0, "B"),
+        Reply::Versions {
+            bios: BIOS_VERSION,
+            protocol: PROTOCOL_VERSION
+        }
+    );
+}
+
+#[test]
+fn unknown_commands_are_not_found_and_bad_arguments_are_errors() {
+    let mut world = world();
+    let mut firmware = Firmware::new();
+    for line in ["X", "b", "1,2", "T,9,A", "T,2,Z", "T,4,X", "\u{e9}"] {
+        let reply = ask(&mut firmware, &mut world, 0, line);
+        assert_eq!(reply, Reply::CommandNotFound, "{line}");
+    }
+    for line in [
+        "D,1", "D,a,b", "B,1", "L,5,1", "L,0,3", "T,2,Q,57", "T,2,U,8", "H,",
+    ] {
+        let reply = ask(&mut firmware, &mut world, 0, line);
+        assert_eq!(reply, Reply::Error(PROTOCOL_ERROR_TEXT.into()), "{line}");
+        assert!(reply.encode().starts_with(b"z,"));
+    }
+}
+
+#[test]
+fn wheel_speeds_turn_the_encoders_at_12_pulses_per_mm() {
+    let mut world = world();
+    let mut firmware = Firmware::new();
+    assert_eq!(ask(&mut firmware, &mut world, 0, "G,0,0"), Reply::Ack(b'g'));
+    let start = world.true_pose(0).position;
+    assert_eq!(
+        ask(&mut firmware, &mut world, 0, "D,12,12"),
+        Reply::Ack(b'd')
+    );
+    assert_eq!(
+        ask(&mut firmware, &mut world, 0, "E"),
+        Reply::Speed {
+            left: 12,
+            right: 12
+        }
+    );
+    // One second: 12 pulses per 10 ms is 1200 pulses, 100 mm.
+    world.advance_to(1.0);
+    assert_eq!(
+        ask(&mut firmware, &mut world, 0, "H"),
+        Reply::Position {
+            left: 1200,
+            right: 1200
+        }
+    );
+    let travelled = (world.true_pose(0).position - start).norm();
+    assert!((travelled - 0.1).abs() < 1e-6, "travelled {travelled} m");
+    assert_eq!(
+        ask(&mut firmware, &mut world, 0, "G,5,-7"),
+        Reply::Ack(b'g')
+    );
+    assert_eq!(
+        ask(&mut firmware, &mut world, 0, "H"),
+        Reply::Position { left: 5, right: -7 }
+    );
+}
+
+#[test]
+fn speeds_past_the_limit_are_clamped() {
+    let mut world = world();
+    let mut firmware = Firmware::new();
+    ask(&mut firmware, &mut world, 1, "D,100000,-200");
+    assert_eq!(
+        ask(&mut firmware, &mut world, 1, "E"),
+        Reply::Speed {
+            left: 127,
+            right: -127
+        }
+    );
+}
+
+#[test]
+fn full_image_is_the_worlds_scan_with_the_target_bright() {
+    // Built from the same seed, so its camera stream is the same.
+    let mut twin = world();
+    let mut world = world();
+    let mut firmware = Firmware::new();
+    let pixels = full_image(&mut firmware, &mut world);
+    assert_eq!(pixels, twin.scan(0).0, "same seed, same scan");
+    let background = world.config().camera.background_level;
+    let brightest = pixels.iter().copied().max().unwrap_or(0);
+    assert!(
+        f64::from(brightest) > background + 50.0,
+        "brightest {brightest}"
+    );
+    // Robot 0 sees the target a little to its right: past the middle of the scan.
+    let index = first_extreme(&pixels, |a, b| a > b);
+    assert!((32..48).contains(&index), "brightest pixel {index}");
+}
+
+#[test]
+fn every_camera_read_uses_one_acquisition_within_the_period() {
+    let mut world = world();
+    let mut firmware = Firmware::new();
+    assert_eq!(
+        ask(&mut firmware, &mut world, 0, "T,2,U,7"),
+        Reply::Camera(CameraReply::AcquisitionPeriodSet)
+    );
+    let pixels = full_image(&mut firmware, &mut world);
+    let camera =
+        |firmware: &mut Firmware, world: &mut World, line| match ask(firmware, world, 0, line) {
+            Reply::Camera(reply) => reply,
+            other => panic!("{line}: {other:?}"),
+        };
+    let expected = [
+        ("T,2,M", CameraReply::Image4Bit(pack_4bit(&pixels))),
+        ("T,2,S", CameraReply::Subsampled2(subsample2(&pixels))),
+        ("T,2,T", CameraReply::Subsampled4(subsample4(&pixels))),
+        (
+            "T,2,Q,10",
+            CameraReply::Window8 {
+                values: std::array::from_fn(|k| pixels[10 + k]),
+            },
+        ),
+        (
+            "T,2,R,48",
+            CameraReply::Window16 {
+                values: std::array::from_fn(|k| pixels[48 + k]),
+            },
+        ),
+        (
+            "T,2,O",
+            CameraReply::BrightestPixel(first_extreme(&pixels, |a, b| a > b)),
+        ),
+        (
+            "T,2,P",
+            CameraReply::DarkestPixel(first_extreme(&pixels, |a, b| a < b)),
+        ),
+        ("T,2,L", CameraReply::LightLevel(CAMERA_LIGHT_LEVEL)),
+    ];
+    world.advance_to(4.9);
+    for (line, reply) in expected {
+        assert_eq!(camera(&mut firmware, &mut world, line), reply, "{line}");
+    }
+    // Past the 5 s period the image is taken again (the pixel noise changes it).
+    world.advance_to(5.01);
+    assert_ne!(full_image(&mut firmware, &mut world), pixels);
+}
+
+#[test]
+fn acquisition_periods_follow_the_protocol_ids() {
+    assert_eq!(acquisition_period_s(DEFAULT_ACQUISITION_PERIOD_ID), 0.0);
+    assert_eq!(acquisition_period_s(4), 0.25);
+    assert_eq!(acquisition_period_s(7), 5.0);
+    let mut world = world();
+    let mut firmware = Firmware::new();
+    // Period 0: every read is a new image.
+    let first = full_image(&mut firmware, &mut world);
+    assert_ne!(full_image(&mut firmware, &mut world), first);
+    ask(&mut firmware, &mut world, 0, "T,2,U,4");
+    assert_eq!(firmware.acquisition_period_id(), 4);
+    let cached = full_image(&mut firmware, &mut world);
+    world.advance_to(0.24);
+    assert_eq!(full_image(&mut firmware, &mut world), cached);
+    world.advance_to(0.25);
+    assert_ne!(full_image(&mut firmware, &mut world), cached);
+}
+
+#[test]
+fn brightest_and_darkest_take_the_first_of_equals() {
+    let mut pixels = [100u8; SCAN_PIXELS];
+    pixels[7] = 200;
+    pixels[40] = 200;
+    pixels[3] = 10;
+    pixels[50] = 10;
+    assert_eq!(first_extreme(&pixels, |a, b| a > b), 7);
+    assert_eq!(first_extreme(&pixels, |a, b| a < b), 3);
+    assert_eq!(first_extreme(&[9; SCAN_PIXELS], |a, b| a > b), 0);
+}
+
+#[test]
+fn radio_message_reaches_the_other_robot_after_the_latency() {
+    let mut world = world();
+    let mut sender = Firmware::new();
+    let mut receiver = Firmware::new();
+    let (from_id, to_id) = (world.radio_id(0), world.radio_id(1));
+    let data: Vec<u8> = (1..=16).collect();
+    let line = format!(
+        "T,4,S,{to_id},16,{}",
+        data.iter().map(u8::to_string).collect::<Vec<_>>().join(",")
+    );
+    assert_eq!(
+        ask(&mut sender, &mut world, 0, &line),
+        Reply::Radio(RadioReply::Sent)
+    );
+    let status = |firmware: &mut Firmware, world: &mut World, index| match ask(
+        firmware, world, index, "T,4,F",
+    ) {
+        Reply::Radio(RadioReply::Status(status)) => status,
+        other => panic!("not a status: {other:?}"),
+    };
+    assert!(!status(&mut receiver, &mut world, 1).message_waiting);
+    world.advance_to(world.time_s() + world.config().radio.latency_s + 0.01);
+    let waiting = status(&mut receiver, &mut world, 1);
+    assert!(waiting.ready_to_send && waiting.message_waiting && !waiting.last_send_failed);
+    assert_eq!(
+        ask(&mut receiver, &mut world, 1, "T,4,R"),
+        Reply::Radio(RadioReply::Received {
+            sender: from_id,
+            data
+        })
+    );
+    assert!(!status(&mut receiver, &mut world, 1).message_waiting);
+    assert_eq!(
+        ask(&mut receiver, &mut world, 1, "T,4,R"),
+        Reply::Radio(RadioReply::Received {
+            sender: NO_MESSAGE_SENDER,
+            data: Vec::new()
+        })
+    );
+}
+
+#[test]
+fn short_messages_are_padded_and_failed_sends_are_reported() {
+    let mut world = world();
+    let mut sender = Firmware::new();
+    let to_id = world.radio_id(1);
+    // To an id nobody has: the send fails, and status bit 2 says so.
+    ask(
+        &mut sender,
+        &mut world,
+        0,
+        "T,4,S,9,1,5,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0",
+    );
+    assert!(sender.last_send_failed());
+    let bits = Reply::Radio(RadioReply::Status(RadioStatus {
+        ready_to_send: true,
+        message_waiting: false,
+        last_send_failed: true,
+    }));
+    assert_eq!(ask(&mut sender, &mut world, 0, "T,4,F"), bits);
+    let line = format!("T,4,S,{to_id},2,7,8,0,0,0,0,0,0,0,0,0,0,0,0,0,0");
+    ask(&mut sender, &mut world, 0, &line);
+    assert!(!sender.last_send_failed());
+    world.advance_to(0.05);
+    let mut expected = vec![7, 8];
+    expected.resize(RADIO_DATA_LEN, 0);
+    assert_eq!(
+        Firmware::new().handle(&mut world, 1, &Command::Radio(RadioCommand::Read)),
+        Reply::Radio(RadioReply::Received {
+            sender: world.radio_id(0),
+            data: expected
+        })
+    );
+}
+
+#[test]
+fn proximity_sees_the_neighbour_on_the_facing_side_only() {
+    let mut world = world();
+    let mut firmware = Firmware::new();
+    // Robot 0 (left) has robot 1 about 2 cm to its right, and nothing on its left.
+    let Reply::Proximity(left_robot) = ask(&mut firmware, &mut world, 0, "N") else {
+        panic!("not a proximity reply");
+    };
+    assert!(left_robot[5] > 100, "right sensor {}", left_robot[5]);
+    assert_eq!(left_robot[0], 0);
+    assert_eq!(left_robot[2], 0);
+    let Reply::Proximity(right_robot) = ask(&mut firmware, &mut world, 1, "N") else {
+        panic!("not a proximity reply");
+    };
+    assert!(right_robot[0] > 100, "left sensor {}", right_robot[0]);
+    assert_eq!(right_robot[5], 0);
+    assert_eq!(
+        ask(&mut firmware, &mut world, 0, "O"),
+        Reply::Ambient([AMBIENT_LEVEL; SENSOR_COUNT])
+    );
+}
+
+#[test]
+fn settings_that_are_not_simulated_are_remembered() {
+    let mut world = world();
+    let mut firmware = Firmware::new();
+    assert_eq!(firmware.speed_pid(), DEFAULT_SPEED_PID);
+    ask(&mut firmware, &mut world, 0, "A,1,2,3");
+    ask(&mut firmware, &mut world, 0, "F,4,5,6");
+    ask(&mut firmware, &mut world, 0, "J,1,2,3,4");
+    ask(&mut firmware, &mut world, 0, "C,10,-10");
+    ask(&mut firmware, &mut world, 0, "P,5,6");
+    assert_eq!(firmware.speed_pid(), [1, 2, 3]);
+    assert_eq!(firmware.position_pid(), [4, 5, 6]);
+    assert_eq!(firmware.profile(), [1, 2, 3, 4]);
+    assert_eq!(firmware.position_target(), Some((10, -10)));
+    assert_eq!(firmware.pwm(), Some((5, 6)));
+    ask(&mut firmware, &mut world, 0, "L,1,1");
+    assert_eq!(firmware.leds(), [false, true]);
+    ask(&mut firmware, &mut world, 0, "L,1,2");
+    ask(&mut firmware, &mut world, 0, "L,0,2");
+    assert_eq!(firmware.leds(), [true, false]);
+    // The wheels are untouched by C and P.
+    assert_eq!(world.command(0), WheelCommand::STOP);
+    assert_eq!(
+        ask(&mut firmware, &mut world, 0, "I,1"),
+        Reply::Adc(ADC_VALUE)
+    );
+    assert_eq!(
+        ask(&mut firmware, &mut world, 0, "R,1"),
+        Reply::Bus(BUS_VALUE)
+    );
+}

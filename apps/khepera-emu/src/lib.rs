@@ -3,6 +3,7 @@
 //! driver (`hal-khepera`) can be tested end to end without hardware.
 //!
 //! - [`firmware`]: what one robot answers to each command, against the world.
+//! - [`proximity`]: the assumed infrared model behind the proximity sensors.
 //! - [`session`]: one robot's byte stream: line framing, answers, injected faults.
 //! - [`faults`]: the faults, random (seeded) or scripted per reply.
 //! - [`emulator`]: the world in real time, one pty and thread per robot.
@@ -13,6 +14,7 @@
 pub mod emulator;
 pub mod faults;
 pub mod firmware;
+pub mod proximity;
 pub mod session;
 pub mod truth;
 

@@ -15,7 +15,7 @@ fn stderr(output: &Output) -> String {
     String::from_utf8_lossy(&output.stderr).into_owned()
 }
 
-const DEFAULT: &str = include_str!("../../../scenarios/paper-simulation.toml");
+const DEFAULT: &str = include_str!("../../../../scenarios/paper-simulation.toml");
 
 fn write(dir: &Path, name: &str, text: &str) -> String {
     let path = dir.join(name);

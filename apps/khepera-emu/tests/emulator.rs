@@ -1,0 +1,553 @@
+//! The real driver (`hal-khepera`) against the emulator: in memory, where the test
+//! steps the world and faults are scripted, and over real pseudo-terminals.
+
+use std::collections::VecDeque;
+use std::io;
+use std::sync::{Arc, Mutex};
+use std::thread;
+use std::time::{Duration, Instant};
+
+use hal_khepera::{
+    CameraRead, KheperaConfig, KheperaError, KheperaRobot, LinkConfig, SerialTransport, Transport,
+};
+use hal_sim::World;
+use hal_sim::scenario::Scenario;
+use khepera_emu::firmware::{BIOS_VERSION, PROTOCOL_VERSION};
+use khepera_emu::{Emulator, EmulatorConfig, Fault, FaultConfig, Output, Session};
+use tracker_core::bearing::BearingExtractor;
+use tracker_core::robot::{Robot, Scan, WheelCommand};
+
+fn paper_world(seed: u64) -> World {
+    let scenario = Scenario::built_in("paper-simulation").expect("built-in scenario");
+    World::new(
+        scenario.world.clone(),
+        &scenario.target,
+        &scenario.robot_specs(),
+        seed,
+    )
+    .expect("valid world")
+}
+
+/// Checks that a scan shows the target where the world says it is: within the
+/// bearing noise (0.02 rad) plus a pixel (9.8 mrad) of quantisation.
+fn assert_bearing_matches(scan: &Scan, world: &World, index: usize) {
+    let bearing = BearingExtractor::default()
+        .extract(scan)
+        .expect("the target is in view");
+    let truth = world
+        .true_pose(index)
+        .relative_bearing_to(&world.target_position());
+    assert!(
+        (bearing.alpha_rad - truth).abs() < 0.04,
+        "measured {} rad, true {truth} rad",
+        bearing.alpha_rad
+    );
+}
+
+/// The driver's `Transport` fed straight into a `Session`: no threads, no clock but
+/// the stalls, the world stepped by the test.
+struct MemoryPort {
+    session: Session,
+    world: Arc<Mutex<World>>,
+    index: usize,
+    /// Bytes and when they become readable, in order: a wire delivers in order.
+    inbox: VecDeque<(Instant, Vec<u8>)>,
+    closed: bool,
+}
+
+impl MemoryPort {
+    fn new(world: &Arc<Mutex<World>>, index: usize, faults: FaultConfig) -> Self {
+        Self {
+            session: Session::new(faults, index),
+            world: Arc::clone(world),
+            index,
+            inbox: VecDeque::new(),
+            closed: false,
+        }
+    }
+}
+
+impl Transport for MemoryPort {
+    fn write_all(&mut self, bytes: &[u8]) -> io::Result<()> {
+        if self.closed {
+            return Err(io::ErrorKind::BrokenPipe.into());
+        }
+        let outputs = {
+            let mut world = self.world.lock().expect("world lock");
+            self.session.receive(bytes, &mut world, self.index)
+        };
+        let now = Instant::now();
+        let mut at = self.inbox.back().map_or(now, |(t, _)| (*t).max(now));
+        for output in outputs {
+            match output {
+                Output::Bytes(bytes) => self.inbox.push_back((at, bytes)),
+                Output::Stall(pause) => at += pause,
+                Output::Close => self.closed = true,
+            }
+        }
+        Ok(())
+    }
+
+    fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+        if self.closed {
+            // What a pty's slave reads once its master has gone: EIO.
+            return Err(io::Error::from_raw_os_error(5));
+        }
+        let deadline = Instant::now() + timeout;
+        let ready_at = match self.inbox.front() {
+            Some((at, _)) if *at <= deadline => *at,
+            _ => {
+                thread::sleep(timeout);
+                return Ok(0);
+            }
+        };
+        thread::sleep(ready_at.saturating_duration_since(Instant::now()));
+        let Some((at, mut bytes)) = self.inbox.pop_front() else {
+            return Ok(0);
+        };
+        let n = buf.len().min(bytes.len());
+        buf[..n].copy_from_slice(&bytes[..n]);
+        if n < bytes.len() {
+            self.inbox.push_front((at, bytes.split_off(n)));
+        }
+        Ok(n)
+    }
+
+    fn discard_input(&mut self) -> io::Result<()> {
+        let now = Instant::now();
+        self.inbox.retain(|(at, _)| *at > now);
+        Ok(())
+    }
+}
+
+/// Short time-outs: in memory the wire takes no time.
+fn fast_link() -> LinkConfig {
+    LinkConfig {
+        baud: 115_200,
+        reply_slack_ms: 20,
+        drain_quiet_ms: 5,
+        ..LinkConfig::default()
+    }
+}
+
+fn memory_robot(
+    world: &Arc<Mutex<World>>,
+    index: usize,
+    faults: FaultConfig,
+    camera_read: CameraRead,
+) -> KheperaRobot<MemoryPort> {
+    let destinations = {
+        let world = world.lock().expect("world lock");
+        (0..world.robot_count())
+            .filter(|&i| i != index)
+            .map(|i| world.radio_id(i))
+            .collect()
+    };
+    let config = KheperaConfig {
+        link: fast_link(),
+        camera_read,
+        radio_destinations: destinations,
+    };
+    KheperaRobot::connect(MemoryPort::new(world, index, faults), config).expect("connects")
+}
+
+fn shared_world() -> Arc<Mutex<World>> {
+    Arc::new(Mutex::new(paper_world(1)))
+}
+
+#[test]
+fn memory_versions_encoders_and_wheel_speeds() {
+    let world = shared_world();
+    let mut robot = memory_robot(&world, 0, FaultConfig::default(), CameraRead::Full);
+    let versions = robot.versions().expect("versions");
+    assert_eq!(
+        (versions.bios, versions.protocol),
+        (BIOS_VERSION, PROTOCOL_VERSION)
+    );
+    robot.set_counters(0, 0).expect("G");
+    robot
+        .set_wheel_speeds(WheelCommand { left: 6, right: -6 })
+        .expect("D");
+    assert_eq!(robot.measured_speeds().expect("E"), (6, -6));
+    world.lock().expect("world lock").advance_to(0.5);
+    let counts = robot.read_encoders().expect("H");
+    // 6 pulses per 10 ms for 0.5 s.
+    assert_eq!((counts.left, counts.right), (300, -300));
+    robot.stop().expect("stops");
+    assert_eq!(
+        world.lock().expect("world lock").command(0),
+        WheelCommand::STOP
+    );
+    assert_eq!(robot.link_stats().retries, 0);
+}
+
+#[test]
+fn memory_scans_of_every_kind_show_the_target() {
+    let world = shared_world();
+    for read in [
+        CameraRead::Full,
+        CameraRead::Subsampled2,
+        CameraRead::Brightest,
+    ] {
+        let mut robot = memory_robot(&world, 1, FaultConfig::default(), read);
+        let scan = robot.read_scan().expect("a scan");
+        assert_bearing_matches(&scan, &world.lock().expect("world lock"), 1);
+    }
+}
+
+#[test]
+fn memory_radio_between_the_two_robots() {
+    let world = shared_world();
+    let mut first = memory_robot(&world, 0, FaultConfig::default(), CameraRead::Full);
+    let mut second = memory_robot(&world, 1, FaultConfig::default(), CameraRead::Full);
+    let payload: [u8; 16] = std::array::from_fn(|i| 100 + i as u8);
+    first.send_radio(&payload).expect("sent");
+    assert_eq!(
+        second.receive_radio().expect("status"),
+        None,
+        "not before the latency"
+    );
+    world.lock().expect("world lock").advance_to(0.05);
+    let packet = second
+        .receive_radio()
+        .expect("read")
+        .expect("a message waits");
+    let first_id = world.lock().expect("world lock").radio_id(0);
+    assert_eq!((packet.from, packet.payload), (first_id, payload));
+    assert_eq!(second.receive_radio().expect("status"), None);
+    assert_eq!(first.receive_radio().expect("status"), None, "no echo");
+}
+
+/// A robot whose reply number 1 (the first after `connect`'s `B`) is faulted.
+fn faulted_robot(fault: Fault) -> KheperaRobot<MemoryPort> {
+    let world = shared_world();
+    memory_robot(
+        &world,
+        0,
+        FaultConfig::scripted(vec![(1, fault)]),
+        CameraRead::Full,
+    )
+}
+
+#[test]
+fn memory_faults_once_are_recovered_by_one_retry() {
+    for fault in [
+        Fault::Garble,
+        Fault::Drop,
+        Fault::Partial,
+        Fault::CommandNotFound,
+    ] {
+        let mut robot = faulted_robot(fault.clone());
+        let counts = robot.read_encoders();
+        assert!(counts.is_ok(), "{fault:?}: {counts:?}");
+        assert_eq!(robot.link_stats().retries, 1, "{fault:?}");
+    }
+}
+
+#[test]
+fn memory_interleaved_stale_line_is_skipped() {
+    let mut robot = faulted_robot(Fault::Interleave);
+    let counts = robot.read_encoders().expect("the real reply follows");
+    assert_eq!((counts.left, counts.right), (0, 0));
+    let stats = robot.link_stats();
+    // The link skips a well-formed line that answers something else, without a retry.
+    assert_eq!((stats.stale_lines, stats.retries), (1, 0));
+}
+
+#[test]
+fn memory_stall_past_the_time_out() {
+    // Far longer than every attempt together: a typed time-out.
+    let mut robot = faulted_robot(Fault::Stall(Duration::from_secs(2)));
+    let started = Instant::now();
+    let result = robot.read_encoders();
+    assert!(
+        matches!(result, Err(KheperaError::Timeout { .. })),
+        "{result:?}"
+    );
+    assert!(started.elapsed() < Duration::from_secs(2));
+    // A little longer than one attempt: a later attempt gets an answer.
+    let mut robot = faulted_robot(Fault::Stall(Duration::from_millis(60)));
+    robot.read_encoders().expect("recovered on a retry");
+    assert!(robot.link_stats().retries >= 1);
+}
+
+#[test]
+fn memory_port_closing_is_a_typed_error() {
+    let mut robot = faulted_robot(Fault::Close);
+    let result = robot.read_encoders();
+    assert!(
+        matches!(
+            result,
+            Err(KheperaError::Disconnected | KheperaError::Timeout { .. })
+        ),
+        "{result:?}"
+    );
+    assert!(matches!(
+        robot.versions(),
+        Err(KheperaError::Disconnected | KheperaError::Timeout { .. })
+    ));
+}
+
+#[test]
+fn memory_random_faults_are_absorbed_by_retries() {
+    let world = shared_world();
+    let faults = FaultConfig {
+        garble_probability: 0.1,
+        drop_probability: 0.1,
+        seed: 11,
+        ..FaultConfig::default()
+    };
+    let mut robot = memory_robot(&world, 0, faults, CameraRead::Full);
+    for _ in 0..40 {
+        robot.read_encoders().expect("retries absorb 10% faults");
+    }
+    assert!(robot.link_stats().retries > 0);
+}
+
+/// An emulator at 115200 baud, so the paced replies are quick.
+fn fast_emulator(faults: FaultConfig) -> Emulator {
+    let config = EmulatorConfig {
+        baud: 115_200,
+        faults,
+        ..EmulatorConfig::default()
+    };
+    Emulator::start(paper_world(1), config).expect("emulator starts")
+}
+
+fn pty_robot(
+    emulator: &Emulator,
+    index: usize,
+    baud: u32,
+) -> Result<KheperaRobot<SerialTransport>, KheperaError> {
+    let path = emulator.device_paths()[index].display().to_string();
+    let transport = SerialTransport::open(&path, baud).map_err(|source| KheperaError::Open {
+        path: path.clone(),
+        source,
+    })?;
+    let ids = emulator.radio_ids();
+    let config = KheperaConfig {
+        link: LinkConfig {
+            baud,
+            ..LinkConfig::default()
+        },
+        camera_read: CameraRead::Full,
+        radio_destinations: ids
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| *i != index)
+            .map(|(_, id)| *id)
+            .collect(),
+    };
+    KheperaRobot::connect(transport, config)
+}
+
+#[test]
+fn pty_driver_runs_both_robots() {
+    let emulator = fast_emulator(FaultConfig::default());
+    assert_eq!(emulator.device_paths().len(), 2);
+    let mut first = pty_robot(&emulator, 0, 115_200).expect("robot 1 answers");
+    let mut second = pty_robot(&emulator, 1, 115_200).expect("robot 2 answers");
+    let versions = first.versions().expect("versions");
+    assert_eq!(versions.bios, BIOS_VERSION);
+
+    first.set_counters(0, 0).expect("G");
+    first
+        .set_wheel_speeds(WheelCommand { left: 5, right: 5 })
+        .expect("D");
+    thread::sleep(Duration::from_millis(300));
+    first.stop().expect("stop");
+    let counts = first.read_encoders().expect("H");
+    // 5 pulses per 10 ms for about 0.3 s of wall (and world) time.
+    assert!((100..300).contains(&counts.left), "{counts:?}");
+    assert_eq!(counts.left, counts.right);
+
+    let scan = second.read_scan().expect("full scan");
+    emulator.with_world(|world| assert_bearing_matches(&scan, world, 1));
+    for camera in [
+        khepera_protocol::CameraCommand::Subsampled2,
+        khepera_protocol::CameraCommand::BrightestPixel,
+    ] {
+        let reply = second.camera(camera).expect("camera read");
+        let scan = hal_khepera::camera::scan_from_reply(&reply).expect("a scan");
+        emulator.with_world(|world| assert_bearing_matches(&scan, world, 1));
+    }
+
+    let payload = [42u8; 16];
+    second.send_radio(&payload).expect("sent");
+    thread::sleep(Duration::from_millis(80));
+    let packet = first.receive_radio().expect("read").expect("delivered");
+    assert_eq!(
+        (packet.from, packet.payload),
+        (emulator.radio_ids()[1], payload)
+    );
+    assert_eq!(first.link_stats().retries, 0);
+
+    drop((first, second));
+    let truth = emulator.truth();
+    assert!(truth.len() >= 3, "{} samples", truth.len());
+    assert_eq!(truth[0].time_s, 0.0);
+    assert!(
+        truth
+            .windows(2)
+            .all(|w| (w[1].time_s - w[0].time_s - 0.1).abs() < 1e-6)
+    );
+    assert!(truth[0].in_view.iter().all(|&seen| seen));
+    let started = Instant::now();
+    emulator.shutdown();
+    assert!(
+        started.elapsed() < Duration::from_millis(200),
+        "slow shutdown"
+    );
+}
+
+#[test]
+fn pty_replies_take_their_wire_time() {
+    let emulator = Emulator::start(paper_world(2), EmulatorConfig::default()).expect("starts");
+    let mut robot = pty_robot(&emulator, 0, 9600).expect("answers at 9600");
+    let started = Instant::now();
+    let reply = robot
+        .camera(khepera_protocol::CameraCommand::FullImage)
+        .expect("full image");
+    let elapsed = started.elapsed();
+    let chars = b"T,2,N\n".len() + khepera_protocol::Reply::Camera(reply).encode().len();
+    let wire = Duration::from_secs_f64(chars as f64 * 11.0 / 9600.0);
+    assert!(
+        elapsed >= wire.mul_f64(0.95) && elapsed < wire + Duration::from_millis(150),
+        "{elapsed:?} for {chars} characters ({wire:?} on the wire)"
+    );
+}
+
+#[test]
+fn pty_client_can_close_and_reopen() {
+    let emulator = fast_emulator(FaultConfig::default());
+    let first = pty_robot(&emulator, 0, 115_200).expect("first open");
+    drop(first);
+    let mut again = pty_robot(&emulator, 0, 115_200).expect("second open");
+    again.read_encoders().expect("answers after a reopen");
+}
+
+#[test]
+fn pty_close_fault_is_a_typed_error() {
+    let faults = FaultConfig {
+        close_after_replies: Some(1),
+        ..FaultConfig::default()
+    };
+    let emulator = fast_emulator(faults);
+    let mut robot = pty_robot(&emulator, 0, 115_200).expect("the first reply comes");
+    let result = robot.read_encoders();
+    assert!(
+        matches!(
+            result,
+            Err(KheperaError::Disconnected | KheperaError::Timeout { .. })
+        ),
+        "{result:?}"
+    );
+}
+
+#[test]
+fn emulator_rejects_a_bad_configuration() {
+    let bad = |config: EmulatorConfig| Emulator::start(paper_world(1), config).is_err();
+    assert!(bad(EmulatorConfig {
+        baud: 0,
+        ..EmulatorConfig::default()
+    }));
+    assert!(bad(EmulatorConfig {
+        truth_period_s: 0.0,
+        ..EmulatorConfig::default()
+    }));
+    assert!(bad(EmulatorConfig {
+        faults: FaultConfig {
+            stall_probability: -0.1,
+            ..FaultConfig::default()
+        },
+        ..EmulatorConfig::default()
+    }));
+}
+
+mod cli {
+    use std::io::{BufRead, BufReader};
+    use std::process::{Command, Stdio};
+
+    use super::*;
+
+    const BIN: &str = env!("CARGO_BIN_EXE_khepera-emu");
+
+    #[test]
+    fn cli_announces_the_ports_serves_them_and_writes_the_truth() {
+        let truth =
+            std::env::temp_dir().join(format!("khepera-emu-truth-{}.csv", std::process::id()));
+        let mut child = Command::new(BIN)
+            .args(["--duration", "1.5", "--baud", "115200", "--seed", "3"])
+            .arg("--truth")
+            .arg(&truth)
+            .args(["--log-level", "warn"])
+            .stdout(Stdio::piped())
+            .stdin(Stdio::null())
+            .spawn()
+            .expect("the binary starts");
+        let stdout = child.stdout.take().expect("piped stdout");
+        let lines: Vec<String> = BufReader::new(stdout)
+            .lines()
+            .take(2)
+            .map(|l| l.expect("a line"))
+            .collect();
+        assert!(lines[0].starts_with("robot 1: /"), "{lines:?}");
+        assert!(lines[1].starts_with("robot 2: /"), "{lines:?}");
+        let path = lines[1].trim_start_matches("robot 2: ");
+        let transport = SerialTransport::open(path, 115_200).expect("the pty opens");
+        let config = KheperaConfig {
+            link: LinkConfig {
+                baud: 115_200,
+                ..LinkConfig::default()
+            },
+            ..KheperaConfig::default()
+        };
+        let mut robot = KheperaRobot::connect(transport, config).expect("robot 2 answers");
+        robot.read_scan().expect("a scan");
+        drop(robot);
+        let status = child.wait().expect("the binary ends");
+        assert!(status.success(), "{status:?}");
+        let csv = std::fs::read_to_string(&truth).expect("the truth file");
+        let _ = std::fs::remove_file(&truth);
+        let mut rows = csv.lines();
+        assert_eq!(
+            rows.next(),
+            Some(
+                "time_s,target_x_m,target_y_m,r1_x_m,r1_y_m,r1_heading_rad,r1_in_view,\
+                 r2_x_m,r2_y_m,r2_heading_rad,r2_in_view"
+            )
+        );
+        assert!(rows.count() >= 10, "about 15 samples in 1.5 s");
+    }
+
+    #[test]
+    fn cli_bad_arguments_exit_2_naming_the_problem() {
+        let run = |args: &[&str]| {
+            let out = Command::new(BIN)
+                .args(args)
+                .stdin(Stdio::null())
+                .output()
+                .expect("the binary runs");
+            (
+                out.status.code(),
+                String::from_utf8_lossy(&out.stderr).into_owned(),
+            )
+        };
+        for (args, names) in [
+            (&["--scenario", "nope"][..], "nope"),
+            (
+                &["--config", "/nonexistent/scenario.toml"][..],
+                "nonexistent",
+            ),
+            (&["--baud", "1234"][..], "1234"),
+            (&["--garble", "1.5"][..], "garble"),
+            (&["--duration=-1"][..], "duration"),
+            (&["--log-level", "=bad=["][..], "log level"),
+            (&["--bogus"][..], "bogus"),
+        ] {
+            let (code, stderr) = run(args);
+            assert_eq!(code, Some(2), "{args:?}: {stderr}");
+            assert!(stderr.contains(names), "{args:?}: {stderr}");
+        }
+    }
+}

@@ -1,0 +1,181 @@
+//! End to end over the serial protocol: the firmware emulator presents two simulated
+//! Khepera II robots on pseudo-terminals, and two `tracker-app --backend khepera`
+//! processes, one per robot, track the target through them on the wall clock. The
+//! emulator's ground truth judges the tracking; being on the real clock, the bounds
+//! have margins.
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use hal_sim::World;
+use hal_sim::scenario::Scenario;
+use khepera_emu::{Emulator, EmulatorConfig};
+
+const BAUD: u32 = 38400;
+const RUN_S: f64 = 30.0;
+const PERIOD_S: f64 = 0.2;
+
+/// The team configuration the two processes read: the scenario's robots, roles and
+/// start poses, the scenario's tuning at a period the 38400 baud link allows: a cycle
+/// with a full K213 image is about 470 characters, 135 ms at 38400 baud.
+fn team_config(scenario: &Scenario) -> String {
+    let mut text = String::from("name = \"emulated-pair\"\n\n");
+    for robot in &scenario.robots {
+        let role = match robot.role {
+            tracker_core::planning::Role::Left => "left",
+            tracker_core::planning::Role::Right => "right",
+            tracker_core::planning::Role::Offset(_) => unreachable!("pair scenario"),
+        };
+        text += &format!(
+            "[[robots]]\nid = {}\nrole = \"{role}\"\nstart = {{ x_m = {}, y_m = {}, heading_rad = {} }}\n\n",
+            robot.id, robot.start.x_m, robot.start.y_m, robot.start.heading_rad
+        );
+    }
+    text +=
+        "[tracker]\ncontrol_period_s = 0.2\nevent_period_s = 0.5\npairing_tolerance_s = 0.03\n\n";
+    text += "[tracker.estimator]\nkind = \"line_fit\"\nwindow_s = 2.0\n\n";
+    text += "[link]\ncamera_read = \"full\"\n";
+    text
+}
+
+fn spawn_tracker(config: &Path, id: u8, port: &Path, output: &Path) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_tracker-app"))
+        .args(["--backend", "khepera", "--config"])
+        .arg(config)
+        .args(["--robot-id", &id.to_string(), "--port"])
+        .arg(port)
+        .args([
+            "--baud",
+            &BAUD.to_string(),
+            "--duration",
+            &RUN_S.to_string(),
+        ])
+        .arg("--output")
+        .arg(output)
+        .args(["--log-level", "warn"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("tracker-app starts")
+}
+
+fn wait_with_timeout(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
+    let start = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().expect("wait") {
+            return status;
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            panic!("tracker-app did not finish within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn two_processes_track_the_target_through_the_emulated_serial_link() {
+    let scenario = Scenario::built_in("paper-simulation").expect("scenario");
+    let world = World::new(
+        scenario.world.clone(),
+        &scenario.target,
+        &scenario.robot_specs(),
+        11,
+    )
+    .expect("world");
+    let emulator = Emulator::start(
+        world,
+        EmulatorConfig {
+            baud: BAUD,
+            ..EmulatorConfig::default()
+        },
+    )
+    .expect("emulator starts");
+    let dir = tempfile::tempdir().expect("temp dir");
+    let config = dir.path().join("team.toml");
+    std::fs::write(&config, team_config(&scenario)).expect("write config");
+    let ports = emulator.device_paths();
+    let ids = emulator.radio_ids();
+    let mut children: Vec<(u8, Child)> = ids
+        .iter()
+        .zip(&ports)
+        .map(|(&id, port)| {
+            let output = dir.path().join(format!("robot{id}"));
+            (id, spawn_tracker(&config, id, port, &output))
+        })
+        .collect();
+    for (id, child) in &mut children {
+        let status = wait_with_timeout(child, Duration::from_secs_f64(RUN_S + 30.0));
+        let mut stderr = String::new();
+        if let Some(mut pipe) = child.stderr.take() {
+            use std::io::Read;
+            let _ = pipe.read_to_string(&mut stderr);
+        }
+        assert!(
+            status.success(),
+            "robot {id} exited with {status}: {stderr}"
+        );
+    }
+    let truth = emulator.truth();
+    emulator.shutdown();
+
+    // Judge the last two thirds of the run: both processes are connected by then.
+    let end = truth.last().expect("truth samples").time_s;
+    let judged: Vec<_> = truth
+        .iter()
+        .filter(|s| s.time_s > end - RUN_S * 2.0 / 3.0)
+        .collect();
+    assert!(judged.len() > 100, "{} truth samples", judged.len());
+    let both_in_view = judged
+        .iter()
+        .filter(|s| s.in_view.iter().all(|&v| v))
+        .count() as f64
+        / judged.len() as f64;
+    assert!(
+        both_in_view >= 0.9,
+        "target in both views in {:.1} % of the samples",
+        both_in_view * 100.0
+    );
+    let distance_errors: Vec<f64> = judged
+        .iter()
+        .map(|s| {
+            let mx = 0.5 * (s.robots[0][0] + s.robots[1][0]);
+            let my = 0.5 * (s.robots[0][1] + s.robots[1][1]);
+            ((s.target[0] - mx).hypot(s.target[1] - my) - 0.20).abs()
+        })
+        .collect();
+    let mean_error = distance_errors.iter().sum::<f64>() / distance_errors.len() as f64;
+    eprintln!(
+        "emulated pair at {BAUD} baud: target in both views {:.1} % of truth samples, mean distance error {:.1} mm",
+        both_in_view * 100.0,
+        mean_error * 1e3
+    );
+    assert!(
+        mean_error < 0.03,
+        "mean formation distance error {mean_error} m"
+    );
+
+    // Each process saw the target and triangulated with its teammate's bearings.
+    for id in ids {
+        let summary_path = dir.path().join(format!("robot{id}/summary.json"));
+        let summary = std::fs::read_to_string(&summary_path).expect("summary.json");
+        let csv = std::fs::read_to_string(dir.path().join(format!("robot{id}/run.csv")))
+            .expect("run.csv");
+        let rows = csv.lines().count() - 1;
+        assert!(
+            rows as f64 >= 0.9 * RUN_S / PERIOD_S,
+            "robot {id}: only {rows} cycles"
+        );
+        let fixes = csv
+            .lines()
+            .skip(1)
+            .filter(|l| l.split(',').nth(13).is_some_and(|f| !f.is_empty()))
+            .count();
+        assert!(
+            fixes as f64 >= 0.7 * rows as f64,
+            "robot {id}: {fixes} fixes in {rows} cycles"
+        );
+        assert!(summary.contains("\"in_view_share\""), "{summary}");
+    }
+}
