@@ -46,7 +46,15 @@ impl Transport for SerialTransport {
             .map_err(io::Error::other)?;
         match self.port.read(buf) {
             Ok(n) => Ok(n),
-            Err(e) if e.kind() == io::ErrorKind::TimedOut => Ok(0),
+            // A signal (Ctrl-C) interrupts the wait: nothing arrived, the caller decides.
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    io::ErrorKind::TimedOut | io::ErrorKind::Interrupted
+                ) =>
+            {
+                Ok(0)
+            }
             Err(e) => Err(e),
         }
     }

@@ -24,14 +24,25 @@ struct Measured {
     elapsed_s: f64,
 }
 
-fn drive(scenario: &Scenario, index: usize, port: &std::path::Path, baud: u32, camera: CameraRead, seconds: f64) -> Measured {
+fn drive(
+    scenario: &Scenario,
+    index: usize,
+    port: &std::path::Path,
+    baud: u32,
+    camera: CameraRead,
+    seconds: f64,
+) -> Measured {
     let identity = scenario.identity(index);
     let config = KheperaConfig {
-        link: LinkConfig { baud, ..LinkConfig::default() },
+        link: LinkConfig {
+            baud,
+            ..LinkConfig::default()
+        },
         camera_read: camera,
         radio_destinations: identity.teammates.iter().map(|(id, _)| *id).collect(),
     };
-    let transport = SerialTransport::open(&port.display().to_string(), baud).expect("open the emulated port");
+    let transport =
+        SerialTransport::open(&port.display().to_string(), baud).expect("open the emulated port");
     let mut robot = KheperaRobot::connect(transport, config).expect("connect");
     let mut tracker = RobotTracker::new(scenario.tracker.clone(), identity).expect("tracker");
     let before = robot.link_stats();
@@ -44,20 +55,39 @@ fn drive(scenario: &Scenario, index: usize, port: &std::path::Path, baud: u32, c
     let after = robot.link_stats();
     Measured {
         cycles,
-        chars: (after.bytes_sent - before.bytes_sent) + (after.bytes_received - before.bytes_received),
+        chars: (after.bytes_sent - before.bytes_sent)
+            + (after.bytes_received - before.bytes_received),
         elapsed_s: start.elapsed().as_secs_f64(),
     }
 }
 
 fn main() {
-    let seconds: f64 = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(8.0);
+    let seconds: f64 = std::env::args()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(8.0);
     let scenario = Scenario::built_in("paper-simulation").expect("scenario");
-    println!("| baud | camera read | chars per cycle | cycles/s measured | bound baud/(11 chars) | share of bound |");
+    println!(
+        "| baud | camera read | chars per cycle | cycles/s measured | bound baud/(11 chars) | share of bound |"
+    );
     println!("|---|---|---|---|---|---|");
     for baud in [9600u32, 38400, 115200] {
         for camera in [CameraRead::Full, CameraRead::Brightest] {
-            let world = World::new(scenario.world.clone(), &scenario.target, &scenario.robot_specs(), 1).expect("world");
-            let emulator = Emulator::start(world, EmulatorConfig { baud, ..EmulatorConfig::default() }).expect("emulator");
+            let world = World::new(
+                scenario.world.clone(),
+                &scenario.target,
+                &scenario.robot_specs(),
+                1,
+            )
+            .expect("world");
+            let emulator = Emulator::start(
+                world,
+                EmulatorConfig {
+                    baud,
+                    ..EmulatorConfig::default()
+                },
+            )
+            .expect("emulator");
             let ports = emulator.device_paths();
             let results: Vec<Measured> = std::thread::scope(|scope| {
                 let handles: Vec<_> = ports
@@ -68,7 +98,10 @@ fn main() {
                         scope.spawn(move || drive(scenario, index, port, baud, camera, seconds))
                     })
                     .collect();
-                handles.into_iter().map(|h| h.join().expect("driver thread")).collect()
+                handles
+                    .into_iter()
+                    .map(|h| h.join().expect("driver thread"))
+                    .collect()
             });
             emulator.shutdown();
             let m = &results[0];

@@ -47,7 +47,7 @@ impl Default for LinkSection {
     fn default() -> Self {
         let link = LinkConfig::default();
         Self {
-            camera_read: CameraRead::Brightest,
+            camera_read: CameraRead::Full,
             reply_slack_ms: link.reply_slack_ms,
             retries: link.retries,
             drain_quiet_ms: link.drain_quiet_ms,

@@ -179,3 +179,122 @@ fn two_processes_track_the_target_through_the_emulated_serial_link() {
         assert!(summary.contains("\"in_view_share\""), "{summary}");
     }
 }
+
+fn start_emulator(scenario: &Scenario) -> Emulator {
+    let world = World::new(
+        scenario.world.clone(),
+        &scenario.target,
+        &scenario.robot_specs(),
+        3,
+    )
+    .expect("world");
+    Emulator::start(
+        world,
+        EmulatorConfig {
+            baud: BAUD,
+            ..EmulatorConfig::default()
+        },
+    )
+    .expect("emulator starts")
+}
+
+#[test]
+fn ctrl_c_stops_the_wheels_and_writes_the_run() {
+    let scenario = Scenario::built_in("paper-simulation").expect("scenario");
+    let emulator = start_emulator(&scenario);
+    let dir = tempfile::tempdir().expect("temp dir");
+    let config = dir.path().join("team.toml");
+    std::fs::write(&config, team_config(&scenario)).expect("write config");
+    let ports = emulator.device_paths();
+    // Both robots, without --duration: they run, following the target, until interrupted.
+    let mut children: Vec<(u8, Child, std::path::PathBuf)> = emulator
+        .radio_ids()
+        .into_iter()
+        .zip(&ports)
+        .map(|(id, port)| {
+            let output = dir.path().join(format!("robot{id}"));
+            let child = Command::new(env!("CARGO_BIN_EXE_tracker-app"))
+                .args(["--backend", "khepera", "--config"])
+                .arg(&config)
+                .args(["--robot-id", &id.to_string(), "--port"])
+                .arg(port)
+                .args(["--baud", &BAUD.to_string(), "--output"])
+                .arg(&output)
+                .args(["--log-level", "warn"])
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .expect("tracker-app starts");
+            (id, child, output)
+        })
+        .collect();
+    std::thread::sleep(Duration::from_secs(6));
+    let moving = emulator.with_world(|world| world.command(0));
+    assert_ne!(
+        moving,
+        tracker_core::robot::WheelCommand::STOP,
+        "robot 1 should be driving"
+    );
+    for (_, child, _) in &children {
+        let interrupted = Command::new("kill")
+            .args(["-INT", &child.id().to_string()])
+            .status()
+            .expect("kill runs");
+        assert!(interrupted.success());
+    }
+    for (index, (id, child, output)) in children.iter_mut().enumerate() {
+        let status = wait_with_timeout(child, Duration::from_secs(10));
+        let mut stderr = String::new();
+        if let Some(mut pipe) = child.stderr.take() {
+            use std::io::Read;
+            let _ = pipe.read_to_string(&mut stderr);
+        }
+        assert!(
+            status.success(),
+            "robot {id} after Ctrl-C: {status}: {stderr}"
+        );
+        let command = emulator.with_world(|world| world.command(index));
+        assert_eq!(
+            command,
+            tracker_core::robot::WheelCommand::STOP,
+            "robot {id} left turning"
+        );
+        let csv = std::fs::read_to_string(output.join("run.csv")).expect("run.csv written");
+        assert!(
+            csv.lines().count() > 10,
+            "robot {id}: the run so far is in the CSV"
+        );
+    }
+    emulator.shutdown();
+}
+
+#[test]
+fn probe_reports_versions_sensors_and_the_scan() {
+    let scenario = Scenario::built_in("paper-simulation").expect("scenario");
+    let emulator = start_emulator(&scenario);
+    let port = emulator.device_paths()[0].display().to_string();
+    let output = Command::new(env!("CARGO_BIN_EXE_tracker-app"))
+        .args(["probe", "--port", &port, "--baud", &BAUD.to_string()])
+        .output()
+        .expect("probe runs");
+    emulator.shutdown();
+    let text = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    for needle in [
+        "BIOS",
+        "K213",
+        "encoders",
+        "proximity",
+        "K213 scan",
+        "bearing:",
+    ] {
+        assert!(text.contains(needle), "probe output lacks {needle}: {text}");
+    }
+    // The robot starts with the target in view: the plot has a blob and a bearing.
+    assert!(text.contains('#'), "{text}");
+    assert!(text.contains(" deg at pixel "), "{text}");
+}
