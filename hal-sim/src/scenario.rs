@@ -64,6 +64,23 @@ pub struct Scenario {
     pub robots: Vec<RobotConfig>,
 }
 
+/// What robot `index` of a team is told about itself and its teammates: its id, role
+/// and start pose, and the others' ids and roles (never their poses).
+pub fn team_identity(robots: &[RobotConfig], index: usize) -> RobotIdentity {
+    let me = &robots[index];
+    RobotIdentity {
+        id: me.id,
+        role: me.role,
+        start: me.start.into(),
+        teammates: robots
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| *i != index)
+            .map(|(_, r)| (r.id, r.role))
+            .collect(),
+    }
+}
+
 fn default_duration() -> f64 {
     120.0
 }
@@ -163,19 +180,7 @@ impl Scenario {
 
     /// What robot `index` is told about itself and its teammates.
     pub fn identity(&self, index: usize) -> RobotIdentity {
-        let me = &self.robots[index];
-        RobotIdentity {
-            id: me.id,
-            role: me.role,
-            start: me.start.into(),
-            teammates: self
-                .robots
-                .iter()
-                .enumerate()
-                .filter(|(i, _)| *i != index)
-                .map(|(_, r)| (r.id, r.role))
-                .collect(),
-        }
+        team_identity(&self.robots, index)
     }
 
     pub fn robot_specs(&self) -> Vec<RobotSpec> {

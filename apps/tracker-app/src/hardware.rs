@@ -9,7 +9,7 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use hal_khepera::{
     CameraRead, KheperaConfig, KheperaError, KheperaRobot, LinkConfig, SerialTransport, Transport,
 };
-use hal_sim::scenario::{RobotConfig, ScenarioError};
+use hal_sim::scenario::{RobotConfig, ScenarioError, team_identity};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 use tracker_core::driver::{CycleError, run_cycle};
@@ -133,25 +133,15 @@ impl HardwareConfig {
 
     /// This robot's identity and its teammates', checked.
     pub fn identity(&self, robot_id: u8) -> Result<RobotIdentity, HardwareError> {
-        let me = self
+        let index = self
             .robots
             .iter()
-            .find(|r| r.id == robot_id)
+            .position(|r| r.id == robot_id)
             .ok_or_else(|| {
                 let ids: Vec<String> = self.robots.iter().map(|r| r.id.to_string()).collect();
                 HardwareError::UnknownRobot(robot_id, ids.join(", "))
             })?;
-        let identity = RobotIdentity {
-            id: me.id,
-            role: me.role,
-            start: me.start.into(),
-            teammates: self
-                .robots
-                .iter()
-                .filter(|r| r.id != robot_id)
-                .map(|r| (r.id, r.role))
-                .collect(),
-        };
+        let identity = team_identity(&self.robots, index);
         identity.validate()?;
         self.tracker
             .validate(&identity.offsets_m(&self.tracker.formation))?;
