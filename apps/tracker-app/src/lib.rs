@@ -3,6 +3,8 @@
 
 pub mod hardware;
 pub mod metrics;
+pub mod montecarlo;
+pub mod plot;
 pub mod probe;
 pub mod record;
 pub mod sim_run;

@@ -47,6 +47,52 @@ struct Cli {
 enum Commands {
     /// Check a robot's serial link: versions, sensors, and the K213 scan as a text plot.
     Probe(ProbeArgs),
+    /// Draw the paper's figures (PNG and SVG) from a run directory.
+    Plot(PlotArgs),
+    /// Seeded runs in parallel, summarised against the Cramer-Rao bound per variant.
+    Montecarlo(MonteCarloArgs),
+}
+
+#[derive(Debug, Args)]
+struct PlotArgs {
+    /// A directory a run wrote (run.csv and config.toml).
+    run_dir: PathBuf,
+    /// Where to write the figures (default: RUN_DIR/figures).
+    #[arg(long, value_name = "DIR")]
+    output: Option<PathBuf>,
+    #[arg(long, default_value = "warn")]
+    log_level: String,
+}
+
+#[derive(Debug, Args)]
+struct MonteCarloArgs {
+    /// A scenario shipped with the program, by name.
+    #[arg(long, value_name = "NAME", default_value = DEFAULT_SCENARIO, conflicts_with = "config")]
+    scenario: String,
+    /// A TOML scenario file instead.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Runs per variant.
+    #[arg(long, default_value_t = 20)]
+    runs: usize,
+    /// Seed of the first run; run k uses seed + k.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Simulated seconds per run (default: the scenario's).
+    #[arg(long, value_name = "SECONDS")]
+    duration: Option<f64>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Also evaluate every variant the core offers (re-anchoring strategy, event-step
+    /// reading, event period).
+    #[arg(long)]
+    variants: bool,
+    /// Directory for montecarlo.md and montecarlo.json (default: runs/montecarlo-<scenario>).
+    #[arg(long, value_name = "DIR")]
+    output: Option<PathBuf>,
+    #[arg(long, default_value = "info")]
+    log_level: String,
 }
 
 #[derive(Debug, Args)]
@@ -125,6 +171,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let level = match &cli.command {
         Some(Commands::Probe(probe)) => &probe.log_level,
+        Some(Commands::Plot(plot)) => &plot.log_level,
+        Some(Commands::Montecarlo(mc)) => &mc.log_level,
         None => &cli.run.log_level,
     };
     if let Err(message) = init_logging(level) {
@@ -139,6 +187,8 @@ fn main() -> ExitCode {
                 Failure::Runtime(e.into())
             }
         }),
+        Some(Commands::Plot(args)) => run_plot(args),
+        Some(Commands::Montecarlo(args)) => run_montecarlo(args),
         None => match cli.run.backend {
             Backend::Sim => run(&cli.run),
             Backend::Khepera => run_khepera(&cli.run),
@@ -217,6 +267,48 @@ fn run(cli: &RunArgs) -> Result<(), Failure> {
     write_outputs(&output, &scenario, &record, &summary).map_err(Failure::Runtime)?;
     let title = format!("scenario {} seed {}", scenario.name, scenario.seed);
     print_summary(&title, &summary, elapsed, &output);
+    Ok(())
+}
+
+fn run_plot(args: &PlotArgs) -> Result<(), Failure> {
+    let files = tracker_app::plot::plot_run(&args.run_dir, args.output.as_deref())
+        .map_err(|e| Failure::BadInput(e.into()))?;
+    for file in files {
+        println!("{}", file.display());
+    }
+    Ok(())
+}
+
+fn run_montecarlo(args: &MonteCarloArgs) -> Result<(), Failure> {
+    let scenario = match &args.config {
+        Some(path) => Scenario::load(path),
+        None => Scenario::built_in(&args.scenario),
+    }
+    .map_err(|e| Failure::BadInput(e.into()))?;
+    if args.runs == 0 {
+        return Err(Failure::BadInput(anyhow::anyhow!("--runs 0: need at least one run")));
+    }
+    if let Some(duration) = args.duration
+        && !(duration.is_finite() && duration > 0.0)
+    {
+        return Err(Failure::BadInput(anyhow::anyhow!(
+            "--duration {duration}: must be a positive number of seconds"
+        )));
+    }
+    let options = tracker_app::montecarlo::MonteCarloOptions {
+        runs: args.runs,
+        first_seed: args.seed,
+        duration_s: args.duration,
+        threads: args.threads,
+        variants: args.variants,
+        output: args
+            .output
+            .clone()
+            .unwrap_or_else(|| PathBuf::from(format!("runs/montecarlo-{}", scenario.name))),
+    };
+    let table = tracker_app::montecarlo::run(&scenario, &options)
+        .map_err(|e| Failure::Runtime(e.into()))?;
+    println!("{table}");
     Ok(())
 }
 
