@@ -15,10 +15,36 @@ use tracker_core::planning::Role;
 use tracker_core::tracker::{RobotIdentity, TrackerConfig};
 
 /// Scenarios shipped in the repository, by name.
-pub const BUILT_IN: &[(&str, &str)] = &[(
-    "paper-simulation",
-    include_str!("../../scenarios/paper-simulation.toml"),
-)];
+pub const BUILT_IN: &[(&str, &str)] = &[
+    (
+        "paper-simulation",
+        include_str!("../../scenarios/paper-simulation.toml"),
+    ),
+    (
+        "paper-experiment",
+        include_str!("../../scenarios/paper-experiment.toml"),
+    ),
+    (
+        "circle-fast",
+        include_str!("../../scenarios/circle-fast.toml"),
+    ),
+    (
+        "figure-eight",
+        include_str!("../../scenarios/figure-eight.toml"),
+    ),
+    (
+        "figure-eight-fast",
+        include_str!("../../scenarios/figure-eight-fast.toml"),
+    ),
+    (
+        "sharp-turns",
+        include_str!("../../scenarios/sharp-turns.toml"),
+    ),
+    (
+        "stop-start",
+        include_str!("../../scenarios/stop-start.toml"),
+    ),
+];
 
 /// The scenario `tracker-app --backend sim` runs when given none.
 pub const DEFAULT_SCENARIO: &str = "paper-simulation";

@@ -148,3 +148,17 @@ fn tracks_at_the_control_periods_a_serial_link_allows() {
         assert!(summary.tracks, "period {period} s: {summary:?}");
     }
 }
+
+#[test]
+fn every_shipped_scenario_tracks() {
+    for (name, _) in hal_sim::scenario::BUILT_IN {
+        let scenario = hal_sim::scenario::Scenario::built_in(name).expect("built-in scenario");
+        let (_, summary) = run(&scenario, 1, 60.0);
+        assert!(summary.tracks, "{name}: {summary:?}");
+        assert!(
+            summary.events_to_converge.is_some_and(|e| e <= 10),
+            "{name}: converged after {:?} events",
+            summary.events_to_converge
+        );
+    }
+}
