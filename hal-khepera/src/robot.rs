@@ -123,6 +123,17 @@ impl<T: Transport> KheperaRobot<T> {
         }
     }
 
+    /// The motion controller's status per wheel (K): on target, position mode, error.
+    pub fn motion_status(
+        &mut self,
+    ) -> Result<(khepera_protocol::AxisStatus, khepera_protocol::AxisStatus), KheperaError> {
+        let command = Command::MotionStatus;
+        match self.link.transact(&command)? {
+            Reply::MotionStatus { left, right } => Ok((left, right)),
+            other => Err(Self::unexpected(&command, &other)),
+        }
+    }
+
     /// A camera sub-command's reply.
     pub fn camera(
         &mut self,
