@@ -68,6 +68,12 @@ pub struct TrackerConfig {
     /// A teammate frame stamped further ahead of this robot's clock than this is
     /// implausible (clocks are assumed synchronised to well within it) and rejected.
     pub max_clock_skew_s: f64,
+    /// A teammate's sequence number seen again within this long is a replay.
+    pub replay_window_s: f64,
+    /// A teammate silent this long is admitted afresh (it may have restarted).
+    pub restart_silence_s: f64,
+    /// A teammate frame that moves it faster than this is implausible.
+    pub max_teammate_speed_mps: f64,
     pub formation: FormationConfig,
     pub planner: PlannerConfig,
     pub controller: ControllerConfig,
@@ -90,6 +96,9 @@ impl Default for TrackerConfig {
             view_margin_rad: 3f64.to_radians(),
             lost_bearing_error_limit_rad: 0.3,
             max_clock_skew_s: 1.0,
+            replay_window_s: 2.0,
+            restart_silence_s: 3.0,
+            max_teammate_speed_mps: 1.0,
             formation: FormationConfig::default(),
             planner: PlannerConfig::default(),
             controller: ControllerConfig::default(),
@@ -141,6 +150,9 @@ impl TrackerConfig {
             ("teammate_timeout_s", self.teammate_timeout_s),
             ("estimate_timeout_s", self.estimate_timeout_s),
             ("max_clock_skew_s", self.max_clock_skew_s),
+            ("replay_window_s", self.replay_window_s),
+            ("restart_silence_s", self.restart_silence_s),
+            ("max_teammate_speed_mps", self.max_teammate_speed_mps),
             (
                 "lost_bearing_error_limit_rad",
                 self.lost_bearing_error_limit_rad,
@@ -201,6 +213,13 @@ impl TrackerConfig {
                 field: "role.offset",
                 value: offset,
                 reason: "must be a finite lateral offset in metres",
+            });
+        }
+        if self.replay_window_s >= 200.0 * self.control_period_s {
+            return Err(ConfigError::Invalid {
+                field: "replay_window_s",
+                value: self.replay_window_s,
+                reason: "must stay well below 256 control periods, or a wrapped sequence number looks like a replay",
             });
         }
         if self.event_period_s < self.control_period_s {

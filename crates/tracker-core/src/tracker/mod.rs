@@ -7,7 +7,7 @@ mod teammates;
 use std::collections::VecDeque;
 
 pub use config::{CameraConfig, ConfigError, RobotIdentity, TrackerConfig};
-pub use teammates::{FrameRejection, RadioCounters, TeammateReport, Teammates};
+pub use teammates::{FrameRejection, RadioCounters, RadioPolicy, TeammateReport, Teammates};
 
 use crate::bearing::{BearingExtractor, NoTarget};
 use crate::control::{ControlInput, ControlOutput, VirtualVehicle, WheelQuantizer};
@@ -152,7 +152,15 @@ impl RobotTracker {
             extractor: BearingExtractor::new(config.bearing.clone(), calibration),
             odometry: Odometry::new(config.wheels, identity.start),
             estimator: config.estimator.build(),
-            teammates: Teammates::new(&identity.teammates, config.max_clock_skew_s),
+            teammates: Teammates::new(
+                &identity.teammates,
+                RadioPolicy {
+                    max_skew_s: config.max_clock_skew_s,
+                    replay_window_s: config.replay_window_s,
+                    restart_silence_s: config.restart_silence_s,
+                    max_teammate_speed_mps: config.max_teammate_speed_mps,
+                },
+            ),
             history: VecDeque::new(),
             vehicle: VirtualVehicle::default(),
             quantizer: WheelQuantizer::default(),
@@ -625,7 +633,7 @@ mod tests {
         assert_eq!(reasons.len(), 4, "{reasons:?}");
         assert!(matches!(
             reasons[0],
-            FrameRejection::Stale { sender: 2, .. }
+            FrameRejection::Replay { sender: 2, .. }
         ));
         assert!(matches!(
             reasons[1],
@@ -643,7 +651,10 @@ mod tests {
             left.radio_counters(),
             RadioCounters {
                 accepted: 1,
-                rejected: 4
+                rejected: 4,
+                rejected_replays: 1,
+                rejected_undecodable: 1,
+                teammates_readmitted: 0,
             }
         );
     }

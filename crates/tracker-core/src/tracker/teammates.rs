@@ -1,6 +1,12 @@
 //! What the robot knows of its teammates: their newest radio frames, checked.
+//!
+//! A frame is used only if it decodes (check sum, version, flags, bearing range), comes
+//! from a known teammate through that teammate's radio, is newer than the last one, was
+//! not seen before within the replay window, is not stamped in the future, and puts the
+//! teammate where it could have driven since its last frame. Every rejection is counted
+//! and returned, so nothing is dropped without a word.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 
 use crate::planning::Role;
 use crate::radio::{DecodeError, RadioFrame, unwrap_time_ms};
@@ -12,6 +18,8 @@ pub struct TeammateReport {
     pub id: u8,
     pub role: Role,
     pub time_s: f64,
+    /// When this robot received it, on its own clock.
+    pub received_s: f64,
     pub frame: RadioFrame,
     /// Not yet paired into a fix.
     pub fresh: bool,
@@ -28,8 +36,23 @@ pub enum FrameRejection {
     SenderMismatch { sender: u8, from: u8 },
     #[error("frame from robot {sender} at {time_s:.3} s is not newer than the last one")]
     Stale { sender: u8, time_s: f64 },
+    #[error("frame from robot {sender} repeats sequence number {sequence} seen {ago_s:.3} s ago")]
+    Replay {
+        sender: u8,
+        sequence: u8,
+        ago_s: f64,
+    },
     #[error("frame from robot {sender} is stamped {ahead_s:.3} s ahead of this robot's clock")]
     FromTheFuture { sender: u8, ahead_s: f64 },
+    #[error(
+        "frame from robot {sender} moves it {jump_m:.3} m in {dt_s:.3} s, faster than {max_mps} m/s"
+    )]
+    Implausible {
+        sender: u8,
+        jump_m: f64,
+        dt_s: f64,
+        max_mps: f64,
+    },
 }
 
 /// Counters of what the radio brought.
@@ -37,23 +60,51 @@ pub enum FrameRejection {
 pub struct RadioCounters {
     pub accepted: u64,
     pub rejected: u64,
+    /// Rejected frames that decoded (so a teammate or a replay sent them).
+    pub rejected_replays: u64,
+    pub rejected_undecodable: u64,
+    pub teammates_readmitted: u64,
+}
+
+/// The checks' parameters, from the tracker configuration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RadioPolicy {
+    /// How far ahead of our clock a frame's stamp may be.
+    pub max_skew_s: f64,
+    /// A sequence number seen from the same sender within this long is a replay. The
+    /// 8-bit sequence wraps every 256 frames, so this must stay below 256 periods.
+    pub replay_window_s: f64,
+    /// After this long without a frame a teammate is treated as restarted: its old time
+    /// stamps and sequence numbers no longer lock its new frames out.
+    pub restart_silence_s: f64,
+    /// Fastest a teammate can drive (a Khepera II: about 1 m/s).
+    pub max_teammate_speed_mps: f64,
 }
 
 #[derive(Debug, Clone, Default)]
+struct SenderState {
+    latest: Option<TeammateReport>,
+    /// (sequence, received at) of recent frames.
+    recent: VecDeque<(u8, f64)>,
+}
+
+#[derive(Debug, Clone)]
 pub struct Teammates {
     roles: BTreeMap<u8, Role>,
-    max_skew_s: f64,
-    latest: BTreeMap<u8, TeammateReport>,
+    policy: RadioPolicy,
+    senders: BTreeMap<u8, SenderState>,
     pub counters: RadioCounters,
 }
 
+/// Slack on the plausible-jump check for pose quantisation and odometry noise.
+const JUMP_SLACK_M: f64 = 0.01;
+
 impl Teammates {
-    /// `max_skew_s`: how far ahead of our clock a frame's stamp may be.
-    pub fn new(teammates: &[(u8, Role)], max_skew_s: f64) -> Self {
+    pub fn new(teammates: &[(u8, Role)], policy: RadioPolicy) -> Self {
         Self {
             roles: teammates.iter().copied().collect(),
-            max_skew_s,
-            latest: BTreeMap::new(),
+            policy,
+            senders: BTreeMap::new(),
             counters: RadioCounters::default(),
         }
     }
@@ -61,9 +112,18 @@ impl Teammates {
     /// Takes one packet; `now_s` unwraps its 16-bit time stamp.
     pub fn receive(&mut self, packet: &RadioPacket, now_s: f64) -> Result<(), FrameRejection> {
         let result = self.admit(packet, now_s);
-        match result {
+        match &result {
             Ok(()) => self.counters.accepted += 1,
-            Err(_) => self.counters.rejected += 1,
+            Err(rejection) => {
+                self.counters.rejected += 1;
+                match rejection {
+                    FrameRejection::Undecodable { .. } => self.counters.rejected_undecodable += 1,
+                    FrameRejection::Replay { .. } | FrameRejection::Stale { .. } => {
+                        self.counters.rejected_replays += 1
+                    }
+                    _ => {}
+                }
+            }
         }
         result
     }
@@ -88,51 +148,170 @@ impl Teammates {
         let time_s = unwrap_time_ms(frame.time_ms, now_s);
         // One corrupted stamp from the future would otherwise make every genuine frame
         // look stale until our clock caught up.
-        if time_s - now_s > self.max_skew_s {
+        if time_s - now_s > self.policy.max_skew_s {
             return Err(FrameRejection::FromTheFuture {
                 sender,
                 ahead_s: time_s - now_s,
             });
         }
-        if let Some(previous) = self.latest.get(&sender)
-            && time_s <= previous.time_s
-        {
-            return Err(FrameRejection::Stale { sender, time_s });
+        let policy = self.policy;
+        let state = self.senders.entry(sender).or_default();
+        let silent_for = state.latest.map(|l| now_s - l.received_s);
+        if silent_for.is_some_and(|s| s > policy.restart_silence_s) {
+            // A teammate that went quiet and came back may have restarted.
+            *state = SenderState::default();
+            self.counters.teammates_readmitted += 1;
         }
-        self.latest.insert(
-            sender,
-            TeammateReport {
-                id: sender,
-                role,
-                time_s,
-                frame,
-                fresh: true,
-            },
-        );
+        state
+            .recent
+            .retain(|&(_, at)| now_s - at <= policy.replay_window_s);
+        if let Some(&(sequence, at)) = state.recent.iter().find(|(s, _)| *s == frame.sequence) {
+            return Err(FrameRejection::Replay {
+                sender,
+                sequence,
+                ago_s: now_s - at,
+            });
+        }
+        if let Some(previous) = state.latest {
+            if time_s <= previous.time_s {
+                return Err(FrameRejection::Stale { sender, time_s });
+            }
+            let dt_s = time_s - previous.time_s;
+            let jump_m = (frame.pose.position - previous.frame.pose.position).norm();
+            if jump_m > policy.max_teammate_speed_mps * dt_s + JUMP_SLACK_M {
+                return Err(FrameRejection::Implausible {
+                    sender,
+                    jump_m,
+                    dt_s,
+                    max_mps: policy.max_teammate_speed_mps,
+                });
+            }
+        }
+        state.recent.push_back((frame.sequence, now_s));
+        state.latest = Some(TeammateReport {
+            id: sender,
+            role,
+            time_s,
+            received_s: now_s,
+            frame,
+            fresh: true,
+        });
         Ok(())
     }
 
     /// Newest reports, including ones already used.
     pub fn reports(&self) -> impl Iterator<Item = &TeammateReport> {
-        self.latest.values()
+        self.senders.values().filter_map(|s| s.latest.as_ref())
     }
 
     /// Newest reports heard within `timeout_s` of `now_s`.
     pub fn recent(&self, now_s: f64, timeout_s: f64) -> impl Iterator<Item = &TeammateReport> {
-        self.latest
-            .values()
+        self.reports()
             .filter(move |report| now_s - report.time_s <= timeout_s)
     }
 
     /// Reports not yet paired into a fix; marks them used.
     pub fn take_fresh(&mut self) -> Vec<TeammateReport> {
         let mut fresh = Vec::new();
-        for report in self.latest.values_mut() {
+        for report in self.senders.values_mut().filter_map(|s| s.latest.as_mut()) {
             if report.fresh {
                 report.fresh = false;
                 fresh.push(*report);
             }
         }
         fresh
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Pose;
+    use crate::radio::{FrameFlags, wrap_time_ms};
+
+    const POLICY: RadioPolicy = RadioPolicy {
+        max_skew_s: 1.0,
+        replay_window_s: 2.0,
+        restart_silence_s: 3.0,
+        max_teammate_speed_mps: 1.0,
+    };
+
+    fn packet(sequence: u8, time_s: f64, x: f64) -> RadioPacket {
+        let frame = RadioFrame {
+            sender: 2,
+            sequence,
+            time_ms: wrap_time_ms(time_s),
+            pose: Pose::new(x, 0.0, 0.0),
+            bearing: Some(0.1),
+            flags: FrameFlags::default(),
+        };
+        RadioPacket {
+            from: 2,
+            payload: frame.encode().expect("valid frame"),
+        }
+    }
+
+    fn mates() -> Teammates {
+        Teammates::new(&[(2, Role::Right)], POLICY)
+    }
+
+    #[test]
+    fn a_replayed_sequence_number_is_rejected_even_with_a_new_time_stamp() {
+        let mut t = mates();
+        t.receive(&packet(7, 10.0, 0.0), 10.02).expect("first");
+        let replay = t.receive(&packet(7, 10.05, 0.0), 10.07);
+        assert!(matches!(
+            replay,
+            Err(FrameRejection::Replay { sequence: 7, .. })
+        ));
+        t.receive(&packet(8, 10.1, 0.0), 10.12).expect("next");
+        assert_eq!(t.counters.rejected_replays, 1);
+    }
+
+    #[test]
+    fn sequence_numbers_may_repeat_after_the_window() {
+        // 256 frames later the 8-bit sequence comes round again: legitimate.
+        let mut t = mates();
+        t.receive(&packet(7, 10.0, 0.0), 10.0).expect("first");
+        t.receive(&packet(7, 12.8, 0.0), 12.8)
+            .expect("after the wrap");
+    }
+
+    #[test]
+    fn a_teleporting_teammate_is_implausible() {
+        let mut t = mates();
+        t.receive(&packet(1, 10.0, 0.0), 10.0).expect("first");
+        let jump = t.receive(&packet(2, 10.05, 0.5), 10.05);
+        assert!(
+            matches!(jump, Err(FrameRejection::Implausible { .. })),
+            "{jump:?}"
+        );
+        t.receive(&packet(3, 10.1, 0.02), 10.1)
+            .expect("a plausible step");
+    }
+
+    #[test]
+    fn a_restarted_teammate_is_admitted_after_the_silence() {
+        let mut t = mates();
+        t.receive(&packet(200, 10.0, 0.0), 10.0).expect("first");
+        // Restarted: sequence from 0, and (on its own restarted clock) an older stamp.
+        let early = t.receive(&packet(0, 9.0, 0.0), 11.0);
+        assert!(
+            matches!(early, Err(FrameRejection::Stale { .. })),
+            "{early:?}"
+        );
+        t.receive(&packet(1, 9.5, 0.0), 14.0)
+            .expect("after the stated silence it is heard again");
+        assert_eq!(t.counters.teammates_readmitted, 1);
+    }
+
+    #[test]
+    fn wrapped_time_stamps_are_unwrapped_near_our_clock() {
+        let mut t = mates();
+        // Our clock at 65.54 s, the stamp wrapped to 4 ms: it is 65.54 s, not 0.004 s.
+        t.receive(&packet(1, 65.54, 0.0), 65.545)
+            .expect("unwrapped");
+        let report = t.reports().next().expect("report");
+        assert!((report.time_s - 65.54).abs() < 1e-3, "{}", report.time_s);
     }
 }
