@@ -33,6 +33,16 @@ impl SerialTransport {
     }
 }
 
+impl SerialTransport {
+    /// A second handle on the same port, for a watchdog that must stop the wheels
+    /// while the control loop is stuck in a read.
+    pub fn try_clone(&self) -> Result<Self, serialport::Error> {
+        Ok(Self {
+            port: self.port.try_clone()?,
+        })
+    }
+}
+
 impl Transport for SerialTransport {
     fn write_all(&mut self, bytes: &[u8]) -> io::Result<()> {
         self.port.write_all(bytes)?;

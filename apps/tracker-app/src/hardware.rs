@@ -41,6 +41,9 @@ pub struct LinkSection {
     pub drain_quiet_ms: u64,
     /// Zero both encoder counters on connecting (odometry works either way).
     pub reset_counters: bool,
+    /// A control loop that has not finished a cycle for this long has its wheels
+    /// stopped by a watchdog on a second handle of the port.
+    pub watchdog_s: f64,
 }
 
 impl Default for LinkSection {
@@ -52,6 +55,7 @@ impl Default for LinkSection {
             retries: link.retries,
             drain_quiet_ms: link.drain_quiet_ms,
             reset_counters: true,
+            watchdog_s: 1.0,
         }
     }
 }
@@ -96,6 +100,8 @@ pub enum HardwareError {
     },
     #[error("robot {id}: {source}")]
     Robot { id: u8, source: KheperaError },
+    #[error("link.watchdog_s = {0}: must be longer than tracker.control_period_s")]
+    Watchdog(f64),
     #[error("robot {id}'s control loop failed at {time_s:.2} s (wheels stopped): {message}")]
     Cycle {
         id: u8,
@@ -112,6 +118,7 @@ impl HardwareError {
             HardwareError::Read { .. }
                 | HardwareError::Parse { .. }
                 | HardwareError::UnknownRobot(..)
+                | HardwareError::Watchdog(_)
                 | HardwareError::Invalid(_)
                 | HardwareError::Scenario(_)
         )
@@ -145,6 +152,10 @@ impl HardwareConfig {
         identity.validate()?;
         self.tracker
             .validate(&identity.offsets_m(&self.tracker.formation))?;
+        let watchdog = self.link.watchdog_s;
+        if !(watchdog.is_finite() && watchdog > self.tracker.control_period_s) {
+            return Err(HardwareError::Watchdog(watchdog));
+        }
         Ok(identity)
     }
 
@@ -205,6 +216,12 @@ pub fn run_hardware(run: &HardwareRun<'_>) -> Result<RunRecord, HardwareError> {
         })?;
     let id = identity.id;
     let robot_error = |source| HardwareError::Robot { id, source };
+    let watchdog_port = transport
+        .try_clone()
+        .map_err(|source| HardwareError::Open {
+            port: run.port.to_string(),
+            source,
+        })?;
     let mut robot =
         KheperaRobot::connect(transport, run.config.khepera_config(run.baud, &identity))
             .map_err(robot_error)?;
@@ -212,7 +229,15 @@ pub fn run_hardware(run: &HardwareRun<'_>) -> Result<RunRecord, HardwareError> {
         robot.set_counters(0, 0).map_err(robot_error)?;
     }
     let tracker = RobotTracker::new(run.config.tracker.clone(), identity)?;
-    let result = control_loop(&mut robot, tracker, run);
+    let watchdog = Watchdog::start(watchdog_port, run.config.link.watchdog_s);
+    let result = control_loop(&mut robot, tracker, run, &watchdog);
+    let trips = watchdog.stop();
+    if trips > 0 {
+        tracing::warn!(
+            trips,
+            "the watchdog stopped the wheels of a stalled control loop"
+        );
+    }
     // Stop first, report after; dropping the robot tries once more.
     if let Err(error) = robot.stop() {
         tracing::warn!(%error, "could not stop the wheels");
@@ -240,10 +265,78 @@ fn sleep_until(time_s: f64, stop: &AtomicBool) {
     }
 }
 
+/// Stops the wheels when the control loop goes quiet: the driver never blocks forever,
+/// but at 9600 baud its time-outs and retries can take seconds, and a robot must not
+/// drive blind on its last command for that long.
+struct Watchdog {
+    fed: Arc<std::sync::Mutex<std::time::Instant>>,
+    done: Arc<AtomicBool>,
+    trips: Arc<std::sync::atomic::AtomicU64>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Watchdog {
+    fn start(mut port: impl Transport + 'static, limit_s: f64) -> Self {
+        let fed = Arc::new(std::sync::Mutex::new(std::time::Instant::now()));
+        let done = Arc::new(AtomicBool::new(false));
+        let trips = Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let (fed_w, done_w, trips_w) = (fed.clone(), done.clone(), trips.clone());
+        let limit = Duration::from_secs_f64(limit_s);
+        let thread = std::thread::Builder::new()
+            .name("watchdog".into())
+            .spawn(move || {
+                let stop = khepera_protocol::Command::SetSpeed { left: 0, right: 0 }.encode();
+                let mut tripped = false;
+                while !done_w.load(Ordering::Relaxed) {
+                    std::thread::sleep(Duration::from_millis(20));
+                    let quiet = fed_w.lock().map_or(Duration::ZERO, |t| t.elapsed());
+                    if quiet > limit && !tripped {
+                        // The robot's "d" reply reaches the loop as a stale line, which
+                        // the link skips.
+                        tracing::warn!(
+                            quiet_s = quiet.as_secs_f64(),
+                            "control loop stalled: stopping the wheels"
+                        );
+                        if let Err(error) = port.write_all(&stop) {
+                            tracing::error!(%error, "watchdog could not stop the wheels");
+                        }
+                        trips_w.fetch_add(1, Ordering::Relaxed);
+                        tripped = true;
+                    } else if quiet <= limit {
+                        tripped = false;
+                    }
+                }
+            })
+            .ok();
+        Self {
+            fed,
+            done,
+            trips,
+            thread,
+        }
+    }
+
+    fn feed(&self) {
+        if let Ok(mut t) = self.fed.lock() {
+            *t = std::time::Instant::now();
+        }
+    }
+
+    /// Ends the watchdog and says how often it stopped the wheels.
+    fn stop(mut self) -> u64 {
+        self.done.store(true, Ordering::Relaxed);
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+        self.trips.load(Ordering::Relaxed)
+    }
+}
+
 fn control_loop<T: Transport>(
     robot: &mut KheperaRobot<T>,
     mut tracker: RobotTracker,
     run: &HardwareRun<'_>,
+    watchdog: &Watchdog,
 ) -> Result<RunRecord, HardwareError> {
     let id = tracker.id();
     let period = tracker.config().control_period_s;
@@ -258,7 +351,10 @@ fn control_loop<T: Transport>(
     let end = run.duration_s.map(|d| start + d);
     let mut overruns = 0u64;
     while !run.stop.load(Ordering::Relaxed) && end.is_none_or(|end| next <= end) {
+        // Fed on both sides of the sleep, so a quiet spell is one cycle or one sleep.
+        watchdog.feed();
         sleep_until(next, &run.stop);
+        watchdog.feed();
         if run.stop.load(Ordering::Relaxed) {
             break;
         }
@@ -305,4 +401,47 @@ fn control_loop<T: Transport>(
         );
     }
     Ok(record)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Mutex;
+
+    /// A port that records what is written to it.
+    #[derive(Clone, Default)]
+    struct Recorder(Arc<Mutex<Vec<u8>>>);
+
+    impl Transport for Recorder {
+        fn write_all(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+            self.0
+                .lock()
+                .map_err(|_| std::io::Error::other("poisoned"))?
+                .extend_from_slice(bytes);
+            Ok(())
+        }
+        fn read_timeout(&mut self, _: &mut [u8], _: Duration) -> std::io::Result<usize> {
+            Ok(0)
+        }
+        fn discard_input(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn watchdog_stops_the_wheels_once_when_the_loop_goes_quiet() {
+        let port = Recorder::default();
+        let watchdog = Watchdog::start(port.clone(), 0.15);
+        // Fed regularly: quiet.
+        for _ in 0..10 {
+            std::thread::sleep(Duration::from_millis(30));
+            watchdog.feed();
+        }
+        assert!(port.0.lock().expect("lock").is_empty(), "tripped while fed");
+        // Not fed for well past the limit: one stop command, not a stream of them.
+        std::thread::sleep(Duration::from_millis(500));
+        let written = String::from_utf8(port.0.lock().expect("lock").clone()).expect("ASCII");
+        assert_eq!(written, "D,0,0\n");
+        assert_eq!(watchdog.stop(), 1);
+    }
 }
