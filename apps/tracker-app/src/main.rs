@@ -91,7 +91,8 @@ struct MonteCarloArgs {
     /// Directory for montecarlo.md and montecarlo.json (default: runs/montecarlo-<scenario>).
     #[arg(long, value_name = "DIR")]
     output: Option<PathBuf>,
-    #[arg(long, default_value = "info")]
+    /// Log level on stderr (per-run losses are info; the progress bar shows progress).
+    #[arg(long, default_value = "warn")]
     log_level: String,
 }
 
@@ -286,7 +287,9 @@ fn run_montecarlo(args: &MonteCarloArgs) -> Result<(), Failure> {
     }
     .map_err(|e| Failure::BadInput(e.into()))?;
     if args.runs == 0 {
-        return Err(Failure::BadInput(anyhow::anyhow!("--runs 0: need at least one run")));
+        return Err(Failure::BadInput(anyhow::anyhow!(
+            "--runs 0: need at least one run"
+        )));
     }
     if let Some(duration) = args.duration
         && !(duration.is_finite() && duration > 0.0)

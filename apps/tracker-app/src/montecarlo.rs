@@ -1,8 +1,31 @@
-//! `tracker-app montecarlo`: seeded runs in parallel, summarised per variant (in progress).
+//! `tracker-app montecarlo`: seeded runs in parallel, summarised per variant.
+//!
+//! Every variant (the scenario as written, and with `variants` one change at a time to
+//! the re-anchoring strategy, the event-step reading, the event period and the
+//! estimator) runs with seeds `first_seed .. first_seed + runs`. A pool of worker
+//! threads takes (variant, seed) jobs from a shared counter; results are put back in
+//! job order, so the tables do not depend on the scheduling. A run that fails is
+//! counted as a failure and the evaluation goes on.
+//!
+//! Writes `montecarlo.md` (a title and one table, one row per variant) and
+//! `montecarlo.json` (the options, and per variant the aggregate and every run's
+//! summary with its seed) to the output directory.
 
-use std::path::PathBuf;
+mod aggregate;
+mod variants;
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use hal_sim::scenario::Scenario;
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+
+pub use aggregate::{Aggregate, RunResult};
+
+use crate::metrics::Summary;
+use crate::sim_run::{RunOptions, expectation, run_simulation};
 
 #[derive(Debug, Clone)]
 pub struct MonteCarloOptions {
@@ -21,12 +44,402 @@ pub struct MonteCarloOptions {
 
 #[derive(Debug, thiserror::Error)]
 pub enum MonteCarloError {
-    #[error("the Monte Carlo evaluation is not built yet")]
-    NotBuilt,
+    #[error("Monte Carlo evaluation needs at least one run per variant")]
+    NoRuns,
+    #[error("duration {0} s: must be a positive number of seconds")]
+    BadDuration(f64),
+    #[error("cannot create output directory {path}: {source}")]
+    CreateOutput {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("cannot write {path}: {source}")]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("cannot encode {path} as JSON: {source}")]
+    Json {
+        path: PathBuf,
+        source: serde_json::Error,
+    },
 }
 
-/// Runs the evaluation and writes its tables; returns the Markdown table.
+/// The options as they took effect, for the JSON file.
+#[derive(Debug, Serialize)]
+struct EffectiveOptions<'a> {
+    scenario: &'a str,
+    runs: usize,
+    first_seed: u64,
+    last_seed: u64,
+    duration_s: f64,
+    threads: usize,
+    variants: bool,
+    output: &'a Path,
+}
+
+#[derive(Debug, Serialize)]
+struct VariantReport<'a> {
+    name: &'a str,
+    setting: &'a str,
+    same_as_baseline: bool,
+    aggregate: &'a Aggregate,
+    runs: &'a [RunResult],
+}
+
+#[derive(Debug, Serialize)]
+struct Report<'a> {
+    options: EffectiveOptions<'a>,
+    variants: Vec<VariantReport<'a>>,
+}
+
+/// Runs the evaluation and writes its tables; returns the Markdown (title and table)
+/// that went into `montecarlo.md`.
 pub fn run(scenario: &Scenario, options: &MonteCarloOptions) -> Result<String, MonteCarloError> {
-    let _ = (scenario, options);
-    Err(MonteCarloError::NotBuilt)
+    if options.runs == 0 {
+        return Err(MonteCarloError::NoRuns);
+    }
+    let duration_s = options.duration_s.unwrap_or(scenario.duration_s);
+    if !(duration_s.is_finite() && duration_s > 0.0) {
+        return Err(MonteCarloError::BadDuration(duration_s));
+    }
+    // Fail on an unwritable directory before spending minutes on the runs.
+    std::fs::create_dir_all(&options.output).map_err(|source| MonteCarloError::CreateOutput {
+        path: options.output.clone(),
+        source,
+    })?;
+
+    let variants = variants::build(scenario, options.variants);
+    let jobs = variants.len() * options.runs;
+    let threads = options
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .clamp(1, jobs);
+    let last_seed = options.first_seed + (options.runs as u64 - 1);
+    tracing::info!(
+        scenario = %scenario.name,
+        variants = variants.len(),
+        runs = options.runs,
+        first_seed = options.first_seed,
+        last_seed,
+        duration_s,
+        threads,
+        "Monte Carlo evaluation"
+    );
+
+    let started = std::time::Instant::now();
+    let (results, aggregates) = evaluate(&variants, options, duration_s, threads);
+    tracing::info!(
+        wall_s = started.elapsed().as_secs_f64(),
+        "Monte Carlo evaluation done: {jobs} runs"
+    );
+
+    let mut markdown = format!(
+        "# Monte Carlo evaluation: {}\n\n{} runs per variant, seeds {}..={}, {} s simulated per run.\n\n",
+        scenario.name, options.runs, options.first_seed, last_seed, duration_s
+    );
+    markdown.push_str(&aggregate::table_header());
+    for (variant, aggregate) in variants.iter().zip(&aggregates) {
+        let setting = if variant.same_as_baseline && variant.name != "baseline" {
+            format!("`{}` (as baseline)", variant.setting)
+        } else {
+            format!("`{}`", variant.setting)
+        };
+        markdown.push_str(&aggregate::table_row(&variant.name, &setting, aggregate));
+    }
+
+    let report = Report {
+        options: EffectiveOptions {
+            scenario: &scenario.name,
+            runs: options.runs,
+            first_seed: options.first_seed,
+            last_seed,
+            duration_s,
+            threads,
+            variants: options.variants,
+            output: &options.output,
+        },
+        variants: variants
+            .iter()
+            .zip(&aggregates)
+            .zip(&results)
+            .map(|((variant, aggregate), runs)| VariantReport {
+                name: &variant.name,
+                setting: &variant.setting,
+                same_as_baseline: variant.same_as_baseline,
+                aggregate,
+                runs,
+            })
+            .collect(),
+    };
+    let json_path = options.output.join("montecarlo.json");
+    let json = serde_json::to_string_pretty(&report).map_err(|source| MonteCarloError::Json {
+        path: json_path.clone(),
+        source,
+    })?;
+    write(&options.output.join("montecarlo.md"), &markdown)?;
+    write(&json_path, &(json + "\n"))?;
+    Ok(markdown)
+}
+
+fn write(path: &Path, text: &str) -> Result<(), MonteCarloError> {
+    std::fs::write(path, text).map_err(|source| MonteCarloError::Write {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Runs every (variant, seed) job on `threads` workers; returns per variant the runs in
+/// seed order and their aggregate.
+fn evaluate(
+    variants: &[variants::Variant],
+    options: &MonteCarloOptions,
+    duration_s: f64,
+    threads: usize,
+) -> (Vec<Vec<RunResult>>, Vec<Aggregate>) {
+    let runs = options.runs;
+    let jobs = variants.len() * runs;
+    let bar = ProgressBar::new(jobs as u64);
+    if let Ok(style) = ProgressStyle::with_template(
+        "{elapsed_precise} [{bar:40}] {pos}/{len} runs, eta {eta}: {msg}",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    // A variant the scenario checks reject fails all its runs with the same reason.
+    let invalid: Vec<Option<String>> = variants
+        .iter()
+        .map(|v| v.scenario.validate(&v.name).err().map(|e| e.to_string()))
+        .collect();
+
+    let mut slots: Vec<Option<RunResult>> = vec![None; jobs];
+    let mut remaining = vec![runs; variants.len()];
+    let mut aggregates: Vec<Option<Aggregate>> = vec![None; variants.len()];
+    let next = AtomicUsize::new(0);
+    let (tx, rx) = crossbeam_channel::unbounded::<(usize, RunResult)>();
+
+    std::thread::scope(|scope| {
+        for worker in 0..threads {
+            let tx = tx.clone();
+            let (next, bar, invalid) = (&next, &bar, &invalid);
+            let spawned = std::thread::Builder::new()
+                .name(format!("montecarlo-{worker}"))
+                .spawn_scoped(scope, move || {
+                    loop {
+                        let job = next.fetch_add(1, Ordering::Relaxed);
+                        if job >= jobs {
+                            break;
+                        }
+                        let variant = &variants[job / runs];
+                        let seed = options.first_seed + (job % runs) as u64;
+                        bar.set_message(variant.name.clone());
+                        let result = match &invalid[job / runs] {
+                            Some(reason) => RunResult {
+                                seed,
+                                summary: None,
+                                error: Some(reason.clone()),
+                            },
+                            None => one_run(&variant.scenario, seed, duration_s),
+                        };
+                        if tx.send((job, result)).is_err() {
+                            break;
+                        }
+                    }
+                });
+            if let Err(error) = spawned {
+                tracing::warn!("cannot start Monte Carlo worker {worker}: {error}");
+            }
+        }
+        drop(tx);
+
+        for (job, result) in rx.iter() {
+            bar.inc(1);
+            slots[job] = Some(result);
+            let index = job / runs;
+            remaining[index] -= 1;
+            if remaining[index] == 0 {
+                let results: Vec<RunResult> = slots[index * runs..(index + 1) * runs]
+                    .iter()
+                    .flatten()
+                    .cloned()
+                    .collect();
+                let aggregate = Aggregate::compute(&results);
+                bar.suspend(|| log_variant(&variants[index].name, &aggregate));
+                aggregates[index] = Some(aggregate);
+            }
+        }
+    });
+    bar.finish_and_clear();
+
+    // Jobs no worker ran (only if no worker could be started) are failures too.
+    let mut results: Vec<Vec<RunResult>> = Vec::with_capacity(variants.len());
+    let mut slots = slots.into_iter();
+    for _ in variants {
+        let runs: Vec<RunResult> = (0..runs)
+            .map(|k| {
+                slots.next().flatten().unwrap_or_else(|| RunResult {
+                    seed: options.first_seed + k as u64,
+                    summary: None,
+                    error: Some("not run: no worker thread could be started".into()),
+                })
+            })
+            .collect();
+        results.push(runs);
+    }
+    let aggregates = aggregates
+        .into_iter()
+        .zip(&results)
+        .map(|(a, r)| a.unwrap_or_else(|| Aggregate::compute(r)))
+        .collect();
+    (results, aggregates)
+}
+
+/// One seeded run and its summary; an error or a panic becomes a failed run.
+fn one_run(scenario: &Scenario, seed: u64, duration_s: f64) -> RunResult {
+    let outcome = catch_unwind(AssertUnwindSafe(|| {
+        run_simulation(scenario, RunOptions { seed, duration_s })
+            .map(|record| Summary::compute(&record, &expectation(scenario)))
+    }));
+    let (summary, error) = match outcome {
+        Ok(Ok(summary)) => (Some(summary), None),
+        Ok(Err(error)) => (None, Some(error.to_string())),
+        Err(panic) => {
+            let message = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            (None, Some(format!("panicked: {message}")))
+        }
+    };
+    if let Some(error) = &error {
+        tracing::warn!(scenario = %scenario.name, seed, "run failed: {error}");
+    }
+    RunResult {
+        seed,
+        summary,
+        error,
+    }
+}
+
+fn log_variant(name: &str, a: &Aggregate) {
+    let percent = |v: f64| v * 100.0;
+    tracing::info!(
+        "variant {name}: {} runs, {} failed, converged {:.1} %, tracks {:.1} %, snapshot RMSE {}, both in view min {}",
+        a.runs,
+        a.failures,
+        percent(a.converged_share),
+        percent(a.tracks_share),
+        a.snapshot_rmse_mean_m
+            .map_or_else(|| "-".into(), |v| format!("{:.2} mm", v * 1000.0)),
+        a.all_in_view_min
+            .map_or_else(|| "-".into(), |v| format!("{:.2} %", percent(v))),
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hal_sim::scenario::DEFAULT_SCENARIO;
+
+    fn options(dir: &Path, runs: usize, duration_s: f64, threads: usize) -> MonteCarloOptions {
+        MonteCarloOptions {
+            runs,
+            first_seed: 1,
+            duration_s: Some(duration_s),
+            threads: Some(threads),
+            variants: false,
+            output: dir.to_path_buf(),
+        }
+    }
+
+    fn scenario() -> Scenario {
+        Scenario::built_in(DEFAULT_SCENARIO).expect("the default scenario loads")
+    }
+
+    fn read_json(dir: &Path) -> serde_json::Value {
+        let text = std::fs::read_to_string(dir.join("montecarlo.json")).expect("json written");
+        serde_json::from_str::<serde_json::Value>(&text).expect("json parses")
+    }
+
+    #[test]
+    fn montecarlo_tiny_evaluation_writes_both_files() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("nested/out");
+        let table = run(&scenario(), &options(&out, 2, 10.0, 2)).unwrap();
+        assert!(table.contains("| baseline |"), "{table}");
+        let markdown = std::fs::read_to_string(out.join("montecarlo.md")).unwrap();
+        assert_eq!(markdown, table);
+        let json = read_json(&out);
+        let variants = json["variants"].as_array().unwrap();
+        assert_eq!(variants.len(), 1);
+        let runs = variants[0]["runs"].as_array().unwrap();
+        assert_eq!(runs.len(), 2);
+        assert_eq!(runs[0]["seed"], 1);
+        assert_eq!(runs[1]["seed"], 2);
+        assert_eq!(variants[0]["aggregate"]["runs"], 2);
+        assert_eq!(json["options"]["threads"], 2);
+    }
+
+    #[test]
+    fn montecarlo_is_deterministic_across_thread_counts() {
+        let one = tempfile::tempdir().unwrap();
+        let two = tempfile::tempdir().unwrap();
+        let table_one = run(&scenario(), &options(one.path(), 3, 5.0, 1)).unwrap();
+        let table_two = run(&scenario(), &options(two.path(), 3, 5.0, 2)).unwrap();
+        assert_eq!(table_one, table_two);
+        assert_eq!(
+            read_json(one.path())["variants"],
+            read_json(two.path())["variants"]
+        );
+    }
+
+    #[test]
+    fn montecarlo_variants_have_one_row_each() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut opts = options(dir.path(), 1, 5.0, 2);
+        opts.variants = true;
+        let table = run(&scenario(), &opts).unwrap();
+        let names: Vec<String> = variants::build(&scenario(), true)
+            .into_iter()
+            .map(|v| v.name)
+            .collect();
+        assert_eq!(names.len(), 11);
+        for name in [
+            "baseline",
+            "strategy 2 (behind target)",
+            "waypoint arc (reading b)",
+            "event period 0.25 s",
+            "event period 1.0 s",
+            "two-fix estimator (paper)",
+            "quadratic-fit estimator (2.0 s)",
+        ] {
+            assert!(
+                names.iter().any(|n| n == name),
+                "{name} missing in {names:?}"
+            );
+        }
+        let rows: Vec<&str> = table.lines().filter(|l| l.starts_with("| ")).collect();
+        assert_eq!(rows.len(), names.len() + 1, "{table}");
+        for name in &names {
+            assert!(
+                rows.iter()
+                    .any(|row| row.starts_with(&format!("| {name} |"))),
+                "no row for {name}:\n{table}"
+            );
+        }
+        assert_eq!(
+            read_json(dir.path())["variants"].as_array().unwrap().len(),
+            11
+        );
+    }
+
+    #[test]
+    fn montecarlo_unwritable_output_names_the_path() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("a-file");
+        std::fs::write(&file, "").unwrap();
+        let error = run(&scenario(), &options(&file.join("sub"), 1, 1.0, 1)).unwrap_err();
+        assert!(matches!(error, MonteCarloError::CreateOutput { .. }));
+        assert!(error.to_string().contains("a-file"), "{error}");
+    }
 }

@@ -1,0 +1,116 @@
+//! The variants of a scenario the evaluation compares: the scenario as written, then
+//! one change at a time to the re-anchoring strategy, the event-step reading, the event
+//! period and the target estimator.
+
+use hal_sim::scenario::Scenario;
+use tracker_core::estimation::EstimatorConfig;
+use tracker_core::planning::{Reanchoring, StepReading};
+
+/// One scenario to run `runs` times.
+#[derive(Debug, Clone)]
+pub struct Variant {
+    /// Row name in the table ("baseline", "strategy 2 (behind target)", ...).
+    pub name: String,
+    /// What was changed, as the scenario file would spell it.
+    pub setting: String,
+    /// The change leaves the tracker configuration as the scenario already has it.
+    pub same_as_baseline: bool,
+    pub scenario: Scenario,
+}
+
+/// The scenario as written, and with `variants` every single-change variant after it.
+pub fn build(base: &Scenario, variants: bool) -> Vec<Variant> {
+    let mut list = vec![Variant {
+        name: "baseline".into(),
+        setting: "scenario as written".into(),
+        same_as_baseline: true,
+        scenario: base.clone(),
+    }];
+    if !variants {
+        return list;
+    }
+    let mut push = |name: String, setting: String, change: &dyn Fn(&mut Scenario)| {
+        let mut scenario = base.clone();
+        change(&mut scenario);
+        list.push(Variant {
+            name,
+            setting,
+            same_as_baseline: scenario.tracker == base.tracker,
+            scenario,
+        });
+    };
+
+    for (reanchoring, name, key) in [
+        (
+            Reanchoring::TowardsTarget,
+            "strategy 1 (towards target)",
+            "towards_target",
+        ),
+        (
+            Reanchoring::BehindTarget,
+            "strategy 2 (behind target)",
+            "behind_target",
+        ),
+    ] {
+        push(
+            name.into(),
+            format!("tracker.planner.reanchoring = \"{key}\""),
+            &|s| s.tracker.planner.reanchoring = reanchoring,
+        );
+    }
+    for (reading, name, key) in [
+        (
+            StepReading::FeedForward,
+            "feed-forward (reading a)",
+            "feed_forward",
+        ),
+        (
+            StepReading::WaypointArc,
+            "waypoint arc (reading b)",
+            "waypoint_arc",
+        ),
+    ] {
+        push(
+            name.into(),
+            format!("tracker.planner.reading = \"{key}\""),
+            &|s| s.tracker.planner.reading = reading,
+        );
+    }
+    for period in [0.25, 0.5, 1.0] {
+        push(
+            format!("event period {period:?} s"),
+            format!("tracker.event_period_s = {period:?}"),
+            &|s| s.tracker.event_period_s = period,
+        );
+    }
+    for estimator in [
+        EstimatorConfig::TwoFix {
+            min_baseline_s: 0.5,
+        },
+        EstimatorConfig::LineFit { window_s: 1.0 },
+        EstimatorConfig::QuadraticFit { window_s: 2.0 },
+    ] {
+        let (name, setting) = describe_estimator(&estimator);
+        push(name, setting, &|s| s.tracker.estimator = estimator.clone());
+    }
+    list
+}
+
+fn describe_estimator(estimator: &EstimatorConfig) -> (String, String) {
+    match estimator {
+        EstimatorConfig::TwoFix { min_baseline_s } => (
+            "two-fix estimator (paper)".into(),
+            format!(
+                "tracker.estimator = {{ kind = \"two_fix\", min_baseline_s = {min_baseline_s:?} }}"
+            ),
+        ),
+        EstimatorConfig::LineFit { window_s } => (
+            format!("line-fit estimator ({window_s:?} s)"),
+            format!("tracker.estimator = {{ kind = \"line_fit\", window_s = {window_s:?} }}"),
+        ),
+        EstimatorConfig::QuadraticFit { window_s } => (
+            format!("quadratic-fit estimator ({window_s:?} s)"),
+            format!("tracker.estimator = {{ kind = \"quadratic_fit\", window_s = {window_s:?} }}"),
+        ),
+    }
+}
