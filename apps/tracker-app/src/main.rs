@@ -128,6 +128,9 @@ struct RunArgs {
     /// This robot's radio id in the configuration (khepera).
     #[arg(long, value_name = "N")]
     robot_id: Option<u8>,
+    /// Also draw the paper's figures into OUTPUT/figures (see `tracker-app plot`).
+    #[arg(long)]
+    plot: bool,
     /// Log level on stderr: error, warn, info, debug or trace (RUST_LOG overrides).
     #[arg(long, default_value = "info")]
     log_level: String,
@@ -268,6 +271,20 @@ fn run(cli: &RunArgs) -> Result<(), Failure> {
     write_outputs(&output, &scenario, &record, &summary).map_err(Failure::Runtime)?;
     let title = format!("scenario {} seed {}", scenario.name, scenario.seed);
     print_summary(&title, &summary, elapsed, &output);
+    if cli.plot {
+        plot_into(&output)?;
+    }
+    Ok(())
+}
+
+fn plot_into(run_dir: &Path) -> Result<(), Failure> {
+    let files =
+        tracker_app::plot::plot_run(run_dir, None).map_err(|e| Failure::Runtime(e.into()))?;
+    println!(
+        "  figures: {} files in {}",
+        files.len(),
+        run_dir.join("figures").display()
+    );
     Ok(())
 }
 
@@ -376,6 +393,9 @@ fn run_khepera(cli: &RunArgs) -> Result<(), Failure> {
     write_outputs(&output, &config, &record, &summary).map_err(Failure::Runtime)?;
     let title = format!("robot {robot_id} on {port} at {} baud", cli.baud);
     print_summary(&title, &summary, started.elapsed().as_secs_f64(), &output);
+    if cli.plot {
+        plot_into(&output)?;
+    }
     Ok(())
 }
 

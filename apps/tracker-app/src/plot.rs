@@ -1,16 +1,333 @@
-//! `tracker-app plot RUN_DIR`: the paper's figures from a run (in progress).
+//! `tracker-app plot RUN_DIR`: the paper's figures 4 to 7 from a run directory.
+//!
+//! Reads `run.csv` (parsed here, by hand) and `config.toml` (a simulation scenario or a
+//! hardware team configuration) and writes each figure as PNG and SVG:
+//!
+//! - `fig4_trajectories`: the target (thick) and the robots (thin), with the formation
+//!   triangle at the first event and four more spread over the run;
+//! - `fig5_robot2_zoom`: robot 2's first seconds, its planned path (the reference
+//!   points, thick dashed, one piece per event), the reference at each event (circles,
+//!   the corrected start point), the robot at each event (asterisks) and where each
+//!   arc would have ended (triangles);
+//! - `fig6_d2_alpha2`: robot 2's true distance to the target and relative bearing
+//!   against the formation's desired values (dashed);
+//! - `fig7_estimate`: the target path robot 1 estimated (dashed) against the true one.
+//!
+//! A hardware run has no ground truth: figures 4 and 5 then use odometry (and the
+//! estimated target), figure 6 is skipped and figure 7 shows the estimate alone.
+
+mod data;
+mod figures;
 
 use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+
+use figures::{DistanceBearing, Estimate, Figure, RobotZoom, Trajectories, pick_robot};
+
+const FONT_BYTES: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
-    #[error("plotting is not built yet")]
-    NotBuilt,
+    #[error("cannot read {}: {source}", .path.display())]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{}: the file is empty, expected a header line", .path.display())]
+    Empty { path: PathBuf },
+    #[error("{}: no data rows after the header", .path.display())]
+    NoRows { path: PathBuf },
+    #[error("{}, line 1: no column '{column}' in the header", .path.display())]
+    MissingColumn { path: PathBuf, column: String },
+    #[error("{}: no robot columns (r<id>_...) in the header", .path.display())]
+    NoRobots { path: PathBuf },
+    #[error("{}, line {line}: {found} fields where the header has {expected}", .path.display())]
+    RowLength {
+        path: PathBuf,
+        line: usize,
+        expected: usize,
+        found: usize,
+    },
+    #[error("{}, line {line}: a quoted field is not closed", .path.display())]
+    Unterminated { path: PathBuf, line: usize },
+    #[error("{}, line {line}, column '{column}': '{value}' is not a number", .path.display())]
+    BadNumber {
+        path: PathBuf,
+        line: usize,
+        column: String,
+        value: String,
+    },
+    #[error(
+        "{} is neither a scenario ({scenario}) nor a robot configuration ({hardware})",
+        .path.display()
+    )]
+    Config {
+        path: PathBuf,
+        scenario: String,
+        hardware: String,
+    },
+    #[error("cannot create the figure directory {}: {source}", .path.display())]
+    CreateDir {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("cannot draw {}: {reason}", .path.display())]
+    Draw { path: PathBuf, reason: String },
+}
+
+/// Registers the bundled DejaVu Sans as "sans-serif", once per process.
+fn register_font() {
+    static REGISTER: Once = Once::new();
+    REGISTER.call_once(|| {
+        if plotters::style::register_font("sans-serif", FontStyle::Normal, FONT_BYTES).is_err() {
+            tracing::error!("the bundled font could not be loaded; text will be missing");
+        }
+    });
+}
+
+/// Draws `figure` into `out_dir/name.png` and `out_dir/name.svg`.
+fn write_both<F: Figure>(
+    figure: &F,
+    out_dir: &Path,
+    name: &str,
+    files: &mut Vec<PathBuf>,
+) -> Result<(), PlotError> {
+    let size = figure.size();
+    let png = out_dir.join(format!("{name}.png"));
+    let drawn = {
+        let root = BitMapBackend::new(&png, size).into_drawing_area();
+        figure
+            .draw(&root)
+            .and_then(|()| root.present().map_err(Into::into))
+    };
+    drawn.map_err(|e| PlotError::Draw {
+        path: png.clone(),
+        reason: e.to_string(),
+    })?;
+    files.push(png);
+    let svg = out_dir.join(format!("{name}.svg"));
+    let drawn = {
+        let root = SVGBackend::new(&svg, size).into_drawing_area();
+        figure
+            .draw(&root)
+            .and_then(|()| root.present().map_err(Into::into))
+    };
+    drawn.map_err(|e| PlotError::Draw {
+        path: svg.clone(),
+        reason: e.to_string(),
+    })?;
+    files.push(svg);
+    Ok(())
 }
 
 /// Draws the figures of the run in `run_dir` into `out_dir` (default
 /// `run_dir/figures`) and returns the files written.
 pub fn plot_run(run_dir: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, PlotError> {
-    let _ = (run_dir, out_dir);
-    Err(PlotError::NotBuilt)
+    let run = data::load_run(&run_dir.join("run.csv"))?;
+    let setup = data::load_setup(&run_dir.join("config.toml"))?;
+    let out_dir = out_dir.map_or_else(|| run_dir.join("figures"), Path::to_path_buf);
+    std::fs::create_dir_all(&out_dir).map_err(|source| PlotError::CreateDir {
+        path: out_dir.clone(),
+        source,
+    })?;
+    register_font();
+
+    let mut files = Vec::new();
+    let robot1 = pick_robot(&run, 1, 0);
+    let robot2 = pick_robot(&run, 2, 1);
+    write_both(
+        &Trajectories {
+            run: &run,
+            zoom_robot: robot2,
+        },
+        &out_dir,
+        "fig4_trajectories",
+        &mut files,
+    )?;
+    if let Some(robot) = robot2 {
+        write_both(
+            &RobotZoom { run: &run, robot },
+            &out_dir,
+            "fig5_robot2_zoom",
+            &mut files,
+        )?;
+        let fig6 = DistanceBearing {
+            run: &run,
+            robot,
+            setup: &setup,
+        };
+        if fig6.available() {
+            write_both(&fig6, &out_dir, "fig6_d2_alpha2", &mut files)?;
+        } else {
+            tracing::warn!("no ground truth in the run: skipping fig6_d2_alpha2");
+        }
+    }
+    if let Some(robot) = robot1 {
+        let fig7 = Estimate { run: &run, robot };
+        if fig7.available() {
+            write_both(&fig7, &out_dir, "fig7_estimate", &mut files)?;
+        } else {
+            tracing::warn!(
+                "robot {} never estimated the target: skipping fig7_estimate",
+                robot.id
+            );
+        }
+    }
+    Ok(files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim_run::{RunOptions, run_simulation};
+    use hal_sim::scenario::Scenario;
+
+    /// A 10 s paper simulation written into a fresh directory.
+    fn short_run() -> tempfile::TempDir {
+        let scenario = Scenario::built_in("paper-simulation").expect("built-in scenario");
+        let record = run_simulation(
+            &scenario,
+            RunOptions {
+                seed: 1,
+                duration_s: 10.0,
+            },
+        )
+        .expect("simulation runs");
+        let dir = tempfile::tempdir().expect("temporary directory");
+        let mut csv = Vec::new();
+        record.write_csv(&mut csv).expect("CSV in memory");
+        std::fs::write(dir.path().join("run.csv"), csv).expect("run.csv written");
+        let config = toml::to_string_pretty(&scenario).expect("scenario serialises");
+        std::fs::write(dir.path().join("config.toml"), config).expect("config.toml written");
+        dir
+    }
+
+    #[test]
+    fn plot_run_writes_eight_figures() {
+        let dir = short_run();
+        let files = plot_run(dir.path(), None).expect("figures drawn");
+        assert_eq!(files.len(), 8, "{files:?}");
+        for name in [
+            "fig4_trajectories",
+            "fig5_robot2_zoom",
+            "fig6_d2_alpha2",
+            "fig7_estimate",
+        ] {
+            let png = dir.path().join("figures").join(format!("{name}.png"));
+            let svg = dir.path().join("figures").join(format!("{name}.svg"));
+            assert!(files.contains(&png) && files.contains(&svg), "{name}");
+            let bytes = std::fs::read(&png).expect("PNG readable");
+            assert!(
+                bytes.starts_with(b"\x89PNG\r\n\x1a\n"),
+                "{name}.png signature"
+            );
+            assert!(bytes.len() > 5_000, "{name}.png only {} bytes", bytes.len());
+            let text = std::fs::read_to_string(&svg).expect("SVG readable");
+            assert!(text.contains("<svg"), "{name}.svg");
+        }
+    }
+
+    #[test]
+    fn plot_run_into_a_chosen_directory_without_ground_truth() {
+        let dir = short_run();
+        // Empty the true columns as a hardware run would leave them.
+        let csv = std::fs::read_to_string(dir.path().join("run.csv")).unwrap();
+        let mut lines = csv.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let truth: Vec<bool> = header
+            .iter()
+            .map(|h| h.starts_with("target_") || h.contains("_true_"))
+            .collect();
+        let mut out = header.join(",") + "\n";
+        for line in lines {
+            let fields = data::split_fields(line).unwrap();
+            let kept: Vec<String> = fields
+                .iter()
+                .zip(&truth)
+                .map(
+                    |(f, &t)| match (t, f.is_empty() || f.parse::<f64>().is_ok()) {
+                        (true, _) => String::new(),
+                        (false, true) => f.clone(),
+                        (false, false) => format!("\"{f}\""),
+                    },
+                )
+                .collect();
+            out += &(kept.join(",") + "\n");
+        }
+        std::fs::write(dir.path().join("run.csv"), out).unwrap();
+        std::fs::remove_file(dir.path().join("config.toml")).unwrap();
+        let target = dir.path().join("elsewhere");
+        let files = plot_run(dir.path(), Some(&target)).expect("figures drawn");
+        let names: Vec<String> = files
+            .iter()
+            .map(|f| f.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "fig4_trajectories.png",
+                "fig4_trajectories.svg",
+                "fig5_robot2_zoom.png",
+                "fig5_robot2_zoom.svg",
+                "fig7_estimate.png",
+                "fig7_estimate.svg"
+            ]
+        );
+        assert!(files.iter().all(|f| f.starts_with(&target) && f.exists()));
+    }
+
+    #[test]
+    fn plot_missing_csv_names_the_path() {
+        let dir = tempfile::tempdir().unwrap();
+        let error = plot_run(dir.path(), None).unwrap_err();
+        assert!(matches!(error, PlotError::Read { .. }), "{error:?}");
+        let path = dir.path().join("run.csv");
+        assert!(
+            error.to_string().contains(&path.display().to_string()),
+            "{error}"
+        );
+    }
+
+    #[test]
+    fn plot_garbled_number_names_line_and_column() {
+        let dir = short_run();
+        let path = dir.path().join("run.csv");
+        let csv = std::fs::read_to_string(&path).unwrap();
+        let mut lines: Vec<String> = csv.lines().map(str::to_string).collect();
+        // Line 6 of the file: garble its target x.
+        let mut fields = data::split_fields(&lines[5]).unwrap();
+        fields[1] = "0.4x1".to_string();
+        lines[5] = fields
+            .iter()
+            .map(|f| {
+                if f.contains(' ') {
+                    format!("\"{f}\"")
+                } else {
+                    f.clone()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join(",");
+        std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+        let error = plot_run(dir.path(), None).unwrap_err();
+        let message = error.to_string();
+        assert!(
+            matches!(error, PlotError::BadNumber { line: 6, .. }),
+            "{message}"
+        );
+        assert!(message.contains("line 6"), "{message}");
+        assert!(message.contains("target_x_m"), "{message}");
+        assert!(message.contains("0.4x1"), "{message}");
+    }
+
+    #[test]
+    fn plot_missing_column_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("run.csv"), "time_s,target_x_m\n0.0,1.0\n").unwrap();
+        let error = plot_run(dir.path(), None).unwrap_err();
+        assert!(error.to_string().contains("target_y_m"), "{error}");
+    }
 }
