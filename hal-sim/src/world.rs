@@ -89,7 +89,13 @@ pub struct World {
     bodies: Vec<Body>,
     ids: Vec<u8>,
     streams: Vec<RobotStreams>,
-    target: TargetPath,
+    /// Every target in the world; `World::new` has exactly one.
+    targets: Vec<TargetPath>,
+    /// Which target each robot's camera renders (an index into `targets`).
+    robot_targets: Vec<usize>,
+    /// Each robot's radio channel: frames reach only robots on the sender's channel.
+    /// `World::new` puts every robot on channel 0.
+    channels: Vec<u16>,
     radio: SimRadio,
     slip: Option<Normal<f64>>,
 }
@@ -99,6 +105,30 @@ impl World {
         config: WorldConfig,
         target: &TargetMotion,
         robots: &[RobotSpec],
+        seed: u64,
+    ) -> Result<Self, WorldError> {
+        let robot_targets = vec![0; robots.len()];
+        Self::with_targets(
+            config,
+            std::slice::from_ref(target),
+            robots,
+            &robot_targets,
+            seed,
+        )
+    }
+
+    /// A world with several targets: robot `i`'s camera renders target
+    /// `robot_targets[i]` and nothing else. Targets do not occlude each other and never
+    /// appear in the cameras of robots assigned another target, so place the groups
+    /// that track different targets farther apart than the camera's range (25 cm by
+    /// default; e.g. 2 m apart) and this is what their cameras would see anyway.
+    /// Random streams are derived from the seed and the robot's index exactly as in
+    /// [`World::new`], which is this constructor with one target.
+    pub fn with_targets(
+        config: WorldConfig,
+        targets: &[TargetMotion],
+        robots: &[RobotSpec],
+        robot_targets: &[usize],
         seed: u64,
     ) -> Result<Self, WorldError> {
         let step = config.physics_step_s;
@@ -139,6 +169,23 @@ impl World {
                 "the world needs at least one robot".into(),
             ));
         }
+        if robot_targets.len() != robots.len() {
+            return Err(WorldError::Robots(format!(
+                "{} robots but {} target assignments",
+                robots.len(),
+                robot_targets.len()
+            )));
+        }
+        if let Some(&bad) = robot_targets.iter().find(|&&t| t >= targets.len()) {
+            return Err(WorldError::Robots(format!(
+                "a robot is assigned target {bad}, but there are only {}",
+                targets.len()
+            )));
+        }
+        let targets = targets
+            .iter()
+            .map(TargetPath::new)
+            .collect::<Result<Vec<_>, _>>()?;
         let streams = (0..robots.len() as u64)
             .map(|index| RobotStreams {
                 camera: ChaCha8Rng::seed_from_u64(derive_seed(seed, 3 * index)),
@@ -152,7 +199,9 @@ impl World {
             None
         };
         Ok(Self {
-            target: TargetPath::new(target)?,
+            targets,
+            robot_targets: robot_targets.to_vec(),
+            channels: vec![0; robots.len()],
             radio: SimRadio::new(config.radio, robots.len()),
             bodies: robots
                 .iter()
@@ -165,6 +214,21 @@ impl World {
             steps: 0,
             config,
         })
+    }
+
+    /// Puts robot `i` on radio channel `channels[i]`: a frame then reaches only the
+    /// robots on its sender's channel, so several teams can reuse the same radio ids
+    /// (1..=15) in one world. Without it every robot is on channel 0.
+    pub fn with_radio_channels(mut self, channels: &[u16]) -> Result<Self, WorldError> {
+        if channels.len() != self.bodies.len() {
+            return Err(WorldError::Robots(format!(
+                "{} robots but {} radio channels",
+                self.bodies.len(),
+                channels.len()
+            )));
+        }
+        self.channels = channels.to_vec();
+        Ok(self)
     }
 
     pub fn config(&self) -> &WorldConfig {
@@ -188,12 +252,23 @@ impl World {
         self.bodies[index].pose
     }
 
+    /// The position of the first target (the only one of a [`World::new`] world).
     pub fn target_position(&self) -> Point2<f64> {
-        self.target.position(self.time_s)
+        self.targets[0].position(self.time_s)
     }
 
+    /// The first target's path (the only one of a [`World::new`] world).
     pub fn target_path(&self) -> &TargetPath {
-        &self.target
+        &self.targets[0]
+    }
+
+    pub fn target_count(&self) -> usize {
+        self.targets.len()
+    }
+
+    /// The position of the target robot `index`'s camera renders.
+    pub fn robot_target_position(&self, index: usize) -> Point2<f64> {
+        self.targets[self.robot_targets[index]].position(self.time_s)
     }
 
     pub fn encoders(&self, index: usize) -> EncoderCounts {
@@ -211,7 +286,7 @@ impl World {
 
     /// Renders what robot `index`'s camera sees now.
     pub fn scan(&mut self, index: usize) -> Scan {
-        let target = self.target_position();
+        let target = self.robot_target_position(index);
         let pose = self.bodies[index].pose;
         self.config
             .camera
@@ -230,8 +305,20 @@ impl World {
     pub fn send_radio(&mut self, index: usize, payload: [u8; RADIO_PAYLOAD_LEN]) {
         let id = self.ids[index];
         let now = self.time_s;
-        self.radio
-            .send(index, id, payload, now, &mut self.streams[index].radio);
+        let channel = self.channels[index];
+        if self.channels.iter().all(|&c| c == channel) {
+            self.radio
+                .send(index, id, payload, now, &mut self.streams[index].radio);
+            return;
+        }
+        // The same per-receiver sends, in the same order, as `SimRadio::send`, but only
+        // to the robots on the sender's channel.
+        for to in 0..self.bodies.len() {
+            if to != index && self.channels[to] == channel {
+                self.radio
+                    .send_to(index, id, to, payload, now, &mut self.streams[index].radio);
+            }
+        }
     }
 
     /// Sends to the robot with radio id `destination`, as the radio turret does;
@@ -242,7 +329,13 @@ impl World {
         destination: u8,
         payload: [u8; RADIO_PAYLOAD_LEN],
     ) -> bool {
-        let Some(to) = self.ids.iter().position(|&id| id == destination) else {
+        let channel = self.channels[index];
+        let Some(to) = self
+            .ids
+            .iter()
+            .zip(&self.channels)
+            .position(|(&id, &c)| id == destination && c == channel)
+        else {
             return false;
         };
         let id = self.ids[index];
