@@ -44,3 +44,5 @@ pub fn csv(record: &RunRecord) -> String {
     record.write_csv(&mut bytes).expect("writing to memory");
     String::from_utf8(bytes).expect("CSV is UTF-8")
 }
+
+pub mod fuzz;

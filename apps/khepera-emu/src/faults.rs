@@ -45,6 +45,12 @@ pub struct FaultConfig {
     /// Chance that a reply is delayed by `stall_ms` ([`Fault::Stall`]).
     pub stall_probability: f64,
     pub stall_ms: u64,
+    /// Chance that only the first half of a reply is sent ([`Fault::Partial`]).
+    pub partial_probability: f64,
+    /// Chance that a stale line comes before the reply ([`Fault::Interleave`]).
+    pub interleave_probability: f64,
+    /// Chance that the robot answers `Command not found` ([`Fault::CommandNotFound`]).
+    pub not_found_probability: f64,
     /// Close the port instead of sending reply number N (counting from 0).
     pub close_after_replies: Option<u64>,
     /// Seeds the random faults; each session derives its own stream from it.
@@ -61,6 +67,9 @@ impl Default for FaultConfig {
             drop_probability: 0.0,
             stall_probability: 0.0,
             stall_ms: DEFAULT_STALL_MS,
+            partial_probability: 0.0,
+            interleave_probability: 0.0,
+            not_found_probability: 0.0,
             close_after_replies: None,
             seed: 0,
             script: Vec::new(),
@@ -90,6 +99,9 @@ impl FaultConfig {
             ("garble_probability", self.garble_probability),
             ("drop_probability", self.drop_probability),
             ("stall_probability", self.stall_probability),
+            ("partial_probability", self.partial_probability),
+            ("interleave_probability", self.interleave_probability),
+            ("not_found_probability", self.not_found_probability),
         ];
         for (name, value) in probabilities {
             if !(0.0..=1.0).contains(&value) {
@@ -136,6 +148,11 @@ impl FaultInjector {
         let drop = self.rng.random::<f64>() < self.config.drop_probability;
         let stall = self.rng.random::<f64>() < self.config.stall_probability;
         let garble = self.rng.random::<f64>() < self.config.garble_probability;
+        // The later kinds draw only when enabled, so existing seeds keep their faults.
+        let mut maybe = |p: f64| p > 0.0 && self.rng.random::<f64>() < p;
+        let partial = maybe(self.config.partial_probability);
+        let interleave = maybe(self.config.interleave_probability);
+        let not_found = maybe(self.config.not_found_probability);
         let scripted = self
             .config
             .script
@@ -148,6 +165,12 @@ impl FaultInjector {
             Some(Fault::Stall(Duration::from_millis(self.config.stall_ms)))
         } else if garble {
             Some(Fault::Garble)
+        } else if partial {
+            Some(Fault::Partial)
+        } else if interleave {
+            Some(Fault::Interleave)
+        } else if not_found {
+            Some(Fault::CommandNotFound)
         } else {
             None
         })
@@ -226,6 +249,49 @@ mod tests {
         assert_ne!(first, run(1), "each session has its own stream");
         let rate = first.iter().filter(|&&f| f).count() as f64 / 5000.0;
         assert!((rate - 0.2).abs() < 0.03, "drop rate {rate}");
+    }
+
+    #[test]
+    fn truncation_interleaving_and_not_found_come_at_their_rates() {
+        for (config, wanted) in [
+            (
+                FaultConfig {
+                    partial_probability: 0.3,
+                    ..FaultConfig::default()
+                },
+                Fault::Partial,
+            ),
+            (
+                FaultConfig {
+                    interleave_probability: 0.3,
+                    ..FaultConfig::default()
+                },
+                Fault::Interleave,
+            ),
+            (
+                FaultConfig {
+                    not_found_probability: 0.3,
+                    ..FaultConfig::default()
+                },
+                Fault::CommandNotFound,
+            ),
+        ] {
+            let mut injector = FaultInjector::new(config, 0);
+            let faults: Vec<Option<Fault>> = (0..5000).map(|n| injector.fault_for(n)).collect();
+            let hits = faults
+                .iter()
+                .filter(|f| f.as_ref() == Some(&wanted))
+                .count();
+            let others = faults.iter().filter(|f| f.is_some()).count() - hits;
+            let rate = hits as f64 / 5000.0;
+            assert!((rate - 0.3).abs() < 0.03, "{wanted:?} rate {rate}");
+            assert_eq!(others, 0, "{wanted:?}: other faults appeared");
+        }
+        let bad = FaultConfig {
+            not_found_probability: 1.5,
+            ..FaultConfig::default()
+        };
+        assert!(bad.validate().is_err());
     }
 
     #[test]

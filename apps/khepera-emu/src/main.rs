@@ -57,6 +57,18 @@ struct Cli {
     /// How long a stalled reply is delayed, in milliseconds.
     #[arg(long, value_name = "N", default_value_t = DEFAULT_STALL_MS)]
     stall_ms: u64,
+    /// Probability that a reply is truncated (its first half, no line end).
+    #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = parse_probability)]
+    partial: f64,
+    /// Probability that a stale reply line is sent before the real one.
+    #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = parse_probability)]
+    interleave: f64,
+    /// Probability that the robot answers "Command not found" (and ignores the command).
+    #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = parse_probability)]
+    not_found: f64,
+    /// Close each robot's port after this many replies: the port disappears.
+    #[arg(long, value_name = "N")]
+    close_after: Option<u64>,
     /// Log filter (RUST_LOG wins when set).
     #[arg(long, value_name = "L", default_value = "info")]
     log_level: String,
@@ -172,6 +184,10 @@ fn run(cli: &Cli) -> Result<(), Failure> {
             drop_probability: cli.drop,
             stall_probability: cli.stall,
             stall_ms: cli.stall_ms,
+            partial_probability: cli.partial,
+            interleave_probability: cli.interleave,
+            not_found_probability: cli.not_found,
+            close_after_replies: cli.close_after,
             seed,
             ..FaultConfig::default()
         },

@@ -2,3 +2,4 @@
 
 mod camera_convention;
 mod closed_loop;
+mod fuzz_parsers;
