@@ -9,8 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{KheperaError, is_disconnect};
 use crate::transport::Transport;
 
-/// Bits on the wire per character: start, 8 data, 2 stop.
-pub const BITS_PER_CHAR: u32 = 11;
+pub use khepera_protocol::BITS_PER_CHAR;
 
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
@@ -38,9 +37,16 @@ impl Default for LinkConfig {
 impl LinkConfig {
     /// Wire time of `chars` characters.
     pub fn wire_time(&self, chars: usize) -> Duration {
-        Duration::from_secs_f64(chars as f64 * f64::from(BITS_PER_CHAR) / f64::from(self.baud))
+        // A zero baud rate is rejected by connect; max(1) keeps this from dividing by it.
+        Duration::from_secs_f64(
+            chars as f64 * f64::from(BITS_PER_CHAR) / f64::from(self.baud.max(1)),
+        )
     }
 }
+
+/// Stands for a line that ran past MAX_LINE_LEN without an end (never a real reply:
+/// it is not ASCII).
+const OVERLONG_MARKER: &[u8] = &[0xFF, 0x00];
 
 /// Longest reply a command can get, for its time-out.
 fn longest_reply(command: &Command) -> usize {
@@ -111,13 +117,23 @@ impl<T: Transport> Link<T> {
         Ok(drained)
     }
 
+    /// Sends `command` once and returns its reply: for commands that must not be
+    /// repeated (reading the radio buffer empties it).
+    pub fn transact_once(&mut self, command: &Command) -> Result<Reply, KheperaError> {
+        self.transact_with(command, 0)
+    }
+
     /// Sends `command` and returns its reply, retrying a bounded number of times.
     pub fn transact(&mut self, command: &Command) -> Result<Reply, KheperaError> {
+        self.transact_with(command, self.config.retries)
+    }
+
+    fn transact_with(&mut self, command: &Command, retries: u32) -> Result<Reply, KheperaError> {
         self.stats.transactions += 1;
         let bytes = command.encode();
         let timeout = self.config.wire_time(bytes.len() + longest_reply(command))
             + Duration::from_millis(self.config.reply_slack_ms);
-        let attempts = self.config.retries + 1;
+        let attempts = retries + 1;
         let mut last_error = None;
         for attempt in 1..=attempts {
             if attempt > 1 {
@@ -162,6 +178,11 @@ impl<T: Transport> Link<T> {
             if line.is_empty() {
                 continue;
             }
+            if line == OVERLONG_MARKER {
+                return Ok(Attempt::Retry(KheperaError::LineTooLong {
+                    max: MAX_LINE_LEN,
+                }));
+            }
             match Reply::parse(&line) {
                 Ok(reply) if reply.answers(command) => return Ok(Attempt::Reply(reply)),
                 Ok(Reply::CommandNotFound) => {
@@ -203,8 +224,9 @@ impl<T: Transport> Link<T> {
                 return Ok(Some(line));
             }
             if self.pending.len() > MAX_LINE_LEN {
+                // A lost line end: throw the run-on line away; the caller retries.
                 self.pending.clear();
-                return Err(KheperaError::LineTooLong { max: MAX_LINE_LEN });
+                return Ok(Some(Vec::from(OVERLONG_MARKER)));
             }
             let now = Instant::now();
             if now >= deadline {

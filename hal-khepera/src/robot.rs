@@ -12,9 +12,8 @@ use crate::error::KheperaError;
 use crate::link::{Link, LinkConfig, LinkStats, describe};
 use crate::transport::Transport;
 
-/// Speed commands are clamped to this magnitude (about 1 m/s). Assumed: the firmware's
-/// own limit is not documented.
-pub const MAX_SPEED_UNITS: i16 = 127;
+/// Speed commands are clamped to the protocol crate's assumed firmware limit.
+pub const MAX_SPEED_UNITS: i16 = khepera_protocol::command::SPEED_LIMIT as i16;
 
 /// How long to drain the boot banner after opening the port.
 pub const BOOT_DRAIN: Duration = Duration::from_millis(500);
@@ -48,6 +47,7 @@ pub struct Versions {
 pub struct KheperaRobot<T: Transport> {
     link: Link<T>,
     config: KheperaConfig,
+    radio_messages_lost: u64,
 }
 
 impl<T: Transport> KheperaRobot<T> {
@@ -64,6 +64,7 @@ impl<T: Transport> KheperaRobot<T> {
         let mut robot = Self {
             link: Link::new(transport, config.link),
             config,
+            radio_messages_lost: 0,
         };
         let drained = robot.link.drain(BOOT_DRAIN)?;
         tracing::debug!(drained, "boot banner drained");
@@ -82,6 +83,11 @@ impl<T: Transport> KheperaRobot<T> {
 
     pub fn link_stats(&self) -> LinkStats {
         self.link.stats
+    }
+
+    /// Radio messages whose read failed on the serial line (each is logged).
+    pub fn radio_messages_lost(&self) -> u64 {
+        self.radio_messages_lost
     }
 
     fn unexpected(command: &Command, reply: &Reply) -> KheperaError {
@@ -212,7 +218,21 @@ impl<T: Transport> Robot for KheperaRobot<T> {
             return Ok(None);
         }
         let command = Command::Radio(RadioCommand::Read);
-        match self.link.transact(&command)? {
+        // Reading empties the turret's buffer, so a retry would lose this message and
+        // read the next one (or none) in its place: read once, and say so if it fails.
+        let reply = match self.link.transact_once(&command) {
+            Ok(reply) => reply,
+            Err(error @ (KheperaError::Disconnected | KheperaError::Io(_))) => return Err(error),
+            Err(error) => {
+                tracing::warn!(%error, "a radio message was lost on the serial line");
+                self.radio_messages_lost += 1;
+                return Ok(None);
+            }
+        };
+        match reply {
+            // The assumed answer when nothing is waiting (status said otherwise, so the
+            // message went between the two reads).
+            Reply::Radio(RadioReply::Received { data, .. }) if data.is_empty() => Ok(None),
             Reply::Radio(RadioReply::Received { sender, data }) => {
                 // Shorter messages are not ours; padded, they fail the frame's check sum
                 // and are counted as rejected rather than lost without a word.

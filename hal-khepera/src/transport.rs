@@ -45,8 +45,9 @@ impl SerialTransport {
 
 impl Transport for SerialTransport {
     fn write_all(&mut self, bytes: &[u8]) -> io::Result<()> {
-        self.port.write_all(bytes)?;
-        self.port.flush()
+        // No flush: draining the output only waits for the wire (the reply time-out
+        // already allows for it), and a signal during the wait would fail the write.
+        self.port.write_all(bytes)
     }
 
     fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {

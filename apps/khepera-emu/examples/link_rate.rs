@@ -16,7 +16,7 @@ use khepera_emu::{Emulator, EmulatorConfig};
 use tracker_core::driver::run_cycle;
 use tracker_core::tracker::RobotTracker;
 
-const BITS_PER_CHAR: f64 = 11.0;
+const BITS_PER_CHAR: f64 = khepera_protocol::BITS_PER_CHAR as f64;
 
 struct Measured {
     cycles: u64,

@@ -18,8 +18,8 @@ use crate::faults::{FaultConfig, FaultConfigError};
 use crate::session::{Output, Session};
 pub use crate::truth::TruthSample;
 
-/// Bits on the wire per character: start, 8 data, 2 stop.
-pub const BITS_PER_CHAR: u32 = 11;
+/// Bits on the wire per character (8N2).
+use khepera_protocol::BITS_PER_CHAR;
 
 /// The longest any thread sleeps or blocks before looking at the stop flag.
 const STOP_POLL: Duration = Duration::from_millis(10);

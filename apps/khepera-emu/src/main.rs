@@ -216,7 +216,14 @@ fn run(cli: &Cli) -> Result<(), Failure> {
 /// One line per robot, flushed: a parent process reads the paths from here.
 fn announce(emulator: &Emulator) -> io::Result<()> {
     let mut out = io::stdout().lock();
-    for (id, path) in emulator.radio_ids().iter().zip(emulator.device_paths()) {
+    let mut robots: Vec<_> = emulator
+        .radio_ids()
+        .into_iter()
+        .zip(emulator.device_paths())
+        .collect();
+    // Robot 1 first, whatever order the scenario lists them in.
+    robots.sort_by_key(|(id, _)| *id);
+    for (id, path) in robots {
         writeln!(out, "robot {id}: {}", path.display())?;
     }
     out.flush()

@@ -551,3 +551,28 @@ mod cli {
         }
     }
 }
+
+#[test]
+fn memory_a_garbled_radio_read_is_a_counted_loss_not_a_retry() {
+    // Reading the radio buffer empties it, so the driver must not retry T,4,R: the retry
+    // would read the next message (or none) in the lost one's place.
+    let world = shared_world();
+    let mut first = memory_robot(&world, 0, FaultConfig::default(), CameraRead::Full);
+    // Reply 0 answers connect's B, 1 the status F, 2 the read R.
+    let mut second = memory_robot(
+        &world,
+        1,
+        FaultConfig::scripted(vec![(2, Fault::Garble)]),
+        CameraRead::Full,
+    );
+    first.send_radio(&[7; 16]).expect("sent");
+    world.lock().expect("world lock").advance_to(0.05);
+    assert_eq!(second.receive_radio().expect("no error"), None);
+    assert_eq!(second.radio_messages_lost(), 1);
+    assert_eq!(second.link_stats().retries, 0, "T,4,R was retried");
+    assert_eq!(
+        second.receive_radio().expect("status"),
+        None,
+        "the buffer is empty"
+    );
+}

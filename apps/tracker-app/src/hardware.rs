@@ -20,8 +20,9 @@ use crate::record::{RobotTick, RunRecord, Tick};
 
 /// Robot clocks are the host's wall clock counted from this instant (2023-11-14), so
 /// that two processes, even on two hosts with synchronised clocks, share event times
-/// t_k = k * period and their bearing time stamps pair. The offset only keeps the
-/// numbers small; f64 resolves microseconds here for centuries.
+/// t_k = k * period and their bearing time stamps pair, and their CSV files line up.
+/// The offset only keeps the numbers small; f64 resolves microseconds here for
+/// centuries.
 pub const CLOCK_EPOCH_UNIX_S: f64 = 1_700_000_000.0;
 
 pub fn wall_clock_s() -> f64 {
@@ -55,7 +56,9 @@ impl Default for LinkSection {
             retries: link.retries,
             drain_quiet_ms: link.drain_quiet_ms,
             reset_counters: true,
-            watchdog_s: 1.0,
+            // Above one command's worst case of retries at 9600 baud (a full image:
+            // 4 attempts of about 0.46 s), so an ordinary fault does not trip it.
+            watchdog_s: 2.5,
         }
     }
 }
@@ -206,8 +209,18 @@ pub struct HardwareRun<'a> {
 }
 
 /// Opens the port, connects, and runs the control loop until the duration passes or
-/// `stop` is set. The wheels are stopped on every way out.
-pub fn run_hardware(run: &HardwareRun<'_>) -> Result<RunRecord, HardwareError> {
+/// `stop` is set. The wheels are stopped on every way out. The record holds the cycles
+/// that ran, also when the run failed.
+pub fn run_hardware(run: &HardwareRun<'_>) -> (RunRecord, Result<(), HardwareError>) {
+    let mut record = RunRecord {
+        robot_ids: vec![run.robot_id],
+        ticks: Vec::new(),
+    };
+    let result = connect_and_run(run, &mut record);
+    (record, result)
+}
+
+fn connect_and_run(run: &HardwareRun<'_>, record: &mut RunRecord) -> Result<(), HardwareError> {
     let identity = run.config.identity(run.robot_id)?;
     let transport =
         SerialTransport::open(run.port, run.baud).map_err(|source| HardwareError::Open {
@@ -230,7 +243,7 @@ pub fn run_hardware(run: &HardwareRun<'_>) -> Result<RunRecord, HardwareError> {
     }
     let tracker = RobotTracker::new(run.config.tracker.clone(), identity)?;
     let watchdog = Watchdog::start(watchdog_port, run.config.link.watchdog_s);
-    let result = control_loop(&mut robot, tracker, run, &watchdog);
+    let result = control_loop(&mut robot, tracker, run, &watchdog, record);
     let trips = watchdog.stop();
     if trips > 0 {
         tracing::warn!(
@@ -249,6 +262,7 @@ pub fn run_hardware(run: &HardwareRun<'_>) -> Result<RunRecord, HardwareError> {
         stale_lines = stats.stale_lines,
         bytes_sent = stats.bytes_sent,
         bytes_received = stats.bytes_received,
+        radio_messages_lost = robot.radio_messages_lost(),
         "link statistics"
     );
     result
@@ -332,33 +346,37 @@ impl Watchdog {
     }
 }
 
+/// Runs cycles until the end, the stop flag or an error. The record of the cycles run
+/// so far is kept either way, so a failed run still writes its CSV.
 fn control_loop<T: Transport>(
     robot: &mut KheperaRobot<T>,
     mut tracker: RobotTracker,
     run: &HardwareRun<'_>,
     watchdog: &Watchdog,
-) -> Result<RunRecord, HardwareError> {
+    record: &mut RunRecord,
+) -> Result<(), HardwareError> {
     let id = tracker.id();
     let period = tracker.config().control_period_s;
-    let mut record = RunRecord {
-        robot_ids: vec![id],
-        ticks: Vec::new(),
-    };
     // Cycles start on multiples of the period of the shared clock, so every robot
-    // samples at the same instants.
-    let mut next = (wall_clock_s() / period).floor() * period + period;
-    let start = next;
-    let end = run.duration_s.map(|d| start + d);
+    // samples at the same instants. Slots are counted as integers: adding the period
+    // to a clock near 1e8 s would drift by a microsecond every few hundred cycles.
+    let mut slot = (wall_clock_s() / period).floor() as u64 + 1;
+    let first_slot = slot;
+    let last_slot = run
+        .duration_s
+        .map(|d| first_slot + (d / period).round() as u64);
     let mut overruns = 0u64;
-    while !run.stop.load(Ordering::Relaxed) && end.is_none_or(|end| next <= end) {
+    while !run.stop.load(Ordering::Relaxed) && last_slot.is_none_or(|last| slot <= last) {
         // Fed on both sides of the sleep, so a quiet spell is one cycle or one sleep.
         watchdog.feed();
-        sleep_until(next, &run.stop);
+        sleep_until(slot as f64 * period, &run.stop);
         watchdog.feed();
         if run.stop.load(Ordering::Relaxed) {
             break;
         }
-        let time_s = next;
+        // Stamped with when the cycle really starts, so a late cycle pairs (or not) by
+        // its real time rather than by the slot it was meant for.
+        let time_s = wall_clock_s();
         let output = run_cycle(robot, &mut tracker, time_s).map_err(|error| {
             let message = match &error {
                 CycleError::Robot(e) => e.to_string(),
@@ -366,27 +384,23 @@ fn control_loop<T: Transport>(
             };
             HardwareError::Cycle {
                 id,
-                time_s: time_s - start,
+                time_s,
                 message,
             }
         })?;
-        crate::sim_run::log_events(time_s - start, &output.events);
-        let mut tick = RobotTick::from_output(output);
-        for fix in &mut tick.fixes {
-            fix.time_s -= start;
-        }
+        crate::sim_run::log_events(time_s, &output.events);
         record.ticks.push(Tick {
-            time_s: time_s - start,
+            time_s,
             truth: None,
-            robots: vec![Some(tick)],
+            robots: vec![Some(RobotTick::from_output(output))],
         });
-        next += period;
+        slot += 1;
         let now = wall_clock_s();
-        if now > next {
+        let now_slot = (now / period).floor() as u64;
+        if now_slot >= slot {
             // The link could not keep up: skip the slots already missed.
             overruns += 1;
-            let missed = ((now - next) / period).ceil();
-            next += missed * period;
+            slot = now_slot + 1;
             tracing::warn!(
                 cycle_s = now - time_s,
                 period_s = period,
@@ -400,7 +414,7 @@ fn control_loop<T: Transport>(
             "cycles overran; consider a longer control period or a cheaper camera read"
         );
     }
-    Ok(record)
+    Ok(())
 }
 
 #[cfg(test)]

@@ -382,15 +382,19 @@ fn run_khepera(cli: &RunArgs) -> Result<(), Failure> {
         duration_s: cli.duration,
         stop,
     };
-    let record = run_hardware(&run).map_err(|e| {
+    let (record, result) = run_hardware(&run);
+    let summary = Summary::compute(&record, &tracker_app::hardware::expectation(&config));
+    if !record.ticks.is_empty() {
+        // Also after a failure: the cycles that ran are what the user needs to see.
+        write_outputs(&output, &config, &record, &summary).map_err(Failure::Runtime)?;
+    }
+    result.map_err(|e| {
         if e.is_bad_input() {
             Failure::BadInput(e.into())
         } else {
             Failure::Runtime(e.into())
         }
     })?;
-    let summary = Summary::compute(&record, &tracker_app::hardware::expectation(&config));
-    write_outputs(&output, &config, &record, &summary).map_err(Failure::Runtime)?;
     let title = format!("robot {robot_id} on {port} at {} baud", cli.baud);
     print_summary(&title, &summary, started.elapsed().as_secs_f64(), &output);
     if cli.plot {

@@ -121,7 +121,10 @@ fn formation_errors(
 impl Summary {
     pub fn compute(record: &RunRecord, expect: &Expectation) -> Summary {
         let ticks = &record.ticks;
-        let duration_s = ticks.last().map_or(0.0, |t| t.time_s);
+        let duration_s = match (ticks.first(), ticks.last()) {
+            (Some(first), Some(last)) => last.time_s - first.time_s,
+            _ => 0.0,
+        };
         let within: Vec<bool> = ticks
             .iter()
             .map(|tick| {

@@ -43,6 +43,9 @@ pub use reply::{AxisStatus, Reply};
 
 /// Ends every command the driver sends: exactly one per command. The parser also
 /// accepts CR, CR LF or nothing.
+/// Bits on the wire per character: a start bit, 8 data bits and 2 stop bits (8N2).
+pub const BITS_PER_CHAR: u32 = 11;
+
 pub const TERMINATOR: u8 = b'\n';
 
 /// Ends every reply the robot sends.
