@@ -1,5 +1,6 @@
-//! Command and reply over a byte transport: framing, time-outs, re-synchronisation and
-//! bounded retries. Only this module and the protocol crate know the wire format.
+//! Command and reply over a byte transport: time-outs, re-synchronisation and bounded
+//! retries. What a line says is the protocol crate's business; this module only cuts
+//! the byte stream into lines at LF (dropping a CR before it).
 
 use std::time::{Duration, Instant};
 
