@@ -7,6 +7,7 @@
 
 pub mod body;
 pub mod camera;
+pub mod faults;
 pub mod radio;
 pub mod scenario;
 pub mod server;

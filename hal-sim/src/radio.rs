@@ -1,11 +1,14 @@
 //! The simulated radio: every frame is broadcast to the other robots, delayed by the
-//! latency and dropped with the loss probability.
+//! latency and dropped with the loss probability. With [`SimRadio::with_faults`] it also
+//! duplicates, delays by a random jitter (reordering), corrupts and silences frames.
 
 use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tracker_core::radio::RADIO_PAYLOAD_LEN;
 use tracker_core::robot::RadioPacket;
+
+use crate::faults::{self, RadioFaultStreams, RadioFaults};
 
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
@@ -32,6 +35,8 @@ struct InFlight {
     /// Per-sender counter: with the fields above, a total order that does not depend
     /// on which robot thread happened to send first.
     serial: u64,
+    /// 0 for a frame, 1 for its duplicate: the last tie-breaker.
+    copy: u8,
     packet: RadioPacket,
 }
 
@@ -40,11 +45,14 @@ fn deliverable(frame: &InFlight, now_s: f64) -> bool {
     frame.deliver_at_s <= now_s + 1e-9 && frame.sent_at_s < now_s
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct SimRadio {
     config: RadioConfig,
     queues: Vec<Vec<InFlight>>,
     serials: Vec<u64>,
+    faults: RadioFaults,
+    /// Each sender's fault streams; empty without faults.
+    fault_streams: Vec<RadioFaultStreams>,
 }
 
 impl SimRadio {
@@ -53,7 +61,22 @@ impl SimRadio {
             config,
             queues: vec![Vec::new(); robots],
             serials: vec![0; robots],
+            faults: RadioFaults::default(),
+            fault_streams: Vec::new(),
         }
+    }
+
+    /// Injects `faults`, drawing each sender's from its own `streams[sender]` (one per
+    /// robot). Faults that are off draw nothing.
+    pub fn with_faults(mut self, faults: RadioFaults, streams: Vec<RadioFaultStreams>) -> Self {
+        assert_eq!(
+            streams.len(),
+            self.queues.len(),
+            "one fault stream per robot"
+        );
+        self.faults = faults;
+        self.fault_streams = streams;
+        self
     }
 
     /// Sends from robot `from_index` (radio id `from_id`) to every other robot; losses
@@ -75,7 +98,9 @@ impl SimRadio {
     }
 
     /// Sends to one robot, as the radio turret addresses one destination. Returns
-    /// whether the frame got through (the turret reports a failed send).
+    /// whether the frame got through (the turret reports a failed send). A silenced
+    /// sender's frame is not sent; the loss is drawn all the same, so a silence does
+    /// not shift the sender's later draws.
     pub fn send_to(
         &mut self,
         from_index: usize,
@@ -91,19 +116,50 @@ impl SimRadio {
         let Some(queue) = self.queues.get_mut(to_index) else {
             return false;
         };
-        if lost || to_index == from_index {
+        if lost || to_index == from_index || self.faults.silenced(from_id, now_s) {
             return false;
         }
-        queue.push(InFlight {
-            deliver_at_s: now_s + self.config.latency_s,
-            sent_at_s: now_s,
-            from_index,
-            serial,
-            packet: RadioPacket {
-                from: from_id,
-                payload,
-            },
-        });
+        let deliver_at_s = now_s + self.config.latency_s;
+        let Some(streams) = self.fault_streams.get_mut(from_index) else {
+            queue.push(InFlight {
+                deliver_at_s,
+                sent_at_s: now_s,
+                from_index,
+                serial,
+                copy: 0,
+                packet: RadioPacket {
+                    from: from_id,
+                    payload,
+                },
+            });
+            return true;
+        };
+        let faults = &self.faults;
+        let copies = if faults::chance(faults.duplicate_probability, &mut streams.duplicate) {
+            2
+        } else {
+            1
+        };
+        for copy in 0..copies {
+            let mut delivery = InFlight {
+                deliver_at_s,
+                sent_at_s: now_s,
+                from_index,
+                serial,
+                copy,
+                packet: RadioPacket {
+                    from: from_id,
+                    payload,
+                },
+            };
+            if faults.reorder_jitter_s > 0.0 {
+                delivery.deliver_at_s += faults.reorder_jitter_s * streams.jitter.random::<f64>();
+            }
+            if faults::chance(faults.corrupt_probability, &mut streams.corrupt) {
+                faults::corrupt(&mut delivery.packet.payload, &mut streams.corrupt);
+            }
+            queue.push(delivery);
+        }
         true
     }
 
@@ -128,6 +184,7 @@ impl SimRadio {
                     .total_cmp(&b.deliver_at_s)
                     .then(a.from_index.cmp(&b.from_index))
                     .then(a.serial.cmp(&b.serial))
+                    .then(a.copy.cmp(&b.copy))
             })
             .map(|(i, _)| i)?;
         Some(queue.remove(position).packet)
@@ -178,5 +235,88 @@ mod tests {
         }
         let loss = 1.0 - f64::from(received) / 10_000.0;
         assert!((loss - 0.2).abs() < 0.02, "loss {loss}");
+    }
+
+    fn faulty(faults: RadioFaults) -> SimRadio {
+        use crate::faults::FaultStreams;
+        let streams = (0..2)
+            .map(|i| FaultStreams::new(9, i, |s, k| s ^ k.wrapping_mul(0x9E37_79B9)).radio)
+            .collect();
+        SimRadio::new(
+            RadioConfig {
+                latency_s: 0.0,
+                loss_probability: 0.0,
+            },
+            2,
+        )
+        .with_faults(faults, streams)
+    }
+
+    /// Sends one frame a tick from robot 0 for `ticks` ticks and collects what robot 1
+    /// receives, with the tick index of its arrival.
+    fn exchange(radio: &mut SimRadio, ticks: u8) -> Vec<(u8, [u8; RADIO_PAYLOAD_LEN])> {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut received = Vec::new();
+        for k in 0..ticks {
+            let t = f64::from(k) * 0.05;
+            radio.send(0, 1, [k; RADIO_PAYLOAD_LEN], t, &mut rng);
+            while let Some(packet) = radio.receive(1, t + 0.05) {
+                received.push((k, packet.payload));
+            }
+        }
+        while let Some(packet) = radio.receive(1, f64::from(ticks) * 0.05 + 1.0) {
+            received.push((ticks, packet.payload));
+        }
+        received
+    }
+
+    #[test]
+    fn duplicates_arrive_twice() {
+        let mut radio = faulty(RadioFaults {
+            duplicate_probability: 0.3,
+            ..RadioFaults::default()
+        });
+        let received = exchange(&mut radio, 200);
+        let extra = received.len() - 200;
+        assert!((40..80).contains(&extra), "{extra} duplicates of 200");
+    }
+
+    #[test]
+    fn jitter_reorders_and_corruption_flips_bits() {
+        let mut radio = faulty(RadioFaults {
+            reorder_jitter_s: 0.2,
+            corrupt_probability: 0.2,
+            ..RadioFaults::default()
+        });
+        let received = exchange(&mut radio, 250);
+        // A frame is 16 copies of its index; at most 3 bytes are corrupted.
+        let index = |p: &[u8; RADIO_PAYLOAD_LEN]| {
+            *p.iter()
+                .max_by_key(|&&b| p.iter().filter(|&&c| c == b).count())
+                .expect("16 bytes")
+        };
+        let order: Vec<u8> = received.iter().map(|(_, p)| index(p)).collect();
+        assert_eq!(received.len(), 250, "every frame arrives once");
+        assert!(order.windows(2).any(|w| w[1] < w[0]), "never reordered");
+        let corrupted = received
+            .iter()
+            .filter(|(_, p)| p.iter().any(|&b| b != index(p)))
+            .count();
+        assert!((25..75).contains(&corrupted), "{corrupted} corrupted");
+    }
+
+    #[test]
+    fn a_silenced_sender_sends_nothing_in_its_interval() {
+        let mut radio = faulty(RadioFaults {
+            silences: vec![crate::faults::Silence {
+                robot_id: 1,
+                from_s: 1.0,
+                to_s: 2.0,
+            }],
+            ..RadioFaults::default()
+        });
+        let received = exchange(&mut radio, 100);
+        assert_eq!(received.len(), 80);
+        assert!(received.iter().all(|&(_, p)| !(20..40).contains(&p[0])));
     }
 }

@@ -8,10 +8,11 @@ use thiserror::Error;
 use tracker_core::geometry::{Point2, Pose};
 use tracker_core::odometry::WheelGeometry;
 use tracker_core::radio::RADIO_PAYLOAD_LEN;
-use tracker_core::robot::{EncoderCounts, RadioPacket, Scan, WheelCommand};
+use tracker_core::robot::{EncoderCounts, RadioPacket, SCAN_PIXELS, Scan, WheelCommand};
 
 use crate::body::{Body, SlipConfig};
-use crate::camera::{CameraConfigError, CameraModel};
+use crate::camera::{BearingNoise, CameraConfigError, CameraModel};
+use crate::faults::{self, CameraFaultStreams, FaultConfigError, FaultStreams, SimFaults};
 use crate::radio::{RadioConfig, SimRadio};
 use crate::target::{TargetConfigError, TargetMotion, TargetPath};
 
@@ -27,6 +28,8 @@ pub struct WorldConfig {
     pub radio: RadioConfig,
     /// Where the encoder counters start; near i32::MAX exercises the wrap.
     pub encoder_start: i32,
+    /// Injected radio and camera faults; all off by default.
+    pub faults: SimFaults,
 }
 
 impl Default for WorldConfig {
@@ -38,6 +41,7 @@ impl Default for WorldConfig {
             camera: CameraModel::default(),
             radio: RadioConfig::default(),
             encoder_start: 0,
+            faults: SimFaults::default(),
         }
     }
 }
@@ -59,6 +63,8 @@ pub enum WorldError {
     },
     #[error("world.camera: {0}")]
     Camera(#[from] CameraConfigError),
+    #[error("world.{0}")]
+    Faults(#[from] FaultConfigError),
     #[error("target: {0}")]
     Target(#[from] TargetConfigError),
     #[error("robots: {0}")]
@@ -72,6 +78,8 @@ struct RobotStreams {
     camera: ChaCha8Rng,
     slip: ChaCha8Rng,
     radio: ChaCha8Rng,
+    /// The camera faults' own streams (the radio faults' live in the radio).
+    camera_faults: CameraFaultStreams,
 }
 
 /// SplitMix64: spreads (seed, stream) into independent generator seeds.
@@ -169,6 +177,8 @@ impl World {
                 "the world needs at least one robot".into(),
             ));
         }
+        let radio_ids: Vec<u8> = robots.iter().map(|r| r.radio_id).collect();
+        config.faults.validate(&radio_ids)?;
         if robot_targets.len() != robots.len() {
             return Err(WorldError::Robots(format!(
                 "{} robots but {} target assignments",
@@ -186,13 +196,18 @@ impl World {
             .iter()
             .map(TargetPath::new)
             .collect::<Result<Vec<_>, _>>()?;
-        let streams = (0..robots.len() as u64)
-            .map(|index| RobotStreams {
-                camera: ChaCha8Rng::seed_from_u64(derive_seed(seed, 3 * index)),
-                slip: ChaCha8Rng::seed_from_u64(derive_seed(seed, 3 * index + 1)),
-                radio: ChaCha8Rng::seed_from_u64(derive_seed(seed, 3 * index + 2)),
+        let (streams, radio_fault_streams): (Vec<_>, Vec<_>) = (0..robots.len() as u64)
+            .map(|index| {
+                let faults = FaultStreams::new(seed, index, derive_seed);
+                let streams = RobotStreams {
+                    camera: ChaCha8Rng::seed_from_u64(derive_seed(seed, 3 * index)),
+                    slip: ChaCha8Rng::seed_from_u64(derive_seed(seed, 3 * index + 1)),
+                    radio: ChaCha8Rng::seed_from_u64(derive_seed(seed, 3 * index + 2)),
+                    camera_faults: faults.camera,
+                };
+                (streams, faults.radio)
             })
-            .collect();
+            .unzip();
         let slip = if slip_std > 0.0 {
             Normal::new(0.0, slip_std).ok()
         } else {
@@ -202,7 +217,8 @@ impl World {
             targets,
             robot_targets: robot_targets.to_vec(),
             channels: vec![0; robots.len()],
-            radio: SimRadio::new(config.radio, robots.len()),
+            radio: SimRadio::new(config.radio, robots.len())
+                .with_faults(config.faults.radio.clone(), radio_fault_streams),
             bodies: robots
                 .iter()
                 .map(|r| Body::new(r.start, config.encoder_start))
@@ -284,13 +300,44 @@ impl World {
         self.bodies[index].command
     }
 
-    /// Renders what robot `index`'s camera sees now.
+    /// Renders what robot `index`'s camera sees now, with the configured camera faults.
+    ///
+    /// The normal scan is always rendered from the camera stream, so its draws are the
+    /// same whatever faults are on; an occlusion renders it without the target (the
+    /// same draws: rendering consumes the stream the same way whatever the geometry),
+    /// and an outlier, flat or saturated scan replaces it, drawn from its own stream.
     pub fn scan(&mut self, index: usize) -> Scan {
         let target = self.robot_target_position(index);
         let pose = self.bodies[index].pose;
-        self.config
-            .camera
-            .render(&pose, &target, &mut self.streams[index].camera)
+        let faults = &self.config.faults.camera;
+        let camera = &self.config.camera;
+        let streams = &mut self.streams[index];
+        let occluded = faults.occluded(self.ids[index], self.time_s);
+        let shown = if occluded {
+            // Beyond the range in front of the camera: never drawn.
+            pose.position + (2.0 * camera.max_range_m + 1.0) * pose.forward()
+        } else {
+            target
+        };
+        let mut scan = camera.render(&pose, &shown, &mut streams.camera);
+        let fault_streams = &mut streams.camera_faults;
+        if faults::chance(faults.outlier_probability, &mut fault_streams.outlier) && !occluded {
+            let outlier = CameraModel {
+                bearing_noise: BearingNoise::Uniform {
+                    half_width_rad: faults.outlier_max_rad,
+                },
+                ..camera.clone()
+            };
+            scan = outlier.render(&pose, &target, &mut fault_streams.outlier);
+        }
+        if faults::chance(faults.flat_probability, &mut fault_streams.flat) {
+            // `as u8` after the clamp is exact.
+            scan = Scan([camera.background_level.round().clamp(0.0, 255.0) as u8; SCAN_PIXELS]);
+        }
+        if faults::chance(faults.saturated_probability, &mut fault_streams.saturated) {
+            scan = Scan([u8::MAX; SCAN_PIXELS]);
+        }
+        scan
     }
 
     /// Sets the wheel speeds as the firmware would: clamped to its limit.
@@ -374,6 +421,87 @@ impl World {
     pub fn advance_to(&mut self, time_s: f64) {
         while self.time_s + 0.5 * self.config.physics_step_s < time_s {
             self.step();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::faults::Occlusion;
+
+    fn world(config: WorldConfig) -> Result<World, WorldError> {
+        let target = TargetMotion::Line {
+            start: [0.15, 0.0],
+            heading_rad: 0.0,
+            speed_mps: 0.0,
+        };
+        let robots = [1, 2].map(|radio_id| RobotSpec {
+            radio_id,
+            start: Pose::new(0.0, 0.0, 0.0),
+        });
+        World::new(config, &target, &robots, 4)
+    }
+
+    fn bright_pixels(scan: &Scan) -> usize {
+        scan.0.iter().filter(|&&p| p > 150).count()
+    }
+
+    #[test]
+    fn fault_errors_name_the_field() {
+        let mut config = WorldConfig::default();
+        config.faults.radio.duplicate_probability = 1.5;
+        let error = world(config).err().expect("rejected");
+        assert_eq!(
+            error.to_string(),
+            "world.faults.radio.duplicate_probability = 1.5: must be in [0, 1]"
+        );
+    }
+
+    #[test]
+    fn camera_faults_hide_flatten_and_saturate_the_scan() {
+        let mut plain = world(WorldConfig::default()).expect("valid");
+        assert!(bright_pixels(&plain.scan(0)) > 0, "the target is in view");
+        let mut config = WorldConfig::default();
+        config.faults.camera.occlusions.push(Occlusion {
+            robot_id: Some(1),
+            from_s: 0.0,
+            to_s: 1.0,
+        });
+        let mut occluded = world(config).expect("valid");
+        assert_eq!(bright_pixels(&occluded.scan(0)), 0);
+        assert!(
+            bright_pixels(&occluded.scan(1)) > 0,
+            "robot 2 still sees it"
+        );
+        for (field, level) in [(0, 60), (1, 255)] {
+            let mut config = WorldConfig::default();
+            if field == 0 {
+                config.faults.camera.flat_probability = 1.0;
+            } else {
+                config.faults.camera.saturated_probability = 1.0;
+            }
+            let mut faulty = world(config).expect("valid");
+            assert_eq!(faulty.scan(0), Scan([level; SCAN_PIXELS]));
+        }
+    }
+
+    #[test]
+    fn faults_that_are_off_leave_every_scan_unchanged() {
+        // Faults that never fire (an occlusion in the past, a zero probability) draw
+        // nothing from the normal streams.
+        let mut config = WorldConfig::default();
+        config.faults.camera.occlusions.push(Occlusion {
+            robot_id: None,
+            from_s: -2.0,
+            to_s: -1.0,
+        });
+        let mut plain = world(WorldConfig::default()).expect("valid");
+        let mut faulty = world(config).expect("valid");
+        for _ in 0..20 {
+            assert_eq!(plain.scan(0), faulty.scan(0));
+            plain.step();
+            faulty.step();
         }
     }
 }

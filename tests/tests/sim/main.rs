@@ -2,4 +2,5 @@
 
 mod camera_convention;
 mod closed_loop;
+mod faults;
 mod fuzz_parsers;

@@ -341,10 +341,17 @@ impl RobotTracker {
             };
             let mut rays = vec![self.ray(&own.pose, own_alpha)];
             let mut robots = vec![self.identity.id];
-            for other in self.teammates.reports() {
-                if (other.time_s - report.time_s).abs() <= tolerance
-                    && let Some(alpha) = other.frame.bearing
-                {
+            // This report, then any other teammate's of the same time (from this batch
+            // or its newest frame), one each.
+            let same_time = std::iter::once(report)
+                .chain(fresh.iter())
+                .chain(self.teammates.reports())
+                .filter(|other| (other.time_s - report.time_s).abs() <= tolerance);
+            for other in same_time {
+                if robots.contains(&other.id) {
+                    continue;
+                }
+                if let Some(alpha) = other.frame.bearing {
                     rays.push(self.ray(&other.frame.pose, alpha));
                     robots.push(other.id);
                 }

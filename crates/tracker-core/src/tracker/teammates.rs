@@ -84,6 +84,9 @@ pub struct RadioPolicy {
 #[derive(Debug, Clone, Default)]
 struct SenderState {
     latest: Option<TeammateReport>,
+    /// Accepted frames not yet paired into a fix: with latency jitter several can
+    /// arrive in one cycle, and out of order.
+    unpaired: Vec<TeammateReport>,
     /// (sequence, received at) of recent frames.
     recent: VecDeque<(u8, f64)>,
 }
@@ -172,30 +175,41 @@ impl Teammates {
                 ago_s: now_s - at,
             });
         }
-        if let Some(previous) = state.latest {
-            if time_s <= previous.time_s {
-                return Err(FrameRejection::Stale { sender, time_s });
-            }
-            let dt_s = time_s - previous.time_s;
-            let jump_m = (frame.pose.position - previous.frame.pose.position).norm();
-            if jump_m > policy.max_teammate_speed_mps * dt_s + JUMP_SLACK_M {
-                return Err(FrameRejection::Implausible {
-                    sender,
-                    jump_m,
-                    dt_s,
-                    max_mps: policy.max_teammate_speed_mps,
-                });
-            }
-        }
-        state.recent.push_back((frame.sequence, now_s));
-        state.latest = Some(TeammateReport {
+        let report = TeammateReport {
             id: sender,
             role,
             time_s,
             received_s: now_s,
             frame,
             fresh: true,
-        });
+        };
+        let mut newest = true;
+        if let Some(previous) = state.latest {
+            let dt_s = time_s - previous.time_s;
+            // Older than the newest: a frame overtaken on the way. Within the replay
+            // window its sequence number proves it new, so it still pairs into a fix;
+            // beyond it nothing proves it is not a replay.
+            if dt_s <= 0.0 {
+                if -dt_s > policy.replay_window_s {
+                    return Err(FrameRejection::Stale { sender, time_s });
+                }
+                newest = false;
+            }
+            let jump_m = (frame.pose.position - previous.frame.pose.position).norm();
+            if jump_m > policy.max_teammate_speed_mps * dt_s.abs() + JUMP_SLACK_M {
+                return Err(FrameRejection::Implausible {
+                    sender,
+                    jump_m,
+                    dt_s: dt_s.abs(),
+                    max_mps: policy.max_teammate_speed_mps,
+                });
+            }
+        }
+        state.recent.push_back((frame.sequence, now_s));
+        state.unpaired.push(report);
+        if newest {
+            state.latest = Some(report);
+        }
         Ok(())
     }
 
@@ -210,14 +224,14 @@ impl Teammates {
             .filter(move |report| now_s - report.time_s <= timeout_s)
     }
 
-    /// Reports not yet paired into a fix; marks them used.
+    /// Reports not yet paired into a fix, oldest first per sender; marks them used.
     pub fn take_fresh(&mut self) -> Vec<TeammateReport> {
         let mut fresh = Vec::new();
-        for report in self.senders.values_mut().filter_map(|s| s.latest.as_mut()) {
-            if report.fresh {
-                report.fresh = false;
-                fresh.push(*report);
+        for state in self.senders.values_mut() {
+            if let Some(latest) = state.latest.as_mut() {
+                latest.fresh = false;
             }
+            fresh.append(&mut state.unpaired);
         }
         fresh
     }
@@ -269,6 +283,23 @@ mod tests {
     }
 
     #[test]
+    fn frames_overtaken_on_the_way_still_pair() {
+        let mut t = mates();
+        t.receive(&packet(2, 10.05, 0.0), 10.1)
+            .expect("newer first");
+        t.receive(&packet(1, 10.0, 0.0), 10.1)
+            .expect("the overtaken one");
+        let fresh = t.take_fresh();
+        assert_eq!(fresh.len(), 2, "both wait to be paired");
+        let newest = t.reports().next().expect("a report");
+        assert!(
+            (newest.time_s - 10.05).abs() < 1e-3,
+            "the newest stays the latest"
+        );
+        assert!(t.take_fresh().is_empty());
+    }
+
+    #[test]
     fn sequence_numbers_may_repeat_after_the_window() {
         // 256 frames later the 8-bit sequence comes round again: legitimate.
         let mut t = mates();
@@ -294,13 +325,14 @@ mod tests {
     fn a_restarted_teammate_is_admitted_after_the_silence() {
         let mut t = mates();
         t.receive(&packet(200, 10.0, 0.0), 10.0).expect("first");
-        // Restarted: sequence from 0, and (on its own restarted clock) an older stamp.
-        let early = t.receive(&packet(0, 9.0, 0.0), 11.0);
+        // Restarted: sequence from 0, and (on its own restarted clock) a stamp older
+        // than the replay window lets through.
+        let early = t.receive(&packet(0, 7.0, 0.0), 11.0);
         assert!(
             matches!(early, Err(FrameRejection::Stale { .. })),
             "{early:?}"
         );
-        t.receive(&packet(1, 9.5, 0.0), 14.0)
+        t.receive(&packet(1, 7.5, 0.0), 14.0)
             .expect("after the stated silence it is heard again");
         assert_eq!(t.counters.teammates_readmitted, 1);
     }
