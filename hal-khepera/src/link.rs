@@ -22,6 +22,9 @@ pub struct LinkConfig {
     pub retries: u32,
     /// Quiet time that ends draining (after a bad reply, and the boot banner).
     pub drain_quiet_ms: u64,
+    /// Longest time spent draining the boot banner after opening the port (its text
+    /// and length are not documented).
+    pub boot_drain_ms: u64,
 }
 
 impl Default for LinkConfig {
@@ -31,6 +34,7 @@ impl Default for LinkConfig {
             reply_slack_ms: 150,
             retries: 3,
             drain_quiet_ms: 30,
+            boot_drain_ms: 500,
         }
     }
 }

@@ -15,9 +15,6 @@ use crate::transport::Transport;
 /// Speed commands are clamped to the protocol crate's assumed firmware limit.
 pub const MAX_SPEED_UNITS: i16 = khepera_protocol::command::SPEED_LIMIT as i16;
 
-/// How long to drain the boot banner after opening the port.
-pub const BOOT_DRAIN: Duration = Duration::from_millis(500);
-
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct KheperaConfig {
@@ -25,6 +22,9 @@ pub struct KheperaConfig {
     pub camera_read: CameraRead,
     /// Radio ids of the teammates: `send_radio` sends one message to each.
     pub radio_destinations: Vec<u8>,
+    /// K213 acquisition period id to set on connecting (`T,2,U,<id>`: 4 = 250 ms,
+    /// 5 = 500 ms, 6 = 1 s, 7 = 5 s; 0-3 shorter, assumed); None leaves the turret's.
+    pub acquisition_period_id: Option<u8>,
 }
 
 impl Default for KheperaConfig {
@@ -33,6 +33,7 @@ impl Default for KheperaConfig {
             link: LinkConfig::default(),
             camera_read: CameraRead::Full,
             radio_destinations: Vec::new(),
+            acquisition_period_id: None,
         }
     }
 }
@@ -48,6 +49,7 @@ pub struct KheperaRobot<T: Transport> {
     link: Link<T>,
     config: KheperaConfig,
     radio_messages_lost: u64,
+    radio_sends_failed: u64,
 }
 
 impl<T: Transport> KheperaRobot<T> {
@@ -65,8 +67,11 @@ impl<T: Transport> KheperaRobot<T> {
             link: Link::new(transport, config.link),
             config,
             radio_messages_lost: 0,
+            radio_sends_failed: 0,
         };
-        let drained = robot.link.drain(BOOT_DRAIN)?;
+        let drained = robot
+            .link
+            .drain(Duration::from_millis(robot.config.link.boot_drain_ms))?;
         tracing::debug!(drained, "boot banner drained");
         let versions = robot.versions()?;
         tracing::info!(
@@ -74,6 +79,18 @@ impl<T: Transport> KheperaRobot<T> {
             protocol = versions.protocol,
             "robot answers"
         );
+        if let Some(id) = robot.config.acquisition_period_id {
+            let command = CameraCommand::AcquisitionPeriod { id };
+            match robot.camera(command)? {
+                khepera_protocol::CameraReply::AcquisitionPeriodSet => {}
+                other => {
+                    return Err(Self::unexpected(
+                        &Command::Camera(command),
+                        &Reply::Camera(other),
+                    ));
+                }
+            }
+        }
         Ok(robot)
     }
 
@@ -88,6 +105,12 @@ impl<T: Transport> KheperaRobot<T> {
     /// Radio messages whose read failed on the serial line (each is logged).
     pub fn radio_messages_lost(&self) -> u64 {
         self.radio_messages_lost
+    }
+
+    /// Times the radio turret reported that its last send failed (after its own
+    /// retransmissions): the teammate missed that frame.
+    pub fn radio_sends_failed(&self) -> u64 {
+        self.radio_sends_failed
     }
 
     fn unexpected(command: &Command, reply: &Reply) -> KheperaError {
@@ -214,7 +237,12 @@ impl<T: Transport> Robot for KheperaRobot<T> {
     }
 
     fn receive_radio(&mut self) -> Result<Option<RadioPacket>, KheperaError> {
-        if !self.radio_status()?.message_waiting {
+        let status = self.radio_status()?;
+        if status.last_send_failed {
+            self.radio_sends_failed += 1;
+            tracing::debug!("the radio turret reports a failed send");
+        }
+        if !status.message_waiting {
             return Ok(None);
         }
         let command = Command::Radio(RadioCommand::Read);

@@ -147,6 +147,7 @@ fn memory_robot(
         link: fast_link(),
         camera_read,
         radio_destinations: destinations,
+        acquisition_period_id: None,
     };
     KheperaRobot::connect(MemoryPort::new(world, index, faults), config).expect("connects")
 }
@@ -337,6 +338,7 @@ fn pty_robot(
             .filter(|(i, _)| *i != index)
             .map(|(_, id)| *id)
             .collect(),
+        acquisition_period_id: None,
     };
     KheperaRobot::connect(transport, config)
 }

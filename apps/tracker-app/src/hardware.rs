@@ -45,6 +45,10 @@ pub struct LinkSection {
     /// A control loop that has not finished a cycle for this long has its wheels
     /// stopped by a watchdog on a second handle of the port.
     pub watchdog_s: f64,
+    /// Boot banner drain on connecting, in milliseconds.
+    pub boot_drain_ms: u64,
+    /// K213 acquisition period id to set on connecting (4 = 250 ms ... 7 = 5 s).
+    pub acquisition_period_id: Option<u8>,
 }
 
 impl Default for LinkSection {
@@ -59,6 +63,8 @@ impl Default for LinkSection {
             // Above one command's worst case of retries at 9600 baud (a full image:
             // 4 attempts of about 0.46 s), so an ordinary fault does not trip it.
             watchdog_s: 2.5,
+            boot_drain_ms: link.boot_drain_ms,
+            acquisition_period_id: None,
         }
     }
 }
@@ -169,9 +175,11 @@ impl HardwareConfig {
                 reply_slack_ms: self.link.reply_slack_ms,
                 retries: self.link.retries,
                 drain_quiet_ms: self.link.drain_quiet_ms,
+                boot_drain_ms: self.link.boot_drain_ms,
             },
             camera_read: self.link.camera_read,
             radio_destinations: identity.teammates.iter().map(|(id, _)| *id).collect(),
+            acquisition_period_id: self.link.acquisition_period_id,
         }
     }
 }
@@ -263,6 +271,7 @@ fn connect_and_run(run: &HardwareRun<'_>, record: &mut RunRecord) -> Result<(), 
         bytes_sent = stats.bytes_sent,
         bytes_received = stats.bytes_received,
         radio_messages_lost = robot.radio_messages_lost(),
+        radio_sends_failed = robot.radio_sends_failed(),
         "link statistics"
     );
     result
