@@ -107,7 +107,15 @@ impl<T: Transport> Link<T> {
     /// Reads and throws away input until the line has been quiet for the drain time
     /// or `at_most` has passed: the boot banner, the rest of a garbled line.
     pub fn drain(&mut self, at_most: Duration) -> Result<usize, KheperaError> {
-        let quiet = Duration::from_millis(self.config.drain_quiet_ms);
+        self.drain_until_quiet(Duration::from_millis(self.config.drain_quiet_ms), at_most)
+    }
+
+    /// Reads and throws away input until nothing has come for `quiet`, or `at_most`.
+    fn drain_until_quiet(
+        &mut self,
+        quiet: Duration,
+        at_most: Duration,
+    ) -> Result<usize, KheperaError> {
         let end = Instant::now() + at_most;
         let mut buf = [0u8; 256];
         let mut drained = self.pending.len();
@@ -143,8 +151,15 @@ impl<T: Transport> Link<T> {
         for attempt in 1..=attempts {
             if attempt > 1 {
                 self.stats.retries += 1;
-                // Whatever is still arriving belongs to the failed attempt.
-                self.drain(timeout)?;
+                // Whatever is still arriving belongs to the failed attempt. After a
+                // time-out the late reply may not have started yet: wait a whole
+                // time-out of quiet for it, or it would be taken for the retry's answer
+                // (same letter, older readings).
+                let quiet = match last_error {
+                    Some(KheperaError::Timeout { .. }) => timeout,
+                    _ => Duration::from_millis(self.config.drain_quiet_ms),
+                };
+                self.drain_until_quiet(quiet, timeout + quiet)?;
             }
             self.write(&bytes)?;
             match self.await_reply(command, timeout, attempt)? {
