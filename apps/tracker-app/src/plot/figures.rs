@@ -228,6 +228,20 @@ where
     Ok(())
 }
 
+/// The legend, in the corner of the whole plot that hides the fewest of `points`.
+fn draw_legend_clear_of<'a, DB: DrawingBackend + 'a>(
+    chart: &mut XyChart<'a, DB>,
+    points: &[P],
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let x = chart.x_range();
+    let y = chart.y_range();
+    let spot = legend_spot(points, (x.start, x.end), (y.start, y.end));
+    draw_legend(chart, spot)
+}
+
 /// A six-spoke asterisk of radius `$r` pixels at `$at`.
 macro_rules! asterisk {
     ($at:expr, $r:expr, $style:expr) => {{
@@ -482,13 +496,7 @@ impl Figure for Trajectories<'_> {
                 )))?;
             }
         }
-        let spot = legend_spot(
-            &all,
-            (chart.x_range().start, chart.x_range().end),
-            (chart.y_range().start, chart.y_range().end),
-        );
-        draw_legend(&mut chart, spot)?;
-        Ok(())
+        draw_legend_clear_of(&mut chart, &all)
     }
 }
 
@@ -607,13 +615,7 @@ impl Figure for RobotZoom<'_> {
             .draw_series(ends.iter().map(|&p| TriangleMarker::new(p, 7, end_style)))?
             .label("planned end point of the arc")
             .legend(move |(x, y)| TriangleMarker::new((x + LEGEND_SAMPLE / 2, y), 7, end_style));
-        let spot = legend_spot(
-            &all,
-            (chart.x_range().start, chart.x_range().end),
-            (chart.y_range().start, chart.y_range().end),
-        );
-        draw_legend(&mut chart, spot)?;
-        Ok(())
+        draw_legend_clear_of(&mut chart, &all)
     }
 }
 
@@ -774,12 +776,6 @@ impl Figure for Estimate<'_> {
             false,
             Some("target (true)"),
         )?;
-        let spot = legend_spot(
-            &all,
-            (chart.x_range().start, chart.x_range().end),
-            (chart.y_range().start, chart.y_range().end),
-        );
-        draw_legend(&mut chart, spot)?;
-        Ok(())
+        draw_legend_clear_of(&mut chart, &all)
     }
 }
