@@ -199,13 +199,7 @@ fn bench_camera(c: &mut Criterion) {
 
 fn bench_world_step(c: &mut Criterion) {
     let scenario = scenario();
-    let mut world = World::new(
-        scenario.world.clone(),
-        &scenario.target,
-        &scenario.robot_specs(),
-        scenario.seed,
-    )
-    .expect("valid world");
+    let mut world = scenario.build_world(scenario.seed).expect("valid world");
     for i in 0..world.robot_count() {
         world.set_command(i, tracker_core::robot::WheelCommand { left: 4, right: 5 });
     }

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use crate::camera::BearingNoise;
 use crate::target::{TargetMotion, TargetPath};
-use crate::world::{RobotSpec, World, WorldConfig};
+use crate::world::{RobotSpec, World, WorldConfig, WorldError};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 use tracker_core::geometry::Pose;
@@ -199,14 +199,17 @@ impl Scenario {
 
     fn world_config_check(&self) -> Result<(), String> {
         // Building the world runs all of its own checks.
-        World::new(self.world.clone(), &self.target, &self.robot_specs(), 0)
-            .map(|_| ())
-            .map_err(|e| e.to_string())
+        self.build_world(0).map(|_| ()).map_err(|e| e.to_string())
     }
 
     /// What robot `index` is told about itself and its teammates.
     pub fn identity(&self, index: usize) -> RobotIdentity {
         team_identity(&self.robots, index)
+    }
+
+    /// The simulated world this scenario describes, its random streams seeded by `seed`.
+    pub fn build_world(&self, seed: u64) -> Result<World, WorldError> {
+        World::new(self.world.clone(), &self.target, &self.robot_specs(), seed)
     }
 
     pub fn robot_specs(&self) -> Vec<RobotSpec> {

@@ -273,11 +273,6 @@ impl World {
         self.targets[0].position(self.time_s)
     }
 
-    /// The first target's path (the only one of a [`World::new`] world).
-    pub fn target_path(&self) -> &TargetPath {
-        &self.targets[0]
-    }
-
     pub fn target_count(&self) -> usize {
         self.targets.len()
     }

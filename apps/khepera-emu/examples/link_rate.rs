@@ -10,7 +10,6 @@
 use std::time::{Duration, Instant};
 
 use hal_khepera::{CameraRead, KheperaConfig, KheperaRobot, LinkConfig, SerialTransport};
-use hal_sim::World;
 use hal_sim::scenario::Scenario;
 use khepera_emu::{Emulator, EmulatorConfig};
 use tracker_core::driver::run_cycle;
@@ -74,13 +73,7 @@ fn main() {
     println!("|---|---|---|---|---|---|");
     for baud in [9600u32, 38400, 115200] {
         for camera in [CameraRead::Full, CameraRead::Brightest] {
-            let world = World::new(
-                scenario.world.clone(),
-                &scenario.target,
-                &scenario.robot_specs(),
-                1,
-            )
-            .expect("world");
+            let world = scenario.build_world(1).expect("world");
             let emulator = Emulator::start(
                 world,
                 EmulatorConfig {

@@ -5,13 +5,7 @@ use khepera_protocol::camera::{pack_4bit, subsample2, subsample4};
 /// The paper's two robots, both seeing the target at the start.
 fn world() -> World {
     let scenario = Scenario::built_in("paper-simulation").expect("built-in scenario");
-    World::new(
-        scenario.world.clone(),
-        &scenario.target,
-        &scenario.robot_specs(),
-        scenario.seed,
-    )
-    .expect("valid world")
+    scenario.build_world(scenario.seed).expect("valid world")
 }
 
 fn ask(firmware: &mut Firmware, world: &mut World, index: usize, line: &str) -> Reply {

@@ -15,7 +15,6 @@ use std::time::Duration;
 
 use anyhow::Context;
 use clap::Parser;
-use hal_sim::World;
 use hal_sim::scenario::{DEFAULT_SCENARIO, Scenario};
 use khepera_emu::faults::DEFAULT_STALL_MS;
 use khepera_emu::{Emulator, EmulatorConfig, FaultConfig, truth};
@@ -158,14 +157,10 @@ fn run(cli: &Cli) -> Result<(), Failure> {
     }
     .map_err(|e| bad_input(e.into()))?;
     let seed = cli.seed.unwrap_or(scenario.seed);
-    let world = World::new(
-        scenario.world.clone(),
-        &scenario.target,
-        &scenario.robot_specs(),
-        seed,
-    )
-    .with_context(|| format!("scenario {}", scenario.name))
-    .map_err(bad_input)?;
+    let world = scenario
+        .build_world(seed)
+        .with_context(|| format!("scenario {}", scenario.name))
+        .map_err(bad_input)?;
     // Opened now, so a bad path fails before the run rather than after it.
     let truth_file = cli
         .truth

@@ -3,13 +3,7 @@ use hal_sim::scenario::Scenario;
 
 fn world() -> World {
     let scenario = Scenario::built_in("paper-simulation").expect("built-in scenario");
-    World::new(
-        scenario.world.clone(),
-        &scenario.target,
-        &scenario.robot_specs(),
-        scenario.seed,
-    )
-    .expect("valid world")
+    scenario.build_world(scenario.seed).expect("valid world")
 }
 
 fn bytes(outputs: &[Output]) -> Vec<u8> {

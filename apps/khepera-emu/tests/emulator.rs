@@ -19,13 +19,7 @@ use tracker_core::robot::{Robot, Scan, WheelCommand};
 
 fn paper_world(seed: u64) -> World {
     let scenario = Scenario::built_in("paper-simulation").expect("built-in scenario");
-    World::new(
-        scenario.world.clone(),
-        &scenario.target,
-        &scenario.robot_specs(),
-        seed,
-    )
-    .expect("valid world")
+    scenario.build_world(seed).expect("valid world")
 }
 
 /// Checks that a scan shows the target where the world says it is: within the

@@ -2,7 +2,7 @@
 //! on the calling thread, everything in lockstep on the simulated clock.
 
 use crossbeam_channel::{Sender, unbounded};
-use hal_sim::{SimRobot, Simulation, World};
+use hal_sim::{SimRobot, Simulation};
 use thiserror::Error;
 use tracker_core::driver::{CycleError, run_cycle};
 use tracker_core::tracker::{ConfigError, RobotTracker, TrackerEvent};
@@ -71,12 +71,7 @@ pub fn run_simulation(scenario: &Scenario, options: RunOptions) -> Result<RunRec
             .map_err(|source| RunError::Config { id, source })?;
         trackers.push(tracker);
     }
-    let world = World::new(
-        scenario.world.clone(),
-        &scenario.target,
-        &scenario.robot_specs(),
-        options.seed,
-    )?;
+    let world = scenario.build_world(options.seed)?;
     let period = scenario.tracker.control_period_s;
     let (simulation, handles) = Simulation::new(world);
     let (telemetry_tx, telemetry_rx) = unbounded();

@@ -8,7 +8,6 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use hal_sim::World;
 use hal_sim::scenario::Scenario;
 use khepera_emu::{Emulator, EmulatorConfig};
 
@@ -77,13 +76,7 @@ fn wait_with_timeout(child: &mut Child, limit: Duration) -> std::process::ExitSt
 #[test]
 fn two_processes_track_the_target_through_the_emulated_serial_link() {
     let scenario = Scenario::built_in("paper-simulation").expect("scenario");
-    let world = World::new(
-        scenario.world.clone(),
-        &scenario.target,
-        &scenario.robot_specs(),
-        11,
-    )
-    .expect("world");
+    let world = scenario.build_world(11).expect("world");
     let emulator = Emulator::start(
         world,
         EmulatorConfig {
@@ -181,13 +174,7 @@ fn two_processes_track_the_target_through_the_emulated_serial_link() {
 }
 
 fn start_emulator(scenario: &Scenario) -> Emulator {
-    let world = World::new(
-        scenario.world.clone(),
-        &scenario.target,
-        &scenario.robot_specs(),
-        3,
-    )
-    .expect("world");
+    let world = scenario.build_world(3).expect("world");
     Emulator::start(
         world,
         EmulatorConfig {

@@ -267,15 +267,6 @@ pub enum EstimatorConfig {
     QuadraticFit { window_s: f64 },
 }
 
-impl Default for EstimatorConfig {
-    /// The paper's estimator over the paper's 0.5 s event period.
-    fn default() -> Self {
-        Self::TwoFix {
-            min_baseline_s: 0.5,
-        }
-    }
-}
-
 impl EstimatorConfig {
     pub fn build(&self) -> Box<dyn TargetEstimator> {
         match *self {
@@ -347,7 +338,7 @@ mod tests {
     #[test]
     fn late_and_bad_fixes_are_ignored() {
         let estimators: [Box<dyn TargetEstimator>; 2] = [
-            EstimatorConfig::default().build(),
+            Box::new(TwoFixEstimator::new(0.5)),
             Box::new(LineFitEstimator::new(1.0)),
         ];
         for mut est in estimators {
