@@ -4,7 +4,7 @@
 
 use std::time::{Duration, Instant};
 
-use khepera_protocol::{CameraCommand, Command, MAX_LINE_LEN, RadioCommand, Reply};
+use khepera_protocol::{Command, MAX_LINE_LEN, Reply};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{KheperaError, is_disconnect};
@@ -52,19 +52,6 @@ impl LinkConfig {
 /// Stands for a line that ran past MAX_LINE_LEN without an end (never a real reply:
 /// it is not ASCII).
 const OVERLONG_MARKER: &[u8] = &[0xFF, 0x00];
-
-/// Longest reply a command can get, for its time-out.
-fn longest_reply(command: &Command) -> usize {
-    // "t,2,n," plus 64 values of up to 3 digits and a comma, and CR LF.
-    let values = |n: usize| 8 + 4 * n;
-    match command {
-        Command::Camera(CameraCommand::FullImage) => values(64),
-        Command::Camera(CameraCommand::Image4Bit | CameraCommand::Subsampled2) => values(32),
-        Command::Camera(CameraCommand::Subsampled4 | CameraCommand::Window16 { .. }) => values(16),
-        Command::Radio(RadioCommand::Read) => values(18),
-        _ => 48,
-    }
-}
 
 /// Counters of what the link has been through, for logs and the probe.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -144,7 +131,9 @@ impl<T: Transport> Link<T> {
     fn transact_with(&mut self, command: &Command, retries: u32) -> Result<Reply, KheperaError> {
         self.stats.transactions += 1;
         let bytes = command.encode();
-        let timeout = self.config.wire_time(bytes.len() + longest_reply(command))
+        let timeout = self
+            .config
+            .wire_time(bytes.len() + command.longest_reply_len())
             + Duration::from_millis(self.config.reply_slack_ms);
         let attempts = retries + 1;
         let mut last_error = None;

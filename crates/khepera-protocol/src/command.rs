@@ -135,6 +135,23 @@ impl Command {
         }
     }
 
+    /// An upper bound on the length of this command's reply, CR LF included, for a
+    /// time-out that allows for the reply's wire time.
+    pub fn longest_reply_len(&self) -> usize {
+        // "t,2,n," and CR LF around n values of up to 3 digits and a comma.
+        let values = |n: usize| 8 + 4 * n;
+        match self {
+            Command::Camera(CameraCommand::FullImage) => values(crate::SCAN_PIXELS),
+            Command::Camera(CameraCommand::Image4Bit | CameraCommand::Subsampled2) => values(32),
+            Command::Camera(CameraCommand::Subsampled4 | CameraCommand::Window16 { .. }) => {
+                values(16)
+            }
+            Command::Radio(RadioCommand::Read) => values(2 + crate::RADIO_DATA_LEN),
+            // The rest: a few numbers; k, the longest, has six of up to 11 characters.
+            _ => 80,
+        }
+    }
+
     /// The lowercase letter its reply starts with ('b' for B, 't' for T, ...).
     pub fn reply_letter(&self) -> u8 {
         self.letter().to_ascii_lowercase()

@@ -411,3 +411,60 @@ fn invalid_values_do_not_try_encode() {
     };
     assert_eq!(camera_as_text.try_encode(), Err(EncodeError::NotCanonical));
 }
+
+#[test]
+fn longest_replies_fit_the_bound_the_driver_times_out_by() {
+    use crate::{AxisStatus, CameraReply, RadioReply, Reply};
+    let axis = AxisStatus {
+        on_target: true,
+        position_mode: true,
+        error: i32::MIN,
+    };
+    let cases = [
+        (
+            Command::ReadPosition,
+            Reply::Position {
+                left: i32::MIN,
+                right: i32::MIN,
+            },
+        ),
+        (
+            Command::ReadSpeed,
+            Reply::Speed {
+                left: i32::MIN,
+                right: i32::MIN,
+            },
+        ),
+        (
+            Command::MotionStatus,
+            Reply::MotionStatus {
+                left: axis,
+                right: axis,
+            },
+        ),
+        (Command::ReadProximity, Reply::Proximity([1023; 8])),
+        (
+            Command::Camera(CameraCommand::FullImage),
+            Reply::Camera(CameraReply::FullImage([255; 64])),
+        ),
+        (
+            Command::Camera(CameraCommand::Subsampled2),
+            Reply::Camera(CameraReply::Subsampled2([255; 32])),
+        ),
+        (
+            Command::Radio(RadioCommand::Read),
+            Reply::Radio(RadioReply::Received {
+                sender: 255,
+                data: vec![255; 16],
+            }),
+        ),
+    ];
+    for (command, reply) in cases {
+        let len = reply.encode().len();
+        assert!(
+            len <= command.longest_reply_len(),
+            "{command:?}: reply of {len} bytes, bound {}",
+            command.longest_reply_len()
+        );
+    }
+}
