@@ -4,6 +4,7 @@
 
 use std::hint::black_box;
 use std::time::Duration;
+use tracker_core::time::{Span, Time};
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use tracker_core::bearing::{BearingExtractor, PixelCalibration};
@@ -69,7 +70,7 @@ fn bench_plan_event(c: &mut Criterion) {
     let planner = PlannerConfig::default();
     let formation = FormationConfig::default();
     let target = TargetEstimate {
-        time_s: 10.0,
+        time: Time::from_millis(10_000),
         position: Point2::new(0.01, 0.21),
         velocity: Vector2::new(-0.005, 0.03),
     };
@@ -90,8 +91,8 @@ fn bench_plan_event(c: &mut Criterion) {
                 black_box(&formation),
                 black_box(&target),
                 black_box(&robots),
-                black_box(10.0),
-                black_box(0.5),
+                black_box(Time::from_millis(10_000)),
+                black_box(Span::from_millis(500)),
             )
         })
     });
@@ -103,8 +104,8 @@ fn bench_controller(c: &mut Criterion) {
         start: Pose::new(-0.045, 0.0, std::f64::consts::FRAC_PI_2),
         speed_mps: 0.03,
         turn_rate_rad_s: 0.07,
-        start_time_s: 10.0,
-        duration_s: 0.5,
+        start_time: Time::from_millis(10_000),
+        duration: Span::from_millis(500),
     };
     let input = ControlInput {
         pose: Pose::new(-0.043, 0.004, 1.55),
@@ -136,10 +137,10 @@ fn tracker(id: u8, role: Role, start: Pose, mate: (u8, Role)) -> RobotTracker {
     .expect("valid configuration")
 }
 
-fn step(tracker: &mut RobotTracker, time_s: f64, scan: &Scan, radio: &[RadioPacket]) -> StepOutput {
+fn step(tracker: &mut RobotTracker, time: Time, scan: &Scan, radio: &[RadioPacket]) -> StepOutput {
     tracker
         .step(StepInput {
-            time_s,
+            time,
             encoders: EncoderCounts::default(),
             scan,
             radio,
@@ -166,7 +167,7 @@ fn warmed_pair(cycles: u32, left_scan: &Scan, right_scan: &Scan) -> (RobotTracke
     let mut to_left: Vec<RadioPacket> = Vec::new();
     let mut to_right: Vec<RadioPacket> = Vec::new();
     for k in 0..cycles {
-        let t = f64::from(k) * 0.05;
+        let t = Time::from_millis(i64::from(k) * 50);
         let l = step(&mut left, t, left_scan, &to_left);
         let r = step(&mut right, t, right_scan, &to_right);
         to_left = vec![RadioPacket {
@@ -190,7 +191,7 @@ fn bench_tracker_step(c: &mut Criterion) {
     // Cycle 9 (t = 0.45 s): odometry, bearing, one frame checked, one fix, estimator,
     // controller; no event. Cycle 10 (t = 0.5 s) is an event: it also plans.
     for (name, cycle) in [("fix_no_event", 9u32), ("fix_and_event", 10u32)] {
-        let time = f64::from(cycle) * 0.05;
+        let time = Time::from_millis(i64::from(cycle) * 50);
         let (mut left, packet) = warmed_pair(cycle, &left_scan, &right_scan);
         let out = step(&mut left, time, &left_scan, std::slice::from_ref(&packet));
         assert_eq!(out.fixes.len(), 1, "{name}: one fix");
@@ -201,7 +202,7 @@ fn bench_tracker_step(c: &mut Criterion) {
                 |(mut left, packet)| {
                     let out = left
                         .step(StepInput {
-                            time_s: black_box(time),
+                            time: black_box(time),
                             encoders: EncoderCounts::default(),
                             scan: black_box(&left_scan),
                             radio: black_box(std::slice::from_ref(&packet)),

@@ -211,8 +211,8 @@ mod tests {
             start: Pose::new(0.0, 0.0, 0.0),
             speed_mps: speed,
             turn_rate_rad_s: 0.0,
-            start_time_s: 0.0,
-            duration_s: 10.0,
+            start_time: crate::time::Time::ZERO,
+            duration: crate::time::Span::from_millis(10_000),
         }
     }
 

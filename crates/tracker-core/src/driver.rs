@@ -1,8 +1,11 @@
-//! One control cycle against any `Robot`: the generic driver both backends share.
+//! One control cycle against any [`Robot`]: read, step, act, send. Every backend runs
+//! this same body.
 //!
-//! It only calls the trait; when and how often it runs (the clock) is the caller's.
+//! It only calls the capability traits; when and how often it runs (the clock) is the
+//! caller's.
 
 use crate::robot::{Robot, WheelCommand};
+use crate::time::Time;
 use crate::tracker::{RobotTracker, StepInput, StepOutput, TrackerError};
 
 /// Radio messages taken per cycle at most; the rest wait for the next cycle, so a
@@ -22,9 +25,9 @@ pub enum CycleError<E: std::error::Error + 'static> {
 pub fn run_cycle<R: Robot>(
     robot: &mut R,
     tracker: &mut RobotTracker,
-    time_s: f64,
+    time: Time,
 ) -> Result<StepOutput, CycleError<R::Error>> {
-    let result = cycle(robot, tracker, time_s);
+    let result = cycle(robot, tracker, time);
     if result.is_err() {
         // Best effort: the original error is the one worth reporting.
         let _ = robot.set_wheel_speeds(WheelCommand::STOP);
@@ -35,7 +38,7 @@ pub fn run_cycle<R: Robot>(
 fn cycle<R: Robot>(
     robot: &mut R,
     tracker: &mut RobotTracker,
-    time_s: f64,
+    time: Time,
 ) -> Result<StepOutput, CycleError<R::Error>> {
     let encoders = robot.read_encoders().map_err(CycleError::Robot)?;
     let scan = robot.read_scan().map_err(CycleError::Robot)?;
@@ -47,7 +50,7 @@ fn cycle<R: Robot>(
         }
     }
     let output = tracker.step(StepInput {
-        time_s,
+        time,
         encoders,
         scan: &scan,
         radio: &radio,
@@ -65,7 +68,9 @@ mod tests {
     use crate::geometry::Pose;
     use crate::planning::Role;
     use crate::radio::RADIO_PAYLOAD_LEN;
-    use crate::robot::{EncoderCounts, ErrorKind, RadioPacket, Scan};
+    use crate::robot::{
+        EncoderCounts, ErrorKind, ErrorType, LinearCamera, RadioPacket, Scan, TeamRadio, Wheels,
+    };
     use crate::tracker::{RobotIdentity, TrackerConfig};
 
     #[derive(Debug, thiserror::Error)]
@@ -86,18 +91,27 @@ mod tests {
         inbox: Vec<RadioPacket>,
     }
 
-    impl Robot for MockRobot {
+    impl ErrorType for MockRobot {
         type Error = MockError;
+    }
+
+    impl Wheels for MockRobot {
         fn read_encoders(&mut self) -> Result<EncoderCounts, MockError> {
             Ok(EncoderCounts::default())
-        }
-        fn read_scan(&mut self) -> Result<Scan, MockError> {
-            Ok(Scan([60; 64]))
         }
         fn set_wheel_speeds(&mut self, command: WheelCommand) -> Result<(), MockError> {
             self.commands.push(command);
             Ok(())
         }
+    }
+
+    impl LinearCamera for MockRobot {
+        fn read_scan(&mut self) -> Result<Scan, MockError> {
+            Ok(Scan([60; 64]))
+        }
+    }
+
+    impl TeamRadio for MockRobot {
         fn send_radio(&mut self, _: &[u8; RADIO_PAYLOAD_LEN]) -> Result<(), MockError> {
             if self.fail_send {
                 Err(MockError(ErrorKind::Timeout))
@@ -130,7 +144,7 @@ mod tests {
             ..MockRobot::default()
         };
         let mut tracker = tracker();
-        let error = run_cycle(&mut robot, &mut tracker, 0.0).unwrap_err();
+        let error = run_cycle(&mut robot, &mut tracker, Time::ZERO).unwrap_err();
         assert!(matches!(
             error,
             CycleError::Robot(MockError(ErrorKind::Timeout))
@@ -142,8 +156,8 @@ mod tests {
     fn a_tracker_error_also_stops_the_wheels() {
         let mut robot = MockRobot::default();
         let mut tracker = tracker();
-        run_cycle(&mut robot, &mut tracker, 1.0).expect("first cycle");
-        let error = run_cycle(&mut robot, &mut tracker, 0.5).unwrap_err();
+        run_cycle(&mut robot, &mut tracker, Time::from_millis(1000)).expect("first cycle");
+        let error = run_cycle(&mut robot, &mut tracker, Time::from_millis(500)).unwrap_err();
         assert!(matches!(
             error,
             CycleError::Tracker(TrackerError::TimeWentBackwards { .. })
@@ -162,7 +176,7 @@ mod tests {
             ..MockRobot::default()
         };
         let mut tracker = tracker();
-        let output = run_cycle(&mut robot, &mut tracker, 0.0).expect("cycle");
+        let output = run_cycle(&mut robot, &mut tracker, Time::ZERO).expect("cycle");
         assert_eq!(robot.inbox.len(), 2 * MAX_RADIO_PER_CYCLE);
         // All-zero frames fail their check sum: each is rejected and said so.
         let rejected = output

@@ -16,6 +16,7 @@ pub mod odometry;
 pub mod planning;
 pub mod radio;
 pub mod robot;
+pub mod time;
 pub mod tracker;
 
 pub use nalgebra;

@@ -25,6 +25,7 @@ use crc::{CRC_16_IBM_3740, Crc};
 use thiserror::Error;
 
 use crate::geometry::{Pose, wrap_angle};
+use crate::time::Time;
 
 pub const RADIO_PAYLOAD_LEN: usize = 16;
 pub const FRAME_VERSION: u8 = 1;
@@ -42,7 +43,7 @@ const BEARING_LIMIT_STEPS: u16 = 16384;
 /// Bearing value meaning "target not seen".
 const NO_BEARING: i16 = i16::MIN;
 /// The wrap period of `time_ms`, in ms.
-const TIME_PERIOD_MS: f64 = 65536.0;
+const TIME_PERIOD_MS: i64 = 1 << 16;
 
 /// Flags carried in bytes 12-13.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -187,20 +188,24 @@ impl RadioFrame {
     }
 }
 
-/// Time in seconds for a wrapped u16 millisecond stamp: the value congruent to `wrapped`
-/// (mod 65.536 s) nearest to `reference_s`. Exactly half a period away, either is returned.
-pub fn unwrap_time_ms(wrapped: u16, reference_s: f64) -> f64 {
-    // Work in ms so that whole stamps stay exact.
-    let stamp_ms = f64::from(wrapped);
-    let periods = ((reference_s * 1000.0 - stamp_ms) / TIME_PERIOD_MS).round();
-    (stamp_ms + periods * TIME_PERIOD_MS) / 1000.0
+/// The time of a wrapped u16 millisecond stamp: the whole millisecond congruent to
+/// `wrapped` (mod 65.536 s) nearest to `reference`. Exactly half a period away, the
+/// later one is returned.
+pub fn unwrap_time_ms(wrapped: u16, reference: Time) -> Time {
+    let reference_ms = reference.as_micros().div_euclid(1000);
+    let below = reference_ms - (reference_ms - i64::from(wrapped)).rem_euclid(TIME_PERIOD_MS);
+    let candidate = if reference.as_micros() - below * 1000 >= TIME_PERIOD_MS * 1000 / 2 {
+        below + TIME_PERIOD_MS
+    } else {
+        below
+    };
+    Time::from_millis(candidate)
 }
 
-/// The u16 millisecond stamp for a time in seconds (rounded, wrapping).
-pub fn wrap_time_ms(time_s: f64) -> u16 {
-    // Exact for any |time| below 2^53 ms; non-finite times saturate, which is harmless.
-    let ms = (time_s * 1000.0).round() as i64;
-    ms.rem_euclid(1 << 16) as u16
+/// The u16 millisecond stamp of a time (to the nearest millisecond, wrapping).
+pub fn wrap_time_ms(time: Time) -> u16 {
+    let ms = time.as_micros().saturating_add(500).div_euclid(1000);
+    ms.rem_euclid(TIME_PERIOD_MS) as u16
 }
 
 fn encode_position(axis: char, value_m: f64) -> Result<i16, EncodeError> {
@@ -539,16 +544,21 @@ mod tests {
 
     #[test]
     fn unwrap_time_ms_near_wrap_boundaries() {
-        assert_abs_diff_eq!(unwrap_time_ms(10, 65.5), 65.546, epsilon = 1e-12);
-        assert_abs_diff_eq!(unwrap_time_ms(65530, 0.01), -0.006, epsilon = 1e-12);
-        assert_abs_diff_eq!(unwrap_time_ms(65530, 65.54), 65.53, epsilon = 1e-12);
-        assert_abs_diff_eq!(unwrap_time_ms(0, 131.0), 131.072, epsilon = 1e-12);
-        assert_abs_diff_eq!(unwrap_time_ms(1000, -64.0), -64.536, epsilon = 1e-12);
-        assert_eq!(wrap_time_ms(65.546), 10);
-        assert_eq!(wrap_time_ms(-0.006), 65530);
-        assert_eq!(wrap_time_ms(65.5364), 0);
-        assert_eq!(wrap_time_ms(0.0004), 0);
-        assert_eq!(wrap_time_ms(0.0006), 1);
+        let ms = Time::from_millis;
+        assert_eq!(unwrap_time_ms(10, ms(65_500)), ms(65_546));
+        assert_eq!(unwrap_time_ms(65530, ms(10)), ms(-6));
+        assert_eq!(unwrap_time_ms(65530, ms(65_540)), ms(65_530));
+        assert_eq!(unwrap_time_ms(0, ms(131_000)), ms(131_072));
+        assert_eq!(unwrap_time_ms(1000, ms(-64_000)), ms(-64_536));
+        // Exactly half a period from both candidates: the later one.
+        assert_eq!(unwrap_time_ms(0, ms(32_768)), ms(65_536));
+        assert_eq!(unwrap_time_ms(0, Time::from_micros(32_767_999)), ms(0));
+        assert_eq!(wrap_time_ms(ms(65_546)), 10);
+        assert_eq!(wrap_time_ms(ms(-6)), 65530);
+        assert_eq!(wrap_time_ms(Time::from_micros(65_536_400)), 0);
+        assert_eq!(wrap_time_ms(Time::from_micros(400)), 0);
+        assert_eq!(wrap_time_ms(Time::from_micros(500)), 1);
+        assert_eq!(wrap_time_ms(Time::from_micros(-500)), 0);
     }
 
     fn valid_frame() -> impl Strategy<Value = RadioFrame> {
@@ -633,12 +643,14 @@ mod tests {
 
         #[test]
         fn wrap_then_unwrap_returns_the_time(
-            time_s in -1.0e5f64..1.0e5,
-            offset_s in -30.0f64..=30.0,
+            time_us in -100_000_000_000i64..100_000_000_000,
+            offset_us in -30_000_000i64..=30_000_000,
         ) {
-            let back = unwrap_time_ms(wrap_time_ms(time_s), time_s + offset_s);
+            let time = Time::from_micros(time_us);
+            let reference = Time::from_micros(time_us + offset_us);
+            let back = unwrap_time_ms(wrap_time_ms(time), reference);
             // Off only by the rounding to whole ms.
-            prop_assert!((back - time_s).abs() <= 0.5e-3 + 1e-9, "{} -> {}", time_s, back);
+            prop_assert!((back - time).abs().as_micros() <= 500, "{:?} -> {:?}", time, back);
         }
     }
 }

@@ -16,7 +16,8 @@ pub mod triangulation;
 pub use bound::{crb_rms, fisher_information, pair_crb_rms, uniform_sigma};
 pub use least_squares::triangulate_least_squares;
 pub use motion::{
-    EstimatorConfig, LineFitEstimator, TargetEstimate, TargetEstimator, TwoFixEstimator,
+    EstimatorConfig, LineFitEstimator, MAX_ESTIMATOR_WINDOW_S, TargetEstimate, TargetEstimator,
+    TwoFixEstimator,
 };
 pub use quadratic::QuadraticFitEstimator;
 pub use triangulation::{BearingRay, NoFix, PairFix, range_from_teammate, triangulate_pair};

@@ -6,20 +6,17 @@
 use std::collections::VecDeque;
 
 use crate::geometry::{Point2, Vector2};
+use crate::time::{Span, Time};
 
 /// Bound on stored fixes, so a burst of fixes cannot grow memory without limit. At the
 /// 50 ms control period the estimators below need about a dozen (two-fix, 0.5 s) or
 /// twenty (line fit, 1 s); past the cap the oldest fix goes first.
 const MAX_FIXES: usize = 1024;
 
-/// Slack on time comparisons, so fix times accumulated as k * period still meet a
-/// baseline or window that is an exact multiple of the period.
-const TIME_SLACK_S: f64 = 1e-9;
-
-/// A target state at `time_s`.
+/// A target state at `time`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TargetEstimate {
-    pub time_s: f64,
+    pub time: Time,
     pub position: Point2<f64>,
     pub velocity: Vector2<f64>,
 }
@@ -27,17 +24,17 @@ pub struct TargetEstimate {
 /// The interface a recursive filter plugs into later: fixes in, a state estimate at any
 /// time out. Times are passed in; nothing reads a clock.
 pub trait TargetEstimator: Send {
-    fn observe_fix(&mut self, time_s: f64, position: Point2<f64>);
-    /// The estimate predicted (extrapolated) to `time_s`; None before the first fix.
-    fn estimate_at(&self, time_s: f64) -> Option<TargetEstimate>;
+    fn observe_fix(&mut self, time: Time, position: Point2<f64>);
+    /// The estimate predicted (extrapolated) to `time`; None before the first fix.
+    fn estimate_at(&self, time: Time) -> Option<TargetEstimate>;
     /// Time of the newest fix used.
-    fn last_fix_time(&self) -> Option<f64>;
+    fn last_fix_time(&self) -> Option<Time>;
     fn reset(&mut self);
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Fix {
-    time_s: f64,
+    time: Time,
     position: Point2<f64>,
 }
 
@@ -50,13 +47,13 @@ struct FixHistory {
 
 impl FixHistory {
     /// Returns whether the fix was kept.
-    fn push(&mut self, time_s: f64, position: Point2<f64>) -> bool {
-        let finite = time_s.is_finite() && position.x.is_finite() && position.y.is_finite();
-        let in_order = self.newest().is_none_or(|newest| time_s > newest.time_s);
+    fn push(&mut self, time: Time, position: Point2<f64>) -> bool {
+        let finite = position.x.is_finite() && position.y.is_finite();
+        let in_order = self.newest().is_none_or(|newest| time > newest.time);
         if !(finite && in_order) {
             return false;
         }
-        self.fixes.push_back(Fix { time_s, position });
+        self.fixes.push_back(Fix { time, position });
         if self.fixes.len() > MAX_FIXES {
             self.fixes.pop_front();
         }
@@ -67,8 +64,8 @@ impl FixHistory {
         self.fixes.back()
     }
 
-    fn newest_time(&self) -> Option<f64> {
-        self.newest().map(|fix| fix.time_s)
+    fn newest_time(&self) -> Option<Time> {
+        self.newest().map(|fix| fix.time)
     }
 
     fn clear(&mut self) {
@@ -76,17 +73,17 @@ impl FixHistory {
     }
 }
 
-fn estimate(time_s: f64, anchor: &Fix, velocity: Vector2<f64>) -> TargetEstimate {
+fn estimate(time: Time, anchor: &Fix, velocity: Vector2<f64>) -> TargetEstimate {
     TargetEstimate {
-        time_s,
-        position: anchor.position + velocity * (time_s - anchor.time_s),
+        time,
+        position: anchor.position + velocity * (time - anchor.time).as_secs_f64(),
         velocity,
     }
 }
 
 /// The paper's estimator: speed and heading from the last two fixes at least
-/// `min_baseline_s` apart (the newest fix and the newest older fix that is at least
-/// `min_baseline_s` before it), then linear extrapolation from the newest fix. Velocity is
+/// `min_baseline` apart (the newest fix and the newest older fix that is at least
+/// `min_baseline` before it), then linear extrapolation from the newest fix. Velocity is
 /// zero until two such fixes exist. Fixes out of time order (or at the newest fix's time)
 /// and non-finite fixes are ignored.
 ///
@@ -94,21 +91,21 @@ fn estimate(time_s: f64, anchor: &Fix, velocity: Vector2<f64>) -> TargetEstimate
 /// ring of recent fixes is kept: everything from the baseline partner onwards.
 #[derive(Debug, Clone)]
 pub struct TwoFixEstimator {
-    min_baseline_s: f64,
+    min_baseline: Span,
     history: FixHistory,
 }
 
 impl TwoFixEstimator {
-    /// A negative or NaN baseline is taken as zero (the two newest fixes).
-    pub fn new(min_baseline_s: f64) -> Self {
+    /// A negative baseline is taken as zero (the two newest fixes).
+    pub fn new(min_baseline: Span) -> Self {
         Self {
-            min_baseline_s: min_baseline_s.max(0.0),
+            min_baseline: min_baseline.max(Span::ZERO),
             history: FixHistory::default(),
         }
     }
 
     fn far_enough_before(&self, fix: &Fix, newest: &Fix) -> bool {
-        fix.time_s <= newest.time_s - self.min_baseline_s + TIME_SLACK_S
+        newest.time - fix.time >= self.min_baseline
     }
 
     /// The newest fix older than `newest` that is at least the baseline before it.
@@ -136,24 +133,24 @@ impl TwoFixEstimator {
 
     fn velocity(&self, newest: &Fix) -> Vector2<f64> {
         self.partner(newest).map_or_else(Vector2::zeros, |old| {
-            (newest.position - old.position) / (newest.time_s - old.time_s)
+            (newest.position - old.position) / (newest.time - old.time).as_secs_f64()
         })
     }
 }
 
 impl TargetEstimator for TwoFixEstimator {
-    fn observe_fix(&mut self, time_s: f64, position: Point2<f64>) {
-        if self.history.push(time_s, position) {
+    fn observe_fix(&mut self, time: Time, position: Point2<f64>) {
+        if self.history.push(time, position) {
             self.prune();
         }
     }
 
-    fn estimate_at(&self, time_s: f64) -> Option<TargetEstimate> {
-        let newest = self.history.newest().filter(|_| time_s.is_finite())?;
-        Some(estimate(time_s, newest, self.velocity(newest)))
+    fn estimate_at(&self, time: Time) -> Option<TargetEstimate> {
+        let newest = self.history.newest()?;
+        Some(estimate(time, newest, self.velocity(newest)))
     }
 
-    fn last_fix_time(&self) -> Option<f64> {
+    fn last_fix_time(&self) -> Option<Time> {
         self.history.newest_time()
     }
 
@@ -163,21 +160,21 @@ impl TargetEstimator for TwoFixEstimator {
 }
 
 /// A smoother alternative: least-squares straight-line fit x(t), y(t) over the fixes of
-/// the last `window_s` seconds before the newest fix, evaluated at the requested time.
+/// the last `window` before the newest fix, evaluated at the requested time.
 /// A velocity needs at least two fixes spanning at least a tenth of the window; until then
 /// the estimate is the newest fix with zero velocity. Fixes out of time order (or at the
 /// newest fix's time) and non-finite fixes are ignored.
 #[derive(Debug, Clone)]
 pub struct LineFitEstimator {
-    window_s: f64,
+    window: Span,
     history: FixHistory,
 }
 
 impl LineFitEstimator {
-    /// A negative or NaN window is taken as zero (only the newest fix, never a velocity).
-    pub fn new(window_s: f64) -> Self {
+    /// A negative window is taken as zero (only the newest fix, never a velocity).
+    pub fn new(window: Span) -> Self {
         Self {
-            window_s: window_s.max(0.0),
+            window: window.max(Span::ZERO),
             history: FixHistory::default(),
         }
     }
@@ -186,12 +183,12 @@ impl LineFitEstimator {
         let Some(newest) = self.history.newest_time() else {
             return;
         };
-        let oldest_kept = newest - self.window_s - TIME_SLACK_S;
+        let oldest_kept = newest - self.window;
         while self
             .history
             .fixes
             .front()
-            .is_some_and(|fix| fix.time_s < oldest_kept)
+            .is_some_and(|fix| fix.time < oldest_kept)
         {
             self.history.fixes.pop_front();
         }
@@ -201,18 +198,23 @@ impl LineFitEstimator {
         let fixes = &self.history.fixes;
         match (fixes.front(), fixes.back()) {
             (Some(first), Some(last)) if fixes.len() >= 2 => {
-                let span = last.time_s - first.time_s;
-                span > 0.0 && span >= 0.1 * self.window_s - TIME_SLACK_S
+                let span = last.time - first.time;
+                // A tenth of the window, rounded up to the microsecond.
+                let tenth = Span::from_micros((self.window.as_micros() + 9) / 10);
+                span > Span::ZERO && span >= tenth
             }
             _ => false,
         }
     }
 
-    /// Least squares about the mean time, which keeps large absolute times well scaled.
+    /// Least squares about the mean time, which keeps large absolute times well scaled;
+    /// returns the fitted line at the newest fix and its velocity.
     fn fit(&self) -> (Fix, Vector2<f64>) {
         let fixes = &self.history.fixes;
         let count = fixes.len() as f64;
-        let mean_t = fixes.iter().map(|f| f.time_s).sum::<f64>() / count;
+        let origin = fixes.back().map_or(Time::ZERO, |f| f.time);
+        let offset = |f: &Fix| (f.time - origin).as_secs_f64();
+        let mean_t = fixes.iter().map(offset).sum::<f64>() / count;
         let mean_p = fixes
             .iter()
             .map(|f| f.position.coords)
@@ -221,34 +223,36 @@ impl LineFitEstimator {
         let (s_tt, s_tp) = fixes
             .iter()
             .fold((0.0, Vector2::zeros()), |(s_tt, s_tp), f| {
-                let dt = f.time_s - mean_t;
+                let dt = offset(f) - mean_t;
                 (s_tt + dt * dt, s_tp + dt * (f.position.coords - mean_p))
             });
-        let centre = Fix {
-            time_s: mean_t,
-            position: Point2::from(mean_p),
+        let velocity = s_tp / s_tt;
+        // The fitted line at the newest fix's time.
+        let anchor = Fix {
+            time: origin,
+            position: Point2::from(mean_p - velocity * mean_t),
         };
-        (centre, s_tp / s_tt)
+        (anchor, velocity)
     }
 }
 
 impl TargetEstimator for LineFitEstimator {
-    fn observe_fix(&mut self, time_s: f64, position: Point2<f64>) {
-        if self.history.push(time_s, position) {
+    fn observe_fix(&mut self, time: Time, position: Point2<f64>) {
+        if self.history.push(time, position) {
             self.prune();
         }
     }
 
-    fn estimate_at(&self, time_s: f64) -> Option<TargetEstimate> {
-        let newest = self.history.newest().filter(|_| time_s.is_finite())?;
+    fn estimate_at(&self, time: Time) -> Option<TargetEstimate> {
+        let newest = self.history.newest()?;
         if !self.spans_enough() {
-            return Some(estimate(time_s, newest, Vector2::zeros()));
+            return Some(estimate(time, newest, Vector2::zeros()));
         }
-        let (centre, velocity) = self.fit();
-        Some(estimate(time_s, &centre, velocity))
+        let (anchor, velocity) = self.fit();
+        Some(estimate(time, &anchor, velocity))
     }
 
-    fn last_fix_time(&self) -> Option<f64> {
+    fn last_fix_time(&self) -> Option<Time> {
         self.history.newest_time()
     }
 
@@ -267,13 +271,31 @@ pub enum EstimatorConfig {
     QuadraticFit { window_s: f64 },
 }
 
+/// Longest estimator window or baseline accepted.
+pub const MAX_ESTIMATOR_WINDOW_S: f64 = 60.0;
+
 impl EstimatorConfig {
-    pub fn build(&self) -> Box<dyn TargetEstimator> {
+    /// The window (or baseline) in seconds, under its name in the file.
+    pub fn window_s(&self) -> (&'static str, f64) {
         match *self {
-            Self::TwoFix { min_baseline_s } => Box::new(TwoFixEstimator::new(min_baseline_s)),
-            Self::LineFit { window_s } => Box::new(LineFitEstimator::new(window_s)),
-            Self::QuadraticFit { window_s } => {
-                Box::new(super::quadratic::QuadraticFitEstimator::new(window_s))
+            Self::TwoFix { min_baseline_s } => ("estimator.min_baseline_s", min_baseline_s),
+            Self::LineFit { window_s } | Self::QuadraticFit { window_s } => {
+                ("estimator.window_s", window_s)
+            }
+        }
+    }
+
+    /// Builds the estimator; a window the configuration check would refuse (not
+    /// finite, negative) is taken as zero.
+    pub fn build(&self) -> Box<dyn TargetEstimator> {
+        let window = Span::from_secs_f64(self.window_s().1)
+            .unwrap_or(Span::ZERO)
+            .max(Span::ZERO);
+        match self {
+            Self::TwoFix { .. } => Box::new(TwoFixEstimator::new(window)),
+            Self::LineFit { .. } => Box::new(LineFitEstimator::new(window)),
+            Self::QuadraticFit { .. } => {
+                Box::new(super::quadratic::QuadraticFitEstimator::new(window))
             }
         }
     }
@@ -286,32 +308,40 @@ mod tests {
 
     const PERIOD_S: f64 = 0.05;
 
+    fn at(seconds: f64) -> Time {
+        Time::from_secs_f64(seconds).expect("a test time")
+    }
+
+    fn span(seconds: f64) -> Span {
+        Span::from_secs_f64(seconds).expect("a test span")
+    }
+
     #[test]
     fn two_fix_hand_case() {
-        let mut est = TwoFixEstimator::new(0.5);
-        assert_eq!(est.estimate_at(0.0), None);
+        let mut est = TwoFixEstimator::new(span(0.5));
+        assert_eq!(est.estimate_at(at(0.0)), None);
         assert_eq!(est.last_fix_time(), None);
-        est.observe_fix(0.0, Point2::new(0.0, 0.0));
-        let first = est.estimate_at(0.3).expect("one fix");
+        est.observe_fix(at(0.0), Point2::new(0.0, 0.0));
+        let first = est.estimate_at(at(0.3)).expect("one fix");
         assert_eq!(first.velocity, Vector2::zeros());
         assert_eq!(first.position, Point2::new(0.0, 0.0));
-        est.observe_fix(0.5, Point2::new(0.015, 0.0));
-        let ahead = est.estimate_at(1.0).expect("two fixes");
+        est.observe_fix(at(0.5), Point2::new(0.015, 0.0));
+        let ahead = est.estimate_at(at(1.0)).expect("two fixes");
         assert_relative_eq!(ahead.velocity, Vector2::new(0.03, 0.0), epsilon = 1e-15);
         assert_relative_eq!(ahead.position, Point2::new(0.03, 0.0), epsilon = 1e-15);
-        assert_eq!(ahead.time_s, 1.0);
-        assert_eq!(est.last_fix_time(), Some(0.5));
+        assert_eq!(ahead.time, at(1.0));
+        assert_eq!(est.last_fix_time(), Some(at(0.5)));
     }
 
     #[test]
     fn two_fix_respects_baseline_at_control_rate() {
         // x = t^2: the velocity from fixes 0.5 s apart ending at t is 2t - 0.5, different
         // from that of any closer pair, so it shows which partner was used.
-        let mut est = TwoFixEstimator::new(0.5);
+        let mut est = TwoFixEstimator::new(span(0.5));
         for k in 0..60 {
             let t = k as f64 * PERIOD_S;
-            est.observe_fix(t, Point2::new(t * t, 0.0));
-            let v = est.estimate_at(t).expect("has fixes").velocity;
+            est.observe_fix(at(t), Point2::new(t * t, 0.0));
+            let v = est.estimate_at(at(t)).expect("has fixes").velocity;
             if k < 10 {
                 assert_eq!(v, Vector2::zeros(), "k = {k}");
             } else {
@@ -327,32 +357,30 @@ mod tests {
 
     #[test]
     fn two_fix_with_zero_baseline_uses_the_two_newest() {
-        let mut est = TwoFixEstimator::new(0.0);
-        est.observe_fix(0.0, Point2::new(0.0, 0.0));
-        est.observe_fix(0.1, Point2::new(0.0, 0.01));
-        est.observe_fix(0.2, Point2::new(0.0, 0.03));
-        let v = est.estimate_at(0.2).expect("fixes").velocity;
+        let mut est = TwoFixEstimator::new(span(0.0));
+        est.observe_fix(at(0.0), Point2::new(0.0, 0.0));
+        est.observe_fix(at(0.1), Point2::new(0.0, 0.01));
+        est.observe_fix(at(0.2), Point2::new(0.0, 0.03));
+        let v = est.estimate_at(at(0.2)).expect("fixes").velocity;
         assert_relative_eq!(v, Vector2::new(0.0, 0.2), epsilon = 1e-12);
     }
 
     #[test]
     fn late_and_bad_fixes_are_ignored() {
         let estimators: [Box<dyn TargetEstimator>; 2] = [
-            Box::new(TwoFixEstimator::new(0.5)),
-            Box::new(LineFitEstimator::new(1.0)),
+            Box::new(TwoFixEstimator::new(span(0.5))),
+            Box::new(LineFitEstimator::new(span(1.0))),
         ];
         for mut est in estimators {
-            est.observe_fix(1.0, Point2::new(0.1, 0.1));
-            est.observe_fix(0.5, Point2::new(9.0, 9.0));
-            est.observe_fix(1.0, Point2::new(9.0, 9.0));
-            est.observe_fix(f64::NAN, Point2::new(9.0, 9.0));
-            est.observe_fix(2.0, Point2::new(f64::INFINITY, 0.0));
-            assert_eq!(est.last_fix_time(), Some(1.0));
-            let now = est.estimate_at(1.0).expect("one fix");
+            est.observe_fix(at(1.0), Point2::new(0.1, 0.1));
+            est.observe_fix(at(0.5), Point2::new(9.0, 9.0));
+            est.observe_fix(at(1.0), Point2::new(9.0, 9.0));
+            est.observe_fix(at(2.0), Point2::new(f64::INFINITY, 0.0));
+            assert_eq!(est.last_fix_time(), Some(at(1.0)));
+            let now = est.estimate_at(at(1.0)).expect("one fix");
             assert_eq!(now.position, Point2::new(0.1, 0.1));
-            assert_eq!(est.estimate_at(f64::NAN), None);
             est.reset();
-            assert_eq!(est.estimate_at(1.0), None);
+            assert_eq!(est.estimate_at(at(1.0)), None);
             assert_eq!(est.last_fix_time(), None);
         }
     }
@@ -360,12 +388,12 @@ mod tests {
     #[test]
     fn line_fit_recovers_a_noise_free_line() {
         let line = |t: f64| Point2::new(0.1 + 0.03 * t, -0.2 - 0.01 * t);
-        let mut est = LineFitEstimator::new(1.0);
+        let mut est = LineFitEstimator::new(span(1.0));
         for k in 0..=60 {
             let t = k as f64 * PERIOD_S;
-            est.observe_fix(t, line(t));
+            est.observe_fix(at(t), line(t));
         }
-        let ahead = est.estimate_at(3.5).expect("fixes");
+        let ahead = est.estimate_at(at(3.5)).expect("fixes");
         assert_relative_eq!(ahead.velocity, Vector2::new(0.03, -0.01), epsilon = 1e-12);
         assert_relative_eq!(ahead.position, line(3.5), epsilon = 1e-12);
         // Only the last second of fixes is kept: 21 fixes at 50 ms.
@@ -374,37 +402,39 @@ mod tests {
 
     #[test]
     fn line_fit_needs_a_tenth_of_the_window() {
-        let mut est = LineFitEstimator::new(1.0);
-        est.observe_fix(0.0, Point2::new(0.0, 0.0));
-        est.observe_fix(PERIOD_S, Point2::new(0.01, 0.0));
-        let short = est.estimate_at(1.0).expect("fixes");
+        let mut est = LineFitEstimator::new(span(1.0));
+        est.observe_fix(at(0.0), Point2::new(0.0, 0.0));
+        est.observe_fix(at(PERIOD_S), Point2::new(0.01, 0.0));
+        let short = est.estimate_at(at(1.0)).expect("fixes");
         assert_eq!(short.velocity, Vector2::zeros());
         assert_eq!(short.position, Point2::new(0.01, 0.0));
-        est.observe_fix(2.0 * PERIOD_S, Point2::new(0.02, 0.0));
-        let long = est.estimate_at(0.1).expect("fixes");
+        est.observe_fix(at(2.0 * PERIOD_S), Point2::new(0.02, 0.0));
+        let long = est.estimate_at(at(0.1)).expect("fixes");
         assert_relative_eq!(long.velocity, Vector2::new(0.2, 0.0), epsilon = 1e-12);
     }
 
     #[test]
     fn line_fit_is_smoother_than_two_fix() {
         // A straight path with alternating +/- 5 mm fix errors: the line fit averages them.
-        let mut two_fix = TwoFixEstimator::new(0.5);
-        let mut line_fit = LineFitEstimator::new(1.0);
+        let mut two_fix = TwoFixEstimator::new(span(0.5));
+        let mut line_fit = LineFitEstimator::new(span(1.0));
         for k in 0..=40 {
             let t = k as f64 * PERIOD_S;
             let wobble = if k % 2 == 0 { 0.005 } else { -0.005 };
             let fix = Point2::new(0.03 * t, wobble);
-            two_fix.observe_fix(t, fix);
-            line_fit.observe_fix(t, fix);
+            two_fix.observe_fix(at(t), fix);
+            line_fit.observe_fix(at(t), fix);
         }
         let truth = Point2::new(0.03 * 2.5, 0.0);
-        let err =
-            |e: &dyn TargetEstimator| (e.estimate_at(2.5).expect("fixes").position - truth).norm();
+        let err = |e: &dyn TargetEstimator| {
+            (e.estimate_at(at(2.5)).expect("fixes").position - truth).norm()
+        };
         assert!(err(&line_fit) < err(&two_fix));
     }
 
     mod config {
         use super::super::*;
+        use super::at;
         use serde::Deserialize;
         use serde::de::value::{Error, MapDeserializer};
         use serde::de::{self, IntoDeserializer, Visitor};
@@ -477,16 +507,16 @@ mod tests {
                 min_baseline_s: 0.5,
             }
             .build();
-            est.observe_fix(0.0, Point2::new(0.0, 0.0));
-            est.observe_fix(0.5, Point2::new(0.015, 0.0));
-            let ahead = est.estimate_at(1.0).expect("fixes");
+            est.observe_fix(at(0.0), Point2::new(0.0, 0.0));
+            est.observe_fix(at(0.5), Point2::new(0.015, 0.0));
+            let ahead = est.estimate_at(at(1.0)).expect("fixes");
             assert!((ahead.position - Point2::new(0.03, 0.0)).norm() < 1e-15);
             let mut fit = EstimatorConfig::LineFit { window_s: 1.0 }.build();
             for k in 0..5 {
                 let t = k as f64 * 0.1;
-                fit.observe_fix(t, Point2::new(0.0, 2.0 * t));
+                fit.observe_fix(at(t), Point2::new(0.0, 2.0 * t));
             }
-            let v = fit.estimate_at(0.4).expect("fixes").velocity;
+            let v = fit.estimate_at(at(0.4)).expect("fixes").velocity;
             assert!((v - Vector2::new(0.0, 2.0)).norm() < 1e-12);
         }
     }

@@ -8,26 +8,27 @@ use nalgebra::{Matrix3, Vector3};
 
 use super::motion::{TargetEstimate, TargetEstimator};
 use crate::geometry::{Point2, Vector2};
+use crate::time::{Span, Time};
 
 /// Fewest fixes for a quadratic; with fewer, a straight line; with one, no velocity.
 const MIN_QUADRATIC_FIXES: usize = 5;
 
 #[derive(Debug, Clone)]
 pub struct QuadraticFitEstimator {
-    window_s: f64,
-    fixes: VecDeque<(f64, Point2<f64>)>,
+    window: Span,
+    fixes: VecDeque<(Time, Point2<f64>)>,
 }
 
 impl QuadraticFitEstimator {
-    pub fn new(window_s: f64) -> Self {
+    pub fn new(window: Span) -> Self {
         Self {
-            window_s: window_s.max(0.0),
+            window: window.max(Span::ZERO),
             fixes: VecDeque::new(),
         }
     }
 
     /// Position and velocity of the fit at the newest fix's time.
-    fn fit_at_newest(&self) -> Option<(f64, Point2<f64>, Vector2<f64>)> {
+    fn fit_at_newest(&self) -> Option<(Time, Point2<f64>, Vector2<f64>)> {
         let &(newest, last) = self.fixes.back()?;
         if self.fixes.len() < 2 {
             return Some((newest, last, Vector2::zeros()));
@@ -42,7 +43,7 @@ impl QuadraticFitEstimator {
         let mut rhs_x = Vector3::<f64>::zeros();
         let mut rhs_y = Vector3::<f64>::zeros();
         for &(t, p) in &self.fixes {
-            let dt = t - newest;
+            let dt = (t - newest).as_secs_f64();
             let basis = Vector3::new(1.0, dt, if order == 3 { dt * dt } else { 0.0 });
             normal += basis * basis.transpose();
             rhs_x += basis * p.x;
@@ -68,35 +69,32 @@ impl QuadraticFitEstimator {
 }
 
 impl TargetEstimator for QuadraticFitEstimator {
-    fn observe_fix(&mut self, time_s: f64, position: Point2<f64>) {
-        let valid = time_s.is_finite() && position.x.is_finite() && position.y.is_finite();
-        if !valid || self.fixes.back().is_some_and(|&(t, _)| time_s <= t) {
+    fn observe_fix(&mut self, time: Time, position: Point2<f64>) {
+        let valid = position.x.is_finite() && position.y.is_finite();
+        if !valid || self.fixes.back().is_some_and(|&(t, _)| time <= t) {
             return;
         }
-        self.fixes.push_back((time_s, position));
+        self.fixes.push_back((time, position));
         while self
             .fixes
             .front()
-            .is_some_and(|&(t, _)| t < time_s - self.window_s - 1e-9)
+            .is_some_and(|&(t, _)| t < time - self.window)
         {
             self.fixes.pop_front();
         }
     }
 
-    fn estimate_at(&self, time_s: f64) -> Option<TargetEstimate> {
-        if !time_s.is_finite() {
-            return None;
-        }
+    fn estimate_at(&self, time: Time) -> Option<TargetEstimate> {
         let (anchor, position, velocity) = self.fit_at_newest()?;
         // Beyond the newest fix, extrapolate straight: a parabola runs away.
         Some(TargetEstimate {
-            time_s,
-            position: position + velocity * (time_s - anchor),
+            time,
+            position: position + velocity * (time - anchor).as_secs_f64(),
             velocity,
         })
     }
 
-    fn last_fix_time(&self) -> Option<f64> {
+    fn last_fix_time(&self) -> Option<Time> {
         self.fixes.back().map(|&(t, _)| t)
     }
 
@@ -110,14 +108,22 @@ mod tests {
     use super::*;
     use approx::assert_relative_eq;
 
+    fn at(seconds: f64) -> Time {
+        Time::from_secs_f64(seconds).expect("a test time")
+    }
+
+    fn span(seconds: f64) -> Span {
+        Span::from_secs_f64(seconds).expect("a test span")
+    }
+
     #[test]
     fn recovers_a_noise_free_parabola_exactly() {
-        let mut estimator = QuadraticFitEstimator::new(2.0);
+        let mut estimator = QuadraticFitEstimator::new(span(2.0));
         for k in 0..=40 {
             let t = 10.0 + f64::from(k) * 0.05;
-            estimator.observe_fix(t, Point2::new(0.1 * t * t, 0.03 * t));
+            estimator.observe_fix(at(t), Point2::new(0.1 * t * t, 0.03 * t));
         }
-        let estimate = estimator.estimate_at(12.0).expect("estimate");
+        let estimate = estimator.estimate_at(at(12.0)).expect("estimate");
         assert_relative_eq!(estimate.velocity.x, 0.2 * 12.0, epsilon = 1e-6);
         assert_relative_eq!(estimate.velocity.y, 0.03, epsilon = 1e-9);
         assert_relative_eq!(estimate.position.x, 0.1 * 144.0, epsilon = 1e-6);
@@ -127,18 +133,19 @@ mod tests {
     fn heading_on_a_circle_does_not_lag_like_a_line_fit() {
         // Target on a 0.4 m circle at 3 cm/s, fixes every 0.5 s over a 3 s window.
         let omega = 0.03 / 0.4;
-        let at = |t: f64| Point2::new(0.4 * (omega * t).cos(), 0.4 * (omega * t).sin());
-        let mut quadratic = QuadraticFitEstimator::new(3.0);
-        let mut line = super::super::motion::LineFitEstimator::new(3.0);
+        let on_circle = |t: f64| Point2::new(0.4 * (omega * t).cos(), 0.4 * (omega * t).sin());
+        let mut quadratic = QuadraticFitEstimator::new(span(3.0));
+        let mut line = super::super::motion::LineFitEstimator::new(span(3.0));
         for k in 0..=20 {
             let t = f64::from(k) * 0.5;
-            quadratic.observe_fix(t, at(t));
-            line.observe_fix(t, at(t));
+            quadratic.observe_fix(at(t), on_circle(t));
+            line.observe_fix(at(t), on_circle(t));
         }
         let true_heading = omega * 10.0 + std::f64::consts::FRAC_PI_2;
         let heading = |e: TargetEstimate| e.velocity.y.atan2(e.velocity.x);
-        let quadratic_lag = (heading(quadratic.estimate_at(10.0).expect("q")) - true_heading).abs();
-        let line_lag = (heading(line.estimate_at(10.0).expect("l")) - true_heading).abs();
+        let quadratic_lag =
+            (heading(quadratic.estimate_at(at(10.0)).expect("q")) - true_heading).abs();
+        let line_lag = (heading(line.estimate_at(at(10.0)).expect("l")) - true_heading).abs();
         assert!(
             line_lag > 0.1,
             "the line fit lags by half the window's turn: {line_lag}"
@@ -148,17 +155,16 @@ mod tests {
 
     #[test]
     fn few_fixes_fall_back_to_a_line_then_to_the_fix() {
-        let mut estimator = QuadraticFitEstimator::new(2.0);
-        assert!(estimator.estimate_at(0.0).is_none());
-        estimator.observe_fix(0.0, Point2::new(1.0, 2.0));
-        let one = estimator.estimate_at(1.0).expect("one fix");
+        let mut estimator = QuadraticFitEstimator::new(span(2.0));
+        assert!(estimator.estimate_at(at(0.0)).is_none());
+        estimator.observe_fix(at(0.0), Point2::new(1.0, 2.0));
+        let one = estimator.estimate_at(at(1.0)).expect("one fix");
         assert_eq!(one.velocity, Vector2::zeros());
-        estimator.observe_fix(0.5, Point2::new(1.01, 2.0));
-        let two = estimator.estimate_at(1.0).expect("two fixes");
+        estimator.observe_fix(at(0.5), Point2::new(1.01, 2.0));
+        let two = estimator.estimate_at(at(1.0)).expect("two fixes");
         assert_relative_eq!(two.velocity.x, 0.02, epsilon = 1e-12);
         assert_relative_eq!(two.position.x, 1.02, epsilon = 1e-12);
-        estimator.observe_fix(f64::NAN, Point2::new(0.0, 0.0));
-        estimator.observe_fix(0.2, Point2::new(9.0, 9.0));
-        assert_eq!(estimator.last_fix_time(), Some(0.5));
+        estimator.observe_fix(at(0.2), Point2::new(9.0, 9.0));
+        assert_eq!(estimator.last_fix_time(), Some(at(0.5)));
     }
 }

@@ -1,6 +1,7 @@
 //! Constant-(v, omega) reference arcs, parameterised by plan time tau.
 
 use crate::geometry::{Point2, Pose, Vector2, left_normal, unit, wrap_angle};
+use crate::time::{Span, Time};
 
 /// Below this |omega * tau| the arc is evaluated as a straight line, so a tiny omega
 /// never divides anything.
@@ -16,20 +17,20 @@ pub struct ReferenceArc {
     /// omega_i: turn rate.
     pub turn_rate_rad_s: f64,
     /// Event time t_k at which tau = 0.
-    pub start_time_s: f64,
+    pub start_time: Time,
     /// Planned length t_{k+1} - t_k; evaluation past it simply continues the arc.
-    pub duration_s: f64,
+    pub duration: Span,
 }
 
 impl ReferenceArc {
     /// An arc that stays at `pose`.
-    pub fn hold(pose: Pose, start_time_s: f64, duration_s: f64) -> Self {
+    pub fn hold(pose: Pose, start_time: Time, duration: Span) -> Self {
         Self {
             start: pose,
             speed_mps: 0.0,
             turn_rate_rad_s: 0.0,
-            start_time_s,
-            duration_s,
+            start_time,
+            duration,
         }
     }
 
@@ -90,8 +91,8 @@ mod tests {
             start: Pose::new(0.1, -0.2, 0.3),
             speed_mps: v,
             turn_rate_rad_s: omega,
-            start_time_s: 0.0,
-            duration_s: 0.5,
+            start_time: Time::ZERO,
+            duration: Span::from_millis(500),
         }
     }
 
@@ -103,8 +104,8 @@ mod tests {
             start: Pose::new(0.0, 0.0, 0.0),
             speed_mps: 0.1,
             turn_rate_rad_s: PI / 2.0,
-            start_time_s: 0.0,
-            duration_s: 1.0,
+            start_time: Time::ZERO,
+            duration: Span::from_millis(1000),
         };
         let radius = 0.1 / (PI / 2.0);
         let end = a.pose_at(1.0);

@@ -6,6 +6,7 @@ use super::arc::ReferenceArc;
 use super::formation::FormationConfig;
 use crate::estimation::TargetEstimate;
 use crate::geometry::{Point2, Pose, direction, left_normal, unit, wrap_angle};
+use crate::time::{Span, Time};
 
 /// How the formation's start points are chosen at an event (paper section III.A).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
@@ -64,8 +65,10 @@ pub struct TeammatePosition {
 /// The formation's plan for one interval, shared by all robots.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EventPlan {
-    pub time_s: f64,
-    pub period_s: f64,
+    /// t_k.
+    pub time: Time,
+    /// t_{k+1} - t_k.
+    pub period: Span,
     /// (x_m^f, y_m^f, theta^f): the re-anchored formation midpoint.
     pub midpoint_start: Pose,
     pub midpoint_speed_mps: f64,
@@ -92,22 +95,23 @@ impl EventPlan {
             },
             speed_mps: self.midpoint_speed_mps - self.midpoint_turn_rate_rad_s * offset_m,
             turn_rate_rad_s: self.midpoint_turn_rate_rad_s,
-            start_time_s: self.time_s,
-            duration_s: self.period_s,
+            start_time: self.time,
+            duration: self.period,
         }
     }
 }
 
-/// Plans the interval [time_s, time_s + period_s] from the target estimate at `time_s`
+/// Plans the interval [time, time + period] from the target estimate at `time`
 /// and the robots' positions (every robot of the formation that is known, own included).
 pub fn plan_event(
     config: &PlannerConfig,
     formation: &FormationConfig,
     target: &TargetEstimate,
     robots: &[TeammatePosition],
-    time_s: f64,
-    period_s: f64,
+    time: Time,
+    period: Span,
 ) -> EventPlan {
+    let period_s = period.as_secs_f64();
     let midpoint_start = reanchor(config, formation, target, robots);
     let (speed, turn_rate) = match config.reading {
         StepReading::FeedForward => {
@@ -116,8 +120,8 @@ pub fn plan_event(
         StepReading::WaypointArc => waypoint_arc(formation, target, &midpoint_start, period_s),
     };
     EventPlan {
-        time_s,
-        period_s,
+        time,
+        period,
         midpoint_start,
         midpoint_speed_mps: speed,
         midpoint_turn_rate_rad_s: turn_rate,
@@ -219,7 +223,7 @@ mod tests {
 
     fn estimate(x: f64, y: f64, vx: f64, vy: f64) -> TargetEstimate {
         TargetEstimate {
-            time_s: 0.0,
+            time: Time::ZERO,
             position: Point2::new(x, y),
             velocity: Vector2::new(vx, vy),
         }
@@ -249,8 +253,8 @@ mod tests {
             &formation,
             &estimate(0.2, 0.21, 0.0, 0.0),
             &robots,
-            1.0,
-            0.5,
+            Time::from_millis(1000),
+            Span::from_millis(500),
         );
         assert_relative_eq!(plan.midpoint_start.x(), 0.0, epsilon = 1e-12);
         assert_relative_eq!(plan.midpoint_start.y(), 0.01, epsilon = 1e-12);
@@ -279,8 +283,8 @@ mod tests {
             &formation,
             &estimate(0.25, 0.0, 0.03, 0.02),
             &robots,
-            0.0,
-            0.5,
+            Time::ZERO,
+            Span::from_millis(500),
         );
         assert_relative_eq!(plan.midpoint_speed_mps, 0.08, epsilon = 1e-12);
         assert_relative_eq!(plan.midpoint_turn_rate_rad_s, 0.08, epsilon = 1e-12);
@@ -317,7 +321,7 @@ mod tests {
             let t = step as f64 * dt;
             let (position, velocity) = target_at(t);
             let target = TargetEstimate {
-                time_s: t,
+                time: Time::from_secs_f64(t).expect("test time"),
                 position,
                 velocity,
             };
@@ -346,8 +350,8 @@ mod tests {
             &formation,
             &estimate(0.3, 0.3, 0.0, 0.03),
             &robots,
-            0.0,
-            0.5,
+            Time::ZERO,
+            Span::from_millis(500),
         );
         assert_relative_eq!(
             plan.midpoint_start.heading,
@@ -362,8 +366,8 @@ mod tests {
             &formation,
             &estimate(0.3, 0.0, 0.0, 0.0),
             &robots,
-            0.0,
-            0.5,
+            Time::ZERO,
+            Span::from_millis(500),
         );
         assert_relative_eq!(still.midpoint_start.heading, 0.0, epsilon = 1e-12);
     }
@@ -377,7 +381,14 @@ mod tests {
         let formation = FormationConfig::default();
         let robots = pair(Point2::new(0.0, 0.045), Point2::new(0.0, -0.045));
         let target = estimate(0.25, 0.05, 0.02, 0.03);
-        let plan = plan_event(&config, &formation, &target, &robots, 0.0, 0.5);
+        let plan = plan_event(
+            &config,
+            &formation,
+            &target,
+            &robots,
+            Time::ZERO,
+            Span::from_millis(500),
+        );
         let predicted = Point2::new(0.26, 0.065);
         let reached = plan.arc_for(0.0).position_at(0.5);
         // The goal is d_m short of the prediction, on the line from the start midpoint.

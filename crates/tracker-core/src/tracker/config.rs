@@ -9,6 +9,25 @@ use crate::estimation::EstimatorConfig;
 use crate::geometry::Pose;
 use crate::odometry::WheelGeometry;
 use crate::planning::{FeasibilityError, FormationConfig, PlannerConfig, Role};
+use crate::time::Span;
+
+/// Shortest and longest control period accepted, in seconds.
+pub const CONTROL_PERIOD_RANGE_S: (f64, f64) = (0.001, 10.0);
+/// Longest event period, time-out, window or tolerance accepted, in seconds.
+pub const MAX_TIME_SETTING_S: f64 = 3600.0;
+
+/// The configuration's times as integer spans, converted once when a tracker is built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Timing {
+    pub control_period: Span,
+    pub event_period: Span,
+    pub pairing_tolerance: Span,
+    pub teammate_timeout: Span,
+    pub estimate_timeout: Span,
+    pub max_clock_skew: Span,
+    pub replay_window: Span,
+    pub restart_silence: Span,
+}
 
 /// The camera as the tracker knows it: calibration and usable range.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
@@ -146,8 +165,58 @@ pub enum ConfigError {
 }
 
 impl TrackerConfig {
+    /// The times of the configuration as spans, each checked against its range.
+    pub fn timing(&self) -> Result<Timing, ConfigError> {
+        let span = |field: &'static str, value: f64, min_s: f64, max_s: f64| {
+            if !(value.is_finite() && value >= min_s && value <= max_s) {
+                return Err(ConfigError::Invalid {
+                    field,
+                    value,
+                    reason: if field == "control_period_s" {
+                        "must be between 0.001 s and 10 s"
+                    } else {
+                        "must be positive and at most 3600 s"
+                    },
+                });
+            }
+            Span::from_secs_f64(value).map_err(|_| ConfigError::Invalid {
+                field,
+                value,
+                reason: "is not a time",
+            })
+        };
+        let (min_period, max_period) = CONTROL_PERIOD_RANGE_S;
+        let long = |field, value| span(field, value, 1e-6, MAX_TIME_SETTING_S);
+        Ok(Timing {
+            control_period: span(
+                "control_period_s",
+                self.control_period_s,
+                min_period,
+                max_period,
+            )?,
+            event_period: long("event_period_s", self.event_period_s)?,
+            pairing_tolerance: long("pairing_tolerance_s", self.pairing_tolerance_s)?,
+            teammate_timeout: long("teammate_timeout_s", self.teammate_timeout_s)?,
+            estimate_timeout: long("estimate_timeout_s", self.estimate_timeout_s)?,
+            max_clock_skew: long("max_clock_skew_s", self.max_clock_skew_s)?,
+            replay_window: long("replay_window_s", self.replay_window_s)?,
+            restart_silence: long("restart_silence_s", self.restart_silence_s)?,
+        })
+    }
+
     /// Checks every value before anything moves.
     pub fn validate(&self, offsets_m: &[f64]) -> Result<(), ConfigError> {
+        self.timing()?;
+        let (window_field, window_s) = self.estimator.window_s();
+        if !(window_s.is_finite()
+            && (0.0..=crate::estimation::MAX_ESTIMATOR_WINDOW_S).contains(&window_s))
+        {
+            return Err(ConfigError::Invalid {
+                field: window_field,
+                value: window_s,
+                reason: "must be between 0 and 60 s",
+            });
+        }
         let positive = [
             ("control_period_s", self.control_period_s),
             ("event_period_s", self.event_period_s),

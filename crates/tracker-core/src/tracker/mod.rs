@@ -6,7 +6,10 @@ mod teammates;
 
 use std::collections::VecDeque;
 
-pub use config::{CameraConfig, ConfigError, RobotIdentity, TrackerConfig};
+pub use config::{
+    CONTROL_PERIOD_RANGE_S, CameraConfig, ConfigError, MAX_TIME_SETTING_S, RobotIdentity, Timing,
+    TrackerConfig,
+};
 pub use teammates::{FrameRejection, RadioCounters, RadioPolicy, TeammateReport, Teammates};
 
 use crate::bearing::{BearingExtractor, NoTarget};
@@ -19,9 +22,10 @@ use crate::odometry::Odometry;
 use crate::planning::{EventPlan, ReferenceArc, TeammatePosition, plan_event};
 use crate::radio::{EncodeError, FrameFlags, RADIO_PAYLOAD_LEN, RadioFrame, wrap_time_ms};
 use crate::robot::{EncoderCounts, RadioPacket, Scan, WheelCommand};
+use crate::time::{Span, Time};
 
 /// How long the robot remembers its own bearings, to pair them with late messages.
-const OWN_HISTORY_S: f64 = 2.0;
+const OWN_HISTORY: Span = Span::from_millis(2000);
 /// Refinement passes of the N-robot least-squares fix.
 const LEAST_SQUARES_ITERATIONS: usize = 2;
 
@@ -29,7 +33,7 @@ const LEAST_SQUARES_ITERATIONS: usize = 2;
 #[derive(Debug, Clone, Copy)]
 pub struct StepInput<'a> {
     /// This robot's clock.
-    pub time_s: f64,
+    pub time: Time,
     pub encoders: EncoderCounts,
     pub scan: &'a Scan,
     /// Radio packets received since the previous cycle.
@@ -39,7 +43,7 @@ pub struct StepInput<'a> {
 /// A triangulated fix and the bearings it came from.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FixRecord {
-    pub time_s: f64,
+    pub time: Time,
     pub position: Point2<f64>,
     /// Radio ids whose bearings went into it, own first.
     pub robots: Vec<u8>,
@@ -50,23 +54,23 @@ pub struct FixRecord {
 pub enum TrackerEvent {
     /// A planner event t_k.
     Planned {
-        index: u64,
+        index: i64,
     },
     /// The planner had no usable estimate and held the robot.
     Held {
-        index: u64,
+        index: i64,
     },
     /// This robot's camera lost the target; the tracker predicts it from now on.
     TargetLost {
         reason: NoTarget,
     },
-    /// Seen again after `after_s` seconds.
+    /// Seen again after `after`.
     TargetReacquired {
-        after_s: f64,
+        after: Span,
     },
     /// Bearings that did not triangulate.
     NoFix {
-        time_s: f64,
+        time: Time,
         reason: NoFix,
     },
     FrameRejected(FrameRejection),
@@ -95,11 +99,11 @@ impl std::fmt::Display for TrackerEvent {
             TrackerEvent::Planned { index } => write!(f, "event {index} planned"),
             TrackerEvent::Held { index } => write!(f, "event {index} held: no usable estimate"),
             TrackerEvent::TargetLost { reason } => write!(f, "target lost: {reason}"),
-            TrackerEvent::TargetReacquired { after_s } => {
-                write!(f, "target reacquired after {after_s:.2} s")
+            TrackerEvent::TargetReacquired { after } => {
+                write!(f, "target reacquired after {after}")
             }
-            TrackerEvent::NoFix { time_s, reason } => {
-                write!(f, "no fix at {time_s:.3} s: {reason}")
+            TrackerEvent::NoFix { time, reason } => {
+                write!(f, "no fix at {time}: {reason}")
             }
             TrackerEvent::FrameRejected(rejection) => write!(f, "frame rejected: {rejection}"),
         }
@@ -110,19 +114,20 @@ impl std::fmt::Display for TrackerEvent {
 pub enum TrackerError {
     #[error("cannot encode this robot's radio frame: {0}")]
     Encode(#[from] EncodeError),
-    #[error("time went backwards: {now_s} s after {previous_s} s")]
-    TimeWentBackwards { now_s: f64, previous_s: f64 },
+    #[error("time went backwards: {now} after {previous}")]
+    TimeWentBackwards { now: Time, previous: Time },
 }
 
 #[derive(Debug, Clone, Copy)]
 struct OwnSample {
-    time_s: f64,
+    time: Time,
     pose: Pose,
     bearing: Option<f64>,
 }
 
 pub struct RobotTracker {
     config: TrackerConfig,
+    timing: Timing,
     identity: RobotIdentity,
     lateral_offset_m: f64,
     desired_bearing_rad: f64,
@@ -134,9 +139,9 @@ pub struct RobotTracker {
     vehicle: VirtualVehicle,
     quantizer: WheelQuantizer,
     arc: Option<ReferenceArc>,
-    next_event: u64,
-    last_time_s: Option<f64>,
-    lost_since_s: Option<f64>,
+    next_event: i64,
+    last_time: Option<Time>,
+    lost_since: Option<Time>,
     sequence: u8,
 }
 
@@ -145,6 +150,7 @@ impl RobotTracker {
     pub fn new(config: TrackerConfig, identity: RobotIdentity) -> Result<Self, ConfigError> {
         identity.validate()?;
         config.validate(&identity.offsets_m(&config.formation))?;
+        let timing = config.timing()?;
         let calibration = config.camera.calibration()?;
         let lateral_offset_m = identity.role.lateral_offset_m(&config.formation);
         Ok(Self {
@@ -155,9 +161,9 @@ impl RobotTracker {
             teammates: Teammates::new(
                 &identity.teammates,
                 RadioPolicy {
-                    max_skew_s: config.max_clock_skew_s,
-                    replay_window_s: config.replay_window_s,
-                    restart_silence_s: config.restart_silence_s,
+                    max_skew: timing.max_clock_skew,
+                    replay_window: timing.replay_window,
+                    restart_silence: timing.restart_silence,
                     max_teammate_speed_mps: config.max_teammate_speed_mps,
                 },
             ),
@@ -166,9 +172,10 @@ impl RobotTracker {
             quantizer: WheelQuantizer::default(),
             arc: None,
             next_event: 0,
-            last_time_s: None,
-            lost_since_s: None,
+            last_time: None,
+            lost_since: None,
             sequence: 0,
+            timing,
             lateral_offset_m,
             config,
             identity,
@@ -183,6 +190,11 @@ impl RobotTracker {
         &self.config
     }
 
+    /// The configuration's times, as the tracker schedules with them.
+    pub fn timing(&self) -> Timing {
+        self.timing
+    }
+
     pub fn desired_bearing(&self) -> f64 {
         self.desired_bearing_rad
     }
@@ -193,25 +205,22 @@ impl RobotTracker {
 
     /// One control cycle. Sensors -> estimation -> planning -> control -> wheels.
     pub fn step(&mut self, input: StepInput<'_>) -> Result<StepOutput, TrackerError> {
-        let now = input.time_s;
-        let dt = match self.last_time_s {
+        let now = input.time;
+        let dt = match self.last_time {
             Some(previous) if now < previous => {
-                return Err(TrackerError::TimeWentBackwards {
-                    now_s: now,
-                    previous_s: previous,
-                });
+                return Err(TrackerError::TimeWentBackwards { now, previous });
             }
             Some(previous) => now - previous,
-            None => 0.0,
+            None => Span::ZERO,
         };
-        self.last_time_s = Some(now);
+        self.last_time = Some(now);
         let mut events = Vec::new();
 
         let pose = self.odometry.update(input.encoders);
         let bearing = self.extractor.extract(input.scan).map(|b| b.alpha_rad);
         self.track_visibility(now, &bearing, &mut events);
         self.remember(OwnSample {
-            time_s: now,
+            time: now,
             pose,
             bearing: bearing.ok(),
         });
@@ -232,8 +241,8 @@ impl RobotTracker {
                 &arc,
                 &ControlInput {
                     pose,
-                    dt_s: dt,
-                    period_s: self.config.control_period_s,
+                    dt_s: dt.as_secs_f64(),
+                    period_s: self.timing.control_period.as_secs_f64(),
                     bearing_error_rad: bearing_error,
                     target_heading: estimate.map(|e| crate::geometry::direction(&e.velocity)),
                 },
@@ -263,20 +272,18 @@ impl RobotTracker {
 
     fn track_visibility(
         &mut self,
-        now: f64,
+        now: Time,
         bearing: &Result<f64, NoTarget>,
         events: &mut Vec<TrackerEvent>,
     ) {
-        match (bearing, self.lost_since_s) {
+        match (bearing, self.lost_since) {
             (Err(reason), None) if self.last_seen_ever() => {
-                self.lost_since_s = Some(now);
+                self.lost_since = Some(now);
                 events.push(TrackerEvent::TargetLost { reason: *reason });
             }
             (Ok(_), Some(since)) => {
-                self.lost_since_s = None;
-                events.push(TrackerEvent::TargetReacquired {
-                    after_s: now - since,
-                });
+                self.lost_since = None;
+                events.push(TrackerEvent::TargetReacquired { after: now - since });
             }
             _ => {}
         }
@@ -290,7 +297,7 @@ impl RobotTracker {
     fn remember(&mut self, sample: OwnSample) {
         self.history.push_back(sample);
         while let Some(oldest) = self.history.front() {
-            if sample.time_s - oldest.time_s > OWN_HISTORY_S {
+            if sample.time - oldest.time > OWN_HISTORY {
                 self.history.pop_front();
             } else {
                 break;
@@ -298,16 +305,12 @@ impl RobotTracker {
         }
     }
 
-    /// Own sample nearest to `time_s`, if within the pairing tolerance.
-    fn own_sample_at(&self, time_s: f64) -> Option<OwnSample> {
+    /// Own sample nearest to `time`, if within the pairing tolerance.
+    fn own_sample_at(&self, time: Time) -> Option<OwnSample> {
         self.history
             .iter()
-            .min_by(|a, b| {
-                (a.time_s - time_s)
-                    .abs()
-                    .total_cmp(&(b.time_s - time_s).abs())
-            })
-            .filter(|s| (s.time_s - time_s).abs() <= self.config.pairing_tolerance_s)
+            .min_by_key(|s| (s.time - time).abs())
+            .filter(|s| (s.time - time).abs() <= self.timing.pairing_tolerance)
             .copied()
     }
 
@@ -324,17 +327,17 @@ impl RobotTracker {
     /// the same time (and with any other teammate's of that time) into a fix.
     fn triangulate_fresh(&mut self, events: &mut Vec<TrackerEvent>) -> Vec<FixRecord> {
         let mut fresh = self.teammates.take_fresh();
-        fresh.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
-        let tolerance = self.config.pairing_tolerance_s;
+        fresh.sort_by_key(|report| report.time);
+        let tolerance = self.timing.pairing_tolerance;
         let mut fixes: Vec<FixRecord> = Vec::new();
         for report in &fresh {
             if fixes
                 .iter()
-                .any(|f| (f.time_s - report.time_s).abs() <= tolerance)
+                .any(|f| (f.time - report.time).abs() <= tolerance)
             {
                 continue;
             }
-            let Some(own) = self.own_sample_at(report.time_s) else {
+            let Some(own) = self.own_sample_at(report.time) else {
                 continue;
             };
             let Some(own_alpha) = own.bearing else {
@@ -347,7 +350,7 @@ impl RobotTracker {
             let same_time = std::iter::once(report)
                 .chain(fresh.iter())
                 .chain(self.teammates.reports())
-                .filter(|other| (other.time_s - report.time_s).abs() <= tolerance);
+                .filter(|other| (other.time - report.time).abs() <= tolerance);
             for other in same_time {
                 if robots.contains(&other.id) {
                     continue;
@@ -372,15 +375,15 @@ impl RobotTracker {
             };
             match result {
                 Ok(position) => {
-                    self.estimator.observe_fix(own.time_s, position);
+                    self.estimator.observe_fix(own.time, position);
                     fixes.push(FixRecord {
-                        time_s: own.time_s,
+                        time: own.time,
                         position,
                         robots,
                     });
                 }
                 Err(reason) => events.push(TrackerEvent::NoFix {
-                    time_s: own.time_s,
+                    time: own.time,
                     reason,
                 }),
             }
@@ -391,24 +394,23 @@ impl RobotTracker {
     /// At each event time t_k = k * period, re-plans the formation.
     fn plan_if_due(
         &mut self,
-        now: f64,
+        now: Time,
         pose: Pose,
         events: &mut Vec<TrackerEvent>,
     ) -> Option<EventPlan> {
-        let period = self.config.event_period_s;
-        // Small slack so a clock that lands a hair early on t_k still counts.
-        let slack = 1e-6;
-        if now + slack < self.next_event as f64 * period {
+        let period = self.timing.event_period;
+        if now < Time::ZERO + period.times(self.next_event) {
             return None;
         }
         let index = self.next_event;
-        // Skip events a stalled loop missed rather than replaying them.
-        self.next_event = ((now + slack) / period).floor() as u64 + 1;
+        // Skip events a stalled loop missed rather than replaying them. The timing
+        // check keeps the period positive, so periods() is Some.
+        self.next_event = now.periods(period).map_or(index, |k| k.saturating_add(1));
         self.vehicle.restart();
         let estimate = self
             .estimator
             .last_fix_time()
-            .filter(|&t| now - t <= self.config.estimate_timeout_s)
+            .filter(|&t| now - t <= self.timing.estimate_timeout)
             .and_then(|_| self.estimator.estimate_at(now));
         let Some(estimate) = estimate else {
             self.arc = Some(ReferenceArc::hold(pose, now, period));
@@ -419,12 +421,12 @@ impl RobotTracker {
             position: pose.position,
             lateral_offset_m: self.lateral_offset_m,
         }];
-        for report in self.teammates.recent(now, self.config.teammate_timeout_s) {
+        for report in self.teammates.recent(now, self.timing.teammate_timeout) {
             // The report is up to a control period old. In formation the two robots
             // move alike, so carry the teammate forward by this robot's own motion
             // since then rather than plan from where it was.
             let moved = self
-                .own_sample_at(report.time_s)
+                .own_sample_at(report.time)
                 .map_or(Default::default(), |then| {
                     pose.position - then.pose.position
                 });
@@ -450,7 +452,7 @@ impl RobotTracker {
     /// prediction (pulled onto a teammate's bearing line when one sees it) says it is.
     fn bearing_error(
         &self,
-        now: f64,
+        now: Time,
         pose: &Pose,
         bearing: &Result<f64, NoTarget>,
         estimate: Option<&TargetEstimate>,
@@ -463,7 +465,7 @@ impl RobotTracker {
             .teammates
             .recent(
                 now,
-                2.0 * self.config.control_period_s + self.config.pairing_tolerance_s,
+                self.timing.control_period.times(2) + self.timing.pairing_tolerance,
             )
             .filter_map(|r| r.frame.bearing.map(|alpha| (r.frame.pose, alpha)))
             .next();
@@ -483,12 +485,12 @@ impl RobotTracker {
 
     fn outgoing_frame(
         &mut self,
-        now: f64,
+        now: Time,
         pose: Pose,
         bearing: &Result<f64, NoTarget>,
     ) -> Result<[u8; RADIO_PAYLOAD_LEN], TrackerError> {
         let mut flags = FrameFlags::default();
-        if self.lost_since_s.is_some() {
+        if self.lost_since.is_some() {
             flags.insert(FrameFlags::TARGET_LOST);
         }
         let frame = RadioFrame {
@@ -554,7 +556,7 @@ mod tests {
     ) -> StepOutput {
         tracker
             .step(StepInput {
-                time_s,
+                time: Time::from_secs_f64(time_s).expect("a test time"),
                 encoders: EncoderCounts::default(),
                 scan,
                 radio,
@@ -598,7 +600,7 @@ mod tests {
         for output in [&l1, &r1] {
             assert_eq!(output.fixes.len(), 1);
             let fix = &output.fixes[0];
-            assert_relative_eq!(fix.time_s, 0.0);
+            assert_eq!(fix.time, Time::ZERO);
             // Pixel rendering and frame quantisation leave well under a millimetre.
             assert!(
                 (fix.position - target).norm() < 1e-3,
@@ -715,11 +717,11 @@ mod tests {
             .events
             .iter()
             .find_map(|e| match e {
-                TrackerEvent::TargetReacquired { after_s } => Some(*after_s),
+                TrackerEvent::TargetReacquired { after } => Some(*after),
                 _ => None,
             })
             .expect("reacquisition is reported");
-        assert_relative_eq!(after, 0.1, epsilon = 1e-9);
+        assert_eq!(after, Span::from_millis(100));
     }
 
     #[test]
@@ -727,14 +729,15 @@ mod tests {
         let (mut left, _) = pair();
         // Teach the left robot an estimate straight ahead and to the left of it by
         // observing a fix directly, then blind it.
-        left.estimator.observe_fix(0.0, Point2::new(0.3, 0.15));
+        left.estimator
+            .observe_fix(Time::ZERO, Point2::new(0.3, 0.15));
         let pose = Pose::new(-0.045, 0.0, 0.0);
         let error = left
             .bearing_error(
-                0.0,
+                Time::ZERO,
                 &pose,
                 &Err(NoTarget::Saturated),
-                left.estimator.estimate_at(0.0).as_ref(),
+                left.estimator.estimate_at(Time::ZERO).as_ref(),
             )
             .expect("a bearing error from the prediction");
         let expected = pose.relative_bearing_to(&Point2::new(0.3, 0.15)) - left.desired_bearing();
@@ -750,7 +753,7 @@ mod tests {
         let (mut left, _) = pair();
         step(&mut left, 1.0, &flat_scan(), &[]);
         let result = left.step(StepInput {
-            time_s: 0.5,
+            time: Time::from_millis(500),
             encoders: EncoderCounts::default(),
             scan: &flat_scan(),
             radio: &[],

@@ -11,15 +11,16 @@ use std::collections::{BTreeMap, VecDeque};
 use crate::planning::Role;
 use crate::radio::{DecodeError, RadioFrame, unwrap_time_ms};
 use crate::robot::RadioPacket;
+use crate::time::{Span, Time};
 
 /// A teammate's newest message, with its time stamp unwrapped onto our clock.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TeammateReport {
     pub id: u8,
     pub role: Role,
-    pub time_s: f64,
+    pub time: Time,
     /// When this robot received it, on its own clock.
-    pub received_s: f64,
+    pub received: Time,
     pub frame: RadioFrame,
     /// Not yet paired into a fix.
     pub fresh: bool,
@@ -34,23 +35,17 @@ pub enum FrameRejection {
     UnknownSender { sender: u8 },
     #[error("frame from robot {sender} claims to come from radio {from}")]
     SenderMismatch { sender: u8, from: u8 },
-    #[error("frame from robot {sender} at {time_s:.3} s is not newer than the last one")]
-    Stale { sender: u8, time_s: f64 },
-    #[error("frame from robot {sender} repeats sequence number {sequence} seen {ago_s:.3} s ago")]
-    Replay {
-        sender: u8,
-        sequence: u8,
-        ago_s: f64,
-    },
-    #[error("frame from robot {sender} is stamped {ahead_s:.3} s ahead of this robot's clock")]
-    FromTheFuture { sender: u8, ahead_s: f64 },
-    #[error(
-        "frame from robot {sender} moves it {jump_m:.3} m in {dt_s:.3} s, faster than {max_mps} m/s"
-    )]
+    #[error("frame from robot {sender} at {time} is not newer than the last one")]
+    Stale { sender: u8, time: Time },
+    #[error("frame from robot {sender} repeats sequence number {sequence} seen {ago} ago")]
+    Replay { sender: u8, sequence: u8, ago: Span },
+    #[error("frame from robot {sender} is stamped {ahead} ahead of this robot's clock")]
+    FromTheFuture { sender: u8, ahead: Span },
+    #[error("frame from robot {sender} moves it {jump_m:.3} m in {dt}, faster than {max_mps} m/s")]
     Implausible {
         sender: u8,
         jump_m: f64,
-        dt_s: f64,
+        dt: Span,
         max_mps: f64,
     },
 }
@@ -70,13 +65,13 @@ pub struct RadioCounters {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RadioPolicy {
     /// How far ahead of our clock a frame's stamp may be.
-    pub max_skew_s: f64,
+    pub max_skew: Span,
     /// A sequence number seen from the same sender within this long is a replay. The
     /// 8-bit sequence wraps every 256 frames, so this must stay below 256 periods.
-    pub replay_window_s: f64,
+    pub replay_window: Span,
     /// After this long without a frame a teammate is treated as restarted: its old time
     /// stamps and sequence numbers no longer lock its new frames out.
-    pub restart_silence_s: f64,
+    pub restart_silence: Span,
     /// Fastest a teammate can drive (a Khepera II: about 1 m/s).
     pub max_teammate_speed_mps: f64,
 }
@@ -88,7 +83,7 @@ struct SenderState {
     /// arrive in one cycle, and out of order.
     unpaired: Vec<TeammateReport>,
     /// (sequence, received at) of recent frames.
-    recent: VecDeque<(u8, f64)>,
+    recent: VecDeque<(u8, Time)>,
 }
 
 #[derive(Debug, Clone)]
@@ -112,9 +107,9 @@ impl Teammates {
         }
     }
 
-    /// Takes one packet; `now_s` unwraps its 16-bit time stamp.
-    pub fn receive(&mut self, packet: &RadioPacket, now_s: f64) -> Result<(), FrameRejection> {
-        let result = self.admit(packet, now_s);
+    /// Takes one packet; `now` unwraps its 16-bit time stamp.
+    pub fn receive(&mut self, packet: &RadioPacket, now: Time) -> Result<(), FrameRejection> {
+        let result = self.admit(packet, now);
         match &result {
             Ok(()) => self.counters.accepted += 1,
             Err(rejection) => {
@@ -131,7 +126,7 @@ impl Teammates {
         result
     }
 
-    fn admit(&mut self, packet: &RadioPacket, now_s: f64) -> Result<(), FrameRejection> {
+    fn admit(&mut self, packet: &RadioPacket, now: Time) -> Result<(), FrameRejection> {
         let frame =
             RadioFrame::decode(&packet.payload).map_err(|error| FrameRejection::Undecodable {
                 from: packet.from,
@@ -148,64 +143,65 @@ impl Teammates {
                 from: packet.from,
             });
         }
-        let time_s = unwrap_time_ms(frame.time_ms, now_s);
+        let time = unwrap_time_ms(frame.time_ms, now);
         // One corrupted stamp from the future would otherwise make every genuine frame
         // look stale until our clock caught up.
-        if time_s - now_s > self.policy.max_skew_s {
+        if time - now > self.policy.max_skew {
             return Err(FrameRejection::FromTheFuture {
                 sender,
-                ahead_s: time_s - now_s,
+                ahead: time - now,
             });
         }
         let policy = self.policy;
         let state = self.senders.entry(sender).or_default();
-        let silent_for = state.latest.map(|l| now_s - l.received_s);
-        if silent_for.is_some_and(|s| s > policy.restart_silence_s) {
+        let silent_for = state.latest.map(|l| now - l.received);
+        if silent_for.is_some_and(|s| s > policy.restart_silence) {
             // A teammate that went quiet and came back may have restarted.
             *state = SenderState::default();
             self.counters.teammates_readmitted += 1;
         }
         state
             .recent
-            .retain(|&(_, at)| now_s - at <= policy.replay_window_s);
+            .retain(|&(_, at)| now - at <= policy.replay_window);
         if let Some(&(sequence, at)) = state.recent.iter().find(|(s, _)| *s == frame.sequence) {
             return Err(FrameRejection::Replay {
                 sender,
                 sequence,
-                ago_s: now_s - at,
+                ago: now - at,
             });
         }
         let report = TeammateReport {
             id: sender,
             role,
-            time_s,
-            received_s: now_s,
+            time,
+            received: now,
             frame,
             fresh: true,
         };
         let mut newest = true;
         if let Some(previous) = state.latest {
-            let dt_s = time_s - previous.time_s;
+            let dt = time - previous.time;
             // Older than the newest: a frame overtaken on the way. Within the replay
             // window its sequence number proves it new, so it still pairs into a fix;
             // beyond it nothing proves it is not a replay.
-            if dt_s <= 0.0 {
-                if -dt_s > policy.replay_window_s {
-                    return Err(FrameRejection::Stale { sender, time_s });
+            if dt <= Span::ZERO {
+                if previous.time - time > policy.replay_window {
+                    return Err(FrameRejection::Stale { sender, time });
                 }
                 newest = false;
             }
             let jump_m = (frame.pose.position - previous.frame.pose.position).norm();
-            if jump_m > policy.max_teammate_speed_mps * dt_s.abs() + JUMP_SLACK_M {
+            let reach_m = policy.max_teammate_speed_mps * dt.abs().as_secs_f64();
+            if jump_m > reach_m + JUMP_SLACK_M {
                 return Err(FrameRejection::Implausible {
                     sender,
                     jump_m,
-                    dt_s: dt_s.abs(),
+                    dt: dt.abs(),
                     max_mps: policy.max_teammate_speed_mps,
                 });
             }
         }
-        state.recent.push_back((frame.sequence, now_s));
+        state.recent.push_back((frame.sequence, now));
         state.unpaired.push(report);
         if newest {
             state.latest = Some(report);
@@ -218,10 +214,10 @@ impl Teammates {
         self.senders.values().filter_map(|s| s.latest.as_ref())
     }
 
-    /// Newest reports heard within `timeout_s` of `now_s`.
-    pub fn recent(&self, now_s: f64, timeout_s: f64) -> impl Iterator<Item = &TeammateReport> {
+    /// Newest reports stamped within `timeout` of `now`.
+    pub fn recent(&self, now: Time, timeout: Span) -> impl Iterator<Item = &TeammateReport> {
         self.reports()
-            .filter(move |report| now_s - report.time_s <= timeout_s)
+            .filter(move |report| now - report.time <= timeout)
     }
 
     /// Reports not yet paired into a fix, oldest first per sender; marks them used.
@@ -244,17 +240,21 @@ mod tests {
     use crate::radio::{FrameFlags, wrap_time_ms};
 
     const POLICY: RadioPolicy = RadioPolicy {
-        max_skew_s: 1.0,
-        replay_window_s: 2.0,
-        restart_silence_s: 3.0,
+        max_skew: Span::from_millis(1000),
+        replay_window: Span::from_millis(2000),
+        restart_silence: Span::from_millis(3000),
         max_teammate_speed_mps: 1.0,
     };
+
+    fn at(seconds: f64) -> Time {
+        Time::from_secs_f64(seconds).expect("a test time")
+    }
 
     fn packet(sequence: u8, time_s: f64, x: f64) -> RadioPacket {
         let frame = RadioFrame {
             sender: 2,
             sequence,
-            time_ms: wrap_time_ms(time_s),
+            time_ms: wrap_time_ms(at(time_s)),
             pose: Pose::new(x, 0.0, 0.0),
             bearing: Some(0.1),
             flags: FrameFlags::default(),
@@ -272,30 +272,27 @@ mod tests {
     #[test]
     fn a_replayed_sequence_number_is_rejected_even_with_a_new_time_stamp() {
         let mut t = mates();
-        t.receive(&packet(7, 10.0, 0.0), 10.02).expect("first");
-        let replay = t.receive(&packet(7, 10.05, 0.0), 10.07);
+        t.receive(&packet(7, 10.0, 0.0), at(10.02)).expect("first");
+        let replay = t.receive(&packet(7, 10.05, 0.0), at(10.07));
         assert!(matches!(
             replay,
             Err(FrameRejection::Replay { sequence: 7, .. })
         ));
-        t.receive(&packet(8, 10.1, 0.0), 10.12).expect("next");
+        t.receive(&packet(8, 10.1, 0.0), at(10.12)).expect("next");
         assert_eq!(t.counters.rejected_replays, 1);
     }
 
     #[test]
     fn frames_overtaken_on_the_way_still_pair() {
         let mut t = mates();
-        t.receive(&packet(2, 10.05, 0.0), 10.1)
+        t.receive(&packet(2, 10.05, 0.0), at(10.1))
             .expect("newer first");
-        t.receive(&packet(1, 10.0, 0.0), 10.1)
+        t.receive(&packet(1, 10.0, 0.0), at(10.1))
             .expect("the overtaken one");
         let fresh = t.take_fresh();
         assert_eq!(fresh.len(), 2, "both wait to be paired");
         let newest = t.reports().next().expect("a report");
-        assert!(
-            (newest.time_s - 10.05).abs() < 1e-3,
-            "the newest stays the latest"
-        );
+        assert!(newest.time == at(10.05), "the newest stays the latest");
         assert!(t.take_fresh().is_empty());
     }
 
@@ -303,36 +300,36 @@ mod tests {
     fn sequence_numbers_may_repeat_after_the_window() {
         // 256 frames later the 8-bit sequence comes round again: legitimate.
         let mut t = mates();
-        t.receive(&packet(7, 10.0, 0.0), 10.0).expect("first");
-        t.receive(&packet(7, 12.8, 0.0), 12.8)
+        t.receive(&packet(7, 10.0, 0.0), at(10.0)).expect("first");
+        t.receive(&packet(7, 12.8, 0.0), at(12.8))
             .expect("after the wrap");
     }
 
     #[test]
     fn a_teleporting_teammate_is_implausible() {
         let mut t = mates();
-        t.receive(&packet(1, 10.0, 0.0), 10.0).expect("first");
-        let jump = t.receive(&packet(2, 10.05, 0.5), 10.05);
+        t.receive(&packet(1, 10.0, 0.0), at(10.0)).expect("first");
+        let jump = t.receive(&packet(2, 10.05, 0.5), at(10.05));
         assert!(
             matches!(jump, Err(FrameRejection::Implausible { .. })),
             "{jump:?}"
         );
-        t.receive(&packet(3, 10.1, 0.02), 10.1)
+        t.receive(&packet(3, 10.1, 0.02), at(10.1))
             .expect("a plausible step");
     }
 
     #[test]
     fn a_restarted_teammate_is_admitted_after_the_silence() {
         let mut t = mates();
-        t.receive(&packet(200, 10.0, 0.0), 10.0).expect("first");
+        t.receive(&packet(200, 10.0, 0.0), at(10.0)).expect("first");
         // Restarted: sequence from 0, and (on its own restarted clock) a stamp older
         // than the replay window lets through.
-        let early = t.receive(&packet(0, 7.0, 0.0), 11.0);
+        let early = t.receive(&packet(0, 7.0, 0.0), at(11.0));
         assert!(
             matches!(early, Err(FrameRejection::Stale { .. })),
             "{early:?}"
         );
-        t.receive(&packet(1, 7.5, 0.0), 14.0)
+        t.receive(&packet(1, 7.5, 0.0), at(14.0))
             .expect("after the stated silence it is heard again");
         assert_eq!(t.counters.teammates_readmitted, 1);
     }
@@ -341,9 +338,9 @@ mod tests {
     fn wrapped_time_stamps_are_unwrapped_near_our_clock() {
         let mut t = mates();
         // Our clock at 65.54 s, the stamp wrapped to 4 ms: it is 65.54 s, not 0.004 s.
-        t.receive(&packet(1, 65.54, 0.0), 65.545)
+        t.receive(&packet(1, 65.54, 0.0), at(65.545))
             .expect("unwrapped");
         let report = t.reports().next().expect("report");
-        assert!((report.time_s - 65.54).abs() < 1e-3, "{}", report.time_s);
+        assert_eq!(report.time, at(65.54));
     }
 }

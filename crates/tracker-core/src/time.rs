@@ -1,0 +1,222 @@
+//! Robot time as integer microseconds, and the only place seconds become integers.
+//!
+//! Every time the core takes or returns is a [`Time`] (an instant on the robot's
+//! clock) or a [`Span`] (a length of time). Integers compare and schedule exactly:
+//! event t_k = k * period is a multiplication, two bearings pair when their stamps
+//! differ by at most the tolerance, and no comparison needs a hand-picked slack. The
+//! arithmetic of motion still runs in f64 seconds, taken from a `Span` at the point of
+//! use with [`Span::as_secs_f64`].
+
+use serde::{Deserialize, Serialize};
+
+const MICROS_PER_SECOND: i64 = 1_000_000;
+
+/// An instant on a robot clock, in microseconds since that clock's epoch (the run's
+/// start in simulation, a fixed date on hardware; see the backends).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default, Serialize, Deserialize,
+)]
+#[serde(transparent)]
+pub struct Time(i64);
+
+/// A signed length of time in microseconds.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default, Serialize, Deserialize,
+)]
+#[serde(transparent)]
+pub struct Span(i64);
+
+/// Seconds that do not fit the clock: not finite, or beyond about 292 000 years.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("{0} s is not a time the clock can hold")]
+pub struct OutOfRange(pub f64);
+
+/// Rounds seconds to the nearest microsecond, refusing what an i64 cannot hold.
+fn micros_from_secs(seconds: f64) -> Result<i64, OutOfRange> {
+    let micros = (seconds * MICROS_PER_SECOND as f64).round();
+    // i64::MAX as f64 rounds up to 2^63, so the strict bound keeps the cast exact.
+    if micros.is_finite() && micros.abs() < i64::MAX as f64 {
+        Ok(micros as i64)
+    } else {
+        Err(OutOfRange(seconds))
+    }
+}
+
+impl Time {
+    pub const ZERO: Time = Time(0);
+
+    pub const fn from_micros(micros: i64) -> Self {
+        Time(micros)
+    }
+
+    pub const fn from_millis(millis: i64) -> Self {
+        Time(millis.saturating_mul(1000))
+    }
+
+    pub fn from_secs_f64(seconds: f64) -> Result<Self, OutOfRange> {
+        micros_from_secs(seconds).map(Time)
+    }
+
+    pub const fn as_micros(self) -> i64 {
+        self.0
+    }
+
+    /// Whole milliseconds, rounded down (towards the past).
+    pub const fn as_millis(self) -> i64 {
+        self.0.div_euclid(1000)
+    }
+
+    /// For arithmetic and display only; compare and schedule with the integers.
+    pub fn as_secs_f64(self) -> f64 {
+        self.0 as f64 / MICROS_PER_SECOND as f64
+    }
+
+    /// `self - earlier`.
+    pub const fn since(self, earlier: Time) -> Span {
+        Span(self.0.saturating_sub(earlier.0))
+    }
+
+    /// How many whole `period`s have passed since the epoch (floor), for schedules
+    /// t_k = k * period. None for a period that is not positive.
+    pub const fn periods(self, period: Span) -> Option<i64> {
+        if period.0 > 0 {
+            Some(self.0.div_euclid(period.0))
+        } else {
+            None
+        }
+    }
+}
+
+impl Span {
+    pub const ZERO: Span = Span(0);
+
+    pub const fn from_micros(micros: i64) -> Self {
+        Span(micros)
+    }
+
+    pub const fn from_millis(millis: i64) -> Self {
+        Span(millis.saturating_mul(1000))
+    }
+
+    pub fn from_secs_f64(seconds: f64) -> Result<Self, OutOfRange> {
+        micros_from_secs(seconds).map(Span)
+    }
+
+    pub const fn as_micros(self) -> i64 {
+        self.0
+    }
+
+    pub fn as_secs_f64(self) -> f64 {
+        self.0 as f64 / MICROS_PER_SECOND as f64
+    }
+
+    pub const fn abs(self) -> Span {
+        Span(self.0.saturating_abs())
+    }
+
+    /// `self * count`, saturating.
+    pub const fn times(self, count: i64) -> Span {
+        Span(self.0.saturating_mul(count))
+    }
+}
+
+impl std::ops::Add<Span> for Time {
+    type Output = Time;
+    fn add(self, span: Span) -> Time {
+        Time(self.0.saturating_add(span.0))
+    }
+}
+
+impl std::ops::Sub<Span> for Time {
+    type Output = Time;
+    fn sub(self, span: Span) -> Time {
+        Time(self.0.saturating_sub(span.0))
+    }
+}
+
+impl std::ops::Sub for Time {
+    type Output = Span;
+    fn sub(self, earlier: Time) -> Span {
+        self.since(earlier)
+    }
+}
+
+impl std::ops::Add for Span {
+    type Output = Span;
+    fn add(self, other: Span) -> Span {
+        Span(self.0.saturating_add(other.0))
+    }
+}
+
+impl std::ops::Sub for Span {
+    type Output = Span;
+    fn sub(self, other: Span) -> Span {
+        Span(self.0.saturating_sub(other.0))
+    }
+}
+
+impl std::fmt::Display for Time {
+    /// Seconds with millisecond precision, the log's unit.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:.3} s", self.as_secs_f64())
+    }
+}
+
+impl std::fmt::Display for Span {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:.3} s", self.as_secs_f64())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seconds_round_to_the_nearest_microsecond() {
+        assert_eq!(Time::from_secs_f64(0.1), Ok(Time::from_micros(100_000)));
+        // 0.1 * 3 is 0.30000000000000004 in f64: still 300 000 us.
+        assert_eq!(
+            Span::from_secs_f64(0.1 * 3.0),
+            Ok(Span::from_micros(300_000))
+        );
+        assert_eq!(Span::from_secs_f64(-0.0000015), Ok(Span::from_micros(-2)));
+        assert_eq!(Time::from_secs_f64(2.5).map(Time::as_secs_f64), Ok(2.5));
+    }
+
+    #[test]
+    fn seconds_the_clock_cannot_hold_are_refused() {
+        for bad in [f64::NAN, f64::INFINITY, -f64::INFINITY, 1e13, -1e13] {
+            assert!(Time::from_secs_f64(bad).is_err(), "{bad}");
+            assert!(Span::from_secs_f64(bad).is_err(), "{bad}");
+        }
+        assert!(Time::from_secs_f64(9e12).is_ok());
+    }
+
+    #[test]
+    fn periods_count_whole_periods_also_before_the_epoch() {
+        let period = Span::from_millis(500);
+        assert_eq!(Time::from_millis(0).periods(period), Some(0));
+        assert_eq!(Time::from_millis(499).periods(period), Some(0));
+        assert_eq!(Time::from_millis(500).periods(period), Some(1));
+        assert_eq!(Time::from_millis(-1).periods(period), Some(-1));
+        assert_eq!(Time::ZERO.periods(Span::ZERO), None);
+        assert_eq!(Time::ZERO.periods(Span::from_micros(-5)), None);
+    }
+
+    #[test]
+    fn arithmetic_is_exact_and_saturates_at_the_ends() {
+        let t = Time::from_millis(1500);
+        assert_eq!(t + Span::from_millis(250), Time::from_millis(1750));
+        assert_eq!(t - Span::from_millis(1500), Time::ZERO);
+        assert_eq!(t - Time::from_millis(2000), Span::from_millis(-500));
+        assert_eq!(Span::from_millis(-500).abs(), Span::from_millis(500));
+        assert_eq!(Span::from_millis(100).times(3), Span::from_millis(300));
+        assert_eq!(
+            Time::from_micros(i64::MAX) + Span::from_micros(1),
+            Time::from_micros(i64::MAX)
+        );
+        assert_eq!(Time::from_millis(-1).as_millis(), -1);
+        assert_eq!(Time::from_micros(1999).as_millis(), 1);
+    }
+}
