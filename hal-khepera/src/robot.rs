@@ -8,7 +8,9 @@ use khepera_protocol::{
 };
 use serde::{Deserialize, Serialize};
 use tracker_core::radio::RADIO_PAYLOAD_LEN;
-use tracker_core::robot::{EncoderCounts, RadioPacket, Robot, Scan, WheelCommand};
+use tracker_core::robot::{
+    EncoderCounts, ErrorType, LinearCamera, RadioPacket, Scan, TeamRadio, WheelCommand, Wheels,
+};
 
 use crate::camera::{CameraRead, scan_from_reply};
 use crate::error::KheperaError;
@@ -399,9 +401,11 @@ fn profile_command(max_speed: i32, acceleration: i32) -> Command {
     }
 }
 
-impl<T: Transport> Robot for KheperaRobot<T> {
+impl<T: Transport> ErrorType for KheperaRobot<T> {
     type Error = KheperaError;
+}
 
+impl<T: Transport> Wheels for KheperaRobot<T> {
     fn read_encoders(&mut self) -> Result<EncoderCounts, KheperaError> {
         let command = Command::ReadPosition;
         match self.transact(&command)? {
@@ -417,13 +421,6 @@ impl<T: Transport> Robot for KheperaRobot<T> {
         }
     }
 
-    fn read_scan(&mut self) -> Result<Scan, KheperaError> {
-        let camera = self.config.camera_read.command();
-        let reply = self.camera(camera)?;
-        scan_from_reply(&reply)
-            .ok_or_else(|| Self::unexpected(&Command::Camera(camera), &Reply::Camera(reply)))
-    }
-
     fn set_wheel_speeds(&mut self, command: WheelCommand) -> Result<(), KheperaError> {
         let clamp = |units: i16| i32::from(units.clamp(-MAX_SPEED_UNITS, MAX_SPEED_UNITS));
         self.ack(Command::SetSpeed {
@@ -431,7 +428,18 @@ impl<T: Transport> Robot for KheperaRobot<T> {
             right: clamp(command.right),
         })
     }
+}
 
+impl<T: Transport> LinearCamera for KheperaRobot<T> {
+    fn read_scan(&mut self) -> Result<Scan, KheperaError> {
+        let camera = self.config.camera_read.command();
+        let reply = self.camera(camera)?;
+        scan_from_reply(&reply)
+            .ok_or_else(|| Self::unexpected(&Command::Camera(camera), &Reply::Camera(reply)))
+    }
+}
+
+impl<T: Transport> TeamRadio for KheperaRobot<T> {
     fn send_radio(&mut self, payload: &[u8; RADIO_PAYLOAD_LEN]) -> Result<(), KheperaError> {
         for destination in self.config.radio_destinations.clone() {
             let command = Command::Radio(RadioCommand::Send {

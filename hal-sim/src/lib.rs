@@ -15,5 +15,5 @@ pub mod server;
 pub mod target;
 pub mod world;
 
-pub use server::{SimError, SimRobot, Simulation};
+pub use server::{Lockstep, SimError, SimRobot};
 pub use world::{RobotSpec, World, WorldConfig, WorldError};

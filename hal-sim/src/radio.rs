@@ -7,6 +7,7 @@ use rand::rngs::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tracker_core::radio::RADIO_PAYLOAD_LEN;
 use tracker_core::robot::RadioPacket;
+use tracker_core::time::{Span, Time};
 
 use crate::faults::{self, RadioFaultStreams, RadioFaults};
 
@@ -29,8 +30,8 @@ impl Default for RadioConfig {
 
 #[derive(Debug, Clone)]
 struct InFlight {
-    deliver_at_s: f64,
-    sent_at_s: f64,
+    deliver_at: Time,
+    sent_at: Time,
     from_index: usize,
     /// Per-sender counter: with the fields above, a total order that does not depend
     /// on which robot thread happened to send first.
@@ -41,13 +42,14 @@ struct InFlight {
 }
 
 /// A frame sent in the same instant is never delivered in it, whatever the latency.
-fn deliverable(frame: &InFlight, now_s: f64) -> bool {
-    frame.deliver_at_s <= now_s + 1e-9 && frame.sent_at_s < now_s
+fn deliverable(frame: &InFlight, now: Time) -> bool {
+    frame.deliver_at <= now && frame.sent_at < now
 }
 
 #[derive(Debug)]
 pub struct SimRadio {
     config: RadioConfig,
+    latency: Span,
     queues: Vec<Vec<InFlight>>,
     serials: Vec<u64>,
     faults: RadioFaults,
@@ -56,8 +58,13 @@ pub struct SimRadio {
 }
 
 impl SimRadio {
+    /// A radio for `robots` robots; a latency that is not a time (the world's check
+    /// refuses it) is taken as none.
     pub fn new(config: RadioConfig, robots: usize) -> Self {
         Self {
+            latency: Span::from_secs_f64(config.latency_s)
+                .unwrap_or(Span::ZERO)
+                .max(Span::ZERO),
             config,
             queues: vec![Vec::new(); robots],
             serials: vec![0; robots],
@@ -87,12 +94,12 @@ impl SimRadio {
         from_index: usize,
         from_id: u8,
         payload: [u8; RADIO_PAYLOAD_LEN],
-        now_s: f64,
+        now: Time,
         rng: &mut ChaCha8Rng,
     ) {
         for to in 0..self.queues.len() {
             if to != from_index {
-                self.send_to(from_index, from_id, to, payload, now_s, rng);
+                self.send_to(from_index, from_id, to, payload, now, rng);
             }
         }
     }
@@ -107,7 +114,7 @@ impl SimRadio {
         from_id: u8,
         to_index: usize,
         payload: [u8; RADIO_PAYLOAD_LEN],
-        now_s: f64,
+        now: Time,
         rng: &mut ChaCha8Rng,
     ) -> bool {
         let serial = self.serials[from_index];
@@ -116,14 +123,14 @@ impl SimRadio {
         let Some(queue) = self.queues.get_mut(to_index) else {
             return false;
         };
-        if lost || to_index == from_index || self.faults.silenced(from_id, now_s) {
+        if lost || to_index == from_index || self.faults.silenced(from_id, now.as_secs_f64()) {
             return false;
         }
-        let deliver_at_s = now_s + self.config.latency_s;
+        let deliver_at = now + self.latency;
         let Some(streams) = self.fault_streams.get_mut(from_index) else {
             queue.push(InFlight {
-                deliver_at_s,
-                sent_at_s: now_s,
+                deliver_at,
+                sent_at: now,
                 from_index,
                 serial,
                 copy: 0,
@@ -142,8 +149,8 @@ impl SimRadio {
         };
         for copy in 0..copies {
             let mut delivery = InFlight {
-                deliver_at_s,
-                sent_at_s: now_s,
+                deliver_at,
+                sent_at: now,
                 from_index,
                 serial,
                 copy,
@@ -153,7 +160,10 @@ impl SimRadio {
                 },
             };
             if faults.reorder_jitter_s > 0.0 {
-                delivery.deliver_at_s += faults.reorder_jitter_s * streams.jitter.random::<f64>();
+                let jitter_s = faults.reorder_jitter_s * streams.jitter.random::<f64>();
+                // The fault check bounds the jitter, so the span always fits.
+                delivery.deliver_at = delivery.deliver_at
+                    + Span::from_secs_f64(jitter_s).unwrap_or(Span::ZERO);
             }
             if faults::chance(faults.corrupt_probability, &mut streams.corrupt) {
                 faults::corrupt(&mut delivery.packet.payload, &mut streams.corrupt);
@@ -163,29 +173,23 @@ impl SimRadio {
         true
     }
 
-    /// Whether a frame for `to_index` has arrived by `now_s`.
-    pub fn has_waiting(&self, to_index: usize, now_s: f64) -> bool {
+    /// Whether a frame for `to_index` has arrived by `now`.
+    pub fn has_waiting(&self, to_index: usize, now: Time) -> bool {
         self.queues
             .get(to_index)
-            .is_some_and(|q| q.iter().any(|f| deliverable(f, now_s)))
+            .is_some_and(|q| q.iter().any(|f| deliverable(f, now)))
     }
 
-    /// The next frame for robot `to_index` that has arrived by `now_s`. A frame sent in
+    /// The next frame for robot `to_index` that has arrived by `now`. A frame sent in
     /// this same instant is never delivered in it, whatever the latency, so the order in
     /// which robots run within a tick cannot matter.
-    pub fn receive(&mut self, to_index: usize, now_s: f64) -> Option<RadioPacket> {
+    pub fn receive(&mut self, to_index: usize, now: Time) -> Option<RadioPacket> {
         let queue = &mut self.queues[to_index];
         let position = queue
             .iter()
             .enumerate()
-            .filter(|(_, f)| deliverable(f, now_s))
-            .min_by(|(_, a), (_, b)| {
-                a.deliver_at_s
-                    .total_cmp(&b.deliver_at_s)
-                    .then(a.from_index.cmp(&b.from_index))
-                    .then(a.serial.cmp(&b.serial))
-                    .then(a.copy.cmp(&b.copy))
-            })
+            .filter(|(_, f)| deliverable(f, now))
+            .min_by_key(|(_, f)| (f.deliver_at, f.from_index, f.serial, f.copy))
             .map(|(i, _)| i)?;
         Some(queue.remove(position).packet)
     }
@@ -195,6 +199,10 @@ impl SimRadio {
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    fn at(seconds: f64) -> Time {
+        Time::from_secs_f64(seconds).expect("a test time")
+    }
 
     #[test]
     fn frames_arrive_after_the_latency_and_never_in_the_same_instant() {
@@ -206,13 +214,13 @@ mod tests {
             2,
         );
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        radio.send(0, 1, [7; RADIO_PAYLOAD_LEN], 1.0, &mut rng);
-        assert!(radio.receive(1, 1.0).is_none());
-        assert!(radio.receive(0, 2.0).is_none(), "no echo to the sender");
-        let packet = radio.receive(1, 1.05).expect("delivered next tick");
+        radio.send(0, 1, [7; RADIO_PAYLOAD_LEN], at(1.0), &mut rng);
+        assert!(radio.receive(1, at(1.0)).is_none());
+        assert!(radio.receive(0, at(2.0)).is_none(), "no echo to the sender");
+        let packet = radio.receive(1, at(1.05)).expect("delivered next tick");
         assert_eq!(packet.from, 1);
         assert_eq!(packet.payload, [7; RADIO_PAYLOAD_LEN]);
-        assert!(radio.receive(1, 1.05).is_none());
+        assert!(radio.receive(1, at(1.05)).is_none());
     }
 
     #[test]
@@ -228,8 +236,8 @@ mod tests {
         let mut received = 0;
         for k in 0..10_000 {
             let t = f64::from(k) * 0.05;
-            radio.send(0, 1, [0; RADIO_PAYLOAD_LEN], t, &mut rng);
-            while radio.receive(1, t + 0.05).is_some() {
+            radio.send(0, 1, [0; RADIO_PAYLOAD_LEN], at(t), &mut rng);
+            while radio.receive(1, at(t + 0.05)).is_some() {
                 received += 1;
             }
         }
@@ -259,12 +267,12 @@ mod tests {
         let mut received = Vec::new();
         for k in 0..ticks {
             let t = f64::from(k) * 0.05;
-            radio.send(0, 1, [k; RADIO_PAYLOAD_LEN], t, &mut rng);
-            while let Some(packet) = radio.receive(1, t + 0.05) {
+            radio.send(0, 1, [k; RADIO_PAYLOAD_LEN], at(t), &mut rng);
+            while let Some(packet) = radio.receive(1, at(t + 0.05)) {
                 received.push((k, packet.payload));
             }
         }
-        while let Some(packet) = radio.receive(1, f64::from(ticks) * 0.05 + 1.0) {
+        while let Some(packet) = radio.receive(1, at(f64::from(ticks) * 0.05 + 1.0)) {
             received.push((ticks, packet.payload));
         }
         received

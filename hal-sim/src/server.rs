@@ -1,261 +1,255 @@
-//! Lockstep between the world and robot threads.
+//! The simulated robots' capabilities, and the lockstep that runs them on one thread.
 //!
-//! Each robot's tracker runs in its own thread and reaches the world only through a
-//! [`SimRobot`], which implements the core's `Robot` trait. The world advances to each
-//! control tick, lets every robot run one cycle, and moves on only when all have
-//! finished: the simulated clock is slaved to physics, and with per-robot random
-//! streams and same-instant radio delivery ruled out, a seed gives the same run bit for
-//! bit however the threads interleave.
+//! A [`SimRobot`] is one robot's view of the world for the length of a cycle: it
+//! implements the core's `Wheels`, `LinearCamera` and `TeamRadio` by reading and
+//! commanding the [`World`] directly. [`Lockstep`] advances the world to each control
+//! tick and hands it to the caller, who runs every robot's cycle in turn. A frame sent
+//! at tick t is never delivered within t, so the order in which robots run within a
+//! tick cannot change the outcome, and with per-robot random streams a seed gives the
+//! same run bit for bit.
 
-use crossbeam_channel::{Receiver, Sender, bounded, unbounded};
+use std::ops::ControlFlow;
+
 use thiserror::Error;
 use tracker_core::radio::RADIO_PAYLOAD_LEN;
-use tracker_core::robot::{self, EncoderCounts, ErrorKind, RadioPacket, Robot, Scan, WheelCommand};
+use tracker_core::robot::{
+    self, EncoderCounts, ErrorKind, ErrorType, LinearCamera, RadioPacket, Scan, TeamRadio,
+    WheelCommand, Wheels,
+};
+use tracker_core::time::{Clock, Span, Time};
 
 use crate::world::World;
 
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 pub enum SimError {
-    #[error("the simulated world has shut down")]
-    WorldGone,
-    #[error("robot {0} called the world outside a control tick")]
-    OutsideTick(u8),
+    #[error("the world has no robot {index} (it has {count})")]
+    NoSuchRobot { index: usize, count: usize },
     #[error("invalid simulation request: {0}")]
     Invalid(String),
 }
 
 impl robot::Error for SimError {
     fn kind(&self) -> ErrorKind {
-        match self {
-            SimError::WorldGone => ErrorKind::Disconnected,
-            SimError::OutsideTick(_) | SimError::Invalid(_) => ErrorKind::InvalidArgument,
-        }
+        ErrorKind::InvalidArgument
     }
 }
 
-#[derive(Debug)]
-enum Request {
-    Encoders,
-    Scan,
-    SetWheels(WheelCommand),
-    Send([u8; RADIO_PAYLOAD_LEN]),
-    Receive,
-    EndTick,
-    Detach,
-}
-
-#[derive(Debug)]
-enum Reply {
-    Encoders(EncoderCounts),
-    Scan(Box<Scan>),
-    Packet(Option<RadioPacket>),
-    Done,
-}
-
-/// One robot's connection to the simulated world.
-pub struct SimRobot {
+/// One robot of the world, for one cycle.
+pub struct SimRobot<'w> {
+    world: &'w mut World,
     index: usize,
-    radio_id: u8,
-    requests: Sender<(usize, Request)>,
-    replies: Receiver<Reply>,
-    ticks: Receiver<f64>,
-    in_tick: bool,
 }
 
-impl SimRobot {
+impl World {
+    /// Robot `index`'s capabilities, borrowing the world for the cycle.
+    pub fn robot(&mut self, index: usize) -> Result<SimRobot<'_>, SimError> {
+        let count = self.robot_count();
+        if index >= count {
+            return Err(SimError::NoSuchRobot { index, count });
+        }
+        Ok(SimRobot { world: self, index })
+    }
+}
+
+impl SimRobot<'_> {
     pub fn radio_id(&self) -> u8 {
-        self.radio_id
-    }
-
-    /// Blocks until the world reaches the next control tick and returns its time, or
-    /// `None` when the run is over.
-    pub fn wait_tick(&mut self) -> Option<f64> {
-        let time = self.ticks.recv().ok()?;
-        self.in_tick = true;
-        Some(time)
-    }
-
-    /// Ends this robot's cycle; the world moves on once every robot has.
-    pub fn end_tick(&mut self) -> Result<(), SimError> {
-        self.call(Request::EndTick)?;
-        self.in_tick = false;
-        Ok(())
-    }
-
-    fn call(&mut self, request: Request) -> Result<Reply, SimError> {
-        if !self.in_tick {
-            return Err(SimError::OutsideTick(self.radio_id));
-        }
-        self.requests
-            .send((self.index, request))
-            .map_err(|_| SimError::WorldGone)?;
-        self.replies.recv().map_err(|_| SimError::WorldGone)
-    }
-
-    fn unexpected(reply: Reply) -> SimError {
-        SimError::Invalid(format!("unexpected reply {reply:?}"))
+        self.world.radio_id(self.index)
     }
 }
 
-impl Drop for SimRobot {
-    fn drop(&mut self) {
-        // The world stops waiting for a robot whose thread has ended. Its wheels keep
-        // their last command, as a real robot's would: stopping is the driver's job.
-        let _ = self.requests.send((self.index, Request::Detach));
-    }
-}
-
-impl Robot for SimRobot {
+impl ErrorType for SimRobot<'_> {
     type Error = SimError;
+}
 
+impl Wheels for SimRobot<'_> {
     fn read_encoders(&mut self) -> Result<EncoderCounts, SimError> {
-        match self.call(Request::Encoders)? {
-            Reply::Encoders(counts) => Ok(counts),
-            other => Err(Self::unexpected(other)),
-        }
-    }
-
-    fn read_scan(&mut self) -> Result<Scan, SimError> {
-        match self.call(Request::Scan)? {
-            Reply::Scan(scan) => Ok(*scan),
-            other => Err(Self::unexpected(other)),
-        }
+        Ok(self.world.encoders(self.index))
     }
 
     fn set_wheel_speeds(&mut self, command: WheelCommand) -> Result<(), SimError> {
-        self.call(Request::SetWheels(command)).map(|_| ())
+        self.world.set_command(self.index, command);
+        Ok(())
     }
+}
 
+impl LinearCamera for SimRobot<'_> {
+    fn read_scan(&mut self) -> Result<Scan, SimError> {
+        Ok(self.world.scan(self.index))
+    }
+}
+
+impl TeamRadio for SimRobot<'_> {
     fn send_radio(&mut self, payload: &[u8; RADIO_PAYLOAD_LEN]) -> Result<(), SimError> {
-        self.call(Request::Send(*payload)).map(|_| ())
+        self.world.send_radio(self.index, *payload);
+        Ok(())
     }
 
     fn receive_radio(&mut self) -> Result<Option<RadioPacket>, SimError> {
-        match self.call(Request::Receive)? {
-            Reply::Packet(packet) => Ok(packet),
-            other => Err(Self::unexpected(other)),
-        }
+        Ok(self.world.receive_radio(self.index))
     }
 }
 
-/// Owns the world and serves the robots' requests tick by tick.
-pub struct Simulation {
-    world: World,
-    requests: Receiver<(usize, Request)>,
-    replies: Vec<Sender<Reply>>,
-    ticks: Vec<Sender<f64>>,
-    attached: Vec<bool>,
+/// The world is its own clock: waiting steps the physics.
+impl Clock for World {
+    fn now(&mut self) -> Time {
+        World::now(self)
+    }
+
+    fn wait_until(&mut self, deadline: Time) -> bool {
+        self.advance_to(deadline);
+        true
+    }
 }
 
-impl Simulation {
-    /// The simulation and one handle per robot, in the world's robot order.
-    pub fn new(world: World) -> (Self, Vec<SimRobot>) {
-        let (request_tx, request_rx) = unbounded();
-        let mut replies = Vec::new();
-        let mut ticks = Vec::new();
-        let mut handles = Vec::new();
-        for index in 0..world.robot_count() {
-            let (reply_tx, reply_rx) = bounded(1);
-            let (tick_tx, tick_rx) = bounded(1);
-            replies.push(reply_tx);
-            ticks.push(tick_tx);
-            handles.push(SimRobot {
-                index,
-                radio_id: world.radio_id(index),
-                requests: request_tx.clone(),
-                replies: reply_rx,
-                ticks: tick_rx,
-                in_tick: false,
-            });
+/// The simulated clock: control ticks t_k = k * period for k = 0..=last, the world
+/// stepped to each before the robots run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Lockstep {
+    period: Span,
+    last_tick: u64,
+}
+
+impl Lockstep {
+    /// Ticks every `control_period` for `duration` (rounded to whole periods).
+    pub fn new(control_period: Span, duration: Span) -> Result<Self, SimError> {
+        if control_period <= Span::ZERO {
+            return Err(SimError::Invalid(format!(
+                "control period {control_period} must be positive"
+            )));
         }
-        let attached = vec![true; world.robot_count()];
-        let simulation = Self {
-            world,
-            requests: request_rx,
-            replies,
-            ticks,
-            attached,
-        };
-        (simulation, handles)
+        if duration < Span::ZERO {
+            return Err(SimError::Invalid(format!(
+                "duration {duration} must be non-negative"
+            )));
+        }
+        let (period, duration) = (control_period.as_micros(), duration.as_micros());
+        let last_tick = ((duration + period / 2) / period) as u64;
+        Ok(Self {
+            period: control_period,
+            last_tick,
+        })
     }
 
-    pub fn world(&self) -> &World {
-        &self.world
+    pub fn period(&self) -> Span {
+        self.period
     }
 
-    /// Runs control ticks at t = k * `control_period_s` for k = 0..=duration/period.
-    /// `observe` sees the world at each tick before the robots act (ground truth for
-    /// logging), and the robots' threads see `None` from `wait_tick` afterwards.
+    /// How many ticks the run has (the one at t = 0 included).
+    pub fn tick_count(&self) -> u64 {
+        self.last_tick + 1
+    }
+
+    pub fn time_of(&self, tick: u64) -> Time {
+        Time::ZERO + self.period.times(tick as i64)
+    }
+
+    /// Advances `world` to each tick and calls `each_tick(tick, time, world)`, which
+    /// runs the robots' cycles; it stops early when that returns `Break`. Returns the
+    /// number of ticks run.
     pub fn run(
-        mut self,
-        control_period_s: f64,
-        duration_s: f64,
-        mut observe: impl FnMut(u64, &World),
-    ) -> Result<World, SimError> {
-        if !(control_period_s.is_finite() && control_period_s > 0.0) {
-            return Err(SimError::Invalid(format!(
-                "control period {control_period_s} s must be positive"
-            )));
-        }
-        if !(duration_s.is_finite() && duration_s >= 0.0) {
-            return Err(SimError::Invalid(format!(
-                "duration {duration_s} s must be non-negative"
-            )));
-        }
-        let ticks = (duration_s / control_period_s).round() as u64;
-        for tick in 0..=ticks {
-            let time = tick as f64 * control_period_s;
-            self.world.advance_to(time);
-            observe(tick, &self.world);
-            if !self.run_tick(time) {
-                break;
+        &self,
+        world: &mut World,
+        mut each_tick: impl FnMut(u64, Time, &mut World) -> ControlFlow<()>,
+    ) -> u64 {
+        for tick in 0..=self.last_tick {
+            let time = self.time_of(tick);
+            world.wait_until(time);
+            if each_tick(tick, time, world).is_break() {
+                return tick + 1;
             }
         }
-        // Dropping the tick senders ends every robot's wait.
-        Ok(self.world)
+        self.tick_count()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::world::{RobotSpec, WorldConfig};
+    use crate::target::TargetMotion;
+    use tracker_core::geometry::Pose;
+
+    fn world() -> World {
+        World::new(
+            WorldConfig::default(),
+            &TargetMotion::Line {
+                start: [0.0, 0.2],
+                heading_rad: 0.0,
+                speed_mps: 0.0,
+            },
+            &[
+                RobotSpec {
+                    radio_id: 1,
+                    start: Pose::new(-0.045, 0.0, 0.0),
+                },
+                RobotSpec {
+                    radio_id: 2,
+                    start: Pose::new(0.045, 0.0, 0.0),
+                },
+            ],
+            7,
+        )
+        .expect("valid world")
     }
 
-    /// One tick: wake every attached robot and serve it until it ends its cycle.
-    /// Returns false once no robot is left.
-    fn run_tick(&mut self, time: f64) -> bool {
-        let mut pending = vec![false; self.ticks.len()];
-        for (index, tick) in self.ticks.iter().enumerate() {
-            if self.attached[index] {
-                pending[index] = tick.send(time).is_ok();
-                self.attached[index] = pending[index];
+    #[test]
+    fn ticks_are_whole_periods_and_the_world_is_at_each() {
+        let lockstep =
+            Lockstep::new(Span::from_millis(100), Span::from_millis(1040)).expect("valid");
+        assert_eq!(lockstep.tick_count(), 11);
+        let mut world = world();
+        let mut seen = Vec::new();
+        let ran = lockstep.run(&mut world, |tick, time, world| {
+            assert_eq!(world.now(), time, "the world is at the tick");
+            seen.push((tick, time));
+            ControlFlow::Continue(())
+        });
+        assert_eq!(ran, 11);
+        assert_eq!(seen.last(), Some(&(10, Time::from_millis(1000))));
+    }
+
+    #[test]
+    fn a_break_ends_the_run() {
+        let lockstep = Lockstep::new(Span::from_millis(50), Span::from_millis(1000)).expect("ok");
+        let mut world = world();
+        let ran = lockstep.run(&mut world, |tick, _, _| {
+            if tick == 3 {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
             }
-        }
-        while pending.iter().any(|&p| p) {
-            let Ok((index, request)) = self.requests.recv() else {
-                return false;
-            };
-            let reply = match request {
-                Request::Encoders => Reply::Encoders(self.world.encoders(index)),
-                Request::Scan => Reply::Scan(Box::new(self.world.scan(index))),
-                Request::SetWheels(command) => {
-                    self.world.set_command(index, command);
-                    Reply::Done
-                }
-                Request::Send(payload) => {
-                    self.world.send_radio(index, payload);
-                    Reply::Done
-                }
-                Request::Receive => Reply::Packet(self.world.receive_radio(index)),
-                Request::EndTick => {
-                    pending[index] = false;
-                    Reply::Done
-                }
-                Request::Detach => {
-                    self.attached[index] = false;
-                    pending[index] = false;
-                    continue;
-                }
-            };
-            if self.replies[index].send(reply).is_err() {
-                self.attached[index] = false;
-                pending[index] = false;
+        });
+        assert_eq!(ran, 4);
+        assert_eq!(world.now(), Time::from_millis(150));
+    }
+
+    #[test]
+    fn bad_periods_and_robots_are_refused() {
+        assert!(Lockstep::new(Span::ZERO, Span::from_millis(1)).is_err());
+        assert!(Lockstep::new(Span::from_millis(1), Span::from_millis(-1)).is_err());
+        let mut world = world();
+        assert_eq!(
+            world.robot(2).err(),
+            Some(SimError::NoSuchRobot { index: 2, count: 2 })
+        );
+    }
+
+    #[test]
+    fn a_frame_sent_in_a_tick_arrives_in_a_later_one() {
+        let lockstep = Lockstep::new(Span::from_millis(50), Span::from_millis(100)).expect("ok");
+        let mut world = world();
+        let mut arrivals = Vec::new();
+        lockstep.run(&mut world, |tick, _, world| {
+            let mut first = world.robot(0).expect("robot 0");
+            if tick == 0 {
+                first.send_radio(&[9; RADIO_PAYLOAD_LEN]).expect("send");
             }
-        }
-        self.attached.iter().any(|&a| a)
+            let mut second = world.robot(1).expect("robot 1");
+            while let Some(packet) = second.receive_radio().expect("receive") {
+                arrivals.push((tick, packet.from));
+            }
+            ControlFlow::Continue(())
+        });
+        assert_eq!(arrivals, vec![(1, 1)]);
     }
 }

@@ -9,6 +9,7 @@ use tracker_core::geometry::{Point2, Pose};
 use tracker_core::odometry::WheelGeometry;
 use tracker_core::radio::RADIO_PAYLOAD_LEN;
 use tracker_core::robot::{EncoderCounts, RadioPacket, SCAN_PIXELS, Scan, WheelCommand};
+use tracker_core::time::{Span, Time};
 
 use crate::body::{Body, SlipConfig};
 use crate::camera::{BearingNoise, CameraConfigError, CameraModel};
@@ -93,6 +94,9 @@ fn derive_seed(seed: u64, stream: u64) -> u64 {
 
 pub struct World {
     config: WorldConfig,
+    /// The physics step, and the clock: `now = steps * step`, exact.
+    step: Span,
+    now: Time,
     time_s: f64,
     steps: u64,
     bodies: Vec<Body>,
@@ -110,8 +114,12 @@ pub struct World {
     /// Per robot: the camera's acquisition period in steps, if it has one.
     camera_periods: Vec<Option<u64>>,
     /// Per robot: the last acquisition and its world time.
-    acquisitions: Vec<Option<(Scan, f64)>>,
+    acquisitions: Vec<Option<(Scan, Time)>>,
 }
+
+/// The physics steps accepted, in seconds: finer costs time for nothing, coarser
+/// integrates the wheels too roughly.
+pub const PHYSICS_STEP_RANGE_S: (f64, f64) = (1e-4, 0.05);
 
 /// One wheel's motion controller state, as the firmware's `K` reports it.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -153,14 +161,18 @@ impl World {
         robot_targets: &[usize],
         seed: u64,
     ) -> Result<Self, WorldError> {
-        let step = config.physics_step_s;
-        if !(step.is_finite() && step > 0.0) {
-            return Err(WorldError::Invalid {
-                field: "physics_step_s",
-                value: step,
-                reason: "must be a positive finite number",
-            });
-        }
+        let step_s = config.physics_step_s;
+        let (min_step, max_step) = PHYSICS_STEP_RANGE_S;
+        let step = match Span::from_secs_f64(step_s) {
+            Ok(step) if step_s >= min_step && step_s <= max_step => step,
+            _ => {
+                return Err(WorldError::Invalid {
+                    field: "physics_step_s",
+                    value: step_s,
+                    reason: "must be between 0.0001 s and 0.05 s",
+                });
+            }
+        };
         let slip_std = config.slip.std_fraction;
         if !(slip_std.is_finite() && (0.0..0.5).contains(&slip_std)) {
             return Err(WorldError::Invalid {
@@ -178,11 +190,11 @@ impl World {
             });
         }
         let latency = config.radio.latency_s;
-        if !(latency.is_finite() && latency >= 0.0) {
+        if !(latency.is_finite() && (0.0..=10.0).contains(&latency)) {
             return Err(WorldError::Invalid {
                 field: "radio.latency_s",
                 value: latency,
-                reason: "must be a non-negative number of seconds",
+                reason: "must be between 0 and 10 s",
             });
         }
         config.camera.validate()?;
@@ -242,6 +254,8 @@ impl World {
             slip,
             camera_periods: vec![None; robots.len()],
             acquisitions: vec![None; robots.len()],
+            step,
+            now: Time::ZERO,
             time_s: 0.0,
             steps: 0,
             config,
@@ -267,8 +281,19 @@ impl World {
         &self.config
     }
 
+    /// The world clock.
+    pub fn now(&self) -> Time {
+        self.now
+    }
+
+    /// The world clock in seconds, for the physics.
     pub fn time_s(&self) -> f64 {
         self.time_s
+    }
+
+    /// The physics step.
+    pub fn physics_step(&self) -> Span {
+        self.step
     }
 
     pub fn robot_count(&self) -> usize {
@@ -394,9 +419,10 @@ impl World {
     /// Makes robot `index`'s camera acquire a scan every `period_s` of world time (on
     /// the steps where the period ends) rather than whenever it is read; `None` renders
     /// on every read. A period shorter than a physics step acquires on every step.
-    pub fn set_camera_period(&mut self, index: usize, period_s: Option<f64>) {
-        let step = self.config.physics_step_s;
-        let steps = period_s.map(|p| ((p / step).round() as u64).max(1));
+    pub fn set_camera_period(&mut self, index: usize, period: Option<Span>) {
+        let step = self.step.as_micros();
+        // Rounded to whole steps; at least one.
+        let steps = period.map(|p| ((p.as_micros() + step / 2) / step).max(1) as u64);
         if self.camera_periods[index] != steps {
             self.camera_periods[index] = steps;
             self.acquisitions[index] = None;
@@ -405,22 +431,22 @@ impl World {
 
     /// The latest scan robot `index`'s camera acquired, and the world time it was
     /// acquired; with no period set, a scan rendered now.
-    pub fn latest_scan(&mut self, index: usize) -> (Scan, f64) {
+    pub fn latest_scan(&mut self, index: usize) -> (Scan, Time) {
         if self.camera_periods[index].is_none() {
-            return (self.scan(index), self.time_s);
+            return (self.scan(index), self.now);
         }
         if let Some(acquired) = self.acquisitions[index] {
             return acquired;
         }
         // The period was just set: the first acquisition is now.
-        let acquired = (self.scan(index), self.time_s);
+        let acquired = (self.scan(index), self.now);
         self.acquisitions[index] = Some(acquired);
         acquired
     }
 
     pub fn send_radio(&mut self, index: usize, payload: [u8; RADIO_PAYLOAD_LEN]) {
         let id = self.ids[index];
-        let now = self.time_s;
+        let now = self.now;
         let channel = self.channels[index];
         if self.channels.iter().all(|&c| c == channel) {
             self.radio
@@ -455,17 +481,17 @@ impl World {
             return false;
         };
         let id = self.ids[index];
-        let now = self.time_s;
+        let now = self.now;
         self.radio
             .send_to(index, id, to, payload, now, &mut self.streams[index].radio)
     }
 
     pub fn radio_waiting(&self, index: usize) -> bool {
-        self.radio.has_waiting(index, self.time_s)
+        self.radio.has_waiting(index, self.now)
     }
 
     pub fn receive_radio(&mut self, index: usize) -> Option<RadioPacket> {
-        self.radio.receive(index, self.time_s)
+        self.radio.receive(index, self.now)
     }
 
     /// One physics step.
@@ -483,19 +509,20 @@ impl World {
         }
         self.steps += 1;
         // Time from the step count, so thousands of steps do not accumulate rounding.
-        self.time_s = self.steps as f64 * dt;
+        self.now = Time::ZERO + self.step.times(self.steps as i64);
+        self.time_s = self.now.as_secs_f64();
         for index in 0..self.bodies.len() {
             if let Some(period) = self.camera_periods[index]
                 && self.steps.is_multiple_of(period)
             {
-                self.acquisitions[index] = Some((self.scan(index), self.time_s));
+                self.acquisitions[index] = Some((self.scan(index), self.now));
             }
         }
     }
 
-    /// Steps until the clock reaches `time_s` (to within half a step).
-    pub fn advance_to(&mut self, time_s: f64) {
-        while self.time_s + 0.5 * self.config.physics_step_s < time_s {
+    /// Steps until the clock reaches `time`: to the first step at or after it.
+    pub fn advance_to(&mut self, time: Time) {
+        while self.now < time {
             self.step();
         }
     }

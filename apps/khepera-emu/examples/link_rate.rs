@@ -12,7 +12,8 @@ use std::time::{Duration, Instant};
 use hal_khepera::{CameraRead, KheperaConfig, KheperaRobot, LinkConfig, SerialTransport};
 use hal_sim::scenario::Scenario;
 use khepera_emu::{Emulator, EmulatorConfig};
-use tracker_core::driver::run_cycle;
+use tracker_app::robot_loop::RobotLoop;
+use tracker_core::time::Time;
 use tracker_core::tracker::RobotTracker;
 
 const BITS_PER_CHAR: f64 = khepera_protocol::BITS_PER_CHAR as f64;
@@ -44,12 +45,15 @@ fn drive(
     let transport =
         SerialTransport::open(&port.display().to_string(), baud).expect("open the emulated port");
     let mut robot = KheperaRobot::connect(transport, config).expect("connect");
-    let mut tracker = RobotTracker::new(scenario.tracker.clone(), identity).expect("tracker");
+    let tracker = RobotTracker::new(scenario.tracker.clone(), identity).expect("tracker");
+    // The tracker's own loop body, unpaced and recording nothing.
+    let mut robot_loop = RobotLoop::new(tracker);
     let before = robot.link_stats();
     let start = Instant::now();
     let mut cycles = 0;
     while start.elapsed().as_secs_f64() < seconds {
-        run_cycle(&mut robot, &mut tracker, start.elapsed().as_secs_f64()).expect("cycle");
+        let now = Time::from_micros(start.elapsed().as_micros() as i64);
+        robot_loop.cycle(&mut robot, now, &mut ()).expect("cycle");
         cycles += 1;
     }
     let after = robot.link_stats();

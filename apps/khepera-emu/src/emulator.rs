@@ -12,6 +12,7 @@ use std::thread::{self, JoinHandle};
 use std::time::{Duration, Instant};
 
 use hal_sim::World;
+use tracker_core::time::{Span, Time};
 use serialport::{SerialPort, TTYPort};
 
 use crate::faults::{FaultConfig, FaultConfigError};
@@ -103,10 +104,10 @@ impl Emulator {
         if config.baud == 0 {
             return Err(EmuError::Baud(config.baud));
         }
-        let period = config.truth_period_s;
-        if !(period.is_finite() && period > 0.0) {
-            return Err(EmuError::TruthPeriod(period));
-        }
+        let period = match Span::from_secs_f64(config.truth_period_s) {
+            Ok(period) if period > Span::ZERO => period,
+            _ => return Err(EmuError::TruthPeriod(config.truth_period_s)),
+        };
         config.faults.validate()?;
         let radio_ids: Vec<u8> = (0..world.robot_count())
             .map(|i| world.radio_id(i))
@@ -138,7 +139,7 @@ impl Emulator {
             truth: Arc::clone(&emulator.truth),
             stop: Arc::clone(&emulator.stop),
             start,
-            truth_period_s: period,
+            truth_period: period,
         };
         // On an error, dropping `emulator` stops the threads already started.
         emulator.spawn("world".to_string(), move || clock.run())?;
@@ -236,14 +237,14 @@ struct WorldClock {
     truth: Arc<Mutex<Vec<TruthSample>>>,
     stop: Arc<AtomicBool>,
     start: Instant,
-    truth_period_s: f64,
+    truth_period: Span,
 }
 
 impl WorldClock {
     fn run(self) {
-        let step_s = lock(&self.world).config().physics_step_s;
+        let step_s = lock(&self.world).physics_step().as_secs_f64();
         let mut steps: u64 = 0;
-        let mut next_truth_s = self.truth_period_s;
+        let mut next_truth = Time::ZERO + self.truth_period;
         loop {
             let deadline = self.start + Duration::from_secs_f64(step_s * (steps + 1) as f64);
             if !sleep_until(deadline, &self.stop) {
@@ -255,11 +256,10 @@ impl WorldClock {
             while steps < due {
                 world.step();
                 steps += 1;
-                // The tolerance absorbs the rounding of step counts times the step.
-                if world.time_s() + 1e-9 >= next_truth_s {
+                if world.now() >= next_truth {
                     lock(&self.truth).push(TruthSample::of(&world));
-                    while next_truth_s <= world.time_s() + 1e-9 {
-                        next_truth_s += self.truth_period_s;
+                    while next_truth <= world.now() {
+                        next_truth = next_truth + self.truth_period;
                     }
                 }
             }

@@ -21,6 +21,7 @@ use khepera_protocol::{
     SCAN_PIXELS, TextCommand, Version,
 };
 use tracker_core::robot::{EncoderCounts, WheelCommand};
+use tracker_core::time::Span;
 
 use crate::proximity::proximity;
 
@@ -75,8 +76,8 @@ pub const ADC_VALUE: i32 = 0;
 pub const BUS_VALUE: i32 = 0;
 
 /// The seconds between two camera acquisitions for a `U` id.
-pub fn acquisition_period_s(id: u8) -> Option<f64> {
-    acquisition_period_ms(id).map(|ms| f64::from(ms) / 1000.0)
+pub fn acquisition_period(id: u8) -> Option<Span> {
+    acquisition_period_ms(id).map(|ms| Span::from_millis(i64::from(ms)))
 }
 
 /// The reply to a line that did not parse: an unknown command gets
@@ -184,7 +185,7 @@ impl Firmware {
     /// body is as the scenario built it (its counters at `world.encoder_start`).
     pub fn power_up(&mut self, world: &mut World, index: usize) -> Vec<u8> {
         *self = Firmware::default();
-        world.set_camera_period(index, acquisition_period_s(self.acquisition_period_id));
+        world.set_camera_period(index, acquisition_period(self.acquisition_period_id));
         banner()
     }
 
@@ -354,7 +355,7 @@ impl Firmware {
     /// The latest acquisition: the camera takes an image every acquisition period
     /// of world time, and a read returns the last one.
     fn acquire(&mut self, world: &mut World, index: usize) -> [u8; SCAN_PIXELS] {
-        world.set_camera_period(index, acquisition_period_s(self.acquisition_period_id));
+        world.set_camera_period(index, acquisition_period(self.acquisition_period_id));
         world.latest_scan(index).0.0
     }
 

@@ -3,6 +3,7 @@ use std::ops::Not;
 use super::*;
 use hal_sim::scenario::Scenario;
 use khepera_protocol::camera::{pack_4bit, subsample2, subsample4};
+use tracker_core::time::Time;
 
 /// The paper's two robots, both seeing the target at the start.
 fn world() -> World {
@@ -144,7 +145,7 @@ fn wheel_speeds_turn_the_encoders_at_12_pulses_per_mm() {
         }
     );
     // One second: 12 pulses per 10 ms is 1200 pulses, 100 mm.
-    world.advance_to(1.0);
+    world.advance_to(Time::from_millis(1000));
     assert_eq!(
         ask(&mut firmware, &mut world, 0, "H"),
         Reply::Position {
@@ -237,24 +238,24 @@ fn every_camera_read_uses_one_acquisition_within_the_period() {
         ),
         ("T,2,L", CameraReply::LightLevel(CAMERA_LIGHT_LEVEL)),
     ];
-    world.advance_to(4.9);
+    world.advance_to(Time::from_millis(4900));
     for (line, reply) in expected {
         assert_eq!(camera(&mut firmware, &mut world, line), reply, "{line}");
     }
     // Past the 5 s period the image is taken again (the pixel noise changes it).
-    world.advance_to(5.01);
+    world.advance_to(Time::from_millis(5010));
     assert_ne!(full_image(&mut firmware, &mut world), pixels);
 }
 
 #[test]
 fn acquisition_periods_follow_the_protocol_ids() {
     assert_eq!(
-        acquisition_period_s(DEFAULT_ACQUISITION_PERIOD_ID),
-        Some(0.2)
+        acquisition_period(DEFAULT_ACQUISITION_PERIOD_ID),
+        Some(Span::from_millis(200))
     );
-    assert_eq!(acquisition_period_s(1), Some(0.05));
-    assert_eq!(acquisition_period_s(4), Some(0.25));
-    assert_eq!(acquisition_period_s(7), Some(5.0));
+    assert_eq!(acquisition_period(1), Some(Span::from_millis(50)));
+    assert_eq!(acquisition_period(4), Some(Span::from_millis(250)));
+    assert_eq!(acquisition_period(7), Some(Span::from_millis(5000)));
     let mut world = world();
     let mut firmware = Firmware::new();
     // Reads within one period return the same image, however many there are.
@@ -263,12 +264,12 @@ fn acquisition_periods_follow_the_protocol_ids() {
     ask(&mut firmware, &mut world, 0, "T,2,U,4");
     assert_eq!(firmware.acquisition_period_id(), 4);
     // The image is taken on the period's own clock, not at the first read after it.
-    world.advance_to(0.26);
+    world.advance_to(Time::from_millis(260));
     let at_quarter = full_image(&mut firmware, &mut world);
     assert_ne!(at_quarter, first);
-    world.advance_to(0.49);
+    world.advance_to(Time::from_millis(490));
     assert_eq!(full_image(&mut firmware, &mut world), at_quarter);
-    world.advance_to(0.50);
+    world.advance_to(Time::from_millis(500));
     assert_ne!(full_image(&mut firmware, &mut world), at_quarter);
 }
 
@@ -294,13 +295,13 @@ fn a_position_move_follows_the_profile_and_k_reports_it() {
     assert_eq!((left.error, right.error), (600, -600));
     // The default profile (20, 64): 600 pulses take about 0.8 s of ramps and 0.2 s
     // at 20 pulses per 10 ms.
-    world.advance_to(0.5);
+    world.advance_to(Time::from_millis(500));
     match ask(&mut firmware, &mut world, 0, "E") {
         Reply::Speed { left, right } => assert!(left > 5 && right < -5, "{left} {right}"),
         other => panic!("{other:?}"),
     }
     assert!(!status(&mut firmware, &mut world).0.on_target);
-    world.advance_to(1.5);
+    world.advance_to(Time::from_millis(1500));
     let (left, right) = status(&mut firmware, &mut world);
     assert!(left.on_target && right.on_target);
     assert_eq!((left.error, right.error), (0, 0));
@@ -399,7 +400,9 @@ fn radio_message_reaches_the_other_robot_after_the_latency() {
         other => panic!("not a status: {other:?}"),
     };
     assert!(!status(&mut receiver, &mut world, 1).message_waiting);
-    world.advance_to(world.time_s() + world.config().radio.latency_s + 0.01);
+    world.advance_to(
+        world.now() + Span::from_secs_f64(world.config().radio.latency_s + 0.01).expect("a span"),
+    );
     let waiting = status(&mut receiver, &mut world, 1);
     assert!(waiting.ready_to_send && waiting.message_waiting && !waiting.last_send_failed);
     assert_eq!(
@@ -441,7 +444,7 @@ fn short_messages_are_padded_and_failed_sends_are_reported() {
     let line = format!("T,4,S,{to_id},2,7,8,0,0,0,0,0,0,0,0,0,0,0,0,0,0");
     ask(&mut sender, &mut world, 0, &line);
     assert!(!sender.last_send_failed());
-    world.advance_to(0.05);
+    world.advance_to(Time::from_millis(50));
     let mut expected = vec![7, 8];
     expected.resize(RADIO_DATA_LEN, 0);
     assert_eq!(

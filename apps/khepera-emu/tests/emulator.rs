@@ -15,7 +15,8 @@ use hal_sim::scenario::Scenario;
 use khepera_emu::firmware::{BIOS_VERSION, PROTOCOL_VERSION};
 use khepera_emu::{Emulator, EmulatorConfig, Fault, FaultConfig, Output, Session};
 use tracker_core::bearing::BearingExtractor;
-use tracker_core::robot::{Robot, Scan, WheelCommand};
+use tracker_core::robot::{LinearCamera, Scan, TeamRadio, WheelCommand, Wheels};
+use tracker_core::time::Time;
 
 fn paper_world(seed: u64) -> World {
     let scenario = Scenario::built_in("paper-simulation").expect("built-in scenario");
@@ -164,7 +165,7 @@ fn memory_versions_encoders_and_wheel_speeds() {
         .set_wheel_speeds(WheelCommand { left: 6, right: -6 })
         .expect("D");
     assert_eq!(robot.measured_speeds().expect("E"), (6, -6));
-    world.lock().expect("world lock").advance_to(0.5);
+    world.lock().expect("world lock").advance_to(Time::from_millis(500));
     let counts = robot.read_encoders().expect("H");
     // 6 pulses per 10 ms for 0.5 s.
     assert_eq!((counts.left, counts.right), (300, -300));
@@ -202,7 +203,7 @@ fn memory_radio_between_the_two_robots() {
         None,
         "not before the latency"
     );
-    world.lock().expect("world lock").advance_to(0.05);
+    world.lock().expect("world lock").advance_to(Time::from_millis(50));
     let packet = second
         .receive_radio()
         .expect("read")
@@ -579,7 +580,7 @@ fn memory_a_garbled_radio_read_is_a_counted_loss_not_a_retry() {
         CameraRead::Full,
     );
     first.send_radio(&[7; 16]).expect("sent");
-    world.lock().expect("world lock").advance_to(0.05);
+    world.lock().expect("world lock").advance_to(Time::from_millis(50));
     assert_eq!(second.receive_radio().expect("no error"), None);
     assert_eq!(second.radio_messages_lost(), 1);
     assert_eq!(second.link_stats().retries, 0, "T,4,R was retried");
@@ -654,7 +655,7 @@ fn driven_to_500_then_reset() -> (
             right: 10,
         })
         .expect("D");
-    world.lock().expect("lock").advance_to(0.5);
+    world.lock().expect("lock").advance_to(Time::from_millis(500));
     let counts = robot.read_encoders().expect("H");
     assert_eq!(counts.left, 500);
     (world, robot, counts)
@@ -682,7 +683,7 @@ fn memory_a_reset_mid_run_is_recovered_and_the_counters_carry_on() {
             right: 10,
         })
         .expect("D");
-    world.lock().expect("lock").advance_to(0.7);
+    world.lock().expect("lock").advance_to(Time::from_millis(700));
     assert_eq!(robot.read_encoders().expect("H").left, 700);
 }
 
@@ -707,7 +708,7 @@ fn memory_kmatlab_style_move_then_poll_k_and_h() {
         world
             .lock()
             .expect("lock")
-            .advance_to(0.05 * f64::from(polls + 1));
+            .advance_to(Time::from_millis(50 * i64::from(polls + 1)));
         polls += 1;
         assert!(polls < 100, "never on target");
     }
@@ -789,7 +790,7 @@ fn memory_a_reset_during_c_moves_the_wheels_to_the_target_asked_for() {
         .move_to(target)
         .expect("C, sent again after the reset");
     assert_eq!(robot.resets(), 1);
-    world.lock().expect("lock").advance_to(2.0);
+    world.lock().expect("lock").advance_to(Time::from_millis(2000));
     // The firmware counts from 0 again; the target is where the caller asked.
     assert_eq!(robot.read_encoders().expect("H"), target);
     assert_eq!(world.lock().expect("lock").encoders(0).left, 100);

@@ -10,7 +10,7 @@ use std::time::Duration;
 use hal_khepera::{KheperaError, KheperaRobot, Transport};
 use thiserror::Error;
 use tracker_core::bearing::{Bearing, BearingExtractor};
-use tracker_core::robot::{EncoderCounts, Robot};
+use tracker_core::robot::{EncoderCounts, LinearCamera, Wheels};
 
 use fit::{FitError, SweepSample};
 

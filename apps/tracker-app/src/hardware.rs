@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::Duration;
 
 use hal_khepera::{
     CameraRead, KheperaConfig, KheperaError, KheperaRobot, LinkConfig, SerialTransport, Transport,
@@ -12,25 +12,13 @@ use hal_khepera::{
 use hal_sim::scenario::{RobotConfig, ScenarioError, team_identity};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
-use tracker_core::driver::{CycleError, run_cycle};
-use tracker_core::robot::Robot;
+use tracker_core::robot::Wheels;
+use tracker_core::time::Span;
 use tracker_core::tracker::{ConfigError, RobotIdentity, RobotTracker, TrackerConfig};
 
-use crate::record::{RobotTick, RunRecord, Tick};
-
-/// Robot clocks are the host's wall clock counted from this instant (2023-11-14), so
-/// that two processes, even on two hosts with synchronised clocks, share event times
-/// t_k = k * period and their bearing time stamps pair, and their CSV files line up.
-/// The offset only keeps the numbers small; f64 resolves microseconds here for
-/// centuries.
-pub const CLOCK_EPOCH_UNIX_S: f64 = 1_700_000_000.0;
-
-pub fn wall_clock_s() -> f64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0.0, |d| d.as_secs_f64())
-        - CLOCK_EPOCH_UNIX_S
-}
+use crate::clock::WallClock;
+use crate::record::{Entry, FORMAT_VERSION, Header, RecordError, Sink, Source};
+use crate::robot_loop::{LoopError, Pacing, PacedRun, RobotLoop, run_paced};
 
 /// The serial link section of a robot configuration file.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
@@ -117,12 +105,10 @@ pub enum HardwareError {
     Robot { id: u8, source: KheperaError },
     #[error("link.watchdog_s = {0}: must be longer than tracker.control_period_s")]
     Watchdog(f64),
-    #[error("robot {id}'s control loop failed at {time_s:.2} s (wheels stopped): {message}")]
-    Cycle {
-        id: u8,
-        time_s: f64,
-        message: String,
-    },
+    #[error(transparent)]
+    Loop(#[from] LoopError),
+    #[error("recording the run: {0}")]
+    Record(#[from] RecordError),
 }
 
 impl HardwareError {
@@ -216,7 +202,7 @@ pub fn expectation(config: &HardwareConfig) -> crate::metrics::Expectation {
             .iter()
             .map(|r| r.role.lateral_offset_m(&formation))
             .collect(),
-        event_period_s: config.tracker.event_period_s,
+        event_period: Span::from_secs_f64(config.tracker.event_period_s).unwrap_or(Span::ZERO),
         bearing_sigma_rad: config.tracker.bearing_sigma_rad,
         lens_offset_m: config.tracker.camera.mount_offset_m,
     }
@@ -233,19 +219,26 @@ pub struct HardwareRun<'a> {
     pub stop: Arc<AtomicBool>,
 }
 
-/// Opens the port, connects, and runs the control loop until the duration passes or
-/// `stop` is set. The wheels are stopped on every way out. The record holds the cycles
-/// that ran, also when the run failed.
-pub fn run_hardware(run: &HardwareRun<'_>) -> (RunRecord, Result<(), HardwareError>) {
-    let mut record = RunRecord {
-        robot_ids: vec![run.robot_id],
-        ticks: Vec::new(),
-    };
-    let result = connect_and_run(run, &mut record);
-    (record, result)
+/// The record's first entry for robot `robot_id`'s run.
+pub fn header(config: &HardwareConfig, robot_id: u8, port: &str) -> Header {
+    Header {
+        format: FORMAT_VERSION,
+        scenario: config.name.clone(),
+        source: Source::Hardware {
+            robot_id,
+            port: port.to_string(),
+        },
+        robot_ids: vec![robot_id],
+        control_period: Span::from_secs_f64(config.tracker.control_period_s)
+            .unwrap_or(Span::ZERO),
+        expectation: expectation(config),
+    }
 }
 
-fn connect_and_run(run: &HardwareRun<'_>, record: &mut RunRecord) -> Result<(), HardwareError> {
+/// Opens the port, connects, and runs the control loop until the duration passes or
+/// `stop` is set, streaming the record into `sink` (flushed every cycle, so a failed
+/// or killed run keeps what it recorded). The wheels are stopped on every way out.
+pub fn run_hardware(run: &HardwareRun<'_>, sink: &mut impl Sink) -> Result<PacedRun, HardwareError> {
     let identity = run.config.identity(run.robot_id)?;
     let transport =
         SerialTransport::open(run.port, run.baud).map_err(|source| HardwareError::Open {
@@ -267,8 +260,24 @@ fn connect_and_run(run: &HardwareRun<'_>, record: &mut RunRecord) -> Result<(), 
         robot.set_counters(0, 0).map_err(robot_error)?;
     }
     let tracker = RobotTracker::new(run.config.tracker_config(run.robot_id)?, identity)?;
+    sink.record(&Entry::Header(header(run.config, run.robot_id, run.port)))?;
     let watchdog = Watchdog::start(watchdog_port, run.config.link.watchdog_s);
-    let result = control_loop(&mut robot, tracker, run, &watchdog, record);
+    let period = tracker.timing().control_period;
+    let pacing = Pacing {
+        period,
+        cycles: run
+            .duration_s
+            .map(|d| ((d / period.as_secs_f64()).round() as u64).max(1)),
+    };
+    let mut clock = WallClock::new(run.stop.clone());
+    let result = run_paced(
+        &mut RobotLoop::new(tracker),
+        &mut robot,
+        &mut clock,
+        pacing,
+        sink,
+        || watchdog.feed(),
+    );
     let trips = watchdog.stop();
     if trips > 0 {
         tracing::warn!(
@@ -292,18 +301,7 @@ fn connect_and_run(run: &HardwareRun<'_>, record: &mut RunRecord) -> Result<(), 
         robot_resets = robot.resets(),
         "link statistics"
     );
-    result
-}
-
-/// Sleeps until the wall clock reaches `time_s`, waking early if `stop` is set.
-fn sleep_until(time_s: f64, stop: &AtomicBool) {
-    loop {
-        let remaining = time_s - wall_clock_s();
-        if remaining <= 0.0 || stop.load(Ordering::Relaxed) {
-            return;
-        }
-        std::thread::sleep(Duration::from_secs_f64(remaining.min(0.05)));
-    }
+    Ok(result?)
 }
 
 /// Stops the wheels when the control loop goes quiet: the driver never blocks forever,
@@ -371,77 +369,6 @@ impl Watchdog {
         }
         self.trips.load(Ordering::Relaxed)
     }
-}
-
-/// Runs cycles until the end, the stop flag or an error. The record of the cycles run
-/// so far is kept either way, so a failed run still writes its CSV.
-fn control_loop<T: Transport>(
-    robot: &mut KheperaRobot<T>,
-    mut tracker: RobotTracker,
-    run: &HardwareRun<'_>,
-    watchdog: &Watchdog,
-    record: &mut RunRecord,
-) -> Result<(), HardwareError> {
-    let id = tracker.id();
-    let period = tracker.config().control_period_s;
-    // Cycles start on multiples of the period of the shared clock, so every robot
-    // samples at the same instants. Slots are counted as integers: adding the period
-    // to a clock near 1e8 s would drift by a microsecond every few hundred cycles.
-    let mut slot = (wall_clock_s() / period).floor() as u64 + 1;
-    let first_slot = slot;
-    let last_slot = run
-        .duration_s
-        .map(|d| first_slot + (d / period).round() as u64);
-    let mut overruns = 0u64;
-    while !run.stop.load(Ordering::Relaxed) && last_slot.is_none_or(|last| slot <= last) {
-        // Fed on both sides of the sleep, so a quiet spell is one cycle or one sleep.
-        watchdog.feed();
-        sleep_until(slot as f64 * period, &run.stop);
-        watchdog.feed();
-        if run.stop.load(Ordering::Relaxed) {
-            break;
-        }
-        // Stamped with when the cycle really starts, so a late cycle pairs (or not) by
-        // its real time rather than by the slot it was meant for.
-        let time_s = wall_clock_s();
-        let output = run_cycle(robot, &mut tracker, time_s).map_err(|error| {
-            let message = match &error {
-                CycleError::Robot(e) => e.to_string(),
-                CycleError::Tracker(e) => e.to_string(),
-            };
-            HardwareError::Cycle {
-                id,
-                time_s,
-                message,
-            }
-        })?;
-        crate::sim_run::log_events(time_s, &output.events);
-        record.ticks.push(Tick {
-            time_s,
-            truth: None,
-            robots: vec![Some(RobotTick::from_output(output))],
-        });
-        slot += 1;
-        let now = wall_clock_s();
-        let now_slot = (now / period).floor() as u64;
-        if now_slot >= slot {
-            // The link could not keep up: skip the slots already missed.
-            overruns += 1;
-            slot = now_slot + 1;
-            tracing::warn!(
-                cycle_s = now - time_s,
-                period_s = period,
-                "control cycle overran its period"
-            );
-        }
-    }
-    if overruns > 0 {
-        tracing::warn!(
-            overruns,
-            "cycles overran; consider a longer control period or a cheaper camera read"
-        );
-    }
-    Ok(())
 }
 
 #[cfg(test)]

@@ -2,10 +2,13 @@
 //! the binary runs.
 
 pub mod calibrate;
+pub mod clock;
 pub mod hardware;
 pub mod metrics;
 pub mod montecarlo;
+pub mod outputs;
 pub mod plot;
 pub mod probe;
 pub mod record;
+pub mod robot_loop;
 pub mod sim_run;

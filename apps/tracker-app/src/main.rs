@@ -1,6 +1,6 @@
 //! `tracker-app`: runs the multi-robot tracker.
 
-use std::io::Write as _;
+use std::io::IsTerminal as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -11,9 +11,11 @@ use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use hal_sim::scenario::{DEFAULT_SCENARIO, Scenario};
 use tracker_app::hardware::{HardwareConfig, HardwareRun, run_hardware};
-use tracker_app::metrics::Summary;
+use tracker_app::metrics::{Summary, SummaryBuilder};
+use tracker_app::outputs::{self, Exports, RunOutputs};
 use tracker_app::probe;
-use tracker_app::sim_run::{RunOptions, expectation, run_simulation};
+use tracker_app::record::file::RECORD_FILE;
+use tracker_app::sim_run::{RunOptions, run_simulation_until};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Backend {
@@ -26,8 +28,9 @@ enum Backend {
 /// Two Khepera II robots localise and follow a moving target from bearings alone.
 ///
 /// With `--backend sim` it runs a scenario in the simulator (by default the paper's
-/// simulation: a target on a circle, bearing noise U(-0.02, 0.02) rad), writes the run
-/// as CSV with the effective configuration and a JSON summary, and prints the summary.
+/// simulation: a target on a circle, bearing noise U(-0.02, 0.02) rad), streams the run's
+/// record (record.bin) with the effective configuration and a JSON summary into the
+/// output directory, and prints the summary.
 ///
 /// With `--backend khepera --port PATH --robot-id N --config FILE` it drives one real
 /// robot: run one such process per robot; they share bearings over the radio turrets.
@@ -49,6 +52,11 @@ enum Commands {
     Probe(ProbeArgs),
     /// Draw the paper's figures (PNG and SVG) from a run directory.
     Plot(PlotArgs),
+    /// Write a run's record as CSV: run.csv (one row per tick) and run_long.csv (one
+    /// row per robot and tick).
+    Export(ExportArgs),
+    /// Print the summary of a run directory's record (score a run again).
+    Score(ScoreArgs),
     /// Seeded runs in parallel, summarised against the Cramer-Rao bound per variant.
     Montecarlo(MonteCarloArgs),
     /// Measure a robot's wheel base, or fit its camera table, against a still target.
@@ -130,6 +138,22 @@ struct PlotArgs {
 }
 
 #[derive(Debug, Args)]
+struct ExportArgs {
+    /// A directory a run wrote (it holds record.bin).
+    run_dir: PathBuf,
+    #[arg(long, default_value = "warn")]
+    log_level: String,
+}
+
+#[derive(Debug, Args)]
+struct ScoreArgs {
+    /// A directory a run wrote (it holds record.bin).
+    run_dir: PathBuf,
+    #[arg(long, default_value = "warn")]
+    log_level: String,
+}
+
+#[derive(Debug, Args)]
 struct MonteCarloArgs {
     /// A scenario shipped with the program, by name.
     #[arg(long, value_name = "NAME", default_value = DEFAULT_SCENARIO, conflicts_with = "config")]
@@ -180,10 +204,17 @@ struct RunArgs {
     /// default until Ctrl-C).
     #[arg(long, value_name = "SECONDS")]
     duration: Option<f64>,
-    /// Directory for run.csv, config.toml and summary.json
-    /// (default: runs/<scenario>-seed<seed>, or runs/<config>-robot<id>).
+    /// Directory for record.bin, config.toml and summary.json (default:
+    /// runs/<scenario>-seed<seed>, or runs/<config>-robot<id>; a default directory that
+    /// holds a run gets a new one beside it, -2, -3 ...).
     #[arg(long, value_name = "DIR")]
     output: Option<PathBuf>,
+    /// Replace the run in an --output directory that already holds one.
+    #[arg(long)]
+    overwrite: bool,
+    /// Also write the record as CSV (run.csv and run_long.csv; see `tracker-app export`).
+    #[arg(long)]
+    csv: bool,
     /// Serial port of the robot (khepera).
     #[arg(long, value_name = "PATH")]
     port: Option<String>,
@@ -241,6 +272,8 @@ fn main() -> ExitCode {
     let level = match &cli.command {
         Some(Commands::Probe(probe)) => &probe.log_level,
         Some(Commands::Plot(plot)) => &plot.log_level,
+        Some(Commands::Export(export)) => &export.log_level,
+        Some(Commands::Score(score)) => &score.log_level,
         Some(Commands::Montecarlo(mc)) => &mc.log_level,
         Some(Commands::Calibrate(
             CalibrateCommand::WheelBase(WheelBaseArgs { link, .. })
@@ -261,6 +294,8 @@ fn main() -> ExitCode {
             }
         }),
         Some(Commands::Plot(args)) => run_plot(args),
+        Some(Commands::Export(args)) => run_export(args),
+        Some(Commands::Score(args)) => run_score(args),
         Some(Commands::Montecarlo(args)) => run_montecarlo(args),
         Some(Commands::Calibrate(command)) => run_calibrate(command),
         None => match cli.run.backend {
@@ -313,13 +348,12 @@ fn run(cli: &RunArgs) -> Result<(), Failure> {
         }
         scenario.duration_s = duration;
     }
-    let output = cli
-        .output
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("runs/{}-seed{}", scenario.name, scenario.seed)));
-    std::fs::create_dir_all(&output)
-        .with_context(|| format!("cannot create output directory {}", output.display()))
-        .map_err(Failure::BadInput)?;
+    let output = match &cli.output {
+        Some(dir) => dir.clone(),
+        None => outputs::default_output(&format!("{}-seed{}", scenario.name, scenario.seed)),
+    };
+    outputs::prepare(&output, cli.overwrite).map_err(|e| Failure::BadInput(e.into()))?;
+    let stop = stop_on_ctrl_c().map_err(Failure::Runtime)?;
 
     tracing::info!(
         scenario = %scenario.name,
@@ -327,23 +361,98 @@ fn run(cli: &RunArgs) -> Result<(), Failure> {
         duration_s = scenario.duration_s,
         "running in simulation"
     );
+    let header = tracker_app::sim_run::header(&scenario, scenario.seed);
+    let mut sink = RunOutputs::create(&output, &header, &scenario, Exports { csv: cli.csv })
+        .map_err(|e| Failure::Runtime(e.into()))?;
     let started = Instant::now();
-    let record = run_simulation(
+    let progress = progress_bar(scenario.duration_s);
+    let result = run_simulation_until(
         &scenario,
         RunOptions {
             seed: scenario.seed,
             duration_s: scenario.duration_s,
         },
-    )
-    .map_err(|e| Failure::Runtime(e.into()))?;
+        &mut sink,
+        &stop,
+        |time| {
+            if let Some(bar) = &progress {
+                bar.set_position(time.as_secs_f64() as u64);
+            }
+        },
+    );
+    if let Some(bar) = progress {
+        bar.finish_and_clear();
+    }
     let elapsed = started.elapsed().as_secs_f64();
-    let summary = Summary::compute(&record, &expectation(&scenario));
-    write_outputs(&output, &scenario, &record, &summary).map_err(Failure::Runtime)?;
+    // The summary covers what was recorded, also when the run failed or was stopped.
+    let summary = sink.finish().map_err(|e| Failure::Runtime(e.into()))?;
+    let outcome = result.map_err(|e| {
+        Failure::Runtime(anyhow::Error::new(e).context(format!(
+            "the run failed; what it recorded is in {}",
+            output.display()
+        )))
+    })?;
+    if outcome.interrupted {
+        eprintln!(
+            "stopped by Ctrl-C after {:.1} s of robot time; what ran is recorded",
+            summary.duration_s
+        );
+    }
     let title = format!("scenario {} seed {}", scenario.name, scenario.seed);
     print_summary(&title, &summary, elapsed, &output);
     if cli.plot {
         plot_into(&output)?;
     }
+    Ok(())
+}
+
+/// A flag that Ctrl-C, SIGTERM and SIGHUP set.
+fn stop_on_ctrl_c() -> anyhow::Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let handler_flag = stop.clone();
+    ctrlc::set_handler(move || handler_flag.store(true, Ordering::Relaxed))
+        .context("cannot install the Ctrl-C handler")?;
+    Ok(stop)
+}
+
+/// A progress bar over the simulated seconds, for runs long enough to wait for and
+/// only on a terminal.
+fn progress_bar(duration_s: f64) -> Option<indicatif::ProgressBar> {
+    if duration_s < 3600.0 || !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let bar = indicatif::ProgressBar::new(duration_s as u64);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{bar:40} {pos}/{len} s simulated, {eta} left",
+    ) {
+        bar.set_style(style);
+    }
+    Some(bar)
+}
+
+fn run_export(args: &ExportArgs) -> Result<(), Failure> {
+    let files = outputs::export_csv(&args.run_dir).map_err(|e| Failure::BadInput(e.into()))?;
+    for file in files {
+        println!("{}", file.display());
+    }
+    Ok(())
+}
+
+fn run_score(args: &ScoreArgs) -> Result<(), Failure> {
+    let path = args.run_dir.join(RECORD_FILE);
+    let mut reader = tracker_app::record::RecordReader::open(&path)
+        .map_err(|e| Failure::BadInput(e.into()))?;
+    let header = reader.header().map_err(|e| Failure::BadInput(e.into()))?;
+    let mut summary = SummaryBuilder::new(header.expectation, header.robot_ids);
+    while let Some(entry) = reader.next_entry().map_err(|e| Failure::BadInput(e.into()))? {
+        use tracker_app::record::Sink as _;
+        let _ = summary.record(&entry);
+    }
+    if reader.truncated() {
+        eprintln!("warning: {} ends inside an entry: the run was cut short", path.display());
+    }
+    let summary = summary.finish();
+    print_summary(&header.scenario, &summary, 0.0, &args.run_dir);
     Ok(())
 }
 
@@ -498,24 +607,21 @@ fn run_khepera(cli: &RunArgs) -> Result<(), Failure> {
     config
         .identity(robot_id)
         .map_err(|e| Failure::BadInput(e.into()))?;
-    let output = cli
-        .output
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("runs/{}-robot{robot_id}", config.name)));
-    std::fs::create_dir_all(&output)
-        .with_context(|| format!("cannot create output directory {}", output.display()))
-        .map_err(Failure::BadInput)?;
-    let stop = Arc::new(AtomicBool::new(false));
-    let handler_flag = stop.clone();
-    ctrlc::set_handler(move || handler_flag.store(true, Ordering::Relaxed))
-        .context("cannot install the Ctrl-C handler")
-        .map_err(Failure::Runtime)?;
+    let output = match &cli.output {
+        Some(dir) => dir.clone(),
+        None => outputs::default_output(&format!("{}-robot{robot_id}", config.name)),
+    };
+    outputs::prepare(&output, cli.overwrite).map_err(|e| Failure::BadInput(e.into()))?;
+    let stop = stop_on_ctrl_c().map_err(Failure::Runtime)?;
     tracing::info!(
         robot_id,
         port,
         baud = cli.baud,
         "running on a real robot; Ctrl-C stops"
     );
+    let header = tracker_app::hardware::header(&config, robot_id, port);
+    let mut sink = RunOutputs::create(&output, &header, &config, Exports { csv: cli.csv })
+        .map_err(|e| Failure::Runtime(e.into()))?;
     let started = Instant::now();
     let run = HardwareRun {
         config: &config,
@@ -525,17 +631,15 @@ fn run_khepera(cli: &RunArgs) -> Result<(), Failure> {
         duration_s: cli.duration,
         stop,
     };
-    let (record, result) = run_hardware(&run);
-    let summary = Summary::compute(&record, &tracker_app::hardware::expectation(&config));
-    if !record.ticks.is_empty() {
-        // Also after a failure: the cycles that ran are what the user needs to see.
-        write_outputs(&output, &config, &record, &summary).map_err(Failure::Runtime)?;
-    }
+    let result = run_hardware(&run, &mut sink);
+    // Also after a failure: the cycles that ran are what the user needs to see.
+    let summary = sink.finish().map_err(|e| Failure::Runtime(e.into()))?;
     result.map_err(|e| {
+        let recorded = format!("what ran is recorded in {}", output.display());
         if e.is_bad_input() {
-            Failure::BadInput(e.into())
+            Failure::BadInput(anyhow::Error::new(e).context(recorded))
         } else {
-            Failure::Runtime(e.into())
+            Failure::Runtime(anyhow::Error::new(e).context(recorded))
         }
     })?;
     let title = format!("robot {robot_id} on {port} at {} baud", cli.baud);
@@ -543,25 +647,6 @@ fn run_khepera(cli: &RunArgs) -> Result<(), Failure> {
     if cli.plot {
         plot_into(&output)?;
     }
-    Ok(())
-}
-
-fn write_outputs(
-    dir: &Path,
-    config: &impl serde::Serialize,
-    record: &tracker_app::record::RunRecord,
-    summary: &Summary,
-) -> anyhow::Result<()> {
-    let csv_path = dir.join("run.csv");
-    let file = std::fs::File::create(&csv_path)
-        .with_context(|| format!("cannot write {}", csv_path.display()))?;
-    let mut writer = std::io::BufWriter::new(file);
-    record.write_csv(&mut writer)?;
-    writer.flush()?;
-    let config = toml::to_string_pretty(config).context("cannot serialise the configuration")?;
-    std::fs::write(dir.join("config.toml"), config)?;
-    let json = serde_json::to_string_pretty(summary)?;
-    std::fs::write(dir.join("summary.json"), json + "\n")?;
     Ok(())
 }
 
@@ -585,8 +670,9 @@ fn print_summary(title: &str, s: &Summary, elapsed_s: f64, dir: &Path) {
         if s.tracks { "yes" } else { "no" }
     );
     println!(
-        "  snapshot RMSE:        {} over {} fixes; Cramer-Rao bound {}; ratio {}",
+        "  snapshot RMSE:        {} over {} of {} fixes; Cramer-Rao bound {}; ratio {}",
         mm(s.snapshot_rmse_m),
+        s.scored_fixes,
         s.fixes,
         mm(s.snapshot_bound_m),
         s.snapshot_rmse_over_bound

@@ -1,26 +1,29 @@
-//! The run summary, with the words of the algorithm note, section 8.
+//! The run summary, with the words of the algorithm note, section 8, computed from
+//! the record as it streams: memory stays bounded however long the run.
 
-use serde::Serialize;
+use std::collections::VecDeque;
+
+use serde::{Deserialize, Serialize};
 use tracker_core::estimation::crb_rms;
 use tracker_core::geometry::{Point2, Pose, wrap_angle};
 use tracker_core::planning::FormationConfig;
-use tracker_core::tracker::TrackerEvent;
+use tracker_core::time::{Span, Time};
 
-use crate::record::RunRecord;
+use crate::record::{Bearing, Entry, Fix, Happening, RecordError, Sink, Truth};
 
 /// Tolerances of "converged".
 pub const CONVERGED_DISTANCE_M: f64 = 0.01;
 pub const CONVERGED_BEARING_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
 
 /// What the formation should be, for the evaluation.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Expectation {
     pub formation: FormationConfig,
     /// Per robot: desired relative bearing alpha_i.
     pub desired_bearings: Vec<f64>,
     /// Per robot: lateral offset in the formation (+p/2 left, -p/2 right).
     pub lateral_offsets: Vec<f64>,
-    pub event_period_s: f64,
+    pub event_period: Span,
     /// The camera's true bearing noise sigma, for the bound.
     pub bearing_sigma_rad: f64,
     /// How far ahead of the turning axis the true lens sits: the bound is for
@@ -28,7 +31,7 @@ pub struct Expectation {
     pub lens_offset_m: f64,
 }
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct FormationErrors {
     /// RMS and largest |separation - p| after convergence.
     pub separation_rms_m: f64,
@@ -41,7 +44,7 @@ pub struct FormationErrors {
     pub bearing_max_rad: f64,
 }
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct RobotSummary {
     pub id: u8,
     pub in_view_share: f64,
@@ -50,7 +53,7 @@ pub struct RobotSummary {
     pub rejected_frames: usize,
 }
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Summary {
     pub duration_s: f64,
     pub ticks: usize,
@@ -63,7 +66,10 @@ pub struct Summary {
     /// The same, counted from convergence on ("tracks" needs 95%).
     pub all_in_view_after_convergence: Option<f64>,
     pub tracks: bool,
+    /// Fixes every robot made.
     pub fixes: usize,
+    /// Fixes scored against the truth (simulation): the snapshot RMSE's sample.
+    pub scored_fixes: usize,
     /// RMS error of the triangulated fixes against the true target at the fix time.
     pub snapshot_rmse_m: Option<f64>,
     /// RMS of the Cramer-Rao bound along the same fixes (true poses, true noise).
@@ -73,15 +79,6 @@ pub struct Summary {
     pub estimate_rmse_m: Option<f64>,
     pub formation_after_convergence: Option<FormationErrors>,
     pub robots: Vec<RobotSummary>,
-}
-
-fn rms(values: &[f64]) -> Option<f64> {
-    (!values.is_empty())
-        .then(|| (values.iter().map(|v| v * v).sum::<f64>() / values.len() as f64).sqrt())
-}
-
-fn max_abs(values: &[f64]) -> f64 {
-    values.iter().fold(0.0, |m, v| m.max(v.abs()))
 }
 
 /// True formation errors at one tick: separation, distance, and per-robot bearing.
@@ -121,212 +118,369 @@ fn formation_errors(
     )
 }
 
-impl Summary {
-    pub fn compute(record: &RunRecord, expect: &Expectation) -> Summary {
-        let ticks = &record.ticks;
-        let duration_s = match (ticks.first(), ticks.last()) {
-            (Some(first), Some(last)) => last.time_s - first.time_s,
-            _ => 0.0,
-        };
-        let within: Vec<bool> = ticks
-            .iter()
-            .map(|tick| {
-                tick.truth.as_ref().is_some_and(|truth| {
-                    let (sep, dist, bearings) =
-                        formation_errors(expect, &truth.target, &truth.robots);
-                    sep.abs() <= CONVERGED_DISTANCE_M
-                        && dist.abs() <= CONVERGED_DISTANCE_M
-                        && bearings.iter().all(|b| b.abs() <= CONVERGED_BEARING_RAD)
-                })
-            })
-            .collect();
-        let converged_index = first_sustained(ticks, &within, expect.event_period_s);
-        let converged_at_s = converged_index.map(|i| ticks[i].time_s);
-        let events_to_converge = converged_at_s.map(|t| planned_events_before(record, t));
 
-        let all_seen: Vec<bool> = ticks
+/// Sum of squares and largest magnitude of a stream of values.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Moments {
+    count: u64,
+    sum_squares: f64,
+    max_abs: f64,
+}
+
+impl Moments {
+    fn add(&mut self, value: f64) {
+        self.count += 1;
+        self.sum_squares += value * value;
+        self.max_abs = self.max_abs.max(value.abs());
+    }
+
+    fn rms(&self) -> Option<f64> {
+        (self.count > 0).then(|| (self.sum_squares / self.count as f64).sqrt())
+    }
+}
+
+/// What is counted from the start of a spell within the tolerances on, to learn the
+/// share in view and the formation errors after convergence without keeping the run.
+#[derive(Debug, Clone, Default)]
+struct SinceStart {
+    ticks: u64,
+    all_seen: u64,
+    separation: Moments,
+    distance: Moments,
+    bearing: Moments,
+}
+
+#[derive(Debug, Clone, Default)]
+struct RobotCounts {
+    cycles: u64,
+    seen: u64,
+    losses: usize,
+    recoveries: usize,
+    rejected: usize,
+}
+
+/// The tick being gathered: its time, its truth and which robots saw the target.
+#[derive(Debug, Clone)]
+struct OpenTick {
+    time: Time,
+    truth: Option<Truth>,
+    seen: Vec<bool>,
+    planned_by_first: u64,
+}
+
+/// How far back fixes look for the truth at their time: past the tracker's pairing
+/// history (2 s), so every fix finds its tick.
+const TRUTH_HISTORY: Span = Span::from_millis(3000);
+
+/// Computes the [`Summary`] from entries as they come. A tick is the entries of one
+/// time; in simulation each starts with its truth.
+pub struct SummaryBuilder {
+    expect: Expectation,
+    robot_ids: Vec<u8>,
+    first_time: Option<Time>,
+    last_time: Option<Time>,
+    ticks: u64,
+    all_seen: u64,
+    open: Option<OpenTick>,
+    planned_by_first: u64,
+    /// A spell within the tolerances: its start, and the planned events before it.
+    spell: Option<(Time, u64)>,
+    converged: bool,
+    since: SinceStart,
+    truths: VecDeque<Truth>,
+    fixes: usize,
+    fix_errors: Moments,
+    fix_bounds: Moments,
+    estimate_errors: Moments,
+    robots: Vec<RobotCounts>,
+}
+
+fn point(xy: [f64; 2]) -> Point2<f64> {
+    Point2::new(xy[0], xy[1])
+}
+
+fn pose(xyh: [f64; 3]) -> Pose {
+    Pose::new(xyh[0], xyh[1], xyh[2])
+}
+
+impl SummaryBuilder {
+    pub fn new(expect: Expectation, robot_ids: Vec<u8>) -> Self {
+        Self {
+            robots: vec![RobotCounts::default(); robot_ids.len()],
+            expect,
+            robot_ids,
+            first_time: None,
+            last_time: None,
+            ticks: 0,
+            all_seen: 0,
+            open: None,
+            planned_by_first: 0,
+            spell: None,
+            converged: false,
+            since: SinceStart::default(),
+            truths: VecDeque::new(),
+            fixes: 0,
+            fix_errors: Moments::default(),
+            fix_bounds: Moments::default(),
+            estimate_errors: Moments::default(),
+        }
+    }
+
+    fn index_of(&self, robot: u8) -> Option<usize> {
+        self.robot_ids.iter().position(|&id| id == robot)
+    }
+
+    /// The tick at `time`, closing the one before when time moved on.
+    fn tick_at(&mut self, time: Time) -> &mut OpenTick {
+        if self.open.as_ref().is_some_and(|t| t.time != time) {
+            self.close_tick();
+        }
+        let robots = self.robot_ids.len();
+        self.open.get_or_insert_with(|| OpenTick {
+            time,
+            truth: None,
+            seen: vec![false; robots],
+            planned_by_first: 0,
+        })
+    }
+
+    fn close_tick(&mut self) {
+        let Some(tick) = self.open.take() else {
+            return;
+        };
+        self.ticks += 1;
+        self.first_time.get_or_insert(tick.time);
+        self.last_time = Some(tick.time);
+        let all_seen = !tick.seen.is_empty() && tick.seen.iter().all(|&s| s);
+        self.all_seen += u64::from(all_seen);
+        let errors = tick.truth.as_ref().map(|truth| {
+            let robots: Vec<Pose> = truth.robots.iter().copied().map(pose).collect();
+            formation_errors(&self.expect, &point(truth.target), &robots)
+        });
+        let within = errors.as_ref().is_some_and(|(sep, dist, bearings)| {
+            sep.abs() <= CONVERGED_DISTANCE_M
+                && dist.abs() <= CONVERGED_DISTANCE_M
+                && bearings.iter().all(|b| b.abs() <= CONVERGED_BEARING_RAD)
+        });
+        if !self.converged {
+            match (within, self.spell) {
+                (true, None) => {
+                    self.spell = Some((tick.time, self.planned_by_first));
+                    self.since = SinceStart::default();
+                }
+                (false, Some(_)) => self.spell = None,
+                _ => {}
+            }
+        }
+        if self.spell.is_some() {
+            self.since.ticks += 1;
+            self.since.all_seen += u64::from(all_seen);
+            if let Some((sep, dist, bearings)) = &errors {
+                self.since.separation.add(*sep);
+                self.since.distance.add(*dist);
+                for b in bearings {
+                    self.since.bearing.add(*b);
+                }
+            }
+        }
+        if let Some((start, _)) = self.spell
+            && tick.time - start >= self.expect.event_period
+        {
+            self.converged = true;
+        }
+        self.planned_by_first += tick.planned_by_first;
+        if let Some(truth) = tick.truth {
+            self.truths.push_back(truth);
+            while self
+                .truths
+                .front()
+                .is_some_and(|t| tick.time - t.time > TRUTH_HISTORY)
+            {
+                self.truths.pop_front();
+            }
+        }
+    }
+
+    fn truth_at(&self, time: Time) -> Option<&Truth> {
+        let open = self
+            .open
+            .as_ref()
+            .and_then(|t| t.truth.as_ref())
+            .filter(|t| t.time == time);
+        open.or_else(|| self.truths.iter().rev().find(|t| t.time == time))
+    }
+
+    fn score_fix(&mut self, fix: &Fix) {
+        self.fixes += 1;
+        let Some(truth) = self.truth_at(fix.fix_time) else {
+            return;
+        };
+        let observers: Vec<(Point2<f64>, f64)> = fix
+            .robots
             .iter()
-            .map(|tick| {
-                tick.robots
-                    .iter()
-                    .all(|r| r.as_ref().is_some_and(|r| r.bearing.is_some()))
+            .filter_map(|id| self.index_of(*id))
+            .filter_map(|index| truth.robots.get(index))
+            .map(|&xyh| {
+                let pose = pose(xyh);
+                let lens = pose.position + self.expect.lens_offset_m * pose.forward();
+                (lens, self.expect.bearing_sigma_rad)
             })
             .collect();
-        let share = |flags: &[bool]| {
-            if flags.is_empty() {
+        let target = point(truth.target);
+        // Errors and bounds over the same fixes, or their ratio means nothing.
+        if let Some(bound) = crb_rms(&observers, &target) {
+            let error = (point(fix.position) - target).norm();
+            self.fix_errors.add(error);
+            self.fix_bounds.add(bound);
+        }
+    }
+
+    /// The summary of everything recorded so far.
+    pub fn finish(mut self) -> Summary {
+        self.close_tick();
+        let share = |part: u64, whole: u64| {
+            if whole == 0 {
                 0.0
             } else {
-                flags.iter().filter(|&&f| f).count() as f64 / flags.len() as f64
+                part as f64 / whole as f64
             }
         };
-        let all_in_view_share = share(&all_seen);
-        let all_in_view_after_convergence = converged_index.map(|i| share(&all_seen[i..]));
-
-        let (fix_errors, fix_bounds) = snapshot_errors(record, expect);
-        let snapshot_rmse_m = rms(&fix_errors);
-        let snapshot_bound_m = rms(&fix_bounds);
-        let snapshot_rmse_over_bound = match (snapshot_rmse_m, snapshot_bound_m) {
-            (Some(e), Some(b)) if b > 0.0 => Some(e / b),
-            _ => None,
-        };
-
-        let estimate_errors: Vec<f64> = ticks
-            .iter()
-            .flat_map(|tick| {
-                tick.robots.iter().flatten().filter_map(|robot| {
-                    let truth = tick.truth.as_ref()?;
-                    Some((robot.estimate?.position - truth.target).norm())
-                })
-            })
-            .collect();
-
-        let formation_after_convergence =
-            converged_index.map(|i| formation_summary(record, expect, i));
-
-        let robots = record
-            .robot_ids
-            .iter()
-            .enumerate()
-            .map(|(index, &id)| robot_summary(record, index, id))
-            .collect();
-
+        let converged = self.spell.filter(|_| self.converged);
+        let all_in_view_after_convergence =
+            converged.map(|_| share(self.since.all_seen, self.since.ticks));
+        let snapshot_rmse_m = self.fix_errors.rms();
+        let snapshot_bound_m = self.fix_bounds.rms();
+        let since = &self.since;
         Summary {
-            duration_s,
-            ticks: ticks.len(),
-            converged_at_s,
-            events_to_converge,
-            all_in_view_share,
+            duration_s: match (self.first_time, self.last_time) {
+                (Some(first), Some(last)) => (last - first).as_secs_f64(),
+                _ => 0.0,
+            },
+            ticks: self.ticks as usize,
+            converged_at_s: converged.map(|(start, _)| start.as_secs_f64()),
+            events_to_converge: converged.map(|(_, planned)| planned),
+            all_in_view_share: share(self.all_seen, self.ticks),
             all_in_view_after_convergence,
             tracks: all_in_view_after_convergence.is_some_and(|s| s >= 0.95),
-            fixes: fix_errors.len(),
+            fixes: self.fixes,
+            scored_fixes: self.fix_errors.count as usize,
             snapshot_rmse_m,
             snapshot_bound_m,
-            snapshot_rmse_over_bound,
-            estimate_rmse_m: rms(&estimate_errors),
-            formation_after_convergence,
-            robots,
+            snapshot_rmse_over_bound: match (snapshot_rmse_m, snapshot_bound_m) {
+                (Some(e), Some(b)) if b > 0.0 => Some(e / b),
+                _ => None,
+            },
+            estimate_rmse_m: self.estimate_errors.rms(),
+            formation_after_convergence: converged.map(|_| FormationErrors {
+                separation_rms_m: since.separation.rms().unwrap_or(0.0),
+                separation_max_m: since.separation.max_abs,
+                distance_rms_m: since.distance.rms().unwrap_or(0.0),
+                distance_max_m: since.distance.max_abs,
+                bearing_rms_rad: since.bearing.rms().unwrap_or(0.0),
+                bearing_max_rad: since.bearing.max_abs,
+            }),
+            robots: self
+                .robot_ids
+                .iter()
+                .zip(&self.robots)
+                .map(|(&id, counts)| RobotSummary {
+                    id,
+                    in_view_share: share(counts.seen, counts.cycles),
+                    losses: counts.losses,
+                    recoveries: counts.recoveries,
+                    rejected_frames: counts.rejected,
+                })
+                .collect(),
         }
     }
 }
 
-/// Planner events (with a plan, not a hold) the first robot made before `time_s`.
-fn planned_events_before(record: &RunRecord, time_s: f64) -> u64 {
-    record
-        .ticks
-        .iter()
-        .take_while(|tick| tick.time_s < time_s)
-        .filter_map(|tick| tick.robots.first()?.as_ref())
-        .flat_map(|robot| &robot.events)
-        .filter(|event| matches!(event, TrackerEvent::Planned { .. }))
-        .count() as u64
-}
-
-/// First tick from which `within` holds for a whole event period.
-fn first_sustained(ticks: &[crate::record::Tick], within: &[bool], period_s: f64) -> Option<usize> {
-    let mut start: Option<usize> = None;
-    for (i, &ok) in within.iter().enumerate() {
-        match (ok, start) {
-            (true, None) => start = Some(i),
-            (false, Some(_)) => start = None,
-            _ => {}
-        }
-        if let Some(s) = start
-            && ticks[i].time_s - ticks[s].time_s >= period_s - 1e-9
-        {
-            return Some(s);
-        }
-    }
-    None
-}
-
-/// Errors of every fix against the true target at its time, and the bound there.
-fn snapshot_errors(record: &RunRecord, expect: &Expectation) -> (Vec<f64>, Vec<f64>) {
-    let mut errors = Vec::new();
-    let mut bounds = Vec::new();
-    for tick in &record.ticks {
-        for robot in tick.robots.iter().flatten() {
-            for fix in &robot.fixes {
-                let Some(truth) = truth_at(record, fix.time_s) else {
-                    continue;
-                };
-                let observers: Vec<(Point2<f64>, f64)> = fix
-                    .robots
-                    .iter()
-                    .filter_map(|id| record.robot_ids.iter().position(|r| r == id))
-                    .filter_map(|index| truth.robots.get(index))
-                    .map(|pose| {
-                        let lens = pose.position + expect.lens_offset_m * pose.forward();
-                        (lens, expect.bearing_sigma_rad)
-                    })
-                    .collect();
-                // Errors and bounds over the same fixes, or their ratio means nothing.
-                if let Some(bound) = crb_rms(&observers, &truth.target) {
-                    errors.push((fix.position - truth.target).norm());
-                    bounds.push(bound);
+impl Sink for SummaryBuilder {
+    fn record(&mut self, entry: &Entry) -> Result<(), RecordError> {
+        let Some(time) = entry.time() else {
+            return Ok(());
+        };
+        let first_robot = self.robot_ids.first().copied();
+        match entry {
+            Entry::Header(_) => {}
+            Entry::Truth(truth) => self.tick_at(time).truth = Some(truth.clone()),
+            Entry::Cycle(cycle) => {
+                let seen = matches!(cycle.bearing, Bearing::Seen { .. });
+                let estimate_error = cycle.estimate.as_ref().and_then(|estimate| {
+                    let tick = self.open.as_ref().filter(|t| t.time == time)?;
+                    let truth = tick.truth.as_ref()?;
+                    Some((point(estimate.position) - point(truth.target)).norm())
+                });
+                if let Some(index) = self.index_of(cycle.robot) {
+                    self.tick_at(time).seen[index] = seen;
+                    let counts = &mut self.robots[index];
+                    counts.cycles += 1;
+                    counts.seen += u64::from(seen);
+                }
+                if let Some(error) = estimate_error {
+                    self.estimate_errors.add(error);
+                }
+            }
+            Entry::Fix(fix) => {
+                self.tick_at(time);
+                self.score_fix(fix);
+            }
+            Entry::Plan(_) => {
+                self.tick_at(time);
+            }
+            Entry::Event(event) => {
+                let tick = self.tick_at(time);
+                if first_robot == Some(event.robot)
+                    && matches!(event.what, Happening::Planned { .. })
+                {
+                    tick.planned_by_first += 1;
+                }
+                if let Some(index) = self.index_of(event.robot) {
+                    let counts = &mut self.robots[index];
+                    match event.what {
+                        Happening::TargetLost { .. } => counts.losses += 1,
+                        Happening::TargetReacquired { .. } => counts.recoveries += 1,
+                        Happening::FrameRejected { .. } => counts.rejected += 1,
+                        _ => {}
+                    }
                 }
             }
         }
+        Ok(())
     }
-    (errors, bounds)
 }
 
-fn truth_at(record: &RunRecord, time_s: f64) -> Option<&crate::record::Truth> {
-    let index = record.ticks.partition_point(|t| t.time_s < time_s - 1e-6);
-    let tick = record.ticks.get(index)?;
-    ((tick.time_s - time_s).abs() < 1e-6).then_some(tick.truth.as_ref()?)
-}
-
-fn formation_summary(record: &RunRecord, expect: &Expectation, from: usize) -> FormationErrors {
-    let mut separation = Vec::new();
-    let mut distance = Vec::new();
-    let mut bearing = Vec::new();
-    for tick in &record.ticks[from..] {
-        if let Some(truth) = &tick.truth {
-            let (sep, dist, bearings) = formation_errors(expect, &truth.target, &truth.robots);
-            separation.push(sep);
-            distance.push(dist);
-            bearing.extend(bearings);
+impl Summary {
+    /// The summary of a record held whole (tests, short runs).
+    pub fn of_entries(expect: &Expectation, robot_ids: &[u8], entries: &[Entry]) -> Summary {
+        let mut builder = SummaryBuilder::new(expect.clone(), robot_ids.to_vec());
+        for entry in entries {
+            // Recording into the builder cannot fail.
+            let _ = builder.record(entry);
         }
-    }
-    FormationErrors {
-        separation_rms_m: rms(&separation).unwrap_or(0.0),
-        separation_max_m: max_abs(&separation),
-        distance_rms_m: rms(&distance).unwrap_or(0.0),
-        distance_max_m: max_abs(&distance),
-        bearing_rms_rad: rms(&bearing).unwrap_or(0.0),
-        bearing_max_rad: max_abs(&bearing),
+        builder.finish()
     }
 }
 
-fn robot_summary(record: &RunRecord, index: usize, id: u8) -> RobotSummary {
-    let mut seen = 0usize;
-    let mut count = 0usize;
-    let mut losses = 0;
-    let mut recoveries = 0;
-    let mut rejected = 0;
-    for tick in &record.ticks {
-        if let Some(Some(robot)) = tick.robots.get(index) {
-            count += 1;
-            seen += usize::from(robot.bearing.is_some());
-            for event in &robot.events {
-                match event {
-                    TrackerEvent::TargetLost { .. } => losses += 1,
-                    TrackerEvent::TargetReacquired { .. } => recoveries += 1,
-                    TrackerEvent::FrameRejected(_) => rejected += 1,
-                    _ => {}
-                }
-            }
+impl Expectation {
+    /// The paper's pair in the default formation, for unit tests.
+    #[cfg(test)]
+    pub fn for_test() -> Self {
+        let formation = FormationConfig::default();
+        let offsets = vec![
+            formation.separation_m / 2.0,
+            -formation.separation_m / 2.0,
+        ];
+        Expectation {
+            formation,
+            desired_bearings: offsets
+                .iter()
+                .map(|&o| formation.desired_bearing(o))
+                .collect(),
+            lateral_offsets: offsets,
+            event_period: Span::from_millis(500),
+            bearing_sigma_rad: 0.02 / 3f64.sqrt(),
+            lens_offset_m: 0.0,
         }
-    }
-    RobotSummary {
-        id,
-        in_view_share: if count == 0 {
-            0.0
-        } else {
-            seen as f64 / count as f64
-        },
-        losses,
-        recoveries,
-        rejected_frames: rejected,
     }
 }

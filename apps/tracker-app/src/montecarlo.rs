@@ -24,8 +24,8 @@ use serde::Serialize;
 
 pub use aggregate::{Aggregate, RunResult};
 
-use crate::metrics::Summary;
-use crate::sim_run::{RunOptions, expectation, run_simulation};
+use crate::metrics::SummaryBuilder;
+use crate::sim_run::{RunOptions, run_simulation};
 
 #[derive(Debug, Clone)]
 pub struct MonteCarloOptions {
@@ -296,8 +296,10 @@ fn evaluate(
 /// One seeded run and its summary; an error or a panic becomes a failed run.
 fn one_run(scenario: &Scenario, seed: u64, duration_s: f64) -> RunResult {
     let outcome = catch_unwind(AssertUnwindSafe(|| {
-        run_simulation(scenario, RunOptions { seed, duration_s })
-            .map(|record| Summary::compute(&record, &expectation(scenario)))
+        let header = crate::sim_run::header(scenario, seed);
+        let mut summary = SummaryBuilder::new(header.expectation, header.robot_ids);
+        run_simulation(scenario, RunOptions { seed, duration_s }, &mut summary)
+            .map(|_| summary.finish())
     }));
     let (summary, error) = match outcome {
         Ok(Ok(summary)) => (Some(summary), None),

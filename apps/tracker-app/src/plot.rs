@@ -1,7 +1,7 @@
 //! `tracker-app plot RUN_DIR`: the paper's figures 4 to 7 from a run directory.
 //!
-//! Reads `run.csv` (parsed here, by hand) and `config.toml` (a simulation scenario or a
-//! hardware team configuration) and writes each figure as PNG and SVG:
+//! Reads the run's record and `config.toml` (a simulation scenario or a hardware team
+//! configuration) and writes each figure as PNG and SVG:
 //!
 //! - `fig4_trajectories`: the target (thick) and the robots (thin), with the formation
 //!   triangle at the first event and four more spread over the run;
@@ -31,35 +31,12 @@ const FONT_BYTES: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf")
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
-    #[error("cannot read {}: {source}", .path.display())]
-    Read {
-        path: PathBuf,
-        source: std::io::Error,
-    },
-    #[error("{}: the file is empty, expected a header line", .path.display())]
-    Empty { path: PathBuf },
-    #[error("{}: no data rows after the header", .path.display())]
+    #[error(transparent)]
+    Record(#[from] crate::record::RecordError),
+    #[error("{}: no ticks recorded after the header", .path.display())]
     NoRows { path: PathBuf },
-    #[error("{}, line 1: no column '{column}' in the header", .path.display())]
-    MissingColumn { path: PathBuf, column: String },
-    #[error("{}: no robot columns (r<id>_...) in the header", .path.display())]
+    #[error("{}: the record names no robots", .path.display())]
     NoRobots { path: PathBuf },
-    #[error("{}, line {line}: {found} fields where the header has {expected}", .path.display())]
-    RowLength {
-        path: PathBuf,
-        line: usize,
-        expected: usize,
-        found: usize,
-    },
-    #[error("{}, line {line}: a quoted field is not closed", .path.display())]
-    Unterminated { path: PathBuf, line: usize },
-    #[error("{}, line {line}, column '{column}': '{value}' is not a number", .path.display())]
-    BadNumber {
-        path: PathBuf,
-        line: usize,
-        column: String,
-        value: String,
-    },
     #[error(
         "{} is neither a scenario ({scenario}) nor a robot configuration ({hardware})",
         .path.display()
@@ -126,7 +103,7 @@ fn write_both<F: Figure>(
 /// Draws the figures of the run in `run_dir` into `out_dir` (default
 /// `run_dir/figures`) and returns the files written.
 pub fn plot_run(run_dir: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, PlotError> {
-    let run = data::load_run(&run_dir.join("run.csv"))?;
+    let run = data::load_run(&run_dir.join(crate::record::file::RECORD_FILE))?;
     let setup = data::load_setup(&run_dir.join("config.toml"))?;
     let out_dir = out_dir.map_or_else(|| run_dir.join("figures"), Path::to_path_buf);
     std::fs::create_dir_all(&out_dir).map_err(|source| PlotError::CreateDir {
@@ -182,26 +159,33 @@ pub fn plot_run(run_dir: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim_run::{RunOptions, run_simulation};
+    use crate::outputs::{Exports, RunOutputs};
+    use crate::record::file::RECORD_FILE;
+    use crate::record::{Entry, RecordWriter, Sink};
+    use crate::sim_run::{RunOptions, header, run_simulation};
     use hal_sim::scenario::Scenario;
 
     /// A 10 s paper simulation written into a fresh directory.
     fn short_run() -> tempfile::TempDir {
         let scenario = Scenario::built_in("paper-simulation").expect("built-in scenario");
-        let record = run_simulation(
+        let dir = tempfile::tempdir().expect("temporary directory");
+        let mut outputs = RunOutputs::create(
+            dir.path(),
+            &header(&scenario, 1),
+            &scenario,
+            Exports::default(),
+        )
+        .expect("outputs");
+        run_simulation(
             &scenario,
             RunOptions {
                 seed: 1,
                 duration_s: 10.0,
             },
+            &mut outputs,
         )
         .expect("simulation runs");
-        let dir = tempfile::tempdir().expect("temporary directory");
-        let mut csv = Vec::new();
-        record.write_csv(&mut csv).expect("CSV in memory");
-        std::fs::write(dir.path().join("run.csv"), csv).expect("run.csv written");
-        let config = toml::to_string_pretty(&scenario).expect("scenario serialises");
-        std::fs::write(dir.path().join("config.toml"), config).expect("config.toml written");
+        outputs.finish().expect("outputs written");
         dir
     }
 
@@ -233,32 +217,17 @@ mod tests {
     #[test]
     fn plot_run_into_a_chosen_directory_without_ground_truth() {
         let dir = short_run();
-        // Empty the true columns as a hardware run would leave them.
-        let csv = std::fs::read_to_string(dir.path().join("run.csv")).unwrap();
-        let mut lines = csv.lines();
-        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-        let truth: Vec<bool> = header
-            .iter()
-            .map(|h| h.starts_with("target_") || h.contains("_true_"))
-            .collect();
-        let mut out = header.join(",") + "\n";
-        for line in lines {
-            let fields = data::split_fields(line).unwrap();
-            let kept: Vec<String> = fields
-                .iter()
-                .zip(&truth)
-                .map(
-                    |(f, &t)| match (t, f.is_empty() || f.parse::<f64>().is_ok()) {
-                        (true, _) => String::new(),
-                        (false, true) => f.clone(),
-                        (false, false) => format!("\"{f}\""),
-                    },
-                )
-                .collect();
-            out += &(kept.join(",") + "\n");
+        // Drop the truth as a hardware run would have none.
+        let path = dir.path().join(RECORD_FILE);
+        let mut entries = Vec::new();
+        let (head, _) = crate::record::read_record(&path, &mut entries).expect("read");
+        let mut writer = RecordWriter::create(&path).expect("rewrite");
+        writer.record(&Entry::Header(head)).expect("header");
+        for entry in entries.iter().filter(|e| !matches!(e, Entry::Truth(_))) {
+            writer.record(entry).expect("entry");
         }
-        std::fs::write(dir.path().join("run.csv"), out).unwrap();
-        std::fs::remove_file(dir.path().join("config.toml")).unwrap();
+        drop(writer);
+        std::fs::remove_file(dir.path().join("config.toml")).expect("remove config");
         let target = dir.path().join("elsewhere");
         let files = plot_run(dir.path(), Some(&target)).expect("figures drawn");
         let names: Vec<String> = files
@@ -280,11 +249,10 @@ mod tests {
     }
 
     #[test]
-    fn plot_missing_csv_names_the_path() {
+    fn plot_missing_record_names_the_path() {
         let dir = tempfile::tempdir().unwrap();
         let error = plot_run(dir.path(), None).unwrap_err();
-        assert!(matches!(error, PlotError::Read { .. }), "{error:?}");
-        let path = dir.path().join("run.csv");
+        let path = dir.path().join(RECORD_FILE);
         assert!(
             error.to_string().contains(&path.display().to_string()),
             "{error}"
@@ -292,42 +260,13 @@ mod tests {
     }
 
     #[test]
-    fn plot_garbled_number_names_line_and_column() {
+    fn plot_marks_every_event_tick_from_the_record_not_from_text() {
         let dir = short_run();
-        let path = dir.path().join("run.csv");
-        let csv = std::fs::read_to_string(&path).unwrap();
-        let mut lines: Vec<String> = csv.lines().map(str::to_string).collect();
-        // Line 6 of the file: garble its target x.
-        let mut fields = data::split_fields(&lines[5]).unwrap();
-        fields[1] = "0.4x1".to_string();
-        lines[5] = fields
-            .iter()
-            .map(|f| {
-                if f.contains(' ') {
-                    format!("\"{f}\"")
-                } else {
-                    f.clone()
-                }
-            })
-            .collect::<Vec<_>>()
-            .join(",");
-        std::fs::write(&path, lines.join("\n") + "\n").unwrap();
-        let error = plot_run(dir.path(), None).unwrap_err();
-        let message = error.to_string();
-        assert!(
-            matches!(error, PlotError::BadNumber { line: 6, .. }),
-            "{message}"
-        );
-        assert!(message.contains("line 6"), "{message}");
-        assert!(message.contains("target_x_m"), "{message}");
-        assert!(message.contains("0.4x1"), "{message}");
-    }
-
-    #[test]
-    fn plot_missing_column_is_named() {
-        let dir = tempfile::tempdir().unwrap();
-        std::fs::write(dir.path().join("run.csv"), "time_s,target_x_m\n0.0,1.0\n").unwrap();
-        let error = plot_run(dir.path(), None).unwrap_err();
-        assert!(error.to_string().contains("target_y_m"), "{error}");
+        let run = data::load_run(&dir.path().join(RECORD_FILE)).expect("run");
+        let robot = &run.robots[1];
+        // 10 s at 0.5 s per event: events at t = 0, 0.5, ... 10 (21 ticks).
+        let events = robot.event_tick.iter().filter(|&&e| e).count();
+        assert_eq!(events, 21, "{events} event ticks");
+        assert_eq!(run.time.len(), robot.event_tick.len());
     }
 }

@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use hal_khepera::{KheperaConfig, KheperaRobot, LinkConfig, SerialTransport, Transport};
 use khepera_protocol::CameraCommand;
 use tracker_core::bearing::BearingExtractor;
-use tracker_core::robot::{Robot, Scan};
+use tracker_core::robot::{LinearCamera, Scan, Wheels};
 
 use crate::hardware::HardwareError;
 

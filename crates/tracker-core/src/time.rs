@@ -168,6 +168,27 @@ impl std::fmt::Display for Span {
     }
 }
 
+/// Where a control loop gets its time and waits for its next cycle. The core never
+/// calls one (time is passed in); the loops around it do, so the same loop runs on a
+/// simulated world's lockstep, on the wall clock, or on a manual clock in a test.
+pub trait Clock {
+    /// The time now.
+    fn now(&mut self) -> Time;
+
+    /// Returns once the clock has reached `deadline` (a simulated clock steps to it).
+    /// False when the wait was cut short because a stop was asked for.
+    fn wait_until(&mut self, deadline: Time) -> bool;
+}
+
+impl<C: Clock + ?Sized> Clock for &mut C {
+    fn now(&mut self) -> Time {
+        C::now(self)
+    }
+    fn wait_until(&mut self, deadline: Time) -> bool {
+        C::wait_until(self, deadline)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,7 +1,7 @@
 //! The tracker against the simulated Khepera II, with the words of the algorithm note,
 //! section 8: "in view", "converged", "snapshot RMSE" and "tracks".
 
-use integration_tests::{csv, default_scenario, run, run_seeds};
+use integration_tests::{default_scenario, run, run_seeds};
 
 const TEN_SEEDS: [u64; 10] = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10];
 
@@ -43,21 +43,20 @@ fn same_seed_gives_an_identical_run_and_another_seed_does_not() {
     let scenario = default_scenario();
     let (first, _) = run(&scenario, 7, 20.0);
     let (again, _) = run(&scenario, 7, 20.0);
-    // Debug prints every f64 in its shortest exact form: equal text is equal bits.
+    // The record keeps every f64 bit for bit: equal bytes are equal runs.
     assert!(
-        format!("{first:?}") == format!("{again:?}"),
+        first.bytes() == again.bytes(),
         "two runs with seed 7 differ"
     );
-    assert!(csv(&first) == csv(&again), "their CSV files differ");
     let (other, _) = run(&scenario, 8, 20.0);
     assert!(
-        csv(&first) != csv(&other),
+        first.bytes() != other.bytes(),
         "seeds 7 and 8 gave the same run"
     );
     assert_eq!(
-        csv(&first).lines().count(),
-        20 * 20 + 2,
-        "header plus 401 ticks"
+        first.truths().count(),
+        20 * 20 + 1,
+        "401 ticks"
     );
 }
 
@@ -69,10 +68,9 @@ fn wheel_slip_makes_odometry_drift_and_the_formation_still_tracks() {
     scenario.world.slip.std_fraction = 0.005;
     let (record, summary) = run(&scenario, 2, 60.0);
     assert!(summary.tracks, "{summary:?}");
-    let last = record.ticks.last().expect("ticks");
-    let truth = last.truth.as_ref().expect("truth").robots[0];
-    let odometry = last.robots[0].as_ref().expect("robot ran").odometry;
-    let drift = (truth.position - odometry.position).norm();
+    let truth = record.truths().last().expect("truth").robots[0];
+    let odometry = record.last_cycle(1).expect("robot 1 ran").odometry;
+    let drift = (truth[0] - odometry[0]).hypot(truth[1] - odometry[1]);
     assert!(
         drift > 1e-3,
         "slip should make odometry drift, got {drift} m"
@@ -116,16 +114,16 @@ fn without_the_radio_nobody_triangulates_and_the_robots_hold() {
     scenario.world.radio.loss_probability = 1.0;
     let (record, summary) = run(&scenario, 1, 10.0);
     assert_eq!(summary.fixes, 0);
-    let last = record.ticks.last().expect("ticks");
-    let first = record.ticks.first().expect("ticks");
-    for index in 0..2 {
-        let start = first.truth.as_ref().expect("truth").robots[index];
-        let end = last.truth.as_ref().expect("truth").robots[index];
+    let first = record.truths().next().expect("ticks");
+    let last = record.truths().last().expect("ticks");
+    for (index, id) in [1u8, 2].into_iter().enumerate() {
+        let start = first.robots[index];
+        let end = last.robots[index];
         assert!(
-            (end.position - start.position).norm() < 0.01,
-            "robot {index} drove off without an estimate"
+            (end[0] - start[0]).hypot(end[1] - start[1]) < 0.01,
+            "robot {id} drove off without an estimate"
         );
-        let robot = last.robots[index].as_ref().expect("robot ran");
+        let robot = record.last_cycle(id).expect("robot ran");
         assert!(robot.estimate.is_none());
     }
 }

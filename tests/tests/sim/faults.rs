@@ -13,7 +13,7 @@ use hal_sim::faults::{Occlusion, Silence};
 use hal_sim::scenario::Scenario;
 use integration_tests::{default_scenario, run};
 use tracker_app::metrics::Summary;
-use tracker_core::tracker::{FrameRejection, TrackerEvent};
+use tracker_app::record::{Entry, Happening, Rejection, Truth};
 
 /// One seed for the whole matrix, so the rows differ only by their fault.
 const SEED: u64 = 11;
@@ -204,7 +204,7 @@ fn run_case(case: &Case) -> Row {
     let mut scenario = default_scenario();
     (case.apply)(&mut scenario);
     let (record, summary) = run(&scenario, SEED, case.duration_s);
-    let robots = record.robot_ids.len();
+    let robots = record.header.robot_ids.len();
     let mut row = Row {
         fault: case.fault,
         level: case.level,
@@ -215,28 +215,47 @@ fn run_case(case: &Case) -> Row {
         odometry_error_max_m: vec![0.0; robots],
         longest_loss_s: vec![0.0; robots],
     };
-    for tick in &record.ticks {
-        for (index, robot) in tick.robots.iter().enumerate() {
-            let Some(robot) = robot else { continue };
-            row.fixes[index] += robot.fixes.len();
-            for event in &robot.events {
-                match event {
-                    TrackerEvent::FrameRejected(
-                        FrameRejection::Replay { .. } | FrameRejection::Stale { .. },
-                    ) => row.replays[index] += 1,
-                    TrackerEvent::FrameRejected(FrameRejection::Undecodable { .. }) => {
-                        row.undecodable[index] += 1
-                    }
-                    TrackerEvent::TargetReacquired { after_s } => {
-                        row.longest_loss_s[index] = row.longest_loss_s[index].max(*after_s)
+    let index_of = |id: u8| record.header.robot_ids.iter().position(|&r| r == id);
+    let mut truth: Option<&Truth> = None;
+    for entry in &record.entries {
+        match entry {
+            Entry::Truth(t) => truth = Some(t),
+            Entry::Fix(fix) => {
+                if let Some(index) = index_of(fix.robot) {
+                    row.fixes[index] += 1;
+                }
+            }
+            Entry::Event(event) => {
+                let Some(index) = index_of(event.robot) else {
+                    continue;
+                };
+                match &event.what {
+                    Happening::FrameRejected {
+                        why: Rejection::Replay | Rejection::Stale,
+                        ..
+                    } => row.replays[index] += 1,
+                    Happening::FrameRejected {
+                        why: Rejection::Undecodable,
+                        ..
+                    } => row.undecodable[index] += 1,
+                    Happening::TargetReacquired { after } => {
+                        row.longest_loss_s[index] =
+                            row.longest_loss_s[index].max(after.as_secs_f64())
                     }
                     _ => {}
                 }
             }
-            if let Some(truth) = &tick.truth {
-                let error = (truth.robots[index].position - robot.odometry.position).norm();
-                row.odometry_error_max_m[index] = row.odometry_error_max_m[index].max(error);
+            Entry::Cycle(cycle) => {
+                let Some(index) = index_of(cycle.robot) else {
+                    continue;
+                };
+                if let Some(truth) = truth.filter(|t| t.time == cycle.time) {
+                    let t = truth.robots[index];
+                    let error = (t[0] - cycle.odometry[0]).hypot(t[1] - cycle.odometry[1]);
+                    row.odometry_error_max_m[index] = row.odometry_error_max_m[index].max(error);
+                }
             }
+            _ => {}
         }
     }
     row
@@ -592,5 +611,5 @@ fn faults_runs_are_reproducible() {
     scenario.world.faults.camera.flat_probability = 0.05;
     let (first, _) = run(&scenario, 3, 10.0);
     let (again, _) = run(&scenario, 3, 10.0);
-    assert!(format!("{first:?}") == format!("{again:?}"));
+    assert!(first.bytes() == again.bytes());
 }

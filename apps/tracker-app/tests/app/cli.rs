@@ -37,6 +37,7 @@ fn a_short_run_writes_its_outputs_and_the_config_reloads() {
         "4",
         "--output",
         &out_str,
+        "--csv",
         "--log-level",
         "warn",
     ]);
@@ -45,8 +46,15 @@ fn a_short_run_writes_its_outputs_and_the_config_reloads() {
     assert!(stdout.contains("snapshot RMSE"), "{stdout}");
     let csv = std::fs::read_to_string(out.join("run.csv")).expect("run.csv");
     assert_eq!(csv.lines().count(), 5 * 20 + 2);
+    let long = std::fs::read_to_string(out.join("run_long.csv")).expect("run_long.csv");
+    assert_eq!(long.lines().count(), 2 * (5 * 20 + 1) + 1, "a row per robot and tick");
+    let record = std::fs::read(out.join("record.bin")).expect("record.bin");
     let summary = std::fs::read_to_string(out.join("summary.json")).expect("summary.json");
     assert!(summary.contains("\"snapshot_rmse_over_bound\""));
+    // The same directory again is refused: a run is not overwritten silently.
+    let refused = tracker_app(&["--duration", "1", "--output", &out_str]);
+    assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
+    assert!(stderr(&refused).contains("--overwrite"), "{}", stderr(&refused));
     // The effective configuration is a scenario file in its own right, with the seed
     // and duration that were used.
     let config = out.join("config.toml").display().to_string();
@@ -55,14 +63,28 @@ fn a_short_run_writes_its_outputs_and_the_config_reloads() {
         &config,
         "--output",
         &out_str,
+        "--overwrite",
         "--log-level",
         "warn",
     ]);
     assert!(again.status.success(), "{}", stderr(&again));
-    let csv_again = std::fs::read_to_string(out.join("run.csv")).expect("run.csv");
-    assert_eq!(
-        csv, csv_again,
-        "re-running the written config reproduces the run"
+    let record_again = std::fs::read(out.join("record.bin")).expect("record.bin");
+    assert!(
+        record == record_again,
+        "re-running the written config reproduces the run byte for byte"
+    );
+    // The record exports to the same CSV the run wrote.
+    std::fs::remove_file(out.join("run.csv")).expect("remove");
+    let export = tracker_app(&["export", &out_str]);
+    assert!(export.status.success(), "{}", stderr(&export));
+    let exported = std::fs::read_to_string(out.join("run.csv")).expect("exported run.csv");
+    assert_eq!(csv, exported);
+    let score = tracker_app(&["score", &out_str]);
+    assert!(score.status.success(), "{}", stderr(&score));
+    assert!(
+        String::from_utf8_lossy(&score.stdout).contains("snapshot RMSE"),
+        "{}",
+        String::from_utf8_lossy(&score.stdout)
     );
 }
 

@@ -154,23 +154,18 @@ fn two_processes_track_the_target_through_the_emulated_serial_link() {
     for id in ids {
         let summary_path = dir.path().join(format!("robot{id}/summary.json"));
         let summary = std::fs::read_to_string(&summary_path).expect("summary.json");
-        let csv = std::fs::read_to_string(dir.path().join(format!("robot{id}/run.csv")))
-            .expect("run.csv");
-        let rows = csv.lines().count() - 1;
+        let summary: serde_json::Value = serde_json::from_str(&summary).expect("JSON");
+        let rows = summary["ticks"].as_u64().expect("ticks") as f64;
         assert!(
-            rows as f64 >= 0.8 * RUN_S / PERIOD_S,
+            rows >= 0.8 * RUN_S / PERIOD_S,
             "robot {id}: only {rows} cycles"
         );
-        let fixes = csv
-            .lines()
-            .skip(1)
-            .filter(|l| l.split(',').nth(13).is_some_and(|f| !f.is_empty()))
-            .count();
+        let fixes = summary["fixes"].as_u64().expect("fixes") as f64;
         assert!(
-            fixes as f64 >= 0.7 * rows as f64,
+            fixes >= 0.7 * rows,
             "robot {id}: {fixes} fixes in {rows} cycles"
         );
-        assert!(summary.contains("\"in_view_share\""), "{summary}");
+        assert!(summary["robots"][0]["in_view_share"].is_number(), "{summary}");
     }
 }
 
@@ -247,11 +242,13 @@ fn ctrl_c_stops_the_wheels_and_writes_the_run() {
             tracker_core::robot::WheelCommand::STOP,
             "robot {id} left turning"
         );
-        let csv = std::fs::read_to_string(output.join("run.csv")).expect("run.csv written");
+        let summary = std::fs::read_to_string(output.join("summary.json")).expect("summary");
+        let summary: serde_json::Value = serde_json::from_str(&summary).expect("JSON");
         assert!(
-            csv.lines().count() > 10,
-            "robot {id}: the run so far is in the CSV"
+            summary["ticks"].as_u64().is_some_and(|t| t > 10),
+            "robot {id}: the run so far is recorded: {summary}"
         );
+        assert!(output.join("record.bin").exists(), "robot {id}: no record");
     }
     emulator.shutdown();
 }

@@ -73,6 +73,13 @@ pub enum TrackerEvent {
         time: Time,
         reason: NoFix,
     },
+    /// A teammate's frame passed every check.
+    FrameAccepted {
+        sender: u8,
+        sequence: u8,
+        /// Its time stamp, unwrapped onto this robot's clock.
+        stamp: Time,
+    },
     FrameRejected(FrameRejection),
 }
 
@@ -82,6 +89,8 @@ pub struct StepOutput {
     pub wheels: WheelCommand,
     /// The frame to broadcast to the teammates.
     pub radio: [u8; RADIO_PAYLOAD_LEN],
+    /// The encoder counters this cycle read, as the robot reported them.
+    pub encoders: EncoderCounts,
     pub pose: Pose,
     pub bearing: Result<f64, NoTarget>,
     pub fixes: Vec<FixRecord>,
@@ -105,6 +114,11 @@ impl std::fmt::Display for TrackerEvent {
             TrackerEvent::NoFix { time, reason } => {
                 write!(f, "no fix at {time}: {reason}")
             }
+            TrackerEvent::FrameAccepted {
+                sender,
+                sequence,
+                stamp,
+            } => write!(f, "frame {sequence} from robot {sender} of {stamp} accepted"),
             TrackerEvent::FrameRejected(rejection) => write!(f, "frame rejected: {rejection}"),
         }
     }
@@ -226,9 +240,14 @@ impl RobotTracker {
         });
 
         for packet in input.radio {
-            if let Err(rejection) = self.teammates.receive(packet, now) {
-                events.push(TrackerEvent::FrameRejected(rejection));
-            }
+            events.push(match self.teammates.receive(packet, now) {
+                Ok(report) => TrackerEvent::FrameAccepted {
+                    sender: report.id,
+                    sequence: report.frame.sequence,
+                    stamp: report.time,
+                },
+                Err(rejection) => TrackerEvent::FrameRejected(rejection),
+            });
         }
         let fixes = self.triangulate_fresh(&mut events);
 
@@ -260,6 +279,7 @@ impl RobotTracker {
         Ok(StepOutput {
             wheels,
             radio,
+            encoders: input.encoders,
             pose,
             bearing,
             fixes,

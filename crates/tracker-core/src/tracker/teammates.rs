@@ -107,11 +107,16 @@ impl Teammates {
         }
     }
 
-    /// Takes one packet; `now` unwraps its 16-bit time stamp.
-    pub fn receive(&mut self, packet: &RadioPacket, now: Time) -> Result<(), FrameRejection> {
+    /// Takes one packet; `now` unwraps its 16-bit time stamp. Returns the report an
+    /// accepted frame made.
+    pub fn receive(
+        &mut self,
+        packet: &RadioPacket,
+        now: Time,
+    ) -> Result<TeammateReport, FrameRejection> {
         let result = self.admit(packet, now);
         match &result {
-            Ok(()) => self.counters.accepted += 1,
+            Ok(_) => self.counters.accepted += 1,
             Err(rejection) => {
                 self.counters.rejected += 1;
                 match rejection {
@@ -126,7 +131,7 @@ impl Teammates {
         result
     }
 
-    fn admit(&mut self, packet: &RadioPacket, now: Time) -> Result<(), FrameRejection> {
+    fn admit(&mut self, packet: &RadioPacket, now: Time) -> Result<TeammateReport, FrameRejection> {
         let frame =
             RadioFrame::decode(&packet.payload).map_err(|error| FrameRejection::Undecodable {
                 from: packet.from,
@@ -206,7 +211,7 @@ impl Teammates {
         if newest {
             state.latest = Some(report);
         }
-        Ok(())
+        Ok(report)
     }
 
     /// Newest reports, including ones already used.

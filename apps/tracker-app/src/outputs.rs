@@ -1,0 +1,241 @@
+//! A run's output directory: where it is, what goes in it, and the sink that fills it
+//! as the run goes (the record, the summary, and the exports asked for).
+
+use std::path::{Path, PathBuf};
+
+use thiserror::Error;
+
+use crate::metrics::{Summary, SummaryBuilder};
+use crate::record::csv::{CsvExport, Layout};
+use crate::record::file::RECORD_FILE;
+use crate::record::{Entry, Header, RecordError, RecordWriter, Sink};
+
+pub const CONFIG_FILE: &str = "config.toml";
+pub const SUMMARY_FILE: &str = "summary.json";
+pub const WIDE_CSV_FILE: &str = "run.csv";
+pub const LONG_CSV_FILE: &str = "run_long.csv";
+pub const MCAP_FILE: &str = "run.mcap";
+/// Default outputs go under here.
+pub const RUNS_DIR: &str = "runs";
+
+#[derive(Debug, Error)]
+pub enum OutputError {
+    #[error(
+        "{0} already holds a run's record; pass --overwrite to replace it, or choose another --output"
+    )]
+    Exists(PathBuf),
+    #[error("cannot write to the output directory {path}: {source}")]
+    Unwritable {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("cannot write {path}: {reason}")]
+    Write { path: PathBuf, reason: String },
+    #[error(transparent)]
+    Record(#[from] RecordError),
+}
+
+/// A scenario or team name as a directory name: letters, digits, `-`, `_` and `.`
+/// only, so a name such as `../../etc` stays inside `runs/`.
+pub fn safe_name(name: &str) -> String {
+    let cleaned: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .take(64)
+        .collect();
+    if cleaned.is_empty() {
+        "run".into()
+    } else {
+        cleaned
+    }
+}
+
+/// `runs/<stem>`, or `runs/<stem>-2`, `-3`... when that already holds a run: a
+/// default output never replaces an earlier run.
+pub fn default_output(stem: &str) -> PathBuf {
+    let base = Path::new(RUNS_DIR).join(safe_name(stem));
+    if !holds_a_run(&base) {
+        return base;
+    }
+    (2..)
+        .map(|k| Path::new(RUNS_DIR).join(format!("{}-{k}", safe_name(stem))))
+        .find(|dir| !holds_a_run(dir))
+        .unwrap_or(base)
+}
+
+fn holds_a_run(dir: &Path) -> bool {
+    dir.join(RECORD_FILE).exists() || dir.join(SUMMARY_FILE).exists()
+}
+
+/// Creates `dir` and checks that a file can be written there, before anything runs;
+/// refuses a directory that holds a run unless `overwrite`.
+pub fn prepare(dir: &Path, overwrite: bool) -> Result<(), OutputError> {
+    if holds_a_run(dir) && !overwrite {
+        return Err(OutputError::Exists(dir.to_path_buf()));
+    }
+    let unwritable = |source| OutputError::Unwritable {
+        path: dir.to_path_buf(),
+        source,
+    };
+    std::fs::create_dir_all(dir).map_err(unwritable)?;
+    let probe = dir.join(".write-test");
+    std::fs::write(&probe, b"").map_err(unwritable)?;
+    std::fs::remove_file(&probe).map_err(unwritable)?;
+    Ok(())
+}
+
+/// Which exports a run writes beside its record and summary.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Exports {
+    /// `run.csv` and `run_long.csv`.
+    pub csv: bool,
+}
+
+/// Everything a run writes, filled entry by entry.
+pub struct RunOutputs {
+    dir: PathBuf,
+    record: RecordWriter,
+    summary: SummaryBuilder,
+    csv: Option<(CsvExport<std::io::BufWriter<std::fs::File>>, CsvExport<std::io::BufWriter<std::fs::File>>)>,
+}
+
+impl RunOutputs {
+    /// Writes the configuration and opens the record and the exports in `dir`
+    /// (already [`prepare`]d).
+    pub fn create(
+        dir: &Path,
+        header: &Header,
+        config: &impl serde::Serialize,
+        exports: Exports,
+    ) -> Result<Self, OutputError> {
+        let config_path = dir.join(CONFIG_FILE);
+        let text = toml::to_string_pretty(config).map_err(|e| OutputError::Write {
+            path: config_path.clone(),
+            reason: e.to_string(),
+        })?;
+        std::fs::write(&config_path, text).map_err(|e| OutputError::Write {
+            path: config_path,
+            reason: e.to_string(),
+        })?;
+        let csv = if exports.csv {
+            Some((
+                CsvExport::create(&dir.join(WIDE_CSV_FILE), Layout::Wide, &header.robot_ids)?,
+                CsvExport::create(&dir.join(LONG_CSV_FILE), Layout::Long, &header.robot_ids)?,
+            ))
+        } else {
+            None
+        };
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            record: RecordWriter::create(&dir.join(RECORD_FILE))?,
+            summary: SummaryBuilder::new(header.expectation.clone(), header.robot_ids.clone()),
+            csv,
+        })
+    }
+
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Flushes everything and writes the summary of what was recorded (also after a
+    /// failed run: the summary covers the cycles that ran).
+    pub fn finish(mut self) -> Result<Summary, OutputError> {
+        self.flush()?;
+        let summary = self.summary.finish();
+        write_summary(&self.dir, &summary)?;
+        Ok(summary)
+    }
+}
+
+/// Writes `summary.json` into `dir`.
+pub fn write_summary(dir: &Path, summary: &Summary) -> Result<(), OutputError> {
+    let path = dir.join(SUMMARY_FILE);
+    let json = serde_json::to_string_pretty(summary).map_err(|e| OutputError::Write {
+        path: path.clone(),
+        reason: e.to_string(),
+    })?;
+    std::fs::write(&path, json + "\n").map_err(|e| OutputError::Write {
+        path,
+        reason: e.to_string(),
+    })
+}
+
+impl Sink for RunOutputs {
+    fn record(&mut self, entry: &Entry) -> Result<(), RecordError> {
+        self.record.record(entry)?;
+        self.summary.record(entry)?;
+        if let Some((wide, long)) = &mut self.csv {
+            wide.record(entry)?;
+            long.record(entry)?;
+        }
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<(), RecordError> {
+        self.record.flush()?;
+        if let Some((wide, long)) = &mut self.csv {
+            wide.flush()?;
+            long.flush()?;
+        }
+        Ok(())
+    }
+}
+
+/// Writes the CSV exports of the record in `dir` (`tracker-app export`).
+pub fn export_csv(dir: &Path) -> Result<Vec<PathBuf>, OutputError> {
+    let mut reader = crate::record::RecordReader::open(&dir.join(RECORD_FILE))?;
+    let header = reader.header()?;
+    let wide_path = dir.join(WIDE_CSV_FILE);
+    let long_path = dir.join(LONG_CSV_FILE);
+    let mut wide = CsvExport::create(&wide_path, Layout::Wide, &header.robot_ids)?;
+    let mut long = CsvExport::create(&long_path, Layout::Long, &header.robot_ids)?;
+    while let Some(entry) = reader.next_entry()? {
+        wide.record(&entry)?;
+        long.record(&entry)?;
+    }
+    wide.flush()?;
+    long.flush()?;
+    if reader.truncated() {
+        tracing::warn!("the record ends inside an entry: the run was cut short");
+    }
+    Ok(vec![wide_path, long_path])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_cannot_leave_the_runs_directory() {
+        assert_eq!(safe_name("paper-simulation"), "paper-simulation");
+        assert_eq!(safe_name("../../etc/passwd"), "______etc_passwd");
+        assert_eq!(safe_name("/abs"), "_abs");
+        assert_eq!(safe_name(""), "run");
+        assert_eq!(safe_name(&"x".repeat(300)).len(), 64);
+    }
+
+    #[test]
+    fn a_directory_holding_a_run_is_not_overwritten_silently() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let out = dir.path().join("r");
+        prepare(&out, false).expect("fresh");
+        std::fs::write(out.join(SUMMARY_FILE), "{}").expect("write");
+        assert!(matches!(prepare(&out, false), Err(OutputError::Exists(_))));
+        prepare(&out, true).expect("asked to overwrite");
+    }
+
+    #[test]
+    fn an_unwritable_directory_is_found_before_the_run() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let file = dir.path().join("plain-file");
+        std::fs::write(&file, "x").expect("write");
+        let error = prepare(&file.join("sub"), false).expect_err("under a file");
+        assert!(matches!(error, OutputError::Unwritable { .. }), "{error}");
+    }
+}

@@ -1,0 +1,341 @@
+//! The run record: typed, time-stamped entries, streamed to a sink as the run goes.
+//!
+//! Every robot cycle becomes entries (the cycle's readings and commands, the frames it
+//! accepted or rejected, its fixes, its plan, its events), and in simulation every tick
+//! starts with the ground truth. The summary, the plots, the CSV export and the MCAP
+//! export all read these entries, from a sink or back from the file, so nothing parses
+//! log text. The file format (`record.bin`) is in [`file`].
+
+pub mod csv;
+pub mod file;
+
+use serde::{Deserialize, Serialize};
+use tracker_core::geometry::Pose;
+use tracker_core::time::{Span, Time};
+use tracker_core::tracker::{FrameRejection, StepOutput, TrackerEvent};
+
+use crate::metrics::Expectation;
+
+pub use file::{RecordError, RecordReader, RecordWriter, read_record};
+
+/// Bumped whenever an entry changes shape; a reader refuses other versions.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Which backend made the record.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Source {
+    Simulation { seed: u64 },
+    Hardware { robot_id: u8, port: String },
+}
+
+/// The first entry of every record: what the run was and what it should achieve.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    pub format: u32,
+    pub scenario: String,
+    pub source: Source,
+    /// The robots of the team, in scenario order.
+    pub robot_ids: Vec<u8>,
+    pub control_period: Span,
+    pub expectation: Expectation,
+}
+
+/// x, y in metres.
+pub type Xy = [f64; 2];
+/// x, y in metres and heading in radians.
+pub type Xyh = [f64; 3];
+
+fn xyh(pose: &Pose) -> Xyh {
+    [pose.position.x, pose.position.y, pose.heading]
+}
+
+/// What the camera gave this cycle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Bearing {
+    /// Relative bearing alpha and the noise the tracker assumes for it.
+    Seen { alpha_rad: f64, sigma_rad: f64 },
+    NotSeen { reason: String },
+}
+
+/// A target estimate; the covariance (xx, xy, yy in m^2) where the estimator has one.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Estimate {
+    pub time: Time,
+    pub position: Xy,
+    pub velocity: Xy,
+    pub covariance: Option<[f64; 3]>,
+}
+
+/// One robot's control cycle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Cycle {
+    pub robot: u8,
+    pub time: Time,
+    pub encoders: [i32; 2],
+    pub odometry: Xyh,
+    pub bearing: Bearing,
+    pub estimate: Option<Estimate>,
+    /// Where the plan says the robot should be now.
+    pub reference: Option<Xy>,
+    pub wheels: [i16; 2],
+}
+
+/// A triangulated fix, made in the cycle at `time` from bearings taken at `fix_time`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fix {
+    pub robot: u8,
+    pub time: Time,
+    pub fix_time: Time,
+    pub position: Xy,
+    /// Radio ids whose bearings went into it, the recording robot's first.
+    pub robots: Vec<u8>,
+}
+
+/// The formation's plan for one event interval, as one robot made it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Plan {
+    pub robot: u8,
+    pub time: Time,
+    pub period: Span,
+    pub midpoint_start: Xyh,
+    pub midpoint_speed_mps: f64,
+    pub midpoint_turn_rate_rad_s: f64,
+    pub target: Xy,
+    pub target_velocity: Xy,
+    pub predicted_target: Xy,
+}
+
+/// Something that happened, as data.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Happening {
+    Planned { index: i64 },
+    Held { index: i64 },
+    TargetLost { reason: String },
+    TargetReacquired { after: Span },
+    NoFix { fix_time: Time, reason: String },
+    FrameAccepted { sender: u8, sequence: u8, stamp: Time },
+    FrameRejected { why: Rejection, reason: String },
+}
+
+/// Which check a rejected frame failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Rejection {
+    Undecodable,
+    UnknownSender,
+    SenderMismatch,
+    Stale,
+    Replay,
+    FromTheFuture,
+    Implausible,
+}
+
+impl From<&FrameRejection> for Rejection {
+    fn from(rejection: &FrameRejection) -> Self {
+        match rejection {
+            FrameRejection::Undecodable { .. } => Rejection::Undecodable,
+            FrameRejection::UnknownSender { .. } => Rejection::UnknownSender,
+            FrameRejection::SenderMismatch { .. } => Rejection::SenderMismatch,
+            FrameRejection::Stale { .. } => Rejection::Stale,
+            FrameRejection::Replay { .. } => Rejection::Replay,
+            FrameRejection::FromTheFuture { .. } => Rejection::FromTheFuture,
+            FrameRejection::Implausible { .. } => Rejection::Implausible,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Event {
+    pub robot: u8,
+    pub time: Time,
+    pub what: Happening,
+}
+
+/// The ground truth at one tick (simulation only).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Truth {
+    pub time: Time,
+    pub target: Xy,
+    /// Per robot, in scenario order.
+    pub robots: Vec<Xyh>,
+}
+
+/// One entry of the record.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Entry {
+    Header(Header),
+    Truth(Truth),
+    Cycle(Cycle),
+    Fix(Fix),
+    Plan(Plan),
+    Event(Event),
+}
+
+impl Entry {
+    /// The time the entry belongs to (None for the header).
+    pub fn time(&self) -> Option<Time> {
+        match self {
+            Entry::Header(_) => None,
+            Entry::Truth(t) => Some(t.time),
+            Entry::Cycle(c) => Some(c.time),
+            Entry::Fix(f) => Some(f.time),
+            Entry::Plan(p) => Some(p.time),
+            Entry::Event(e) => Some(e.time),
+        }
+    }
+}
+
+impl From<&TrackerEvent> for Happening {
+    fn from(event: &TrackerEvent) -> Self {
+        match event {
+            TrackerEvent::Planned { index } => Happening::Planned { index: *index },
+            TrackerEvent::Held { index } => Happening::Held { index: *index },
+            TrackerEvent::TargetLost { reason } => Happening::TargetLost {
+                reason: reason.to_string(),
+            },
+            TrackerEvent::TargetReacquired { after } => {
+                Happening::TargetReacquired { after: *after }
+            }
+            TrackerEvent::NoFix { time, reason } => Happening::NoFix {
+                fix_time: *time,
+                reason: reason.to_string(),
+            },
+            TrackerEvent::FrameAccepted {
+                sender,
+                sequence,
+                stamp,
+            } => Happening::FrameAccepted {
+                sender: *sender,
+                sequence: *sequence,
+                stamp: *stamp,
+            },
+            TrackerEvent::FrameRejected(rejection) => Happening::FrameRejected {
+                why: rejection.into(),
+                reason: rejection.to_string(),
+            },
+        }
+    }
+}
+
+/// Where entries go: a file, the summary being computed, a viewer export, or several.
+pub trait Sink {
+    fn record(&mut self, entry: &Entry) -> Result<(), RecordError>;
+
+    /// Makes what was recorded durable (a file flushes); the default does nothing.
+    fn flush(&mut self) -> Result<(), RecordError> {
+        Ok(())
+    }
+}
+
+impl<S: Sink + ?Sized> Sink for &mut S {
+    fn record(&mut self, entry: &Entry) -> Result<(), RecordError> {
+        S::record(self, entry)
+    }
+    fn flush(&mut self) -> Result<(), RecordError> {
+        S::flush(self)
+    }
+}
+
+/// Keeps every entry: for tests and for short runs read whole.
+impl Sink for Vec<Entry> {
+    fn record(&mut self, entry: &Entry) -> Result<(), RecordError> {
+        self.push(entry.clone());
+        Ok(())
+    }
+}
+
+/// Each entry to both sinks.
+pub struct Tee<A, B>(pub A, pub B);
+
+impl<A: Sink, B: Sink> Sink for Tee<A, B> {
+    fn record(&mut self, entry: &Entry) -> Result<(), RecordError> {
+        self.0.record(entry)?;
+        self.1.record(entry)
+    }
+    fn flush(&mut self) -> Result<(), RecordError> {
+        self.0.flush()?;
+        self.1.flush()
+    }
+}
+
+/// Records nothing.
+impl Sink for () {
+    fn record(&mut self, _: &Entry) -> Result<(), RecordError> {
+        Ok(())
+    }
+}
+
+/// Records one robot's cycle: the cycle, then its fixes, its plan and its events.
+pub fn record_cycle(
+    sink: &mut impl Sink,
+    robot: u8,
+    time: Time,
+    sigma_rad: f64,
+    output: &StepOutput,
+) -> Result<(), RecordError> {
+    let bearing = match output.bearing {
+        Ok(alpha_rad) => Bearing::Seen {
+            alpha_rad,
+            sigma_rad,
+        },
+        Err(reason) => Bearing::NotSeen {
+            reason: reason.to_string(),
+        },
+    };
+    sink.record(&Entry::Cycle(Cycle {
+        robot,
+        time,
+        encoders: [output.encoders.left, output.encoders.right],
+        odometry: xyh(&output.pose),
+        bearing,
+        estimate: output.estimate.map(|e| Estimate {
+            time: e.time,
+            position: [e.position.x, e.position.y],
+            velocity: [e.velocity.x, e.velocity.y],
+            covariance: None,
+        }),
+        reference: output.control.map(|c| [c.reference.x, c.reference.y]),
+        wheels: [output.wheels.left, output.wheels.right],
+    }))?;
+    for fix in &output.fixes {
+        sink.record(&Entry::Fix(Fix {
+            robot,
+            time,
+            fix_time: fix.time,
+            position: [fix.position.x, fix.position.y],
+            robots: fix.robots.clone(),
+        }))?;
+    }
+    if let Some(plan) = &output.plan {
+        sink.record(&Entry::Plan(Plan {
+            robot,
+            time,
+            period: plan.period,
+            midpoint_start: xyh(&plan.midpoint_start),
+            midpoint_speed_mps: plan.midpoint_speed_mps,
+            midpoint_turn_rate_rad_s: plan.midpoint_turn_rate_rad_s,
+            target: [plan.target.position.x, plan.target.position.y],
+            target_velocity: [plan.target.velocity.x, plan.target.velocity.y],
+            predicted_target: [plan.predicted_target.x, plan.predicted_target.y],
+        }))?;
+    }
+    for event in &output.events {
+        sink.record(&Entry::Event(Event {
+            robot,
+            time,
+            what: event.into(),
+        }))?;
+    }
+    Ok(())
+}
+
+/// The ground truth of a world at its current time.
+pub fn truth_of(world: &hal_sim::World) -> Truth {
+    let target = world.target_position();
+    Truth {
+        time: world.now(),
+        target: [target.x, target.y],
+        robots: (0..world.robot_count())
+            .map(|i| xyh(&world.true_pose(i)))
+            .collect(),
+    }
+}
