@@ -13,9 +13,9 @@
 //! own circle's centre and cameras reaching 25 cm, no camera could see another pair's
 //! target anyway. Every pair reuses radio ids 1 and 2, on its
 //! own radio channel (`World::with_radio_channels`), so frames reach only the partner:
-//! each robot's `RobotIdentity` names its partner as its only teammate. Each robot's
-//! tracker runs on its own thread through `Simulation`, as `tracker-app --backend sim`
-//! does, with `tracker_core::driver::run_cycle`.
+//! each robot's `RobotIdentity` names its partner as its only teammate. Every robot's
+//! cycle (`tracker_core::driver::run_cycle`) runs in turn at each tick of the
+//! `Lockstep`, on one thread, as `tracker-app --backend sim` does (without recording).
 
 use std::hint::black_box;
 use std::time::Duration;
@@ -25,12 +25,13 @@ use criterion::{
 };
 use hal_sim::scenario::Scenario;
 use hal_sim::target::TargetMotion;
-use hal_sim::{RobotSpec, Simulation, World};
+use hal_sim::{Lockstep, RobotSpec, World};
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 use tracker_core::driver::run_cycle;
 use tracker_core::geometry::{Point2, Pose};
 use tracker_core::nalgebra::Vector2;
+use tracker_core::time::Span;
 use tracker_core::tracker::RobotTracker;
 
 const SCENARIO: &str = "paper-simulation";
@@ -126,24 +127,17 @@ fn build(scenario: &Scenario, pairs: usize, seed: u64) -> (World, Vec<RobotTrack
 }
 
 /// Runs the closed loop for `duration_s` and returns the final world.
-fn run(world: World, trackers: Vec<RobotTracker>, period_s: f64, duration_s: f64) -> World {
-    let (simulation, handles) = Simulation::new(world);
-    std::thread::scope(|scope| {
-        for (mut robot, mut tracker) in handles.into_iter().zip(trackers) {
-            std::thread::Builder::new()
-                .name(format!("robot-{}", tracker.id()))
-                .spawn_scoped(scope, move || {
-                    while let Some(time_s) = robot.wait_tick() {
-                        run_cycle(&mut robot, &mut tracker, time_s).expect("cycle");
-                        robot.end_tick().expect("end tick");
-                    }
-                })
-                .expect("spawn robot thread");
+fn run(mut world: World, mut trackers: Vec<RobotTracker>, period_s: f64, duration_s: f64) -> World {
+    let span = |s: f64| Span::from_secs_f64(s).expect("a span");
+    let lockstep = Lockstep::new(span(period_s), span(duration_s)).expect("lockstep");
+    lockstep.run(&mut world, |_, time, world| {
+        for (index, tracker) in trackers.iter_mut().enumerate() {
+            let mut robot = world.robot(index).expect("robot");
+            run_cycle(&mut robot, tracker, time).expect("cycle");
         }
-        simulation
-            .run(period_s, duration_s, |_, _| {})
-            .expect("simulation")
-    })
+        std::ops::ControlFlow::Continue(())
+    });
+    world
 }
 
 /// Before timing anything: one pair through `with_targets` is the `World::new` run bit

@@ -162,8 +162,8 @@ impl SimRadio {
             if faults.reorder_jitter_s > 0.0 {
                 let jitter_s = faults.reorder_jitter_s * streams.jitter.random::<f64>();
                 // The fault check bounds the jitter, so the span always fits.
-                delivery.deliver_at = delivery.deliver_at
-                    + Span::from_secs_f64(jitter_s).unwrap_or(Span::ZERO);
+                delivery.deliver_at =
+                    delivery.deliver_at + Span::from_secs_f64(jitter_s).unwrap_or(Span::ZERO);
             }
             if faults::chance(faults.corrupt_probability, &mut streams.corrupt) {
                 faults::corrupt(&mut delivery.packet.payload, &mut streams.corrupt);

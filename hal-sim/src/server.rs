@@ -165,8 +165,8 @@ impl Lockstep {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::world::{RobotSpec, WorldConfig};
     use crate::target::TargetMotion;
+    use crate::world::{RobotSpec, WorldConfig};
     use tracker_core::geometry::Pose;
 
     fn world() -> World {

@@ -12,8 +12,8 @@ use std::thread::{self, JoinHandle};
 use std::time::{Duration, Instant};
 
 use hal_sim::World;
-use tracker_core::time::{Span, Time};
 use serialport::{SerialPort, TTYPort};
+use tracker_core::time::{Span, Time};
 
 use crate::faults::{FaultConfig, FaultConfigError};
 use crate::session::{Output, Session};

@@ -165,7 +165,10 @@ fn memory_versions_encoders_and_wheel_speeds() {
         .set_wheel_speeds(WheelCommand { left: 6, right: -6 })
         .expect("D");
     assert_eq!(robot.measured_speeds().expect("E"), (6, -6));
-    world.lock().expect("world lock").advance_to(Time::from_millis(500));
+    world
+        .lock()
+        .expect("world lock")
+        .advance_to(Time::from_millis(500));
     let counts = robot.read_encoders().expect("H");
     // 6 pulses per 10 ms for 0.5 s.
     assert_eq!((counts.left, counts.right), (300, -300));
@@ -203,7 +206,10 @@ fn memory_radio_between_the_two_robots() {
         None,
         "not before the latency"
     );
-    world.lock().expect("world lock").advance_to(Time::from_millis(50));
+    world
+        .lock()
+        .expect("world lock")
+        .advance_to(Time::from_millis(50));
     let packet = second
         .receive_radio()
         .expect("read")
@@ -580,7 +586,10 @@ fn memory_a_garbled_radio_read_is_a_counted_loss_not_a_retry() {
         CameraRead::Full,
     );
     first.send_radio(&[7; 16]).expect("sent");
-    world.lock().expect("world lock").advance_to(Time::from_millis(50));
+    world
+        .lock()
+        .expect("world lock")
+        .advance_to(Time::from_millis(50));
     assert_eq!(second.receive_radio().expect("no error"), None);
     assert_eq!(second.radio_messages_lost(), 1);
     assert_eq!(second.link_stats().retries, 0, "T,4,R was retried");
@@ -655,7 +664,10 @@ fn driven_to_500_then_reset() -> (
             right: 10,
         })
         .expect("D");
-    world.lock().expect("lock").advance_to(Time::from_millis(500));
+    world
+        .lock()
+        .expect("lock")
+        .advance_to(Time::from_millis(500));
     let counts = robot.read_encoders().expect("H");
     assert_eq!(counts.left, 500);
     (world, robot, counts)
@@ -683,7 +695,10 @@ fn memory_a_reset_mid_run_is_recovered_and_the_counters_carry_on() {
             right: 10,
         })
         .expect("D");
-    world.lock().expect("lock").advance_to(Time::from_millis(700));
+    world
+        .lock()
+        .expect("lock")
+        .advance_to(Time::from_millis(700));
     assert_eq!(robot.read_encoders().expect("H").left, 700);
 }
 
@@ -790,7 +805,10 @@ fn memory_a_reset_during_c_moves_the_wheels_to_the_target_asked_for() {
         .move_to(target)
         .expect("C, sent again after the reset");
     assert_eq!(robot.resets(), 1);
-    world.lock().expect("lock").advance_to(Time::from_millis(2000));
+    world
+        .lock()
+        .expect("lock")
+        .advance_to(Time::from_millis(2000));
     // The firmware counts from 0 again; the target is where the caller asked.
     assert_eq!(robot.read_encoders().expect("H"), target);
     assert_eq!(world.lock().expect("lock").encoders(0).left, 100);

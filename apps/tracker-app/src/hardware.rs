@@ -18,7 +18,7 @@ use tracker_core::tracker::{ConfigError, RobotIdentity, RobotTracker, TrackerCon
 
 use crate::clock::WallClock;
 use crate::record::{Entry, FORMAT_VERSION, Header, RecordError, Sink, Source};
-use crate::robot_loop::{LoopError, Pacing, PacedRun, RobotLoop, run_paced};
+use crate::robot_loop::{LoopError, PacedRun, Pacing, RobotLoop, run_paced};
 
 /// The serial link section of a robot configuration file.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
@@ -229,8 +229,7 @@ pub fn header(config: &HardwareConfig, robot_id: u8, port: &str) -> Header {
             port: port.to_string(),
         },
         robot_ids: vec![robot_id],
-        control_period: Span::from_secs_f64(config.tracker.control_period_s)
-            .unwrap_or(Span::ZERO),
+        control_period: Span::from_secs_f64(config.tracker.control_period_s).unwrap_or(Span::ZERO),
         expectation: expectation(config),
     }
 }
@@ -238,7 +237,10 @@ pub fn header(config: &HardwareConfig, robot_id: u8, port: &str) -> Header {
 /// Opens the port, connects, and runs the control loop until the duration passes or
 /// `stop` is set, streaming the record into `sink` (flushed every cycle, so a failed
 /// or killed run keeps what it recorded). The wheels are stopped on every way out.
-pub fn run_hardware(run: &HardwareRun<'_>, sink: &mut impl Sink) -> Result<PacedRun, HardwareError> {
+pub fn run_hardware(
+    run: &HardwareRun<'_>,
+    sink: &mut impl Sink,
+) -> Result<PacedRun, HardwareError> {
     let identity = run.config.identity(run.robot_id)?;
     let transport =
         SerialTransport::open(run.port, run.baud).map_err(|source| HardwareError::Open {

@@ -422,9 +422,9 @@ fn progress_bar(duration_s: f64) -> Option<indicatif::ProgressBar> {
         return None;
     }
     let bar = indicatif::ProgressBar::new(duration_s as u64);
-    if let Ok(style) = indicatif::ProgressStyle::with_template(
-        "{bar:40} {pos}/{len} s simulated, {eta} left",
-    ) {
+    if let Ok(style) =
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} s simulated, {eta} left")
+    {
         bar.set_style(style);
     }
     Some(bar)
@@ -440,16 +440,22 @@ fn run_export(args: &ExportArgs) -> Result<(), Failure> {
 
 fn run_score(args: &ScoreArgs) -> Result<(), Failure> {
     let path = args.run_dir.join(RECORD_FILE);
-    let mut reader = tracker_app::record::RecordReader::open(&path)
-        .map_err(|e| Failure::BadInput(e.into()))?;
+    let mut reader =
+        tracker_app::record::RecordReader::open(&path).map_err(|e| Failure::BadInput(e.into()))?;
     let header = reader.header().map_err(|e| Failure::BadInput(e.into()))?;
     let mut summary = SummaryBuilder::new(header.expectation, header.robot_ids);
-    while let Some(entry) = reader.next_entry().map_err(|e| Failure::BadInput(e.into()))? {
+    while let Some(entry) = reader
+        .next_entry()
+        .map_err(|e| Failure::BadInput(e.into()))?
+    {
         use tracker_app::record::Sink as _;
         let _ = summary.record(&entry);
     }
     if reader.truncated() {
-        eprintln!("warning: {} ends inside an entry: the run was cut short", path.display());
+        eprintln!(
+            "warning: {} ends inside an entry: the run was cut short",
+            path.display()
+        );
     }
     let summary = summary.finish();
     print_summary(&header.scenario, &summary, 0.0, &args.run_dir);

@@ -118,7 +118,6 @@ fn formation_errors(
     )
 }
 
-
 /// Sum of squares and largest magnitude of a stream of values.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 struct Moments {
@@ -467,10 +466,7 @@ impl Expectation {
     #[cfg(test)]
     pub fn for_test() -> Self {
         let formation = FormationConfig::default();
-        let offsets = vec![
-            formation.separation_m / 2.0,
-            -formation.separation_m / 2.0,
-        ];
+        let offsets = vec![formation.separation_m / 2.0, -formation.separation_m / 2.0];
         Expectation {
             formation,
             desired_bearings: offsets

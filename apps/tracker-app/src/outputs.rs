@@ -97,12 +97,15 @@ pub struct Exports {
     pub csv: bool,
 }
 
+type FileCsv = CsvExport<std::io::BufWriter<std::fs::File>>;
+
 /// Everything a run writes, filled entry by entry.
 pub struct RunOutputs {
     dir: PathBuf,
     record: RecordWriter,
     summary: SummaryBuilder,
-    csv: Option<(CsvExport<std::io::BufWriter<std::fs::File>>, CsvExport<std::io::BufWriter<std::fs::File>>)>,
+    /// The wide and the long CSV.
+    csv: Option<(FileCsv, FileCsv)>,
 }
 
 impl RunOutputs {

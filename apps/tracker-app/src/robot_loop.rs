@@ -61,8 +61,11 @@ impl RobotLoop {
         })?;
         log_events(id, time, &output.events);
         let sigma = self.tracker.config().bearing_sigma_rad;
-        record_cycle(sink, id, time, sigma, &output)
-            .map_err(|source| LoopError::Record { id, time, source })?;
+        record_cycle(sink, id, time, sigma, &output).map_err(|source| LoopError::Record {
+            id,
+            time,
+            source,
+        })?;
         Ok(output)
     }
 }
@@ -265,7 +268,14 @@ mod tests {
             || {},
         )
         .expect("runs");
-        assert_eq!(run, PacedRun { cycles: 4, overruns: 0, stopped: false });
+        assert_eq!(
+            run,
+            PacedRun {
+                cycles: 4,
+                overruns: 0,
+                stopped: false
+            }
+        );
         assert_eq!(cycle_times(&entries), vec![1300, 1400, 1500, 1600]);
         // Every cycle is an event interval's worth of hold: the first plans nothing.
         assert!(entries.iter().any(|e| matches!(
@@ -304,12 +314,22 @@ mod tests {
             &mut robot_loop(),
             &mut TestRobot::default(),
             &mut clock,
-            Pacing { cycles: None, ..PACING },
+            Pacing {
+                cycles: None,
+                ..PACING
+            },
             &mut entries,
             || waits += 1,
         )
         .expect("stops cleanly");
-        assert_eq!(run, PacedRun { cycles: 2, overruns: 0, stopped: true });
+        assert_eq!(
+            run,
+            PacedRun {
+                cycles: 2,
+                overruns: 0,
+                stopped: true
+            }
+        );
         assert_eq!(waits, 6, "fed before and after each wait");
 
         let mut robot = TestRobot {

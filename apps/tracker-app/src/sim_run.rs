@@ -59,8 +59,7 @@ pub fn expectation(scenario: &Scenario) -> Expectation {
             .iter()
             .map(|r| r.role.lateral_offset_m(&formation))
             .collect(),
-        event_period: Span::from_secs_f64(scenario.tracker.event_period_s)
-            .unwrap_or(Span::ZERO),
+        event_period: Span::from_secs_f64(scenario.tracker.event_period_s).unwrap_or(Span::ZERO),
         bearing_sigma_rad: scenario.true_bearing_sigma(),
         lens_offset_m: scenario.world.camera.mount_offset_m,
     }

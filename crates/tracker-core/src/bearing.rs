@@ -290,11 +290,23 @@ impl BearingExtractor {
     }
 }
 
-/// The lower of the two middle values of the 64 pixels.
+/// The lower of the two middle values of the 64 pixels, by counting: cheaper than a
+/// sort for bytes.
 fn lower_median(pixels: &[u8; SCAN_PIXELS]) -> u8 {
-    let mut sorted = *pixels;
-    sorted.sort_unstable();
-    sorted[(SCAN_PIXELS - 1) / 2]
+    let mut counts = [0u8; 256];
+    for &p in pixels {
+        counts[usize::from(p)] += 1;
+    }
+    // The ((64 - 1) / 2 + 1)-th smallest value.
+    let rank = (SCAN_PIXELS - 1) / 2 + 1;
+    let mut seen = 0usize;
+    for (value, &count) in counts.iter().enumerate() {
+        seen += usize::from(count);
+        if seen >= rank {
+            return value as u8;
+        }
+    }
+    u8::MAX
 }
 
 /// Index and value of the brightest pixel, the first one on ties.
@@ -815,6 +827,18 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn the_counted_median_is_the_sorted_one(
+            pixels in any::<[u8; SCAN_PIXELS]>(),
+            narrow in any::<[u8; SCAN_PIXELS]>().prop_map(|p| p.map(|v| v % 4)),
+        ) {
+            for scan in [pixels, narrow] {
+                let mut sorted = scan;
+                sorted.sort_unstable();
+                prop_assert_eq!(lower_median(&scan), sorted[31]);
+            }
+        }
+
         #[test]
         fn extract_never_panics_and_results_are_consistent(
             pixels in any::<[u8; SCAN_PIXELS]>(),

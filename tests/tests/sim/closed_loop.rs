@@ -53,11 +53,7 @@ fn same_seed_gives_an_identical_run_and_another_seed_does_not() {
         first.bytes() != other.bytes(),
         "seeds 7 and 8 gave the same run"
     );
-    assert_eq!(
-        first.truths().count(),
-        20 * 20 + 1,
-        "401 ticks"
-    );
+    assert_eq!(first.truths().count(), 20 * 20 + 1, "401 ticks");
 }
 
 #[test]

@@ -190,8 +190,10 @@ impl Sink for RunBuilder {
             Entry::Cycle(cycle) => {
                 if let Some(robot) = self.robot(cycle.robot) {
                     robot.odometry[row] = Some((cycle.odometry[0], cycle.odometry[1]));
-                    robot.estimate[row] =
-                        cycle.estimate.as_ref().map(|e| (e.position[0], e.position[1]));
+                    robot.estimate[row] = cycle
+                        .estimate
+                        .as_ref()
+                        .map(|e| (e.position[0], e.position[1]));
                     robot.reference[row] = cycle.reference.map(|r| (r[0], r[1]));
                 }
             }

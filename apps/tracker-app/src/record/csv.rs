@@ -188,7 +188,10 @@ impl<W: Write> CsvExport<W> {
         if sigma {
             push_opt(line, seen.map(|s| s.1));
         }
-        push_xy(line, cycle.and_then(|c| c.estimate.as_ref()).map(|e| e.position));
+        push_xy(
+            line,
+            cycle.and_then(|c| c.estimate.as_ref()).map(|e| e.position),
+        );
         push_opt(line, part.fix.map(|(t, _)| t.as_secs_f64()));
         push_xy(line, part.fix.map(|(_, p)| p));
         push_xy(line, cycle.and_then(|c| c.reference));
@@ -317,8 +320,8 @@ mod tests {
 
     fn export(layout: Layout, entries: &[Entry]) -> String {
         let mut out = Vec::new();
-        let mut csv = CsvExport::new(Path::new("test.csv"), &mut out, layout, &[1, 2])
-            .expect("header");
+        let mut csv =
+            CsvExport::new(Path::new("test.csv"), &mut out, layout, &[1, 2]).expect("header");
         for entry in entries {
             csv.record(entry).expect("record");
         }
@@ -368,7 +371,11 @@ mod tests {
         assert_eq!(lines.len(), 3, "{text}");
         assert_eq!(lines[0].split(',').count(), 3 + 2 * ROBOT_COLUMNS.len());
         assert!(lines[0].starts_with("time_s,target_x_m,target_y_m,r1_true_x_m"));
-        assert!(lines[1].starts_with("0.000,0.000000,0.200000,-0.045000"), "{}", lines[1]);
+        assert!(
+            lines[1].starts_with("0.000,0.000000,0.200000,-0.045000"),
+            "{}",
+            lines[1]
+        );
         // Robot 2 did not run at t1: its cycle columns are empty, its truth is not.
         assert!(
             lines[2].contains(",0.000000,0.001000,0.199000,"),

@@ -32,7 +32,9 @@ pub enum RecordError {
     },
     #[error("cannot encode a record entry: {0}")]
     Encode(postcard::Error),
-    #[error("{path}: not a khepera-tracker record (it does not start with the record's magic bytes)")]
+    #[error(
+        "{path}: not a khepera-tracker record (it does not start with the record's magic bytes)"
+    )]
     NotARecord { path: PathBuf },
     #[error("{path}: entry {index} at byte {offset} is corrupt: {reason}")]
     Corrupt {
@@ -365,7 +367,10 @@ mod tests {
         old[7] = 0;
         std::fs::write(&path, &old).expect("write");
         let error = read_record(&path, &mut Vec::new()).expect_err("old version");
-        assert!(matches!(error, RecordError::Version { found: 0, .. }), "{error}");
+        assert!(
+            matches!(error, RecordError::Version { found: 0, .. }),
+            "{error}"
+        );
     }
 
     #[test]
@@ -379,7 +384,14 @@ mod tests {
         std::fs::write(&path, &bytes).expect("write");
         let error = read_record(&path, &mut Vec::new()).expect_err("corrupt");
         assert!(
-            matches!(error, RecordError::Corrupt { index: 0, offset: 8, .. }),
+            matches!(
+                error,
+                RecordError::Corrupt {
+                    index: 0,
+                    offset: 8,
+                    ..
+                }
+            ),
             "{error}"
         );
     }

@@ -53,8 +53,13 @@ fn xyh(pose: &Pose) -> Xyh {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Bearing {
     /// Relative bearing alpha and the noise the tracker assumes for it.
-    Seen { alpha_rad: f64, sigma_rad: f64 },
-    NotSeen { reason: String },
+    Seen {
+        alpha_rad: f64,
+        sigma_rad: f64,
+    },
+    NotSeen {
+        reason: String,
+    },
 }
 
 /// A target estimate; the covariance (xx, xy, yy in m^2) where the estimator has one.
@@ -108,13 +113,31 @@ pub struct Plan {
 /// Something that happened, as data.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Happening {
-    Planned { index: i64 },
-    Held { index: i64 },
-    TargetLost { reason: String },
-    TargetReacquired { after: Span },
-    NoFix { fix_time: Time, reason: String },
-    FrameAccepted { sender: u8, sequence: u8, stamp: Time },
-    FrameRejected { why: Rejection, reason: String },
+    Planned {
+        index: i64,
+    },
+    Held {
+        index: i64,
+    },
+    TargetLost {
+        reason: String,
+    },
+    TargetReacquired {
+        after: Span,
+    },
+    NoFix {
+        fix_time: Time,
+        reason: String,
+    },
+    FrameAccepted {
+        sender: u8,
+        sequence: u8,
+        stamp: Time,
+    },
+    FrameRejected {
+        why: Rejection,
+        reason: String,
+    },
 }
 
 /// Which check a rejected frame failed.

@@ -47,14 +47,22 @@ fn a_short_run_writes_its_outputs_and_the_config_reloads() {
     let csv = std::fs::read_to_string(out.join("run.csv")).expect("run.csv");
     assert_eq!(csv.lines().count(), 5 * 20 + 2);
     let long = std::fs::read_to_string(out.join("run_long.csv")).expect("run_long.csv");
-    assert_eq!(long.lines().count(), 2 * (5 * 20 + 1) + 1, "a row per robot and tick");
+    assert_eq!(
+        long.lines().count(),
+        2 * (5 * 20 + 1) + 1,
+        "a row per robot and tick"
+    );
     let record = std::fs::read(out.join("record.bin")).expect("record.bin");
     let summary = std::fs::read_to_string(out.join("summary.json")).expect("summary.json");
     assert!(summary.contains("\"snapshot_rmse_over_bound\""));
     // The same directory again is refused: a run is not overwritten silently.
     let refused = tracker_app(&["--duration", "1", "--output", &out_str]);
     assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
-    assert!(stderr(&refused).contains("--overwrite"), "{}", stderr(&refused));
+    assert!(
+        stderr(&refused).contains("--overwrite"),
+        "{}",
+        stderr(&refused)
+    );
     // The effective configuration is a scenario file in its own right, with the seed
     // and duration that were used.
     let config = out.join("config.toml").display().to_string();

@@ -165,7 +165,10 @@ fn two_processes_track_the_target_through_the_emulated_serial_link() {
             fixes >= 0.7 * rows,
             "robot {id}: {fixes} fixes in {rows} cycles"
         );
-        assert!(summary["robots"][0]["in_view_share"].is_number(), "{summary}");
+        assert!(
+            summary["robots"][0]["in_view_share"].is_number(),
+            "{summary}"
+        );
     }
 }
 

@@ -118,7 +118,10 @@ impl std::fmt::Display for TrackerEvent {
                 sender,
                 sequence,
                 stamp,
-            } => write!(f, "frame {sequence} from robot {sender} of {stamp} accepted"),
+            } => write!(
+                f,
+                "frame {sequence} from robot {sender} of {stamp} accepted"
+            ),
             TrackerEvent::FrameRejected(rejection) => write!(f, "frame rejected: {rejection}"),
         }
     }

@@ -165,9 +165,14 @@ impl Teammates {
             *state = SenderState::default();
             self.counters.teammates_readmitted += 1;
         }
-        state
+        // Kept in the order received, so the old ones are at the front.
+        while state
             .recent
-            .retain(|&(_, at)| now - at <= policy.replay_window);
+            .front()
+            .is_some_and(|&(_, at)| now - at > policy.replay_window)
+        {
+            state.recent.pop_front();
+        }
         if let Some(&(sequence, at)) = state.recent.iter().find(|(s, _)| *s == frame.sequence) {
             return Err(FrameRejection::Replay {
                 sender,
