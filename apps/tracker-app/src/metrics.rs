@@ -480,3 +480,278 @@ impl Expectation {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::{Cycle, Estimate, Event, Rejection};
+
+    const PERIOD_MS: i64 = 50;
+
+    fn at(tick: i64) -> Time {
+        Time::from_millis(tick * PERIOD_MS)
+    }
+
+    /// Truth with the target at (0, 0.2 + shift) and both robots exactly in the
+    /// default formation around the origin, heading along +y.
+    fn truth(tick: i64, distance_error_m: f64) -> Entry {
+        let expect = Expectation::for_test();
+        let target = [0.0, expect.formation.target_distance_m + distance_error_m];
+        let robots = expect
+            .lateral_offsets
+            .iter()
+            .zip(&expect.desired_bearings)
+            .map(|(&offset, &desired)| {
+                let position = Point2::new(-offset, 0.0);
+                let to_target = (target[1] - position.y).atan2(target[0] - position.x);
+                [position.x, position.y, to_target - desired]
+            })
+            .collect();
+        Entry::Truth(Truth {
+            time: at(tick),
+            target,
+            robots,
+        })
+    }
+
+    fn cycle(tick: i64, robot: u8, seen: bool, estimate: Option<[f64; 2]>) -> Entry {
+        Entry::Cycle(Cycle {
+            robot,
+            time: at(tick),
+            encoders: [0, 0],
+            odometry: [0.0, 0.0, 0.0],
+            bearing: if seen {
+                Bearing::Seen {
+                    alpha_rad: 0.2,
+                    sigma_rad: 0.01,
+                }
+            } else {
+                Bearing::NotSeen {
+                    reason: "occluded".into(),
+                }
+            },
+            estimate: estimate.map(|position| Estimate {
+                time: at(tick),
+                position,
+                velocity: [0.0, 0.0],
+                covariance: None,
+            }),
+            reference: None,
+            wheels: [0, 0],
+        })
+    }
+
+    fn event(tick: i64, robot: u8, what: Happening) -> Entry {
+        Entry::Event(Event {
+            robot,
+            time: at(tick),
+            what,
+        })
+    }
+
+    fn summarise(entries: &[Entry]) -> Summary {
+        Summary::of_entries(&Expectation::for_test(), &[1, 2], entries)
+    }
+
+    /// `ticks` ticks in formation (or off it by `error_m` on the ticks it says), both
+    /// robots seeing the target unless told otherwise.
+    fn ticks(range: std::ops::Range<i64>, error_m: impl Fn(i64) -> f64) -> Vec<Entry> {
+        range
+            .flat_map(|k| {
+                [
+                    truth(k, error_m(k)),
+                    cycle(k, 1, true, None),
+                    cycle(k, 2, true, None),
+                ]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn in_view_counts_ticks_where_every_robot_saw_the_target() {
+        let mut entries = ticks(0..4, |_| 0.0);
+        // Tick 4: robot 2 blind; tick 5: robot 2 did not run at all.
+        entries.extend([
+            truth(4, 0.0),
+            cycle(4, 1, true, None),
+            cycle(4, 2, false, None),
+        ]);
+        entries.extend([truth(5, 0.0), cycle(5, 1, true, None)]);
+        let summary = summarise(&entries);
+        assert_eq!(summary.ticks, 6);
+        assert!((summary.all_in_view_share - 4.0 / 6.0).abs() < 1e-12);
+        assert_eq!(summary.robots[0].in_view_share, 1.0);
+        assert!((summary.robots[1].in_view_share - 4.0 / 5.0).abs() < 1e-12);
+        assert!((summary.duration_s - 0.25).abs() < 1e-12);
+    }
+
+    #[test]
+    fn converged_is_the_start_of_the_first_spell_that_lasts_an_event_period() {
+        // Off by 2 cm until tick 3, within from tick 4 but broken at tick 10 (before a
+        // whole 0.5 s spell), within again from tick 11 on.
+        let error = |k: i64| if k < 4 || k == 10 { 0.02 } else { 0.005 };
+        let mut entries = ticks(0..30, error);
+        // Robot 1 plans at ticks 0, 10, 20; robot 2's plans do not count.
+        for k in [0, 10, 20] {
+            entries.push(event(k, 1, Happening::Planned { index: k / 10 }));
+            entries.push(event(k, 2, Happening::Planned { index: k / 10 }));
+        }
+        entries.sort_by_key(|e| e.time());
+        let summary = summarise(&entries);
+        assert_eq!(summary.converged_at_s, Some(11.0 * 0.05));
+        // Planned strictly before t = 0.55 s: the events at ticks 0 and 10.
+        assert_eq!(summary.events_to_converge, Some(2));
+        let formation = summary.formation_after_convergence.expect("converged");
+        assert!(
+            (formation.distance_rms_m - 0.005).abs() < 1e-9,
+            "{formation:?}"
+        );
+        assert!((formation.distance_max_m - 0.005).abs() < 1e-9);
+        assert!(formation.separation_max_m < 1e-9);
+        assert!(formation.bearing_max_rad < CONVERGED_BEARING_RAD);
+    }
+
+    #[test]
+    fn a_spell_shorter_than_an_event_period_is_not_convergence() {
+        // Within for ticks 0..=9 only: 0.45 s, just short of the 0.5 s period.
+        let summary = summarise(&ticks(0..20, |k| if k < 10 { 0.0 } else { 0.03 }));
+        assert_eq!(summary.converged_at_s, None);
+        assert_eq!(summary.all_in_view_after_convergence, None);
+        assert!(!summary.tracks);
+        // One tick more and it is.
+        let summary = summarise(&ticks(0..20, |k| if k < 11 { 0.0 } else { 0.03 }));
+        assert_eq!(summary.converged_at_s, Some(0.0));
+    }
+
+    #[test]
+    fn tracks_needs_95_percent_in_view_after_convergence() {
+        // Converged from tick 0; robot 1 blind on 2 of 40 ticks (95 %) or 3 (92.5 %).
+        for (blind, tracks) in [(2, true), (3, false)] {
+            let entries: Vec<Entry> = (0..40)
+                .flat_map(|k| {
+                    [
+                        truth(k, 0.0),
+                        cycle(k, 1, k >= blind, None),
+                        cycle(k, 2, true, None),
+                    ]
+                })
+                .collect();
+            let summary = summarise(&entries);
+            let share = summary.all_in_view_after_convergence.expect("converged");
+            assert!((share - (40 - blind) as f64 / 40.0).abs() < 1e-12);
+            assert_eq!(summary.tracks, tracks, "{blind} blind ticks");
+        }
+    }
+
+    #[test]
+    fn snapshot_errors_are_against_the_truth_at_the_bearings_time() {
+        let mut entries = ticks(0..3, |k| 0.01 * k as f64);
+        // Made at tick 2 from the bearings of tick 1: the truth then was at 0.21.
+        entries.push(Entry::Fix(Fix {
+            robot: 1,
+            time: at(2),
+            fix_time: at(1),
+            position: [0.003, 0.214],
+            robots: vec![1, 2],
+        }));
+        // A fix whose bearings' tick has no truth is counted but not scored.
+        entries.push(Entry::Fix(Fix {
+            robot: 2,
+            time: at(2),
+            fix_time: at(2) + Span::from_millis(7),
+            position: [0.0, 0.0],
+            robots: vec![2, 1],
+        }));
+        let summary = summarise(&entries);
+        assert_eq!(summary.fixes, 2);
+        assert_eq!(summary.scored_fixes, 1);
+        let rmse = summary.snapshot_rmse_m.expect("scored");
+        assert!((rmse - 0.005).abs() < 1e-12, "{rmse}");
+        // The bound from the true poses of tick 1 and the expected sigma.
+        let Entry::Truth(then) = truth(1, 0.01) else {
+            unreachable!()
+        };
+        let observers: Vec<_> = then
+            .robots
+            .iter()
+            .map(|r| {
+                (
+                    Point2::new(r[0], r[1]),
+                    Expectation::for_test().bearing_sigma_rad,
+                )
+            })
+            .collect();
+        let bound = crb_rms(&observers, &point(then.target)).expect("bound");
+        assert!((summary.snapshot_bound_m.expect("bound") - bound).abs() < 1e-15);
+        assert!((summary.snapshot_rmse_over_bound.expect("ratio") - rmse / bound).abs() < 1e-12);
+    }
+
+    #[test]
+    fn estimate_errors_are_against_the_truth_of_their_tick_and_events_are_counted() {
+        let mut entries = vec![
+            truth(0, 0.0),
+            cycle(0, 1, true, Some([0.0, 0.23])),
+            cycle(0, 2, true, Some([0.04, 0.2])),
+        ];
+        entries.extend([
+            event(0, 2, Happening::TargetLost { reason: "x".into() }),
+            event(
+                0,
+                2,
+                Happening::TargetReacquired {
+                    after: Span::from_millis(100),
+                },
+            ),
+            event(
+                0,
+                1,
+                Happening::FrameRejected {
+                    why: Rejection::Replay,
+                    reason: "replay".into(),
+                },
+            ),
+            event(
+                0,
+                1,
+                Happening::FrameAccepted {
+                    sender: 2,
+                    sequence: 0,
+                    stamp: at(0),
+                },
+            ),
+        ]);
+        let summary = summarise(&entries);
+        let expected = ((0.03f64.powi(2) + 0.04f64.powi(2)) / 2.0).sqrt();
+        assert!((summary.estimate_rmse_m.expect("estimates") - expected).abs() < 1e-12);
+        assert_eq!(summary.robots[1].losses, 1);
+        assert_eq!(summary.robots[1].recoveries, 1);
+        assert_eq!(summary.robots[0].rejected_frames, 1);
+        assert_eq!(summary.robots[0].losses, 0);
+    }
+
+    #[test]
+    fn a_hardware_record_without_truth_still_counts_its_fixes_and_views() {
+        let entries: Vec<Entry> = (0..10)
+            .flat_map(|k| {
+                [
+                    cycle(k, 1, k % 2 == 0, Some([0.0, 0.2])),
+                    Entry::Fix(Fix {
+                        robot: 1,
+                        time: at(k),
+                        fix_time: at(k),
+                        position: [0.0, 0.2],
+                        robots: vec![1, 2],
+                    }),
+                ]
+            })
+            .collect();
+        let summary = Summary::of_entries(&Expectation::for_test(), &[1], &entries);
+        assert_eq!(summary.ticks, 10);
+        assert_eq!(summary.fixes, 10);
+        assert_eq!(summary.scored_fixes, 0);
+        assert_eq!(summary.snapshot_rmse_m, None);
+        assert_eq!(summary.estimate_rmse_m, None);
+        assert!((summary.all_in_view_share - 0.5).abs() < 1e-12);
+        assert_eq!(summary.converged_at_s, None);
+    }
+}
