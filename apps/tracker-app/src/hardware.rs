@@ -80,16 +80,15 @@ pub struct HardwareConfig {
 
 #[derive(Debug, Error)]
 pub enum HardwareError {
-    #[error("cannot read robot configuration {path}: {source}")]
-    Read {
-        path: String,
-        source: std::io::Error,
-    },
     #[error("robot configuration {path}: {source}")]
     Parse {
         path: String,
         source: toml::de::Error,
     },
+    #[error(
+        "{path}: robot {id} has no start; give start = {{ x_m, y_m, heading_rad }} where it stands"
+    )]
+    NoStart { path: String, id: u8 },
     #[error("--robot-id {0} is not among the configuration's robots ({1})")]
     UnknownRobot(u8, String),
     #[error("robot configuration: {0}")]
@@ -116,8 +115,8 @@ impl HardwareError {
     pub fn is_bad_input(&self) -> bool {
         matches!(
             self,
-            HardwareError::Read { .. }
-                | HardwareError::Parse { .. }
+            HardwareError::Parse { .. }
+                | HardwareError::NoStart { .. }
                 | HardwareError::UnknownRobot(..)
                 | HardwareError::Watchdog(_)
                 | HardwareError::Invalid(_)
@@ -129,14 +128,20 @@ impl HardwareError {
 impl HardwareConfig {
     pub fn load(path: &Path) -> Result<Self, HardwareError> {
         let display = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| HardwareError::Read {
-            path: display.clone(),
-            source,
-        })?;
-        toml::from_str(&text).map_err(|source| HardwareError::Parse {
-            path: display,
-            source,
-        })
+        let text = hal_sim::scenario::read_config_file(path)?;
+        let config: HardwareConfig =
+            toml::from_str(&text).map_err(|source| HardwareError::Parse {
+                path: display.clone(),
+                source,
+            })?;
+        // A team on real robots starts where the user put it: every start is given.
+        if let Some(robot) = config.robots.iter().find(|r| r.start.is_none()) {
+            return Err(HardwareError::NoStart {
+                path: display,
+                id: robot.id,
+            });
+        }
+        Ok(config)
     }
 
     /// This robot's identity and its teammates', checked.

@@ -341,12 +341,16 @@ fn run(cli: &RunArgs) -> Result<(), Failure> {
         scenario.seed = seed;
     }
     if let Some(duration) = cli.duration {
-        if !(duration.is_finite() && duration > 0.0) {
-            return Err(Failure::BadInput(anyhow::anyhow!(
-                "--duration {duration}: must be a positive number of seconds"
-            )));
-        }
-        scenario.duration_s = duration;
+        scenario
+            .set_duration(duration)
+            .map_err(|reason| Failure::BadInput(anyhow::anyhow!("--duration {reason}")))?;
+    }
+    let blind = scenario.blind_at_start();
+    if !blind.is_empty() {
+        tracing::warn!(
+            robots = ?blind,
+            "the target is outside these robots' view at the start; nothing searches for it yet, so they may never see it"
+        );
     }
     let output = match &cli.output {
         Some(dir) => dir.clone(),

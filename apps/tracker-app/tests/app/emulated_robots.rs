@@ -28,7 +28,10 @@ fn team_config(scenario: &Scenario) -> String {
         };
         text += &format!(
             "[[robots]]\nid = {}\nrole = \"{role}\"\nstart = {{ x_m = {}, y_m = {}, heading_rad = {} }}\n\n",
-            robot.id, robot.start.x_m, robot.start.y_m, robot.start.heading_rad
+            robot.id,
+            robot.start_pose().x(),
+            robot.start_pose().y(),
+            robot.start_pose().heading
         );
     }
     text +=
