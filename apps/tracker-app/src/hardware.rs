@@ -17,7 +17,7 @@ use tracker_core::time::Span;
 use tracker_core::tracker::{ConfigError, RobotIdentity, RobotTracker, TrackerConfig};
 
 use crate::clock::WallClock;
-use crate::record::{Entry, FORMAT_VERSION, Header, RecordError, Sink, Source};
+use crate::record::{CameraView, Entry, FORMAT_VERSION, Header, RecordError, Sink, Source};
 use crate::robot_loop::{LoopError, PacedRun, Pacing, RobotLoop, run_paced};
 
 /// The serial link section of a robot configuration file.
@@ -236,6 +236,11 @@ pub fn header(config: &HardwareConfig, robot_id: u8, port: &str) -> Header {
         robot_ids: vec![robot_id],
         control_period: Span::from_secs_f64(config.tracker.control_period_s).unwrap_or(Span::ZERO),
         expectation: expectation(config),
+        camera: CameraView {
+            field_of_view_rad: config.tracker.camera.field_of_view_rad,
+            max_range_m: config.tracker.camera.max_range_m,
+            mount_offset_m: config.tracker.camera.mount_offset_m,
+        },
     }
 }
 

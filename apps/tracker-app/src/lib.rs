@@ -3,6 +3,7 @@
 
 pub mod calibrate;
 pub mod clock;
+pub mod foxglove;
 pub mod hardware;
 pub mod metrics;
 pub mod montecarlo;

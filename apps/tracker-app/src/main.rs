@@ -52,8 +52,8 @@ enum Commands {
     Probe(ProbeArgs),
     /// Draw the paper's figures (PNG and SVG) from a run directory.
     Plot(PlotArgs),
-    /// Write a run's record as CSV: run.csv (one row per tick) and run_long.csv (one
-    /// row per robot and tick).
+    /// Write a run's record as CSV (run.csv, one row per tick; run_long.csv, one row
+    /// per robot and tick) or as MCAP for Foxglove (run.mcap).
     Export(ExportArgs),
     /// Print the summary of a run directory's record (score a run again).
     Score(ScoreArgs),
@@ -141,6 +141,12 @@ struct PlotArgs {
 struct ExportArgs {
     /// A directory a run wrote (it holds record.bin).
     run_dir: PathBuf,
+    /// Write run.csv and run_long.csv (the default when no format is given).
+    #[arg(long)]
+    csv: bool,
+    /// Write run.mcap, which Foxglove opens (see foxglove/layout.json).
+    #[arg(long)]
+    mcap: bool,
     #[arg(long, default_value = "warn")]
     log_level: String,
 }
@@ -215,6 +221,9 @@ struct RunArgs {
     /// Also write the record as CSV (run.csv and run_long.csv; see `tracker-app export`).
     #[arg(long)]
     csv: bool,
+    /// Also write run.mcap, to watch the run in Foxglove (see foxglove/layout.json).
+    #[arg(long)]
+    mcap: bool,
     /// Serial port of the robot (khepera).
     #[arg(long, value_name = "PATH")]
     port: Option<String>,
@@ -366,8 +375,16 @@ fn run(cli: &RunArgs) -> Result<(), Failure> {
         "running in simulation"
     );
     let header = tracker_app::sim_run::header(&scenario, scenario.seed);
-    let mut sink = RunOutputs::create(&output, &header, &scenario, Exports { csv: cli.csv })
-        .map_err(|e| Failure::Runtime(e.into()))?;
+    let mut sink = RunOutputs::create(
+        &output,
+        &header,
+        &scenario,
+        Exports {
+            csv: cli.csv,
+            mcap: cli.mcap,
+        },
+    )
+    .map_err(|e| Failure::Runtime(e.into()))?;
     let started = Instant::now();
     let progress = progress_bar(scenario.duration_s);
     let result = run_simulation_until(
@@ -435,7 +452,11 @@ fn progress_bar(duration_s: f64) -> Option<indicatif::ProgressBar> {
 }
 
 fn run_export(args: &ExportArgs) -> Result<(), Failure> {
-    let files = outputs::export_csv(&args.run_dir).map_err(|e| Failure::BadInput(e.into()))?;
+    let exports = Exports {
+        csv: args.csv || !args.mcap,
+        mcap: args.mcap,
+    };
+    let files = outputs::export(&args.run_dir, exports).map_err(|e| Failure::BadInput(e.into()))?;
     for file in files {
         println!("{}", file.display());
     }
@@ -630,8 +651,16 @@ fn run_khepera(cli: &RunArgs) -> Result<(), Failure> {
         "running on a real robot; Ctrl-C stops"
     );
     let header = tracker_app::hardware::header(&config, robot_id, port);
-    let mut sink = RunOutputs::create(&output, &header, &config, Exports { csv: cli.csv })
-        .map_err(|e| Failure::Runtime(e.into()))?;
+    let mut sink = RunOutputs::create(
+        &output,
+        &header,
+        &config,
+        Exports {
+            csv: cli.csv,
+            mcap: cli.mcap,
+        },
+    )
+    .map_err(|e| Failure::Runtime(e.into()))?;
     let started = Instant::now();
     let run = HardwareRun {
         config: &config,

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use thiserror::Error;
 
+use crate::foxglove::McapExport;
 use crate::metrics::{Summary, SummaryBuilder};
 use crate::record::csv::{CsvExport, Layout};
 use crate::record::file::RECORD_FILE;
@@ -95,6 +96,8 @@ pub fn prepare(dir: &Path, overwrite: bool) -> Result<(), OutputError> {
 pub struct Exports {
     /// `run.csv` and `run_long.csv`.
     pub csv: bool,
+    /// `run.mcap`, for Foxglove.
+    pub mcap: bool,
 }
 
 type FileCsv = CsvExport<std::io::BufWriter<std::fs::File>>;
@@ -106,6 +109,7 @@ pub struct RunOutputs {
     summary: SummaryBuilder,
     /// The wide and the long CSV.
     csv: Option<(FileCsv, FileCsv)>,
+    mcap: Option<McapExport>,
 }
 
 impl RunOutputs {
@@ -134,11 +138,17 @@ impl RunOutputs {
         } else {
             None
         };
+        let mcap = if exports.mcap {
+            Some(McapExport::create(&dir.join(MCAP_FILE), header)?)
+        } else {
+            None
+        };
         Ok(Self {
             dir: dir.to_path_buf(),
             record: RecordWriter::create(&dir.join(RECORD_FILE))?,
             summary: SummaryBuilder::new(header.expectation.clone(), header.robot_ids.clone()),
             csv,
+            mcap,
         })
     }
 
@@ -150,6 +160,9 @@ impl RunOutputs {
     /// failed run: the summary covers the cycles that ran).
     pub fn finish(mut self) -> Result<Summary, OutputError> {
         self.flush()?;
+        if let Some(mcap) = self.mcap.take() {
+            mcap.finish()?;
+        }
         let summary = self.summary.finish();
         write_summary(&self.dir, &summary)?;
         Ok(summary)
@@ -177,6 +190,9 @@ impl Sink for RunOutputs {
             wide.record(entry)?;
             long.record(entry)?;
         }
+        if let Some(mcap) = &mut self.mcap {
+            mcap.record(entry)?;
+        }
         Ok(())
     }
 
@@ -186,28 +202,54 @@ impl Sink for RunOutputs {
             wide.flush()?;
             long.flush()?;
         }
+        if let Some(mcap) = &mut self.mcap {
+            mcap.flush()?;
+        }
         Ok(())
     }
 }
 
-/// Writes the CSV exports of the record in `dir` (`tracker-app export`).
-pub fn export_csv(dir: &Path) -> Result<Vec<PathBuf>, OutputError> {
+/// Writes the exports of the record in `dir` (`tracker-app export`) and returns the
+/// files written.
+pub fn export(dir: &Path, exports: Exports) -> Result<Vec<PathBuf>, OutputError> {
     let mut reader = crate::record::RecordReader::open(&dir.join(RECORD_FILE))?;
     let header = reader.header()?;
-    let wide_path = dir.join(WIDE_CSV_FILE);
-    let long_path = dir.join(LONG_CSV_FILE);
-    let mut wide = CsvExport::create(&wide_path, Layout::Wide, &header.robot_ids)?;
-    let mut long = CsvExport::create(&long_path, Layout::Long, &header.robot_ids)?;
-    while let Some(entry) = reader.next_entry()? {
-        wide.record(&entry)?;
-        long.record(&entry)?;
+    let mut files = Vec::new();
+    let mut csv = None;
+    if exports.csv {
+        let (wide, long) = (dir.join(WIDE_CSV_FILE), dir.join(LONG_CSV_FILE));
+        csv = Some((
+            CsvExport::create(&wide, Layout::Wide, &header.robot_ids)?,
+            CsvExport::create(&long, Layout::Long, &header.robot_ids)?,
+        ));
+        files.extend([wide, long]);
     }
-    wide.flush()?;
-    long.flush()?;
+    let mut mcap = None;
+    if exports.mcap {
+        let path = dir.join(MCAP_FILE);
+        mcap = Some(McapExport::create(&path, &header)?);
+        files.push(path);
+    }
+    while let Some(entry) = reader.next_entry()? {
+        if let Some((wide, long)) = &mut csv {
+            wide.record(&entry)?;
+            long.record(&entry)?;
+        }
+        if let Some(mcap) = &mut mcap {
+            mcap.record(&entry)?;
+        }
+    }
+    if let Some((mut wide, mut long)) = csv {
+        wide.flush()?;
+        long.flush()?;
+    }
+    if let Some(mcap) = mcap {
+        mcap.finish()?;
+    }
     if reader.truncated() {
         tracing::warn!("the record ends inside an entry: the run was cut short");
     }
-    Ok(vec![wide_path, long_path])
+    Ok(files)
 }
 
 #[cfg(test)]

@@ -11,7 +11,9 @@ use tracker_core::time::{Span, Time};
 use tracker_core::tracker::{ConfigError, RobotTracker};
 
 use crate::metrics::Expectation;
-use crate::record::{Entry, FORMAT_VERSION, Header, RecordError, Sink, Source, truth_of};
+use crate::record::{
+    CameraView, Entry, FORMAT_VERSION, Header, RecordError, Sink, Source, truth_of,
+};
 use crate::robot_loop::{LoopError, RobotLoop};
 
 #[derive(Debug, Error)]
@@ -75,6 +77,11 @@ pub fn header(scenario: &Scenario, seed: u64) -> Header {
         control_period: Span::from_secs_f64(scenario.tracker.control_period_s)
             .unwrap_or(Span::ZERO),
         expectation: expectation(scenario),
+        camera: CameraView {
+            field_of_view_rad: scenario.world.camera.field_of_view_rad,
+            max_range_m: scenario.world.camera.max_range_m,
+            mount_offset_m: scenario.world.camera.mount_offset_m,
+        },
     }
 }
 

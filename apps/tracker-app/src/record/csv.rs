@@ -85,7 +85,7 @@ fn push_xyh(line: &mut String, pose: Option<Xyh>) {
 }
 
 /// The event text of a record entry, for the CSV's last column.
-fn event_text(what: &Happening) -> Option<String> {
+pub(crate) fn event_text(what: &Happening) -> Option<String> {
     Some(match what {
         Happening::Planned { index } => format!("event {index} planned"),
         Happening::Held { index } => format!("event {index} held: no usable estimate"),

@@ -315,6 +315,11 @@ mod tests {
             robot_ids: vec![1, 2],
             control_period: Span::from_millis(50),
             expectation: crate::metrics::Expectation::for_test(),
+            camera: crate::record::CameraView {
+                field_of_view_rad: 0.6,
+                max_range_m: 0.25,
+                mount_offset_m: 0.0,
+            },
         }
     }
 

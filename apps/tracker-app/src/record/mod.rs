@@ -38,6 +38,17 @@ pub struct Header {
     pub robot_ids: Vec<u8>,
     pub control_period: Span,
     pub expectation: Expectation,
+    /// The robots' camera, for drawing its view.
+    pub camera: CameraView,
+}
+
+/// What a camera sees: its full view, its range, and how far ahead of the turning
+/// axis its lens sits.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CameraView {
+    pub field_of_view_rad: f64,
+    pub max_range_m: f64,
+    pub mount_offset_m: f64,
 }
 
 /// x, y in metres.
