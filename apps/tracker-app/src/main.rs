@@ -315,14 +315,49 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure::BadInput(error)) => {
-            eprintln!("error: {error:#}");
+            eprintln!("error: {}", report(&error));
             ExitCode::from(2)
         }
         Err(Failure::Runtime(error)) => {
-            eprintln!("error: {error:#}");
+            eprintln!("error: {}", report(&error));
             ExitCode::from(1)
         }
     }
+}
+
+/// Longest line of an error message printed: a parser quoting a 400 KB line of a
+/// broken file says no more by quoting all of it.
+const MAX_ERROR_LINE_CHARS: usize = 300;
+
+/// The error and its causes, each said once: many of the library errors already
+/// include their cause in their own text.
+fn report(error: &anyhow::Error) -> String {
+    let mut message = String::new();
+    for cause in error.chain() {
+        let text = cause.to_string();
+        if message.contains(text.trim()) {
+            continue;
+        }
+        if !message.is_empty() {
+            message.push_str(": ");
+        }
+        message.push_str(&text);
+    }
+    message
+        .lines()
+        .map(|line| {
+            if line.chars().count() > MAX_ERROR_LINE_CHARS {
+                let cut: String = line.chars().take(MAX_ERROR_LINE_CHARS).collect();
+                format!(
+                    "{cut}... ({} characters cut)",
+                    line.chars().count() - MAX_ERROR_LINE_CHARS
+                )
+            } else {
+                line.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 fn init_logging(level: &str) -> Result<(), String> {

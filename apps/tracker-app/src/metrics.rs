@@ -492,19 +492,37 @@ mod tests {
         Time::from_millis(tick * PERIOD_MS)
     }
 
-    /// Truth with the target at (0, 0.2 + shift) and both robots exactly in the
-    /// default formation around the origin, heading along +y.
-    fn truth(tick: i64, distance_error_m: f64) -> Entry {
+    /// Where the test formation's midpoint sits: off the origin, so that a wrong
+    /// midpoint shows.
+    const MIDPOINT: [f64; 2] = [0.3, -0.1];
+
+    /// Truth with both robots in the default formation around [`MIDPOINT`], heading
+    /// along +y, the target `distance_error_m` too far, the robots `separation_error_m`
+    /// too far apart and each turned `bearing_error_rad` off its desired bearing.
+    fn truth_off(
+        tick: i64,
+        distance_error_m: f64,
+        separation_error_m: f64,
+        bearing_error_rad: f64,
+    ) -> Entry {
         let expect = Expectation::for_test();
-        let target = [0.0, expect.formation.target_distance_m + distance_error_m];
+        let target = [
+            MIDPOINT[0],
+            MIDPOINT[1] + expect.formation.target_distance_m + distance_error_m,
+        ];
         let robots = expect
             .lateral_offsets
             .iter()
             .zip(&expect.desired_bearings)
             .map(|(&offset, &desired)| {
-                let position = Point2::new(-offset, 0.0);
+                let spread = offset.signum() * separation_error_m / 2.0;
+                let position = Point2::new(MIDPOINT[0] - offset - spread, MIDPOINT[1]);
                 let to_target = (target[1] - position.y).atan2(target[0] - position.x);
-                [position.x, position.y, to_target - desired]
+                [
+                    position.x,
+                    position.y,
+                    to_target - desired - bearing_error_rad,
+                ]
             })
             .collect();
         Entry::Truth(Truth {
@@ -512,6 +530,10 @@ mod tests {
             target,
             robots,
         })
+    }
+
+    fn truth(tick: i64, distance_error_m: f64) -> Entry {
+        truth_off(tick, distance_error_m, 0.0, 0.0)
     }
 
     fn cycle(tick: i64, robot: u8, seen: bool, estimate: Option<[f64; 2]>) -> Entry {
@@ -624,6 +646,42 @@ mod tests {
     }
 
     #[test]
+    fn converged_needs_the_separation_and_every_bearing_within_tolerance() {
+        let converges = |separation_m: f64, bearing_deg: f64| {
+            let entries: Vec<Entry> = (0..20)
+                .flat_map(|k| {
+                    [
+                        truth_off(k, 0.0, separation_m, bearing_deg.to_radians()),
+                        cycle(k, 1, true, None),
+                        cycle(k, 2, true, None),
+                    ]
+                })
+                .collect();
+            summarise(&entries)
+        };
+        let within = converges(0.009, 1.9);
+        let formation = within
+            .formation_after_convergence
+            .expect("within tolerance");
+        assert!(
+            (formation.separation_max_m - 0.009).abs() < 1e-9,
+            "{formation:?}"
+        );
+        assert!((formation.bearing_max_rad - 1.9f64.to_radians()).abs() < 1e-9);
+        assert!(
+            formation.distance_max_m < 1e-9,
+            "the midpoint is where it should be"
+        );
+        assert_eq!(converges(0.011, 0.0).converged_at_s, None, "too far apart");
+        assert_eq!(converges(-0.011, 0.0).converged_at_s, None, "too close");
+        assert_eq!(
+            converges(0.0, 2.1).converged_at_s,
+            None,
+            "looking 2.1 degrees off"
+        );
+    }
+
+    #[test]
     fn tracks_needs_95_percent_in_view_after_convergence() {
         // Converged from tick 0; robot 1 blind on 2 of 40 ticks (95 %) or 3 (92.5 %).
         for (blind, tracks) in [(2, true), (3, false)] {
@@ -651,7 +709,7 @@ mod tests {
             robot: 1,
             time: at(2),
             fix_time: at(1),
-            position: [0.003, 0.214],
+            position: [MIDPOINT[0] + 0.003, MIDPOINT[1] + 0.214],
             robots: vec![1, 2],
         }));
         // A fix whose bearings' tick has no truth is counted but not scored.
@@ -690,8 +748,8 @@ mod tests {
     fn estimate_errors_are_against_the_truth_of_their_tick_and_events_are_counted() {
         let mut entries = vec![
             truth(0, 0.0),
-            cycle(0, 1, true, Some([0.0, 0.23])),
-            cycle(0, 2, true, Some([0.04, 0.2])),
+            cycle(0, 1, true, Some([MIDPOINT[0], MIDPOINT[1] + 0.23])),
+            cycle(0, 2, true, Some([MIDPOINT[0] + 0.04, MIDPOINT[1] + 0.2])),
         ];
         entries.extend([
             event(0, 2, Happening::TargetLost { reason: "x".into() }),

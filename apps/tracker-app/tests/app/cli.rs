@@ -132,12 +132,41 @@ fn bad_input_exits_2_and_names_what_was_wrong() {
     }
     let missing = tracker_app(&["--config", "no/such/file.toml"]);
     assert_eq!(missing.status.code(), Some(2));
-    assert!(stderr(&missing).contains("no/such/file.toml"));
+    let said = stderr(&missing);
+    assert!(said.contains("no/such/file.toml"), "{said}");
+    // Each cause once: the I/O error is not repeated after the message that has it.
+    let cause = "No such file or directory";
+    assert_eq!(said.matches(cause).count(), 1, "{said}");
+    // A file that nests 100 000 arrays deep: a short error, not the line echoed.
+    let deep = write(
+        dir.path(),
+        "deep.toml",
+        &format!("x = {}", "[".repeat(100_000)),
+    );
+    let nested = tracker_app(&["--config", &deep]);
+    assert_eq!(nested.status.code(), Some(2), "{}", stderr(&nested));
+    assert!(
+        stderr(&nested).len() < 2_000,
+        "{} bytes of error",
+        stderr(&nested).len()
+    );
     let negative = tracker_app(&["--duration", "-3"]);
     assert_eq!(negative.status.code(), Some(2), "{}", stderr(&negative));
     let unknown = tracker_app(&["--scenario", "nope"]);
     assert_eq!(unknown.status.code(), Some(2));
     assert!(stderr(&unknown).contains("paper-simulation"));
+}
+
+#[test]
+fn the_readme_shows_the_real_help() {
+    let output = tracker_app(&["-h"]);
+    assert!(output.status.success());
+    let help = String::from_utf8_lossy(&output.stdout);
+    let readme = include_str!("../../../../README.md");
+    assert!(
+        readme.contains(&format!("```\n{help}```")),
+        "README's Options block is not `tracker-app -h`; paste this:\n{help}"
+    );
 }
 
 #[test]
