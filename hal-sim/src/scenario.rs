@@ -102,9 +102,10 @@ impl RobotConfig {
     }
 }
 
-/// How the robots' start poses are given.
+/// How the robots' start poses are given: `start = "given"` (the default),
+/// `start = "formation"`, or `start = { formation = { offset = {...} } }`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize, Serialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(rename_all = "snake_case", try_from = "StartSpec")]
 pub enum StartConfig {
     /// Each robot's `start` in the file.
     #[default]
@@ -116,6 +117,39 @@ pub enum StartConfig {
         #[serde(default)]
         offset: PoseConfig,
     },
+}
+
+/// The forms `start` may be written in.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum StartSpec {
+    Word(String),
+    Table { formation: FormationStart },
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FormationStart {
+    #[serde(default)]
+    offset: PoseConfig,
+}
+
+impl TryFrom<StartSpec> for StartConfig {
+    type Error = String;
+    fn try_from(spec: StartSpec) -> Result<Self, String> {
+        match spec {
+            StartSpec::Word(word) if word == "given" => Ok(StartConfig::Given),
+            StartSpec::Word(word) if word == "formation" => Ok(StartConfig::Formation {
+                offset: PoseConfig::default(),
+            }),
+            StartSpec::Word(word) => Err(format!(
+                "start = \"{word}\": expected \"given\", \"formation\" or {{ formation = {{ offset = {{ x_m, y_m, heading_rad }} }} }}"
+            )),
+            StartSpec::Table { formation } => Ok(StartConfig::Formation {
+                offset: formation.offset,
+            }),
+        }
+    }
 }
 
 /// Longest simulated run accepted: 11.6 days of robot time, a few minutes of wall time.
@@ -290,14 +324,21 @@ impl Scenario {
         Ok(())
     }
 
-    /// Sets the run's length, within (0, [`MAX_DURATION_S`]].
+    /// Sets the run's length, within (0, [`MAX_DURATION_S`]], and checks again that
+    /// the target stays inside the radio frame's positions for that long.
     pub fn set_duration(&mut self, duration_s: f64) -> Result<(), String> {
         if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= MAX_DURATION_S) {
             return Err(format!(
                 "{duration_s} s: must be positive and at most {MAX_DURATION_S} s"
             ));
         }
+        let previous = self.duration_s;
         self.duration_s = duration_s;
+        let path = TargetPath::new(&self.target).map_err(|e| format!("target: {e}"))?;
+        if let Err(reason) = self.check_radio_range(&path) {
+            self.duration_s = previous;
+            return Err(format!("{duration_s} s: {reason}"));
+        }
         Ok(())
     }
 
@@ -364,11 +405,14 @@ impl Scenario {
     fn check_radio_range(&self, path: &TargetPath) -> Result<(), String> {
         let limit = RADIO_POSITION_LIMIT_M;
         for robot in &self.robots {
-            let start = robot.start_pose().position;
-            if start.x.abs() > limit || start.y.abs() > limit {
+            let start = robot.start_pose();
+            if !(start.heading.is_finite() && start.x().abs() <= limit && start.y().abs() <= limit)
+            {
                 return Err(format!(
                     "robot {} starts at ({:.3}, {:.3}) m, outside the radio frame's +-{limit} m",
-                    robot.id, start.x, start.y
+                    robot.id,
+                    start.x(),
+                    start.y()
                 ));
             }
         }
@@ -449,6 +493,12 @@ mod tests {
     fn start_formation_places_the_robots_in_the_desired_formation() {
         let scenario = Scenario::from_toml(&without_starts("start = { formation = {} }"), "test")
             .expect("valid");
+        let word = Scenario::from_toml(&without_starts("start = \"formation\""), "word")
+            .expect("the plain word works too");
+        assert_eq!(word.robots, scenario.robots);
+        let typo = Scenario::from_toml(&without_starts("start = \"formatoin\""), "typo")
+            .expect_err("unknown start");
+        assert!(typo.to_string().contains("formatoin"), "{typo}");
         // The target starts at (0.4, 0) heading +y: the midpoint is 0.2 m behind it.
         let left = scenario.robots[0].start_pose();
         let right = scenario.robots[1].start_pose();

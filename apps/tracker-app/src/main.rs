@@ -553,12 +553,11 @@ fn run_montecarlo(args: &MonteCarloArgs) -> Result<(), Failure> {
             "--runs 0: need at least one run"
         )));
     }
-    if let Some(duration) = args.duration
-        && !(duration.is_finite() && duration > 0.0)
-    {
-        return Err(Failure::BadInput(anyhow::anyhow!(
-            "--duration {duration}: must be a positive number of seconds"
-        )));
+    if let Some(duration) = args.duration {
+        scenario
+            .clone()
+            .set_duration(duration)
+            .map_err(|reason| Failure::BadInput(anyhow::anyhow!("--duration {reason}")))?;
     }
     let options = tracker_app::montecarlo::MonteCarloOptions {
         runs: args.runs,

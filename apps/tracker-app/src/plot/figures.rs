@@ -15,10 +15,13 @@ pub type DrawResult = Result<(), Box<dyn Error>>;
 type XyChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 const FONT: &str = "sans-serif";
-const TITLE_SIZE: u32 = 26;
-const LABEL_SIZE: u32 = 17;
-const DESC_SIZE: u32 = 20;
-const LEGEND_SIZE: u32 = 17;
+// A 1000-pixel figure printed 8.5 cm wide (a journal column) has 118 pixels per cm,
+// so 8 pt (0.282 cm) is 33 pixels: no text is smaller than that.
+const TITLE_SIZE: u32 = 38;
+const LABEL_SIZE: u32 = 34;
+const DESC_SIZE: u32 = 36;
+const LEGEND_SIZE: u32 = 33;
+const NOTE_SIZE: u32 = 33;
 /// Length in pixels of a line sample in a legend.
 const LEGEND_SAMPLE: i32 = 32;
 
@@ -34,6 +37,17 @@ const GRAY: RGBColor = RGBColor(110, 110, 110);
 
 /// The seconds of the start of the run Fig. 5 zooms into.
 pub const ZOOM_S: f64 = 8.0;
+
+/// A symbol with its robot's id as a subscript: d₂, α₁.
+pub fn symbol(letter: char, id: u8) -> String {
+    const SUBSCRIPTS: [char; 10] = ['₀', '₁', '₂', '₃', '₄', '₅', '₆', '₇', '₈', '₉'];
+    let digits: String = id
+        .to_string()
+        .chars()
+        .filter_map(|d| d.to_digit(10).map(|d| SUBSCRIPTS[d as usize]))
+        .collect();
+    format!("{letter}{digits}")
+}
 
 /// A figure that can draw itself on a drawing area of a given size.
 pub trait Figure {
@@ -95,9 +109,10 @@ fn configure_builder<'a, 'b, DB: DrawingBackend>(
     let mut builder = ChartBuilder::on(area);
     builder
         .margin(18)
-        .margin_right(30)
-        .x_label_area_size(55)
-        .y_label_area_size(80);
+        .margin_right(36)
+        // Room for the tick labels and the axis description beside them.
+        .x_label_area_size(100)
+        .y_label_area_size(150);
     builder
 }
 
@@ -158,8 +173,8 @@ where
         .configure_mesh()
         .x_desc(x_desc)
         .y_desc(y_desc)
-        .x_labels(8)
-        .y_labels(8)
+        .x_labels(6)
+        .y_labels(6)
         .x_label_formatter(&x_fmt)
         .y_label_formatter(&y_fmt)
         .label_style((FONT, LABEL_SIZE))
@@ -401,7 +416,7 @@ impl Figure for Trajectories<'_> {
         let rows = run.time.len();
         root.fill(&WHITE)?;
         let area = root.titled(
-            "Fig. 4  Trajectories of the target and the robots",
+            "Trajectories of the target and the robots",
             (FONT, TITLE_SIZE),
         )?;
         let truth = run.has_target_truth();
@@ -437,7 +452,8 @@ impl Figure for Trajectories<'_> {
             draw_segments(&mut chart, &[vertices], triangle_style, true, label)?;
             let text = format!("t = {:.0} s", run.time[row]);
             chart.draw_series(std::iter::once(
-                EmptyElement::at(t) + Text::new(text, (8, -8), (FONT, 15).into_font().color(&GRAY)),
+                EmptyElement::at(t)
+                    + Text::new(text, (8, -8), (FONT, NOTE_SIZE).into_font().color(&GRAY)),
             ))?;
         }
 
@@ -455,8 +471,12 @@ impl Figure for Trajectories<'_> {
                 ];
                 chart.draw_series(DashedLineSeries::new(corners, 3, 3, style))?;
                 chart.draw_series(std::iter::once(
-                    EmptyElement::at((zx.1, zy.0))
-                        + Text::new("Fig. 5", (4, -18), (FONT, 15).into_font().color(&GRAY)),
+                    EmptyElement::at((zx.0, zy.1))
+                        + Text::new(
+                            "zoomed in",
+                            (0, -38),
+                            (FONT, NOTE_SIZE).into_font().color(&GRAY),
+                        ),
                 ))?;
             }
         }
@@ -568,7 +588,7 @@ impl Figure for RobotZoom<'_> {
             .dim_in_pixel();
         let equal = aspect_distortion(x, y, pixels) <= 2.5;
         let title = format!(
-            "Fig. 5  Robot {}, first {ZOOM_S:.0} s{}",
+            "Robot {}, first {ZOOM_S:.0} s{}",
             robot.id,
             if equal {
                 ""
@@ -677,12 +697,17 @@ impl Figure for DistanceBearing<'_> {
         );
         root.fill(&WHITE)?;
         let area = root.titled(
-            &format!("Fig. 6  Robot {id}: distance and bearing to the target"),
+            &format!(
+                "Robot {id}: {} and {}, first {:.0} s",
+                symbol('d', id),
+                symbol('α', id),
+                t.1 - t.0
+            ),
             (FONT, TITLE_SIZE),
         )?;
         let panels = area.split_evenly((2, 1));
-        let d_name = format!("d_{id}");
-        let a_name = format!("alpha_{id}");
+        let d_name = symbol('d', id);
+        let a_name = symbol('α', id);
         let specs = [
             (
                 &panels[0],
@@ -756,11 +781,22 @@ impl Figure for Estimate<'_> {
         let all: Vec<P> = estimate.iter().chain(&truth).flatten().copied().collect();
         let (x, y) = bounds(all.iter().copied()).ok_or("no target positions to draw")?;
         root.fill(&WHITE)?;
-        let area = root.titled(
-            "Fig. 7  Estimated against true target path",
-            (FONT, TITLE_SIZE),
-        )?;
-        let mut chart = xy_chart(&area, pad(x, 0.05, 0.05), pad(y, 0.05, 0.05), true)?;
+        let area = root.titled("Estimated against true target path", (FONT, TITLE_SIZE))?;
+        // The error is millimetres on a path of decimetres: it gets its own panel.
+        let errors: Vec<P> = (0..run.time.len())
+            .filter_map(|i| {
+                let (ex, ey) = self.robot.estimate[i]?;
+                let (tx, ty) = run.target[i]?;
+                Some((run.time[i], 1e3 * (ex - tx).hypot(ey - ty)))
+            })
+            .collect();
+        let (path_area, error_area) = if errors.is_empty() {
+            (area, None)
+        } else {
+            let (top, bottom) = area.split_vertically(area.dim_in_pixel().1 * 62 / 100);
+            (top, Some(bottom))
+        };
+        let mut chart = xy_chart(&path_area, pad(x, 0.05, 0.05), pad(y, 0.05, 0.05), true)?;
         draw_xy_mesh(&mut chart)?;
         draw_segments(
             &mut chart,
@@ -776,6 +812,21 @@ impl Figure for Estimate<'_> {
             false,
             Some("target (true)"),
         )?;
-        draw_legend_clear_of(&mut chart, &all)
+        draw_legend_clear_of(&mut chart, &all)?;
+        if let Some(panel) = error_area {
+            let t = (run.time[0], run.time[0] + run.duration_s().max(1e-3));
+            let top = errors.iter().fold(0.0f64, |m, e| m.max(e.1)).max(1.0);
+            let mut chart =
+                configure_builder(&panel).build_cartesian_2d(t.0..t.1, 0.0..1.05 * top)?;
+            draw_mesh(&mut chart, "time [s]", "error [mm]", 0, 1)?;
+            draw_segments(
+                &mut chart,
+                &[errors],
+                robot_color(robot_index(run, self.robot)).stroke_width(2),
+                false,
+                None,
+            )?;
+        }
+        Ok(())
     }
 }
