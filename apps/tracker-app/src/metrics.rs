@@ -613,10 +613,13 @@ mod tests {
         // whole 0.5 s spell), within again from tick 11 on.
         let error = |k: i64| if k < 4 || k == 10 { 0.02 } else { 0.005 };
         let mut entries = ticks(0..30, error);
-        // Robot 1 plans at ticks 0, 10, 20; robot 2's plans do not count.
+        // Robot 1 plans at ticks 0, 10, 20; robot 2's plans (at other ticks) do not
+        // count.
         for k in [0, 10, 20] {
             entries.push(event(k, 1, Happening::Planned { index: k / 10 }));
-            entries.push(event(k, 2, Happening::Planned { index: k / 10 }));
+        }
+        for k in [1, 2, 3, 5, 25] {
+            entries.push(event(k, 2, Happening::Planned { index: k }));
         }
         entries.sort_by_key(|e| e.time());
         let summary = summarise(&entries);
@@ -742,6 +745,58 @@ mod tests {
         let bound = crb_rms(&observers, &point(then.target)).expect("bound");
         assert!((summary.snapshot_bound_m.expect("bound") - bound).abs() < 1e-15);
         assert!((summary.snapshot_rmse_over_bound.expect("ratio") - rmse / bound).abs() < 1e-12);
+    }
+
+    #[test]
+    fn fixes_find_the_truth_of_their_bearings_up_to_three_seconds_back() {
+        let mut entries = ticks(0..70, |_| 0.0);
+        entries.push(truth(70, 0.0));
+        // Made at tick 70 from the bearings of tick 9 (3.0 s before the last closed
+        // tick, 69: kept) and of tick 8 (3.05 s before it: gone).
+        for fix_tick in [9, 8] {
+            entries.push(Entry::Fix(Fix {
+                robot: 1,
+                time: at(70),
+                fix_time: at(fix_tick),
+                position: [MIDPOINT[0], MIDPOINT[1] + 0.2],
+                robots: vec![1, 2],
+            }));
+        }
+        let summary = summarise(&entries);
+        assert_eq!(summary.fixes, 2);
+        assert_eq!(
+            summary.scored_fixes, 1,
+            "tick 9 is kept, tick 8 is past the history"
+        );
+    }
+
+    #[test]
+    fn the_bound_is_for_bearings_taken_at_the_lens() {
+        let mut entries = ticks(0..2, |_| 0.0);
+        entries.push(Entry::Fix(Fix {
+            robot: 1,
+            time: at(1),
+            fix_time: at(1),
+            position: [MIDPOINT[0], MIDPOINT[1] + 0.2],
+            robots: vec![1, 2],
+        }));
+        let expect = Expectation {
+            lens_offset_m: 0.03,
+            ..Expectation::for_test()
+        };
+        let summary = Summary::of_entries(&expect, &[1, 2], &entries);
+        let Entry::Truth(then) = truth(1, 0.0) else {
+            unreachable!()
+        };
+        let lens = |r: &[f64; 3]| {
+            (
+                Point2::new(r[0] + 0.03 * r[2].cos(), r[1] + 0.03 * r[2].sin()),
+                expect.bearing_sigma_rad,
+            )
+        };
+        let observers: Vec<_> = then.robots.iter().map(lens).collect();
+        let bound = crb_rms(&observers, &point(then.target)).expect("bound");
+        assert!((summary.snapshot_bound_m.expect("scored") - bound).abs() < 1e-15);
     }
 
     #[test]
