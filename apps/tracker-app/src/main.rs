@@ -50,7 +50,8 @@ struct Cli {
 enum Commands {
     /// Check a robot's serial link: versions, sensors, and the K213 scan as a text plot.
     Probe(ProbeArgs),
-    /// Draw the paper's figures (PNG and SVG) from a run directory.
+    /// Draw the paper's figures (PNG and SVG) from a run directory; --animate draws the
+    /// run as a GIF.
     Plot(PlotArgs),
     /// Write a run's record as CSV (run.csv, one row per tick; run_long.csv, one row
     /// per robot and tick) or as MCAP for Foxglove (run.mcap).
@@ -128,11 +129,15 @@ struct CameraArgs {
 
 #[derive(Debug, Args)]
 struct PlotArgs {
-    /// A directory a run wrote (run.csv and config.toml).
+    /// A directory a run wrote (record.bin and config.toml).
     run_dir: PathBuf,
     /// Where to write the figures (default: RUN_DIR/figures).
     #[arg(long, value_name = "DIR")]
     output: Option<PathBuf>,
+    /// Also draw the run as an animated GIF (run.gif): target, robots, view wedges,
+    /// bearing rays and estimates, at most 300 frames.
+    #[arg(long)]
+    animate: bool,
     #[arg(long, default_value = "warn")]
     log_level: String,
 }
@@ -538,6 +543,15 @@ fn run_plot(args: &PlotArgs) -> Result<(), Failure> {
         .map_err(|e| Failure::BadInput(e.into()))?;
     for file in files {
         println!("{}", file.display());
+    }
+    if args.animate {
+        let gif = tracker_app::plot::animate_run(
+            &args.run_dir,
+            args.output.as_deref(),
+            tracker_app::plot::MAX_FRAMES,
+        )
+        .map_err(|e| Failure::Runtime(e.into()))?;
+        println!("{}", gif.display());
     }
     Ok(())
 }

@@ -25,7 +25,12 @@ use std::sync::Once;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
-use figures::{DistanceBearing, Estimate, Figure, RobotZoom, Trajectories, pick_robot};
+use figures::{Animation, DistanceBearing, Estimate, Figure, RobotZoom, Trajectories, pick_robot};
+
+/// Frames an animation has at most: GIF encoding costs about 20 ms a frame.
+pub const MAX_FRAMES: usize = 300;
+/// Each frame shows this long, in milliseconds (10 frames a second).
+pub const FRAME_DELAY_MS: u32 = 100;
 
 const FONT_BYTES: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
 
@@ -156,6 +161,43 @@ pub fn plot_run(run_dir: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, 
     Ok(files)
 }
 
+/// Draws the run in `run_dir` as an animated GIF (`run.gif` in `out_dir`, default
+/// `run_dir/figures`): at most `max_frames` frames spread evenly over the run.
+pub fn animate_run(
+    run_dir: &Path,
+    out_dir: Option<&Path>,
+    max_frames: usize,
+) -> Result<PathBuf, PlotError> {
+    let run = data::load_run(&run_dir.join(crate::record::file::RECORD_FILE))?;
+    let out_dir = out_dir.map_or_else(|| run_dir.join("figures"), Path::to_path_buf);
+    std::fs::create_dir_all(&out_dir).map_err(|source| PlotError::CreateDir {
+        path: out_dir.clone(),
+        source,
+    })?;
+    register_font();
+    let rows = run.time.len();
+    let stride = rows.div_ceil(max_frames.max(1)).max(1);
+    let animation = Animation {
+        frames: (0..rows).step_by(stride).collect(),
+        run: &run,
+    };
+    let path = out_dir.join("run.gif");
+    let failed = |reason: String| PlotError::Draw {
+        path: path.clone(),
+        reason,
+    };
+    let root = BitMapBackend::gif(&path, Animation::SIZE, FRAME_DELAY_MS)
+        .map_err(|e| failed(e.to_string()))?
+        .into_drawing_area();
+    for &row in &animation.frames {
+        animation
+            .draw_frame(&root, row)
+            .map_err(|e| failed(e.to_string()))?;
+        root.present().map_err(|e| failed(e.to_string()))?;
+    }
+    Ok(path)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -246,6 +288,25 @@ mod tests {
             ]
         );
         assert!(files.iter().all(|f| f.starts_with(&target) && f.exists()));
+    }
+
+    #[test]
+    fn animate_writes_a_gif_with_a_frame_per_sample() {
+        let dir = short_run();
+        let path = animate_run(dir.path(), None, 20).expect("animated");
+        let file = std::fs::File::open(&path).expect("GIF readable");
+        let mut decoder = gif::DecodeOptions::new().read_info(file).expect("a GIF");
+        assert_eq!(
+            (decoder.width(), decoder.height()),
+            (Animation::SIZE.0 as u16, Animation::SIZE.1 as u16)
+        );
+        let mut frames = 0;
+        while let Some(frame) = decoder.read_next_frame().expect("a frame") {
+            assert_eq!(frame.delay, (FRAME_DELAY_MS / 10) as u16, "in hundredths");
+            frames += 1;
+        }
+        // 201 ticks over 10 s, every 11th drawn.
+        assert_eq!(frames, 19);
     }
 
     #[test]

@@ -255,19 +255,24 @@ mod tests {
         cycles: Some(4),
     };
 
-    #[test]
-    fn cycles_start_on_the_next_slots_of_the_shared_clock() {
-        let mut clock = ManualClock::starting_at(Time::from_millis(1234));
+    /// Four paced cycles of a robot that never fails, and what they recorded.
+    fn paced(clock: &mut ManualClock) -> (PacedRun, Vec<Entry>) {
         let mut entries = Vec::new();
         let run = run_paced(
             &mut robot_loop(),
             &mut TestRobot::default(),
-            &mut clock,
+            clock,
             PACING,
             &mut entries,
             || {},
         )
         .expect("runs");
+        (run, entries)
+    }
+
+    #[test]
+    fn cycles_start_on_the_next_slots_of_the_shared_clock() {
+        let (run, entries) = paced(&mut ManualClock::starting_at(Time::from_millis(1234)));
         assert_eq!(
             run,
             PacedRun {
@@ -277,7 +282,7 @@ mod tests {
             }
         );
         assert_eq!(cycle_times(&entries), vec![1300, 1400, 1500, 1600]);
-        // Every cycle is an event interval's worth of hold: the first plans nothing.
+        // No teammate, so no fix: the events at 0 (the first cycle) and 1.5 s hold.
         assert!(entries.iter().any(|e| matches!(
             e,
             Entry::Event(ev) if matches!(ev.what, Happening::Held { index: 3 })
@@ -289,16 +294,7 @@ mod tests {
         let mut clock = ManualClock::starting_at(Time::from_millis(1000));
         // Each reading of the clock costs 120 ms: every cycle ends past its slot.
         clock.cost_per_read = Span::from_millis(120);
-        let mut entries = Vec::new();
-        let run = run_paced(
-            &mut robot_loop(),
-            &mut TestRobot::default(),
-            &mut clock,
-            PACING,
-            &mut entries,
-            || {},
-        )
-        .expect("runs");
+        let (run, entries) = paced(&mut clock);
         assert_eq!(run.overruns, 4);
         // Each starts at the first slot after the overrun, stamped when it really ran.
         assert_eq!(cycle_times(&entries), vec![1120, 1360, 1600, 1840]);

@@ -9,7 +9,7 @@ use tracker_core::tracker::TrackerConfig;
 
 use super::PlotError;
 use crate::hardware::HardwareConfig;
-use crate::record::{Entry, Happening, RecordError, RecordReader, Sink};
+use crate::record::{Bearing, CameraView, Entry, Happening, RecordError, RecordReader, Sink};
 use tracker_core::time::Time;
 
 /// A point in the plane, metres.
@@ -23,6 +23,9 @@ pub struct RobotSeries {
     pub truth: Vec<Option<P>>,
     pub true_heading: Vec<Option<f64>>,
     pub odometry: Vec<Option<P>>,
+    pub odometry_heading: Vec<Option<f64>>,
+    /// The relative bearing alpha the camera gave, when it saw the target.
+    pub bearing: Vec<Option<f64>>,
     pub estimate: Vec<Option<P>>,
     pub reference: Vec<Option<P>>,
     /// The row is an event tick t_k (planned or held, or a plan start recorded).
@@ -39,6 +42,15 @@ impl RobotSeries {
         }
     }
 
+    /// The robot's heading, from the same source as [`position`](Self::position).
+    pub fn heading(&self, row: usize) -> Option<f64> {
+        if self.has_truth() {
+            self.true_heading[row]
+        } else {
+            self.odometry_heading[row]
+        }
+    }
+
     pub fn has_truth(&self) -> bool {
         self.truth.iter().any(Option::is_some)
     }
@@ -47,6 +59,8 @@ impl RobotSeries {
 /// The whole run, tick by tick.
 #[derive(Debug, Clone)]
 pub struct Run {
+    /// The robots' camera, from the record's header.
+    pub camera: CameraView,
     pub time: Vec<f64>,
     pub target: Vec<Option<P>>,
     pub robots: Vec<RobotSeries>,
@@ -125,7 +139,7 @@ struct RunBuilder {
 }
 
 impl RunBuilder {
-    fn new(robot_ids: Vec<u8>) -> Self {
+    fn new(robot_ids: Vec<u8>, camera: CameraView) -> Self {
         let robots = robot_ids
             .iter()
             .map(|&id| RobotSeries {
@@ -133,6 +147,8 @@ impl RunBuilder {
                 truth: Vec::new(),
                 true_heading: Vec::new(),
                 odometry: Vec::new(),
+                odometry_heading: Vec::new(),
+                bearing: Vec::new(),
                 estimate: Vec::new(),
                 reference: Vec::new(),
                 event_tick: Vec::new(),
@@ -141,6 +157,7 @@ impl RunBuilder {
         Self {
             robot_ids,
             run: Run {
+                camera,
                 time: Vec::new(),
                 target: Vec::new(),
                 robots,
@@ -158,6 +175,8 @@ impl RunBuilder {
                 robot.truth.push(None);
                 robot.true_heading.push(None);
                 robot.odometry.push(None);
+                robot.odometry_heading.push(None);
+                robot.bearing.push(None);
                 robot.estimate.push(None);
                 robot.reference.push(None);
                 robot.event_tick.push(false);
@@ -190,6 +209,11 @@ impl Sink for RunBuilder {
             Entry::Cycle(cycle) => {
                 if let Some(robot) = self.robot(cycle.robot) {
                     robot.odometry[row] = Some((cycle.odometry[0], cycle.odometry[1]));
+                    robot.odometry_heading[row] = Some(cycle.odometry[2]);
+                    robot.bearing[row] = match cycle.bearing {
+                        Bearing::Seen { alpha_rad, .. } => Some(alpha_rad),
+                        Bearing::NotSeen { .. } => None,
+                    };
                     robot.estimate[row] = cycle
                         .estimate
                         .as_ref()
@@ -225,7 +249,7 @@ pub fn load_run(path: &Path) -> Result<Run, PlotError> {
             path: path.to_path_buf(),
         });
     }
-    let mut builder = RunBuilder::new(header.robot_ids);
+    let mut builder = RunBuilder::new(header.robot_ids, header.camera);
     while let Some(entry) = reader.next_entry()? {
         builder.record(&entry)?;
     }
