@@ -870,7 +870,7 @@ impl Animation<'_> {
             .light_line_style(RGBColor(240, 240, 240))
             .bold_line_style(RGBColor(215, 215, 215))
             .draw()?;
-        let trail = |points: Vec<Option<P>>| runs(points.into_iter());
+        let trail = |points: Vec<Option<P>>| runs(points);
         if run.has_target_truth() {
             let path = trail(run.target[..=row].to_vec());
             draw_segments(&mut chart, &path, TARGET_COLOR.stroke_width(1), false, None)?;
