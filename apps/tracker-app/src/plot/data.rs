@@ -10,7 +10,7 @@ use tracker_core::tracker::TrackerConfig;
 use super::PlotError;
 use crate::hardware::HardwareConfig;
 use crate::record::{Bearing, CameraView, Entry, Happening, RecordError, RecordReader, Sink};
-use tracker_core::time::Time;
+use tracker_core::time::{Span, Time};
 
 /// A point in the plane, metres.
 pub type P = (f64, f64);
@@ -61,6 +61,8 @@ impl RobotSeries {
 pub struct Run {
     /// The robots' camera, from the record's header.
     pub camera: CameraView,
+    /// Each row's time stamp, exact; `time` is the same in seconds, for drawing.
+    pub stamps: Vec<Time>,
     pub time: Vec<f64>,
     pub target: Vec<Option<P>>,
     pub robots: Vec<RobotSeries>,
@@ -82,9 +84,19 @@ impl Run {
         self.robots.iter().find(|r| r.id == id)
     }
 
-    /// Number of rows whose time is at most `t_s`.
-    pub fn rows_until(&self, t_s: f64) -> usize {
-        self.time.partition_point(|&t| t <= t_s + 1e-9)
+    /// Number of rows within `seconds` of the first (inclusive).
+    pub fn rows_within(&self, seconds: f64) -> usize {
+        let (Some(&first), Ok(span)) = (self.stamps.first(), Span::from_secs_f64(seconds)) else {
+            return 0;
+        };
+        self.stamps.partition_point(|&t| t <= first + span)
+    }
+
+    /// The first row at or after `fraction` of the run (0 to 1) among `rows`.
+    pub fn first_row_from(&self, rows: &[usize], fraction: f64) -> Option<usize> {
+        let (first, last) = (*self.stamps.first()?, *self.stamps.last()?);
+        let goal = first + Span::from_micros(((last - first).as_micros() as f64 * fraction) as i64);
+        rows.iter().copied().find(|&i| self.stamps[i] >= goal)
     }
 }
 
@@ -158,6 +170,7 @@ impl RunBuilder {
             robot_ids,
             run: Run {
                 camera,
+                stamps: Vec::new(),
                 time: Vec::new(),
                 target: Vec::new(),
                 robots,
@@ -167,9 +180,9 @@ impl RunBuilder {
 
     /// The row of `time`, opening a new one when time moves on.
     fn row(&mut self, time: Time) -> usize {
-        let t = time.as_secs_f64();
-        if self.run.time.last() != Some(&t) {
-            self.run.time.push(t);
+        if self.run.stamps.last() != Some(&time) {
+            self.run.stamps.push(time);
+            self.run.time.push(time.as_secs_f64());
             self.run.target.push(None);
             for robot in &mut self.run.robots {
                 robot.truth.push(None);

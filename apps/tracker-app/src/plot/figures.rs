@@ -389,11 +389,9 @@ impl Trajectories<'_> {
             }
             _ => (0..run.time.len()).collect(),
         };
-        let (t0, span) = (run.time[0], run.duration_s());
         let mut rows: Vec<usize> = Vec::new();
         for k in 0..5 {
-            let goal = t0 + span * f64::from(k) / 5.0;
-            if let Some(&row) = events.iter().find(|&&i| run.time[i] >= goal - 1e-9)
+            if let Some(row) = run.first_row_from(&events, f64::from(k) / 5.0)
                 && rows.last() != Some(&row)
             {
                 rows.push(row);
@@ -458,7 +456,7 @@ impl Figure for Trajectories<'_> {
         }
 
         if let Some(robot) = self.zoom_robot {
-            let n = run.rows_until(run.time[0] + ZOOM_S);
+            let n = run.rows_within(ZOOM_S);
             if let Some((zx, zy)) = bounds(positions(robot, n).into_iter().flatten()) {
                 let (zx, zy) = (pad(zx, 0.15, 0.02), pad(zy, 0.15, 0.02));
                 let style = GRAY.stroke_width(1);
@@ -536,7 +534,7 @@ impl Figure for RobotZoom<'_> {
         DB::ErrorType: 'static,
     {
         let (run, robot) = (self.run, self.robot);
-        let n = run.rows_until(run.time[0] + ZOOM_S);
+        let n = run.rows_within(ZOOM_S);
         let path = positions(robot, n);
         let mut arcs: Vec<Vec<P>> = Vec::new();
         let mut current: Vec<P> = Vec::new();
@@ -657,7 +655,7 @@ impl DistanceBearing<'_> {
     /// (time, d, alpha) wherever the truth is known.
     fn samples(&self) -> Vec<(f64, f64, f64)> {
         let run = self.run;
-        let n = run.rows_until(run.time[0] + Self::window_s(run));
+        let n = run.rows_within(Self::window_s(run));
         (0..n)
             .filter_map(|i| {
                 let (tx, ty) = run.target[i]?;
