@@ -639,5 +639,13 @@ mod tests {
         assert!(err.contains("formation"), "{err}");
         let err = Scenario::built_in("nope").unwrap_err().to_string();
         assert!(err.contains("paper-simulation"), "{err}");
+        // A key of another estimator kind is an error, not silently ignored.
+        let mixed = base.replace(
+            "window_s = 1.0\n\n[tracker.camera]",
+            "window_s = 1.0\nmin_baseline_s = 0.5\n\n[tracker.camera]",
+        );
+        assert_ne!(mixed, base, "the default scenario sets the line fit");
+        let err = Scenario::from_toml(&mixed, "test").unwrap_err().to_string();
+        assert!(err.contains("min_baseline_s"), "{err}");
     }
 }

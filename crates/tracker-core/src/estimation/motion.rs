@@ -264,7 +264,7 @@ impl TargetEstimator for LineFitEstimator {
 /// Which estimator a scenario asks for: `{ kind = "two_fix", min_baseline_s = 0.5 }` or
 /// `{ kind = "line_fit", window_s = 1.0 }`.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum EstimatorConfig {
     TwoFix { min_baseline_s: f64 },
     LineFit { window_s: f64 },
