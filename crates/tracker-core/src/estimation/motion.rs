@@ -386,6 +386,33 @@ mod tests {
     }
 
     #[test]
+    fn the_history_keeps_at_most_its_cap_of_fixes() {
+        let mut est = LineFitEstimator::new(span(1e3));
+        for k in 0..(MAX_FIXES as i64 + 10) {
+            est.observe_fix(Time::from_millis(k), Point2::new(0.0, 0.0));
+        }
+        assert_eq!(est.history.fixes.len(), MAX_FIXES);
+        assert_eq!(
+            est.history.fixes.front().map(|f| f.time),
+            Some(Time::from_millis(10)),
+            "the oldest went first"
+        );
+    }
+
+    #[test]
+    fn a_velocity_needs_a_tenth_of_the_window_to_the_microsecond() {
+        // A window of 1 000 001 us: a tenth rounds up to 100 001 us.
+        let window = Span::from_micros(1_000_001);
+        for (spanned, has_velocity) in [(100_000, false), (100_001, true)] {
+            let mut est = LineFitEstimator::new(window);
+            est.observe_fix(Time::ZERO, Point2::new(0.0, 0.0));
+            est.observe_fix(Time::from_micros(spanned), Point2::new(0.01, 0.0));
+            let v = est.estimate_at(Time::ZERO).expect("fixes").velocity;
+            assert_eq!(v.x != 0.0, has_velocity, "{spanned} us");
+        }
+    }
+
+    #[test]
     fn line_fit_recovers_a_noise_free_line() {
         let line = |t: f64| Point2::new(0.1 + 0.03 * t, -0.2 - 0.01 * t);
         let mut est = LineFitEstimator::new(span(1.0));
