@@ -4,7 +4,7 @@
 use hal_sim::scenario::Scenario;
 use tracker_app::metrics::{Summary, SummaryBuilder};
 use tracker_app::record::file::encode_record;
-use tracker_app::record::{Cycle, Entry, Event, Header, Sink, Tee, Truth};
+use tracker_app::record::{Cycle, Entry, Event, Header, Tee, Truth};
 use tracker_app::sim_run::{RunOptions, header, run_simulation};
 
 /// The default scenario, `paper-simulation`.
@@ -96,8 +96,5 @@ pub fn run_seeds(scenario: &Scenario, seeds: &[u64], duration_s: f64) -> Vec<(u6
     }
     results
 }
-
-/// Records nothing: for runs whose summary alone is wanted.
-pub fn discard() -> impl Sink {}
 
 pub mod fuzz;

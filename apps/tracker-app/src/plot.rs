@@ -105,17 +105,24 @@ fn write_both<F: Figure>(
     Ok(())
 }
 
-/// Draws the figures of the run in `run_dir` into `out_dir` (default
-/// `run_dir/figures`) and returns the files written.
-pub fn plot_run(run_dir: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, PlotError> {
+/// The run's record, and the figure directory (default `run_dir/figures`), created
+/// and ready to draw in.
+fn open_run(run_dir: &Path, out_dir: Option<&Path>) -> Result<(data::Run, PathBuf), PlotError> {
     let run = data::load_run(&run_dir.join(crate::record::file::RECORD_FILE))?;
-    let setup = data::load_setup(&run_dir.join("config.toml"))?;
     let out_dir = out_dir.map_or_else(|| run_dir.join("figures"), Path::to_path_buf);
     std::fs::create_dir_all(&out_dir).map_err(|source| PlotError::CreateDir {
         path: out_dir.clone(),
         source,
     })?;
     register_font();
+    Ok((run, out_dir))
+}
+
+/// Draws the figures of the run in `run_dir` into `out_dir` (default
+/// `run_dir/figures`) and returns the files written.
+pub fn plot_run(run_dir: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, PlotError> {
+    let (run, out_dir) = open_run(run_dir, out_dir)?;
+    let setup = data::load_setup(&run_dir.join("config.toml"))?;
 
     let mut files = Vec::new();
     let robot1 = pick_robot(&run, 1, 0);
@@ -168,13 +175,7 @@ pub fn animate_run(
     out_dir: Option<&Path>,
     max_frames: usize,
 ) -> Result<PathBuf, PlotError> {
-    let run = data::load_run(&run_dir.join(crate::record::file::RECORD_FILE))?;
-    let out_dir = out_dir.map_or_else(|| run_dir.join("figures"), Path::to_path_buf);
-    std::fs::create_dir_all(&out_dir).map_err(|source| PlotError::CreateDir {
-        path: out_dir.clone(),
-        source,
-    })?;
-    register_font();
+    let (run, out_dir) = open_run(run_dir, out_dir)?;
     let rows = run.time.len();
     let stride = rows.div_ceil(max_frames.max(1)).max(1);
     let animation = Animation {
