@@ -23,11 +23,11 @@ use std::time::Duration;
 use criterion::{
     BatchSize, BenchmarkId, Criterion, SamplingMode, Throughput, criterion_group, criterion_main,
 };
-use hal_sim::scenario::Scenario;
 use hal_sim::target::TargetMotion;
 use hal_sim::{Lockstep, RobotSpec, World};
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
+use team_file::Team;
 use tracker_core::driver::run_cycle;
 use tracker_core::geometry::{Point2, Pose};
 use tracker_core::nalgebra::Vector2;
@@ -53,8 +53,8 @@ const GRID: [(f64, f64); 9] = [
 ];
 const PAIRS: [usize; 4] = [1, 2, 4, 8];
 
-fn scenario() -> Scenario {
-    Scenario::built_in(SCENARIO).expect("built-in scenario")
+fn scenario() -> Team {
+    Team::built_in(SCENARIO).expect("built-in scenario")
 }
 
 fn shift_point(p: &mut [f64; 2], d: Vector2<f64>) {
@@ -84,7 +84,7 @@ fn shifted(pose: Pose, d: Vector2<f64>) -> Pose {
 }
 
 /// The world and trackers for `pairs` copies of the scenario's team.
-fn build(scenario: &Scenario, pairs: usize, seed: u64) -> (World, Vec<RobotTracker>) {
+fn build(scenario: &Team, pairs: usize, seed: u64) -> (World, Vec<RobotTracker>) {
     assert!(
         pairs <= GRID.len(),
         "at most {} pairs fit the grid",
@@ -98,7 +98,10 @@ fn build(scenario: &Scenario, pairs: usize, seed: u64) -> (World, Vec<RobotTrack
     let mut trackers = Vec::new();
     for (pair, &(gx, gy)) in GRID.iter().enumerate().take(pairs) {
         let dx = PAIR_SPACING_M * Vector2::new(gx, gy);
-        targets.push(shifted_target(&scenario.target, dx));
+        targets.push(shifted_target(
+            scenario.target.as_ref().expect("a target"),
+            dx,
+        ));
         for (index, spec) in specs.iter().enumerate() {
             robots.push(RobotSpec {
                 radio_id: spec.radio_id,
@@ -106,11 +109,10 @@ fn build(scenario: &Scenario, pairs: usize, seed: u64) -> (World, Vec<RobotTrack
             });
             robot_targets.push(pair);
             channels.push(pair as u16);
-            let mut identity = scenario.identity(index);
+            let mut identity = scenario.identity(index).clone();
             identity.start = shifted(identity.start, dx);
-            trackers.push(
-                RobotTracker::new(scenario.tracker.clone(), identity).expect("valid tracker"),
-            );
+            let config = scenario.tracker_config(index).clone();
+            trackers.push(RobotTracker::new(config.check(identity).expect("valid")));
         }
     }
     let world = World::with_targets(
@@ -142,19 +144,17 @@ fn run(mut world: World, mut trackers: Vec<RobotTracker>, period_s: f64, duratio
 
 /// Before timing anything: one pair through `with_targets` is the `World::new` run bit
 /// for bit, and with 8 pairs every pair still ends the run on its own target.
-fn check_whole_run(scenario: &Scenario) {
+fn check_whole_run(scenario: &Team) {
     let period = scenario.tracker.control_period_s;
     let specs = scenario.robot_specs();
     let reference_world = World::new(
         scenario.world.clone(),
-        &scenario.target,
+        scenario.target.as_ref().expect("a target"),
         &specs,
         scenario.seed,
     )
     .expect("valid world");
-    let reference_trackers = (0..specs.len())
-        .map(|i| RobotTracker::new(scenario.tracker.clone(), scenario.identity(i)).unwrap())
-        .collect();
+    let reference_trackers = (0..specs.len()).map(|i| scenario.tracker(i)).collect();
     let reference = run(reference_world, reference_trackers, period, RUN_S);
     let (world, trackers) = build(scenario, 1, scenario.seed);
     let one_pair = run(world, trackers, period, RUN_S);
@@ -181,7 +181,7 @@ fn check_whole_run(scenario: &Scenario) {
 }
 
 fn bench_camera(c: &mut Criterion) {
-    let camera = scenario().world.camera;
+    let camera = scenario().world.camera.clone();
     let pose = Pose::new(0.362, -0.207, 1.5184);
     let target = Point2::new(0.4, 0.0);
     assert!(camera.in_view(&pose, &target));

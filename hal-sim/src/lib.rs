@@ -10,7 +10,6 @@ pub mod camera;
 pub mod faults;
 pub mod motor;
 pub mod radio;
-pub mod scenario;
 pub mod server;
 pub mod target;
 pub mod world;

@@ -48,6 +48,67 @@ impl Default for WorldConfig {
     }
 }
 
+impl WorldConfig {
+    /// Checks every value before anything is built, the faults against the robots'
+    /// radio ids; gives the physics step as a span.
+    pub fn validate(&self, radio_ids: &[u8]) -> Result<Span, WorldError> {
+        let step_s = self.physics_step_s;
+        let (min_step, max_step) = PHYSICS_STEP_RANGE_S;
+        let step = match Span::from_secs_f64(step_s) {
+            Ok(step) if step_s >= min_step && step_s <= max_step => step,
+            _ => {
+                return Err(WorldError::Invalid {
+                    field: "physics_step_s",
+                    value: step_s,
+                    reason: "must be between 0.0001 s and 0.05 s",
+                });
+            }
+        };
+        let wheels = &self.wheels;
+        for (field, value) in [
+            ("wheels.pulses_per_mm", wheels.pulses_per_mm),
+            ("wheels.wheel_base_m", wheels.wheel_base_m),
+            ("wheels.speed_unit_period_s", wheels.speed_unit_period_s),
+            ("wheels.max_speed_units", f64::from(wheels.max_speed_units)),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(WorldError::Invalid {
+                    field,
+                    value,
+                    reason: "must be positive",
+                });
+            }
+        }
+        let slip_std = self.slip.std_fraction;
+        if !(slip_std.is_finite() && (0.0..0.5).contains(&slip_std)) {
+            return Err(WorldError::Invalid {
+                field: "slip.std_fraction",
+                value: slip_std,
+                reason: "must be in [0, 0.5)",
+            });
+        }
+        let loss = self.radio.loss_probability;
+        if !(0.0..=1.0).contains(&loss) {
+            return Err(WorldError::Invalid {
+                field: "radio.loss_probability",
+                value: loss,
+                reason: "must be in [0, 1]",
+            });
+        }
+        let latency = self.radio.latency_s;
+        if !(latency.is_finite() && (0.0..=10.0).contains(&latency)) {
+            return Err(WorldError::Invalid {
+                field: "radio.latency_s",
+                value: latency,
+                reason: "must be between 0 and 10 s",
+            });
+        }
+        self.camera.validate()?;
+        self.faults.validate(radio_ids)?;
+        Ok(step)
+    }
+}
+
 /// A robot placed in the world.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotSpec {
@@ -161,50 +222,29 @@ impl World {
         robot_targets: &[usize],
         seed: u64,
     ) -> Result<Self, WorldError> {
-        let step_s = config.physics_step_s;
-        let (min_step, max_step) = PHYSICS_STEP_RANGE_S;
-        let step = match Span::from_secs_f64(step_s) {
-            Ok(step) if step_s >= min_step && step_s <= max_step => step,
-            _ => {
-                return Err(WorldError::Invalid {
-                    field: "physics_step_s",
-                    value: step_s,
-                    reason: "must be between 0.0001 s and 0.05 s",
-                });
-            }
-        };
-        let slip_std = config.slip.std_fraction;
-        if !(slip_std.is_finite() && (0.0..0.5).contains(&slip_std)) {
-            return Err(WorldError::Invalid {
-                field: "slip.std_fraction",
-                value: slip_std,
-                reason: "must be in [0, 0.5)",
-            });
-        }
-        let loss = config.radio.loss_probability;
-        if !(0.0..=1.0).contains(&loss) {
-            return Err(WorldError::Invalid {
-                field: "radio.loss_probability",
-                value: loss,
-                reason: "must be in [0, 1]",
-            });
-        }
-        let latency = config.radio.latency_s;
-        if !(latency.is_finite() && (0.0..=10.0).contains(&latency)) {
-            return Err(WorldError::Invalid {
-                field: "radio.latency_s",
-                value: latency,
-                reason: "must be between 0 and 10 s",
-            });
-        }
-        config.camera.validate()?;
+        let targets = targets
+            .iter()
+            .map(TargetPath::new)
+            .collect::<Result<Vec<_>, _>>()?;
+        Self::with_paths(config, targets, robots, robot_targets, seed)
+    }
+
+    /// [`World::with_targets`] with the targets' paths already built (a random curve's
+    /// table takes a while; a configuration checked at load keeps its path).
+    pub fn with_paths(
+        config: WorldConfig,
+        targets: Vec<TargetPath>,
+        robots: &[RobotSpec],
+        robot_targets: &[usize],
+        seed: u64,
+    ) -> Result<Self, WorldError> {
         if robots.is_empty() {
             return Err(WorldError::Robots(
                 "the world needs at least one robot".into(),
             ));
         }
         let radio_ids: Vec<u8> = robots.iter().map(|r| r.radio_id).collect();
-        config.faults.validate(&radio_ids)?;
+        let step = config.validate(&radio_ids)?;
         if robot_targets.len() != robots.len() {
             return Err(WorldError::Robots(format!(
                 "{} robots but {} target assignments",
@@ -218,10 +258,6 @@ impl World {
                 targets.len()
             )));
         }
-        let targets = targets
-            .iter()
-            .map(TargetPath::new)
-            .collect::<Result<Vec<_>, _>>()?;
         let (streams, radio_fault_streams): (Vec<_>, Vec<_>) = (0..robots.len() as u64)
             .map(|index| {
                 let faults = FaultStreams::new(seed, index, derive_seed);
@@ -234,6 +270,7 @@ impl World {
                 (streams, faults.radio)
             })
             .unzip();
+        let slip_std = config.slip.std_fraction;
         let slip = if slip_std > 0.0 {
             Normal::new(0.0, slip_std).ok()
         } else {

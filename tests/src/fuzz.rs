@@ -138,18 +138,12 @@ pub fn protocol_command(input: &[u8]) -> bool {
     khepera_protocol::Command::parse(input).is_ok()
 }
 
-/// A scenario file, parsed and validated (the world is built, so every check runs).
-pub fn scenario_file(input: &[u8]) -> bool {
+/// A scenario or team file, loaded (every check runs), then robot 1's tracker built.
+pub fn team_file(input: &[u8]) -> bool {
     let text = String::from_utf8_lossy(input);
-    hal_sim::scenario::Scenario::from_toml(&text, "fuzz").is_ok()
-}
-
-/// A hardware team configuration, parsed and checked for robot 1.
-pub fn hardware_config(input: &[u8]) -> bool {
-    let text = String::from_utf8_lossy(input);
-    toml::from_str::<tracker_app::hardware::HardwareConfig>(&text)
-        .map(|config| config.identity(1).is_ok())
-        .unwrap_or(false)
+    team_file::Team::from_toml(&text, "fuzz")
+        .and_then(|team| team.index_of(1).map(|index| team.tracker(index)))
+        .is_ok()
 }
 
 /// Valid inputs to mutate, per target.
@@ -218,7 +212,7 @@ pub fn command_seeds() -> Vec<Vec<u8>> {
 }
 
 pub fn scenario_seeds() -> Vec<Vec<u8>> {
-    hal_sim::scenario::BUILT_IN
+    team_file::BUILT_IN
         .iter()
         .map(|(_, text)| text.as_bytes().to_vec())
         .collect()
@@ -245,16 +239,13 @@ pub fn targets() -> Vec<(&'static str, Target, Vec<Vec<u8>>, usize)> {
             1400,
         ),
         (
-            "scenario file",
-            scenario_file as Target,
-            scenario_seeds(),
+            "team file",
+            team_file as Target,
+            scenario_seeds()
+                .into_iter()
+                .chain(hardware_seeds())
+                .collect(),
             6000,
-        ),
-        (
-            "hardware config",
-            hardware_config as Target,
-            hardware_seeds(),
-            4000,
         ),
     ]
 }

@@ -1,15 +1,18 @@
 //! Shared helpers for the closed-loop tests: run a built-in scenario, with changes, and
 //! summarise it exactly as `tracker-app` does.
 
-use hal_sim::scenario::Scenario;
+use team_file::{Team, TeamFile};
 use tracker_app::metrics::{Summary, SummaryBuilder};
 use tracker_app::record::file::encode_record;
 use tracker_app::record::{Cycle, Entry, Event, Header, Tee, Truth};
 use tracker_app::sim_run::{RunOptions, header, run_simulation};
 
-/// The default scenario, `paper-simulation`.
-pub fn default_scenario() -> Scenario {
-    Scenario::built_in("paper-simulation").expect("the default scenario is valid")
+/// The default scenario, `paper-simulation`, as a file to change; [`run`] checks it.
+pub fn default_scenario() -> TeamFile {
+    Team::built_in("paper-simulation")
+        .expect("the default scenario is valid")
+        .file()
+        .clone()
 }
 
 /// A whole run's record, held in memory.
@@ -53,8 +56,15 @@ impl Recording {
     }
 }
 
-/// Runs `scenario` with `seed` for `duration_s` and returns the record and summary.
-pub fn run(scenario: &Scenario, seed: u64, duration_s: f64) -> (Recording, Summary) {
+/// Checks `scenario`, runs it with `seed` for `duration_s` and returns the record and
+/// summary.
+pub fn run(scenario: &TeamFile, seed: u64, duration_s: f64) -> (Recording, Summary) {
+    let team = Team::new(scenario.clone(), "the test's scenario").expect("a valid scenario");
+    run_team(&team, seed, duration_s)
+}
+
+/// [`run`] for a team already checked.
+pub fn run_team(scenario: &Team, seed: u64, duration_s: f64) -> (Recording, Summary) {
     let head = header(scenario, seed);
     let mut entries = Vec::new();
     let mut summary = SummaryBuilder::new(head.expectation.clone(), head.robot_ids.clone());
@@ -79,13 +89,15 @@ pub fn run(scenario: &Scenario, seed: u64, duration_s: f64) -> (Recording, Summa
 }
 
 /// Runs several seeds, two at a time (the machines have two cores).
-pub fn run_seeds(scenario: &Scenario, seeds: &[u64], duration_s: f64) -> Vec<(u64, Summary)> {
+pub fn run_seeds(scenario: &TeamFile, seeds: &[u64], duration_s: f64) -> Vec<(u64, Summary)> {
+    let team = Team::new(scenario.clone(), "the test's scenario").expect("a valid scenario");
+    let scenario = &team;
     let mut results: Vec<(u64, Summary)> = Vec::new();
     for chunk in seeds.chunks(2) {
         let chunk_results: Vec<(u64, Summary)> = std::thread::scope(|scope| {
             let handles: Vec<_> = chunk
                 .iter()
-                .map(|&seed| scope.spawn(move || (seed, run(scenario, seed, duration_s).1)))
+                .map(|&seed| scope.spawn(move || (seed, run_team(scenario, seed, duration_s).1)))
                 .collect();
             handles
                 .into_iter()

@@ -10,11 +10,10 @@
 use std::time::{Duration, Instant};
 
 use hal_khepera::{CameraRead, KheperaConfig, KheperaRobot, LinkConfig, SerialTransport};
-use hal_sim::scenario::Scenario;
 use khepera_emu::{Emulator, EmulatorConfig};
+use team_file::Team;
 use tracker_app::robot_loop::RobotLoop;
 use tracker_core::time::Time;
-use tracker_core::tracker::RobotTracker;
 
 const BITS_PER_CHAR: f64 = khepera_protocol::BITS_PER_CHAR as f64;
 
@@ -25,7 +24,7 @@ struct Measured {
 }
 
 fn drive(
-    scenario: &Scenario,
+    scenario: &Team,
     index: usize,
     port: &std::path::Path,
     baud: u32,
@@ -45,7 +44,7 @@ fn drive(
     let transport =
         SerialTransport::open(&port.display().to_string(), baud).expect("open the emulated port");
     let mut robot = KheperaRobot::connect(transport, config).expect("connect");
-    let tracker = RobotTracker::new(scenario.tracker.clone(), identity).expect("tracker");
+    let tracker = scenario.tracker(index);
     // The tracker's own loop body, unpaced and recording nothing.
     let mut robot_loop = RobotLoop::new(tracker);
     let before = robot.link_stats();
@@ -70,7 +69,7 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(8.0);
-    let scenario = Scenario::built_in("paper-simulation").expect("scenario");
+    let scenario = Team::built_in("paper-simulation").expect("scenario");
     println!(
         "| baud | camera read | chars per cycle | cycles/s measured | bound baud/(11 chars) | share of bound |"
     );

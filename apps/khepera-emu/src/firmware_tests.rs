@@ -1,13 +1,13 @@
 use std::ops::Not;
 
 use super::*;
-use hal_sim::scenario::Scenario;
 use khepera_protocol::camera::{pack_4bit, subsample2, subsample4};
+use team_file::Team;
 use tracker_core::time::Time;
 
 /// The paper's two robots, both seeing the target at the start.
 fn world() -> World {
-    let scenario = Scenario::built_in("paper-simulation").expect("built-in scenario");
+    let scenario = Team::built_in("paper-simulation").expect("built-in scenario");
     scenario.build_world(scenario.seed).expect("valid world")
 }
 

@@ -15,9 +15,9 @@ use std::time::Duration;
 
 use anyhow::Context;
 use clap::Parser;
-use hal_sim::scenario::{DEFAULT_SCENARIO, Scenario};
 use khepera_emu::faults::DEFAULT_STALL_MS;
 use khepera_emu::{Emulator, EmulatorConfig, FaultConfig, truth};
+use team_file::{DEFAULT_SCENARIO, Team};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -156,8 +156,8 @@ fn init_logging(level: &str) -> Result<(), String> {
 fn run(cli: &Cli) -> Result<(), Failure> {
     let bad_input = |e: anyhow::Error| Failure::BadInput(e);
     let scenario = match &cli.config {
-        Some(path) => Scenario::load(path),
-        None => Scenario::built_in(cli.scenario.as_deref().unwrap_or(DEFAULT_SCENARIO)),
+        Some(path) => Team::load(path),
+        None => Team::built_in(cli.scenario.as_deref().unwrap_or(DEFAULT_SCENARIO)),
     }
     .map_err(|e| bad_input(e.into()))?;
     let seed = cli.seed.unwrap_or(scenario.seed);

@@ -1,8 +1,8 @@
 use super::*;
-use hal_sim::scenario::Scenario;
+use team_file::Team;
 
 fn world() -> World {
-    let scenario = Scenario::built_in("paper-simulation").expect("built-in scenario");
+    let scenario = Team::built_in("paper-simulation").expect("built-in scenario");
     scenario.build_world(scenario.seed).expect("valid world")
 }
 

@@ -11,15 +11,15 @@ use hal_khepera::{
     CameraRead, KheperaConfig, KheperaError, KheperaRobot, LinkConfig, SerialTransport, Transport,
 };
 use hal_sim::World;
-use hal_sim::scenario::Scenario;
 use khepera_emu::firmware::{BIOS_VERSION, PROTOCOL_VERSION};
 use khepera_emu::{Emulator, EmulatorConfig, Fault, FaultConfig, Output, Session};
+use team_file::Team;
 use tracker_core::bearing::BearingExtractor;
 use tracker_core::robot::{LinearCamera, Scan, TeamRadio, WheelCommand, Wheels};
 use tracker_core::time::Time;
 
 fn paper_world(seed: u64) -> World {
-    let scenario = Scenario::built_in("paper-simulation").expect("built-in scenario");
+    let scenario = Team::built_in("paper-simulation").expect("built-in scenario");
     scenario.build_world(seed).expect("valid world")
 }
 

@@ -4,10 +4,10 @@
 //! text, or text lines that start the same way. Exchanges marked `@ differs:` are the
 //! documented places where a simulator or one client disagrees with the rest.
 
-use hal_sim::scenario::Scenario;
 use khepera_emu::faults::FaultConfig;
 use khepera_emu::session::{Output, Session};
 use khepera_protocol::transcript::{self, reply_shape, text_shape};
+use team_file::Team;
 
 fn corpus() -> Vec<(&'static str, transcript::Exchange)> {
     transcript::corpus().unwrap_or_else(|(name, e)| panic!("{name}: {e}"))
@@ -26,7 +26,7 @@ fn bytes_of(outputs: Vec<Output>) -> Vec<u8> {
 
 /// What a freshly powered robot sends back to one line, as lines without CR LF.
 fn emulated(request: &str) -> Vec<String> {
-    let scenario = Scenario::built_in("paper-simulation").expect("built in");
+    let scenario = Team::built_in("paper-simulation").expect("built in");
     let mut world = scenario.build_world(1).expect("a world");
     let mut session = Session::new(FaultConfig::default(), 0);
     let bytes = bytes_of(session.receive(format!("{request}\n").as_bytes(), &mut world, 0));
@@ -83,7 +83,7 @@ fn the_power_up_banner_is_the_one_the_faq_shows() {
         .into_iter()
         .find(|(name, x)| *name == "khepera-faq.txt" && x.request.is_none())
         .expect("the FAQ's banner");
-    let scenario = Scenario::built_in("paper-simulation").expect("built in");
+    let scenario = Team::built_in("paper-simulation").expect("built in");
     let mut world = scenario.build_world(1).expect("a world");
     let mut session = Session::new(FaultConfig::default(), 0);
     let bytes = bytes_of(session.power_up(&mut world, 0));

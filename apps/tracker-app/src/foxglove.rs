@@ -626,11 +626,11 @@ mod tests {
     use super::*;
     use crate::outputs::{Exports, RunOutputs};
     use crate::sim_run::{RunOptions, header, run_simulation};
-    use hal_sim::scenario::Scenario;
+    use team_file::Team;
 
     #[test]
     fn a_run_reads_back_with_every_channel_schema_and_message() {
-        let scenario = Scenario::built_in("paper-simulation").expect("scenario");
+        let scenario = Team::built_in("paper-simulation").expect("scenario");
         let dir = tempfile::tempdir().expect("tempdir");
         let head = header(&scenario, 2);
         let mut entries = Vec::new();

@@ -1,100 +1,24 @@
 //! `--backend khepera`: one process per robot, tethered to it by serial cable, running
 //! the same tracker as in simulation on the wall clock.
 
-use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use hal_khepera::{
-    CameraRead, KheperaConfig, KheperaError, KheperaRobot, LinkConfig, SerialTransport, Transport,
-};
-use hal_sim::scenario::{RobotConfig, ScenarioError, team_identity};
-use serde::{Deserialize, Serialize};
+use hal_khepera::{KheperaError, KheperaRobot, SerialTransport, Transport};
+use team_file::{Team, TeamError};
 use thiserror::Error;
 use tracker_core::robot::Wheels;
 use tracker_core::time::Span;
-use tracker_core::tracker::{ConfigError, RobotIdentity, RobotTracker, TrackerConfig};
 
 use crate::clock::WallClock;
 use crate::record::{CameraView, Entry, FORMAT_VERSION, Header, RecordError, Sink, Source};
 use crate::robot_loop::{LoopError, PacedRun, Pacing, RobotLoop, run_paced};
 
-/// The serial link section of a robot configuration file.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct LinkSection {
-    pub camera_read: CameraRead,
-    pub reply_slack_ms: u64,
-    pub retries: u32,
-    pub drain_quiet_ms: u64,
-    /// Zero both encoder counters on connecting (odometry works either way).
-    pub reset_counters: bool,
-    /// A control loop that has not finished a cycle for this long has its wheels
-    /// stopped by a watchdog on a second handle of the port.
-    pub watchdog_s: f64,
-    /// Boot banner drain on connecting, in milliseconds.
-    pub boot_drain_ms: u64,
-    /// K213 acquisition period id to set on connecting (1 = 50 ms, 4 = 250 ms ...
-    /// 7 = 5 s; docs/protocol.md), [`DEFAULT_ACQUISITION_PERIOD_ID`] unless given.
-    pub acquisition_period_id: Option<u8>,
-}
-
-/// The acquisition period id set unless the team file says otherwise: 50 ms by
-/// KiKS's table (one source), so that a camera read at a 100 ms control period is a
-/// new image rather than the power-on period's (200 ms by the same table).
-pub const DEFAULT_ACQUISITION_PERIOD_ID: u8 = 1;
-
-impl Default for LinkSection {
-    fn default() -> Self {
-        let link = LinkConfig::default();
-        Self {
-            camera_read: CameraRead::Full,
-            reply_slack_ms: link.reply_slack_ms,
-            retries: link.retries,
-            drain_quiet_ms: link.drain_quiet_ms,
-            reset_counters: true,
-            // Above one command's worst case of retries at 9600 baud (a full image:
-            // 4 attempts of about 0.46 s), so an ordinary fault does not trip it.
-            watchdog_s: 2.5,
-            boot_drain_ms: link.boot_drain_ms,
-            acquisition_period_id: Some(DEFAULT_ACQUISITION_PERIOD_ID),
-        }
-    }
-}
-
-/// A team's configuration for real robots: every robot's id, role and start pose in
-/// the shared frame, the tracker's tuning, and the link.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct HardwareConfig {
-    pub name: String,
-    #[serde(default)]
-    pub description: String,
-    #[serde(default)]
-    pub tracker: tracker_core::tracker::TrackerConfig,
-    #[serde(default)]
-    pub link: LinkSection,
-    pub robots: Vec<RobotConfig>,
-}
-
 #[derive(Debug, Error)]
 pub enum HardwareError {
-    #[error("robot configuration {path}: {source}")]
-    Parse {
-        path: String,
-        source: toml::de::Error,
-    },
-    #[error(
-        "{path}: robot {id} has no start; give start = {{ x_m, y_m, heading_rad }} where it stands"
-    )]
-    NoStart { path: String, id: u8 },
-    #[error("--robot-id {0} is not among the configuration's robots ({1})")]
-    UnknownRobot(u8, String),
-    #[error("robot configuration: {0}")]
-    Invalid(#[from] ConfigError),
-    #[error("robot configuration: {0}")]
-    Scenario(#[from] ScenarioError),
+    #[error(transparent)]
+    Team(#[from] TeamError),
     #[error("cannot open {port}: {source}")]
     Open {
         port: String,
@@ -102,8 +26,6 @@ pub enum HardwareError {
     },
     #[error("robot {id}: {source}")]
     Robot { id: u8, source: KheperaError },
-    #[error("link.watchdog_s = {0}: must be longer than tracker.control_period_s")]
-    Watchdog(f64),
     #[error(transparent)]
     Loop(#[from] LoopError),
     #[error("recording the run: {0}")]
@@ -113,87 +35,13 @@ pub enum HardwareError {
 impl HardwareError {
     /// Whether the user gave something wrong (exit 2) rather than the run failing.
     pub fn is_bad_input(&self) -> bool {
-        matches!(
-            self,
-            HardwareError::Parse { .. }
-                | HardwareError::NoStart { .. }
-                | HardwareError::UnknownRobot(..)
-                | HardwareError::Watchdog(_)
-                | HardwareError::Invalid(_)
-                | HardwareError::Scenario(_)
-        )
-    }
-}
-
-impl HardwareConfig {
-    pub fn load(path: &Path) -> Result<Self, HardwareError> {
-        let display = path.display().to_string();
-        let text = hal_sim::scenario::read_config_file(path)?;
-        let config: HardwareConfig =
-            toml::from_str(&text).map_err(|source| HardwareError::Parse {
-                path: display.clone(),
-                source,
-            })?;
-        // A team on real robots starts where the user put it: every start is given.
-        if let Some(robot) = config.robots.iter().find(|r| r.start.is_none()) {
-            return Err(HardwareError::NoStart {
-                path: display,
-                id: robot.id,
-            });
-        }
-        Ok(config)
-    }
-
-    /// This robot's identity and its teammates', checked.
-    pub fn identity(&self, robot_id: u8) -> Result<RobotIdentity, HardwareError> {
-        let index = self.index_of(robot_id)?;
-        let identity = team_identity(&self.robots, index);
-        identity.validate()?;
-        self.robots[index]
-            .tracker_config(&self.tracker)
-            .validate(&identity.offsets_m(&self.tracker.formation))?;
-        let watchdog = self.link.watchdog_s;
-        if !(watchdog.is_finite() && watchdog > self.tracker.control_period_s) {
-            return Err(HardwareError::Watchdog(watchdog));
-        }
-        Ok(identity)
-    }
-
-    /// This robot's tracker configuration: the team's, with its own calibration.
-    pub fn tracker_config(&self, robot_id: u8) -> Result<TrackerConfig, HardwareError> {
-        let index = self.index_of(robot_id)?;
-        Ok(self.robots[index].tracker_config(&self.tracker))
-    }
-
-    fn index_of(&self, robot_id: u8) -> Result<usize, HardwareError> {
-        self.robots
-            .iter()
-            .position(|r| r.id == robot_id)
-            .ok_or_else(|| {
-                let ids: Vec<String> = self.robots.iter().map(|r| r.id.to_string()).collect();
-                HardwareError::UnknownRobot(robot_id, ids.join(", "))
-            })
-    }
-
-    pub fn khepera_config(&self, baud: u32, identity: &RobotIdentity) -> KheperaConfig {
-        KheperaConfig {
-            link: LinkConfig {
-                baud,
-                reply_slack_ms: self.link.reply_slack_ms,
-                retries: self.link.retries,
-                drain_quiet_ms: self.link.drain_quiet_ms,
-                boot_drain_ms: self.link.boot_drain_ms,
-            },
-            camera_read: self.link.camera_read,
-            radio_destinations: identity.teammates.iter().map(|(id, _)| *id).collect(),
-            acquisition_period_id: self.link.acquisition_period_id,
-        }
+        matches!(self, HardwareError::Team(_))
     }
 }
 
 /// The evaluation's expectations for a hardware run (no ground truth: only what the
 /// robot itself measured is summarised).
-pub fn expectation(config: &HardwareConfig) -> crate::metrics::Expectation {
+pub fn expectation(config: &Team) -> crate::metrics::Expectation {
     let formation = config.tracker.formation;
     crate::metrics::Expectation {
         formation,
@@ -215,7 +63,7 @@ pub fn expectation(config: &HardwareConfig) -> crate::metrics::Expectation {
 
 /// What a hardware run needs besides the configuration.
 pub struct HardwareRun<'a> {
-    pub config: &'a HardwareConfig,
+    pub config: &'a Team,
     pub robot_id: u8,
     pub port: &'a str,
     pub baud: u32,
@@ -225,7 +73,7 @@ pub struct HardwareRun<'a> {
 }
 
 /// The record's first entry for robot `robot_id`'s run.
-pub fn header(config: &HardwareConfig, robot_id: u8, port: &str) -> Header {
+pub fn header(config: &Team, robot_id: u8, port: &str) -> Header {
     Header {
         format: FORMAT_VERSION,
         scenario: config.name.clone(),
@@ -251,13 +99,13 @@ pub fn run_hardware(
     run: &HardwareRun<'_>,
     sink: &mut impl Sink,
 ) -> Result<PacedRun, HardwareError> {
-    let identity = run.config.identity(run.robot_id)?;
+    let index = run.config.index_of(run.robot_id)?;
     let transport =
         SerialTransport::open(run.port, run.baud).map_err(|source| HardwareError::Open {
             port: run.port.to_string(),
             source,
         })?;
-    let id = identity.id;
+    let id = run.robot_id;
     let robot_error = |source| HardwareError::Robot { id, source };
     let watchdog_port = transport
         .try_clone()
@@ -265,13 +113,12 @@ pub fn run_hardware(
             port: run.port.to_string(),
             source,
         })?;
-    let mut robot =
-        KheperaRobot::connect(transport, run.config.khepera_config(run.baud, &identity))
-            .map_err(robot_error)?;
+    let mut robot = KheperaRobot::connect(transport, run.config.khepera_config(index, run.baud))
+        .map_err(robot_error)?;
     if run.config.link.reset_counters {
         robot.set_counters(0, 0).map_err(robot_error)?;
     }
-    let tracker = RobotTracker::new(run.config.tracker_config(run.robot_id)?, identity)?;
+    let tracker = run.config.tracker(index);
     sink.record(&Entry::Header(header(run.config, run.robot_id, run.port)))?;
     let watchdog = Watchdog::start(watchdog_port, run.config.link.watchdog_s);
     let period = tracker.timing().control_period;

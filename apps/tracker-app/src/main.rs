@@ -9,8 +9,8 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use hal_sim::scenario::{DEFAULT_SCENARIO, Scenario};
-use tracker_app::hardware::{HardwareConfig, HardwareRun, run_hardware};
+use team_file::{DEFAULT_SCENARIO, Team};
+use tracker_app::hardware::{HardwareRun, run_hardware};
 use tracker_app::metrics::{Summary, SummaryBuilder};
 use tracker_app::outputs::{self, Exports, RunOutputs};
 use tracker_app::probe;
@@ -382,12 +382,12 @@ fn init_logging(level: &str) -> Result<(), String> {
 
 fn run(cli: &RunArgs) -> Result<(), Failure> {
     let mut scenario = match &cli.config {
-        Some(path) => Scenario::load(path),
-        None => Scenario::built_in(&cli.scenario),
+        Some(path) => Team::load(path),
+        None => Team::built_in(&cli.scenario),
     }
     .map_err(|e| Failure::BadInput(e.into()))?;
     if let Some(seed) = cli.seed {
-        scenario.seed = seed;
+        scenario.set_seed(seed);
     }
     if let Some(duration) = cli.duration {
         scenario
@@ -558,8 +558,8 @@ fn run_plot(args: &PlotArgs) -> Result<(), Failure> {
 
 fn run_montecarlo(args: &MonteCarloArgs) -> Result<(), Failure> {
     let scenario = match &args.config {
-        Some(path) => Scenario::load(path),
-        None => Scenario::built_in(&args.scenario),
+        Some(path) => Team::load(path),
+        None => Team::built_in(&args.scenario),
     }
     .map_err(|e| Failure::BadInput(e.into()))?;
     if args.runs == 0 {
@@ -568,6 +568,7 @@ fn run_montecarlo(args: &MonteCarloArgs) -> Result<(), Failure> {
         )));
     }
     if let Some(duration) = args.duration {
+        // Checked here too, so that a bad duration is the user's error (exit 2).
         scenario
             .clone()
             .set_duration(duration)
@@ -674,17 +675,13 @@ fn run_khepera(cli: &RunArgs) -> Result<(), Failure> {
     let path = cli.config.as_ref().ok_or_else(|| {
         bad("--backend khepera needs --config FILE with the team's robots (see config/)".into())
     })?;
-    if let Some(duration) = cli.duration
-        && !(duration.is_finite() && duration > 0.0)
-    {
-        return Err(bad(format!(
-            "--duration {duration}: must be a positive number of seconds"
-        )));
+    if let Some(duration) = cli.duration {
+        team_file::check_duration(duration).map_err(|e| bad(format!("--duration {e}")))?;
     }
-    let config = HardwareConfig::load(path).map_err(|e| Failure::BadInput(e.into()))?;
-    // Check the configuration before the port is touched.
+    // Loading checks the whole team file, before the port is touched.
+    let config = Team::load(path).map_err(|e| Failure::BadInput(e.into()))?;
     config
-        .identity(robot_id)
+        .index_of(robot_id)
         .map_err(|e| Failure::BadInput(e.into()))?;
     let output = match &cli.output {
         Some(dir) => dir.clone(),

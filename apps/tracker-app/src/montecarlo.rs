@@ -18,9 +18,9 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use hal_sim::scenario::Scenario;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
+use team_file::Team;
 
 pub use aggregate::{Aggregate, RunResult};
 
@@ -46,8 +46,8 @@ pub struct MonteCarloOptions {
 pub enum MonteCarloError {
     #[error("Monte Carlo evaluation needs at least one run per variant")]
     NoRuns,
-    #[error("duration {0} s: must be a positive number of seconds")]
-    BadDuration(f64),
+    #[error("duration {0}")]
+    BadDuration(String),
     #[error("cannot create output directory {path}: {source}")]
     CreateOutput {
         path: PathBuf,
@@ -95,21 +95,24 @@ struct Report<'a> {
 
 /// Runs the evaluation and writes its tables; returns the Markdown (title and table)
 /// that went into `montecarlo.md`.
-pub fn run(scenario: &Scenario, options: &MonteCarloOptions) -> Result<String, MonteCarloError> {
+pub fn run(scenario: &Team, options: &MonteCarloOptions) -> Result<String, MonteCarloError> {
     if options.runs == 0 {
         return Err(MonteCarloError::NoRuns);
     }
-    let duration_s = options.duration_s.unwrap_or(scenario.duration_s);
-    if !(duration_s.is_finite() && duration_s > 0.0) {
-        return Err(MonteCarloError::BadDuration(duration_s));
+    let mut scenario = scenario.clone();
+    if let Some(duration_s) = options.duration_s {
+        scenario
+            .set_duration(duration_s)
+            .map_err(MonteCarloError::BadDuration)?;
     }
+    let duration_s = scenario.duration_s;
     // Fail on an unwritable directory before spending minutes on the runs.
     std::fs::create_dir_all(&options.output).map_err(|source| MonteCarloError::CreateOutput {
         path: options.output.clone(),
         source,
     })?;
 
-    let variants = variants::build(scenario, options.variants);
+    let variants = variants::build(&scenario, options.variants);
     let jobs = variants.len() * options.runs;
     let threads = options
         .threads
@@ -205,11 +208,6 @@ fn evaluate(
     ) {
         bar.set_style(style.progress_chars("=> "));
     }
-    // A variant the scenario checks reject fails all its runs with the same reason.
-    let invalid: Vec<Option<String>> = variants
-        .iter()
-        .map(|v| v.scenario.validate(&v.name).err().map(|e| e.to_string()))
-        .collect();
 
     let mut slots: Vec<Option<RunResult>> = vec![None; jobs];
     let mut remaining = vec![runs; variants.len()];
@@ -220,7 +218,7 @@ fn evaluate(
     std::thread::scope(|scope| {
         for worker in 0..threads {
             let tx = tx.clone();
-            let (next, bar, invalid) = (&next, &bar, &invalid);
+            let (next, bar) = (&next, &bar);
             let spawned = std::thread::Builder::new()
                 .name(format!("montecarlo-{worker}"))
                 .spawn_scoped(scope, move || {
@@ -232,13 +230,13 @@ fn evaluate(
                         let variant = &variants[job / runs];
                         let seed = options.first_seed + (job % runs) as u64;
                         bar.set_message(variant.name.clone());
-                        let result = match &invalid[job / runs] {
-                            Some(reason) => RunResult {
+                        let result = match &variant.scenario {
+                            Err(reason) => RunResult {
                                 seed,
                                 summary: None,
                                 error: Some(reason.clone()),
                             },
-                            None => one_run(&variant.scenario, seed, duration_s),
+                            Ok(scenario) => one_run(scenario, seed, duration_s),
                         };
                         if tx.send((job, result)).is_err() {
                             break;
@@ -294,7 +292,7 @@ fn evaluate(
 }
 
 /// One seeded run and its summary; an error or a panic becomes a failed run.
-fn one_run(scenario: &Scenario, seed: u64, duration_s: f64) -> RunResult {
+fn one_run(scenario: &Team, seed: u64, duration_s: f64) -> RunResult {
     let outcome = catch_unwind(AssertUnwindSafe(|| {
         let header = crate::sim_run::header(scenario, seed);
         let mut summary = SummaryBuilder::new(header.expectation, header.robot_ids);
@@ -341,7 +339,7 @@ fn log_variant(name: &str, a: &Aggregate) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use hal_sim::scenario::DEFAULT_SCENARIO;
+    use team_file::DEFAULT_SCENARIO;
 
     fn options(dir: &Path, runs: usize, duration_s: f64, threads: usize) -> MonteCarloOptions {
         MonteCarloOptions {
@@ -354,8 +352,8 @@ mod tests {
         }
     }
 
-    fn scenario() -> Scenario {
-        Scenario::built_in(DEFAULT_SCENARIO).expect("the default scenario loads")
+    fn scenario() -> Team {
+        Team::built_in(DEFAULT_SCENARIO).expect("the default scenario loads")
     }
 
     fn read_json(dir: &Path) -> serde_json::Value {

@@ -42,15 +42,8 @@ pub enum PlotError {
     NoRows { path: PathBuf },
     #[error("{}: the record names no robots", .path.display())]
     NoRobots { path: PathBuf },
-    #[error(
-        "{} is neither a scenario ({scenario}) nor a robot configuration ({hardware})",
-        .path.display()
-    )]
-    Config {
-        path: PathBuf,
-        scenario: String,
-        hardware: String,
-    },
+    #[error("the run's team file {}: {reason}", .path.display())]
+    Config { path: PathBuf, reason: String },
     #[error("cannot create the figure directory {}: {source}", .path.display())]
     CreateDir {
         path: PathBuf,
@@ -206,11 +199,11 @@ mod tests {
     use crate::record::file::RECORD_FILE;
     use crate::record::{Entry, RecordWriter, Sink};
     use crate::sim_run::{RunOptions, header, run_simulation};
-    use hal_sim::scenario::Scenario;
+    use team_file::Team;
 
     /// A 10 s paper simulation written into a fresh directory.
     fn short_run() -> tempfile::TempDir {
-        let scenario = Scenario::built_in("paper-simulation").expect("built-in scenario");
+        let scenario = Team::built_in("paper-simulation").expect("built-in scenario");
         let dir = tempfile::tempdir().expect("temporary directory");
         let mut outputs = RunOutputs::create(
             dir.path(),

@@ -224,19 +224,18 @@ mod tests {
     }
 
     fn robot_loop() -> RobotLoop {
-        let tracker = RobotTracker::new(
-            TrackerConfig {
-                control_period_s: 0.1,
-                ..TrackerConfig::default()
-            },
-            RobotIdentity {
-                id: 1,
-                role: Role::Left,
-                start: Pose::new(-0.045, 0.0, 0.0),
-                teammates: vec![(2, Role::Right)],
-            },
-        )
+        let checked = TrackerConfig {
+            control_period_s: 0.1,
+            ..TrackerConfig::default()
+        }
+        .check(RobotIdentity {
+            id: 1,
+            role: Role::Left,
+            start: Pose::new(-0.045, 0.0, 0.0),
+            teammates: vec![(2, Role::Right)],
+        })
         .expect("valid");
+        let tracker = RobotTracker::new(checked);
         RobotLoop::new(tracker)
     }
 

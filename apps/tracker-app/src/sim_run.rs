@@ -5,10 +5,9 @@ use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use hal_sim::Lockstep;
-use hal_sim::scenario::Scenario;
+use team_file::{Team, TeamError, check_duration};
 use thiserror::Error;
 use tracker_core::time::{Span, Time};
-use tracker_core::tracker::{ConfigError, RobotTracker};
 
 use crate::metrics::Expectation;
 use crate::record::{
@@ -18,14 +17,12 @@ use crate::robot_loop::{LoopError, RobotLoop};
 
 #[derive(Debug, Error)]
 pub enum RunError {
-    #[error("configuration of robot {id}: {source}")]
-    Config { id: u8, source: ConfigError },
-    #[error("world: {0}")]
-    World(#[from] hal_sim::WorldError),
+    #[error(transparent)]
+    Team(#[from] TeamError),
     #[error("simulation: {0}")]
     Sim(#[from] hal_sim::SimError),
-    #[error("--duration {0} s: {1}")]
-    Duration(f64, String),
+    #[error("--duration {0}")]
+    Duration(String),
     #[error(transparent)]
     Loop(#[from] LoopError),
     #[error("recording the run: {0}")]
@@ -47,7 +44,7 @@ pub struct SimOutcome {
     pub interrupted: bool,
 }
 
-pub fn expectation(scenario: &Scenario) -> Expectation {
+pub fn expectation(scenario: &Team) -> Expectation {
     let formation = scenario.tracker.formation;
     Expectation {
         formation,
@@ -68,7 +65,7 @@ pub fn expectation(scenario: &Scenario) -> Expectation {
 }
 
 /// The record's first entry for a simulated run of `scenario`.
-pub fn header(scenario: &Scenario, seed: u64) -> Header {
+pub fn header(scenario: &Team, seed: u64) -> Header {
     Header {
         format: FORMAT_VERSION,
         scenario: scenario.name.clone(),
@@ -87,7 +84,7 @@ pub fn header(scenario: &Scenario, seed: u64) -> Header {
 
 /// Runs the whole scenario, streaming the record (header first) into `sink`.
 pub fn run_simulation(
-    scenario: &Scenario,
+    scenario: &Team,
     options: RunOptions,
     sink: &mut impl Sink,
 ) -> Result<SimOutcome, RunError> {
@@ -97,22 +94,16 @@ pub fn run_simulation(
 /// As [`run_simulation`], stopping at the next tick once `stop` is set, and calling
 /// `progress` with the simulated time after each tick.
 pub fn run_simulation_until(
-    scenario: &Scenario,
+    scenario: &Team,
     options: RunOptions,
     sink: &mut impl Sink,
     stop: &AtomicBool,
     mut progress: impl FnMut(Time),
 ) -> Result<SimOutcome, RunError> {
-    let mut loops = Vec::new();
-    for index in 0..scenario.robots.len() {
-        let identity = scenario.identity(index);
-        let id = identity.id;
-        let tracker = RobotTracker::new(scenario.tracker_config(index), identity)
-            .map_err(|source| RunError::Config { id, source })?;
-        loops.push(RobotLoop::new(tracker));
-    }
-    let duration = Span::from_secs_f64(options.duration_s)
-        .map_err(|e| RunError::Duration(options.duration_s, e.to_string()))?;
+    let duration = check_duration(options.duration_s).map_err(RunError::Duration)?;
+    let mut loops: Vec<RobotLoop> = (0..scenario.robots.len())
+        .map(|index| RobotLoop::new(scenario.tracker(index)))
+        .collect();
     let period = loops
         .first()
         .map_or(Span::ZERO, |l| l.tracker().timing().control_period);

@@ -10,10 +10,9 @@ use std::path::Path;
 
 use hal_sim::camera::BearingNoise;
 use hal_sim::faults::{Occlusion, Silence};
-use hal_sim::scenario::{DEFAULT_SCENARIO, Scenario};
 use hal_sim::target::TargetMotion;
+use team_file::{DEFAULT_SCENARIO, Team, TeamFile};
 use toml::Value;
-use tracker_app::hardware::HardwareConfig;
 use tracker_core::estimation::EstimatorConfig;
 use tracker_core::planning::Role;
 
@@ -212,8 +211,11 @@ fn parse_doc(doc: &str) -> Doc {
 }
 
 /// The default scenario with every optional part filled in and every fault on.
-fn full_scenario() -> Scenario {
-    let mut s = Scenario::built_in(DEFAULT_SCENARIO).expect("the default scenario loads");
+fn full_scenario() -> TeamFile {
+    let mut s = Team::built_in(DEFAULT_SCENARIO)
+        .expect("the default scenario loads")
+        .file()
+        .clone();
     s.description = "every optional key set".into();
     s.tracker.camera.calibration_table = Some(vec![[0.0, 0.3142], [32.0, 0.0], [64.0, -0.3142]]);
     s.tracker.estimator = EstimatorConfig::TwoFix {
@@ -242,27 +244,22 @@ fn full_scenario() -> Scenario {
     camera.outlier_max_rad = 0.1;
     camera.flat_probability = 0.05;
     camera.saturated_probability = 0.05;
-    s.target = TargetMotion::Waypoints {
+    s.target = Some(TargetMotion::Waypoints {
         points: vec![[0.4, 0.0], [0.4, 0.5], [0.0, 0.5]],
         speed_mps: 0.03,
         pause_s: 1.0,
         looped: true,
-    };
+    });
     s.robots[0].role = Role::Offset(0.045);
     s.robots[0].wheel_base_m = Some(0.0545);
     s.robots[0].calibration_table = Some(vec![[0.0, 0.33], [64.0, -0.3]]);
-    s.validate("the full scenario")
-        .expect("the full scenario is valid");
+    Team::new(s.clone(), "the full scenario").expect("the full scenario is valid");
     s
 }
 
-fn team_file() -> HardwareConfig {
+fn team_file() -> Team {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/khepera-pair.toml");
-    let config = HardwareConfig::load(&path).expect("the example team file loads");
-    config
-        .identity(1)
-        .expect("robot 1 of the team file is valid");
-    config
+    Team::load(&path).expect("the example team file loads")
 }
 
 fn value_of<T: serde::Serialize>(item: &T) -> Value {
@@ -360,10 +357,10 @@ fn defaults() -> BTreeMap<String, Value> {
         }
     };
     for head in scenarios {
-        let scenario: Scenario = toml::from_str(&format!("{head}\n{robots}")).expect("minimal");
+        let scenario: TeamFile = toml::from_str(&format!("{head}\n{robots}")).expect("minimal");
         collect(&value_of(&scenario));
     }
-    let team: HardwareConfig =
+    let team: TeamFile =
         toml::from_str(&format!("name = \"minimal\"\n{robots}")).expect("minimal team");
     collect(&value_of(&team));
     values
@@ -374,7 +371,7 @@ fn every_key_is_documented_and_every_documented_key_exists() {
     let doc = parse_doc(DOC);
 
     let mut known = Paths::of(&value_of(
-        &Scenario::built_in(DEFAULT_SCENARIO).expect("the default scenario loads"),
+        &Team::built_in(DEFAULT_SCENARIO).expect("the default scenario loads"),
     ));
     known.extend(Paths::of(&value_of(&full_scenario())));
     known.extend(Paths::of(&value_of(&team_file())));
@@ -391,7 +388,7 @@ fn every_key_is_documented_and_every_documented_key_exists() {
     );
 
     // Every example loads, and the keys of other variants come from them.
-    let scenario_base = value_of(&Scenario::built_in(DEFAULT_SCENARIO).expect("loads"));
+    let scenario_base = value_of(&Team::built_in(DEFAULT_SCENARIO).expect("loads"));
     let team_base = value_of(&team_file());
     let mut variants = Paths::default();
     let mut values: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
@@ -421,23 +418,21 @@ fn every_key_is_documented_and_every_documented_key_exists() {
         if path.starts_with("link.") {
             let mut team = team_base.clone();
             set(&mut team, &path, &new);
-            let config: HardwareConfig = team
+            let file: TeamFile = team
                 .try_into()
                 .unwrap_or_else(|e| panic!("`{lhs} = {rhs}`: {e}"));
-            config
-                .identity(1)
-                .unwrap_or_else(|e| panic!("`{lhs} = {rhs}`: {e}"));
+            let config = Team::new(file, lhs).unwrap_or_else(|e| panic!("`{lhs} = {rhs}`: {e}"));
             variants.extend(Paths::of(&value_of(&config)));
         } else {
             let mut scenario = scenario_base.clone();
             set(&mut scenario, &path, &new);
             let text = toml::to_string(&scenario).expect("TOML");
-            let parsed: Scenario = toml::from_str(&text)
+            let parsed: TeamFile = toml::from_str(&text)
                 .unwrap_or_else(|e| panic!("`{lhs} = {rhs}` does not parse: {e}"));
             variants.extend(Paths::of(&value_of(&parsed)));
             // A role is set on every robot here, so only its syntax can be checked.
             if !path.starts_with("robots[]") {
-                Scenario::from_toml(&text, lhs)
+                Team::from_toml(&text, lhs)
                     .unwrap_or_else(|e| panic!("`{lhs} = {rhs}` does not load: {e}"));
             }
         }

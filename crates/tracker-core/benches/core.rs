@@ -125,16 +125,15 @@ fn bench_controller(c: &mut Criterion) {
 }
 
 fn tracker(id: u8, role: Role, start: Pose, mate: (u8, Role)) -> RobotTracker {
-    RobotTracker::new(
-        TrackerConfig::default(),
-        RobotIdentity {
+    TrackerConfig::default()
+        .check(RobotIdentity {
             id,
             role,
             start,
             teammates: vec![mate],
-        },
-    )
-    .expect("valid configuration")
+        })
+        .map(RobotTracker::new)
+        .expect("valid configuration")
 }
 
 fn step(tracker: &mut RobotTracker, time: Time, scan: &Scan, radio: &[RadioPacket]) -> StepOutput {

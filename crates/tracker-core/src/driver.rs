@@ -125,16 +125,15 @@ mod tests {
     }
 
     fn tracker() -> RobotTracker {
-        RobotTracker::new(
-            TrackerConfig::default(),
-            RobotIdentity {
+        TrackerConfig::default()
+            .check(RobotIdentity {
                 id: 1,
                 role: Role::Left,
                 start: Pose::new(0.0, 0.0, 0.0),
                 teammates: vec![(2, Role::Right)],
-            },
-        )
-        .expect("default configuration is valid")
+            })
+            .map(RobotTracker::new)
+            .expect("default configuration is valid")
     }
 
     #[test]

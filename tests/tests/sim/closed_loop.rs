@@ -1,7 +1,7 @@
 //! The tracker against the simulated Khepera II, with the words of the algorithm note,
 //! section 8: "in view", "converged", "snapshot RMSE" and "tracks".
 
-use integration_tests::{default_scenario, run, run_seeds};
+use integration_tests::{default_scenario, run, run_seeds, run_team};
 
 const TEN_SEEDS: [u64; 10] = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10];
 
@@ -145,9 +145,9 @@ fn tracks_at_the_control_periods_a_serial_link_allows() {
 
 #[test]
 fn every_shipped_scenario_tracks() {
-    for (name, _) in hal_sim::scenario::BUILT_IN {
-        let scenario = hal_sim::scenario::Scenario::built_in(name).expect("built-in scenario");
-        let (_, summary) = run(&scenario, 1, 60.0);
+    for (name, _) in team_file::BUILT_IN {
+        let scenario = team_file::Team::built_in(name).expect("built-in scenario");
+        let (_, summary) = run_team(&scenario, 1, 60.0);
         assert!(summary.tracks, "{name}: {summary:?}");
         assert!(
             summary.events_to_converge.is_some_and(|e| e <= 10),

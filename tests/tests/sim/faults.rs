@@ -10,8 +10,8 @@
 use std::sync::OnceLock;
 
 use hal_sim::faults::{Occlusion, Silence};
-use hal_sim::scenario::Scenario;
 use integration_tests::{default_scenario, run};
+use team_file::TeamFile;
 use tracker_app::metrics::Summary;
 use tracker_app::record::{Entry, Happening, Rejection, Truth};
 
@@ -24,7 +24,7 @@ struct Case {
     fault: &'static str,
     level: &'static str,
     duration_s: f64,
-    apply: fn(&mut Scenario),
+    apply: fn(&mut TeamFile),
 }
 
 /// What one run of the matrix measured, beyond its summary.

@@ -2,7 +2,7 @@
 //! one change at a time to the re-anchoring strategy, the event-step reading, the event
 //! period and the target estimator.
 
-use hal_sim::scenario::Scenario;
+use team_file::{Team, TeamFile};
 use tracker_core::estimation::EstimatorConfig;
 use tracker_core::planning::{Reanchoring, StepReading};
 
@@ -15,28 +15,30 @@ pub struct Variant {
     pub setting: String,
     /// The change leaves the tracker configuration as the scenario already has it.
     pub same_as_baseline: bool,
-    pub scenario: Scenario,
+    /// The changed scenario, checked; or why the checks refuse it (then every run of
+    /// the variant fails with that reason).
+    pub scenario: Result<Team, String>,
 }
 
 /// The scenario as written, and with `variants` every single-change variant after it.
-pub fn build(base: &Scenario, variants: bool) -> Vec<Variant> {
+pub fn build(base: &Team, variants: bool) -> Vec<Variant> {
     let mut list = vec![Variant {
         name: "baseline".into(),
         setting: "scenario as written".into(),
         same_as_baseline: true,
-        scenario: base.clone(),
+        scenario: Ok(base.clone()),
     }];
     if !variants {
         return list;
     }
-    let mut push = |name: String, setting: String, change: &dyn Fn(&mut Scenario)| {
-        let mut scenario = base.clone();
-        change(&mut scenario);
+    let mut push = |name: String, setting: String, change: &dyn Fn(&mut TeamFile)| {
+        let mut file = base.file().clone();
+        change(&mut file);
         list.push(Variant {
+            same_as_baseline: file.tracker == base.tracker,
+            scenario: Team::new(file, &name).map_err(|e| e.to_string()),
             name,
             setting,
-            same_as_baseline: scenario.tracker == base.tracker,
-            scenario,
         });
     };
 

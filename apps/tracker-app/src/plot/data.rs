@@ -3,12 +3,11 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use hal_sim::scenario::{RobotConfig, Scenario};
+use team_file::{RobotConfig, Team};
 use tracker_core::planning::{FormationConfig, Role};
 use tracker_core::tracker::TrackerConfig;
 
 use super::PlotError;
-use crate::hardware::HardwareConfig;
 use crate::record::{Bearing, CameraView, Entry, Happening, RecordError, RecordReader, Sink};
 use tracker_core::time::{Span, Time};
 
@@ -124,24 +123,18 @@ impl Setup {
     }
 }
 
-/// Reads `config.toml`: a simulation scenario, or else a hardware team configuration.
-/// A missing file falls back to the tracker's defaults.
+/// Reads `config.toml`, the team file the run wrote. A missing file falls back to the
+/// tracker's defaults.
 pub fn load_setup(path: &Path) -> Result<Setup, PlotError> {
     if !path.exists() {
         tracing::warn!("{} not found: using the default formation", path.display());
         return Ok(Setup::from_parts(&TrackerConfig::default(), &[]));
     }
-    match Scenario::load(path) {
-        Ok(scenario) => Ok(Setup::from_parts(&scenario.tracker, &scenario.robots)),
-        Err(scenario_error) => match HardwareConfig::load(path) {
-            Ok(config) => Ok(Setup::from_parts(&config.tracker, &config.robots)),
-            Err(hardware_error) => Err(PlotError::Config {
-                path: path.to_path_buf(),
-                scenario: scenario_error.to_string(),
-                hardware: hardware_error.to_string(),
-            }),
-        },
-    }
+    let team = Team::load(path).map_err(|e| PlotError::Config {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    Ok(Setup::from_parts(&team.tracker, &team.robots))
 }
 
 /// Gathers the record into per-tick series: one row per tick (one time stamp).

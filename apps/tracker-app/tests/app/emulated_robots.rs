@@ -8,8 +8,8 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use hal_sim::scenario::Scenario;
 use khepera_emu::{Emulator, EmulatorConfig};
+use team_file::Team;
 
 const BAUD: u32 = 38400;
 const RUN_S: f64 = 30.0;
@@ -18,7 +18,7 @@ const PERIOD_S: f64 = 0.2;
 /// The team configuration the two processes read: the scenario's robots, roles and
 /// start poses, the scenario's tuning at a period the 38400 baud link allows: a cycle
 /// with a full K213 image is about 470 characters, 135 ms at 38400 baud.
-fn team_config(scenario: &Scenario) -> String {
+fn team_config(scenario: &Team) -> String {
     let mut text = String::from("name = \"emulated-pair\"\n\n");
     for robot in &scenario.robots {
         let role = match robot.role {
@@ -79,7 +79,7 @@ fn wait_with_timeout(child: &mut Child, limit: Duration) -> std::process::ExitSt
 #[test]
 fn two_processes_track_the_target_through_the_emulated_serial_link() {
     let _one_at_a_time = crate::serial_test_lock();
-    let scenario = Scenario::built_in("paper-simulation").expect("scenario");
+    let scenario = Team::built_in("paper-simulation").expect("scenario");
     let world = scenario.build_world(11).expect("world");
     let emulator = Emulator::start(
         world,
@@ -175,7 +175,7 @@ fn two_processes_track_the_target_through_the_emulated_serial_link() {
     }
 }
 
-fn start_emulator(scenario: &Scenario) -> Emulator {
+fn start_emulator(scenario: &Team) -> Emulator {
     let world = scenario.build_world(3).expect("world");
     Emulator::start(
         world,
@@ -189,7 +189,7 @@ fn start_emulator(scenario: &Scenario) -> Emulator {
 
 #[test]
 fn ctrl_c_stops_the_wheels_and_writes_the_run() {
-    let scenario = Scenario::built_in("paper-simulation").expect("scenario");
+    let scenario = Team::built_in("paper-simulation").expect("scenario");
     let emulator = start_emulator(&scenario);
     let dir = tempfile::tempdir().expect("temp dir");
     let config = dir.path().join("team.toml");
@@ -261,7 +261,7 @@ fn ctrl_c_stops_the_wheels_and_writes_the_run() {
 
 #[test]
 fn probe_reports_versions_sensors_and_the_scan() {
-    let scenario = Scenario::built_in("paper-simulation").expect("scenario");
+    let scenario = Team::built_in("paper-simulation").expect("scenario");
     let emulator = start_emulator(&scenario);
     let port = emulator.device_paths()[0].display().to_string();
     let output = Command::new(env!("CARGO_BIN_EXE_tracker-app"))

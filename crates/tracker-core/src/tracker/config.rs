@@ -274,6 +274,10 @@ impl TrackerConfig {
                 self.controller.progress_gain_per_m,
             ),
             ("controller.bearing_gain", self.controller.bearing_gain),
+            (
+                "planner.min_heading_speed_mps",
+                self.planner.min_heading_speed_mps,
+            ),
         ];
         for (field, value) in non_negative {
             if !(value.is_finite() && value >= 0.0) {
@@ -283,6 +287,14 @@ impl TrackerConfig {
                     reason: "must be a non-negative finite number",
                 });
             }
+        }
+        let blob_fraction = self.bearing.blob_fraction;
+        if !(0.0..=1.0).contains(&blob_fraction) {
+            return Err(ConfigError::Invalid {
+                field: "bearing.blob_fraction",
+                value: blob_fraction,
+                reason: "must be in [0, 1]: a share of the target's contrast",
+            });
         }
         if let Some(&offset) = offsets_m.iter().find(|o| !o.is_finite()) {
             return Err(ConfigError::Invalid {
@@ -353,6 +365,52 @@ impl TrackerConfig {
     }
 }
 
+/// A tracker configuration checked together with one robot's identity. It is what
+/// [`crate::tracker::RobotTracker::new`] takes, so a configuration is checked once,
+/// where it is loaded, and a tracker cannot be built from an unchecked one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckedConfig {
+    config: TrackerConfig,
+    identity: RobotIdentity,
+    timing: Timing,
+    calibration: PixelCalibration,
+}
+
+impl CheckedConfig {
+    pub fn config(&self) -> &TrackerConfig {
+        &self.config
+    }
+
+    pub fn identity(&self) -> &RobotIdentity {
+        &self.identity
+    }
+
+    pub fn timing(&self) -> Timing {
+        self.timing
+    }
+
+    pub(crate) fn into_parts(self) -> (TrackerConfig, RobotIdentity, Timing, PixelCalibration) {
+        (self.config, self.identity, self.timing, self.calibration)
+    }
+}
+
+impl TrackerConfig {
+    /// Checks this configuration for the robot `identity` describes: the identity, every
+    /// value, the times and the camera calibration.
+    pub fn check(self, identity: RobotIdentity) -> Result<CheckedConfig, ConfigError> {
+        identity.validate()?;
+        self.validate(&identity.offsets_m(&self.formation))?;
+        let timing = self.timing()?;
+        let calibration = self.camera.calibration()?;
+        Ok(CheckedConfig {
+            config: self,
+            identity,
+            timing,
+            calibration,
+        })
+    }
+}
+
 impl RobotIdentity {
     /// Ids are radio ids 1..=15 and must be distinct.
     pub fn validate(&self) -> Result<(), ConfigError> {
@@ -375,5 +433,66 @@ impl RobotIdentity {
             .chain(self.teammates.iter().map(|(_, role)| *role))
             .map(|role| role.lateral_offset_m(formation))
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Pose;
+    use crate::planning::Role;
+
+    fn left() -> RobotIdentity {
+        RobotIdentity {
+            id: 1,
+            role: Role::Left,
+            start: Pose::new(0.0, 0.0, 0.0),
+            teammates: vec![(2, Role::Right)],
+        }
+    }
+
+    #[test]
+    fn check_keeps_what_it_checked() {
+        let checked = TrackerConfig::default()
+            .check(left())
+            .expect("defaults are valid");
+        assert_eq!(checked.identity(), &left());
+        assert_eq!(checked.config(), &TrackerConfig::default());
+        assert_eq!(
+            checked.timing().control_period,
+            Span::from_secs_f64(TrackerConfig::default().control_period_s).expect("span")
+        );
+    }
+
+    #[test]
+    fn each_bad_value_is_refused_by_name() {
+        type Change = fn(&mut TrackerConfig);
+        let cases: [(&str, Change); 5] = [
+            ("planner.min_heading_speed_mps", |c| {
+                c.planner.min_heading_speed_mps = -0.01
+            }),
+            ("planner.min_heading_speed_mps", |c| {
+                c.planner.min_heading_speed_mps = f64::NAN
+            }),
+            ("bearing.blob_fraction", |c| c.bearing.blob_fraction = 1.5),
+            ("bearing.blob_fraction", |c| c.bearing.blob_fraction = -0.1),
+            ("control_period_s", |c| c.control_period_s = 0.0),
+        ];
+        for (field, change) in cases {
+            let mut config = TrackerConfig::default();
+            change(&mut config);
+            let error = config.check(left()).expect_err(field).to_string();
+            assert!(error.contains(field), "{field}: {error}");
+        }
+        let mut edge = TrackerConfig::default();
+        edge.bearing.blob_fraction = 1.0;
+        edge.planner.min_heading_speed_mps = 0.0;
+        edge.check(left())
+            .expect("the bounds themselves are allowed");
+        let twice = RobotIdentity {
+            teammates: vec![(1, Role::Right)],
+            ..left()
+        };
+        assert!(TrackerConfig::default().check(twice).is_err());
     }
 }

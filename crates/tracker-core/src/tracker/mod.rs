@@ -7,8 +7,8 @@ mod teammates;
 use std::collections::VecDeque;
 
 pub use config::{
-    CONTROL_PERIOD_RANGE_S, CameraConfig, ConfigError, MAX_TIME_SETTING_S, RobotIdentity, Timing,
-    TrackerConfig,
+    CONTROL_PERIOD_RANGE_S, CameraConfig, CheckedConfig, ConfigError, MAX_TIME_SETTING_S,
+    RobotIdentity, Timing, TrackerConfig,
 };
 pub use teammates::{FrameRejection, RadioCounters, RadioPolicy, TeammateReport, Teammates};
 
@@ -163,14 +163,11 @@ pub struct RobotTracker {
 }
 
 impl RobotTracker {
-    /// Builds a tracker after checking the configuration.
-    pub fn new(config: TrackerConfig, identity: RobotIdentity) -> Result<Self, ConfigError> {
-        identity.validate()?;
-        config.validate(&identity.offsets_m(&config.formation))?;
-        let timing = config.timing()?;
-        let calibration = config.camera.calibration()?;
+    /// Builds a tracker from a checked configuration ([`TrackerConfig::check`]).
+    pub fn new(checked: CheckedConfig) -> Self {
+        let (config, identity, timing, calibration) = checked.into_parts();
         let lateral_offset_m = identity.role.lateral_offset_m(&config.formation);
-        Ok(Self {
+        Self {
             desired_bearing_rad: config.formation.desired_bearing(lateral_offset_m),
             extractor: BearingExtractor::new(config.bearing.clone(), calibration),
             odometry: Odometry::new(config.wheels, identity.start),
@@ -196,7 +193,7 @@ impl RobotTracker {
             lateral_offset_m,
             config,
             identity,
-        })
+        }
     }
 
     pub fn id(&self) -> u8 {
@@ -553,16 +550,15 @@ mod tests {
     }
 
     fn tracker(id: u8, role: Role, start: Pose, mate: (u8, Role)) -> RobotTracker {
-        RobotTracker::new(
-            TrackerConfig::default(),
-            RobotIdentity {
+        TrackerConfig::default()
+            .check(RobotIdentity {
                 id,
                 role,
                 start,
                 teammates: vec![mate],
-            },
-        )
-        .expect("valid configuration")
+            })
+            .map(RobotTracker::new)
+            .expect("valid configuration")
     }
 
     fn pair() -> (RobotTracker, RobotTracker) {

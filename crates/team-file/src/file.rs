@@ -1,0 +1,244 @@
+//! The file's shape: what a scenario or team file may say, as written. Nothing here is
+//! checked; [`crate::Team`] checks it.
+
+use hal_khepera::{CameraRead, LinkConfig};
+use hal_sim::WorldConfig;
+use hal_sim::target::TargetMotion;
+use serde::{Deserialize, Serialize};
+use tracker_core::geometry::Pose;
+use tracker_core::planning::Role;
+use tracker_core::tracker::TrackerConfig;
+
+/// Scenarios shipped in the repository, by name.
+pub const BUILT_IN: &[(&str, &str)] = &[
+    (
+        "paper-simulation",
+        include_str!("../../../scenarios/paper-simulation.toml"),
+    ),
+    (
+        "paper-experiment",
+        include_str!("../../../scenarios/paper-experiment.toml"),
+    ),
+    (
+        "circle-fast",
+        include_str!("../../../scenarios/circle-fast.toml"),
+    ),
+    (
+        "figure-eight",
+        include_str!("../../../scenarios/figure-eight.toml"),
+    ),
+    (
+        "figure-eight-fast",
+        include_str!("../../../scenarios/figure-eight-fast.toml"),
+    ),
+    (
+        "sharp-turns",
+        include_str!("../../../scenarios/sharp-turns.toml"),
+    ),
+    (
+        "stop-start",
+        include_str!("../../../scenarios/stop-start.toml"),
+    ),
+];
+
+/// The scenario `tracker-app --backend sim` runs when given none.
+pub const DEFAULT_SCENARIO: &str = "paper-simulation";
+
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseConfig {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub heading_rad: f64,
+}
+
+impl From<PoseConfig> for Pose {
+    fn from(p: PoseConfig) -> Pose {
+        Pose::new(p.x_m, p.y_m, p.heading_rad)
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotConfig {
+    /// Radio id, 1..=15.
+    pub id: u8,
+    pub role: Role,
+    /// Where the robot starts in the shared frame. May be left out when the scenario
+    /// says `start = "formation"`; filled in when the file is loaded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<PoseConfig>,
+    /// This robot's own wheel base, in place of `tracker.wheels.wheel_base_m`
+    /// (`tracker-app calibrate wheel-base` measures it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wheel_base_m: Option<f64>,
+    /// This robot's own camera table of [pixel centre, alpha rad] points, in place of
+    /// `tracker.camera.calibration_table` (`tracker-app calibrate camera` fits it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration_table: Option<Vec<[f64; 2]>>,
+}
+
+impl RobotConfig {
+    /// The start pose (every loaded configuration has one; see [`StartConfig`]).
+    pub fn start_pose(&self) -> Pose {
+        self.start.unwrap_or_default().into()
+    }
+
+    /// The team's tracker configuration with this robot's own calibration in it.
+    pub fn tracker_config(&self, team: &TrackerConfig) -> TrackerConfig {
+        let mut config = team.clone();
+        if let Some(wheel_base) = self.wheel_base_m {
+            config.wheels.wheel_base_m = wheel_base;
+        }
+        if let Some(table) = &self.calibration_table {
+            config.camera.calibration_table = Some(table.clone());
+        }
+        config
+    }
+}
+
+/// How the robots' start poses are given: `start = "given"` (the default),
+/// `start = "formation"`, or `start = { formation = { offset = {...} } }`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case", try_from = "StartSpec")]
+pub enum StartConfig {
+    /// Each robot's `start` in the file.
+    #[default]
+    Given,
+    /// In the desired formation behind the target's initial position, facing its
+    /// initial motion, then moved by `offset` (in the formation's frame: x forward, y
+    /// left, heading added).
+    Formation {
+        #[serde(default)]
+        offset: PoseConfig,
+    },
+}
+
+/// The forms `start` may be written in.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum StartSpec {
+    Word(String),
+    Table { formation: FormationStart },
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FormationStart {
+    #[serde(default)]
+    offset: PoseConfig,
+}
+
+impl TryFrom<StartSpec> for StartConfig {
+    type Error = String;
+    fn try_from(spec: StartSpec) -> Result<Self, String> {
+        match spec {
+            StartSpec::Word(word) if word == "given" => Ok(StartConfig::Given),
+            StartSpec::Word(word) if word == "formation" => Ok(StartConfig::Formation {
+                offset: PoseConfig::default(),
+            }),
+            StartSpec::Word(word) => Err(format!(
+                "start = \"{word}\": expected \"given\", \"formation\" or {{ formation = {{ offset = {{ x_m, y_m, heading_rad }} }} }}"
+            )),
+            StartSpec::Table { formation } => Ok(StartConfig::Formation {
+                offset: formation.offset,
+            }),
+        }
+    }
+}
+
+/// Longest simulated run accepted: 11.6 days of robot time, a few minutes of wall time.
+pub const MAX_DURATION_S: f64 = 1e6;
+/// Largest scenario or team file read: far above any real one, so a wrong path (a
+/// log, a device) is refused rather than read whole.
+pub const MAX_FILE_BYTES: u64 = 1 << 20;
+/// Positions the radio frame carries (16-bit, 0.1 mm steps).
+pub const RADIO_POSITION_LIMIT_M: f64 = 3.2767;
+
+/// A scenario or team file as written: the robots and the trackers' tuning, which
+/// every run needs; the world and the target, which the simulator and the emulator
+/// need; and the serial link, which real robots need.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TeamFile {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// Simulated seconds; a run on real robots lasts `--duration` or until stopped.
+    #[serde(default = "default_duration")]
+    pub duration_s: f64,
+    /// `"formation"` (or `{ formation = { offset = {...} } }`) places the robots in the
+    /// desired formation behind the target; default: each robot's `start`.
+    #[serde(default, skip_serializing_if = "is_given")]
+    pub start: StartConfig,
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    #[serde(default)]
+    pub tracker: TrackerConfig,
+    #[serde(default)]
+    pub world: WorldConfig,
+    /// How the target moves; the simulator and the emulator need it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target: Option<TargetMotion>,
+    #[serde(default)]
+    pub link: LinkSection,
+    pub robots: Vec<RobotConfig>,
+}
+
+fn is_given(start: &StartConfig) -> bool {
+    *start == StartConfig::Given
+}
+
+fn default_duration() -> f64 {
+    120.0
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+/// The serial link to a real robot (the emulator's robots too).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LinkSection {
+    pub camera_read: CameraRead,
+    pub reply_slack_ms: u64,
+    pub retries: u32,
+    pub drain_quiet_ms: u64,
+    /// Zero both encoder counters on connecting (odometry works either way).
+    pub reset_counters: bool,
+    /// A control loop that has not finished a cycle for this long has its wheels
+    /// stopped by a watchdog.
+    pub watchdog_s: f64,
+    /// Boot banner drain on connecting, in milliseconds.
+    pub boot_drain_ms: u64,
+    /// K213 acquisition period id to set on connecting (1 = 50 ms, 4 = 250 ms ...
+    /// 7 = 5 s; docs/protocol.md), [`DEFAULT_ACQUISITION_PERIOD_ID`] unless given.
+    pub acquisition_period_id: Option<u8>,
+}
+
+/// The acquisition period id set unless the team file says otherwise: 50 ms by
+/// KiKS's table (one source), so that a camera read at a 100 ms control period is a
+/// new image rather than the power-on period's (200 ms by the same table).
+pub const DEFAULT_ACQUISITION_PERIOD_ID: u8 = 1;
+
+/// The K213's acquisition period ids (docs/protocol.md).
+pub const MAX_ACQUISITION_PERIOD_ID: u8 = 7;
+
+impl Default for LinkSection {
+    fn default() -> Self {
+        let link = LinkConfig::default();
+        Self {
+            camera_read: CameraRead::Full,
+            reply_slack_ms: link.reply_slack_ms,
+            retries: link.retries,
+            drain_quiet_ms: link.drain_quiet_ms,
+            reset_counters: true,
+            // Above one command's worst case of retries at 9600 baud (a full image:
+            // 4 attempts of about 0.46 s), so an ordinary fault does not trip it.
+            watchdog_s: 2.5,
+            boot_drain_ms: link.boot_drain_ms,
+            acquisition_period_id: Some(DEFAULT_ACQUISITION_PERIOD_ID),
+        }
+    }
+}

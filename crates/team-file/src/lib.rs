@@ -1,0 +1,450 @@
+//! One file for a team of robots, simulated or real, checked once when it is loaded.
+//!
+//! A scenario (what the simulator and the emulator run) and a team file (what each
+//! real robot's tracker reads) are the same file: the robots and the trackers' tuning,
+//! which every run needs; the world and the target, which a simulation needs; and the
+//! serial link, which real robots need. [`Team::load`] reads it, places the robots,
+//! and checks every value; what it returns is ready to run and is not checked again.
+
+mod file;
+
+use std::path::Path;
+use std::sync::Arc;
+
+use hal_khepera::{KheperaConfig, LinkConfig};
+use hal_sim::camera::BearingNoise;
+use hal_sim::target::TargetPath;
+use hal_sim::{RobotSpec, World, WorldError};
+use thiserror::Error;
+use tracker_core::geometry::{left_normal, unit, wrap_angle};
+use tracker_core::planning::FormationConfig;
+use tracker_core::time::Span;
+use tracker_core::tracker::{CheckedConfig, RobotIdentity, RobotTracker, TrackerConfig};
+
+pub use file::{
+    BUILT_IN, DEFAULT_ACQUISITION_PERIOD_ID, DEFAULT_SCENARIO, LinkSection,
+    MAX_ACQUISITION_PERIOD_ID, MAX_DURATION_S, MAX_FILE_BYTES, PoseConfig, RADIO_POSITION_LIMIT_M,
+    RobotConfig, StartConfig, TeamFile,
+};
+
+#[derive(Debug, Error)]
+pub enum TeamError {
+    #[error("cannot read {path}: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{origin} is not a valid scenario or team file: {source}")]
+    Parse {
+        origin: String,
+        source: toml::de::Error,
+    },
+    #[error("no built-in scenario named '{0}' (known: {known})", known = known_names())]
+    UnknownName(String),
+    #[error("{origin}: {reason}")]
+    Invalid { origin: String, reason: String },
+    #[error("{path} is {bytes} bytes: a scenario or team file is at most {MAX_FILE_BYTES}")]
+    TooLarge { path: String, bytes: u64 },
+    #[error(
+        "{origin} has no [target] section: the simulator and the emulator need one to know how the target moves"
+    )]
+    NoTarget { origin: String },
+    #[error("robot {id} is not among {origin}'s robots ({known})")]
+    UnknownRobot {
+        id: u8,
+        origin: String,
+        known: String,
+    },
+}
+
+fn known_names() -> String {
+    BUILT_IN
+        .iter()
+        .map(|(name, _)| *name)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Reads a configuration file of at most [`MAX_FILE_BYTES`], so that a wrong path (a
+/// log, a device) is refused rather than read whole.
+pub fn read_config_file(path: &Path) -> Result<String, TeamError> {
+    use std::io::Read as _;
+    let display = path.display().to_string();
+    let read_error = |source| TeamError::Read {
+        path: display.clone(),
+        source,
+    };
+    let file = std::fs::File::open(path).map_err(read_error)?;
+    let mut text = String::new();
+    file.take(MAX_FILE_BYTES + 1)
+        .read_to_string(&mut text)
+        .map_err(read_error)?;
+    if text.len() as u64 > MAX_FILE_BYTES {
+        return Err(TeamError::TooLarge {
+            path: display,
+            bytes: std::fs::metadata(path).map_or(text.len() as u64, |m| m.len()),
+        });
+    }
+    Ok(text)
+}
+
+/// A run's length: positive and at most [`MAX_DURATION_S`] (11.6 days of robot time, a
+/// few minutes of wall time), as a span. Every duration a user gives passes here.
+pub fn check_duration(duration_s: f64) -> Result<Span, String> {
+    let span = Span::from_secs_f64(duration_s).ok();
+    match span {
+        Some(span) if duration_s > 0.0 && duration_s <= MAX_DURATION_S => Ok(span),
+        _ => Err(format!(
+            "{duration_s} s: must be positive and at most {MAX_DURATION_S} s"
+        )),
+    }
+}
+
+/// A scenario or team file, loaded and checked: every robot placed, every tracker's
+/// configuration checked against its robot, the world's and the link's values in
+/// range, and the target's path built.
+#[derive(Debug, Clone)]
+pub struct Team {
+    file: TeamFile,
+    origin: String,
+    trackers: Vec<CheckedConfig>,
+    /// Shared: a random curve's table is a few megabytes and clones of a team (the
+    /// Monte Carlo variants) need not copy it.
+    target: Option<Arc<TargetPath>>,
+}
+
+impl std::ops::Deref for Team {
+    type Target = TeamFile;
+    fn deref(&self) -> &TeamFile {
+        &self.file
+    }
+}
+
+/// A team is written back as its file, every start explicit.
+impl serde::Serialize for Team {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        self.file.serialize(serializer)
+    }
+}
+
+impl Team {
+    pub fn load(path: &Path) -> Result<Self, TeamError> {
+        let text = read_config_file(path)?;
+        Self::from_toml(&text, &path.display().to_string())
+    }
+
+    pub fn built_in(name: &str) -> Result<Self, TeamError> {
+        let (_, text) = BUILT_IN
+            .iter()
+            .find(|(n, _)| *n == name)
+            .ok_or_else(|| TeamError::UnknownName(name.to_string()))?;
+        Self::from_toml(text, &format!("built-in scenario '{name}'"))
+    }
+
+    /// `origin` names the text in errors (a path, or what it is).
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self, TeamError> {
+        let file: TeamFile = toml::from_str(text).map_err(|source| TeamError::Parse {
+            origin: origin.to_string(),
+            source,
+        })?;
+        Self::new(file, origin)
+    }
+
+    /// Places the robots and checks everything that can be checked before anything
+    /// moves.
+    pub fn new(mut file: TeamFile, origin: &str) -> Result<Self, TeamError> {
+        let invalid = |reason: String| TeamError::Invalid {
+            origin: origin.to_string(),
+            reason,
+        };
+        check_duration(file.duration_s).map_err(|e| invalid(format!("duration_s = {e}")))?;
+        let target = file
+            .target
+            .as_ref()
+            .map(|motion| TargetPath::new(motion).map(Arc::new))
+            .transpose()
+            .map_err(|e| invalid(format!("target: {e}")))?;
+        resolve_starts(&mut file, target.as_deref()).map_err(invalid)?;
+        if file.robots.len() < 2 {
+            return Err(invalid(format!(
+                "robots: {} given, triangulation needs at least 2",
+                file.robots.len()
+            )));
+        }
+        let trackers = (0..file.robots.len())
+            .map(|index| {
+                let robot = &file.robots[index];
+                robot
+                    .tracker_config(&file.tracker)
+                    .check(team_identity(&file.robots, index))
+                    .map_err(|e| invalid(format!("robot {}: {e}", robot.id)))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let radio_ids: Vec<u8> = file.robots.iter().map(|r| r.id).collect();
+        file.world
+            .validate(&radio_ids)
+            .map_err(|e| invalid(e.to_string()))?;
+        check_link(&file.link, &file.tracker).map_err(invalid)?;
+        check_radio_range(&file, target.as_deref()).map_err(invalid)?;
+        Ok(Self {
+            file,
+            origin: origin.to_string(),
+            trackers,
+            target,
+        })
+    }
+
+    /// The file as loaded, with every robot's start filled in.
+    pub fn file(&self) -> &TeamFile {
+        &self.file
+    }
+
+    /// Where the file came from, as errors name it.
+    pub fn origin(&self) -> &str {
+        &self.origin
+    }
+
+    pub fn set_seed(&mut self, seed: u64) {
+        self.file.seed = seed;
+    }
+
+    /// Sets the run's length, within (0, [`MAX_DURATION_S`]], and checks again that
+    /// the target stays inside the radio frame's positions for that long.
+    pub fn set_duration(&mut self, duration_s: f64) -> Result<(), String> {
+        check_duration(duration_s)?;
+        let previous = self.file.duration_s;
+        self.file.duration_s = duration_s;
+        if let Err(reason) = check_radio_range(&self.file, self.target.as_deref()) {
+            self.file.duration_s = previous;
+            return Err(format!("{duration_s} s: {reason}"));
+        }
+        Ok(())
+    }
+
+    /// Robot `robot_id`'s index in the file.
+    pub fn index_of(&self, robot_id: u8) -> Result<usize, TeamError> {
+        self.robots
+            .iter()
+            .position(|r| r.id == robot_id)
+            .ok_or_else(|| TeamError::UnknownRobot {
+                id: robot_id,
+                origin: self.origin.clone(),
+                known: self
+                    .robots
+                    .iter()
+                    .map(|r| r.id.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })
+    }
+
+    /// What robot `index` is told about itself and its teammates.
+    pub fn identity(&self, index: usize) -> &RobotIdentity {
+        self.trackers[index].identity()
+    }
+
+    /// Robot `index`'s tracker configuration: the team's, with its own calibration.
+    pub fn tracker_config(&self, index: usize) -> &TrackerConfig {
+        self.trackers[index].config()
+    }
+
+    /// A fresh tracker for robot `index`.
+    pub fn tracker(&self, index: usize) -> RobotTracker {
+        RobotTracker::new(self.trackers[index].clone())
+    }
+
+    /// The target's path; the simulator and the emulator need one.
+    pub fn target_path(&self) -> Result<&TargetPath, TeamError> {
+        self.target.as_deref().ok_or_else(|| TeamError::NoTarget {
+            origin: self.origin.clone(),
+        })
+    }
+
+    /// The simulated world this file describes, its random streams seeded by `seed`.
+    pub fn build_world(&self, seed: u64) -> Result<World, TeamError> {
+        let path = self.target_path()?.clone();
+        let robots = self.robot_specs();
+        World::with_paths(
+            self.world.clone(),
+            vec![path],
+            &robots,
+            &vec![0; robots.len()],
+            seed,
+        )
+        .map_err(|e: WorldError| TeamError::Invalid {
+            origin: self.origin.clone(),
+            reason: e.to_string(),
+        })
+    }
+
+    pub fn robot_specs(&self) -> Vec<RobotSpec> {
+        self.robots
+            .iter()
+            .map(|r| RobotSpec {
+                radio_id: r.id,
+                start: r.start_pose(),
+            })
+            .collect()
+    }
+
+    /// Robots (by id) that cannot see the target at t = 0: the run can still work (a
+    /// search is not built yet, so they may never find it), but the user should know.
+    pub fn blind_at_start(&self) -> Vec<u8> {
+        let Some(path) = &self.target else {
+            return Vec::new();
+        };
+        let target = path.position(0.0);
+        self.robots
+            .iter()
+            .filter(|r| !self.world.camera.in_view(&r.start_pose(), &target))
+            .map(|r| r.id)
+            .collect()
+    }
+
+    /// The bearing noise sigma the simulated camera really has, for the bound.
+    pub fn true_bearing_sigma(&self) -> f64 {
+        match self.world.camera.bearing_noise {
+            BearingNoise::None => 0.0,
+            BearingNoise::Uniform { half_width_rad } => half_width_rad / 3f64.sqrt(),
+            BearingNoise::Gaussian { std_rad } => std_rad,
+        }
+    }
+
+    /// The serial driver's configuration for robot `index` at `baud`.
+    pub fn khepera_config(&self, index: usize, baud: u32) -> KheperaConfig {
+        let link = &self.link;
+        KheperaConfig {
+            link: LinkConfig {
+                baud,
+                reply_slack_ms: link.reply_slack_ms,
+                retries: link.retries,
+                drain_quiet_ms: link.drain_quiet_ms,
+                boot_drain_ms: link.boot_drain_ms,
+            },
+            camera_read: link.camera_read,
+            radio_destinations: self
+                .identity(index)
+                .teammates
+                .iter()
+                .map(|(id, _)| *id)
+                .collect(),
+            acquisition_period_id: link.acquisition_period_id,
+        }
+    }
+}
+
+/// What robot `index` of a team is told about itself and its teammates: its id, role
+/// and start pose, and the others' ids and roles (never their poses).
+fn team_identity(robots: &[RobotConfig], index: usize) -> RobotIdentity {
+    let me = &robots[index];
+    RobotIdentity {
+        id: me.id,
+        role: me.role,
+        start: me.start_pose(),
+        teammates: robots
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| *i != index)
+            .map(|(_, r)| (r.id, r.role))
+            .collect(),
+    }
+}
+
+/// Fills in every robot's start pose; afterwards the file says `Given`, so the
+/// configuration a run writes back is explicit.
+fn resolve_starts(file: &mut TeamFile, target: Option<&TargetPath>) -> Result<(), String> {
+    let StartConfig::Formation { offset } = file.start else {
+        return match file.robots.iter().find(|r| r.start.is_none()) {
+            Some(robot) => Err(format!(
+                "robot {} has no start; give it start = {{ x_m, y_m, heading_rad }} where it stands, or set start = \"formation\" with a [target]",
+                robot.id
+            )),
+            None => Ok(()),
+        };
+    };
+    let Some(path) = target else {
+        return Err("start = \"formation\" places the robots behind the target, but there is no [target] section".into());
+    };
+    let formation = file.tracker.formation;
+    let target = path.position(0.0);
+    let velocity = path.velocity(0.0);
+    let heading = if velocity.norm() > 1e-9 {
+        velocity.y.atan2(velocity.x)
+    } else {
+        0.0
+    };
+    let forward = unit(heading);
+    let left = left_normal(heading);
+    let midpoint =
+        target - formation.target_distance_m * forward + offset.x_m * forward + offset.y_m * left;
+    for robot in &mut file.robots {
+        let lateral = robot.role.lateral_offset_m(&formation);
+        let at = FormationConfig::slot_position(midpoint, heading, lateral);
+        robot.start = Some(PoseConfig {
+            x_m: at.x,
+            y_m: at.y,
+            heading_rad: wrap_angle(heading + offset.heading_rad),
+        });
+    }
+    file.start = StartConfig::Given;
+    Ok(())
+}
+
+fn check_link(link: &LinkSection, tracker: &TrackerConfig) -> Result<(), String> {
+    let watchdog = link.watchdog_s;
+    if !(watchdog.is_finite() && watchdog > tracker.control_period_s && watchdog <= 60.0) {
+        return Err(format!(
+            "link.watchdog_s = {watchdog}: must be longer than tracker.control_period_s ({} s) and at most 60 s",
+            tracker.control_period_s
+        ));
+    }
+    if let Some(id) = link.acquisition_period_id
+        && id > MAX_ACQUISITION_PERIOD_ID
+    {
+        return Err(format!(
+            "link.acquisition_period_id = {id}: the K213 has ids 0 to {MAX_ACQUISITION_PERIOD_ID}"
+        ));
+    }
+    Ok(())
+}
+
+/// The radio frame carries positions within +-3.2767 m: the robots start inside it,
+/// and the target keeps far enough inside it over the run that the formation
+/// following it does too.
+fn check_radio_range(file: &TeamFile, path: Option<&TargetPath>) -> Result<(), String> {
+    let limit = RADIO_POSITION_LIMIT_M;
+    for robot in &file.robots {
+        let start = robot.start_pose();
+        if !(start.heading.is_finite() && start.x().abs() <= limit && start.y().abs() <= limit) {
+            return Err(format!(
+                "robot {} starts at ({:.3}, {:.3}) m, outside the radio frame's +-{limit} m",
+                robot.id,
+                start.x(),
+                start.y()
+            ));
+        }
+    }
+    let Some(path) = path else {
+        return Ok(());
+    };
+    let formation = file.tracker.formation;
+    let reach = formation.target_distance_m.hypot(formation.separation_m) + 0.1;
+    // One sample a second (at most 10 000, spread over the run) is enough: the
+    // target moves centimetres per second.
+    let duration_s = file.duration_s;
+    let samples = (duration_s.ceil() as u64).clamp(1, 10_000);
+    for k in 0..=samples {
+        let t = duration_s * k as f64 / samples as f64;
+        let p = path.position(t);
+        if p.x.abs() + reach > limit || p.y.abs() + reach > limit {
+            return Err(format!(
+                "the target reaches ({:.3}, {:.3}) m at {t:.1} s: the robots following it would leave the radio frame's +-{limit} m (place the scenario nearer the origin)",
+                p.x, p.y
+            ));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests;

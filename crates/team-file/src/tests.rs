@@ -1,0 +1,277 @@
+//! Loading and checking: what each file is told when it is wrong.
+
+use super::*;
+
+/// The default scenario with its robots' start lines replaced by `start`.
+fn without_starts(extra: &str) -> String {
+    let text: String = BUILT_IN[0]
+        .1
+        .lines()
+        .filter(|line| !line.starts_with("start = "))
+        .map(|line| format!("{line}\n"))
+        .collect();
+    format!("{extra}\n{text}")
+}
+
+#[test]
+fn start_formation_places_the_robots_in_the_desired_formation() {
+    let scenario =
+        Team::from_toml(&without_starts("start = { formation = {} }"), "test").expect("valid");
+    let word = Team::from_toml(&without_starts("start = \"formation\""), "word")
+        .expect("the plain word works too");
+    assert_eq!(word.robots, scenario.robots);
+    let typo = Team::from_toml(&without_starts("start = \"formatoin\""), "typo")
+        .expect_err("unknown start");
+    assert!(typo.to_string().contains("formatoin"), "{typo}");
+    // The target starts at (0.4, 0) heading +y: the midpoint is 0.2 m behind it.
+    let left = scenario.robots[0].start_pose();
+    let right = scenario.robots[1].start_pose();
+    assert!(
+        (left.x() - 0.355).abs() < 1e-12 && (left.y() + 0.2).abs() < 1e-12,
+        "{left:?}"
+    );
+    assert!((right.x() - 0.445).abs() < 1e-12, "{right:?}");
+    assert!((left.heading - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+    assert!(
+        scenario.blind_at_start().is_empty(),
+        "in formation both see it"
+    );
+    // Written back, the starts are explicit.
+    assert_eq!(scenario.start, StartConfig::Given);
+    let again = Team::from_toml(&toml::to_string(scenario.file()).expect("toml"), "again")
+        .expect("reloads");
+    assert_eq!(again.robots, scenario.robots);
+
+    let turned = Team::from_toml(
+        &without_starts(
+            "start = { formation = { offset = { x_m = 0.0, y_m = 0.0, heading_rad = 0.6 } } }",
+        ),
+        "test",
+    )
+    .expect("valid");
+    assert_eq!(
+        turned.blind_at_start(),
+        vec![1, 2],
+        "turned 34 degrees away"
+    );
+}
+
+#[test]
+fn a_robot_without_a_start_is_named() {
+    let error = Team::from_toml(&without_starts(""), "test").expect_err("no starts");
+    assert!(
+        error.to_string().contains("robot 1 has no start"),
+        "{error}"
+    );
+}
+
+#[test]
+fn runaway_runs_and_files_are_refused() {
+    let mut scenario = Team::built_in("paper-simulation").expect("valid");
+    assert!(scenario.set_duration(MAX_DURATION_S).is_ok());
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY, 1e12] {
+        assert!(scenario.set_duration(bad).is_err(), "{bad}");
+    }
+    let dir = std::env::temp_dir().join(format!("scenario-size-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let big = dir.join("big.toml");
+    std::fs::write(&big, vec![b'#'; MAX_FILE_BYTES as usize + 1]).expect("write");
+    let error = Team::load(&big).expect_err("too large");
+    assert!(matches!(error, TeamError::TooLarge { .. }), "{error}");
+    std::fs::remove_dir_all(&dir).expect("clean up");
+}
+
+#[test]
+fn a_scenario_beyond_the_radio_frames_positions_is_refused() {
+    let far = BUILT_IN[0]
+        .1
+        .replace("centre = [0.0, 0.0]", "centre = [3.0, 0.0]");
+    let error = Team::from_toml(&far, "far").expect_err("outside the frame");
+    assert!(error.to_string().contains("radio frame"), "{error}");
+    // The circle reaches x = centre + 0.4; the formation 0.22 m + 0.1 m beyond it.
+    let near = BUILT_IN[0]
+        .1
+        .replace("centre = [0.0, 0.0]", "centre = [2.5, 0.0]");
+    Team::from_toml(&near, "near").expect("3.22 m at most: inside");
+    let edge = BUILT_IN[0]
+        .1
+        .replace("centre = [0.0, 0.0]", "centre = [2.6, 0.0]");
+    assert!(Team::from_toml(&edge, "edge").is_err(), "3.32 m: outside");
+}
+
+#[test]
+fn every_built_in_scenario_loads() {
+    for (name, _) in BUILT_IN {
+        Team::built_in(name).expect("built-in scenario is valid");
+    }
+}
+
+#[test]
+fn a_robot_s_own_calibration_overrides_the_team_s() {
+    let base = BUILT_IN[0].1;
+    let own = base.replacen(
+        "[[robots]]\nid = 1",
+        "[[robots]]\nid = 1\nwheel_base_m = 0.0545\ncalibration_table = [[0.0, 0.33], [64.0, -0.3]]",
+        1,
+    );
+    assert_ne!(own, base, "the default scenario lists robot 1 first");
+    let scenario = Team::from_toml(&own, "test").expect("valid");
+    let first = scenario.tracker_config(0);
+    assert_eq!(first.wheels.wheel_base_m, 0.0545);
+    assert_eq!(
+        first.camera.calibration_table,
+        Some(vec![[0.0, 0.33], [64.0, -0.3]])
+    );
+    let second = scenario.tracker_config(1);
+    assert_eq!(
+        second.wheels.wheel_base_m,
+        scenario.tracker.wheels.wheel_base_m
+    );
+    assert_eq!(second.camera.calibration_table, None);
+    // A bad table names the robot it belongs to.
+    let bad = base.replacen(
+        "[[robots]]\nid = 1",
+        "[[robots]]\nid = 1\ncalibration_table = [[10.0, 0.1], [5.0, 0.2]]",
+        1,
+    );
+    let err = Team::from_toml(&bad, "test").unwrap_err().to_string();
+    assert!(
+        err.contains("robot 1") && err.contains("calibration"),
+        "{err}"
+    );
+}
+
+#[test]
+fn unknown_keys_and_bad_values_are_named() {
+    let base = BUILT_IN[0].1;
+    let unknown = format!("{base}\nbogus_key = 3\n");
+    let err = Team::from_toml(&unknown, "test").unwrap_err().to_string();
+    assert!(err.contains("bogus_key"), "{err}");
+    let negative = base.replace("max_range_m = 0.25", "max_range_m = -0.25");
+    assert_ne!(negative, base, "the default scenario sets max_range_m");
+    let err = Team::from_toml(&negative, "test").unwrap_err().to_string();
+    assert!(err.contains("max_range_m"), "{err}");
+    let wide = base.replace("separation_m = 0.09", "separation_m = 0.2");
+    let err = Team::from_toml(&wide, "test").unwrap_err().to_string();
+    assert!(err.contains("formation"), "{err}");
+    let err = Team::built_in("nope").unwrap_err().to_string();
+    assert!(err.contains("paper-simulation"), "{err}");
+    // A key of another estimator kind is an error, not silently ignored.
+    let mixed = base.replace(
+        "window_s = 1.0\n\n[tracker.camera]",
+        "window_s = 1.0\nmin_baseline_s = 0.5\n\n[tracker.camera]",
+    );
+    assert_ne!(mixed, base, "the default scenario sets the line fit");
+    let err = Team::from_toml(&mixed, "test").unwrap_err().to_string();
+    assert!(err.contains("min_baseline_s"), "{err}");
+}
+
+/// The default scenario's text with `from` replaced by `to` (which must occur).
+fn edited(from: &str, to: &str) -> String {
+    let base = BUILT_IN[0].1;
+    let text = base.replacen(from, to, 1);
+    assert_ne!(text, base, "the default scenario has {from:?}");
+    text
+}
+
+#[test]
+fn the_shipped_team_file_is_the_same_kind_of_file() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/khepera-pair.toml");
+    let team = Team::load(&path).expect("the shipped team file loads");
+    assert_eq!(team.robots.len(), 2);
+    let second = team.index_of(2).expect("robot 2 is in it");
+    assert_eq!(
+        team.identity(second).teammates,
+        vec![(1, team.robots[0].role)]
+    );
+    let config = team.khepera_config(second, 38_400);
+    assert_eq!(config.radio_destinations, vec![1]);
+    assert_eq!(config.link.baud, 38_400);
+    let unknown = team.index_of(3).expect_err("no robot 3").to_string();
+    assert!(
+        unknown.contains("robot 3") && unknown.contains("1, 2"),
+        "{unknown}"
+    );
+}
+
+#[test]
+fn a_file_without_a_target_runs_real_robots_but_not_the_simulator() {
+    let text = BUILT_IN[0].1;
+    let target_at = text
+        .find("[target]")
+        .expect("the default scenario has a target");
+    let next = text[target_at + 1..]
+        .find("\n[")
+        .map_or(text.len(), |i| target_at + 1 + i);
+    let without = format!("{}{}", &text[..target_at], &text[next..]);
+    let team = Team::from_toml(&without, "no target").expect("robots and tracker suffice");
+    assert!(team.blind_at_start().is_empty(), "nothing to be blind to");
+    let error = team.build_world(1).err().expect("no target to simulate");
+    assert!(matches!(error, TeamError::NoTarget { .. }), "{error}");
+    let formation = format!("start = \"formation\"\n{without}");
+    let error = Team::from_toml(&formation, "no target").expect_err("nothing to stand behind");
+    assert!(error.to_string().contains("[target]"), "{error}");
+}
+
+#[test]
+fn a_team_of_one_is_refused() {
+    let text = BUILT_IN[0].1;
+    let second = text.rfind("[[robots]]").expect("two robots");
+    let first = text.find("[[robots]]").expect("two robots");
+    assert!(first < second);
+    let end = text[second + 1..]
+        .find("\n[")
+        .map_or(text.len(), |i| second + 1 + i);
+    let one = format!("{}{}", &text[..second], &text[end..]);
+    let error = Team::from_toml(&one, "one").expect_err("triangulation needs two");
+    assert!(error.to_string().contains("at least 2"), "{error}");
+}
+
+#[test]
+fn link_and_world_values_are_checked_at_load() {
+    for (setting, field) in [
+        ("[link]\nwatchdog_s = 0.05\n", "watchdog_s"),
+        ("[link]\nwatchdog_s = nan\n", "watchdog_s"),
+        (
+            "[link]\nacquisition_period_id = 8\n",
+            "acquisition_period_id",
+        ),
+    ] {
+        let text = format!("{}\n{setting}", BUILT_IN[0].1);
+        let error = Team::from_toml(&text, "link").expect_err(setting);
+        assert!(error.to_string().contains(field), "{setting}: {error}");
+    }
+    let text = format!("{}\n[link]\nacquisition_period_id = 7\n", BUILT_IN[0].1);
+    Team::from_toml(&text, "link").expect("7 is the K213's slowest period");
+    let wheel = edited("[world]", "[world.wheels]\nwheel_base_m = 0.0\n\n[world]");
+    let error = Team::from_toml(&wheel, "wheels").expect_err("no wheel base");
+    assert!(error.to_string().contains("wheels.wheel_base_m"), "{error}");
+}
+
+#[test]
+fn a_loaded_team_builds_its_trackers_and_world_without_checking_again() {
+    let team = Team::built_in(DEFAULT_SCENARIO).expect("valid");
+    let tracker = team.tracker(1);
+    assert_eq!(tracker.id(), team.robots[1].id);
+    assert_eq!(tracker.config(), team.tracker_config(1));
+    let world = team.build_world(7).expect("the checked world builds");
+    assert_eq!(world.robot_count(), 2);
+    // A clone shares the target's table rather than copying it.
+    let clone = team.clone();
+    assert!(std::ptr::eq(
+        team.target_path().expect("target"),
+        clone.target_path().expect("target")
+    ));
+}
+
+#[test]
+fn durations_are_checked_in_one_place() {
+    assert_eq!(check_duration(1.5), Ok(Span::from_micros(1_500_000)));
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY, MAX_DURATION_S * 1.01] {
+        assert!(check_duration(bad).is_err(), "{bad}");
+    }
+    assert!(check_duration(MAX_DURATION_S).is_ok());
+    let error = Team::from_toml(&edited("duration_s = ", "duration_s = -"), "negative")
+        .expect_err("negative duration");
+    assert!(error.to_string().contains("duration_s"), "{error}");
+}
