@@ -150,8 +150,10 @@ impl CameraModel {
             // Drawn even when the noise std is zero, to keep the draw count fixed.
             let noise: f64 = rng.sample(StandardNormal);
             let level = self.background_level + covered * contrast + self.pixel_noise_std * noise;
-            // `as u8` after the clamp is exact; a NaN (only from a NaN pose) becomes 0.
-            *pixel = level.round().clamp(0.0, 255.0) as u8;
+            // Rounds half away from zero, as `f64::round` does on non-negative values,
+            // without the library call: the cast truncates the clamped, shifted level and
+            // saturates at 255; a NaN (only from a NaN pose) becomes 0.
+            *pixel = (level.clamp(0.0, 255.0) + 0.5) as u8;
         }
         Scan(pixels)
     }
@@ -321,7 +323,22 @@ impl CameraModel {
         // is below pi/2, so its interval cannot reach the view.
         let half_view = 0.5 * self.field_of_view_rad;
         let width = self.pixel_width_rad();
-        for (i, covered) in coverage.iter_mut().enumerate() {
+        // Only the pixels the image can overlap (pixel i spans half_view - (i + 1) w to
+        // half_view - i w), one either side for rounding; the others stay 0.
+        let pixel_of = |angle: f64| ((half_view - angle) / width).floor();
+        let last = (SCAN_PIXELS - 1) as f64;
+        let first = (pixel_of(high) - 1.0).clamp(0.0, last);
+        let end = (pixel_of(low) + 1.0).clamp(0.0, last);
+        // A NaN pose covers nothing (high >= low, so first < end otherwise).
+        if first.is_nan() || end.is_nan() {
+            return coverage;
+        }
+        for (i, covered) in coverage
+            .iter_mut()
+            .enumerate()
+            .take(end as usize + 1)
+            .skip(first as usize)
+        {
             // Both edges from the same expression, so neighbouring pixels tile exactly.
             let top = half_view - i as f64 * width;
             let bottom = half_view - (i + 1) as f64 * width;

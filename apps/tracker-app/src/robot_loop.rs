@@ -4,10 +4,10 @@
 //! the same cycle on the multiples of the control period.
 
 use thiserror::Error;
-use tracker_core::driver::{CycleError, run_cycle};
+use tracker_core::driver::{CycleError, run_cycle_with};
 use tracker_core::robot::Robot;
 use tracker_core::time::{Clock, Span, Time};
-use tracker_core::tracker::{RobotTracker, StepOutput, TrackerEvent};
+use tracker_core::tracker::{RobotTracker, StepBuffers, TrackerEvent};
 
 use crate::record::{RecordError, Sink, record_cycle};
 
@@ -26,11 +26,16 @@ pub enum LoopError {
 /// One robot's tracker and what its loop needs besides the robot.
 pub struct RobotLoop {
     tracker: RobotTracker,
+    /// The last cycle's output vectors, reused so that a cycle allocates nothing.
+    buffers: StepBuffers,
 }
 
 impl RobotLoop {
     pub fn new(tracker: RobotTracker) -> Self {
-        Self { tracker }
+        Self {
+            tracker,
+            buffers: StepBuffers::default(),
+        }
     }
 
     pub fn id(&self) -> u8 {
@@ -49,9 +54,10 @@ impl RobotLoop {
         robot: &mut R,
         time: Time,
         sink: &mut impl Sink,
-    ) -> Result<StepOutput, LoopError> {
+    ) -> Result<(), LoopError> {
         let id = self.id();
-        let output = run_cycle(robot, &mut self.tracker, time).map_err(|error| {
+        let buffers = std::mem::take(&mut self.buffers);
+        let output = run_cycle_with(robot, &mut self.tracker, time, buffers).map_err(|error| {
             let message = match &error {
                 CycleError::Robot(e) => e.to_string(),
                 CycleError::Tracker(e) => e.to_string(),
@@ -61,12 +67,9 @@ impl RobotLoop {
         })?;
         log_events(id, time, &output.events);
         let sigma = self.tracker.config().bearing_sigma_rad;
-        record_cycle(sink, id, time, sigma, &output).map_err(|source| LoopError::Record {
-            id,
-            time,
-            source,
-        })?;
-        Ok(output)
+        let recorded = record_cycle(sink, id, time, sigma, &output);
+        self.buffers = output.into_buffers();
+        recorded.map_err(|source| LoopError::Record { id, time, source })
     }
 }
 

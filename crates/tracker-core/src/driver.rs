@@ -4,9 +4,10 @@
 //! It only calls the capability traits; when and how often it runs (the clock) is the
 //! caller's.
 
-use crate::robot::{Robot, WheelCommand};
+use crate::radio::RADIO_PAYLOAD_LEN;
+use crate::robot::{RadioPacket, Robot, WheelCommand};
 use crate::time::Time;
-use crate::tracker::{RobotTracker, StepInput, StepOutput, TrackerError};
+use crate::tracker::{RobotTracker, StepBuffers, StepInput, StepOutput, TrackerError};
 
 /// Radio messages taken per cycle at most; the rest wait for the next cycle, so a
 /// flooded radio cannot stall the control loop.
@@ -27,7 +28,18 @@ pub fn run_cycle<R: Robot>(
     tracker: &mut RobotTracker,
     time: Time,
 ) -> Result<StepOutput, CycleError<R::Error>> {
-    let result = cycle(robot, tracker, time);
+    run_cycle_with(robot, tracker, time, StepBuffers::default())
+}
+
+/// [`run_cycle`], the step filling `buffers` (an earlier output's, from
+/// [`StepOutput::into_buffers`]), so that a loop's cycles allocate nothing.
+pub fn run_cycle_with<R: Robot>(
+    robot: &mut R,
+    tracker: &mut RobotTracker,
+    time: Time,
+    buffers: StepBuffers,
+) -> Result<StepOutput, CycleError<R::Error>> {
+    let result = cycle(robot, tracker, time, buffers);
     if result.is_err() {
         // Best effort: the original error is the one worth reporting.
         let _ = robot.set_wheel_speeds(WheelCommand::STOP);
@@ -39,22 +51,33 @@ fn cycle<R: Robot>(
     robot: &mut R,
     tracker: &mut RobotTracker,
     time: Time,
+    buffers: StepBuffers,
 ) -> Result<StepOutput, CycleError<R::Error>> {
     let encoders = robot.read_encoders().map_err(CycleError::Robot)?;
     let scan = robot.read_scan().map_err(CycleError::Robot)?;
-    let mut radio = Vec::new();
-    while radio.len() < MAX_RADIO_PER_CYCLE {
+    let mut radio = [RadioPacket {
+        from: 0,
+        payload: [0; RADIO_PAYLOAD_LEN],
+    }; MAX_RADIO_PER_CYCLE];
+    let mut received = 0;
+    while received < MAX_RADIO_PER_CYCLE {
         match robot.receive_radio().map_err(CycleError::Robot)? {
-            Some(packet) => radio.push(packet),
+            Some(packet) => {
+                radio[received] = packet;
+                received += 1;
+            }
             None => break,
         }
     }
-    let output = tracker.step(StepInput {
-        time,
-        encoders,
-        scan: &scan,
-        radio: &radio,
-    })?;
+    let output = tracker.step_with(
+        StepInput {
+            time,
+            encoders,
+            scan: &scan,
+            radio: &radio[..received],
+        },
+        buffers,
+    )?;
     robot
         .set_wheel_speeds(output.wheels)
         .map_err(CycleError::Robot)?;

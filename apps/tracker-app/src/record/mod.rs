@@ -336,7 +336,7 @@ pub fn record_cycle(
             time,
             fix_time: fix.time,
             position: [fix.position.x, fix.position.y],
-            robots: fix.robots.clone(),
+            robots: fix.robots.as_slice().to_vec(),
         }))?;
     }
     if let Some(plan) = &output.plan {

@@ -46,7 +46,51 @@ pub struct FixRecord {
     pub time: Time,
     pub position: Point2<f64>,
     /// Radio ids whose bearings went into it, own first.
-    pub robots: Vec<u8>,
+    pub robots: TeamIds,
+}
+
+/// Distinct radio ids, at most one team's worth (ids are 1..=15), in the order they
+/// were added; held inline, so a fix allocates nothing.
+#[derive(Clone, Copy, PartialEq, Eq, Default)]
+pub struct TeamIds {
+    ids: [u8; TeamIds::CAPACITY],
+    len: u8,
+}
+
+impl TeamIds {
+    pub const CAPACITY: usize = 15;
+
+    /// Adds `id` unless it is there already or the set is full; whether it was added.
+    pub fn insert(&mut self, id: u8) -> bool {
+        if self.contains(id) || usize::from(self.len) == Self::CAPACITY {
+            return false;
+        }
+        self.ids[usize::from(self.len)] = id;
+        self.len += 1;
+        true
+    }
+
+    pub fn contains(&self, id: u8) -> bool {
+        self.as_slice().contains(&id)
+    }
+
+    pub fn as_slice(&self) -> &[u8] {
+        &self.ids[..usize::from(self.len)]
+    }
+}
+
+impl std::fmt::Debug for TeamIds {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_list().entries(self.as_slice()).finish()
+    }
+}
+
+/// The vectors of a step's output, handed back for the next step so that a step in a
+/// loop allocates nothing ([`StepOutput::into_buffers`], [`RobotTracker::step_with`]).
+#[derive(Debug, Default)]
+pub struct StepBuffers {
+    fixes: Vec<FixRecord>,
+    events: Vec<TrackerEvent>,
 }
 
 /// Something worth a line in the log.
@@ -100,6 +144,18 @@ pub struct StepOutput {
     pub plan: Option<EventPlan>,
     pub control: Option<ControlOutput>,
     pub events: Vec<TrackerEvent>,
+}
+
+impl StepOutput {
+    /// This output's vectors, emptied, for the next step.
+    pub fn into_buffers(mut self) -> StepBuffers {
+        self.fixes.clear();
+        self.events.clear();
+        StepBuffers {
+            fixes: self.fixes,
+            events: self.events,
+        }
+    }
 }
 
 impl std::fmt::Display for TrackerEvent {
@@ -160,6 +216,11 @@ pub struct RobotTracker {
     last_time: Option<Time>,
     lost_since: Option<Time>,
     sequence: u8,
+    /// Scratch space kept between steps: fresh teammate reports, one fix's rays and
+    /// one plan's robot positions.
+    fresh: Vec<TeammateReport>,
+    rays: Vec<BearingRay>,
+    positions: Vec<TeammatePosition>,
 }
 
 impl RobotTracker {
@@ -189,6 +250,9 @@ impl RobotTracker {
             last_time: None,
             lost_since: None,
             sequence: 0,
+            fresh: Vec::new(),
+            rays: Vec::new(),
+            positions: Vec::new(),
             timing,
             lateral_offset_m,
             config,
@@ -219,6 +283,22 @@ impl RobotTracker {
 
     /// One control cycle. Sensors -> estimation -> planning -> control -> wheels.
     pub fn step(&mut self, input: StepInput<'_>) -> Result<StepOutput, TrackerError> {
+        self.step_with(input, StepBuffers::default())
+    }
+
+    /// [`RobotTracker::step`], filling the vectors of an earlier output
+    /// ([`StepOutput::into_buffers`]) rather than new ones.
+    pub fn step_with(
+        &mut self,
+        input: StepInput<'_>,
+        buffers: StepBuffers,
+    ) -> Result<StepOutput, TrackerError> {
+        let StepBuffers {
+            mut fixes,
+            mut events,
+        } = buffers;
+        fixes.clear();
+        events.clear();
         let now = input.time;
         let dt = match self.last_time {
             Some(previous) if now < previous => {
@@ -228,7 +308,6 @@ impl RobotTracker {
             None => Span::ZERO,
         };
         self.last_time = Some(now);
-        let mut events = Vec::new();
 
         let pose = self.odometry.update(input.encoders);
         let bearing = self.extractor.extract(input.scan).map(|b| b.alpha_rad);
@@ -249,7 +328,7 @@ impl RobotTracker {
                 Err(rejection) => TrackerEvent::FrameRejected(rejection),
             });
         }
-        let fixes = self.triangulate_fresh(&mut events);
+        self.triangulate_fresh(&mut fixes, &mut events);
 
         let plan = self.plan_if_due(now, pose, &mut events);
         let estimate = self.estimator.estimate_at(now);
@@ -345,11 +424,12 @@ impl RobotTracker {
 
     /// Pairs each teammate bearing that just arrived with this robot's bearing taken at
     /// the same time (and with any other teammate's of that time) into a fix.
-    fn triangulate_fresh(&mut self, events: &mut Vec<TrackerEvent>) -> Vec<FixRecord> {
-        let mut fresh = self.teammates.take_fresh();
+    fn triangulate_fresh(&mut self, fixes: &mut Vec<FixRecord>, events: &mut Vec<TrackerEvent>) {
+        let mut fresh = std::mem::take(&mut self.fresh);
+        let mut rays = std::mem::take(&mut self.rays);
+        self.teammates.take_fresh_into(&mut fresh);
         fresh.sort_by_key(|report| report.time);
         let tolerance = self.timing.pairing_tolerance;
-        let mut fixes: Vec<FixRecord> = Vec::new();
         for report in &fresh {
             if fixes
                 .iter()
@@ -363,8 +443,10 @@ impl RobotTracker {
             let Some(own_alpha) = own.bearing else {
                 continue;
             };
-            let mut rays = vec![self.ray(&own.pose, own_alpha)];
-            let mut robots = vec![self.identity.id];
+            rays.clear();
+            rays.push(self.ray(&own.pose, own_alpha));
+            let mut robots = TeamIds::default();
+            robots.insert(self.identity.id);
             // This report, then any other teammate's of the same time (from this batch
             // or its newest frame), one each.
             let same_time = std::iter::once(report)
@@ -372,12 +454,13 @@ impl RobotTracker {
                 .chain(self.teammates.reports())
                 .filter(|other| (other.time - report.time).abs() <= tolerance);
             for other in same_time {
-                if robots.contains(&other.id) {
+                if robots.contains(other.id) {
                     continue;
                 }
-                if let Some(alpha) = other.frame.bearing {
+                if let Some(alpha) = other.frame.bearing
+                    && robots.insert(other.id)
+                {
                     rays.push(self.ray(&other.frame.pose, alpha));
-                    robots.push(other.id);
                 }
             }
             if rays.len() < 2 {
@@ -408,7 +491,9 @@ impl RobotTracker {
                 }),
             }
         }
-        fixes
+        fresh.clear();
+        self.fresh = fresh;
+        self.rays = rays;
     }
 
     /// At each event time t_k = k * period, re-plans the formation.
@@ -437,10 +522,12 @@ impl RobotTracker {
             events.push(TrackerEvent::Held { index });
             return None;
         };
-        let mut robots = vec![TeammatePosition {
+        let mut robots = std::mem::take(&mut self.positions);
+        robots.clear();
+        robots.push(TeammatePosition {
             position: pose.position,
             lateral_offset_m: self.lateral_offset_m,
-        }];
+        });
         for report in self.teammates.recent(now, self.timing.teammate_timeout) {
             // The report is up to a control period old. In formation the two robots
             // move alike, so carry the teammate forward by this robot's own motion
@@ -463,6 +550,7 @@ impl RobotTracker {
             now,
             period,
         );
+        self.positions = robots;
         self.arc = Some(plan.arc_for(self.lateral_offset_m));
         events.push(TrackerEvent::Planned { index });
         Some(plan)
@@ -627,8 +715,8 @@ mod tests {
                 fix.position
             );
         }
-        assert_eq!(l1.fixes[0].robots, vec![1, 2]);
-        assert_eq!(r1.fixes[0].robots, vec![2, 1]);
+        assert_eq!(l1.fixes[0].robots.as_slice(), [1, 2]);
+        assert_eq!(r1.fixes[0].robots.as_slice(), [2, 1]);
     }
 
     #[test]

@@ -233,13 +233,18 @@ impl Teammates {
     /// Reports not yet paired into a fix, oldest first per sender; marks them used.
     pub fn take_fresh(&mut self) -> Vec<TeammateReport> {
         let mut fresh = Vec::new();
+        self.take_fresh_into(&mut fresh);
+        fresh
+    }
+
+    /// [`Teammates::take_fresh`], appending to `fresh` (which keeps its capacity).
+    pub fn take_fresh_into(&mut self, fresh: &mut Vec<TeammateReport>) {
         for state in self.senders.values_mut() {
             if let Some(latest) = state.latest.as_mut() {
                 latest.fresh = false;
             }
             fresh.append(&mut state.unpaired);
         }
-        fresh
     }
 }
 
