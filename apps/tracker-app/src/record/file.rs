@@ -8,7 +8,7 @@
 //! asks every cycle), so memory stays bounded however long the run.
 
 use std::fs::File;
-use std::io::{BufReader, BufWriter, ErrorKind, Read, Write};
+use std::io::{BufReader, ErrorKind, Read, Write};
 use std::path::{Path, PathBuf};
 
 use super::{Entry, FORMAT_VERSION, Header, Sink};
@@ -51,11 +51,12 @@ pub enum RecordError {
     NoHeader { path: PathBuf },
 }
 
-/// Streams entries to a file.
+/// Streams entries to a file. Entries are encoded straight into the buffer, which is
+/// written out when it fills and on every flush.
 pub struct RecordWriter {
     path: PathBuf,
-    out: BufWriter<File>,
-    scratch: Vec<u8>,
+    file: File,
+    buffer: Vec<u8>,
     entries: u64,
 }
 
@@ -67,12 +68,12 @@ impl RecordWriter {
             source,
         };
         let file = File::create(path).map_err(io)?;
-        let mut out = BufWriter::with_capacity(BUFFER_BYTES, file);
-        out.write_all(&MAGIC).map_err(io)?;
+        let mut buffer = Vec::with_capacity(BUFFER_BYTES + 4096);
+        buffer.extend_from_slice(&MAGIC);
         Ok(Self {
             path: path.to_path_buf(),
-            out,
-            scratch: Vec::with_capacity(512),
+            file,
+            buffer,
             entries: 0,
         })
     }
@@ -91,6 +92,15 @@ impl RecordWriter {
             source,
         }
     }
+
+    /// Writes out the buffer. On a failure the buffer is dropped too: part of it may
+    /// have reached the file, and writing it again would corrupt the frames after
+    /// that; the file then ends in a cut frame, which the reader reports.
+    fn write_buffer(&mut self) -> Result<(), RecordError> {
+        let written = self.file.write_all(&self.buffer);
+        self.buffer.clear();
+        written.map_err(|e| self.io(e))
+    }
 }
 
 /// Appends one entry's frame (length, then the entry) to `out`.
@@ -98,11 +108,35 @@ pub fn encode_entry(entry: &Entry, out: &mut Vec<u8>) -> Result<(), RecordError>
     let start = out.len();
     // Room for the length, filled in once the entry's size is known.
     out.extend_from_slice(&[0; 4]);
-    let frame = postcard::to_extend(entry, std::mem::take(out)).map_err(RecordError::Encode)?;
-    *out = frame;
+    if let Err(error) = postcard::serialize_with_flavor(entry, Append(out)) {
+        out.truncate(start);
+        return Err(RecordError::Encode(error));
+    }
     let length = (out.len() - start - 4) as u32;
     out[start..start + 4].copy_from_slice(&length.to_le_bytes());
     Ok(())
+}
+
+/// A postcard output that appends to a borrowed vector, so the caller keeps it on an
+/// error.
+struct Append<'a>(&'a mut Vec<u8>);
+
+impl postcard::ser_flavors::Flavor for Append<'_> {
+    type Output = ();
+
+    fn try_push(&mut self, byte: u8) -> postcard::Result<()> {
+        self.0.push(byte);
+        Ok(())
+    }
+
+    fn try_extend(&mut self, bytes: &[u8]) -> postcard::Result<()> {
+        self.0.extend_from_slice(bytes);
+        Ok(())
+    }
+
+    fn finalize(self) -> postcard::Result<()> {
+        Ok(())
+    }
 }
 
 /// A whole record as the file holds it: magic bytes, then every entry's frame.
@@ -116,23 +150,24 @@ pub fn encode_record(entries: &[Entry]) -> Result<Vec<u8>, RecordError> {
 
 impl Sink for RecordWriter {
     fn record(&mut self, entry: &Entry) -> Result<(), RecordError> {
-        self.scratch.clear();
-        encode_entry(entry, &mut self.scratch)?;
-        let written = self.out.write_all(&self.scratch);
-        written.map_err(|e| self.io(e))?;
+        // On an error no part of the entry stays in the buffer.
+        encode_entry(entry, &mut self.buffer)?;
         self.entries += 1;
+        if self.buffer.len() >= BUFFER_BYTES {
+            self.write_buffer()?;
+        }
         Ok(())
     }
 
     fn flush(&mut self) -> Result<(), RecordError> {
-        self.out.flush().map_err(|e| self.io(e))
+        self.write_buffer()
     }
 }
 
 impl Drop for RecordWriter {
     fn drop(&mut self) {
         // Whatever the run recorded reaches the file on every way out.
-        let _ = self.out.flush();
+        let _ = self.write_buffer();
     }
 }
 
