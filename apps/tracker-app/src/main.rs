@@ -50,7 +50,7 @@ struct Cli {
 enum Commands {
     /// Check a robot's serial link: versions, sensors, and the K213 scan as a text plot.
     Probe(ProbeArgs),
-    /// Draw the paper's figures (PNG and SVG) from a run directory; --animate draws the
+    /// Draw the paper's figures (PNG and SVG; PDF with the pdf feature) from a run directory; --animate draws the
     /// run as a GIF.
     Plot(PlotArgs),
     /// Write a run's record as CSV (run.csv, one row per tick; run_long.csv, one row

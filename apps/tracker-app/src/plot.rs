@@ -1,7 +1,8 @@
 //! `tracker-app plot RUN_DIR`: the paper's figures 4 to 7 from a run directory.
 //!
 //! Reads the run's record and `config.toml` (a simulation scenario or a hardware team
-//! configuration) and writes each figure as PNG and SVG:
+//! configuration) and writes each figure as PNG and SVG, and as PDF when built with the
+//! `pdf` feature:
 //!
 //! - `fig4_trajectories`: the target (thick) and the robots (thin), with the formation
 //!   triangle at the first event and four more spread over the run;
@@ -18,6 +19,9 @@
 
 mod data;
 mod figures;
+mod labels;
+#[cfg(feature = "pdf")]
+mod pdf;
 
 use std::path::{Path, PathBuf};
 use std::sync::Once;
@@ -63,7 +67,8 @@ fn register_font() {
     });
 }
 
-/// Draws `figure` into `out_dir/name.png` and `out_dir/name.svg`.
+/// Draws `figure` into `out_dir/name.png` and `out_dir/name.svg` (and `name.pdf` with
+/// the `pdf` feature).
 fn write_both<F: Figure>(
     figure: &F,
     out_dir: &Path,
@@ -94,7 +99,13 @@ fn write_both<F: Figure>(
         path: svg.clone(),
         reason: e.to_string(),
     })?;
-    files.push(svg);
+    files.push(svg.clone());
+    #[cfg(feature = "pdf")]
+    {
+        let pdf = out_dir.join(format!("{name}.pdf"));
+        pdf::convert(&svg, &pdf)?;
+        files.push(pdf);
+    }
     Ok(())
 }
 
@@ -225,11 +236,18 @@ mod tests {
         dir
     }
 
+    /// The files each figure is written as, in order.
+    const FORMATS: &[&str] = if cfg!(feature = "pdf") {
+        &["png", "svg", "pdf"]
+    } else {
+        &["png", "svg"]
+    };
+
     #[test]
-    fn plot_run_writes_eight_figures() {
+    fn plot_run_writes_each_figure_in_every_format() {
         let dir = short_run();
         let files = plot_run(dir.path(), None).expect("figures drawn");
-        assert_eq!(files.len(), 8, "{files:?}");
+        assert_eq!(files.len(), 4 * FORMATS.len(), "{files:?}");
         for name in [
             "fig4_trajectories",
             "fig5_robot2_zoom",
@@ -247,6 +265,19 @@ mod tests {
             assert!(bytes.len() > 5_000, "{name}.png only {} bytes", bytes.len());
             let text = std::fs::read_to_string(&svg).expect("SVG readable");
             assert!(text.contains("<svg"), "{name}.svg");
+            #[cfg(feature = "pdf")]
+            {
+                let pdf = dir.path().join("figures").join(format!("{name}.pdf"));
+                assert!(files.contains(&pdf), "{name}.pdf");
+                let bytes = std::fs::read(&pdf).expect("PDF readable");
+                assert!(bytes.starts_with(b"%PDF-"), "{name}.pdf signature");
+                // The font is embedded: the text stays text, not lost or outlined.
+                let font = b"/FontFile2";
+                assert!(
+                    bytes.windows(font.len()).any(|w| w == font),
+                    "{name}.pdf embeds no font"
+                );
+            }
         }
     }
 
@@ -270,17 +301,11 @@ mod tests {
             .iter()
             .map(|f| f.file_name().unwrap().to_string_lossy().into_owned())
             .collect();
-        assert_eq!(
-            names,
-            [
-                "fig4_trajectories.png",
-                "fig4_trajectories.svg",
-                "fig5_robot2_zoom.png",
-                "fig5_robot2_zoom.svg",
-                "fig7_estimate.png",
-                "fig7_estimate.svg"
-            ]
-        );
+        let expected: Vec<String> = ["fig4_trajectories", "fig5_robot2_zoom", "fig7_estimate"]
+            .iter()
+            .flat_map(|name| FORMATS.iter().map(move |ext| format!("{name}.{ext}")))
+            .collect();
+        assert_eq!(names, expected);
         assert!(files.iter().all(|f| f.starts_with(&target) && f.exists()));
     }
 

@@ -9,6 +9,7 @@ use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
 use super::data::{P, RobotSeries, Run, Setup};
+use super::labels;
 
 pub type DrawResult = Result<(), Box<dyn Error>>;
 
@@ -47,6 +48,54 @@ pub fn symbol(letter: char, id: u8) -> String {
         .filter_map(|d| d.to_digit(10).map(|d| SUBSCRIPTS[d as usize]))
         .collect();
     format!("{letter}{digits}")
+}
+
+/// Writes each note's text beside its point, placed by [`labels::place`] so that the
+/// notes stay inside the plot and clear of each other.
+fn draw_notes<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    chart: &mut XyChart<'_, DB>,
+    notes: &[(String, P, (f64, f64))],
+    keep_clear: &[(P, P)],
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let style = (FONT, NOTE_SIZE).into_font().color(&GRAY);
+    let (xs, ys) = chart.plotting_area().get_pixel_range();
+    let bounds = labels::Rect {
+        x: xs.start,
+        y: ys.start,
+        w: xs.end - xs.start,
+        h: ys.end - ys.start,
+    };
+    let mut wanted = Vec::with_capacity(notes.len());
+    for (text, at, preferred) in notes {
+        wanted.push(labels::Label {
+            anchor: chart.backend_coord(at),
+            size: area.estimate_text_size(text, &style)?,
+            preferred: *preferred,
+        });
+    }
+    let obstacles: Vec<labels::Rect> = keep_clear
+        .iter()
+        .map(|(a, b)| {
+            let (a, b) = (chart.backend_coord(a), chart.backend_coord(b));
+            labels::Rect {
+                x: a.0.min(b.0),
+                y: a.1.min(b.1),
+                w: (a.0 - b.0).abs(),
+                h: (a.1 - b.1).abs(),
+            }
+        })
+        .collect();
+    let offsets = labels::place(&wanted, bounds, &obstacles);
+    for ((text, at, _), offset) in notes.iter().zip(offsets) {
+        chart.draw_series(std::iter::once(
+            EmptyElement::at(*at) + Text::new(text.clone(), offset, style.clone()),
+        ))?;
+    }
+    Ok(())
 }
 
 /// A figure that can draw itself on a drawing area of a given size.
@@ -437,6 +486,10 @@ impl Figure for Trajectories<'_> {
         let mut chart = xy_chart(&area, pad(x, 0.05, 0.05), pad(y, 0.05, 0.05), true)?;
         draw_xy_mesh(&mut chart)?;
 
+        // Notes beside points: each event's time at the target, and the zoom box's name.
+        let mut notes: Vec<(String, P, (f64, f64))> = Vec::new();
+        let mut keep_clear: Vec<(P, P)> = Vec::new();
+        let centre = (0.5 * (x.0 + x.1), 0.5 * (y.0 + y.1));
         let triangle_style = GRAY.stroke_width(1);
         for (k, &row) in self.triangle_rows().iter().enumerate() {
             let mut vertices: Vec<P> = run.robots.iter().filter_map(|r| r.position(row)).collect();
@@ -448,11 +501,9 @@ impl Figure for Trajectories<'_> {
             vertices.push(vertices[0]);
             let label = (k == 0).then_some("formation at an event");
             draw_segments(&mut chart, &[vertices], triangle_style, true, label)?;
-            let text = format!("t = {:.0} s", run.time[row]);
-            chart.draw_series(std::iter::once(
-                EmptyElement::at(t)
-                    + Text::new(text, (8, -8), (FONT, NOTE_SIZE).into_font().color(&GRAY)),
-            ))?;
+            // Away from the drawing's centre (screen y is down).
+            let outward = (t.0 - centre.0, centre.1 - t.1);
+            notes.push((format!("t = {:.0} s", run.time[row]), t, outward));
         }
 
         if let Some(robot) = self.zoom_robot {
@@ -468,16 +519,11 @@ impl Figure for Trajectories<'_> {
                     (zx.0, zy.0),
                 ];
                 chart.draw_series(DashedLineSeries::new(corners, 3, 3, style))?;
-                chart.draw_series(std::iter::once(
-                    EmptyElement::at((zx.0, zy.1))
-                        + Text::new(
-                            "zoomed in",
-                            (0, -38),
-                            (FONT, NOTE_SIZE).into_font().color(&GRAY),
-                        ),
-                ))?;
+                notes.push(("zoomed in".into(), (zx.0, zy.1), (0.0, -1.0)));
+                keep_clear.push(((zx.0, zy.0), (zx.1, zy.1)));
             }
         }
+        draw_notes(&area, &mut chart, &notes, &keep_clear)?;
 
         let target_label = if truth {
             "target (true)"
