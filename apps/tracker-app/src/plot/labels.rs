@@ -1,6 +1,6 @@
 //! Places text labels beside their points so that they stay inside the plot and clear
 //! of each other: each label tries the eight directions around its point, nearest to
-//! its preferred one first, then the same farther out.
+//! its preferred one first, then the same stacked farther out.
 
 /// A rectangle in pixels: left, top, width, height.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -36,7 +36,7 @@ pub struct Label {
     pub preferred: (f64, f64),
 }
 
-/// Gap between a point and its label, in pixels; the second ring is three times out.
+/// Gap between a point and its label, in pixels.
 const GAP: i32 = 8;
 
 /// The top-left corner of each label's box, relative to its anchor, inside `bounds`
@@ -74,8 +74,8 @@ pub fn place(labels: &[Label], bounds: Rect, obstacles: &[Rect]) -> Vec<(i32, i3
         .collect()
 }
 
-/// Offsets of the label's box in the eight directions, twice (near and far), the
-/// directions nearest the preferred one first.
+/// Offsets of the label's box in the eight directions, the directions nearest the
+/// preferred one first; then the same stacked one, two and three lines farther out.
 fn candidates(label: &Label) -> Vec<(i32, i32)> {
     let (w, h) = (label.size.0 as i32, label.size.1 as i32);
     let mut directions: Vec<(i32, i32)> = (0..8)
@@ -91,20 +91,21 @@ fn candidates(label: &Label) -> Vec<(i32, i32)> {
         (f64::from(d.0) * px + f64::from(d.1) * py) / (norm * length)
     };
     directions.sort_by(|a, b| alignment(b).total_cmp(&alignment(a)));
-    [GAP, 3 * GAP]
-        .iter()
-        .flat_map(|&gap| {
+    let line = h + 2;
+    (0..4)
+        .flat_map(|level: i32| {
             directions.iter().map(move |&(dx, dy)| {
-                // The box's edge or corner facing the point sits `gap` away from it.
+                // The box's edge or corner facing the point sits GAP away from it;
+                // further levels move it out by whole lines (beside the point: down).
                 let x = match dx.signum() {
-                    1 => gap,
-                    -1 => -gap - w,
+                    1 => GAP,
+                    -1 => -GAP - w,
                     _ => -w / 2,
                 };
                 let y = match dy.signum() {
-                    1 => gap,
-                    -1 => -gap - h,
-                    _ => -h / 2,
+                    1 => GAP + level * line,
+                    -1 => -GAP - h - level * line,
+                    _ => -h / 2 + level * line,
                 };
                 (x, y)
             })
