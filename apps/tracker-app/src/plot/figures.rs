@@ -247,6 +247,28 @@ where
 
 /// The legend corner (or centre) that covers the fewest of `points`.
 fn legend_spot(points: &[P], x: (f64, f64), y: (f64, f64)) -> SeriesLabelPosition {
+    legend_spot_and_box(points, x, y).0
+}
+
+/// Where [`draw_legend_clear_of`] will put the legend, as two opposite corners in data
+/// coordinates (the candidate region it was chosen by, which holds the legend).
+fn legend_region<DB: DrawingBackend>(chart: &XyChart<'_, DB>, points: &[P]) -> (P, P) {
+    let (x, y) = (chart.x_range(), chart.y_range());
+    let (_, (l, r, b, t)) = legend_spot_and_box(points, (x.start, x.end), (y.start, y.end));
+    let (w, h) = (x.end - x.start, y.end - y.start);
+    (
+        (x.start + l * w, y.start + b * h),
+        (x.start + r * w, y.start + t * h),
+    )
+}
+
+/// The legend's spot and its candidate region as fractions of the plot (left, right,
+/// bottom, top).
+fn legend_spot_and_box(
+    points: &[P],
+    x: (f64, f64),
+    y: (f64, f64),
+) -> (SeriesLabelPosition, (f64, f64, f64, f64)) {
     let (w, h) = (x.1 - x.0, y.1 - y.0);
     // Candidate boxes as fractions of the plot: (left, right, bottom, top).
     let candidates = [
@@ -256,7 +278,7 @@ fn legend_spot(points: &[P], x: (f64, f64), y: (f64, f64)) -> SeriesLabelPositio
         (SeriesLabelPosition::LowerLeft, (0.0, 0.4, 0.0, 0.3)),
         (SeriesLabelPosition::MiddleMiddle, (0.3, 0.7, 0.35, 0.65)),
     ];
-    let mut best = (usize::MAX, SeriesLabelPosition::UpperRight);
+    let mut best = (usize::MAX, SeriesLabelPosition::UpperRight, (0.6, 1.0, 0.7, 1.0));
     for (position, (l, r, b, t)) in candidates {
         let count = points
             .iter()
@@ -267,10 +289,10 @@ fn legend_spot(points: &[P], x: (f64, f64), y: (f64, f64)) -> SeriesLabelPositio
             })
             .count();
         if count < best.0 {
-            best = (count, position);
+            best = (count, position, (l, r, b, t));
         }
     }
-    best.1
+    (best.1, best.2)
 }
 
 fn draw_legend<'a, DB: DrawingBackend + 'a>(
@@ -523,6 +545,7 @@ impl Figure for Trajectories<'_> {
                 keep_clear.push(((zx.0, zy.0), (zx.1, zy.1)));
             }
         }
+        keep_clear.push(legend_region(&chart, &all));
         draw_notes(&area, &mut chart, &notes, &keep_clear)?;
 
         let target_label = if truth {

@@ -38,6 +38,8 @@ pub struct Label {
 
 /// Gap between a point and its label, in pixels.
 const GAP: i32 = 8;
+/// Room kept around each label's text, in pixels.
+const PAD: i32 = 4;
 
 /// The top-left corner of each label's box, relative to its anchor, inside `bounds`
 /// and clear of `obstacles` and of each other where there is room. Labels are placed
@@ -48,11 +50,13 @@ pub fn place(labels: &[Label], bounds: Rect, obstacles: &[Rect]) -> Vec<(i32, i3
         .iter()
         .map(|label| {
             let candidates = candidates(label);
+            // A little wider than the text: estimated sizes can be short by a glyph's
+            // side bearings.
             let boxed = |offset: (i32, i32)| Rect {
-                x: label.anchor.0 + offset.0,
-                y: label.anchor.1 + offset.1,
-                w: label.size.0 as i32,
-                h: label.size.1 as i32,
+                x: label.anchor.0 + offset.0 - PAD,
+                y: label.anchor.1 + offset.1 - PAD,
+                w: label.size.0 as i32 + 2 * PAD,
+                h: label.size.1 as i32 + 2 * PAD,
             };
             let chosen = candidates
                 .iter()
