@@ -167,4 +167,44 @@ mod tests {
         estimator.observe_fix(at(0.2), Point2::new(9.0, 9.0));
         assert_eq!(estimator.last_fix_time(), Some(at(0.5)));
     }
+
+    #[test]
+    fn non_finite_fixes_are_ignored() {
+        let mut estimator = QuadraticFitEstimator::new(span(2.0));
+        estimator.observe_fix(at(0.0), Point2::new(0.0, 0.0));
+        estimator.observe_fix(at(0.5), Point2::new(0.01, 0.0));
+        // Either coordinate alone being non-finite spoils the fix.
+        estimator.observe_fix(at(1.0), Point2::new(f64::NAN, 0.0));
+        estimator.observe_fix(at(1.5), Point2::new(0.0, f64::INFINITY));
+        assert_eq!(estimator.last_fix_time(), Some(at(0.5)));
+        let estimate = estimator.estimate_at(at(1.0)).expect("the two good fixes");
+        assert_relative_eq!(estimate.velocity.x, 0.02, epsilon = 1e-12);
+        assert_relative_eq!(estimate.position.x, 0.02, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn the_window_reaches_back_exactly_its_length() {
+        // Window 1 s: at t = 2 the fix at t = 1 is exactly a window old and still counts,
+        // the one at t = 0 (far off the line) is older and gone.
+        let mut estimator = QuadraticFitEstimator::new(span(1.0));
+        estimator.observe_fix(at(0.0), Point2::new(5.0, 5.0));
+        estimator.observe_fix(at(1.0), Point2::new(0.0, 0.0));
+        estimator.observe_fix(at(2.0), Point2::new(0.1, 0.0));
+        let estimate = estimator.estimate_at(at(2.0)).expect("two fixes");
+        assert_relative_eq!(estimate.velocity, Vector2::new(0.1, 0.0), epsilon = 1e-12);
+        assert_relative_eq!(estimate.position, Point2::new(0.1, 0.0), epsilon = 1e-12);
+    }
+
+    #[test]
+    fn reset_forgets_every_fix() {
+        let mut estimator = QuadraticFitEstimator::new(span(2.0));
+        estimator.observe_fix(at(1.0), Point2::new(1.0, 2.0));
+        estimator.observe_fix(at(1.5), Point2::new(1.1, 2.0));
+        estimator.reset();
+        assert_eq!(estimator.last_fix_time(), None);
+        assert!(estimator.estimate_at(at(2.0)).is_none());
+        // An earlier time than the forgotten fixes is accepted again.
+        estimator.observe_fix(at(0.5), Point2::new(3.0, 4.0));
+        assert_eq!(estimator.last_fix_time(), Some(at(0.5)));
+    }
 }
