@@ -192,6 +192,27 @@ mod tests {
     }
 
     #[test]
+    fn corrected_equation_3_holds_for_robots_off_the_x_axis() {
+        // With both robots on the x axis psi_ij is 0 or pi, where cos(beta_i - psi_ij)
+        // cannot tell the sign of psi_ij; here s_i - s_j points into the third quadrant.
+        let s_i = Point2::new(-0.05, -0.1);
+        let s_j = Point2::new(0.2, 0.3);
+        let target = Point2::new(0.4, 0.6);
+        let (beta_i, beta_j) = (direction(&(target - s_i)), direction(&(target - s_j)));
+        let (d_i, d_j) = ((target - s_i).norm(), (target - s_j).norm());
+        assert_relative_eq!(
+            range_from_teammate(d_j, beta_i, beta_j, s_i, s_j),
+            d_i,
+            epsilon = 1e-12
+        );
+        assert_relative_eq!(
+            range_from_teammate(d_i, beta_j, beta_i, s_j, s_i),
+            d_j,
+            epsilon = 1e-12
+        );
+    }
+
+    #[test]
     fn printed_equation_3_is_wrong() {
         let s_i = Point2::new(0.0, 0.0);
         let s_j = Point2::new(0.1, 0.0);
@@ -273,6 +294,90 @@ mod tests {
             ..a
         };
         assert!(triangulate_pair(&no_sigma, &b, 0.1).is_ok());
+    }
+
+    #[test]
+    fn a_non_finite_origin_is_not_finite_even_on_parallel_rays() {
+        // The input check comes first: parallel bearings must not turn a NaN origin into
+        // a NearlyParallel verdict. Each coordinate of each ray on its own.
+        let good = BearingRay {
+            origin: Point2::new(0.0, 0.0),
+            bearing_rad: 1.0,
+            sigma_rad: 0.01,
+        };
+        for origin in [Point2::new(f64::NAN, 0.1), Point2::new(0.1, f64::INFINITY)] {
+            let bad = BearingRay { origin, ..good };
+            assert_eq!(triangulate_pair(&bad, &good, 0.05), Err(NoFix::NotFinite));
+            assert_eq!(triangulate_pair(&good, &bad, 0.05), Err(NoFix::NotFinite));
+        }
+    }
+
+    #[test]
+    fn a_crossing_exactly_at_the_floor_is_accepted() {
+        // Valid if |det| >= min_abs_det: the floor itself passes.
+        let target = Point2::new(0.05, 0.2);
+        let a = ray_towards(Point2::new(0.0, 0.0), target);
+        let b = ray_towards(Point2::new(0.1, 0.0), target);
+        let floor = (a.bearing_rad - b.bearing_rad).sin().abs();
+        let fix = triangulate_pair(&a, &b, floor).expect("|det| equal to the floor");
+        assert_relative_eq!(fix.position, target, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn a_target_on_a_robot_itself_is_no_fix() {
+        // b looks east along the x axis straight through a's origin: d_1 = 0 exactly.
+        let a = BearingRay {
+            origin: Point2::new(0.0, 0.0),
+            bearing_rad: FRAC_PI_2,
+            sigma_rad: 0.01,
+        };
+        let b = BearingRay {
+            origin: Point2::new(-1.0, 0.0),
+            bearing_rad: 0.0,
+            sigma_rad: 0.01,
+        };
+        assert_eq!(
+            triangulate_pair(&a, &b, 0.1),
+            Err(NoFix::BehindRobot {
+                ray: 0,
+                range_m: 0.0
+            })
+        );
+    }
+
+    #[test]
+    fn a_range_beyond_f64_is_not_finite() {
+        // a looks north from the origin; b, 1.5e308 m out to the south-east, looks at
+        // 3pi/4 - 0.1 and meets a's ray about 3.3e307 m up, over 2.3e308 m from b:
+        // d_1 is finite, d_2 overflows.
+        let a = BearingRay {
+            origin: Point2::new(0.0, 0.0),
+            bearing_rad: FRAC_PI_2,
+            sigma_rad: 0.01,
+        };
+        let b = BearingRay {
+            origin: Point2::new(1.5e308, -1.5e308),
+            bearing_rad: 3.0 * FRAC_PI_4 - 0.1,
+            sigma_rad: 0.01,
+        };
+        assert_eq!(triangulate_pair(&a, &b, 0.1), Err(NoFix::NotFinite));
+    }
+
+    #[test]
+    fn a_position_beyond_f64_is_not_finite() {
+        // a at x = 1.5e308 looks east; b, 1e308 m south of a, looks north-east: they meet
+        // 1e308 m east of a (d_1, d_2 finite), at x = 2.5e308, which overflows.
+        let a = BearingRay {
+            origin: Point2::new(1.5e308, 0.0),
+            bearing_rad: 0.0,
+            sigma_rad: 0.01,
+        };
+        let b = BearingRay {
+            origin: Point2::new(1.5e308, -1e308),
+            bearing_rad: FRAC_PI_4,
+            sigma_rad: 0.01,
+        };
+        assert_eq!(triangulate_pair(&a, &b, 0.1), Err(NoFix::NotFinite));
     }
 
     /// A target, two ranges, the first bearing and a crossing angle of 10 to 170 degrees
