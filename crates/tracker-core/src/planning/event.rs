@@ -338,6 +338,117 @@ mod tests {
     }
 
     #[test]
+    fn asymmetric_offsets_put_the_midpoint_where_offset_zero_stands() {
+        // A left robot at +0.09 and a centre robot at 0, target straight ahead of their
+        // centroid (0, 0.045): the midpoint is the centre robot itself.
+        let robots = [
+            TeammatePosition {
+                position: Point2::new(0.0, 0.09),
+                lateral_offset_m: 0.09,
+            },
+            TeammatePosition {
+                position: Point2::new(0.0, 0.0),
+                lateral_offset_m: 0.0,
+            },
+        ];
+        let plan = plan_event(
+            &PlannerConfig::default(),
+            &FormationConfig::default(),
+            &estimate(0.5, 0.045, 0.0, 0.0),
+            &robots,
+            Time::ZERO,
+            Span::from_millis(500),
+        );
+        assert_relative_eq!(plan.midpoint_start.heading, 0.0, epsilon = 1e-12);
+        assert_relative_eq!(
+            plan.midpoint_start.position,
+            Point2::new(0.0, 0.0),
+            epsilon = 1e-12
+        );
+        assert_relative_eq!(
+            plan.arc_for(0.09).start.position,
+            Point2::new(0.0, 0.09),
+            epsilon = 1e-12
+        );
+    }
+
+    #[test]
+    fn the_predicted_target_is_the_estimate_one_period_on() {
+        let robots = pair(Point2::new(0.0, 0.045), Point2::new(0.0, -0.045));
+        let plan = plan_event(
+            &PlannerConfig::default(),
+            &FormationConfig::default(),
+            &estimate(0.25, 0.1, 0.03, -0.02),
+            &robots,
+            Time::ZERO,
+            Span::from_millis(500),
+        );
+        assert_relative_eq!(
+            plan.predicted_target,
+            Point2::new(0.265, 0.09),
+            epsilon = 1e-12
+        );
+    }
+
+    #[test]
+    fn feed_forward_holds_distance_and_bearing_with_the_target_off_the_axis() {
+        // alpha_m = pi/4, so the 1/cos alpha_m and sin alpha_m terms matter. With k_d = 0
+        // the velocities keep d and alpha_m still: their rates vanish to first order.
+        let config = PlannerConfig {
+            distance_gain: 0.0,
+            ..PlannerConfig::default()
+        };
+        let midpoint = Pose::new(0.1, -0.2, 0.3);
+        let at = midpoint.position + 0.25 * unit(0.3 + std::f64::consts::FRAC_PI_4);
+        let target = estimate(at.x, at.y, 0.01, 0.03);
+        let (v, omega) = feed_forward(
+            &config,
+            &FormationConfig::default(),
+            &target,
+            &midpoint,
+            0.5,
+        );
+        let distance_alpha = |m: &Pose, t: Point2<f64>| {
+            (
+                (t - m.position).norm(),
+                wrap_angle(m.bearing_to(&t) - m.heading),
+            )
+        };
+        let (d0, a0) = distance_alpha(&midpoint, target.position);
+        assert_relative_eq!(a0, std::f64::consts::FRAC_PI_4, epsilon = 1e-12);
+        let dt = 1e-6;
+        let moved = crate::odometry::advance(midpoint, v * dt, omega * dt);
+        let (d1, a1) = distance_alpha(&moved, target.position + target.velocity * dt);
+        assert!(
+            ((d1 - d0) / dt).abs() < 1e-5,
+            "distance rate {}",
+            (d1 - d0) / dt
+        );
+        assert!(
+            ((a1 - a0) / dt).abs() < 1e-5,
+            "bearing rate {}",
+            (a1 - a0) / dt
+        );
+    }
+
+    #[test]
+    fn feed_forward_stands_still_on_the_target() {
+        // The target at the robots' midpoint: no direction to face, so no motion (and
+        // nothing divides by the zero distance).
+        let robots = pair(Point2::new(0.3, 0.045), Point2::new(0.3, -0.045));
+        let plan = plan_event(
+            &PlannerConfig::default(),
+            &FormationConfig::default(),
+            &estimate(0.3, 0.0, 0.0, 0.0),
+            &robots,
+            Time::ZERO,
+            Span::from_millis(500),
+        );
+        assert_eq!(plan.midpoint_speed_mps, 0.0);
+        assert_eq!(plan.midpoint_turn_rate_rad_s, 0.0);
+    }
+
+    #[test]
     fn strategy_two_sits_behind_the_target() {
         let config = PlannerConfig {
             reanchoring: Reanchoring::BehindTarget,
@@ -400,5 +511,70 @@ mod tests {
             direction(&start_to_prediction),
             epsilon = 1e-9
         );
+    }
+
+    fn waypoint_plan(target: &TargetEstimate, robots: &[TeammatePosition]) -> EventPlan {
+        let config = PlannerConfig {
+            reading: StepReading::WaypointArc,
+            ..PlannerConfig::default()
+        };
+        plan_event(
+            &config,
+            &FormationConfig::default(),
+            target,
+            robots,
+            Time::ZERO,
+            Span::from_millis(500),
+        )
+    }
+
+    #[test]
+    fn waypoint_arc_away_from_the_origin_stops_d_m_short_of_the_prediction() {
+        let robots = pair(Point2::new(1.0, -0.455), Point2::new(1.0, -0.545));
+        let target = estimate(1.3, -0.3, -0.02, 0.04);
+        let plan = waypoint_plan(&target, &robots);
+        let start = plan.midpoint_start.position;
+        let predicted = Point2::new(1.29, -0.28);
+        let towards = (predicted - start).normalize();
+        let goal = predicted - 0.2 * towards;
+        assert_relative_eq!(plan.arc_for(0.0).position_at(0.5), goal, epsilon = 1e-9);
+        // Forwards, turning by twice the angle from the heading to the chord (the goal is
+        // ahead: no reversing along a wider arc that also ends there).
+        let chord_angle = wrap_angle(direction(&(goal - start)) - plan.midpoint_start.heading);
+        assert!(plan.midpoint_speed_mps > 0.0);
+        assert_relative_eq!(
+            plan.midpoint_turn_rate_rad_s * 0.5,
+            2.0 * chord_angle,
+            epsilon = 1e-9
+        );
+    }
+
+    #[test]
+    fn waypoint_arc_reverses_straight_to_a_goal_behind() {
+        // A still target 0.1 m ahead, closer than d_m = 0.2: the goal is 0.1 m straight
+        // behind, reached backwards in 0.5 s without turning.
+        let robots = pair(Point2::new(1.0, 1.045), Point2::new(1.0, 0.955));
+        let plan = waypoint_plan(&estimate(1.1, 1.0, 0.0, 0.0), &robots);
+        assert_relative_eq!(plan.midpoint_speed_mps, -0.2, epsilon = 1e-12);
+        assert_relative_eq!(plan.midpoint_turn_rate_rad_s, 0.0, epsilon = 1e-12);
+        assert_relative_eq!(
+            plan.arc_for(0.0).position_at(0.5),
+            Point2::new(0.9, 1.0),
+            epsilon = 1e-12
+        );
+    }
+
+    #[test]
+    fn waypoint_arc_stands_still_at_the_goal() {
+        // A still target exactly d_m ahead along a heading of 0.7 rad: already in place.
+        let centre = Point2::new(1.0, 2.0);
+        let robots = pair(
+            FormationConfig::slot_position(centre, 0.7, 0.045),
+            FormationConfig::slot_position(centre, 0.7, -0.045),
+        );
+        let at = centre + 0.2 * unit(0.7);
+        let plan = waypoint_plan(&estimate(at.x, at.y, 0.0, 0.0), &robots);
+        assert_eq!(plan.midpoint_speed_mps, 0.0);
+        assert_eq!(plan.midpoint_turn_rate_rad_s, 0.0);
     }
 }
