@@ -258,4 +258,65 @@ mod tests {
             Err(FeasibilityError::NotPositive { .. })
         ));
     }
+
+    #[test]
+    fn feasibility_refuses_a_zero_dimension() {
+        let alpha_max = 18f64.to_radians();
+        for (separation_m, target_distance_m) in [(0.0, 0.2), (0.09, 0.0)] {
+            let formation = FormationConfig {
+                separation_m,
+                target_distance_m,
+            };
+            assert!(matches!(
+                formation.check_feasible(&[0.045, -0.045], alpha_max, 0.0, (0.03, 0.25)),
+                Err(FeasibilityError::NotPositive { .. })
+            ));
+        }
+    }
+
+    #[test]
+    fn robots_exactly_the_minimum_apart_fit() {
+        // 0.04 - (-0.04) is exactly the f64 nearest 0.08: the minimum itself is allowed.
+        let formation = FormationConfig::default();
+        let feasible =
+            formation.check_feasible(&[0.04, -0.04], 18f64.to_radians(), 0.0, (0.03, 0.25));
+        assert_eq!(feasible, Ok(()));
+    }
+
+    #[test]
+    fn the_margin_narrows_the_view() {
+        // The default robots see the target 12.68 deg off axis: with 18 deg of half view a
+        // 5 deg margin fits, a 6 deg margin does not.
+        let formation = FormationConfig::default();
+        let check = |margin_deg: f64| {
+            formation.check_feasible(
+                &[0.045, -0.045],
+                18f64.to_radians(),
+                margin_deg.to_radians(),
+                (0.03, 0.25),
+            )
+        };
+        assert_eq!(check(5.0), Ok(()));
+        assert!(matches!(
+            check(6.0),
+            Err(FeasibilityError::OutOfView { .. })
+        ));
+    }
+
+    #[test]
+    fn feasibility_rejects_a_target_too_close_and_accepts_the_range_limits() {
+        let formation = FormationConfig::default();
+        let alpha_max = 18f64.to_radians();
+        let offsets = [0.045, -0.045];
+        // Both robots are hypot(0.2, 0.045) = 0.205 m from the target.
+        assert!(matches!(
+            formation.check_feasible(&offsets, alpha_max, 0.0, (0.21, 0.5)),
+            Err(FeasibilityError::OutOfRange { .. })
+        ));
+        let range = formation.desired_range(0.045);
+        assert_eq!(
+            formation.check_feasible(&offsets, alpha_max, 0.0, (range, range)),
+            Ok(())
+        );
+    }
 }
