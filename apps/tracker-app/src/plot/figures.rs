@@ -278,7 +278,11 @@ fn legend_spot_and_box(
         (SeriesLabelPosition::LowerLeft, (0.0, 0.4, 0.0, 0.3)),
         (SeriesLabelPosition::MiddleMiddle, (0.3, 0.7, 0.35, 0.65)),
     ];
-    let mut best = (usize::MAX, SeriesLabelPosition::UpperRight, (0.6, 1.0, 0.7, 1.0));
+    let mut best = (
+        usize::MAX,
+        SeriesLabelPosition::UpperRight,
+        (0.6, 1.0, 0.7, 1.0),
+    );
     for (position, (l, r, b, t)) in candidates {
         let count = points
             .iter()
