@@ -219,12 +219,16 @@ impl Drop for Emulator {
     }
 }
 
+/// A pseudo-terminal pair (master, slave), opened under the lock every pair in this
+/// process is opened under.
+pub fn pty_pair() -> serialport::Result<(TTYPort, TTYPort)> {
+    let _guard = lock(&PTY_LOCK);
+    TTYPort::pair()
+}
+
 fn open_pty(robot: u8) -> Result<(TTYPort, TTYPort), EmuError> {
     let pty_error = |source| EmuError::Pty { robot, source };
-    let (mut master, slave) = {
-        let _guard = lock(&PTY_LOCK);
-        TTYPort::pair().map_err(pty_error)?
-    };
+    let (mut master, slave) = pty_pair().map_err(pty_error)?;
     // Short reads, so the robot thread sees the stop flag in time.
     master.set_timeout(STOP_POLL).map_err(pty_error)?;
     Ok((master, slave))

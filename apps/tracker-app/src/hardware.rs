@@ -19,10 +19,17 @@ use crate::robot_loop::{LoopError, PacedRun, Pacing, RobotLoop, run_paced};
 pub enum HardwareError {
     #[error(transparent)]
     Team(#[from] TeamError),
-    #[error("cannot open {port}: {source}")]
+    #[error("cannot open {port}: {source} (check --port)")]
     Open {
         port: String,
         source: serialport::Error,
+    },
+    #[error(
+        "no Khepera II answers on {port}: {source} (check --port, --baud and that the robot is on)"
+    )]
+    Connect {
+        port: String,
+        source: Box<KheperaError>,
     },
     #[error("robot {id}: {source}")]
     Robot { id: u8, source: KheperaError },
@@ -33,9 +40,19 @@ pub enum HardwareError {
 }
 
 impl HardwareError {
-    /// Whether the user gave something wrong (exit 2) rather than the run failing.
+    /// Whether the user gave something wrong (exit 2) rather than the run failing: a
+    /// bad team file, a port that does not open or where no robot answers. A link that
+    /// fails once the robot has answered is a run-time failure (exit 1).
     pub fn is_bad_input(&self) -> bool {
-        matches!(self, HardwareError::Team(_))
+        matches!(
+            self,
+            HardwareError::Team(_) | HardwareError::Open { .. } | HardwareError::Connect { .. }
+        )
+    }
+
+    /// Whether the control loop ran before the error, so that the record holds cycles.
+    pub fn ran(&self) -> bool {
+        !self.is_bad_input()
     }
 }
 
@@ -114,7 +131,10 @@ pub fn run_hardware(
             source,
         })?;
     let mut robot = KheperaRobot::connect(transport, run.config.khepera_config(index, run.baud))
-        .map_err(robot_error)?;
+        .map_err(|source| HardwareError::Connect {
+            port: run.port.to_string(),
+            source: Box::new(source),
+        })?;
     if run.config.link.reset_counters {
         robot.set_counters(0, 0).map_err(robot_error)?;
     }

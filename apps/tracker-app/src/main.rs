@@ -719,11 +719,17 @@ fn run_khepera(cli: &RunArgs) -> Result<(), Failure> {
     // Also after a failure: the cycles that ran are what the user needs to see.
     let summary = sink.finish().map_err(|e| Failure::Runtime(e.into()))?;
     result.map_err(|e| {
-        let recorded = format!("what ran is recorded in {}", output.display());
-        if e.is_bad_input() {
-            Failure::BadInput(anyhow::Error::new(e).context(recorded))
+        let bad_input = e.is_bad_input();
+        let error = if e.ran() {
+            let recorded = format!("what ran is recorded in {}", output.display());
+            anyhow::Error::new(e).context(recorded)
         } else {
-            Failure::Runtime(anyhow::Error::new(e).context(recorded))
+            anyhow::Error::new(e)
+        };
+        if bad_input {
+            Failure::BadInput(error)
+        } else {
+            Failure::Runtime(error)
         }
     })?;
     let title = format!("robot {robot_id} on {port} at {} baud", cli.baud);

@@ -95,7 +95,7 @@ pub fn check_duration(duration_s: f64) -> Result<Span, String> {
     match span {
         Some(span) if duration_s > 0.0 && duration_s <= MAX_DURATION_S => Ok(span),
         _ => Err(format!(
-            "{duration_s} s: must be positive and at most {MAX_DURATION_S} s"
+            "{duration_s:?} s: must be positive and at most {MAX_DURATION_S:?} s"
         )),
     }
 }
@@ -394,7 +394,7 @@ fn check_link(link: &LinkSection, tracker: &TrackerConfig) -> Result<(), String>
     let watchdog = link.watchdog_s;
     if !(watchdog.is_finite() && watchdog > tracker.control_period_s && watchdog <= 60.0) {
         return Err(format!(
-            "link.watchdog_s = {watchdog}: must be longer than tracker.control_period_s ({} s) and at most 60 s",
+            "link.watchdog_s = {watchdog:?}: must be longer than tracker.control_period_s ({} s) and at most 60 s",
             tracker.control_period_s
         ));
     }

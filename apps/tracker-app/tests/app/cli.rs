@@ -185,3 +185,75 @@ fn help_explains_the_options() {
         assert!(text.contains(option), "--help lacks {option}");
     }
 }
+
+#[test]
+fn hardware_bad_input_exits_2_before_anything_moves() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let team = include_str!("../../../../config/khepera-pair.toml");
+    let out = dir.path().join("out").display().to_string();
+    let hardware = |config: &str, port: &str| {
+        tracker_app(&[
+            "--backend",
+            "khepera",
+            "--config",
+            config,
+            "--robot-id",
+            "1",
+            "--port",
+            port,
+            "--duration",
+            "3",
+            "--output",
+            &out,
+            "--overwrite",
+            "--log-level",
+            "warn",
+        ])
+    };
+    // Values the team file cannot have: refused by name at load, before the port.
+    for (from, to, needle) in [
+        (
+            "retries = 3",
+            "retries = 3\nwatchdog_s = 1e300",
+            "watchdog_s = 1e300",
+        ),
+        (
+            "acquisition_period_id = 1",
+            "acquisition_period_id = 250",
+            "acquisition_period_id = 250",
+        ),
+        (
+            "control_period_s = 0.1",
+            "control_period_s = 1000",
+            "control_period_s = 1000",
+        ),
+    ] {
+        let text = team.replacen(from, to, 1);
+        assert_ne!(text, team, "the team file has {from}");
+        let path = write(dir.path(), "team.toml", &text);
+        let output = hardware(&path, "/dev/null");
+        assert_eq!(
+            output.status.code(),
+            Some(2),
+            "{needle}: {}",
+            stderr(&output)
+        );
+        assert!(stderr(&output).contains(needle), "{}", stderr(&output));
+    }
+    // A port that is not there, or not a serial port: the user's error, and nothing ran.
+    let config = write(dir.path(), "team.toml", team);
+    for port in ["/dev/no-such-port", "/dev/null"] {
+        let output = hardware(&config, port);
+        let said = stderr(&output);
+        assert_eq!(output.status.code(), Some(2), "{port}: {said}");
+        assert!(said.contains("check --port"), "{said}");
+        assert!(!said.contains("recorded"), "nothing ran: {said}");
+    }
+    // A serial port where no robot answers (a pseudo-terminal nobody serves).
+    let (_master, slave) = khepera_emu::emulator::pty_pair().expect("a pseudo-terminal");
+    let port = serialport::SerialPort::name(&slave).expect("the pty has a name");
+    let output = hardware(&config, &port);
+    let said = stderr(&output);
+    assert_eq!(output.status.code(), Some(2), "{said}");
+    assert!(said.contains("no Khepera II answers on"), "{said}");
+}
