@@ -17,6 +17,7 @@ use tracker_core::time::{Span, Time};
 
 use crate::faults::{FaultConfig, FaultConfigError};
 use crate::session::{Output, Session};
+use crate::truth;
 pub use crate::truth::TruthSample;
 
 /// Bits on the wire per character (8N2).
@@ -35,6 +36,9 @@ pub struct EmulatorConfig {
     pub faults: FaultConfig,
     /// World time between two truth samples.
     pub truth_period_s: f64,
+    /// Hold the world at time 0 until every robot's port has received a command, so
+    /// that trackers started one after the other find the world as it began.
+    pub wait_for_ports: bool,
 }
 
 impl Default for EmulatorConfig {
@@ -43,6 +47,7 @@ impl Default for EmulatorConfig {
             baud: 9600,
             faults: FaultConfig::default(),
             truth_period_s: 0.1,
+            wait_for_ports: false,
         }
     }
 }
@@ -70,6 +75,10 @@ pub struct Emulator {
     world: Arc<Mutex<World>>,
     truth: Arc<Mutex<Vec<TruthSample>>>,
     stop: Arc<AtomicBool>,
+    /// Per robot: its port has received a command.
+    spoken: Arc<Vec<AtomicBool>>,
+    /// When world time 0 was, once the world runs.
+    started: Arc<Mutex<Option<Instant>>>,
     threads: Vec<JoinHandle<()>>,
     /// Held open so that a client closing its end does not hang up the master.
     slaves: Vec<TTYPort>,
@@ -99,8 +108,19 @@ fn sleep_until(deadline: Instant, stop: &AtomicBool) -> bool {
 }
 
 impl Emulator {
-    /// Starts the world clock (world time 0 is now) and one pty per robot.
+    /// Starts the world clock (world time 0 is now, or with `wait_for_ports` the moment
+    /// the last robot's port receives a command) and one pty per robot.
     pub fn start(world: World, config: EmulatorConfig) -> Result<Emulator, EmuError> {
+        Self::start_recording(world, config, None)
+    }
+
+    /// [`Emulator::start`], writing the truth to `truth_out` as CSV as it is sampled,
+    /// each row flushed, so a killed emulator leaves the truth up to its last sample.
+    pub fn start_recording(
+        world: World,
+        config: EmulatorConfig,
+        truth_out: Option<Box<dyn Write + Send>>,
+    ) -> Result<Emulator, EmuError> {
         if config.baud == 0 {
             return Err(EmuError::Baud(config.baud));
         }
@@ -123,11 +143,29 @@ impl Emulator {
             masters.push(master);
             slaves.push(slave);
         }
-        let truth = Arc::new(Mutex::new(vec![TruthSample::of(&world)]));
+        let first = TruthSample::of(&world);
+        let truth_out = truth_out.and_then(|mut out| {
+            match truth::write_header(&mut out, &radio_ids)
+                .and_then(|()| truth::write_row(&mut out, &first))
+            {
+                Ok(()) => Some(out),
+                Err(error) => {
+                    tracing::error!(%error, "cannot write the truth; it is kept in memory only");
+                    None
+                }
+            }
+        });
+        let truth = Arc::new(Mutex::new(vec![first]));
         let mut emulator = Emulator {
             world: Arc::new(Mutex::new(world)),
             truth,
             stop: Arc::new(AtomicBool::new(false)),
+            spoken: Arc::new(
+                (0..radio_ids.len())
+                    .map(|_| AtomicBool::new(!config.wait_for_ports))
+                    .collect(),
+            ),
+            started: Arc::new(Mutex::new(None)),
             threads: Vec::new(),
             slaves,
             paths,
@@ -137,8 +175,10 @@ impl Emulator {
         let clock = WorldClock {
             world: Arc::clone(&emulator.world),
             truth: Arc::clone(&emulator.truth),
+            truth_out,
             stop: Arc::clone(&emulator.stop),
-            start,
+            spoken: Arc::clone(&emulator.spoken),
+            started: Arc::clone(&emulator.started),
             truth_period: period,
         };
         // On an error, dropping `emulator` stops the threads already started.
@@ -151,6 +191,7 @@ impl Emulator {
                 session: Session::new(config.faults.clone(), index),
                 world: Arc::clone(&emulator.world),
                 stop: Arc::clone(&emulator.stop),
+                spoken: Arc::clone(&emulator.spoken),
                 wire: Wire::new(config.baud, start),
             };
             let name = format!("robot {}", emulator.radio_ids[index]);
@@ -185,6 +226,21 @@ impl Emulator {
     /// Each robot's radio id, in world order.
     pub fn radio_ids(&self) -> Vec<u8> {
         self.radio_ids.clone()
+    }
+
+    /// When world time 0 was: `None` while the world waits for the robots' ports.
+    pub fn started(&self) -> Option<Instant> {
+        *lock(&self.started)
+    }
+
+    /// The robots (by radio id) whose ports have not received a command yet.
+    pub fn silent_robots(&self) -> Vec<u8> {
+        self.radio_ids
+            .iter()
+            .zip(self.spoken.iter())
+            .filter(|(_, spoken)| !spoken.load(Ordering::Relaxed))
+            .map(|(id, _)| *id)
+            .collect()
     }
 
     /// The truth recorded so far, one sample per truth period from time 0.
@@ -239,29 +295,47 @@ fn open_pty(robot: u8) -> Result<(TTYPort, TTYPort), EmuError> {
 struct WorldClock {
     world: Arc<Mutex<World>>,
     truth: Arc<Mutex<Vec<TruthSample>>>,
+    truth_out: Option<Box<dyn Write + Send>>,
     stop: Arc<AtomicBool>,
-    start: Instant,
+    spoken: Arc<Vec<AtomicBool>>,
+    started: Arc<Mutex<Option<Instant>>>,
     truth_period: Span,
 }
 
 impl WorldClock {
-    fn run(self) {
+    fn run(mut self) {
+        // Held at time 0 until every port has heard from its tracker.
+        while !self.spoken.iter().all(|s| s.load(Ordering::Relaxed)) {
+            if self.stop.load(Ordering::Relaxed) {
+                return;
+            }
+            thread::sleep(STOP_POLL);
+        }
+        let start = Instant::now();
+        *lock(&self.started) = Some(start);
         let step_s = lock(&self.world).physics_step().as_secs_f64();
         let mut steps: u64 = 0;
         let mut next_truth = Time::ZERO + self.truth_period;
         loop {
-            let deadline = self.start + Duration::from_secs_f64(step_s * (steps + 1) as f64);
+            let deadline = start + Duration::from_secs_f64(step_s * (steps + 1) as f64);
             if !sleep_until(deadline, &self.stop) {
                 return;
             }
             // At least the step whose deadline passed, more if the thread was late.
-            let due = ((self.start.elapsed().as_secs_f64() / step_s).floor() as u64).max(steps + 1);
+            let due = ((start.elapsed().as_secs_f64() / step_s).floor() as u64).max(steps + 1);
             let mut world = lock(&self.world);
             while steps < due {
                 world.step();
                 steps += 1;
                 if world.now() >= next_truth {
-                    lock(&self.truth).push(TruthSample::of(&world));
+                    let sample = TruthSample::of(&world);
+                    if let Some(out) = self.truth_out.as_mut()
+                        && let Err(error) = truth::write_row(out, &sample)
+                    {
+                        tracing::error!(%error, "cannot write the truth; it is kept in memory only");
+                        self.truth_out = None;
+                    }
+                    lock(&self.truth).push(sample);
                     while next_truth <= world.now() {
                         next_truth = next_truth + self.truth_period;
                     }
@@ -303,6 +377,8 @@ struct RobotPort {
     session: Session,
     world: Arc<Mutex<World>>,
     stop: Arc<AtomicBool>,
+    /// Set when this port first receives a command.
+    spoken: Arc<Vec<AtomicBool>>,
     wire: Wire,
 }
 
@@ -338,6 +414,7 @@ impl RobotPort {
                 continue;
             }
             let arrival = Instant::now();
+            self.spoken[self.index].store(true, Ordering::Relaxed);
             let chunk = &buf[..n];
             // One line at a time, so each reply is paced from its own command.
             for piece in chunk.split_inclusive(|&b| b == b'\r' || b == b'\n') {

@@ -1,9 +1,10 @@
 //! `khepera-emu`: runs a scenario's world in real time and presents each robot as a
 //! pseudo-terminal speaking the Khepera II protocol.
 //!
-//! Prints `robot <radio id>: <device path>` per robot on stdout, then runs until
-//! `--duration` seconds have passed, or (without it) until stdin closes; Ctrl-C ends
-//! either early. Then writes the ground truth to `--truth` if given. Exit status 0 on
+//! Prints `robot <radio id>: <device path>` per robot on stdout. The world waits at
+//! time 0 until every robot's port has received a command (`--start-now` starts it at
+//! once), then runs for `--duration` seconds or until Ctrl-C or SIGTERM. The ground
+//! truth goes to `--truth` as it is sampled, each row flushed. Exit status 0 on
 //! success, 2 for bad arguments or scenarios, 1 for failures while running.
 
 use std::fs::File;
@@ -11,12 +12,12 @@ use std::io::{self, BufWriter, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::mpsc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use clap::Parser;
 use khepera_emu::faults::DEFAULT_STALL_MS;
-use khepera_emu::{Emulator, EmulatorConfig, FaultConfig, truth};
+use khepera_emu::{Emulator, EmulatorConfig, FaultConfig};
 use team_file::{DEFAULT_SCENARIO, Team};
 
 #[derive(Debug, Parser)]
@@ -38,10 +39,15 @@ struct Cli {
     /// Wire speed the reply timing follows.
     #[arg(long, value_name = "N", default_value_t = 9600, value_parser = parse_baud)]
     baud: u32,
-    /// Seconds to run [default: until stdin closes].
+    /// Seconds of world time to run, from when the world starts [default: until
+    /// Ctrl-C or SIGTERM].
     #[arg(long, value_name = "S", value_parser = parse_duration)]
     duration: Option<f64>,
-    /// Write the ground truth as CSV here at the end.
+    /// Start the world at once rather than when every robot's port has received a
+    /// command.
+    #[arg(long)]
+    start_now: bool,
+    /// Write the ground truth here as CSV, a row per 0.1 s of world time, as it goes.
     #[arg(long, value_name = "FILE")]
     truth: Option<PathBuf>,
     /// Probability that a reply is garbled.
@@ -191,24 +197,25 @@ fn run(cli: &Cli) -> Result<(), Failure> {
             seed,
             ..FaultConfig::default()
         },
+        wait_for_ports: !cli.start_now,
         ..EmulatorConfig::default()
     };
-    let emulator = Emulator::start(world, config)
+    let truth_out = truth_file.map(|(path, file)| {
+        tracing::info!(path = %path.display(), "writing the truth as it goes");
+        Box::new(BufWriter::new(file)) as Box<dyn Write + Send>
+    });
+    let emulator = Emulator::start_recording(world, config, truth_out)
         .context("cannot start the emulator")
         .map_err(Failure::Runtime)?;
     announce(&emulator)
         .context("cannot write to stdout")
         .map_err(Failure::Runtime)?;
-    let why = wait(cli.duration);
+    let why = wait(&emulator, cli.duration);
     tracing::info!("stopping: {why}");
-    let ids = emulator.radio_ids();
-    let samples = emulator.truth();
+    let samples = emulator.truth().len();
     emulator.shutdown();
-    if let Some((path, file)) = truth_file {
-        truth::write_csv(BufWriter::new(file), &ids, &samples)
-            .with_context(|| format!("cannot write truth file {}", path.display()))
-            .map_err(Failure::Runtime)?;
-        tracing::info!(samples = samples.len(), path = %path.display(), "truth written");
+    if let Some(path) = &cli.truth {
+        tracing::info!(samples, path = %path.display(), "truth written");
     }
     Ok(())
 }
@@ -229,31 +236,40 @@ fn announce(emulator: &Emulator) -> io::Result<()> {
     out.flush()
 }
 
-/// Blocks until the run should end, and says why.
-fn wait(duration: Option<f64>) -> &'static str {
+/// Blocks until the run should end, and says why. Says which robots the world waits
+/// for, now and then, while it waits.
+fn wait(emulator: &Emulator, duration: Option<f64>) -> &'static str {
     let (sender, receiver) = mpsc::channel();
-    let interrupt = sender.clone();
     if let Err(error) = ctrlc::set_handler(move || {
-        let _ = interrupt.send("interrupted");
+        let _ = sender.send("interrupted");
     }) {
-        tracing::warn!(%error, "Ctrl-C will end the process without writing the truth");
+        tracing::warn!(%error, "Ctrl-C and SIGTERM will end the process abruptly");
     }
-    match duration {
-        Some(seconds) => receiver
-            .recv_timeout(Duration::from_secs_f64(seconds))
-            .unwrap_or("duration reached"),
-        None => {
-            // The thread is left blocked on stdin if Ctrl-C comes first; exit ends it.
-            let spawned = std::thread::Builder::new()
-                .name("stdin watch".into())
-                .spawn(move || {
-                    let _ = io::copy(&mut io::stdin().lock(), &mut io::sink());
-                    let _ = sender.send("stdin closed");
-                });
-            if spawned.is_err() {
-                return "cannot watch stdin";
+    let mut waiting_said: Option<Instant> = None;
+    loop {
+        if let Ok(why) = receiver.recv_timeout(POLL) {
+            return why;
+        }
+        match emulator.started() {
+            None => {
+                if waiting_said.is_none_or(|at| at.elapsed() >= WAITING_NOTE) {
+                    tracing::info!(
+                        robots = ?emulator.silent_robots(),
+                        "the world waits at time 0 until these robots' ports receive a command (--start-now starts it at once)"
+                    );
+                    waiting_said = Some(Instant::now());
+                }
             }
-            receiver.recv().unwrap_or("stdin closed")
+            Some(start) => {
+                if duration.is_some_and(|seconds| start.elapsed().as_secs_f64() >= seconds) {
+                    return "duration reached";
+                }
+            }
         }
     }
 }
+
+/// How often the waiting loop looks at the clock and the signals.
+const POLL: Duration = Duration::from_millis(20);
+/// How often the "waiting for ports" note is repeated.
+const WAITING_NOTE: Duration = Duration::from_secs(10);

@@ -38,6 +38,15 @@ impl TruthSample {
 /// Writes `time_s,target_x_m,target_y_m,r<id>_x_m,r<id>_y_m,r<id>_heading_rad,
 /// r<id>_in_view,...` then one row per sample; in-view is 0 or 1.
 pub fn write_csv(mut out: impl Write, radio_ids: &[u8], samples: &[TruthSample]) -> io::Result<()> {
+    write_header(&mut out, radio_ids)?;
+    for sample in samples {
+        write_row(&mut out, sample)?;
+    }
+    Ok(())
+}
+
+/// The CSV's header line, flushed.
+pub fn write_header(out: &mut impl Write, radio_ids: &[u8]) -> io::Result<()> {
     let mut header = String::from("time_s,target_x_m,target_y_m");
     for id in radio_ids {
         header.push_str(&format!(
@@ -45,23 +54,26 @@ pub fn write_csv(mut out: impl Write, radio_ids: &[u8], samples: &[TruthSample])
         ));
     }
     writeln!(out, "{header}")?;
-    for sample in samples {
-        // Fixed precision: micrometres and microradians are below any effect.
-        let mut row = format!(
-            "{:.3},{:.6},{:.6}",
-            sample.time_s, sample.target[0], sample.target[1]
-        );
-        for (pose, in_view) in sample.robots.iter().zip(&sample.in_view) {
-            row.push_str(&format!(
-                ",{:.6},{:.6},{:.6},{}",
-                pose[0],
-                pose[1],
-                pose[2],
-                u8::from(*in_view)
-            ));
-        }
-        writeln!(out, "{row}")?;
+    out.flush()
+}
+
+/// One sample's CSV row, flushed.
+pub fn write_row(out: &mut impl Write, sample: &TruthSample) -> io::Result<()> {
+    // Fixed precision: micrometres and microradians are below any effect.
+    let mut row = format!(
+        "{:.3},{:.6},{:.6}",
+        sample.time_s, sample.target[0], sample.target[1]
+    );
+    for (pose, in_view) in sample.robots.iter().zip(&sample.in_view) {
+        row.push_str(&format!(
+            ",{:.6},{:.6},{:.6},{}",
+            pose[0],
+            pose[1],
+            pose[2],
+            u8::from(*in_view)
+        ));
     }
+    writeln!(out, "{row}")?;
     out.flush()
 }
 

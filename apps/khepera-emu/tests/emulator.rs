@@ -497,7 +497,15 @@ mod cli {
         let truth =
             std::env::temp_dir().join(format!("khepera-emu-truth-{}.csv", std::process::id()));
         let mut child = Command::new(BIN)
-            .args(["--duration", "1.5", "--baud", "115200", "--seed", "3"])
+            .args([
+                "--duration",
+                "1.5",
+                "--baud",
+                "115200",
+                "--seed",
+                "3",
+                "--start-now",
+            ])
             .arg("--truth")
             .arg(&truth)
             .args(["--log-level", "warn"])
@@ -538,6 +546,85 @@ mod cli {
             )
         );
         assert!(rows.count() >= 10, "about 15 samples in 1.5 s");
+    }
+
+    /// Truth rows (after the header) in the file now.
+    fn truth_rows(path: &std::path::Path) -> Vec<String> {
+        std::fs::read_to_string(path)
+            .unwrap_or_default()
+            .lines()
+            .skip(1)
+            .map(str::to_string)
+            .collect()
+    }
+
+    #[test]
+    fn cli_world_waits_for_every_port_and_a_killed_emulator_keeps_its_truth() {
+        let truth = std::env::temp_dir().join(format!(
+            "khepera-emu-paused-truth-{}.csv",
+            std::process::id()
+        ));
+        let mut child = Command::new(BIN)
+            .args(["--baud", "115200", "--log-level", "warn"])
+            .arg("--truth")
+            .arg(&truth)
+            .stdout(Stdio::piped())
+            .stdin(Stdio::null())
+            .spawn()
+            .expect("the binary starts");
+        let stdout = child.stdout.take().expect("piped stdout");
+        let paths: Vec<String> = BufReader::new(stdout)
+            .lines()
+            .take(2)
+            .map(|l| l.expect("a line"))
+            .map(|l| l.split_once(": ").expect("robot N: PATH").1.to_string())
+            .collect();
+        let connect = |path: &str| {
+            let transport = SerialTransport::open(path, 115_200).expect("the pty opens");
+            let config = KheperaConfig {
+                link: LinkConfig {
+                    baud: 115_200,
+                    ..LinkConfig::default()
+                },
+                ..KheperaConfig::default()
+            };
+            KheperaRobot::connect(transport, config).expect("the robot answers")
+        };
+        // One robot talking is not enough: the world stays at time 0 (a margin of
+        // several truth periods).
+        let first = connect(&paths[0]);
+        std::thread::sleep(Duration::from_millis(500));
+        assert_eq!(truth_rows(&truth).len(), 1, "only the time-0 sample");
+        assert!(
+            child.try_wait().expect("status").is_none(),
+            "stdin closed, and it runs on"
+        );
+        let second = connect(&paths[1]);
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while truth_rows(&truth).len() < 4 && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        // Killed without a chance to clean up: the rows written so far are there.
+        child.kill().expect("killed");
+        let _ = child.wait();
+        drop((first, second));
+        let rows = truth_rows(&truth);
+        let _ = std::fs::remove_file(&truth);
+        assert!(rows.len() >= 4, "{rows:?}");
+        let times: Vec<f64> = rows
+            .iter()
+            .map(|r| {
+                r.split(',')
+                    .next()
+                    .and_then(|t| t.parse().ok())
+                    .expect("time")
+            })
+            .collect();
+        assert_eq!(times[0], 0.0);
+        assert!(
+            times.windows(2).all(|w| (w[1] - w[0] - 0.1).abs() < 1e-9),
+            "a row per 0.1 s of world time from 0: {times:?}"
+        );
     }
 
     #[test]
