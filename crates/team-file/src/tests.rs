@@ -275,3 +275,17 @@ fn durations_are_checked_in_one_place() {
         .expect_err("negative duration");
     assert!(error.to_string().contains("duration_s"), "{error}");
 }
+
+#[test]
+fn the_emulator_team_file_is_the_default_scenario_s_world() {
+    // The emulator rehearsal reads one file for the world and the trackers: it must
+    // stay the default scenario's world, or the README's rehearsal stops tracking.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/emulator-pair.toml");
+    let rehearsal = Team::load(&path).expect("the emulator team file loads");
+    let default = Team::built_in(DEFAULT_SCENARIO).expect("valid");
+    assert_eq!(rehearsal.robots, default.robots);
+    assert_eq!(rehearsal.file().target, default.file().target);
+    assert_eq!(rehearsal.world, default.world);
+    assert_eq!(rehearsal.tracker.formation, default.tracker.formation);
+    assert!(rehearsal.build_world(1).is_ok());
+}
