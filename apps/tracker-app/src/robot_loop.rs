@@ -81,7 +81,9 @@ pub fn log_events(robot: u8, time: Time, events: &[TrackerEvent]) {
             TrackerEvent::TargetLost { .. } | TrackerEvent::TargetReacquired { .. } => {
                 tracing::info!(robot, %time, "{event}")
             }
-            TrackerEvent::FrameRejected(_) | TrackerEvent::NoFix { .. } => {
+            TrackerEvent::FrameRejected(_)
+            | TrackerEvent::NoFix { .. }
+            | TrackerEvent::TeammatesSilent { .. } => {
                 tracing::warn!(robot, %time, "{event}")
             }
             _ => tracing::debug!(robot, %time, "{event}"),

@@ -93,6 +93,7 @@ pub(crate) fn event_text(what: &Happening) -> Option<String> {
         Happening::TargetReacquired { after } => format!("target reacquired after {after}"),
         Happening::NoFix { fix_time, reason } => format!("no fix at {fix_time}: {reason}"),
         Happening::FrameRejected { reason, .. } => format!("frame rejected: {reason}"),
+        Happening::TeammatesSilent { reason, .. } => reason.clone(),
         // One per cycle: the cycle's own columns say enough.
         Happening::FrameAccepted { .. } => return None,
     })

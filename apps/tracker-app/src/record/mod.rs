@@ -149,6 +149,14 @@ pub enum Happening {
         why: Rejection,
         reason: String,
     },
+    /// No frame came from `missing` in the run's first `after`; `strangers` sent
+    /// frames but are not teammates.
+    TeammatesSilent {
+        missing: Vec<u8>,
+        strangers: Vec<u8>,
+        after: Span,
+        reason: String,
+    },
 }
 
 /// Which check a rejected frame failed.
@@ -161,6 +169,8 @@ pub enum Rejection {
     Replay,
     FromTheFuture,
     Implausible,
+    /// The frame carries the receiving robot's own id.
+    OwnId,
 }
 
 impl From<&FrameRejection> for Rejection {
@@ -173,6 +183,7 @@ impl From<&FrameRejection> for Rejection {
             FrameRejection::Replay { .. } => Rejection::Replay,
             FrameRejection::FromTheFuture { .. } => Rejection::FromTheFuture,
             FrameRejection::Implausible { .. } => Rejection::Implausible,
+            FrameRejection::OwnId { .. } => Rejection::OwnId,
         }
     }
 }
@@ -245,6 +256,16 @@ impl From<&TrackerEvent> for Happening {
             TrackerEvent::FrameRejected(rejection) => Happening::FrameRejected {
                 why: rejection.into(),
                 reason: rejection.to_string(),
+            },
+            TrackerEvent::TeammatesSilent {
+                missing,
+                strangers,
+                after,
+            } => Happening::TeammatesSilent {
+                missing: missing.as_slice().to_vec(),
+                strangers: strangers.as_slice().to_vec(),
+                after: *after,
+                reason: event.to_string(),
             },
         }
     }

@@ -125,7 +125,18 @@ pub enum TrackerEvent {
         stamp: Time,
     },
     FrameRejected(FrameRejection),
+    /// No frame came from these teammates in the run's first `after`: a radio that
+    /// hears nobody, or ids that do not match (`strangers` sent frames instead).
+    TeammatesSilent {
+        missing: TeamIds,
+        strangers: TeamIds,
+        after: Span,
+    },
 }
+
+/// How long a tracker waits for its first frame from each teammate before it says
+/// that some never came.
+pub const SILENT_TEAMMATES_AFTER: Span = Span::from_millis(3000);
 
 /// What one cycle computed, for the caller to act on and to log.
 #[derive(Debug, Clone)]
@@ -179,6 +190,27 @@ impl std::fmt::Display for TrackerEvent {
                 "frame {sequence} from robot {sender} of {stamp} accepted"
             ),
             TrackerEvent::FrameRejected(rejection) => write!(f, "frame rejected: {rejection}"),
+            TrackerEvent::TeammatesSilent {
+                missing,
+                strangers,
+                after,
+            } => {
+                write!(
+                    f,
+                    "no frame from teammates {missing:?} in the first {after}"
+                )?;
+                if strangers.as_slice().is_empty() {
+                    write!(
+                        f,
+                        ": is their radio turret on, and are they running? (check the radio ids in the team file)"
+                    )
+                } else {
+                    write!(
+                        f,
+                        "; frames came from {strangers:?}, which are not teammates: the team file's ids or --robot-id do not match the turrets' id switches"
+                    )
+                }
+            }
         }
     }
 }
@@ -216,6 +248,12 @@ pub struct RobotTracker {
     last_time: Option<Time>,
     lost_since: Option<Time>,
     sequence: u8,
+    /// When the first step ran, which teammates have been heard, which strangers sent
+    /// frames, and whether the silence of the others has been reported.
+    first_time: Option<Time>,
+    heard: TeamIds,
+    strangers: TeamIds,
+    silence_reported: bool,
     /// Scratch space kept between steps: fresh teammate reports, one fix's rays and
     /// one plan's robot positions.
     fresh: Vec<TeammateReport>,
@@ -250,6 +288,10 @@ impl RobotTracker {
             last_time: None,
             lost_since: None,
             sequence: 0,
+            first_time: None,
+            heard: TeamIds::default(),
+            strangers: TeamIds::default(),
+            silence_reported: false,
             fresh: Vec::new(),
             rays: Vec::new(),
             positions: Vec::new(),
@@ -320,14 +362,26 @@ impl RobotTracker {
 
         for packet in input.radio {
             events.push(match self.teammates.receive(packet, now) {
-                Ok(report) => TrackerEvent::FrameAccepted {
-                    sender: report.id,
-                    sequence: report.frame.sequence,
-                    stamp: report.time,
-                },
-                Err(rejection) => TrackerEvent::FrameRejected(rejection),
+                Ok(report) => {
+                    self.heard.insert(report.id);
+                    TrackerEvent::FrameAccepted {
+                        sender: report.id,
+                        sequence: report.frame.sequence,
+                        stamp: report.time,
+                    }
+                }
+                Err(FrameRejection::UnknownSender { sender }) if sender == self.identity.id => {
+                    TrackerEvent::FrameRejected(FrameRejection::OwnId { sender })
+                }
+                Err(rejection) => {
+                    if let FrameRejection::UnknownSender { sender } = rejection {
+                        self.strangers.insert(sender);
+                    }
+                    TrackerEvent::FrameRejected(rejection)
+                }
             });
         }
+        self.report_silent_teammates(now, &mut events);
         self.triangulate_fresh(&mut fixes, &mut events);
 
         let plan = self.plan_if_due(now, pose, &mut events);
@@ -367,6 +421,28 @@ impl RobotTracker {
             control,
             events,
         })
+    }
+
+    /// Once, [`SILENT_TEAMMATES_AFTER`] into the run: the teammates never heard from.
+    fn report_silent_teammates(&mut self, now: Time, events: &mut Vec<TrackerEvent>) {
+        let first = *self.first_time.get_or_insert(now);
+        if self.silence_reported || now - first < SILENT_TEAMMATES_AFTER {
+            return;
+        }
+        self.silence_reported = true;
+        let mut missing = TeamIds::default();
+        for &(id, _) in &self.identity.teammates {
+            if !self.heard.contains(id) {
+                missing.insert(id);
+            }
+        }
+        if !missing.as_slice().is_empty() {
+            events.push(TrackerEvent::TeammatesSilent {
+                missing,
+                strangers: self.strangers,
+                after: now - first,
+            });
+        }
     }
 
     fn track_visibility(
@@ -717,6 +793,111 @@ mod tests {
         }
         assert_eq!(l1.fixes[0].robots.as_slice(), [1, 2]);
         assert_eq!(r1.fixes[0].robots.as_slice(), [2, 1]);
+    }
+
+    /// The events `TeammatesSilent` of a tracker stepped every 0.1 s for `seconds`,
+    /// hearing `inbox` at every step, with the time of each.
+    fn silences(
+        tracker: &mut RobotTracker,
+        seconds: f64,
+        inbox: &dyn Fn(f64) -> Vec<RadioPacket>,
+    ) -> Vec<(f64, TrackerEvent)> {
+        let scan = scan_at(0.1);
+        let mut found = Vec::new();
+        for k in 0..=(seconds * 10.0).round() as i64 {
+            let t = k as f64 * 0.1;
+            let out = step(tracker, t, &scan, &inbox(t));
+            found.extend(
+                out.events
+                    .into_iter()
+                    .filter(|e| matches!(e, TrackerEvent::TeammatesSilent { .. }))
+                    .map(|e| (t, e)),
+            );
+        }
+        found
+    }
+
+    #[test]
+    fn a_teammate_never_heard_is_reported_once_naming_it() {
+        let (mut left, _) = pair();
+        let found = silences(&mut left, 10.0, &|_| Vec::new());
+        assert_eq!(found.len(), 1, "{found:?}");
+        let (
+            t,
+            TrackerEvent::TeammatesSilent {
+                missing,
+                strangers,
+                after,
+            },
+        ) = &found[0]
+        else {
+            unreachable!()
+        };
+        assert!((t - 3.0).abs() < 1e-9, "at {t} s");
+        assert_eq!(missing.as_slice(), [2]);
+        assert!(strangers.as_slice().is_empty());
+        assert_eq!(*after, SILENT_TEAMMATES_AFTER);
+        assert!(
+            found[0].1.to_string().contains("radio turret"),
+            "{}",
+            found[0].1
+        );
+    }
+
+    #[test]
+    fn a_heard_teammate_is_not_reported_and_strangers_are_named() {
+        let (mut left, mut right) = pair();
+        let scan = scan_at(0.1);
+        let r0 = step(&mut right, 0.0, &scan, &[]);
+        let heard = silences(&mut left, 5.0, &|t| {
+            if t == 0.0 {
+                vec![packet(2, &r0)]
+            } else {
+                Vec::new()
+            }
+        });
+        assert!(heard.is_empty(), "{heard:?}");
+        // Ids swapped or mistyped: robot 3 talks, robot 2 never does.
+        let (mut left, _) = pair();
+        let mut stranger = tracker(3, Role::Right, Pose::new(0.0, 0.0, 0.0), (1, Role::Left));
+        let s0 = step(&mut stranger, 0.0, &scan, &[]);
+        let found = silences(&mut left, 5.0, &|t| {
+            if t < 0.25 {
+                vec![packet(3, &s0)]
+            } else {
+                Vec::new()
+            }
+        });
+        let [(_, event @ TrackerEvent::TeammatesSilent { strangers, .. })] = found.as_slice()
+        else {
+            panic!("{found:?}")
+        };
+        assert_eq!(strangers.as_slice(), [3]);
+        assert!(event.to_string().contains("not teammates"), "{event}");
+    }
+
+    #[test]
+    fn a_frame_with_this_robot_s_own_id_says_so() {
+        // Both processes were given --robot-id 1.
+        let (mut left, _) = pair();
+        let (mut twin, _) = pair();
+        let scan = scan_at(0.1);
+        let t0 = step(&mut twin, 0.0, &scan, &[]);
+        let out = step(&mut left, 0.05, &scan, &[packet(1, &t0)]);
+        let rejected: Vec<_> = out
+            .events
+            .iter()
+            .filter_map(|e| match e {
+                TrackerEvent::FrameRejected(r) => Some(r.clone()),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(rejected, [FrameRejection::OwnId { sender: 1 }]);
+        assert!(
+            rejected[0].to_string().contains("--robot-id"),
+            "{}",
+            rejected[0]
+        );
     }
 
     #[test]

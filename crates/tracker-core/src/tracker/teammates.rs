@@ -33,6 +33,10 @@ pub enum FrameRejection {
     Undecodable { from: u8, error: DecodeError },
     #[error("frame from robot {sender}, which is not a teammate")]
     UnknownSender { sender: u8 },
+    #[error(
+        "frame from robot {sender}, this robot's own id: another robot is configured with id {sender} too (check --robot-id and the radio turrets' id switches)"
+    )]
+    OwnId { sender: u8 },
     #[error("frame from robot {sender} claims to come from radio {from}")]
     SenderMismatch { sender: u8, from: u8 },
     #[error("frame from robot {sender} at {time} is not newer than the last one")]
