@@ -486,29 +486,20 @@ fn emulator_rejects_a_bad_configuration() {
 
 mod cli {
     use std::io::{BufRead, BufReader};
-    use std::process::{Command, Stdio};
+    use std::process::{Child, Command, Stdio};
 
     use super::*;
 
     const BIN: &str = env!("CARGO_BIN_EXE_khepera-emu");
 
-    #[test]
-    fn cli_announces_the_ports_serves_them_and_writes_the_truth() {
-        let truth =
-            std::env::temp_dir().join(format!("khepera-emu-truth-{}.csv", std::process::id()));
+    /// Starts the binary at 115 200 baud with `args` and `--truth truth`, and reads the
+    /// two robots' port paths it announces (robot 1 first).
+    fn spawn_emulator(args: &[&str], truth: &std::path::Path) -> (Child, Vec<String>) {
         let mut child = Command::new(BIN)
-            .args([
-                "--duration",
-                "1.5",
-                "--baud",
-                "115200",
-                "--seed",
-                "3",
-                "--start-now",
-            ])
+            .args(["--baud", "115200", "--log-level", "warn"])
+            .args(args)
             .arg("--truth")
-            .arg(&truth)
-            .args(["--log-level", "warn"])
+            .arg(truth)
             .stdout(Stdio::piped())
             .stdin(Stdio::null())
             .spawn()
@@ -521,7 +512,15 @@ mod cli {
             .collect();
         assert!(lines[0].starts_with("robot 1: /"), "{lines:?}");
         assert!(lines[1].starts_with("robot 2: /"), "{lines:?}");
-        let path = lines[1].trim_start_matches("robot 2: ");
+        let paths = lines
+            .iter()
+            .map(|l| l.split_once(": ").expect("robot N: PATH").1.to_string())
+            .collect();
+        (child, paths)
+    }
+
+    /// The driver connected to an announced port.
+    fn connect(path: &str) -> KheperaRobot<SerialTransport> {
         let transport = SerialTransport::open(path, 115_200).expect("the pty opens");
         let config = KheperaConfig {
             link: LinkConfig {
@@ -530,7 +529,26 @@ mod cli {
             },
             ..KheperaConfig::default()
         };
-        let mut robot = KheperaRobot::connect(transport, config).expect("robot 2 answers");
+        KheperaRobot::connect(transport, config).expect("the robot answers")
+    }
+
+    /// Truth rows (after the header) in the file now.
+    fn truth_rows(path: &std::path::Path) -> Vec<String> {
+        std::fs::read_to_string(path)
+            .unwrap_or_default()
+            .lines()
+            .skip(1)
+            .map(str::to_string)
+            .collect()
+    }
+
+    #[test]
+    fn cli_announces_the_ports_serves_them_and_writes_the_truth() {
+        let truth =
+            std::env::temp_dir().join(format!("khepera-emu-truth-{}.csv", std::process::id()));
+        let (mut child, paths) =
+            spawn_emulator(&["--duration", "1.5", "--seed", "3", "--start-now"], &truth);
+        let mut robot = connect(&paths[1]);
         robot.read_scan().expect("a scan");
         drop(robot);
         let status = child.wait().expect("the binary ends");
@@ -548,48 +566,13 @@ mod cli {
         assert!(rows.count() >= 10, "about 15 samples in 1.5 s");
     }
 
-    /// Truth rows (after the header) in the file now.
-    fn truth_rows(path: &std::path::Path) -> Vec<String> {
-        std::fs::read_to_string(path)
-            .unwrap_or_default()
-            .lines()
-            .skip(1)
-            .map(str::to_string)
-            .collect()
-    }
-
     #[test]
     fn cli_world_waits_for_every_port_and_a_killed_emulator_keeps_its_truth() {
         let truth = std::env::temp_dir().join(format!(
             "khepera-emu-paused-truth-{}.csv",
             std::process::id()
         ));
-        let mut child = Command::new(BIN)
-            .args(["--baud", "115200", "--log-level", "warn"])
-            .arg("--truth")
-            .arg(&truth)
-            .stdout(Stdio::piped())
-            .stdin(Stdio::null())
-            .spawn()
-            .expect("the binary starts");
-        let stdout = child.stdout.take().expect("piped stdout");
-        let paths: Vec<String> = BufReader::new(stdout)
-            .lines()
-            .take(2)
-            .map(|l| l.expect("a line"))
-            .map(|l| l.split_once(": ").expect("robot N: PATH").1.to_string())
-            .collect();
-        let connect = |path: &str| {
-            let transport = SerialTransport::open(path, 115_200).expect("the pty opens");
-            let config = KheperaConfig {
-                link: LinkConfig {
-                    baud: 115_200,
-                    ..LinkConfig::default()
-                },
-                ..KheperaConfig::default()
-            };
-            KheperaRobot::connect(transport, config).expect("the robot answers")
-        };
+        let (mut child, paths) = spawn_emulator(&[], &truth);
         // One robot talking is not enough: the world stays at time 0 (a margin of
         // several truth periods).
         let first = connect(&paths[0]);

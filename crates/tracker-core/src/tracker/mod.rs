@@ -795,6 +795,17 @@ mod tests {
         assert_eq!(r1.fixes[0].robots.as_slice(), [2, 1]);
     }
 
+    /// Why each rejected frame of a step was rejected, in order.
+    fn rejections(out: &StepOutput) -> Vec<FrameRejection> {
+        out.events
+            .iter()
+            .filter_map(|e| match e {
+                TrackerEvent::FrameRejected(r) => Some(r.clone()),
+                _ => None,
+            })
+            .collect()
+    }
+
     /// The events `TeammatesSilent` of a tracker stepped every 0.1 s for `seconds`,
     /// hearing `inbox` at every step, with the time of each.
     fn silences(
@@ -884,14 +895,7 @@ mod tests {
         let scan = scan_at(0.1);
         let t0 = step(&mut twin, 0.0, &scan, &[]);
         let out = step(&mut left, 0.05, &scan, &[packet(1, &t0)]);
-        let rejected: Vec<_> = out
-            .events
-            .iter()
-            .filter_map(|e| match e {
-                TrackerEvent::FrameRejected(r) => Some(r.clone()),
-                _ => None,
-            })
-            .collect();
+        let rejected = rejections(&out);
         assert_eq!(rejected, [FrameRejection::OwnId { sender: 1 }]);
         assert!(
             rejected[0].to_string().contains("--robot-id"),
@@ -920,14 +924,7 @@ mod tests {
             }, // robot 2's frame through another radio
         ];
         let out = step(&mut left, 0.05, &scan, &inbox);
-        let reasons: Vec<_> = out
-            .events
-            .iter()
-            .filter_map(|e| match e {
-                TrackerEvent::FrameRejected(r) => Some(r.clone()),
-                _ => None,
-            })
-            .collect();
+        let reasons = rejections(&out);
         assert_eq!(reasons.len(), 4, "{reasons:?}");
         assert!(matches!(
             reasons[0],
