@@ -261,6 +261,7 @@ impl From<&TrackerEvent> for Happening {
                 missing,
                 strangers,
                 after,
+                ..
             } => Happening::TeammatesSilent {
                 missing: missing.as_slice().to_vec(),
                 strangers: strangers.as_slice().to_vec(),

@@ -130,6 +130,8 @@ pub enum TrackerEvent {
     TeammatesSilent {
         missing: TeamIds,
         strangers: TeamIds,
+        /// Frames carrying this robot's own id arrived.
+        own_id_heard: bool,
         after: Span,
     },
 }
@@ -193,13 +195,19 @@ impl std::fmt::Display for TrackerEvent {
             TrackerEvent::TeammatesSilent {
                 missing,
                 strangers,
+                own_id_heard,
                 after,
             } => {
                 write!(
                     f,
                     "no frame from teammates {missing:?} in the first {after}"
                 )?;
-                if strangers.as_slice().is_empty() {
+                if *own_id_heard {
+                    write!(
+                        f,
+                        "; frames came with this robot's own id: another robot runs with the same --robot-id"
+                    )
+                } else if strangers.as_slice().is_empty() {
                     write!(
                         f,
                         ": is their radio turret on, and are they running? (check the radio ids in the team file)"
@@ -253,6 +261,7 @@ pub struct RobotTracker {
     first_time: Option<Time>,
     heard: TeamIds,
     strangers: TeamIds,
+    own_id_heard: bool,
     silence_reported: bool,
     /// Scratch space kept between steps: fresh teammate reports, one fix's rays and
     /// one plan's robot positions.
@@ -291,6 +300,7 @@ impl RobotTracker {
             first_time: None,
             heard: TeamIds::default(),
             strangers: TeamIds::default(),
+            own_id_heard: false,
             silence_reported: false,
             fresh: Vec::new(),
             rays: Vec::new(),
@@ -371,6 +381,7 @@ impl RobotTracker {
                     }
                 }
                 Err(FrameRejection::UnknownSender { sender }) if sender == self.identity.id => {
+                    self.own_id_heard = true;
                     TrackerEvent::FrameRejected(FrameRejection::OwnId { sender })
                 }
                 Err(rejection) => {
@@ -440,6 +451,7 @@ impl RobotTracker {
             events.push(TrackerEvent::TeammatesSilent {
                 missing,
                 strangers: self.strangers,
+                own_id_heard: self.own_id_heard,
                 after: now - first,
             });
         }
@@ -810,13 +822,13 @@ mod tests {
     /// hearing `inbox` at every step, with the time of each.
     fn silences(
         tracker: &mut RobotTracker,
-        seconds: f64,
+        (from_s, seconds): (f64, f64),
         inbox: &dyn Fn(f64) -> Vec<RadioPacket>,
     ) -> Vec<(f64, TrackerEvent)> {
         let scan = scan_at(0.1);
         let mut found = Vec::new();
         for k in 0..=(seconds * 10.0).round() as i64 {
-            let t = k as f64 * 0.1;
+            let t = from_s + k as f64 * 0.1;
             let out = step(tracker, t, &scan, &inbox(t));
             found.extend(
                 out.events
@@ -831,7 +843,7 @@ mod tests {
     #[test]
     fn a_teammate_never_heard_is_reported_once_naming_it() {
         let (mut left, _) = pair();
-        let found = silences(&mut left, 10.0, &|_| Vec::new());
+        let found = silences(&mut left, (0.0, 10.0), &|_| Vec::new());
         assert_eq!(found.len(), 1, "{found:?}");
         let (
             t,
@@ -839,6 +851,7 @@ mod tests {
                 missing,
                 strangers,
                 after,
+                ..
             },
         ) = &found[0]
         else {
@@ -860,7 +873,7 @@ mod tests {
         let (mut left, mut right) = pair();
         let scan = scan_at(0.1);
         let r0 = step(&mut right, 0.0, &scan, &[]);
-        let heard = silences(&mut left, 5.0, &|t| {
+        let heard = silences(&mut left, (0.0, 5.0), &|t| {
             if t == 0.0 {
                 vec![packet(2, &r0)]
             } else {
@@ -872,7 +885,7 @@ mod tests {
         let (mut left, _) = pair();
         let mut stranger = tracker(3, Role::Right, Pose::new(0.0, 0.0, 0.0), (1, Role::Left));
         let s0 = step(&mut stranger, 0.0, &scan, &[]);
-        let found = silences(&mut left, 5.0, &|t| {
+        let found = silences(&mut left, (0.0, 5.0), &|t| {
             if t < 0.25 {
                 vec![packet(3, &s0)]
             } else {
@@ -897,6 +910,12 @@ mod tests {
         let out = step(&mut left, 0.05, &scan, &[packet(1, &t0)]);
         let rejected = rejections(&out);
         assert_eq!(rejected, [FrameRejection::OwnId { sender: 1 }]);
+        let found = silences(&mut left, (0.1, 4.0), &|_| Vec::new());
+        assert!(
+            found[0].1.to_string().contains("same --robot-id"),
+            "{}",
+            found[0].1
+        );
         assert!(
             rejected[0].to_string().contains("--robot-id"),
             "{}",
