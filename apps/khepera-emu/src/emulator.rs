@@ -9,11 +9,11 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::{self, JoinHandle};
-use std::time::{Duration, Instant};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use hal_sim::World;
 use serialport::{SerialPort, TTYPort};
-use tracker_core::time::{Span, Time};
+use tracker_core::time::{ROBOT_CLOCK_EPOCH_UNIX_S, Span, Time};
 
 use crate::faults::{FaultConfig, FaultConfigError};
 use crate::session::{Output, Session};
@@ -143,19 +143,15 @@ impl Emulator {
             masters.push(master);
             slaves.push(slave);
         }
-        let first = TruthSample::of(&world);
-        let truth_out = truth_out.and_then(|mut out| {
-            match truth::write_header(&mut out, &radio_ids)
-                .and_then(|()| truth::write_row(&mut out, &first))
-            {
+        let truth_out =
+            truth_out.and_then(|mut out| match truth::write_header(&mut out, &radio_ids) {
                 Ok(()) => Some(out),
                 Err(error) => {
                     tracing::error!(%error, "cannot write the truth; it is kept in memory only");
                     None
                 }
-            }
-        });
-        let truth = Arc::new(Mutex::new(vec![first]));
+            });
+        let truth = Arc::new(Mutex::new(vec![TruthSample::of(&world)]));
         let mut emulator = Emulator {
             world: Arc::new(Mutex::new(world)),
             truth,
@@ -313,6 +309,17 @@ impl WorldClock {
         }
         let start = Instant::now();
         *lock(&self.started) = Some(start);
+        // World time 0 on the trackers' clock, so the truth lines up with their records.
+        let clock_zero_s = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64())
+            - ROBOT_CLOCK_EPOCH_UNIX_S as f64;
+        let first = {
+            let mut truth = lock(&self.truth);
+            truth[0].clock_s = Some(clock_zero_s);
+            truth[0].clone()
+        };
+        write_truth(&mut self.truth_out, &first);
         let step_s = lock(&self.world).physics_step().as_secs_f64();
         let mut steps: u64 = 0;
         let mut next_truth = Time::ZERO + self.truth_period;
@@ -328,13 +335,9 @@ impl WorldClock {
                 world.step();
                 steps += 1;
                 if world.now() >= next_truth {
-                    let sample = TruthSample::of(&world);
-                    if let Some(out) = self.truth_out.as_mut()
-                        && let Err(error) = truth::write_row(out, &sample)
-                    {
-                        tracing::error!(%error, "cannot write the truth; it is kept in memory only");
-                        self.truth_out = None;
-                    }
+                    let mut sample = TruthSample::of(&world);
+                    sample.clock_s = Some(clock_zero_s + sample.time_s);
+                    write_truth(&mut self.truth_out, &sample);
                     lock(&self.truth).push(sample);
                     while next_truth <= world.now() {
                         next_truth = next_truth + self.truth_period;
@@ -342,6 +345,17 @@ impl WorldClock {
                 }
             }
         }
+    }
+}
+
+/// Appends a row to the truth file, if there is one; a failed write is reported once
+/// and the truth is kept in memory only.
+fn write_truth(truth_out: &mut Option<Box<dyn Write + Send>>, sample: &TruthSample) {
+    if let Some(out) = truth_out.as_mut()
+        && let Err(error) = truth::write_row(out, sample)
+    {
+        tracing::error!(%error, "cannot write the truth; it is kept in memory only");
+        *truth_out = None;
     }
 }
 

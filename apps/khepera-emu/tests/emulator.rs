@@ -559,7 +559,7 @@ mod cli {
         assert_eq!(
             rows.next(),
             Some(
-                "time_s,target_x_m,target_y_m,r1_x_m,r1_y_m,r1_heading_rad,r1_in_view,\
+                "time_s,clock_s,target_x_m,target_y_m,r1_x_m,r1_y_m,r1_heading_rad,r1_in_view,\
                  r2_x_m,r2_y_m,r2_heading_rad,r2_in_view"
             )
         );
@@ -577,7 +577,10 @@ mod cli {
         // several truth periods).
         let first = connect(&paths[0]);
         std::thread::sleep(Duration::from_millis(500));
-        assert_eq!(truth_rows(&truth).len(), 1, "only the time-0 sample");
+        assert!(
+            truth_rows(&truth).is_empty(),
+            "no sample while the world waits"
+        );
         assert!(
             child.try_wait().expect("status").is_none(),
             "stdin closed, and it runs on"
@@ -594,20 +597,34 @@ mod cli {
         let rows = truth_rows(&truth);
         let _ = std::fs::remove_file(&truth);
         assert!(rows.len() >= 4, "{rows:?}");
-        let times: Vec<f64> = rows
-            .iter()
-            .map(|r| {
-                r.split(',')
-                    .next()
-                    .and_then(|t| t.parse().ok())
-                    .expect("time")
-            })
-            .collect();
+        let column = |k: usize| -> Vec<f64> {
+            rows.iter()
+                .map(|r| {
+                    r.split(',')
+                        .nth(k)
+                        .and_then(|t| t.parse().ok())
+                        .expect("a number")
+                })
+                .collect()
+        };
+        let (times, clocks) = (column(0), column(1));
         assert_eq!(times[0], 0.0);
         assert!(
             times.windows(2).all(|w| (w[1] - w[0] - 0.1).abs() < 1e-9),
             "a row per 0.1 s of world time from 0: {times:?}"
         );
+        // The trackers' clock: world time plus when the world started, which was
+        // within the last ten seconds.
+        let now_s = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .expect("after 1970")
+            .as_secs_f64()
+            - tracker_core::time::ROBOT_CLOCK_EPOCH_UNIX_S as f64;
+        let age = now_s - clocks[0];
+        assert!(age > 0.0 && age < 10.0, "started {age} s ago: {clocks:?}");
+        for (time, clock) in times.iter().zip(&clocks) {
+            assert!((clock - clocks[0] - time).abs() < 1e-5, "{time} {clock}");
+        }
     }
 
     #[test]

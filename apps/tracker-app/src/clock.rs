@@ -11,7 +11,7 @@ use tracker_core::time::{Clock, Span, Time};
 /// (2023-11-14 22:13:20 UTC), so two processes, even on two hosts with synchronised
 /// clocks, share event times t_k = k * period, their bearing time stamps pair, and their
 /// records line up.
-pub const CLOCK_EPOCH_UNIX_S: u64 = 1_700_000_000;
+pub const CLOCK_EPOCH_UNIX_S: u64 = tracker_core::time::ROBOT_CLOCK_EPOCH_UNIX_S;
 
 /// The longest a wait sleeps before it looks at the stop flag again.
 const STOP_POLL: Duration = Duration::from_millis(50);

@@ -13,6 +13,11 @@ const MICROS_PER_SECOND: i64 = 1_000_000;
 
 /// An instant on a robot clock, in microseconds since that clock's epoch (the run's
 /// start in simulation, a fixed date on hardware; see the backends).
+/// The shared robot clock's zero on hardware: the trackers stamp with microseconds
+/// since this Unix second (2023-11-14 22:13:20 UTC), and the emulator's truth carries
+/// the same clock, so records and truth line up.
+pub const ROBOT_CLOCK_EPOCH_UNIX_S: u64 = 1_700_000_000;
+
 #[derive(
     Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default, Serialize, Deserialize,
 )]
