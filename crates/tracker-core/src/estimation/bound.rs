@@ -78,6 +78,7 @@ fn finite(value: f64) -> Option<f64> {
 mod tests {
     use super::super::triangulation::{BearingRay, triangulate_pair};
     use super::*;
+    use crate::geometry::unit;
     use approx::assert_relative_eq;
 
     /// The note's example formation: heading +y, separation p, target d_m ahead of the
@@ -161,6 +162,35 @@ mod tests {
         let third = (Point2::new(0.2, 0.2), sigma);
         let three = crb_rms(&[(s1, sigma), (s2, sigma), third], &target).expect("regular");
         assert!(three < two);
+    }
+
+    /// Two observers at range `d` from `target` whose bearings differ by `gamma`.
+    fn fan(target: Point2<f64>, d: f64, gamma: f64) -> [Point2<f64>; 2] {
+        let beta = 1.1;
+        [target - d * unit(beta), target - d * unit(beta + gamma)]
+    }
+
+    #[test]
+    fn singular_floor_is_sin_gamma_2e_6_at_any_noise_level() {
+        // Equal weights: det J / (trace J)^2 = sin^2(gamma) / 4, which does not depend on
+        // sigma or d, so both forms reject |sin gamma| < 2e-6 whatever the noise level
+        // and, just above it, agree with sqrt(2) sigma d / sin gamma.
+        let (target, d) = (Point2::new(0.2, 0.7), 0.5);
+        for sigma in [1e-3, 0.05, 2.0] {
+            for gamma in [1e-6, 1.9e-6] {
+                let [a, b] = fan(target, d, gamma);
+                assert_eq!(crb_rms(&[(a, sigma), (b, sigma)], &target), None);
+                assert_eq!(pair_crb_rms((a, sigma), (b, sigma), &target), None);
+            }
+            for gamma in [2.1e-6, 4e-6] {
+                let [a, b] = fan(target, d, gamma);
+                let hand = 2f64.sqrt() * sigma * d / gamma.sin();
+                let general = crb_rms(&[(a, sigma), (b, sigma)], &target).expect("above floor");
+                let closed = pair_crb_rms((a, sigma), (b, sigma), &target).expect("above floor");
+                assert_relative_eq!(general, hand, max_relative = 1e-4);
+                assert_relative_eq!(closed, hand, max_relative = 1e-4);
+            }
+        }
     }
 
     /// xorshift64* (Vigna): enough randomness for a seeded Monte Carlo check.
