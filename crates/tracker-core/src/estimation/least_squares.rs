@@ -281,6 +281,88 @@ mod tests {
         assert!(triangulate_least_squares(&rays, 0.1, 0).is_ok());
     }
 
+    #[test]
+    fn reweighting_rejects_negative_and_non_finite_sigmas() {
+        // Noise-free rays, so any surviving weights would still give the target: only
+        // the sigma check can reject. A negative sigma would otherwise act as |sigma|,
+        // an infinite one would silently drop its ray.
+        let target = Point2::new(0.05, 0.2);
+        let good = [
+            ray_towards(Point2::new(0.0, 0.0), target, 0.01),
+            ray_towards(Point2::new(0.1, 0.0), target, 0.01),
+            ray_towards(Point2::new(0.3, 0.3), target, 0.01),
+        ];
+        for bad in [-0.01, f64::INFINITY, f64::NAN, 0.0] {
+            let mut rays = good;
+            rays[0].sigma_rad = bad;
+            assert_eq!(
+                triangulate_least_squares(&rays, 0.1, 2),
+                Err(NoFix::NotFinite),
+                "sigma {bad}"
+            );
+            let unweighted = triangulate_least_squares(&rays, 0.1, 0).expect("sigma unused");
+            assert!((unweighted - target).norm() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn non_finite_inputs_rejected() {
+        let rays = pair(Point2::new(0.05, 0.2));
+        assert_eq!(
+            triangulate_least_squares(&rays, f64::NAN, 0),
+            Err(NoFix::NotFinite)
+        );
+        for (origin, bearing) in [
+            (Point2::new(f64::INFINITY, 0.0), 1.0),
+            (Point2::new(0.0, f64::NAN), 1.0),
+            (Point2::new(0.0, 0.0), f64::NAN),
+        ] {
+            let mut bad = rays;
+            bad[1].origin = origin;
+            bad[1].bearing_rad = bearing;
+            assert_eq!(
+                triangulate_least_squares(&bad, 0.1, 0),
+                Err(NoFix::NotFinite)
+            );
+        }
+    }
+
+    #[test]
+    fn a_fix_beyond_f64_range_is_not_finite() {
+        // Rays at +-0.3 rad from (x0, -+h) cross at (x0 + h / tan 0.3, 0). Scaled down the
+        // crossing is (2, 0); scaled to 1e308 its x overflows while y stays exactly 0.
+        let rays = |scale: f64| {
+            let (x0, h) = (1.5 * scale, 0.5 * scale * 0.3f64.tan());
+            [
+                BearingRay {
+                    origin: Point2::new(x0, -h),
+                    bearing_rad: 0.3,
+                    sigma_rad: 0.01,
+                },
+                BearingRay {
+                    origin: Point2::new(x0, h),
+                    bearing_rad: -0.3,
+                    sigma_rad: 0.01,
+                },
+            ]
+        };
+        let small = triangulate_least_squares(&rays(1.0), 0.1, 0).expect("fix");
+        assert_relative_eq!(small, Point2::new(2.0, 0.0), epsilon = 1e-12);
+        assert_eq!(
+            triangulate_least_squares(&rays(1e308), 0.1, 0),
+            Err(NoFix::NotFinite)
+        );
+    }
+
+    #[test]
+    fn a_system_exactly_at_the_floor_is_accepted() {
+        // Rejected only below the floor, as triangulate_pair: the floor itself passes.
+        let rays = pair(Point2::new(0.05, 0.2));
+        let floor = equivalent_abs_sin(&normal_matrix(&rays, &[1.0, 1.0]));
+        assert!(triangulate_least_squares(&rays, floor, 0).is_ok());
+        assert!(triangulate_least_squares(&rays, floor.next_up(), 0).is_err());
+    }
+
     proptest! {
         #[test]
         fn recovers_noise_free_targets(
