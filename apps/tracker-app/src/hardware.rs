@@ -49,33 +49,16 @@ impl HardwareError {
             HardwareError::Team(_) | HardwareError::Open { .. } | HardwareError::Connect { .. }
         )
     }
-
-    /// Whether the control loop ran before the error, so that the record holds cycles.
-    pub fn ran(&self) -> bool {
-        !self.is_bad_input()
-    }
 }
 
 /// The evaluation's expectations for a hardware run (no ground truth: only what the
-/// robot itself measured is summarised).
+/// robot itself measured is summarised, with the tracker's own noise and lens).
 pub fn expectation(config: &Team) -> crate::metrics::Expectation {
-    let formation = config.tracker.formation;
-    crate::metrics::Expectation {
-        formation,
-        desired_bearings: config
-            .robots
-            .iter()
-            .map(|r| formation.desired_bearing(r.role.lateral_offset_m(&formation)))
-            .collect(),
-        lateral_offsets: config
-            .robots
-            .iter()
-            .map(|r| r.role.lateral_offset_m(&formation))
-            .collect(),
-        event_period: Span::from_secs_f64(config.tracker.event_period_s).unwrap_or(Span::ZERO),
-        bearing_sigma_rad: config.tracker.bearing_sigma_rad,
-        lens_offset_m: config.tracker.camera.mount_offset_m,
-    }
+    crate::metrics::Expectation::of_team(
+        config,
+        config.tracker.bearing_sigma_rad,
+        config.tracker.camera.mount_offset_m,
+    )
 }
 
 /// What a hardware run needs besides the configuration.

@@ -719,17 +719,12 @@ fn run_khepera(cli: &RunArgs) -> Result<(), Failure> {
     // Also after a failure: the cycles that ran are what the user needs to see.
     let summary = sink.finish().map_err(|e| Failure::Runtime(e.into()))?;
     result.map_err(|e| {
-        let bad_input = e.is_bad_input();
-        let error = if e.ran() {
+        // Bad input is found before the control loop runs: there is no record to name.
+        if e.is_bad_input() {
+            Failure::BadInput(anyhow::Error::new(e))
+        } else {
             let recorded = format!("what ran is recorded in {}", output.display());
-            anyhow::Error::new(e).context(recorded)
-        } else {
-            anyhow::Error::new(e)
-        };
-        if bad_input {
-            Failure::BadInput(error)
-        } else {
-            Failure::Runtime(error)
+            Failure::Runtime(anyhow::Error::new(e).context(recorded))
         }
     })?;
     let title = format!("robot {robot_id} on {port} at {} baud", cli.baud);

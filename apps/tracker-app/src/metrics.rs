@@ -31,6 +31,32 @@ pub struct Expectation {
     pub lens_offset_m: f64,
 }
 
+impl Expectation {
+    /// The team's formation, with the bearing noise and the lens offset the bound is
+    /// computed with: the world's true ones in simulation, the tracker's belief on
+    /// hardware, where there is no truth.
+    pub fn of_team(team: &team_file::Team, bearing_sigma_rad: f64, lens_offset_m: f64) -> Self {
+        let formation = team.tracker.formation;
+        let lateral_offsets: Vec<f64> = team
+            .robots
+            .iter()
+            .map(|r| r.role.lateral_offset_m(&formation))
+            .collect();
+        Self {
+            formation,
+            desired_bearings: lateral_offsets
+                .iter()
+                .map(|&offset| formation.desired_bearing(offset))
+                .collect(),
+            lateral_offsets,
+            // Checked at load, so the conversion cannot fail here.
+            event_period: Span::from_secs_f64(team.tracker.event_period_s).unwrap_or(Span::ZERO),
+            bearing_sigma_rad,
+            lens_offset_m,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct FormationErrors {
     /// RMS and largest |separation - p| after convergence.

@@ -44,24 +44,14 @@ pub struct SimOutcome {
     pub interrupted: bool,
 }
 
+/// The evaluation's expectations for a simulated run: the bound with the world's true
+/// bearing noise and lens.
 pub fn expectation(scenario: &Team) -> Expectation {
-    let formation = scenario.tracker.formation;
-    Expectation {
-        formation,
-        desired_bearings: scenario
-            .robots
-            .iter()
-            .map(|r| formation.desired_bearing(r.role.lateral_offset_m(&formation)))
-            .collect(),
-        lateral_offsets: scenario
-            .robots
-            .iter()
-            .map(|r| r.role.lateral_offset_m(&formation))
-            .collect(),
-        event_period: Span::from_secs_f64(scenario.tracker.event_period_s).unwrap_or(Span::ZERO),
-        bearing_sigma_rad: scenario.true_bearing_sigma(),
-        lens_offset_m: scenario.world.camera.mount_offset_m,
-    }
+    Expectation::of_team(
+        scenario,
+        scenario.true_bearing_sigma(),
+        scenario.world.camera.mount_offset_m,
+    )
 }
 
 /// The record's first entry for a simulated run of `scenario`.

@@ -194,16 +194,21 @@ fn the_shipped_team_file_is_the_same_kind_of_file() {
     );
 }
 
+/// `text` without the table whose header starts at byte `at` (up to the next header).
+fn without_table_at(text: &str, at: usize) -> String {
+    let next = text[at + 1..]
+        .find("\n[")
+        .map_or(text.len(), |i| at + 1 + i);
+    format!("{}{}", &text[..at], &text[next..])
+}
+
 #[test]
 fn a_file_without_a_target_runs_real_robots_but_not_the_simulator() {
     let text = BUILT_IN[0].1;
     let target_at = text
         .find("[target]")
         .expect("the default scenario has a target");
-    let next = text[target_at + 1..]
-        .find("\n[")
-        .map_or(text.len(), |i| target_at + 1 + i);
-    let without = format!("{}{}", &text[..target_at], &text[next..]);
+    let without = without_table_at(text, target_at);
     let team = Team::from_toml(&without, "no target").expect("robots and tracker suffice");
     assert!(team.blind_at_start().is_empty(), "nothing to be blind to");
     let error = team.build_world(1).err().expect("no target to simulate");
@@ -219,10 +224,7 @@ fn a_team_of_one_is_refused() {
     let second = text.rfind("[[robots]]").expect("two robots");
     let first = text.find("[[robots]]").expect("two robots");
     assert!(first < second);
-    let end = text[second + 1..]
-        .find("\n[")
-        .map_or(text.len(), |i| second + 1 + i);
-    let one = format!("{}{}", &text[..second], &text[end..]);
+    let one = without_table_at(text, second);
     let error = Team::from_toml(&one, "one").expect_err("triangulation needs two");
     assert!(error.to_string().contains("at least 2"), "{error}");
 }

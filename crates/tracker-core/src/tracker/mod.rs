@@ -160,10 +160,8 @@ pub struct StepOutput {
 }
 
 impl StepOutput {
-    /// This output's vectors, emptied, for the next step.
-    pub fn into_buffers(mut self) -> StepBuffers {
-        self.fixes.clear();
-        self.events.clear();
+    /// This output's vectors, for the next step to empty and fill.
+    pub fn into_buffers(self) -> StepBuffers {
         StepBuffers {
             fixes: self.fixes,
             events: self.events,
