@@ -99,6 +99,13 @@ fn steps_with_reused_buffers_allocate_nothing() {
                     std::mem::take(buffers),
                 )
                 .expect("step");
+            // The reused vectors hold this step's fixes and events only.
+            assert!(output.fixes.len() <= 1, "cycle {cycle}: {:?}", output.fixes);
+            assert!(
+                output.events.len() <= 4,
+                "cycle {cycle}: {:?}",
+                output.events
+            );
             if cycle >= 200 {
                 fixes += output.fixes.len();
             }
