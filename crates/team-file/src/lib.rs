@@ -199,11 +199,6 @@ impl Team {
         &self.file
     }
 
-    /// Where the file came from, as errors name it.
-    pub fn origin(&self) -> &str {
-        &self.origin
-    }
-
     pub fn set_seed(&mut self, seed: u64) {
         self.file.seed = seed;
     }

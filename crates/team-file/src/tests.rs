@@ -291,3 +291,109 @@ fn the_emulator_team_file_is_the_default_scenario_s_world() {
     assert_eq!(rehearsal.tracker.formation, default.tracker.formation);
     assert!(rehearsal.build_world(1).is_ok());
 }
+
+/// The default scenario with its `[target]` table replaced by `target`.
+fn with_target(target: &str) -> String {
+    let text = BUILT_IN[0].1;
+    let at = text
+        .find("[target]")
+        .expect("the default scenario has a target");
+    let without = without_table_at(text, at);
+    format!("{without}\n[target]\n{target}\n")
+}
+
+#[test]
+fn a_target_that_leaves_the_radio_frame_late_in_the_run_is_refused() {
+    // Inside at the start, 0.4 + 0.03 * 120 = 4.0 m up by the end: every second of
+    // the run is sampled, not only its start.
+    let up = "kind = \"line\"\nstart = [0.4, 0.0]\nheading_rad = 1.5708\nspeed_mps = 0.03";
+    let error = Team::from_toml(&with_target(up), "up").expect_err("leaves in y");
+    let said = error.to_string();
+    assert!(said.contains("radio frame"), "{said}");
+    // It passes 3.2767 - hypot(0.2, 0.09) - 0.1 = 2.957 m at 98.6 s: the sample of 99 s.
+    assert!(said.contains("at 99.0 s"), "{said}");
+    let mut team = Team::from_toml(
+        &with_target(&up.replace("speed_mps = 0.03", "speed_mps = 0.0")),
+        "still",
+    )
+    .expect("a still target inside the frame");
+    assert!(team.set_duration(1e5).is_ok(), "still, it never leaves");
+}
+
+#[test]
+fn robots_starting_outside_the_frame_or_with_no_heading_are_refused() {
+    for (start, needle) in [
+        (
+            "x_m = 3.3, y_m = 0.0, heading_rad = 1.5708",
+            "starts at (3.300, 0.000)",
+        ),
+        (
+            "x_m = 0.0, y_m = -3.3, heading_rad = 1.5708",
+            "starts at (0.000, -3.300)",
+        ),
+        (
+            "x_m = 0.362, y_m = -0.207, heading_rad = nan",
+            "robot 1 starts at",
+        ),
+    ] {
+        let text = BUILT_IN[0].1.replacen(
+            "start = { x_m = 0.362, y_m = -0.207, heading_rad = 1.5184 }",
+            &format!("start = {{ {start} }}"),
+            1,
+        );
+        assert_ne!(
+            text, BUILT_IN[0].1,
+            "the default scenario starts robot 1 there"
+        );
+        let error = Team::from_toml(&text, "start").expect_err(start);
+        assert!(error.to_string().contains(needle), "{start}: {error}");
+    }
+}
+
+#[test]
+fn a_formation_start_is_moved_by_its_offset_in_the_formation_s_frame() {
+    // The target starts at (0.4, 0) heading +y, so forward is +y and left is -x: the
+    // midpoint moves from (0.4, -0.2) by 0.02 forward and 0.01 left.
+    let offset =
+        "start = { formation = { offset = { x_m = 0.02, y_m = 0.01, heading_rad = 0.1 } } }";
+    let text: String = BUILT_IN[0]
+        .1
+        .lines()
+        .filter(|line| !line.starts_with("start = "))
+        .map(|line| format!("{line}\n"))
+        .collect();
+    let team = Team::from_toml(&format!("{offset}\n{text}"), "offset").expect("valid");
+    let left = team.robots[0].start_pose();
+    assert!((left.x() - 0.345).abs() < 1e-12, "{left:?}");
+    assert!((left.y() + 0.18).abs() < 1e-12, "{left:?}");
+    assert!((left.heading - (std::f64::consts::FRAC_PI_2 + 0.1)).abs() < 1e-12);
+}
+
+#[test]
+fn the_seed_and_the_true_bearing_noise_are_the_file_s() {
+    let mut team = Team::built_in(DEFAULT_SCENARIO).expect("valid");
+    team.set_seed(77);
+    assert_eq!(team.seed, 77);
+    // Uniform in +-0.02 rad: sigma 0.02 / sqrt(3).
+    assert!((team.true_bearing_sigma() - 0.02 / 3f64.sqrt()).abs() < 1e-15);
+    let noise = "bearing_noise = { kind = \"uniform\", half_width_rad = 0.02 }";
+    let text = BUILT_IN[0].1.replace(
+        noise,
+        "bearing_noise = { kind = \"gaussian\", std_rad = 0.007 }",
+    );
+    assert_ne!(text, BUILT_IN[0].1, "the default scenario sets the noise");
+    let gaussian = Team::from_toml(&text, "gaussian");
+    let gaussian = gaussian.expect("a gaussian camera");
+    assert!((gaussian.true_bearing_sigma() - 0.007).abs() < 1e-15);
+}
+
+#[test]
+fn a_file_of_exactly_the_limit_is_read() {
+    let dir = std::env::temp_dir().join(format!("team-size-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let path = dir.join("limit.toml");
+    std::fs::write(&path, vec![b'#'; MAX_FILE_BYTES as usize]).expect("write");
+    let text = read_config_file(&path).expect("exactly the limit is allowed");
+    assert_eq!(text.len() as u64, MAX_FILE_BYTES);
+    std::fs::remove_dir_all(&dir).expect("clean up");
+}
