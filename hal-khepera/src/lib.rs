@@ -8,11 +8,13 @@
 pub mod camera;
 pub mod error;
 pub mod link;
+pub mod relay;
 pub mod robot;
 pub mod transport;
 
 pub use camera::CameraRead;
 pub use error::KheperaError;
 pub use link::{Link, LinkConfig, LinkStats};
+pub use relay::{RelayConfig, RelayReport, relay};
 pub use robot::{KheperaConfig, KheperaRobot, Versions};
-pub use transport::{SerialTransport, Transport};
+pub use transport::{SerialTransport, StreamTransport, Transport};

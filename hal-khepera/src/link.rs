@@ -54,6 +54,9 @@ impl LinkConfig {
 /// it is not ASCII).
 const OVERLONG_MARKER: &[u8] = &[0xFF, 0x00];
 
+/// Characters' worth of wire time added to the slack for the quiet that ends a resync.
+const RESYNC_QUIET_CHARS: usize = 16;
+
 /// Counters of what the link has been through, for logs and the probe.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct LinkStats {
@@ -64,6 +67,28 @@ pub struct LinkStats {
     pub bytes_received: u64,
     /// Boot banners seen after connecting: the robot reset.
     pub resets: u64,
+    /// Attempts that got no whole reply within their time-out.
+    pub timeouts: u64,
+    /// Time-outs whose reply came late, during the quiet wait before the retry: the
+    /// robot stalled. The other time-outs lost their reply (a drop).
+    pub late_replies: u64,
+    /// Time-outs that ended with half a line: the reply was cut short.
+    pub partial_lines: u64,
+    /// Replies that did not parse (damaged on the wire).
+    pub garbled: u64,
+    /// `Command not found` answers (the command was damaged on the way in).
+    pub not_found: u64,
+    /// Transactions that failed after all their attempts.
+    pub failed: u64,
+    /// Times the link was re-synchronised after a failed transaction.
+    pub resyncs: u64,
+}
+
+impl LinkStats {
+    /// Time-outs whose reply never came.
+    pub fn dropped_replies(&self) -> u64 {
+        self.timeouts.saturating_sub(self.late_replies)
+    }
 }
 
 pub struct Link<T: Transport> {
@@ -112,6 +137,18 @@ impl<T: Transport> Link<T> {
     pub fn drain(&mut self, at_most: Duration) -> Result<usize, KheperaError> {
         let quiet = Duration::from_millis(self.config.drain_quiet_ms);
         Ok(self.drain_until_quiet(quiet, at_most)?.bytes)
+    }
+
+    /// After a failed transaction: throws away whatever is still arriving (a late or
+    /// partial reply) until the line has been quiet for a reply's time-out, so that
+    /// the next command starts on a clean line. Returns whether a boot banner went by.
+    pub fn discard_in_flight(&mut self) -> Result<bool, KheperaError> {
+        self.stats.resyncs += 1;
+        // As long as a short reply may take to start: its slack and a few characters.
+        let quiet = self.config.wire_time(RESYNC_QUIET_CHARS)
+            + Duration::from_millis(self.config.reply_slack_ms);
+        let at_most = quiet + Duration::from_millis(self.config.boot_drain_ms);
+        Ok(self.drain_until_quiet(quiet, at_most)?.banner)
     }
 
     /// Reads and throws away input until nothing has come for `quiet`, or `at_most`,
@@ -188,14 +225,16 @@ impl<T: Transport> Link<T> {
                 // time-out the late reply may not have started yet: wait a whole
                 // time-out of quiet for it, or it would be taken for the retry's answer
                 // (same letter, older readings).
-                let quiet = match last_error {
-                    Some(KheperaError::Timeout { .. }) => timeout,
-                    _ => Duration::from_millis(self.config.drain_quiet_ms),
-                };
-                // A robot that reset while the last attempt waited prints its banner
-                // into this drain: the retry must not be taken for a clean answer.
-                if self.drain_until_quiet(quiet, timeout + quiet)?.banner {
-                    self.reset_seen(command)?;
+                if matches!(last_error, Some(KheperaError::Timeout { .. })) {
+                    self.settle_after_timeout(command, timeout)?;
+                } else {
+                    // A robot that reset while the last attempt waited prints its
+                    // banner into this drain: the retry must not be taken for a clean
+                    // answer.
+                    let quiet = Duration::from_millis(self.config.drain_quiet_ms);
+                    if self.drain_until_quiet(quiet, timeout + quiet)?.banner {
+                        self.reset_seen(command)?;
+                    }
                 }
             }
             self.write(&bytes)?;
@@ -207,11 +246,63 @@ impl<T: Transport> Link<T> {
                 }
             }
         }
+        self.stats.failed += 1;
         Err(last_error.unwrap_or(KheperaError::Timeout {
             command: describe(command),
             attempts,
             timeout_ms: timeout.as_millis() as u64,
         }))
+    }
+
+    /// After a time-out, makes sure the late reply (if it comes at all) is not taken
+    /// for the retry's: the robot answers in order, so `B` is sent as a marker and
+    /// everything before its `b` belongs to the failed attempt. A reply dropped on the
+    /// way costs one short round trip instead of a whole time-out of quiet; a robot
+    /// that stalls is waited for until it answers the marker. When the marker gets no
+    /// answer either, a whole time-out of quiet is waited for instead.
+    fn settle_after_timeout(
+        &mut self,
+        command: &Command,
+        timeout: Duration,
+    ) -> Result<(), KheperaError> {
+        // Half a reply that never ended would swallow the marker's answer.
+        self.pending.clear();
+        let marker = Command::Versions;
+        let marker_timeout = self
+            .config
+            .wire_time(marker.encode().len() + marker.longest_reply_len())
+            + Duration::from_millis(self.config.reply_slack_ms);
+        self.write(&marker.encode())?;
+        let deadline = Instant::now() + marker_timeout.max(timeout);
+        let mut late = false;
+        while let Some(line) = self.read_line(deadline)? {
+            if line.is_empty() {
+                continue;
+            }
+            if is_banner_line(&line) {
+                self.reset_seen(command)?;
+            }
+            match Reply::parse(&line) {
+                Ok(Reply::Versions { .. }) => {
+                    if late {
+                        self.stats.late_replies += 1;
+                    }
+                    return Ok(());
+                }
+                _ => {
+                    late = true;
+                    self.stats.stale_lines += 1;
+                }
+            }
+        }
+        let drained = self.drain_until_quiet(timeout, timeout + timeout)?;
+        if late || drained.bytes > 0 {
+            self.stats.late_replies += 1;
+        }
+        if drained.banner {
+            self.reset_seen(command)?;
+        }
+        Ok(())
     }
 
     /// Reads lines until one answers `command` or the time-out passes. Lines that are
@@ -226,6 +317,10 @@ impl<T: Transport> Link<T> {
         let deadline = Instant::now() + timeout;
         loop {
             let Some(line) = self.read_line(deadline)? else {
+                self.stats.timeouts += 1;
+                if !self.pending.is_empty() {
+                    self.stats.partial_lines += 1;
+                }
                 return Ok(Attempt::Retry(KheperaError::Timeout {
                     command: describe(command),
                     attempts: attempt,
@@ -236,6 +331,7 @@ impl<T: Transport> Link<T> {
                 continue;
             }
             if line == OVERLONG_MARKER {
+                self.stats.garbled += 1;
                 return Ok(Attempt::Retry(KheperaError::LineTooLong {
                     max: MAX_LINE_LEN,
                 }));
@@ -249,6 +345,7 @@ impl<T: Transport> Link<T> {
                 Ok(reply) if reply.answers(command) => return Ok(Attempt::Reply(reply)),
                 Ok(Reply::CommandNotFound) => {
                     // A command garbled on the way in looks unknown: worth a retry.
+                    self.stats.not_found += 1;
                     return Ok(Attempt::Retry(KheperaError::CommandNotFound {
                         command: describe(command),
                         attempts: attempt,
@@ -262,6 +359,7 @@ impl<T: Transport> Link<T> {
                 }
                 Ok(_) => self.stats.stale_lines += 1,
                 Err(error) => {
+                    self.stats.garbled += 1;
                     return Ok(Attempt::Retry(KheperaError::Garbled {
                         command: describe(command),
                         line: String::from_utf8_lossy(&line).into_owned(),
@@ -297,6 +395,11 @@ impl<T: Transport> Link<T> {
             let n = self.read(&mut buf, deadline - now)?;
             self.pending.extend_from_slice(&buf[..n]);
         }
+    }
+
+    /// Writes bytes that are not a command (a line end that closes a half-sent one).
+    pub fn write_raw(&mut self, bytes: &[u8]) -> Result<(), KheperaError> {
+        self.write(bytes)
     }
 
     fn read(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, KheperaError> {
@@ -478,6 +581,54 @@ mod tests {
         let error = link.transact(&Command::ReadPosition).expect_err("a reset");
         assert!(matches!(error, KheperaError::RobotReset { .. }), "{error}");
         assert_eq!(link.stats.resets, 1);
+    }
+
+    #[test]
+    fn after_a_time_out_a_marker_keeps_the_late_reply_from_being_taken_for_the_retrys() {
+        // H gets no answer in time; the marker B brings the late h (older counters)
+        // and then its b; the retry's own answer is the one returned.
+        let mut link = link(&["", "h,1,1\r\nb,5.02,5.01\r\n", "h,2,2\r\n"]);
+        assert_eq!(
+            link.transact(&Command::ReadPosition).expect("H"),
+            Reply::Position { left: 2, right: 2 }
+        );
+        let written = String::from_utf8(link.transport.written.clone()).expect("ASCII");
+        assert_eq!(written, "H\nB\nH\n");
+        let stats = link.stats;
+        assert_eq!(
+            (
+                stats.timeouts,
+                stats.late_replies,
+                stats.stale_lines,
+                stats.retries
+            ),
+            (1, 1, 1, 1)
+        );
+        assert_eq!(stats.dropped_replies(), 0);
+    }
+
+    #[test]
+    fn a_dropped_reply_costs_a_marker_round_trip_and_is_counted_as_dropped() {
+        let mut link = link(&["", "b,5.02,5.01\r\n", "h,2,2\r\n"]);
+        assert_eq!(
+            link.transact(&Command::ReadPosition).expect("H"),
+            Reply::Position { left: 2, right: 2 }
+        );
+        assert_eq!((link.stats.dropped_replies(), link.stats.failed), (1, 0));
+    }
+
+    #[test]
+    fn a_transaction_that_fails_every_attempt_is_counted_and_a_resync_clears_the_line() {
+        let mut link = link(&["", "", "", "", "h,9,9\r\n"]);
+        link.transport.late = None;
+        let error = link.transact(&Command::ReadPosition).expect_err("no reply");
+        assert!(matches!(error, KheperaError::Timeout { .. }), "{error}");
+        assert_eq!((link.stats.failed, link.stats.timeouts), (1, 2));
+        // What comes after the failure is thrown away before the next command.
+        link.transport.ready.extend_from_slice(b"h,9,9\r\n");
+        assert!(!link.discard_in_flight().expect("drains"));
+        assert_eq!(link.stats.resyncs, 1);
+        assert!(link.transport.ready.is_empty());
     }
 
     #[test]

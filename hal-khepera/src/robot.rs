@@ -175,6 +175,19 @@ impl<T: Transport> KheperaRobot<T> {
         self.apply_settings()
     }
 
+    /// Brings the link back after a failed transaction: throws away what is still in
+    /// flight, checks that the robot answers (`B`) and commands its wheels to stop
+    /// (`D,0,0`, confirmed by its `d`). A robot that reset meanwhile is set up again,
+    /// its counters carried on. The caller backs off and tries again on an error.
+    pub fn resync(&mut self) -> Result<(), KheperaError> {
+        if self.link.discard_in_flight()? {
+            self.link.stats.resets += 1;
+            self.recover_from_reset()?;
+        }
+        self.versions()?;
+        self.stop()
+    }
+
     /// Times the robot reset during the session (a boot banner after connecting).
     pub fn resets(&self) -> u64 {
         self.resets

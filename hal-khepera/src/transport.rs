@@ -76,3 +76,56 @@ impl Transport for SerialTransport {
             .map_err(io::Error::other)
     }
 }
+
+/// A control loop's side of the supervisor's relay (see [`crate::relay`]): the bytes
+/// go through a Unix socket to the process that holds the serial port.
+pub struct StreamTransport {
+    stream: std::os::unix::net::UnixStream,
+}
+
+impl StreamTransport {
+    pub fn connect(path: &std::path::Path) -> io::Result<Self> {
+        Ok(Self {
+            stream: std::os::unix::net::UnixStream::connect(path)?,
+        })
+    }
+
+    pub fn new(stream: std::os::unix::net::UnixStream) -> Self {
+        Self { stream }
+    }
+}
+
+impl Transport for StreamTransport {
+    fn write_all(&mut self, bytes: &[u8]) -> io::Result<()> {
+        use std::io::Write as _;
+        self.stream.write_all(bytes)
+    }
+
+    fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+        use std::io::Read as _;
+        self.stream
+            .set_read_timeout(Some(timeout.max(Duration::from_millis(1))))?;
+        match self.stream.read(buf) {
+            // The supervisor closed its side: the port is gone for this loop.
+            Ok(0) => Err(io::Error::from(io::ErrorKind::UnexpectedEof)),
+            Ok(n) => Ok(n),
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    io::ErrorKind::WouldBlock
+                        | io::ErrorKind::TimedOut
+                        | io::ErrorKind::Interrupted
+                ) =>
+            {
+                Ok(0)
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    fn discard_input(&mut self) -> io::Result<()> {
+        let mut buf = [0u8; 256];
+        while self.read_timeout(&mut buf, Duration::from_millis(1))? > 0 {}
+        Ok(())
+    }
+}

@@ -275,17 +275,19 @@ fn memory_stall_past_the_time_out() {
 
 #[test]
 fn memory_a_late_reply_is_drained_not_taken_for_the_retry() {
-    // The reply comes 40 ms late, after the ~25 ms time-out but within the quiet time
-    // the link waits before retrying: it is thrown away, and the retry's own reply is
-    // the answer. Taken for the retry's answer instead, the retry's reply would turn
-    // up during the next command as a stale line.
+    // The reply comes 40 ms late, after the ~25 ms time-out, while the link waits for
+    // the answer to its marker (B): it is skipped as a stale line, and the retry's own
+    // reply is the answer. Taken for the retry's answer instead, the retry's reply
+    // would turn up during the next command as a stale line.
     let mut robot = faulted_robot(Fault::Stall(Duration::from_millis(40)));
     robot.read_encoders().expect("recovered on a retry");
+    let after_retry = robot.link_stats();
+    assert!(after_retry.retries >= 1, "{after_retry:?}");
+    assert_eq!(after_retry.late_replies, 1, "{after_retry:?}");
     robot.measured_speeds().expect("the next command");
     let stats = robot.link_stats();
-    assert!(stats.retries >= 1, "{stats:?}");
     assert_eq!(
-        stats.stale_lines, 0,
+        stats.stale_lines, after_retry.stale_lines,
         "the late reply was taken for the retry's: {stats:?}"
     );
 }

@@ -572,7 +572,9 @@ fn ellipse(x: f64, y: f64, cov: [f64; 3]) -> Option<Vec<Value>> {
 fn event_level(what: &Happening) -> u32 {
     match what {
         Happening::TargetLost { .. } | Happening::NoFix { .. } => 3,
-        Happening::FrameRejected { .. } | Happening::TeammatesSilent { .. } => 3,
+        Happening::FrameRejected { .. }
+        | Happening::TeammatesSilent { .. }
+        | Happening::LinkDown { .. } => 3,
         Happening::FrameAccepted { .. } => 1,
         _ => 2,
     }

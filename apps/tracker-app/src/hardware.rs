@@ -9,11 +9,20 @@ use hal_khepera::{KheperaError, KheperaRobot, SerialTransport, Transport};
 use team_file::{Team, TeamError};
 use thiserror::Error;
 use tracker_core::robot::Wheels;
-use tracker_core::time::Span;
+use tracker_core::time::{Clock as _, Span};
 
 use crate::clock::WallClock;
-use crate::record::{CameraView, Entry, FORMAT_VERSION, Header, RecordError, Sink, Source};
-use crate::robot_loop::{LoopError, PacedRun, Pacing, RobotLoop, run_paced};
+use crate::record::{
+    CameraView, Entry, Event, FORMAT_VERSION, Happening, Header, LinkCounts, RecordError, Sink,
+    Source,
+};
+use crate::robot_loop::{LoopError, PacedRun, Pacing, Resync, RobotLoop, run_paced};
+
+impl<T: Transport> Resync for KheperaRobot<T> {
+    fn resync(&mut self) -> Result<(), KheperaError> {
+        KheperaRobot::resync(self)
+    }
+}
 
 #[derive(Debug, Error)]
 pub enum HardwareError {
@@ -127,13 +136,16 @@ pub fn run_hardware(
     let period = tracker.timing().control_period;
     let pacing = Pacing {
         period,
-        cycles: run
+        slots: run
             .duration_s
             .map(|d| ((d / period.as_secs_f64()).round() as u64).max(1)),
+        // Checked at load (0 to 60 s), so it always fits.
+        outage_budget: Span::from_secs_f64(run.config.link.outage_budget_s).unwrap_or(Span::ZERO),
     };
     let mut clock = WallClock::new(run.stop.clone());
-    let result = run_paced(
-        &mut RobotLoop::new(tracker),
+    let mut robot_loop = RobotLoop::new(tracker);
+    let (paced, result) = run_paced(
+        &mut robot_loop,
         &mut robot,
         &mut clock,
         pacing,
@@ -147,23 +159,51 @@ pub fn run_hardware(
             "the watchdog stopped the wheels of a stalled control loop"
         );
     }
-    // Stop first, report after; dropping the robot tries once more.
-    if let Err(error) = robot.stop() {
-        tracing::warn!(%error, "could not stop the wheels");
+    // Stop first, report after; dropping the robot tries once more. Only the robot's
+    // `d` says the wheels stopped.
+    let stopped = robot.stop();
+    match &stopped {
+        Ok(()) => tracing::info!("wheels stopped (the robot confirmed)"),
+        Err(error) => tracing::error!(
+            %error,
+            "could not confirm that the wheels stopped: check the robot"
+        ),
     }
+    let counts = link_counts(&robot, &paced);
+    tracing::info!(?counts, "link statistics");
+    let time = clock.now();
+    let recorded = sink
+        .record(&Entry::Event(Event {
+            robot: id,
+            time,
+            what: Happening::LinkReport(counts),
+        }))
+        .and_then(|()| sink.flush());
+    // The loop's own error, if any, is the one to report.
+    result?;
+    recorded?;
+    Ok(paced)
+}
+
+/// The link's counters and the loop's outages, for the record and the summary.
+fn link_counts<T: Transport>(robot: &KheperaRobot<T>, paced: &PacedRun) -> LinkCounts {
     let stats = robot.link_stats();
-    tracing::info!(
-        transactions = stats.transactions,
-        retries = stats.retries,
-        stale_lines = stats.stale_lines,
-        bytes_sent = stats.bytes_sent,
-        bytes_received = stats.bytes_received,
-        radio_messages_lost = robot.radio_messages_lost(),
-        radio_sends_failed = robot.radio_sends_failed(),
-        robot_resets = robot.resets(),
-        "link statistics"
-    );
-    Ok(result?)
+    LinkCounts {
+        transactions: stats.transactions,
+        retries: stats.retries,
+        dropped: stats.dropped_replies(),
+        stalled: stats.late_replies,
+        partial: stats.partial_lines,
+        garbled: stats.garbled,
+        not_found: stats.not_found,
+        stale_lines: stats.stale_lines,
+        failed_transactions: stats.failed,
+        resyncs: stats.resyncs,
+        robot_resets: robot.resets(),
+        outages: paced.outages,
+        missed_cycles: paced.missed_cycles,
+        longest_outage: paced.longest_outage,
+    }
 }
 
 /// Stops the wheels when the control loop goes quiet: the driver never blocks forever,

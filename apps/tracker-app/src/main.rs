@@ -784,6 +784,28 @@ fn print_summary(title: &str, s: &Summary, elapsed_s: f64, dir: &Path) {
             r.recoveries,
             r.rejected_frames
         );
+        if let Some(link) = &r.link {
+            println!(
+                "    serial link: {} transactions, {} retries; replies dropped {}, stalled {}, cut short {}, garbled {}, not found {}; {} stale lines skipped",
+                link.transactions,
+                link.retries,
+                link.dropped,
+                link.stalled,
+                link.partial,
+                link.garbled,
+                link.not_found,
+                link.stale_lines
+            );
+            println!(
+                "    outages: {} ({} failed transactions, {} resyncs, {} robot resets), {} cycles missed, longest {:.2} s",
+                link.outages,
+                link.failed_transactions,
+                link.resyncs,
+                link.robot_resets,
+                link.missed_cycles,
+                link.longest_outage.as_secs_f64()
+            );
+        }
     }
     println!("  outputs in {}", dir.display());
 }

@@ -9,7 +9,7 @@ use tracker_core::geometry::{Point2, Pose, wrap_angle};
 use tracker_core::planning::FormationConfig;
 use tracker_core::time::{Span, Time};
 
-use crate::record::{Bearing, Entry, Fix, Happening, RecordError, Sink, Truth};
+use crate::record::{Bearing, Entry, Fix, Happening, LinkCounts, RecordError, Sink, Truth};
 
 /// Tolerances of "converged".
 pub const CONVERGED_DISTANCE_M: f64 = 0.01;
@@ -77,6 +77,9 @@ pub struct RobotSummary {
     pub losses: usize,
     pub recoveries: usize,
     pub rejected_frames: usize,
+    /// What the serial link went through (hardware runs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link: Option<LinkCounts>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -182,6 +185,7 @@ struct RobotCounts {
     losses: usize,
     recoveries: usize,
     rejected: usize,
+    link: Option<LinkCounts>,
 }
 
 /// The tick being gathered: its time, its truth and which robots saw the target.
@@ -414,6 +418,7 @@ impl SummaryBuilder {
                     losses: counts.losses,
                     recoveries: counts.recoveries,
                     rejected_frames: counts.rejected,
+                    link: counts.link,
                 })
                 .collect(),
         }
@@ -466,6 +471,7 @@ impl Sink for SummaryBuilder {
                         Happening::TargetLost { .. } => counts.losses += 1,
                         Happening::TargetReacquired { .. } => counts.recoveries += 1,
                         Happening::FrameRejected { .. } => counts.rejected += 1,
+                        Happening::LinkReport(link) => counts.link = Some(link),
                         _ => {}
                     }
                 }

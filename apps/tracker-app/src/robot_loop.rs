@@ -5,16 +5,31 @@
 
 use thiserror::Error;
 use tracker_core::driver::{CycleError, run_cycle_with};
-use tracker_core::robot::Robot;
+use tracker_core::robot::{Error as _, ErrorKind, Robot};
 use tracker_core::time::{Clock, Span, Time};
 use tracker_core::tracker::{RobotTracker, StepBuffers, TrackerEvent};
 
-use crate::record::{RecordError, Sink, record_cycle};
+use crate::record::{Entry, Event, Happening, RecordError, Sink, record_cycle};
 
 #[derive(Debug, Error)]
 pub enum LoopError {
-    #[error("robot {id}'s control loop failed at {time} (wheels stopped): {message}")]
-    Cycle { id: u8, time: Time, message: String },
+    #[error("robot {id}'s control loop failed at {time}: {message}")]
+    Cycle {
+        id: u8,
+        time: Time,
+        message: String,
+        /// What kind of robot error it was; None when the tracker failed.
+        kind: Option<ErrorKind>,
+    },
+    #[error(
+        "robot {id}'s link has been down since {since}, longer than its outage budget of {budget} (link.outage_budget_s); last error: {message}"
+    )]
+    LinkLost {
+        id: u8,
+        since: Time,
+        budget: Span,
+        message: String,
+    },
     #[error("recording robot {id}'s cycle at {time}: {source}")]
     Record {
         id: u8,
@@ -58,12 +73,16 @@ impl RobotLoop {
         let id = self.id();
         let buffers = std::mem::take(&mut self.buffers);
         let output = run_cycle_with(robot, &mut self.tracker, time, buffers).map_err(|error| {
-            let message = match &error {
-                CycleError::Robot(e) => e.to_string(),
-                CycleError::Tracker(e) => e.to_string(),
+            let (message, kind) = match &error {
+                CycleError::Robot(e) => (e.to_string(), Some(e.kind())),
+                CycleError::Tracker(e) => (e.to_string(), None),
             };
-            tracing::error!(robot = id, %time, "control loop failed, wheels stopped: {message}");
-            LoopError::Cycle { id, time, message }
+            LoopError::Cycle {
+                id,
+                time,
+                message,
+                kind,
+            }
         })?;
         log_events(id, time, &output.events);
         let sigma = self.tracker.config().bearing_sigma_rad;
@@ -91,15 +110,38 @@ pub fn log_events(robot: u8, time: Time, events: &[TrackerEvent]) {
     }
 }
 
+/// A robot whose link can be brought back after a failed cycle.
+pub trait Resync: Robot {
+    /// Throws away what is in flight, checks that the robot answers and commands its
+    /// wheels to stop; an error means the link is not back yet.
+    fn resync(&mut self) -> Result<(), Self::Error>;
+}
+
+impl<T: Resync + ?Sized> Resync for &mut T {
+    fn resync(&mut self) -> Result<(), Self::Error> {
+        T::resync(self)
+    }
+}
+
 /// When a robot on a clock runs its cycles.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Pacing {
     /// Cycles start on the multiples of this period of the shared clock, so every
     /// robot of the team samples at the same instants.
     pub period: Span,
-    /// Stop after this many cycles; None runs until the clock is stopped.
-    pub cycles: Option<u64>,
+    /// Stop after this many control slots (the run's length in periods: slots that
+    /// overran or went by while the link was down count too); None runs until the
+    /// clock is stopped.
+    pub slots: Option<u64>,
+    /// How long the link may stay down (from the end of the last good cycle) before
+    /// the run ends.
+    pub outage_budget: Span,
 }
+
+/// First wait between attempts to bring a link back; it doubles up to
+/// [`MAX_BACK_OFF`], so a robot that stalls is not flooded with commands.
+pub const FIRST_BACK_OFF: Span = Span::from_millis(50);
+pub const MAX_BACK_OFF: Span = Span::from_millis(800);
 
 /// What a paced run did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -109,24 +151,72 @@ pub struct PacedRun {
     pub overruns: u64,
     /// The clock was stopped (Ctrl-C) before the cycles were done.
     pub stopped: bool,
+    /// Times a cycle failed on the link and the link was brought back.
+    pub outages: u64,
+    /// Control slots that went by while the link was down.
+    pub missed_cycles: u64,
+    pub longest_outage: Span,
+}
+
+impl LoopError {
+    /// A failure the link may recover from: a time-out or a damaged reply. A port
+    /// that is gone, a refused argument or a tracker error ends the run.
+    fn is_transient(&self) -> bool {
+        matches!(
+            self,
+            LoopError::Cycle {
+                kind: Some(ErrorKind::Timeout | ErrorKind::Protocol),
+                ..
+            }
+        )
+    }
 }
 
 /// Runs `robot_loop` on `robot` at the slots of `pacing` on `clock`, flushing the
-/// record after every cycle, until the cycles are done, the clock is stopped or a cycle
-/// fails. `on_wait` runs before and after every wait (a watchdog feeds there).
-pub fn run_paced<R: Robot, C: Clock, S: Sink>(
+/// record after every cycle, until the cycles are done, the clock is stopped or the
+/// link is lost. A cycle that fails on the link has commanded the wheels to stop; the
+/// link is then brought back (with a growing back-off) and the cycles go on: the
+/// tracker sees the slots missed as readings it did not get. Only a link down for
+/// longer than the outage budget, or a fatal error, ends the run. `on_wait` runs before
+/// and after every wait (a watchdog feeds there). Returns what ran, also when the run
+/// ended on an error.
+pub fn run_paced<R: Resync, C: Clock, S: Sink>(
+    robot_loop: &mut RobotLoop,
+    robot: &mut R,
+    clock: &mut C,
+    pacing: Pacing,
+    sink: &mut S,
+    on_wait: impl FnMut(),
+) -> (PacedRun, Result<(), LoopError>) {
+    let mut run = PacedRun::default();
+    let ended = paced_cycles(robot_loop, robot, clock, pacing, sink, on_wait, &mut run);
+    if run.overruns > 0 {
+        tracing::warn!(
+            overruns = run.overruns,
+            cycles = run.cycles,
+            "cycles overran their period; consider a longer control period or a cheaper camera read"
+        );
+    }
+    (run, ended)
+}
+
+fn paced_cycles<R: Resync, C: Clock, S: Sink>(
     robot_loop: &mut RobotLoop,
     robot: &mut R,
     clock: &mut C,
     pacing: Pacing,
     sink: &mut S,
     mut on_wait: impl FnMut(),
-) -> Result<PacedRun, LoopError> {
+    run: &mut PacedRun,
+) -> Result<(), LoopError> {
     let period = pacing.period;
+    let id = robot_loop.id();
     let slot_of = |time: Time| time.periods(period).unwrap_or(0);
-    let mut run = PacedRun::default();
     let mut slot = slot_of(clock.now()) + 1;
-    while pacing.cycles.is_none_or(|n| run.cycles < n) {
+    let end = pacing
+        .slots
+        .map(|n| slot.saturating_add(i64::try_from(n).unwrap_or(i64::MAX)));
+    while end.is_none_or(|end| slot < end) {
         on_wait();
         let on_time = clock.wait_until(Time::ZERO + period.times(slot));
         on_wait();
@@ -137,12 +227,39 @@ pub fn run_paced<R: Robot, C: Clock, S: Sink>(
         // Stamped with when the cycle really starts, so a late cycle pairs (or not) by
         // its real time rather than by the slot it was meant for.
         let time = clock.now();
-        robot_loop.cycle(robot, time, sink)?;
-        sink.flush().map_err(|source| LoopError::Record {
-            id: robot_loop.id(),
-            time,
-            source,
-        })?;
+        let flushed = match robot_loop.cycle(robot, time, sink) {
+            Err(error) if error.is_transient() => {
+                let down = Outage::begin(id, time, &error, sink)?;
+                let Some(back) = down.recover(robot, clock, pacing, &mut on_wait)? else {
+                    run.stopped = true;
+                    break;
+                };
+                // The failed cycle's slot and those that went by while it was down.
+                let next = slot_of(back) + 1;
+                let missed = u64::try_from(next - slot).unwrap_or(0);
+                down.record(
+                    back,
+                    Happening::LinkBack {
+                        after: back - time,
+                        missed_cycles: missed,
+                    },
+                    sink,
+                )?;
+                tracing::info!(
+                    robot = id,
+                    after_s = (back - time).as_secs_f64(),
+                    missed,
+                    "link back"
+                );
+                run.outages += 1;
+                run.missed_cycles += missed;
+                run.longest_outage = run.longest_outage.max(back - time);
+                slot = next;
+                continue;
+            }
+            other => other.map(|()| sink.flush()),
+        }?;
+        flushed.map_err(|source| LoopError::Record { id, time, source })?;
         run.cycles += 1;
         slot += 1;
         let now = clock.now();
@@ -150,20 +267,104 @@ pub fn run_paced<R: Robot, C: Clock, S: Sink>(
             // The link could not keep up: skip the slots already missed.
             run.overruns += 1;
             slot = slot_of(now) + 1;
-            tracing::warn!(
+            tracing::debug!(
                 cycle_s = (now - time).as_secs_f64(),
                 period_s = period.as_secs_f64(),
                 "control cycle overran its period"
             );
         }
     }
-    if run.overruns > 0 {
-        tracing::warn!(
-            overruns = run.overruns,
-            "cycles overran; consider a longer control period or a cheaper camera read"
-        );
+    Ok(())
+}
+
+/// A link that went down in the cycle at `since`.
+struct Outage {
+    id: u8,
+    since: Time,
+    message: String,
+}
+
+impl Outage {
+    fn begin(
+        id: u8,
+        since: Time,
+        error: &LoopError,
+        sink: &mut impl Sink,
+    ) -> Result<Self, LoopError> {
+        let message = match error {
+            LoopError::Cycle { message, .. } => message.clone(),
+            other => other.to_string(),
+        };
+        tracing::warn!(robot = id, %since, "link down, wheels commanded to stop: {message}");
+        let down = Self { id, since, message };
+        down.record(
+            since,
+            Happening::LinkDown {
+                reason: down.message.clone(),
+            },
+            sink,
+        )?;
+        Ok(down)
     }
-    Ok(run)
+
+    fn record(&self, time: Time, what: Happening, sink: &mut impl Sink) -> Result<(), LoopError> {
+        let id = self.id;
+        sink.record(&Entry::Event(Event {
+            robot: id,
+            time,
+            what,
+        }))
+        .and_then(|()| sink.flush())
+        .map_err(|source| LoopError::Record { id, time, source })
+    }
+
+    /// Tries to bring the link back until it answers (its time), the clock is stopped
+    /// (None) or the budget is spent (an error).
+    fn recover<R: Resync, C: Clock>(
+        &self,
+        robot: &mut R,
+        clock: &mut C,
+        pacing: Pacing,
+        on_wait: &mut impl FnMut(),
+    ) -> Result<Option<Time>, LoopError> {
+        let mut back_off = FIRST_BACK_OFF;
+        loop {
+            let message = match robot.resync() {
+                Ok(()) => return Ok(Some(clock.now())),
+                Err(error) => {
+                    if !matches!(error.kind(), ErrorKind::Timeout | ErrorKind::Protocol) {
+                        return Err(LoopError::Cycle {
+                            id: self.id,
+                            time: clock.now(),
+                            message: error.to_string(),
+                            kind: Some(error.kind()),
+                        });
+                    }
+                    error.to_string()
+                }
+            };
+            let now = clock.now();
+            let give_up = self.since + pacing.outage_budget;
+            if now >= give_up {
+                let _ = robot.stop();
+                return Err(LoopError::LinkLost {
+                    id: self.id,
+                    since: self.since,
+                    budget: pacing.outage_budget,
+                    message,
+                });
+            }
+            on_wait();
+            // The last attempt comes at the budget's end, not a back-off past it.
+            let waited = clock.wait_until((now + back_off).min(give_up));
+            on_wait();
+            if !waited {
+                let _ = robot.stop();
+                return Ok(None);
+            }
+            back_off = (back_off + back_off).min(MAX_BACK_OFF);
+        }
+    }
 }
 
 #[cfg(test)]
@@ -181,21 +382,37 @@ mod tests {
     use tracker_core::tracker::{RobotIdentity, TrackerConfig};
 
     #[derive(Debug, thiserror::Error)]
-    #[error("test robot failed")]
-    struct Broken;
+    #[error("test robot failed ({0:?})")]
+    struct Broken(ErrorKind);
 
     impl tracker_core::robot::Error for Broken {
         fn kind(&self) -> ErrorKind {
-            ErrorKind::Timeout
+            self.0
         }
     }
 
-    /// A robot that sees nothing, counts its cycles and fails on the cycle asked.
-    #[derive(Default)]
+    /// A robot that sees nothing, counts its cycles, fails the encoder reads asked
+    /// (with the error kind asked) and fails its first resyncs.
     struct TestRobot {
         reads: u64,
-        fail_at_read: Option<u64>,
+        failing_reads: Option<std::ops::RangeInclusive<u64>>,
+        failure: ErrorKind,
+        resyncs: u32,
+        failing_resyncs: u32,
         commands: Vec<WheelCommand>,
+    }
+
+    impl Default for TestRobot {
+        fn default() -> Self {
+            Self {
+                reads: 0,
+                failing_reads: None,
+                failure: ErrorKind::Timeout,
+                resyncs: 0,
+                failing_resyncs: 0,
+                commands: Vec::new(),
+            }
+        }
     }
 
     impl ErrorType for TestRobot {
@@ -204,8 +421,12 @@ mod tests {
     impl Wheels for TestRobot {
         fn read_encoders(&mut self) -> Result<EncoderCounts, Broken> {
             self.reads += 1;
-            if self.fail_at_read == Some(self.reads) {
-                return Err(Broken);
+            if self
+                .failing_reads
+                .as_ref()
+                .is_some_and(|r| r.contains(&self.reads))
+            {
+                return Err(Broken(self.failure));
             }
             Ok(EncoderCounts::default())
         }
@@ -225,6 +446,16 @@ mod tests {
         }
         fn receive_radio(&mut self) -> Result<Option<RadioPacket>, Broken> {
             Ok(None)
+        }
+    }
+    impl Resync for TestRobot {
+        fn resync(&mut self) -> Result<(), Broken> {
+            self.resyncs += 1;
+            if self.resyncs <= self.failing_resyncs {
+                return Err(Broken(ErrorKind::Timeout));
+            }
+            self.commands.push(WheelCommand::STOP);
+            Ok(())
         }
     }
 
@@ -254,35 +485,53 @@ mod tests {
             .collect()
     }
 
+    fn happenings(entries: &[Entry]) -> Vec<(i64, Happening)> {
+        entries
+            .iter()
+            .filter_map(|e| match e {
+                Entry::Event(ev)
+                    if matches!(
+                        ev.what,
+                        Happening::LinkDown { .. } | Happening::LinkBack { .. }
+                    ) =>
+                {
+                    Some((ev.time.as_millis(), ev.what.clone()))
+                }
+                _ => None,
+            })
+            .collect()
+    }
+
     const PACING: Pacing = Pacing {
         period: Span::from_millis(100),
-        cycles: Some(4),
+        slots: Some(4),
+        outage_budget: Span::from_millis(1000),
     };
 
-    /// Four paced cycles of a robot that never fails, and what they recorded.
-    fn paced(clock: &mut ManualClock) -> (PacedRun, Vec<Entry>) {
+    /// A paced run of `robot` from `clock`, and what it recorded.
+    fn paced_with(
+        robot: &mut TestRobot,
+        clock: &mut ManualClock,
+        pacing: Pacing,
+    ) -> (PacedRun, Result<(), LoopError>, Vec<Entry>) {
         let mut entries = Vec::new();
-        let run = run_paced(
-            &mut robot_loop(),
-            &mut TestRobot::default(),
-            clock,
-            PACING,
-            &mut entries,
-            || {},
-        )
-        .expect("runs");
-        (run, entries)
+        let (run, ended) = run_paced(&mut robot_loop(), robot, clock, pacing, &mut entries, || {});
+        (run, ended, entries)
     }
 
     #[test]
     fn cycles_start_on_the_next_slots_of_the_shared_clock() {
-        let (run, entries) = paced(&mut ManualClock::starting_at(Time::from_millis(1234)));
+        let (run, ended, entries) = paced_with(
+            &mut TestRobot::default(),
+            &mut ManualClock::starting_at(Time::from_millis(1234)),
+            PACING,
+        );
+        ended.expect("runs");
         assert_eq!(
             run,
             PacedRun {
                 cycles: 4,
-                overruns: 0,
-                stopped: false
+                ..PacedRun::default()
             }
         );
         assert_eq!(cycle_times(&entries), vec![1300, 1400, 1500, 1600]);
@@ -294,61 +543,156 @@ mod tests {
     }
 
     #[test]
-    fn an_overrunning_cycle_skips_the_slots_it_missed() {
+    fn an_overrunning_cycle_skips_the_slots_it_missed_and_they_count_to_the_length() {
         let mut clock = ManualClock::starting_at(Time::from_millis(1000));
         // Each reading of the clock costs 120 ms: every cycle ends past its slot.
         clock.cost_per_read = Span::from_millis(120);
-        let (run, entries) = paced(&mut clock);
-        assert_eq!(run.overruns, 4);
-        // Each starts at the first slot after the overrun, stamped when it really ran.
+        let pacing = Pacing {
+            slots: Some(8),
+            ..PACING
+        };
+        let (run, ended, entries) = paced_with(&mut TestRobot::default(), &mut clock, pacing);
+        ended.expect("runs");
+        // Each starts at the first slot after the overrun, stamped when it really ran;
+        // the run ends after its 8 slots (1.1 to 1.8 s), not after 8 cycles.
         assert_eq!(cycle_times(&entries), vec![1120, 1360, 1600, 1840]);
+        assert_eq!(run.overruns, 4);
+        assert_eq!(run.cycles, 4);
     }
 
     #[test]
-    fn a_stop_ends_the_run_and_a_failed_cycle_stops_the_wheels() {
+    fn a_stop_ends_the_run() {
         let mut clock = ManualClock::starting_at(Time::ZERO);
         clock.stop_at_wait = Some(3);
         let mut entries = Vec::new();
         let mut waits = 0;
-        let run = run_paced(
+        let (run, ended) = run_paced(
             &mut robot_loop(),
             &mut TestRobot::default(),
             &mut clock,
             Pacing {
-                cycles: None,
+                slots: None,
                 ..PACING
             },
             &mut entries,
             || waits += 1,
-        )
-        .expect("stops cleanly");
+        );
+        ended.expect("stops cleanly");
         assert_eq!(
             run,
             PacedRun {
                 cycles: 2,
-                overruns: 0,
-                stopped: true
+                stopped: true,
+                ..PacedRun::default()
             }
         );
         assert_eq!(waits, 6, "fed before and after each wait");
+    }
 
+    #[test]
+    fn a_cycle_that_fails_on_the_link_stops_the_wheels_and_the_run_goes_on() {
+        // The third read fails; the first two resyncs fail too (back-offs of 50 and
+        // 100 ms), the third brings the link back 150 ms after the failed cycle.
         let mut robot = TestRobot {
-            fail_at_read: Some(3),
+            failing_reads: Some(3..=3),
+            failing_resyncs: 2,
             ..TestRobot::default()
         };
-        let error = run_paced(
-            &mut robot_loop(),
+        let pacing = Pacing {
+            slots: Some(10),
+            ..PACING
+        };
+        let (run, ended, entries) = paced_with(
+            &mut robot,
+            &mut ManualClock::starting_at(Time::ZERO),
+            pacing,
+        );
+        ended.expect("the link came back within its budget");
+        // The failed cycle stopped the wheels before the resyncs did.
+        let stops = robot
+            .commands
+            .iter()
+            .filter(|c| **c == WheelCommand::STOP)
+            .count();
+        assert!(stops >= 2, "{:?}", robot.commands);
+        assert_eq!(robot.resyncs, 3);
+        assert_eq!(
+            happenings(&entries),
+            vec![
+                (
+                    300,
+                    Happening::LinkDown {
+                        reason: "test robot failed (Timeout)".into()
+                    }
+                ),
+                (
+                    450,
+                    Happening::LinkBack {
+                        after: Span::from_millis(150),
+                        missed_cycles: 2
+                    }
+                ),
+            ]
+        );
+        // Slots 0.3 and 0.4 s were missed; the cycles go on at 0.5 s to the end.
+        assert_eq!(
+            cycle_times(&entries),
+            vec![100, 200, 500, 600, 700, 800, 900, 1000]
+        );
+        assert_eq!(
+            (run.outages, run.missed_cycles, run.longest_outage),
+            (1, 2, Span::from_millis(150))
+        );
+    }
+
+    #[test]
+    fn a_link_down_for_longer_than_its_budget_ends_the_run_with_the_wheels_stopped() {
+        // Every resync fails: after back-offs of 50, 100, 200 and 400 ms the fifth
+        // attempt is at 750 ms, the sixth and last at the budget's end, 1 s.
+        let mut robot = TestRobot {
+            failing_reads: Some(2..=2),
+            failing_resyncs: u32::MAX,
+            ..TestRobot::default()
+        };
+        let (run, ended, entries) = paced_with(
             &mut robot,
             &mut ManualClock::starting_at(Time::ZERO),
             PACING,
-            &mut Vec::new(),
-            || {},
-        )
-        .expect_err("the third cycle fails");
+        );
+        let error = ended.expect_err("the link stays down");
+        assert!(
+            matches!(&error, LoopError::LinkLost { id: 1, since, .. } if *since == Time::from_millis(200)),
+            "{error}"
+        );
+        assert!(
+            error.to_string().contains("outage budget of 1.000 s"),
+            "{error}"
+        );
+        assert_eq!(robot.resyncs, 6);
+        assert_eq!(robot.commands.last(), Some(&WheelCommand::STOP));
+        assert_eq!(cycle_times(&entries), vec![100]);
+        assert_eq!(run.outages, 0);
+    }
+
+    #[test]
+    fn a_port_that_is_gone_ends_the_run_at_once() {
+        let mut robot = TestRobot {
+            failing_reads: Some(3..=3),
+            failure: ErrorKind::Disconnected,
+            ..TestRobot::default()
+        };
+        let (_, ended, entries) = paced_with(
+            &mut robot,
+            &mut ManualClock::starting_at(Time::ZERO),
+            PACING,
+        );
+        let error = ended.expect_err("the third cycle fails");
         assert!(
             matches!(&error, LoopError::Cycle { id: 1, time, .. } if *time == Time::from_millis(300)),
             "{error}"
         );
+        assert_eq!(robot.resyncs, 0, "a port that is gone is not resynced");
         assert_eq!(robot.commands.last(), Some(&WheelCommand::STOP));
+        assert!(happenings(&entries).is_empty());
     }
 }

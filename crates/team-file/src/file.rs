@@ -210,6 +210,9 @@ pub struct LinkSection {
     /// A control loop that has not finished a cycle for this long has its wheels
     /// stopped by a watchdog.
     pub watchdog_s: f64,
+    /// How long the link may stay down (a failed transaction, then attempts to bring
+    /// it back) before the run ends; meanwhile the wheels are stopped.
+    pub outage_budget_s: f64,
     /// Boot banner drain on connecting, in milliseconds.
     pub boot_drain_ms: u64,
     /// K213 acquisition period id to set on connecting (1 = 50 ms, 4 = 250 ms ...
@@ -221,6 +224,12 @@ pub struct LinkSection {
 /// KiKS's table (one source), so that a camera read at a 100 ms control period is a
 /// new image rather than the power-on period's (200 ms by the same table).
 pub const DEFAULT_ACQUISITION_PERIOD_ID: u8 = 1;
+
+/// How long the link may be down before a run ends, unless the team file says.
+pub const DEFAULT_OUTAGE_BUDGET_S: f64 = 3.0;
+
+/// The longest outage budget a team file may set.
+pub const MAX_OUTAGE_BUDGET_S: f64 = 60.0;
 
 /// The K213's acquisition period ids (docs/protocol.md).
 pub const MAX_ACQUISITION_PERIOD_ID: u8 = 7;
@@ -237,6 +246,9 @@ impl Default for LinkSection {
             // Above one command's worst case of retries at 9600 baud (a full image:
             // 4 attempts of about 0.46 s), so an ordinary fault does not trip it.
             watchdog_s: 2.5,
+            // A few of the emulator's 1 s stalls in a row, or an unplugged and
+            // re-plugged cable.
+            outage_budget_s: DEFAULT_OUTAGE_BUDGET_S,
             boot_drain_ms: link.boot_drain_ms,
             acquisition_period_id: Some(DEFAULT_ACQUISITION_PERIOD_ID),
         }

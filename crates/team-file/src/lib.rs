@@ -22,9 +22,9 @@ use tracker_core::time::Span;
 use tracker_core::tracker::{CheckedConfig, RobotIdentity, RobotTracker, TrackerConfig};
 
 pub use file::{
-    BUILT_IN, DEFAULT_ACQUISITION_PERIOD_ID, DEFAULT_SCENARIO, LinkSection,
-    MAX_ACQUISITION_PERIOD_ID, MAX_DURATION_S, MAX_FILE_BYTES, PoseConfig, RADIO_POSITION_LIMIT_M,
-    RobotConfig, StartConfig, TeamFile,
+    BUILT_IN, DEFAULT_ACQUISITION_PERIOD_ID, DEFAULT_OUTAGE_BUDGET_S, DEFAULT_SCENARIO,
+    LinkSection, MAX_ACQUISITION_PERIOD_ID, MAX_DURATION_S, MAX_FILE_BYTES, MAX_OUTAGE_BUDGET_S,
+    PoseConfig, RADIO_POSITION_LIMIT_M, RobotConfig, StartConfig, TeamFile,
 };
 
 #[derive(Debug, Error)]
@@ -391,6 +391,12 @@ fn check_link(link: &LinkSection, tracker: &TrackerConfig) -> Result<(), String>
         return Err(format!(
             "link.watchdog_s = {watchdog:?}: must be longer than tracker.control_period_s ({} s) and at most 60 s",
             tracker.control_period_s
+        ));
+    }
+    let budget = link.outage_budget_s;
+    if !(budget.is_finite() && (0.0..=MAX_OUTAGE_BUDGET_S).contains(&budget)) {
+        return Err(format!(
+            "link.outage_budget_s = {budget:?}: must be between 0 and {MAX_OUTAGE_BUDGET_S} s"
         ));
     }
     if let Some(id) = link.acquisition_period_id

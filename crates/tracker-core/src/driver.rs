@@ -53,8 +53,8 @@ fn cycle<R: Robot>(
     time: Time,
     buffers: StepBuffers,
 ) -> Result<StepOutput, CycleError<R::Error>> {
-    let encoders = robot.read_encoders().map_err(CycleError::Robot)?;
-    let scan = robot.read_scan().map_err(CycleError::Robot)?;
+    // The radio first: a frame it brings was sent before this cycle's time stamp
+    // was taken (at its start), however long a faulty link makes the reads after it.
     let mut radio = [RadioPacket {
         from: 0,
         payload: [0; RADIO_PAYLOAD_LEN],
@@ -69,6 +69,8 @@ fn cycle<R: Robot>(
             None => break,
         }
     }
+    let encoders = robot.read_encoders().map_err(CycleError::Robot)?;
+    let scan = robot.read_scan().map_err(CycleError::Robot)?;
     let output = tracker.step_with(
         StepInput {
             time,

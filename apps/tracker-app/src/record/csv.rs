@@ -94,6 +94,12 @@ pub(crate) fn event_text(what: &Happening) -> Option<String> {
         Happening::NoFix { fix_time, reason } => format!("no fix at {fix_time}: {reason}"),
         Happening::FrameRejected { reason, .. } => format!("frame rejected: {reason}"),
         Happening::TeammatesSilent { reason, .. } => reason.clone(),
+        Happening::LinkDown { reason } => format!("link down, wheels stopped: {reason}"),
+        Happening::LinkBack {
+            after,
+            missed_cycles,
+        } => format!("link back after {after} ({missed_cycles} cycles missed)"),
+        Happening::LinkReport(_) => return None,
         // One per cycle: the cycle's own columns say enough.
         Happening::FrameAccepted { .. } => return None,
     })

@@ -13,6 +13,9 @@ use std::path::{Path, PathBuf};
 
 use super::{Entry, FORMAT_VERSION, Header, Sink};
 
+/// The oldest record format this program still reads.
+const OLDEST_READABLE_FORMAT: u32 = 1;
+
 /// The file's first bytes: a name and the format version.
 const MAGIC: [u8; 8] = *b"KTREC\0\0\x01";
 /// Largest entry accepted on reading: far above any real one, so a corrupt length
@@ -44,7 +47,7 @@ pub enum RecordError {
         reason: String,
     },
     #[error(
-        "{path}: record format {found}, this program reads format {FORMAT_VERSION}; re-run to record again"
+        "{path}: record format {found}, this program reads formats {OLDEST_READABLE_FORMAT} to {FORMAT_VERSION}; re-run to record again"
     )]
     Version { path: PathBuf, found: u32 },
     #[error("{path}: the record has no header entry")]
@@ -216,7 +219,8 @@ impl<R: Read> RecordReader<R> {
             }
         }
         let found = u32::from(magic[7]);
-        if found != FORMAT_VERSION {
+        // Format 2 only added entries, so a format 1 record still reads.
+        if !(OLDEST_READABLE_FORMAT..=FORMAT_VERSION).contains(&found) {
             return Err(RecordError::Version {
                 path: path.to_path_buf(),
                 found,

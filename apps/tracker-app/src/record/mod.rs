@@ -19,7 +19,7 @@ use crate::metrics::Expectation;
 pub use file::{RecordError, RecordReader, RecordWriter, read_record};
 
 /// Bumped whenever an entry changes shape; a reader refuses other versions.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// Which backend made the record.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -157,6 +157,43 @@ pub enum Happening {
         after: Span,
         reason: String,
     },
+    /// A cycle failed on the serial link: the wheels were commanded to stop and the
+    /// link is being brought back.
+    LinkDown {
+        reason: String,
+    },
+    /// The link answers again after `after`; `missed_cycles` control slots went by.
+    LinkBack {
+        after: Span,
+        missed_cycles: u64,
+    },
+    /// What the serial link went through over the whole run (the run's last entry).
+    LinkReport(LinkCounts),
+}
+
+/// A hardware run's serial link, counted: what failed, and how it was recovered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct LinkCounts {
+    pub transactions: u64,
+    pub retries: u64,
+    /// Replies that never came.
+    pub dropped: u64,
+    /// Replies that came after their time-out (the robot stalled).
+    pub stalled: u64,
+    /// Replies cut short.
+    pub partial: u64,
+    pub garbled: u64,
+    pub not_found: u64,
+    /// Lines that answered an earlier command, skipped.
+    pub stale_lines: u64,
+    /// Transactions that failed after all their attempts: each stopped the wheels.
+    pub failed_transactions: u64,
+    pub resyncs: u64,
+    pub robot_resets: u64,
+    /// Times the control loop lost the link and got it back.
+    pub outages: u64,
+    pub missed_cycles: u64,
+    pub longest_outage: Span,
 }
 
 /// Which check a rejected frame failed.

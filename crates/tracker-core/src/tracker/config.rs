@@ -22,6 +22,7 @@ pub struct Timing {
     pub control_period: Span,
     pub event_period: Span,
     pub pairing_tolerance: Span,
+    pub interpolation_gap: Span,
     pub teammate_timeout: Span,
     pub estimate_timeout: Span,
     pub max_clock_skew: Span,
@@ -83,6 +84,11 @@ pub struct TrackerConfig {
     pub min_crossing_sin: f64,
     /// Own and teammate bearings pair into one fix when their times differ by less.
     pub pairing_tolerance_s: f64,
+    /// When no own bearing was taken within the pairing tolerance of a teammate's
+    /// (a faulty link makes the two robots' cycles run late at different slots), the
+    /// own bearings just before and after it are interpolated to its time, if they are
+    /// at most this far apart. 0 pairs only bearings taken together.
+    pub interpolation_gap_s: f64,
     /// A teammate heard from longer ago than this is left out of the formation midpoint.
     pub teammate_timeout_s: f64,
     /// With no fix for this long the estimate is too old to plan on; the robots hold.
@@ -117,6 +123,7 @@ impl Default for TrackerConfig {
             bearing_sigma_rad: 0.02 / 3f64.sqrt(),
             min_crossing_sin: 5f64.to_radians().sin(),
             pairing_tolerance_s: 0.02,
+            interpolation_gap_s: 0.5,
             teammate_timeout_s: 1.0,
             estimate_timeout_s: 3.0,
             view_margin_rad: 3f64.to_radians(),
@@ -174,6 +181,8 @@ impl TrackerConfig {
                     value,
                     reason: if field == "control_period_s" {
                         "must be between 0.001 s and 10 s"
+                    } else if min_s == 0.0 {
+                        "must be between 0 and 3600 s"
                     } else {
                         "must be positive and at most 3600 s"
                     },
@@ -196,6 +205,12 @@ impl TrackerConfig {
             )?,
             event_period: long("event_period_s", self.event_period_s)?,
             pairing_tolerance: long("pairing_tolerance_s", self.pairing_tolerance_s)?,
+            interpolation_gap: span(
+                "interpolation_gap_s",
+                self.interpolation_gap_s,
+                0.0,
+                MAX_TIME_SETTING_S,
+            )?,
             teammate_timeout: long("teammate_timeout_s", self.teammate_timeout_s)?,
             estimate_timeout: long("estimate_timeout_s", self.estimate_timeout_s)?,
             max_clock_skew: long("max_clock_skew_s", self.max_clock_skew_s)?,

@@ -490,13 +490,39 @@ impl RobotTracker {
         }
     }
 
-    /// Own sample nearest to `time`, if within the pairing tolerance.
+    /// Own sample nearest to `time`, if within the pairing tolerance; else the two
+    /// around it interpolated to `time`, if close enough together and both saw the
+    /// target.
     fn own_sample_at(&self, time: Time) -> Option<OwnSample> {
         self.history
             .iter()
             .min_by_key(|s| (s.time - time).abs())
             .filter(|s| (s.time - time).abs() <= self.timing.pairing_tolerance)
             .copied()
+            .or_else(|| self.interpolated_sample_at(time))
+    }
+
+    fn interpolated_sample_at(&self, time: Time) -> Option<OwnSample> {
+        // The history is in time order.
+        let after_index = self.history.iter().position(|s| s.time > time)?;
+        let before = self.history.get(after_index.checked_sub(1)?)?;
+        let after = self.history.get(after_index)?;
+        let gap = after.time - before.time;
+        if gap > self.timing.interpolation_gap {
+            return None;
+        }
+        let (Some(from), Some(to)) = (before.bearing, after.bearing) else {
+            return None;
+        };
+        let w = (time - before.time).as_secs_f64() / gap.as_secs_f64();
+        let position = before.pose.position + w * (after.pose.position - before.pose.position);
+        let heading =
+            before.pose.heading + w * wrap_angle(after.pose.heading - before.pose.heading);
+        Some(OwnSample {
+            time,
+            pose: Pose::new(position.x, position.y, wrap_angle(heading)),
+            bearing: Some(from + w * wrap_angle(to - from)),
+        })
     }
 
     /// The bearing as a ray from the lens, which sits ahead of the turning axis.
