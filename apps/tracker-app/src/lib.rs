@@ -13,3 +13,4 @@ pub mod probe;
 pub mod record;
 pub mod robot_loop;
 pub mod sim_run;
+pub mod supervisor;

@@ -9,6 +9,7 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use hal_khepera::StreamTransport;
 use team_file::{DEFAULT_SCENARIO, Team};
 use tracker_app::hardware::{HardwareRun, run_hardware};
 use tracker_app::metrics::{Summary, SummaryBuilder};
@@ -16,6 +17,7 @@ use tracker_app::outputs::{self, Exports, RunOutputs};
 use tracker_app::probe;
 use tracker_app::record::file::RECORD_FILE;
 use tracker_app::sim_run::{RunOptions, run_simulation_until};
+use tracker_app::supervisor::{self, SupervisorError};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Backend {
@@ -244,6 +246,10 @@ struct RunArgs {
     /// Log level on stderr: error, warn, info, debug or trace (RUST_LOG overrides).
     #[arg(long, default_value = "info")]
     log_level: String,
+    /// Internal (khepera): run as the control loop, reaching the robot through the
+    /// supervisor's relay at this socket. The supervisor passes it.
+    #[arg(long, value_name = "SOCKET", hide = true)]
+    relay: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -279,6 +285,8 @@ fn parse_baud(text: &str) -> Result<u32, String> {
 enum Failure {
     BadInput(anyhow::Error),
     Runtime(anyhow::Error),
+    /// The control loop ended with this status and has said why itself.
+    Reported(u8),
 }
 
 fn main() -> ExitCode {
@@ -327,6 +335,7 @@ fn main() -> ExitCode {
             eprintln!("error: {}", report(&error));
             ExitCode::from(1)
         }
+        Err(Failure::Reported(code)) => ExitCode::from(code),
     }
 }
 
@@ -683,6 +692,9 @@ fn run_khepera(cli: &RunArgs) -> Result<(), Failure> {
     config
         .index_of(robot_id)
         .map_err(|e| Failure::BadInput(e.into()))?;
+    let Some(relay) = &cli.relay else {
+        return supervise(cli, port, &config);
+    };
     let output = match &cli.output {
         Some(dir) => dir.clone(),
         None => outputs::default_output(&format!("{}-robot{robot_id}", config.name)),
@@ -715,7 +727,15 @@ fn run_khepera(cli: &RunArgs) -> Result<(), Failure> {
         duration_s: cli.duration,
         stop,
     };
-    let result = run_hardware(&run, &mut sink);
+    let result = match StreamTransport::connect(relay) {
+        Ok(transport) => run_hardware(&run, transport, &mut sink),
+        Err(error) => {
+            return Err(Failure::Runtime(anyhow::anyhow!(
+                "cannot reach the supervisor's relay at {}: {error}",
+                relay.display()
+            )));
+        }
+    };
     // Also after a failure: the cycles that ran are what the user needs to see.
     let summary = sink.finish().map_err(|e| Failure::Runtime(e.into()))?;
     result.map_err(|e| {
@@ -733,6 +753,50 @@ fn run_khepera(cli: &RunArgs) -> Result<(), Failure> {
         plot_into(&output)?;
     }
     Ok(())
+}
+
+/// The process the user starts: it holds the port and runs the control loop as a
+/// second process (see `tracker_app::supervisor`), then stops the wheels.
+fn supervise(cli: &RunArgs, port: &str, config: &Team) -> Result<(), Failure> {
+    let stop = stop_on_ctrl_c().map_err(Failure::Runtime)?;
+    let loop_args: Vec<std::ffi::OsString> = std::env::args_os().skip(1).collect();
+    let link = config.khepera_config(0, cli.baud).link;
+    let watchdog = std::time::Duration::from_secs_f64(config.link.watchdog_s);
+    let supervised = supervisor::supervise(port, cli.baud, link, watchdog, loop_args, stop)
+        .map_err(|e| match e {
+            SupervisorError::Open { .. } => Failure::BadInput(e.into()),
+            _ => Failure::Runtime(e.into()),
+        })?;
+    if let Some(relay) = &supervised.relay {
+        if relay.stalls > 0 {
+            tracing::warn!(
+                stalls = relay.stalls,
+                "the control loop stalled past link.watchdog_s; its wheels were commanded to stop each time"
+            );
+        }
+        match &relay.wheels_stopped {
+            Ok(()) => tracing::info!("wheels stopped (the robot confirmed)"),
+            Err(error) => {
+                tracing::error!(%error, "could not confirm that the wheels stopped: check the robot")
+            }
+        }
+    }
+    let status = supervised.status;
+    match status.code() {
+        Some(0) => Ok(()),
+        Some(code) => Err(Failure::Reported(u8::try_from(code).unwrap_or(1))),
+        None => {
+            use std::os::unix::process::ExitStatusExt as _;
+            let signal = status.signal().unwrap_or(0);
+            let stopped = match supervised.relay.as_ref().map(|r| &r.wheels_stopped) {
+                Some(Ok(())) => "the supervisor stopped the wheels (the robot confirmed)",
+                _ => "the wheels may still turn: check the robot",
+            };
+            Err(Failure::Runtime(anyhow::anyhow!(
+                "the control loop was killed by signal {signal}; {stopped}"
+            )))
+        }
+    }
 }
 
 fn print_summary(title: &str, s: &Summary, elapsed_s: f64, dir: &Path) {

@@ -289,3 +289,110 @@ fn probe_reports_versions_sensors_and_the_scan() {
     assert!(text.contains('#'), "{text}");
     assert!(text.contains(" deg at pixel "), "{text}");
 }
+
+/// The control loop's process id: the supervisor's one child.
+fn control_loop_of(supervisor: &Child) -> u32 {
+    let pid = supervisor.id();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let children =
+            std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children")).unwrap_or_default();
+        if let Some(child) = children.split_whitespace().next() {
+            return child.parse().expect("a pid");
+        }
+        assert!(Instant::now() < deadline, "no control loop under {pid}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn a_killed_control_loop_has_its_wheels_stopped_by_the_supervisor() {
+    let _one_at_a_time = crate::serial_test_lock();
+    let scenario = Team::built_in("paper-simulation").expect("scenario");
+    let emulator = start_emulator(&scenario);
+    let dir = tempfile::tempdir().expect("temp dir");
+    let config = dir.path().join("team.toml");
+    std::fs::write(&config, team_config(&scenario)).expect("write config");
+    let ports = emulator.device_paths();
+    let mut supervisors: Vec<Child> = emulator
+        .radio_ids()
+        .iter()
+        .zip(&ports)
+        .map(|(&id, port)| {
+            let output = dir.path().join(format!("robot{id}"));
+            spawn_tracker(&config, id, port, &output)
+        })
+        .collect();
+    // Robot 2's loop, once both robots have driven for a while.
+    let victim = control_loop_of(&supervisors[1]);
+    let driving = Instant::now() + Duration::from_secs(20);
+    while emulator.with_world(|world| world.command(1)) == tracker_core::robot::WheelCommand::STOP
+        || emulator.truth().last().is_none_or(|s| s.time_s < 4.0)
+    {
+        assert!(Instant::now() < driving, "robot 2 never drove");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let killed = Command::new("kill")
+        .args(["-KILL", &victim.to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(killed.success());
+    let killed_at = emulator.truth().last().expect("truth").time_s;
+
+    let status = wait_with_timeout(&mut supervisors[1], Duration::from_secs(15));
+    let mut stderr = String::new();
+    if let Some(mut pipe) = supervisors[1].stderr.take() {
+        use std::io::Read;
+        let _ = pipe.read_to_string(&mut stderr);
+    }
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("killed by signal 9")
+            && stderr.contains("stopped the wheels (the robot confirmed)"),
+        "{stderr}"
+    );
+    assert_eq!(
+        emulator.with_world(|world| world.command(1)),
+        tracker_core::robot::WheelCommand::STOP
+    );
+    // By the truth: robot 2 stands still from one watchdog period after the kill on
+    // (the supervisor sees the end of file at once; the watchdog is the bound).
+    let watchdog_s = team_file::LinkSection::default().watchdog_s;
+    let judged_until = killed_at + watchdog_s + 1.0;
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while emulator
+        .truth()
+        .last()
+        .is_none_or(|s| s.time_s < judged_until)
+    {
+        assert!(Instant::now() < deadline, "the emulator's world stopped");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let truth = emulator.truth();
+    let after: Vec<_> = truth
+        .iter()
+        .filter(|s| s.time_s >= killed_at + watchdog_s)
+        .collect();
+    assert!(after.len() >= 5, "{} samples after the kill", after.len());
+    for pair in after.windows(2) {
+        let moved = (pair[1].robots[1][0] - pair[0].robots[1][0])
+            .hypot(pair[1].robots[1][1] - pair[0].robots[1][1]);
+        assert!(
+            moved < 1e-6,
+            "robot 2 moved {moved} m at {} s, the kill was at {killed_at} s",
+            pair[1].time_s
+        );
+    }
+    let stopped_within = truth
+        .windows(2)
+        .filter(|p| p[0].time_s >= killed_at)
+        .find(|p| {
+            (p[1].robots[1][0] - p[0].robots[1][0]).hypot(p[1].robots[1][1] - p[0].robots[1][1])
+                < 1e-6
+        })
+        .map(|p| p[0].time_s - killed_at);
+    eprintln!("robot 2 stood still {stopped_within:?} s after its control loop was killed");
+    let _ = supervisors[0].kill();
+    let _ = supervisors[0].wait();
+    emulator.shutdown();
+}
