@@ -19,8 +19,11 @@ pub enum CameraRead {
     Subsampled2,
     /// `T`: every fourth pixel, 16 values.
     Subsampled4,
-    /// `O`: only the index of the brightest pixel: a whole-pixel bearing (9.8 mrad
-    /// steps) and no contrast check, for the slowest links.
+    /// `O`, the index of the brightest pixel, then `R`, the 16 pixels around it: the
+    /// blob's centroid and its contrast against the background beside it, so a lost
+    /// target shows as a flat window (the index alone always names some pixel, and
+    /// the light level `L` is the whole image's). About 100 characters in two
+    /// commands.
     Brightest,
 }
 
@@ -38,6 +41,29 @@ impl CameraRead {
 
 /// Grey level of the synthetic blob drawn for a brightest-pixel read.
 const BRIGHTEST_LEVEL: u8 = 255;
+
+/// The pixels of the `R` window read around the brightest pixel.
+pub const BRIGHTEST_WINDOW: usize = 16;
+
+/// Where the `R` window around pixel `brightest` starts: centred on it, kept inside
+/// the 64 pixels.
+pub fn window_start(brightest: u8) -> u8 {
+    let last_start = (SCAN_PIXELS - BRIGHTEST_WINDOW) as u8;
+    brightest
+        .saturating_sub((BRIGHTEST_WINDOW / 2) as u8 - 1)
+        .min(last_start)
+}
+
+/// The scan a window read stands for: its 16 pixels where they are, every other pixel
+/// at the window's darkest level (the background beside the blob), so that the
+/// extractor's contrast test and centroid work on it as on a full image.
+pub fn scan_from_window(start: u8, values: &[u8; BRIGHTEST_WINDOW]) -> Scan {
+    let background = values.iter().copied().min().unwrap_or(0);
+    let mut pixels = [background; SCAN_PIXELS];
+    let start = usize::from(start).min(SCAN_PIXELS - BRIGHTEST_WINDOW);
+    pixels[start..start + BRIGHTEST_WINDOW].copy_from_slice(values);
+    Scan(pixels)
+}
 
 /// The 64-pixel scan a camera reply stands for, or None if the reply is of another kind.
 pub fn scan_from_reply(reply: &CameraReply) -> Option<Scan> {
@@ -112,6 +138,37 @@ mod tests {
             "{}",
             bearing.centre_px
         );
+    }
+
+    #[test]
+    fn a_window_with_the_blob_gives_its_bearing_and_a_flat_one_is_a_loss() {
+        // A blob at pixels 40..=43 in a background of 60.
+        let mut full = [60u8; SCAN_PIXELS];
+        for p in &mut full[40..=43] {
+            *p = 200;
+        }
+        let start = window_start(41);
+        assert_eq!(start, 34);
+        let mut values = [0u8; BRIGHTEST_WINDOW];
+        values.copy_from_slice(&full[34..50]);
+        let extractor = BearingExtractor::default();
+        let seen = extractor
+            .extract(&scan_from_window(start, &values))
+            .expect("seen");
+        let whole = extractor.extract(&Scan(full)).expect("seen");
+        assert!((seen.centre_px - whole.centre_px).abs() < 1e-9);
+        // The target hidden: the brightest pixel is wherever the noise put it, and
+        // its window is flat.
+        let flat = [61u8; BRIGHTEST_WINDOW];
+        assert!(extractor.extract(&scan_from_window(20, &flat)).is_err());
+    }
+
+    #[test]
+    fn the_window_stays_inside_the_image() {
+        assert_eq!(window_start(0), 0);
+        assert_eq!(window_start(7), 0);
+        assert_eq!(window_start(8), 1);
+        assert_eq!(window_start(63), 48);
     }
 
     #[test]

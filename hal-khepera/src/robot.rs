@@ -12,7 +12,7 @@ use tracker_core::robot::{
     EncoderCounts, ErrorType, LinearCamera, RadioPacket, Scan, TeamRadio, WheelCommand, Wheels,
 };
 
-use crate::camera::{CameraRead, scan_from_reply};
+use crate::camera::{CameraRead, scan_from_reply, scan_from_window, window_start};
 use crate::error::KheperaError;
 use crate::link::{Link, LinkConfig, LinkStats, describe};
 use crate::transport::Transport;
@@ -404,6 +404,32 @@ impl<T: Transport> KheperaRobot<T> {
     }
 }
 
+impl<T: Transport> KheperaRobot<T> {
+    /// `O`, then the `R` window around the pixel it names (see [`CameraRead::Brightest`]).
+    fn read_brightest_window(&mut self) -> Result<Scan, KheperaError> {
+        let brightest = match self.camera(CameraCommand::BrightestPixel)? {
+            khepera_protocol::CameraReply::BrightestPixel(index) => index,
+            other => {
+                return Err(Self::unexpected(
+                    &Command::Camera(CameraCommand::BrightestPixel),
+                    &Reply::Camera(other),
+                ));
+            }
+        };
+        let start = window_start(brightest);
+        let window = CameraCommand::Window16 { start };
+        match self.camera(window)? {
+            khepera_protocol::CameraReply::Window16 { values } => {
+                Ok(scan_from_window(start, &values))
+            }
+            other => Err(Self::unexpected(
+                &Command::Camera(window),
+                &Reply::Camera(other),
+            )),
+        }
+    }
+}
+
 /// `J` with the same profile for both wheels.
 fn profile_command(max_speed: i32, acceleration: i32) -> Command {
     Command::SetProfile {
@@ -445,6 +471,9 @@ impl<T: Transport> Wheels for KheperaRobot<T> {
 
 impl<T: Transport> LinearCamera for KheperaRobot<T> {
     fn read_scan(&mut self) -> Result<Scan, KheperaError> {
+        if self.config.camera_read == CameraRead::Brightest {
+            return self.read_brightest_window();
+        }
         let camera = self.config.camera_read.command();
         let reply = self.camera(camera)?;
         scan_from_reply(&reply)

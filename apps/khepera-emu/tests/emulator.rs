@@ -195,6 +195,54 @@ fn memory_scans_of_every_kind_show_the_target() {
 }
 
 #[test]
+fn memory_an_occlusion_is_a_loss_in_every_camera_mode() {
+    // Robot 2's view of the target is blocked from 0.3 s to 0.7 s (it stands still,
+    // and the target leaves its view by itself after about 1.2 s).
+    let mut file = (*Team::built_in("paper-simulation").expect("scenario")).clone();
+    file.world
+        .faults
+        .camera
+        .occlusions
+        .push(hal_sim::faults::Occlusion {
+            robot_id: Some(2),
+            from_s: 0.3,
+            to_s: 0.7,
+        });
+    let team = Team::new(file, "occluded").expect("valid");
+    for read in [
+        CameraRead::Full,
+        CameraRead::FourBit,
+        CameraRead::Subsampled2,
+        CameraRead::Subsampled4,
+        CameraRead::Brightest,
+    ] {
+        let world = Arc::new(Mutex::new(team.build_world(1).expect("world")));
+        let mut robot = memory_robot(&world, 1, FaultConfig::default(), read);
+        let extractor = BearingExtractor::default();
+        let seen = |robot: &mut KheperaRobot<MemoryPort>| {
+            extractor
+                .extract(&robot.read_scan().expect("a scan"))
+                .is_ok()
+        };
+        let at = |ms| {
+            world
+                .lock()
+                .expect("world lock")
+                .advance_to(Time::from_millis(ms))
+        };
+        at(100);
+        assert!(seen(&mut robot), "{read:?}: the target in view before");
+        at(500);
+        assert!(
+            !seen(&mut robot),
+            "{read:?}: the occlusion not seen as a loss"
+        );
+        at(900);
+        assert!(seen(&mut robot), "{read:?}: the target in view after");
+    }
+}
+
+#[test]
 fn memory_radio_between_the_two_robots() {
     let world = shared_world();
     let mut first = memory_robot(&world, 0, FaultConfig::default(), CameraRead::Full);
