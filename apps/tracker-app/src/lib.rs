@@ -12,4 +12,5 @@ pub mod plot;
 pub mod probe;
 pub mod record;
 pub mod robot_loop;
+pub mod score;
 pub mod sim_run;

@@ -11,7 +11,7 @@ use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use team_file::{DEFAULT_SCENARIO, Team};
 use tracker_app::hardware::{HardwareRun, run_hardware};
-use tracker_app::metrics::{Summary, SummaryBuilder};
+use tracker_app::metrics::Summary;
 use tracker_app::outputs::{self, Exports, RunOutputs};
 use tracker_app::probe;
 use tracker_app::record::file::RECORD_FILE;
@@ -56,7 +56,24 @@ enum Commands {
     /// Write a run's record as CSV (run.csv, one row per tick; run_long.csv, one row
     /// per robot and tick) or as MCAP for Foxglove (run.mcap).
     Export(ExportArgs),
-    /// Print the summary of a run directory's record (score a run again).
+    /// Print the summary of a run directory's record, or score hardware runs against
+    /// the emulator's ground truth.
+    ///
+    /// With one RUN_DIR and no --truth: the summary of that run's own record (score a
+    /// run again).
+    ///
+    /// With --truth FILE: hardware runs, one directory per robot of the team (each
+    /// written by `tracker-app --backend khepera --robot-id N`, with its record.bin and
+    /// config.toml), scored against the ground truth CSV that `khepera-emu --truth FILE`
+    /// wrote during those runs. Their records and the truth's clock_s column are on one
+    /// time base, the shared robot clock (seconds since 2023-11-14 22:13:20 UTC), so the
+    /// emulator and the trackers must have run together on this host. The runs are
+    /// merged into the record a simulated run of the team would have: each robot's cycle
+    /// in the control-period slot it ran in, with the truth interpolated at the slot
+    /// (linearly; headings the short way round). Cycles outside the truth's clock range
+    /// are not scored, and the summary says how many. The summary is the simulator's,
+    /// its times world time (the truth's time_s).
+    #[command(after_long_help = SCORE_EXAMPLE)]
     Score(ScoreArgs),
     /// Seeded runs in parallel, summarised against the Cramer-Rao bound per variant.
     Montecarlo(MonteCarloArgs),
@@ -156,10 +173,29 @@ struct ExportArgs {
     log_level: String,
 }
 
+const SCORE_EXAMPLE: &str = "Example, a rehearsal on the emulator (PTY1 and PTY2 are the ports it prints):
+  khepera-emu --config config/emulator-pair.toml --baud 38400 --duration 40 --truth truth.csv
+  tracker-app --backend khepera --config config/emulator-pair.toml --robot-id 1 --port PTY1 --baud 38400 --duration 30 --output robot1-run
+  tracker-app --backend khepera --config config/emulator-pair.toml --robot-id 2 --port PTY2 --baud 38400 --duration 30 --output robot2-run
+  tracker-app score robot1-run robot2-run --truth truth.csv --output scored
+
+Exit status: 0 scored, 2 bad input: runs of different teams, two runs of one robot, a
+robot without columns in the truth, a truth without clock_s values, no overlap in time.";
+
 #[derive(Debug, Args)]
 struct ScoreArgs {
-    /// A directory a run wrote (it holds record.bin).
-    run_dir: PathBuf,
+    /// Directories runs wrote (each holds record.bin); with --truth, one per robot.
+    #[arg(required = true, value_name = "RUN_DIR")]
+    run_dirs: Vec<PathBuf>,
+    /// The ground truth CSV of the runs (`khepera-emu --truth FILE`).
+    #[arg(long, value_name = "FILE")]
+    truth: Option<PathBuf>,
+    /// Also write the summary as DIR/summary.json (not into a run's own directory).
+    #[arg(long, value_name = "DIR")]
+    output: Option<PathBuf>,
+    /// Print the summary as JSON (summary.json's form) instead of text.
+    #[arg(long)]
+    json: bool,
     #[arg(long, default_value = "warn")]
     log_level: String,
 }
@@ -504,27 +540,106 @@ fn run_export(args: &ExportArgs) -> Result<(), Failure> {
 }
 
 fn run_score(args: &ScoreArgs) -> Result<(), Failure> {
-    let path = args.run_dir.join(RECORD_FILE);
-    let mut reader =
-        tracker_app::record::RecordReader::open(&path).map_err(|e| Failure::BadInput(e.into()))?;
-    let header = reader.header().map_err(|e| Failure::BadInput(e.into()))?;
-    let mut summary = SummaryBuilder::new(header.expectation, header.robot_ids);
-    while let Some(entry) = reader
-        .next_entry()
-        .map_err(|e| Failure::BadInput(e.into()))?
-    {
-        use tracker_app::record::Sink as _;
-        let _ = summary.record(&entry);
+    use tracker_app::score::{self, ScoreError};
+    let failure = |e: ScoreError| {
+        if e.is_bad_input() {
+            Failure::BadInput(e.into())
+        } else {
+            Failure::Runtime(e.into())
+        }
+    };
+    let started = Instant::now();
+    let (title, summary, notes) = match (&args.truth, args.run_dirs.as_slice()) {
+        (None, [dir]) => {
+            let (header, summary, truncated) = score::score_record(dir).map_err(failure)?;
+            if truncated {
+                eprintln!(
+                    "warning: {} ends inside an entry: the run was cut short",
+                    dir.join(RECORD_FILE).display()
+                );
+            }
+            (header.scenario, summary, Vec::new())
+        }
+        (None, _) => return Err(failure(ScoreError::SeveralWithoutTruth)),
+        (Some(truth), dirs) => {
+            let scored = score::score_runs(dirs, truth).map_err(failure)?;
+            for path in &scored.stats.truncated {
+                eprintln!(
+                    "warning: {} ends inside an entry: the run was cut short",
+                    path.join(RECORD_FILE).display()
+                );
+            }
+            let ids: Vec<String> = scored.header.robot_ids.iter().map(u8::to_string).collect();
+            let title = format!(
+                "{} (robots {}) scored against {}",
+                scored.header.scenario,
+                ids.join(", "),
+                truth.display()
+            );
+            (title, scored.summary, score_notes(&scored.stats))
+        }
+    };
+    let written = match &args.output {
+        Some(dir) => Some(score::write_summary(dir, &summary).map_err(failure)?),
+        None => None,
+    };
+    if args.json {
+        let json = serde_json::to_string_pretty(&summary)
+            .map_err(|e| Failure::Runtime(anyhow::Error::new(e)))?;
+        println!("{json}");
+        for note in &notes {
+            eprintln!("{}", note.trim_start());
+        }
+        return Ok(());
     }
-    if reader.truncated() {
-        eprintln!(
-            "warning: {} ends inside an entry: the run was cut short",
-            path.display()
-        );
+    print_summary_lines(&title, &summary, started.elapsed().as_secs_f64());
+    for note in &notes {
+        println!("{note}");
     }
-    let summary = summary.finish();
-    print_summary(&header.scenario, &summary, 0.0, &args.run_dir);
+    if let Some(path) = written {
+        println!("  summary in {}", path.display());
+    }
     Ok(())
+}
+
+/// What a merged score left out, as summary lines.
+fn score_notes(stats: &tracker_app::score::MergeStats) -> Vec<String> {
+    let mut notes = Vec::new();
+    let unscored: Vec<String> = stats
+        .unscored
+        .iter()
+        .filter(|u| u.before + u.after > 0)
+        .map(|u| {
+            format!(
+                "robot {}: {} before the truth starts, {} after it ends",
+                u.robot, u.before, u.after
+            )
+        })
+        .collect();
+    notes.push(format!(
+        "  cycles not scored:    {}",
+        if unscored.is_empty() {
+            "none (every cycle is within the truth's time)".to_string()
+        } else {
+            unscored.join("; ")
+        }
+    ));
+    notes.push(format!(
+        "  truth:                {} samples{}",
+        stats.truth_samples,
+        stats
+            .truth_partial_line
+            .map_or(String::new(), |line| format!(
+                "; its last line ({line}) was cut short and is ignored"
+            ))
+    ));
+    if !stats.missing.is_empty() {
+        notes.push(format!(
+            "  robots without a run: {:?} (the target is never in all views)",
+            stats.missing
+        ));
+    }
+    notes
 }
 
 fn plot_into(run_dir: &Path) -> Result<(), Failure> {
@@ -736,34 +851,52 @@ fn run_khepera(cli: &RunArgs) -> Result<(), Failure> {
 }
 
 fn print_summary(title: &str, s: &Summary, elapsed_s: f64, dir: &Path) {
+    print_summary_lines(title, s, elapsed_s);
+    println!("  outputs in {}", dir.display());
+}
+
+fn print_summary_lines(title: &str, s: &Summary, elapsed_s: f64) {
+    // A hardware run's own record has no truth: say so rather than "0 fixes scored".
+    let judged = s.truth_ticks > 0 || s.ticks == 0;
     let mm = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{:.2} mm", v * 1e3));
     let pct = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{:.2} %", v * 100.0));
     println!(
         "{title}: {:.1} s of robot time in {elapsed_s:.2} s wall",
         s.duration_s
     );
-    match (s.events_to_converge, s.converged_at_s) {
-        (Some(events), Some(at)) => {
-            println!("  converged:            after {events} events ({at:.2} s)")
+    if !judged {
+        println!(
+            "  fixes:                {} in {} cycles; no ground truth here to score them or the formation against (see `tracker-app score --truth`)",
+            s.fixes, s.ticks
+        );
+        println!(
+            "  target in all views:  {} of steps",
+            pct(Some(s.all_in_view_share))
+        );
+    } else {
+        match (s.events_to_converge, s.converged_at_s) {
+            (Some(events), Some(at)) => {
+                println!("  converged:            after {events} events ({at:.2} s)")
+            }
+            _ => println!("  converged:            no"),
         }
-        _ => println!("  converged:            no"),
+        println!(
+            "  target in all views:  {} of steps ({} after convergence); tracks: {}",
+            pct(Some(s.all_in_view_share)),
+            pct(s.all_in_view_after_convergence),
+            if s.tracks { "yes" } else { "no" }
+        );
+        println!(
+            "  snapshot RMSE:        {} over {} of {} fixes; Cramer-Rao bound {}; ratio {}",
+            mm(s.snapshot_rmse_m),
+            s.scored_fixes,
+            s.fixes,
+            mm(s.snapshot_bound_m),
+            s.snapshot_rmse_over_bound
+                .map_or("n/a".into(), |r| format!("{r:.3}"))
+        );
+        println!("  estimate RMSE:        {}", mm(s.estimate_rmse_m));
     }
-    println!(
-        "  target in all views:  {} of steps ({} after convergence); tracks: {}",
-        pct(Some(s.all_in_view_share)),
-        pct(s.all_in_view_after_convergence),
-        if s.tracks { "yes" } else { "no" }
-    );
-    println!(
-        "  snapshot RMSE:        {} over {} of {} fixes; Cramer-Rao bound {}; ratio {}",
-        mm(s.snapshot_rmse_m),
-        s.scored_fixes,
-        s.fixes,
-        mm(s.snapshot_bound_m),
-        s.snapshot_rmse_over_bound
-            .map_or("n/a".into(), |r| format!("{r:.3}"))
-    );
-    println!("  estimate RMSE:        {}", mm(s.estimate_rmse_m));
     if let Some(f) = &s.formation_after_convergence {
         println!(
             "  formation errors:     separation {:.2} mm rms ({:.2} max), distance {:.2} mm rms ({:.2} max), bearing {:.2} deg rms ({:.2} max)",
@@ -785,5 +918,4 @@ fn print_summary(title: &str, s: &Summary, elapsed_s: f64, dir: &Path) {
             r.rejected_frames
         );
     }
-    println!("  outputs in {}", dir.display());
 }

@@ -83,6 +83,10 @@ pub struct RobotSummary {
 pub struct Summary {
     pub duration_s: f64,
     pub ticks: usize,
+    /// Ticks that had their ground truth: none in a hardware run's own record, which
+    /// then scores nothing (`tracker-app score --truth` merges in the emulator's).
+    #[serde(default)]
+    pub truth_ticks: usize,
     /// Time the formation first converged and stayed so for an event period.
     pub converged_at_s: Option<f64>,
     /// Planner events (re-plans, not holds) before that.
@@ -205,6 +209,7 @@ pub struct SummaryBuilder {
     first_time: Option<Time>,
     last_time: Option<Time>,
     ticks: u64,
+    truth_ticks: u64,
     all_seen: u64,
     open: Option<OpenTick>,
     planned_by_first: u64,
@@ -237,6 +242,7 @@ impl SummaryBuilder {
             first_time: None,
             last_time: None,
             ticks: 0,
+            truth_ticks: 0,
             all_seen: 0,
             open: None,
             planned_by_first: 0,
@@ -274,6 +280,7 @@ impl SummaryBuilder {
             return;
         };
         self.ticks += 1;
+        self.truth_ticks += u64::from(tick.truth.is_some());
         self.first_time.get_or_insert(tick.time);
         self.last_time = Some(tick.time);
         let all_seen = !tick.seen.is_empty() && tick.seen.iter().all(|&s| s);
@@ -382,6 +389,7 @@ impl SummaryBuilder {
                 _ => 0.0,
             },
             ticks: self.ticks as usize,
+            truth_ticks: self.truth_ticks as usize,
             converged_at_s: converged.map(|(start, _)| start.as_secs_f64()),
             events_to_converge: converged.map(|(_, planned)| planned),
             all_in_view_share: share(self.all_seen, self.ticks),

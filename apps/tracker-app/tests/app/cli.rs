@@ -257,3 +257,75 @@ fn hardware_bad_input_exits_2_before_anything_moves() {
     assert_eq!(output.status.code(), Some(2), "{said}");
     assert!(said.contains("no Khepera II answers on"), "{said}");
 }
+
+#[test]
+fn score_explains_its_files_and_refuses_what_it_cannot_score() {
+    let help = tracker_app(&["score", "--help"]);
+    assert!(help.status.success());
+    let text = String::from_utf8_lossy(&help.stdout);
+    for needle in [
+        "--truth",
+        "clock_s",
+        "robot clock",
+        "khepera-emu",
+        "record.bin",
+        "not scored",
+    ] {
+        assert!(text.contains(needle), "score --help lacks {needle}: {text}");
+    }
+    let dir = tempfile::tempdir().expect("temp dir");
+    let run = dir.path().join("sim");
+    let run_str = run.display().to_string();
+    let ran = tracker_app(&[
+        "--duration",
+        "1",
+        "--output",
+        &run_str,
+        "--log-level",
+        "warn",
+    ]);
+    assert!(ran.status.success(), "{}", stderr(&ran));
+    let header = "time_s,clock_s,target_x_m,target_y_m,r1_x_m,r1_y_m,r1_heading_rad,r1_in_view,r2_x_m,r2_y_m,r2_heading_rad,r2_in_view";
+    let truth = write(
+        dir.path(),
+        "truth.csv",
+        &format!("{header}\n0.0,1.0,0.4,0,0.36,-0.2,1.5,1,0.45,-0.2,1.6,1\n"),
+    );
+    let no_clock = write(
+        dir.path(),
+        "old.csv",
+        &format!("{header}\n0.0,,0.4,0,0.36,-0.2,1.5,1,0.45,-0.2,1.6,1\n"),
+    );
+    for (args, needle) in [
+        (vec!["score", &run_str, &run_str], "needs --truth"),
+        (
+            vec!["score", &run_str, "--truth", "no/such.csv"],
+            "no/such.csv",
+        ),
+        (
+            vec!["score", &run_str, "--truth", &no_clock],
+            "no row has a clock_s value",
+        ),
+        (
+            vec!["score", &run_str, "--truth", &truth],
+            "is a simulated run",
+        ),
+        (
+            vec!["score", &run_str, "--output", &run_str],
+            "holds a run's record",
+        ),
+    ] {
+        let output = tracker_app(&args);
+        assert_eq!(
+            output.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            stderr(&output)
+        );
+        assert!(
+            stderr(&output).contains(needle),
+            "{args:?}: {}",
+            stderr(&output)
+        );
+    }
+}

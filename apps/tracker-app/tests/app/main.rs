@@ -3,6 +3,7 @@
 mod calibration;
 mod cli;
 mod emulated_robots;
+mod score;
 
 use std::sync::{Mutex, MutexGuard};
 

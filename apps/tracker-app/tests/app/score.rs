@@ -1,0 +1,296 @@
+//! `tracker-app score RUN_DIR... --truth FILE` against a simulated run of the same
+//! world: the simulator's record split into two hardware-style run directories (one
+//! per robot, on the robot clock, stamped a little after their slots, no truth) and the
+//! world's truth written as `khepera-emu --truth` writes it, every 0.1 s. Scored, they
+//! must give the simulated run's own summary.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use khepera_emu::truth::{TruthSample, write_csv};
+use team_file::Team;
+use tracker_app::metrics::Summary;
+use tracker_app::outputs::{Exports, RunOutputs};
+use tracker_app::record::{Entry, Sink as _, Truth};
+use tracker_app::score::{Scored, map_times};
+use tracker_app::sim_run::{RunOptions, run_simulation};
+use tracker_core::time::{Span, Time};
+
+/// World time 0 on the robot clock: a slot of the 50 ms period, some three years after
+/// the clock's epoch, as the emulator's clock_s is.
+const WORLD0_US: i64 = 97_000_000_000_000;
+
+/// How late after its slot a robot's loop stamps a cycle: up to 3 ms, varying.
+fn stamp(robot: u8, time: Time) -> Time {
+    let slot = time.as_micros() / 50_000;
+    let late = (slot * 7919 + i64::from(robot) * 1000) % 3000;
+    Time::from_micros(WORLD0_US + time.as_micros() + late)
+}
+
+fn robot_of(entry: &Entry) -> Option<u8> {
+    match entry {
+        Entry::Cycle(c) => Some(c.robot),
+        Entry::Fix(f) => Some(f.robot),
+        Entry::Plan(p) => Some(p.robot),
+        Entry::Event(e) => Some(e.robot),
+        Entry::Header(_) | Entry::Truth(_) => None,
+    }
+}
+
+/// Writes robot `id`'s part of `entries` as its hardware run would: header, config and
+/// record in `dir`, the robot's entries on the robot clock. Returns its own summary.
+fn hardware_run(team: &Team, id: u8, entries: &[Entry], dir: &Path) -> Summary {
+    let header = tracker_app::hardware::header(team, id, "/dev/pts/9");
+    let mut outputs = RunOutputs::create(dir, &header, team, Exports::default()).expect("outputs");
+    outputs.record(&Entry::Header(header)).expect("header");
+    for entry in entries.iter().filter(|e| robot_of(e) == Some(id)) {
+        let moved = map_times(entry.clone(), |t| stamp(id, t));
+        outputs.record(&moved).expect("entry");
+    }
+    outputs.finish().expect("summary")
+}
+
+/// The world's truth every `step_us`, as khepera-emu writes it, cut inside a last row as
+/// a killed emulator leaves it.
+fn truth_file(entries: &[Entry], ids: &[u8], step_us: i64, path: &Path) {
+    let samples: Vec<TruthSample> = entries
+        .iter()
+        .filter_map(|e| match e {
+            Entry::Truth(t) if t.time.as_micros() % step_us == 0 => Some(t),
+            _ => None,
+        })
+        .map(|t: &Truth| TruthSample {
+            time_s: t.time.as_secs_f64(),
+            clock_s: Some((WORLD0_US + t.time.as_micros()) as f64 * 1e-6),
+            target: t.target,
+            robots: t.robots.clone(),
+            in_view: vec![true; t.robots.len()],
+        })
+        .collect();
+    let mut text = Vec::new();
+    write_csv(&mut text, ids, &samples).expect("csv");
+    text.extend_from_slice(b"30.100,97000030.1000");
+    std::fs::write(path, text).expect("write truth");
+}
+
+fn close(name: &str, scored: Option<f64>, simulated: Option<f64>, relative: f64) {
+    let (Some(a), Some(b)) = (scored, simulated) else {
+        panic!("{name}: scored {scored:?}, simulated {simulated:?}");
+    };
+    eprintln!("{name}: scored {a:.6e}, simulated {b:.6e}");
+    assert!(
+        (a - b).abs() <= relative * b.abs(),
+        "{name}: scored {a}, simulated {b}"
+    );
+}
+
+#[test]
+fn hardware_runs_scored_against_their_truth_give_the_simulated_summary() {
+    let team = Team::built_in("paper-simulation").expect("scenario");
+    let mut entries: Vec<Entry> = Vec::new();
+    let options = RunOptions {
+        seed: 5,
+        duration_s: 30.0,
+    };
+    run_simulation(&team, options, &mut entries).expect("runs");
+    let Some(Entry::Header(header)) = entries.first() else {
+        panic!("a record starts with its header");
+    };
+    let simulated = Summary::of_entries(&header.expectation, &header.robot_ids, &entries[1..]);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let dirs: Vec<PathBuf> = header
+        .robot_ids
+        .iter()
+        .map(|id| dir.path().join(format!("robot{id}-run")))
+        .collect();
+    for (id, run_dir) in header.robot_ids.iter().zip(&dirs) {
+        std::fs::create_dir(run_dir).expect("run dir");
+        let own = hardware_run(&team, *id, &entries, run_dir);
+        // A hardware run's own summary counts the fixes it made.
+        let made = entries
+            .iter()
+            .filter(|e| matches!(e, Entry::Fix(f) if f.robot == *id))
+            .count();
+        assert_eq!(own.fixes, made, "robot {id}");
+        assert_eq!((own.truth_ticks, own.scored_fixes), (0, 0));
+    }
+    // At the cycles' own 50 ms, only the file's micrometres stand between the two.
+    let every_tick = dir.path().join("every-tick.csv");
+    truth_file(&entries, &header.robot_ids, 50_000, &every_tick);
+    let exact = tracker_app::score::score_runs(&dirs, &every_tick).expect("scored");
+    agree(&exact, &simulated, 1e-4, 1e-4);
+    // At the emulator's 0.1 s, half the ticks' truth is interpolated between rows. The
+    // positions agree as closely, but the headings wiggle from cycle to cycle (the
+    // wheels answer each noisy bearing), which rows 0.1 s apart cannot carry: the
+    // bearing errors come out some 5 % lower.
+    let truth = dir.path().join("truth.csv");
+    truth_file(&entries, &header.robot_ids, 100_000, &truth);
+    let scored = tracker_app::score::score_runs(&dirs, &truth).expect("scored");
+    agree(&scored, &simulated, 1e-3, 0.1);
+    let s = &scored.summary;
+
+    // The binary says the same, and writes it where asked.
+    let out = dir.path().join("scored");
+    let mut args: Vec<&std::ffi::OsStr> = dirs.iter().map(|d| d.as_os_str()).collect();
+    args.extend([
+        "--truth".as_ref(),
+        truth.as_os_str(),
+        "--output".as_ref(),
+        out.as_os_str(),
+    ]);
+    let output = Command::new(env!("CARGO_BIN_EXE_tracker-app"))
+        .arg("score")
+        .args(&args)
+        .output()
+        .expect("tracker-app starts");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let line = format!(
+        "over {} of {} fixes",
+        simulated.scored_fixes, simulated.fixes
+    );
+    assert!(stdout.contains(&line), "{stdout}");
+    assert!(stdout.contains("cycles not scored:    none"), "{stdout}");
+    let json = std::fs::read_to_string(out.join("summary.json")).expect("summary.json");
+    let written: Summary = serde_json::from_str(&json).expect("a summary");
+    assert_eq!(
+        (written.fixes, written.scored_fixes),
+        (s.fixes, s.scored_fixes)
+    );
+    close(
+        "written RMSE (m)",
+        written.snapshot_rmse_m,
+        s.snapshot_rmse_m,
+        1e-12,
+    );
+
+    let own = Command::new(env!("CARGO_BIN_EXE_tracker-app"))
+        .arg("score")
+        .arg(&dirs[0])
+        .output()
+        .expect("tracker-app starts");
+    let said = String::from_utf8_lossy(&own.stdout);
+    assert!(own.status.success(), "{said}");
+    let made = entries
+        .iter()
+        .filter(|e| matches!(e, Entry::Fix(f) if f.robot == 1))
+        .count();
+    assert!(
+        said.contains(&format!(
+            "fixes:                {made} in 601 cycles; no ground truth"
+        )),
+        "a hardware run's own summary counts its fixes: {said}"
+    );
+    assert!(!said.contains("over 0"), "{said}");
+
+    // The agreement is no accident: the same truth half a second off the records'
+    // clock scores the fixes against where the target was not.
+    let late = dir.path().join("late.csv");
+    truth_file(&entries, &header.robot_ids, 100_000, &late);
+    let text = std::fs::read_to_string(&late).expect("truth");
+    let shifted: String = text
+        .lines()
+        .map(|line| shift_clock(line, Span::from_millis(500)))
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(&late, shifted).expect("write");
+    let off = tracker_app::score::score_runs(&dirs, &late).expect("scored");
+    let rmse = off.summary.snapshot_rmse_m.expect("scored");
+    assert!(
+        rmse > 1.5 * simulated.snapshot_rmse_m.expect("scored"),
+        "{rmse} against a truth 0.5 s late"
+    );
+}
+
+/// A truth row with its clock_s moved by `by` (the header as it is).
+fn shift_clock(line: &str, by: Span) -> String {
+    let mut cells: Vec<String> = line.split(',').map(str::to_string).collect();
+    if let Some(clock) = cells.get(1).and_then(|c| c.parse::<f64>().ok()) {
+        cells[1] = format!("{:.6}", clock + by.as_secs_f64());
+    }
+    cells.join(",")
+}
+
+/// Checks a score against the simulated run's summary: counts exactly, errors within
+/// `relative`, bearing errors within `bearing_relative`.
+fn agree(scored: &Scored, simulated: &Summary, relative: f64, bearing_relative: f64) {
+    let s = &scored.summary;
+    eprintln!("scored: {s:?}\nsimulated: {simulated:?}");
+    assert!(
+        scored
+            .stats
+            .unscored
+            .iter()
+            .all(|u| u.before + u.after == 0),
+        "every cycle is within the truth: {:?}",
+        scored.stats
+    );
+    assert_eq!(s.ticks, simulated.ticks);
+    assert_eq!(s.truth_ticks, simulated.ticks);
+    assert_eq!(s.fixes, simulated.fixes);
+    assert_eq!(s.scored_fixes, simulated.scored_fixes);
+    assert!(s.scored_fixes > s.ticks, "both robots' fixes are scored");
+    assert_eq!(s.all_in_view_share, simulated.all_in_view_share);
+    assert_eq!(s.robots, simulated.robots);
+    assert_eq!(s.events_to_converge, simulated.events_to_converge);
+    close(
+        "converged at (s)",
+        s.converged_at_s,
+        simulated.converged_at_s,
+        1e-9,
+    );
+    close(
+        "duration (s)",
+        Some(s.duration_s),
+        Some(simulated.duration_s),
+        1e-9,
+    );
+    close(
+        "snapshot RMSE (m)",
+        s.snapshot_rmse_m,
+        simulated.snapshot_rmse_m,
+        relative,
+    );
+    close(
+        "bound (m)",
+        s.snapshot_bound_m,
+        simulated.snapshot_bound_m,
+        relative,
+    );
+    close(
+        "estimate RMSE (m)",
+        s.estimate_rmse_m,
+        simulated.estimate_rmse_m,
+        relative,
+    );
+    let (Some(f), Some(g)) = (
+        &s.formation_after_convergence,
+        &simulated.formation_after_convergence,
+    ) else {
+        panic!("both converge: {s:?}");
+    };
+    // Fractions of a millimetre: the file's rounding to micrometres shows more.
+    let mm = 10.0 * relative;
+    close(
+        "separation RMS (m)",
+        Some(f.separation_rms_m),
+        Some(g.separation_rms_m),
+        mm,
+    );
+    close(
+        "distance RMS (m)",
+        Some(f.distance_rms_m),
+        Some(g.distance_rms_m),
+        mm,
+    );
+    close(
+        "bearing RMS (rad)",
+        Some(f.bearing_rms_rad),
+        Some(g.bearing_rms_rad),
+        bearing_relative,
+    );
+}
