@@ -12,5 +12,6 @@ pub mod plot;
 pub mod probe;
 pub mod record;
 pub mod robot_loop;
+pub mod score;
 pub mod sim_run;
 pub mod supervisor;
