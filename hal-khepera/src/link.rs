@@ -135,8 +135,15 @@ impl<T: Transport> Link<T> {
     /// Reads and throws away input until the line has been quiet for the drain time
     /// or `at_most` has passed: the boot banner after opening the port.
     pub fn drain(&mut self, at_most: Duration) -> Result<usize, KheperaError> {
+        Ok(self.drain_boot(at_most)?.0)
+    }
+
+    /// [`Link::drain`], also saying whether a boot banner went by: the robot was
+    /// switched on or reset just before.
+    pub fn drain_boot(&mut self, at_most: Duration) -> Result<(usize, bool), KheperaError> {
         let quiet = Duration::from_millis(self.config.drain_quiet_ms);
-        Ok(self.drain_until_quiet(quiet, at_most)?.bytes)
+        let drained = self.drain_until_quiet(quiet, at_most)?;
+        Ok((drained.bytes, drained.banner))
     }
 
     /// After a failed transaction: throws away whatever is still arriving (a late or

@@ -72,6 +72,9 @@ pub struct KheperaRobot<T: Transport> {
     profile: Option<(i32, i32)>,
     /// The target of the position move in progress, sent again after a reset.
     move_target: Option<EncoderCounts>,
+    /// A boot banner came while connecting: the robot was just switched on or reset,
+    /// so its counters are zero whatever a journal says.
+    booted_at_connect: bool,
 }
 
 impl<T: Transport> KheperaRobot<T> {
@@ -95,17 +98,20 @@ impl<T: Transport> KheperaRobot<T> {
             resets: 0,
             profile: None,
             move_target: None,
+            booted_at_connect: false,
         };
-        let drained = robot
+        let (drained, banner) = robot
             .link
-            .drain(Duration::from_millis(robot.config.link.boot_drain_ms))?;
-        tracing::debug!(drained, "boot banner drained");
+            .drain_boot(Duration::from_millis(robot.config.link.boot_drain_ms))?;
+        robot.booted_at_connect = banner;
+        tracing::debug!(drained, banner, "boot banner drained");
         // A robot switched on as the port opened prints its banner after the drain:
         // that is a power-up, not a reset during the run, so it is not counted.
         let command = Command::Versions;
         let reply = match robot.link.transact(&command) {
             Err(KheperaError::RobotReset { .. }) => {
                 robot.link.stats.resets = 0;
+                robot.booted_at_connect = true;
                 robot.link.transact(&command)?
             }
             other => other?,
@@ -186,6 +192,29 @@ impl<T: Transport> KheperaRobot<T> {
         }
         self.versions()?;
         self.stop()
+    }
+
+    /// Whether the robot printed its boot banner while connecting (just switched on or
+    /// reset: its counters are zero).
+    pub fn booted_at_connect(&self) -> bool {
+        self.booted_at_connect
+    }
+
+    /// The offset added to the firmware's counters since a reset during the session
+    /// (zero until one): firmware counters = reported counters - offset.
+    pub fn counter_offset(&self) -> EncoderCounts {
+        self.counter_offset
+    }
+
+    /// Reads and throws away the radio messages waiting in the turret (at most
+    /// `at_most`): frames queued before this process started are stale. Returns how
+    /// many there were.
+    pub fn drain_radio(&mut self, at_most: usize) -> Result<usize, KheperaError> {
+        let mut drained = 0;
+        while drained < at_most && self.receive_radio()?.is_some() {
+            drained += 1;
+        }
+        Ok(drained)
     }
 
     /// Times the robot reset during the session (a boot banner after connecting).

@@ -1,6 +1,7 @@
 //! `--backend khepera`: one process per robot, tethered to it by serial cable, running
 //! the same tracker as in simulation on the wall clock.
 
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
@@ -11,9 +12,10 @@ use tracker_core::robot::Wheels as _;
 use tracker_core::time::{Clock as _, Span};
 
 use crate::clock::WallClock;
+use crate::journal::{self, Journal, JournalError, Previous, Start};
 use crate::record::{
     CameraView, Entry, Event, FORMAT_VERSION, Happening, Header, LinkCounts, RecordError, Sink,
-    Source,
+    Source, Tee,
 };
 use crate::robot_loop::{LoopError, PacedRun, Pacing, Resync, RobotLoop, run_paced};
 
@@ -45,6 +47,8 @@ pub enum HardwareError {
     Loop(#[from] LoopError),
     #[error("recording the run: {0}")]
     Record(#[from] RecordError),
+    #[error(transparent)]
+    Journal(#[from] JournalError),
 }
 
 impl HardwareError {
@@ -78,7 +82,14 @@ pub struct HardwareRun<'a> {
     /// Stop after this many seconds; None runs until `stop` is set.
     pub duration_s: Option<f64>,
     pub stop: Arc<AtomicBool>,
+    /// The robot's journal (None keeps none); `resume` says whether a journal left
+    /// by a run that did not end cleanly is resumed.
+    pub journal: Option<PathBuf>,
+    pub resume: bool,
 }
+
+/// Radio messages read and thrown away at most when a run starts.
+const STALE_RADIO_DRAIN: usize = 64;
 
 /// The record's first entry for robot `robot_id`'s run.
 pub fn header(config: &Team, robot_id: u8, port: &str) -> Header {
@@ -118,10 +129,14 @@ pub fn run_hardware<T: Transport>(
             port: run.port.to_string(),
             source: Box::new(source),
         })?;
-    if run.config.link.reset_counters {
-        robot.set_counters(0, 0).map_err(robot_error)?;
+    let stale = robot.drain_radio(STALE_RADIO_DRAIN).map_err(robot_error)?;
+    if stale > 0 {
+        tracing::info!(stale, "dropped the radio messages queued before this run");
     }
-    let tracker = run.config.tracker(index);
+    let mut tracker = run.config.tracker(index);
+    let mut journal = start_journal(run, &mut robot, &mut tracker)?;
+    let mut tee = Tee(sink, &mut journal);
+    let sink = &mut tee;
     sink.record(&Entry::Header(header(run.config, run.robot_id, run.port)))?;
     let period = tracker.timing().control_period;
     let pacing = Pacing {
@@ -156,7 +171,76 @@ pub fn run_hardware<T: Transport>(
     // The loop's own error, if any, is the one to report.
     result?;
     recorded?;
+    // Only a run that ended as asked is not resumed by the next.
+    if let Some(journal) = journal {
+        journal.finish()?;
+    }
     Ok(paced)
+}
+
+/// Where the run starts: from the journal a run that did not end cleanly left (the
+/// robot's counters kept since), or from the configured pose, with the counters
+/// zeroed if the team file asks. Returns the journal this run writes.
+fn start_journal<T: Transport>(
+    run: &HardwareRun<'_>,
+    robot: &mut KheperaRobot<T>,
+    tracker: &mut tracker_core::tracker::RobotTracker,
+) -> Result<Option<Journal>, HardwareError> {
+    let id = run.robot_id;
+    let robot_error = |source| HardwareError::Robot { id, source };
+    let team = &run.config.name;
+    let previous = match (&run.journal, run.resume) {
+        (Some(path), true) => journal::read_last(path, team, id).unwrap_or_else(|error| {
+            tracing::warn!(%error, "the journal cannot be read; starting from the configured pose");
+            Previous::Nothing
+        }),
+        _ => Previous::Nothing,
+    };
+    let start = if previous == Previous::Nothing {
+        Start::Configured(None)
+    } else {
+        let counts = robot.read_encoders().map_err(robot_error)?;
+        let now = WallClock::read();
+        let metres_per_pulse = tracker.config().wheels.metres_per_pulse();
+        journal::decide(
+            previous,
+            now,
+            robot.booted_at_connect(),
+            counts,
+            metres_per_pulse,
+        )
+    };
+    let journal = match start {
+        Start::Resume(entry) => {
+            tracing::info!(
+                x_m = entry.pose.x(),
+                y_m = entry.pose.y(),
+                heading_rad = entry.pose.heading,
+                age_s = (WallClock::read() - entry.time).as_secs_f64(),
+                "resuming from the journal: the robot's counters were kept, so it goes on from its last pose (not the configured start)"
+            );
+            tracker.resume(entry.pose, entry.counts);
+            run.journal
+                .as_deref()
+                .map(|path| Journal::resume(path, team, id))
+                .transpose()?
+        }
+        Start::Configured(reason) => {
+            if let Some(reason) = reason {
+                tracing::warn!(
+                    "not resuming from the journal: {reason}; starting from the configured pose"
+                );
+            }
+            if run.config.link.reset_counters {
+                robot.set_counters(0, 0).map_err(robot_error)?;
+            }
+            run.journal
+                .as_deref()
+                .map(|path| Journal::create(path, team, id))
+                .transpose()?
+        }
+    };
+    Ok(journal)
 }
 
 /// The link's counters and the loop's outages, for the record and the summary.

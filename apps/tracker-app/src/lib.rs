@@ -5,6 +5,7 @@ pub mod calibrate;
 pub mod clock;
 pub mod foxglove;
 pub mod hardware;
+pub mod journal;
 pub mod metrics;
 pub mod montecarlo;
 pub mod outputs;

@@ -12,6 +12,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use hal_khepera::StreamTransport;
 use team_file::{DEFAULT_SCENARIO, Team};
 use tracker_app::hardware::{HardwareRun, run_hardware};
+use tracker_app::journal;
 use tracker_app::metrics::Summary;
 use tracker_app::outputs::{self, Exports, RunOutputs};
 use tracker_app::probe;
@@ -282,6 +283,16 @@ struct RunArgs {
     /// Log level on stderr: error, warn, info, debug or trace (RUST_LOG overrides).
     #[arg(long, default_value = "info")]
     log_level: String,
+    /// The robot's journal (khepera): its pose and encoder counters, appended every
+    /// cycle. A run that did not end cleanly (a crash, a lost link, kill -9) is
+    /// resumed from it by the next, within 60 s, if the robot's counters say it was
+    /// not reset meanwhile. Default: runs/<team>-robot<id>.journal.
+    #[arg(long, value_name = "FILE")]
+    journal: Option<PathBuf>,
+    /// Start from the configured pose even if the journal says a run was cut short
+    /// (khepera).
+    #[arg(long)]
+    fresh: bool,
     /// Internal (khepera): run as the control loop, reaching the robot through the
     /// supervisor's relay at this socket. The supervisor passes it.
     #[arg(long, value_name = "SOCKET", hide = true)]
@@ -841,6 +852,12 @@ fn run_khepera(cli: &RunArgs) -> Result<(), Failure> {
         baud: cli.baud,
         duration_s: cli.duration,
         stop,
+        journal: Some(
+            cli.journal
+                .clone()
+                .unwrap_or_else(|| journal::default_path(&config.name, robot_id)),
+        ),
+        resume: !cli.fresh,
     };
     let result = match StreamTransport::connect(relay) {
         Ok(transport) => run_hardware(&run, transport, &mut sink),

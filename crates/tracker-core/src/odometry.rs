@@ -81,6 +81,14 @@ impl Odometry {
         self.pose
     }
 
+    /// Carries on from `pose`, which the robot had when its counters read `counts`
+    /// (a restarted process resuming from its journal): the next reading advances the
+    /// pose by what the wheels turned since.
+    pub fn resume(&mut self, pose: Pose, counts: EncoderCounts) {
+        self.pose = pose;
+        self.last = Some(counts);
+    }
+
     /// Advances the pose by the counters' change since the previous reading. The first
     /// reading only sets the reference, so counters need not start at zero.
     pub fn update(&mut self, counts: EncoderCounts) -> Pose {
@@ -125,6 +133,21 @@ mod tests {
     use super::*;
     use approx::assert_relative_eq;
     use std::f64::consts::PI;
+
+    #[test]
+    fn a_resumed_odometry_goes_on_from_the_journal_pose_and_counts() {
+        let geometry = WheelGeometry::default();
+        let mut odometry = Odometry::new(geometry, Pose::new(0.0, 0.0, 0.0));
+        odometry.resume(Pose::new(0.4, 0.1, 0.0), counts(5000, 5000));
+        // Both wheels 1000 pulses on: straight ahead from the resumed pose.
+        let pose = odometry.update(counts(6000, 6000));
+        assert_relative_eq!(
+            pose.x(),
+            0.4 + 1000.0 * geometry.metres_per_pulse(),
+            epsilon = 1e-12
+        );
+        assert_relative_eq!(pose.y(), 0.1, epsilon = 1e-12);
+    }
 
     fn counts(left: i32, right: i32) -> EncoderCounts {
         EncoderCounts { left, right }

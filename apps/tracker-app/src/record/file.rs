@@ -52,6 +52,9 @@ pub enum RecordError {
     Version { path: PathBuf, found: u32 },
     #[error("{path}: the record has no header entry")]
     NoHeader { path: PathBuf },
+    /// The robot's journal, written with the record, failed.
+    #[error("{0}")]
+    Journal(String),
 }
 
 /// Streams entries to a file. Entries are encoded straight into the buffer, which is

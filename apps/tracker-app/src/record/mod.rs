@@ -208,6 +208,8 @@ pub enum Rejection {
     Implausible,
     /// The frame carries the receiving robot's own id.
     OwnId,
+    /// Stamped longer ago than `tracker.max_frame_age_s`.
+    TooOld,
 }
 
 impl From<&FrameRejection> for Rejection {
@@ -217,6 +219,7 @@ impl From<&FrameRejection> for Rejection {
             FrameRejection::UnknownSender { .. } => Rejection::UnknownSender,
             FrameRejection::SenderMismatch { .. } => Rejection::SenderMismatch,
             FrameRejection::Stale { .. } => Rejection::Stale,
+            FrameRejection::TooOld { .. } => Rejection::TooOld,
             FrameRejection::Replay { .. } => Rejection::Replay,
             FrameRejection::FromTheFuture { .. } => Rejection::FromTheFuture,
             FrameRejection::Implausible { .. } => Rejection::Implausible,
@@ -329,6 +332,16 @@ impl<S: Sink + ?Sized> Sink for &mut S {
 }
 
 /// Keeps every entry: for tests and for short runs read whole.
+/// Nothing to record into (an optional sink that is absent).
+impl<S: Sink> Sink for Option<S> {
+    fn record(&mut self, entry: &Entry) -> Result<(), RecordError> {
+        self.as_mut().map_or(Ok(()), |sink| sink.record(entry))
+    }
+    fn flush(&mut self) -> Result<(), RecordError> {
+        self.as_mut().map_or(Ok(()), |sink| sink.flush())
+    }
+}
+
 impl Sink for Vec<Entry> {
     fn record(&mut self, entry: &Entry) -> Result<(), RecordError> {
         self.push(entry.clone());

@@ -42,6 +42,12 @@ fn team_config(scenario: &Team) -> String {
 }
 
 fn spawn_tracker(config: &Path, id: u8, port: &Path, output: &Path) -> Child {
+    spawn_tracker_for(config, id, port, output, RUN_S)
+}
+
+/// A tracker for `run_s` seconds, its journal beside its output.
+fn spawn_tracker_for(config: &Path, id: u8, port: &Path, output: &Path, run_s: f64) -> Child {
+    let journal = output.with_extension("journal");
     Command::new(env!("CARGO_BIN_EXE_tracker-app"))
         .args(["--backend", "khepera", "--config"])
         .arg(config)
@@ -51,10 +57,12 @@ fn spawn_tracker(config: &Path, id: u8, port: &Path, output: &Path) -> Child {
             "--baud",
             &BAUD.to_string(),
             "--duration",
-            &RUN_S.to_string(),
+            &run_s.to_string(),
         ])
         .arg("--output")
         .arg(output)
+        .arg("--journal")
+        .arg(journal)
         .args(["--log-level", "warn"])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
@@ -209,6 +217,8 @@ fn ctrl_c_stops_the_wheels_and_writes_the_run() {
                 .arg(port)
                 .args(["--baud", &BAUD.to_string(), "--output"])
                 .arg(&output)
+                .arg("--journal")
+                .arg(output.with_extension("journal"))
                 .args(["--log-level", "warn"])
                 .stdout(Stdio::null())
                 .stderr(Stdio::piped())
@@ -306,13 +316,14 @@ fn control_loop_of(supervisor: &Child) -> u32 {
 }
 
 #[test]
-fn a_killed_control_loop_has_its_wheels_stopped_by_the_supervisor() {
+fn a_killed_control_loop_has_its_wheels_stopped_and_a_restart_resumes_from_the_journal() {
     let _one_at_a_time = crate::serial_test_lock();
-    let scenario = Team::built_in("paper-simulation").expect("scenario");
+    // The shipped team file for the emulator: its target is slow enough that a robot
+    // standing still for a second keeps it in view.
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/emulator-pair.toml");
+    let scenario = Team::load(&config).expect("config/emulator-pair.toml");
     let emulator = start_emulator(&scenario);
     let dir = tempfile::tempdir().expect("temp dir");
-    let config = dir.path().join("team.toml");
-    std::fs::write(&config, team_config(&scenario)).expect("write config");
     let ports = emulator.device_paths();
     let mut supervisors: Vec<Child> = emulator
         .radio_ids()
@@ -355,43 +366,119 @@ fn a_killed_control_loop_has_its_wheels_stopped_by_the_supervisor() {
         emulator.with_world(|world| world.command(1)),
         tracker_core::robot::WheelCommand::STOP
     );
-    // By the truth: robot 2 stands still from one watchdog period after the kill on
-    // (the supervisor sees the end of file at once; the watchdog is the bound).
-    let watchdog_s = team_file::LinkSection::default().watchdog_s;
-    let judged_until = killed_at + watchdog_s + 1.0;
+    // Restarted 0.8 s after the kill, robot 2 resumes from its journal where it stands, not from its
+    // configured start, and the pair triangulates again within seconds.
+    const RESTART_S: f64 = 6.0;
     let deadline = Instant::now() + Duration::from_secs(10);
     while emulator
         .truth()
         .last()
-        .is_none_or(|s| s.time_s < judged_until)
+        .is_none_or(|s| s.time_s < killed_at + 0.8)
     {
         assert!(Instant::now() < deadline, "the emulator's world stopped");
-        std::thread::sleep(Duration::from_millis(50));
+        std::thread::sleep(Duration::from_millis(10));
     }
+    let output = dir.path().join("robot2-restarted");
+    let mut restarted = Command::new(env!("CARGO_BIN_EXE_tracker-app"))
+        .args(["--backend", "khepera", "--config"])
+        .arg(&config)
+        .args(["--robot-id", "2", "--port"])
+        .arg(&ports[1])
+        .args([
+            "--baud",
+            &BAUD.to_string(),
+            "--duration",
+            &RESTART_S.to_string(),
+        ])
+        .arg("--output")
+        .arg(&output)
+        .arg("--journal")
+        .arg(dir.path().join("robot2.journal"))
+        .arg("--csv")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("tracker-app starts");
+    let restarted_at = emulator.truth().last().expect("truth").time_s;
+    let status = wait_with_timeout(&mut restarted, Duration::from_secs_f64(RESTART_S + 20.0));
+    let mut stderr = String::new();
+    if let Some(mut pipe) = restarted.stderr.take() {
+        use std::io::Read;
+        let _ = pipe.read_to_string(&mut stderr);
+    }
+    assert!(status.success(), "{stderr}");
+    assert!(stderr.contains("resuming from the journal"), "{stderr}");
+    // Its first believed pose is where the truth has it, within odometry's slip.
+    let csv = std::fs::read_to_string(output.join("run.csv")).expect("run.csv");
+    let mut rows = csv.lines();
+    let columns: Vec<&str> = rows.next().expect("header").split(',').collect();
+    let column = |name: &str| columns.iter().position(|c| *c == name).expect(name);
+    let first: Vec<&str> = rows.next().expect("a row").split(',').collect();
+    let believed = [
+        first[column("r2_odo_x_m")].parse::<f64>().expect("x"),
+        first[column("r2_odo_y_m")].parse::<f64>().expect("y"),
+    ];
     let truth = emulator.truth();
-    let after: Vec<_> = truth
+    // By the truth: robot 2 stood still from shortly after the kill (the supervisor
+    // sees the end of file at once; one watchdog period is the bound) until its
+    // restarted loop's first cycle.
+    let watchdog_s = team_file::LinkSection::default().watchdog_s;
+    let first_cycle_clock: f64 = first[0].parse().expect("time");
+    let still: Vec<_> = truth
         .iter()
-        .filter(|s| s.time_s >= killed_at + watchdog_s)
+        .filter(|s| {
+            s.time_s >= killed_at + 0.2 && s.clock_s.is_some_and(|c| c <= first_cycle_clock)
+        })
         .collect();
-    assert!(after.len() >= 5, "{} samples after the kill", after.len());
-    for pair in after.windows(2) {
+    assert!(
+        still.len() >= 5 && 0.2 < watchdog_s,
+        "{} truth samples between the kill and the restart",
+        still.len()
+    );
+    for pair in still.windows(2) {
         let moved = (pair[1].robots[1][0] - pair[0].robots[1][0])
             .hypot(pair[1].robots[1][1] - pair[0].robots[1][1]);
         assert!(
             moved < 1e-6,
-            "robot 2 moved {moved} m at {} s, the kill was at {killed_at} s",
+            "robot 2 moved {moved} m at {} s, its loop was killed at {killed_at} s",
             pair[1].time_s
         );
     }
-    let stopped_within = truth
-        .windows(2)
-        .filter(|p| p[0].time_s >= killed_at)
-        .find(|p| {
-            (p[1].robots[1][0] - p[0].robots[1][0]).hypot(p[1].robots[1][1] - p[0].robots[1][1])
-                < 1e-6
-        })
-        .map(|p| p[0].time_s - killed_at);
-    eprintln!("robot 2 stood still {stopped_within:?} s after its control loop was killed");
+    let standing = truth
+        .iter()
+        .find(|s| s.time_s >= restarted_at)
+        .expect("truth after the restart")
+        .robots[1];
+    let error = (believed[0] - standing[0]).hypot(believed[1] - standing[1]);
+    assert!(
+        error < 0.02,
+        "resumed at {believed:?}, the robot stands at {standing:?}"
+    );
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(output.join("summary.json")).expect("summary"),
+    )
+    .expect("JSON");
+    let fixes = summary["fixes"].as_u64().expect("fixes");
+    let cycles = summary["ticks"].as_u64().expect("ticks");
+    assert!(
+        fixes * 2 >= cycles,
+        "{fixes} fixes in {cycles} cycles after the restart: {stderr}\n{}",
+        csv.lines().take(8).collect::<Vec<_>>().join("\n")
+    );
+    let end = truth.last().expect("truth").time_s;
+    let in_view_after: Vec<_> = truth
+        .iter()
+        .filter(|s| s.time_s > restarted_at + 1.0 && s.time_s < end - 0.5)
+        .collect();
+    assert!(
+        in_view_after.iter().all(|s| s.in_view[1]),
+        "robot 2 lost the target after its restart"
+    );
+    eprintln!(
+        "robot 2 still over {} truth samples after the kill; resumed {:.1} mm from where it stood; {fixes} fixes in {cycles} cycles",
+        still.len(),
+        error * 1e3
+    );
     let _ = supervisors[0].kill();
     let _ = supervisors[0].wait();
     emulator.shutdown();

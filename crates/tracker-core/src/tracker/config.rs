@@ -26,6 +26,7 @@ pub struct Timing {
     pub teammate_timeout: Span,
     pub estimate_timeout: Span,
     pub max_clock_skew: Span,
+    pub max_frame_age: Span,
     pub replay_window: Span,
     pub restart_silence: Span,
 }
@@ -100,6 +101,10 @@ pub struct TrackerConfig {
     /// A teammate frame stamped further ahead of this robot's clock than this is
     /// implausible (clocks are assumed synchronised to well within it) and rejected.
     pub max_clock_skew_s: f64,
+    /// A teammate frame stamped longer ago than this is dropped: after a link outage
+    /// or a restart the radio turret still holds frames seconds old, and a bearing
+    /// that old pairs with nothing.
+    pub max_frame_age_s: f64,
     /// A teammate's sequence number seen again within this long is a replay.
     pub replay_window_s: f64,
     /// A teammate silent this long is admitted afresh (it may have restarted).
@@ -129,6 +134,7 @@ impl Default for TrackerConfig {
             view_margin_rad: 3f64.to_radians(),
             lost_bearing_error_limit_rad: 0.3,
             max_clock_skew_s: 1.0,
+            max_frame_age_s: 1.0,
             replay_window_s: 2.0,
             restart_silence_s: 3.0,
             max_teammate_speed_mps: 1.0,
@@ -214,6 +220,7 @@ impl TrackerConfig {
             teammate_timeout: long("teammate_timeout_s", self.teammate_timeout_s)?,
             estimate_timeout: long("estimate_timeout_s", self.estimate_timeout_s)?,
             max_clock_skew: long("max_clock_skew_s", self.max_clock_skew_s)?,
+            max_frame_age: long("max_frame_age_s", self.max_frame_age_s)?,
             replay_window: long("replay_window_s", self.replay_window_s)?,
             restart_silence: long("restart_silence_s", self.restart_silence_s)?,
         })
@@ -241,6 +248,7 @@ impl TrackerConfig {
             ("teammate_timeout_s", self.teammate_timeout_s),
             ("estimate_timeout_s", self.estimate_timeout_s),
             ("max_clock_skew_s", self.max_clock_skew_s),
+            ("max_frame_age_s", self.max_frame_age_s),
             ("replay_window_s", self.replay_window_s),
             ("restart_silence_s", self.restart_silence_s),
             ("max_teammate_speed_mps", self.max_teammate_speed_mps),

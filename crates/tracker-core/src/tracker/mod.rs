@@ -282,6 +282,7 @@ impl RobotTracker {
                 &identity.teammates,
                 RadioPolicy {
                     max_skew: timing.max_clock_skew,
+                    max_age: timing.max_frame_age,
                     replay_window: timing.replay_window,
                     restart_silence: timing.restart_silence,
                     max_teammate_speed_mps: config.max_teammate_speed_mps,
@@ -308,6 +309,12 @@ impl RobotTracker {
             config,
             identity,
         }
+    }
+
+    /// Before the first step: carry on from `pose` at encoder `counts` rather than the
+    /// configured start (a restarted process that found its journal).
+    pub fn resume(&mut self, pose: Pose, counts: EncoderCounts) {
+        self.odometry.resume(pose, counts);
     }
 
     pub fn id(&self) -> u8 {

@@ -39,6 +39,8 @@ pub enum FrameRejection {
     OwnId { sender: u8 },
     #[error("frame from robot {sender} claims to come from radio {from}")]
     SenderMismatch { sender: u8, from: u8 },
+    #[error("frame from robot {sender} is {age} old, older than tracker.max_frame_age_s")]
+    TooOld { sender: u8, age: Span },
     #[error("frame from robot {sender} at {time} is not newer than the last one")]
     Stale { sender: u8, time: Time },
     #[error("frame from robot {sender} repeats sequence number {sequence} seen {ago} ago")]
@@ -70,6 +72,8 @@ pub struct RadioCounters {
 pub struct RadioPolicy {
     /// How far ahead of our clock a frame's stamp may be.
     pub max_skew: Span,
+    /// How far behind our clock it may be.
+    pub max_age: Span,
     /// A sequence number seen from the same sender within this long is a replay. The
     /// 8-bit sequence wraps every 256 frames, so this must stay below 256 periods.
     pub replay_window: Span,
@@ -159,6 +163,12 @@ impl Teammates {
             return Err(FrameRejection::FromTheFuture {
                 sender,
                 ahead: time - now,
+            });
+        }
+        if now - time > self.policy.max_age {
+            return Err(FrameRejection::TooOld {
+                sender,
+                age: now - time,
             });
         }
         let policy = self.policy;
@@ -260,6 +270,7 @@ mod tests {
 
     const POLICY: RadioPolicy = RadioPolicy {
         max_skew: Span::from_millis(1000),
+        max_age: Span::from_millis(1000),
         replay_window: Span::from_millis(2000),
         restart_silence: Span::from_millis(3000),
         max_teammate_speed_mps: 1.0,
@@ -338,8 +349,28 @@ mod tests {
     }
 
     #[test]
-    fn a_restarted_teammate_is_admitted_after_the_silence() {
+    fn a_frame_older_than_the_stated_age_is_dropped() {
         let mut t = mates();
+        let old = t.receive(&packet(1, 8.9, 0.0), at(10.0));
+        assert!(
+            matches!(old, Err(FrameRejection::TooOld { sender: 2, age }) if age == Span::from_millis(1100)),
+            "{old:?}"
+        );
+        t.receive(&packet(2, 9.0, 0.0), at(10.0))
+            .expect("exactly the stated age is still in time");
+        assert_eq!(t.counters.rejected, 1);
+    }
+
+    #[test]
+    fn a_restarted_teammate_is_admitted_after_the_silence() {
+        // Its clock restarted too, seconds behind ours: no age limit here.
+        let mut t = Teammates::new(
+            &[(2, Role::Right)],
+            RadioPolicy {
+                max_age: Span::from_millis(60_000),
+                ..POLICY
+            },
+        );
         t.receive(&packet(200, 10.0, 0.0), at(10.0)).expect("first");
         // Restarted: sequence from 0, and (on its own restarted clock) a stamp older
         // than the replay window lets through.

@@ -1,0 +1,489 @@
+//! Each robot's journal: its pose with the encoder counters it belongs to, appended and
+//! flushed every cycle, so that a restarted process carries on from where the robot is
+//! (the firmware keeps its counters) instead of from the configured start pose.
+//!
+//! The file is text, one line per cycle: `<time µs> <left> <right> <x> <y> <heading>`
+//! after a header naming the team and the robot; `end` closes a run that ended
+//! cleanly, which is then not resumed. It is rewritten with its last line when it
+//! passes [`ROTATE_AT_BYTES`], so it stays small.
+
+use std::fs::{File, OpenOptions};
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+
+use thiserror::Error;
+use tracker_core::geometry::Pose;
+use tracker_core::robot::EncoderCounts;
+use tracker_core::time::{Span, Time};
+
+use crate::record::{Entry, RecordError, Sink};
+
+const FORMAT: &str = "khepera-tracker journal 1";
+const END: &str = "end";
+/// A journal past this size is rewritten with its last entry.
+pub const ROTATE_AT_BYTES: u64 = 64 * 1024;
+/// A journal older than this is not resumed: the robot has been handled since.
+pub const RESUME_WITHIN: Span = Span::from_millis(60_000);
+/// Counters that moved further than this since the journal's last entry mean the
+/// robot was reset (its counters zeroed) or carried: the journal's pose is not where
+/// it is.
+pub const RESUME_MAX_MOVE_M: f64 = 0.10;
+
+#[derive(Debug, Error)]
+pub enum JournalError {
+    #[error("journal {path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("journal {path}, line {line}: {reason}")]
+    Corrupt {
+        path: PathBuf,
+        line: usize,
+        reason: String,
+    },
+}
+
+/// One cycle's pose and the counters (as the tracker read them) it belongs to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JournalEntry {
+    pub time: Time,
+    pub counts: EncoderCounts,
+    pub pose: Pose,
+}
+
+/// What an earlier run left.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Previous {
+    Nothing,
+    /// The run ended cleanly.
+    Ended,
+    /// The journal is another team's or robot's.
+    Foreign(String),
+    Entry(JournalEntry),
+}
+
+/// Where a run starts.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Start {
+    /// From the configured pose; the reason, when a journal was there but not used.
+    Configured(Option<String>),
+    Resume(JournalEntry),
+}
+
+fn header(team: &str, robot: u8) -> String {
+    format!("{FORMAT} team={team} robot={robot}")
+}
+
+/// The last entry of the journal at `path`, if it is this team's and robot's. A line
+/// cut short by a crash (no line end) is ignored.
+pub fn read_last(path: &Path, team: &str, robot: u8) -> Result<Previous, JournalError> {
+    let io = |source| JournalError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let file = match File::open(path) {
+        Ok(file) => file,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Previous::Nothing),
+        Err(e) => return Err(io(e)),
+    };
+    let mut reader = BufReader::new(file);
+    let mut line = String::new();
+    let mut last = None;
+    let mut number = 0;
+    loop {
+        line.clear();
+        if reader.read_line(&mut line).map_err(io)? == 0 {
+            break;
+        }
+        number += 1;
+        let Some(text) = line.strip_suffix('\n') else {
+            break;
+        };
+        if number == 1 {
+            if text != header(team, robot) {
+                return Ok(Previous::Foreign(text.to_string()));
+            }
+            continue;
+        }
+        last = Some((number, text.to_string()));
+    }
+    match last {
+        None => Ok(Previous::Nothing),
+        Some((_, text)) if text == END => Ok(Previous::Ended),
+        Some((number, text)) => {
+            parse_entry(&text)
+                .map(Previous::Entry)
+                .map_err(|reason| JournalError::Corrupt {
+                    path: path.to_path_buf(),
+                    line: number,
+                    reason,
+                })
+        }
+    }
+}
+
+fn parse_entry(text: &str) -> Result<JournalEntry, String> {
+    let fields: Vec<&str> = text.split_whitespace().collect();
+    let [time, left, right, x, y, heading] = fields[..] else {
+        return Err(format!("expected 6 fields, found {}", fields.len()));
+    };
+    let int = |name: &str, v: &str| v.parse::<i64>().map_err(|e| format!("{name} {v:?}: {e}"));
+    let count = |name: &str, v: &str| v.parse::<i32>().map_err(|e| format!("{name} {v:?}: {e}"));
+    let real = |name: &str, v: &str| {
+        v.parse::<f64>()
+            .ok()
+            .filter(|r| r.is_finite())
+            .ok_or_else(|| format!("{name} {v:?} is not a finite number"))
+    };
+    Ok(JournalEntry {
+        time: Time::from_micros(int("time", time)?),
+        counts: EncoderCounts {
+            left: count("left", left)?,
+            right: count("right", right)?,
+        },
+        pose: Pose::new(real("x", x)?, real("y", y)?, real("heading", heading)?),
+    })
+}
+
+/// Decides where a run starts, from what the last run left and what the robot says
+/// now: `booted` (its banner came while connecting) and its counters.
+pub fn decide(
+    previous: Previous,
+    now: Time,
+    booted: bool,
+    counts_now: EncoderCounts,
+    metres_per_pulse: f64,
+) -> Start {
+    let entry = match previous {
+        Previous::Nothing | Previous::Ended => return Start::Configured(None),
+        Previous::Foreign(header) => {
+            return Start::Configured(Some(format!(
+                "the journal is another team's or robot's ({header})"
+            )));
+        }
+        Previous::Entry(entry) => entry,
+    };
+    let age = now - entry.time;
+    if age > RESUME_WITHIN || age < Span::ZERO {
+        return Start::Configured(Some(format!(
+            "the journal's last entry is {age} old (resumed only within {RESUME_WITHIN})"
+        )));
+    }
+    if booted {
+        return Start::Configured(Some(
+            "the robot printed its boot banner: it was reset or switched off, its counters are zero".into(),
+        ));
+    }
+    let pulses = (i64::from(counts_now.left) - i64::from(entry.counts.left))
+        .abs()
+        .max((i64::from(counts_now.right) - i64::from(entry.counts.right)).abs());
+    let moved_m = pulses as f64 * metres_per_pulse;
+    if moved_m > RESUME_MAX_MOVE_M {
+        return Start::Configured(Some(format!(
+            "the counters moved {moved_m:.2} m since the journal's last entry: the robot was reset or carried"
+        )));
+    }
+    Start::Resume(entry)
+}
+
+/// The journal being written: a sink that keeps each cycle's pose and counters and
+/// appends them when the record is flushed (once a cycle).
+pub struct Journal {
+    path: PathBuf,
+    file: File,
+    bytes: u64,
+    team: String,
+    robot: u8,
+    latest: Option<JournalEntry>,
+    written: Option<Time>,
+}
+
+impl Journal {
+    /// A new journal (an earlier one is replaced).
+    pub fn create(path: &Path, team: &str, robot: u8) -> Result<Self, JournalError> {
+        let mut journal = Self::open(path, team, robot, false)?;
+        journal.write_line(&header(team, robot))?;
+        Ok(journal)
+    }
+
+    /// The journal of a run that resumes: its entries go on after the earlier ones.
+    pub fn resume(path: &Path, team: &str, robot: u8) -> Result<Self, JournalError> {
+        Self::open(path, team, robot, true)
+    }
+
+    fn open(path: &Path, team: &str, robot: u8, append: bool) -> Result<Self, JournalError> {
+        let io = |source| JournalError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(parent).map_err(io)?;
+        }
+        let file = OpenOptions::new()
+            .create(true)
+            .write(true)
+            .append(append)
+            .truncate(!append)
+            .open(path)
+            .map_err(io)?;
+        let bytes = file.metadata().map_err(io)?.len();
+        Ok(Self {
+            path: path.to_path_buf(),
+            file,
+            bytes,
+            team: team.to_string(),
+            robot,
+            latest: None,
+            written: None,
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Says the run ended cleanly: the next run starts from the configured pose.
+    pub fn finish(mut self) -> Result<(), JournalError> {
+        self.write_line(END)
+    }
+
+    fn io(&self, source: std::io::Error) -> JournalError {
+        JournalError::Io {
+            path: self.path.clone(),
+            source,
+        }
+    }
+
+    fn write_line(&mut self, line: &str) -> Result<(), JournalError> {
+        let text = format!("{line}\n");
+        self.file
+            .write_all(text.as_bytes())
+            .and_then(|()| self.file.flush())
+            .map_err(|e| self.io(e))?;
+        self.bytes += text.len() as u64;
+        Ok(())
+    }
+
+    fn write_entry(&mut self, entry: JournalEntry) -> Result<(), JournalError> {
+        let line = entry_line(&entry);
+        if self.bytes + line.len() as u64 > ROTATE_AT_BYTES {
+            self.rotate(&line)?;
+        } else {
+            self.write_line(&line)?;
+        }
+        self.written = Some(entry.time);
+        Ok(())
+    }
+
+    /// Rewrites the journal as its header and `line`, by a rename, so that a crash
+    /// meanwhile leaves one whole journal or the other.
+    fn rotate(&mut self, line: &str) -> Result<(), JournalError> {
+        let fresh = self.path.with_extension("journal.new");
+        let text = format!("{}\n{line}\n", header(&self.team, self.robot));
+        std::fs::write(&fresh, &text)
+            .and_then(|()| std::fs::rename(&fresh, &self.path))
+            .map_err(|e| self.io(e))?;
+        self.file = OpenOptions::new()
+            .append(true)
+            .open(&self.path)
+            .map_err(|e| self.io(e))?;
+        self.bytes = text.len() as u64;
+        Ok(())
+    }
+}
+
+fn entry_line(entry: &JournalEntry) -> String {
+    format!(
+        "{} {} {} {:.6} {:.6} {:.6}",
+        entry.time.as_micros(),
+        entry.counts.left,
+        entry.counts.right,
+        entry.pose.x(),
+        entry.pose.y(),
+        entry.pose.heading
+    )
+}
+
+impl Sink for Journal {
+    fn record(&mut self, entry: &Entry) -> Result<(), RecordError> {
+        if let Entry::Cycle(cycle) = entry
+            && cycle.robot == self.robot
+        {
+            let [x, y, heading] = cycle.odometry;
+            self.latest = Some(JournalEntry {
+                time: cycle.time,
+                counts: EncoderCounts {
+                    left: cycle.encoders[0],
+                    right: cycle.encoders[1],
+                },
+                pose: Pose::new(x, y, heading),
+            });
+        }
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<(), RecordError> {
+        match self.latest {
+            Some(entry) if self.written != Some(entry.time) => self
+                .write_entry(entry)
+                .map_err(|e| RecordError::Journal(e.to_string())),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// `runs/<team>-robot<id>.journal`: beside the runs, so that a restart's new output
+/// directory finds it.
+pub fn default_path(team: &str, robot: u8) -> PathBuf {
+    Path::new(crate::outputs::RUNS_DIR).join(format!(
+        "{}-robot{robot}.journal",
+        crate::outputs::safe_name(team)
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MPP: f64 = 0.08e-3;
+
+    fn entry(time_ms: i64, left: i32, right: i32) -> JournalEntry {
+        JournalEntry {
+            time: Time::from_millis(time_ms),
+            counts: EncoderCounts { left, right },
+            pose: Pose::new(0.405, 0.117, 1.2),
+        }
+    }
+
+    fn counts(left: i32, right: i32) -> EncoderCounts {
+        EncoderCounts { left, right }
+    }
+
+    #[test]
+    fn a_journal_is_read_back_at_its_last_whole_entry() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("r2.journal");
+        let mut journal = Journal::create(&path, "pair", 2).expect("created");
+        for (k, e) in [entry(100, 10, 12), entry(200, 20, 25)]
+            .into_iter()
+            .enumerate()
+        {
+            journal.write_entry(e).expect("written");
+            assert_eq!(
+                journal.written,
+                Some(Time::from_millis(100 * (k as i64 + 1)))
+            );
+        }
+        // A crash half-way through the next line.
+        std::fs::OpenOptions::new()
+            .append(true)
+            .open(&path)
+            .and_then(|mut f| f.write_all(b"300000 30 3"))
+            .expect("append");
+        assert_eq!(
+            read_last(&path, "pair", 2).expect("reads"),
+            Previous::Entry(entry(200, 20, 25))
+        );
+        assert!(matches!(
+            read_last(&path, "pair", 1).expect("reads"),
+            Previous::Foreign(_)
+        ));
+        assert_eq!(
+            read_last(&dir.path().join("none"), "pair", 2).expect("reads"),
+            Previous::Nothing
+        );
+        let mut journal = Journal::resume(&path, "pair", 2).expect("resumed");
+        journal.write_line("").expect("ends the torn line");
+        journal.write_entry(entry(400, 40, 45)).expect("written");
+        journal.finish().expect("finished");
+        assert_eq!(read_last(&path, "pair", 2).expect("reads"), Previous::Ended);
+    }
+
+    #[test]
+    fn a_damaged_entry_is_an_error_naming_its_line() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("r1.journal");
+        std::fs::write(
+            &path,
+            format!("{}\n100000 1 2 0.1 nan 0.0\n", header("pair", 1)),
+        )
+        .expect("written");
+        let error = read_last(&path, "pair", 1).expect_err("nan");
+        assert!(
+            error.to_string().contains("line 2") && error.to_string().contains("y"),
+            "{error}"
+        );
+    }
+
+    #[test]
+    fn a_long_journal_is_rewritten_with_its_last_entry() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("r1.journal");
+        let mut journal = Journal::create(&path, "pair", 1).expect("created");
+        for k in 0..3000 {
+            journal
+                .write_entry(entry(k, k as i32, k as i32))
+                .expect("written");
+        }
+        let size = std::fs::metadata(&path).expect("exists").len();
+        assert!(size <= ROTATE_AT_BYTES, "{size} bytes");
+        assert_eq!(
+            read_last(&path, "pair", 1).expect("reads"),
+            Previous::Entry(entry(2999, 2999, 2999))
+        );
+    }
+
+    #[test]
+    fn a_run_resumes_only_from_a_recent_journal_of_a_robot_that_did_not_reset() {
+        let last = entry(10_000, 50_000, 52_000);
+        let now = Time::from_millis(14_000);
+        // Its counters moved a little (the wheels were stopping): resume.
+        assert_eq!(
+            decide(
+                Previous::Entry(last),
+                now,
+                false,
+                counts(50_300, 52_100),
+                MPP
+            ),
+            Start::Resume(last)
+        );
+        let reason = |start: Start| match start {
+            Start::Configured(Some(reason)) => reason,
+            other => panic!("{other:?}"),
+        };
+        // Counters back near zero: reset (its banner lost while no one listened).
+        assert!(
+            reason(decide(Previous::Entry(last), now, false, counts(3, 0), MPP))
+                .contains("moved 4.16 m")
+        );
+        // The banner while connecting.
+        assert!(
+            reason(decide(
+                Previous::Entry(last),
+                now,
+                true,
+                counts(50_000, 52_000),
+                MPP
+            ))
+            .contains("boot banner")
+        );
+        // An old journal.
+        let later = Time::from_millis(10_000 + 61_000);
+        assert!(
+            reason(decide(
+                Previous::Entry(last),
+                later,
+                false,
+                counts(50_000, 52_000),
+                MPP
+            ))
+            .contains("old")
+        );
+        assert_eq!(
+            decide(Previous::Ended, now, false, counts(0, 0), MPP),
+            Start::Configured(None)
+        );
+    }
+}
