@@ -26,6 +26,10 @@ pub struct LinkConfig {
     /// Longest time spent draining the boot banner after opening the port (its text
     /// and length are not documented).
     pub boot_drain_ms: u64,
+    /// After a time-out, how long the robot is waited for to answer the `B` marker
+    /// before anything else is sent: commands sent to a robot that stalls queue up
+    /// behind it, and each can stall it again.
+    pub stall_wait_ms: u64,
 }
 
 impl Default for LinkConfig {
@@ -36,6 +40,7 @@ impl Default for LinkConfig {
             retries: 3,
             drain_quiet_ms: 30,
             boot_drain_ms: 500,
+            stall_wait_ms: 1200,
         }
     }
 }
@@ -265,8 +270,9 @@ impl<T: Transport> Link<T> {
     /// for the retry's: the robot answers in order, so `B` is sent as a marker and
     /// everything before its `b` belongs to the failed attempt. A reply dropped on the
     /// way costs one short round trip instead of a whole time-out of quiet; a robot
-    /// that stalls is waited for until it answers the marker. When the marker gets no
-    /// answer either, a whole time-out of quiet is waited for instead.
+    /// that stalls is waited for (up to `stall_wait_ms`) until it answers the marker,
+    /// rather than sent more commands to queue. When the marker gets no answer either,
+    /// a whole time-out of quiet is waited for instead.
     fn settle_after_timeout(
         &mut self,
         command: &Command,
@@ -275,31 +281,36 @@ impl<T: Transport> Link<T> {
         // Half a reply that never ended would swallow the marker's answer.
         self.pending.clear();
         let marker = Command::Versions;
+        let marker_bytes = marker.encode();
         let marker_timeout = self
             .config
-            .wire_time(marker.encode().len() + marker.longest_reply_len())
+            .wire_time(marker_bytes.len() + marker.longest_reply_len())
             + Duration::from_millis(self.config.reply_slack_ms);
-        self.write(&marker.encode())?;
-        let deadline = Instant::now() + marker_timeout.max(timeout);
+        // The marker is sent again each time its answer does not come (it may have
+        // been lost too), until the robot has been waited for as long as allowed.
+        let give_up = Instant::now() + timeout + Duration::from_millis(self.config.stall_wait_ms);
         let mut late = false;
-        while let Some(line) = self.read_line(deadline)? {
-            if line.is_empty() {
-                continue;
-            }
-            if is_banner_line(&line) {
-                self.reset_seen(command)?;
-            }
-            match Reply::parse(&line) {
-                Ok(Reply::Versions { .. }) => {
+        loop {
+            self.write(&marker_bytes)?;
+            let deadline = (Instant::now() + marker_timeout).min(give_up.max(Instant::now()));
+            while let Some(line) = self.read_line(deadline)? {
+                if line.is_empty() {
+                    continue;
+                }
+                if is_banner_line(&line) {
+                    self.reset_seen(command)?;
+                }
+                if let Ok(Reply::Versions { .. }) = Reply::parse(&line) {
                     if late {
                         self.stats.late_replies += 1;
                     }
                     return Ok(());
                 }
-                _ => {
-                    late = true;
-                    self.stats.stale_lines += 1;
-                }
+                late = true;
+                self.stats.stale_lines += 1;
+            }
+            if Instant::now() >= give_up {
+                break;
             }
         }
         let drained = self.drain_until_quiet(timeout, timeout + timeout)?;

@@ -190,8 +190,20 @@ impl<T: Transport> KheperaRobot<T> {
             self.link.stats.resets += 1;
             self.recover_from_reset()?;
         }
-        self.versions()?;
-        self.stop()
+        // One attempt each, so that one resync takes a reply's time-out at most and
+        // the caller's outage budget holds.
+        let versions = Command::Versions;
+        match self.link.transact_once(&versions) {
+            Ok(Reply::Versions { .. }) => {}
+            Err(KheperaError::RobotReset { .. }) => self.recover_from_reset()?,
+            Ok(other) => return Err(Self::unexpected(&versions, &other)),
+            Err(error) => return Err(error),
+        }
+        let stop = Command::SetSpeed { left: 0, right: 0 };
+        match self.link.transact_once(&stop)? {
+            Reply::Ack(b'd') => Ok(()),
+            other => Err(Self::unexpected(&stop, &other)),
+        }
     }
 
     /// Whether the robot printed its boot banner while connecting (just switched on or

@@ -75,7 +75,7 @@ fn main() {
     );
     println!("|---|---|---|---|---|---|");
     for baud in [9600u32, 38400, 115200] {
-        for camera in [CameraRead::Full, CameraRead::Brightest] {
+        for camera in [CameraRead::Full, CameraRead::FourBit, CameraRead::Brightest] {
             let world = scenario.build_world(1).expect("world");
             let emulator = Emulator::start(
                 world,

@@ -36,8 +36,9 @@ pub struct EmulatorConfig {
     pub faults: FaultConfig,
     /// World time between two truth samples.
     pub truth_period_s: f64,
-    /// Hold the world at time 0 until every robot's port has received a command, so
-    /// that trackers started one after the other find the world as it began.
+    /// Hold the world at time 0 until every robot's port has received a wheel command
+    /// (`D`), so that trackers started one after the other, and slow to connect on a
+    /// faulty line, find the world as it began.
     pub wait_for_ports: bool,
 }
 
@@ -75,7 +76,7 @@ pub struct Emulator {
     world: Arc<Mutex<World>>,
     truth: Arc<Mutex<Vec<TruthSample>>>,
     stop: Arc<AtomicBool>,
-    /// Per robot: its port has received a command.
+    /// Per robot: its port has received a wheel command.
     spoken: Arc<Vec<AtomicBool>>,
     /// When world time 0 was, once the world runs.
     started: Arc<Mutex<Option<Instant>>>,
@@ -229,7 +230,7 @@ impl Emulator {
         *lock(&self.started)
     }
 
-    /// The robots (by radio id) whose ports have not received a command yet.
+    /// The robots (by radio id) whose ports have not received a wheel command yet.
     pub fn silent_robots(&self) -> Vec<u8> {
         self.radio_ids
             .iter()
@@ -428,10 +429,14 @@ impl RobotPort {
                 continue;
             }
             let arrival = Instant::now();
-            self.spoken[self.index].store(true, Ordering::Relaxed);
             let chunk = &buf[..n];
             // One line at a time, so each reply is paced from its own command.
             for piece in chunk.split_inclusive(|&b| b == b'\r' || b == b'\n') {
+                // A wheel command is the control loop's first act: connecting (and, on
+                // a faulty line, retrying its set-up) may take seconds before it.
+                if line_bytes == 0 && piece.first() == Some(&b'D') {
+                    self.spoken[self.index].store(true, Ordering::Relaxed);
+                }
                 line_bytes += piece.len();
                 let outputs = {
                     let mut world = lock(&self.world);

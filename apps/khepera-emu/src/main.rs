@@ -2,7 +2,7 @@
 //! pseudo-terminal speaking the Khepera II protocol.
 //!
 //! Prints `robot <radio id>: <device path>` per robot on stdout. The world waits at
-//! time 0 until every robot's port has received a command (`--start-now` starts it at
+//! time 0 until every robot's port has received a wheel command, `D` (`--start-now` starts it at
 //! once), then runs for `--duration` seconds or until Ctrl-C or SIGTERM. The ground
 //! truth goes to `--truth` as it is sampled, each row flushed. Exit status 0 on
 //! success, 2 for bad arguments or scenarios, 1 for failures while running.
@@ -44,7 +44,7 @@ struct Cli {
     #[arg(long, value_name = "S", value_parser = parse_duration)]
     duration: Option<f64>,
     /// Start the world at once rather than when every robot's port has received a
-    /// command.
+    /// wheel command (D).
     #[arg(long)]
     start_now: bool,
     /// Write the ground truth here as CSV, a row per 0.1 s of world time, as it goes.
@@ -255,7 +255,7 @@ fn wait(emulator: &Emulator, duration: Option<f64>) -> &'static str {
                 if waiting_said.is_none_or(|at| at.elapsed() >= WAITING_NOTE) {
                     tracing::info!(
                         robots = ?emulator.silent_robots(),
-                        "the world waits at time 0 until these robots' ports receive a command (--start-now starts it at once)"
+                        "the world waits at time 0 until these robots' ports receive a wheel command, D (--start-now starts it at once)"
                     );
                     waiting_said = Some(Instant::now());
                 }

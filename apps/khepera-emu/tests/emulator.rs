@@ -121,6 +121,7 @@ fn fast_link() -> LinkConfig {
         baud: 115_200,
         reply_slack_ms: 20,
         drain_quiet_ms: 5,
+        stall_wait_ms: 30,
         ..LinkConfig::default()
     }
 }
@@ -623,9 +624,13 @@ mod cli {
             std::process::id()
         ));
         let (mut child, paths) = spawn_emulator(&[], &truth);
-        // One robot talking is not enough: the world stays at time 0 (a margin of
-        // several truth periods).
-        let first = connect(&paths[0]);
+        // One robot driving is not enough: the world stays at time 0 (a margin of
+        // several truth periods). Connecting alone does not start it.
+        let mut first = connect(&paths[0]);
+        let mut second = connect(&paths[1]);
+        std::thread::sleep(Duration::from_millis(300));
+        assert!(truth_rows(&truth).is_empty(), "started by a connection");
+        first.stop().expect("D");
         std::thread::sleep(Duration::from_millis(500));
         assert!(
             truth_rows(&truth).is_empty(),
@@ -635,7 +640,7 @@ mod cli {
             child.try_wait().expect("status").is_none(),
             "stdin closed, and it runs on"
         );
-        let second = connect(&paths[1]);
+        second.stop().expect("D");
         let deadline = Instant::now() + Duration::from_secs(10);
         while truth_rows(&truth).len() < 4 && Instant::now() < deadline {
             std::thread::sleep(Duration::from_millis(50));

@@ -283,14 +283,14 @@ struct RunArgs {
     /// Log level on stderr: error, warn, info, debug or trace (RUST_LOG overrides).
     #[arg(long, default_value = "info")]
     log_level: String,
-    /// The robot's journal (khepera): its pose and encoder counters, appended every
-    /// cycle. A run that did not end cleanly (a crash, a lost link, kill -9) is
-    /// resumed from it by the next, within 60 s, if the robot's counters say it was
-    /// not reset meanwhile. Default: runs/<team>-robot<id>.journal.
+    /// Robot journal for resuming after a crash (khepera) [default: runs/<team>-robot<id>.journal]
+    ///
+    /// Its pose and encoder counters, appended every cycle. A run that did not end
+    /// cleanly (a crash, a lost link, kill -9) is resumed from it by the next, within
+    /// 60 s, if the robot's counters say it was not reset meanwhile.
     #[arg(long, value_name = "FILE")]
     journal: Option<PathBuf>,
-    /// Start from the configured pose even if the journal says a run was cut short
-    /// (khepera).
+    /// Start from the configured pose, not from the journal (khepera)
     #[arg(long)]
     fresh: bool,
     /// Internal (khepera): run as the control loop, reaching the robot through the

@@ -4,7 +4,7 @@
 //! the same cycle on the multiples of the control period.
 
 use thiserror::Error;
-use tracker_core::driver::{CycleError, run_cycle_with};
+use tracker_core::driver::{CycleError, run_cycle_stamped};
 use tracker_core::robot::{Error as _, ErrorKind, Robot};
 use tracker_core::time::{Clock, Span, Time};
 use tracker_core::tracker::{RobotTracker, StepBuffers, TrackerEvent};
@@ -70,25 +70,50 @@ impl RobotLoop {
         time: Time,
         sink: &mut impl Sink,
     ) -> Result<(), LoopError> {
+        self.cycle_stamped(robot, time, || time, sink).map(|_| ())
+    }
+
+    /// [`RobotLoop::cycle`] on a real clock, started at `started`: the readings are
+    /// stamped with what `now` says when they are taken (see `run_cycle_stamped`).
+    /// Returns that stamp. A failure is reported at `started`.
+    pub fn cycle_stamped<R: Robot>(
+        &mut self,
+        robot: &mut R,
+        started: Time,
+        mut now: impl FnMut() -> Time,
+        sink: &mut impl Sink,
+    ) -> Result<Time, LoopError> {
         let id = self.id();
         let buffers = std::mem::take(&mut self.buffers);
-        let output = run_cycle_with(robot, &mut self.tracker, time, buffers).map_err(|error| {
+        let mut stamp = started;
+        let output = run_cycle_stamped(
+            robot,
+            &mut self.tracker,
+            || {
+                stamp = now();
+                stamp
+            },
+            buffers,
+        )
+        .map_err(|error| {
             let (message, kind) = match &error {
                 CycleError::Robot(e) => (e.to_string(), Some(e.kind())),
                 CycleError::Tracker(e) => (e.to_string(), None),
             };
             LoopError::Cycle {
                 id,
-                time,
+                time: started,
                 message,
                 kind,
             }
         })?;
+        let time = stamp;
         log_events(id, time, &output.events);
         let sigma = self.tracker.config().bearing_sigma_rad;
         let recorded = record_cycle(sink, id, time, sigma, &output);
         self.buffers = output.into_buffers();
-        recorded.map_err(|source| LoopError::Record { id, time, source })
+        recorded.map_err(|source| LoopError::Record { id, time, source })?;
+        Ok(time)
     }
 }
 
@@ -227,7 +252,7 @@ fn paced_cycles<R: Resync, C: Clock, S: Sink>(
         // Stamped with when the cycle really starts, so a late cycle pairs (or not) by
         // its real time rather than by the slot it was meant for.
         let time = clock.now();
-        let flushed = match robot_loop.cycle(robot, time, sink) {
+        let flushed = match robot_loop.cycle_stamped(robot, time, || clock.now(), sink) {
             Err(error) if error.is_transient() => {
                 let down = Outage::begin(id, time, &error, sink)?;
                 let Some(back) = down.recover(robot, clock, pacing, &mut on_wait)? else {
@@ -257,7 +282,7 @@ fn paced_cycles<R: Resync, C: Clock, S: Sink>(
                 slot = next;
                 continue;
             }
-            other => other.map(|()| sink.flush()),
+            other => other.map(|_| sink.flush()),
         }?;
         flushed.map_err(|source| LoopError::Record { id, time, source })?;
         run.cycles += 1;
@@ -553,11 +578,12 @@ mod tests {
         };
         let (run, ended, entries) = paced_with(&mut TestRobot::default(), &mut clock, pacing);
         ended.expect("runs");
-        // Each starts at the first slot after the overrun, stamped when it really ran;
-        // the run ends after its 8 slots (1.1 to 1.8 s), not after 8 cycles.
-        assert_eq!(cycle_times(&entries), vec![1120, 1360, 1600, 1840]);
-        assert_eq!(run.overruns, 4);
-        assert_eq!(run.cycles, 4);
+        // Each starts at the first slot after the overrun (1120, 1480, 1840 ms) and is
+        // stamped when its readings are taken, one clock reading later; the run ends
+        // after its 8 slots (1.1 to 1.8 s), not after 8 cycles.
+        assert_eq!(cycle_times(&entries), vec![1240, 1600, 1960]);
+        assert_eq!(run.overruns, 3);
+        assert_eq!(run.cycles, 3);
     }
 
     #[test]

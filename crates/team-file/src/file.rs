@@ -215,6 +215,9 @@ pub struct LinkSection {
     pub outage_budget_s: f64,
     /// Boot banner drain on connecting, in milliseconds.
     pub boot_drain_ms: u64,
+    /// After a time-out, how long a robot that stopped answering is waited for before
+    /// the command is sent again, in milliseconds.
+    pub stall_wait_ms: u64,
     /// K213 acquisition period id to set on connecting (1 = 50 ms, 4 = 250 ms ...
     /// 7 = 5 s; docs/protocol.md), [`DEFAULT_ACQUISITION_PERIOD_ID`] unless given.
     pub acquisition_period_id: Option<u8>,
@@ -250,6 +253,7 @@ impl Default for LinkSection {
             // re-plugged cable.
             outage_budget_s: DEFAULT_OUTAGE_BUDGET_S,
             boot_drain_ms: link.boot_drain_ms,
+            stall_wait_ms: link.stall_wait_ms,
             acquisition_period_id: Some(DEFAULT_ACQUISITION_PERIOD_ID),
         }
     }

@@ -315,6 +315,7 @@ impl Team {
                 retries: link.retries,
                 drain_quiet_ms: link.drain_quiet_ms,
                 boot_drain_ms: link.boot_drain_ms,
+                stall_wait_ms: link.stall_wait_ms,
             },
             camera_read: link.camera_read,
             radio_destinations: self

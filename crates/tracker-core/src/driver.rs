@@ -39,7 +39,20 @@ pub fn run_cycle_with<R: Robot>(
     time: Time,
     buffers: StepBuffers,
 ) -> Result<StepOutput, CycleError<R::Error>> {
-    let result = cycle(robot, tracker, time, buffers);
+    run_cycle_stamped(robot, tracker, || time, buffers)
+}
+
+/// [`run_cycle_with`], the readings stamped with what `now` says between the encoder
+/// and the camera reads: on a real link the reads before them (the radio, retries
+/// after a fault) can take a good part of a period, and a bearing must carry the
+/// time it was taken to pair with a teammate's. The caller's clock, not the core's.
+pub fn run_cycle_stamped<R: Robot>(
+    robot: &mut R,
+    tracker: &mut RobotTracker,
+    now: impl FnMut() -> Time,
+    buffers: StepBuffers,
+) -> Result<StepOutput, CycleError<R::Error>> {
+    let result = cycle(robot, tracker, now, buffers);
     if result.is_err() {
         // Best effort: the original error is the one worth reporting.
         let _ = robot.set_wheel_speeds(WheelCommand::STOP);
@@ -50,7 +63,7 @@ pub fn run_cycle_with<R: Robot>(
 fn cycle<R: Robot>(
     robot: &mut R,
     tracker: &mut RobotTracker,
-    time: Time,
+    mut now: impl FnMut() -> Time,
     buffers: StepBuffers,
 ) -> Result<StepOutput, CycleError<R::Error>> {
     // The radio first: a frame it brings was sent before this cycle's time stamp
@@ -70,6 +83,7 @@ fn cycle<R: Robot>(
         }
     }
     let encoders = robot.read_encoders().map_err(CycleError::Robot)?;
+    let time = now();
     let scan = robot.read_scan().map_err(CycleError::Robot)?;
     let output = tracker.step_with(
         StepInput {

@@ -318,12 +318,18 @@ fn control_loop_of(supervisor: &Child) -> u32 {
 #[test]
 fn a_killed_control_loop_has_its_wheels_stopped_and_a_restart_resumes_from_the_journal() {
     let _one_at_a_time = crate::serial_test_lock();
-    // The shipped team file for the emulator: its target is slow enough that a robot
-    // standing still for a second keeps it in view.
-    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/emulator-pair.toml");
-    let scenario = Team::load(&config).expect("config/emulator-pair.toml");
-    let emulator = start_emulator(&scenario);
+    // The shipped team file for the emulator, its target slowed from 3 to 1 cm/s so
+    // that robot 2, standing still while it is down, keeps it in view: the test is of
+    // the stop and the resume, not of a search.
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/emulator-pair.toml");
+    let text = std::fs::read_to_string(&shipped).expect("config/emulator-pair.toml");
+    let slow = text.replacen("speed_mps = 0.03", "speed_mps = 0.01", 1);
+    assert_ne!(slow, text, "the target's speed is no longer written so");
     let dir = tempfile::tempdir().expect("temp dir");
+    let config = dir.path().join("slow-target.toml");
+    std::fs::write(&config, slow).expect("write config");
+    let scenario = Team::load(&config).expect("the slowed team file");
+    let emulator = start_emulator(&scenario);
     let ports = emulator.device_paths();
     let mut supervisors: Vec<Child> = emulator
         .radio_ids()
@@ -366,14 +372,15 @@ fn a_killed_control_loop_has_its_wheels_stopped_and_a_restart_resumes_from_the_j
         emulator.with_world(|world| world.command(1)),
         tracker_core::robot::WheelCommand::STOP
     );
-    // Restarted 0.8 s after the kill, robot 2 resumes from its journal where it stands, not from its
+    // Restarted, robot 2 resumes from its journal where it stands, not from its
     // configured start, and the pair triangulates again within seconds.
     const RESTART_S: f64 = 6.0;
+    // Down for a second first: the truth shows it standing still meanwhile.
     let deadline = Instant::now() + Duration::from_secs(10);
     while emulator
         .truth()
         .last()
-        .is_none_or(|s| s.time_s < killed_at + 0.8)
+        .is_none_or(|s| s.time_s < killed_at + 1.0)
     {
         assert!(Instant::now() < deadline, "the emulator's world stopped");
         std::thread::sleep(Duration::from_millis(10));
@@ -427,11 +434,11 @@ fn a_killed_control_loop_has_its_wheels_stopped_and_a_restart_resumes_from_the_j
     let still: Vec<_> = truth
         .iter()
         .filter(|s| {
-            s.time_s >= killed_at + 0.2 && s.clock_s.is_some_and(|c| c <= first_cycle_clock)
+            s.time_s >= killed_at + 0.15 && s.clock_s.is_some_and(|c| c <= first_cycle_clock)
         })
         .collect();
     assert!(
-        still.len() >= 5 && 0.2 < watchdog_s,
+        still.len() >= 6 && 0.15 < watchdog_s,
         "{} truth samples between the kill and the restart",
         still.len()
     );
