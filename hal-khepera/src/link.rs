@@ -230,6 +230,10 @@ impl<T: Transport> Link<T> {
             + Duration::from_millis(self.config.reply_slack_ms);
         let attempts = retries + 1;
         let mut last_error = None;
+        // A stalled robot is waited for once per transaction: one that still does not
+        // answer is not waited for again, so a failing transaction stays short and
+        // the caller's outage handling takes over.
+        let mut stall_wait = Duration::from_millis(self.config.stall_wait_ms);
         for attempt in 1..=attempts {
             if attempt > 1 {
                 self.stats.retries += 1;
@@ -238,7 +242,8 @@ impl<T: Transport> Link<T> {
                 // time-out of quiet for it, or it would be taken for the retry's answer
                 // (same letter, older readings).
                 if matches!(last_error, Some(KheperaError::Timeout { .. })) {
-                    self.settle_after_timeout(command, timeout)?;
+                    self.settle_after_timeout(command, timeout, stall_wait)?;
+                    stall_wait = Duration::ZERO;
                 } else {
                     // A robot that reset while the last attempt waited prints its
                     // banner into this drain: the retry must not be taken for a clean
@@ -270,13 +275,14 @@ impl<T: Transport> Link<T> {
     /// for the retry's: the robot answers in order, so `B` is sent as a marker and
     /// everything before its `b` belongs to the failed attempt. A reply dropped on the
     /// way costs one short round trip instead of a whole time-out of quiet; a robot
-    /// that stalls is waited for (up to `stall_wait_ms`) until it answers the marker,
-    /// rather than sent more commands to queue. When the marker gets no answer either,
+    /// that stalls is waited for (up to `stall_wait`, the first time in a transaction)
+    /// until it answers the marker, rather than sent more commands to queue. When the marker gets no answer either,
     /// a whole time-out of quiet is waited for instead.
     fn settle_after_timeout(
         &mut self,
         command: &Command,
         timeout: Duration,
+        stall_wait: Duration,
     ) -> Result<(), KheperaError> {
         // Half a reply that never ended would swallow the marker's answer.
         self.pending.clear();
@@ -288,7 +294,7 @@ impl<T: Transport> Link<T> {
             + Duration::from_millis(self.config.reply_slack_ms);
         // The marker is sent again each time its answer does not come (it may have
         // been lost too), until the robot has been waited for as long as allowed.
-        let give_up = Instant::now() + timeout + Duration::from_millis(self.config.stall_wait_ms);
+        let give_up = Instant::now() + timeout + stall_wait;
         let mut late = false;
         loop {
             self.write(&marker_bytes)?;

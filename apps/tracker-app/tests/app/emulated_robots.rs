@@ -490,3 +490,74 @@ fn a_killed_control_loop_has_its_wheels_stopped_and_a_restart_resumes_from_the_j
     let _ = supervisors[0].wait();
     emulator.shutdown();
 }
+
+#[test]
+fn a_stalled_control_loop_has_its_wheels_stopped_after_the_watchdog_period() {
+    let _one_at_a_time = crate::serial_test_lock();
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/emulator-pair.toml");
+    let scenario = Team::load(&config).expect("config/emulator-pair.toml");
+    let watchdog_s = scenario.link.watchdog_s;
+    let emulator = start_emulator(&scenario);
+    let dir = tempfile::tempdir().expect("temp dir");
+    let ports = emulator.device_paths();
+    let mut supervisors: Vec<Child> = emulator
+        .radio_ids()
+        .iter()
+        .zip(&ports)
+        .map(|(&id, port)| {
+            let output = dir.path().join(format!("robot{id}"));
+            spawn_tracker_for(&config, id, port, &output, 12.0)
+        })
+        .collect();
+    let looping = control_loop_of(&supervisors[0]);
+    let driving = Instant::now() + Duration::from_secs(20);
+    while emulator.with_world(|world| world.command(0)) == tracker_core::robot::WheelCommand::STOP
+        || emulator.truth().last().is_none_or(|s| s.time_s < 2.0)
+    {
+        assert!(Instant::now() < driving, "robot 1 never drove");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // Frozen, as a loop stuck in a computation or a swapped-out process would be: it
+    // holds its socket open but sends nothing.
+    let signal = |name: &str| {
+        let sent = Command::new("kill")
+            .args([name, &looping.to_string()])
+            .status()
+            .expect("kill runs");
+        assert!(sent.success());
+    };
+    signal("-STOP");
+    let frozen = Instant::now();
+    while emulator.with_world(|world| world.command(0)) != tracker_core::robot::WheelCommand::STOP {
+        assert!(
+            frozen.elapsed().as_secs_f64() < watchdog_s + 2.0,
+            "the wheels still turn {:?} after the loop froze",
+            frozen.elapsed()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let stopped_after = frozen.elapsed().as_secs_f64();
+    signal("-CONT");
+    // Not before the watchdog period: a loop merely slow for a moment is left alone.
+    assert!(
+        stopped_after > watchdog_s - 0.3,
+        "stopped {stopped_after} s after the freeze, before the {watchdog_s} s watchdog"
+    );
+    eprintln!("the supervisor stopped a frozen loop's wheels {stopped_after:.2} s after it froze");
+    for (index, supervisor) in supervisors.iter_mut().enumerate() {
+        let status = wait_with_timeout(supervisor, Duration::from_secs(30));
+        let mut stderr = String::new();
+        if let Some(mut pipe) = supervisor.stderr.take() {
+            use std::io::Read;
+            let _ = pipe.read_to_string(&mut stderr);
+        }
+        assert!(status.success(), "robot {}: {status}: {stderr}", index + 1);
+        if index == 0 {
+            assert!(
+                stderr.contains("stalled past link.watchdog_s"),
+                "the stall is reported: {stderr}"
+            );
+        }
+    }
+    emulator.shutdown();
+}
