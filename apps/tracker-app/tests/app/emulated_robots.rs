@@ -315,6 +315,43 @@ fn control_loop_of(supervisor: &Child) -> u32 {
     }
 }
 
+/// Both robots' supervisors for `run_s`, on the emulator's ports.
+fn spawn_pair(emulator: &Emulator, config: &Path, dir: &Path, run_s: f64) -> Vec<Child> {
+    let ports = emulator.device_paths();
+    emulator
+        .radio_ids()
+        .iter()
+        .zip(&ports)
+        .map(|(&id, port)| {
+            let output = dir.join(format!("robot{id}"));
+            spawn_tracker_for(config, id, port, &output, run_s)
+        })
+        .collect()
+}
+
+/// Waits until robot `index` drives and the world has run `after_s` seconds.
+fn wait_until_driving(emulator: &Emulator, index: usize, after_s: f64) {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while emulator.with_world(|world| world.command(index))
+        == tracker_core::robot::WheelCommand::STOP
+        || emulator.truth().last().is_none_or(|s| s.time_s < after_s)
+    {
+        assert!(Instant::now() < deadline, "robot {} never drove", index + 1);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The process's exit status and what it wrote on stderr.
+fn finish(child: &mut Child, limit: Duration) -> (std::process::ExitStatus, String) {
+    let status = wait_with_timeout(child, limit);
+    let mut stderr = String::new();
+    if let Some(mut pipe) = child.stderr.take() {
+        use std::io::Read;
+        let _ = pipe.read_to_string(&mut stderr);
+    }
+    (status, stderr)
+}
+
 #[test]
 fn a_killed_control_loop_has_its_wheels_stopped_and_a_restart_resumes_from_the_journal() {
     let _one_at_a_time = crate::serial_test_lock();
@@ -331,24 +368,10 @@ fn a_killed_control_loop_has_its_wheels_stopped_and_a_restart_resumes_from_the_j
     let scenario = Team::load(&config).expect("the slowed team file");
     let emulator = start_emulator(&scenario);
     let ports = emulator.device_paths();
-    let mut supervisors: Vec<Child> = emulator
-        .radio_ids()
-        .iter()
-        .zip(&ports)
-        .map(|(&id, port)| {
-            let output = dir.path().join(format!("robot{id}"));
-            spawn_tracker(&config, id, port, &output)
-        })
-        .collect();
+    let mut supervisors = spawn_pair(&emulator, &config, dir.path(), RUN_S);
     // Robot 2's loop, once both robots have driven for a while.
     let victim = control_loop_of(&supervisors[1]);
-    let driving = Instant::now() + Duration::from_secs(20);
-    while emulator.with_world(|world| world.command(1)) == tracker_core::robot::WheelCommand::STOP
-        || emulator.truth().last().is_none_or(|s| s.time_s < 4.0)
-    {
-        assert!(Instant::now() < driving, "robot 2 never drove");
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    wait_until_driving(&emulator, 1, 4.0);
     let killed = Command::new("kill")
         .args(["-KILL", &victim.to_string()])
         .status()
@@ -356,12 +379,7 @@ fn a_killed_control_loop_has_its_wheels_stopped_and_a_restart_resumes_from_the_j
     assert!(killed.success());
     let killed_at = emulator.truth().last().expect("truth").time_s;
 
-    let status = wait_with_timeout(&mut supervisors[1], Duration::from_secs(15));
-    let mut stderr = String::new();
-    if let Some(mut pipe) = supervisors[1].stderr.take() {
-        use std::io::Read;
-        let _ = pipe.read_to_string(&mut stderr);
-    }
+    let (status, stderr) = finish(&mut supervisors[1], Duration::from_secs(15));
     assert_eq!(status.code(), Some(1), "{stderr}");
     assert!(
         stderr.contains("killed by signal 9")
@@ -407,12 +425,7 @@ fn a_killed_control_loop_has_its_wheels_stopped_and_a_restart_resumes_from_the_j
         .spawn()
         .expect("tracker-app starts");
     let restarted_at = emulator.truth().last().expect("truth").time_s;
-    let status = wait_with_timeout(&mut restarted, Duration::from_secs_f64(RESTART_S + 20.0));
-    let mut stderr = String::new();
-    if let Some(mut pipe) = restarted.stderr.take() {
-        use std::io::Read;
-        let _ = pipe.read_to_string(&mut stderr);
-    }
+    let (status, stderr) = finish(&mut restarted, Duration::from_secs_f64(RESTART_S + 20.0));
     assert!(status.success(), "{stderr}");
     assert!(stderr.contains("resuming from the journal"), "{stderr}");
     // Its first believed pose is where the truth has it, within odometry's slip.
@@ -499,24 +512,9 @@ fn a_stalled_control_loop_has_its_wheels_stopped_after_the_watchdog_period() {
     let watchdog_s = scenario.link.watchdog_s;
     let emulator = start_emulator(&scenario);
     let dir = tempfile::tempdir().expect("temp dir");
-    let ports = emulator.device_paths();
-    let mut supervisors: Vec<Child> = emulator
-        .radio_ids()
-        .iter()
-        .zip(&ports)
-        .map(|(&id, port)| {
-            let output = dir.path().join(format!("robot{id}"));
-            spawn_tracker_for(&config, id, port, &output, 12.0)
-        })
-        .collect();
+    let mut supervisors = spawn_pair(&emulator, &config, dir.path(), 12.0);
     let looping = control_loop_of(&supervisors[0]);
-    let driving = Instant::now() + Duration::from_secs(20);
-    while emulator.with_world(|world| world.command(0)) == tracker_core::robot::WheelCommand::STOP
-        || emulator.truth().last().is_none_or(|s| s.time_s < 2.0)
-    {
-        assert!(Instant::now() < driving, "robot 1 never drove");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_until_driving(&emulator, 0, 2.0);
     // Frozen, as a loop stuck in a computation or a swapped-out process would be: it
     // holds its socket open but sends nothing.
     let signal = |name: &str| {
@@ -545,12 +543,7 @@ fn a_stalled_control_loop_has_its_wheels_stopped_after_the_watchdog_period() {
     );
     eprintln!("the supervisor stopped a frozen loop's wheels {stopped_after:.2} s after it froze");
     for (index, supervisor) in supervisors.iter_mut().enumerate() {
-        let status = wait_with_timeout(supervisor, Duration::from_secs(30));
-        let mut stderr = String::new();
-        if let Some(mut pipe) = supervisor.stderr.take() {
-            use std::io::Read;
-            let _ = pipe.read_to_string(&mut stderr);
-        }
+        let (status, stderr) = finish(supervisor, Duration::from_secs(30));
         assert!(status.success(), "robot {}: {status}: {stderr}", index + 1);
         if index == 0 {
             assert!(
