@@ -559,6 +559,7 @@ mod tests {
             text.contains("reply to B") && text.contains("\"b,5.02\""),
             "{text}"
         );
+        assert_eq!(link.stats.garbled, 2);
     }
 
     #[test]
@@ -662,5 +663,215 @@ mod tests {
         assert!(error.to_string().contains("I,9"), "{error}");
         assert!(link.transport.written.is_empty());
         assert_eq!(link.stats.transactions, 0);
+    }
+
+    #[test]
+    fn a_marker_whose_answer_is_lost_is_sent_again() {
+        // H gets no answer, nor does the first B (lost on the way); the second B is
+        // answered, so the retry goes out without waiting out the stall time.
+        let mut link = link(&["", "", "b,5.02,5.01\r\n", "h,2,2\r\n"]);
+        assert_eq!(
+            link.transact(&Command::ReadPosition).expect("H"),
+            Reply::Position { left: 2, right: 2 }
+        );
+        let written = String::from_utf8(link.transport.written.clone()).expect("ASCII");
+        assert_eq!(written, "H\nB\nB\nH\n");
+        let stats = link.stats;
+        assert_eq!((stats.transactions, stats.retries), (1, 1));
+        assert_eq!((stats.late_replies, stats.dropped_replies()), (0, 1));
+    }
+
+    /// A link whose robot never answers the marker, so each retry waits out the stall
+    /// time (none here) and then a whole time-out of quiet.
+    fn unanswered_link() -> Link<Scripted> {
+        let mut link = link(&[]);
+        link.config.stall_wait_ms = 0;
+        // Time-outs long enough that a late reply lands well inside the quiet wait.
+        link.config.reply_slack_ms = 100;
+        link
+    }
+
+    #[test]
+    fn a_reply_that_never_comes_is_counted_as_dropped_not_late() {
+        let mut link = unanswered_link();
+        let error = link.transact(&Command::ReadPosition).expect_err("no reply");
+        assert!(matches!(error, KheperaError::Timeout { .. }), "{error}");
+        assert_eq!(
+            (
+                link.stats.timeouts,
+                link.stats.late_replies,
+                link.stats.dropped_replies()
+            ),
+            (2, 0, 2)
+        );
+    }
+
+    #[test]
+    fn a_reply_late_past_the_markers_wait_is_counted_late() {
+        // The late h comes after the marker was given up, in the quiet wait before the
+        // retry (or, on a slow machine, just before: counted late either way).
+        let mut link = unanswered_link();
+        let timeout = link
+            .config
+            .wire_time(2 + Command::ReadPosition.longest_reply_len())
+            + Duration::from_millis(link.config.reply_slack_ms);
+        link.transport.late = Some((timeout * 5 / 2, "h,1,1\r\n"));
+        let error = link.transact(&Command::ReadPosition).expect_err("no reply");
+        assert!(matches!(error, KheperaError::Timeout { .. }), "{error}");
+        assert_eq!((link.stats.timeouts, link.stats.late_replies), (2, 1));
+        // The late h was not taken for the retry's answer, nor left on the line.
+        assert!(link.pending.is_empty() && link.transport.ready.is_empty());
+    }
+
+    #[test]
+    fn the_wire_time_is_eleven_bits_a_character_at_the_baud_rate() {
+        // Every time-out is built on it: 96 characters at 9600 baud take 0.11 s.
+        let wire = LinkConfig::default().wire_time(96);
+        assert!((wire.as_secs_f64() - 0.11).abs() < 1e-9, "{wire:?}");
+    }
+
+    const BANNER: &str =
+        "ROM of minirobot KHEPERA, Edoardo Franzi K-Team S.A. October 22, 1998 Rev. 5.01\r\n";
+
+    #[test]
+    fn a_drain_counts_what_it_threw_away_and_says_whether_a_banner_went_by() {
+        let mut link = link(&[]);
+        // Replies longer than the banner's first words, but not them.
+        link.transport
+            .ready
+            .extend_from_slice(b"h,1,2\r\nb,5.02,5.01\r\n");
+        assert_eq!(
+            link.drain_boot(Duration::from_millis(50)).expect("drains"),
+            (20, false)
+        );
+        // The banner's first words split across two reads (256 bytes each).
+        let noise = [b'.'; 250];
+        link.transport.ready.extend_from_slice(&noise);
+        link.transport.ready.extend_from_slice(BANNER.as_bytes());
+        assert_eq!(
+            link.drain_boot(Duration::from_millis(50)).expect("drains"),
+            (250 + BANNER.len(), true)
+        );
+        link.transport.ready.extend_from_slice(b"h,1,2\r\n");
+        assert_eq!(link.drain(Duration::from_millis(50)).expect("drains"), 7);
+        // A resync that meets a banner says the robot reset.
+        link.transport.ready.extend_from_slice(BANNER.as_bytes());
+        assert!(link.discard_in_flight().expect("drains"));
+    }
+
+    #[test]
+    fn a_reply_cut_short_at_the_time_out_is_counted_as_partial() {
+        let mut link = link(&["h,1"]);
+        let error = link
+            .transact_once(&Command::ReadPosition)
+            .expect_err("no line end");
+        assert!(matches!(error, KheperaError::Timeout { .. }), "{error}");
+        assert_eq!((link.stats.timeouts, link.stats.partial_lines), (1, 1));
+    }
+
+    #[test]
+    fn a_line_that_never_ends_is_thrown_away_as_too_long() {
+        // Cut once it passes the limit, wherever the reads fall (here not on it).
+        let mut link = link(&[String::leak("x".repeat(100))]);
+        link.pending = vec![b'x'; MAX_LINE_LEN - 24];
+        let error = link
+            .transact_once(&Command::ReadPosition)
+            .expect_err("too long");
+        assert!(matches!(error, KheperaError::LineTooLong { .. }), "{error}");
+        assert_eq!(link.stats.garbled, 1);
+    }
+
+    #[test]
+    fn a_command_damaged_on_the_way_in_is_sent_again() {
+        let mut link = link(&["Command not found\r\n", "h,1,2\r\n"]);
+        assert_eq!(
+            link.transact(&Command::ReadPosition).expect("H"),
+            Reply::Position { left: 1, right: 2 }
+        );
+        assert_eq!((link.stats.not_found, link.stats.retries), (1, 1));
+    }
+
+    /// A port whose writes or reads fail with `kind`; a write that succeeds brings
+    /// nothing back.
+    struct Failing {
+        kind: std::io::ErrorKind,
+        when_writing: bool,
+    }
+
+    impl Transport for Failing {
+        fn write_all(&mut self, _: &[u8]) -> std::io::Result<()> {
+            if self.when_writing {
+                return Err(self.kind.into());
+            }
+            Ok(())
+        }
+
+        fn read_timeout(&mut self, _: &mut [u8], _: Duration) -> std::io::Result<usize> {
+            if self.when_writing {
+                return Ok(0);
+            }
+            Err(self.kind.into())
+        }
+
+        fn discard_input(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_port_that_is_gone_is_a_disconnect_and_other_failures_are_io_errors() {
+        // The loop ends a run at once on a disconnect, so the two must not be confused.
+        use std::io::ErrorKind::{BrokenPipe, PermissionDenied};
+        for when_writing in [true, false] {
+            for (kind, gone) in [(BrokenPipe, true), (PermissionDenied, false)] {
+                let mut link = Link::new(Failing { kind, when_writing }, LinkConfig::default());
+                let error = link
+                    .transact_once(&Command::ReadPosition)
+                    .expect_err("fails");
+                let disconnected = matches!(error, KheperaError::Disconnected);
+                let io = matches!(error, KheperaError::Io(_));
+                assert!(
+                    (disconnected, io) == (gone, !gone),
+                    "{kind:?} writing {when_writing}: {error}"
+                );
+                if when_writing {
+                    assert!(link.write_raw(b"\n").is_err(), "{kind:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn sent_text_returns_the_lines_that_come_back_until_the_line_goes_quiet() {
+        // Blank lines and a run-on line without an end are not lines of the answer.
+        let answer = String::leak(format!(
+            "\r\nrestarting\r\n\r\nready\r\n{}",
+            "x".repeat(MAX_LINE_LEN + 76)
+        ));
+        let mut link = link(&[answer]);
+        let lines = link
+            .send_text(
+                b"restart\n",
+                Duration::from_millis(5),
+                Duration::from_millis(500),
+            )
+            .expect("sent");
+        assert_eq!(lines, ["restarting", "ready"]);
+        assert_eq!(link.transport.written, b"restart\n");
+        assert_eq!(
+            (link.stats.bytes_sent, link.stats.bytes_received),
+            (8, answer.len() as u64)
+        );
+    }
+
+    #[test]
+    fn a_left_over_answer_to_another_command_is_skipped() {
+        // A b still on the line from an earlier, timed-out B is not the answer to H.
+        let mut link = link(&["b,5.02,5.01\r\nh,1,2\r\n"]);
+        assert_eq!(
+            link.transact_once(&Command::ReadPosition).expect("H"),
+            Reply::Position { left: 1, right: 2 }
+        );
+        assert_eq!(link.stats.stale_lines, 1);
     }
 }

@@ -486,4 +486,172 @@ mod tests {
             Start::Configured(None)
         );
     }
+
+    fn lines(path: &Path) -> Vec<String> {
+        std::fs::read_to_string(path)
+            .expect("reads")
+            .lines()
+            .map(str::to_string)
+            .collect()
+    }
+
+    #[test]
+    fn the_file_format_is_the_documented_one() {
+        // A journal left by an earlier build must still be read after an upgrade, so
+        // the header and the entry line are pinned, not only read back by this code.
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("r2.journal");
+        let mut journal = Journal::create(&path, "pair", 2).expect("created");
+        assert_eq!(journal.path(), path);
+        journal.write_entry(entry(200, 20, -25)).expect("written");
+        assert_eq!(
+            lines(&path),
+            [
+                "khepera-tracker journal 1 team=pair robot=2",
+                "200000 20 -25 0.405000 0.117000 1.200000"
+            ]
+        );
+    }
+
+    #[test]
+    fn a_journal_that_cannot_be_opened_is_an_error_not_a_fresh_start() {
+        // Only a missing journal means there was no earlier run; any other failure
+        // must not silently start from the configured pose.
+        let dir = tempfile::tempdir().expect("temp dir");
+        let file = dir.path().join("a-file");
+        std::fs::write(&file, "").expect("written");
+        let error = read_last(&file.join("r1.journal"), "pair", 1).expect_err("not a dir");
+        assert!(matches!(error, JournalError::Io { .. }), "{error}");
+    }
+
+    #[test]
+    fn a_new_journal_replaces_the_old_one_and_creates_its_directory() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("runs").join("deeper").join("r1.journal");
+        let mut journal = Journal::create(&path, "pair", 1).expect("directories made");
+        for k in 0..3 {
+            journal.write_entry(entry(k, 1, 1)).expect("written");
+        }
+        drop(journal);
+        Journal::create(&path, "pair", 1).expect("created again");
+        // Nothing of the earlier run is left behind the new header.
+        assert_eq!(
+            read_last(&path, "pair", 1).expect("reads"),
+            Previous::Nothing
+        );
+        assert_eq!(lines(&path).len(), 1);
+    }
+
+    #[test]
+    fn a_journal_rotates_only_once_it_would_pass_the_limit() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("r1.journal");
+        let mut journal = Journal::create(&path, "pair", 1).expect("created");
+        // A hundred entries (about 4 KB) stay whole, far below the limit.
+        for k in 0..100 {
+            journal.write_entry(entry(k, 1, 1)).expect("written");
+        }
+        assert_eq!(lines(&path).len(), 101);
+        // An entry that ends exactly at the limit is appended...
+        let at_limit = entry(100, 1, 1);
+        journal.bytes = ROTATE_AT_BYTES - entry_line(&at_limit).len() as u64 - 1;
+        journal.write_entry(at_limit).expect("written");
+        assert_eq!(lines(&path).len(), 102);
+        // ...and the next one, past it, rewrites the journal as the header and itself.
+        journal.write_entry(entry(101, 1, 1)).expect("written");
+        assert_eq!(lines(&path).len(), 2);
+        assert_eq!(
+            read_last(&path, "pair", 1).expect("reads"),
+            Previous::Entry(entry(101, 1, 1))
+        );
+    }
+
+    fn cycle(robot: u8, time_ms: i64, encoders: [i32; 2]) -> Entry {
+        Entry::Cycle(crate::record::Cycle {
+            robot,
+            time: Time::from_millis(time_ms),
+            encoders,
+            odometry: [0.405, 0.117, 1.2],
+            bearing: crate::record::Bearing::NotSeen {
+                reason: "test".into(),
+            },
+            estimate: None,
+            reference: None,
+            wheels: [0, 0],
+        })
+    }
+
+    #[test]
+    fn as_a_sink_the_journal_keeps_its_own_robots_newest_cycle_once_per_flush() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("r1.journal");
+        let mut journal = Journal::create(&path, "pair", 1).expect("created");
+        journal.record(&cycle(1, 100, [10, 12])).expect("recorded");
+        // A teammate's cycle in the same record is not this robot's pose.
+        journal.record(&cycle(2, 100, [70, 80])).expect("recorded");
+        journal.flush().expect("flushed");
+        assert_eq!(
+            read_last(&path, "pair", 1).expect("reads"),
+            Previous::Entry(entry(100, 10, 12))
+        );
+        // A flush with no new cycle writes nothing again.
+        journal.flush().expect("flushed");
+        assert_eq!(lines(&path).len(), 2);
+        journal.record(&cycle(1, 200, [20, 25])).expect("recorded");
+        journal.flush().expect("flushed");
+        assert_eq!(lines(&path).len(), 3);
+    }
+
+    #[test]
+    fn a_resume_needs_a_journal_no_older_than_a_minute_and_not_from_the_future() {
+        let last = entry(10_000, 50_000, 52_000);
+        let here = counts(50_000, 52_000);
+        let at = |ms: i64| {
+            decide(
+                Previous::Entry(last),
+                Time::from_millis(ms),
+                false,
+                here,
+                MPP,
+            )
+        };
+        assert_eq!(at(10_000), Start::Resume(last), "just written");
+        assert_eq!(at(70_000), Start::Resume(last), "exactly a minute old");
+        assert!(matches!(at(70_001), Start::Configured(Some(_))));
+        // A clock that went back (the machine restarted): the age is unknown.
+        assert!(matches!(at(9_999), Start::Configured(Some(_))));
+        assert!(matches!(at(5_000), Start::Configured(Some(_))));
+    }
+
+    #[test]
+    fn either_wheels_counter_moving_too_far_stops_a_resume() {
+        let last = entry(10_000, 50_000, 52_000);
+        let now = Time::from_millis(11_000);
+        let start =
+            |left, right, mpp| decide(Previous::Entry(last), now, false, counts(left, right), mpp);
+        // 2000 pulses are 0.16 m: one wheel alone is enough, forwards or back.
+        for (left, right) in [(52_000, 52_000), (50_000, 54_000), (48_000, 52_000)] {
+            assert!(
+                matches!(start(left, right, MPP), Start::Configured(Some(_))),
+                "{left} {right}"
+            );
+        }
+        // Exactly the limit (one pulse of 0.10 m) still resumes; two do not.
+        assert_eq!(
+            start(50_001, 52_000, RESUME_MAX_MOVE_M),
+            Start::Resume(last)
+        );
+        assert!(matches!(
+            start(50_002, 52_000, RESUME_MAX_MOVE_M),
+            Start::Configured(Some(_))
+        ));
+    }
+
+    #[test]
+    fn the_default_journal_is_beside_the_runs() {
+        assert_eq!(
+            default_path("pair", 2),
+            Path::new(crate::outputs::RUNS_DIR).join("pair-robot2.journal")
+        );
+    }
 }

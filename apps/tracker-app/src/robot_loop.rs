@@ -721,4 +721,36 @@ mod tests {
         assert_eq!(robot.commands.last(), Some(&WheelCommand::STOP));
         assert!(happenings(&entries).is_empty());
     }
+
+    #[test]
+    fn after_an_overrun_the_next_cycle_waits_for_the_next_slot() {
+        let mut clock = ManualClock::starting_at(Time::from_millis(1000));
+        // Each reading of the clock costs 50 ms: a cycle's three readings end it on the
+        // next slot (an overrun), but the slot after that is still ahead.
+        clock.cost_per_read = Span::from_millis(50);
+        let pacing = Pacing {
+            slots: Some(6),
+            ..PACING
+        };
+        let (run, ended, entries) = paced_with(&mut TestRobot::default(), &mut clock, pacing);
+        ended.expect("runs");
+        // Started on the slots 1.1, 1.3 and 1.5 s (stamped one reading later), not
+        // straight after the overrun.
+        assert_eq!(cycle_times(&entries), vec![1150, 1350, 1550]);
+        assert_eq!((run.cycles, run.overruns), (3, 3));
+    }
+
+    #[test]
+    fn a_robot_lent_by_reference_is_resynced_itself() {
+        // The hardware backend lends its robot to the loop: the reference must pass
+        // the resync on, failures included.
+        let mut robot = TestRobot {
+            failing_resyncs: 1,
+            ..TestRobot::default()
+        };
+        let mut lent = &mut robot;
+        assert!(Resync::resync(&mut lent).is_err());
+        assert!(Resync::resync(&mut lent).is_ok());
+        assert_eq!(robot.resyncs, 2);
+    }
 }
