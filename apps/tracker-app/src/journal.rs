@@ -267,7 +267,8 @@ impl Journal {
 
     fn write_entry(&mut self, entry: JournalEntry) -> Result<(), JournalError> {
         let line = entry_line(&entry);
-        if self.bytes + line.len() as u64 > ROTATE_AT_BYTES {
+        // The line and its line end.
+        if self.bytes + line.len() as u64 + 1 > ROTATE_AT_BYTES {
             self.rotate(&line)?;
         } else {
             self.write_line(&line)?;
