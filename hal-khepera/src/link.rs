@@ -138,13 +138,9 @@ impl<T: Transport> Link<T> {
     }
 
     /// Reads and throws away input until the line has been quiet for the drain time
-    /// or `at_most` has passed: the boot banner after opening the port.
-    pub fn drain(&mut self, at_most: Duration) -> Result<usize, KheperaError> {
-        Ok(self.drain_boot(at_most)?.0)
-    }
-
-    /// [`Link::drain`], also saying whether a boot banner went by: the robot was
-    /// switched on or reset just before.
+    /// or `at_most` has passed (the boot banner after opening the port): how many
+    /// bytes, and whether a banner went by (the robot was switched on or reset just
+    /// before).
     pub fn drain_boot(&mut self, at_most: Duration) -> Result<(usize, bool), KheperaError> {
         let quiet = Duration::from_millis(self.config.drain_quiet_ms);
         let drained = self.drain_until_quiet(quiet, at_most)?;
@@ -759,7 +755,10 @@ mod tests {
             (250 + BANNER.len(), true)
         );
         link.transport.ready.extend_from_slice(b"h,1,2\r\n");
-        assert_eq!(link.drain(Duration::from_millis(50)).expect("drains"), 7);
+        assert_eq!(
+            link.drain_boot(Duration::from_millis(50)).expect("drains"),
+            (7, false)
+        );
         // A resync that meets a banner says the robot reset.
         link.transport.ready.extend_from_slice(BANNER.as_bytes());
         assert!(link.discard_in_flight().expect("drains"));

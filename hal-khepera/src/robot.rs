@@ -212,12 +212,6 @@ impl<T: Transport> KheperaRobot<T> {
         self.booted_at_connect
     }
 
-    /// The offset added to the firmware's counters since a reset during the session
-    /// (zero until one): firmware counters = reported counters - offset.
-    pub fn counter_offset(&self) -> EncoderCounts {
-        self.counter_offset
-    }
-
     /// Reads and throws away the radio messages waiting in the turret (at most
     /// `at_most`): frames queued before this process started are stale. Returns how
     /// many there were.

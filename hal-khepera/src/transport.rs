@@ -89,10 +89,6 @@ impl StreamTransport {
             stream: std::os::unix::net::UnixStream::connect(path)?,
         })
     }
-
-    pub fn new(stream: std::os::unix::net::UnixStream) -> Self {
-        Self { stream }
-    }
 }
 
 impl Transport for StreamTransport {

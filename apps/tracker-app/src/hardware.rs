@@ -149,7 +149,7 @@ pub fn run_hardware<T: Transport>(
     };
     let mut clock = WallClock::new(run.stop.clone());
     let mut robot_loop = RobotLoop::new(tracker);
-    let (paced, result) = run_paced(&mut robot_loop, &mut robot, &mut clock, pacing, sink, || {});
+    let (paced, result) = run_paced(&mut robot_loop, &mut robot, &mut clock, pacing, sink);
     // Stop first, report after. Only the robot's `d` says the wheels stopped.
     match robot.stop() {
         Ok(()) => tracing::debug!("wheels stopped (the robot confirmed)"),

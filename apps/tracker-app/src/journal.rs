@@ -239,10 +239,6 @@ impl Journal {
         })
     }
 
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
     /// Says the run ended cleanly: the next run starts from the configured pose.
     pub fn finish(mut self) -> Result<(), JournalError> {
         self.write_line(END)
@@ -503,7 +499,7 @@ mod tests {
         let dir = tempfile::tempdir().expect("temp dir");
         let path = dir.path().join("r2.journal");
         let mut journal = Journal::create(&path, "pair", 2).expect("created");
-        assert_eq!(journal.path(), path);
+        assert_eq!(journal.path, path);
         journal.write_entry(entry(200, 20, -25)).expect("written");
         assert_eq!(
             lines(&path),

@@ -202,19 +202,18 @@ impl LoopError {
 /// link is lost. A cycle that fails on the link has commanded the wheels to stop; the
 /// link is then brought back (with a growing back-off) and the cycles go on: the
 /// tracker sees the slots missed as readings it did not get. Only a link down for
-/// longer than the outage budget, or a fatal error, ends the run. `on_wait` runs before
-/// and after every wait (a watchdog feeds there). Returns what ran, also when the run
-/// ended on an error.
+/// longer than the outage budget, or a fatal error, ends the run. Returns what ran,
+/// also when the run ended on an error. (The watchdog is the supervisor's: it watches
+/// the bytes this loop sends, not a hook in it.)
 pub fn run_paced<R: Resync, C: Clock, S: Sink>(
     robot_loop: &mut RobotLoop,
     robot: &mut R,
     clock: &mut C,
     pacing: Pacing,
     sink: &mut S,
-    on_wait: impl FnMut(),
 ) -> (PacedRun, Result<(), LoopError>) {
     let mut run = PacedRun::default();
-    let ended = paced_cycles(robot_loop, robot, clock, pacing, sink, on_wait, &mut run);
+    let ended = paced_cycles(robot_loop, robot, clock, pacing, sink, &mut run);
     if run.overruns > 0 {
         tracing::warn!(
             overruns = run.overruns,
@@ -231,7 +230,6 @@ fn paced_cycles<R: Resync, C: Clock, S: Sink>(
     clock: &mut C,
     pacing: Pacing,
     sink: &mut S,
-    mut on_wait: impl FnMut(),
     run: &mut PacedRun,
 ) -> Result<(), LoopError> {
     let period = pacing.period;
@@ -242,9 +240,7 @@ fn paced_cycles<R: Resync, C: Clock, S: Sink>(
         .slots
         .map(|n| slot.saturating_add(i64::try_from(n).unwrap_or(i64::MAX)));
     while end.is_none_or(|end| slot < end) {
-        on_wait();
         let on_time = clock.wait_until(Time::ZERO + period.times(slot));
-        on_wait();
         if !on_time {
             run.stopped = true;
             break;
@@ -255,7 +251,7 @@ fn paced_cycles<R: Resync, C: Clock, S: Sink>(
         let flushed = match robot_loop.cycle_stamped(robot, time, || clock.now(), sink) {
             Err(error) if error.is_transient() => {
                 let down = Outage::begin(id, time, &error, sink)?;
-                let Some(back) = down.recover(robot, clock, pacing, &mut on_wait)? else {
+                let Some(back) = down.recover(robot, clock, pacing)? else {
                     run.stopped = true;
                     break;
                 };
@@ -350,7 +346,6 @@ impl Outage {
         robot: &mut R,
         clock: &mut C,
         pacing: Pacing,
-        on_wait: &mut impl FnMut(),
     ) -> Result<Option<Time>, LoopError> {
         let mut back_off = FIRST_BACK_OFF;
         loop {
@@ -379,10 +374,8 @@ impl Outage {
                     message,
                 });
             }
-            on_wait();
             // The last attempt comes at the budget's end, not a back-off past it.
             let waited = clock.wait_until((now + back_off).min(give_up));
-            on_wait();
             if !waited {
                 let _ = robot.stop();
                 return Ok(None);
@@ -540,7 +533,7 @@ mod tests {
         pacing: Pacing,
     ) -> (PacedRun, Result<(), LoopError>, Vec<Entry>) {
         let mut entries = Vec::new();
-        let (run, ended) = run_paced(&mut robot_loop(), robot, clock, pacing, &mut entries, || {});
+        let (run, ended) = run_paced(&mut robot_loop(), robot, clock, pacing, &mut entries);
         (run, ended, entries)
     }
 
@@ -591,7 +584,6 @@ mod tests {
         let mut clock = ManualClock::starting_at(Time::ZERO);
         clock.stop_at_wait = Some(3);
         let mut entries = Vec::new();
-        let mut waits = 0;
         let (run, ended) = run_paced(
             &mut robot_loop(),
             &mut TestRobot::default(),
@@ -601,7 +593,6 @@ mod tests {
                 ..PACING
             },
             &mut entries,
-            || waits += 1,
         );
         ended.expect("stops cleanly");
         assert_eq!(
@@ -612,7 +603,7 @@ mod tests {
                 ..PacedRun::default()
             }
         );
-        assert_eq!(waits, 6, "fed before and after each wait");
+        assert_eq!(clock.waits(), 3, "the third wait was cut short");
     }
 
     #[test]
