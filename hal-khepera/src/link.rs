@@ -401,6 +401,7 @@ impl<T: Transport> Link<T> {
                 while line.last() == Some(&b'\r') {
                     line.pop();
                 }
+                tracing::trace!(line = %String::from_utf8_lossy(&line), "received");
                 return Ok(Some(line));
             }
             if self.pending.len() > MAX_LINE_LEN {
@@ -434,6 +435,7 @@ impl<T: Transport> Link<T> {
     }
 
     fn write(&mut self, bytes: &[u8]) -> Result<(), KheperaError> {
+        tracing::trace!(bytes = %String::from_utf8_lossy(bytes).trim_end(), "sent");
         match self.transport.write_all(bytes) {
             Ok(()) => {
                 self.stats.bytes_sent += bytes.len() as u64;

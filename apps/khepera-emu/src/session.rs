@@ -119,6 +119,9 @@ impl Session {
         let number = self.replies;
         self.replies += 1;
         let fault = self.faults.fault_for(number);
+        if let Some(fault) = &fault {
+            tracing::debug!(robot = index + 1, reply = number, ?fault, "fault injected");
+        }
         if fault == Some(Fault::Close) {
             self.closed = true;
             out.push(Output::Close);
