@@ -722,11 +722,12 @@ mod tests {
             .collect();
         assert_eq!(ids, ["target", "robot1", "robot2"]);
         let robot = &last_scene["entities"][1];
-        // The view wedge, the bearing ray and the planned arc.
-        assert_eq!(robot["lines"].as_array().map(Vec::len), Some(3), "{robot}");
+        // The view wedge, the bearing ray, the filter's covariance ellipse and the
+        // planned arc.
+        assert_eq!(robot["lines"].as_array().map(Vec::len), Some(4), "{robot}");
         assert_eq!(robot["lines"][0]["type"], 1);
         assert_eq!(
-            robot["lines"][2]["points"].as_array().map(Vec::len),
+            robot["lines"][3]["points"].as_array().map(Vec::len),
             Some(ARC_POINTS + 1)
         );
         assert_eq!(robot["cylinders"].as_array().map(Vec::len), Some(1));

@@ -224,10 +224,16 @@ struct MonteCarloArgs {
     #[arg(long)]
     threads: Option<usize>,
     /// Also evaluate every variant the core offers (re-anchoring strategy, event-step
-    /// reading, event period).
-    #[arg(long)]
+    /// reading, event period, estimator).
+    #[arg(long, conflicts_with = "suite")]
     variants: bool,
-    /// Directory for montecarlo.md and montecarlo.json (default: runs/montecarlo-<scenario>).
+    /// Run a suite of generated cases instead of one scenario: `robustness` (start
+    /// errors up to 5 cm and 30 deg, random curves, circles both ways, occlusions of
+    /// every camera). Each seed generates its own case; runs last 60 s unless
+    /// --duration says otherwise.
+    #[arg(long, value_name = "NAME", conflicts_with_all = ["config", "scenario"])]
+    suite: Option<String>,
+    /// Directory for montecarlo.md and montecarlo.json (default: runs/montecarlo-<scenario or suite>).
     #[arg(long, value_name = "DIR")]
     output: Option<PathBuf>,
     /// Log level on stderr (per-run losses are info; the progress bar shows progress).
@@ -715,11 +721,20 @@ fn run_montecarlo(args: &MonteCarloArgs) -> Result<(), Failure> {
         duration_s: args.duration,
         threads: args.threads,
         variants: args.variants,
-        output: args
-            .output
-            .clone()
-            .unwrap_or_else(|| PathBuf::from(format!("runs/montecarlo-{}", scenario.name))),
+        suite: args.suite.clone(),
+        output: args.output.clone().unwrap_or_else(|| {
+            let subject = args.suite.as_deref().unwrap_or(&scenario.name);
+            PathBuf::from(format!("runs/montecarlo-{subject}"))
+        }),
     };
+    if let Some(name) = &args.suite
+        && !tracker_app::montecarlo::suite::SUITES.contains(&name.as_str())
+    {
+        return Err(Failure::BadInput(anyhow::anyhow!(
+            "--suite {name}: no such suite (there is: {})",
+            tracker_app::montecarlo::suite::SUITES.join(", ")
+        )));
+    }
     let table = tracker_app::montecarlo::run(&scenario, &options)
         .map_err(|e| Failure::Runtime(e.into()))?;
     println!("{table}");
@@ -977,6 +992,11 @@ fn print_summary_lines(title: &str, s: &Summary, elapsed_s: f64) {
                 .map_or("n/a".into(), |r| format!("{r:.3}"))
         );
         println!("  estimate RMSE:        {}", mm(s.estimate_rmse_m));
+        if let Some(nees) = s.mean_nees {
+            println!(
+                "  estimate NEES:        {nees:.2} (position, mean over the steps; 2 for a consistent filter)"
+            );
+        }
     }
     if let Some(f) = &s.formation_after_convergence {
         println!(

@@ -96,6 +96,13 @@ pub struct Summary {
     pub events_to_converge: Option<u64>,
     /// Share of ticks with the target in every robot's view.
     pub all_in_view_share: f64,
+    /// When every robot first had the target in view at once (seconds on the run's
+    /// clock); None if that never happened: the team never acquired the target.
+    pub first_all_in_view_s: Option<f64>,
+    /// Every time the target came back into every view after being out of one
+    /// (the first acquisition included), for reacquisition times (not in the JSON).
+    #[serde(skip)]
+    pub all_in_view_from_s: Vec<f64>,
     /// The same, counted from convergence on ("tracks" needs 95%).
     pub all_in_view_after_convergence: Option<f64>,
     pub tracks: bool,
@@ -110,6 +117,14 @@ pub struct Summary {
     pub snapshot_rmse_over_bound: Option<f64>,
     /// RMS error of every robot's (filtered, predicted) estimate at each tick.
     pub estimate_rmse_m: Option<f64>,
+    /// Mean over the ticks of the first robot's position NEES, e^T P^-1 e (2 degrees
+    /// of freedom: 2 for a consistent filter), where the estimator gives a covariance.
+    pub mean_nees: Option<f64>,
+    /// Per tick index, the first robot's NEES and 1, or (0, 0) without one: what a
+    /// Monte Carlo evaluation averages over runs (not in the JSON). The robots' filters
+    /// fuse the same bearings, so only one robot's errors are independent samples.
+    #[serde(skip)]
+    pub nees_by_tick: Vec<(f64, u32)>,
     pub formation_after_convergence: Option<FormationErrors>,
     pub robots: Vec<RobotSummary>,
 }
@@ -226,7 +241,22 @@ pub struct SummaryBuilder {
     fix_errors: Moments,
     fix_bounds: Moments,
     estimate_errors: Moments,
+    nees_by_tick: Vec<(f64, u32)>,
+    all_in_view_from_s: Vec<f64>,
+    all_seen_before: bool,
     robots: Vec<RobotCounts>,
+}
+
+/// The position NEES e^T P^-1 e of an error against a covariance (xx, xy, yy); None
+/// when the covariance is not positive definite.
+pub fn position_nees(error: [f64; 2], covariance: [f64; 3]) -> Option<f64> {
+    let [xx, xy, yy] = covariance;
+    let det = xx * yy - xy * xy;
+    if !(det.is_finite() && det > 0.0 && xx > 0.0) {
+        return None;
+    }
+    let [ex, ey] = error;
+    Some((yy * ex * ex - 2.0 * xy * ex * ey + xx * ey * ey) / det)
 }
 
 fn point(xy: [f64; 2]) -> Point2<f64> {
@@ -258,6 +288,9 @@ impl SummaryBuilder {
             fix_errors: Moments::default(),
             fix_bounds: Moments::default(),
             estimate_errors: Moments::default(),
+            nees_by_tick: Vec::new(),
+            all_in_view_from_s: Vec::new(),
+            all_seen_before: false,
         }
     }
 
@@ -289,6 +322,10 @@ impl SummaryBuilder {
         self.last_time = Some(tick.time);
         let all_seen = !tick.seen.is_empty() && tick.seen.iter().all(|&s| s);
         self.all_seen += u64::from(all_seen);
+        if all_seen && !self.all_seen_before {
+            self.all_in_view_from_s.push(tick.time.as_secs_f64());
+        }
+        self.all_seen_before = all_seen;
         let errors = tick.truth.as_ref().map(|truth| {
             let robots: Vec<Pose> = truth.robots.iter().copied().map(pose).collect();
             formation_errors(&self.expect, &point(truth.target), &robots)
@@ -397,6 +434,8 @@ impl SummaryBuilder {
             converged_at_s: converged.map(|(start, _)| start.as_secs_f64()),
             events_to_converge: converged.map(|(_, planned)| planned),
             all_in_view_share: share(self.all_seen, self.ticks),
+            first_all_in_view_s: self.all_in_view_from_s.first().copied(),
+            all_in_view_from_s: std::mem::take(&mut self.all_in_view_from_s),
             all_in_view_after_convergence,
             tracks: all_in_view_after_convergence.is_some_and(|s| s >= 0.95),
             fixes: self.fixes,
@@ -408,6 +447,14 @@ impl SummaryBuilder {
                 _ => None,
             },
             estimate_rmse_m: self.estimate_errors.rms(),
+            mean_nees: {
+                let (sum, count) = self
+                    .nees_by_tick
+                    .iter()
+                    .fold((0.0, 0u64), |(s, n), &(v, c)| (s + v, n + u64::from(c)));
+                (count > 0).then(|| sum / count as f64)
+            },
+            nees_by_tick: std::mem::take(&mut self.nees_by_tick),
             formation_after_convergence: converged.map(|_| FormationErrors {
                 separation_rms_m: since.separation.rms().unwrap_or(0.0),
                 separation_max_m: since.separation.max_abs,
@@ -444,11 +491,32 @@ impl Sink for SummaryBuilder {
             Entry::Truth(truth) => self.tick_at(time).truth = Some(truth.clone()),
             Entry::Cycle(cycle) => {
                 let seen = matches!(cycle.bearing, Bearing::Seen { .. });
-                let estimate_error = cycle.estimate.as_ref().and_then(|estimate| {
+                let scored = cycle.estimate.as_ref().and_then(|estimate| {
                     let tick = self.open.as_ref().filter(|t| t.time == time)?;
                     let truth = tick.truth.as_ref()?;
-                    Some((point(estimate.position) - point(truth.target)).norm())
+                    let error = point(estimate.position) - point(truth.target);
+                    let nees = estimate
+                        .covariance
+                        .and_then(|c| position_nees([error.x, error.y], c));
+                    Some((error.norm(), nees))
                 });
+                let estimate_error = scored.map(|(error, _)| error);
+                // The robots' filters fuse the same bearings, so their errors are not
+                // independent samples: only the first robot's estimate is counted.
+                let nees = scored
+                    .and_then(|(_, nees)| nees)
+                    .filter(|_| first_robot == Some(cycle.robot));
+                if let Some(nees) = nees {
+                    // The tick being filled is the next to close: its index is the
+                    // count of ticks closed so far.
+                    let index = self.ticks as usize;
+                    if self.nees_by_tick.len() <= index {
+                        self.nees_by_tick.resize(index + 1, (0.0, 0));
+                    }
+                    let slot = &mut self.nees_by_tick[index];
+                    slot.0 += nees;
+                    slot.1 += 1;
+                }
                 if let Some(index) = self.index_of(cycle.robot) {
                     self.tick_at(time).seen[index] = seen;
                     let counts = &mut self.robots[index];

@@ -12,6 +12,7 @@
 //! summary with its seed) to the output directory.
 
 mod aggregate;
+pub mod suite;
 mod variants;
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -38,6 +39,8 @@ pub struct MonteCarloOptions {
     pub threads: Option<usize>,
     /// Also run every variant the core offers, not only the scenario as written.
     pub variants: bool,
+    /// Run the cases of this suite (see [`suite`]) instead of the scenario.
+    pub suite: Option<String>,
     /// Directory for montecarlo.md and montecarlo.json.
     pub output: PathBuf,
 }
@@ -46,6 +49,8 @@ pub struct MonteCarloOptions {
 pub enum MonteCarloError {
     #[error("Monte Carlo evaluation needs at least one run per variant")]
     NoRuns,
+    #[error("no suite is called '{0}' (there is: robustness)")]
+    UnknownSuite(String),
     #[error("duration {0}")]
     BadDuration(String),
     #[error("cannot create output directory {path}: {source}")]
@@ -105,14 +110,24 @@ pub fn run(scenario: &Team, options: &MonteCarloOptions) -> Result<String, Monte
             .set_duration(duration_s)
             .map_err(MonteCarloError::BadDuration)?;
     }
-    let duration_s = scenario.duration_s;
+    let (variants, title, duration_s) = match &options.suite {
+        Some(name) => (
+            suite::cases(name).ok_or_else(|| MonteCarloError::UnknownSuite(name.clone()))?,
+            format!("{name} suite"),
+            options.duration_s.unwrap_or(suite::DURATION_S),
+        ),
+        None => (
+            variants::build(&scenario, options.variants),
+            scenario.name.clone(),
+            scenario.duration_s,
+        ),
+    };
     // Fail on an unwritable directory before spending minutes on the runs.
     std::fs::create_dir_all(&options.output).map_err(|source| MonteCarloError::CreateOutput {
         path: options.output.clone(),
         source,
     })?;
 
-    let variants = variants::build(&scenario, options.variants);
     let jobs = variants.len() * options.runs;
     let threads = options
         .threads
@@ -120,7 +135,7 @@ pub fn run(scenario: &Team, options: &MonteCarloOptions) -> Result<String, Monte
         .clamp(1, jobs);
     let last_seed = options.first_seed + (options.runs as u64 - 1);
     tracing::info!(
-        scenario = %scenario.name,
+        scenario = %title,
         variants = variants.len(),
         runs = options.runs,
         first_seed = options.first_seed,
@@ -139,7 +154,7 @@ pub fn run(scenario: &Team, options: &MonteCarloOptions) -> Result<String, Monte
 
     let mut markdown = format!(
         "# Monte Carlo evaluation: {}\n\n{} runs per variant, seeds {}..={}, {} s simulated per run.\n\n",
-        scenario.name, options.runs, options.first_seed, last_seed, duration_s
+        title, options.runs, options.first_seed, last_seed, duration_s
     );
     markdown.push_str(&aggregate::table_header());
     for (variant, aggregate) in variants.iter().zip(&aggregates) {
@@ -153,7 +168,7 @@ pub fn run(scenario: &Team, options: &MonteCarloOptions) -> Result<String, Monte
 
     let report = Report {
         options: EffectiveOptions {
-            scenario: &scenario.name,
+            scenario: &title,
             runs: options.runs,
             first_seed: options.first_seed,
             last_seed,
@@ -182,7 +197,40 @@ pub fn run(scenario: &Team, options: &MonteCarloOptions) -> Result<String, Monte
     })?;
     write(&options.output.join("montecarlo.md"), &markdown)?;
     write(&json_path, &(json + "\n"))?;
+    write_missed_cases(&variants, &results, &options.output)?;
     Ok(markdown)
+}
+
+/// A generated case that did not track, or did not reacquire in time, is written out
+/// as a scenario file (`cases/<case>-seed<N>.toml`) that `tracker-app --config` runs
+/// again on its own.
+fn write_missed_cases(
+    variants: &[variants::Variant],
+    results: &[Vec<RunResult>],
+    output: &Path,
+) -> Result<(), MonteCarloError> {
+    for (variant, runs) in variants.iter().zip(results) {
+        if !matches!(variant.scenario, variants::Scenario::Generated(_)) {
+            continue;
+        }
+        for run in runs.iter().filter(|run| run.missed()) {
+            let Ok(team) = variant.team_for(run.seed) else {
+                continue;
+            };
+            let text = toml::to_string(&*team).map_err(|e| MonteCarloError::Write {
+                path: output.join("cases"),
+                source: std::io::Error::other(e),
+            })?;
+            let dir = output.join("cases");
+            std::fs::create_dir_all(&dir).map_err(|source| MonteCarloError::CreateOutput {
+                path: dir.clone(),
+                source,
+            })?;
+            let name = format!("{}-seed{}.toml", variant.name, run.seed);
+            write(&dir.join(name), &text)?;
+        }
+    }
+    Ok(())
 }
 
 fn write(path: &Path, text: &str) -> Result<(), MonteCarloError> {
@@ -230,13 +278,9 @@ fn evaluate(
                         let variant = &variants[job / runs];
                         let seed = options.first_seed + (job % runs) as u64;
                         bar.set_message(variant.name.clone());
-                        let result = match &variant.scenario {
-                            Err(reason) => RunResult {
-                                seed,
-                                summary: None,
-                                error: Some(reason.clone()),
-                            },
-                            Ok(scenario) => one_run(scenario, seed, duration_s),
+                        let result = match variant.team_for(seed) {
+                            Err(reason) => RunResult::failed(seed, reason),
+                            Ok(scenario) => one_run(&scenario, seed, duration_s),
                         };
                         if tx.send((job, result)).is_err() {
                             break;
@@ -274,10 +318,11 @@ fn evaluate(
     for _ in variants {
         let runs: Vec<RunResult> = (0..runs)
             .map(|k| {
-                slots.next().flatten().unwrap_or_else(|| RunResult {
-                    seed: options.first_seed + k as u64,
-                    summary: None,
-                    error: Some("not run: no worker thread could be started".into()),
+                slots.next().flatten().unwrap_or_else(|| {
+                    RunResult::failed(
+                        options.first_seed + k as u64,
+                        "not run: no worker thread could be started".into(),
+                    )
                 })
             })
             .collect();
@@ -314,8 +359,26 @@ fn one_run(scenario: &Team, seed: u64, duration_s: f64) -> RunResult {
     if let Some(error) = &error {
         tracing::warn!(scenario = %scenario.name, seed, "run failed: {error}");
     }
+    // A scenario with an occlusion of every robot: how long after its end the whole
+    // team had the target in view again.
+    let occlusion_end_s = scenario
+        .world
+        .faults
+        .camera
+        .occlusions
+        .iter()
+        .filter(|o| o.robot_id.is_none())
+        .map(|o| o.to_s)
+        .reduce(f64::max);
+    let reacquired_after_s = occlusion_end_s.and_then(|end| {
+        let spells = &summary.as_ref()?.all_in_view_from_s;
+        spells.iter().find(|&&t| t >= end).map(|t| t - end)
+    });
     RunResult {
         seed,
+        acquired_after_s: summary.as_ref().and_then(|s| s.first_all_in_view_s),
+        occlusion_end_s,
+        reacquired_after_s,
         summary,
         error,
     }
@@ -348,6 +411,7 @@ mod tests {
             duration_s: Some(duration_s),
             threads: Some(threads),
             variants: false,
+            suite: None,
             output: dir.to_path_buf(),
         }
     }
@@ -403,7 +467,7 @@ mod tests {
             .into_iter()
             .map(|v| v.name)
             .collect();
-        assert_eq!(names.len(), 11);
+        assert_eq!(names.len(), 12);
         for name in [
             "baseline",
             "strategy 2 (behind target)",
@@ -412,6 +476,8 @@ mod tests {
             "event period 1.0 s",
             "two-fix estimator (paper)",
             "quadratic-fit estimator (2.0 s)",
+            "line-fit estimator (1.0 s)",
+            "bearing filter (EKF)",
         ] {
             assert!(
                 names.iter().any(|n| n == name),
@@ -429,7 +495,7 @@ mod tests {
         }
         assert_eq!(
             read_json(dir.path())["variants"].as_array().unwrap().len(),
-            11
+            12
         );
     }
 

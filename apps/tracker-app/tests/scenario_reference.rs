@@ -49,6 +49,7 @@ const OTHER_VARIANTS: &[&str] = &[
     "target.turn_rate_std_rad_s",
     "target.correlation_time_s",
     "target.seed",
+    "tracker.estimator.window_s",
 ];
 
 /// The values each enum must have documented (as `key = value` examples in tables).
@@ -68,7 +69,7 @@ fn documented_values() -> BTreeMap<&'static str, Vec<&'static str>> {
         ),
         (
             "tracker.estimator",
-            vec!["line_fit", "two_fix", "quadratic_fit"],
+            vec!["bearing_filter", "line_fit", "two_fix", "quadratic_fit"],
         ),
         (
             "tracker.planner.reanchoring",

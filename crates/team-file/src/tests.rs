@@ -158,12 +158,12 @@ fn unknown_keys_and_bad_values_are_named() {
     assert!(err.contains("paper-simulation"), "{err}");
     // A key of another estimator kind is an error, not silently ignored.
     let mixed = base.replace(
-        "window_s = 1.0\n\n[tracker.camera]",
-        "window_s = 1.0\nmin_baseline_s = 0.5\n\n[tracker.camera]",
+        "kind = \"bearing_filter\"\n",
+        "kind = \"bearing_filter\"\nwindow_s = 1.0\n",
     );
-    assert_ne!(mixed, base, "the default scenario sets the line fit");
+    assert_ne!(mixed, base, "the default scenario sets the bearing filter");
     let err = Team::from_toml(&mixed, "test").unwrap_err().to_string();
-    assert!(err.contains("min_baseline_s"), "{err}");
+    assert!(err.contains("window_s"), "{err}");
 }
 
 /// The default scenario's text with `from` replaced by `to` (which must occur).

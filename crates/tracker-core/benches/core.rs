@@ -73,6 +73,7 @@ fn bench_plan_event(c: &mut Criterion) {
         time: Time::from_millis(10_000),
         position: Point2::new(0.01, 0.21),
         velocity: Vector2::new(-0.005, 0.03),
+        position_covariance: None,
     };
     let robots = [
         TeammatePosition {

@@ -13,6 +13,12 @@ use crate::metrics::Summary;
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunResult {
     pub seed: u64,
+    /// When the whole team first had the target in view (None: never).
+    pub acquired_after_s: Option<f64>,
+    /// The end of an occlusion of every robot, where the scenario has one...
+    pub occlusion_end_s: Option<f64>,
+    /// ...and how long after it the whole team had the target in view again.
+    pub reacquired_after_s: Option<f64>,
     /// The run's summary, if it finished.
     pub summary: Option<Summary>,
     /// Why it did not.
@@ -35,10 +41,21 @@ pub struct Aggregate {
     /// Share of all runs that track (target in all views in >= 95 % of the steps
     /// after convergence).
     pub tracks_share: f64,
+    /// Share of all runs in which the whole team had the target in view within
+    /// [`ACQUIRE_WITHIN_S`] and then tracked it.
+    pub acquired_and_tracks_share: f64,
+    /// Of the runs with an occlusion of every robot, the share in which the whole team
+    /// had the target in view again within [`ACQUIRE_WITHIN_S`] of its end.
+    pub reacquired_share: Option<f64>,
     pub snapshot_rmse_mean_m: Option<f64>,
     pub snapshot_rmse_over_bound_mean: Option<f64>,
     pub snapshot_rmse_over_bound_max: Option<f64>,
     pub estimate_rmse_mean_m: Option<f64>,
+    /// Filter consistency (estimators with a covariance only): the ANEES, the position
+    /// NEES averaged over the runs and robots at each step, then over the steps...
+    pub anees_mean: Option<f64>,
+    /// ...and the share of steps whose ANEES lies inside its two-sided 95 % band.
+    pub anees_in_band_share: Option<f64>,
     /// Target losses and recoveries, summed over the robots, mean per run.
     pub losses_per_run: Option<f64>,
     pub recoveries_per_run: Option<f64>,
@@ -47,6 +64,37 @@ pub struct Aggregate {
     pub distance_rms_mean_m: Option<f64>,
     pub bearing_rms_mean_rad: Option<f64>,
 }
+
+impl RunResult {
+    /// The run missed the suite's goal: it did not acquire within
+    /// [`ACQUIRE_WITHIN_S`] and track, or after its occlusion it did not reacquire
+    /// within that long.
+    pub fn missed(&self) -> bool {
+        let tracked = self.acquired_after_s.is_some_and(|t| t <= ACQUIRE_WITHIN_S)
+            && self.summary.as_ref().is_some_and(|s| s.tracks);
+        match self.occlusion_end_s {
+            Some(_) => !self
+                .reacquired_after_s
+                .is_some_and(|t| t <= ACQUIRE_WITHIN_S),
+            None => !tracked,
+        }
+    }
+
+    /// A run that did not finish.
+    pub fn failed(seed: u64, error: String) -> Self {
+        Self {
+            seed,
+            acquired_after_s: None,
+            occlusion_end_s: None,
+            reacquired_after_s: None,
+            summary: None,
+            error: Some(error),
+        }
+    }
+}
+
+/// The suite's deadline for acquiring, and for reacquiring after an occlusion.
+pub const ACQUIRE_WITHIN_S: f64 = 10.0;
 
 fn mean(values: impl IntoIterator<Item = f64>) -> Option<f64> {
     let (sum, count) = values
@@ -83,6 +131,59 @@ fn percentile(sorted: &[u64], p: f64) -> Option<u64> {
     Some(sorted[rank.clamp(1, sorted.len()) - 1])
 }
 
+/// Two-sided 95 % band of the ANEES of `samples` NEES values with 2 degrees of freedom
+/// each: chi-square(2n) quantiles over n. Consistent Gaussian errors fall inside it at
+/// 95 % of the steps. The bearing noise here is uniform, not Gaussian: the band is
+/// then what a filter whose covariance matches its errors (the sum of many small
+/// bearing errors is close to Gaussian) should meet, not an exact test.
+pub fn anees_band(samples: u32) -> (f64, f64) {
+    let dof = 2.0 * f64::from(samples.max(1));
+    let n = f64::from(samples.max(1));
+    (
+        chi_square_quantile(dof, -1.959_964) / n,
+        chi_square_quantile(dof, 1.959_964) / n,
+    )
+}
+
+/// Wilson-Hilferty: the chi-square quantile with `dof` degrees of freedom at the normal
+/// quantile `z` (within 1 % from 2 degrees of freedom on, closer beyond).
+fn chi_square_quantile(dof: f64, z: f64) -> f64 {
+    let a = 2.0 / (9.0 * dof);
+    dof * (1.0 - a + z * a.sqrt()).max(0.0).powi(3)
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Anees {
+    mean: f64,
+    in_band_share: f64,
+}
+
+impl Anees {
+    /// Over the steps where at least one run had a covariance.
+    fn over(summaries: &[&Summary]) -> Option<Anees> {
+        let steps = summaries.iter().map(|s| s.nees_by_tick.len()).max()?;
+        let (mut total, mut counted, mut inside) = (0.0, 0usize, 0usize);
+        for step in 0..steps {
+            let (sum, count) = summaries
+                .iter()
+                .filter_map(|s| s.nees_by_tick.get(step))
+                .fold((0.0, 0u32), |(s, n), &(v, c)| (s + v, n + c));
+            if count == 0 {
+                continue;
+            }
+            let anees = sum / f64::from(count);
+            let (low, high) = anees_band(count);
+            total += anees;
+            counted += 1;
+            inside += usize::from((low..=high).contains(&anees));
+        }
+        (counted > 0).then(|| Anees {
+            mean: total / counted as f64,
+            in_band_share: inside as f64 / counted as f64,
+        })
+    }
+}
+
 impl Aggregate {
     pub fn compute(results: &[RunResult]) -> Aggregate {
         let finished: Vec<&Summary> = results.iter().filter_map(|r| r.summary.as_ref()).collect();
@@ -104,6 +205,7 @@ impl Aggregate {
             .iter()
             .filter_map(|s| s.formation_after_convergence.as_ref())
             .collect();
+        let anees = Anees::over(&finished);
         let ratios = || finished.iter().filter_map(|s| s.snapshot_rmse_over_bound);
         let per_run = |f: fn(&crate::metrics::RobotSummary) -> usize| {
             mean(
@@ -121,10 +223,32 @@ impl Aggregate {
             all_in_view_mean: mean(finished.iter().map(|s| s.all_in_view_share)),
             all_in_view_min: min(finished.iter().map(|s| s.all_in_view_share)),
             tracks_share: share_of_runs(finished.iter().filter(|s| s.tracks).count()),
+            acquired_and_tracks_share: share_of_runs(
+                results
+                    .iter()
+                    .filter(|r| {
+                        r.acquired_after_s.is_some_and(|t| t <= ACQUIRE_WITHIN_S)
+                            && r.summary.as_ref().is_some_and(|s| s.tracks)
+                    })
+                    .count(),
+            ),
+            reacquired_share: {
+                let occluded: Vec<_> = results
+                    .iter()
+                    .filter(|r| r.occlusion_end_s.is_some())
+                    .collect();
+                let back = occluded
+                    .iter()
+                    .filter(|r| r.reacquired_after_s.is_some_and(|t| t <= ACQUIRE_WITHIN_S))
+                    .count();
+                (!occluded.is_empty()).then(|| back as f64 / occluded.len() as f64)
+            },
             snapshot_rmse_mean_m: mean(finished.iter().filter_map(|s| s.snapshot_rmse_m)),
             snapshot_rmse_over_bound_mean: mean(ratios()),
             snapshot_rmse_over_bound_max: max(ratios()),
             estimate_rmse_mean_m: mean(finished.iter().filter_map(|s| s.estimate_rmse_m)),
+            anees_mean: anees.map(|a| a.mean),
+            anees_in_band_share: anees.map(|a| a.in_band_share),
             losses_per_run: per_run(|r| r.losses),
             recoveries_per_run: per_run(|r| r.recoveries),
             separation_rms_mean_m: mean(formation.iter().map(|f| f.separation_rms_m)),
@@ -145,9 +269,12 @@ pub fn table_header() -> String {
         "events to converge (median / p95)",
         "both in view (% of steps, mean / min)",
         "tracks (%)",
+        "acquired in 10 s and tracks (%)",
+        "reacquired in 10 s after the occlusion (%)",
         "snapshot RMSE (mm)",
         "RMSE / bound (mean / max)",
         "estimate RMSE (mm)",
+        "ANEES (mean / % of steps in 95 % band)",
         "losses per run",
         "recoveries per run",
         "separation rms (mm)",
@@ -188,12 +315,18 @@ pub fn table_row(name: &str, setting: &str, a: &Aggregate) -> String {
             cell(a.all_in_view_min, 100.0, 2),
         ),
         cell(Some(a.tracks_share), 100.0, 1),
+        cell(Some(a.acquired_and_tracks_share), 100.0, 1),
+        cell(a.reacquired_share, 100.0, 1),
         cell(a.snapshot_rmse_mean_m, 1000.0, 2),
         pair(
             cell(a.snapshot_rmse_over_bound_mean, 1.0, 3),
             cell(a.snapshot_rmse_over_bound_max, 1.0, 3),
         ),
         cell(a.estimate_rmse_mean_m, 1000.0, 2),
+        pair(
+            cell(a.anees_mean, 1.0, 2),
+            cell(a.anees_in_band_share, 100.0, 1),
+        ),
         cell(a.losses_per_run, 1.0, 2),
         cell(a.recoveries_per_run, 1.0, 2),
         cell(a.separation_rms_mean_m, 1000.0, 2),
@@ -220,11 +353,7 @@ mod tests {
 
     #[test]
     fn a_failed_run_counts_against_the_shares_only() {
-        let failed = RunResult {
-            seed: 1,
-            summary: None,
-            error: Some("boom".into()),
-        };
+        let failed = RunResult::failed(1, "boom".into());
         let a = Aggregate::compute(&[failed]);
         assert_eq!((a.runs, a.failures), (1, 1));
         assert_eq!(a.converged_share, 0.0);

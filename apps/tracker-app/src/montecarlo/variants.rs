@@ -15,9 +15,31 @@ pub struct Variant {
     pub setting: String,
     /// The change leaves the tracker configuration as the scenario already has it.
     pub same_as_baseline: bool,
-    /// The changed scenario, checked; or why the checks refuse it (then every run of
-    /// the variant fails with that reason).
-    pub scenario: Result<Team, String>,
+    /// The scenario its runs use.
+    pub scenario: Scenario,
+}
+
+/// Where a variant's runs get their scenario.
+#[derive(Debug, Clone)]
+pub enum Scenario {
+    /// One scenario for every seed, checked; or why the checks refuse it (then every
+    /// run of the variant fails with that reason).
+    Fixed(Box<Result<Team, String>>),
+    /// A scenario generated from each run's seed (the robustness suite's cases).
+    Generated(fn(u64) -> Result<Team, String>),
+}
+
+impl Variant {
+    /// The scenario of the run with this seed.
+    pub fn team_for(&self, seed: u64) -> Result<std::borrow::Cow<'_, Team>, String> {
+        match &self.scenario {
+            Scenario::Fixed(team) => match team.as_ref() {
+                Ok(team) => Ok(std::borrow::Cow::Borrowed(team)),
+                Err(reason) => Err(reason.clone()),
+            },
+            Scenario::Generated(generate) => generate(seed).map(std::borrow::Cow::Owned),
+        }
+    }
 }
 
 /// The scenario as written, and with `variants` every single-change variant after it.
@@ -26,7 +48,7 @@ pub fn build(base: &Team, variants: bool) -> Vec<Variant> {
         name: "baseline".into(),
         setting: "scenario as written".into(),
         same_as_baseline: true,
-        scenario: Ok(base.clone()),
+        scenario: Scenario::Fixed(Box::new(Ok(base.clone()))),
     }];
     if !variants {
         return list;
@@ -36,7 +58,7 @@ pub fn build(base: &Team, variants: bool) -> Vec<Variant> {
         change(&mut file);
         list.push(Variant {
             same_as_baseline: file.tracker == base.tracker,
-            scenario: Team::new(file, &name).map_err(|e| e.to_string()),
+            scenario: Scenario::Fixed(Box::new(Team::new(file, &name).map_err(|e| e.to_string()))),
             name,
             setting,
         });
@@ -91,6 +113,7 @@ pub fn build(base: &Team, variants: bool) -> Vec<Variant> {
         },
         EstimatorConfig::LineFit { window_s: 1.0 },
         EstimatorConfig::QuadraticFit { window_s: 2.0 },
+        EstimatorConfig::BearingFilter(Default::default()),
     ] {
         let (name, setting) = describe_estimator(&estimator);
         push(name, setting, &|s| s.tracker.estimator = estimator.clone());
@@ -113,6 +136,10 @@ fn describe_estimator(estimator: &EstimatorConfig) -> (String, String) {
         EstimatorConfig::QuadraticFit { window_s } => (
             format!("quadratic-fit estimator ({window_s:?} s)"),
             format!("tracker.estimator = {{ kind = \"quadratic_fit\", window_s = {window_s:?} }}"),
+        ),
+        EstimatorConfig::BearingFilter(_) => (
+            "bearing filter (EKF)".into(),
+            "tracker.estimator = { kind = \"bearing_filter\" }".into(),
         ),
     }
 }

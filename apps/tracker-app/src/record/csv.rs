@@ -93,7 +93,9 @@ pub(crate) fn event_text(what: &Happening) -> Option<String> {
         Happening::TargetReacquired { after } => format!("target reacquired after {after}"),
         Happening::NoFix { fix_time, reason } => format!("no fix at {fix_time}: {reason}"),
         Happening::FrameRejected { reason, .. } => format!("frame rejected: {reason}"),
-        Happening::TeammatesSilent { reason, .. } => reason.clone(),
+        Happening::TeammatesSilent { reason, .. }
+        | Happening::BearingRefused { reason, .. }
+        | Happening::Searching { reason } => reason.clone(),
         Happening::LinkDown { reason } => format!("link down, wheels stopped: {reason}"),
         Happening::LinkBack {
             after,

@@ -19,7 +19,7 @@ use crate::metrics::Expectation;
 pub use file::{RecordError, RecordReader, RecordWriter, read_record};
 
 /// Bumped whenever an entry changes shape; a reader refuses other versions.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 
 /// Which backend made the record.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -169,6 +169,16 @@ pub enum Happening {
     },
     /// What the serial link went through over the whole run (the run's last entry).
     LinkReport(LinkCounts),
+    /// The robot searches for the target it does not see (`reason` says on what).
+    Searching {
+        reason: String,
+    },
+    /// The filter refused robot `from`'s bearing taken at `bearing_time`.
+    BearingRefused {
+        from: u8,
+        bearing_time: Time,
+        reason: String,
+    },
 }
 
 /// A hardware run's serial link, counted: what failed, and how it was recovered.
@@ -297,6 +307,14 @@ impl From<&TrackerEvent> for Happening {
                 why: rejection.into(),
                 reason: rejection.to_string(),
             },
+            TrackerEvent::Searching { .. } => Happening::Searching {
+                reason: event.to_string(),
+            },
+            TrackerEvent::BearingRefused { robot, time, .. } => Happening::BearingRefused {
+                from: *robot,
+                bearing_time: *time,
+                reason: event.to_string(),
+            },
             TrackerEvent::TeammatesSilent {
                 missing,
                 strangers,
@@ -397,7 +415,9 @@ pub fn record_cycle(
             time: e.time,
             position: [e.position.x, e.position.y],
             velocity: [e.velocity.x, e.velocity.y],
-            covariance: None,
+            covariance: e
+                .position_covariance
+                .map(|c| [c[(0, 0)], c[(0, 1)], c[(1, 1)]]),
         }),
         reference: output.control.map(|c| [c.reference.x, c.reference.y]),
         wheels: [output.wheels.left, output.wheels.right],

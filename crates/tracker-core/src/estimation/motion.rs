@@ -5,6 +5,10 @@
 
 use std::collections::VecDeque;
 
+use nalgebra::Matrix2;
+
+use super::filter::{BearingFilter, BearingOutcome, FilterConfig, FilterCounters};
+use super::triangulation::BearingRay;
 use crate::geometry::{Point2, Vector2};
 use crate::time::{Span, Time};
 
@@ -19,12 +23,27 @@ pub struct TargetEstimate {
     pub time: Time,
     pub position: Point2<f64>,
     pub velocity: Vector2<f64>,
+    /// The position's covariance (m^2), where the estimator has one (the filter).
+    pub position_covariance: Option<Matrix2<f64>>,
 }
 
-/// The interface a recursive filter plugs into later: fixes in, a state estimate at any
-/// time out. Times are passed in; nothing reads a clock.
+/// Fixes and bearings in, a state estimate at any time out. Estimators built on fixes
+/// ignore the bearings; the recursive filter starts from a fix and then fuses bearings.
+/// Times are passed in; nothing reads a clock.
 pub trait TargetEstimator: Send {
     fn observe_fix(&mut self, time: Time, position: Point2<f64>);
+    /// A fix with the rays it was triangulated from.
+    fn observe_fix_rays(&mut self, time: Time, position: Point2<f64>, _rays: &[BearingRay]) {
+        self.observe_fix(time, position);
+    }
+    /// One bearing, as it arrives (own or a teammate's, in any time order).
+    fn observe_bearing(&mut self, _time: Time, _ray: BearingRay) -> BearingOutcome {
+        BearingOutcome::Ignored
+    }
+    /// What a filter took and refused; None for the fix-based estimators.
+    fn filter_counters(&self) -> Option<FilterCounters> {
+        None
+    }
     /// The estimate predicted (extrapolated) to `time`; None before the first fix.
     fn estimate_at(&self, time: Time) -> Option<TargetEstimate>;
     /// Time of the newest fix used.
@@ -78,6 +97,7 @@ fn estimate(time: Time, anchor: &Fix, velocity: Vector2<f64>) -> TargetEstimate 
         time,
         position: anchor.position + velocity * (time - anchor.time).as_secs_f64(),
         velocity,
+        position_covariance: None,
     }
 }
 
@@ -261,14 +281,16 @@ impl TargetEstimator for LineFitEstimator {
     }
 }
 
-/// Which estimator a scenario asks for: `{ kind = "two_fix", min_baseline_s = 0.5 }` or
-/// `{ kind = "line_fit", window_s = 1.0 }`.
+/// Which estimator a scenario asks for: `{ kind = "bearing_filter" }` (the recursive
+/// filter, its keys in [`FilterConfig`]), `{ kind = "two_fix", min_baseline_s = 0.5 }`,
+/// `{ kind = "line_fit", window_s = 1.0 }` or `{ kind = "quadratic_fit", window_s = 2.0 }`.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum EstimatorConfig {
     TwoFix { min_baseline_s: f64 },
     LineFit { window_s: f64 },
     QuadraticFit { window_s: f64 },
+    BearingFilter(FilterConfig),
 }
 
 /// Longest estimator window or baseline accepted.
@@ -282,6 +304,7 @@ impl EstimatorConfig {
             Self::LineFit { window_s } | Self::QuadraticFit { window_s } => {
                 ("estimator.window_s", window_s)
             }
+            Self::BearingFilter(filter) => ("estimator.lag_s", filter.lag_s),
         }
     }
 
@@ -297,6 +320,7 @@ impl EstimatorConfig {
             Self::QuadraticFit { .. } => {
                 Box::new(super::quadratic::QuadraticFitEstimator::new(window))
             }
+            Self::BearingFilter(filter) => Box::new(BearingFilter::new(*filter)),
         }
     }
 }

@@ -91,6 +91,7 @@ impl TargetEstimator for QuadraticFitEstimator {
             time,
             position: position + velocity * (time - anchor).as_secs_f64(),
             velocity,
+            position_covariance: None,
         })
     }
 

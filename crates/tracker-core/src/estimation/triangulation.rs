@@ -45,6 +45,10 @@ pub enum NoFix {
     BehindRobot { ray: usize, range_m: f64 },
     #[error("non-finite input or result")]
     NotFinite,
+    /// The fix lies farther from a robot whose bearing made it than its camera sees
+    /// (an outlier bearing, or a forged frame).
+    #[error("fix {range_m} m from a robot, beyond the camera's range (gate {limit_m} m)")]
+    BeyondRange { range_m: f64, limit_m: f64 },
 }
 
 /// Two-robot triangulation exactly as section 1: det = sin(beta_1 - beta_2),

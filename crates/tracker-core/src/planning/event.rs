@@ -226,6 +226,7 @@ mod tests {
             time: Time::ZERO,
             position: Point2::new(x, y),
             velocity: Vector2::new(vx, vy),
+            position_covariance: None,
         }
     }
 
@@ -324,6 +325,7 @@ mod tests {
                 time: Time::from_secs_f64(t).expect("test time"),
                 position,
                 velocity,
+                position_covariance: None,
             };
             let (v, omega) = feed_forward(&config, &formation, &target, &midpoint, 0.5);
             midpoint = crate::odometry::advance(midpoint, v * dt, omega * dt);

@@ -1,10 +1,13 @@
 //! The high-level planner: at each event, re-anchor the formation on the newest target
-//! estimate and hand each robot a constant-(v, omega) reference arc until the next event.
+//! estimate and hand each robot a constant-(v, omega) reference arc until the next event;
+//! and, for a robot that does not see the target, where to look ([`search`]).
 
 mod arc;
 mod event;
 mod formation;
+pub mod search;
 
 pub use arc::ReferenceArc;
 pub use event::{EventPlan, PlannerConfig, Reanchoring, StepReading, TeammatePosition, plan_event};
 pub use formation::{FeasibilityError, FormationConfig, Role};
+pub use search::{SearchBasis, SearchConfig, SearchGoal, Sweep};

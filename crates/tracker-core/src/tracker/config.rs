@@ -8,7 +8,7 @@ use crate::control::ControllerConfig;
 use crate::estimation::EstimatorConfig;
 use crate::geometry::Pose;
 use crate::odometry::WheelGeometry;
-use crate::planning::{FeasibilityError, FormationConfig, PlannerConfig, Role};
+use crate::planning::{FeasibilityError, FormationConfig, PlannerConfig, Role, SearchConfig};
 use crate::time::Span;
 
 /// Shortest and longest control period accepted, in seconds.
@@ -96,6 +96,9 @@ pub struct TrackerConfig {
     pub estimate_timeout_s: f64,
     /// Required spare angle between the desired bearings and the edge of the view.
     pub view_margin_rad: f64,
+    /// A fix farther than this times `camera.max_range_m` from a robot whose bearing
+    /// made it is refused and counted: no camera saw a target there.
+    pub range_gate_factor: f64,
     /// While the target is lost, the bearing error steered on is clamped to this.
     pub lost_bearing_error_limit_rad: f64,
     /// A teammate frame stamped further ahead of this robot's clock than this is
@@ -115,6 +118,7 @@ pub struct TrackerConfig {
     pub planner: PlannerConfig,
     pub controller: ControllerConfig,
     pub estimator: EstimatorConfig,
+    pub search: SearchConfig,
     pub bearing: BearingConfig,
     pub camera: CameraConfig,
     pub wheels: WheelGeometry,
@@ -132,6 +136,7 @@ impl Default for TrackerConfig {
             teammate_timeout_s: 1.0,
             estimate_timeout_s: 3.0,
             view_margin_rad: 3f64.to_radians(),
+            range_gate_factor: 1.2,
             lost_bearing_error_limit_rad: 0.3,
             max_clock_skew_s: 1.0,
             max_frame_age_s: 1.0,
@@ -141,7 +146,8 @@ impl Default for TrackerConfig {
             formation: FormationConfig::default(),
             planner: PlannerConfig::default(),
             controller: ControllerConfig::default(),
-            estimator: EstimatorConfig::LineFit { window_s: 1.0 },
+            estimator: EstimatorConfig::BearingFilter(Default::default()),
+            search: SearchConfig::default(),
             bearing: BearingConfig::default(),
             camera: CameraConfig::default(),
             wheels: WheelGeometry::default(),
@@ -239,7 +245,7 @@ impl TrackerConfig {
                 reason: "must be between 0 and 60 s",
             });
         }
-        let positive = [
+        let mut positive = vec![
             ("control_period_s", self.control_period_s),
             ("event_period_s", self.event_period_s),
             ("bearing_sigma_rad", self.bearing_sigma_rad),
@@ -252,6 +258,10 @@ impl TrackerConfig {
             ("replay_window_s", self.replay_window_s),
             ("restart_silence_s", self.restart_silence_s),
             ("max_teammate_speed_mps", self.max_teammate_speed_mps),
+            ("range_gate_factor", self.range_gate_factor),
+            ("search.turn_rate_rad_s", self.search.turn_rate_rad_s),
+            ("search.plan_below_sigma_m", self.search.plan_below_sigma_m),
+            ("search.max_sigma_m", self.search.max_sigma_m),
             (
                 "lost_bearing_error_limit_rad",
                 self.lost_bearing_error_limit_rad,
@@ -279,6 +289,37 @@ impl TrackerConfig {
                 f64::from(self.wheels.max_speed_units),
             ),
         ];
+        let mut non_negative = vec![
+            ("search.widening_rad_per_s", self.search.widening_rad_per_s),
+            ("search.approach_speed_mps", self.search.approach_speed_mps),
+        ];
+        if let EstimatorConfig::BearingFilter(filter) = &self.estimator {
+            positive.extend([
+                (
+                    "estimator.acceleration_density",
+                    filter.acceleration_density,
+                ),
+                (
+                    "estimator.initial_speed_sigma_mps",
+                    filter.initial_speed_sigma_mps,
+                ),
+                ("estimator.gate_sigmas", filter.gate_sigmas),
+                (
+                    "estimator.initial_covariance_scale",
+                    filter.initial_covariance_scale,
+                ),
+            ]);
+            non_negative.extend([
+                (
+                    "estimator.manoeuvre_acceleration_density",
+                    filter.manoeuvre_acceleration_density,
+                ),
+                (
+                    "estimator.mode_switch_rate_per_s",
+                    filter.mode_switch_rate_per_s,
+                ),
+            ]);
+        }
         for (field, value) in positive {
             if !(value.is_finite() && value > 0.0) {
                 return Err(ConfigError::Invalid {
@@ -288,7 +329,7 @@ impl TrackerConfig {
                 });
             }
         }
-        let non_negative = [
+        non_negative.extend([
             ("view_margin_rad", self.view_margin_rad),
             ("camera.min_range_m", self.camera.min_range_m),
             ("controller.position_gain", self.controller.position_gain),
@@ -301,7 +342,7 @@ impl TrackerConfig {
                 "planner.min_heading_speed_mps",
                 self.planner.min_heading_speed_mps,
             ),
-        ];
+        ]);
         for (field, value) in non_negative {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(ConfigError::Invalid {

@@ -15,17 +15,24 @@ pub use teammates::{FrameRejection, RadioCounters, RadioPolicy, TeammateReport, 
 use crate::bearing::{BearingExtractor, NoTarget};
 use crate::control::{ControlInput, ControlOutput, VirtualVehicle, WheelQuantizer};
 use crate::estimation::{
-    BearingRay, NoFix, TargetEstimate, TargetEstimator, triangulate_least_squares, triangulate_pair,
+    BearingOutcome, BearingRay, FilterCounters, NoFix, TargetEstimate, TargetEstimator,
+    triangulate_least_squares, triangulate_pair,
 };
 use crate::geometry::{Point2, Pose, unit, wrap_angle};
 use crate::odometry::Odometry;
-use crate::planning::{EventPlan, ReferenceArc, TeammatePosition, plan_event};
+use crate::planning::search::{along_ray, around_estimate};
+use crate::planning::{
+    EventPlan, ReferenceArc, SearchBasis, SearchGoal, Sweep, TeammatePosition, plan_event,
+};
 use crate::radio::{EncodeError, FrameFlags, RADIO_PAYLOAD_LEN, RadioFrame, wrap_time_ms};
 use crate::robot::{EncoderCounts, RadioPacket, Scan, WheelCommand};
 use crate::time::{Span, Time};
 
 /// How long the robot remembers its own bearings, to pair them with late messages.
 const OWN_HISTORY: Span = Span::from_millis(2000);
+/// A searching robot drives towards a prediction farther than this share of its
+/// camera's range.
+const APPROACH_BEYOND: f64 = 0.8;
 /// Refinement passes of the N-robot least-squares fix.
 const LEAST_SQUARES_ITERATIONS: usize = 2;
 
@@ -112,7 +119,18 @@ pub enum TrackerEvent {
     TargetReacquired {
         after: Span,
     },
-    /// Bearings that did not triangulate.
+    /// This robot does not see the target and searches, on this basis (said when the
+    /// basis changes).
+    Searching {
+        basis: SearchBasis,
+    },
+    /// The filter refused a bearing (robot `robot`'s, taken at `time`).
+    BearingRefused {
+        robot: u8,
+        time: Time,
+        outcome: BearingOutcome,
+    },
+    /// Bearings that did not triangulate, or whose fix was refused.
     NoFix {
         time: Time,
         reason: NoFix,
@@ -178,9 +196,24 @@ impl std::fmt::Display for TrackerEvent {
             TrackerEvent::TargetReacquired { after } => {
                 write!(f, "target reacquired after {after}")
             }
+            TrackerEvent::Searching { basis } => write!(f, "searching {basis}"),
             TrackerEvent::NoFix { time, reason } => {
                 write!(f, "no fix at {time}: {reason}")
             }
+            TrackerEvent::BearingRefused {
+                robot,
+                time,
+                outcome,
+            } => match outcome {
+                BearingOutcome::TooLate => write!(
+                    f,
+                    "bearing of robot {robot} at {time} refused: older than the filter's window (estimator.lag_s)"
+                ),
+                _ => write!(
+                    f,
+                    "bearing of robot {robot} at {time} refused: inconsistent with the estimate (estimator.gate_sigmas)"
+                ),
+            },
             TrackerEvent::FrameAccepted {
                 sender,
                 sequence,
@@ -221,6 +254,32 @@ impl std::fmt::Display for TrackerEvent {
     }
 }
 
+/// This robot's place among the team's radio ids in ascending order.
+fn place_in_team(identity: &RobotIdentity) -> usize {
+    identity
+        .teammates
+        .iter()
+        .filter(|(id, _)| *id < identity.id)
+        .count()
+}
+
+/// The larger standard deviation of a 2x2 covariance: the square root of its larger
+/// eigenvalue.
+fn largest_sigma(covariance: &nalgebra::Matrix2<f64>) -> f64 {
+    let (a, b, c) = (covariance[(0, 0)], covariance[(0, 1)], covariance[(1, 1)]);
+    let half_gap = ((a - c) / 2.0).hypot(b);
+    ((a + c) / 2.0 + half_gap).max(0.0).sqrt()
+}
+
+/// What estimation refused, for the summary.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct EstimationCounters {
+    /// Fixes beyond the camera's range from a robot whose bearing made them.
+    pub fixes_out_of_range: u64,
+    /// The filter's counts; None for the fix-based estimators.
+    pub filter: Option<FilterCounters>,
+}
+
 #[derive(Debug, Clone, thiserror::Error)]
 pub enum TrackerError {
     #[error("cannot encode this robot's radio frame: {0}")]
@@ -253,6 +312,16 @@ pub struct RobotTracker {
     next_event: i64,
     last_time: Option<Time>,
     lost_since: Option<Time>,
+    fixes_out_of_range: u64,
+    /// The last event found no estimate good enough to plan on.
+    holding: bool,
+    /// This robot's camera has seen the target (at any time).
+    ever_seen: bool,
+    /// The heading of the first step: where the initial search starts from.
+    start_heading: Option<f64>,
+    /// What the current search looks around, while this robot searches.
+    searching: Option<SearchBasis>,
+    sweep: Sweep,
     sequence: u8,
     /// When the first step ran, which teammates have been heard, which strangers sent
     /// frames, and whether the silence of the others has been reported.
@@ -295,6 +364,12 @@ impl RobotTracker {
             next_event: 0,
             last_time: None,
             lost_since: None,
+            fixes_out_of_range: 0,
+            holding: true,
+            ever_seen: false,
+            start_heading: None,
+            searching: None,
+            sweep: Sweep::new(place_in_team(&identity)),
             sequence: 0,
             first_time: None,
             heard: TeamIds::default(),
@@ -369,6 +444,12 @@ impl RobotTracker {
         let pose = self.odometry.update(input.encoders);
         let bearing = self.extractor.extract(input.scan).map(|b| b.alpha_rad);
         self.track_visibility(now, &bearing, &mut events);
+        self.start_heading.get_or_insert(pose.heading);
+        if let Ok(alpha) = bearing {
+            self.ever_seen = true;
+            let ray = self.ray(&pose, alpha);
+            self.observe_bearing(now, ray, self.identity.id, &mut events);
+        }
         self.remember(OwnSample {
             time: now,
             pose,
@@ -402,19 +483,28 @@ impl RobotTracker {
 
         let plan = self.plan_if_due(now, pose, &mut events);
         let estimate = self.estimator.estimate_at(now);
-        let control = self.arc.map(|arc| {
-            let bearing_error = self.bearing_error(now, &pose, &bearing, estimate.as_ref());
-            self.vehicle.step(
-                &self.config.controller,
-                &arc,
-                &ControlInput {
-                    pose,
-                    dt_s: dt.as_secs_f64(),
-                    period_s: self.timing.control_period.as_secs_f64(),
-                    bearing_error_rad: bearing_error,
-                    target_heading: estimate.map(|e| crate::geometry::direction(&e.velocity)),
-                },
-            )
+        let search = self.search_turn(now, &pose, &bearing, estimate.as_ref(), &mut events);
+        let control = search.map(|(speed_mps, turn_rate_rad_s)| ControlOutput {
+            speed_mps,
+            turn_rate_rad_s,
+            reference: pose.position,
+            tracking_error_m: 0.0,
+        });
+        let control = control.or_else(|| {
+            self.arc.map(|arc| {
+                let bearing_error = self.bearing_error(now, &pose, &bearing, estimate.as_ref());
+                self.vehicle.step(
+                    &self.config.controller,
+                    &arc,
+                    &ControlInput {
+                        pose,
+                        dt_s: dt.as_secs_f64(),
+                        period_s: self.timing.control_period.as_secs_f64(),
+                        bearing_error_rad: bearing_error,
+                        target_heading: estimate.map(|e| crate::geometry::direction(&e.velocity)),
+                    },
+                )
+            })
         });
         let wheels = match control {
             Some(out) => {
@@ -548,6 +638,14 @@ impl RobotTracker {
         let mut rays = std::mem::take(&mut self.rays);
         self.teammates.take_fresh_into(&mut fresh);
         fresh.sort_by_key(|report| report.time);
+        // Every bearing goes to the filter before any fix: a fix starts it only when
+        // it has not started, and its rays must then not be fused a second time.
+        for report in &fresh {
+            if let Some(alpha) = report.frame.bearing {
+                let ray = self.ray(&report.frame.pose, alpha);
+                self.observe_bearing(report.time, ray, report.id, events);
+            }
+        }
         let tolerance = self.timing.pairing_tolerance;
         for report in &fresh {
             if fixes
@@ -595,9 +693,10 @@ impl RobotTracker {
                     LEAST_SQUARES_ITERATIONS,
                 )
             };
+            let result = result.and_then(|position| self.within_range(&rays, position));
             match result {
                 Ok(position) => {
-                    self.estimator.observe_fix(own.time, position);
+                    self.estimator.observe_fix_rays(own.time, position, &rays);
                     fixes.push(FixRecord {
                         time: own.time,
                         position,
@@ -613,6 +712,54 @@ impl RobotTracker {
         fresh.clear();
         self.fresh = fresh;
         self.rays = rays;
+    }
+
+    /// The fix, or why it is refused: it lies beyond the camera's range (with the
+    /// gate's slack) from a robot whose bearing made it, which no camera could see.
+    fn within_range(
+        &mut self,
+        rays: &[BearingRay],
+        position: Point2<f64>,
+    ) -> Result<Point2<f64>, NoFix> {
+        let limit = self.config.camera.max_range_m * self.config.range_gate_factor;
+        let farthest = rays
+            .iter()
+            .map(|ray| (position - ray.origin).norm())
+            .fold(0.0, f64::max);
+        if farthest > limit {
+            self.fixes_out_of_range += 1;
+            return Err(NoFix::BeyondRange {
+                range_m: farthest,
+                limit_m: limit,
+            });
+        }
+        Ok(position)
+    }
+
+    /// Gives the estimator one bearing; one the filter refuses is said.
+    fn observe_bearing(
+        &mut self,
+        time: Time,
+        ray: BearingRay,
+        robot: u8,
+        events: &mut Vec<TrackerEvent>,
+    ) {
+        let outcome = self.estimator.observe_bearing(time, ray);
+        if matches!(outcome, BearingOutcome::Gated | BearingOutcome::TooLate) {
+            events.push(TrackerEvent::BearingRefused {
+                robot,
+                time,
+                outcome,
+            });
+        }
+    }
+
+    /// What the estimator refused so far: fixes beyond range, and the filter's counts.
+    pub fn estimation_counters(&self) -> EstimationCounters {
+        EstimationCounters {
+            fixes_out_of_range: self.fixes_out_of_range,
+            filter: self.estimator.filter_counters(),
+        }
     }
 
     /// At each event time t_k = k * period, re-plans the formation.
@@ -631,16 +778,18 @@ impl RobotTracker {
         // check keeps the period positive, so periods() is Some.
         self.next_event = now.periods(period).map_or(index, |k| k.saturating_add(1));
         self.vehicle.restart();
-        let estimate = self
-            .estimator
-            .last_fix_time()
-            .filter(|&t| now - t <= self.timing.estimate_timeout)
-            .and_then(|_| self.estimator.estimate_at(now));
+        let estimate = self.usable_estimate(now).filter(|estimate| {
+            estimate
+                .position_covariance
+                .is_none_or(|c| largest_sigma(&c) <= self.config.search.plan_below_sigma_m)
+        });
         let Some(estimate) = estimate else {
             self.arc = Some(ReferenceArc::hold(pose, now, period));
+            self.holding = true;
             events.push(TrackerEvent::Held { index });
             return None;
         };
+        self.holding = false;
         let mut robots = std::mem::take(&mut self.positions);
         robots.clear();
         robots.push(TeammatePosition {
@@ -673,6 +822,122 @@ impl RobotTracker {
         self.arc = Some(plan.arc_for(self.lateral_offset_m));
         events.push(TrackerEvent::Planned { index });
         Some(plan)
+    }
+
+    /// The estimate at `now` if its newest fix or bearing is recent enough to act on.
+    fn usable_estimate(&self, now: Time) -> Option<TargetEstimate> {
+        self.estimator
+            .last_fix_time()
+            .filter(|&t| now - t <= self.timing.estimate_timeout)
+            .and_then(|_| self.estimator.estimate_at(now))
+    }
+
+    /// Speed and turn rate while this robot searches (see [`crate::planning::search`]),
+    /// or while it sees the target before there is a plan; None when the plan steers.
+    fn search_turn(
+        &mut self,
+        now: Time,
+        pose: &Pose,
+        bearing: &Result<f64, NoTarget>,
+        estimate: Option<&TargetEstimate>,
+        events: &mut Vec<TrackerEvent>,
+    ) -> Option<(f64, f64)> {
+        let config = self.config.search;
+        if !config.enabled {
+            return None;
+        }
+        let rate = config.turn_rate_rad_s;
+        if let Ok(alpha) = bearing {
+            self.searching = None;
+            // Seen, with no plan yet: keep the target where the formation wants it
+            // while the team's estimate forms.
+            return self.holding.then(|| {
+                let turn = (self.config.controller.bearing_gain
+                    * (alpha - self.desired_bearing_rad))
+                    .clamp(-rate, rate);
+                (0.0, turn)
+            });
+        }
+        // A plan on a usable estimate steers on its prediction (pulled onto a
+        // teammate's bearing line): the filter keeps it good while anyone sees the
+        // target, and once nobody does its covariance grows until the events hold.
+        if !self.holding {
+            self.searching = None;
+            return None;
+        }
+        let lost_for = self.lost_since.map(|since| (now - since).as_secs_f64());
+        let lens = pose.position + self.config.camera.mount_offset_m * pose.forward();
+        let teammate_ray = self
+            .teammates
+            .recent(now, self.timing.teammate_timeout)
+            .filter_map(|r| r.frame.bearing.map(|alpha| self.ray(&r.frame.pose, alpha)))
+            .next();
+        // A prediction is searched around however old, while its uncertainty is
+        // still smaller than the area a sweep covers.
+        let fresh = estimate.filter(|e| {
+            e.position_covariance.map_or_else(
+                || self.usable_estimate(now).is_some(),
+                |c| largest_sigma(&c) <= config.max_sigma_m,
+            )
+        });
+        let (basis, goal) = match (fresh, teammate_ray) {
+            (Some(estimate), _) => (
+                SearchBasis::Estimate,
+                around_estimate(
+                    &config,
+                    lens,
+                    estimate.position,
+                    estimate
+                        .position_covariance
+                        .map_or(0.0, |c| largest_sigma(&c)),
+                    lost_for.unwrap_or(0.0),
+                ),
+            ),
+            (None, Some(ray)) => (
+                SearchBasis::TeammateBearing,
+                along_ray(
+                    lens,
+                    ray.origin,
+                    ray.bearing_rad,
+                    self.config.camera.min_range_m,
+                    self.config.camera.max_range_m,
+                ),
+            ),
+            // Never seen by anyone yet: the robots were set out behind the target, so
+            // it is most likely where the formation puts it, at the desired bearing
+            // from the start heading; the sweep widens from there at half the turn
+            // rate, to all round.
+            (None, None) if !self.ever_seen => {
+                let start_heading = *self.start_heading.get_or_insert(pose.heading);
+                let since_start = self
+                    .first_time
+                    .map_or(0.0, |first| (now - first).as_secs_f64());
+                (
+                    SearchBasis::Sweep,
+                    SearchGoal::Around {
+                        centre_rad: wrap_angle(start_heading + self.desired_bearing_rad),
+                        half_width_rad: (0.5 * rate * since_start).min(std::f64::consts::PI),
+                    },
+                )
+            }
+            (None, None) => (
+                SearchBasis::Sweep,
+                SearchGoal::Sweep {
+                    sense: self.sweep.sense(),
+                },
+            ),
+        };
+        if self.searching != Some(basis) {
+            self.searching = Some(basis);
+            events.push(TrackerEvent::Searching { basis });
+        }
+        let turn = self.sweep.turn_rate(&config, pose, goal);
+        // A prediction beyond the camera's reach is driven towards, not only looked at.
+        let approach = fresh
+            .map(|estimate| (estimate.position - lens).norm())
+            .filter(|&d| d > APPROACH_BEYOND * self.config.camera.max_range_m)
+            .map_or(0.0, |_| config.approach_speed_mps);
+        Some((approach, turn))
     }
 
     /// alpha - alpha_desired from the camera, or while the target is lost, from where the

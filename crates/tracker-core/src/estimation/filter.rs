@@ -1,0 +1,715 @@
+//! A recursive bearing-only filter: an extended Kalman filter on a constant-velocity
+//! target, fusing each bearing as it arrives, from any robot and from one robot alone.
+//!
+//! State x = [p_x, p_y, v_x, v_y]. A bearing beta from a ray origin o measures
+//! atan2(p_y - o_y, p_x - o_x) with variance sigma^2; between bearings the state moves
+//! with a white-noise acceleration of spectral density q (m^2/s^3 per axis).
+//!
+//! A single bearing carries no range, so the filter starts from a fix (two or more
+//! crossing rays), with the position covariance of that fix (the inverse Fisher
+//! information of its rays) and a broad velocity prior. From then on it takes every
+//! bearing, so a robot that alone still sees the target keeps the estimate up to date.
+//!
+//! Teammates' bearings come over the radio up to about a second late, after this
+//! robot's own later ones. The filter keeps the bearings of the last `lag` unfolded:
+//! its estimate is the folded state run through them in time order, so a late bearing
+//! is fused where it belongs instead of being dropped or fused out of order. A bearing
+//! older than that window is refused and counted.
+//!
+//! Each bearing is gated on its innovation: one that misses the prediction by more
+//! than `gate_sigmas` standard deviations (an outlier, a reflection, a forged frame) is
+//! refused and counted. A run of refusals means the filter, not the bearings, is wrong
+//! (the target turned harder than the model allows): it starts again from the next fix.
+
+use nalgebra::{Matrix2, Matrix4, RowVector4, Vector4};
+
+use super::bound::fisher_information;
+use super::motion::{TargetEstimate, TargetEstimator};
+use super::triangulation::BearingRay;
+use crate::geometry::{Point2, Vector2, wrap_angle};
+use crate::time::{Span, Time};
+
+/// Refused bearings in a row after which the filter starts again from the next fix.
+pub const RESTART_AFTER_REFUSALS: u32 = 6;
+
+/// Bearings held unfolded at most, so a burst cannot grow memory without limit.
+const MAX_PENDING: usize = 256;
+
+/// How a [`BearingFilter`] is tuned.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FilterConfig {
+    /// Spectral density q of the target's white-noise acceleration, m^2/s^3: how hard
+    /// the target may turn or change speed. A 3 cm/s target on a 0.4 m circle
+    /// accelerates at 2.3 mm/s^2, a 5 cm/s one turning at 0.15 rad/s at 7.5 mm/s^2.
+    pub acceleration_density: f64,
+    /// The same for the manoeuvring model, m^2/s^3: a target turning a corner or
+    /// changing speed is followed by this model while its bearings say so (an
+    /// interacting multiple model of the two). 0 runs the steady model alone.
+    pub manoeuvre_acceleration_density: f64,
+    /// How often the target is expected to switch between steady and manoeuvring, per
+    /// second.
+    pub mode_switch_rate_per_s: f64,
+    /// Standard deviation of each velocity component when the filter starts, m/s.
+    pub initial_speed_sigma_mps: f64,
+    /// How long bearings are held unfolded for late ones to be put in order, s.
+    pub lag_s: f64,
+    /// A bearing whose innovation exceeds this many standard deviations is refused.
+    pub gate_sigmas: f64,
+    /// The start covariance is the fix's inverse Fisher information times this: a
+    /// single fix is further from the truth than its linearisation says at short range.
+    pub initial_covariance_scale: f64,
+}
+
+impl Default for FilterConfig {
+    fn default() -> Self {
+        Self {
+            acceleration_density: 2.0e-6,
+            manoeuvre_acceleration_density: 1.0e-4,
+            mode_switch_rate_per_s: 0.1,
+            initial_speed_sigma_mps: 0.05,
+            lag_s: 1.2,
+            gate_sigmas: 4.0,
+            initial_covariance_scale: 2.0,
+        }
+    }
+}
+
+/// What the filter did with a bearing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BearingOutcome {
+    /// Fused (or held to be fused in order).
+    Taken,
+    /// The estimator works on fixes only.
+    Ignored,
+    /// Before the first fix: a bearing alone cannot start the filter.
+    NotStarted,
+    /// Its innovation was outside the gate.
+    Gated,
+    /// Older than the unfolded window.
+    TooLate,
+    /// Not finite, or its sigma not positive.
+    Invalid,
+}
+
+/// What an estimator refused, for the summary.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct FilterCounters {
+    pub bearings_taken: u64,
+    pub bearings_gated: u64,
+    pub bearings_too_late: u64,
+    /// Times the filter started again after a run of refusals or a long silence.
+    pub restarts: u64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Gaussian {
+    mean: Vector4<f64>,
+    covariance: Matrix4<f64>,
+}
+
+/// The two models' states at one time and how likely each is: the steady model first,
+/// the manoeuvring one second.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Mixture {
+    time: Time,
+    models: [Gaussian; 2],
+    weights: [f64; 2],
+}
+
+impl Mixture {
+    /// The moment-matched single Gaussian.
+    fn combined(&self) -> Gaussian {
+        let mean = self.models[0].mean * self.weights[0] + self.models[1].mean * self.weights[1];
+        let covariance =
+            self.models
+                .iter()
+                .zip(self.weights)
+                .fold(Matrix4::zeros(), |acc, (model, weight)| {
+                    let spread = model.mean - mean;
+                    acc + (model.covariance + spread * spread.transpose()) * weight
+                });
+        Gaussian { mean, covariance }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct TimedBearing {
+    time: Time,
+    ray: BearingRay,
+}
+
+/// The filter of this module's documentation.
+#[derive(Debug, Clone)]
+pub struct BearingFilter {
+    config: FilterConfig,
+    lag: Span,
+    /// The state with every bearing older than the window folded in.
+    folded: Option<Mixture>,
+    /// Bearings after `folded.time`, in time order.
+    pending: Vec<TimedBearing>,
+    /// `folded` run through `pending`: what estimates are made from.
+    head: Option<Mixture>,
+    refusals_in_a_row: u32,
+    last_taken: Option<Time>,
+    pub counters: FilterCounters,
+}
+
+impl BearingFilter {
+    pub fn new(config: FilterConfig) -> Self {
+        let lag = Span::from_secs_f64(config.lag_s)
+            .unwrap_or(Span::ZERO)
+            .max(Span::ZERO);
+        Self {
+            config,
+            lag,
+            folded: None,
+            pending: Vec::new(),
+            head: None,
+            refusals_in_a_row: 0,
+            last_taken: None,
+            counters: FilterCounters::default(),
+        }
+    }
+
+    /// Starts (or starts again) from a fix at `position` with this covariance.
+    fn start(&mut self, time: Time, position: Point2<f64>, position_covariance: Matrix2<f64>) {
+        let speed_var = self.config.initial_speed_sigma_mps.powi(2);
+        let mut covariance = Matrix4::zeros();
+        covariance
+            .fixed_view_mut::<2, 2>(0, 0)
+            .copy_from(&position_covariance);
+        covariance[(2, 2)] = speed_var;
+        covariance[(3, 3)] = speed_var;
+        let model = Gaussian {
+            mean: Vector4::new(position.x, position.y, 0.0, 0.0),
+            covariance,
+        };
+        let state = Mixture {
+            time,
+            models: [model; 2],
+            weights: if self.config.manoeuvre_acceleration_density > 0.0 {
+                [0.5, 0.5]
+            } else {
+                [1.0, 0.0]
+            },
+        };
+        self.folded = Some(state);
+        self.head = Some(state);
+        self.pending.clear();
+        self.refusals_in_a_row = 0;
+        self.last_taken = Some(time);
+    }
+
+    fn started(&self) -> bool {
+        self.head.is_some()
+    }
+
+    /// Fuses one bearing ray taken at `time`.
+    pub fn observe_bearing(&mut self, time: Time, ray: BearingRay) -> BearingOutcome {
+        if !(ray.is_finite() && ray.sigma_rad.is_finite() && ray.sigma_rad > 0.0) {
+            return BearingOutcome::Invalid;
+        }
+        let (Some(folded), Some(head)) = (self.folded, self.head) else {
+            return BearingOutcome::NotStarted;
+        };
+        if time < folded.time {
+            self.counters.bearings_too_late += 1;
+            return BearingOutcome::TooLate;
+        }
+        // Gate against the estimate at the bearing's time: the head predicted there
+        // (for a late bearing, the head as it is: the window is a second, in which the
+        // target moves a few centimetres, which the gate's width covers).
+        let prior = predict(&head, time, &self.config).combined();
+        if update(&prior, &ray, self.config.gate_sigmas).is_none() {
+            self.counters.bearings_gated += 1;
+            self.refusals_in_a_row += 1;
+            if self.refusals_in_a_row >= RESTART_AFTER_REFUSALS {
+                self.restart();
+            }
+            return BearingOutcome::Gated;
+        }
+        self.refusals_in_a_row = 0;
+        self.counters.bearings_taken += 1;
+        self.last_taken = Some(self.last_taken.map_or(time, |t| t.max(time)));
+        let at = self.pending.partition_point(|b| b.time <= time);
+        self.pending.insert(at, TimedBearing { time, ray });
+        self.fold_older_than(self.newest_time() - self.lag);
+        self.recompute_head();
+        BearingOutcome::Taken
+    }
+
+    fn newest_time(&self) -> Time {
+        let pending = self.pending.last().map(|b| b.time);
+        let folded = self.folded.map(|g| g.time);
+        pending.max(folded).unwrap_or(Time::ZERO)
+    }
+
+    /// Folds the bearings before `until` into the folded state for good.
+    fn fold_older_than(&mut self, until: Time) {
+        let Some(mut state) = self.folded else {
+            return;
+        };
+        let keep_from = self
+            .pending
+            .partition_point(|b| b.time < until)
+            .max(self.pending.len().saturating_sub(MAX_PENDING));
+        for bearing in self.pending.drain(..keep_from) {
+            state = fuse(&state, &bearing, &self.config);
+        }
+        self.folded = Some(state);
+    }
+
+    fn recompute_head(&mut self) {
+        self.head = self.folded.map(|folded| {
+            self.pending
+                .iter()
+                .fold(folded, |state, bearing| fuse(&state, bearing, &self.config))
+        });
+    }
+
+    fn restart(&mut self) {
+        self.counters.restarts += 1;
+        self.folded = None;
+        self.head = None;
+        self.pending.clear();
+        self.refusals_in_a_row = 0;
+    }
+}
+
+/// One model predicted over `dt` seconds with acceleration density `density`.
+fn predict_model(model: &Gaussian, dt: f64, density: f64) -> Gaussian {
+    let mut f = Matrix4::identity();
+    f[(0, 2)] = dt;
+    f[(1, 3)] = dt;
+    let (dt2, dt3) = (dt * dt / 2.0, dt * dt * dt / 3.0);
+    let q = Matrix4::new(
+        dt3, 0.0, dt2, 0.0, //
+        0.0, dt3, 0.0, dt2, //
+        dt2, 0.0, dt, 0.0, //
+        0.0, dt2, 0.0, dt,
+    ) * density;
+    Gaussian {
+        mean: f * model.mean,
+        covariance: f * model.covariance * f.transpose() + q,
+    }
+}
+
+fn densities(config: &FilterConfig) -> [f64; 2] {
+    [
+        config.acceleration_density,
+        config.manoeuvre_acceleration_density,
+    ]
+}
+
+/// Both models predicted to `time`, without mixing (never backwards: a bearing a
+/// little older than the state is fused against the state as it is).
+fn predict(state: &Mixture, time: Time, config: &FilterConfig) -> Mixture {
+    let dt = (time - state.time).as_secs_f64().max(0.0);
+    let [steady, manoeuvre] = densities(config);
+    Mixture {
+        time: state.time.max(time),
+        models: [
+            predict_model(&state.models[0], dt, steady),
+            predict_model(&state.models[1], dt, manoeuvre),
+        ],
+        weights: state.weights,
+    }
+}
+
+/// The interacting-multiple-model mixing over `dt`: each model restarts from the
+/// mixture of both, weighted by how likely the target switched into it.
+fn mix(state: &Mixture, dt: f64, config: &FilterConfig) -> Mixture {
+    if config.manoeuvre_acceleration_density <= 0.0 {
+        return *state;
+    }
+    let switch = (config.mode_switch_rate_per_s * dt).clamp(0.0, 0.5);
+    let stay = 1.0 - switch;
+    // Column j: the chances of coming into model j from model 0 and from model 1
+    // (the switching is symmetric).
+    let columns = [[stay, switch], [switch, stay]];
+    let mut mixed = *state;
+    for (j, from) in columns.iter().enumerate() {
+        let into = from[0] * state.weights[0] + from[1] * state.weights[1];
+        if into <= 0.0 {
+            continue;
+        }
+        let share = [
+            from[0] * state.weights[0] / into,
+            from[1] * state.weights[1] / into,
+        ];
+        let mean = state.models[0].mean * share[0] + state.models[1].mean * share[1];
+        let covariance = (0..2).fold(Matrix4::zeros(), |acc, i| {
+            let spread = state.models[i].mean - mean;
+            acc + (state.models[i].covariance + spread * spread.transpose()) * share[i]
+        });
+        mixed.models[j] = Gaussian { mean, covariance };
+        mixed.weights[j] = into;
+    }
+    mixed
+}
+
+/// The Kalman update with one bearing and the bearing's likelihood, or None when its
+/// innovation is outside `gate_sigmas` (or the geometry degenerates: the ray starts on
+/// the estimate).
+fn update(prior: &Gaussian, ray: &BearingRay, gate_sigmas: f64) -> Option<(Gaussian, f64)> {
+    let dx = prior.mean[0] - ray.origin.x;
+    let dy = prior.mean[1] - ray.origin.y;
+    let r2 = dx * dx + dy * dy;
+    if !(r2.is_finite() && r2 > 1e-12) {
+        return None;
+    }
+    let h = RowVector4::new(-dy / r2, dx / r2, 0.0, 0.0);
+    let innovation = wrap_angle(ray.bearing_rad - dy.atan2(dx));
+    let s = (h * prior.covariance * h.transpose())[(0, 0)] + ray.sigma_rad.powi(2);
+    if !(s.is_finite() && s > 0.0) || innovation * innovation > gate_sigmas.powi(2) * s {
+        return None;
+    }
+    let gain = prior.covariance * h.transpose() / s;
+    let i_kh = Matrix4::identity() - gain * h;
+    // Joseph form: stays symmetric positive definite through many small updates.
+    let covariance = i_kh * prior.covariance * i_kh.transpose()
+        + gain * gain.transpose() * ray.sigma_rad.powi(2);
+    let likelihood =
+        (-0.5 * innovation * innovation / s).exp() / (2.0 * std::f64::consts::PI * s).sqrt();
+    Some((
+        Gaussian {
+            mean: prior.mean + gain * innovation,
+            covariance: (covariance + covariance.transpose()) / 2.0,
+        },
+        likelihood,
+    ))
+}
+
+/// Mixes, predicts to the bearing and fuses it into each model, weighing the models
+/// by how well each predicted it. A model whose gate refuses the bearing (the window
+/// was refolded after a late bearing) only moves in time and keeps its weight.
+fn fuse(state: &Mixture, bearing: &TimedBearing, config: &FilterConfig) -> Mixture {
+    let dt = (bearing.time - state.time).as_secs_f64().max(0.0);
+    let prior = predict(&mix(state, dt, config), bearing.time, config);
+    let mut posterior = prior;
+    let mut likelihoods = [0.0; 2];
+    for (j, model) in prior.models.iter().enumerate() {
+        if let Some((updated, likelihood)) = update(model, &bearing.ray, config.gate_sigmas) {
+            posterior.models[j] = updated;
+            likelihoods[j] = likelihood;
+        }
+    }
+    let weighted = [
+        prior.weights[0] * likelihoods[0],
+        prior.weights[1] * likelihoods[1],
+    ];
+    let total = weighted[0] + weighted[1];
+    if total.is_finite() && total > 0.0 {
+        posterior.weights = [weighted[0] / total, weighted[1] / total];
+    }
+    posterior
+}
+
+impl TargetEstimator for BearingFilter {
+    /// A fix without its rays: starts the filter with a 2 cm position sigma.
+    fn observe_fix(&mut self, time: Time, position: Point2<f64>) {
+        if !self.started() && position.x.is_finite() && position.y.is_finite() {
+            self.start(time, position, Matrix2::identity() * 0.02f64.powi(2));
+        }
+    }
+
+    fn observe_fix_rays(&mut self, time: Time, position: Point2<f64>, rays: &[BearingRay]) {
+        if self.started() || !(position.x.is_finite() && position.y.is_finite()) {
+            return;
+        }
+        let observers: Vec<_> = rays.iter().map(|r| (r.origin, r.sigma_rad)).collect();
+        let covariance = fisher_information(&observers, &position)
+            .try_inverse()
+            .filter(|c| c.iter().all(|v| v.is_finite()) && c[(0, 0)] > 0.0 && c[(1, 1)] > 0.0)
+            .map(|c| c * self.config.initial_covariance_scale);
+        if let Some(covariance) = covariance {
+            self.start(time, position, covariance);
+            // The rays that made the fix are its information: fusing them again would
+            // count it twice.
+        }
+    }
+
+    fn observe_bearing(&mut self, time: Time, ray: BearingRay) -> BearingOutcome {
+        BearingFilter::observe_bearing(self, time, ray)
+    }
+
+    fn estimate_at(&self, time: Time) -> Option<TargetEstimate> {
+        let head = self.head?;
+        let state = predict(&head, time, &self.config).combined();
+        // Asked about the past (a fix a little older than the newest bearing): the
+        // mean runs back along the velocity; the covariance stays the head's.
+        let back = (head.time - time).as_secs_f64().max(0.0);
+        let mean = state.mean - Vector4::new(state.mean[2], state.mean[3], 0.0, 0.0) * back;
+        Some(TargetEstimate {
+            time,
+            position: Point2::new(mean[0], mean[1]),
+            velocity: Vector2::new(mean[2], mean[3]),
+            position_covariance: Some(state.covariance.fixed_view::<2, 2>(0, 0).into_owned()),
+        })
+    }
+
+    fn last_fix_time(&self) -> Option<Time> {
+        self.head.and(self.last_taken)
+    }
+
+    fn reset(&mut self) {
+        self.folded = None;
+        self.head = None;
+        self.pending.clear();
+        self.refusals_in_a_row = 0;
+        self.last_taken = None;
+    }
+
+    fn filter_counters(&self) -> Option<FilterCounters> {
+        Some(self.counters)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::direction;
+
+    const SIGMA: f64 = 0.02 / 1.732_050_807_568_877_2;
+
+    fn at(seconds: f64) -> Time {
+        Time::from_secs_f64(seconds).expect("a test time")
+    }
+
+    /// A target at (0, 0.2) moving +x at 3 cm/s.
+    fn target(t: f64) -> Point2<f64> {
+        Point2::new(0.03 * t, 0.2)
+    }
+
+    /// Two robots 9 cm apart, 20 cm behind the target, moving with it.
+    fn observers(t: f64) -> [Point2<f64>; 2] {
+        [
+            Point2::new(0.03 * t - 0.045, 0.0),
+            Point2::new(0.03 * t + 0.045, 0.0),
+        ]
+    }
+
+    fn ray(origin: Point2<f64>, toward: Point2<f64>, noise: f64) -> BearingRay {
+        BearingRay {
+            origin,
+            bearing_rad: direction(&(toward - origin)) + noise,
+            sigma_rad: SIGMA,
+        }
+    }
+
+    /// Uniform noise in [-0.02, 0.02], SplitMix64-driven so the tests are seeded.
+    struct Noise(u64);
+    impl Noise {
+        fn next(&mut self) -> f64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^= z >> 31;
+            ((z >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.04
+        }
+    }
+
+    fn started_filter(config: FilterConfig) -> BearingFilter {
+        let mut filter = BearingFilter::new(config);
+        let rays = observers(0.0).map(|o| ray(o, target(0.0), 0.0));
+        filter.observe_fix_rays(at(0.0), target(0.0), &rays);
+        filter
+    }
+
+    /// Runs both robots' bearings every 50 ms for `seconds`, in time order.
+    fn run(filter: &mut BearingFilter, seconds: f64, noise: &mut Noise) {
+        let steps = (seconds / 0.05).round() as usize;
+        for k in 1..=steps {
+            let t = k as f64 * 0.05;
+            for origin in observers(t) {
+                filter.observe_bearing(at(t), ray(origin, target(t), noise.next()));
+            }
+        }
+    }
+
+    #[test]
+    fn bearings_alone_do_not_start_it_and_a_fix_does() {
+        let mut filter = BearingFilter::new(FilterConfig::default());
+        let one = ray(observers(0.0)[0], target(0.0), 0.0);
+        assert_eq!(
+            filter.observe_bearing(at(0.0), one),
+            BearingOutcome::NotStarted
+        );
+        assert_eq!(filter.estimate_at(at(0.0)), None);
+        let rays = observers(0.0).map(|o| ray(o, target(0.0), 0.0));
+        filter.observe_fix_rays(at(0.0), target(0.0), &rays);
+        let estimate = filter.estimate_at(at(0.0)).expect("started");
+        assert_eq!(estimate.position, target(0.0));
+        let covariance = estimate.position_covariance.expect("a covariance");
+        // The fix's own information, doubled: millimetres, not centimetres or metres.
+        assert!(covariance[(0, 0)].sqrt() > 1e-4 && covariance[(1, 1)].sqrt() < 0.05);
+    }
+
+    #[test]
+    fn it_converges_on_a_moving_target_and_learns_its_velocity() {
+        let mut filter = started_filter(FilterConfig::default());
+        run(&mut filter, 10.0, &mut Noise(7));
+        let estimate = filter.estimate_at(at(10.0)).expect("an estimate");
+        assert!(
+            (estimate.position - target(10.0)).norm() < 0.004,
+            "{estimate:?}"
+        );
+        assert!(
+            (estimate.velocity - Vector2::new(0.03, 0.0)).norm() < 0.004,
+            "{estimate:?}"
+        );
+        assert_eq!(filter.counters.bearings_taken, 400);
+        assert_eq!(filter.counters.bearings_gated, 0);
+    }
+
+    #[test]
+    fn a_late_bearing_is_fused_where_it_belongs() {
+        let config = FilterConfig::default();
+        let mut in_order = started_filter(config);
+        let mut late = started_filter(config);
+        let bearings: Vec<(f64, BearingRay)> = (1..=20)
+            .flat_map(|k| {
+                let t = k as f64 * 0.05;
+                observers(t).map(|o| (t, ray(o, target(t), 0.003 * (k % 3) as f64)))
+            })
+            .collect();
+        for (t, r) in &bearings {
+            in_order.observe_bearing(at(*t), *r);
+        }
+        // The second robot's bearings come 0.4 s (eight cycles) late.
+        let (own, mate): (Vec<_>, Vec<_>) =
+            bearings.iter().enumerate().partition(|(i, _)| i % 2 == 0);
+        let mut mate = mate.into_iter().map(|(_, b)| b).peekable();
+        for (_, (t, r)) in own {
+            late.observe_bearing(at(*t), *r);
+            while let Some((tm, rm)) = mate.next_if(|(tm, _)| *tm <= t - 0.4 + 1e-9) {
+                late.observe_bearing(at(*tm), *rm);
+            }
+        }
+        for (tm, rm) in mate {
+            late.observe_bearing(at(*tm), *rm);
+        }
+        let (a, b) = (
+            in_order.estimate_at(at(1.0)).expect("estimate"),
+            late.estimate_at(at(1.0)).expect("estimate"),
+        );
+        assert!((a.position - b.position).norm() < 1e-9, "{a:?} {b:?}");
+        assert!((a.velocity - b.velocity).norm() < 1e-9, "{a:?} {b:?}");
+    }
+
+    #[test]
+    fn a_bearing_older_than_the_window_is_refused_and_counted() {
+        let mut filter = started_filter(FilterConfig::default());
+        run(&mut filter, 3.0, &mut Noise(1));
+        let old = ray(observers(1.0)[0], target(1.0), 0.0);
+        assert_eq!(
+            filter.observe_bearing(at(1.0), old),
+            BearingOutcome::TooLate
+        );
+        assert_eq!(filter.counters.bearings_too_late, 1);
+    }
+
+    #[test]
+    fn an_outlier_bearing_is_gated_and_does_not_move_the_estimate() {
+        let mut filter = started_filter(FilterConfig::default());
+        run(&mut filter, 5.0, &mut Noise(3));
+        let before = filter.estimate_at(at(5.05)).expect("estimate");
+        let outlier = ray(observers(5.05)[0], target(5.05), 0.25);
+        assert_eq!(
+            filter.observe_bearing(at(5.05), outlier),
+            BearingOutcome::Gated
+        );
+        assert_eq!(filter.counters.bearings_gated, 1);
+        assert_eq!(filter.estimate_at(at(5.05)), Some(before));
+    }
+
+    #[test]
+    fn a_run_of_refused_bearings_starts_it_again_from_the_next_fix() {
+        let mut filter = started_filter(FilterConfig::default());
+        run(&mut filter, 2.0, &mut Noise(5));
+        for k in 0..RESTART_AFTER_REFUSALS {
+            let t = 2.05 + 0.05 * f64::from(k);
+            let wrong = ray(observers(t)[0], target(t), -0.3);
+            assert_eq!(filter.observe_bearing(at(t), wrong), BearingOutcome::Gated);
+        }
+        assert_eq!(filter.counters.restarts, 1);
+        assert_eq!(filter.estimate_at(at(2.5)), None);
+        let moved = Point2::new(0.5, 0.5);
+        filter.observe_fix(at(2.5), moved);
+        assert_eq!(filter.estimate_at(at(2.5)).map(|e| e.position), Some(moved));
+    }
+
+    #[test]
+    fn one_robot_alone_keeps_the_estimate_on_its_bearing_line() {
+        let mut filter = started_filter(FilterConfig::default());
+        run(&mut filter, 5.0, &mut Noise(9));
+        // From 5 s only the first robot sees the target, and it has stopped; the
+        // target turns to +y.
+        let origin = observers(5.0)[0];
+        let turned = |t: f64| target(5.0) + Vector2::new(0.0, 0.03 * (t - 5.0));
+        for k in 1..=40 {
+            let t = 5.0 + 0.05 * f64::from(k);
+            filter.observe_bearing(at(t), ray(origin, turned(t), 0.0));
+        }
+        let estimate = filter.estimate_at(at(7.0)).expect("estimate");
+        let seen = direction(&(turned(7.0) - origin));
+        let estimated = direction(&(estimate.position - origin));
+        assert!((seen - estimated).abs() < 0.01, "{seen} {estimated}");
+    }
+
+    #[test]
+    fn a_turn_shifts_the_weight_to_the_manoeuvring_model() {
+        let mut filter = started_filter(FilterConfig::default());
+        run(&mut filter, 10.0, &mut Noise(11));
+        let steady = filter.head.expect("started").weights[0];
+        assert!(steady > 0.5, "steady weight {steady}");
+        // A right-angle turn: from 10 s the target goes +y at 3 cm/s.
+        let turned = |t: f64| target(10.0) + Vector2::new(0.0, 0.03 * (t - 10.0));
+        let mut lowest: f64 = 1.0;
+        for k in 1..=40 {
+            let t = 10.0 + 0.05 * f64::from(k);
+            for origin in observers(10.0) {
+                filter.observe_bearing(at(t), ray(origin, turned(t), 0.0));
+            }
+            lowest = lowest.min(filter.head.expect("started").weights[0]);
+        }
+        assert!(
+            lowest < 0.5,
+            "steady weight stayed at {lowest} through the turn"
+        );
+        let estimate = filter.estimate_at(at(12.0)).expect("estimate");
+        assert!(
+            (estimate.position - turned(12.0)).norm() < 0.01,
+            "{estimate:?}"
+        );
+    }
+
+    /// Consistency: over seeded runs of the scene above, with the model matching the
+    /// target (constant velocity, nearly no process noise), the mean NEES of the
+    /// position is near its 2 degrees of freedom. (The default's process noise makes
+    /// it conservative on this steady target: about 1.3.)
+    #[test]
+    fn its_covariance_matches_its_errors() {
+        let runs = 60;
+        let mut total = 0.0;
+        let matched = FilterConfig {
+            acceleration_density: 1e-9,
+            manoeuvre_acceleration_density: 0.0,
+            ..FilterConfig::default()
+        };
+        for seed in 0..runs {
+            let mut filter = started_filter(matched);
+            run(&mut filter, 8.0, &mut Noise(1000 + seed));
+            let estimate = filter.estimate_at(at(8.0)).expect("estimate");
+            let error = estimate.position - target(8.0);
+            let covariance = estimate.position_covariance.expect("covariance");
+            let inverse = covariance.try_inverse().expect("invertible");
+            total += (error.transpose() * inverse * error)[(0, 0)];
+        }
+        let anees = total / runs as f64;
+        // chi-square(120) / 60 has its 99 % band at about [1.45, 2.63].
+        assert!((1.45..=2.63).contains(&anees), "ANEES {anees}");
+    }
+}

@@ -1,0 +1,253 @@
+//! Looking for a target the robot does not see: where to point the camera, from what
+//! the team knows, and how to sweep around it.
+//!
+//! In order of what is known:
+//! 1. An estimate (the filter's, predicted to now) with its covariance: sweep around
+//!    the bearing to the predicted position, the sweep widening with the estimate's
+//!    uncertainty and with the time since the loss.
+//! 2. A teammate's bearing: the target lies on that ray within the teammate's camera
+//!    range; sweep across the stretch of the ray this robot's camera can reach.
+//! 3. Nothing: turn in place, one 36 degree slice after another. Teammates turn in
+//!    alternate directions (by their place in the team), so that between them they
+//!    cover the circle in half the time; the first to see the target tells the others
+//!    over the radio, which moves them to case 2.
+//!
+//! The robot turns in place while it searches, unless its estimate lies beyond the
+//! camera's range (25 cm): then it drives towards it while it looks. Nothing here
+//! assumes a team of two.
+
+use std::f64::consts::PI;
+
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::{Point2, Pose, direction, unit, wrap_angle};
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SearchConfig {
+    /// Off turns searching off: a robot that does not see the target holds still or
+    /// steers on the prediction, as the paper's tracker does.
+    pub enabled: bool,
+    /// How fast the robot turns in place while searching, rad/s.
+    pub turn_rate_rad_s: f64,
+    /// How fast the sweep around a prediction widens with the time since the loss,
+    /// rad/s (each side).
+    pub widening_rad_per_s: f64,
+    /// Formation planning starts when the estimate's position standard deviation
+    /// (its larger axis) is below this, m.
+    pub plan_below_sigma_m: f64,
+    /// A searching robot whose estimate lies beyond its camera's range drives towards
+    /// it at this speed, m/s.
+    pub approach_speed_mps: f64,
+    /// An estimate is searched around (however long ago its last bearing) while its
+    /// position standard deviation is below this, m; beyond, the robot searches
+    /// along a teammate's bearing or sweeps.
+    pub max_sigma_m: f64,
+}
+
+impl Default for SearchConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            turn_rate_rad_s: 0.8,
+            widening_rad_per_s: 0.1,
+            plan_below_sigma_m: 0.05,
+            approach_speed_mps: 0.08,
+            max_sigma_m: 0.3,
+        }
+    }
+}
+
+/// What a search looks around.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SearchGoal {
+    /// A global direction and how far either side of it to sweep, radians.
+    Around {
+        centre_rad: f64,
+        half_width_rad: f64,
+    },
+    /// Turn in place all the way round, in this sense (+1 anticlockwise, -1 clockwise).
+    Sweep { sense: f64 },
+}
+
+/// Which of the module documentation's cases a search is in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SearchBasis {
+    Estimate,
+    TeammateBearing,
+    Sweep,
+}
+
+impl std::fmt::Display for SearchBasis {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            SearchBasis::Estimate => "around the estimate",
+            SearchBasis::TeammateBearing => "along a teammate's bearing",
+            SearchBasis::Sweep => "sweeping (nobody sees the target)",
+        })
+    }
+}
+
+/// The goal around a predicted position with position standard deviation `sigma_m`,
+/// `lost_for_s` after the loss.
+pub fn around_estimate(
+    config: &SearchConfig,
+    lens: Point2<f64>,
+    predicted: Point2<f64>,
+    sigma_m: f64,
+    lost_for_s: f64,
+) -> SearchGoal {
+    let offset = predicted - lens;
+    let distance = offset.norm().max(1e-3);
+    // Three standard deviations seen from the lens, then wider with time.
+    let spread = (3.0 * sigma_m / distance).atan() + config.widening_rad_per_s * lost_for_s;
+    SearchGoal::Around {
+        centre_rad: direction(&offset),
+        half_width_rad: spread.min(PI),
+    }
+}
+
+/// The goal along a teammate's ray from `origin` at global bearing `bearing_rad`: the
+/// target is between `min_range_m` and `max_range_m` from the teammate.
+pub fn along_ray(
+    lens: Point2<f64>,
+    origin: Point2<f64>,
+    bearing_rad: f64,
+    min_range_m: f64,
+    max_range_m: f64,
+) -> SearchGoal {
+    let along = unit(bearing_rad);
+    let near = direction(&(origin + min_range_m * along - lens));
+    let far = direction(&(origin + max_range_m * along - lens));
+    let half = wrap_angle(far - near) / 2.0;
+    SearchGoal::Around {
+        centre_rad: wrap_angle(near + half),
+        half_width_rad: half.abs(),
+    }
+}
+
+/// Remembers which way the sweep turns between cycles.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sweep {
+    sense: f64,
+}
+
+impl Sweep {
+    /// Robots alternate their first sense by their place in the team.
+    pub fn new(place_in_team: usize) -> Self {
+        Self {
+            sense: if place_in_team.is_multiple_of(2) {
+                1.0
+            } else {
+                -1.0
+            },
+        }
+    }
+
+    pub fn sense(&self) -> f64 {
+        self.sense
+    }
+
+    /// The turn rate that sweeps `goal` from `pose`, whose camera sees `half_view_rad`
+    /// either side of its heading. Around a direction, the robot turns towards it,
+    /// then back and forth until the camera's edge has passed either side of the
+    /// goal's half width.
+    pub fn turn_rate(&mut self, config: &SearchConfig, pose: &Pose, goal: SearchGoal) -> f64 {
+        let rate = config.turn_rate_rad_s;
+        match goal {
+            SearchGoal::Sweep { sense } => sense * rate,
+            SearchGoal::Around {
+                centre_rad,
+                half_width_rad,
+            } => {
+                let off = wrap_angle(pose.heading - centre_rad);
+                // The heading swings to where the goal's edge reaches the middle of the
+                // view: wider sweeps see beyond it with the rest of the view.
+                let swing = half_width_rad.min(PI);
+                if off > swing {
+                    self.sense = -1.0;
+                } else if off < -swing {
+                    self.sense = 1.0;
+                }
+                // Pointing at a narrow goal: turn onto it and stay.
+                if swing < 1e-3 {
+                    return (-off * 4.0).clamp(-rate, rate);
+                }
+                self.sense * rate
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_sweep_reverses_at_either_edge_of_its_goal() {
+        let config = SearchConfig::default();
+        let goal = SearchGoal::Around {
+            centre_rad: 1.0,
+            half_width_rad: 0.4,
+        };
+        let mut sweep = Sweep::new(0);
+        // Past the left edge: turn right, and keep turning right inside the band.
+        let left = Pose::new(0.0, 0.0, 1.5);
+        assert!(sweep.turn_rate(&config, &left, goal) < 0.0);
+        assert!(sweep.turn_rate(&config, &Pose::new(0.0, 0.0, 1.0), goal) < 0.0);
+        // Past the right edge: back to the left.
+        let right = Pose::new(0.0, 0.0, 0.5);
+        assert!(sweep.turn_rate(&config, &right, goal) > 0.0);
+        assert!(sweep.turn_rate(&config, &Pose::new(0.0, 0.0, 1.0), goal) > 0.0);
+    }
+
+    #[test]
+    fn teammates_sweep_in_opposite_senses() {
+        assert_eq!(Sweep::new(0).sense(), 1.0);
+        assert_eq!(Sweep::new(1).sense(), -1.0);
+        assert_eq!(Sweep::new(2).sense(), 1.0);
+    }
+
+    #[test]
+    fn the_sweep_around_an_estimate_widens_with_uncertainty_and_time() {
+        let config = SearchConfig::default();
+        let lens = Point2::new(0.0, 0.0);
+        let target = Point2::new(0.0, 0.2);
+        let width = |sigma, t| match around_estimate(&config, lens, target, sigma, t) {
+            SearchGoal::Around {
+                centre_rad,
+                half_width_rad,
+            } => {
+                assert!((centre_rad - PI / 2.0).abs() < 1e-12);
+                half_width_rad
+            }
+            other => panic!("{other:?}"),
+        };
+        assert!(width(0.01, 0.0) < width(0.05, 0.0));
+        assert!(width(0.01, 0.0) < width(0.01, 3.0));
+        assert!((width(0.0, 2.0) - 0.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_teammate_ray_is_searched_over_the_stretch_its_camera_reaches() {
+        // The teammate at (0.1, 0) sees the target straight ahead (+y), 5 to 25 cm out.
+        let goal = along_ray(
+            Point2::new(0.0, 0.0),
+            Point2::new(0.1, 0.0),
+            PI / 2.0,
+            0.05,
+            0.25,
+        );
+        let SearchGoal::Around {
+            centre_rad,
+            half_width_rad,
+        } = goal
+        else {
+            panic!("{goal:?}");
+        };
+        let near = direction(&nalgebra::Vector2::new(0.1, 0.05));
+        let far = direction(&nalgebra::Vector2::new(0.1, 0.25));
+        assert!((centre_rad - (near + far) / 2.0).abs() < 1e-12);
+        assert!((half_width_rad - (far - near) / 2.0).abs() < 1e-12);
+    }
+}
