@@ -18,7 +18,7 @@ use crate::estimation::{
     BearingOutcome, BearingRay, FilterCounters, NoFix, TargetEstimate, TargetEstimator,
     triangulate_least_squares, triangulate_pair,
 };
-use crate::geometry::{Point2, Pose, unit, wrap_angle};
+use crate::geometry::{Point2, Pose, direction, unit, wrap_angle};
 use crate::odometry::Odometry;
 use crate::planning::search::{along_ray, around_estimate};
 use crate::planning::{
@@ -850,12 +850,13 @@ impl RobotTracker {
         if let Ok(alpha) = bearing {
             self.searching = None;
             // Seen, with no plan yet: keep the target where the formation wants it
-            // while the team's estimate forms.
+            // while the team's estimate forms, and close in slowly: the robots start
+            // behind the target, which may be about to leave the camera's range.
             return self.holding.then(|| {
                 let turn = (self.config.controller.bearing_gain
                     * (alpha - self.desired_bearing_rad))
                     .clamp(-rate, rate);
-                (0.0, turn)
+                (0.5 * config.approach_speed_mps, turn)
             });
         }
         // A plan on a usable estimate steers on its prediction (pulled onto a
@@ -932,10 +933,22 @@ impl RobotTracker {
             events.push(TrackerEvent::Searching { basis });
         }
         let turn = self.sweep.turn_rate(&config, pose, goal);
-        // A prediction beyond the camera's reach is driven towards, not only looked at.
-        let approach = fresh
-            .map(|estimate| (estimate.position - lens).norm())
-            .filter(|&d| d > APPROACH_BEYOND * self.config.camera.max_range_m)
+        // Where the target most likely is: the prediction, or the middle of the stretch
+        // of a teammate's ray its camera reaches. Beyond this camera's reach it is
+        // driven towards (while the robot faces it), not only looked at.
+        let camera = &self.config.camera;
+        let likely = fresh.map(|estimate| estimate.position).or_else(|| {
+            teammate_ray.map(|ray| {
+                ray.origin + 0.5 * (camera.min_range_m + camera.max_range_m) * unit(ray.bearing_rad)
+            })
+        });
+        let approach = likely
+            .filter(|point| {
+                let offset = point - lens;
+                let facing = wrap_angle(direction(&offset) - pose.heading).abs()
+                    <= 0.5 * camera.field_of_view_rad;
+                facing && offset.norm() > APPROACH_BEYOND * camera.max_range_m
+            })
             .map_or(0.0, |_| config.approach_speed_mps);
         Some((approach, turn))
     }
