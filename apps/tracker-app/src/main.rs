@@ -39,7 +39,10 @@ enum Backend {
 /// robot: run one such process per robot; they share bearings over the radio turrets.
 /// Ctrl-C stops the wheels and writes the run.
 ///
-/// Exit status: 0 success, 1 failure at run time, 2 bad usage or bad input.
+/// Exit status: 0 success, 1 failure at run time, 2 bad usage or bad input, 3 a
+/// simulated run that completed but in which the target was never in every robot's
+/// view at once (the team never acquired it: a result, not an error, and not a
+/// success).
 #[derive(Debug, Parser)]
 #[command(version, about, long_about, args_conflicts_with_subcommands = true)]
 struct Cli {
@@ -460,7 +463,7 @@ fn run(cli: &RunArgs) -> Result<(), Failure> {
     if !blind.is_empty() {
         tracing::warn!(
             robots = ?blind,
-            "the target is outside these robots' view at the start; nothing searches for it yet, so they may never see it"
+            "the target is outside these robots' view at the start: they search for it (tracker.search)"
         );
     }
     let output = match &cli.output {
@@ -526,7 +529,19 @@ fn run(cli: &RunArgs) -> Result<(), Failure> {
     if cli.plot {
         plot_into(&output)?;
     }
+    if never_acquired(&summary) {
+        // A result, not an error, but not a success either.
+        return Err(Failure::Reported(NEVER_ACQUIRED));
+    }
     Ok(())
+}
+
+/// Exit status of a simulated run that completed without the target ever being in
+/// every robot's view at once.
+const NEVER_ACQUIRED: u8 = 3;
+
+fn never_acquired(summary: &Summary) -> bool {
+    summary.ticks > 0 && summary.first_all_in_view_s.is_none()
 }
 
 /// A flag that Ctrl-C, SIGTERM and SIGHUP set.
@@ -960,6 +975,18 @@ fn print_summary_lines(title: &str, s: &Summary, elapsed_s: f64) {
         "{title}: {:.1} s of robot time in {elapsed_s:.2} s wall",
         s.duration_s
     );
+    if never_acquired(s) {
+        println!(
+            "  acquired:             NEVER: the target was not in {} view at any step",
+            if judged {
+                "every robot's"
+            } else {
+                "this robot's"
+            }
+        );
+    } else if let Some(at) = s.first_all_in_view_s {
+        println!("  acquired:             at {at:.2} s");
+    }
     if !judged {
         println!(
             "  fixes:                {} in {} cycles; no ground truth here to score them or the formation against (see `tracker-app score --truth`)",

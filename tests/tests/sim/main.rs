@@ -4,3 +4,4 @@ mod camera_convention;
 mod closed_loop;
 mod faults;
 mod fuzz_parsers;
+mod search;

@@ -329,3 +329,33 @@ fn score_explains_its_files_and_refuses_what_it_cannot_score() {
         );
     }
 }
+
+#[test]
+fn a_run_that_never_acquires_says_so_and_exits_3() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    // Both robots turned 34 degrees to the left, the target out of both views, and
+    // not searching.
+    let text = DEFAULT
+        .replace("heading_rad = 1.5184", "heading_rad = 2.1184")
+        .replace("heading_rad = 1.6232", "heading_rad = 2.2232")
+        .replace(
+            "[tracker.estimator]",
+            "[tracker.search]\nenabled = false\n\n[tracker.estimator]",
+        );
+    assert_ne!(text, DEFAULT);
+    let config = write(dir.path(), "blind.toml", &text);
+    let out = dir.path().join("run").display().to_string();
+    let blind = tracker_app(&["--config", &config, "--duration", "5", "--output", &out]);
+    assert_eq!(blind.status.code(), Some(3), "{}", stderr(&blind));
+    let stdout = String::from_utf8_lossy(&blind.stdout);
+    assert!(stdout.contains("acquired:             NEVER"), "{stdout}");
+    // With the search on, the same start finds the target: exit 0.
+    let searching = write(
+        dir.path(),
+        "search.toml",
+        &text.replace("enabled = false", "enabled = true"),
+    );
+    let out = dir.path().join("run2").display().to_string();
+    let found = tracker_app(&["--config", &searching, "--duration", "20", "--output", &out]);
+    assert_eq!(found.status.code(), Some(0), "{}", stderr(&found));
+}

@@ -30,6 +30,8 @@ use crate::time::{Span, Time};
 
 /// How long the robot remembers its own bearings, to pair them with late messages.
 const OWN_HISTORY: Span = Span::from_millis(2000);
+/// How long a robot that sees the target before any plan closes in on it.
+const CREEP_FOR: Span = Span::from_millis(2000);
 /// A searching robot drives towards a prediction farther than this share of its
 /// camera's range.
 const APPROACH_BEYOND: f64 = 0.8;
@@ -315,6 +317,8 @@ pub struct RobotTracker {
     fixes_out_of_range: u64,
     /// The last event found no estimate good enough to plan on.
     holding: bool,
+    /// Since when this robot has seen the target while the events hold.
+    seen_while_holding_since: Option<Time>,
     /// This robot's camera has seen the target (at any time).
     ever_seen: bool,
     /// The heading of the first step: where the initial search starts from.
@@ -367,6 +371,7 @@ impl RobotTracker {
             fixes_out_of_range: 0,
             holding: true,
             ever_seen: false,
+            seen_while_holding_since: None,
             start_heading: None,
             searching: None,
             sweep: Sweep::new(place_in_team(&identity)),
@@ -850,14 +855,23 @@ impl RobotTracker {
         if let Ok(alpha) = bearing {
             self.searching = None;
             // Seen, with no plan yet: keep the target where the formation wants it
-            // while the team's estimate forms, and close in slowly: the robots start
-            // behind the target, which may be about to leave the camera's range.
-            return self.holding.then(|| {
-                let turn = (self.config.controller.bearing_gain
-                    * (alpha - self.desired_bearing_rad))
-                    .clamp(-rate, rate);
-                (0.5 * config.approach_speed_mps, turn)
-            });
+            // while the team's estimate forms, and close in slowly for a moment: the
+            // robots start behind the target, which may be about to leave the camera's
+            // range. Only for a moment: without a fix the range is unknown, and a
+            // target that stands still must not be driven into.
+            if !self.holding {
+                self.seen_while_holding_since = None;
+                return None;
+            }
+            let since = *self.seen_while_holding_since.get_or_insert(now);
+            let creep = if now - since < CREEP_FOR {
+                0.5 * config.approach_speed_mps
+            } else {
+                0.0
+            };
+            let turn = (self.config.controller.bearing_gain * (alpha - self.desired_bearing_rad))
+                .clamp(-rate, rate);
+            return Some((creep, turn));
         }
         // A plan on a usable estimate steers on its prediction (pulled onto a
         // teammate's bearing line): the filter keeps it good while anyone sees the
@@ -1114,6 +1128,53 @@ mod tests {
         }
         assert_eq!(l1.fixes[0].robots.as_slice(), [1, 2]);
         assert_eq!(r1.fixes[0].robots.as_slice(), [2, 1]);
+    }
+
+    #[test]
+    fn a_fix_beyond_the_camera_s_range_is_refused_and_counted() {
+        // The right robot's frame carries a bearing whose ray crosses the left robot's
+        // 1 m ahead (nearly parallel rays): no 25 cm camera saw a target there.
+        let heading = std::f64::consts::FRAC_PI_2;
+        let mut left = tracker(
+            1,
+            Role::Left,
+            Pose::new(-0.045, 0.0, heading),
+            (2, Role::Right),
+        );
+        let mut right = tracker(
+            2,
+            Role::Right,
+            Pose::new(0.045, 0.0, heading),
+            (1, Role::Left),
+        );
+        let far = Point2::new(0.0, 1.0);
+        let left_scan = scan_at(Pose::new(-0.045, 0.0, heading).relative_bearing_to(&far));
+        let right_scan = scan_at(Pose::new(0.045, 0.0, heading).relative_bearing_to(&far));
+        step(&mut left, 0.0, &left_scan, &[]);
+        let r0 = step(&mut right, 0.0, &right_scan, &[]);
+        let l1 = step(&mut left, 0.05, &left_scan, &[packet(2, &r0)]);
+        assert!(l1.fixes.is_empty(), "{:?}", l1.fixes);
+        let refused = l1.events.iter().any(|e| {
+            matches!(
+                e,
+                TrackerEvent::NoFix {
+                    reason: NoFix::BeyondRange { range_m, .. },
+                    ..
+                } if *range_m > 0.9
+            )
+        });
+        assert!(refused, "{:?}", l1.events);
+        assert_eq!(left.estimation_counters().fixes_out_of_range, 1);
+        assert_eq!(l1.estimate, None, "the filter must not start from it");
+        // The same geometry at 20 cm is a fix.
+        let near = Point2::new(0.0, 0.2);
+        let left_scan = scan_at(Pose::new(-0.045, 0.0, heading).relative_bearing_to(&near));
+        let right_scan = scan_at(Pose::new(0.045, 0.0, heading).relative_bearing_to(&near));
+        step(&mut left, 0.1, &left_scan, &[]);
+        let r2 = step(&mut right, 0.1, &right_scan, &[]);
+        let l3 = step(&mut left, 0.15, &left_scan, &[packet(2, &r2)]);
+        assert_eq!(l3.fixes.len(), 1);
+        assert_eq!(left.estimation_counters().fixes_out_of_range, 1);
     }
 
     /// Why each rejected frame of a step was rejected, in order.
