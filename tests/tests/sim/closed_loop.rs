@@ -106,7 +106,8 @@ fn twenty_percent_radio_loss_still_tracks() {
 fn without_the_radio_nobody_triangulates_and_the_robots_hold() {
     // Each tracker knows only its own readings and its teammates' messages: with every
     // frame lost there is no fix, no estimate, and no plan to drive on. A robot that
-    // sees the target closes in on it for two seconds at 2 cm/s, no more.
+    // sees the target while no teammate does closes in on it for two seconds at
+    // 4 cm/s, no more (8 cm).
     let mut scenario = default_scenario();
     scenario.world.radio.loss_probability = 1.0;
     let (record, summary) = run(&scenario, 1, 10.0);
@@ -117,7 +118,7 @@ fn without_the_radio_nobody_triangulates_and_the_robots_hold() {
         let start = first.robots[index];
         let end = last.robots[index];
         assert!(
-            (end[0] - start[0]).hypot(end[1] - start[1]) < 0.05,
+            (end[0] - start[0]).hypot(end[1] - start[1]) < 0.09,
             "robot {id} drove off without an estimate"
         );
         let robot = record.last_cycle(id).expect("robot ran");

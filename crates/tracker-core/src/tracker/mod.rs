@@ -30,8 +30,10 @@ use crate::time::{Span, Time};
 
 /// How long the robot remembers its own bearings, to pair them with late messages.
 const OWN_HISTORY: Span = Span::from_millis(2000);
-/// How long a robot that sees the target before any plan closes in on it.
+/// How long a robot that sees the target before any plan closes in on it, and at what
+/// share of the search's approach speed (4 cm/s by default: 8 cm in all).
 const CREEP_FOR: Span = Span::from_millis(2000);
+const CREEP_SHARE: f64 = 0.5;
 /// A searching robot drives towards a prediction farther than this share of its
 /// camera's range.
 const APPROACH_BEYOND: f64 = 0.8;
@@ -864,8 +866,13 @@ impl RobotTracker {
                 return None;
             }
             let since = *self.seen_while_holding_since.get_or_insert(now);
-            let creep = if now - since < CREEP_FOR {
-                0.5 * config.approach_speed_mps
+            // A teammate that sees it too makes a fix within a cycle or two: no need.
+            let teammate_sees = self
+                .teammates
+                .recent(now, self.timing.teammate_timeout)
+                .any(|r| r.frame.bearing.is_some());
+            let creep = if now - since < CREEP_FOR && !teammate_sees {
+                CREEP_SHARE * config.approach_speed_mps
             } else {
                 0.0
             };
