@@ -272,8 +272,9 @@ impl<T: Transport> Link<T> {
     /// everything before its `b` belongs to the failed attempt. A reply dropped on the
     /// way costs one short round trip instead of a whole time-out of quiet; a robot
     /// that stalls is waited for (up to `stall_wait`, the first time in a transaction)
-    /// until it answers the marker, rather than sent more commands to queue. When the marker gets no answer either,
-    /// a whole time-out of quiet is waited for instead.
+    /// until it answers the marker, rather than sent more commands to queue. A marker
+    /// that gets no answer is sent once more; when that one is not answered either, a
+    /// whole time-out of quiet is waited for instead.
     fn settle_after_timeout(
         &mut self,
         command: &Command,
@@ -288,13 +289,13 @@ impl<T: Transport> Link<T> {
             .config
             .wire_time(marker_bytes.len() + marker.longest_reply_len())
             + Duration::from_millis(self.config.reply_slack_ms);
-        // The marker is sent again each time its answer does not come (it may have
-        // been lost too), until the robot has been waited for as long as allowed.
-        let give_up = Instant::now() + timeout + stall_wait;
+        // The first marker is waited for as long as a stall may last: every command
+        // sent to a stalled robot queues behind it, and each may stall it again. Only
+        // then is it sent once more, its answer may have been lost.
         let mut late = false;
-        loop {
+        for wait in [(timeout + stall_wait).max(marker_timeout), marker_timeout] {
             self.write(&marker_bytes)?;
-            let deadline = (Instant::now() + marker_timeout).min(give_up.max(Instant::now()));
+            let deadline = Instant::now() + wait;
             while let Some(line) = self.read_line(deadline)? {
                 if line.is_empty() {
                     continue;
@@ -310,9 +311,6 @@ impl<T: Transport> Link<T> {
                 }
                 late = true;
                 self.stats.stale_lines += 1;
-            }
-            if Instant::now() >= give_up {
-                break;
             }
         }
         let drained = self.drain_until_quiet(timeout, timeout + timeout)?;
@@ -671,8 +669,8 @@ mod tests {
 
     #[test]
     fn a_marker_whose_answer_is_lost_is_sent_again() {
-        // H gets no answer, nor does the first B (lost on the way); the second B is
-        // answered, so the retry goes out without waiting out the stall time.
+        // H gets no answer, nor does the first B (lost on the way): after the stall
+        // time the marker goes once more, is answered, and the retry goes out.
         let mut link = link(&["", "", "b,5.02,5.01\r\n", "h,2,2\r\n"]);
         assert_eq!(
             link.transact(&Command::ReadPosition).expect("H"),
