@@ -118,15 +118,16 @@ fn hardware_runs_scored_against_their_truth_give_the_simulated_summary() {
     let every_tick = dir.path().join("every-tick.csv");
     truth_file(&entries, &header.robot_ids, 50_000, &every_tick);
     let exact = tracker_app::score::score_runs(&dirs, &every_tick).expect("scored");
-    agree(&exact, &simulated, 1e-4, 1e-4);
+    agree(&exact, &simulated, 1e-4, 1e-4, 0.0);
     // At the emulator's 0.1 s, half the ticks' truth is interpolated between rows. The
     // positions agree as closely, but the headings wiggle from cycle to cycle (the
     // wheels answer each noisy bearing), which rows 0.1 s apart cannot carry: the
-    // bearing errors come out some 5 % lower.
+    // bearing errors come out some 5 % lower, and the converged spell may start a tick
+    // apart.
     let truth = dir.path().join("truth.csv");
     truth_file(&entries, &header.robot_ids, 100_000, &truth);
     let scored = tracker_app::score::score_runs(&dirs, &truth).expect("scored");
-    agree(&scored, &simulated, 1e-3, 0.1);
+    agree(&scored, &simulated, 1e-3, 0.1, 1.0);
     let s = &scored.summary;
 
     // The binary says the same, and writes it where asked.
@@ -217,7 +218,15 @@ fn shift_clock(line: &str, by: Span) -> String {
 
 /// Checks a score against the simulated run's summary: counts exactly, errors within
 /// `relative`, bearing errors within `bearing_relative`.
-fn agree(scored: &Scored, simulated: &Summary, relative: f64, bearing_relative: f64) {
+/// `ticks_apart`: how many 50 ms ticks the convergence time may differ by (a truth
+/// interpolated between rows can move the start of the converged spell by one).
+fn agree(
+    scored: &Scored,
+    simulated: &Summary,
+    relative: f64,
+    bearing_relative: f64,
+    ticks_apart: f64,
+) {
     let s = &scored.summary;
     eprintln!("scored: {s:?}\nsimulated: {simulated:?}");
     assert!(
@@ -237,11 +246,15 @@ fn agree(scored: &Scored, simulated: &Summary, relative: f64, bearing_relative: 
     assert_eq!(s.all_in_view_share, simulated.all_in_view_share);
     assert_eq!(s.robots, simulated.robots);
     assert_eq!(s.events_to_converge, simulated.events_to_converge);
-    close(
-        "converged at (s)",
-        s.converged_at_s,
-        simulated.converged_at_s,
-        1e-9,
+    let (Some(at), Some(expected)) = (s.converged_at_s, simulated.converged_at_s) else {
+        panic!(
+            "converged at: scored {:?}, simulated {:?}",
+            s.converged_at_s, simulated.converged_at_s
+        );
+    };
+    assert!(
+        (at - expected).abs() <= 0.05 * ticks_apart + 1e-9,
+        "converged at (s): scored {at}, simulated {expected}"
     );
     close(
         "duration (s)",
@@ -273,8 +286,10 @@ fn agree(scored: &Scored, simulated: &Summary, relative: f64, bearing_relative: 
     ) else {
         panic!("both converge: {s:?}");
     };
-    // Fractions of a millimetre: the file's rounding to micrometres shows more.
-    let mm = 10.0 * relative;
+    // Fractions of a millimetre: the file's rounding to micrometres shows more, and a
+    // converged spell that starts a tick apart counts one tick more or less of its
+    // largest errors.
+    let mm = 10.0 * relative * (1.0 + 2.0 * ticks_apart);
     close(
         "separation RMS (m)",
         Some(f.separation_rms_m),
