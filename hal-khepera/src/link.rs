@@ -272,9 +272,9 @@ impl<T: Transport> Link<T> {
     /// everything before its `b` belongs to the failed attempt. A reply dropped on the
     /// way costs one short round trip instead of a whole time-out of quiet; a robot
     /// that stalls is waited for (up to `stall_wait`, the first time in a transaction)
-    /// until it answers the marker, rather than sent more commands to queue. A marker
-    /// that gets no answer is sent once more; when that one is not answered either, a
-    /// whole time-out of quiet is waited for instead.
+    /// until it answers the marker, rather than sent more commands to queue: a marker
+    /// that gets no answer is sent again after twice as long each time. When none is
+    /// answered, a whole time-out of quiet is waited for instead.
     fn settle_after_timeout(
         &mut self,
         command: &Command,
@@ -289,13 +289,18 @@ impl<T: Transport> Link<T> {
             .config
             .wire_time(marker_bytes.len() + marker.longest_reply_len())
             + Duration::from_millis(self.config.reply_slack_ms);
-        // The first marker is waited for as long as a stall may last: every command
-        // sent to a stalled robot queues behind it, and each may stall it again. Only
-        // then is it sent once more, its answer may have been lost.
+        // The marker is sent again when its answer does not come (it may have been
+        // lost too), each time after twice as long, until the robot has been waited
+        // for as long as allowed: every command sent to a stalled robot queues behind
+        // it, and each may stall it again, so a stall gets few markers.
+        let give_up = Instant::now() + timeout + stall_wait;
+        let mut wait = marker_timeout;
         let mut late = false;
-        for wait in [(timeout + stall_wait).max(marker_timeout), marker_timeout] {
+        loop {
             self.write(&marker_bytes)?;
-            let deadline = Instant::now() + wait;
+            let deadline =
+                (Instant::now() + wait).min(give_up.max(Instant::now() + marker_timeout));
+            wait *= 2;
             while let Some(line) = self.read_line(deadline)? {
                 if line.is_empty() {
                     continue;
@@ -303,7 +308,10 @@ impl<T: Transport> Link<T> {
                 if is_banner_line(&line) {
                     self.reset_seen(command)?;
                 }
-                if let Ok(Reply::Versions { .. }) = Reply::parse(&line) {
+                let versions = |r: &Reply| matches!(r, Reply::Versions { .. });
+                if Reply::parse(&line).is_ok_and(|r| versions(&r))
+                    || salvage(&line, versions).is_some()
+                {
                     if late {
                         self.stats.late_replies += 1;
                     }
@@ -311,6 +319,9 @@ impl<T: Transport> Link<T> {
                 }
                 late = true;
                 self.stats.stale_lines += 1;
+            }
+            if Instant::now() >= give_up {
+                break;
             }
         }
         let drained = self.drain_until_quiet(timeout, timeout + timeout)?;
@@ -361,6 +372,10 @@ impl<T: Transport> Link<T> {
             }
             match Reply::parse(&line) {
                 Ok(reply) if reply.answers(command) => return Ok(Attempt::Reply(reply)),
+                _ if let Some(reply) = salvage(&line, |r| r.answers(command)) => {
+                    self.stats.stale_lines += 1;
+                    return Ok(Attempt::Reply(reply));
+                }
                 Ok(Reply::CommandNotFound) => {
                     // A command garbled on the way in looks unknown: worth a retry.
                     self.stats.not_found += 1;
@@ -443,6 +458,18 @@ impl<T: Transport> Link<T> {
             Err(e) => Err(KheperaError::Io(e)),
         }
     }
+}
+
+/// A reply at the end of a line that a cut-short line ran into: a reply that lost its
+/// line end is glued to the next one (`b,5.02t,2,m,51,...`), which starts at one of the
+/// line's letters. The last such tail that parses and is `wanted` is the real reply.
+fn salvage(line: &[u8], wanted: impl Fn(&Reply) -> bool) -> Option<Reply> {
+    (1..line.len())
+        .rev()
+        .filter(|&i| {
+            line[i].is_ascii_lowercase() && line.get(i + 1).is_none_or(|&next| next == b',')
+        })
+        .find_map(|i| Reply::parse(&line[i..]).ok().filter(|r| wanted(r)))
 }
 
 /// A command as text for messages, without its terminator.
@@ -668,9 +695,30 @@ mod tests {
     }
 
     #[test]
+    fn a_reply_glued_to_a_cut_short_line_is_still_taken() {
+        // The first H's reply loses its second half and its line end; the marker's
+        // answer runs into it, then the retry's reply into a cut-short marker answer.
+        let mut link = link(&["h,12", "b,5.02,5.01\r\n", "b,5.0h,7,8\r\n"]);
+        assert_eq!(
+            link.transact(&Command::ReadPosition).expect("H"),
+            Reply::Position { left: 7, right: 8 }
+        );
+        assert_eq!(link.stats.partial_lines, 1);
+        // A tail that answers something else is not taken for the reply.
+        assert_eq!(
+            salvage(b"h,1,2b,5.02,5.01", |r| matches!(r, Reply::Position { .. })),
+            None
+        );
+        assert_eq!(
+            salvage(b"b,5.0d", |r| matches!(r, Reply::Ack(b'd'))),
+            Some(Reply::Ack(b'd'))
+        );
+    }
+
+    #[test]
     fn a_marker_whose_answer_is_lost_is_sent_again() {
-        // H gets no answer, nor does the first B (lost on the way): after the stall
-        // time the marker goes once more, is answered, and the retry goes out.
+        // H gets no answer, nor does the first B (lost on the way); the second B is
+        // answered, so the retry goes out without waiting out the stall time.
         let mut link = link(&["", "", "b,5.02,5.01\r\n", "h,2,2\r\n"]);
         assert_eq!(
             link.transact(&Command::ReadPosition).expect("H"),

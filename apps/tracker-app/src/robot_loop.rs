@@ -4,7 +4,7 @@
 //! the same cycle on the multiples of the control period.
 
 use thiserror::Error;
-use tracker_core::driver::{CycleError, run_cycle_stamped};
+use tracker_core::driver::{CycleError, MAX_RADIO_PER_CYCLE, run_cycle_stamped};
 use tracker_core::robot::{Error as _, ErrorKind, Robot};
 use tracker_core::time::{Clock, Span, Time};
 use tracker_core::tracker::{RobotTracker, StepBuffers, TrackerEvent};
@@ -43,6 +43,8 @@ pub struct RobotLoop {
     tracker: RobotTracker,
     /// The last cycle's output vectors, reused so that a cycle allocates nothing.
     buffers: StepBuffers,
+    /// Radio messages read per cycle at most.
+    radio_reads: usize,
 }
 
 impl RobotLoop {
@@ -50,7 +52,15 @@ impl RobotLoop {
         Self {
             tracker,
             buffers: StepBuffers::default(),
+            radio_reads: MAX_RADIO_PER_CYCLE,
         }
+    }
+
+    /// Reads at most `reads` radio messages per cycle (a serial link's `[link]
+    /// radio_reads_per_cycle`).
+    pub fn with_radio_reads(mut self, reads: usize) -> Self {
+        self.radio_reads = reads;
+        self
     }
 
     pub fn id(&self) -> u8 {
@@ -94,6 +104,7 @@ impl RobotLoop {
                 stamp
             },
             buffers,
+            self.radio_reads,
         )
         .map_err(|error| {
             let (message, kind) = match &error {

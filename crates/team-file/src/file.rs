@@ -221,7 +221,15 @@ pub struct LinkSection {
     /// K213 acquisition period id to set on connecting (1 = 50 ms, 4 = 250 ms ...
     /// 7 = 5 s; docs/protocol.md), [`DEFAULT_ACQUISITION_PERIOD_ID`] unless given.
     pub acquisition_period_id: Option<u8>,
+    /// Radio messages read from the turret per cycle at most. Each costs two
+    /// transactions (status, read), so a queue that built up during an outage is
+    /// drained a few per cycle instead of in one cycle of seconds.
+    pub radio_reads_per_cycle: usize,
 }
+
+/// Radio messages read per cycle unless the team file says: one per teammate of a
+/// pair, with room for a queue to shrink.
+pub const DEFAULT_RADIO_READS_PER_CYCLE: usize = 3;
 
 /// The acquisition period id set unless the team file says otherwise: 50 ms by
 /// KiKS's table (one source), so that a camera read at a 100 ms control period is a
@@ -255,6 +263,7 @@ impl Default for LinkSection {
             boot_drain_ms: link.boot_drain_ms,
             stall_wait_ms: link.stall_wait_ms,
             acquisition_period_id: Some(DEFAULT_ACQUISITION_PERIOD_ID),
+            radio_reads_per_cycle: DEFAULT_RADIO_READS_PER_CYCLE,
         }
     }
 }

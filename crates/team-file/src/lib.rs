@@ -386,6 +386,8 @@ fn resolve_starts(file: &mut TeamFile, target: Option<&TargetPath>) -> Result<()
     Ok(())
 }
 
+use tracker_core::driver::MAX_RADIO_PER_CYCLE;
+
 fn check_link(link: &LinkSection, tracker: &TrackerConfig) -> Result<(), String> {
     let watchdog = link.watchdog_s;
     if !(watchdog.is_finite() && watchdog > tracker.control_period_s && watchdog <= 60.0) {
@@ -398,6 +400,12 @@ fn check_link(link: &LinkSection, tracker: &TrackerConfig) -> Result<(), String>
     if !(budget.is_finite() && (0.0..=MAX_OUTAGE_BUDGET_S).contains(&budget)) {
         return Err(format!(
             "link.outage_budget_s = {budget:?}: must be between 0 and {MAX_OUTAGE_BUDGET_S} s"
+        ));
+    }
+    let reads = link.radio_reads_per_cycle;
+    if !(1..=MAX_RADIO_PER_CYCLE).contains(&reads) {
+        return Err(format!(
+            "link.radio_reads_per_cycle = {reads}: must be between 1 and {MAX_RADIO_PER_CYCLE}"
         ));
     }
     if let Some(id) = link.acquisition_period_id

@@ -39,20 +39,29 @@ pub fn run_cycle_with<R: Robot>(
     time: Time,
     buffers: StepBuffers,
 ) -> Result<StepOutput, CycleError<R::Error>> {
-    run_cycle_stamped(robot, tracker, || time, buffers)
+    run_cycle_stamped(robot, tracker, || time, buffers, MAX_RADIO_PER_CYCLE)
 }
 
 /// [`run_cycle_with`], the readings stamped with what `now` says between the encoder
 /// and the camera reads: on a real link the reads before them (the radio, retries
 /// after a fault) can take a good part of a period, and a bearing must carry the
 /// time it was taken to pair with a teammate's. The caller's clock, not the core's.
+/// At most `max_radio` radio messages are read (capped at [`MAX_RADIO_PER_CYCLE`]): on
+/// a serial link each costs transactions.
 pub fn run_cycle_stamped<R: Robot>(
     robot: &mut R,
     tracker: &mut RobotTracker,
     now: impl FnMut() -> Time,
     buffers: StepBuffers,
+    max_radio: usize,
 ) -> Result<StepOutput, CycleError<R::Error>> {
-    let result = cycle(robot, tracker, now, buffers);
+    let result = cycle(
+        robot,
+        tracker,
+        now,
+        buffers,
+        max_radio.min(MAX_RADIO_PER_CYCLE),
+    );
     if result.is_err() {
         // Best effort: the original error is the one worth reporting.
         let _ = robot.set_wheel_speeds(WheelCommand::STOP);
@@ -65,6 +74,7 @@ fn cycle<R: Robot>(
     tracker: &mut RobotTracker,
     mut now: impl FnMut() -> Time,
     buffers: StepBuffers,
+    max_radio: usize,
 ) -> Result<StepOutput, CycleError<R::Error>> {
     // The radio first: a frame it brings was sent before this cycle's time stamp
     // was taken (at its start), however long a faulty link makes the reads after it.
@@ -73,7 +83,7 @@ fn cycle<R: Robot>(
         payload: [0; RADIO_PAYLOAD_LEN],
     }; MAX_RADIO_PER_CYCLE];
     let mut received = 0;
-    while received < MAX_RADIO_PER_CYCLE {
+    while received < max_radio {
         match robot.receive_radio().map_err(CycleError::Robot)? {
             Some(packet) => {
                 radio[received] = packet;
