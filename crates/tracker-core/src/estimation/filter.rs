@@ -686,6 +686,86 @@ mod tests {
         );
     }
 
+    #[test]
+    fn a_later_fix_does_not_restart_a_started_filter() {
+        let mut filter = started_filter(FilterConfig::default());
+        run(&mut filter, 5.0, &mut Noise(13));
+        let before = filter.estimate_at(at(5.0)).expect("estimate");
+        let far = Point2::new(1.0, 1.0);
+        let rays = observers(5.0).map(|o| ray(o, far, 0.0));
+        filter.observe_fix_rays(at(5.0), far, &rays);
+        filter.observe_fix(at(5.0), far);
+        assert_eq!(filter.estimate_at(at(5.0)), Some(before));
+    }
+
+    #[test]
+    fn a_bearing_that_is_not_a_number_is_refused_without_a_count() {
+        let mut filter = started_filter(FilterConfig::default());
+        let good = ray(observers(0.05)[0], target(0.05), 0.0);
+        for bad in [
+            BearingRay {
+                sigma_rad: 0.0,
+                ..good
+            },
+            BearingRay {
+                sigma_rad: f64::NAN,
+                ..good
+            },
+            BearingRay {
+                sigma_rad: f64::INFINITY,
+                ..good
+            },
+            BearingRay {
+                bearing_rad: f64::NAN,
+                ..good
+            },
+            BearingRay {
+                origin: Point2::new(f64::INFINITY, 0.0),
+                ..good
+            },
+        ] {
+            assert_eq!(
+                filter.observe_bearing(at(0.05), bad),
+                BearingOutcome::Invalid,
+                "{bad:?}"
+            );
+        }
+        assert_eq!(filter.counters, FilterCounters::default());
+        assert_eq!(
+            filter.observe_bearing(at(0.05), good),
+            BearingOutcome::Taken
+        );
+    }
+
+    #[test]
+    fn the_models_start_equally_likely_unless_the_manoeuvring_one_is_off() {
+        let both = started_filter(FilterConfig::default());
+        assert_eq!(both.head.expect("started").weights, [0.5, 0.5]);
+        let steady = started_filter(FilterConfig {
+            manoeuvre_acceleration_density: 0.0,
+            ..FilterConfig::default()
+        });
+        assert_eq!(steady.head.expect("started").weights, [1.0, 0.0]);
+    }
+
+    #[test]
+    fn the_combined_estimate_counts_the_spread_between_the_models() {
+        let model = |x: f64| Gaussian {
+            mean: Vector4::new(x, 0.0, 0.0, 0.0),
+            covariance: Matrix4::identity() * 1e-4,
+        };
+        let mixture = Mixture {
+            time: at(0.0),
+            models: [model(0.0), model(0.1)],
+            weights: [0.75, 0.25],
+        };
+        let combined = mixture.combined();
+        assert!((combined.mean[0] - 0.025).abs() < 1e-12);
+        // 1e-4 plus the spread: 0.75 * 0.025^2 + 0.25 * 0.075^2 = 0.001875.
+        assert!((combined.covariance[(0, 0)] - (1e-4 + 0.001875)).abs() < 1e-12);
+        assert!((combined.covariance[(1, 1)] - 1e-4).abs() < 1e-12);
+    }
+
     /// Consistency: over seeded runs of the scene above, with the model matching the
     /// target (constant velocity, nearly no process noise), the mean NEES of the
     /// position is near its 2 degrees of freedom. (The default's process noise makes
