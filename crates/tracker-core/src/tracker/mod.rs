@@ -1096,25 +1096,37 @@ mod tests {
         }
     }
 
-    #[test]
-    fn teammate_bearings_pair_by_time_into_the_geometric_fix() {
-        // Robots 9 cm apart facing +y, the target 20 cm ahead of their midpoint.
+    /// Robots 9 cm apart facing +y.
+    fn facing_pair() -> (RobotTracker, RobotTracker) {
         let heading = std::f64::consts::FRAC_PI_2;
-        let mut left = tracker(
+        let left = tracker(
             1,
             Role::Left,
             Pose::new(-0.045, 0.0, heading),
             (2, Role::Right),
         );
-        let mut right = tracker(
+        let right = tracker(
             2,
             Role::Right,
             Pose::new(0.045, 0.0, heading),
             (1, Role::Left),
         );
+        (left, right)
+    }
+
+    /// What [`facing_pair`]'s cameras see of a target at `target`.
+    fn scans_towards(target: Point2<f64>) -> (Scan, Scan) {
+        let heading = std::f64::consts::FRAC_PI_2;
+        let seen = |x: f64| scan_at(Pose::new(x, 0.0, heading).relative_bearing_to(&target));
+        (seen(-0.045), seen(0.045))
+    }
+
+    #[test]
+    fn teammate_bearings_pair_by_time_into_the_geometric_fix() {
+        // Robots 9 cm apart facing +y, the target 20 cm ahead of their midpoint.
+        let (mut left, mut right) = facing_pair();
         let target = Point2::new(0.0, 0.2);
-        let left_scan = scan_at(Pose::new(-0.045, 0.0, heading).relative_bearing_to(&target));
-        let right_scan = scan_at(Pose::new(0.045, 0.0, heading).relative_bearing_to(&target));
+        let (left_scan, right_scan) = scans_towards(target);
         let l0 = step(&mut left, 0.0, &left_scan, &[]);
         let r0 = step(&mut right, 0.0, &right_scan, &[]);
         assert!(l0.fixes.is_empty(), "no teammate bearing yet");
@@ -1141,22 +1153,9 @@ mod tests {
     fn a_fix_beyond_the_camera_s_range_is_refused_and_counted() {
         // The right robot's frame carries a bearing whose ray crosses the left robot's
         // 1 m ahead (nearly parallel rays): no 25 cm camera saw a target there.
-        let heading = std::f64::consts::FRAC_PI_2;
-        let mut left = tracker(
-            1,
-            Role::Left,
-            Pose::new(-0.045, 0.0, heading),
-            (2, Role::Right),
-        );
-        let mut right = tracker(
-            2,
-            Role::Right,
-            Pose::new(0.045, 0.0, heading),
-            (1, Role::Left),
-        );
+        let (mut left, mut right) = facing_pair();
         let far = Point2::new(0.0, 1.0);
-        let left_scan = scan_at(Pose::new(-0.045, 0.0, heading).relative_bearing_to(&far));
-        let right_scan = scan_at(Pose::new(0.045, 0.0, heading).relative_bearing_to(&far));
+        let (left_scan, right_scan) = scans_towards(far);
         step(&mut left, 0.0, &left_scan, &[]);
         let r0 = step(&mut right, 0.0, &right_scan, &[]);
         let l1 = step(&mut left, 0.05, &left_scan, &[packet(2, &r0)]);
@@ -1174,9 +1173,7 @@ mod tests {
         assert_eq!(left.estimation_counters().fixes_out_of_range, 1);
         assert_eq!(l1.estimate, None, "the filter must not start from it");
         // The same geometry at 20 cm is a fix.
-        let near = Point2::new(0.0, 0.2);
-        let left_scan = scan_at(Pose::new(-0.045, 0.0, heading).relative_bearing_to(&near));
-        let right_scan = scan_at(Pose::new(0.045, 0.0, heading).relative_bearing_to(&near));
+        let (left_scan, right_scan) = scans_towards(Point2::new(0.0, 0.2));
         step(&mut left, 0.1, &left_scan, &[]);
         let r2 = step(&mut right, 0.1, &right_scan, &[]);
         let l3 = step(&mut left, 0.15, &left_scan, &[packet(2, &r2)]);
