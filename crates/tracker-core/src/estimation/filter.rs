@@ -210,17 +210,30 @@ impl BearingFilter {
         if !(ray.is_finite() && ray.sigma_rad.is_finite() && ray.sigma_rad > 0.0) {
             return BearingOutcome::Invalid;
         }
-        let (Some(folded), Some(head)) = (self.folded, self.head) else {
+        let Some(folded) = self.folded else {
             return BearingOutcome::NotStarted;
         };
         if time < folded.time {
             self.counters.bearings_too_late += 1;
             return BearingOutcome::TooLate;
         }
-        // Gate against the estimate at the bearing's time: the head predicted there
-        // (for a late bearing, the head as it is: the window is a second, in which the
-        // target moves a few centimetres, which the gate's width covers).
-        let prior = predict(&head, time, &self.config).combined();
+        // Gate against the estimate at the bearing's own time: the folded state run
+        // through the bearings before it (a late teammate bearing is up to a second
+        // old, in which the target moves centimetres, far outside the gate).
+        let before = self.pending.partition_point(|b| b.time <= time);
+        let then = self.pending[..before]
+            .iter()
+            .fold(folded, |state, bearing| fuse(&state, bearing, &self.config));
+        let prior = predict(
+            &mix(
+                &then,
+                (time - then.time).as_secs_f64().max(0.0),
+                &self.config,
+            ),
+            time,
+            &self.config,
+        )
+        .combined();
         if update(&prior, &ray, self.config.gate_sigmas).is_none() {
             self.counters.bearings_gated += 1;
             self.refusals_in_a_row += 1;
@@ -764,6 +777,91 @@ mod tests {
         // 1e-4 plus the spread: 0.75 * 0.025^2 + 0.25 * 0.075^2 = 0.001875.
         assert!((combined.covariance[(0, 0)] - (1e-4 + 0.001875)).abs() < 1e-12);
         assert!((combined.covariance[(1, 1)] - 1e-4).abs() < 1e-12);
+    }
+
+    #[test]
+    fn prediction_adds_the_white_acceleration_noise_of_its_interval() {
+        let model = Gaussian {
+            mean: Vector4::new(1.0, 2.0, 0.5, -0.25),
+            covariance: Matrix4::zeros(),
+        };
+        let predicted = predict_model(&model, 2.0, 1.0);
+        assert_eq!(predicted.mean, Vector4::new(2.0, 1.5, 0.5, -0.25));
+        let c = predicted.covariance;
+        // q [dt^3/3, dt^2/2; dt^2/2, dt] per axis, dt = 2.
+        for (row, col, expected) in [
+            (0, 0, 8.0 / 3.0),
+            (0, 2, 2.0),
+            (2, 2, 2.0),
+            (1, 1, 8.0 / 3.0),
+            (1, 3, 2.0),
+            (3, 3, 2.0),
+            (0, 1, 0.0),
+        ] {
+            assert!(
+                (c[(row, col)] - expected).abs() < 1e-12,
+                "({row}, {col}) = {}",
+                c[(row, col)]
+            );
+        }
+    }
+
+    #[test]
+    fn mixing_moves_weight_by_the_switch_rate_and_not_without_a_manoeuvre_model() {
+        let model = |x: f64| Gaussian {
+            mean: Vector4::new(x, 0.0, 0.0, 0.0),
+            covariance: Matrix4::identity() * 1e-4,
+        };
+        let state = Mixture {
+            time: at(0.0),
+            models: [model(0.0), model(0.1)],
+            weights: [1.0, 0.0],
+        };
+        let config = FilterConfig::default();
+        let mixed = mix(&state, 1.0, &config);
+        let switch = config.mode_switch_rate_per_s;
+        assert!(
+            (mixed.weights[0] - (1.0 - switch)).abs() < 1e-12,
+            "{:?}",
+            mixed.weights
+        );
+        assert!(
+            (mixed.weights[1] - switch).abs() < 1e-12,
+            "{:?}",
+            mixed.weights
+        );
+        // All the weight came from the steady model: both restart from it.
+        assert_eq!(mixed.models[1].mean, state.models[0].mean);
+        assert_eq!(mix(&state, 0.0, &config).weights, [1.0, 0.0]);
+        let steady_only = FilterConfig {
+            manoeuvre_acceleration_density: 0.0,
+            ..config
+        };
+        assert_eq!(mix(&state, 1.0, &steady_only), state);
+    }
+
+    #[test]
+    fn bearings_older_than_the_window_are_folded_and_one_at_the_fold_is_still_taken() {
+        let config = FilterConfig::default();
+        let mut filter = started_filter(config);
+        run(&mut filter, 3.0, &mut Noise(17));
+        let lag = Span::from_secs_f64(config.lag_s).expect("lag");
+        let newest = filter.pending.last().expect("pending").time;
+        assert!(filter.pending.iter().all(|b| b.time >= newest - lag));
+        let folded = filter.folded.expect("started").time;
+        assert!(
+            folded >= newest - lag - Span::from_millis(50),
+            "{folded} {newest}"
+        );
+        let at_fold = ray(
+            observers(folded.as_secs_f64())[0],
+            target(folded.as_secs_f64()),
+            0.0,
+        );
+        assert_eq!(
+            filter.observe_bearing(folded, at_fold),
+            BearingOutcome::Taken
+        );
     }
 
     /// Consistency: over seeded runs of the scene above, with the model matching the
