@@ -1038,12 +1038,14 @@ fn print_summary_lines(title: &str, s: &Summary, elapsed_s: f64) {
     }
     for r in &s.robots {
         println!(
-            "  robot {}: in view {:.2} %, {} losses, {} recoveries, {} frames rejected",
+            "  robot {}: in view {:.2} %, {} losses, {} recoveries, {} frames rejected, {} bearings and {} fixes refused",
             r.id,
             r.in_view_share * 100.0,
             r.losses,
             r.recoveries,
-            r.rejected_frames
+            r.rejected_frames,
+            r.refused_bearings,
+            r.refused_fixes
         );
         if let Some(link) = &r.link {
             println!(

@@ -77,6 +77,12 @@ pub struct RobotSummary {
     pub losses: usize,
     pub recoveries: usize,
     pub rejected_frames: usize,
+    /// Bearings the filter refused (outside its gate, or older than its window).
+    #[serde(default)]
+    pub refused_bearings: usize,
+    /// Fixes refused for lying beyond the camera's range from a robot that made them.
+    #[serde(default)]
+    pub refused_fixes: usize,
     /// What the serial link went through (hardware runs).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub link: Option<LinkCounts>,
@@ -204,6 +210,8 @@ struct RobotCounts {
     losses: usize,
     recoveries: usize,
     rejected: usize,
+    refused_bearings: usize,
+    refused_fixes: usize,
     link: Option<LinkCounts>,
 }
 
@@ -473,6 +481,8 @@ impl SummaryBuilder {
                     losses: counts.losses,
                     recoveries: counts.recoveries,
                     rejected_frames: counts.rejected,
+                    refused_bearings: counts.refused_bearings,
+                    refused_fixes: counts.refused_fixes,
                     link: counts.link,
                 })
                 .collect(),
@@ -547,6 +557,8 @@ impl Sink for SummaryBuilder {
                         Happening::TargetLost { .. } => counts.losses += 1,
                         Happening::TargetReacquired { .. } => counts.recoveries += 1,
                         Happening::FrameRejected { .. } => counts.rejected += 1,
+                        Happening::BearingRefused { .. } => counts.refused_bearings += 1,
+                        Happening::FixRefused { .. } => counts.refused_fixes += 1,
                         Happening::LinkReport(link) => counts.link = Some(link),
                         _ => {}
                     }
@@ -940,8 +952,48 @@ mod tests {
                     stamp: at(0),
                 },
             ),
+            event(
+                0,
+                2,
+                Happening::BearingRefused {
+                    from: 1,
+                    bearing_time: at(0),
+                    reason: "gate".into(),
+                },
+            ),
+            event(
+                0,
+                2,
+                Happening::FixRefused {
+                    fix_time: at(0),
+                    reason: "1 m away".into(),
+                },
+            ),
+            event(
+                0,
+                2,
+                Happening::NoFix {
+                    fix_time: at(0),
+                    reason: "parallel".into(),
+                },
+            ),
         ]);
         let summary = summarise(&entries);
+        assert_eq!(
+            (
+                summary.robots[1].refused_bearings,
+                summary.robots[1].refused_fixes
+            ),
+            (1, 1),
+            "an ordinary no-fix is not a refusal"
+        );
+        assert_eq!(
+            (
+                summary.robots[0].refused_bearings,
+                summary.robots[0].refused_fixes
+            ),
+            (0, 0)
+        );
         let expected = ((0.03f64.powi(2) + 0.04f64.powi(2)) / 2.0).sqrt();
         assert!((summary.estimate_rmse_m.expect("estimates") - expected).abs() < 1e-12);
         assert_eq!(summary.robots[1].losses, 1);

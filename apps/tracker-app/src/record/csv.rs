@@ -92,6 +92,9 @@ pub(crate) fn event_text(what: &Happening) -> Option<String> {
         Happening::TargetLost { reason } => format!("target lost: {reason}"),
         Happening::TargetReacquired { after } => format!("target reacquired after {after}"),
         Happening::NoFix { fix_time, reason } => format!("no fix at {fix_time}: {reason}"),
+        Happening::FixRefused { fix_time, reason } => {
+            format!("fix at {fix_time} refused: {reason}")
+        }
         Happening::FrameRejected { reason, .. } => format!("frame rejected: {reason}"),
         Happening::TeammatesSilent { reason, .. }
         | Happening::BearingRefused { reason, .. }

@@ -10,6 +10,7 @@ pub mod csv;
 pub mod file;
 
 use serde::{Deserialize, Serialize};
+use tracker_core::estimation::NoFix;
 use tracker_core::geometry::Pose;
 use tracker_core::time::{Span, Time};
 use tracker_core::tracker::{FrameRejection, StepOutput, TrackerEvent};
@@ -173,6 +174,11 @@ pub enum Happening {
     Searching {
         reason: String,
     },
+    /// A fix lay beyond the camera's range from a robot that made it and was refused.
+    FixRefused {
+        fix_time: Time,
+        reason: String,
+    },
     /// The filter refused robot `from`'s bearing taken at `bearing_time`.
     BearingRefused {
         from: u8,
@@ -290,6 +296,13 @@ impl From<&TrackerEvent> for Happening {
             TrackerEvent::TargetReacquired { after } => {
                 Happening::TargetReacquired { after: *after }
             }
+            TrackerEvent::NoFix {
+                time,
+                reason: reason @ NoFix::BeyondRange { .. },
+            } => Happening::FixRefused {
+                fix_time: *time,
+                reason: reason.to_string(),
+            },
             TrackerEvent::NoFix { time, reason } => Happening::NoFix {
                 fix_time: *time,
                 reason: reason.to_string(),
