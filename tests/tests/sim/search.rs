@@ -5,6 +5,7 @@
 use hal_sim::faults::Occlusion;
 use integration_tests::{default_scenario, run, run_seeds};
 use team_file::{PoseConfig, StartConfig, Team, TeamFile};
+use tracker_app::metrics::Summary;
 use tracker_app::montecarlo::{Aggregate, RunResult};
 
 /// The default scenario with the robots in the formation, turned 20 degrees to the
@@ -44,6 +45,15 @@ fn a_team_that_starts_with_the_target_out_of_view_finds_it_and_tracks() {
     assert_eq!(summary.first_all_in_view_s, None, "{summary:?}");
 }
 
+/// How long after `end_s` the target was in both views again, if it was.
+fn back_in_both_views_after(summary: &Summary, end_s: f64) -> Option<f64> {
+    summary
+        .all_in_view_from_s
+        .iter()
+        .find(|&&t| t >= end_s)
+        .map(|t| t - end_s)
+}
+
 #[test]
 fn after_every_camera_was_blind_for_four_seconds_the_team_gets_the_target_back() {
     let mut scenario = default_scenario();
@@ -52,13 +62,7 @@ fn after_every_camera_was_blind_for_four_seconds_the_team_gets_the_target_back()
         from_s: 20.0,
         to_s: 24.0,
     });
-    let reacquired = |summary: &tracker_app::metrics::Summary| {
-        summary
-            .all_in_view_from_s
-            .iter()
-            .find(|&&t| t >= 24.0)
-            .map(|t| t - 24.0)
-    };
+    let reacquired = |summary: &Summary| back_in_both_views_after(summary, 24.0);
     for (seed, summary) in run_seeds(&scenario, &[1, 2, 3], 45.0) {
         let after = reacquired(&summary)
             .unwrap_or_else(|| panic!("seed {seed}: not back in both views after the occlusion"));
@@ -78,13 +82,7 @@ fn after_every_camera_was_blind_for_four_seconds_the_team_gets_the_target_back()
         from_s: 20.0,
         to_s: 28.0,
     });
-    let back_after = |summary: &tracker_app::metrics::Summary| {
-        summary
-            .all_in_view_from_s
-            .iter()
-            .find(|&&t| t >= 28.0)
-            .map(|t| t - 28.0)
-    };
+    let back_after = |summary: &Summary| back_in_both_views_after(summary, 28.0);
     let (_, searched) = run(&longer, 1, 45.0);
     assert!(
         back_after(&searched).is_some_and(|after| after <= 10.0),
@@ -128,7 +126,7 @@ fn the_filter_s_covariance_is_consistent_on_the_paper_scenario() {
     let mut line_fit = default_scenario();
     line_fit.tracker.estimator =
         tracker_core::estimation::EstimatorConfig::LineFit { window_s: 1.0 };
-    let rmse = |runs: Vec<(u64, tracker_app::metrics::Summary)>| {
+    let rmse = |runs: Vec<(u64, Summary)>| {
         runs.iter()
             .filter_map(|(_, s)| s.estimate_rmse_m)
             .sum::<f64>()

@@ -761,15 +761,19 @@ mod tests {
         assert_eq!(steady.head.expect("started").weights, [1.0, 0.0]);
     }
 
-    #[test]
-    fn the_combined_estimate_counts_the_spread_between_the_models() {
-        let model = |x: f64| Gaussian {
+    /// A still model at (x, 0) with 1 cm standard deviations.
+    fn still_at(x: f64) -> Gaussian {
+        Gaussian {
             mean: Vector4::new(x, 0.0, 0.0, 0.0),
             covariance: Matrix4::identity() * 1e-4,
-        };
+        }
+    }
+
+    #[test]
+    fn the_combined_estimate_counts_the_spread_between_the_models() {
         let mixture = Mixture {
             time: at(0.0),
-            models: [model(0.0), model(0.1)],
+            models: [still_at(0.0), still_at(0.1)],
             weights: [0.75, 0.25],
         };
         let combined = mixture.combined();
@@ -808,13 +812,9 @@ mod tests {
 
     #[test]
     fn mixing_moves_weight_by_the_switch_rate_and_not_without_a_manoeuvre_model() {
-        let model = |x: f64| Gaussian {
-            mean: Vector4::new(x, 0.0, 0.0, 0.0),
-            covariance: Matrix4::identity() * 1e-4,
-        };
         let state = Mixture {
             time: at(0.0),
-            models: [model(0.0), model(0.1)],
+            models: [still_at(0.0), still_at(0.1)],
             weights: [1.0, 0.0],
         };
         let config = FilterConfig::default();
