@@ -202,6 +202,44 @@ mod tests {
     }
 
     #[test]
+    fn a_sweep_turns_at_the_search_rate_and_a_narrow_goal_is_turned_onto() {
+        let config = SearchConfig::default();
+        let rate = config.turn_rate_rad_s;
+        let pose = Pose::new(0.0, 0.0, 1.0);
+        let mut sweep = Sweep::new(0);
+        assert_eq!(
+            sweep.turn_rate(&config, &pose, SearchGoal::Sweep { sense: -1.0 }),
+            -rate
+        );
+        assert_eq!(
+            sweep.turn_rate(&config, &pose, SearchGoal::Sweep { sense: 1.0 }),
+            rate
+        );
+        // A goal too narrow to sweep: turn onto it, in proportion near it.
+        let narrow = |centre_rad| SearchGoal::Around {
+            centre_rad,
+            half_width_rad: 0.0,
+        };
+        assert!((sweep.turn_rate(&config, &pose, narrow(1.1)) - 0.4).abs() < 1e-12);
+        assert!((sweep.turn_rate(&config, &pose, narrow(0.95)) + 0.2).abs() < 1e-12);
+        assert_eq!(sweep.turn_rate(&config, &pose, narrow(2.0)), rate);
+        assert_eq!(sweep.turn_rate(&config, &pose, narrow(1.0)), 0.0);
+    }
+
+    #[test]
+    fn each_basis_says_what_it_searches_on() {
+        assert_eq!(SearchBasis::Estimate.to_string(), "around the estimate");
+        assert_eq!(
+            SearchBasis::TeammateBearing.to_string(),
+            "along a teammate's bearing"
+        );
+        assert_eq!(
+            SearchBasis::Sweep.to_string(),
+            "sweeping (nobody sees the target)"
+        );
+    }
+
+    #[test]
     fn teammates_sweep_in_opposite_senses() {
         assert_eq!(Sweep::new(0).sense(), 1.0);
         assert_eq!(Sweep::new(1).sense(), -1.0);
@@ -223,6 +261,9 @@ mod tests {
             }
             other => panic!("{other:?}"),
         };
+        // Three standard deviations seen from 20 cm, then 0.1 rad/s wider.
+        assert!((width(0.01, 0.0) - (0.03f64 / 0.2).atan()).abs() < 1e-12);
+        assert!((width(0.01, 2.0) - ((0.03f64 / 0.2).atan() + 0.2)).abs() < 1e-12);
         assert!(width(0.01, 0.0) < width(0.05, 0.0));
         assert!(width(0.01, 0.0) < width(0.01, 3.0));
         assert!((width(0.0, 2.0) - 0.2).abs() < 1e-12);
