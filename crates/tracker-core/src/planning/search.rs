@@ -193,7 +193,10 @@ mod tests {
         let mut sweep = Sweep::new(0);
         // Past the left edge: turn right, and keep turning right inside the band.
         let left = Pose::new(0.0, 0.0, 1.5);
-        assert!(sweep.turn_rate(&config, &left, goal) < 0.0);
+        assert_eq!(
+            sweep.turn_rate(&config, &left, goal),
+            -config.turn_rate_rad_s
+        );
         assert!(sweep.turn_rate(&config, &Pose::new(0.0, 0.0, 1.0), goal) < 0.0);
         // Past the right edge: back to the left.
         let right = Pose::new(0.0, 0.0, 0.5);
