@@ -9,6 +9,7 @@ pub mod camera;
 pub mod error;
 pub mod link;
 pub mod relay;
+pub mod reply_timer;
 pub mod robot;
 pub mod transport;
 

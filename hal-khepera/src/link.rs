@@ -9,6 +9,7 @@ use khepera_protocol::{Command, MAX_LINE_LEN, Reply};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{KheperaError, is_disconnect};
+use crate::reply_timer::{ReplyKind, ReplyTimer, SlackBounds};
 use crate::transport::Transport;
 
 pub use khepera_protocol::BITS_PER_CHAR;
@@ -17,8 +18,12 @@ pub use khepera_protocol::BITS_PER_CHAR;
 #[serde(deny_unknown_fields, default)]
 pub struct LinkConfig {
     pub baud: u32,
-    /// Time-out on top of the time the bytes take on the wire at `baud`.
+    /// Time-out on top of the time the bytes take on the wire at `baud`: the most it
+    /// may be, and what it is until a kind of command has answered a few times.
     pub reply_slack_ms: u64,
+    /// The least the learnt time-out slack may be (see `reply_timer`); at or above
+    /// `reply_slack_ms` the slack stays fixed at that.
+    pub min_reply_slack_ms: u64,
     /// Further attempts after the first, for a time-out or a garbled reply.
     pub retries: u32,
     /// Quiet time that ends draining (after a bad reply, and the boot banner).
@@ -37,6 +42,8 @@ impl Default for LinkConfig {
         Self {
             baud: 9600,
             reply_slack_ms: 150,
+            // Above a USB serial adapter's usual 16 ms latency timer.
+            min_reply_slack_ms: 25,
             retries: 3,
             drain_quiet_ms: 30,
             boot_drain_ms: 500,
@@ -46,6 +53,14 @@ impl Default for LinkConfig {
 }
 
 impl LinkConfig {
+    /// Where the learnt reply slack is kept.
+    pub fn slack_bounds(&self) -> SlackBounds {
+        SlackBounds {
+            floor: Duration::from_millis(self.min_reply_slack_ms),
+            ceiling: Duration::from_millis(self.reply_slack_ms),
+        }
+    }
+
     /// Wire time of `chars` characters.
     pub fn wire_time(&self, chars: usize) -> Duration {
         // A zero baud rate is rejected by connect; max(1) keeps this from dividing by it.
@@ -70,6 +85,9 @@ pub struct LinkStats {
     pub stale_lines: u64,
     pub bytes_sent: u64,
     pub bytes_received: u64,
+    /// Lines received that parse as a reply, whatever they answered: the robot is
+    /// alive while they come (noise on a wrong baud rate does not parse).
+    pub replies_received: u64,
     /// Boot banners seen after connecting: the robot reset.
     pub resets: u64,
     /// Attempts that got no whole reply within their time-out.
@@ -100,6 +118,7 @@ pub struct Link<T: Transport> {
     transport: T,
     config: LinkConfig,
     pending: Vec<u8>,
+    timer: ReplyTimer,
     pub stats: LinkStats,
 }
 
@@ -116,6 +135,13 @@ fn contains(haystack: &[u8], needle: &str) -> bool {
         .any(|window| window == needle.as_bytes())
 }
 
+/// When an attempt was written, and the wire time its time-out allowed.
+#[derive(Debug, Clone, Copy)]
+struct Sent {
+    at: Instant,
+    wire: Duration,
+}
+
 /// What one attempt ended with.
 enum Attempt {
     Reply(Reply),
@@ -129,6 +155,7 @@ impl<T: Transport> Link<T> {
             transport,
             config,
             pending: Vec::new(),
+            timer: ReplyTimer::default(),
             stats: LinkStats::default(),
         }
     }
@@ -220,16 +247,20 @@ impl<T: Transport> Link<T> {
                 error,
             })?;
         self.stats.transactions += 1;
-        let timeout = self
+        let kind = ReplyKind::of(&bytes);
+        let wire = self
             .config
-            .wire_time(bytes.len() + command.longest_reply_len())
-            + Duration::from_millis(self.config.reply_slack_ms);
+            .wire_time(bytes.len() + command.longest_reply_len());
+        let timeout = wire + self.timer.slack(kind, self.config.slack_bounds());
+        debug_assert_eq!(Some(timeout), self.reply_timeout(command));
         let attempts = retries + 1;
         let mut last_error = None;
-        // A stalled robot is waited for once per transaction: one that still does not
-        // answer is not waited for again, so a failing transaction stays short and
-        // the caller's outage handling takes over.
-        let mut stall_wait = Duration::from_millis(self.config.stall_wait_ms);
+        // A stalled robot is waited for before every retry: a robot that stalls again
+        // and again is slow, not gone, and each command sent to it meanwhile would
+        // queue and may stall it once more. The transaction fails after its attempts;
+        // the caller's outage budget counts the robot's silence, not its slowness.
+        let stall_wait = Duration::from_millis(self.config.stall_wait_ms);
+        let mut sent_at = Instant::now();
         for attempt in 1..=attempts {
             if attempt > 1 {
                 self.stats.retries += 1;
@@ -238,8 +269,8 @@ impl<T: Transport> Link<T> {
                 // time-out of quiet for it, or it would be taken for the retry's answer
                 // (same letter, older readings).
                 if matches!(last_error, Some(KheperaError::Timeout { .. })) {
-                    self.settle_after_timeout(command, timeout, stall_wait)?;
-                    stall_wait = Duration::ZERO;
+                    let first = (attempt == 2).then_some(Sent { at: sent_at, wire });
+                    self.settle_after_timeout(command, timeout, stall_wait, first)?;
                 } else {
                     // A robot that reset while the last attempt waited prints its
                     // banner into this drain: the retry must not be taken for a clean
@@ -251,8 +282,17 @@ impl<T: Transport> Link<T> {
                 }
             }
             self.write(&bytes)?;
+            sent_at = Instant::now();
             match self.await_reply(command, timeout, attempt)? {
-                Attempt::Reply(reply) => return Ok(reply),
+                Attempt::Reply(reply) => {
+                    // Only a first attempt's reply times the robot: after a retry it
+                    // may answer either attempt.
+                    if attempt == 1 {
+                        let delay = sent_at.elapsed().saturating_sub(wire);
+                        self.timer.observe(kind, delay, self.config.slack_bounds());
+                    }
+                    return Ok(reply);
+                }
                 Attempt::Retry(error) => {
                     tracing::debug!(%error, attempt, "retrying {}", describe(command));
                     last_error = Some(error);
@@ -267,19 +307,58 @@ impl<T: Transport> Link<T> {
         }))
     }
 
+    /// How long one attempt of `command` waits for its reply now: the wire time of
+    /// the command and its longest reply, and the slack learnt for its kind. None for
+    /// a command that cannot be encoded.
+    pub fn reply_timeout(&self, command: &Command) -> Option<Duration> {
+        let bytes = command.try_encode().ok()?;
+        let wire = self
+            .config
+            .wire_time(bytes.len() + command.longest_reply_len());
+        Some(
+            wire + self
+                .timer
+                .slack(ReplyKind::of(&bytes), self.config.slack_bounds()),
+        )
+    }
+
+    /// Sends `B` once and waits for its answer as long as a stalled robot is waited
+    /// for (`stall_wait_ms` beyond the time-out), skipping what is still in flight:
+    /// bringing a link back must not pile commands up behind a robot that is busy,
+    /// since each of them may stall it again.
+    pub fn await_robot(&mut self) -> Result<Reply, KheperaError> {
+        let command = Command::Versions;
+        let bytes = command.encode();
+        self.stats.transactions += 1;
+        let timeout = self
+            .config
+            .wire_time(bytes.len() + command.longest_reply_len())
+            + Duration::from_millis(self.config.reply_slack_ms + self.config.stall_wait_ms);
+        self.write(&bytes)?;
+        match self.await_reply(&command, timeout, 1)? {
+            Attempt::Reply(reply) => Ok(reply),
+            Attempt::Retry(error) => {
+                self.stats.failed += 1;
+                Err(error)
+            }
+        }
+    }
+
     /// After a time-out, makes sure the late reply (if it comes at all) is not taken
     /// for the retry's: the robot answers in order, so `B` is sent as a marker and
     /// everything before its `b` belongs to the failed attempt. A reply dropped on the
-    /// way costs one short round trip instead of a whole time-out of quiet; a robot
-    /// that stalls is waited for (up to `stall_wait`, the first time in a transaction)
-    /// until it answers the marker, rather than sent more commands to queue: a marker
-    /// that gets no answer is sent again after twice as long each time. When none is
-    /// answered, a whole time-out of quiet is waited for instead.
+    /// way costs one short round trip instead of a whole time-out of quiet. A robot
+    /// that stalls is waited for (up to `stall_wait`) until it answers the marker. The marker is sent a second time in case its own
+    /// answer was lost, and no more: every command sent to a stalled robot queues
+    /// behind it, and each may stall it again. When no marker is answered, a whole
+    /// time-out of quiet is waited for instead. `first` is the first attempt, whose
+    /// late reply times the robot.
     fn settle_after_timeout(
         &mut self,
         command: &Command,
         timeout: Duration,
         stall_wait: Duration,
+        first: Option<Sent>,
     ) -> Result<(), KheperaError> {
         // Half a reply that never ended would swallow the marker's answer.
         self.pending.clear();
@@ -288,19 +367,18 @@ impl<T: Transport> Link<T> {
         let marker_timeout = self
             .config
             .wire_time(marker_bytes.len() + marker.longest_reply_len())
-            + Duration::from_millis(self.config.reply_slack_ms);
-        // The marker is sent again when its answer does not come (it may have been
-        // lost too), each time after twice as long, until the robot has been waited
-        // for as long as allowed: every command sent to a stalled robot queues behind
-        // it, and each may stall it again, so a stall gets few markers.
+            + self
+                .timer
+                .slack(ReplyKind::of(&marker_bytes), self.config.slack_bounds());
         let give_up = Instant::now() + timeout + stall_wait;
-        let mut wait = marker_timeout;
         let mut late = false;
-        loop {
+        for marker_sent in 1..=2 {
             self.write(&marker_bytes)?;
-            let deadline =
-                (Instant::now() + wait).min(give_up.max(Instant::now() + marker_timeout));
-            wait *= 2;
+            let deadline = if marker_sent == 1 {
+                Instant::now() + marker_timeout
+            } else {
+                give_up.max(Instant::now() + marker_timeout)
+            };
             while let Some(line) = self.read_line(deadline)? {
                 if line.is_empty() {
                     continue;
@@ -316,6 +394,16 @@ impl<T: Transport> Link<T> {
                         self.stats.late_replies += 1;
                     }
                     return Ok(());
+                }
+                if let Some(sent) = first
+                    && !late
+                    && Reply::parse(&line).is_ok_and(|r| r.answers(command))
+                {
+                    // A slow robot, not a lost reply: learn how slow (a stall's
+                    // delay is beyond the ceiling and ignored).
+                    let delay = sent.at.elapsed().saturating_sub(sent.wire);
+                    let kind = ReplyKind::of(&command.encode());
+                    self.timer.observe(kind, delay, self.config.slack_bounds());
                 }
                 late = true;
                 self.stats.stale_lines += 1;
@@ -415,6 +503,9 @@ impl<T: Transport> Link<T> {
                     line.pop();
                 }
                 tracing::trace!(line = %String::from_utf8_lossy(&line), "received");
+                if Reply::parse(&line).is_ok() {
+                    self.stats.replies_received += 1;
+                }
                 return Ok(Some(line));
             }
             if self.pending.len() > MAX_LINE_LEN {
@@ -729,6 +820,74 @@ mod tests {
         let stats = link.stats;
         assert_eq!((stats.transactions, stats.retries), (1, 1));
         assert_eq!((stats.late_replies, stats.dropped_replies()), (0, 1));
+    }
+
+    #[test]
+    fn a_robot_that_answers_at_once_gets_a_shorter_time_out() {
+        let mut replies = vec!["h,1,1\r\n"; 6];
+        replies.push("d\r\n");
+        let mut link = link(&replies);
+        link.config.reply_slack_ms = 200;
+        link.config.min_reply_slack_ms = 10;
+        let read = Command::ReadPosition;
+        let configured = link.reply_timeout(&read).expect("H encodes");
+        for _ in 0..6 {
+            link.transact(&read).expect("H");
+        }
+        let learnt = link.reply_timeout(&read).expect("H encodes");
+        // Answers within microseconds: the floor, 190 ms less than the configured slack.
+        assert_eq!(configured - learnt, Duration::from_millis(190));
+        // D has not answered yet: it keeps the configured slack.
+        let wheels = Command::SetSpeed { left: 1, right: 1 };
+        let before = link.reply_timeout(&wheels).expect("D encodes");
+        assert_eq!(
+            before - link.config.wire_time(6 + wheels.longest_reply_len()),
+            Duration::from_millis(200)
+        );
+    }
+
+    #[test]
+    fn a_stalled_robot_is_sent_two_markers_and_waited_for() {
+        // H's reply and both markers' answers come 60 ms late, far past the time-outs
+        // (13 ms at 115200 baud): no more markers pile up behind the stall.
+        let mut link = link(&[]);
+        link.config.baud = 115_200;
+        link.config.stall_wait_ms = 400;
+        link.transport.late = Some((
+            Duration::from_millis(60),
+            "h,1,1\r\nb,5.02,5.01\r\nb,5.02,5.01\r\n",
+        ));
+        link.transport.replies = ["", "", "", "h,2,2\r\n"].into_iter().collect();
+        assert_eq!(
+            link.transact(&Command::ReadPosition).expect("H"),
+            Reply::Position { left: 2, right: 2 }
+        );
+        let written = String::from_utf8(link.transport.written.clone()).expect("ASCII");
+        assert_eq!(written, "H\nB\nB\nH\n");
+        assert_eq!(link.stats.late_replies, 1);
+    }
+
+    #[test]
+    fn bringing_a_link_back_waits_for_a_stalled_robot_with_one_marker() {
+        let mut stalled = link(&[""]);
+        stalled.config.stall_wait_ms = 300;
+        stalled.transport.late = Some((Duration::from_millis(80), "b,5.02,5.01\r\n"));
+        assert!(matches!(
+            stalled
+                .await_robot()
+                .expect("answers within the stall wait"),
+            Reply::Versions { .. }
+        ));
+        assert_eq!(stalled.transport.written, b"B\n");
+        // One that stays silent fails after the wait, still with one marker.
+        let mut silent = link(&[""]);
+        silent.config.stall_wait_ms = 20;
+        assert!(matches!(
+            silent.await_robot(),
+            Err(KheperaError::Timeout { .. })
+        ));
+        assert_eq!(silent.transport.written, b"B\n");
+        assert_eq!(silent.stats.failed, 1);
     }
 
     /// A link whose robot never answers the marker, so each retry waits out the stall

@@ -190,10 +190,10 @@ impl<T: Transport> KheperaRobot<T> {
             self.link.stats.resets += 1;
             self.recover_from_reset()?;
         }
-        // One attempt each, so that one resync takes a reply's time-out at most and
-        // the caller's outage budget holds.
+        // One `B`, waited for as long as a stall lasts (more would queue up behind
+        // a busy robot), then one `D,0,0`: a resync stays within the outage budget.
         let versions = Command::Versions;
-        match self.link.transact_once(&versions) {
+        match self.link.await_robot() {
             Ok(Reply::Versions { .. }) => {}
             Err(KheperaError::RobotReset { .. }) => self.recover_from_reset()?,
             Ok(other) => return Err(Self::unexpected(&versions, &other)),

@@ -59,6 +59,9 @@ pub struct FaultConfig {
     pub close_after_replies: Option<u64>,
     /// Reset the robot instead of sending reply number N (counting from 0), once.
     pub reset_at_reply: Option<u64>,
+    /// Random faults start with reply number N (counting from 0): a clean start,
+    /// to tell how a run that is already tracking copes.
+    pub random_from_reply: u64,
     /// Seeds the random faults; each session derives its own stream from it.
     pub seed: u64,
     /// Faults for given reply numbers (counting from 0), applied instead of any
@@ -78,6 +81,7 @@ impl Default for FaultConfig {
             not_found_probability: 0.0,
             close_after_replies: None,
             reset_at_reply: None,
+            random_from_reply: 0,
             seed: 0,
             script: Vec::new(),
         }
@@ -169,6 +173,9 @@ impl FaultInjector {
             .iter()
             .find(|(n, _)| *n == reply)
             .map(|(_, fault)| fault.clone());
+        if reply < self.config.random_from_reply {
+            return scripted;
+        }
         scripted.or(if drop {
             Some(Fault::Drop)
         } else if stall {
@@ -259,6 +266,30 @@ mod tests {
         assert_ne!(first, run(1), "each session has its own stream");
         let rate = first.iter().filter(|&&f| f).count() as f64 / 5000.0;
         assert!((rate - 0.2).abs() < 0.03, "drop rate {rate}");
+    }
+
+    #[test]
+    fn random_faults_can_start_late_and_keep_their_reply_numbers() {
+        let config = FaultConfig {
+            stall_probability: 0.3,
+            seed: 3,
+            ..FaultConfig::default()
+        };
+        let faults = |config: &FaultConfig| {
+            let mut injector = FaultInjector::new(config.clone(), 0);
+            (0..400)
+                .map(|n| injector.fault_for(n).is_some())
+                .collect::<Vec<_>>()
+        };
+        let from_start = faults(&config);
+        let late = faults(&FaultConfig {
+            random_from_reply: 100,
+            ..config.clone()
+        });
+        assert!(late[..100].iter().all(|f| !f));
+        // From reply 100 on, the same faults as a run faulty from the start.
+        assert_eq!(late[100..], from_start[100..]);
+        assert!(from_start[..100].iter().any(|&f| f));
     }
 
     #[test]

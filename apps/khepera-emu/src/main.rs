@@ -71,6 +71,9 @@ struct Cli {
     /// Probability that the robot answers "Command not found" (and ignores the command).
     #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = parse_probability)]
     not_found: f64,
+    /// Random faults start with reply number N (from 0); before it the line is clean.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    faults_from: u64,
     /// Close each robot's port after this many replies: the port disappears.
     #[arg(long, value_name = "N")]
     close_after: Option<u64>,
@@ -193,6 +196,7 @@ fn run(cli: &Cli) -> Result<(), Failure> {
             interleave_probability: cli.interleave,
             not_found_probability: cli.not_found,
             close_after_replies: cli.close_after,
+            random_from_reply: cli.faults_from,
             reset_at_reply: cli.reset_at,
             seed,
             ..FaultConfig::default()

@@ -23,6 +23,10 @@ impl<T: Transport> Resync for KheperaRobot<T> {
     fn resync(&mut self) -> Result<(), KheperaError> {
         KheperaRobot::resync(self)
     }
+
+    fn lines_heard(&self) -> u64 {
+        self.link_stats().replies_received
+    }
 }
 
 #[derive(Debug, Error)]

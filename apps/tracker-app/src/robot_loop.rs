@@ -151,11 +151,20 @@ pub trait Resync: Robot {
     /// Throws away what is in flight, checks that the robot answers and commands its
     /// wheels to stop; an error means the link is not back yet.
     fn resync(&mut self) -> Result<(), Self::Error>;
+
+    /// How many replies the robot has sent so far, whatever they answered: while the
+    /// count grows the robot is alive, only slow or faulty, and its outage budget is
+    /// not spent.
+    fn lines_heard(&self) -> u64;
 }
 
 impl<T: Resync + ?Sized> Resync for &mut T {
     fn resync(&mut self) -> Result<(), Self::Error> {
         T::resync(self)
+    }
+
+    fn lines_heard(&self) -> u64 {
+        T::lines_heard(self)
     }
 }
 
@@ -169,8 +178,8 @@ pub struct Pacing {
     /// overran or went by while the link was down count too); None runs until the
     /// clock is stopped.
     pub slots: Option<u64>,
-    /// How long the link may stay down (from the end of the last good cycle) before
-    /// the run ends.
+    /// How long the robot may stay silent while its link is down (from the failed
+    /// cycle, or the last line it sent since) before the run ends.
     pub outage_budget: Span,
 }
 
@@ -359,6 +368,8 @@ impl Outage {
         pacing: Pacing,
     ) -> Result<Option<Time>, LoopError> {
         let mut back_off = FIRST_BACK_OFF;
+        let mut heard = robot.lines_heard();
+        let mut silent_since = self.since;
         loop {
             let message = match robot.resync() {
                 Ok(()) => return Ok(Some(clock.now())),
@@ -375,12 +386,18 @@ impl Outage {
                 }
             };
             let now = clock.now();
-            let give_up = self.since + pacing.outage_budget;
+            // A robot that answers, however badly, is not gone: a run of stalls is
+            // waited out as long as lines keep coming.
+            if robot.lines_heard() != heard {
+                heard = robot.lines_heard();
+                silent_since = now;
+            }
+            let give_up = silent_since + pacing.outage_budget;
             if now >= give_up {
                 let _ = robot.stop();
                 return Err(LoopError::LinkLost {
                     id: self.id,
-                    since: self.since,
+                    since: silent_since,
                     budget: pacing.outage_budget,
                     message,
                 });
@@ -428,6 +445,9 @@ mod tests {
         failure: ErrorKind,
         resyncs: u32,
         failing_resyncs: u32,
+        /// Failing resyncs still hear a line from the robot (a stalled one).
+        heard_while_failing: bool,
+        lines: u64,
         commands: Vec<WheelCommand>,
     }
 
@@ -439,6 +459,8 @@ mod tests {
                 failure: ErrorKind::Timeout,
                 resyncs: 0,
                 failing_resyncs: 0,
+                heard_while_failing: false,
+                lines: 0,
                 commands: Vec::new(),
             }
         }
@@ -481,10 +503,18 @@ mod tests {
         fn resync(&mut self) -> Result<(), Broken> {
             self.resyncs += 1;
             if self.resyncs <= self.failing_resyncs {
+                if self.heard_while_failing {
+                    self.lines += 1;
+                }
                 return Err(Broken(ErrorKind::Timeout));
             }
+            self.lines += 1;
             self.commands.push(WheelCommand::STOP);
             Ok(())
+        }
+
+        fn lines_heard(&self) -> u64 {
+            self.lines
         }
     }
 
@@ -671,6 +701,32 @@ mod tests {
             (run.outages, run.missed_cycles, run.longest_outage),
             (1, 2, Span::from_millis(150))
         );
+    }
+
+    #[test]
+    fn a_robot_that_keeps_answering_is_waited_for_past_the_budget() {
+        // Ten resyncs fail, each after hearing a line (a robot stalling again and
+        // again): the back-offs add up to 5.3 s, past the 1 s budget, yet the robot
+        // was never silent for a whole budget, so the run goes on.
+        let mut robot = TestRobot {
+            failing_reads: Some(2..=2),
+            failing_resyncs: 10,
+            heard_while_failing: true,
+            ..TestRobot::default()
+        };
+        let pacing = Pacing {
+            slots: Some(80),
+            ..PACING
+        };
+        let (run, ended, _) = paced_with(
+            &mut robot,
+            &mut ManualClock::starting_at(Time::ZERO),
+            pacing,
+        );
+        ended.expect("a robot that answers is not lost");
+        assert_eq!(robot.resyncs, 11);
+        assert_eq!(run.outages, 1);
+        assert!(run.longest_outage > Span::from_millis(5000), "{run:?}");
     }
 
     #[test]

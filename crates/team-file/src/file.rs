@@ -203,6 +203,8 @@ fn default_seed() -> u64 {
 pub struct LinkSection {
     pub camera_read: CameraRead,
     pub reply_slack_ms: u64,
+    /// The least the reply time-out's learnt slack may be.
+    pub min_reply_slack_ms: u64,
     pub retries: u32,
     pub drain_quiet_ms: u64,
     /// Zero both encoder counters on connecting (odometry works either way).
@@ -251,6 +253,7 @@ impl Default for LinkSection {
         Self {
             camera_read: CameraRead::Full,
             reply_slack_ms: link.reply_slack_ms,
+            min_reply_slack_ms: link.min_reply_slack_ms,
             retries: link.retries,
             drain_quiet_ms: link.drain_quiet_ms,
             reset_counters: true,

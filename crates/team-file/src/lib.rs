@@ -312,6 +312,7 @@ impl Team {
             link: LinkConfig {
                 baud,
                 reply_slack_ms: link.reply_slack_ms,
+                min_reply_slack_ms: link.min_reply_slack_ms,
                 retries: link.retries,
                 drain_quiet_ms: link.drain_quiet_ms,
                 boot_drain_ms: link.boot_drain_ms,
