@@ -8,6 +8,10 @@ use tracker_core::robot::{EncoderCounts, WheelCommand};
 
 use crate::motor::{AxisMove, Profile};
 
+/// A Khepera II is a cylinder 70 mm across: what a teammate's camera cannot see
+/// through.
+pub const BODY_RADIUS_M: f64 = 0.035;
+
 /// How the floor lets the wheels slip.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]

@@ -11,7 +11,7 @@ use tracker_core::radio::RADIO_PAYLOAD_LEN;
 use tracker_core::robot::{EncoderCounts, RadioPacket, SCAN_PIXELS, Scan, WheelCommand};
 use tracker_core::time::{Span, Time};
 
-use crate::body::{Body, SlipConfig};
+use crate::body::{BODY_RADIUS_M, Body, SlipConfig};
 use crate::camera::{BearingNoise, CameraConfigError, CameraModel};
 use crate::faults::{self, CameraFaultStreams, FaultConfigError, FaultStreams, SimFaults};
 use crate::motor::Profile;
@@ -385,7 +385,14 @@ impl World {
         let faults = &self.config.faults.camera;
         let camera = &self.config.camera;
         let streams = &mut self.streams[index];
-        let occluded = faults.occluded(self.ids[index], self.time_s);
+        let lens = camera.lens_pose(&pose).position;
+        // A teammate's body between the lens and the target hides it (whole or not at
+        // all: the target is small beside a body).
+        let hidden_by_teammate =
+            self.bodies.iter().enumerate().any(|(other, body)| {
+                other != index && blocks_sight(body.pose.position, lens, target)
+            });
+        let occluded = faults.occluded(self.ids[index], self.time_s) || hidden_by_teammate;
         let shown = if occluded {
             // Beyond the range in front of the camera: never drawn.
             pose.position + (2.0 * camera.max_range_m + 1.0) * pose.forward()
@@ -565,6 +572,20 @@ impl World {
     }
 }
 
+/// Whether a body centred at `centre` stands between `lens` and `target`: its centre
+/// projects strictly between them (a body behind the lens would overlap the camera's
+/// own) and lies within a body's radius of the line.
+fn blocks_sight(centre: Point2<f64>, lens: Point2<f64>, target: Point2<f64>) -> bool {
+    let sight = target - lens;
+    let length_sq = sight.norm_squared();
+    if length_sq == 0.0 {
+        return false;
+    }
+    let along = (centre - lens).dot(&sight) / length_sq;
+    let across = (centre - lens).perp(&sight).abs() / length_sq.sqrt();
+    along > 0.0 && along < 1.0 && across < BODY_RADIUS_M
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -624,6 +645,40 @@ mod tests {
             let mut faulty = world(config).expect("valid");
             assert_eq!(faulty.scan(0), Scan([level; SCAN_PIXELS]));
         }
+    }
+
+    #[test]
+    fn a_teammate_between_the_camera_and_the_target_hides_it() {
+        // Robot 1 at the origin looks at the target 0.15 m ahead; robot 2 stands at
+        // 0.08 m, 0.02 m off the line of sight (inside a body's radius), then 0.05 m off.
+        let target = TargetMotion::Line {
+            start: [0.15, 0.0],
+            heading_rad: 0.0,
+            speed_mps: 0.0,
+        };
+        let scan_with_teammate_at = |y_m: f64| {
+            let robots = [
+                RobotSpec {
+                    radio_id: 1,
+                    start: Pose::new(0.0, 0.0, 0.0),
+                },
+                RobotSpec {
+                    radio_id: 2,
+                    start: Pose::new(0.08, y_m, 0.0),
+                },
+            ];
+            let mut world = World::new(WorldConfig::default(), &target, &robots, 4).expect("valid");
+            world.scan(0)
+        };
+        assert_eq!(bright_pixels(&scan_with_teammate_at(0.02)), 0);
+        assert!(bright_pixels(&scan_with_teammate_at(0.05)) > 0);
+        // Behind the camera or beyond the target, a body hides nothing.
+        let lens = Point2::new(0.0, 0.0);
+        let at = Point2::new(0.15, 0.0);
+        assert!(!blocks_sight(Point2::new(-0.01, 0.0), lens, at));
+        assert!(!blocks_sight(Point2::new(0.16, 0.0), lens, at));
+        assert!(blocks_sight(Point2::new(0.14, 0.034), lens, at));
+        assert!(!blocks_sight(Point2::new(0.14, 0.036), lens, at));
     }
 
     #[test]

@@ -165,9 +165,9 @@ impl Team {
             .transpose()
             .map_err(|e| invalid(format!("target: {e}")))?;
         resolve_starts(&mut file, target.as_deref()).map_err(invalid)?;
-        if file.robots.len() < 2 {
+        if !(2..=MAX_TEAM_SIZE).contains(&file.robots.len()) {
             return Err(invalid(format!(
-                "robots: {} given, triangulation needs at least 2",
+                "robots: {} given; triangulation needs at least 2, and a team has at most {MAX_TEAM_SIZE}",
                 file.robots.len()
             )));
         }
@@ -347,6 +347,10 @@ fn team_identity(robots: &[RobotConfig], index: usize) -> RobotIdentity {
     }
 }
 
+/// The largest team a file may describe: every robot's frame goes to every teammate,
+/// so the radio's share of a cycle grows with the team.
+pub const MAX_TEAM_SIZE: usize = 8;
+
 /// Fills in every robot's start pose; afterwards the file says `Given`, so the
 /// configuration a run writes back is explicit.
 fn resolve_starts(file: &mut TeamFile, target: Option<&TargetPath>) -> Result<(), String> {
@@ -439,7 +443,13 @@ fn check_radio_range(file: &TeamFile, path: Option<&TargetPath>) -> Result<(), S
         return Ok(());
     };
     let formation = file.tracker.formation;
-    let reach = formation.target_distance_m.hypot(formation.separation_m) + 0.1;
+    // The farthest robot's slot from the target, and a margin for how far it strays.
+    let widest = file
+        .robots
+        .iter()
+        .map(|robot| robot.role.lateral_offset_m(&formation).abs())
+        .fold(0.0, f64::max);
+    let reach = formation.target_distance_m.hypot(widest) + 0.1;
     // One sample a second (at most 10 000, spread over the run) is enough: the
     // target moves centimetres per second.
     let duration_s = file.duration_s;

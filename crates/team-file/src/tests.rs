@@ -1,6 +1,7 @@
 //! Loading and checking: what each file is told when it is wrong.
 
 use super::*;
+use tracker_core::planning::Role;
 
 /// The default scenario with its robots' start lines replaced by `start`.
 fn without_starts(extra: &str) -> String {
@@ -310,8 +311,9 @@ fn a_target_that_leaves_the_radio_frame_late_in_the_run_is_refused() {
     let error = Team::from_toml(&with_target(up), "up").expect_err("leaves in y");
     let said = error.to_string();
     assert!(said.contains("radio frame"), "{said}");
-    // It passes 3.2767 - hypot(0.2, 0.09) - 0.1 = 2.957 m at 98.6 s: the sample of 99 s.
-    assert!(said.contains("at 99.0 s"), "{said}");
+    // It passes 3.2767 - hypot(0.2, 0.045) - 0.1 = 2.972 m (the farthest robot's slot
+    // from the target, and a margin) at 99.06 s: the sample of 100 s.
+    assert!(said.contains("at 100.0 s"), "{said}");
     let mut team = Team::from_toml(
         &with_target(&up.replace("speed_mps = 0.03", "speed_mps = 0.0")),
         "still",
@@ -396,4 +398,104 @@ fn a_file_of_exactly_the_limit_is_read() {
     let text = read_config_file(&path).expect("exactly the limit is allowed");
     assert_eq!(text.len() as u64, MAX_FILE_BYTES);
     std::fs::remove_dir_all(&dir).expect("clean up");
+}
+
+/// The default scenario, robots placed in formation, with more robots of `roles`
+/// (radio ids 3, 4, ...) and `tracker` lines set (a `key = value` per line, in
+/// `[tracker.formation]` or as given).
+fn team_of(roles: &[&str], formation: &str) -> String {
+    let mut text = without_starts("start = \"formation\"").replacen(
+        "[tracker.formation]\nseparation_m = 0.09\ntarget_distance_m = 0.20",
+        &format!("[tracker.formation]\n{formation}"),
+        1,
+    );
+    for (i, role) in roles.iter().enumerate() {
+        text.push_str(&format!("\n[[robots]]\nid = {}\nrole = {role}\n", i + 3));
+    }
+    text
+}
+
+#[test]
+fn roles_are_written_plainly_and_a_bare_offset_says_how() {
+    let formation = "separation_m = 0.16\ntarget_distance_m = 0.30";
+    for role in ["{ offset_m = 0.0 }", "{ offset = 0.0 }"] {
+        // The outer robots are 0.34 m from the target: a longer camera range.
+        let text = team_of(&[role], formation).replace("max_range_m = 0.25", "max_range_m = 0.35");
+        let team = Team::from_toml(&text, "three").expect("a third robot in the middle");
+        assert_eq!(team.robots[2].role, Role::Offset(0.0));
+        // Written back as offset_m, and read again.
+        let again = Team::from_toml(&toml::to_string(team.file()).expect("toml"), "again")
+            .expect("reloads");
+        assert_eq!(again.robots[2].role, Role::Offset(0.0));
+    }
+    let bare = Team::from_toml(&team_of(&["\"offset\""], formation), "bare")
+        .expect_err("an offset role needs its offset");
+    assert!(
+        bare.to_string().contains("role = { offset_m = 0.0 }"),
+        "{bare}"
+    );
+    let unknown =
+        Team::from_toml(&team_of(&["\"middle\""], formation), "unknown").expect_err("no such role");
+    assert!(
+        unknown.to_string().contains("\"middle\" is not known"),
+        "{unknown}"
+    );
+}
+
+#[test]
+fn an_infeasible_team_names_its_robots_and_the_constraint() {
+    // A robot in the middle of the default pair: 0.045 m from each, bodies need 0.08.
+    let error = Team::from_toml(
+        &team_of(
+            &["{ offset_m = 0.0 }"],
+            "separation_m = 0.09\ntarget_distance_m = 0.20",
+        ),
+        "narrow",
+    )
+    .expect_err("no room in the middle");
+    let text = error.to_string();
+    assert!(
+        text.contains("robots 3 and 2 stand 0.045 m apart") && text.contains("0.080 m"),
+        "{text}"
+    );
+    let same = Team::from_toml(
+        &team_of(
+            &["\"left\""],
+            "separation_m = 0.09\ntarget_distance_m = 0.20",
+        ),
+        "same",
+    )
+    .expect_err("two robots in one place");
+    assert!(
+        same.to_string()
+            .contains("robots 1 and 3 have the same place"),
+        "{same}"
+    );
+    // Far to the left, robot 3 would see the target 33.0 deg off its axis.
+    let wide = Team::from_toml(
+        &team_of(
+            &["{ offset_m = 0.13 }"],
+            "separation_m = 0.09\ntarget_distance_m = 0.20",
+        ),
+        "wide",
+    )
+    .expect_err("out of view");
+    assert!(
+        wide.to_string()
+            .contains("robot 3 (offset +0.130 m) would see the target 33.0 deg off"),
+        "{wide}"
+    );
+    let nine: Vec<String> = (0..7)
+        .map(|i| format!("{{ offset_m = {} }}", 0.1 * f64::from(i) + 1.0))
+        .collect();
+    let roles: Vec<&str> = nine.iter().map(String::as_str).collect();
+    let error = Team::from_toml(
+        &team_of(&roles, "separation_m = 0.09\ntarget_distance_m = 0.20"),
+        "nine",
+    )
+    .expect_err("too many");
+    assert!(
+        error.to_string().contains("9 given") && error.to_string().contains("at most 8"),
+        "{error}"
+    );
 }

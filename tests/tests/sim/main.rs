@@ -5,3 +5,4 @@ mod closed_loop;
 mod faults;
 mod fuzz_parsers;
 mod search;
+mod teams;

@@ -1,14 +1,15 @@
 //! The desired formation: robots side by side across the heading, the target straight
-//! ahead of their midpoint.
+//! ahead of their midpoint, for a team of any size.
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::geometry::{Point2, left_normal, unit};
 
-/// A robot's place in the formation.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(rename_all = "snake_case", deny_unknown_fields)]
+/// A robot's place in the formation. In a team file: `role = "left"`, `role = "right"`
+/// or `role = { offset_m = 0.0 }` (metres to the left of the formation's midline; the
+/// older `{ offset = 0.0 }` is read too).
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Role {
     /// Left of the heading (robot 1 in the paper): offset +p/2.
     Left,
@@ -16,6 +17,56 @@ pub enum Role {
     Right,
     /// Any other lateral offset in metres, positive to the left, for larger teams.
     Offset(f64),
+}
+
+/// What a role says, how a team file writes it.
+#[derive(Deserialize, Serialize)]
+#[serde(untagged)]
+enum RoleText {
+    Name(String),
+    Offset(OffsetText),
+}
+
+#[derive(Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct OffsetText {
+    #[serde(alias = "offset")]
+    offset_m: f64,
+}
+
+const ROLE_FORMS: &str =
+    r#"a role is "left", "right" or { offset_m = <metres to the left of the midline> }"#;
+
+impl<'de> Deserialize<'de> for Role {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        use serde::de::Error as _;
+        let text = RoleText::deserialize(deserializer)
+            .map_err(|_| D::Error::custom(format!("not a role: {ROLE_FORMS}")))?;
+        match text {
+            RoleText::Name(name) => match name.as_str() {
+                "left" => Ok(Role::Left),
+                "right" => Ok(Role::Right),
+                "offset" => Err(D::Error::custom(format!(
+                    r#"role "offset" needs its offset: write role = {{ offset_m = 0.0 }}; {ROLE_FORMS}"#
+                ))),
+                other => Err(D::Error::custom(format!(
+                    "role {other:?} is not known: {ROLE_FORMS}"
+                ))),
+            },
+            RoleText::Offset(OffsetText { offset_m }) => Ok(Role::Offset(offset_m)),
+        }
+    }
+}
+
+impl Serialize for Role {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        match *self {
+            Role::Left => RoleText::Name("left".into()),
+            Role::Right => RoleText::Name("right".into()),
+            Role::Offset(offset_m) => RoleText::Offset(OffsetText { offset_m }),
+        }
+        .serialize(serializer)
+    }
 }
 
 /// Formation shape, in the algorithm note's symbols.
@@ -37,25 +88,41 @@ impl Default for FormationConfig {
     }
 }
 
-/// Why a formation cannot work with the given camera.
+/// Why a formation cannot work with the given camera, naming the robots it is about
+/// (by radio id) and the constraint that fails.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum FeasibilityError {
     #[error(
-        "formation.separation_m = {separation_m} m leaves less than {min_m} m between robot centres (bodies are 70 mm wide)"
+        "robots {} and {} stand {gap_m:.3} m apart across the heading (offsets {:+.3} and {:+.3} m), less than the {min_m:.3} m two 70 mm bodies need; widen formation.separation_m or their offset_m",
+        robots.0, robots.1, offsets_m.0, offsets_m.1
     )]
-    TooNarrow { separation_m: f64, min_m: f64 },
+    TooNarrow {
+        robots: (u8, u8),
+        offsets_m: (f64, f64),
+        gap_m: f64,
+        min_m: f64,
+    },
     #[error(
-        "formation puts the target {bearing_deg:.1} deg off a camera axis; with a {margin_deg:.1} deg margin that exceeds the {alpha_max_deg:.1} deg half view"
+        "robots {} and {} have the same place in the formation (offset {offset_m:+.3} m): give each robot its own role, \"left\", \"right\" or {{ offset_m = ... }}",
+        robots.0, robots.1
+    )]
+    SameSlot { robots: (u8, u8), offset_m: f64 },
+    #[error(
+        "robot {robot} (offset {offset_m:+.3} m) would see the target {bearing_deg:.1} deg off its camera axis; with the {margin_deg:.1} deg margin that passes the {alpha_max_deg:.1} deg half view: bring it nearer the midline or the target farther (formation.target_distance_m)"
     )]
     OutOfView {
+        robot: u8,
+        offset_m: f64,
         bearing_deg: f64,
         margin_deg: f64,
         alpha_max_deg: f64,
     },
     #[error(
-        "formation puts the target {range_m:.3} m from a robot, outside the camera's {min_m:.3}..{max_m:.3} m range"
+        "robot {robot} (offset {offset_m:+.3} m) would be {range_m:.3} m from the target, outside the camera's {min_m:.3}..{max_m:.3} m range (tracker.camera.min_range_m, max_range_m)"
     )]
     OutOfRange {
+        robot: u8,
+        offset_m: f64,
         range_m: f64,
         min_m: f64,
         max_m: f64,
@@ -106,11 +173,13 @@ impl FormationConfig {
         2.0 * (0.5 * self.separation_m).atan2(self.target_distance_m)
     }
 
-    /// Checks that every robot in `offsets_m` sees the target with `margin_rad` to spare
-    /// from `alpha_max_rad`, within the camera range, and that the robots fit.
+    /// Checks that every robot of `robots` (radio id, lateral offset) sees the target
+    /// with `margin_rad` to spare from `alpha_max_rad`, within the camera range, and
+    /// that the bodies fit. (Side by side, no robot can stand on a teammate's line of
+    /// sight once these hold: the gaps keep it a body's width off.)
     pub fn check_feasible(
         &self,
-        offsets_m: &[f64],
+        robots: &[(u8, f64)],
         alpha_max_rad: f64,
         margin_rad: f64,
         range_m: (f64, f64),
@@ -123,29 +192,44 @@ impl FormationConfig {
                 return Err(FeasibilityError::NotPositive { field, value });
             }
         }
-        let mut sorted: Vec<f64> = offsets_m.to_vec();
-        sorted.sort_by(f64::total_cmp);
-        for pair in sorted.windows(2) {
-            let gap = pair[1] - pair[0];
-            if gap < MIN_SEPARATION_M {
+        let mut across: Vec<(u8, f64)> = robots.to_vec();
+        across.sort_by(|a, b| a.1.total_cmp(&b.1));
+        for pair in across.windows(2) {
+            let ((left_id, left), (right_id, right)) = (pair[1], pair[0]);
+            let gap_m = left - right;
+            if gap_m == 0.0 {
+                return Err(FeasibilityError::SameSlot {
+                    robots: (left_id.min(right_id), left_id.max(right_id)),
+                    offset_m: left,
+                });
+            }
+            // A nanometre of slack: offsets written as 0.04 and 0.12 differ by a hair
+            // less than 0.08 in binary.
+            if gap_m < MIN_SEPARATION_M - 1e-9 {
                 return Err(FeasibilityError::TooNarrow {
-                    separation_m: gap,
+                    robots: (left_id, right_id),
+                    offsets_m: (left, right),
+                    gap_m,
                     min_m: MIN_SEPARATION_M,
                 });
             }
         }
-        for &offset in offsets_m {
-            let bearing = self.desired_bearing(offset).abs();
+        for &(robot, offset_m) in robots {
+            let bearing = self.desired_bearing(offset_m).abs();
             if bearing + margin_rad >= alpha_max_rad {
                 return Err(FeasibilityError::OutOfView {
+                    robot,
+                    offset_m,
                     bearing_deg: bearing.to_degrees(),
                     margin_deg: margin_rad.to_degrees(),
                     alpha_max_deg: alpha_max_rad.to_degrees(),
                 });
             }
-            let range = self.desired_range(offset);
+            let range = self.desired_range(offset_m);
             if range < range_m.0 || range > range_m.1 {
                 return Err(FeasibilityError::OutOfRange {
+                    robot,
+                    offset_m,
                     range_m: range,
                     min_m: range_m.0,
                     max_m: range_m.1,
@@ -226,7 +310,12 @@ mod tests {
         let formation = FormationConfig::default();
         assert!(
             formation
-                .check_feasible(&[0.045, -0.045], alpha_max, 3f64.to_radians(), range)
+                .check_feasible(
+                    &[(1, 0.045), (2, -0.045)],
+                    alpha_max,
+                    3f64.to_radians(),
+                    range
+                )
                 .is_ok()
         );
         let wide = FormationConfig {
@@ -234,7 +323,12 @@ mod tests {
             target_distance_m: 0.20,
         };
         assert!(matches!(
-            wide.check_feasible(&[0.08, -0.08], alpha_max, 3f64.to_radians(), range),
+            wide.check_feasible(
+                &[(1, 0.08), (2, -0.08)],
+                alpha_max,
+                3f64.to_radians(),
+                range
+            ),
             Err(FeasibilityError::OutOfView { .. })
         ));
         let far = FormationConfig {
@@ -242,11 +336,11 @@ mod tests {
             target_distance_m: 0.30,
         };
         assert!(matches!(
-            far.check_feasible(&[0.045, -0.045], alpha_max, 0.0, range),
+            far.check_feasible(&[(1, 0.045), (2, -0.045)], alpha_max, 0.0, range),
             Err(FeasibilityError::OutOfRange { .. })
         ));
         assert!(matches!(
-            formation.check_feasible(&[0.03, -0.03], alpha_max, 0.0, range),
+            formation.check_feasible(&[(1, 0.03), (2, -0.03)], alpha_max, 0.0, range),
             Err(FeasibilityError::TooNarrow { .. })
         ));
         let negative = FormationConfig {
@@ -254,7 +348,7 @@ mod tests {
             target_distance_m: 0.2,
         };
         assert!(matches!(
-            negative.check_feasible(&[0.045, -0.045], alpha_max, 0.0, range),
+            negative.check_feasible(&[(1, 0.045), (2, -0.045)], alpha_max, 0.0, range),
             Err(FeasibilityError::NotPositive { .. })
         ));
     }
@@ -268,7 +362,7 @@ mod tests {
                 target_distance_m,
             };
             assert!(matches!(
-                formation.check_feasible(&[0.045, -0.045], alpha_max, 0.0, (0.03, 0.25)),
+                formation.check_feasible(&[(1, 0.045), (2, -0.045)], alpha_max, 0.0, (0.03, 0.25)),
                 Err(FeasibilityError::NotPositive { .. })
             ));
         }
@@ -278,8 +372,12 @@ mod tests {
     fn robots_exactly_the_minimum_apart_fit() {
         // 0.04 - (-0.04) is exactly the f64 nearest 0.08: the minimum itself is allowed.
         let formation = FormationConfig::default();
-        let feasible =
-            formation.check_feasible(&[0.04, -0.04], 18f64.to_radians(), 0.0, (0.03, 0.25));
+        let feasible = formation.check_feasible(
+            &[(1, 0.04), (2, -0.04)],
+            18f64.to_radians(),
+            0.0,
+            (0.03, 0.25),
+        );
         assert_eq!(feasible, Ok(()));
     }
 
@@ -290,7 +388,7 @@ mod tests {
         let formation = FormationConfig::default();
         let check = |margin_deg: f64| {
             formation.check_feasible(
-                &[0.045, -0.045],
+                &[(1, 0.045), (2, -0.045)],
                 18f64.to_radians(),
                 margin_deg.to_radians(),
                 (0.03, 0.25),
@@ -307,7 +405,7 @@ mod tests {
     fn feasibility_rejects_a_target_too_close_and_accepts_the_range_limits() {
         let formation = FormationConfig::default();
         let alpha_max = 18f64.to_radians();
-        let offsets = [0.045, -0.045];
+        let offsets = [(1, 0.045), (2, -0.045)];
         // Both robots are hypot(0.2, 0.045) = 0.205 m from the target.
         assert!(matches!(
             formation.check_feasible(&offsets, alpha_max, 0.0, (0.21, 0.5)),

@@ -233,7 +233,8 @@ impl TrackerConfig {
     }
 
     /// Checks every value before anything moves.
-    pub fn validate(&self, offsets_m: &[f64]) -> Result<(), ConfigError> {
+    /// `robots` are the team's (radio id, lateral offset) pairs.
+    pub fn validate(&self, robots: &[(u8, f64)]) -> Result<(), ConfigError> {
         self.timing()?;
         let (window_field, window_s) = self.estimator.window_s();
         if !(window_s.is_finite()
@@ -360,9 +361,9 @@ impl TrackerConfig {
                 reason: "must be in [0, 1]: a share of the target's contrast",
             });
         }
-        if let Some(&offset) = offsets_m.iter().find(|o| !o.is_finite()) {
+        if let Some(&(_, offset)) = robots.iter().find(|(_, o)| !o.is_finite()) {
             return Err(ConfigError::Invalid {
-                field: "role.offset",
+                field: "role.offset_m",
                 value: offset,
                 reason: "must be a finite lateral offset in metres",
             });
@@ -420,7 +421,7 @@ impl TrackerConfig {
             });
         }
         self.formation.check_feasible(
-            offsets_m,
+            robots,
             calibration.half_field_of_view(),
             self.view_margin_rad,
             (self.camera.min_range_m, self.camera.max_range_m),
@@ -492,10 +493,11 @@ impl RobotIdentity {
         Ok(())
     }
 
-    pub fn offsets_m(&self, formation: &FormationConfig) -> Vec<f64> {
-        std::iter::once(self.role)
-            .chain(self.teammates.iter().map(|(_, role)| *role))
-            .map(|role| role.lateral_offset_m(formation))
+    /// Every robot's (radio id, lateral offset), this one first.
+    pub fn offsets_m(&self, formation: &FormationConfig) -> Vec<(u8, f64)> {
+        std::iter::once((self.id, self.role))
+            .chain(self.teammates.iter().copied())
+            .map(|(id, role)| (id, role.lateral_offset_m(formation)))
             .collect()
     }
 }
