@@ -1,11 +1,12 @@
 //! Control cycles per second over the emulated serial link, against the bound that the
 //! bytes per cycle and the baud rate allow.
 //!
-//!     cargo run --release -p khepera-emu --example link_rate [-- SECONDS]
+//!     cargo run --release -p khepera-emu --example link_rate [-- SECONDS [SCENARIO...]]
 //!
-//! Two drivers, one per emulated robot, run the full tracker cycle (encoders, camera,
-//! radio status and read, wheels, one radio message to the teammate) back to back with
-//! no sleep, for each baud rate and camera read.
+//! One driver per emulated robot runs the full tracker cycle (encoders, camera, radio
+//! status and reads, wheels, one radio message to each teammate) back to back with no
+//! sleep, for each baud rate and camera read. By default the pair of the paper's
+//! simulation; name `team-3`, `team-4` (or any built-in scenario) for larger teams.
 
 use std::time::{Duration, Instant};
 
@@ -69,47 +70,54 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(8.0);
-    let scenario = Team::built_in("paper-simulation").expect("scenario");
+    let mut names: Vec<String> = std::env::args().skip(2).collect();
+    if names.is_empty() {
+        names.push("paper-simulation".into());
+    }
     println!(
-        "| baud | camera read | chars per cycle | cycles/s measured | bound baud/(11 chars) | share of bound |"
+        "| robots | baud | camera read | chars per cycle | cycles/s measured | bound baud/(11 chars) | share of bound |"
     );
-    println!("|---|---|---|---|---|---|");
-    for baud in [9600u32, 38400, 115200] {
-        for camera in [CameraRead::Full, CameraRead::FourBit, CameraRead::Brightest] {
-            let world = scenario.build_world(1).expect("world");
-            let emulator = Emulator::start(
-                world,
-                EmulatorConfig {
-                    baud,
-                    ..EmulatorConfig::default()
-                },
-            )
-            .expect("emulator");
-            let ports = emulator.device_paths();
-            let results: Vec<Measured> = std::thread::scope(|scope| {
-                let handles: Vec<_> = ports
-                    .iter()
-                    .enumerate()
-                    .map(|(index, port)| {
-                        let scenario = &scenario;
-                        scope.spawn(move || drive(scenario, index, port, baud, camera, seconds))
-                    })
-                    .collect();
-                handles
-                    .into_iter()
-                    .map(|h| h.join().expect("driver thread"))
-                    .collect()
-            });
-            emulator.shutdown();
-            let m = &results[0];
-            let rate = m.cycles as f64 / m.elapsed_s;
-            let chars_per_cycle = m.chars as f64 / m.cycles.max(1) as f64;
-            let bound = f64::from(baud) / (BITS_PER_CHAR * chars_per_cycle);
-            println!(
-                "| {baud} | {camera:?} | {chars_per_cycle:.0} | {rate:.2} | {bound:.2} | {:.0} % |",
-                100.0 * rate / bound
-            );
-            std::thread::sleep(Duration::from_millis(100));
+    println!("|---|---|---|---|---|---|---|");
+    for name in &names {
+        let scenario = Team::built_in(name).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let robots = scenario.robots.len();
+        for baud in [9600u32, 38400, 115200] {
+            for camera in [CameraRead::Full, CameraRead::FourBit, CameraRead::Brightest] {
+                let world = scenario.build_world(1).expect("world");
+                let emulator = Emulator::start(
+                    world,
+                    EmulatorConfig {
+                        baud,
+                        ..EmulatorConfig::default()
+                    },
+                )
+                .expect("emulator");
+                let ports = emulator.device_paths();
+                let results: Vec<Measured> = std::thread::scope(|scope| {
+                    let handles: Vec<_> = ports
+                        .iter()
+                        .enumerate()
+                        .map(|(index, port)| {
+                            let scenario = &scenario;
+                            scope.spawn(move || drive(scenario, index, port, baud, camera, seconds))
+                        })
+                        .collect();
+                    handles
+                        .into_iter()
+                        .map(|h| h.join().expect("driver thread"))
+                        .collect()
+                });
+                emulator.shutdown();
+                let m = &results[0];
+                let rate = m.cycles as f64 / m.elapsed_s;
+                let chars_per_cycle = m.chars as f64 / m.cycles.max(1) as f64;
+                let bound = f64::from(baud) / (BITS_PER_CHAR * chars_per_cycle);
+                println!(
+                    "| {robots} | {baud} | {camera:?} | {chars_per_cycle:.0} | {rate:.2} | {bound:.2} | {:.0} % |",
+                    100.0 * rate / bound
+                );
+                std::thread::sleep(Duration::from_millis(100));
+            }
         }
     }
 }
