@@ -847,6 +847,33 @@ mod tests {
     }
 
     #[test]
+    fn a_reply_that_comes_after_a_learnt_time_out_lengthens_it() {
+        let mut link = link(&["h,1,1\r\n"; 5]);
+        link.config.baud = 115_200;
+        link.config.reply_slack_ms = 200;
+        link.config.min_reply_slack_ms = 10;
+        let read = Command::ReadPosition;
+        for _ in 0..5 {
+            link.transact(&read).expect("H");
+        }
+        let short = link.reply_timeout(&read).expect("H encodes");
+        // The next H answers 60 ms late: after its time-out, while the marker (whose
+        // own time-out is still the configured 200 ms) waits.
+        link.transport.first_write = None;
+        link.transport.late = Some((Duration::from_millis(60), "h,1,1\r\nb,5.02,5.01\r\n"));
+        link.transport.replies = ["", "", "h,2,2\r\n"].into_iter().collect();
+        assert_eq!(
+            link.transact(&read).expect("H"),
+            Reply::Position { left: 2, right: 2 }
+        );
+        let longer = link.reply_timeout(&read).expect("H encodes");
+        assert!(
+            longer > short + Duration::from_millis(40),
+            "{short:?} -> {longer:?}"
+        );
+    }
+
+    #[test]
     fn a_stalled_robot_is_sent_two_markers_and_waited_for() {
         // H's reply and both markers' answers come 60 ms late, far past the time-outs
         // (13 ms at 115200 baud): no more markers pile up behind the stall.

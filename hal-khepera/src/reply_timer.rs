@@ -144,6 +144,24 @@ mod tests {
     }
 
     #[test]
+    fn the_estimate_follows_rfc_6298() {
+        // First sample 40 ms: delay 40, deviation 20. Three more of 40 ms leave the
+        // delay and shrink the deviation by 3/4 each: 20 * 27 / 64 = 8.4375 ms.
+        let mut timer = ReplyTimer::default();
+        let kind = ReplyKind::of(b"H\n");
+        for _ in 0..4 {
+            timer.observe(kind, ms(40), BOUNDS);
+        }
+        let slack = timer.slack(kind, BOUNDS).as_secs_f64();
+        assert!((slack - (0.040 + 4.0 * 0.0084375)).abs() < 1e-9, "{slack}");
+        // A reply exactly at the ceiling still counts; one beyond it does not.
+        let mut edge = ReplyTimer::default();
+        edge.observe(kind, CEILING, BOUNDS);
+        edge.observe(kind, CEILING + ms(1), BOUNDS);
+        assert_eq!(edge.estimates[&kind].samples, 1);
+    }
+
+    #[test]
     fn a_slow_robot_raises_its_slack_above_the_floor() {
         let mut timer = ReplyTimer::default();
         let kind = ReplyKind::of(b"T,2,M\n");
