@@ -354,6 +354,50 @@ mod tests {
     }
 
     #[test]
+    fn feasibility_names_the_robots_it_is_about() {
+        let formation = FormationConfig::default();
+        let alpha_max = 18f64.to_radians();
+        let range = (0.03, 0.25);
+        let check = |robots: &[(u8, f64)]| formation.check_feasible(robots, alpha_max, 0.0, range);
+        // Robot 7 between 1 and 2: 0.045 m from each; the first gap found is 7 over 2.
+        assert_eq!(
+            check(&[(1, 0.045), (2, -0.045), (7, 0.0)]),
+            Err(FeasibilityError::TooNarrow {
+                robots: (7, 2),
+                offsets_m: (0.0, -0.045),
+                gap_m: 0.045,
+                min_m: MIN_SEPARATION_M,
+            })
+        );
+        assert_eq!(
+            check(&[(3, 0.045), (2, -0.045), (1, 0.045)]),
+            Err(FeasibilityError::SameSlot {
+                robots: (1, 3),
+                offset_m: 0.045,
+            })
+        );
+        let Err(FeasibilityError::OutOfView {
+            robot, offset_m, ..
+        }) = check(&[(1, 0.045), (2, -0.045), (5, -0.2)])
+        else {
+            panic!("robot 5 cannot see the target");
+        };
+        assert_eq!((robot, offset_m), (5, -0.2));
+        let far = FormationConfig {
+            separation_m: 0.09,
+            target_distance_m: 0.245,
+        };
+        // Robot 1 is 0.249 m from the target, robot 4 0.252 m.
+        let Err(FeasibilityError::OutOfRange { robot, range_m, .. }) =
+            far.check_feasible(&[(1, 0.045), (4, -0.06)], alpha_max, 0.0, range)
+        else {
+            panic!("robot 4 is beyond the range");
+        };
+        assert_eq!(robot, 4);
+        assert!((range_m - 0.245f64.hypot(0.06)).abs() < 1e-12);
+    }
+
+    #[test]
     fn feasibility_refuses_a_zero_dimension() {
         let alpha_max = 18f64.to_radians();
         for (separation_m, target_distance_m) in [(0.0, 0.2), (0.09, 0.0)] {
