@@ -56,7 +56,7 @@ const OTHER_VARIANTS: &[&str] = &[
 fn documented_values() -> BTreeMap<&'static str, Vec<&'static str>> {
     BTreeMap::from([
         ("start", vec!["given", "formation"]),
-        ("robots[].role", vec!["left", "right", "offset"]),
+        ("robots[].role", vec!["left", "right", "offset_m"]),
         (
             "target",
             vec![
