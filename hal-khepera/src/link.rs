@@ -248,11 +248,7 @@ impl<T: Transport> Link<T> {
             })?;
         self.stats.transactions += 1;
         let kind = ReplyKind::of(&bytes);
-        let wire = self
-            .config
-            .wire_time(bytes.len() + command.longest_reply_len());
-        let timeout = wire + self.timer.slack(kind, self.config.slack_bounds());
-        debug_assert_eq!(Some(timeout), self.reply_timeout(command));
+        let (wire, timeout) = self.attempt_timing(command, &bytes);
         let attempts = retries + 1;
         let mut last_error = None;
         // A stalled robot is waited for before every retry: a robot that stalls again
@@ -312,14 +308,19 @@ impl<T: Transport> Link<T> {
     /// a command that cannot be encoded.
     pub fn reply_timeout(&self, command: &Command) -> Option<Duration> {
         let bytes = command.try_encode().ok()?;
+        Some(self.attempt_timing(command, &bytes).1)
+    }
+
+    /// The wire time of `command` (encoded as `bytes`) and its longest reply, and the
+    /// attempt's whole time-out: that and the slack learnt for its kind.
+    fn attempt_timing(&self, command: &Command, bytes: &[u8]) -> (Duration, Duration) {
         let wire = self
             .config
             .wire_time(bytes.len() + command.longest_reply_len());
-        Some(
-            wire + self
-                .timer
-                .slack(ReplyKind::of(&bytes), self.config.slack_bounds()),
-        )
+        let slack = self
+            .timer
+            .slack(ReplyKind::of(bytes), self.config.slack_bounds());
+        (wire, wire + slack)
     }
 
     /// Sends `B` once and waits for its answer as long as a stalled robot is waited
