@@ -365,12 +365,7 @@ impl<T: Transport> Link<T> {
         self.pending.clear();
         let marker = Command::Versions;
         let marker_bytes = marker.encode();
-        let marker_timeout = self
-            .config
-            .wire_time(marker_bytes.len() + marker.longest_reply_len())
-            + self
-                .timer
-                .slack(ReplyKind::of(&marker_bytes), self.config.slack_bounds());
+        let (_, marker_timeout) = self.attempt_timing(&marker, &marker_bytes);
         let give_up = Instant::now() + timeout + stall_wait;
         let mut late = false;
         for marker_sent in 1..=2 {
