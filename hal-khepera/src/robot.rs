@@ -54,6 +54,9 @@ pub struct Versions {
 /// How often [`KheperaRobot::wait_on_target`] asks the motion controller (`K`).
 pub const ON_TARGET_POLL: Duration = Duration::from_millis(20);
 
+/// Radio reads between two asks of the turret's status (`T,4,F`).
+const RADIO_STATUS_EVERY: u32 = 16;
+
 /// Longest wait for the banner after `restart`.
 const RESTART_WAIT: Duration = Duration::from_secs(3);
 
@@ -61,7 +64,10 @@ pub struct KheperaRobot<T: Transport> {
     link: Link<T>,
     config: KheperaConfig,
     radio_messages_lost: u64,
+    radio_reads_failed: u64,
     radio_sends_failed: u64,
+    /// Radio reads since the turret's status was last asked for.
+    reads_since_status: u32,
     /// Added to the firmware's counters so that they go on from where they were when
     /// the robot reset (which zeroes them): odometry sees no jump.
     counter_offset: EncoderCounts,
@@ -92,7 +98,10 @@ impl<T: Transport> KheperaRobot<T> {
             link: Link::new(transport, config.link),
             config,
             radio_messages_lost: 0,
+            radio_reads_failed: 0,
             radio_sends_failed: 0,
+            // The first read asks the status: a turret that cannot send shows at once.
+            reads_since_status: RADIO_STATUS_EVERY,
             counter_offset: EncoderCounts { left: 0, right: 0 },
             last_counts: None,
             resets: 0,
@@ -236,9 +245,16 @@ impl<T: Transport> KheperaRobot<T> {
         self.link.stats
     }
 
-    /// Radio messages whose read failed on the serial line (each is logged).
+    /// Radio messages whose read failed on the serial line after the turret's status
+    /// said one was waiting (each is logged): certainly lost.
     pub fn radio_messages_lost(&self) -> u64 {
         self.radio_messages_lost
+    }
+
+    /// Radio reads sent without asking the status first that failed on the serial
+    /// line: a message may have been lost with each, or the buffer was empty.
+    pub fn radio_reads_failed(&self) -> u64 {
+        self.radio_reads_failed
     }
 
     /// Times the radio turret reported that its last send failed (after its own
@@ -532,14 +548,24 @@ impl<T: Transport> TeamRadio for KheperaRobot<T> {
     }
 
     fn receive_radio(&mut self) -> Result<Option<RadioPacket>, KheperaError> {
-        let status = self.radio_status()?;
-        if status.last_send_failed {
-            self.radio_sends_failed += 1;
-            tracing::debug!("the radio turret reports a failed send");
+        // A read of an empty buffer answers zeros (KiKS), so the read alone says
+        // whether a message waited: asking the status first would cost a second
+        // transaction per message and per cycle, and each is another chance of a
+        // serial fault. The status is still asked now and then, for its "last send
+        // failed" bit.
+        let status_known = self.reads_since_status >= RADIO_STATUS_EVERY;
+        if status_known {
+            self.reads_since_status = 0;
+            let status = self.radio_status()?;
+            if status.last_send_failed {
+                self.radio_sends_failed += 1;
+                tracing::debug!("the radio turret reports a failed send");
+            }
+            if !status.message_waiting {
+                return Ok(None);
+            }
         }
-        if !status.message_waiting {
-            return Ok(None);
-        }
+        self.reads_since_status += 1;
         let command = Command::Radio(RadioCommand::Read);
         // Reading empties the turret's buffer, so a retry would lose this message and
         // read the next one (or none) in its place: read once, and say so if it fails.
@@ -551,9 +577,14 @@ impl<T: Transport> TeamRadio for KheperaRobot<T> {
                 self.recover_from_reset()?;
                 return Ok(None);
             }
-            Err(error) => {
+            Err(error) if status_known => {
                 tracing::warn!(%error, "a radio message was lost on the serial line");
                 self.radio_messages_lost += 1;
+                return Ok(None);
+            }
+            Err(error) => {
+                tracing::debug!(%error, "a radio read failed on the serial line");
+                self.radio_reads_failed += 1;
                 return Ok(None);
             }
         };

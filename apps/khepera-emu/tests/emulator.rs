@@ -269,6 +269,45 @@ fn memory_radio_between_the_two_robots() {
     assert_eq!(first.receive_radio().expect("status"), None, "no echo");
 }
 
+#[test]
+fn memory_a_radio_read_costs_one_transaction_and_the_status_is_asked_now_and_then() {
+    let world = shared_world();
+    let mut first = memory_robot(&world, 0, FaultConfig::default(), CameraRead::Full);
+    let mut second = memory_robot(&world, 1, FaultConfig::default(), CameraRead::Full);
+    let transactions = |robot: &KheperaRobot<MemoryPort>| robot.link_stats().transactions;
+    let before = transactions(&second);
+    assert_eq!(second.receive_radio().expect("status"), None);
+    assert_eq!(
+        transactions(&second) - before,
+        1,
+        "the first receive asks the status only"
+    );
+    // Then each receive is one read: a message, or the zeros of an empty buffer.
+    let mut exchange = |round: u8| {
+        first.send_radio(&[round; 16]).expect("sent");
+        let now = Time::from_millis(50 * (i64::from(round) + 1));
+        world.lock().expect("world lock").advance_to(now);
+        let before = transactions(&second);
+        let packet = second
+            .receive_radio()
+            .expect("read")
+            .expect("a message waits");
+        assert_eq!(packet.payload, [round; 16]);
+        assert_eq!(second.receive_radio().expect("read"), None, "empty");
+        transactions(&second) - before
+    };
+    for round in 0..8 {
+        assert_eq!(exchange(round), 2, "round {round}");
+    }
+    // Sixteen reads on, the status is asked again before the next read.
+    assert_eq!(exchange(8), 3);
+    assert_eq!(exchange(9), 2);
+    assert_eq!(
+        (second.radio_messages_lost(), second.radio_reads_failed()),
+        (0, 0)
+    );
+}
+
 /// A robot whose reply number 1 (the first after `connect`'s `B`) is faulted.
 fn faulted_robot(fault: Fault) -> KheperaRobot<MemoryPort> {
     let world = shared_world();
