@@ -3,6 +3,7 @@
 //! and, for a robot that does not see the target, where to look ([`search`]).
 
 mod arc;
+pub mod design;
 mod event;
 mod formation;
 pub mod search;
