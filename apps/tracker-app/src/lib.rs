@@ -3,6 +3,7 @@
 
 pub mod calibrate;
 pub mod clock;
+pub mod design;
 pub mod foxglove;
 pub mod hardware;
 pub mod journal;

@@ -83,6 +83,17 @@ enum Commands {
     Score(ScoreArgs),
     /// Seeded runs in parallel, summarised against the Cramer-Rao bound per variant.
     Montecarlo(MonteCarloArgs),
+    /// Find the line-abreast formation with the smallest Cramer-Rao bound for a camera,
+    /// a body size and a team size, keeping a margin that grows as the robots close
+    /// in; print the trade-off against the margin and the team size, draw it, and
+    /// write a scenario of the chosen design that runs as it is.
+    ///
+    /// The camera (view, ranges, bearing noise, target radius) is the base scenario's.
+    /// Every robot must keep its desired bearing inside the half view by
+    /// --heading-margin-deg + atan(--formation-error-m / range) + atan(target radius
+    /// / range), and its range inside the camera's with the formation error to spare.
+    #[command(after_long_help = DESIGN_EXAMPLE)]
+    Design(DesignArgs),
     /// Measure a robot's wheel base, or fit its camera table, against a still target.
     #[command(subcommand)]
     Calibrate(CalibrateCommand),
@@ -244,6 +255,51 @@ struct MonteCarloArgs {
     log_level: String,
 }
 
+const DESIGN_EXAMPLE: &str = "Examples:
+  tracker-app design --robots 2
+  tracker-app design --robots 4 --max-range-m 0.5 --name team-4 --output runs/design-4
+  tracker-app --config runs/design-4/team-4.toml";
+
+#[derive(Debug, Args)]
+struct DesignArgs {
+    /// Robots in the team (2 to 8).
+    #[arg(long, default_value_t = 2)]
+    robots: usize,
+    /// The scenario whose camera, noise, target and tuning the design starts from.
+    #[arg(long, value_name = "NAME", default_value = DEFAULT_SCENARIO, conflicts_with = "config")]
+    scenario: String,
+    /// A scenario file instead.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Camera reach to design for (default: the scenario's). A team larger than the
+    /// camera holds is refused with the least range it needs.
+    #[arg(long, value_name = "M")]
+    max_range_m: Option<f64>,
+    /// The nearest a robot may stand to the target (default: the camera's minimum).
+    #[arg(long, value_name = "M")]
+    min_range_m: Option<f64>,
+    /// Robot body diameter (the Khepera II: 70 mm).
+    #[arg(long, value_name = "M", default_value_t = 0.07)]
+    body_diameter_m: f64,
+    /// Clearance between two bodies side by side.
+    #[arg(long, value_name = "M", default_value_t = 0.01)]
+    clearance_m: f64,
+    /// How far a robot may be off its slot while it tracks.
+    #[arg(long, value_name = "M", default_value_t = 0.01)]
+    formation_error_m: f64,
+    /// Fixed angle kept besides, for the robot's heading error.
+    #[arg(long, value_name = "DEG", default_value_t = 1.0)]
+    heading_margin_deg: f64,
+    /// Name of the scenario written (default: design-<robots>).
+    #[arg(long)]
+    name: Option<String>,
+    /// Directory for the scenario, design.md and design.svg (default: runs/design-<robots>).
+    #[arg(long, value_name = "DIR")]
+    output: Option<PathBuf>,
+    #[arg(long, default_value = "warn")]
+    log_level: String,
+}
+
 #[derive(Debug, Args)]
 struct RunArgs {
     /// Which robots to drive.
@@ -353,6 +409,7 @@ fn main() -> ExitCode {
         Some(Commands::Export(export)) => &export.log_level,
         Some(Commands::Score(score)) => &score.log_level,
         Some(Commands::Montecarlo(mc)) => &mc.log_level,
+        Some(Commands::Design(design)) => &design.log_level,
         Some(Commands::Calibrate(
             CalibrateCommand::WheelBase(WheelBaseArgs { link, .. })
             | CalibrateCommand::Camera(CameraArgs { link, .. }),
@@ -375,6 +432,7 @@ fn main() -> ExitCode {
         Some(Commands::Export(args)) => run_export(args),
         Some(Commands::Score(args)) => run_score(args),
         Some(Commands::Montecarlo(args)) => run_montecarlo(args),
+        Some(Commands::Design(args)) => run_design(args),
         Some(Commands::Calibrate(command)) => run_calibrate(command),
         None => match cli.run.backend {
             Backend::Sim => run(&cli.run),
@@ -753,6 +811,42 @@ fn run_montecarlo(args: &MonteCarloArgs) -> Result<(), Failure> {
     let table = tracker_app::montecarlo::run(&scenario, &options)
         .map_err(|e| Failure::Runtime(e.into()))?;
     println!("{table}");
+    Ok(())
+}
+
+fn run_design(args: &DesignArgs) -> Result<(), Failure> {
+    use tracker_app::design::{DesignAppError, DesignOptions};
+    let base = match &args.config {
+        Some(path) => Team::load(path),
+        None => Team::built_in(&args.scenario),
+    }
+    .map_err(|e| Failure::BadInput(e.into()))?;
+    let options = DesignOptions {
+        robots: args.robots,
+        max_range_m: args.max_range_m,
+        min_range_m: args.min_range_m,
+        body_diameter_m: args.body_diameter_m,
+        clearance_m: args.clearance_m,
+        formation_error_m: args.formation_error_m,
+        heading_margin_rad: args.heading_margin_deg.to_radians(),
+    };
+    let name = args
+        .name
+        .clone()
+        .unwrap_or_else(|| format!("design-{}", args.robots));
+    let output = args
+        .output
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("runs/design-{}", args.robots)));
+    let report =
+        tracker_app::design::run(&base, &options, &name, &output).map_err(|e| match e {
+            DesignAppError::Design(_) => Failure::BadInput(e.into()),
+            other => Failure::Runtime(other.into()),
+        })?;
+    println!("{}", report.text);
+    for file in &report.files {
+        println!("wrote {}", file.display());
+    }
     Ok(())
 }
 

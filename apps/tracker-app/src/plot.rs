@@ -58,7 +58,7 @@ pub enum PlotError {
 }
 
 /// Registers the bundled DejaVu Sans as "sans-serif", once per process.
-fn register_font() {
+pub(crate) fn register_font() {
     static REGISTER: Once = Once::new();
     REGISTER.call_once(|| {
         if plotters::style::register_font("sans-serif", FontStyle::Normal, FONT_BYTES).is_err() {

@@ -1,0 +1,471 @@
+//! `tracker-app design`: the formation with the smallest bound for a camera, a body
+//! size and a team size, the trade-off tables, a figure, and a scenario file of the
+//! chosen design that runs as it is.
+//!
+//! The search is the core's ([`tracker_core::planning::design`]); this module takes
+//! the camera from a scenario, prints, draws and writes.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use plotters::prelude::*;
+use team_file::{PoseConfig, StartConfig, Team, TeamError};
+use tracker_core::planning::Role;
+use tracker_core::planning::design::{Design, DesignError, DesignProblem, MAX_DESIGN_ROBOTS};
+
+/// The design's inputs besides the base scenario (its camera, noise and target).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DesignOptions {
+    pub robots: usize,
+    /// Camera reach to design for (default: the scenario's).
+    pub max_range_m: Option<f64>,
+    /// The nearest a robot may stand to the target (at least the camera's minimum).
+    pub min_range_m: Option<f64>,
+    pub body_diameter_m: f64,
+    pub clearance_m: f64,
+    pub formation_error_m: f64,
+    pub heading_margin_rad: f64,
+}
+
+/// Heading margins of the trade-off table, in degrees.
+pub const MARGIN_SWEEP_DEG: [f64; 7] = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+
+#[derive(Debug, thiserror::Error)]
+pub enum DesignAppError {
+    #[error(transparent)]
+    Design(#[from] DesignError),
+    #[error("the written scenario does not load: {0}")]
+    Scenario(#[from] TeamError),
+    #[error("writing {}: {source}", .path.display())]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("drawing {}: {reason}", .path.display())]
+    Draw { path: PathBuf, reason: String },
+    #[error("serialising the scenario: {0}")]
+    Serialise(#[from] toml::ser::Error),
+}
+
+/// What `design` found and wrote.
+#[derive(Debug, Clone)]
+pub struct DesignReport {
+    pub problem: DesignProblem,
+    pub design: Design,
+    /// The report as markdown (also in design.md).
+    pub text: String,
+    pub files: Vec<PathBuf>,
+}
+
+/// The problem `options` pose with the camera, noise and target of `base`.
+pub fn problem_of(base: &Team, options: &DesignOptions) -> DesignProblem {
+    let camera = &base.world.camera;
+    let min_range = base.tracker.camera.min_range_m.max(camera.min_range_m);
+    DesignProblem {
+        robots: options.robots,
+        field_of_view_rad: camera.field_of_view_rad,
+        min_range_m: options.min_range_m.map_or(min_range, |m| m.max(min_range)),
+        max_range_m: options.max_range_m.unwrap_or(camera.max_range_m),
+        bearing_sigma_rad: base.true_bearing_sigma(),
+        min_spacing_m: options.body_diameter_m + options.clearance_m,
+        formation_error_m: options.formation_error_m,
+        target_radius_m: camera.target_radius_m,
+        heading_margin_rad: options.heading_margin_rad,
+    }
+}
+
+/// Finds the design, writes design.md, the figure and `<name>.toml` into `out_dir`.
+pub fn run(
+    base: &Team,
+    options: &DesignOptions,
+    name: &str,
+    out_dir: &Path,
+) -> Result<DesignReport, DesignAppError> {
+    let problem = problem_of(base, options);
+    let design = problem.best()?;
+    std::fs::create_dir_all(out_dir).map_err(|source| DesignAppError::Write {
+        path: out_dir.to_path_buf(),
+        source,
+    })?;
+    let by_margin = margin_sweep(&problem);
+    let by_size = size_sweep(&problem)?;
+    let scenario_path = out_dir.join(format!("{name}.toml"));
+    let scenario = scenario_text(base, &problem, &design, name)?;
+    // What is written must run as it is: it is loaded back before it is kept.
+    Team::from_toml(&scenario, &scenario_path.display().to_string())?;
+    write(&scenario_path, &scenario)?;
+    let text = report(&problem, &design, &by_margin, &by_size, &scenario_path);
+    let report_path = out_dir.join("design.md");
+    write(&report_path, &text)?;
+    let mut files = vec![scenario_path, report_path];
+    files.extend(draw(&problem, &out_dir.join("design"))?);
+    Ok(DesignReport {
+        problem,
+        design,
+        text,
+        files,
+    })
+}
+
+fn write(path: &Path, text: &str) -> Result<(), DesignAppError> {
+    std::fs::write(path, text).map_err(|source| DesignAppError::Write {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// The best design at each heading margin of [`MARGIN_SWEEP_DEG`] (None: none fits).
+fn margin_sweep(problem: &DesignProblem) -> Vec<(f64, Option<Design>)> {
+    MARGIN_SWEEP_DEG
+        .iter()
+        .map(|&deg| {
+            let at = DesignProblem {
+                heading_margin_rad: deg.to_radians(),
+                ..*problem
+            };
+            (deg, at.best().ok())
+        })
+        .collect()
+}
+
+/// For each team size: the least camera range it needs and its best design with that
+/// range (or the problem's, if farther).
+fn size_sweep(problem: &DesignProblem) -> Result<Vec<(usize, Option<Design>)>, DesignError> {
+    (2..=MAX_DESIGN_ROBOTS)
+        .map(|robots| {
+            let sized = DesignProblem { robots, ..*problem };
+            let Some(least) = sized.least_range_m()? else {
+                return Ok((robots, None));
+            };
+            let reach = DesignProblem {
+                max_range_m: least.max(problem.max_range_m),
+                ..sized
+            };
+            Ok((robots, reach.best().ok()))
+        })
+        .collect()
+}
+
+fn report(
+    problem: &DesignProblem,
+    design: &Design,
+    by_margin: &[(f64, Option<Design>)],
+    by_size: &[(usize, Option<Design>)],
+    scenario: &Path,
+) -> String {
+    let mut text = String::new();
+    let mm = |m: f64| m * 1000.0;
+    let _ = writeln!(
+        text,
+        "# Formation design: {} robots, line abreast\n",
+        problem.robots
+    );
+    let _ = writeln!(
+        text,
+        "Camera: {:.1} deg view, range {:.3} to {:.3} m, bearing sigma {:.4} rad. Bodies {:.3} m apart at least. Margin kept by every robot: {:.1} deg of heading, atan({:.3} m / range) of formation error, atan({:.3} m / range) of target radius.\n",
+        problem.field_of_view_rad.to_degrees(),
+        problem.min_range_m,
+        problem.max_range_m,
+        problem.bearing_sigma_rad,
+        problem.min_spacing_m,
+        problem.heading_margin_rad.to_degrees(),
+        problem.formation_error_m,
+        problem.target_radius_m,
+    );
+    let offsets: Vec<String> = design
+        .offsets_m
+        .iter()
+        .map(|o| format!("{o:+.3}"))
+        .collect();
+    let _ = writeln!(
+        text,
+        "**Chosen:** spacing {:.3} m (offsets {} m), target {:.3} m ahead; bound {:.2} mm; the outer robots keep {:.2} deg to the view's edge, {:.2} deg needed; camera range needed {:.3} m.\n",
+        design.spacing_m,
+        offsets.join(", "),
+        design.distance_m,
+        mm(design.bound_m),
+        design.margin_rad.to_degrees(),
+        design.required_margin_rad.to_degrees(),
+        design.needed_range_m,
+    );
+    let _ = writeln!(text, "Scenario: `{}`\n", scenario.display());
+    let _ = writeln!(
+        text,
+        "## Bound against margin ({} robots)\n",
+        problem.robots
+    );
+    let _ = writeln!(
+        text,
+        "| heading margin (deg) | total margin, outer robot (deg) | spacing (m) | distance (m) | bound (mm) |"
+    );
+    let _ = writeln!(text, "|---:|---:|---:|---:|---:|");
+    for (deg, best) in by_margin {
+        match best {
+            Some(d) => {
+                let _ = writeln!(
+                    text,
+                    "| {deg:.0} | {:.2} | {:.3} | {:.3} | {:.2} |",
+                    d.required_margin_rad.to_degrees(),
+                    d.spacing_m,
+                    d.distance_m,
+                    mm(d.bound_m)
+                );
+            }
+            None => {
+                let _ = writeln!(text, "| {deg:.0} | does not fit | | | |");
+            }
+        }
+    }
+    let _ = writeln!(
+        text,
+        "\n## Bound against team size (at the least range each needs)\n"
+    );
+    let _ = writeln!(
+        text,
+        "| robots | least camera range (m) | spacing (m) | distance (m) | bound (mm) | bound / best pair |"
+    );
+    let _ = writeln!(text, "|---:|---:|---:|---:|---:|---:|");
+    let pair = by_size
+        .iter()
+        .find(|(n, _)| *n == 2)
+        .and_then(|(_, d)| d.as_ref().map(|d| d.bound_m));
+    for (robots, best) in by_size {
+        match best {
+            Some(d) => {
+                let ratio = pair.map_or(String::new(), |p| format!("{:.2}", d.bound_m / p));
+                let _ = writeln!(
+                    text,
+                    "| {robots} | {:.3} | {:.3} | {:.3} | {:.2} | {ratio} |",
+                    d.needed_range_m,
+                    d.spacing_m,
+                    d.distance_m,
+                    mm(d.bound_m)
+                );
+            }
+            None => {
+                let _ = writeln!(text, "| {robots} | does not fit | | | | |");
+            }
+        }
+    }
+    let _ = writeln!(
+        text,
+        "\nLine abreast only: every robot stands at the same distance, so a larger team needs the target farther ahead to keep its outer robots' bearings in view, and its bound grows with that distance."
+    );
+    text
+}
+
+/// The base scenario with the design's team, formation and camera reach.
+fn scenario_text(
+    base: &Team,
+    problem: &DesignProblem,
+    design: &Design,
+    name: &str,
+) -> Result<String, DesignAppError> {
+    let mut file = (**base).clone();
+    let template = file.robots.first().cloned();
+    let outer = design.offsets_m.first().copied().unwrap_or(0.0);
+    let last = design.offsets_m.len().saturating_sub(1);
+    file.robots = design
+        .offsets_m
+        .iter()
+        .enumerate()
+        .filter_map(|(index, &offset_m)| {
+            let mut robot = template.clone()?;
+            robot.id = u8::try_from(index + 1).ok()?;
+            robot.role = match index {
+                0 => Role::Left,
+                i if i == last => Role::Right,
+                _ => Role::Offset(offset_m),
+            };
+            robot.start = None;
+            Some(robot)
+        })
+        .collect();
+    // Each robot starts a centimetre behind its slot, as the shipped teams do.
+    file.start = StartConfig::Formation {
+        offset: PoseConfig {
+            x_m: -0.01,
+            y_m: 0.0,
+            heading_rad: 0.0,
+        },
+    };
+    file.name = name.to_string();
+    file.description = format!(
+        "Designed by tracker-app design: {} robots line abreast, spacing {:.3} m, d_m = {:.3} m, camera range {:.3} m; bound {:.2} mm",
+        design.offsets_m.len(),
+        design.spacing_m,
+        design.distance_m,
+        problem.max_range_m,
+        design.bound_m * 1000.0
+    );
+    file.tracker.formation.separation_m = 2.0 * outer;
+    file.tracker.formation.target_distance_m = design.distance_m;
+    // The tracker's own check wants the bearing plus its margin strictly inside the
+    // view: a hair less than what the design keeps.
+    file.tracker.view_margin_rad = ((design.margin_rad - 1e-4) * 1e4).floor() / 1e4;
+    file.tracker.camera.max_range_m = problem.max_range_m;
+    file.world.camera.max_range_m = problem.max_range_m;
+    let body = toml::to_string(&file)?;
+    Ok(format!(
+        "# Written by `tracker-app design --robots {}`: see design.md next to it for the\n# trade-off. The camera is the base scenario's with a reach of {:.3} m.\n{body}",
+        design.offsets_m.len(),
+        problem.max_range_m
+    ))
+}
+
+/// The bound against the heading margin, one line per team size (each with the
+/// range it needs), as `<stem>.png` and `<stem>.svg`.
+fn draw(problem: &DesignProblem, stem: &Path) -> Result<Vec<PathBuf>, DesignAppError> {
+    crate::plot::register_font();
+    let series: Vec<(usize, Vec<(f64, f64)>)> = (2..=MAX_DESIGN_ROBOTS)
+        .filter_map(|robots| {
+            let sized = DesignProblem {
+                robots,
+                // As far as the search goes: each team at the range it needs.
+                max_range_m: UNLIMITED_RANGE_M,
+                ..*problem
+            };
+            let points = MARGIN_SWEEP_DEG
+                .iter()
+                .filter_map(|&deg| {
+                    let at = DesignProblem {
+                        heading_margin_rad: deg.to_radians(),
+                        ..sized
+                    };
+                    at.best().ok().map(|d| (deg, d.bound_m * 1000.0))
+                })
+                .collect::<Vec<_>>();
+            (!points.is_empty()).then_some((robots, points))
+        })
+        .collect();
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    let failed = |path: &Path| {
+        let path = path.to_path_buf();
+        move |e: Box<dyn std::error::Error>| DesignAppError::Draw {
+            path,
+            reason: e.to_string(),
+        }
+    };
+    chart(
+        BitMapBackend::new(&png, FIGURE_SIZE).into_drawing_area(),
+        &series,
+    )
+    .map_err(failed(&png))?;
+    chart(
+        SVGBackend::new(&svg, FIGURE_SIZE).into_drawing_area(),
+        &series,
+    )
+    .map_err(failed(&svg))?;
+    Ok(vec![png, svg])
+}
+
+const FIGURE_SIZE: (u32, u32) = (720, 480);
+/// A camera reach beyond any distance the search tries.
+const UNLIMITED_RANGE_M: f64 = 100.0;
+
+fn chart<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    series: &[(usize, Vec<(f64, f64)>)],
+) -> Result<(), Box<dyn std::error::Error>>
+where
+    DB::ErrorType: 'static,
+{
+    let top = series
+        .iter()
+        .flat_map(|(_, p)| p.iter().map(|&(_, b)| b))
+        .fold(1.0_f64, f64::max)
+        * 1.1;
+    root.fill(&WHITE)?;
+    let last_margin = MARGIN_SWEEP_DEG[MARGIN_SWEEP_DEG.len() - 1];
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Best line-abreast bound against the heading margin",
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0.0..last_margin, 0.0..top)?;
+    chart
+        .configure_mesh()
+        .x_desc("heading margin (deg), on top of formation error and target radius")
+        .y_desc("bound (mm)")
+        .label_style(("sans-serif", 14))
+        .draw()?;
+    for (index, (robots, points)) in series.iter().enumerate() {
+        let colour = Palette99::pick(index).to_rgba();
+        chart
+            .draw_series(LineSeries::new(
+                points.iter().copied(),
+                colour.stroke_width(2),
+            ))?
+            .label(format!("{robots} robots"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn options(robots: usize) -> DesignOptions {
+        DesignOptions {
+            robots,
+            max_range_m: None,
+            min_range_m: None,
+            body_diameter_m: 0.07,
+            clearance_m: 0.01,
+            formation_error_m: 0.01,
+            heading_margin_rad: 1f64.to_radians(),
+        }
+    }
+
+    #[test]
+    fn the_scenario_written_loads_with_the_designed_formation() {
+        let base = Team::built_in("paper-simulation").expect("built in");
+        let problem = problem_of(&base, &options(3));
+        let problem = DesignProblem {
+            max_range_m: problem.least_range_m().expect("valid").expect("fits"),
+            ..problem
+        };
+        let design = problem.best().expect("fits");
+        let text = scenario_text(&base, &problem, &design, "design-3").expect("written");
+        let team = Team::from_toml(&text, "design-3").expect("loads");
+        assert_eq!(team.robots.len(), 3);
+        assert_eq!(team.name, "design-3");
+        let formation = &team.tracker.formation;
+        assert!((formation.target_distance_m - design.distance_m).abs() < 1e-12);
+        let offsets: Vec<f64> = team
+            .robots
+            .iter()
+            .map(|r| r.role.lateral_offset_m(formation))
+            .collect();
+        for (got, want) in offsets.iter().zip(&design.offsets_m) {
+            assert!(
+                (got - want).abs() < 1e-12,
+                "{offsets:?} {:?}",
+                design.offsets_m
+            );
+        }
+        assert_eq!(team.world.camera.max_range_m, problem.max_range_m);
+    }
+
+    #[test]
+    fn a_team_the_camera_cannot_hold_names_the_range_it_needs() {
+        let base = Team::built_in("paper-simulation").expect("built in");
+        let error = problem_of(&base, &options(4))
+            .best()
+            .expect_err("25 cm is short");
+        assert!(error.to_string().contains("would have to reach"), "{error}");
+    }
+}
