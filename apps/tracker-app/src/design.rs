@@ -74,6 +74,21 @@ pub fn problem_of(base: &Team, options: &DesignOptions) -> DesignProblem {
     }
 }
 
+/// The design for `options` and the scenario file of it, named `name`, checked to
+/// load: what `run` writes as `<name>.toml`.
+pub fn designed_scenario(
+    base: &Team,
+    options: &DesignOptions,
+    name: &str,
+) -> Result<(Design, String), DesignAppError> {
+    let problem = problem_of(base, options);
+    let design = problem.best()?;
+    let scenario = scenario_text(base, &problem, &design, name)?;
+    // What is written must run as it is: it is loaded back before it is kept.
+    Team::from_toml(&scenario, name)?;
+    Ok((design, scenario))
+}
+
 /// Finds the design, writes design.md, the figure and `<name>.toml` into `out_dir`.
 pub fn run(
     base: &Team,
@@ -82,7 +97,7 @@ pub fn run(
     out_dir: &Path,
 ) -> Result<DesignReport, DesignAppError> {
     let problem = problem_of(base, options);
-    let design = problem.best()?;
+    let (design, scenario) = designed_scenario(base, options, name)?;
     std::fs::create_dir_all(out_dir).map_err(|source| DesignAppError::Write {
         path: out_dir.to_path_buf(),
         source,
@@ -90,9 +105,6 @@ pub fn run(
     let by_margin = margin_sweep(&problem);
     let by_size = size_sweep(&problem)?;
     let scenario_path = out_dir.join(format!("{name}.toml"));
-    let scenario = scenario_text(base, &problem, &design, name)?;
-    // What is written must run as it is: it is loaded back before it is kept.
-    Team::from_toml(&scenario, &scenario_path.display().to_string())?;
     write(&scenario_path, &scenario)?;
     let text = report(&problem, &design, &by_margin, &by_size, &scenario_path);
     let report_path = out_dir.join("design.md");
@@ -319,20 +331,21 @@ fn draw(problem: &DesignProblem, stem: &Path) -> Result<Vec<PathBuf>, DesignAppE
     crate::plot::register_font();
     let series: Vec<(usize, Vec<(f64, f64)>)> = (2..=MAX_DESIGN_ROBOTS)
         .filter_map(|robots| {
-            let sized = DesignProblem {
-                robots,
-                // As far as the search goes: each team at the range it needs.
-                max_range_m: UNLIMITED_RANGE_M,
-                ..*problem
-            };
             let points = MARGIN_SWEEP_DEG
                 .iter()
                 .filter_map(|&deg| {
                     let at = DesignProblem {
+                        robots,
                         heading_margin_rad: deg.to_radians(),
-                        ..sized
+                        ..*problem
                     };
-                    at.best().ok().map(|d| (deg, d.bound_m * 1000.0))
+                    // Each team at the range it needs, or the camera's if farther.
+                    let least = at.least_range_m().ok()??;
+                    let reach = DesignProblem {
+                        max_range_m: least.max(problem.max_range_m),
+                        ..at
+                    };
+                    reach.best().ok().map(|d| (deg, d.bound_m * 1000.0))
                 })
                 .collect::<Vec<_>>();
             (!points.is_empty()).then_some((robots, points))
@@ -361,8 +374,6 @@ fn draw(problem: &DesignProblem, stem: &Path) -> Result<Vec<PathBuf>, DesignAppE
 }
 
 const FIGURE_SIZE: (u32, u32) = (720, 480);
-/// A camera reach beyond any distance the search tries.
-const UNLIMITED_RANGE_M: f64 = 100.0;
 
 fn chart<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
@@ -458,6 +469,27 @@ mod tests {
             );
         }
         assert_eq!(team.world.camera.max_range_m, problem.max_range_m);
+    }
+
+    #[test]
+    fn run_writes_the_scenario_the_report_and_the_figure() {
+        let base = Team::built_in("paper-simulation").expect("built in");
+        let dir = tempfile::tempdir().expect("temp dir");
+        let report = run(&base, &options(2), "pair", dir.path()).expect("designed");
+        for name in ["pair.toml", "design.md", "design.png", "design.svg"] {
+            let path = dir.path().join(name);
+            let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+            assert!(size > 100, "{name}: {size} bytes");
+        }
+        let team = Team::load(&dir.path().join("pair.toml")).expect("loads");
+        assert_eq!(
+            team.tracker.formation.target_distance_m,
+            report.design.distance_m
+        );
+        assert!(
+            report.text.contains("| 8 |"),
+            "the team-size table reaches 8"
+        );
     }
 
     #[test]

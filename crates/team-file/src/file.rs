@@ -39,8 +39,10 @@ pub const BUILT_IN: &[(&str, &str)] = &[
         "stop-start",
         include_str!("../../../scenarios/stop-start.toml"),
     ),
+    ("team-2", include_str!("../../../scenarios/team-2.toml")),
     ("team-3", include_str!("../../../scenarios/team-3.toml")),
     ("team-4", include_str!("../../../scenarios/team-4.toml")),
+    ("team-6", include_str!("../../../scenarios/team-6.toml")),
 ];
 
 /// The scenario `tracker-app --backend sim` runs when given none.

@@ -1,6 +1,7 @@
-//! Teams larger than a pair, closed loop against the simulator with seeds: the shipped
-//! three- and four-robot scenarios track, with the snapshot error near the bound for
-//! their number of robots.
+//! Teams, closed loop against the simulator with seeds: the shipped three-, four- and
+//! six-robot scenarios track, with the snapshot error near the bound for their number
+//! of robots, and the pair `tracker-app design` finds tracks with a smaller error than
+//! the paper's formation.
 
 use integration_tests::run_seeds;
 use team_file::{Team, TeamFile};
@@ -48,4 +49,51 @@ fn three_robots_side_by_side_track_near_their_bound() {
 #[test]
 fn four_robots_side_by_side_track_near_their_bound() {
     tracks_near_the_bound("team-4", 4, &[1, 2, 3], 1.1);
+}
+
+#[test]
+fn six_robots_side_by_side_track_near_their_bound() {
+    tracks_near_the_bound("team-6", 6, &[1], 1.1);
+}
+
+#[test]
+fn the_designed_pair_tracks_with_a_smaller_error_than_the_paper_formation() {
+    use tracker_app::design::{DesignOptions, designed_scenario};
+    let base = Team::built_in("paper-simulation").expect("built in");
+    let options = DesignOptions {
+        robots: 2,
+        max_range_m: None,
+        min_range_m: None,
+        body_diameter_m: 0.07,
+        clearance_m: 0.01,
+        formation_error_m: 0.01,
+        heading_margin_rad: 1f64.to_radians(),
+    };
+    let (design, text) = designed_scenario(&base, &options, "designed-pair").expect("designed");
+    let designed = Team::from_toml(&text, "designed-pair").expect("the written scenario loads");
+    let seeds = [1, 2, 3];
+    let rmse = |team: &TeamFile| -> f64 {
+        let runs = run_seeds(team, &seeds, 60.0);
+        for (seed, summary) in &runs {
+            assert!(summary.tracks, "{} seed {seed}: {summary:?}", team.name);
+            assert!(
+                summary.all_in_view_share >= 0.99,
+                "{} seed {seed}",
+                team.name
+            );
+        }
+        let squares: f64 = runs
+            .iter()
+            .map(|(_, s)| s.snapshot_rmse_m.expect("scored fixes").powi(2))
+            .sum();
+        (squares / runs.len() as f64).sqrt()
+    };
+    let designed_rmse = rmse(designed.file());
+    let paper_rmse = rmse(base.file());
+    // The bound falls from 7.82 mm to about 7.3 mm; the fixes follow it.
+    assert!(design.bound_m < 7.5e-3, "{design:?}");
+    assert!(
+        designed_rmse < 0.97 * paper_rmse,
+        "designed {designed_rmse:.5} m against the paper's {paper_rmse:.5} m"
+    );
 }

@@ -67,6 +67,8 @@ pub enum DesignError {
     TeamSize { robots: usize, max: usize },
     #[error("{field} = {value} must be a positive finite number")]
     NotPositive { field: &'static str, value: f64 },
+    #[error("{field} = {value} must be a finite number, 0 or more")]
+    Negative { field: &'static str, value: f64 },
     #[error(
         "no line-abreast formation of {robots} robots fits: the camera would have to reach {least_m:.3} m (it reaches {max_m:.3} m)"
     )]
@@ -90,6 +92,8 @@ const STEP_M: f64 = 0.001;
 const SPACING_SPAN: f64 = 3.0;
 /// Distances are searched up to this, whatever the camera's range.
 const FARTHEST_M: f64 = 5.0;
+/// Distances are rounded up to this.
+const ROUNDING_M: f64 = 1e-4;
 /// Halvings of [0, FARTHEST_M]: a nanometre.
 const BISECTIONS: usize = 33;
 
@@ -118,7 +122,7 @@ impl DesignProblem {
             ("heading_margin_rad", self.heading_margin_rad),
         ] {
             if !(value.is_finite() && value >= 0.0) {
-                return Err(DesignError::NotPositive { field, value });
+                return Err(DesignError::Negative { field, value });
             }
         }
         Ok(())
@@ -199,7 +203,9 @@ impl DesignProblem {
                 near = middle;
             }
         }
-        Some(far)
+        // Rounded up to a tenth of a millimetre, for a scenario file to state: a
+        // hair farther only loosens.
+        Some((far / ROUNDING_M).ceil() * ROUNDING_M)
     }
 
     /// Every formation searched that holds the view and near range and needs no more
@@ -370,6 +376,17 @@ mod tests {
             ..k213(2)
         };
         assert!(matches!(narrow.best(), Err(DesignError::NoFit { .. })));
+        let negative = DesignProblem {
+            formation_error_m: -0.01,
+            ..k213(2)
+        };
+        assert!(matches!(
+            negative.best(),
+            Err(DesignError::Negative {
+                field: "formation_error_m",
+                ..
+            })
+        ));
         let nan = DesignProblem {
             bearing_sigma_rad: f64::NAN,
             ..k213(2)
