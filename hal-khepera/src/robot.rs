@@ -54,8 +54,20 @@ pub struct Versions {
 /// How often [`KheperaRobot::wait_on_target`] asks the motion controller (`K`).
 pub const ON_TARGET_POLL: Duration = Duration::from_millis(20);
 
-/// Radio reads between two asks of the turret's status (`T,4,F`).
-const RADIO_STATUS_EVERY: u32 = 16;
+/// How a cycle reads the radio turret: a cycle's radio reads come before its send,
+/// which starts the next plan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum RadioReads {
+    /// Read this many more without asking: a teammate sends one frame a cycle, and an
+    /// empty buffer answers zeros (KiKS), so asking the status first would cost a
+    /// second transaction per message.
+    Direct(usize),
+    /// The expected frames are in: ask the status, which is shorter than an empty
+    /// read's 18 zeros, and carries the "last send failed" bit.
+    Ask,
+    /// The status said more wait (a backlog after a stall): read until empty.
+    Drain,
+}
 
 /// Longest wait for the banner after `restart`.
 const RESTART_WAIT: Duration = Duration::from_secs(3);
@@ -66,8 +78,7 @@ pub struct KheperaRobot<T: Transport> {
     radio_messages_lost: u64,
     radio_reads_failed: u64,
     radio_sends_failed: u64,
-    /// Radio reads since the turret's status was last asked for.
-    reads_since_status: u32,
+    radio_reads: RadioReads,
     /// Added to the firmware's counters so that they go on from where they were when
     /// the robot reset (which zeroes them): odometry sees no jump.
     counter_offset: EncoderCounts,
@@ -101,7 +112,7 @@ impl<T: Transport> KheperaRobot<T> {
             radio_reads_failed: 0,
             radio_sends_failed: 0,
             // The first read asks the status: a turret that cannot send shows at once.
-            reads_since_status: RADIO_STATUS_EVERY,
+            radio_reads: RadioReads::Ask,
             counter_offset: EncoderCounts { left: 0, right: 0 },
             last_counts: None,
             resets: 0,
@@ -534,6 +545,8 @@ impl<T: Transport> LinearCamera for KheperaRobot<T> {
 
 impl<T: Transport> TeamRadio for KheperaRobot<T> {
     fn send_radio(&mut self, payload: &[u8; RADIO_PAYLOAD_LEN]) -> Result<(), KheperaError> {
+        // The send ends a cycle: the next one expects a frame from each teammate.
+        self.radio_reads = RadioReads::Direct(self.config.radio_destinations.len().max(1));
         for destination in self.config.radio_destinations.clone() {
             let command = Command::Radio(RadioCommand::Send {
                 destination,
@@ -548,24 +561,38 @@ impl<T: Transport> TeamRadio for KheperaRobot<T> {
     }
 
     fn receive_radio(&mut self) -> Result<Option<RadioPacket>, KheperaError> {
-        // A read of an empty buffer answers zeros (KiKS), so the read alone says
-        // whether a message waited: asking the status first would cost a second
-        // transaction per message and per cycle, and each is another chance of a
-        // serial fault. The status is still asked now and then, for its "last send
-        // failed" bit.
-        let status_known = self.reads_since_status >= RADIO_STATUS_EVERY;
-        if status_known {
-            self.reads_since_status = 0;
-            let status = self.radio_status()?;
-            if status.last_send_failed {
-                self.radio_sends_failed += 1;
-                tracing::debug!("the radio turret reports a failed send");
+        let asked = match self.radio_reads {
+            RadioReads::Direct(_) => false,
+            RadioReads::Drain => true,
+            RadioReads::Ask => {
+                let status = self.radio_status()?;
+                if status.last_send_failed {
+                    self.radio_sends_failed += 1;
+                    tracing::debug!("the radio turret reports a failed send");
+                }
+                if !status.message_waiting {
+                    return Ok(None);
+                }
+                self.radio_reads = RadioReads::Drain;
+                true
             }
-            if !status.message_waiting {
-                return Ok(None);
-            }
-        }
-        self.reads_since_status += 1;
+        };
+        let packet = self.read_radio(asked)?;
+        self.radio_reads = match (self.radio_reads, &packet) {
+            // Found empty: a later call (a test's; a cycle stops here) asks first.
+            (_, None) => RadioReads::Ask,
+            (RadioReads::Direct(left), Some(_)) if left > 1 => RadioReads::Direct(left - 1),
+            (RadioReads::Direct(_), Some(_)) => RadioReads::Ask,
+            (reads, Some(_)) => reads,
+        };
+        Ok(packet)
+    }
+}
+
+impl<T: Transport> KheperaRobot<T> {
+    /// One `T,4,R`. `asked`: the status said a message waits, so a failed read
+    /// certainly lost one.
+    fn read_radio(&mut self, asked: bool) -> Result<Option<RadioPacket>, KheperaError> {
         let command = Command::Radio(RadioCommand::Read);
         // Reading empties the turret's buffer, so a retry would lose this message and
         // read the next one (or none) in its place: read once, and say so if it fails.
@@ -577,7 +604,7 @@ impl<T: Transport> TeamRadio for KheperaRobot<T> {
                 self.recover_from_reset()?;
                 return Ok(None);
             }
-            Err(error) if status_known => {
+            Err(error) if asked => {
                 tracing::warn!(%error, "a radio message was lost on the serial line");
                 self.radio_messages_lost += 1;
                 return Ok(None);

@@ -270,7 +270,7 @@ fn memory_radio_between_the_two_robots() {
 }
 
 #[test]
-fn memory_a_radio_read_costs_one_transaction_and_the_status_is_asked_now_and_then() {
+fn memory_a_cycle_reads_its_teammate_s_frame_directly_then_asks_the_status_once() {
     let world = shared_world();
     let mut first = memory_robot(&world, 0, FaultConfig::default(), CameraRead::Full);
     let mut second = memory_robot(&world, 1, FaultConfig::default(), CameraRead::Full);
@@ -280,28 +280,33 @@ fn memory_a_radio_read_costs_one_transaction_and_the_status_is_asked_now_and_the
     assert_eq!(
         transactions(&second) - before,
         1,
-        "the first receive asks the status only"
+        "before any send, the status alone"
     );
-    // Then each receive is one read: a message, or the zeros of an empty buffer.
-    let mut exchange = |round: u8| {
-        first.send_radio(&[round; 16]).expect("sent");
-        let now = Time::from_millis(50 * (i64::from(round) + 1));
-        world.lock().expect("world lock").advance_to(now);
+    // Each cycle ends with this robot's send.
+    second.send_radio(&[0; 16]).expect("sent");
+    // A cycle: the teammate's frame read without asking, then one status ("no more").
+    let mut now = 0;
+    let mut cycle = |frames: u8| {
+        for k in 0..frames {
+            first.send_radio(&[k; 16]).expect("sent");
+        }
+        now += 50;
+        world
+            .lock()
+            .expect("world lock")
+            .advance_to(Time::from_millis(now));
         let before = transactions(&second);
-        let packet = second
-            .receive_radio()
-            .expect("read")
-            .expect("a message waits");
-        assert_eq!(packet.payload, [round; 16]);
-        assert_eq!(second.receive_radio().expect("read"), None, "empty");
-        transactions(&second) - before
+        let mut got = Vec::new();
+        while let Some(packet) = second.receive_radio().expect("read") {
+            got.push(packet.payload[0]);
+        }
+        second.send_radio(&[0; 16]).expect("sent");
+        (got, transactions(&second) - before - 1)
     };
-    for round in 0..8 {
-        assert_eq!(exchange(round), 2, "round {round}");
-    }
-    // Sixteen reads on, the status is asked again before the next read.
-    assert_eq!(exchange(8), 3);
-    assert_eq!(exchange(9), 2);
+    assert_eq!(cycle(1), (vec![0], 2), "R, then F");
+    assert_eq!(cycle(0), (vec![], 1), "an empty R ends the reads");
+    // A backlog: R, F (more wait), then R until an empty one.
+    assert_eq!(cycle(3), (vec![0, 1, 2], 5), "R, F, R, R, R(empty)");
     assert_eq!(
         (second.radio_messages_lost(), second.radio_reads_failed()),
         (0, 0)
