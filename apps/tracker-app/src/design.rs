@@ -27,6 +27,27 @@ pub struct DesignOptions {
     pub heading_margin_rad: f64,
 }
 
+/// A Khepera II's body and the design's default margins (the CLI's defaults).
+pub const KHEPERA_BODY_DIAMETER_M: f64 = 0.07;
+pub const DEFAULT_CLEARANCE_M: f64 = 0.01;
+pub const DEFAULT_FORMATION_ERROR_M: f64 = 0.01;
+pub const DEFAULT_HEADING_MARGIN_DEG: f64 = 1.0;
+
+impl DesignOptions {
+    /// `robots` Khepera IIs with the default margins and the scenario's camera.
+    pub fn khepera(robots: usize) -> Self {
+        Self {
+            robots,
+            max_range_m: None,
+            min_range_m: None,
+            body_diameter_m: KHEPERA_BODY_DIAMETER_M,
+            clearance_m: DEFAULT_CLEARANCE_M,
+            formation_error_m: DEFAULT_FORMATION_ERROR_M,
+            heading_margin_rad: DEFAULT_HEADING_MARGIN_DEG.to_radians(),
+        }
+    }
+}
+
 /// Heading margins of the trade-off table, in degrees.
 pub const MARGIN_SWEEP_DEG: [f64; 7] = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
 
@@ -430,15 +451,7 @@ mod tests {
     use super::*;
 
     fn options(robots: usize) -> DesignOptions {
-        DesignOptions {
-            robots,
-            max_range_m: None,
-            min_range_m: None,
-            body_diameter_m: 0.07,
-            clearance_m: 0.01,
-            formation_error_m: 0.01,
-            heading_margin_rad: 1f64.to_radians(),
-        }
+        DesignOptions::khepera(robots)
     }
 
     #[test]

@@ -279,16 +279,16 @@ struct DesignArgs {
     #[arg(long, value_name = "M")]
     min_range_m: Option<f64>,
     /// Robot body diameter (the Khepera II: 70 mm).
-    #[arg(long, value_name = "M", default_value_t = 0.07)]
+    #[arg(long, value_name = "M", default_value_t = tracker_app::design::KHEPERA_BODY_DIAMETER_M)]
     body_diameter_m: f64,
     /// Clearance between two bodies side by side.
-    #[arg(long, value_name = "M", default_value_t = 0.01)]
+    #[arg(long, value_name = "M", default_value_t = tracker_app::design::DEFAULT_CLEARANCE_M)]
     clearance_m: f64,
     /// How far a robot may be off its slot while it tracks.
-    #[arg(long, value_name = "M", default_value_t = 0.01)]
+    #[arg(long, value_name = "M", default_value_t = tracker_app::design::DEFAULT_FORMATION_ERROR_M)]
     formation_error_m: f64,
     /// Fixed angle kept besides, for the robot's heading error.
-    #[arg(long, value_name = "DEG", default_value_t = 1.0)]
+    #[arg(long, value_name = "DEG", default_value_t = tracker_app::design::DEFAULT_HEADING_MARGIN_DEG)]
     heading_margin_deg: f64,
     /// Name of the scenario written (default: design-<robots>).
     #[arg(long)]

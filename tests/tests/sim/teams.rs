@@ -60,16 +60,8 @@ fn six_robots_side_by_side_track_near_their_bound() {
 fn the_designed_pair_tracks_with_a_smaller_error_than_the_paper_formation() {
     use tracker_app::design::{DesignOptions, designed_scenario};
     let base = Team::built_in("paper-simulation").expect("built in");
-    let options = DesignOptions {
-        robots: 2,
-        max_range_m: None,
-        min_range_m: None,
-        body_diameter_m: 0.07,
-        clearance_m: 0.01,
-        formation_error_m: 0.01,
-        heading_margin_rad: 1f64.to_radians(),
-    };
-    let (design, text) = designed_scenario(&base, &options, "designed-pair").expect("designed");
+    let (design, text) =
+        designed_scenario(&base, &DesignOptions::khepera(2), "designed-pair").expect("designed");
     let designed = Team::from_toml(&text, "designed-pair").expect("the written scenario loads");
     let seeds = [1, 2, 3];
     let rmse = |team: &TeamFile| -> f64 {
