@@ -331,6 +331,12 @@ mod tests {
             problem.heading_margin_rad,
             epsilon = 1e-9
         );
+        // Each term: 1 deg, the 1 cm formation error and the 5 mm target at 0.2 m.
+        assert_relative_eq!(
+            problem.required_margin_rad(0.2),
+            1f64.to_radians() + 0.05f64.atan() + 0.025f64.atan(),
+            epsilon = 1e-15
+        );
     }
 
     #[test]
