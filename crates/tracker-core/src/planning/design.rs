@@ -323,6 +323,23 @@ mod tests {
     }
 
     #[test]
+    fn a_minimum_range_holds_the_robots_back_with_the_formation_error_to_spare() {
+        let problem = DesignProblem {
+            min_range_m: 0.22,
+            ..k213(2)
+        };
+        let design = problem.best().expect("fits");
+        let nearest = design
+            .offsets_m
+            .iter()
+            .map(|o| design.distance_m.hypot(*o))
+            .fold(f64::INFINITY, f64::min);
+        // The near range binds (the view alone allows 0.182 m), up to the rounding.
+        assert!(nearest - 0.01 >= 0.22, "{design:?}");
+        assert!(nearest - 0.01 < 0.22 + 2e-4, "{design:?}");
+    }
+
+    #[test]
     fn margins_grow_as_the_robots_close_in() {
         let problem = k213(2);
         assert!(problem.required_margin_rad(0.1) > problem.required_margin_rad(0.2));
