@@ -334,9 +334,11 @@ mod tests {
             .iter()
             .map(|o| design.distance_m.hypot(*o))
             .fold(f64::INFINITY, f64::min);
-        // The near range binds (the view alone allows 0.182 m), up to the rounding.
+        // The near range binds (the view alone allows d = 0.182 m), up to the 1 mm
+        // grid of spacings: held back, the robots spread wider to keep their angle.
         assert!(nearest - 0.01 >= 0.22, "{design:?}");
-        assert!(nearest - 0.01 < 0.22 + 2e-4, "{design:?}");
+        assert!(nearest - 0.01 < 0.22 + 2e-3, "{design:?}");
+        assert!(design.spacing_m > 0.08, "{design:?}");
     }
 
     #[test]
