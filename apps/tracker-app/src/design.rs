@@ -161,20 +161,27 @@ fn margin_sweep(problem: &DesignProblem) -> Vec<(f64, Option<Design>)> {
         .collect()
 }
 
-/// For each team size: the least camera range it needs and its best design with that
-/// range (or the problem's, if farther).
+/// The best design of `problem` with the least camera range it needs (or the
+/// problem's, if farther); None when none fits at any range.
+fn best_at_needed_range(problem: &DesignProblem) -> Result<Option<Design>, DesignError> {
+    let Some(least) = problem.least_range_m()? else {
+        return Ok(None);
+    };
+    let reach = DesignProblem {
+        max_range_m: least.max(problem.max_range_m),
+        ..*problem
+    };
+    Ok(reach.best().ok())
+}
+
+/// For each team size: its best design at the least camera range it needs.
 fn size_sweep(problem: &DesignProblem) -> Result<Vec<(usize, Option<Design>)>, DesignError> {
     (2..=MAX_DESIGN_ROBOTS)
         .map(|robots| {
-            let sized = DesignProblem { robots, ..*problem };
-            let Some(least) = sized.least_range_m()? else {
-                return Ok((robots, None));
-            };
-            let reach = DesignProblem {
-                max_range_m: least.max(problem.max_range_m),
-                ..sized
-            };
-            Ok((robots, reach.best().ok()))
+            Ok((
+                robots,
+                best_at_needed_range(&DesignProblem { robots, ..*problem })?,
+            ))
         })
         .collect()
 }
@@ -360,13 +367,8 @@ fn draw(problem: &DesignProblem, stem: &Path) -> Result<Vec<PathBuf>, DesignAppE
                         heading_margin_rad: deg.to_radians(),
                         ..*problem
                     };
-                    // Each team at the range it needs, or the camera's if farther.
-                    let least = at.least_range_m().ok()??;
-                    let reach = DesignProblem {
-                        max_range_m: least.max(problem.max_range_m),
-                        ..at
-                    };
-                    reach.best().ok().map(|d| (deg, d.bound_m * 1000.0))
+                    let best = best_at_needed_range(&at).ok()??;
+                    Some((deg, best.bound_m * 1000.0))
                 })
                 .collect::<Vec<_>>();
             (!points.is_empty()).then_some((robots, points))
