@@ -1,5 +1,6 @@
 //! Fault injection for the simulated world: radio duplicates, reordering, corruption
-//! and silences, camera occlusions, outlier bearings, flat and saturated scans.
+//! and silences, camera occlusions, outlier bearings, flat and saturated scans, and
+//! serial-link stalls that hold a robot's last command while its loop waits.
 //!
 //! Every fault is off by default, and a fault that is off draws nothing, so a run with
 //! no fault enabled is the same bit for bit as before faults existed. Each fault that
@@ -20,6 +21,32 @@ use tracker_core::radio::RADIO_PAYLOAD_LEN;
 pub struct SimFaults {
     pub radio: RadioFaults,
     pub camera: CameraFaults,
+    pub link: LinkFaults,
+}
+
+/// Serial-link faults (`[world.faults.link]`): what a stalled or retried transaction
+/// does to a tethered robot's loop, without modelling the bytes. After a cycle that
+/// stalls, the loop runs no cycle for `stall_s`: it reads nothing and sends nothing,
+/// and the wheels hold the command it last gave (the firmware has no time-out).
+/// Frames sent to it wait in its turret's buffer. This is the emulator's `--stall`
+/// seen from the loop: a 2 % chance per reply, at about 6 replies per cycle, is a
+/// chance of about 0.12 per cycle.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LinkFaults {
+    /// Probability that a cycle is followed by a stall.
+    pub stall_probability: f64,
+    /// How long a stall keeps the loop from its next cycle.
+    pub stall_s: f64,
+}
+
+impl Default for LinkFaults {
+    fn default() -> Self {
+        Self {
+            stall_probability: 0.0,
+            stall_s: 1.0,
+        }
+    }
 }
 
 /// Radio faults (`[world.faults.radio]`), on top of the configured loss and latency.
@@ -174,6 +201,8 @@ impl SimFaults {
         }
         probability("camera.flat_probability", camera.flat_probability)?;
         probability("camera.saturated_probability", camera.saturated_probability)?;
+        probability("link.stall_probability", self.link.stall_probability)?;
+        non_negative("link.stall_s", self.link.stall_s)?;
         Ok(())
     }
 }
@@ -207,6 +236,7 @@ const FAULT_STREAMS_PER_ROBOT: u64 = 16;
 pub struct FaultStreams {
     pub radio: RadioFaultStreams,
     pub camera: CameraFaultStreams,
+    pub link_stall: ChaCha8Rng,
 }
 
 #[derive(Debug)]
@@ -244,6 +274,7 @@ impl FaultStreams {
                 flat: stream(4),
                 saturated: stream(5),
             },
+            link_stall: stream(6),
         }
     }
 }
@@ -312,6 +343,12 @@ mod tests {
         let mut faults = SimFaults::default();
         faults.camera.outlier_max_rad = 2.0;
         assert!(faults.validate(&[1]).is_err());
+        let mut faults = SimFaults::default();
+        faults.link.stall_s = -1.0;
+        assert_eq!(
+            faults.validate(&[1]).unwrap_err().to_string(),
+            "faults.link.stall_s = -1: must be finite and non-negative"
+        );
     }
 
     #[test]
@@ -333,6 +370,7 @@ mod tests {
                 }],
                 ..CameraFaults::default()
             },
+            link: LinkFaults::default(),
         };
         assert!(faults.radio.silenced(2, 1.0));
         assert!(!faults.radio.silenced(2, 2.0));

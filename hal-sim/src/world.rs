@@ -143,6 +143,9 @@ struct RobotStreams {
     radio: ChaCha8Rng,
     /// The camera faults' own streams (the radio faults' live in the radio).
     camera_faults: CameraFaultStreams,
+    link_stall: ChaCha8Rng,
+    /// The loop waits on a stalled link until then ([`World::link_carries_cycle`]).
+    link_stalled_until: Time,
 }
 
 /// SplitMix64: spreads (seed, stream) into independent generator seeds.
@@ -266,6 +269,8 @@ impl World {
                     slip: ChaCha8Rng::seed_from_u64(derive_seed(seed, 3 * index + 1)),
                     radio: ChaCha8Rng::seed_from_u64(derive_seed(seed, 3 * index + 2)),
                     camera_faults: faults.camera,
+                    link_stall: faults.link_stall,
+                    link_stalled_until: Time::ZERO,
                 };
                 (streams, faults.radio)
             })
@@ -536,6 +541,22 @@ impl World {
 
     pub fn receive_radio(&mut self, index: usize) -> Option<RadioPacket> {
         self.radio.receive(index, self.now)
+    }
+
+    /// Whether robot `index`'s serial link lets its loop run a cycle now. Ask once per
+    /// cycle slot: a slot that gets `true` may draw a stall ([`crate::faults::LinkFaults`])
+    /// that makes the slots of the next `stall_s` get `false`.
+    pub fn link_carries_cycle(&mut self, index: usize) -> bool {
+        let link = &self.config.faults.link;
+        let streams = &mut self.streams[index];
+        if self.now < streams.link_stalled_until {
+            return false;
+        }
+        if faults::chance(link.stall_probability, &mut streams.link_stall) {
+            let stall = Span::from_secs_f64(link.stall_s).unwrap_or(Span::ZERO);
+            streams.link_stalled_until = self.now + stall;
+        }
+        true
     }
 
     /// One physics step.

@@ -1103,6 +1103,12 @@ fn print_summary_lines(title: &str, s: &Summary, elapsed_s: f64) {
             pct(s.all_in_view_after_convergence),
             if s.tracks { "yes" } else { "no" }
         );
+        if s.truth_all_in_view_share.is_some() {
+            println!(
+                "  in all views (truth): {} of steps with truth, by the true poses (counts the steps a stalled loop took no picture)",
+                pct(s.truth_all_in_view_share)
+            );
+        }
         println!(
             "  snapshot RMSE:        {} over {} of {} fixes; Cramer-Rao bound {}; ratio {}",
             mm(s.snapshot_rmse_m),

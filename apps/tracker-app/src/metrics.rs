@@ -9,7 +9,9 @@ use tracker_core::geometry::{Point2, Pose, wrap_angle};
 use tracker_core::planning::FormationConfig;
 use tracker_core::time::{Span, Time};
 
-use crate::record::{Bearing, Entry, Fix, Happening, LinkCounts, RecordError, Sink, Truth};
+use crate::record::{
+    Bearing, CameraView, Entry, Fix, Happening, LinkCounts, RecordError, Sink, Truth,
+};
 
 /// Tolerances of "converged".
 pub const CONVERGED_DISTANCE_M: f64 = 0.01;
@@ -111,6 +113,12 @@ pub struct Summary {
     pub all_in_view_from_s: Vec<f64>,
     /// The same, counted from convergence on ("tracks" needs 95%).
     pub all_in_view_after_convergence: Option<f64>,
+    /// Share of the ticks with truth at which the target lay inside every camera's
+    /// view and range by the true poses, whether or not a cycle ran then: the
+    /// measure for a link that stalls, where a robot whose loop waits takes no
+    /// picture (and the share above counts it as not seeing).
+    #[serde(default)]
+    pub truth_all_in_view_share: Option<f64>,
     pub tracks: bool,
     /// Fixes every robot made.
     pub fixes: usize,
@@ -238,6 +246,9 @@ pub struct SummaryBuilder {
     ticks: u64,
     truth_ticks: u64,
     all_seen: u64,
+    /// The cameras' view, from the record's header: for the truth's in-view share.
+    camera: Option<CameraView>,
+    truth_all_seen: u64,
     open: Option<OpenTick>,
     planned_by_first: u64,
     /// A spell within the tolerances: its start, and the planned events before it.
@@ -267,6 +278,18 @@ pub fn position_nees(error: [f64; 2], covariance: [f64; 3]) -> Option<f64> {
     Some((yy * ex * ex - 2.0 * xy * ex * ey + xx * ey * ey) / det)
 }
 
+/// Whether `target` lies inside the camera's view and range from `robot` (the
+/// lens ahead of the axis; an ideal lens, so the edge is the view's half-angle).
+fn in_view(camera: &CameraView, robot: &Pose, target: &Point2<f64>) -> bool {
+    let lens = Pose::new(
+        robot.position.x + camera.mount_offset_m * robot.heading.cos(),
+        robot.position.y + camera.mount_offset_m * robot.heading.sin(),
+        robot.heading,
+    );
+    (target - lens.position).norm() <= camera.max_range_m
+        && lens.relative_bearing_to(target).abs() <= 0.5 * camera.field_of_view_rad
+}
+
 fn point(xy: [f64; 2]) -> Point2<f64> {
     Point2::new(xy[0], xy[1])
 }
@@ -286,6 +309,8 @@ impl SummaryBuilder {
             ticks: 0,
             truth_ticks: 0,
             all_seen: 0,
+            camera: None,
+            truth_all_seen: 0,
             open: None,
             planned_by_first: 0,
             spell: None,
@@ -334,6 +359,14 @@ impl SummaryBuilder {
             self.all_in_view_from_s.push(tick.time.as_secs_f64());
         }
         self.all_seen_before = all_seen;
+        if let (Some(truth), Some(camera)) = (&tick.truth, &self.camera) {
+            let target = point(truth.target);
+            let all = truth
+                .robots
+                .iter()
+                .all(|&robot| in_view(camera, &pose(robot), &target));
+            self.truth_all_seen += u64::from(all && !truth.robots.is_empty());
+        }
         let errors = tick.truth.as_ref().map(|truth| {
             let robots: Vec<Pose> = truth.robots.iter().copied().map(pose).collect();
             formation_errors(&self.expect, &point(truth.target), &robots)
@@ -445,6 +478,10 @@ impl SummaryBuilder {
             first_all_in_view_s: self.all_in_view_from_s.first().copied(),
             all_in_view_from_s: std::mem::take(&mut self.all_in_view_from_s),
             all_in_view_after_convergence,
+            truth_all_in_view_share: self
+                .camera
+                .filter(|_| self.truth_ticks > 0)
+                .map(|_| share(self.truth_all_seen, self.truth_ticks)),
             tracks: all_in_view_after_convergence.is_some_and(|s| s >= 0.95),
             fixes: self.fixes,
             scored_fixes: self.fix_errors.count as usize,
@@ -492,6 +529,9 @@ impl SummaryBuilder {
 
 impl Sink for SummaryBuilder {
     fn record(&mut self, entry: &Entry) -> Result<(), RecordError> {
+        if let Entry::Header(header) = entry {
+            self.camera = Some(header.camera);
+        }
         let Some(time) = entry.time() else {
             return Ok(());
         };

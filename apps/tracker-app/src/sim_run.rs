@@ -111,6 +111,10 @@ pub fn run_simulation_until(
         let result = (|| -> Result<(), RunError> {
             sink.record(&Entry::Truth(truth_of(world)))?;
             for (index, robot_loop) in loops.iter_mut().enumerate() {
+                // A stalled serial link: no cycle, and the wheels hold their command.
+                if !world.link_carries_cycle(index) {
+                    continue;
+                }
                 let mut robot = world.robot(index)?;
                 robot_loop.cycle(&mut robot, time, sink)?;
             }

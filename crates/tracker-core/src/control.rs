@@ -73,7 +73,8 @@ pub struct ControlInput {
     pub pose: Pose,
     /// Time since the previous step.
     pub dt_s: f64,
-    /// How long the command will be held: the control period.
+    /// How long the command may stand: the control period, or longer on a link that
+    /// stalls (see `tracker::HoldEstimate`).
     pub period_s: f64,
     /// alpha_measured - alpha_desired, when the robot has one.
     pub bearing_error_rad: Option<f64>,

@@ -4,5 +4,6 @@ mod camera_convention;
 mod closed_loop;
 mod faults;
 mod fuzz_parsers;
+mod link_stalls;
 mod search;
 mod teams;

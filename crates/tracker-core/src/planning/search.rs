@@ -148,6 +148,18 @@ impl Sweep {
         self.sense
     }
 
+    /// A search that begins around a direction turns towards it first: the robot
+    /// was most likely just looking past it (a target lost at the left edge of the
+    /// view is to the left), and turning away first costs a whole sweep.
+    pub fn aim(&mut self, pose: &Pose, goal: SearchGoal) {
+        if let SearchGoal::Around { centre_rad, .. } = goal {
+            let off = wrap_angle(pose.heading - centre_rad);
+            if off != 0.0 {
+                self.sense = -off.signum();
+            }
+        }
+    }
+
     /// The turn rate that sweeps `goal` from `pose`, whose camera sees `half_view_rad`
     /// either side of its heading. Around a direction, the robot turns towards it,
     /// then back and forth until the camera's edge has passed either side of the

@@ -2,6 +2,7 @@
 //! commands and its own message out. It knows only what that robot could know.
 
 mod config;
+mod hold;
 mod teammates;
 
 use std::collections::VecDeque;
@@ -27,6 +28,7 @@ use crate::planning::{
 use crate::radio::{EncodeError, FrameFlags, RADIO_PAYLOAD_LEN, RadioFrame, wrap_time_ms};
 use crate::robot::{EncoderCounts, RadioPacket, Scan, WheelCommand};
 use crate::time::{Span, Time};
+pub use hold::{HOLD_MEMORY, HoldEstimate};
 
 /// How long the robot remembers its own bearings, to pair them with late messages.
 const OWN_HISTORY: Span = Span::from_millis(2000);
@@ -37,6 +39,8 @@ const CREEP_SHARE: f64 = 0.5;
 /// A searching robot drives towards a prediction farther than this share of its
 /// camera's range.
 const APPROACH_BEYOND: f64 = 0.8;
+/// A search turns at most this share of the camera's view in one command's hold.
+const SWEEP_PER_HOLD: f64 = 0.5;
 /// Refinement passes of the N-robot least-squares fix.
 const LEAST_SQUARES_ITERATIONS: usize = 2;
 
@@ -315,6 +319,8 @@ pub struct RobotTracker {
     arc: Option<ReferenceArc>,
     next_event: i64,
     last_time: Option<Time>,
+    /// How long a command may stand: the longest recent gap between cycles.
+    hold: HoldEstimate,
     lost_since: Option<Time>,
     fixes_out_of_range: u64,
     /// The last event found no estimate good enough to plan on.
@@ -369,6 +375,7 @@ impl RobotTracker {
             arc: None,
             next_event: 0,
             last_time: None,
+            hold: HoldEstimate::new(timing.control_period),
             lost_since: None,
             fixes_out_of_range: 0,
             holding: true,
@@ -446,6 +453,9 @@ impl RobotTracker {
             Some(previous) => now - previous,
             None => Span::ZERO,
         };
+        if self.last_time.is_some() {
+            self.hold.observe(dt);
+        }
         self.last_time = Some(now);
 
         let pose = self.odometry.update(input.encoders);
@@ -506,7 +516,7 @@ impl RobotTracker {
                     &ControlInput {
                         pose,
                         dt_s: dt.as_secs_f64(),
-                        period_s: self.timing.control_period.as_secs_f64(),
+                        period_s: self.hold.seconds(),
                         bearing_error_rad: bearing_error,
                         target_heading: estimate.map(|e| crate::geometry::direction(&e.velocity)),
                     },
@@ -849,10 +859,16 @@ impl RobotTracker {
         estimate: Option<&TargetEstimate>,
         events: &mut Vec<TrackerEvent>,
     ) -> Option<(f64, f64)> {
-        let config = self.config.search;
+        let mut config = self.config.search;
         if !config.enabled {
             return None;
         }
+        // A turn that may stand for a whole stall must not sweep the view past
+        // directions it never looked in, nor swing far past its aim.
+        let hold_s = self.hold.seconds();
+        config.turn_rate_rad_s = config
+            .turn_rate_rad_s
+            .min(SWEEP_PER_HOLD * self.config.camera.field_of_view_rad / hold_s);
         let rate = config.turn_rate_rad_s;
         if let Ok(alpha) = bearing {
             self.searching = None;
@@ -876,8 +892,9 @@ impl RobotTracker {
             } else {
                 0.0
             };
-            let turn = (self.config.controller.bearing_gain * (alpha - self.desired_bearing_rad))
-                .clamp(-rate, rate);
+            let (_, bearing_gain) =
+                VirtualVehicle::gains_for_period(&self.config.controller, hold_s);
+            let turn = (bearing_gain * (alpha - self.desired_bearing_rad)).clamp(-rate, rate);
             return Some((creep, turn));
         }
         // A plan on a usable estimate steers on its prediction (pulled onto a
@@ -951,6 +968,7 @@ impl RobotTracker {
         };
         if self.searching != Some(basis) {
             self.searching = Some(basis);
+            self.sweep.aim(pose, goal);
             events.push(TrackerEvent::Searching { basis });
         }
         let turn = self.sweep.turn_rate(&config, pose, goal);
