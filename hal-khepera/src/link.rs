@@ -101,6 +101,9 @@ pub struct LinkStats {
     pub garbled: u64,
     /// `Command not found` answers (the command was damaged on the way in).
     pub not_found: u64,
+    /// Transactions ended by a reply that came after its time-out, kept rather than
+    /// asked for again ([`late_answer_counts`]).
+    pub late_answers_kept: u64,
     /// Transactions that failed after all their attempts.
     pub failed: u64,
     /// Times the link was re-synchronised after a failed transaction.
@@ -259,14 +262,19 @@ impl<T: Transport> Link<T> {
         let mut sent_at = Instant::now();
         for attempt in 1..=attempts {
             if attempt > 1 {
-                self.stats.retries += 1;
                 // Whatever is still arriving belongs to the failed attempt. After a
                 // time-out the late reply may not have started yet: wait a whole
                 // time-out of quiet for it, or it would be taken for the retry's answer
-                // (same letter, older readings).
+                // (same letter, older readings). A late answer that is still good
+                // ends the transaction instead ([`late_answer_counts`]).
                 if matches!(last_error, Some(KheperaError::Timeout { .. })) {
                     let first = (attempt == 2).then_some(Sent { at: sent_at, wire });
-                    self.settle_after_timeout(command, timeout, stall_wait, first)?;
+                    if let Some(reply) =
+                        self.settle_after_timeout(command, timeout, stall_wait, first)?
+                    {
+                        self.stats.late_answers_kept += 1;
+                        return Ok(reply);
+                    }
                 } else {
                     // A robot that reset while the last attempt waited prints its
                     // banner into this drain: the retry must not be taken for a clean
@@ -276,6 +284,9 @@ impl<T: Transport> Link<T> {
                         self.reset_seen(command)?;
                     }
                 }
+            }
+            if attempt > 1 {
+                self.stats.retries += 1;
             }
             self.write(&bytes)?;
             sent_at = Instant::now();
@@ -353,14 +364,16 @@ impl<T: Transport> Link<T> {
     /// answer was lost, and no more: every command sent to a stalled robot queues
     /// behind it, and each may stall it again. When no marker is answered, a whole
     /// time-out of quiet is waited for instead. `first` is the first attempt, whose
-    /// late reply times the robot.
+    /// late reply times the robot. Returns the late reply when it answers `command`
+    /// and [`late_answer_counts`] for it: the transaction is then done.
     fn settle_after_timeout(
         &mut self,
         command: &Command,
         timeout: Duration,
         stall_wait: Duration,
         first: Option<Sent>,
-    ) -> Result<(), KheperaError> {
+    ) -> Result<Option<Reply>, KheperaError> {
+        let mut answer = None;
         // Half a reply that never ended would swallow the marker's answer.
         self.pending.clear();
         let marker = Command::Versions;
@@ -389,11 +402,19 @@ impl<T: Transport> Link<T> {
                     if late {
                         self.stats.late_replies += 1;
                     }
-                    return Ok(());
+                    return Ok(answer);
+                }
+                let answers = |r: &Reply| r.answers(command);
+                let late_answer = Reply::parse(&line)
+                    .ok()
+                    .filter(answers)
+                    .or_else(|| salvage(&line, answers));
+                if answer.is_none() && late_answer_counts(command) {
+                    answer = late_answer.clone();
                 }
                 if let Some(sent) = first
                     && !late
-                    && Reply::parse(&line).is_ok_and(|r| r.answers(command))
+                    && late_answer.is_some()
                 {
                     // A slow robot, not a lost reply: learn how slow (a stall's
                     // delay is beyond the ceiling and ignored).
@@ -415,7 +436,7 @@ impl<T: Transport> Link<T> {
         if drained.banner {
             self.reset_seen(command)?;
         }
-        Ok(())
+        Ok(answer)
     }
 
     /// Reads lines until one answers `command` or the time-out passes. Lines that are
@@ -550,6 +571,26 @@ impl<T: Transport> Link<T> {
 /// A reply at the end of a line that a cut-short line ran into: a reply that lost its
 /// line end is glued to the next one (`b,5.02t,2,m,51,...`), which starts at one of the
 /// line's letters. The last such tail that parses and is `wanted` is the real reply.
+/// Whether a reply that comes after its attempt timed out (a stalled robot) still
+/// answers the transaction. A command with an effect was carried out: sending it
+/// again costs another reply that may stall the robot again. A camera image or a
+/// radio frame is what the robot held when the command arrived, right after the
+/// caller stamped its cycle, and a radio read thrown away loses its frame. Only the
+/// motor and sensor readings are asked again: the caller stamps them when the call
+/// returns, and an answer a second old would be stamped a second late.
+fn late_answer_counts(command: &Command) -> bool {
+    !matches!(
+        command,
+        Command::ReadPosition
+            | Command::ReadSpeed
+            | Command::MotionStatus
+            | Command::ReadProximity
+            | Command::ReadAmbient
+            | Command::ReadAdc { .. }
+            | Command::ReadBus { .. }
+    )
+}
+
 fn salvage(line: &[u8], wanted: impl Fn(&Reply) -> bool) -> Option<Reply> {
     (1..line.len())
         .rev()
@@ -596,6 +637,7 @@ mod tests {
     use std::collections::VecDeque;
 
     use super::*;
+    use khepera_protocol::{CameraCommand, RadioCommand};
 
     /// Answers every write with the next scripted reply, at once; `late` comes, once,
     /// this long after the first write.
@@ -740,6 +782,46 @@ mod tests {
             (1, 1, 1, 1)
         );
         assert_eq!(stats.dropped_replies(), 0);
+    }
+
+    #[test]
+    fn a_late_answer_to_a_command_that_acted_ends_the_transaction() {
+        // D is carried out when it arrives; only its answer stalled. Sending it again
+        // would cost one more reply that may stall the robot again.
+        let mut speed = link(&["", "d\r\nb,5.02,5.01\r\n", "d\r\n"]);
+        assert_eq!(
+            speed
+                .transact(&Command::SetSpeed { left: 5, right: 5 })
+                .expect("D"),
+            Reply::Ack(b'd')
+        );
+        let written = String::from_utf8(speed.transport.written.clone()).expect("ASCII");
+        assert_eq!(written, "D,5,5\nB\n");
+        let stats = speed.stats;
+        assert_eq!(
+            (
+                stats.timeouts,
+                stats.late_replies,
+                stats.late_answers_kept,
+                stats.retries
+            ),
+            (1, 1, 1, 0)
+        );
+        // A radio read keeps its frame the same way, rather than lose it to a retry.
+        let mut radio = link(&[
+            "",
+            "t,4,r,1,16,17,6,145,212,42,14,226,247,171,71,0,128,1,0,135,179\r\nb,5.02,5.01\r\n",
+        ]);
+        let reply = radio
+            .transact(&Command::Radio(RadioCommand::Read))
+            .expect("T,4,R");
+        assert!(matches!(reply, Reply::Radio(_)), "{reply:?}");
+        assert_eq!(radio.stats.late_answers_kept, 1);
+        // A reading is asked again (the test above): its caller stamps it on return.
+        assert!(!late_answer_counts(&Command::ReadPosition));
+        assert!(late_answer_counts(&Command::Camera(
+            CameraCommand::Image4Bit
+        )));
     }
 
     #[test]

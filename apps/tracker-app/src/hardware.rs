@@ -164,7 +164,11 @@ pub fn run_hardware<T: Transport>(
         ),
     }
     let counts = link_counts(&robot, &paced);
-    tracing::info!(?counts, "link statistics");
+    tracing::info!(
+        ?counts,
+        late_answers_kept = robot.link_stats().late_answers_kept,
+        "link statistics"
+    );
     let time = clock.now();
     let recorded = sink
         .record(&Entry::Event(Event {

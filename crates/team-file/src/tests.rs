@@ -288,7 +288,12 @@ fn the_emulator_team_file_is_the_default_scenario_s_world() {
     let default = Team::built_in(DEFAULT_SCENARIO).expect("valid");
     assert_eq!(rehearsal.robots, default.robots);
     assert_eq!(rehearsal.file().target, default.file().target);
-    assert_eq!(rehearsal.world, default.world);
+    // The same world, integrated in 5 ms steps: they divide the rehearsal's 0.125 s
+    // control period, so the simulator's truth falls on its cycles.
+    let mut world = rehearsal.world.clone();
+    assert_eq!(world.physics_step_s, 0.005);
+    world.physics_step_s = default.world.physics_step_s;
+    assert_eq!(world, default.world);
     assert_eq!(rehearsal.tracker.formation, default.tracker.formation);
     assert!(rehearsal.build_world(1).is_ok());
 }
