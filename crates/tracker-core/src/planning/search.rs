@@ -217,6 +217,29 @@ mod tests {
     }
 
     #[test]
+    fn a_search_starts_by_turning_towards_its_goal() {
+        let config = SearchConfig::default();
+        let goal = |centre_rad| SearchGoal::Around {
+            centre_rad,
+            half_width_rad: 0.6,
+        };
+        // Robot 0 sweeps anticlockwise and robot 1 clockwise by default; inside the
+        // band either would turn its own way. Aimed, both turn towards the centre.
+        let pose = Pose::new(0.0, 0.0, 1.0);
+        for place in [0, 1] {
+            let mut sweep = Sweep::new(place);
+            sweep.aim(&pose, goal(1.3));
+            assert!(sweep.turn_rate(&config, &pose, goal(1.3)) > 0.0, "{place}");
+            sweep.aim(&pose, goal(0.7));
+            assert!(sweep.turn_rate(&config, &pose, goal(0.7)) < 0.0, "{place}");
+        }
+        // A whole-circle sweep has no direction to aim at: its sense is kept.
+        let mut sweep = Sweep::new(1);
+        sweep.aim(&pose, SearchGoal::Sweep { sense: 1.0 });
+        assert_eq!(sweep.sense(), -1.0);
+    }
+
+    #[test]
     fn a_sweep_turns_at_the_search_rate_and_a_narrow_goal_is_turned_onto() {
         let config = SearchConfig::default();
         let rate = config.turn_rate_rad_s;

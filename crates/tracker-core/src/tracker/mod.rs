@@ -1445,6 +1445,40 @@ mod tests {
     }
 
     #[test]
+    fn after_a_long_gap_between_cycles_the_robot_turns_less_for_the_same_error() {
+        // Seen before any plan, 0.1 rad right of where the formation wants it: the
+        // robot turns onto it. After a 1.2 s gap (a stalled link) the same error gets
+        // a turn sized to stand that long: gain times hold at the configured product.
+        let turn_after = |gap_s: f64| {
+            let (mut left, _) = pair();
+            let scan = scan_at(left.desired_bearing() - 0.1);
+            let period = left.timing().control_period.as_secs_f64();
+            step(&mut left, 0.0, &scan, &[]);
+            step(&mut left, gap_s, &scan, &[]);
+            let out = step(&mut left, gap_s + period, &scan, &[]);
+            (out.control.expect("a turn").turn_rate_rad_s, left)
+        };
+        let (regular, left) = turn_after(left_period());
+        let (stalled, _) = turn_after(1.2);
+        let config = &left.config().controller;
+        let period = left.timing().control_period.as_secs_f64();
+        let (_, gain) = VirtualVehicle::gains_for_period(config, period);
+        assert!(
+            regular < -0.05,
+            "the target is right of its place: turn right"
+        );
+        // The same bearing (as the scan renders it) either way: the turns scale as
+        // the gains do.
+        let (_, held_gain) = VirtualVehicle::gains_for_period(config, 1.2);
+        assert!(held_gain < 0.5 * gain);
+        assert_relative_eq!(stalled / regular, held_gain / gain, epsilon = 0.02);
+    }
+
+    fn left_period() -> f64 {
+        pair().0.timing().control_period.as_secs_f64()
+    }
+
+    #[test]
     fn time_going_backwards_is_an_error() {
         let (mut left, _) = pair();
         step(&mut left, 1.0, &flat_scan(), &[]);
