@@ -687,6 +687,11 @@ mod tests {
         }
     }
 
+    /// What was written to the robot, as text.
+    fn written(link: &Link<Scripted>) -> String {
+        String::from_utf8(link.transport.written.clone()).expect("ASCII")
+    }
+
     fn link(replies: &[&'static str]) -> Link<Scripted> {
         let transport = Scripted {
             replies: replies.iter().copied().collect(),
@@ -769,8 +774,8 @@ mod tests {
             link.transact(&Command::ReadPosition).expect("H"),
             Reply::Position { left: 2, right: 2 }
         );
-        let written = String::from_utf8(link.transport.written.clone()).expect("ASCII");
-        assert_eq!(written, "H\nB\nH\n");
+        let sent = written(&link);
+        assert_eq!(sent, "H\nB\nH\n");
         let stats = link.stats;
         assert_eq!(
             (
@@ -795,18 +800,11 @@ mod tests {
                 .expect("D"),
             Reply::Ack(b'd')
         );
-        let written = String::from_utf8(speed.transport.written.clone()).expect("ASCII");
-        assert_eq!(written, "D,5,5\nB\n");
-        let stats = speed.stats;
-        assert_eq!(
-            (
-                stats.timeouts,
-                stats.late_replies,
-                stats.late_answers_kept,
-                stats.retries
-            ),
-            (1, 1, 1, 0)
-        );
+        let sent = written(&speed);
+        assert_eq!(sent, "D,5,5\nB\n");
+        assert_eq!(speed.stats.late_answers_kept, 1);
+        assert_eq!(speed.stats.retries, 0, "D was not sent again");
+        assert_eq!((speed.stats.timeouts, speed.stats.late_replies), (1, 1));
         // A radio read keeps its frame the same way, rather than lose it to a retry.
         let mut radio = link(&[
             "",
@@ -893,8 +891,8 @@ mod tests {
             link.transact(&Command::ReadPosition).expect("H"),
             Reply::Position { left: 2, right: 2 }
         );
-        let written = String::from_utf8(link.transport.written.clone()).expect("ASCII");
-        assert_eq!(written, "H\nB\nB\nH\n");
+        let sent = written(&link);
+        assert_eq!(sent, "H\nB\nB\nH\n");
         let stats = link.stats;
         assert_eq!((stats.transactions, stats.retries), (1, 1));
         assert_eq!((stats.late_replies, stats.dropped_replies()), (0, 1));
@@ -967,8 +965,8 @@ mod tests {
             link.transact(&Command::ReadPosition).expect("H"),
             Reply::Position { left: 2, right: 2 }
         );
-        let written = String::from_utf8(link.transport.written.clone()).expect("ASCII");
-        assert_eq!(written, "H\nB\nB\nH\n");
+        let sent = written(&link);
+        assert_eq!(sent, "H\nB\nB\nH\n");
         assert_eq!(link.stats.late_replies, 1);
     }
 
