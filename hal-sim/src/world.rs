@@ -625,6 +625,32 @@ mod tests {
         World::new(config, &target, &robots, 4)
     }
 
+    #[test]
+    fn a_stalled_link_skips_the_cycles_of_its_stall_and_only_that_robot_s() {
+        let mut config = WorldConfig::default();
+        config.faults.link.stall_probability = 1.0;
+        config.faults.link.stall_s = 0.3;
+        let mut stalling = world(config).expect("a valid world");
+        let step = stalling.physics_step();
+        let mut carried = Vec::new();
+        while stalling.now() < Time::ZERO + step.times(70) {
+            carried.push(stalling.link_carries_cycle(0));
+            stalling.step();
+        }
+        // Every carried cycle stalls the next 0.3 s: 30 steps off, then one on.
+        let on: Vec<usize> = (0..carried.len()).filter(|&i| carried[i]).collect();
+        assert_eq!(on, [0, 30, 60], "{carried:?}");
+        // Robot 2 never asked: its link is fresh.
+        assert!(stalling.link_carries_cycle(1));
+        // Off by default: every cycle runs.
+        let mut clean = world(WorldConfig::default()).expect("a valid world");
+        assert!((0..50).all(|_| {
+            let carried = clean.link_carries_cycle(0);
+            clean.step();
+            carried
+        }));
+    }
+
     fn bright_pixels(scan: &Scan) -> usize {
         scan.0.iter().filter(|&&p| p > 150).count()
     }

@@ -281,11 +281,10 @@ pub fn position_nees(error: [f64; 2], covariance: [f64; 3]) -> Option<f64> {
 /// Whether `target` lies inside the camera's view and range from `robot` (the
 /// lens ahead of the axis; an ideal lens, so the edge is the view's half-angle).
 fn in_view(camera: &CameraView, robot: &Pose, target: &Point2<f64>) -> bool {
-    let lens = Pose::new(
-        robot.position.x + camera.mount_offset_m * robot.heading.cos(),
-        robot.position.y + camera.mount_offset_m * robot.heading.sin(),
-        robot.heading,
-    );
+    let lens = Pose {
+        position: robot.position + camera.mount_offset_m * robot.forward(),
+        heading: robot.heading,
+    };
     (target - lens.position).norm() <= camera.max_range_m
         && lens.relative_bearing_to(target).abs() <= 0.5 * camera.field_of_view_rad
 }
@@ -747,6 +746,65 @@ mod tests {
                 ]
             })
             .collect()
+    }
+
+    fn header_with(camera: CameraView) -> Entry {
+        Entry::Header(crate::record::Header {
+            format: crate::record::FORMAT_VERSION,
+            scenario: "test".into(),
+            source: crate::record::Source::Simulation { seed: 1 },
+            robot_ids: vec![1, 2],
+            control_period: Span::from_millis(PERIOD_MS),
+            expectation: Expectation::for_test(),
+            camera,
+        })
+    }
+
+    const K213: CameraView = CameraView {
+        field_of_view_rad: 0.6283,
+        max_range_m: 0.25,
+        mount_offset_m: 0.0,
+    };
+
+    #[test]
+    fn the_truth_s_in_view_share_counts_the_poses_not_the_pictures() {
+        // Ticks 0 to 3 in formation, one of them without robot 2's cycle (a stalled
+        // loop); tick 4 too far (range 0.26 m); tick 5 turned 0.2 rad off, which puts
+        // the target past the view's edge (0.22 + 0.2 > 0.314 rad).
+        let mut entries = vec![header_with(K213)];
+        entries.extend(ticks(0..3, |_| 0.0));
+        entries.extend([truth(3, 0.0), cycle(3, 1, true, None)]);
+        entries.extend([
+            truth(4, 0.06),
+            cycle(4, 1, true, None),
+            cycle(4, 2, true, None),
+        ]);
+        entries.extend([
+            truth_off(5, 0.0, 0.0, 0.2),
+            cycle(5, 1, true, None),
+            cycle(5, 2, true, None),
+        ]);
+        let summary = summarise(&entries);
+        assert_eq!(summary.truth_all_in_view_share, Some(4.0 / 6.0));
+        assert!((summary.all_in_view_share - 5.0 / 6.0).abs() < 1e-12);
+        // A lens 3 cm ahead of the axis is 2.9 cm nearer: tick 4 is in range then.
+        let mut entries = vec![header_with(CameraView {
+            mount_offset_m: 0.03,
+            ..K213
+        })];
+        entries.extend([
+            truth(4, 0.06),
+            cycle(4, 1, true, None),
+            cycle(4, 2, true, None),
+        ]);
+        assert_eq!(summarise(&entries).truth_all_in_view_share, Some(1.0));
+        // Without a header (no camera), or without truth, there is no such share.
+        assert_eq!(
+            summarise(&ticks(0..2, |_| 0.0)).truth_all_in_view_share,
+            None
+        );
+        let no_truth = [header_with(K213), cycle(0, 1, true, None)];
+        assert_eq!(summarise(&no_truth).truth_all_in_view_share, None);
     }
 
     #[test]

@@ -44,9 +44,9 @@ fn link_stalls_keep_the_target_in_both_views() {
     let runs = run_seeds(&stalling(0.3), &SEEDS, DURATION_S);
     let shares: Vec<f64> = runs.iter().map(|(_, s)| truth_share(s)).collect();
     println!("stalls after 30 % of the cycles, in both views by the truth: {shares:.3?}");
-    // Sizing the commands for the hold took 1 seed of these 8 past 50 % and 7 past
-    // 72 %; the seed that still fails loses the target in the first 2 s, before
-    // the filter knows the target's speed.
+    // Before the commands were sized for the hold, 1 seed of these 8 passed 50 %;
+    // after, 7 passed 72 %. The seed that still fails loses the target in its first
+    // 2 s, before the filter knows the target's speed.
     let holding = shares.iter().filter(|&&s| s >= 0.7).count();
     assert!(
         holding >= 6,

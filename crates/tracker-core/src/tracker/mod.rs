@@ -1458,10 +1458,10 @@ mod tests {
             let out = step(&mut left, gap_s + period, &scan, &[]);
             (out.control.expect("a turn").turn_rate_rad_s, left)
         };
-        let (regular, left) = turn_after(left_period());
+        let period = pair().0.timing().control_period.as_secs_f64();
+        let (regular, left) = turn_after(period);
         let (stalled, _) = turn_after(1.2);
         let config = &left.config().controller;
-        let period = left.timing().control_period.as_secs_f64();
         let (_, gain) = VirtualVehicle::gains_for_period(config, period);
         assert!(
             regular < -0.05,
@@ -1472,10 +1472,6 @@ mod tests {
         let (_, held_gain) = VirtualVehicle::gains_for_period(config, 1.2);
         assert!(held_gain < 0.5 * gain);
         assert_relative_eq!(stalled / regular, held_gain / gain, epsilon = 0.02);
-    }
-
-    fn left_period() -> f64 {
-        pair().0.timing().control_period.as_secs_f64()
     }
 
     #[test]
