@@ -7,7 +7,10 @@
 //!    uncertainty and with the time since the loss.
 //! 2. A teammate's bearing: the target lies on that ray within the teammate's camera
 //!    range; sweep across the stretch of the ray this robot's camera can reach.
-//! 3. Nothing: turn in place, one 36 degree slice after another. Teammates turn in
+//! 3. This robot's own last sighting, when nobody has a better one: the target left
+//!    the view from there, so sweep around that direction, widening with time (a
+//!    target lost at the left edge is to the left, whatever the robot's sweep sense).
+//! 4. Nothing: turn in place, one 36 degree slice after another. Teammates turn in
 //!    alternate directions (by their place in the team), so that between them they
 //!    cover the circle in half the time; the first to see the target tells the others
 //!    over the radio, which moves them to case 2.
@@ -75,6 +78,7 @@ pub enum SearchGoal {
 pub enum SearchBasis {
     Estimate,
     TeammateBearing,
+    OwnSighting,
     Sweep,
 }
 
@@ -83,6 +87,7 @@ impl std::fmt::Display for SearchBasis {
         f.write_str(match self {
             SearchBasis::Estimate => "around the estimate",
             SearchBasis::TeammateBearing => "along a teammate's bearing",
+            SearchBasis::OwnSighting => "where this robot last saw it",
             SearchBasis::Sweep => "sweeping (nobody sees the target)",
         })
     }
@@ -123,6 +128,24 @@ pub fn along_ray(
     SearchGoal::Around {
         centre_rad: wrap_angle(near + half),
         half_width_rad: half.abs(),
+    }
+}
+
+/// The goal around where this robot last saw the target: on its ray from `origin` at
+/// global bearing `bearing_rad`, `range_m` out (the formation's range: the camera gives
+/// none), `lost_for_s` after the loss; the sweep widens with time from that direction.
+pub fn around_sighting(
+    config: &SearchConfig,
+    lens: Point2<f64>,
+    origin: Point2<f64>,
+    bearing_rad: f64,
+    range_m: f64,
+    lost_for_s: f64,
+) -> SearchGoal {
+    let seen_at = origin + range_m * unit(bearing_rad);
+    SearchGoal::Around {
+        centre_rad: direction(&(seen_at - lens)),
+        half_width_rad: (config.widening_rad_per_s * lost_for_s.max(0.0)).min(PI),
     }
 }
 
@@ -272,6 +295,10 @@ mod tests {
             "along a teammate's bearing"
         );
         assert_eq!(
+            SearchBasis::OwnSighting.to_string(),
+            "where this robot last saw it"
+        );
+        assert_eq!(
             SearchBasis::Sweep.to_string(),
             "sweeping (nobody sees the target)"
         );
@@ -305,6 +332,40 @@ mod tests {
         assert!(width(0.01, 0.0) < width(0.05, 0.0));
         assert!(width(0.01, 0.0) < width(0.01, 3.0));
         assert!((width(0.0, 2.0) - 0.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_own_sighting_is_searched_from_where_it_was_seen_widening_with_time() {
+        let config = SearchConfig::default();
+        // Seen from (0.1, 0) straight ahead (+y); the robot has since moved to the
+        // origin: the direction is to the seen point 0.2 m out, not the old bearing.
+        let goal = |lost_for_s| {
+            around_sighting(
+                &config,
+                Point2::new(0.0, 0.0),
+                Point2::new(0.1, 0.0),
+                PI / 2.0,
+                0.2,
+                lost_for_s,
+            )
+        };
+        let SearchGoal::Around {
+            centre_rad,
+            half_width_rad,
+        } = goal(0.0)
+        else {
+            panic!("{:?}", goal(0.0));
+        };
+        assert!((centre_rad - 0.2f64.atan2(0.1)).abs() < 1e-12);
+        assert_eq!(half_width_rad, 0.0);
+        let SearchGoal::Around { half_width_rad, .. } = goal(3.0) else {
+            panic!("{:?}", goal(3.0));
+        };
+        assert!((half_width_rad - 3.0 * config.widening_rad_per_s).abs() < 1e-12);
+        let SearchGoal::Around { half_width_rad, .. } = goal(1e3) else {
+            panic!("{:?}", goal(1e3));
+        };
+        assert_eq!(half_width_rad, PI);
     }
 
     #[test]

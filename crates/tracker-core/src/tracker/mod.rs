@@ -21,7 +21,7 @@ use crate::estimation::{
 };
 use crate::geometry::{Point2, Pose, direction, unit, wrap_angle};
 use crate::odometry::Odometry;
-use crate::planning::search::{along_ray, around_estimate};
+use crate::planning::search::{along_ray, around_estimate, around_sighting};
 use crate::planning::{
     EventPlan, ReferenceArc, SearchBasis, SearchGoal, Sweep, TeammatePosition, plan_event,
 };
@@ -30,7 +30,9 @@ use crate::robot::{EncoderCounts, RadioPacket, Scan, WheelCommand};
 use crate::time::{Span, Time};
 pub use hold::{HOLD_MEMORY, HoldEstimate};
 
-/// How long the robot remembers its own bearings, to pair them with late messages.
+/// How long the robot remembers its own bearings, to pair them with late messages, at
+/// least: a teammate's frame as old as `tracker.max_frame_age_s` must still find its
+/// partner.
 const OWN_HISTORY: Span = Span::from_millis(2000);
 /// How long a robot that sees the target before any plan closes in on it, and at what
 /// share of the search's approach speed (4 cm/s by default: 8 cm in all).
@@ -331,6 +333,9 @@ pub struct RobotTracker {
     ever_seen: bool,
     /// The heading of the first step: where the initial search starts from.
     start_heading: Option<f64>,
+    /// The ray of this robot's newest bearing: where a search with nothing better
+    /// looks first.
+    last_sighting: Option<BearingRay>,
     /// What the current search looks around, while this robot searches.
     searching: Option<SearchBasis>,
     sweep: Sweep,
@@ -382,6 +387,7 @@ impl RobotTracker {
             ever_seen: false,
             seen_while_holding_since: None,
             start_heading: None,
+            last_sighting: None,
             searching: None,
             sweep: Sweep::new(place_in_team(&identity)),
             sequence: 0,
@@ -465,6 +471,7 @@ impl RobotTracker {
         if let Ok(alpha) = bearing {
             self.ever_seen = true;
             let ray = self.ray(&pose, alpha);
+            self.last_sighting = Some(ray);
             self.observe_bearing(now, ray, self.identity.id, &mut events);
         }
         self.remember(OwnSample {
@@ -588,6 +595,10 @@ impl RobotTracker {
         }
     }
 
+    fn own_history(&self) -> Span {
+        OWN_HISTORY.max(self.timing.max_frame_age + self.timing.pairing_tolerance)
+    }
+
     /// A robot that has never seen the target has not lost it.
     fn last_seen_ever(&self) -> bool {
         self.history.iter().any(|s| s.bearing.is_some())
@@ -596,7 +607,7 @@ impl RobotTracker {
     fn remember(&mut self, sample: OwnSample) {
         self.history.push_back(sample);
         while let Some(oldest) = self.history.front() {
-            if sample.time - oldest.time > OWN_HISTORY {
+            if sample.time - oldest.time > self.own_history() {
                 self.history.pop_front();
             } else {
                 break;
@@ -959,12 +970,28 @@ impl RobotTracker {
                     },
                 )
             }
-            (None, None) => (
-                SearchBasis::Sweep,
-                SearchGoal::Sweep {
-                    sense: self.sweep.sense(),
-                },
-            ),
+            (None, None) => match (self.last_sighting, lost_for) {
+                (Some(seen), Some(lost_for)) => (
+                    SearchBasis::OwnSighting,
+                    around_sighting(
+                        &config,
+                        lens,
+                        seen.origin,
+                        seen.bearing_rad,
+                        self.config
+                            .formation
+                            .target_distance_m
+                            .hypot(self.lateral_offset_m),
+                        lost_for,
+                    ),
+                ),
+                _ => (
+                    SearchBasis::Sweep,
+                    SearchGoal::Sweep {
+                        sense: self.sweep.sense(),
+                    },
+                ),
+            },
         };
         if self.searching != Some(basis) {
             self.searching = Some(basis);
@@ -1165,6 +1192,39 @@ mod tests {
         }
         assert_eq!(l1.fixes[0].robots.as_slice(), [1, 2]);
         assert_eq!(r1.fixes[0].robots.as_slice(), [2, 1]);
+    }
+
+    #[test]
+    fn a_frame_as_old_as_the_configured_age_still_finds_its_partner() {
+        // With tracker.max_frame_age_s = 2.5, a frame 2.4 s late (a stalled link) is
+        // accepted, and this robot still remembers its own bearing of that time.
+        let heading = std::f64::consts::FRAC_PI_2;
+        let make = |id, role, x, mate| {
+            TrackerConfig {
+                max_frame_age_s: 2.5,
+                ..TrackerConfig::default()
+            }
+            .check(RobotIdentity {
+                id,
+                role,
+                start: Pose::new(x, 0.0, heading),
+                teammates: vec![mate],
+            })
+            .map(RobotTracker::new)
+            .expect("valid configuration")
+        };
+        let mut left = make(1, Role::Left, -0.045, (2, Role::Right));
+        let mut right = make(2, Role::Right, 0.045, (1, Role::Left));
+        let target = Point2::new(0.0, 0.2);
+        let (left_scan, right_scan) = scans_towards(target);
+        let r0 = step(&mut right, 0.0, &right_scan, &[]);
+        for i in 0..24 {
+            step(&mut left, 0.1 * f64::from(i), &left_scan, &[]);
+        }
+        let late = step(&mut left, 2.4, &left_scan, &[packet(2, &r0)]);
+        assert_eq!(late.fixes.len(), 1, "{:?}", late.events);
+        assert_eq!(late.fixes[0].time, Time::ZERO);
+        assert!((late.fixes[0].position - target).norm() < 1e-3);
     }
 
     #[test]
@@ -1442,6 +1502,34 @@ mod tests {
             error > 0.0,
             "the target is left of where it should be: turn left"
         );
+    }
+
+    #[test]
+    fn a_robot_that_alone_saw_the_target_leave_searches_where_it_left() {
+        // No teammate frame, so no fix and no estimate: only this robot's own sight.
+        // The right robot sweeps clockwise and the left anticlockwise by default; each
+        // turns instead towards the edge its target left by.
+        let search_after_losing = |mut robot: RobotTracker, alpha: f64| {
+            let scan = scan_at(alpha);
+            for i in 0..4 {
+                step(&mut robot, 0.1 * f64::from(i), &scan, &[]);
+            }
+            let out = step(&mut robot, 0.4, &flat_scan(), &[]);
+            assert!(
+                out.events.iter().any(|e| matches!(
+                    e,
+                    TrackerEvent::Searching {
+                        basis: SearchBasis::OwnSighting
+                    }
+                )),
+                "{:?}",
+                out.events
+            );
+            out.control.expect("a search turn").turn_rate_rad_s
+        };
+        let (left, right) = pair();
+        assert!(search_after_losing(right, 0.28) > 0.0, "lost on the left");
+        assert!(search_after_losing(left, -0.28) < 0.0, "lost on the right");
     }
 
     #[test]
