@@ -92,7 +92,13 @@ pub fn run_simulation_until(
 ) -> Result<SimOutcome, RunError> {
     let duration = check_duration(options.duration_s).map_err(RunError::Duration)?;
     let mut loops: Vec<RobotLoop> = (0..scenario.robots.len())
-        .map(|index| RobotLoop::new(scenario.tracker(index)))
+        .map(|index| {
+            RobotLoop::new(scenario.tracker(index)).with_radio_reads(
+                scenario
+                    .link
+                    .radio_reads(scenario.robots.len().saturating_sub(1)),
+            )
+        })
         .collect();
     let period = loops
         .first()

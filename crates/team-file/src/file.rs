@@ -5,6 +5,7 @@ use hal_khepera::{CameraRead, LinkConfig};
 use hal_sim::WorldConfig;
 use hal_sim::target::TargetMotion;
 use serde::{Deserialize, Serialize};
+use tracker_core::driver::MAX_RADIO_PER_CYCLE;
 use tracker_core::geometry::Pose;
 use tracker_core::planning::Role;
 use tracker_core::tracker::TrackerConfig;
@@ -227,15 +228,29 @@ pub struct LinkSection {
     /// K213 acquisition period id to set on connecting (1 = 50 ms, 4 = 250 ms ...
     /// 7 = 5 s; docs/protocol.md), [`DEFAULT_ACQUISITION_PERIOD_ID`] unless given.
     pub acquisition_period_id: Option<u8>,
-    /// Radio messages read from the turret per cycle at most. Each costs two
-    /// transactions (status, read), so a queue that built up during an outage is
-    /// drained a few per cycle instead of in one cycle of seconds.
-    pub radio_reads_per_cycle: usize,
+    /// Radio messages read from the turret per cycle at most, besides any already too
+    /// old to use (`tracker.max_frame_age_s`). Each costs a transaction, so a queue
+    /// that built up during an outage is drained a few per cycle instead of in one
+    /// cycle of seconds. Unless given, [`LinkSection::radio_reads`]: two per teammate.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub radio_reads_per_cycle: Option<usize>,
 }
 
-/// Radio messages read per cycle unless the team file says: one per teammate of a
-/// pair, with room for a queue to shrink.
-pub const DEFAULT_RADIO_READS_PER_CYCLE: usize = 3;
+/// Radio messages read per cycle unless the team file says, per teammate: one for the
+/// frame each cycle brings, one to shrink a queue.
+pub const DEFAULT_RADIO_READS_PER_TEAMMATE: usize = 2;
+/// ... and at least this many (a pair's).
+pub const MIN_DEFAULT_RADIO_READS: usize = 3;
+
+impl LinkSection {
+    /// Radio messages read per cycle by a robot with `teammates` teammates.
+    pub fn radio_reads(&self, teammates: usize) -> usize {
+        self.radio_reads_per_cycle.unwrap_or_else(|| {
+            (DEFAULT_RADIO_READS_PER_TEAMMATE * teammates)
+                .clamp(MIN_DEFAULT_RADIO_READS, MAX_RADIO_PER_CYCLE)
+        })
+    }
+}
 
 /// The acquisition period id set unless the team file says otherwise: 50 ms by
 /// KiKS's table (one source), so that a camera read at a 100 ms control period is a
@@ -270,7 +285,7 @@ impl Default for LinkSection {
             boot_drain_ms: link.boot_drain_ms,
             stall_wait_ms: link.stall_wait_ms,
             acquisition_period_id: Some(DEFAULT_ACQUISITION_PERIOD_ID),
-            radio_reads_per_cycle: DEFAULT_RADIO_READS_PER_CYCLE,
+            radio_reads_per_cycle: None,
         }
     }
 }

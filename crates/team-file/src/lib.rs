@@ -184,7 +184,7 @@ impl Team {
         file.world
             .validate(&radio_ids)
             .map_err(|e| invalid(e.to_string()))?;
-        check_link(&file.link, &file.tracker).map_err(invalid)?;
+        check_link(&file.link, &file.tracker, file.robots.len()).map_err(invalid)?;
         check_radio_range(&file, target.as_deref()).map_err(invalid)?;
         Ok(Self {
             file,
@@ -393,7 +393,7 @@ fn resolve_starts(file: &mut TeamFile, target: Option<&TargetPath>) -> Result<()
 
 use tracker_core::driver::MAX_RADIO_PER_CYCLE;
 
-fn check_link(link: &LinkSection, tracker: &TrackerConfig) -> Result<(), String> {
+fn check_link(link: &LinkSection, tracker: &TrackerConfig, robots: usize) -> Result<(), String> {
     let watchdog = link.watchdog_s;
     if !(watchdog.is_finite() && watchdog > tracker.control_period_s && watchdog <= 60.0) {
         return Err(format!(
@@ -407,11 +407,18 @@ fn check_link(link: &LinkSection, tracker: &TrackerConfig) -> Result<(), String>
             "link.outage_budget_s = {budget:?}: must be between 0 and {MAX_OUTAGE_BUDGET_S} s"
         ));
     }
-    let reads = link.radio_reads_per_cycle;
-    if !(1..=MAX_RADIO_PER_CYCLE).contains(&reads) {
-        return Err(format!(
-            "link.radio_reads_per_cycle = {reads}: must be between 1 and {MAX_RADIO_PER_CYCLE}"
-        ));
+    if let Some(reads) = link.radio_reads_per_cycle {
+        if !(1..=MAX_RADIO_PER_CYCLE).contains(&reads) {
+            return Err(format!(
+                "link.radio_reads_per_cycle = {reads}: must be between 1 and {MAX_RADIO_PER_CYCLE}"
+            ));
+        }
+        let teammates = robots.saturating_sub(1);
+        if reads < teammates {
+            return Err(format!(
+                "link.radio_reads_per_cycle = {reads} reads fewer frames a cycle than the {teammates} teammates send: the turret's queue would grow for as long as the run lasts and every frame read would be stale; remove the key (two reads per teammate) or set at least {teammates}"
+            ));
+        }
     }
     if let Some(id) = link.acquisition_period_id
         && id > MAX_ACQUISITION_PERIOD_ID

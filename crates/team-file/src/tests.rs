@@ -504,3 +504,33 @@ fn an_infeasible_team_names_its_robots_and_the_constraint() {
         "{error}"
     );
 }
+
+#[test]
+fn radio_reads_default_to_two_per_teammate_and_too_few_are_refused() {
+    // A pair reads 3 a cycle, six robots 10: each teammate's frame of the cycle and
+    // one more, so a queue left by a stall shrinks.
+    let pair = Team::built_in("team-2").expect("team-2");
+    assert_eq!(pair.link.radio_reads_per_cycle, None);
+    assert_eq!(pair.link.radio_reads(1), 3);
+    let six = Team::built_in("team-6").expect("team-6");
+    assert_eq!(six.link.radio_reads(six.robots.len() - 1), 10);
+    assert_eq!(six.link.radio_reads(15), MAX_RADIO_PER_CYCLE);
+    // Set by hand, it is the file's, and it must keep up with the teammates.
+    let text = toml::to_string(six.file()).expect("toml");
+    let with = |reads: usize| {
+        text.replace(
+            "[link]\n",
+            &format!("[link]\nradio_reads_per_cycle = {reads}\n"),
+        )
+    };
+    let five = Team::from_toml(&with(5), "five").expect("one per teammate keeps up");
+    assert_eq!(five.link.radio_reads(5), 5);
+    let error = Team::from_toml(&with(3), "three").expect_err("3 for 5 teammates");
+    let message = error.to_string();
+    assert!(
+        message.contains("radio_reads_per_cycle = 3") && message.contains("5 teammates"),
+        "{message}"
+    );
+    // Written back without the key when it was not given.
+    assert!(!text.contains("radio_reads_per_cycle"), "{text}");
+}

@@ -112,6 +112,19 @@ impl VirtualVehicle {
         (config.position_gain * scale, config.bearing_gain * scale)
     }
 
+    /// The position gain along the robot's heading, for a command held `period_s`:
+    /// the speed answers the position error alone, so only that gain times the period
+    /// is held to `max_gain_period_product`. Scaled with the turn's gains, a robot
+    /// left behind by a stall would catch up at a sixth of the pace it needs.
+    pub fn along_gain_for_period(config: &ControllerConfig, period_s: f64) -> f64 {
+        let product = config.position_gain * period_s;
+        if product > config.max_gain_period_product && product > 0.0 {
+            config.max_gain_period_product / period_s
+        } else {
+            config.position_gain
+        }
+    }
+
     /// One control step. `bearing_error_rad`
     /// is alpha_measured - alpha_desired when the robot has one; `target_heading` is
     /// used only with [`ReferenceHeading::Target`].
@@ -129,6 +142,7 @@ impl VirtualVehicle {
             target_heading,
         } = *input;
         let (position_gain, bearing_gain) = Self::gains_for_period(config, period_s);
+        let along_gain = Self::along_gain_for_period(config, period_s);
         let look_ahead = config.look_ahead_m;
         let point = pose.position + look_ahead * pose.forward();
         let (reference, mut reference_velocity) = arc.look_ahead_at(self.tau, look_ahead);
@@ -141,8 +155,12 @@ impl VirtualVehicle {
         let error = (reference - point).norm();
         let pace = (-config.progress_gain_per_m * error).exp();
         // u = g V_r + k (r - P); v and omega make the look-ahead point move with u.
-        let u = pace * reference_velocity + position_gain * (reference - point);
-        let speed = pose.forward().dot(&u);
+        let feed_forward = pace * reference_velocity;
+        let error_vector = reference - point;
+        let speed = pose
+            .forward()
+            .dot(&(feed_forward + along_gain * error_vector));
+        let u = feed_forward + position_gain * error_vector;
         let mut turn_rate = left_normal(pose.heading).dot(&u) / look_ahead;
         if let Some(bearing_error) = bearing_error_rad {
             turn_rate += bearing_gain * bearing_error;
@@ -193,6 +211,37 @@ impl WheelQuantizer {
         WheelCommand {
             left: quantise(0, left),
             right: quantise(1, right),
+        }
+    }
+
+    /// The command for one that may stand much longer than a period (a stalling
+    /// link): no remainder is carried, since a dithered command held for a second is
+    /// off by up to a unit for all of it, and the wheels' difference (the turn) is
+    /// rounded first. One unit of difference turns the robot by about 9 degrees a
+    /// second, more than the view's margin; one unit of speed moves it 8 mm a second.
+    pub fn command_to_hold(
+        &mut self,
+        geometry: &WheelGeometry,
+        speed_mps: f64,
+        turn_rate: f64,
+    ) -> WheelCommand {
+        self.reset();
+        let (left, right) = geometry.wheel_speeds(speed_mps, turn_rate);
+        let unit = geometry.speed_unit_mps();
+        let (left, right) = (left / unit, right / unit);
+        if !(left.is_finite() && right.is_finite()) {
+            return WheelCommand::STOP;
+        }
+        let difference = (right - left).round();
+        // left + right must have the parity of their difference.
+        let sum = right + left;
+        let odd = difference.rem_euclid(2.0);
+        let sum = 2.0 * ((sum - odd) / 2.0).round() + odd;
+        let limit = f64::from(geometry.max_speed_units);
+        let to_units = |value: f64| value.clamp(-limit, limit) as i16;
+        WheelCommand {
+            left: to_units(0.5 * (sum - difference)),
+            right: to_units(0.5 * (sum + difference)),
         }
     }
 
@@ -367,6 +416,97 @@ mod tests {
         let (k, k_alpha) = VirtualVehicle::gains_for_period(&config, 0.5);
         assert_relative_eq!(k, 1.0 / 3.0, epsilon = 1e-12);
         assert_relative_eq!(k_alpha, 2.0 / 3.0, epsilon = 1e-12);
+    }
+
+    /// The unicycle command whose exact wheel speeds are `left` and `right` units.
+    fn unicycle_of_units(geometry: &WheelGeometry, left: f64, right: f64) -> (f64, f64) {
+        let unit = geometry.speed_unit_mps();
+        (
+            0.5 * unit * (left + right),
+            unit * (right - left) / geometry.wheel_base_m,
+        )
+    }
+
+    #[test]
+    fn a_command_to_hold_rounds_the_turn_first_and_carries_nothing() {
+        let geometry = WheelGeometry::default();
+        // 4.4 and 4.6 units: a slight left turn. Dithered, the second command turns
+        // right by a whole unit (5, 4), about 9 deg/s for as long as a stall holds it.
+        let (v, w) = unicycle_of_units(&geometry, 4.4, 4.6);
+        let mut dithered = WheelQuantizer::default();
+        let first = dithered.command(&geometry, v, w);
+        let second = dithered.command(&geometry, v, w);
+        assert!(second.right < second.left, "{first:?} then {second:?}");
+        // Held, every command goes straight (difference 0.2 rounds to 0) at 5 units.
+        let mut held = WheelQuantizer::default();
+        for _ in 0..3 {
+            assert_eq!(
+                held.command_to_hold(&geometry, v, w),
+                WheelCommand { left: 5, right: 5 }
+            );
+        }
+        // 3.8 and 4.5: the difference 0.7 rounds to a unit of left turn, the sum to the
+        // nearest odd value, 9.
+        let (v, w) = unicycle_of_units(&geometry, 3.8, 4.5);
+        assert_eq!(
+            held.command_to_hold(&geometry, v, w),
+            WheelCommand { left: 4, right: 5 }
+        );
+        // Backwards and turning right: -2.2 and -3.1 make -1 and -5 / 2 ... -2 and -3.
+        let (v, w) = unicycle_of_units(&geometry, -2.2, -3.1);
+        assert_eq!(
+            held.command_to_hold(&geometry, v, w),
+            WheelCommand {
+                left: -2,
+                right: -3
+            }
+        );
+        // A held command leaves no remainder behind: the next dithered command is a
+        // fresh quantiser's.
+        let mut after = WheelQuantizer::default();
+        after.command(&geometry, 0.0337, 0.01);
+        after.command_to_hold(&geometry, 0.02, 0.0);
+        assert_eq!(
+            after.command(&geometry, 0.0337, 0.01),
+            WheelQuantizer::default().command(&geometry, 0.0337, 0.01)
+        );
+        // Saturated and not a number.
+        let fast = held.command_to_hold(&geometry, 10.0, 0.0);
+        assert_eq!(fast.left, geometry.max_speed_units);
+        assert_eq!(
+            held.command_to_hold(&geometry, f64::NAN, 0.0),
+            WheelCommand::STOP
+        );
+    }
+
+    #[test]
+    fn the_speed_keeps_more_of_its_gain_than_the_turn_on_a_long_hold() {
+        let config = ControllerConfig::default();
+        // k = 1 /s alone: untouched up to 0.5 s, then 0.5 / T. The turn's gains scale
+        // together: at 1 s, k is a sixth.
+        assert_eq!(VirtualVehicle::along_gain_for_period(&config, 0.125), 1.0);
+        assert_eq!(VirtualVehicle::along_gain_for_period(&config, 0.5), 1.0);
+        assert_relative_eq!(VirtualVehicle::along_gain_for_period(&config, 1.0), 0.5);
+        let (turn_k, _) = VirtualVehicle::gains_for_period(&config, 1.0);
+        assert_relative_eq!(turn_k, 1.0 / 6.0, epsilon = 1e-12);
+        // A robot 4 cm behind its reference on a straight plan, the command held 1 s:
+        // it speeds up by the along gain times the error, on top of the paced
+        // feed-forward.
+        let arc = straight_arc(0.03);
+        let behind = Pose::new(-0.04, 0.0, 0.0);
+        let out = VirtualVehicle::default().step(
+            &config,
+            &arc,
+            &ControlInput {
+                pose: behind,
+                dt_s: 1.0,
+                period_s: 1.0,
+                bearing_error_rad: None,
+                target_heading: None,
+            },
+        );
+        let pace = (-config.progress_gain_per_m * 0.04f64).exp();
+        assert_relative_eq!(out.speed_mps, pace * 0.03 + 0.5 * 0.04, epsilon = 1e-9);
     }
 
     #[test]

@@ -83,9 +83,16 @@ fn cycle<R: Robot>(
         payload: [0; RADIO_PAYLOAD_LEN],
     }; MAX_RADIO_PER_CYCLE];
     let mut received = 0;
-    while received < max_radio {
+    // Frames already too old to use do not count against `max_radio`: after a stall
+    // the turret holds a backlog, and reading it a few per cycle (while new frames
+    // join it) keeps every frame read stale for cycles on end.
+    let mut usable = 0;
+    while usable < max_radio && received < MAX_RADIO_PER_CYCLE {
         match robot.receive_radio().map_err(CycleError::Robot)? {
             Some(packet) => {
+                if !tracker.frame_is_stale(&packet) {
+                    usable += 1;
+                }
                 radio[received] = packet;
                 received += 1;
             }
@@ -120,6 +127,7 @@ mod tests {
     use crate::robot::{
         EncoderCounts, ErrorKind, ErrorType, LinearCamera, RadioPacket, Scan, TeamRadio, Wheels,
     };
+    use crate::time::Span;
     use crate::tracker::{RobotIdentity, TrackerConfig};
 
     #[derive(Debug, thiserror::Error)]
@@ -211,6 +219,56 @@ mod tests {
             CycleError::Tracker(TrackerError::TimeWentBackwards { .. })
         ));
         assert_eq!(robot.commands.last(), Some(&WheelCommand::STOP));
+    }
+
+    #[test]
+    fn a_backlog_of_stale_frames_does_not_use_up_the_reads_of_a_cycle() {
+        use crate::radio::{FrameFlags, RadioFrame, wrap_time_ms};
+        let frame_at = |sequence: u8, time: Time| RadioPacket {
+            from: 2,
+            payload: RadioFrame {
+                sender: 2,
+                sequence,
+                time_ms: wrap_time_ms(time),
+                pose: Pose::new(0.09, 0.0, 0.0),
+                bearing: None,
+                flags: FrameFlags::default(),
+            }
+            .encode()
+            .expect("a valid frame"),
+        };
+        let now = Time::from_millis(10_000);
+        let mut tracker = tracker();
+        let mut robot = MockRobot::default();
+        run_cycle(&mut robot, &mut tracker, now).expect("first cycle");
+        // Ten frames from a stall 3 s ago (older than max_frame_age_s), then four
+        // fresh ones; the inbox pops from its end, so the stale ones come first.
+        let next = now + Span::from_millis(125);
+        let mut inbox: Vec<RadioPacket> = (0..4)
+            .map(|i| frame_at(20 + i, now - Span::from_millis(100 * i64::from(i))))
+            .collect();
+        inbox.extend(
+            (0..10).map(|i| frame_at(i, now - Span::from_millis(3000 - 10 * i64::from(i)))),
+        );
+        robot.inbox = inbox;
+        let output =
+            run_cycle_stamped(&mut robot, &mut tracker, || next, StepBuffers::default(), 3)
+                .expect("cycle");
+        // All ten stale frames and three usable ones were read: one fresh one waits.
+        assert_eq!(robot.inbox.len(), 1);
+        let too_old = output
+            .events
+            .iter()
+            .filter(|e| {
+                matches!(
+                    e,
+                    crate::tracker::TrackerEvent::FrameRejected(
+                        crate::tracker::FrameRejection::TooOld { .. }
+                    )
+                )
+            })
+            .count();
+        assert_eq!(too_old, 10);
     }
 
     #[test]

@@ -7,7 +7,10 @@
 //! The tracker sizes its commands for the longest gap it has lately seen between its
 //! own cycles (`tracker::HoldEstimate`). Before it did, a turn meant for 0.125 s
 //! stood for a second, the robots spun past the target, and on one seed in three the
-//! pair lost it within two seconds of the start and never found it again.
+//! pair lost it within two seconds of the start and never found it again. On a long
+//! hold it also rounds the wheel command to stand on its own (the turn first) rather
+//! than dithering it over cycles: a dithered command is up to a unit off, and one unit
+//! of wheel difference held for a second turns the target out of a 5 degree margin.
 //!
 //! The seeds were not used to tune anything (seeds 1 to 6 were).
 
@@ -45,19 +48,21 @@ fn link_stalls_keep_the_target_in_both_views() {
     let shares: Vec<f64> = runs.iter().map(|(_, s)| truth_share(s)).collect();
     println!("stalls after 30 % of the cycles, in both views by the truth: {shares:.3?}");
     // Before the commands were sized for the hold, 1 seed of these 8 passed 50 %;
-    // after, 7 passed 72 %. The seed that still fails loses the target in its first
-    // 2 s, before the filter knows the target's speed.
-    let holding = shares.iter().filter(|&&s| s >= 0.7).count();
+    // sized, 7 passed 72 %; held commands rounded to stand, 7 passed 95.8 %. The seed
+    // that still fails (102) loses the target in its first 2 s, before the filter
+    // knows the target's speed.
+    let holding = shares.iter().filter(|&&s| s >= 0.9).count();
     assert!(
-        holding >= 6,
-        "{holding} of 8 seeds at 70 % or more: {shares:.3?}"
+        holding >= 7,
+        "{holding} of 8 seeds at 90 % or more: {shares:.3?}"
     );
-    // A milder link: before, a mean of 0.841 over these seeds; after, 0.892.
+    // A milder link: a mean of 0.841 over these seeds before the sizing, 0.892 after
+    // it, 0.976 with held commands rounded to stand.
     let runs = run_seeds(&stalling(0.12), &SEEDS, DURATION_S);
     let shares: Vec<f64> = runs.iter().map(|(_, s)| truth_share(s)).collect();
     let mean = shares.iter().sum::<f64>() / shares.len() as f64;
     println!("stalls after 12 % of the cycles: {shares:.3?}; mean {mean:.3}");
-    assert!(mean >= 0.86, "mean {mean:.3}: {shares:.3?}");
+    assert!(mean >= 0.95, "mean {mean:.3}: {shares:.3?}");
 }
 
 /// Robot `id`'s cycles over the run's ticks.

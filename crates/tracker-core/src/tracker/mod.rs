@@ -25,7 +25,9 @@ use crate::planning::search::{along_ray, around_estimate, around_sighting};
 use crate::planning::{
     EventPlan, ReferenceArc, SearchBasis, SearchGoal, Sweep, TeammatePosition, plan_event,
 };
-use crate::radio::{EncodeError, FrameFlags, RADIO_PAYLOAD_LEN, RadioFrame, wrap_time_ms};
+use crate::radio::{
+    EncodeError, FrameFlags, RADIO_PAYLOAD_LEN, RadioFrame, unwrap_time_ms, wrap_time_ms,
+};
 use crate::robot::{EncoderCounts, RadioPacket, Scan, WheelCommand};
 use crate::time::{Span, Time};
 pub use hold::{HOLD_MEMORY, HoldEstimate};
@@ -41,6 +43,9 @@ const CREEP_SHARE: f64 = 0.5;
 /// A searching robot drives towards a prediction farther than this share of its
 /// camera's range.
 const APPROACH_BEYOND: f64 = 0.8;
+/// Past this many control periods of hold (a stalling link), wheel commands are
+/// rounded to stand on their own rather than dithered over cycles that may not come.
+const LONG_HOLD_PERIODS: f64 = 2.0;
 /// A search turns at most this share of the camera's view in one command's hold.
 const SWEEP_PER_HOLD: f64 = 0.5;
 /// Refinement passes of the N-robot least-squares fix.
@@ -433,6 +438,18 @@ impl RobotTracker {
         self.teammates.counters
     }
 
+    /// Whether `packet` is a frame already too old to use (`tracker.max_frame_age_s`)
+    /// at the previous step's time, so certainly by the next: a backlog that built up
+    /// in the turret while the link stalled. The step still receives and counts it.
+    pub fn frame_is_stale(&self, packet: &RadioPacket) -> bool {
+        let Some(previous) = self.last_time else {
+            return false;
+        };
+        RadioFrame::decode(&packet.payload).is_ok_and(|frame| {
+            previous - unwrap_time_ms(frame.time_ms, previous) > self.timing.max_frame_age
+        })
+    }
+
     /// One control cycle. Sensors -> estimation -> planning -> control -> wheels.
     pub fn step(&mut self, input: StepInput<'_>) -> Result<StepOutput, TrackerError> {
         self.step_with(input, StepBuffers::default())
@@ -530,7 +547,14 @@ impl RobotTracker {
                 )
             })
         });
+        let held_long =
+            self.hold.seconds() > LONG_HOLD_PERIODS * self.timing.control_period.as_secs_f64();
         let wheels = match control {
+            Some(out) if held_long => self.quantizer.command_to_hold(
+                &self.config.wheels,
+                out.speed_mps,
+                out.turn_rate_rad_s,
+            ),
             Some(out) => {
                 self.quantizer
                     .command(&self.config.wheels, out.speed_mps, out.turn_rate_rad_s)
