@@ -487,6 +487,7 @@ mod tests {
         assert_eq!(VirtualVehicle::along_gain_for_period(&config, 0.125), 1.0);
         assert_eq!(VirtualVehicle::along_gain_for_period(&config, 0.5), 1.0);
         assert_relative_eq!(VirtualVehicle::along_gain_for_period(&config, 1.0), 0.5);
+        assert_relative_eq!(VirtualVehicle::along_gain_for_period(&config, 2.0), 0.25);
         let (turn_k, _) = VirtualVehicle::gains_for_period(&config, 1.0);
         assert_relative_eq!(turn_k, 1.0 / 6.0, epsilon = 1e-12);
         // A robot 4 cm behind its reference on a straight plan, the command held 1 s:

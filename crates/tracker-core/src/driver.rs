@@ -242,10 +242,13 @@ mod tests {
         let mut robot = MockRobot::default();
         run_cycle(&mut robot, &mut tracker, now).expect("first cycle");
         // Ten frames from a stall 3 s ago (older than max_frame_age_s), then four
-        // fresh ones; the inbox pops from its end, so the stale ones come first.
+        // usable ones, the first exactly 1 s old; the inbox pops from its end, so the
+        // stale ones come first.
         let next = now + Span::from_millis(125);
-        let mut inbox: Vec<RadioPacket> = (0..4)
-            .map(|i| frame_at(20 + i, now - Span::from_millis(100 * i64::from(i))))
+        let mut inbox: Vec<RadioPacket> = [0, 100, 200, 1000]
+            .into_iter()
+            .enumerate()
+            .map(|(i, age)| frame_at(20 + i as u8, now - Span::from_millis(age)))
             .collect();
         inbox.extend(
             (0..10).map(|i| frame_at(i, now - Span::from_millis(3000 - 10 * i64::from(i)))),
@@ -254,7 +257,8 @@ mod tests {
         let output =
             run_cycle_stamped(&mut robot, &mut tracker, || next, StepBuffers::default(), 3)
                 .expect("cycle");
-        // All ten stale frames and three usable ones were read: one fresh one waits.
+        // All ten stale frames and three usable ones were read: the newest waits. (The
+        // one exactly 1 s old counted as usable; by this step it is too old.)
         assert_eq!(robot.inbox.len(), 1);
         let too_old = output
             .events
@@ -268,7 +272,7 @@ mod tests {
                 )
             })
             .count();
-        assert_eq!(too_old, 10);
+        assert_eq!(too_old, 11);
     }
 
     #[test]

@@ -1220,7 +1220,7 @@ mod tests {
 
     #[test]
     fn a_frame_as_old_as_the_configured_age_still_finds_its_partner() {
-        // With tracker.max_frame_age_s = 2.5, a frame 2.4 s late (a stalled link) is
+        // With tracker.max_frame_age_s = 2.5, a frame 2.5 s late (a stalled link) is
         // accepted, and this robot still remembers its own bearing of that time.
         let heading = std::f64::consts::FRAC_PI_2;
         let make = |id, role, x, mate| {
@@ -1242,10 +1242,10 @@ mod tests {
         let target = Point2::new(0.0, 0.2);
         let (left_scan, right_scan) = scans_towards(target);
         let r0 = step(&mut right, 0.0, &right_scan, &[]);
-        for i in 0..24 {
+        for i in 0..25 {
             step(&mut left, 0.1 * f64::from(i), &left_scan, &[]);
         }
-        let late = step(&mut left, 2.4, &left_scan, &[packet(2, &r0)]);
+        let late = step(&mut left, 2.5, &left_scan, &[packet(2, &r0)]);
         assert_eq!(late.fixes.len(), 1, "{:?}", late.events);
         assert_eq!(late.fixes[0].time, Time::ZERO);
         assert!((late.fixes[0].position - target).norm() < 1e-3);
