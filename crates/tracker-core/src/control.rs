@@ -214,11 +214,11 @@ impl WheelQuantizer {
         }
     }
 
-    /// The command for one that may stand much longer than a period (a stalling
-    /// link): no remainder is carried, since a dithered command held for a second is
-    /// off by up to a unit for all of it, and the wheels' difference (the turn) is
-    /// rounded first. One unit of difference turns the robot by about 9 degrees a
-    /// second, more than the view's margin; one unit of speed moves it 8 mm a second.
+    /// The wheel command for a step whose command may stand much longer than a
+    /// period (a stalling link). No remainder is carried: a dithered command held for
+    /// a second is up to a unit off for all of it. The wheels' difference (the turn)
+    /// is rounded first: one unit of it turns the robot about 9 degrees a second, more
+    /// than the view's margin, while one unit of speed moves it 8 mm a second.
     pub fn command_to_hold(
         &mut self,
         geometry: &WheelGeometry,
@@ -452,7 +452,8 @@ mod tests {
             held.command_to_hold(&geometry, v, w),
             WheelCommand { left: 4, right: 5 }
         );
-        // Backwards and turning right: -2.2 and -3.1 make -1 and -5 / 2 ... -2 and -3.
+        // Backwards and turning right, -2.2 and -3.1: the difference -0.9 rounds to -1,
+        // the sum -5.3 to the nearest odd value, -5.
         let (v, w) = unicycle_of_units(&geometry, -2.2, -3.1);
         assert_eq!(
             held.command_to_hold(&geometry, v, w),
