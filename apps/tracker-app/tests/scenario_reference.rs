@@ -251,6 +251,7 @@ fn full_scenario() -> TeamFile {
         pause_s: 1.0,
         looped: true,
     });
+    s.link.radio_reads_per_cycle = Some(4);
     s.robots[0].role = Role::Offset(0.045);
     s.robots[0].wheel_base_m = Some(0.0545);
     s.robots[0].calibration_table = Some(vec![[0.0, 0.33], [64.0, -0.3]]);
