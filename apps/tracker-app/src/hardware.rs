@@ -152,11 +152,8 @@ pub fn run_hardware<T: Transport>(
         outage_budget: Span::from_secs_f64(run.config.link.outage_budget_s).unwrap_or(Span::ZERO),
     };
     let mut clock = WallClock::new(run.stop.clone());
-    let mut robot_loop = RobotLoop::new(tracker).with_radio_reads(
-        run.config
-            .link
-            .radio_reads(run.config.robots.len().saturating_sub(1)),
-    );
+    let mut robot_loop =
+        RobotLoop::new(tracker).with_radio_reads(run.config.radio_reads_per_cycle());
     let (paced, result) = run_paced(&mut robot_loop, &mut robot, &mut clock, pacing, sink);
     // Stop first, report after. Only the robot's `d` says the wheels stopped.
     match robot.stop() {

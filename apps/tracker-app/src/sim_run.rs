@@ -93,11 +93,8 @@ pub fn run_simulation_until(
     let duration = check_duration(options.duration_s).map_err(RunError::Duration)?;
     let mut loops: Vec<RobotLoop> = (0..scenario.robots.len())
         .map(|index| {
-            RobotLoop::new(scenario.tracker(index)).with_radio_reads(
-                scenario
-                    .link
-                    .radio_reads(scenario.robots.len().saturating_sub(1)),
-            )
+            RobotLoop::new(scenario.tracker(index))
+                .with_radio_reads(scenario.radio_reads_per_cycle())
         })
         .collect();
     let period = loops

@@ -128,6 +128,12 @@ impl serde::Serialize for Team {
 }
 
 impl Team {
+    /// Radio messages each robot reads per cycle ([`LinkSection::radio_reads`] for
+    /// this team's size), in the simulator and on hardware alike.
+    pub fn radio_reads_per_cycle(&self) -> usize {
+        self.link.radio_reads(self.robots.len().saturating_sub(1))
+    }
+
     pub fn load(path: &Path) -> Result<Self, TeamError> {
         let text = read_config_file(path)?;
         Self::from_toml(&text, &path.display().to_string())

@@ -511,9 +511,9 @@ fn radio_reads_default_to_two_per_teammate_and_too_few_are_refused() {
     // one more, so a queue left by a stall shrinks.
     let pair = Team::built_in("team-2").expect("team-2");
     assert_eq!(pair.link.radio_reads_per_cycle, None);
-    assert_eq!(pair.link.radio_reads(1), 3);
+    assert_eq!(pair.radio_reads_per_cycle(), 3);
     let six = Team::built_in("team-6").expect("team-6");
-    assert_eq!(six.link.radio_reads(six.robots.len() - 1), 10);
+    assert_eq!(six.radio_reads_per_cycle(), 10);
     assert_eq!(six.link.radio_reads(15), MAX_RADIO_PER_CYCLE);
     // Set by hand, it is the file's, and it must keep up with the teammates.
     let text = toml::to_string(six.file()).expect("toml");

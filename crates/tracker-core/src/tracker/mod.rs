@@ -25,9 +25,7 @@ use crate::planning::search::{along_ray, around_estimate, around_sighting};
 use crate::planning::{
     EventPlan, ReferenceArc, SearchBasis, SearchGoal, Sweep, TeammatePosition, plan_event,
 };
-use crate::radio::{
-    EncodeError, FrameFlags, RADIO_PAYLOAD_LEN, RadioFrame, unwrap_time_ms, wrap_time_ms,
-};
+use crate::radio::{EncodeError, FrameFlags, RADIO_PAYLOAD_LEN, RadioFrame, wrap_time_ms};
 use crate::robot::{EncoderCounts, RadioPacket, Scan, WheelCommand};
 use crate::time::{Span, Time};
 pub use hold::{HOLD_MEMORY, HoldEstimate};
@@ -442,12 +440,8 @@ impl RobotTracker {
     /// at the previous step's time, so certainly by the next: a backlog that built up
     /// in the turret while the link stalled. The step still receives and counts it.
     pub fn frame_is_stale(&self, packet: &RadioPacket) -> bool {
-        let Some(previous) = self.last_time else {
-            return false;
-        };
-        RadioFrame::decode(&packet.payload).is_ok_and(|frame| {
-            previous - unwrap_time_ms(frame.time_ms, previous) > self.timing.max_frame_age
-        })
+        self.last_time
+            .is_some_and(|previous| self.teammates.is_stale(packet, previous))
     }
 
     /// One control cycle. Sensors -> estimation -> planning -> control -> wheels.

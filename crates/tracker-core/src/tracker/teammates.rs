@@ -165,7 +165,7 @@ impl Teammates {
                 ahead: time - now,
             });
         }
-        if now - time > self.policy.max_age {
+        if self.too_old(time, now) {
             return Err(FrameRejection::TooOld {
                 sender,
                 age: now - time,
@@ -239,6 +239,17 @@ impl Teammates {
     }
 
     /// Newest reports stamped within `timeout` of `now`.
+    /// Whether `packet` would be refused at `now` as older than the policy's
+    /// `max_age` (a frame that does not decode is not: its rejection says why).
+    pub fn is_stale(&self, packet: &RadioPacket, now: Time) -> bool {
+        RadioFrame::decode(&packet.payload)
+            .is_ok_and(|frame| self.too_old(unwrap_time_ms(frame.time_ms, now), now))
+    }
+
+    fn too_old(&self, time: Time, now: Time) -> bool {
+        now - time > self.policy.max_age
+    }
+
     pub fn recent(&self, now: Time, timeout: Span) -> impl Iterator<Item = &TeammateReport> {
         self.reports()
             .filter(move |report| now - report.time <= timeout)
