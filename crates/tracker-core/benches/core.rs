@@ -74,6 +74,7 @@ fn bench_plan_event(c: &mut Criterion) {
         position: Point2::new(0.01, 0.21),
         velocity: Vector2::new(-0.005, 0.03),
         position_covariance: None,
+        velocity_covariance: None,
     };
     let robots = [
         TeammatePosition {

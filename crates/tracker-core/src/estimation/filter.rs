@@ -459,6 +459,7 @@ impl TargetEstimator for BearingFilter {
             position: Point2::new(mean[0], mean[1]),
             velocity: Vector2::new(mean[2], mean[3]),
             position_covariance: Some(state.covariance.fixed_view::<2, 2>(0, 0).into_owned()),
+            velocity_covariance: Some(state.covariance.fixed_view::<2, 2>(2, 2).into_owned()),
         })
     }
 

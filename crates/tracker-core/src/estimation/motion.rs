@@ -25,6 +25,8 @@ pub struct TargetEstimate {
     pub velocity: Vector2<f64>,
     /// The position's covariance (m^2), where the estimator has one (the filter).
     pub position_covariance: Option<Matrix2<f64>>,
+    /// The velocity's covariance (m^2/s^2), where the estimator has one (the filter).
+    pub velocity_covariance: Option<Matrix2<f64>>,
 }
 
 /// Fixes and bearings in, a state estimate at any time out. Estimators built on fixes
@@ -98,6 +100,7 @@ fn estimate(time: Time, anchor: &Fix, velocity: Vector2<f64>) -> TargetEstimate 
         position: anchor.position + velocity * (time - anchor.time).as_secs_f64(),
         velocity,
         position_covariance: None,
+        velocity_covariance: None,
     }
 }
 

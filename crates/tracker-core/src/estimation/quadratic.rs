@@ -92,6 +92,7 @@ impl TargetEstimator for QuadraticFitEstimator {
             position: position + velocity * (time - anchor).as_secs_f64(),
             velocity,
             position_covariance: None,
+            velocity_covariance: None,
         })
     }
 

@@ -227,6 +227,7 @@ mod tests {
             position: Point2::new(x, y),
             velocity: Vector2::new(vx, vy),
             position_covariance: None,
+            velocity_covariance: None,
         }
     }
 
@@ -326,6 +327,7 @@ mod tests {
                 position,
                 velocity,
                 position_covariance: None,
+                velocity_covariance: None,
             };
             let (v, omega) = feed_forward(&config, &formation, &target, &midpoint, 0.5);
             midpoint = crate::odometry::advance(midpoint, v * dt, omega * dt);

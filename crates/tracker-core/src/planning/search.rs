@@ -39,6 +39,11 @@ pub struct SearchConfig {
     /// Formation planning starts when the estimate's position standard deviation
     /// (its larger axis) is below this, m.
     pub plan_below_sigma_m: f64,
+    /// ... and its velocity's standard deviation (larger axis) below this, m/s: the
+    /// formation heads where the target goes, so a velocity not yet known gives it no
+    /// heading. Until then a robot that sees the target keeps it in the middle of its
+    /// view and keeps the formation's distance to the estimate.
+    pub plan_below_speed_sigma_mps: f64,
     /// A searching robot whose estimate lies beyond its camera's range drives towards
     /// it at this speed, m/s.
     pub approach_speed_mps: f64,
@@ -55,6 +60,7 @@ impl Default for SearchConfig {
             turn_rate_rad_s: 0.8,
             widening_rad_per_s: 0.1,
             plan_below_sigma_m: 0.05,
+            plan_below_speed_sigma_mps: 0.015,
             approach_speed_mps: 0.08,
             max_sigma_m: 0.3,
         }

@@ -262,6 +262,10 @@ impl TrackerConfig {
             ("range_gate_factor", self.range_gate_factor),
             ("search.turn_rate_rad_s", self.search.turn_rate_rad_s),
             ("search.plan_below_sigma_m", self.search.plan_below_sigma_m),
+            (
+                "search.plan_below_speed_sigma_mps",
+                self.search.plan_below_speed_sigma_mps,
+            ),
             ("search.max_sigma_m", self.search.max_sigma_m),
             (
                 "lost_bearing_error_limit_rad",

@@ -44,6 +44,8 @@ const APPROACH_BEYOND: f64 = 0.8;
 /// Past this many control periods of hold (a stalling link), wheel commands are
 /// rounded to stand on their own rather than dithered over cycles that may not come.
 const LONG_HOLD_PERIODS: f64 = 2.0;
+/// Before a plan, commands are sized as if held at least this long.
+const CAUTIOUS_HOLD: Span = Span::from_millis(1000);
 /// A search turns at most this share of the camera's view in one command's hold.
 const SWEEP_PER_HOLD: f64 = 0.5;
 /// Refinement passes of the N-robot least-squares fix.
@@ -541,8 +543,9 @@ impl RobotTracker {
                 )
             })
         });
-        let held_long =
-            self.hold.seconds() > LONG_HOLD_PERIODS * self.timing.control_period.as_secs_f64();
+        // Without a plan the commands are few and slow: each must stand on its own.
+        let held_long = self.holding
+            || self.hold.seconds() > LONG_HOLD_PERIODS * self.timing.control_period.as_secs_f64();
         let wheels = match control {
             Some(out) if held_long => self.quantizer.command_to_hold(
                 &self.config.wheels,
@@ -824,10 +827,11 @@ impl RobotTracker {
         // check keeps the period positive, so periods() is Some.
         self.next_event = now.periods(period).map_or(index, |k| k.saturating_add(1));
         self.vehicle.restart();
-        let estimate = self.usable_estimate(now).filter(|estimate| {
+        let search = &self.config.search;
+        let estimate = self.placed_estimate(now).filter(|estimate| {
             estimate
-                .position_covariance
-                .is_none_or(|c| largest_sigma(&c) <= self.config.search.plan_below_sigma_m)
+                .velocity_covariance
+                .is_none_or(|c| largest_sigma(&c) <= search.plan_below_speed_sigma_mps)
         });
         let Some(estimate) = estimate else {
             self.arc = Some(ReferenceArc::hold(pose, now, period));
@@ -878,6 +882,15 @@ impl RobotTracker {
             .and_then(|_| self.estimator.estimate_at(now))
     }
 
+    /// The usable estimate if its position is known well enough to plan on.
+    fn placed_estimate(&self, now: Time) -> Option<TargetEstimate> {
+        self.usable_estimate(now).filter(|estimate| {
+            estimate
+                .position_covariance
+                .is_none_or(|c| largest_sigma(&c) <= self.config.search.plan_below_sigma_m)
+        })
+    }
+
     /// Speed and turn rate while this robot searches (see [`crate::planning::search`]),
     /// or while it sees the target before there is a plan; None when the plan steers.
     fn search_turn(
@@ -910,20 +923,41 @@ impl RobotTracker {
                 self.seen_while_holding_since = None;
                 return None;
             }
+            // Aim at the middle of the view, not at the formation's bearing: with no
+            // plan there is no formation to keep, and the middle leaves half the view
+            // either side for a turn that a stalled link holds longer than meant.
+            // Sized for a stall the loop may not have met yet: this is the start (or
+            // a restart), and one held turn must not carry the target out of view.
+            let cautious_s = hold_s.max(CAUTIOUS_HOLD.as_secs_f64());
+            let (_, bearing_gain) =
+                VirtualVehicle::gains_for_period(&self.config.controller, cautious_s);
+            let turn = (bearing_gain * alpha).clamp(-rate, rate);
+            // Placed but with no velocity yet: keep the formation's distance to it,
+            // never backing away (a target coming closer passes by). Closing to the
+            // middle of the camera's range instead leaves more room for a stall, but
+            // the formation then has to fall back once planned, which costs more.
+            if let Some(estimate) = self.placed_estimate(now) {
+                let offset = estimate.position - pose.position;
+                let range = offset.norm();
+                let wanted = self
+                    .config
+                    .formation
+                    .target_distance_m
+                    .hypot(self.lateral_offset_m);
+                // The velocity is not used: it is not known yet, which is why there
+                // is no plan.
+                let gain =
+                    VirtualVehicle::along_gain_for_period(&self.config.controller, cautious_s);
+                let speed = (gain * (range - wanted)).clamp(0.0, config.approach_speed_mps);
+                return Some((speed, turn));
+            }
             let since = *self.seen_while_holding_since.get_or_insert(now);
-            // A teammate that sees it too makes a fix within a cycle or two: no need.
-            let teammate_sees = self
-                .teammates
-                .recent(now, self.timing.teammate_timeout)
-                .any(|r| r.frame.bearing.is_some());
-            let creep = if now - since < CREEP_FOR && !teammate_sees {
+            // Even when a teammate sees it too: its bearings may come too late to pair.
+            let creep = if now - since < CREEP_FOR {
                 CREEP_SHARE * config.approach_speed_mps
             } else {
                 0.0
             };
-            let (_, bearing_gain) =
-                VirtualVehicle::gains_for_period(&self.config.controller, hold_s);
-            let turn = (bearing_gain * (alpha - self.desired_bearing_rad)).clamp(-rate, rate);
             return Some((creep, turn));
         }
         // A plan on a usable estimate steers on its prediction (pulled onto a
@@ -1551,33 +1585,82 @@ mod tests {
     }
 
     #[test]
-    fn after_a_long_gap_between_cycles_the_robot_turns_less_for_the_same_error() {
-        // Seen before any plan, 0.1 rad right of where the formation wants it: the
-        // robot turns onto it. After a 1.2 s gap (a stalled link) the same error gets
-        // a turn sized to stand that long: gain times hold at the configured product.
+    fn before_a_plan_the_robot_centres_the_target_with_a_turn_sized_for_a_stall() {
+        // The left robot sees the target 0.1 rad right of its camera's middle: the
+        // formation would have it further right still (turn left), but with no plan the
+        // robot turns right, onto the middle. The turn is sized as if held for
+        // CAUTIOUS_HOLD, and for longer after a longer gap (a stalled link).
         let turn_after = |gap_s: f64| {
             let (mut left, _) = pair();
-            let scan = scan_at(left.desired_bearing() - 0.1);
+            let scan = scan_at(-0.1);
             let period = left.timing().control_period.as_secs_f64();
             step(&mut left, 0.0, &scan, &[]);
             step(&mut left, gap_s, &scan, &[]);
             let out = step(&mut left, gap_s + period, &scan, &[]);
-            (out.control.expect("a turn").turn_rate_rad_s, left)
+            assert!(out.plan.is_none() && left.holding);
+            let bearing = out.bearing.expect("seen");
+            (out.control.expect("a turn").turn_rate_rad_s, bearing, left)
         };
         let period = pair().0.timing().control_period.as_secs_f64();
-        let (regular, left) = turn_after(period);
-        let (stalled, _) = turn_after(1.2);
-        let config = &left.config().controller;
-        let (_, gain) = VirtualVehicle::gains_for_period(config, period);
+        let (regular, bearing, left) = turn_after(period);
         assert!(
-            regular < -0.05,
-            "the target is right of its place: turn right"
+            left.desired_bearing() < bearing,
+            "the formation wants it further right"
         );
-        // The same bearing (as the scan renders it) either way: the turns scale as
-        // the gains do.
-        let (_, held_gain) = VirtualVehicle::gains_for_period(config, 1.2);
-        assert!(held_gain < 0.5 * gain);
-        assert_relative_eq!(stalled / regular, held_gain / gain, epsilon = 0.02);
+        assert!(regular < 0.0, "towards the middle: turn right");
+        let config = &left.config().controller;
+        let (_, cautious_gain) =
+            VirtualVehicle::gains_for_period(config, CAUTIOUS_HOLD.as_secs_f64());
+        assert_relative_eq!(regular, cautious_gain * bearing, epsilon = 1e-9);
+        let (_, regular_gain) = VirtualVehicle::gains_for_period(config, period);
+        assert!(cautious_gain < 0.5 * regular_gain);
+        let (stalled, bearing, stalled_robot) = turn_after(2.0);
+        let hold_s = stalled_robot.hold.seconds();
+        assert!(hold_s > 1.9, "the 2 s gap is remembered: {hold_s}");
+        let (_, held_gain) = VirtualVehicle::gains_for_period(config, hold_s);
+        assert!(held_gain < 0.75 * cautious_gain);
+        assert_relative_eq!(stalled, held_gain * bearing, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn placed_before_its_velocity_is_known_the_robot_keeps_the_formation_s_distance() {
+        // Both robots see the target straight ahead of their midpoint: the first fix
+        // places it, but its velocity is the filter's broad prior, so there is no plan
+        // yet. Each robot closes on it to the formation's distance, never backing
+        // away from one that is nearer.
+        let speed_towards = |distance: f64| {
+            let (mut left, mut right) = facing_pair();
+            let (left_scan, right_scan) = scans_towards(Point2::new(0.0, distance));
+            let l0 = step(&mut left, 0.0, &left_scan, &[]);
+            let r0 = step(&mut right, 0.0, &right_scan, &[]);
+            step(&mut right, 0.125, &right_scan, &[packet(1, &l0)]);
+            let out = step(&mut left, 0.125, &left_scan, &[packet(2, &r0)]);
+            assert_eq!(out.fixes.len(), 1);
+            let estimate = out.estimate.expect("placed by the fix");
+            let speed_sigma = largest_sigma(&estimate.velocity_covariance.expect("a filter"));
+            assert!(speed_sigma > left.config().search.plan_below_speed_sigma_mps);
+            assert!(
+                out.plan.is_none() && left.holding,
+                "no plan on an unknown velocity"
+            );
+            let formation = &left.config().formation;
+            let wanted = formation
+                .target_distance_m
+                .hypot(0.5 * formation.separation_m);
+            let range = (estimate.position - out.pose.position).norm();
+            let gain = VirtualVehicle::along_gain_for_period(
+                &left.config().controller,
+                CAUTIOUS_HOLD.as_secs_f64(),
+            );
+            let control = out.control.expect("a command");
+            (control.speed_mps, gain * (range - wanted))
+        };
+        let (speed, expected) = speed_towards(0.24);
+        assert!(expected > 0.01, "{expected}");
+        assert_relative_eq!(speed, expected, epsilon = 1e-9);
+        let (speed, expected) = speed_towards(0.15);
+        assert!(expected < 0.0);
+        assert_eq!(speed, 0.0, "a nearer target is not backed away from");
     }
 
     #[test]
