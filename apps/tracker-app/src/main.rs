@@ -1160,13 +1160,14 @@ fn print_summary_lines(title: &str, s: &Summary, elapsed_s: f64) {
                 link.stale_lines
             );
             println!(
-                "    outages: {} ({} failed transactions, {} resyncs, {} robot resets), {} cycles missed, longest {:.2} s",
+                "    outages: {} ({} failed transactions, {} resyncs, {} robot resets), {} cycles missed, longest {:.2} s; longest gap between cycles {:.2} s",
                 link.outages,
                 link.failed_transactions,
                 link.resyncs,
                 link.robot_resets,
                 link.missed_cycles,
-                link.longest_outage.as_secs_f64()
+                link.longest_outage.as_secs_f64(),
+                r.longest_cycle_gap_s
             );
         }
     }

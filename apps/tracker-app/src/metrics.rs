@@ -85,6 +85,10 @@ pub struct RobotSummary {
     /// Fixes refused for lying beyond the camera's range from a robot that made them.
     #[serde(default)]
     pub refused_fixes: usize,
+    /// The longest time between two of this robot's cycles, s: how long a command
+    /// stood, whether or not the link was counted as down meanwhile.
+    #[serde(default)]
+    pub longest_cycle_gap_s: f64,
     /// What the serial link went through (hardware runs).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub link: Option<LinkCounts>,
@@ -221,6 +225,8 @@ struct RobotCounts {
     refused_bearings: usize,
     refused_fixes: usize,
     link: Option<LinkCounts>,
+    last_cycle: Option<Time>,
+    longest_gap: Span,
 }
 
 /// The tick being gathered: its time, its truth and which robots saw the target.
@@ -519,6 +525,7 @@ impl SummaryBuilder {
                     rejected_frames: counts.rejected,
                     refused_bearings: counts.refused_bearings,
                     refused_fixes: counts.refused_fixes,
+                    longest_cycle_gap_s: counts.longest_gap.as_secs_f64(),
                     link: counts.link,
                 })
                 .collect(),
@@ -571,6 +578,9 @@ impl Sink for SummaryBuilder {
                     let counts = &mut self.robots[index];
                     counts.cycles += 1;
                     counts.seen += u64::from(seen);
+                    if let Some(last) = counts.last_cycle.replace(time) {
+                        counts.longest_gap = counts.longest_gap.max(time - last);
+                    }
                 }
                 if let Some(error) = estimate_error {
                     self.estimate_errors.add(error);
@@ -823,6 +833,21 @@ mod tests {
         assert_eq!(summary.robots[0].in_view_share, 1.0);
         assert!((summary.robots[1].in_view_share - 4.0 / 5.0).abs() < 1e-12);
         assert!((summary.duration_s - 0.25).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_longest_gap_between_a_robot_s_cycles_is_reported() {
+        // Robot 2 stands from tick 4 to tick 8 (a stalled link): its commands stood
+        // four ticks, robot 1's one.
+        let mut entries = ticks(0..5, |_| 0.0);
+        for tick in 5..8 {
+            entries.extend([truth(tick, 0.0), cycle(tick, 1, true, None)]);
+        }
+        entries.extend(ticks(8..9, |_| 0.0));
+        let summary = summarise(&entries);
+        let tick_s = (at(1) - at(0)).as_secs_f64();
+        assert!((summary.robots[0].longest_cycle_gap_s - tick_s).abs() < 1e-12);
+        assert!((summary.robots[1].longest_cycle_gap_s - 4.0 * tick_s).abs() < 1e-12);
     }
 
     #[test]
