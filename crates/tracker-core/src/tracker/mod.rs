@@ -1664,6 +1664,83 @@ mod tests {
     }
 
     #[test]
+    fn the_formation_is_planned_once_the_velocity_is_known_not_before() {
+        // A target standing 20 cm ahead of the pair: fixes place it from the second
+        // cycle, but its velocity starts from the filter's broad prior. The events
+        // hold while the velocity's standard deviation is above the limit and plan
+        // from the first event after it falls below.
+        let (mut left, mut right) = facing_pair();
+        let (left_scan, right_scan) = scans_towards(Point2::new(0.0, 0.2));
+        let limit = left.config().search.plan_below_speed_sigma_mps;
+        let (mut l, mut r) = (
+            step(&mut left, 0.0, &left_scan, &[]),
+            step(&mut right, 0.0, &right_scan, &[]),
+        );
+        let mut held_when_placed = 0;
+        let mut first_plan = None;
+        for k in 1..80 {
+            let time = 0.125 * f64::from(k);
+            let to_left = [packet(2, &r)];
+            r = step(&mut right, time, &right_scan, &[packet(1, &l)]);
+            l = step(&mut left, time, &left_scan, &to_left);
+            let speed_sigma = l
+                .estimate
+                .and_then(|e| e.velocity_covariance)
+                .map(|c| largest_sigma(&c));
+            for event in &l.events {
+                match (event, speed_sigma) {
+                    (TrackerEvent::Held { .. }, Some(sigma)) => {
+                        assert!(sigma > limit, "held at {time} s on a known velocity");
+                        held_when_placed += 1;
+                    }
+                    (TrackerEvent::Planned { .. }, Some(sigma)) => {
+                        assert!(sigma <= limit, "planned at {time} s on sigma {sigma}");
+                        first_plan.get_or_insert(time);
+                    }
+                    _ => {}
+                }
+            }
+        }
+        assert!(held_when_placed >= 1, "the events held while only placed");
+        let first_plan = first_plan.expect("planned once the velocity was known");
+        assert!(first_plan <= 5.0, "{first_plan}");
+    }
+
+    #[test]
+    fn before_a_plan_each_command_stands_on_its_own() {
+        // Seen a little right of the middle before any fix: a creep forward and a turn
+        // too small for one wheel unit. Dithered over cycles, the turn would come out
+        // as an occasional one-unit difference (9 deg/s if a stall holds it); rounded
+        // to stand on its own it is no turn at all, every cycle.
+        let (mut left, _) = pair();
+        let scan = scan_at(-0.03);
+        let period = left.timing().control_period.as_secs_f64();
+        let creep = CREEP_SHARE * left.config().search.approach_speed_mps;
+        let mut commands = Vec::new();
+        let cycles = (3.0 / period).round() as u32;
+        for k in 0..cycles {
+            let time = period * f64::from(k);
+            let out = step(&mut left, time, &scan, &[]);
+            let control = out.control.expect("a command");
+            assert!(control.turn_rate_rad_s < 0.0 && control.turn_rate_rad_s > -0.05);
+            if time < CREEP_FOR.as_secs_f64() {
+                assert_eq!(control.speed_mps, creep, "creeping in at {time} s");
+                commands.push(out.wheels);
+            } else {
+                // Only for a moment: with no fix the range is unknown.
+                assert_eq!(control.speed_mps, 0.0, "still creeping at {time} s");
+                assert_eq!(out.wheels, WheelCommand::STOP);
+            }
+        }
+        let creeping = (CREEP_FOR.as_secs_f64() / period).round() as usize;
+        assert_eq!(commands.len(), creeping);
+        assert!(
+            commands.iter().all(|w| w.left == w.right && w.left > 0),
+            "{commands:?}"
+        );
+    }
+
+    #[test]
     fn time_going_backwards_is_an_error() {
         let (mut left, _) = pair();
         step(&mut left, 1.0, &flat_scan(), &[]);
