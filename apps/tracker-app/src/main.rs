@@ -1093,7 +1093,8 @@ fn print_summary_lines(title: &str, s: &Summary, elapsed_s: f64) {
     } else {
         match (s.events_to_converge, s.converged_at_s) {
             (Some(events), Some(at)) => {
-                println!("  converged:            after {events} events ({at:.2} s)")
+                let noun = if events == 1 { "event" } else { "events" };
+                println!("  converged:            after {events} {noun} ({at:.2} s)")
             }
             _ => println!("  converged:            no"),
         }
