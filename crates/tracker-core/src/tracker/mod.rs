@@ -1741,6 +1741,42 @@ mod tests {
     }
 
     #[test]
+    fn a_searching_robot_drives_towards_an_estimate_it_faces_beyond_its_range_only() {
+        // Blind, with an estimate the events hold on (its velocity is still the
+        // prior's): the robot turns to it, and drives to it only while the camera
+        // faces it and it lies beyond 80 % of the camera's range.
+        let speed_with_estimate_at = |target: Point2<f64>| {
+            let (mut left, _) = pair();
+            left.estimator.observe_fix(Time::ZERO, target);
+            let out = step(&mut left, 0.0, &flat_scan(), &[]);
+            assert!(left.holding, "no plan on the prior's velocity");
+            out.control.expect("a search command").speed_mps
+        };
+        let approach = pair().0.config().search.approach_speed_mps;
+        assert_eq!(speed_with_estimate_at(Point2::new(0.4, 0.0)), approach);
+        assert_eq!(
+            speed_with_estimate_at(Point2::new(0.12, 0.0)),
+            0.0,
+            "in range"
+        );
+        assert_eq!(
+            speed_with_estimate_at(Point2::new(0.2, 0.0)),
+            approach,
+            "just beyond"
+        );
+        assert_eq!(
+            speed_with_estimate_at(Point2::new(-0.5, 0.0)),
+            0.0,
+            "behind"
+        );
+        assert_eq!(
+            speed_with_estimate_at(Point2::new(0.0, 0.5)),
+            0.0,
+            "to the side"
+        );
+    }
+
+    #[test]
     fn time_going_backwards_is_an_error() {
         let (mut left, _) = pair();
         step(&mut left, 1.0, &flat_scan(), &[]);
