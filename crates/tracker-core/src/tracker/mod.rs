@@ -882,6 +882,14 @@ impl RobotTracker {
             .and_then(|_| self.estimator.estimate_at(now))
     }
 
+    /// This robot's distance to the target in formation, m.
+    fn formation_range_m(&self) -> f64 {
+        self.config
+            .formation
+            .target_distance_m
+            .hypot(self.lateral_offset_m)
+    }
+
     /// The usable estimate if its position is known well enough to plan on.
     fn placed_estimate(&self, now: Time) -> Option<TargetEstimate> {
         self.usable_estimate(now).filter(|estimate| {
@@ -914,11 +922,11 @@ impl RobotTracker {
         let rate = config.turn_rate_rad_s;
         if let Ok(alpha) = bearing {
             self.searching = None;
-            // Seen, with no plan yet: keep the target where the formation wants it
-            // while the team's estimate forms, and close in slowly for a moment: the
-            // robots start behind the target, which may be about to leave the camera's
-            // range. Only for a moment: without a fix the range is unknown, and a
-            // target that stands still must not be driven into.
+            // Seen, with no plan yet: keep the target in view while the team's
+            // estimate forms. Before any fix, close in slowly for a moment: the robots
+            // start behind the target, which may be about to leave the camera's range.
+            // Only for a moment: without a fix the range is unknown, and a target that
+            // stands still must not be driven into.
             if !self.holding {
                 self.seen_while_holding_since = None;
                 return None;
@@ -939,11 +947,7 @@ impl RobotTracker {
             if let Some(estimate) = self.placed_estimate(now) {
                 let offset = estimate.position - pose.position;
                 let range = offset.norm();
-                let wanted = self
-                    .config
-                    .formation
-                    .target_distance_m
-                    .hypot(self.lateral_offset_m);
+                let wanted = self.formation_range_m();
                 // The velocity is not used: it is not known yet, which is why there
                 // is no plan.
                 let gain =
@@ -1030,10 +1034,7 @@ impl RobotTracker {
                         lens,
                         seen.origin,
                         seen.bearing_rad,
-                        self.config
-                            .formation
-                            .target_distance_m
-                            .hypot(self.lateral_offset_m),
+                        self.formation_range_m(),
                         lost_for,
                     ),
                 ),

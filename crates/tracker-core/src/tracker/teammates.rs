@@ -238,7 +238,6 @@ impl Teammates {
         self.senders.values().filter_map(|s| s.latest.as_ref())
     }
 
-    /// Newest reports stamped within `timeout` of `now`.
     /// Whether `packet` would be refused at `now` as older than the policy's
     /// `max_age` (a frame that does not decode is not: its rejection says why).
     pub fn is_stale(&self, packet: &RadioPacket, now: Time) -> bool {
@@ -250,6 +249,7 @@ impl Teammates {
         now - time > self.policy.max_age
     }
 
+    /// Newest reports stamped within `timeout` of `now`.
     pub fn recent(&self, now: Time, timeout: Span) -> impl Iterator<Item = &TeammateReport> {
         self.reports()
             .filter(move |report| now - report.time <= timeout)
