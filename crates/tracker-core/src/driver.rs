@@ -1,4 +1,4 @@
-//! One control cycle against any [`Robot`]: read, step, act, send. Every backend runs
+//! One control cycle against any [`Robot`]: read, step, send, act. Every backend runs
 //! this same body.
 //!
 //! It only calls the capability traits; when and how often it runs (the clock) is the
@@ -111,10 +111,13 @@ fn cycle<R: Robot>(
         },
         buffers,
     )?;
+    // The frame before the wheels: its bearing is already as old as this cycle's
+    // reads, and a stall in the wheel command's reply would make it older still than
+    // a teammate accepts; the wheels' commands are sized to stand through a stall.
+    robot.send_radio(&output.radio).map_err(CycleError::Robot)?;
     robot
         .set_wheel_speeds(output.wheels)
         .map_err(CycleError::Robot)?;
-    robot.send_radio(&output.radio).map_err(CycleError::Robot)?;
     Ok(output)
 }
 
@@ -140,12 +143,14 @@ mod tests {
         }
     }
 
-    /// A robot whose radio fails on demand, recording every wheel command.
+    /// A robot whose radio fails on demand, recording every wheel command and the
+    /// order of the cycle's writes.
     #[derive(Default)]
     struct MockRobot {
         fail_send: bool,
         commands: Vec<WheelCommand>,
         inbox: Vec<RadioPacket>,
+        writes: Vec<&'static str>,
     }
 
     impl ErrorType for MockRobot {
@@ -158,6 +163,7 @@ mod tests {
         }
         fn set_wheel_speeds(&mut self, command: WheelCommand) -> Result<(), MockError> {
             self.commands.push(command);
+            self.writes.push("wheels");
             Ok(())
         }
     }
@@ -170,6 +176,7 @@ mod tests {
 
     impl TeamRadio for MockRobot {
         fn send_radio(&mut self, _: &[u8; RADIO_PAYLOAD_LEN]) -> Result<(), MockError> {
+            self.writes.push("radio");
             if self.fail_send {
                 Err(MockError(ErrorKind::Timeout))
             } else {
@@ -206,6 +213,14 @@ mod tests {
             CycleError::Robot(MockError(ErrorKind::Timeout))
         ));
         assert_eq!(robot.commands.last(), Some(&WheelCommand::STOP));
+    }
+
+    #[test]
+    fn a_cycle_sends_its_frame_before_it_commands_the_wheels() {
+        let mut robot = MockRobot::default();
+        let mut tracker = tracker();
+        run_cycle(&mut robot, &mut tracker, Time::ZERO).expect("a cycle");
+        assert_eq!(robot.writes, ["radio", "wheels"]);
     }
 
     #[test]

@@ -151,8 +151,11 @@ fn every_shipped_scenario_tracks() {
         let scenario = team_file::Team::built_in(name).expect("built-in scenario");
         let (_, summary) = run_team(&scenario, 1, 60.0);
         assert!(summary.tracks, "{name}: {summary:?}");
+        // 15: a robot that sees the target before the first plan closes in at the
+        // creep (it was set out behind a target that may walk off), which the
+        // formation partly undoes once planned; `paper-experiment` needs 14 events.
         assert!(
-            summary.events_to_converge.is_some_and(|e| e <= 10),
+            summary.events_to_converge.is_some_and(|e| e <= 15),
             "{name}: converged after {:?} events",
             summary.events_to_converge
         );

@@ -41,6 +41,12 @@ const CREEP_SHARE: f64 = 0.5;
 /// A searching robot drives towards a prediction farther than this share of its
 /// camera's range.
 const APPROACH_BEYOND: f64 = 0.8;
+/// Before a plan, a drive to keep the formation's distance to an estimate stops
+/// short of this share of that distance if held for [`SAFE_HOLD`].
+const APPROACH_TO_SHARE: f64 = 0.5;
+/// A faulty serial line was seen to leave 3.2 s between cycles, and a command held
+/// 3 s at the approach speed would cross the whole camera range.
+const SAFE_HOLD: Span = Span::from_millis(3000);
 /// Past this many control periods of hold (a stalling link), wheel commands are
 /// rounded to stand on their own rather than dithered over cycles that may not come.
 const LONG_HOLD_PERIODS: f64 = 2.0;
@@ -336,6 +342,8 @@ pub struct RobotTracker {
     seen_while_holding_since: Option<Time>,
     /// This robot's camera has seen the target (at any time).
     ever_seen: bool,
+    /// An event has planned the formation (at any time): the start is over.
+    ever_planned: bool,
     /// The heading of the first step: where the initial search starts from.
     start_heading: Option<f64>,
     /// The ray of this robot's newest bearing: where a search with nothing better
@@ -390,6 +398,7 @@ impl RobotTracker {
             fixes_out_of_range: 0,
             holding: true,
             ever_seen: false,
+            ever_planned: false,
             seen_while_holding_since: None,
             start_heading: None,
             last_sighting: None,
@@ -840,6 +849,7 @@ impl RobotTracker {
             return None;
         };
         self.holding = false;
+        self.ever_planned = true;
         let mut robots = std::mem::take(&mut self.positions);
         robots.clear();
         robots.push(TeammatePosition {
@@ -888,6 +898,14 @@ impl RobotTracker {
             .formation
             .target_distance_m
             .hypot(self.lateral_offset_m)
+    }
+
+    /// The fastest drive towards an estimate `range_m` away that, held for the longer
+    /// of `hold_s` and [`SAFE_HOLD`], stops [`APPROACH_TO_SHARE`] of the formation's
+    /// distance short of it.
+    fn safe_approach_mps(&self, range_m: f64, hold_s: f64) -> f64 {
+        let closest = APPROACH_TO_SHARE * self.formation_range_m();
+        (range_m - closest).max(0.0) / hold_s.max(SAFE_HOLD.as_secs_f64())
     }
 
     /// The usable estimate if its position is known well enough to plan on.
@@ -948,11 +966,23 @@ impl RobotTracker {
                 let offset = estimate.position - pose.position;
                 let range = offset.norm();
                 let wanted = self.formation_range_m();
-                // The velocity is not used: it is not known yet, which is why there
-                // is no plan.
+                // The velocity is too uncertain to plan on, and the filter's lags a
+                // target that walks off: the creep is assumed instead, since the robots
+                // were set out behind the target. Kept on the distance alone, the robot
+                // would trail a 3 cm/s target by 3 cm per second of gain, out of range.
+                // Against a target that stands, it settles nearer than the formation's
+                // distance (by the creep over the gain) until the velocity is known.
+                // Only at the start: a target lost later may be going anywhere.
+                let feed_forward = if self.ever_planned {
+                    0.0
+                } else {
+                    CREEP_SHARE * config.approach_speed_mps
+                };
                 let gain =
                     VirtualVehicle::along_gain_for_period(&self.config.controller, cautious_s);
-                let speed = (gain * (range - wanted)).clamp(0.0, config.approach_speed_mps);
+                let speed = (gain * (range - wanted) + feed_forward)
+                    .min(self.safe_approach_mps(range, hold_s))
+                    .clamp(0.0, config.approach_speed_mps);
                 return Some((speed, turn));
             }
             let since = *self.seen_while_holding_since.get_or_insert(now);
@@ -1627,8 +1657,8 @@ mod tests {
     fn placed_before_its_velocity_is_known_the_robot_keeps_the_formation_s_distance() {
         // Both robots see the target straight ahead of their midpoint: the first fix
         // places it, but its velocity is the filter's broad prior, so there is no plan
-        // yet. Each robot closes on it to the formation's distance, never backing
-        // away from one that is nearer.
+        // yet. Each robot closes on it, assuming it walks off at the creep, never
+        // faster than a stalled link could hold safely.
         let speed_towards = |distance: f64| {
             let (mut left, mut right) = facing_pair();
             let (left_scan, right_scan) = scans_towards(Point2::new(0.0, distance));
@@ -1649,19 +1679,26 @@ mod tests {
                 .target_distance_m
                 .hypot(0.5 * formation.separation_m);
             let range = (estimate.position - out.pose.position).norm();
+            let control = out.control.expect("a command");
             let gain = VirtualVehicle::along_gain_for_period(
                 &left.config().controller,
                 CAUTIOUS_HOLD.as_secs_f64(),
             );
-            let control = out.control.expect("a command");
-            (control.speed_mps, gain * (range - wanted))
+            let creep = CREEP_SHARE * left.config().search.approach_speed_mps;
+            let safe = (range - APPROACH_TO_SHARE * wanted) / SAFE_HOLD.as_secs_f64();
+            (control.speed_mps, gain * (range - wanted) + creep, safe)
         };
-        let (speed, expected) = speed_towards(0.24);
-        assert!(expected > 0.01, "{expected}");
-        assert_relative_eq!(speed, expected, epsilon = 1e-9);
-        let (speed, expected) = speed_towards(0.15);
-        assert!(expected < 0.0);
-        assert_eq!(speed, 0.0, "a nearer target is not backed away from");
+        // Near the formation's distance: the gap closed at the gain for a cautious
+        // hold, plus the creep a target set out ahead is assumed to walk off at.
+        let (speed, wanted, safe) = speed_towards(0.15);
+        assert!(wanted > 0.01 && wanted < safe, "{wanted} {safe}");
+        // Nearer than the formation's distance, yet closing: the creep.
+        assert_relative_eq!(speed, wanted, epsilon = 1e-9);
+        // Farther: no faster than what a 3 s stall would hold short of the target.
+        let (speed, wanted, safe) = speed_towards(0.24);
+        assert!(safe > 0.01 && safe < wanted, "{wanted} {safe}");
+        assert_relative_eq!(speed, safe, epsilon = 1e-9);
+        // (Nearer than 15 cm the target leaves one of the two views: no fix.)
     }
 
     #[test]
