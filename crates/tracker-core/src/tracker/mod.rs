@@ -966,10 +966,11 @@ impl RobotTracker {
                 let offset = estimate.position - pose.position;
                 let range = offset.norm();
                 let wanted = self.formation_range_m();
-                // The velocity is too uncertain to plan on, and the filter's lags a
-                // target that walks off: the creep is assumed instead, since the robots
-                // were set out behind the target. Kept on the distance alone, the robot
-                // would trail a 3 cm/s target by 3 cm per second of gain, out of range.
+                // The velocity is too uncertain to plan on, and the filter's estimate
+                // of it lags a target that walks off: the creep is assumed instead,
+                // since the robots were set out behind the target. Kept on the distance
+                // alone, the robot would trail a 3 cm/s target by its speed over the
+                // gain (6 cm), out of the camera's range.
                 // Against a target that stands, it settles nearer than the formation's
                 // distance (by the creep over the gain) until the velocity is known.
                 // Only at the start: a target lost later may be going anywhere.
@@ -1688,11 +1689,11 @@ mod tests {
             let safe = (range - APPROACH_TO_SHARE * wanted) / SAFE_HOLD.as_secs_f64();
             (control.speed_mps, gain * (range - wanted) + creep, safe)
         };
-        // Near the formation's distance: the gap closed at the gain for a cautious
-        // hold, plus the creep a target set out ahead is assumed to walk off at.
+        // Nearer than the formation's distance, yet closing: the gap closed at the
+        // gain for a cautious hold, plus the creep a target set out ahead is assumed
+        // to walk off at.
         let (speed, wanted, safe) = speed_towards(0.15);
         assert!(wanted > 0.01 && wanted < safe, "{wanted} {safe}");
-        // Nearer than the formation's distance, yet closing: the creep.
         assert_relative_eq!(speed, wanted, epsilon = 1e-9);
         // Farther: no faster than what a 3 s stall would hold short of the target.
         let (speed, wanted, safe) = speed_towards(0.24);
