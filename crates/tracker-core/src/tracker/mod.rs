@@ -1660,8 +1660,10 @@ mod tests {
         // places it, but its velocity is the filter's broad prior, so there is no plan
         // yet. Each robot closes on it, assuming it walks off at the creep, never
         // faster than a stalled link could hold safely.
-        let speed_towards = |distance: f64| {
+        let speed_towards_after = |distance: f64, planned_before: bool| {
             let (mut left, mut right) = facing_pair();
+            // As after a loss later in the run: the start is over.
+            left.ever_planned = planned_before;
             let (left_scan, right_scan) = scans_towards(Point2::new(0.0, distance));
             let l0 = step(&mut left, 0.0, &left_scan, &[]);
             let r0 = step(&mut right, 0.0, &right_scan, &[]);
@@ -1689,6 +1691,7 @@ mod tests {
             let safe = (range - APPROACH_TO_SHARE * wanted) / SAFE_HOLD.as_secs_f64();
             (control.speed_mps, gain * (range - wanted) + creep, safe)
         };
+        let speed_towards = |distance: f64| speed_towards_after(distance, false);
         // Nearer than the formation's distance, yet closing: the gap closed at the
         // gain for a cautious hold, plus the creep a target set out ahead is assumed
         // to walk off at.
@@ -1700,6 +1703,10 @@ mod tests {
         assert!(safe > 0.01 && safe < wanted, "{wanted} {safe}");
         assert_relative_eq!(speed, safe, epsilon = 1e-9);
         // (Nearer than 15 cm the target leaves one of the two views: no fix.)
+        // After a plan (a loss later in the run) no creep is assumed: nearer than the
+        // formation's distance, the robot stands.
+        let (speed, _, _) = speed_towards_after(0.15, true);
+        assert_eq!(speed, 0.0);
     }
 
     #[test]
