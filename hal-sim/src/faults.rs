@@ -31,6 +31,12 @@ pub struct SimFaults {
 /// Frames sent to it wait in its turret's buffer. This is the emulator's `--stall`
 /// seen from the loop: a 2 % chance per reply, at about 6 replies per cycle, is a
 /// chance of about 0.12 per cycle.
+///
+/// A stall falls between cycles, or (a share `stall_inside_share` of them) inside
+/// one: after the readings were taken and stamped, before the frame is sent and the
+/// wheels are commanded (on the wire, the camera's reply stalled). The frame then
+/// leaves, and the wheels take their new command, `stall_s` late; until then they
+/// hold the old one.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LinkFaults {
@@ -38,6 +44,9 @@ pub struct LinkFaults {
     pub stall_probability: f64,
     /// How long a stall keeps the loop from its next cycle.
     pub stall_s: f64,
+    /// Of the stalls, the share that falls inside a cycle, between its readings and
+    /// its outputs, rather than after it.
+    pub stall_inside_share: f64,
 }
 
 impl Default for LinkFaults {
@@ -45,6 +54,7 @@ impl Default for LinkFaults {
         Self {
             stall_probability: 0.0,
             stall_s: 1.0,
+            stall_inside_share: 0.0,
         }
     }
 }
@@ -203,6 +213,7 @@ impl SimFaults {
         probability("camera.saturated_probability", camera.saturated_probability)?;
         probability("link.stall_probability", self.link.stall_probability)?;
         non_negative("link.stall_s", self.link.stall_s)?;
+        probability("link.stall_inside_share", self.link.stall_inside_share)?;
         Ok(())
     }
 }
@@ -237,6 +248,9 @@ pub struct FaultStreams {
     pub radio: RadioFaultStreams,
     pub camera: CameraFaultStreams,
     pub link_stall: ChaCha8Rng,
+    /// Where a stall falls (a stream of its own, so that turning it on keeps the
+    /// stalls' times).
+    pub link_stall_place: ChaCha8Rng,
 }
 
 #[derive(Debug)]
@@ -275,6 +289,7 @@ impl FaultStreams {
                 saturated: stream(5),
             },
             link_stall: stream(6),
+            link_stall_place: stream(7),
         }
     }
 }

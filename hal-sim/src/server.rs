@@ -18,7 +18,7 @@ use tracker_core::robot::{
 };
 use tracker_core::time::{Clock, Span, Time};
 
-use crate::world::World;
+use crate::world::{HeldOutput, World};
 
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 pub enum SimError {
@@ -67,7 +67,7 @@ impl Wheels for SimRobot<'_> {
     }
 
     fn set_wheel_speeds(&mut self, command: WheelCommand) -> Result<(), SimError> {
-        self.world.set_command(self.index, command);
+        self.world.output(self.index, HeldOutput::Wheels(command));
         Ok(())
     }
 }
@@ -80,7 +80,7 @@ impl LinearCamera for SimRobot<'_> {
 
 impl TeamRadio for SimRobot<'_> {
     fn send_radio(&mut self, payload: &[u8; RADIO_PAYLOAD_LEN]) -> Result<(), SimError> {
-        self.world.send_radio(self.index, *payload);
+        self.world.output(self.index, HeldOutput::Frame(*payload));
         Ok(())
     }
 

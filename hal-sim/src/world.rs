@@ -144,8 +144,19 @@ struct RobotStreams {
     /// The camera faults' own streams (the radio faults' live in the radio).
     camera_faults: CameraFaultStreams,
     link_stall: ChaCha8Rng,
+    link_stall_place: ChaCha8Rng,
     /// The loop waits on a stalled link until then ([`World::link_carries_cycle`]).
     link_stalled_until: Time,
+    /// A stall inside the cycle holds its outputs until then, in the order given.
+    outputs_held_until: Option<Time>,
+    held_outputs: Vec<HeldOutput>,
+}
+
+/// A cycle's output that a stall inside it holds back ([`World::link_carries_cycle`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum HeldOutput {
+    Wheels(WheelCommand),
+    Frame([u8; RADIO_PAYLOAD_LEN]),
 }
 
 /// SplitMix64: spreads (seed, stream) into independent generator seeds.
@@ -270,7 +281,10 @@ impl World {
                     radio: ChaCha8Rng::seed_from_u64(derive_seed(seed, 3 * index + 2)),
                     camera_faults: faults.camera,
                     link_stall: faults.link_stall,
+                    link_stall_place: faults.link_stall_place,
                     link_stalled_until: Time::ZERO,
+                    outputs_held_until: None,
+                    held_outputs: Vec::new(),
                 };
                 (streams, faults.radio)
             })
@@ -545,8 +559,10 @@ impl World {
 
     /// Whether robot `index`'s serial link lets its loop run a cycle now. Ask once per
     /// cycle slot: a slot that gets `true` may draw a stall ([`crate::faults::LinkFaults`])
-    /// that makes the slots of the next `stall_s` get `false`.
+    /// that makes the slots of the next `stall_s` get `false`. A stall inside the
+    /// cycle also holds this cycle's outputs ([`World::output`]) until it ends.
     pub fn link_carries_cycle(&mut self, index: usize) -> bool {
+        self.release_held_outputs(index);
         let link = &self.config.faults.link;
         let streams = &mut self.streams[index];
         if self.now < streams.link_stalled_until {
@@ -555,12 +571,54 @@ impl World {
         if faults::chance(link.stall_probability, &mut streams.link_stall) {
             let stall = Span::from_secs_f64(link.stall_s).unwrap_or(Span::ZERO);
             streams.link_stalled_until = self.now + stall;
+            if faults::chance(link.stall_inside_share, &mut streams.link_stall_place) {
+                streams.outputs_held_until = Some(self.now + stall);
+            }
         }
         true
     }
 
+    /// Robot `index`'s loop commands its wheels or sends its frame: now, or when the
+    /// stall inside this cycle ends.
+    pub fn output(&mut self, index: usize, output: HeldOutput) {
+        let streams = &mut self.streams[index];
+        if streams.outputs_held_until.is_some() {
+            streams.held_outputs.push(output);
+            return;
+        }
+        self.apply(index, output);
+    }
+
+    fn apply(&mut self, index: usize, output: HeldOutput) {
+        match output {
+            HeldOutput::Wheels(command) => self.set_command(index, command),
+            HeldOutput::Frame(payload) => self.send_radio(index, payload),
+        }
+    }
+
+    /// Robot `index`'s held outputs go out, in their order, once their stall ended.
+    fn release_held_outputs(&mut self, index: usize) {
+        let streams = &mut self.streams[index];
+        if streams
+            .outputs_held_until
+            .is_none_or(|until| self.now < until)
+        {
+            return;
+        }
+        streams.outputs_held_until = None;
+        let mut held = std::mem::take(&mut streams.held_outputs);
+        for output in held.drain(..) {
+            self.apply(index, output);
+        }
+        // Back, for its allocation.
+        self.streams[index].held_outputs = held;
+    }
+
     /// One physics step.
     pub fn step(&mut self) {
+        for index in 0..self.streams.len() {
+            self.release_held_outputs(index);
+        }
         let dt = self.config.physics_step_s;
         for (body, streams) in self.bodies.iter_mut().zip(self.streams.iter_mut()) {
             let slip = match &self.slip {
@@ -649,6 +707,47 @@ mod tests {
             clean.step();
             carried
         }));
+    }
+
+    #[test]
+    fn a_stall_inside_the_cycle_holds_its_command_and_its_frame_until_it_ends() {
+        let mut config = WorldConfig::default();
+        config.faults.link.stall_probability = 1.0;
+        config.faults.link.stall_s = 0.3;
+        config.faults.link.stall_inside_share = 1.0;
+        let mut stalling = world(config.clone()).expect("a valid world");
+        let step = stalling.physics_step();
+        let stall_ends = Time::ZERO + Span::from_millis(300);
+        assert!(stalling.link_carries_cycle(0));
+        let drive = WheelCommand { left: 5, right: 5 };
+        stalling.output(0, HeldOutput::Wheels(drive));
+        stalling.output(0, HeldOutput::Frame([7; RADIO_PAYLOAD_LEN]));
+        let start = stalling.encoders(0);
+        while stalling.now() + step < stall_ends {
+            stalling.step();
+            assert_eq!(stalling.encoders(0), start, "at {}", stalling.now());
+            assert!(stalling.receive_radio(1).is_none(), "at {}", stalling.now());
+        }
+        // The stall ends: the wheels take the command and the frame leaves, to arrive
+        // after the radio's latency.
+        for _ in 0..10 {
+            stalling.step();
+        }
+        assert_ne!(stalling.encoders(0), start);
+        let frame = stalling.receive_radio(1).expect("the frame went out");
+        assert_eq!(frame.payload, [7; RADIO_PAYLOAD_LEN]);
+        // The same stall between cycles: the outputs go out at once.
+        config.faults.link.stall_inside_share = 0.0;
+        let mut between = world(config).expect("a valid world");
+        assert!(between.link_carries_cycle(0));
+        between.output(0, HeldOutput::Wheels(drive));
+        between.output(0, HeldOutput::Frame([7; RADIO_PAYLOAD_LEN]));
+        for _ in 0..10 {
+            between.step();
+        }
+        assert_ne!(between.encoders(0), start);
+        assert!(between.receive_radio(1).is_some());
+        assert!(!between.link_carries_cycle(0), "the next cycle still waits");
     }
 
     fn bright_pixels(scan: &Scan) -> usize {

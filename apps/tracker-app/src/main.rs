@@ -1148,6 +1148,12 @@ fn print_summary_lines(title: &str, s: &Summary, elapsed_s: f64) {
             r.refused_bearings,
             r.refused_fixes
         );
+        if let (Some(median), Some(p90)) = (r.frame_age_median_s, r.frame_age_p90_s) {
+            println!(
+                "    radio: {} teammate frames accepted, {:.2} s old when taken (median; 90 % within {:.2} s)",
+                r.accepted_frames, median, p90
+            );
+        }
         if let Some(link) = &r.link {
             println!(
                 "    serial link: {} transactions, {} retries; replies dropped {}, stalled {}, cut short {}, garbled {}, not found {}; {} stale lines skipped",

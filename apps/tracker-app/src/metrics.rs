@@ -79,6 +79,15 @@ pub struct RobotSummary {
     pub losses: usize,
     pub recoveries: usize,
     pub rejected_frames: usize,
+    /// Teammate frames accepted, and how old they were when this robot took them
+    /// (its cycle's time less the frame's stamp), s: the median and the 90th
+    /// percentile. A frame older than `tracker.max_frame_age_s` is rejected instead.
+    #[serde(default)]
+    pub accepted_frames: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frame_age_median_s: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frame_age_p90_s: Option<f64>,
     /// Bearings the filter refused (outside its gate, or older than its window).
     #[serde(default)]
     pub refused_bearings: usize,
@@ -222,6 +231,7 @@ struct RobotCounts {
     losses: usize,
     recoveries: usize,
     rejected: usize,
+    accepted_ages_s: Vec<f64>,
     refused_bearings: usize,
     refused_fixes: usize,
     link: Option<LinkCounts>,
@@ -516,13 +526,16 @@ impl SummaryBuilder {
             robots: self
                 .robot_ids
                 .iter()
-                .zip(&self.robots)
+                .zip(self.robots.iter_mut())
                 .map(|(&id, counts)| RobotSummary {
                     id,
                     in_view_share: share(counts.seen, counts.cycles),
                     losses: counts.losses,
                     recoveries: counts.recoveries,
                     rejected_frames: counts.rejected,
+                    accepted_frames: counts.accepted_ages_s.len(),
+                    frame_age_median_s: quantile(&mut counts.accepted_ages_s, 0.5),
+                    frame_age_p90_s: quantile(&mut counts.accepted_ages_s, 0.9),
                     refused_bearings: counts.refused_bearings,
                     refused_fixes: counts.refused_fixes,
                     longest_cycle_gap_s: counts.longest_gap.as_secs_f64(),
@@ -606,6 +619,9 @@ impl Sink for SummaryBuilder {
                         Happening::TargetLost { .. } => counts.losses += 1,
                         Happening::TargetReacquired { .. } => counts.recoveries += 1,
                         Happening::FrameRejected { .. } => counts.rejected += 1,
+                        Happening::FrameAccepted { stamp, .. } => {
+                            counts.accepted_ages_s.push((time - stamp).as_secs_f64());
+                        }
                         Happening::BearingRefused { .. } => counts.refused_bearings += 1,
                         Happening::FixRefused { .. } => counts.refused_fixes += 1,
                         Happening::LinkReport(link) => counts.link = Some(link),
@@ -616,6 +632,15 @@ impl Sink for SummaryBuilder {
         }
         Ok(())
     }
+}
+
+/// The `q` quantile (0 to 1) of `values` by the nearest rank, sorting them; None
+/// when there are none.
+fn quantile(values: &mut [f64], q: f64) -> Option<f64> {
+    values.sort_by(f64::total_cmp);
+    let last = values.len().checked_sub(1)?;
+    let rank = ((q * values.len() as f64).ceil() as usize).clamp(1, last + 1) - 1;
+    values.get(rank).copied()
 }
 
 impl Summary {
@@ -1123,6 +1148,43 @@ mod tests {
         assert_eq!(summary.robots[1].recoveries, 1);
         assert_eq!(summary.robots[0].rejected_frames, 1);
         assert_eq!(summary.robots[0].losses, 0);
+        assert_eq!(summary.robots[0].accepted_frames, 1);
+        assert_eq!(summary.robots[1].accepted_frames, 0);
+        assert_eq!(summary.robots[1].frame_age_median_s, None);
+    }
+
+    #[test]
+    fn frame_ages_are_the_cycle_s_time_less_the_stamp() {
+        // Ten frames taken at tick 10, stamped at ticks 10, 9, ... 1.
+        let entries: Vec<Entry> = (1..=10)
+            .map(|stamp| {
+                event(
+                    10,
+                    1,
+                    Happening::FrameAccepted {
+                        sender: 2,
+                        sequence: stamp as u8,
+                        stamp: at(stamp),
+                    },
+                )
+            })
+            .collect();
+        let summary = summarise(&entries);
+        let robot = &summary.robots[0];
+        assert_eq!(robot.accepted_frames, 10);
+        let tick_s = (at(1) - at(0)).as_secs_f64();
+        // Ages 0 to 9 ticks: the fifth is the median, the ninth the 90th percentile.
+        assert!((robot.frame_age_median_s.expect("ages") - 4.0 * tick_s).abs() < 1e-9);
+        assert!((robot.frame_age_p90_s.expect("ages") - 8.0 * tick_s).abs() < 1e-9);
+    }
+
+    #[test]
+    fn quantiles_take_the_nearest_rank() {
+        assert_eq!(quantile(&mut [], 0.5), None);
+        assert_eq!(quantile(&mut [3.0], 0.9), Some(3.0));
+        assert_eq!(quantile(&mut [4.0, 1.0, 3.0, 2.0], 0.5), Some(2.0));
+        assert_eq!(quantile(&mut [4.0, 1.0, 3.0, 2.0], 0.9), Some(4.0));
+        assert_eq!(quantile(&mut [4.0, 1.0, 3.0, 2.0], 0.0), Some(1.0));
     }
 
     #[test]

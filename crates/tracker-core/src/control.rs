@@ -225,6 +225,19 @@ impl WheelQuantizer {
         speed_mps: f64,
         turn_rate: f64,
     ) -> WheelCommand {
+        self.command_to_hold_within(geometry, speed_mps, turn_rate, None)
+    }
+
+    /// [`Self::command_to_hold`], its rounded turn kept inside `turn_range` (rad/s,
+    /// lowest first) when a whole unit of the wheels' difference fits in it; when none
+    /// does, the nearest to the range.
+    pub fn command_to_hold_within(
+        &mut self,
+        geometry: &WheelGeometry,
+        speed_mps: f64,
+        turn_rate: f64,
+        turn_range: Option<(f64, f64)>,
+    ) -> WheelCommand {
         self.reset();
         let (left, right) = geometry.wheel_speeds(speed_mps, turn_rate);
         let unit = geometry.speed_unit_mps();
@@ -232,7 +245,23 @@ impl WheelQuantizer {
         if !(left.is_finite() && right.is_finite()) {
             return WheelCommand::STOP;
         }
-        let difference = (right - left).round();
+        let difference_units = |turn: f64| {
+            let (left, right) = geometry.wheel_speeds(0.0, turn);
+            (right - left) / unit
+        };
+        let mut difference = (right - left).round();
+        if let Some((lowest, highest)) = turn_range {
+            let (low, high) = (difference_units(lowest), difference_units(highest));
+            if low.is_finite() && high.is_finite() && low <= high {
+                let (floor, ceiling) = (low.ceil(), high.floor());
+                difference = if floor <= ceiling {
+                    difference.clamp(floor, ceiling)
+                } else {
+                    // No whole unit inside: the one nearer the range.
+                    (0.5 * (low + high)).round()
+                };
+            }
+        }
         // left + right must have the parity of their difference.
         let sum = right + left;
         let odd = difference.rem_euclid(2.0);
@@ -425,6 +454,38 @@ mod tests {
             0.5 * unit * (left + right),
             unit * (right - left) / geometry.wheel_base_m,
         )
+    }
+
+    #[test]
+    fn a_command_to_hold_keeps_its_turn_within_the_range_asked() {
+        let geometry = WheelGeometry::default();
+        // The turn rate of a wheels' difference of `units`.
+        let turn_of = |units: f64| unicycle_of_units(&geometry, 0.0, units).1;
+        let mut held = WheelQuantizer::default();
+        // 4.0 and 5.7: the difference 1.7 rounds to 2 units of left turn.
+        let (v, w) = unicycle_of_units(&geometry, 4.0, 5.7);
+        let free = held.command_to_hold(&geometry, v, w);
+        assert_eq!(free.right - free.left, 2);
+        assert_eq!(held.command_to_hold_within(&geometry, v, w, None), free);
+        // At most 1.5 units: one unit, the sum kept at its odd value nearest 9.7.
+        let capped =
+            held.command_to_hold_within(&geometry, v, w, Some((turn_of(-3.0), turn_of(1.5))));
+        assert_eq!(capped, WheelCommand { left: 4, right: 5 });
+        // At least 2.5 units: three.
+        let raised =
+            held.command_to_hold_within(&geometry, v, w, Some((turn_of(2.5), turn_of(6.0))));
+        assert_eq!(raised.right - raised.left, 3);
+        // A range inside which no whole unit lies, 0.2 to 0.6: the unit nearest it, 0.
+        let narrow =
+            held.command_to_hold_within(&geometry, v, w, Some((turn_of(0.2), turn_of(0.6))));
+        assert_eq!(narrow.right - narrow.left, 0);
+        // An empty or broken range leaves the turn as rounded.
+        for range in [(turn_of(1.0), turn_of(-1.0)), (f64::NAN, 1.0)] {
+            assert_eq!(
+                held.command_to_hold_within(&geometry, v, w, Some(range)),
+                free
+            );
+        }
     }
 
     #[test]

@@ -256,24 +256,29 @@ mod tests {
         let mut tracker = tracker();
         let mut robot = MockRobot::default();
         run_cycle(&mut robot, &mut tracker, now).expect("first cycle");
-        // Ten frames from a stall 3 s ago (older than max_frame_age_s), then four
-        // usable ones, the first exactly 1 s old; the inbox pops from its end, so the
-        // stale ones come first.
+        // Ten frames from a stall half a second beyond max_frame_age_s, then four
+        // usable ones, the first exactly max_frame_age_s old; the inbox pops from its
+        // end, so the stale ones come first.
+        let max_age = tracker.timing().max_frame_age;
         let next = now + Span::from_millis(125);
-        let mut inbox: Vec<RadioPacket> = [0, 100, 200, 1000]
-            .into_iter()
-            .enumerate()
-            .map(|(i, age)| frame_at(20 + i as u8, now - Span::from_millis(age)))
-            .collect();
-        inbox.extend(
-            (0..10).map(|i| frame_at(i, now - Span::from_millis(3000 - 10 * i64::from(i)))),
-        );
+        let mut inbox: Vec<RadioPacket> = [
+            Span::ZERO,
+            Span::from_millis(100),
+            Span::from_millis(200),
+            max_age,
+        ]
+        .into_iter()
+        .enumerate()
+        .map(|(i, age)| frame_at(20 + i as u8, now - age))
+        .collect();
+        let stall = now - max_age - Span::from_millis(500);
+        inbox.extend((0..10).map(|i| frame_at(i, stall + Span::from_millis(10 * i64::from(i)))));
         robot.inbox = inbox;
         let output =
             run_cycle_stamped(&mut robot, &mut tracker, || next, StepBuffers::default(), 3)
                 .expect("cycle");
         // All ten stale frames and three usable ones were read: the newest waits. (The
-        // one exactly 1 s old counted as usable; by this step it is too old.)
+        // one exactly max_frame_age_s old counted as usable; by this step it is too old.)
         assert_eq!(robot.inbox.len(), 1);
         let too_old = output
             .events

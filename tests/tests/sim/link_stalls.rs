@@ -65,6 +65,30 @@ fn link_stalls_keep_the_target_in_both_views() {
     assert!(mean >= 0.95, "mean {mean:.3}: {shares:.3?}");
 }
 
+#[test]
+fn stalls_inside_the_cycle_keep_the_target_in_both_views() {
+    // On the emulator a reply stalls wherever it falls: often after the cycle's
+    // readings and before its frame and wheel command, which then leave a second
+    // late while the wheels hold the old command. A stall after a quarter of the
+    // cycles, every one inside (seeds 201 to 206, not tuned on):
+    // - before the frames were kept 2.5 s (they were dropped at 1 s and the filter
+    //   took bearings 1.2 s late) and a held turn was bounded to keep a seen target in
+    //   view through two holds: 7.5 to 91.7 %, mean 71.6 %;
+    // - with the bound alone: 7.5 to 100 %, mean 71.7 %;
+    // - with both: 90.4 to 100 %, mean 97.3 %.
+    let mut file = stalling(0.25);
+    file.world.faults.link.stall_inside_share = 1.0;
+    let runs = run_seeds(&file, &[201, 202, 203, 204, 205, 206], DURATION_S);
+    let shares: Vec<f64> = runs.iter().map(|(_, s)| truth_share(s)).collect();
+    let mean = shares.iter().sum::<f64>() / shares.len() as f64;
+    println!("stalls inside 25 % of the cycles: {shares:.3?}; mean {mean:.3}");
+    assert!(mean >= 0.95, "mean {mean:.3}: {shares:.3?}");
+    assert!(
+        shares.iter().all(|&s| s >= 0.85),
+        "a seed below 85 %: {shares:.3?}"
+    );
+}
+
 /// Robot `id`'s cycles over the run's ticks.
 fn cycle_share(recording: &Recording, id: u8) -> f64 {
     let cycles = recording.cycles().filter(|c| c.robot == id).count();

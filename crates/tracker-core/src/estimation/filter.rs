@@ -68,7 +68,7 @@ impl Default for FilterConfig {
             manoeuvre_acceleration_density: 1.0e-4,
             mode_switch_rate_per_s: 0.1,
             initial_speed_sigma_mps: 0.05,
-            lag_s: 1.2,
+            lag_s: 2.5,
             gate_sigmas: 4.0,
             initial_covariance_scale: 2.0,
         }
@@ -220,10 +220,17 @@ impl BearingFilter {
         // Gate against the estimate at the bearing's own time: the folded state run
         // through the bearings before it (a late teammate bearing is up to a second
         // old, in which the target moves centimetres, far outside the gate).
+        // The head is the folded state run through every pending bearing, so a
+        // bearing newer than all of them is gated against it and fused onto it alone;
+        // only a late one makes the window run again.
         let before = self.pending.partition_point(|b| b.time <= time);
-        let then = self.pending[..before]
-            .iter()
-            .fold(folded, |state, bearing| fuse(&state, bearing, &self.config));
+        let in_order = before == self.pending.len();
+        let then = match self.head {
+            Some(head) if in_order => head,
+            _ => self.pending[..before]
+                .iter()
+                .fold(folded, |state, bearing| fuse(&state, bearing, &self.config)),
+        };
         let prior = predict(
             &mix(
                 &then,
@@ -245,10 +252,16 @@ impl BearingFilter {
         self.refusals_in_a_row = 0;
         self.counters.bearings_taken += 1;
         self.last_taken = Some(self.last_taken.map_or(time, |t| t.max(time)));
-        let at = self.pending.partition_point(|b| b.time <= time);
-        self.pending.insert(at, TimedBearing { time, ray });
+        let bearing = TimedBearing { time, ray };
+        self.pending.insert(before, bearing);
+        // Folding moves bearings from the window into the folded state in the same
+        // order, which leaves the head as it was.
         self.fold_older_than(self.newest_time() - self.lag);
-        self.recompute_head();
+        if in_order {
+            self.head = Some(fuse(&then, &bearing, &self.config));
+        } else {
+            self.recompute_head();
+        }
         BearingOutcome::Taken
     }
 
@@ -615,8 +628,10 @@ mod tests {
 
     #[test]
     fn a_bearing_older_than_the_window_is_refused_and_counted() {
-        let mut filter = started_filter(FilterConfig::default());
-        run(&mut filter, 3.0, &mut Noise(1));
+        let config = FilterConfig::default();
+        let mut filter = started_filter(config);
+        // Bearings up to half a second past the window after the one at 1 s.
+        run(&mut filter, 1.5 + config.lag_s, &mut Noise(1));
         let old = ray(observers(1.0)[0], target(1.0), 0.0);
         assert_eq!(
             filter.observe_bearing(at(1.0), old),

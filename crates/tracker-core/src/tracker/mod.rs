@@ -50,6 +50,12 @@ const SAFE_HOLD: Span = Span::from_millis(3000);
 /// Past this many control periods of hold (a stalling link), wheel commands are
 /// rounded to stand on their own rather than dithered over cycles that may not come.
 const LONG_HOLD_PERIODS: f64 = 2.0;
+/// A command held on a stalling link may stand for its own hold and, when a stall
+/// falls inside the next cycle (after its readings, before its command), one more.
+/// Its turn must keep a seen target in view that long.
+const KEEP_IN_VIEW_HOLDS: f64 = 2.0;
+/// ... short of the view's edge by this much, rad (1 degree: the bearing noise).
+const KEEP_IN_VIEW_SLACK_RAD: f64 = 0.0175;
 /// Before a plan, commands are sized as if held at least this long.
 const CAUTIOUS_HOLD: Span = Span::from_millis(1000);
 /// A search turns at most this share of the camera's view in one command's hold.
@@ -556,11 +562,17 @@ impl RobotTracker {
         let held_long = self.holding
             || self.hold.seconds() > LONG_HOLD_PERIODS * self.timing.control_period.as_secs_f64();
         let wheels = match control {
-            Some(out) if held_long => self.quantizer.command_to_hold(
-                &self.config.wheels,
-                out.speed_mps,
-                out.turn_rate_rad_s,
-            ),
+            Some(out) if held_long => {
+                let keeps_in_view = bearing.as_ref().ok().map(|&alpha| {
+                    self.turns_keeping(&pose, alpha, out.speed_mps, estimate.as_ref())
+                });
+                self.quantizer.command_to_hold_within(
+                    &self.config.wheels,
+                    out.speed_mps,
+                    out.turn_rate_rad_s,
+                    keeps_in_view,
+                )
+            }
             Some(out) => {
                 self.quantizer
                     .command(&self.config.wheels, out.speed_mps, out.turn_rate_rad_s)
@@ -892,6 +904,57 @@ impl RobotTracker {
             .and_then(|_| self.estimator.estimate_at(now))
     }
 
+    /// The turn rates (rad/s, lowest first) that, held for [`KEEP_IN_VIEW_HOLDS`]
+    /// holds with the robot driving at `speed_mps`, leave a target seen at `alpha`
+    /// inside the view with [`KEEP_IN_VIEW_SLACK_RAD`] to spare. The bearing drifts at
+    /// `(v sin alpha + u_across) / r - w`: the robot's own drive swings it outwards,
+    /// the target's motion across the line of sight (the estimate's) carries it, and
+    /// the turn takes it back. Without an estimate the target is taken to stand at
+    /// the formation's distance.
+    fn turns_keeping(
+        &self,
+        pose: &Pose,
+        alpha: f64,
+        speed_mps: f64,
+        estimate: Option<&TargetEstimate>,
+    ) -> (f64, f64) {
+        let edge = 0.5 * self.config.camera.field_of_view_rad - KEEP_IN_VIEW_SLACK_RAD;
+        let hold_s = KEEP_IN_VIEW_HOLDS * self.hold.seconds();
+        let sight = unit(pose.heading + alpha);
+        let lens = pose.position + self.config.camera.mount_offset_m * pose.forward();
+        let (range_m, across_mps) = estimate.map_or((self.formation_range_m(), 0.0), |e| {
+            (
+                (e.position - lens)
+                    .norm()
+                    .max(self.config.camera.min_range_m),
+                sight.perp(&e.velocity),
+            )
+        });
+        // Driving at the target shortens the range over the hold, which speeds the
+        // drift up: the mean of 1 / r over a range falling linearly.
+        let final_range_m =
+            (range_m - speed_mps * hold_s * alpha.cos()).max(self.config.camera.min_range_m);
+        let mean_inverse_range = if (range_m - final_range_m).abs() < 1e-6 {
+            1.0 / range_m
+        } else {
+            (range_m / final_range_m).ln() / (range_m - final_range_m)
+        };
+        let drift = (speed_mps * alpha.sin() + across_mps) * mean_inverse_range;
+        // The drive's swing grows with the bearing it swings (d/dt (v sin b / r) =
+        // k (db/dt), k = v cos b / r), so a bearing error grows as e^{k t}: what the
+        // turn must undo over the hold takes (e^{k H} - 1) / k seconds, not H.
+        let growth = speed_mps * alpha.cos() * mean_inverse_range;
+        let effective_s = if growth.abs() < 1e-9 {
+            hold_s
+        } else {
+            (growth * hold_s).exp_m1() / growth
+        };
+        (
+            (alpha - edge) / effective_s + drift,
+            (alpha + edge) / effective_s + drift,
+        )
+    }
+
     /// This robot's distance to the target in formation, m.
     fn formation_range_m(&self) -> f64 {
         self.config
@@ -1167,6 +1230,7 @@ mod tests {
     use crate::bearing::PixelCalibration;
     use crate::planning::Role;
     use approx::assert_relative_eq;
+    use nalgebra::Vector2;
 
     /// A scan with a 5-pixel coverage-weighted blob where the linear lens puts `alpha`.
     fn scan_at(alpha: f64) -> Scan {
@@ -1784,6 +1848,90 @@ mod tests {
             commands.iter().all(|w| w.left == w.right && w.left > 0),
             "{commands:?}"
         );
+    }
+
+    /// Where a target seen at `alpha` and `range_m` from the lens is seen after `hold_s`
+    /// of driving at `speed_mps` and turning at `turn_rad_s` while it moves at
+    /// `velocity`, integrated in small steps.
+    fn bearing_after(
+        tracker: &RobotTracker,
+        alpha: f64,
+        range_m: f64,
+        (speed_mps, turn_rad_s): (f64, f64),
+        velocity: Vector2<f64>,
+        hold_s: f64,
+    ) -> f64 {
+        let offset = tracker.config.camera.mount_offset_m;
+        let mut pose = Pose::new(0.0, 0.0, 0.0);
+        let mut target = pose.position + offset * pose.forward() + range_m * unit(alpha);
+        let steps = 2000;
+        let dt = hold_s / f64::from(steps);
+        for _ in 0..steps {
+            let heading = pose.heading + 0.5 * turn_rad_s * dt;
+            let moved = pose.position + speed_mps * dt * unit(heading);
+            pose = Pose::new(moved.x, moved.y, pose.heading + turn_rad_s * dt);
+            target += velocity * dt;
+        }
+        let lens = pose.position + offset * pose.forward();
+        wrap_angle(direction(&(target - lens)) - pose.heading)
+    }
+
+    #[test]
+    fn a_held_turn_within_the_bound_keeps_a_seen_target_in_view() {
+        let (mut robot, _) = pair();
+        // A link that stalled for a second: each command may stand two seconds.
+        robot.hold.observe(Span::from_millis(1000));
+        let hold_s = KEEP_IN_VIEW_HOLDS * robot.hold.seconds();
+        let half_view = 0.5 * robot.config.camera.field_of_view_rad;
+        let pose = Pose::new(0.0, 0.0, 0.0);
+        let lens = pose.position + robot.config.camera.mount_offset_m * pose.forward();
+        for alpha in [-0.25, -0.1, 0.0, 0.15, 0.28] {
+            for speed_mps in [0.0, 0.025] {
+                for across in [-0.02, 0.0, 0.02] {
+                    let range_m = 0.2;
+                    let sight = unit(alpha);
+                    let velocity = Vector2::new(-sight.y, sight.x) * across;
+                    let estimate = TargetEstimate {
+                        time: Time::ZERO,
+                        position: lens + range_m * sight,
+                        velocity,
+                        position_covariance: None,
+                        velocity_covariance: None,
+                    };
+                    let (lowest, highest) =
+                        robot.turns_keeping(&pose, alpha, speed_mps, Some(&estimate));
+                    assert!(lowest < highest);
+                    let after = |turn: f64| {
+                        bearing_after(&robot, alpha, range_m, (speed_mps, turn), velocity, hold_s)
+                    };
+                    let case = format!("alpha {alpha}, speed {speed_mps}, across {across}");
+                    // Held at either end of the range (or between), the target stays in
+                    // view, nearly at the slack from the edge at that end.
+                    for turn in [lowest, 0.5 * (lowest + highest), highest] {
+                        assert!(after(turn).abs() < half_view, "{case}: turn {turn}");
+                    }
+                    let edge = half_view - KEEP_IN_VIEW_SLACK_RAD;
+                    assert!(
+                        (after(highest) + edge).abs() < 0.02,
+                        "{case}: {}",
+                        after(highest)
+                    );
+                    assert!(
+                        (after(lowest) - edge).abs() < 0.02,
+                        "{case}: {}",
+                        after(lowest)
+                    );
+                    // A tenth of a radian a second past either end carries it out.
+                    assert!(after(highest + 0.1).abs() > half_view, "{case}");
+                    assert!(after(lowest - 0.1).abs() > half_view, "{case}");
+                }
+            }
+        }
+        // Without an estimate, the target is taken to stand at the formation's range.
+        let (lowest, highest) = robot.turns_keeping(&pose, 0.1, 0.0, None);
+        let edge = half_view - KEEP_IN_VIEW_SLACK_RAD;
+        assert_relative_eq!(lowest, (0.1 - edge) / hold_s, epsilon = 1e-12);
+        assert_relative_eq!(highest, (0.1 + edge) / hold_s, epsilon = 1e-12);
     }
 
     #[test]
