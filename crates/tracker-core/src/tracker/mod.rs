@@ -34,9 +34,11 @@ pub use hold::{HOLD_MEMORY, HoldEstimate};
 /// least: a teammate's frame as old as `tracker.max_frame_age_s` must still find its
 /// partner.
 const OWN_HISTORY: Span = Span::from_millis(2000);
-/// How long a robot that sees the target before any plan closes in on it, and at what
-/// share of the search's approach speed (4 cm/s by default: 8 cm in all).
-const CREEP_FOR: Span = Span::from_millis(2000);
+/// How far a robot that sees the target before any plan closes in on it (by its
+/// odometry, so a world that waits for the team to start, or wheels that do not turn,
+/// do not use it up), and at what share of the search's approach speed (4 cm/s by
+/// default: 2 s of it).
+const CREEP_DISTANCE_M: f64 = 0.08;
 const CREEP_SHARE: f64 = 0.5;
 /// A searching robot drives towards a prediction farther than this share of its
 /// camera's range.
@@ -344,8 +346,8 @@ pub struct RobotTracker {
     fixes_out_of_range: u64,
     /// The last event found no estimate good enough to plan on.
     holding: bool,
-    /// Since when this robot has seen the target while the events hold.
-    seen_while_holding_since: Option<Time>,
+    /// Where this robot was when it first saw the target while the events hold.
+    seen_while_holding_from: Option<Point2<f64>>,
     /// This robot's camera has seen the target (at any time).
     ever_seen: bool,
     /// An event has planned the formation (at any time): the start is over.
@@ -405,7 +407,7 @@ impl RobotTracker {
             holding: true,
             ever_seen: false,
             ever_planned: false,
-            seen_while_holding_since: None,
+            seen_while_holding_from: None,
             start_heading: None,
             last_sighting: None,
             searching: None,
@@ -1009,7 +1011,7 @@ impl RobotTracker {
             // Only for a moment: without a fix the range is unknown, and a target that
             // stands still must not be driven into.
             if !self.holding {
-                self.seen_while_holding_since = None;
+                self.seen_while_holding_from = None;
                 return None;
             }
             // Aim at the middle of the view, not at the formation's bearing: with no
@@ -1049,9 +1051,9 @@ impl RobotTracker {
                     .clamp(0.0, config.approach_speed_mps);
                 return Some((speed, turn));
             }
-            let since = *self.seen_while_holding_since.get_or_insert(now);
+            let from = *self.seen_while_holding_from.get_or_insert(pose.position);
             // Even when a teammate sees it too: its bearings may come too late to pair.
-            let creep = if now - since < CREEP_FOR {
+            let creep = if (pose.position - from).norm() < CREEP_DISTANCE_M {
                 CREEP_SHARE * config.approach_speed_mps
             } else {
                 0.0
@@ -1827,27 +1829,51 @@ mod tests {
         let period = left.timing().control_period.as_secs_f64();
         let creep = CREEP_SHARE * left.config().search.approach_speed_mps;
         let mut commands = Vec::new();
-        let cycles = (3.0 / period).round() as u32;
+        // The encoders count what each command drove: a unit of speed is a pulse
+        // every 10 ms.
+        let pulses_per_unit = period / 0.01;
+        let mut counts = EncoderCounts::default();
+        let start = Point2::new(-0.045, 0.0);
+        let cycles = (4.0 / period).round() as u32;
         for k in 0..cycles {
             let time = period * f64::from(k);
-            let out = step(&mut left, time, &scan, &[]);
+            let out = left
+                .step(StepInput {
+                    time: Time::from_secs_f64(time).expect("a test time"),
+                    encoders: counts,
+                    scan: &scan,
+                    radio: &[],
+                })
+                .expect("step");
             let control = out.control.expect("a command");
             assert!(control.turn_rate_rad_s < 0.0 && control.turn_rate_rad_s > -0.05);
-            if time < CREEP_FOR.as_secs_f64() {
+            // The odometry's pose of this step, which the creep is decided on.
+            let driven = (out.pose.position - start).norm();
+            if driven < CREEP_DISTANCE_M {
                 assert_eq!(control.speed_mps, creep, "creeping in at {time} s");
                 commands.push(out.wheels);
             } else {
-                // Only for a moment: with no fix the range is unknown.
+                // Only so far: with no fix the range is unknown.
                 assert_eq!(control.speed_mps, 0.0, "still creeping at {time} s");
                 assert_eq!(out.wheels, WheelCommand::STOP);
             }
+            counts.left += (f64::from(out.wheels.left) * pulses_per_unit).round() as i32;
+            counts.right += (f64::from(out.wheels.right) * pulses_per_unit).round() as i32;
         }
-        let creeping = (CREEP_FOR.as_secs_f64() / period).round() as usize;
-        assert_eq!(commands.len(), creeping);
+        // 8 cm at 5 units (40 mm/s) is 2 s of creep, give or take a cycle.
+        let creeping = commands.len() as f64 * period;
+        assert!((creeping - 2.0).abs() <= period + 1e-9, "{creeping} s");
         assert!(
             commands.iter().all(|w| w.left == w.right && w.left > 0),
             "{commands:?}"
         );
+        // While the wheels do not turn (a world that waits for the team), the creep
+        // is not used up.
+        let (mut waiting, _) = pair();
+        for k in 0..cycles {
+            let out = step(&mut waiting, period * f64::from(k), &scan, &[]);
+            assert_eq!(out.control.expect("a command").speed_mps, creep);
+        }
     }
 
     /// Where a target seen at `alpha` and `range_m` from the lens is seen after `hold_s`
