@@ -75,7 +75,7 @@ fn stalls_inside_the_cycle_keep_the_target_in_both_views() {
     //   took bearings 1.2 s late) and a held turn was bounded to keep a seen target in
     //   view through two holds: 7.5 to 91.7 %, mean 71.6 %;
     // - with the bound alone: 7.5 to 100 %, mean 71.7 %;
-    // - with both: 90.4 to 100 %, mean 97.3 %.
+    // - with both: 90.4 to 100 %, mean 97.5 %.
     let mut file = stalling(0.25);
     file.world.faults.link.stall_inside_share = 1.0;
     let runs = run_seeds(&file, &[201, 202, 203, 204, 205, 206], DURATION_S);
