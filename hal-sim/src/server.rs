@@ -193,6 +193,28 @@ mod tests {
     }
 
     #[test]
+    fn a_robot_s_wheel_command_drives_its_encoders_and_no_one_else_s() {
+        let mut world = world();
+        world
+            .robot(0)
+            .expect("robot 0")
+            .set_wheel_speeds(WheelCommand { left: 5, right: -5 })
+            .expect("the command");
+        for _ in 0..10 {
+            world.step();
+        }
+        let mut robot = world.robot(0).expect("robot 0");
+        let counts = robot.read_encoders().expect("encoders");
+        assert!(counts.left > 0 && counts.right < 0, "{counts:?}");
+        let other = world
+            .robot(1)
+            .expect("robot 1")
+            .read_encoders()
+            .expect("encoders");
+        assert_eq!(other, EncoderCounts::default());
+    }
+
+    #[test]
     fn ticks_are_whole_periods_and_the_world_is_at_each() {
         let lockstep =
             Lockstep::new(Span::from_millis(100), Span::from_millis(1040)).expect("valid");

@@ -716,24 +716,26 @@ mod tests {
         config.faults.link.stall_s = 0.3;
         config.faults.link.stall_inside_share = 1.0;
         let mut stalling = world(config.clone()).expect("a valid world");
-        let step = stalling.physics_step();
         let stall_ends = Time::ZERO + Span::from_millis(300);
         assert!(stalling.link_carries_cycle(0));
         let drive = WheelCommand { left: 5, right: 5 };
         stalling.output(0, HeldOutput::Wheels(drive));
         stalling.output(0, HeldOutput::Frame([7; RADIO_PAYLOAD_LEN]));
         let start = stalling.encoders(0);
-        while stalling.now() + step < stall_ends {
+        while stalling.now() < stall_ends {
             stalling.step();
             assert_eq!(stalling.encoders(0), start, "at {}", stalling.now());
             assert!(stalling.receive_radio(1).is_none(), "at {}", stalling.now());
         }
-        // The stall ends: the wheels take the command and the frame leaves, to arrive
-        // after the radio's latency.
-        for _ in 0..10 {
+        // The stall ends: the step from its end drives the wheels, and the frame leaves
+        // then, to arrive after the radio's latency.
+        stalling.step();
+        assert_ne!(stalling.encoders(0), start);
+        let latency = Span::from_secs_f64(stalling.config().radio.latency_s).expect("a span");
+        while stalling.now() < stall_ends + latency {
+            assert!(stalling.receive_radio(1).is_none(), "at {}", stalling.now());
             stalling.step();
         }
-        assert_ne!(stalling.encoders(0), start);
         let frame = stalling.receive_radio(1).expect("the frame went out");
         assert_eq!(frame.payload, [7; RADIO_PAYLOAD_LEN]);
         // The same stall between cycles: the outputs go out at once.

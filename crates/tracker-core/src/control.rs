@@ -475,10 +475,14 @@ mod tests {
         let raised =
             held.command_to_hold_within(&geometry, v, w, Some((turn_of(2.5), turn_of(6.0))));
         assert_eq!(raised.right - raised.left, 3);
-        // A range inside which no whole unit lies, 0.2 to 0.6: the unit nearest it, 0.
+        // A range inside which no whole unit lies, 0.2 to 0.6: the unit nearest it, 0;
+        // 1.3 to 1.9: 2.
         let narrow =
             held.command_to_hold_within(&geometry, v, w, Some((turn_of(0.2), turn_of(0.6))));
         assert_eq!(narrow.right - narrow.left, 0);
+        let narrow =
+            held.command_to_hold_within(&geometry, v, w, Some((turn_of(1.3), turn_of(1.9))));
+        assert_eq!(narrow.right - narrow.left, 2);
         // An empty or broken range leaves the turn as rounded.
         for range in [(turn_of(1.0), turn_of(-1.0)), (f64::NAN, 1.0)] {
             assert_eq!(
