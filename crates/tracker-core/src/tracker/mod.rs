@@ -951,9 +951,12 @@ impl RobotTracker {
         } else {
             (growth * hold_s).exp_m1() / growth
         };
+        // A lens ahead of the axis swings sideways as the robot turns, which turns
+        // the bearing further: by `1 + offset cos(alpha) / r` per unit of turn.
+        let turn_gain = 1.0 + self.config.camera.mount_offset_m * alpha.cos() * mean_inverse_range;
         (
-            (alpha - edge) / effective_s + drift,
-            (alpha + edge) / effective_s + drift,
+            ((alpha - edge) / effective_s + drift) / turn_gain,
+            ((alpha + edge) / effective_s + drift) / turn_gain,
         )
     }
 
@@ -1904,49 +1907,66 @@ mod tests {
 
     #[test]
     fn a_held_turn_within_the_bound_keeps_a_seen_target_in_view() {
-        let (mut robot, _) = pair();
-        // A link that stalled for a second: each command may stand two seconds.
-        robot.hold.observe(Span::from_millis(1000));
+        // A camera ahead of the wheels' axis, so that where the lens is counts.
+        let mut config = TrackerConfig::default();
+        config.camera.mount_offset_m = 0.03;
+        let mut robot = config
+            .check(RobotIdentity {
+                id: 1,
+                role: Role::Left,
+                start: Pose::new(0.0, 0.0, 0.0),
+                teammates: vec![(2, Role::Right)],
+            })
+            .map(RobotTracker::new)
+            .expect("valid configuration");
+        // A link that stalled for 0.8 s: each command may stand 1.6 s.
+        robot.hold.observe(Span::from_millis(800));
         let hold_s = KEEP_IN_VIEW_HOLDS * robot.hold.seconds();
+        assert_relative_eq!(hold_s, 1.6, epsilon = 1e-12);
         let half_view = 0.5 * robot.config.camera.field_of_view_rad;
-        let pose = Pose::new(0.0, 0.0, 0.0);
+        let edge = half_view - KEEP_IN_VIEW_SLACK_RAD;
+        // Anywhere, heading anywhere: the bound is the robot's own.
+        let pose = Pose::new(0.3, -0.2, 1.0);
         let lens = pose.position + robot.config.camera.mount_offset_m * pose.forward();
         for alpha in [-0.25, -0.1, 0.0, 0.15, 0.28] {
-            for speed_mps in [0.0, 0.025] {
+            for speed_mps in [0.0, 0.03] {
                 for across in [-0.02, 0.0, 0.02] {
                     let range_m = 0.2;
-                    let sight = unit(alpha);
-                    let velocity = Vector2::new(-sight.y, sight.x) * across;
+                    let across_sight = |direction: f64| {
+                        let sight = unit(direction);
+                        Vector2::new(-sight.y, sight.x) * across
+                    };
                     let estimate = TargetEstimate {
                         time: Time::ZERO,
-                        position: lens + range_m * sight,
-                        velocity,
+                        position: lens + range_m * unit(pose.heading + alpha),
+                        velocity: across_sight(pose.heading + alpha),
                         position_covariance: None,
                         velocity_covariance: None,
                     };
                     let (lowest, highest) =
                         robot.turns_keeping(&pose, alpha, speed_mps, Some(&estimate));
                     assert!(lowest < highest);
+                    // In the robot's own frame, where `bearing_after` integrates.
                     let after = |turn: f64| {
-                        bearing_after(&robot, alpha, range_m, (speed_mps, turn), velocity, hold_s)
+                        bearing_after(
+                            &robot,
+                            alpha,
+                            range_m,
+                            (speed_mps, turn),
+                            across_sight(alpha),
+                            hold_s,
+                        )
                     };
                     let case = format!("alpha {alpha}, speed {speed_mps}, across {across}");
                     // Held at either end of the range (or between), the target stays in
-                    // view, nearly at the slack from the edge at that end.
+                    // view, close to the slack from the edge at that end (to first
+                    // order: the drive and the target's motion change the geometry).
                     for turn in [lowest, 0.5 * (lowest + highest), highest] {
                         assert!(after(turn).abs() < half_view, "{case}: turn {turn}");
                     }
-                    let edge = half_view - KEEP_IN_VIEW_SLACK_RAD;
-                    assert!(
-                        (after(highest) + edge).abs() < 0.02,
-                        "{case}: {}",
-                        after(highest)
-                    );
-                    assert!(
-                        (after(lowest) - edge).abs() < 0.02,
-                        "{case}: {}",
-                        after(lowest)
-                    );
+                    let (at_highest, at_lowest) = (after(highest), after(lowest));
+                    assert!((at_highest + edge).abs() < 0.01, "{case}: {at_highest}");
+                    assert!((at_lowest - edge).abs() < 0.01, "{case}: {at_lowest}");
                     // A tenth of a radian a second past either end carries it out.
                     assert!(after(highest + 0.1).abs() > half_view, "{case}");
                     assert!(after(lowest - 0.1).abs() > half_view, "{case}");
@@ -1955,9 +1975,9 @@ mod tests {
         }
         // Without an estimate, the target is taken to stand at the formation's range.
         let (lowest, highest) = robot.turns_keeping(&pose, 0.1, 0.0, None);
-        let edge = half_view - KEEP_IN_VIEW_SLACK_RAD;
-        assert_relative_eq!(lowest, (0.1 - edge) / hold_s, epsilon = 1e-12);
-        assert_relative_eq!(highest, (0.1 + edge) / hold_s, epsilon = 1e-12);
+        let gain = 1.0 + 0.03 * 0.1f64.cos() / 0.2f64.hypot(0.045);
+        assert_relative_eq!(lowest, (0.1 - edge) / hold_s / gain, epsilon = 1e-12);
+        assert_relative_eq!(highest, (0.1 + edge) / hold_s / gain, epsilon = 1e-12);
     }
 
     #[test]
