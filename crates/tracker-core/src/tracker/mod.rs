@@ -909,10 +909,10 @@ impl RobotTracker {
     /// The turn rates (rad/s, lowest first) that, held for [`KEEP_IN_VIEW_HOLDS`]
     /// holds with the robot driving at `speed_mps`, leave a target seen at `alpha`
     /// inside the view with [`KEEP_IN_VIEW_SLACK_RAD`] to spare. The bearing drifts at
-    /// `(v sin alpha + u_across) / r - w`: the robot's own drive swings it outwards,
+    /// `(v sin alpha + u_across) / r - g w`: the robot's own drive swings it outwards,
     /// the target's motion across the line of sight (the estimate's) carries it, and
-    /// the turn takes it back. Without an estimate the target is taken to stand at
-    /// the formation's distance.
+    /// the turn takes it back (`g` counts a lens ahead of the axis). Without an
+    /// estimate the target is taken to stand at the formation's distance.
     fn turns_keeping(
         &self,
         pose: &Pose,
@@ -1254,7 +1254,17 @@ mod tests {
     }
 
     fn tracker(id: u8, role: Role, start: Pose, mate: (u8, Role)) -> RobotTracker {
-        TrackerConfig::default()
+        tracker_with(TrackerConfig::default(), id, role, start, mate)
+    }
+
+    fn tracker_with(
+        config: TrackerConfig,
+        id: u8,
+        role: Role,
+        start: Pose,
+        mate: (u8, Role),
+    ) -> RobotTracker {
+        config
             .check(RobotIdentity {
                 id,
                 role,
@@ -1910,15 +1920,8 @@ mod tests {
         // A camera ahead of the wheels' axis, so that where the lens is counts.
         let mut config = TrackerConfig::default();
         config.camera.mount_offset_m = 0.03;
-        let mut robot = config
-            .check(RobotIdentity {
-                id: 1,
-                role: Role::Left,
-                start: Pose::new(0.0, 0.0, 0.0),
-                teammates: vec![(2, Role::Right)],
-            })
-            .map(RobotTracker::new)
-            .expect("valid configuration");
+        let start = Pose::new(0.0, 0.0, 0.0);
+        let mut robot = tracker_with(config, 1, Role::Left, start, (2, Role::Right));
         // A link that stalled for 0.8 s: each command may stand 1.6 s.
         robot.hold.observe(Span::from_millis(800));
         let hold_s = KEEP_IN_VIEW_HOLDS * robot.hold.seconds();
