@@ -17,5 +17,5 @@ pub use camera::CameraRead;
 pub use error::KheperaError;
 pub use link::{Link, LinkConfig, LinkStats};
 pub use relay::{RelayConfig, RelayReport, relay};
-pub use robot::{KheperaConfig, KheperaRobot, Versions};
+pub use robot::{DEFAULT_WHEELS_REFRESH, KheperaConfig, KheperaRobot, Versions};
 pub use transport::{SerialTransport, StreamTransport, Transport};

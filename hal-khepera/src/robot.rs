@@ -31,7 +31,16 @@ pub struct KheperaConfig {
     /// 4 = 250 ms, 5 = 500 ms, 6 = 1 s, 7 = 5 s; docs/protocol.md); None leaves the
     /// turret's own.
     pub acquisition_period_id: Option<u8>,
+    /// A wheel command equal to the one the robot confirmed less than this long ago
+    /// is not sent again: the firmware keeps a speed until told otherwise, and on a
+    /// faulty line every transaction is another chance of a stall. Zero sends every
+    /// command. Keep it below the supervisor's watchdog, whose stop the loop does not
+    /// see: a command older than the watchdog is always sent.
+    pub wheels_refresh: Duration,
 }
+
+/// How long an unchanged wheel command stands unsent unless configured.
+pub const DEFAULT_WHEELS_REFRESH: Duration = Duration::from_secs(1);
 
 impl Default for KheperaConfig {
     fn default() -> Self {
@@ -40,8 +49,17 @@ impl Default for KheperaConfig {
             camera_read: CameraRead::Full,
             radio_destinations: Vec::new(),
             acquisition_period_id: None,
+            wheels_refresh: DEFAULT_WHEELS_REFRESH,
         }
     }
+}
+
+/// A wheel command the robot confirmed with its `d`, and when the `d` came.
+#[derive(Debug, Clone, Copy)]
+struct StandingWheels {
+    left: i32,
+    right: i32,
+    sent_at: Instant,
 }
 
 /// Versions the robot reports, for the probe and the log: `b,5.02,5.01`.
@@ -92,6 +110,10 @@ pub struct KheperaRobot<T: Transport> {
     /// A boot banner came while connecting: the robot was just switched on or reset,
     /// so its counters are zero whatever a journal says.
     booted_at_connect: bool,
+    /// The speeds the wheels are known to run at; None after anything that may have
+    /// changed them unseen (a failed command, a reset, a resync, a position move).
+    standing_wheels: Option<StandingWheels>,
+    wheel_commands_skipped: u64,
 }
 
 impl<T: Transport> KheperaRobot<T> {
@@ -119,6 +141,8 @@ impl<T: Transport> KheperaRobot<T> {
             profile: None,
             move_target: None,
             booted_at_connect: false,
+            standing_wheels: None,
+            wheel_commands_skipped: 0,
         };
         let (drained, banner) = robot
             .link
@@ -191,6 +215,7 @@ impl<T: Transport> KheperaRobot<T> {
 
     fn recover_from_reset(&mut self) -> Result<(), KheperaError> {
         self.resets += 1;
+        self.standing_wheels = None;
         // The counters restart at zero: carry on from the last reported value. What
         // the wheels turned between that read and the reset is lost.
         self.counter_offset = self.last_counts.unwrap_or(self.counter_offset);
@@ -206,6 +231,7 @@ impl<T: Transport> KheperaRobot<T> {
     /// (`D,0,0`, confirmed by its `d`). A robot that reset meanwhile is set up again,
     /// its counters carried on. The caller backs off and tries again on an error.
     pub fn resync(&mut self) -> Result<(), KheperaError> {
+        self.standing_wheels = None;
         if self.link.discard_in_flight()? {
             self.link.stats.resets += 1;
             self.recover_from_reset()?;
@@ -221,7 +247,10 @@ impl<T: Transport> KheperaRobot<T> {
         }
         let stop = Command::SetSpeed { left: 0, right: 0 };
         match self.link.transact_once(&stop)? {
-            Reply::Ack(b'd') => Ok(()),
+            Reply::Ack(b'd') => {
+                self.wheels_confirmed(0, 0);
+                Ok(())
+            }
             other => Err(Self::unexpected(&stop, &other)),
         }
     }
@@ -272,6 +301,12 @@ impl<T: Transport> KheperaRobot<T> {
     /// retransmissions): the teammate missed that frame.
     pub fn radio_sends_failed(&self) -> u64 {
         self.radio_sends_failed
+    }
+
+    /// Wheel commands not sent because the robot already runs at them
+    /// ([`KheperaConfig::wheels_refresh`]).
+    pub fn wheel_commands_skipped(&self) -> u64 {
+        self.wheel_commands_skipped
     }
 
     fn unexpected(command: &Command, reply: &Reply) -> KheperaError {
@@ -331,6 +366,8 @@ impl<T: Transport> KheperaRobot<T> {
             left: target.left.wrapping_sub(robot.counter_offset.left),
             right: target.right.wrapping_sub(robot.counter_offset.right),
         };
+        // A position move leaves speed mode whatever its reply says.
+        self.standing_wheels = None;
         match self.transact_built(command)? {
             Reply::Ack(b'c') => {
                 self.move_target = Some(target);
@@ -423,7 +460,8 @@ impl<T: Transport> KheperaRobot<T> {
                 reply: format!("{lines:?} (no boot banner)"),
             });
         }
-        // Counters are zero again, as the user asked.
+        // Counters are zero again, as the user asked; the wheels stopped.
+        self.standing_wheels = None;
         self.counter_offset = EncoderCounts { left: 0, right: 0 };
         self.last_counts = None;
         self.apply_settings()?;
@@ -456,6 +494,22 @@ impl<T: Transport> KheperaRobot<T> {
         self.counter_offset = EncoderCounts { left: 0, right: 0 };
         self.last_counts = Some(EncoderCounts { left, right });
         Ok(())
+    }
+
+    /// `D`, and what the wheels are then known to do.
+    fn send_wheel_speeds(&mut self, left: i32, right: i32) -> Result<(), KheperaError> {
+        self.standing_wheels = None;
+        self.ack(Command::SetSpeed { left, right })?;
+        self.wheels_confirmed(left, right);
+        Ok(())
+    }
+
+    fn wheels_confirmed(&mut self, left: i32, right: i32) {
+        self.standing_wheels = Some(StandingWheels {
+            left,
+            right,
+            sent_at: Instant::now(),
+        });
     }
 
     fn ack(&mut self, command: Command) -> Result<(), KheperaError> {
@@ -524,10 +578,21 @@ impl<T: Transport> Wheels for KheperaRobot<T> {
 
     fn set_wheel_speeds(&mut self, command: WheelCommand) -> Result<(), KheperaError> {
         let clamp = |units: i16| i32::from(units.clamp(-MAX_SPEED_UNITS, MAX_SPEED_UNITS));
-        self.ack(Command::SetSpeed {
-            left: clamp(command.left),
-            right: clamp(command.right),
-        })
+        let (left, right) = (clamp(command.left), clamp(command.right));
+        if self.standing_wheels.is_some_and(|standing| {
+            standing.left == left
+                && standing.right == right
+                && standing.sent_at.elapsed() < self.config.wheels_refresh
+        }) {
+            self.wheel_commands_skipped += 1;
+            return Ok(());
+        }
+        self.send_wheel_speeds(left, right)
+    }
+
+    /// Always sent, whatever the wheels are believed to do: a stop is a stop.
+    fn stop(&mut self) -> Result<(), KheperaError> {
+        self.send_wheel_speeds(0, 0)
     }
 }
 

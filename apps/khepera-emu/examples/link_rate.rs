@@ -41,6 +41,7 @@ fn drive(
         camera_read: camera,
         radio_destinations: identity.teammates.iter().map(|(id, _)| *id).collect(),
         acquisition_period_id: None,
+        ..KheperaConfig::default()
     };
     let transport =
         SerialTransport::open(&port.display().to_string(), baud).expect("open the emulated port");

@@ -144,6 +144,7 @@ fn memory_robot(
         camera_read,
         radio_destinations: destinations,
         acquisition_period_id: None,
+        ..KheperaConfig::default()
     };
     KheperaRobot::connect(MemoryPort::new(world, index, faults), config).expect("connects")
 }
@@ -452,6 +453,7 @@ fn pty_robot(
             .map(|(_, id)| *id)
             .collect(),
         acquisition_period_id: None,
+        ..KheperaConfig::default()
     };
     KheperaRobot::connect(transport, config)
 }
@@ -808,6 +810,7 @@ fn powered_up_robot(
         camera_read: CameraRead::Full,
         radio_destinations: vec![2],
         acquisition_period_id: Some(1),
+        ..KheperaConfig::default()
     };
     KheperaRobot::connect(port, config).expect("connects through the banner")
 }
@@ -1025,4 +1028,107 @@ fn pty_a_reset_while_waiting_on_a_move_sends_the_move_again() {
     assert_eq!(robot.resets(), 1);
     let counts = robot.read_encoders().expect("H");
     assert_eq!((counts.left, counts.right), (300, -300));
+}
+
+/// The robot in memory with its replies counted: what reached the wire.
+fn replies(robot: &KheperaRobot<MemoryPort>) -> u64 {
+    robot.link_stats().replies_received
+}
+
+#[test]
+fn memory_an_unchanged_wheel_command_is_not_sent_again_until_its_refresh() {
+    let world = shared_world();
+    let mut robot = memory_robot(&world, 0, FaultConfig::default(), CameraRead::Full);
+    let turn = WheelCommand { left: 4, right: 6 };
+    robot.set_wheel_speeds(turn).expect("D");
+    let sent = replies(&robot);
+    robot.set_wheel_speeds(turn).expect("the same D");
+    assert_eq!(
+        replies(&robot),
+        sent,
+        "the firmware keeps the speed: no transaction"
+    );
+    assert_eq!(robot.wheel_commands_skipped(), 1);
+    assert_eq!(robot.measured_speeds().expect("E"), (4, 6));
+    let sent = replies(&robot);
+    robot
+        .set_wheel_speeds(WheelCommand { left: 6, right: 6 })
+        .expect("a new D");
+    assert_eq!(replies(&robot), sent + 1);
+    assert_eq!(world.lock().expect("lock").command(0).left, 6);
+    // A stop is always sent, even to wheels believed to stand.
+    robot.stop().expect("D,0,0");
+    let sent = replies(&robot);
+    robot.stop().expect("D,0,0 again");
+    assert_eq!(replies(&robot), sent + 1);
+    assert_eq!(robot.wheel_commands_skipped(), 1);
+}
+
+#[test]
+fn memory_a_zero_refresh_sends_every_wheel_command() {
+    let world = shared_world();
+    let config = KheperaConfig {
+        link: fast_link(),
+        radio_destinations: vec![2],
+        wheels_refresh: Duration::ZERO,
+        ..KheperaConfig::default()
+    };
+    let port = MemoryPort::new(&world, 0, FaultConfig::default());
+    let mut robot = KheperaRobot::connect(port, config).expect("connects");
+    let turn = WheelCommand { left: 4, right: 6 };
+    robot.set_wheel_speeds(turn).expect("D");
+    let sent = replies(&robot);
+    robot.set_wheel_speeds(turn).expect("the same D");
+    assert_eq!(replies(&robot), sent + 1);
+    assert_eq!(robot.wheel_commands_skipped(), 0);
+}
+
+#[test]
+fn memory_after_a_failed_wheel_command_the_standing_one_is_sent_again() {
+    let world = shared_world();
+    // Replies: 0 B, 1 the first D, then a run of dropped replies (commands carried
+    // out, answers lost) that outlasts the second D's attempts.
+    let faults = FaultConfig {
+        script: (2..=12).map(|n| (n, Fault::Drop)).collect(),
+        ..FaultConfig::default()
+    };
+    let mut robot = memory_robot(&world, 0, faults, CameraRead::Full);
+    let turn = WheelCommand { left: 4, right: 6 };
+    robot.set_wheel_speeds(turn).expect("D");
+    let other = WheelCommand { left: 6, right: 4 };
+    assert!(
+        robot.set_wheel_speeds(other).is_err(),
+        "its answers dropped"
+    );
+    assert_eq!(
+        world.lock().expect("lock").command(0),
+        other,
+        "yet carried out"
+    );
+    // The robot may run at either command now: the first one is not taken as standing.
+    let mut tries = 0;
+    while robot.set_wheel_speeds(turn).is_err() {
+        tries += 1;
+        assert!(tries < 20, "the drops ended long ago");
+    }
+    assert_eq!(world.lock().expect("lock").command(0), turn);
+    assert_eq!(robot.wheel_commands_skipped(), 0);
+}
+
+#[test]
+fn memory_a_resync_whose_stop_is_not_confirmed_leaves_no_standing_command() {
+    let world = shared_world();
+    // Replies: 0 B, 1 the first D, 2 the resync's B, 3 its D,0,0: carried out, its
+    // answer dropped.
+    let faults = FaultConfig {
+        script: vec![(3, Fault::Drop)],
+        ..FaultConfig::default()
+    };
+    let mut robot = memory_robot(&world, 0, faults, CameraRead::Full);
+    let turn = WheelCommand { left: 4, right: 6 };
+    robot.set_wheel_speeds(turn).expect("D");
+    assert!(robot.resync().is_err(), "the stop's answer was dropped");
+    assert_eq!(world.lock().expect("lock").command(0), WheelCommand::STOP);
+    robot.set_wheel_speeds(turn).expect("D again");
+    assert_eq!(world.lock().expect("lock").command(0), turn);
 }

@@ -167,6 +167,7 @@ pub fn run_hardware<T: Transport>(
     tracing::info!(
         ?counts,
         late_answers_kept = robot.link_stats().late_answers_kept,
+        wheel_commands_skipped = robot.wheel_commands_skipped(),
         "link statistics"
     );
     let time = clock.now();

@@ -1,7 +1,7 @@
 //! The file's shape: what a scenario or team file may say, as written. Nothing here is
 //! checked; [`crate::Team`] checks it.
 
-use hal_khepera::{CameraRead, LinkConfig};
+use hal_khepera::{CameraRead, DEFAULT_WHEELS_REFRESH, LinkConfig};
 use hal_sim::WorldConfig;
 use hal_sim::target::TargetMotion;
 use serde::{Deserialize, Serialize};
@@ -234,6 +234,10 @@ pub struct LinkSection {
     /// cycle of seconds. Unless given, [`LinkSection::radio_reads`]: two per teammate.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub radio_reads_per_cycle: Option<usize>,
+    /// A wheel command equal to the one the robot confirmed less than this long ago
+    /// is not sent again (the firmware keeps a speed until told otherwise, and each
+    /// transaction on a faulty line may stall); 0 sends every command.
+    pub wheels_refresh_s: f64,
 }
 
 /// Radio messages read per cycle unless the team file says, per teammate: one for the
@@ -286,6 +290,7 @@ impl Default for LinkSection {
             stall_wait_ms: link.stall_wait_ms,
             acquisition_period_id: Some(DEFAULT_ACQUISITION_PERIOD_ID),
             radio_reads_per_cycle: None,
+            wheels_refresh_s: DEFAULT_WHEELS_REFRESH.as_secs_f64(),
         }
     }
 }

@@ -10,6 +10,7 @@ mod file;
 
 use std::path::Path;
 use std::sync::Arc;
+use std::time::Duration;
 
 use hal_khepera::{KheperaConfig, LinkConfig};
 use hal_sim::camera::BearingNoise;
@@ -332,6 +333,7 @@ impl Team {
                 .map(|(id, _)| *id)
                 .collect(),
             acquisition_period_id: link.acquisition_period_id,
+            wheels_refresh: Duration::from_secs_f64(link.wheels_refresh_s),
         }
     }
 }
@@ -411,6 +413,12 @@ fn check_link(link: &LinkSection, tracker: &TrackerConfig, robots: usize) -> Res
     if !(budget.is_finite() && (0.0..=MAX_OUTAGE_BUDGET_S).contains(&budget)) {
         return Err(format!(
             "link.outage_budget_s = {budget:?}: must be between 0 and {MAX_OUTAGE_BUDGET_S} s"
+        ));
+    }
+    let refresh = link.wheels_refresh_s;
+    if !(refresh.is_finite() && refresh >= 0.0 && refresh < watchdog) {
+        return Err(format!(
+            "link.wheels_refresh_s = {refresh:?}: must be at least 0 (0 sends every wheel command) and shorter than link.watchdog_s ({watchdog} s), whose stop the control loop would not see"
         ));
     }
     if let Some(reads) = link.radio_reads_per_cycle {

@@ -235,6 +235,9 @@ fn link_and_world_values_are_checked_at_load() {
     for (setting, field) in [
         ("[link]\nwatchdog_s = 0.05\n", "watchdog_s"),
         ("[link]\nwatchdog_s = nan\n", "watchdog_s"),
+        ("[link]\nwheels_refresh_s = 2.5\n", "wheels_refresh_s"),
+        ("[link]\nwheels_refresh_s = -0.1\n", "wheels_refresh_s"),
+        ("[link]\nwheels_refresh_s = nan\n", "wheels_refresh_s"),
         (
             "[link]\nacquisition_period_id = 8\n",
             "acquisition_period_id",
@@ -246,6 +249,12 @@ fn link_and_world_values_are_checked_at_load() {
     }
     let text = format!("{}\n[link]\nacquisition_period_id = 7\n", BUILT_IN[0].1);
     Team::from_toml(&text, "link").expect("7 is the K213's slowest period");
+    let text = format!("{}\n[link]\nwheels_refresh_s = 2.4\n", BUILT_IN[0].1);
+    let team = Team::from_toml(&text, "link").expect("just inside the 2.5 s watchdog");
+    assert_eq!(
+        team.khepera_config(0, 38_400).wheels_refresh,
+        std::time::Duration::from_secs_f64(2.4)
+    );
     let wheel = edited("[world]", "[world.wheels]\nwheel_base_m = 0.0\n\n[world]");
     let error = Team::from_toml(&wheel, "wheels").expect_err("no wheel base");
     assert!(error.to_string().contains("wheels.wheel_base_m"), "{error}");
