@@ -2,7 +2,7 @@
 //! retries. What a line says is the protocol crate's business; this module only cuts
 //! the byte stream into lines at LF (dropping a CR before it).
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use khepera_protocol::boot::{BANNER_START, is_banner_line};
 use khepera_protocol::{Command, MAX_LINE_LEN, Reply};
@@ -141,7 +141,8 @@ fn contains(haystack: &[u8], needle: &str) -> bool {
 /// When an attempt was written, and the wire time its time-out allowed.
 #[derive(Debug, Clone, Copy)]
 struct Sent {
-    at: Instant,
+    /// On the transport's clock.
+    at: Duration,
     wire: Duration,
 }
 
@@ -165,6 +166,16 @@ impl<T: Transport> Link<T> {
 
     pub fn config(&self) -> &LinkConfig {
         &self.config
+    }
+
+    /// The time on the transport's clock, which the link's time-outs run on.
+    pub fn now(&self) -> Duration {
+        self.transport.now()
+    }
+
+    /// How long ago `at` (on the transport's clock) was.
+    fn since(&self, at: Duration) -> Duration {
+        self.transport.now().saturating_sub(at)
     }
 
     /// Reads and throws away input until the line has been quiet for the drain time
@@ -196,7 +207,7 @@ impl<T: Transport> Link<T> {
         quiet: Duration,
         at_most: Duration,
     ) -> Result<Drained, KheperaError> {
-        let end = Instant::now() + at_most;
+        let end = self.transport.now() + at_most;
         let mut buf = [0u8; 256];
         // The drained bytes' tail, enough to hold the banner's first words across reads.
         let mut tail = std::mem::take(&mut self.pending);
@@ -204,8 +215,11 @@ impl<T: Transport> Link<T> {
             bytes: tail.len(),
             banner: contains(&tail, BANNER_START),
         };
-        while Instant::now() < end {
-            let n = self.read(&mut buf, quiet.min(end - Instant::now()))?;
+        while self.transport.now() < end {
+            let n = self.read(
+                &mut buf,
+                quiet.min(end.saturating_sub(self.transport.now())),
+            )?;
             if n == 0 {
                 break;
             }
@@ -259,7 +273,7 @@ impl<T: Transport> Link<T> {
         // queue and may stall it once more. The transaction fails after its attempts;
         // the caller's outage budget counts the robot's silence, not its slowness.
         let stall_wait = Duration::from_millis(self.config.stall_wait_ms);
-        let mut sent_at = Instant::now();
+        let mut sent_at = self.transport.now();
         for attempt in 1..=attempts {
             if attempt > 1 {
                 // Whatever is still arriving belongs to the failed attempt. After a
@@ -289,13 +303,13 @@ impl<T: Transport> Link<T> {
                 self.stats.retries += 1;
             }
             self.write(&bytes)?;
-            sent_at = Instant::now();
+            sent_at = self.transport.now();
             match self.await_reply(command, timeout, attempt)? {
                 Attempt::Reply(reply) => {
                     // Only a first attempt's reply times the robot: after a retry it
                     // may answer either attempt.
                     if attempt == 1 {
-                        let delay = sent_at.elapsed().saturating_sub(wire);
+                        let delay = self.since(sent_at).saturating_sub(wire);
                         self.timer.observe(kind, delay, self.config.slack_bounds());
                     }
                     return Ok(reply);
@@ -379,14 +393,14 @@ impl<T: Transport> Link<T> {
         let marker = Command::Versions;
         let marker_bytes = marker.encode();
         let (_, marker_timeout) = self.attempt_timing(&marker, &marker_bytes);
-        let give_up = Instant::now() + timeout + stall_wait;
+        let give_up = self.transport.now() + timeout + stall_wait;
         let mut late = false;
         for marker_sent in 1..=2 {
             self.write(&marker_bytes)?;
             let deadline = if marker_sent == 1 {
-                Instant::now() + marker_timeout
+                self.transport.now() + marker_timeout
             } else {
-                give_up.max(Instant::now() + marker_timeout)
+                give_up.max(self.transport.now() + marker_timeout)
             };
             while let Some(line) = self.read_line(deadline)? {
                 if line.is_empty() {
@@ -418,14 +432,14 @@ impl<T: Transport> Link<T> {
                 {
                     // A slow robot, not a lost reply: learn how slow (a stall's
                     // delay is beyond the ceiling and ignored).
-                    let delay = sent.at.elapsed().saturating_sub(sent.wire);
+                    let delay = self.since(sent.at).saturating_sub(sent.wire);
                     let kind = ReplyKind::of(&command.encode());
                     self.timer.observe(kind, delay, self.config.slack_bounds());
                 }
                 late = true;
                 self.stats.stale_lines += 1;
             }
-            if Instant::now() >= give_up {
+            if self.transport.now() >= give_up {
                 break;
             }
         }
@@ -448,7 +462,7 @@ impl<T: Transport> Link<T> {
         timeout: Duration,
         attempt: u32,
     ) -> Result<Attempt, KheperaError> {
-        let deadline = Instant::now() + timeout;
+        let deadline = self.transport.now() + timeout;
         loop {
             let Some(line) = self.read_line(deadline)? else {
                 self.stats.timeouts += 1;
@@ -510,7 +524,7 @@ impl<T: Transport> Link<T> {
     }
 
     /// The next line without its CR LF, or None at the deadline.
-    fn read_line(&mut self, deadline: Instant) -> Result<Option<Vec<u8>>, KheperaError> {
+    fn read_line(&mut self, deadline: Duration) -> Result<Option<Vec<u8>>, KheperaError> {
         let mut buf = [0u8; 512];
         loop {
             if let Some(end) = self.pending.iter().position(|&b| b == b'\n') {
@@ -530,7 +544,7 @@ impl<T: Transport> Link<T> {
                 self.pending.clear();
                 return Ok(Some(Vec::from(OVERLONG_MARKER)));
             }
-            let now = Instant::now();
+            let now = self.transport.now();
             if now >= deadline {
                 return Ok(None);
             }
@@ -618,10 +632,10 @@ impl<T: Transport> Link<T> {
     ) -> Result<Vec<String>, KheperaError> {
         self.pending.clear();
         self.write(bytes)?;
-        let end = Instant::now() + at_most;
+        let end = self.transport.now() + at_most;
         let mut lines = Vec::new();
         loop {
-            let deadline = (Instant::now() + quiet).min(end);
+            let deadline = (self.transport.now() + quiet).min(end);
             match self.read_line(deadline)? {
                 Some(line) if line == OVERLONG_MARKER => {}
                 Some(line) if line.is_empty() => {}
@@ -641,18 +655,20 @@ mod tests {
 
     /// Answers every write with the next scripted reply, at once; `late` comes, once,
     /// this long after the first write.
+    /// Its clock is simulated: a read that waits moves it, so nothing sleeps.
     struct Scripted {
         replies: VecDeque<&'static str>,
         ready: Vec<u8>,
         written: Vec<u8>,
         late: Option<(Duration, &'static str)>,
-        first_write: Option<Instant>,
+        first_write: Option<Duration>,
+        clock: Duration,
     }
 
     impl Transport for Scripted {
         fn write_all(&mut self, bytes: &[u8]) -> std::io::Result<()> {
             self.written.extend_from_slice(bytes);
-            self.first_write.get_or_insert_with(Instant::now);
+            self.first_write.get_or_insert(self.clock);
             if let Some(reply) = self.replies.pop_front() {
                 self.ready.extend_from_slice(reply.as_bytes());
             }
@@ -667,12 +683,12 @@ mod tests {
                     .zip(self.first_write)
                     .map(|((after, text), first)| (first + after, text));
                 match due {
-                    Some((at, text)) if at <= Instant::now() + timeout => {
-                        std::thread::sleep(at.saturating_duration_since(Instant::now()));
+                    Some((at, text)) if at <= self.clock + timeout => {
+                        self.clock = self.clock.max(at);
                         self.ready.extend_from_slice(text.as_bytes());
                         self.late = None;
                     }
-                    _ => std::thread::sleep(timeout),
+                    _ => self.clock += timeout,
                 }
             }
             let n = buf.len().min(self.ready.len());
@@ -684,6 +700,10 @@ mod tests {
         fn discard_input(&mut self) -> std::io::Result<()> {
             self.ready.clear();
             Ok(())
+        }
+
+        fn now(&self) -> Duration {
+            self.clock
         }
     }
 
@@ -699,6 +719,7 @@ mod tests {
             written: Vec::new(),
             late: None,
             first_write: None,
+            clock: Duration::ZERO,
         };
         let config = LinkConfig {
             retries: 1,

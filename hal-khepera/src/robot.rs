@@ -59,7 +59,8 @@ impl Default for KheperaConfig {
 struct StandingWheels {
     left: i32,
     right: i32,
-    sent_at: Instant,
+    /// On the link's clock.
+    confirmed_at: Duration,
 }
 
 /// Versions the robot reports, for the probe and the log: `b,5.02,5.01`.
@@ -279,6 +280,11 @@ impl<T: Transport> KheperaRobot<T> {
 
     pub fn config(&self) -> &KheperaConfig {
         &self.config
+    }
+
+    /// The time on the link's clock (the transport's), which its time-outs run on.
+    pub fn link_clock(&self) -> Duration {
+        self.link.now()
     }
 
     pub fn link_stats(&self) -> LinkStats {
@@ -508,7 +514,7 @@ impl<T: Transport> KheperaRobot<T> {
         self.standing_wheels = Some(StandingWheels {
             left,
             right,
-            sent_at: Instant::now(),
+            confirmed_at: self.link.now(),
         });
     }
 
@@ -582,7 +588,8 @@ impl<T: Transport> Wheels for KheperaRobot<T> {
         if self.standing_wheels.is_some_and(|standing| {
             standing.left == left
                 && standing.right == right
-                && standing.sent_at.elapsed() < self.config.wheels_refresh
+                && self.link.now().saturating_sub(standing.confirmed_at)
+                    < self.config.wheels_refresh
         }) {
             self.wheel_commands_skipped += 1;
             return Ok(());

@@ -2,7 +2,8 @@
 //! (an in-memory emulator in tests).
 
 use std::io;
-use std::time::Duration;
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
 
 /// A narrow, blocking byte transport.
 pub trait Transport: Send {
@@ -13,6 +14,20 @@ pub trait Transport: Send {
 
     /// Throws away whatever is waiting to be read.
     fn discard_input(&mut self) -> io::Result<()>;
+
+    /// The clock the link times its replies on: time since an arbitrary start, never
+    /// going back. A port's is the host's ([`host_clock`]); a simulated transport's
+    /// moves only as its reads wait, so time-outs and stalls are tested without
+    /// sleeping.
+    fn now(&self) -> Duration {
+        host_clock()
+    }
+}
+
+/// The host's monotonic clock, from the first time it is read.
+pub fn host_clock() -> Duration {
+    static START: OnceLock<Instant> = OnceLock::new();
+    START.get_or_init(Instant::now).elapsed()
 }
 
 /// The Khepera II link framing: 8 data bits, no parity, 2 stop bits, no flow control.

@@ -39,14 +39,17 @@ fn assert_bearing_matches(scan: &Scan, world: &World, index: usize) {
     );
 }
 
-/// The driver's `Transport` fed straight into a `Session`: no threads, no clock but
-/// the stalls, the world stepped by the test.
+/// The driver's `Transport` fed straight into a `Session`: no threads, the world
+/// stepped by the test, and a simulated clock that only a read's wait moves (so a
+/// stall costs no real time).
 struct MemoryPort {
     session: Session,
     world: Arc<Mutex<World>>,
     index: usize,
-    /// Bytes and when they become readable, in order: a wire delivers in order.
-    inbox: VecDeque<(Instant, Vec<u8>)>,
+    /// Bytes and when (on `clock`) they become readable, in order: a wire delivers in
+    /// order.
+    inbox: VecDeque<(Duration, Vec<u8>)>,
+    clock: Duration,
     closed: bool,
 }
 
@@ -57,6 +60,7 @@ impl MemoryPort {
             world: Arc::clone(world),
             index,
             inbox: VecDeque::new(),
+            clock: Duration::ZERO,
             closed: false,
         }
     }
@@ -71,7 +75,7 @@ impl Transport for MemoryPort {
             let mut world = self.world.lock().expect("world lock");
             self.session.receive(bytes, &mut world, self.index)
         };
-        let now = Instant::now();
+        let now = self.clock;
         let mut at = self.inbox.back().map_or(now, |(t, _)| (*t).max(now));
         for output in outputs {
             match output {
@@ -88,15 +92,15 @@ impl Transport for MemoryPort {
             // What a pty's slave reads once its master has gone: EIO.
             return Err(io::Error::from_raw_os_error(5));
         }
-        let deadline = Instant::now() + timeout;
+        let deadline = self.clock + timeout;
         let ready_at = match self.inbox.front() {
             Some((at, _)) if *at <= deadline => *at,
             _ => {
-                thread::sleep(timeout);
+                self.clock = deadline;
                 return Ok(0);
             }
         };
-        thread::sleep(ready_at.saturating_duration_since(Instant::now()));
+        self.clock = self.clock.max(ready_at);
         let Some((at, mut bytes)) = self.inbox.pop_front() else {
             return Ok(0);
         };
@@ -109,9 +113,13 @@ impl Transport for MemoryPort {
     }
 
     fn discard_input(&mut self) -> io::Result<()> {
-        let now = Instant::now();
+        let now = self.clock;
         self.inbox.retain(|(at, _)| *at > now);
         Ok(())
+    }
+
+    fn now(&self) -> Duration {
+        self.clock
     }
 }
 
@@ -354,13 +362,13 @@ fn memory_interleaved_stale_line_is_skipped() {
 fn memory_stall_past_the_time_out() {
     // Far longer than every attempt together: a typed time-out.
     let mut robot = faulted_robot(Fault::Stall(Duration::from_secs(2)));
-    let started = Instant::now();
+    let started = robot.link_clock();
     let result = robot.read_encoders();
     assert!(
         matches!(result, Err(KheperaError::Timeout { .. })),
         "{result:?}"
     );
-    assert!(started.elapsed() < Duration::from_secs(2));
+    assert!(robot.link_clock() - started < Duration::from_secs(2));
     // A little longer than one attempt: a later attempt gets an answer.
     let mut robot = faulted_robot(Fault::Stall(Duration::from_millis(60)));
     robot.read_encoders().expect("recovered on a retry");
@@ -802,7 +810,7 @@ fn powered_up_robot(
     };
     for output in banner {
         if let Output::Bytes(bytes) = output {
-            port.inbox.push_back((Instant::now() + delay, bytes));
+            port.inbox.push_back((port.clock + delay, bytes));
         }
     }
     let config = KheperaConfig {
@@ -1131,4 +1139,33 @@ fn memory_a_resync_whose_stop_is_not_confirmed_leaves_no_standing_command() {
     assert_eq!(world.lock().expect("lock").command(0), WheelCommand::STOP);
     robot.set_wheel_speeds(turn).expect("D again");
     assert_eq!(world.lock().expect("lock").command(0), turn);
+}
+
+#[test]
+fn memory_a_standing_command_is_sent_again_once_its_refresh_has_passed() {
+    let world = shared_world();
+    // Replies: 0 B, 1 D, 2 the H whose answer stalls past every attempt: its
+    // time-outs move the link's clock past the refresh.
+    let faults = FaultConfig {
+        script: vec![(2, Fault::Stall(Duration::from_secs(2)))],
+        ..FaultConfig::default()
+    };
+    let config = KheperaConfig {
+        link: fast_link(),
+        radio_destinations: vec![2],
+        wheels_refresh: Duration::from_millis(100),
+        ..KheperaConfig::default()
+    };
+    let port = MemoryPort::new(&world, 0, faults);
+    let mut robot = KheperaRobot::connect(port, config).expect("connects");
+    let turn = WheelCommand { left: 4, right: 6 };
+    robot.set_wheel_speeds(turn).expect("D");
+    let confirmed = robot.link_clock();
+    let _ = robot.read_encoders();
+    assert!(robot.link_clock() - confirmed > Duration::from_millis(100));
+    // Sent, not skipped (whether the stalled line answers it in time or not).
+    let transactions = robot.link_stats().transactions;
+    let _ = robot.set_wheel_speeds(turn);
+    assert_eq!(robot.link_stats().transactions, transactions + 1);
+    assert_eq!(robot.wheel_commands_skipped(), 0);
 }
