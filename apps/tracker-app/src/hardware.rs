@@ -9,7 +9,7 @@ use hal_khepera::{KheperaError, KheperaRobot, Transport};
 use team_file::{Team, TeamError};
 use thiserror::Error;
 use tracker_core::robot::Wheels as _;
-use tracker_core::time::{Clock as _, Span};
+use tracker_core::time::{Clock, Span};
 
 use crate::clock::WallClock;
 use crate::journal::{self, Journal, JournalError, Previous, Start};
@@ -125,6 +125,17 @@ pub fn run_hardware<T: Transport>(
     transport: T,
     sink: &mut impl Sink,
 ) -> Result<PacedRun, HardwareError> {
+    run_hardware_with(run, transport, WallClock::new(run.stop.clone()), sink)
+}
+
+/// [`run_hardware`] on a given clock (the rehearsal's simulated one, see
+/// [`crate::rehearsal`]), which must be the transport's too.
+pub fn run_hardware_with<T: Transport, C: Clock>(
+    run: &HardwareRun<'_>,
+    transport: T,
+    mut clock: C,
+    sink: &mut impl Sink,
+) -> Result<PacedRun, HardwareError> {
     let index = run.config.index_of(run.robot_id)?;
     let id = run.robot_id;
     let robot_error = |source| HardwareError::Robot { id, source };
@@ -151,7 +162,6 @@ pub fn run_hardware<T: Transport>(
         // Checked at load (0 to 60 s), so it always fits.
         outage_budget: Span::from_secs_f64(run.config.link.outage_budget_s).unwrap_or(Span::ZERO),
     };
-    let mut clock = WallClock::new(run.stop.clone());
     let mut robot_loop =
         RobotLoop::new(tracker).with_radio_reads(run.config.radio_reads_per_cycle());
     let (paced, result) = run_paced(&mut robot_loop, &mut robot, &mut clock, pacing, sink);

@@ -13,6 +13,7 @@ pub mod outputs;
 pub mod plot;
 pub mod probe;
 pub mod record;
+pub mod rehearsal;
 pub mod robot_loop;
 pub mod score;
 pub mod sim_run;

@@ -97,6 +97,70 @@ enum Commands {
     /// Measure a robot's wheel base, or fit its camera table, against a still target.
     #[command(subcommand)]
     Calibrate(CalibrateCommand),
+    /// Rehearse the hardware flow in simulated time: each robot's control loop and
+    /// serial driver (as `--backend khepera` runs them) against the emulator's firmware
+    /// and serial faults, on a simulated clock instead of pseudo-terminals.
+    ///
+    /// A seed gives the same run every time, and a minute of robots takes a fraction of
+    /// a second, so a change is judged on many seeds rather than on wall-clock runs
+    /// (which differ by tens of points from run to run). Prints, per seed, the share of
+    /// the world's truth samples (every 0.1 s) with the target in every robot's view,
+    /// then their mean.
+    #[command(after_long_help = REHEARSE_EXAMPLE)]
+    Rehearse(RehearseArgs),
+}
+
+const REHEARSE_EXAMPLE: &str = "Example, the README's harsh fault mix on 100 seeds:
+  tracker-app rehearse --config config/emulator-pair.toml --seed 1 --runs 100 \\
+    --garble 0.05 --drop 0.05 --stall 0.02 --partial 0.05 --interleave 0.05 --not-found 0.02";
+
+#[derive(Debug, Args)]
+struct RehearseArgs {
+    /// A team file (as `--backend khepera` reads it; its world is the emulator's).
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// A scenario shipped with the program, by name, instead.
+    #[arg(long, value_name = "NAME", default_value = DEFAULT_SCENARIO, conflicts_with = "config")]
+    scenario: String,
+    /// Seed of the first run (the world's and the faults'); run k uses seed + k.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// How many seeds to run.
+    #[arg(long, default_value_t = 1)]
+    runs: u64,
+    /// Seconds of world time per run.
+    #[arg(long, value_name = "S", default_value_t = 60.0)]
+    duration: f64,
+    /// Wire speed the replies' timing follows.
+    #[arg(long, value_name = "N", default_value_t = 38_400)]
+    baud: u32,
+    /// Probability that a reply is garbled.
+    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    garble: f64,
+    /// Probability that a reply is dropped.
+    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    drop: f64,
+    /// Probability that a reply is delayed by --stall-ms.
+    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    stall: f64,
+    /// How long a stalled reply is delayed, in milliseconds.
+    #[arg(long, value_name = "N", default_value_t = khepera_emu::faults::DEFAULT_STALL_MS)]
+    stall_ms: u64,
+    /// Probability that a reply is cut short.
+    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    partial: f64,
+    /// Probability that a stale line comes before the reply.
+    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    interleave: f64,
+    /// Probability that the robot answers "Command not found".
+    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    not_found: f64,
+    /// Random faults start with reply number N (from 0) of each robot.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    faults_from: u64,
+    /// The robots' loops log warnings for every rejected frame; quiet by default.
+    #[arg(long, default_value = "error")]
+    log_level: String,
 }
 
 #[derive(Debug, Subcommand)]
@@ -410,6 +474,7 @@ fn main() -> ExitCode {
         Some(Commands::Score(score)) => &score.log_level,
         Some(Commands::Montecarlo(mc)) => &mc.log_level,
         Some(Commands::Design(design)) => &design.log_level,
+        Some(Commands::Rehearse(rehearse)) => &rehearse.log_level,
         Some(Commands::Calibrate(
             CalibrateCommand::WheelBase(WheelBaseArgs { link, .. })
             | CalibrateCommand::Camera(CameraArgs { link, .. }),
@@ -433,6 +498,7 @@ fn main() -> ExitCode {
         Some(Commands::Score(args)) => run_score(args),
         Some(Commands::Montecarlo(args)) => run_montecarlo(args),
         Some(Commands::Design(args)) => run_design(args),
+        Some(Commands::Rehearse(args)) => run_rehearse(args),
         Some(Commands::Calibrate(command)) => run_calibrate(command),
         None => match cli.run.backend {
             Backend::Sim => run(&cli.run),
@@ -811,6 +877,84 @@ fn run_montecarlo(args: &MonteCarloArgs) -> Result<(), Failure> {
     let table = tracker_app::montecarlo::run(&scenario, &options)
         .map_err(|e| Failure::Runtime(e.into()))?;
     println!("{table}");
+    Ok(())
+}
+
+fn run_rehearse(args: &RehearseArgs) -> Result<(), Failure> {
+    let bad = |message: String| Failure::BadInput(anyhow::anyhow!(message));
+    let team = match &args.config {
+        Some(path) => Team::load(path),
+        None => Team::built_in(&args.scenario),
+    }
+    .map_err(|e| Failure::BadInput(e.into()))?;
+    if !(args.duration.is_finite() && args.duration > 0.0 && args.duration <= 3600.0) {
+        return Err(bad(format!(
+            "--duration {}: must be more than 0 and at most 3600 s",
+            args.duration
+        )));
+    }
+    if args.runs == 0 {
+        return Err(bad("--runs 0: need at least one run".into()));
+    }
+    if args.baud == 0 {
+        return Err(bad("--baud 0: the wire needs a speed".into()));
+    }
+    let faults = khepera_emu::FaultConfig {
+        garble_probability: args.garble,
+        drop_probability: args.drop,
+        stall_probability: args.stall,
+        stall_ms: args.stall_ms,
+        partial_probability: args.partial,
+        interleave_probability: args.interleave,
+        not_found_probability: args.not_found,
+        random_from_reply: args.faults_from,
+        ..khepera_emu::FaultConfig::default()
+    };
+    faults
+        .validate()
+        .map_err(|e| Failure::BadInput(anyhow::anyhow!("the faults: {e}")))?;
+    let mut shares = Vec::new();
+    for seed in (0..args.runs).map(|k| args.seed.wrapping_add(k)) {
+        let outcome = tracker_app::rehearsal::rehearse(&tracker_app::rehearsal::Rehearsal {
+            team: &team,
+            seed,
+            baud: args.baud,
+            duration_s: args.duration,
+            faults: faults.clone(),
+        })
+        .map_err(|e| Failure::BadInput(anyhow::anyhow!(e)))?;
+        let share = outcome.all_in_view_share();
+        let ended: Vec<String> = team
+            .robots
+            .iter()
+            .zip(&outcome.failures)
+            .filter_map(|(robot, failure)| {
+                failure
+                    .as_ref()
+                    .map(|f| format!("robot {} ended: {f}", robot.id))
+            })
+            .collect();
+        println!(
+            "seed {seed}: target in every view {:.1} % of {} truth samples{}",
+            share * 100.0,
+            outcome.truth.len(),
+            if ended.is_empty() {
+                String::new()
+            } else {
+                format!("; {}", ended.join("; "))
+            }
+        );
+        shares.push(share);
+    }
+    let runs = shares.len() as f64;
+    let mean = shares.iter().sum::<f64>() / runs;
+    let below = shares.iter().filter(|&&s| s < 0.5).count();
+    let above = shares.iter().filter(|&&s| s >= 0.9).count();
+    println!(
+        "{} runs: mean {:.1} % in every view; {below} below 50 %, {above} at 90 % or more",
+        shares.len(),
+        mean * 100.0
+    );
     Ok(())
 }
 

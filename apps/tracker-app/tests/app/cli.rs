@@ -359,3 +359,53 @@ fn a_run_that_never_acquires_says_so_and_exits_3() {
     let found = tracker_app(&["--config", &searching, "--duration", "20", "--output", &out]);
     assert_eq!(found.status.code(), Some(0), "{}", stderr(&found));
 }
+
+#[test]
+fn rehearse_runs_the_seeds_and_refuses_bad_faults() {
+    let config = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../config/emulator-pair.toml"
+    );
+    let output = tracker_app(&[
+        "rehearse",
+        "--config",
+        config,
+        "--seed",
+        "5",
+        "--runs",
+        "2",
+        "--duration",
+        "4",
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let text = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        text.contains("seed 5: target in every view 100.0 % of 41 truth samples"),
+        "{text}"
+    );
+    assert!(text.contains("seed 6: "), "{text}");
+    assert!(
+        text.contains("2 runs: mean 100.0 % in every view"),
+        "{text}"
+    );
+    // Stalls on every reply: the pair loses the target, and the numbers say so.
+    let stalled = tracker_app(&[
+        "rehearse",
+        "--config",
+        config,
+        "--duration",
+        "4",
+        "--stall",
+        "1",
+    ]);
+    let text = String::from_utf8_lossy(&stalled.stdout);
+    assert!(stalled.status.success(), "{}", stderr(&stalled));
+    assert!(!text.contains("mean 100.0 %"), "{text}");
+    let bad = tracker_app(&["rehearse", "--config", config, "--drop", "1.5"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(
+        stderr(&bad).contains("drop_probability"),
+        "{}",
+        stderr(&bad)
+    );
+}
