@@ -29,6 +29,10 @@ use super::triangulation::BearingRay;
 use crate::geometry::{Point2, Vector2, wrap_angle};
 use crate::time::{Span, Time};
 
+/// The crossing's sine below which a start from bearings taken apart is widened no
+/// more (the pair is refused below the tracker's `min_crossing_sin` anyway).
+const MIN_CROSSING_FOR_SPREAD: f64 = 0.1;
+
 /// Refused bearings in a row after which the filter starts again from the next fix.
 pub const RESTART_AFTER_REFUSALS: u32 = 6;
 
@@ -100,6 +104,8 @@ pub struct FilterCounters {
     pub bearings_too_late: u64,
     /// Times the filter started again after a run of refusals or a long silence.
     pub restarts: u64,
+    /// Starts from two bearings taken apart in time, not from a fix.
+    pub starts_apart: u64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -173,6 +179,16 @@ impl BearingFilter {
     }
 
     /// Starts (or starts again) from a fix at `position` with this covariance.
+    /// The start covariance of a fix from these rays: the inverse of their Fisher
+    /// information, scaled; None where the rays do not cross.
+    fn fix_covariance(&self, position: Point2<f64>, rays: &[BearingRay]) -> Option<Matrix2<f64>> {
+        let observers: Vec<_> = rays.iter().map(|r| (r.origin, r.sigma_rad)).collect();
+        fisher_information(&observers, &position)
+            .try_inverse()
+            .filter(|c| c.iter().all(|v| v.is_finite()) && c[(0, 0)] > 0.0 && c[(1, 1)] > 0.0)
+            .map(|c| c * self.config.initial_covariance_scale)
+    }
+
     fn start(&mut self, time: Time, position: Point2<f64>, position_covariance: Matrix2<f64>) {
         let speed_var = self.config.initial_speed_sigma_mps.powi(2);
         let mut covariance = Matrix4::zeros();
@@ -444,16 +460,44 @@ impl TargetEstimator for BearingFilter {
         if self.started() || !(position.x.is_finite() && position.y.is_finite()) {
             return;
         }
-        let observers: Vec<_> = rays.iter().map(|r| (r.origin, r.sigma_rad)).collect();
-        let covariance = fisher_information(&observers, &position)
-            .try_inverse()
-            .filter(|c| c.iter().all(|v| v.is_finite()) && c[(0, 0)] > 0.0 && c[(1, 1)] > 0.0)
-            .map(|c| c * self.config.initial_covariance_scale);
-        if let Some(covariance) = covariance {
+        if let Some(covariance) = self.fix_covariance(position, rays) {
             self.start(time, position, covariance);
             // The rays that made the fix are its information: fusing them again would
             // count it twice.
         }
+    }
+
+    fn start_from_rays_apart(
+        &mut self,
+        time: Time,
+        position: Point2<f64>,
+        rays: &[BearingRay],
+        apart: Span,
+    ) -> bool {
+        if self.started() || !(position.x.is_finite() && position.y.is_finite()) {
+            return false;
+        }
+        let Some(covariance) = self.fix_covariance(position, rays) else {
+            return false;
+        };
+        // Between the two rays the target moved about its prior speed times the time
+        // between them, in any direction; along the rays that shifts the crossing by
+        // the move over the sine of the angle between them.
+        let crossing = match rays {
+            [first, second, ..] => wrap_angle(first.bearing_rad - second.bearing_rad)
+                .sin()
+                .abs(),
+            _ => 1.0,
+        };
+        let moved = self.config.initial_speed_sigma_mps * apart.as_secs_f64().abs()
+            / crossing.max(MIN_CROSSING_FOR_SPREAD);
+        self.start(
+            time,
+            position,
+            covariance + Matrix2::identity() * moved * moved,
+        );
+        self.counters.starts_apart += 1;
+        true
     }
 
     fn observe_bearing(&mut self, time: Time, ray: BearingRay) -> BearingOutcome {

@@ -38,6 +38,20 @@ pub trait TargetEstimator: Send {
     fn observe_fix_rays(&mut self, time: Time, position: Point2<f64>, _rays: &[BearingRay]) {
         self.observe_fix(time, position);
     }
+    /// Starts an estimator that has not started from two rays taken `apart` in time
+    /// (a faulty link left no pair taken together): the target moved meanwhile, so
+    /// the fix is looser than its rays say. Fix-based estimators ignore it, since
+    /// their fixes are the snapshots compared with the bound. Returns whether it
+    /// started.
+    fn start_from_rays_apart(
+        &mut self,
+        _time: Time,
+        _position: Point2<f64>,
+        _rays: &[BearingRay],
+        _apart: Span,
+    ) -> bool {
+        false
+    }
     /// One bearing, as it arrives (own or a teammate's, in any time order).
     fn observe_bearing(&mut self, _time: Time, _ray: BearingRay) -> BearingOutcome {
         BearingOutcome::Ignored

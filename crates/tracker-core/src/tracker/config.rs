@@ -23,6 +23,7 @@ pub struct Timing {
     pub event_period: Span,
     pub pairing_tolerance: Span,
     pub interpolation_gap: Span,
+    pub start_pairing_gap: Span,
     pub teammate_timeout: Span,
     pub estimate_timeout: Span,
     pub max_clock_skew: Span,
@@ -90,6 +91,13 @@ pub struct TrackerConfig {
     /// own bearings just before and after it are interpolated to its time, if they are
     /// at most this far apart. 0 pairs only bearings taken together.
     pub interpolation_gap_s: f64,
+    /// Before the estimate has started, a teammate's bearing that pairs with no own
+    /// one (a faulty link can leave a robot no pair for seconds, and it then creeps
+    /// blind) starts it with this robot's bearing nearest in time, if at most this far
+    /// apart; the start is widened by how far the target may have moved. Such a start
+    /// is not a fix: fixes stay snapshots, compared with the bound. 0 starts only from
+    /// fixes.
+    pub start_pairing_gap_s: f64,
     /// A teammate heard from longer ago than this is left out of the formation midpoint.
     pub teammate_timeout_s: f64,
     /// With no fix for this long the estimate is too old to plan on; the robots hold.
@@ -133,6 +141,7 @@ impl Default for TrackerConfig {
             min_crossing_sin: 5f64.to_radians().sin(),
             pairing_tolerance_s: 0.02,
             interpolation_gap_s: 0.5,
+            start_pairing_gap_s: 1.0,
             teammate_timeout_s: 1.0,
             estimate_timeout_s: 3.0,
             view_margin_rad: 3f64.to_radians(),
@@ -220,6 +229,12 @@ impl TrackerConfig {
             interpolation_gap: span(
                 "interpolation_gap_s",
                 self.interpolation_gap_s,
+                0.0,
+                MAX_TIME_SETTING_S,
+            )?,
+            start_pairing_gap: span(
+                "start_pairing_gap_s",
+                self.start_pairing_gap_s,
                 0.0,
                 MAX_TIME_SETTING_S,
             )?,

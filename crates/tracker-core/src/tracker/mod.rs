@@ -781,9 +781,57 @@ impl RobotTracker {
                 }),
             }
         }
+        if fixes.is_empty() {
+            self.start_from_bearings_apart(&fresh, &mut rays);
+        }
         fresh.clear();
         self.fresh = fresh;
         self.rays = rays;
+    }
+
+    /// Starts an estimate that has not started from the teammate bearing and own
+    /// bearing nearest each other in time, within `start_pairing_gap`
+    /// ([`TrackerConfig::start_pairing_gap_s`]).
+    fn start_from_bearings_apart(&mut self, fresh: &[TeammateReport], rays: &mut Vec<BearingRay>) {
+        let gap = self.timing.start_pairing_gap;
+        let Some(newest) = fresh.last() else {
+            return;
+        };
+        if gap == Span::ZERO || self.estimator.estimate_at(newest.time).is_some() {
+            return;
+        }
+        let nearest = fresh
+            .iter()
+            .filter_map(|report| Some((report, report.frame.bearing?)))
+            .filter_map(|(report, alpha)| {
+                let own = self
+                    .history
+                    .iter()
+                    .filter(|s| s.bearing.is_some())
+                    .min_by_key(|s| (s.time - report.time).abs())?;
+                let apart = (own.time - report.time).abs();
+                (apart <= gap).then_some((report, alpha, *own, apart))
+            })
+            .min_by_key(|(_, _, _, apart)| *apart);
+        let Some((report, alpha, own, apart)) = nearest else {
+            return;
+        };
+        let Some(own_alpha) = own.bearing else {
+            return;
+        };
+        rays.clear();
+        rays.push(self.ray(&own.pose, own_alpha));
+        rays.push(self.ray(&report.frame.pose, alpha));
+        let position = triangulate_pair(&rays[0], &rays[1], self.config.min_crossing_sin)
+            .ok()
+            .map(|fix| fix.position)
+            .filter(|&position| self.beyond_range(rays, position).is_none());
+        if let Some(position) = position {
+            // At the newer of the two: the bearings after it are fused onto it.
+            let time = own.time.max(report.time);
+            self.estimator
+                .start_from_rays_apart(time, position, rays, apart);
+        }
     }
 
     /// The fix, or why it is refused: it lies beyond the camera's range (with the
@@ -793,19 +841,24 @@ impl RobotTracker {
         rays: &[BearingRay],
         position: Point2<f64>,
     ) -> Result<Point2<f64>, NoFix> {
+        if let Some(refusal) = self.beyond_range(rays, position) {
+            self.fixes_out_of_range += 1;
+            return Err(refusal);
+        }
+        Ok(position)
+    }
+
+    /// Why a crossing of these rays lies where no camera of theirs could see, if it does.
+    fn beyond_range(&self, rays: &[BearingRay], position: Point2<f64>) -> Option<NoFix> {
         let limit = self.config.camera.max_range_m * self.config.range_gate_factor;
         let farthest = rays
             .iter()
             .map(|ray| (position - ray.origin).norm())
             .fold(0.0, f64::max);
-        if farthest > limit {
-            self.fixes_out_of_range += 1;
-            return Err(NoFix::BeyondRange {
-                range_m: farthest,
-                limit_m: limit,
-            });
-        }
-        Ok(position)
+        (farthest > limit).then_some(NoFix::BeyondRange {
+            range_m: farthest,
+            limit_m: limit,
+        })
     }
 
     /// Gives the estimator one bearing; one the filter refuses is said.
@@ -1388,6 +1441,86 @@ mod tests {
         assert_eq!(late.fixes.len(), 1, "{:?}", late.events);
         assert_eq!(late.fixes[0].time, Time::ZERO);
         assert!((late.fixes[0].position - target).norm() < 1e-3);
+    }
+
+    /// The left robot's estimate after its bearings at 0 s and 1.2 s and, at 1.2 s,
+    /// the right robot's frame of `teammate_s` (no own bearing within the pairing
+    /// tolerance, and none on both sides within the interpolation gap).
+    fn estimate_from_bearings_apart(
+        start_pairing_gap_s: f64,
+        teammate_s: f64,
+        target: Point2<f64>,
+    ) -> StepOutput {
+        let heading = std::f64::consts::FRAC_PI_2;
+        let config = TrackerConfig {
+            start_pairing_gap_s,
+            ..TrackerConfig::default()
+        };
+        let at = |x| Pose::new(x, 0.0, heading);
+        let mut left = tracker_with(config.clone(), 1, Role::Left, at(-0.045), (2, Role::Right));
+        let mut right = tracker_with(config, 2, Role::Right, at(0.045), (1, Role::Left));
+        let (left_scan, right_scan) = scans_towards(target);
+        step(&mut left, 0.0, &left_scan, &[]);
+        let frame = step(&mut right, teammate_s, &right_scan, &[]);
+        step(&mut left, 1.2, &left_scan, &[packet(2, &frame)])
+    }
+
+    #[test]
+    fn with_no_pair_taken_together_bearings_apart_start_the_estimate_but_make_no_fix() {
+        let target = Point2::new(0.01, 0.2);
+        let out = estimate_from_bearings_apart(1.0, 0.6, target);
+        assert!(out.fixes.is_empty(), "not a snapshot: {:?}", out.fixes);
+        let estimate = out.estimate.expect("started from the two bearings");
+        assert!(
+            (estimate.position - target).norm() < 2e-3,
+            "{:?}",
+            estimate.position
+        );
+        // Wider than a fix's start by the target's possible move over the 0.6 s,
+        // across a crossing of about 25 degrees: 0.05 m/s * 0.6 s / sin 25 deg.
+        let sigma_x = estimate
+            .position_covariance
+            .expect("the filter's")
+            .diagonal()
+            .map(f64::sqrt);
+        assert!(sigma_x.x > 0.06 && sigma_x.y > 0.06, "{sigma_x:?}");
+        let (mut fixed, _) = facing_pair();
+        let (left_scan, right_scan) = scans_towards(target);
+        let (_, mut right) = facing_pair();
+        step(&mut fixed, 0.0, &left_scan, &[]);
+        let frame = step(&mut right, 0.0, &right_scan, &[]);
+        let from_fix = step(&mut fixed, 0.05, &left_scan, &[packet(2, &frame)]);
+        let fix_sigma = from_fix
+            .estimate
+            .and_then(|e| e.position_covariance)
+            .expect("started from a fix")
+            .diagonal()
+            .map(f64::sqrt);
+        assert!(fix_sigma.x < 0.01, "{fix_sigma:?}");
+    }
+
+    #[test]
+    fn bearings_further_apart_than_the_gap_or_a_zero_gap_start_nothing() {
+        let target = Point2::new(0.01, 0.2);
+        // The right robot's bearing of 0.6 s is 0.6 s from either own one.
+        assert!(
+            estimate_from_bearings_apart(0.0, 0.6, target)
+                .estimate
+                .is_none()
+        );
+        assert!(
+            estimate_from_bearings_apart(0.55, 0.6, target)
+                .estimate
+                .is_none()
+        );
+        assert!(
+            estimate_from_bearings_apart(0.65, 0.6, target)
+                .estimate
+                .is_some()
+        );
+        // Rays crossing 1 m ahead, where no 25 cm camera saw the target: no start.
+        let far = estimate_from_bearings_apart(1.0, 0.6, Point2::new(0.0, 1.0));
+        assert!(far.estimate.is_none(), "{:?}", far.estimate);
     }
 
     #[test]
