@@ -158,6 +158,10 @@ struct RehearseArgs {
     /// Random faults start with reply number N (from 0) of each robot.
     #[arg(long, value_name = "N", default_value_t = 0)]
     faults_from: u64,
+    /// Write each seed's ground truth as DIR/truth-seed<N>.csv (the emulator's
+    /// `--truth` form).
+    #[arg(long, value_name = "DIR")]
+    truth: Option<PathBuf>,
     /// The robots' loops log warnings for every rejected frame; quiet by default.
     #[arg(long, default_value = "error")]
     log_level: String,
@@ -923,6 +927,10 @@ fn run_rehearse(args: &RehearseArgs) -> Result<(), Failure> {
             faults: faults.clone(),
         })
         .map_err(|e| Failure::BadInput(anyhow::anyhow!(e)))?;
+        if let Some(dir) = &args.truth {
+            write_rehearsal_truth(dir, seed, &team, &outcome.truth)
+                .map_err(|e| Failure::Runtime(e.context(format!("--truth {}", dir.display()))))?;
+        }
         let share = outcome.all_in_view_share();
         let ended: Vec<String> = team
             .robots
@@ -955,6 +963,20 @@ fn run_rehearse(args: &RehearseArgs) -> Result<(), Failure> {
         shares.len(),
         mean * 100.0
     );
+    Ok(())
+}
+
+fn write_rehearsal_truth(
+    dir: &Path,
+    seed: u64,
+    team: &Team,
+    truth: &[khepera_emu::TruthSample],
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    let path = dir.join(format!("truth-seed{seed}.csv"));
+    let file = std::fs::File::create(&path).with_context(|| path.display().to_string())?;
+    let ids: Vec<u8> = team.robots.iter().map(|r| r.id).collect();
+    khepera_emu::truth::write_csv(std::io::BufWriter::new(file), &ids, truth)?;
     Ok(())
 }
 

@@ -366,6 +366,9 @@ fn rehearse_runs_the_seeds_and_refuses_bad_faults() {
         env!("CARGO_MANIFEST_DIR"),
         "/../../config/emulator-pair.toml"
     );
+    let dir = tempfile::tempdir().expect("temp dir");
+    let truth = dir.path().join("truth");
+    let truth_dir = truth.display().to_string();
     let output = tracker_app(&[
         "rehearse",
         "--config",
@@ -376,8 +379,13 @@ fn rehearse_runs_the_seeds_and_refuses_bad_faults() {
         "2",
         "--duration",
         "4",
+        "--truth",
+        &truth_dir,
     ]);
     assert!(output.status.success(), "{}", stderr(&output));
+    let csv = std::fs::read_to_string(truth.join("truth-seed6.csv")).expect("seed 6's truth");
+    assert!(csv.starts_with("time_s,clock_s,target_x_m"), "{csv}");
+    assert_eq!(csv.lines().count(), 1 + 41, "a header and a row per 0.1 s");
     let text = String::from_utf8_lossy(&output.stdout);
     assert!(
         text.contains("seed 5: target in every view 100.0 % of 41 truth samples"),
