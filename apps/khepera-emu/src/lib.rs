@@ -14,6 +14,7 @@
 pub mod emulator;
 pub mod faults;
 pub mod firmware;
+pub mod inbox;
 pub mod proximity;
 pub mod session;
 pub mod truth;
@@ -21,5 +22,6 @@ pub mod truth;
 pub use emulator::{EmuError, Emulator, EmulatorConfig};
 pub use faults::{Fault, FaultConfig, FaultConfigError, FaultInjector};
 pub use firmware::Firmware;
+pub use inbox::TimedInbox;
 pub use session::{Output, Session};
 pub use truth::TruthSample;

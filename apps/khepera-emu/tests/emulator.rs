@@ -1,7 +1,6 @@
 //! The real driver (`hal-khepera`) against the emulator: in memory, where the test
 //! steps the world and faults are scripted, and over real pseudo-terminals.
 
-use std::collections::VecDeque;
 use std::io;
 use std::sync::{Arc, Mutex};
 use std::thread;
@@ -12,7 +11,7 @@ use hal_khepera::{
 };
 use hal_sim::World;
 use khepera_emu::firmware::{BIOS_VERSION, PROTOCOL_VERSION};
-use khepera_emu::{Emulator, EmulatorConfig, Fault, FaultConfig, Output, Session};
+use khepera_emu::{Emulator, EmulatorConfig, Fault, FaultConfig, Output, Session, TimedInbox};
 use team_file::Team;
 use tracker_core::bearing::BearingExtractor;
 use tracker_core::robot::{LinearCamera, Scan, TeamRadio, WheelCommand, Wheels};
@@ -40,15 +39,13 @@ fn assert_bearing_matches(scan: &Scan, world: &World, index: usize) {
 }
 
 /// The driver's `Transport` fed straight into a `Session`: no threads, the world
-/// stepped by the test, and a simulated clock that only a read's wait moves (so a
-/// stall costs no real time).
+/// stepped by the test, an instant wire, and a simulated clock that only a read's
+/// wait moves (so a stall costs no real time).
 struct MemoryPort {
     session: Session,
     world: Arc<Mutex<World>>,
     index: usize,
-    /// Bytes and when (on `clock`) they become readable, in order: a wire delivers in
-    /// order.
-    inbox: VecDeque<(Duration, Vec<u8>)>,
+    inbox: TimedInbox,
     clock: Duration,
     closed: bool,
 }
@@ -59,7 +56,7 @@ impl MemoryPort {
             session: Session::new(faults, index),
             world: Arc::clone(world),
             index,
-            inbox: VecDeque::new(),
+            inbox: TimedInbox::new(),
             clock: Duration::ZERO,
             closed: false,
         }
@@ -75,14 +72,12 @@ impl Transport for MemoryPort {
             let mut world = self.world.lock().expect("world lock");
             self.session.receive(bytes, &mut world, self.index)
         };
-        let now = self.clock;
-        let mut at = self.inbox.back().map_or(now, |(t, _)| (*t).max(now));
-        for output in outputs {
-            match output {
-                Output::Bytes(bytes) => self.inbox.push_back((at, bytes)),
-                Output::Stall(pause) => at += pause,
-                Output::Close => self.closed = true,
-            }
+        if self
+            .inbox
+            .deliver(outputs, self.clock, bytes.len(), Duration::ZERO)
+            .is_err()
+        {
+            self.closed = true;
         }
         Ok(())
     }
@@ -92,29 +87,13 @@ impl Transport for MemoryPort {
             // What a pty's slave reads once its master has gone: EIO.
             return Err(io::Error::from_raw_os_error(5));
         }
-        let deadline = self.clock + timeout;
-        let ready_at = match self.inbox.front() {
-            Some((at, _)) if *at <= deadline => *at,
-            _ => {
-                self.clock = deadline;
-                return Ok(0);
-            }
-        };
-        self.clock = self.clock.max(ready_at);
-        let Some((at, mut bytes)) = self.inbox.pop_front() else {
-            return Ok(0);
-        };
-        let n = buf.len().min(bytes.len());
-        buf[..n].copy_from_slice(&bytes[..n]);
-        if n < bytes.len() {
-            self.inbox.push_front((at, bytes.split_off(n)));
-        }
+        let (n, after) = self.inbox.read(buf, self.clock, timeout);
+        self.clock = after;
         Ok(n)
     }
 
     fn discard_input(&mut self) -> io::Result<()> {
-        let now = self.clock;
-        self.inbox.retain(|(at, _)| *at > now);
+        self.inbox.discard(self.clock);
         Ok(())
     }
 
@@ -810,7 +789,7 @@ fn powered_up_robot(
     };
     for output in banner {
         if let Output::Bytes(bytes) = output {
-            port.inbox.push_back((port.clock + delay, bytes));
+            port.inbox.push(port.clock + delay, bytes);
         }
     }
     let config = KheperaConfig {

@@ -11,7 +11,6 @@
 //! waits until every other robot's clock has passed t. Reading a reply touches only
 //! the robot's own line, so it moves its clock and nothing else.
 
-use std::collections::VecDeque;
 use std::io;
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
@@ -19,7 +18,7 @@ use std::time::Duration;
 
 use hal_khepera::Transport;
 use hal_sim::World;
-use khepera_emu::{FaultConfig, Output, Session, TruthSample};
+use khepera_emu::{FaultConfig, Session, TimedInbox, TruthSample};
 use team_file::Team;
 use tracker_core::time::{Clock, Time};
 
@@ -115,8 +114,7 @@ fn run_robot(rehearsal: &Rehearsal<'_>, line: &Arc<Line>, index: usize) -> Optio
         line: Arc::clone(line),
         index,
         session: Session::new(faults, index),
-        inbox: VecDeque::new(),
-        free_at: Duration::ZERO,
+        inbox: TimedInbox::new(),
         char_time: char_time(rehearsal.baud),
     };
     let run = HardwareRun {
@@ -237,10 +235,7 @@ struct SimPort {
     line: Arc<Line>,
     index: usize,
     session: Session,
-    /// Bytes and when they become readable, in order.
-    inbox: VecDeque<(Duration, Vec<u8>)>,
-    /// When the wire back is free: replies are serialised as the emulator's are.
-    free_at: Duration,
+    inbox: TimedInbox,
     char_time: Duration,
 }
 
@@ -248,47 +243,24 @@ impl Transport for SimPort {
     fn write_all(&mut self, bytes: &[u8]) -> io::Result<()> {
         let index = self.index;
         let session = &mut self.session;
+        // The command is carried out once its last byte is in.
         let (arrival, outputs) = self.line.with_world(index, |world, now| {
-            // The command is carried out once its last byte is in.
             (now, session.receive(bytes, world, index))
         });
-        let mut at = (arrival + self.char_time * bytes.len() as u32).max(self.free_at);
-        for output in outputs {
-            match output {
-                Output::Stall(pause) => at += pause,
-                Output::Close => return Err(io::ErrorKind::BrokenPipe.into()),
-                Output::Bytes(reply) => {
-                    at += self.char_time * reply.len() as u32;
-                    self.inbox.push_back((at, reply));
-                }
-            }
-            self.free_at = at;
-        }
-        Ok(())
+        self.inbox
+            .deliver(outputs, arrival, bytes.len(), self.char_time)
+            .map_err(|_| io::Error::from(io::ErrorKind::BrokenPipe))
     }
 
     fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
         let now = self.line.clock(self.index);
-        let deadline = now + timeout;
-        let Some((ready_at, _)) = self.inbox.front().filter(|(at, _)| *at <= deadline) else {
-            self.line.advance(self.index, deadline);
-            return Ok(0);
-        };
-        self.line.advance(self.index, *ready_at);
-        let Some((at, mut bytes)) = self.inbox.pop_front() else {
-            return Ok(0);
-        };
-        let n = buf.len().min(bytes.len());
-        buf[..n].copy_from_slice(&bytes[..n]);
-        if n < bytes.len() {
-            self.inbox.push_front((at, bytes.split_off(n)));
-        }
+        let (n, after) = self.inbox.read(buf, now, timeout);
+        self.line.advance(self.index, after);
         Ok(n)
     }
 
     fn discard_input(&mut self) -> io::Result<()> {
-        let now = self.line.clock(self.index);
-        self.inbox.retain(|(at, _)| *at > now);
+        self.inbox.discard(self.line.clock(self.index));
         Ok(())
     }
 
