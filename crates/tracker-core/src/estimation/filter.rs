@@ -582,6 +582,55 @@ mod tests {
         }
     }
 
+    #[test]
+    fn a_start_from_rays_apart_is_a_fix_start_widened_by_the_target_s_possible_move() {
+        let config = FilterConfig::default();
+        let rays = observers(0.0).map(|o| ray(o, target(0.0), 0.0));
+        let mut from_fix = BearingFilter::new(config);
+        from_fix.observe_fix_rays(at(0.0), target(0.0), &rays);
+        let mut apart = BearingFilter::new(config);
+        let gap = Span::from_millis(600);
+        assert!(apart.start_from_rays_apart(at(0.0), target(0.0), &rays, gap));
+        assert_eq!(apart.counters.starts_apart, 1);
+        let crossing = wrap_angle(rays[0].bearing_rad - rays[1].bearing_rad)
+            .sin()
+            .abs();
+        let moved = config.initial_speed_sigma_mps * 0.6 / crossing;
+        let covariance = |f: &BearingFilter| {
+            f.estimate_at(at(0.0))
+                .and_then(|e| e.position_covariance)
+                .expect("started")
+        };
+        let widened = covariance(&apart) - covariance(&from_fix);
+        for (i, j, want) in [(0, 0, moved * moved), (1, 1, moved * moved), (0, 1, 0.0)] {
+            assert!(
+                (widened[(i, j)] - want).abs() < 1e-12,
+                "({i}, {j}): {} against {want}",
+                widened[(i, j)]
+            );
+        }
+        // Once started it is not started again, from a fix or apart.
+        let elsewhere = Point2::new(0.3, 0.3);
+        assert!(!apart.start_from_rays_apart(at(0.1), elsewhere, &rays, gap));
+        assert_eq!(apart.counters.starts_apart, 1);
+        let position = apart.estimate_at(at(0.0)).expect("started").position;
+        assert!((position - target(0.0)).norm() < 1e-9, "{position:?}");
+        // Nor from a position that is not a number.
+        let mut fresh = BearingFilter::new(config);
+        let nowhere = Point2::new(f64::NAN, 0.2);
+        assert!(!fresh.start_from_rays_apart(at(0.0), nowhere, &rays, gap));
+        assert!(fresh.estimate_at(at(0.0)).is_none());
+    }
+
+    #[test]
+    fn estimators_built_on_fixes_do_not_start_from_rays_apart() {
+        let rays = observers(0.0).map(|o| ray(o, target(0.0), 0.0));
+        let mut two_fix = super::super::motion::TwoFixEstimator::new(Span::from_millis(500));
+        let gap = Span::from_millis(600);
+        assert!(!two_fix.start_from_rays_apart(at(0.0), target(0.0), &rays, gap));
+        assert!(two_fix.estimate_at(at(0.0)).is_none());
+    }
+
     fn started_filter(config: FilterConfig) -> BearingFilter {
         let mut filter = BearingFilter::new(config);
         let rays = observers(0.0).map(|o| ray(o, target(0.0), 0.0));
