@@ -344,6 +344,22 @@ mod tests {
     }
 
     #[test]
+    fn the_fault_mix_without_stalls_keeps_the_target_in_both_views() {
+        // The README's mix but its stalls: 84.9 % on these seeds when written; a
+        // drop below 75 % is a regression of the driver or the tracker on a faulty
+        // line. (With the stalls the mean is about 35 %, short of issue 10's 90 %.)
+        let faults = FaultConfig {
+            stall_probability: 0.0,
+            ..harsh()
+        };
+        let shares: Vec<f64> = (1..=20)
+            .map(|seed| rehearsed(faults.clone(), seed, 30.0).all_in_view_share())
+            .collect();
+        let mean = shares.iter().sum::<f64>() / shares.len() as f64;
+        assert!(mean > 0.75, "mean {mean:.3}: {shares:?}");
+    }
+
+    #[test]
     fn a_faulty_line_is_reproducible_by_its_seed() {
         let first = rehearsed(harsh(), 3, 8.0);
         let second = rehearsed(harsh(), 3, 8.0);
