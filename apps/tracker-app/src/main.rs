@@ -926,7 +926,7 @@ fn run_rehearse(args: &RehearseArgs) -> Result<(), Failure> {
             duration_s: args.duration,
             faults: faults.clone(),
         })
-        .map_err(|e| Failure::BadInput(anyhow::anyhow!(e)))?;
+        .map_err(|e| Failure::BadInput(e.into()))?;
         if let Some(dir) = &args.truth {
             write_rehearsal_truth(dir, seed, &team, &outcome.truth)
                 .map_err(|e| Failure::Runtime(e.context(format!("--truth {}", dir.display()))))?;

@@ -19,7 +19,8 @@ use std::time::Duration;
 use hal_khepera::Transport;
 use hal_sim::World;
 use khepera_emu::{FaultConfig, Session, TimedInbox, TruthSample};
-use team_file::Team;
+use team_file::{Team, TeamError};
+use thiserror::Error;
 use tracker_core::time::{Clock, Time};
 
 use crate::hardware::{HardwareRun, run_hardware_with};
@@ -58,13 +59,18 @@ impl RehearsalOutcome {
     }
 }
 
+/// Why a rehearsal could not start.
+#[derive(Debug, Error)]
+pub enum RehearsalError {
+    #[error("the rehearsal's world: {0}")]
+    World(#[from] TeamError),
+}
+
 /// Runs the team's robots against the emulated firmware for `duration_s` of world
 /// time.
-pub fn rehearse(rehearsal: &Rehearsal<'_>) -> Result<RehearsalOutcome, String> {
+pub fn rehearse(rehearsal: &Rehearsal<'_>) -> Result<RehearsalOutcome, RehearsalError> {
     let team = rehearsal.team;
-    let world = team
-        .build_world(rehearsal.seed)
-        .map_err(|e| format!("the world: {e}"))?;
+    let world = team.build_world(rehearsal.seed)?;
     let robots = world.robot_count();
     let line = Arc::new(Line {
         state: Mutex::new(LineState {
