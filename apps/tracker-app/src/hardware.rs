@@ -90,7 +90,14 @@ pub struct HardwareRun<'a> {
     /// by a run that did not end cleanly is resumed.
     pub journal: Option<PathBuf>,
     pub resume: bool,
+    /// Builds the tracker's target estimator instead of the configuration (None
+    /// builds the configured one; the rehearsal's `--oracle` passes the truth).
+    pub estimator: Option<&'a EstimatorFactory>,
 }
+
+/// Builds a target estimator for a robot's tracker.
+pub type EstimatorFactory =
+    dyn Fn() -> Box<dyn tracker_core::estimation::motion::TargetEstimator> + Sync;
 
 /// Radio messages read and thrown away at most when a run starts.
 const STALE_RADIO_DRAIN: usize = 64;
@@ -149,6 +156,9 @@ pub fn run_hardware_with<T: Transport, C: Clock>(
         tracing::info!(stale, "dropped the radio messages queued before this run");
     }
     let mut tracker = run.config.tracker(index);
+    if let Some(build) = run.estimator {
+        tracker.replace_estimator(build());
+    }
     let mut journal = start_journal(run, &mut robot, &mut tracker)?;
     let mut tee = Tee(sink, &mut journal);
     let sink = &mut tee;

@@ -162,6 +162,11 @@ struct RehearseArgs {
     /// `--truth` form).
     #[arg(long, value_name = "DIR")]
     truth: Option<PathBuf>,
+    /// Give every tracker the world's true target instead of its estimate (a
+    /// diagnostic, not a robot: it measures what the link, planning and control
+    /// achieve with a perfect estimate, the limit for any better estimator).
+    #[arg(long)]
+    oracle: bool,
     /// The robots' loops log warnings for every rejected frame; quiet by default.
     #[arg(long, default_value = "error")]
     log_level: String,
@@ -925,6 +930,7 @@ fn run_rehearse(args: &RehearseArgs) -> Result<(), Failure> {
             baud: args.baud,
             duration_s: args.duration,
             faults: faults.clone(),
+            oracle: args.oracle,
         })
         .map_err(|e| Failure::BadInput(e.into()))?;
         if let Some(dir) = &args.truth {
@@ -942,8 +948,12 @@ fn run_rehearse(args: &RehearseArgs) -> Result<(), Failure> {
                     .map(|f| format!("robot {} ended: {f}", robot.id))
             })
             .collect();
+        let started = outcome.world_start.map_or_else(
+            || "the world never started: a robot never drove".to_string(),
+            |t| format!("world started at {:.2} s", t.as_secs_f64()),
+        );
         println!(
-            "seed {seed}: target in every view {:.1} % of {} truth samples{}",
+            "seed {seed}: target in every view {:.1} % of {} truth samples ({started}){}",
             share * 100.0,
             outcome.truth.len(),
             if ended.is_empty() {
@@ -1148,6 +1158,7 @@ fn run_khepera(cli: &RunArgs) -> Result<(), Failure> {
                 .unwrap_or_else(|| journal::default_path(&config.name, robot_id)),
         ),
         resume: !cli.fresh,
+        estimator: None,
     };
     let result = match StreamTransport::connect(relay) {
         Ok(transport) => run_hardware(&run, transport, &mut sink),

@@ -10,7 +10,12 @@
 //! time, in the order of their clocks (ties by robot): a robot's command at time t
 //! waits until every other robot's clock has passed t. Reading a reply touches only
 //! the robot's own line, so it moves its clock and nothing else.
+//!
+//! As the emulator's does, the world stands still until every robot has sent its
+//! first wheel command (connecting over a faulty line may take seconds): world time 0
+//! is that moment, and the truth starts there.
 
+use std::cell::Cell;
 use std::io;
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
@@ -18,12 +23,16 @@ use std::time::Duration;
 
 use hal_khepera::Transport;
 use hal_sim::World;
+use hal_sim::target::TargetPath;
 use khepera_emu::{FaultConfig, Session, TimedInbox, TruthSample};
 use team_file::{Team, TeamError};
 use thiserror::Error;
+use tracker_core::estimation::TargetEstimate;
+use tracker_core::estimation::motion::TargetEstimator;
+use tracker_core::geometry::Point2;
 use tracker_core::time::{Clock, Time};
 
-use crate::hardware::{HardwareRun, run_hardware_with};
+use crate::hardware::{EstimatorFactory, HardwareRun, run_hardware_with};
 
 /// How often the truth is sampled, in world time (the emulator's `--truth` rate).
 pub const TRUTH_PERIOD: Duration = Duration::from_millis(100);
@@ -37,6 +46,9 @@ pub struct Rehearsal<'a> {
     pub duration_s: f64,
     /// The same faults on every robot's line, each drawn from its own seeded stream.
     pub faults: FaultConfig,
+    /// Give every tracker the world's true target instead of its estimate: what the
+    /// rest of the loop (link, planning, control) achieves with a perfect estimate.
+    pub oracle: bool,
 }
 
 /// What the world did: the truth, and how each robot's process ended.
@@ -45,6 +57,9 @@ pub struct RehearsalOutcome {
     pub truth: Vec<TruthSample>,
     /// Per robot, in the team's order: its process's error, if the run failed.
     pub failures: Vec<Option<String>>,
+    /// When, on the robots' clocks, the last robot's first wheel command started the
+    /// world; None if some robot never drove.
+    pub world_start: Option<Duration>,
 }
 
 impl RehearsalOutcome {
@@ -76,11 +91,13 @@ pub fn rehearse(rehearsal: &Rehearsal<'_>) -> Result<RehearsalOutcome, Rehearsal
         state: Mutex::new(LineState {
             world,
             clocks: vec![Duration::ZERO; robots],
+            driven: vec![false; robots],
+            world_start: None,
+            world_duration: world_duration(rehearsal),
             truth: Vec::new(),
         }),
         turn: Condvar::new(),
     });
-    line.lock().sample_truth_to(Duration::ZERO);
     let failures = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..robots)
             .map(|index| {
@@ -96,12 +113,19 @@ pub fn rehearse(rehearsal: &Rehearsal<'_>) -> Result<RehearsalOutcome, Rehearsal
             })
             .collect()
     });
-    let end = Duration::from_secs_f64(rehearsal.duration_s);
     let mut state = line.lock();
-    state.sample_truth_to(end);
+    if let Some(start) = state.world_start {
+        state.sample_truth_to(start + world_duration(rehearsal));
+    }
+    if state.truth.is_empty() {
+        // No robot ever drove: the world stood at its start the whole time.
+        let sample = TruthSample::of(&state.world);
+        state.truth.push(sample);
+    }
     Ok(RehearsalOutcome {
         truth: std::mem::take(&mut state.truth),
         failures,
+        world_start: state.world_start,
     })
 }
 
@@ -123,23 +147,43 @@ fn run_robot(rehearsal: &Rehearsal<'_>, line: &Arc<Line>, index: usize) -> Optio
         inbox: TimedInbox::new(),
         char_time: char_time(rehearsal.baud),
     };
+    let path = team.target_path().ok().cloned();
+    let world_line = Arc::clone(line);
+    let oracle = move || -> Box<dyn TargetEstimator> {
+        Box::new(Oracle {
+            path: path.clone(),
+            line: Arc::clone(&world_line),
+            asked: Cell::new(None),
+        })
+    };
     let run = HardwareRun {
         config: team,
         robot_id: id,
         port: "rehearsal",
         baud: rehearsal.baud,
-        duration_s: Some(rehearsal.duration_s),
+        // The clock ends the run, once the world has run its duration.
+        duration_s: None,
         stop: Arc::new(AtomicBool::new(false)),
         journal: None,
         resume: false,
+        estimator: rehearsal.oracle.then_some(&oracle as &EstimatorFactory),
     };
     let clock = SimClock {
         line: Arc::clone(line),
         index,
+        world_duration: world_duration(rehearsal),
     };
     run_hardware_with(&run, port, clock, &mut ())
         .err()
         .map(|e| e.to_string())
+}
+
+/// How long a robot waits for the world to start (every robot's first wheel
+/// command) before its run ends anyway.
+const START_WAIT_LIMIT: Duration = Duration::from_secs(60);
+
+fn world_duration(rehearsal: &Rehearsal<'_>) -> Duration {
+    Duration::try_from_secs_f64(rehearsal.duration_s).unwrap_or(Duration::ZERO)
 }
 
 fn char_time(baud: u32) -> Duration {
@@ -156,6 +200,13 @@ struct LineState {
     world: World,
     /// Each robot's time; `Duration::MAX` once its run has ended.
     clocks: Vec<Duration>,
+    /// Which robots have sent a wheel command.
+    driven: Vec<bool>,
+    /// The robots' time at which the world started (world time 0), once all drove.
+    world_start: Option<Duration>,
+    /// The truth is sampled up to this world time (the robots' last commands, the
+    /// stops after their runs, still step the world).
+    world_duration: Duration,
     truth: Vec<TruthSample>,
 }
 
@@ -179,7 +230,14 @@ impl Line {
 
     /// Runs `f` on the world at robot `index`'s time, once every other robot's clock
     /// has passed it (ties go to the lower index), with the world stepped there.
-    fn with_world<R>(&self, index: usize, f: impl FnOnce(&mut World, Duration) -> R) -> R {
+    /// `drives` says that this is a wheel command: the world starts once every robot
+    /// has sent one.
+    fn with_world<R>(
+        &self,
+        index: usize,
+        drives: bool,
+        f: impl FnOnce(&mut World, Duration) -> R,
+    ) -> R {
         let mut state = self.lock();
         loop {
             let now = state.clocks[index];
@@ -194,6 +252,12 @@ impl Line {
             state = self.turn.wait(state).unwrap_or_else(|p| p.into_inner());
         }
         let now = state.clocks[index];
+        if drives && state.world_start.is_none() {
+            state.driven[index] = true;
+            if state.driven.iter().all(|&d| d) {
+                state.world_start = Some(now);
+            }
+        }
         state.sample_truth_to(now);
         let result = f(&mut state.world, now);
         drop(state);
@@ -203,13 +267,23 @@ impl Line {
 }
 
 impl LineState {
-    /// Steps the world to `to`, sampling the truth on the way at every multiple of
-    /// [`TRUTH_PERIOD`].
+    /// World time at the robots' time `at`: 0 until the world starts.
+    fn world_time(&self, at: Duration) -> Duration {
+        self.world_start
+            .map_or(Duration::ZERO, |start| at.saturating_sub(start))
+    }
+
+    /// Steps the world to robot time `to`, sampling the truth on the way at every
+    /// multiple of [`TRUTH_PERIOD`] of world time (none before the world starts).
     fn sample_truth_to(&mut self, to: Duration) {
-        let to = Time::ZERO + span(to);
+        if self.world_start.is_none() {
+            return;
+        }
+        let to = Time::ZERO + span(self.world_time(to));
+        let last = Time::ZERO + span(self.world_duration);
         loop {
             let next = Time::ZERO + span(TRUTH_PERIOD * self.truth.len() as u32);
-            if next > to {
+            if next > to || next > last {
                 break;
             }
             self.world.advance_to(next);
@@ -250,7 +324,8 @@ impl Transport for SimPort {
         let index = self.index;
         let session = &mut self.session;
         // The command is carried out once its last byte is in.
-        let (arrival, outputs) = self.line.with_world(index, |world, now| {
+        let drives = bytes.first() == Some(&b'D');
+        let (arrival, outputs) = self.line.with_world(index, drives, |world, now| {
             (now, session.receive(bytes, world, index))
         });
         self.inbox
@@ -279,6 +354,8 @@ impl Transport for SimPort {
 struct SimClock {
     line: Arc<Line>,
     index: usize,
+    /// The run ends once the world has run this long.
+    world_duration: Duration,
 }
 
 impl Clock for SimClock {
@@ -288,10 +365,54 @@ impl Clock for SimClock {
 
     fn wait_until(&mut self, deadline: Time) -> bool {
         let micros = (deadline - Time::ZERO).as_micros().max(0);
-        self.line
-            .advance(self.index, Duration::from_micros(micros as u64));
-        true
+        let at = Duration::from_micros(micros as u64);
+        self.line.advance(self.index, at);
+        // As a stopped clock ends a hardware run (Ctrl-C), the world's end ends this.
+        match self.line.lock().world_start {
+            Some(start) => at < start + self.world_duration,
+            None => at < START_WAIT_LIMIT,
+        }
     }
+}
+
+/// The world's true target as an estimator (`--oracle`): it ignores fixes and
+/// bearings and always knows where the target is, with a covariance of nothing.
+struct Oracle {
+    /// None if the team has no target path (the estimate is then never known).
+    path: Option<TargetPath>,
+    /// Where the world's time is kept.
+    line: Arc<Line>,
+    /// The latest time asked about: the estimate is always as fresh as that.
+    asked: Cell<Option<Time>>,
+}
+
+impl TargetEstimator for Oracle {
+    fn observe_fix(&mut self, _time: Time, _position: Point2<f64>) {}
+
+    fn estimate_at(&self, time: Time) -> Option<TargetEstimate> {
+        let path = self.path.as_ref()?;
+        self.asked
+            .set(Some(self.asked.get().map_or(time, |t| t.max(time))));
+        let micros = u64::try_from((time - Time::ZERO).as_micros()).unwrap_or(0);
+        let seconds = self
+            .line
+            .lock()
+            .world_time(Duration::from_micros(micros))
+            .as_secs_f64();
+        Some(TargetEstimate {
+            time,
+            position: path.position(seconds),
+            velocity: path.velocity(seconds),
+            position_covariance: Some(nalgebra::Matrix2::zeros()),
+            velocity_covariance: Some(nalgebra::Matrix2::zeros()),
+        })
+    }
+
+    fn last_fix_time(&self) -> Option<Time> {
+        self.asked.get()
+    }
+
+    fn reset(&mut self) {}
 }
 
 #[cfg(test)]
@@ -327,6 +448,7 @@ mod tests {
             baud: 38_400,
             duration_s,
             faults,
+            oracle: false,
         })
         .expect("rehearsed")
     }
@@ -363,6 +485,24 @@ mod tests {
             .collect();
         let mean = shares.iter().sum::<f64>() / shares.len() as f64;
         assert!(mean > 0.75, "mean {mean:.3}: {shares:?}");
+    }
+
+    #[test]
+    fn the_world_waits_for_every_robot_s_first_wheel_command() {
+        // Seed 5's harsh line keeps robot 2 connecting for over two seconds: the
+        // target must not walk off meanwhile, as the emulator's world does not.
+        let clean = rehearsed(FaultConfig::default(), 5, 2.0);
+        let harsh = rehearsed(harsh(), 5, 2.0);
+        let clean_start = clean.world_start.expect("both drove");
+        let harsh_start = harsh.world_start.expect("both drove");
+        assert!(clean_start < Duration::from_millis(300), "{clean_start:?}");
+        assert!(harsh_start > Duration::from_secs(1), "{harsh_start:?}");
+        let team = emulator_pair();
+        let world = team.build_world(5).expect("the world");
+        for outcome in [&clean, &harsh] {
+            assert_eq!(outcome.truth.len(), 21, "0 to 2 s of world time");
+            assert_eq!(outcome.truth[0], TruthSample::of(&world));
+        }
     }
 
     #[test]

@@ -103,27 +103,42 @@ fn twenty_percent_radio_loss_still_tracks() {
 }
 
 #[test]
-fn without_the_radio_nobody_triangulates_and_the_robots_hold() {
+fn without_the_radio_nobody_triangulates_and_each_robot_follows_its_own_bearing() {
     // Each tracker knows only its own readings and its teammates' messages: with every
-    // frame lost there is no fix, no estimate, and no plan to drive on. A robot that
-    // sees the target while no teammate does closes in on it for two seconds at
-    // 4 cm/s, no more (8 cm).
+    // frame lost there is no fix. Each robot starts an estimate from its own bearing
+    // alone (`tracker.start_alone_after_s`), its range the formation's distance, and
+    // keeps the target in view on it, never driving into it. Robots that stood
+    // instead (the code before) lost the target after 4 s: about 21 % of 20 s.
     let mut scenario = default_scenario();
     scenario.world.radio.loss_probability = 1.0;
-    let (record, summary) = run(&scenario, 1, 10.0);
-    assert_eq!(summary.fixes, 0);
-    let first = record.truths().next().expect("ticks");
-    let last = record.truths().last().expect("ticks");
-    for (index, id) in [1u8, 2].into_iter().enumerate() {
-        let start = first.robots[index];
-        let end = last.robots[index];
+    let mut shares = Vec::new();
+    for seed in [1, 2, 3] {
+        let (record, summary) = run(&scenario, seed, 20.0);
+        assert_eq!(summary.fixes, 0);
+        for id in [1u8, 2] {
+            let robot = record.last_cycle(id).expect("robot ran");
+            assert!(
+                robot.estimate.is_some(),
+                "seed {seed}: robot {id} has no estimate"
+            );
+        }
+        let nearest = record
+            .truths()
+            .flat_map(|t| {
+                t.robots
+                    .iter()
+                    .map(|r| (r[0] - t.target[0]).hypot(r[1] - t.target[1]))
+                    .collect::<Vec<_>>()
+            })
+            .fold(f64::INFINITY, f64::min);
         assert!(
-            (end[0] - start[0]).hypot(end[1] - start[1]) < 0.09,
-            "robot {id} drove off without an estimate"
+            nearest > scenario.tracker.camera.min_range_m,
+            "seed {seed}: a robot came {nearest:.3} m from the target"
         );
-        let robot = record.last_cycle(id).expect("robot ran");
-        assert!(robot.estimate.is_none());
+        shares.extend(summary.robots.iter().map(|r| r.in_view_share));
     }
+    let mean = shares.iter().sum::<f64>() / shares.len() as f64;
+    assert!(mean > 0.35, "in view {mean:.3} of the time: {shares:?}");
 }
 
 #[test]

@@ -24,7 +24,7 @@
 use nalgebra::{Matrix2, Matrix4, RowVector4, Vector4};
 
 use super::bound::fisher_information;
-use super::motion::{TargetEstimate, TargetEstimator};
+use super::motion::{RangePrior, TargetEstimate, TargetEstimator};
 use super::triangulation::BearingRay;
 use crate::geometry::{Point2, Vector2, wrap_angle};
 use crate::time::{Span, Time};
@@ -106,6 +106,8 @@ pub struct FilterCounters {
     pub restarts: u64,
     /// Starts from two bearings taken apart in time, not from a fix.
     pub starts_apart: u64,
+    /// Starts from one bearing and a range prior, not from a fix.
+    pub starts_alone: u64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -158,6 +160,8 @@ pub struct BearingFilter {
     head: Option<Mixture>,
     refusals_in_a_row: u32,
     last_taken: Option<Time>,
+    /// The cameras' greatest range, if known ([`TargetEstimator::set_camera_range`]).
+    max_range_m: Option<f64>,
     pub counters: FilterCounters,
 }
 
@@ -174,6 +178,7 @@ impl BearingFilter {
             head: None,
             refusals_in_a_row: 0,
             last_taken: None,
+            max_range_m: None,
             counters: FilterCounters::default(),
         }
     }
@@ -245,7 +250,9 @@ impl BearingFilter {
             Some(head) if in_order => head,
             _ => self.pending[..before]
                 .iter()
-                .fold(folded, |state, bearing| fuse(&state, bearing, &self.config)),
+                .fold(folded, |state, bearing| {
+                    fuse(&state, bearing, &self.config, self.max_range_m)
+                }),
         };
         let prior = predict(
             &mix(
@@ -274,7 +281,7 @@ impl BearingFilter {
         // order, which leaves the head as it was.
         self.fold_older_than(self.newest_time() - self.lag);
         if in_order {
-            self.head = Some(fuse(&then, &bearing, &self.config));
+            self.head = Some(fuse(&then, &bearing, &self.config, self.max_range_m));
         } else {
             self.recompute_head();
         }
@@ -297,16 +304,16 @@ impl BearingFilter {
             .partition_point(|b| b.time < until)
             .max(self.pending.len().saturating_sub(MAX_PENDING));
         for bearing in self.pending.drain(..keep_from) {
-            state = fuse(&state, &bearing, &self.config);
+            state = fuse(&state, &bearing, &self.config, self.max_range_m);
         }
         self.folded = Some(state);
     }
 
     fn recompute_head(&mut self) {
         self.head = self.folded.map(|folded| {
-            self.pending
-                .iter()
-                .fold(folded, |state, bearing| fuse(&state, bearing, &self.config))
+            self.pending.iter().fold(folded, |state, bearing| {
+                fuse(&state, bearing, &self.config, self.max_range_m)
+            })
         });
     }
 
@@ -423,17 +430,57 @@ fn update(prior: &Gaussian, ray: &BearingRay, gate_sigmas: f64) -> Option<(Gauss
     ))
 }
 
+/// How firmly an estimate beyond the camera's range is pulled back to it, m: the
+/// range's standard deviation in the pseudo-measurement at the limit.
+const RANGE_LIMIT_SIGMA_M: f64 = 0.02;
+
+/// The model with its position no farther than `max_m` from `origin`, whose camera saw
+/// the target: bearings from one place say nothing of the range, and a wrong velocity
+/// carries the estimate off along them, where no camera could have seen it. Beyond
+/// the limit the range is measured there (a pseudo-measurement); inside it, nothing
+/// changes, so the limit adds no information the bearings did not have.
+fn within_range(model: &Gaussian, origin: Point2<f64>, max_m: f64) -> Gaussian {
+    let dx = model.mean[0] - origin.x;
+    let dy = model.mean[1] - origin.y;
+    let range = dx.hypot(dy);
+    if !(range.is_finite() && range > max_m && max_m > 0.0) {
+        return *model;
+    }
+    let h = RowVector4::new(dx / range, dy / range, 0.0, 0.0);
+    let variance = RANGE_LIMIT_SIGMA_M.powi(2);
+    let s = (h * model.covariance * h.transpose())[(0, 0)] + variance;
+    if !(s.is_finite() && s > 0.0) {
+        return *model;
+    }
+    let gain = model.covariance * h.transpose() / s;
+    let i_kh = Matrix4::identity() - gain * h;
+    let covariance =
+        i_kh * model.covariance * i_kh.transpose() + gain * gain.transpose() * variance;
+    Gaussian {
+        mean: model.mean + gain * (max_m - range),
+        covariance: (covariance + covariance.transpose()) / 2.0,
+    }
+}
+
 /// Mixes, predicts to the bearing and fuses it into each model, weighing the models
 /// by how well each predicted it. A model whose gate refuses the bearing (the window
 /// was refolded after a late bearing) only moves in time and keeps its weight.
-fn fuse(state: &Mixture, bearing: &TimedBearing, config: &FilterConfig) -> Mixture {
+fn fuse(
+    state: &Mixture,
+    bearing: &TimedBearing,
+    config: &FilterConfig,
+    max_range_m: Option<f64>,
+) -> Mixture {
     let dt = (bearing.time - state.time).as_secs_f64().max(0.0);
     let prior = predict(&mix(state, dt, config), bearing.time, config);
     let mut posterior = prior;
     let mut likelihoods = [0.0; 2];
     for (j, model) in prior.models.iter().enumerate() {
         if let Some((updated, likelihood)) = update(model, &bearing.ray, config.gate_sigmas) {
-            posterior.models[j] = updated;
+            posterior.models[j] = match max_range_m {
+                Some(max_m) => within_range(&updated, bearing.ray.origin, max_m),
+                None => updated,
+            };
             likelihoods[j] = likelihood;
         }
     }
@@ -498,6 +545,36 @@ impl TargetEstimator for BearingFilter {
         );
         self.counters.starts_apart += 1;
         true
+    }
+
+    fn start_from_one_ray(&mut self, time: Time, ray: &BearingRay, range: RangePrior) -> bool {
+        let valid = ray.origin.x.is_finite()
+            && ray.origin.y.is_finite()
+            && ray.bearing_rad.is_finite()
+            && ray.sigma_rad.is_finite()
+            && ray.sigma_rad > 0.0
+            && range.mean_m.is_finite()
+            && range.mean_m > 0.0
+            && range.sigma_m.is_finite()
+            && range.sigma_m > 0.0;
+        if self.started() || !valid {
+            return false;
+        }
+        // Along the ray the range prior's spread, across it the bearing's at that
+        // range (scaled as a fix's start is).
+        let along = crate::geometry::unit(ray.bearing_rad);
+        let across = Vector2::new(-along.y, along.x);
+        let across_sigma = range.mean_m * ray.sigma_rad;
+        let covariance = (along * along.transpose()) * range.sigma_m.powi(2)
+            + (across * across.transpose())
+                * (across_sigma.powi(2) * self.config.initial_covariance_scale);
+        self.start(time, ray.origin + range.mean_m * along, covariance);
+        self.counters.starts_alone += 1;
+        true
+    }
+
+    fn set_camera_range(&mut self, max_m: f64) {
+        self.max_range_m = (max_m.is_finite() && max_m > 0.0).then_some(max_m);
     }
 
     fn observe_bearing(&mut self, time: Time, ray: BearingRay) -> BearingOutcome {
@@ -779,6 +856,100 @@ mod tests {
         let seen = direction(&(turned(7.0) - origin));
         let estimated = direction(&(estimate.position - origin));
         assert!((seen - estimated).abs() < 0.01, "{seen} {estimated}");
+    }
+
+    #[test]
+    fn a_start_from_one_ray_puts_the_range_prior_along_it_and_the_bearing_across() {
+        let config = FilterConfig::default();
+        let origin = Point2::new(0.1, -0.1);
+        let along = crate::geometry::unit(0.7);
+        let one = BearingRay {
+            origin,
+            bearing_rad: 0.7,
+            sigma_rad: SIGMA,
+        };
+        let prior = RangePrior {
+            mean_m: 0.2,
+            sigma_m: 0.05,
+        };
+        let mut filter = BearingFilter::new(config);
+        assert!(filter.start_from_one_ray(at(1.0), &one, prior));
+        assert_eq!(filter.counters.starts_alone, 1);
+        let estimate = filter.estimate_at(at(1.0)).expect("started");
+        assert!((estimate.position - (origin + 0.2 * along)).norm() < 1e-12);
+        let covariance = estimate.position_covariance.expect("the filter's");
+        let across = Vector2::new(-along.y, along.x);
+        let variance = |u: Vector2<f64>| (u.transpose() * covariance * u)[(0, 0)];
+        assert!((variance(along) - 0.05f64.powi(2)).abs() < 1e-12);
+        let across_var = (0.2 * SIGMA).powi(2) * config.initial_covariance_scale;
+        assert!((variance(across) - across_var).abs() < 1e-12);
+        assert!((along.transpose() * covariance * across)[(0, 0)].abs() < 1e-12);
+        // Once started, never again; nor from a prior that is not a range.
+        assert!(!filter.start_from_one_ray(at(1.1), &one, prior));
+        assert_eq!(filter.counters.starts_alone, 1);
+        for bad in [0.0, -0.1, f64::NAN] {
+            let mut fresh = BearingFilter::new(config);
+            let prior = RangePrior {
+                mean_m: bad,
+                sigma_m: 0.05,
+            };
+            assert!(!fresh.start_from_one_ray(at(1.0), &one, prior));
+            let prior = RangePrior {
+                mean_m: 0.2,
+                sigma_m: bad,
+            };
+            assert!(!fresh.start_from_one_ray(at(1.0), &one, prior));
+            assert!(fresh.estimate_at(at(1.0)).is_none());
+        }
+        // Estimators built on fixes do not start from one ray.
+        let mut two_fix = super::super::motion::TwoFixEstimator::new(Span::from_millis(500));
+        assert!(!two_fix.start_from_one_ray(at(1.0), &one, prior));
+    }
+
+    /// The two robots' run for 5 s (the filter learns the target's 3 cm/s along +x),
+    /// then the target stops and only the first robot, stopped too, sees it for 20 s:
+    /// its bearings say nothing of the range, and the learnt velocity's part along
+    /// its line of sight carries the estimate off along it. The estimate at 25 s, and
+    /// the robot's place.
+    fn stopped_and_seen_by_one(max_range_m: Option<f64>) -> (TargetEstimate, Point2<f64>) {
+        let mut filter = started_filter(FilterConfig::default());
+        if let Some(max_m) = max_range_m {
+            filter.set_camera_range(max_m);
+        }
+        let mut noise = Noise(21);
+        run(&mut filter, 5.0, &mut noise);
+        let origin = observers(5.0)[0];
+        for k in 1..=400 {
+            let t = 5.0 + 0.05 * f64::from(k);
+            filter.observe_bearing(at(t), ray(origin, target(5.0), noise.next()));
+        }
+        (filter.estimate_at(at(25.0)).expect("estimate"), origin)
+    }
+
+    #[test]
+    fn an_estimate_is_kept_within_the_camera_s_range_of_the_bearings_that_saw_it() {
+        let (free, origin) = stopped_and_seen_by_one(None);
+        let (limited, _) = stopped_and_seen_by_one(Some(0.25));
+        let range = |e: &TargetEstimate| (e.position - origin).norm();
+        // The robot sees the target, so it is within the camera's 25 cm; without the
+        // limit the estimate drifts beyond, with it it is held there (to the pull's
+        // softness) and nearer the truth.
+        assert!(range(&free) > 0.27, "free {}", range(&free));
+        assert!(range(&limited) < 0.255, "limited {}", range(&limited));
+        let truth = target(5.0);
+        assert!(
+            (limited.position - truth).norm() < (free.position - truth).norm(),
+            "limited {:?}, free {:?}",
+            limited.position,
+            free.position
+        );
+        // Within range the limit changes nothing: the two robots' run.
+        let mut inside = started_filter(FilterConfig::default());
+        inside.set_camera_range(0.25);
+        let mut plain = started_filter(FilterConfig::default());
+        run(&mut inside, 5.0, &mut Noise(23));
+        run(&mut plain, 5.0, &mut Noise(23));
+        assert_eq!(inside.estimate_at(at(5.0)), plain.estimate_at(at(5.0)));
     }
 
     #[test]

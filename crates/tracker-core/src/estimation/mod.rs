@@ -19,8 +19,8 @@ pub use bound::{crb_rms, fisher_information, pair_crb_rms, uniform_sigma};
 pub use filter::{BearingFilter, BearingOutcome, FilterConfig, FilterCounters};
 pub use least_squares::triangulate_least_squares;
 pub use motion::{
-    EstimatorConfig, LineFitEstimator, MAX_ESTIMATOR_WINDOW_S, TargetEstimate, TargetEstimator,
-    TwoFixEstimator,
+    EstimatorConfig, LineFitEstimator, MAX_ESTIMATOR_WINDOW_S, RangePrior, TargetEstimate,
+    TargetEstimator, TwoFixEstimator,
 };
 pub use quadratic::QuadraticFitEstimator;
 pub use triangulation::{BearingRay, NoFix, PairFix, range_from_teammate, triangulate_pair};

@@ -29,6 +29,14 @@ pub struct TargetEstimate {
     pub velocity_covariance: Option<Matrix2<f64>>,
 }
 
+/// What is known of a target's range along a single bearing: a camera that sees it
+/// sees it between its least and greatest range, most likely near the formation's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RangePrior {
+    pub mean_m: f64,
+    pub sigma_m: f64,
+}
+
 /// Fixes and bearings in, a state estimate at any time out. Estimators built on fixes
 /// ignore the bearings; the recursive filter starts from a fix and then fuses bearings.
 /// Times are passed in; nothing reads a clock.
@@ -52,6 +60,15 @@ pub trait TargetEstimator: Send {
     ) -> bool {
         false
     }
+    /// Starts an estimator that has not started from one ray and a prior on the
+    /// target's range along it (no teammate's bearing came to cross it with). Fix-based
+    /// estimators ignore it. Returns whether it started.
+    fn start_from_one_ray(&mut self, _time: Time, _ray: &BearingRay, _range: RangePrior) -> bool {
+        false
+    }
+    /// The cameras' range: a bearing's target lies at most `max_m` from its origin.
+    /// Estimators built on fixes ignore it (the tracker gates their fixes).
+    fn set_camera_range(&mut self, _max_m: f64) {}
     /// One bearing, as it arrives (own or a teammate's, in any time order).
     fn observe_bearing(&mut self, _time: Time, _ray: BearingRay) -> BearingOutcome {
         BearingOutcome::Ignored

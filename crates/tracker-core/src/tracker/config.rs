@@ -24,6 +24,7 @@ pub struct Timing {
     pub pairing_tolerance: Span,
     pub interpolation_gap: Span,
     pub start_pairing_gap: Span,
+    pub start_alone_after: Span,
     pub teammate_timeout: Span,
     pub estimate_timeout: Span,
     pub max_clock_skew: Span,
@@ -98,6 +99,13 @@ pub struct TrackerConfig {
     /// is not a fix: fixes stay snapshots, compared with the bound. 0 starts only from
     /// fixes.
     pub start_pairing_gap_s: f64,
+    /// Once the target has been seen (by this robot or a teammate) for this long and
+    /// no pair, near or apart, has started the estimate, the newest bearing starts it
+    /// alone, its range the formation's distance spread over the camera's range: a
+    /// robot whose teammate never saw the target, or whose teammate's link stalled at
+    /// the start, would otherwise sit without an estimate while the target walks out
+    /// of range. Not a fix. 0 never starts from one bearing.
+    pub start_alone_after_s: f64,
     /// A teammate heard from longer ago than this is left out of the formation midpoint.
     pub teammate_timeout_s: f64,
     /// With no fix for this long the estimate is too old to plan on; the robots hold.
@@ -142,6 +150,7 @@ impl Default for TrackerConfig {
             pairing_tolerance_s: 0.02,
             interpolation_gap_s: 0.5,
             start_pairing_gap_s: 1.0,
+            start_alone_after_s: 1.0,
             teammate_timeout_s: 1.0,
             estimate_timeout_s: 3.0,
             view_margin_rad: 3f64.to_radians(),
@@ -235,6 +244,12 @@ impl TrackerConfig {
             start_pairing_gap: span(
                 "start_pairing_gap_s",
                 self.start_pairing_gap_s,
+                0.0,
+                MAX_TIME_SETTING_S,
+            )?,
+            start_alone_after: span(
+                "start_alone_after_s",
+                self.start_alone_after_s,
                 0.0,
                 MAX_TIME_SETTING_S,
             )?,

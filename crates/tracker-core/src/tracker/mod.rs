@@ -16,7 +16,7 @@ pub use teammates::{FrameRejection, RadioCounters, RadioPolicy, TeammateReport, 
 use crate::bearing::{BearingExtractor, NoTarget};
 use crate::control::{ControlInput, ControlOutput, VirtualVehicle, WheelQuantizer};
 use crate::estimation::{
-    BearingOutcome, BearingRay, FilterCounters, NoFix, TargetEstimate, TargetEstimator,
+    BearingOutcome, BearingRay, FilterCounters, NoFix, RangePrior, TargetEstimate, TargetEstimator,
     triangulate_least_squares, triangulate_pair,
 };
 use crate::geometry::{Point2, Pose, direction, unit, wrap_angle};
@@ -40,9 +40,11 @@ const OWN_HISTORY: Span = Span::from_millis(2000);
 /// default: 2 s of it).
 const CREEP_DISTANCE_M: f64 = 0.08;
 const CREEP_SHARE: f64 = 0.5;
-/// A searching robot drives towards a prediction farther than this share of its
-/// camera's range.
-const APPROACH_BEYOND: f64 = 0.8;
+/// A searching robot drives towards a prediction it faces farther than this share of
+/// its camera's range (10 cm of 25): facing it and not seeing it, the target is
+/// most likely farther than predicted (a single robot's bearings leave the range to
+/// the prior), and the view's near part is where it is not.
+const APPROACH_BEYOND: f64 = 0.4;
 /// Before a plan, a drive to keep the formation's distance to an estimate stops
 /// short of this share of that distance if held for [`SAFE_HOLD`].
 const APPROACH_TO_SHARE: f64 = 0.5;
@@ -364,6 +366,8 @@ pub struct RobotTracker {
     /// When the first step ran, which teammates have been heard, which strangers sent
     /// frames, and whether the silence of the others has been reported.
     first_time: Option<Time>,
+    /// Since when a bearing (own or a teammate's) has been at hand with no estimate.
+    sighted_unstarted_since: Option<Time>,
     heard: TeamIds,
     strangers: TeamIds,
     own_id_heard: bool,
@@ -384,7 +388,11 @@ impl RobotTracker {
             desired_bearing_rad: config.formation.desired_bearing(lateral_offset_m),
             extractor: BearingExtractor::new(config.bearing.clone(), calibration),
             odometry: Odometry::new(config.wheels, identity.start),
-            estimator: config.estimator.build(),
+            estimator: {
+                let mut estimator = config.estimator.build();
+                estimator.set_camera_range(config.camera.max_range_m);
+                estimator
+            },
             teammates: Teammates::new(
                 &identity.teammates,
                 RadioPolicy {
@@ -414,6 +422,7 @@ impl RobotTracker {
             sweep: Sweep::new(place_in_team(&identity)),
             sequence: 0,
             first_time: None,
+            sighted_unstarted_since: None,
             heard: TeamIds::default(),
             strangers: TeamIds::default(),
             own_id_heard: false,
@@ -436,6 +445,14 @@ impl RobotTracker {
 
     pub fn id(&self) -> u8 {
         self.identity.id
+    }
+
+    /// Replaces the target estimator the configuration built (a research hook: the
+    /// rehearsal's `--oracle` gives the tracker the world's truth through it, to
+    /// measure what the rest of the loop achieves with a perfect estimate).
+    pub fn replace_estimator(&mut self, mut estimator: Box<dyn TargetEstimator>) {
+        estimator.set_camera_range(self.config.camera.max_range_m);
+        self.estimator = estimator;
     }
 
     pub fn config(&self) -> &TrackerConfig {
@@ -534,6 +551,7 @@ impl RobotTracker {
         }
         self.report_silent_teammates(now, &mut events);
         self.triangulate_fresh(&mut fixes, &mut events);
+        self.start_alone(now);
 
         let plan = self.plan_if_due(now, pose, &mut events);
         let estimate = self.estimator.estimate_at(now);
@@ -832,6 +850,48 @@ impl RobotTracker {
             self.estimator
                 .start_from_rays_apart(time, position, rays, apart);
         }
+    }
+
+    /// Starts an estimate that nothing else started from the newest bearing alone, own
+    /// or a teammate's ([`TrackerConfig::start_alone_after_s`]): its range the
+    /// formation's distance, spread over the camera's range.
+    fn start_alone(&mut self, now: Time) {
+        let wait = self.timing.start_alone_after;
+        if wait == Span::ZERO || self.estimator.estimate_at(now).is_some() {
+            self.sighted_unstarted_since = None;
+            return;
+        }
+        let own = self
+            .history
+            .iter()
+            .filter_map(|s| Some((s.time, self.ray(&s.pose, s.bearing?))))
+            .max_by_key(|(time, _)| *time);
+        let teammate = self
+            .teammates
+            .reports()
+            .filter_map(|r| Some((r.time, self.ray(&r.frame.pose, r.frame.bearing?))))
+            .max_by_key(|(time, _)| *time);
+        // The newer of the two; this robot's own on a tie.
+        let newest = match (own, teammate) {
+            (Some(own), Some(mate)) => Some(if mate.0 > own.0 { mate } else { own }),
+            (own, mate) => own.or(mate),
+        };
+        let Some((time, ray)) = newest else {
+            return;
+        };
+        let since = *self.sighted_unstarted_since.get_or_insert(now);
+        if now - since < wait {
+            return;
+        }
+        let camera = &self.config.camera;
+        let range = RangePrior {
+            mean_m: self
+                .formation_range_m()
+                .clamp(camera.min_range_m, camera.max_range_m),
+            // A range uniform over the camera's.
+            sigma_m: (camera.max_range_m - camera.min_range_m) / 12f64.sqrt(),
+        };
+        self.estimator.start_from_one_ray(time, &ray, range);
     }
 
     /// The fix, or why it is refused: it lies beyond the camera's range (with the
@@ -1454,6 +1514,8 @@ mod tests {
         let heading = std::f64::consts::FRAC_PI_2;
         let config = TrackerConfig {
             start_pairing_gap_s,
+            // Only the start from bearings apart, not from one alone.
+            start_alone_after_s: 0.0,
             ..TrackerConfig::default()
         };
         let at = |x| Pose::new(x, 0.0, heading);
@@ -1497,6 +1559,44 @@ mod tests {
             .diagonal()
             .map(f64::sqrt);
         assert!(fix_sigma.x < 0.01, "{fix_sigma:?}");
+    }
+
+    #[test]
+    fn a_robot_that_alone_sees_the_target_starts_from_its_bearing_after_the_wait() {
+        // No teammate's frame ever comes: after `start_alone_after_s` of sightings the
+        // newest bearing starts the estimate, on that bearing at the formation's range.
+        let heading = std::f64::consts::FRAC_PI_2;
+        let target = Point2::new(0.0, 0.2);
+        let (left_scan, _) = scans_towards(target);
+        let (mut left, _) = facing_pair();
+        let wait = left.config().start_alone_after_s;
+        assert!(wait > 0.5, "{wait}");
+        for k in 0..(wait * 10.0).round() as u32 {
+            let out = step(&mut left, 0.1 * f64::from(k), &left_scan, &[]);
+            assert!(
+                out.estimate.is_none(),
+                "started before the wait, at step {k}"
+            );
+        }
+        let out = step(&mut left, wait + 0.05, &left_scan, &[]);
+        let estimate = out.estimate.expect("started from its bearing alone");
+        let pose = Pose::new(-0.045, 0.0, heading);
+        let lens = pose.position + left.config().camera.mount_offset_m * pose.forward();
+        let offset = estimate.position - lens;
+        let seen = direction(&(target - lens));
+        assert!(wrap_angle(direction(&offset) - seen).abs() < 0.02);
+        assert!((offset.norm() - left.formation_range_m()).abs() < 1e-9);
+        // 0 never starts from one bearing.
+        let config = TrackerConfig {
+            start_alone_after_s: 0.0,
+            ..TrackerConfig::default()
+        };
+        let at = Pose::new(-0.045, 0.0, heading);
+        let mut never = tracker_with(config, 1, Role::Left, at, (2, Role::Right));
+        for k in 0..30 {
+            let out = step(&mut never, 0.1 * f64::from(k), &left_scan, &[]);
+            assert!(out.estimate.is_none());
+        }
     }
 
     #[test]
@@ -2120,7 +2220,7 @@ mod tests {
     fn a_searching_robot_drives_towards_an_estimate_it_faces_beyond_its_range_only() {
         // Blind, with an estimate the events hold on (its velocity is still the
         // prior's): the robot turns to it, and drives to it only while the camera
-        // faces it and it lies beyond 80 % of the camera's range.
+        // faces it and it lies beyond 40 % of the camera's range.
         let speed_with_estimate_at = |target: Point2<f64>| {
             let (mut left, _) = pair();
             left.estimator.observe_fix(Time::ZERO, target);
@@ -2130,13 +2230,9 @@ mod tests {
         };
         let approach = pair().0.config().search.approach_speed_mps;
         assert_eq!(speed_with_estimate_at(Point2::new(0.4, 0.0)), approach);
+        assert_eq!(speed_with_estimate_at(Point2::new(0.03, 0.0)), 0.0, "near");
         assert_eq!(
-            speed_with_estimate_at(Point2::new(0.12, 0.0)),
-            0.0,
-            "in range"
-        );
-        assert_eq!(
-            speed_with_estimate_at(Point2::new(0.2, 0.0)),
+            speed_with_estimate_at(Point2::new(0.08, 0.0)),
             approach,
             "just beyond"
         );
