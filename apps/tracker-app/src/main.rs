@@ -162,6 +162,12 @@ struct RehearseArgs {
     /// `--truth` form).
     #[arg(long, value_name = "DIR")]
     truth: Option<PathBuf>,
+    /// Write each seed's robot runs as DIR/seed<N>/robot<ID> (record, summary.json,
+    /// run.csv, as `--backend khepera --output` writes them) and its truth as
+    /// DIR/seed<N>/truth.csv, replacing what is there; `tracker-app score
+    /// DIR/seed<N>/robot* --truth DIR/seed<N>/truth.csv` then scores the seed.
+    #[arg(long, value_name = "DIR")]
+    output: Option<PathBuf>,
     /// Give every tracker the world's true target instead of its estimate (a
     /// diagnostic, not a robot: it measures what the link, planning and control
     /// achieve with a perfect estimate, the limit for any better estimator).
@@ -931,11 +937,21 @@ fn run_rehearse(args: &RehearseArgs) -> Result<(), Failure> {
             duration_s: args.duration,
             faults: faults.clone(),
             oracle: args.oracle,
+            output: args
+                .output
+                .as_ref()
+                .map(|dir| dir.join(format!("seed{seed}"))),
         })
         .map_err(|e| Failure::BadInput(e.into()))?;
         if let Some(dir) = &args.truth {
-            write_rehearsal_truth(dir, seed, &team, &outcome.truth)
+            let path = dir.join(format!("truth-seed{seed}.csv"));
+            write_rehearsal_truth(&path, &team, &outcome.truth)
                 .map_err(|e| Failure::Runtime(e.context(format!("--truth {}", dir.display()))))?;
+        }
+        if let Some(dir) = &args.output {
+            let path = dir.join(format!("seed{seed}")).join("truth.csv");
+            write_rehearsal_truth(&path, &team, &outcome.truth)
+                .map_err(|e| Failure::Runtime(e.context(format!("--output {}", dir.display()))))?;
         }
         let share = outcome.all_in_view_share();
         let ended: Vec<String> = team
@@ -977,14 +993,14 @@ fn run_rehearse(args: &RehearseArgs) -> Result<(), Failure> {
 }
 
 fn write_rehearsal_truth(
-    dir: &Path,
-    seed: u64,
+    path: &Path,
     team: &Team,
     truth: &[khepera_emu::TruthSample],
 ) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir)?;
-    let path = dir.join(format!("truth-seed{seed}.csv"));
-    let file = std::fs::File::create(&path).with_context(|| path.display().to_string())?;
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let file = std::fs::File::create(path).with_context(|| path.display().to_string())?;
     let ids: Vec<u8> = team.robots.iter().map(|r| r.id).collect();
     khepera_emu::truth::write_csv(std::io::BufWriter::new(file), &ids, truth)?;
     Ok(())

@@ -17,6 +17,7 @@
 
 use std::cell::Cell;
 use std::io;
+use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::Duration;
@@ -32,7 +33,8 @@ use tracker_core::estimation::motion::TargetEstimator;
 use tracker_core::geometry::Point2;
 use tracker_core::time::{Clock, Time};
 
-use crate::hardware::{EstimatorFactory, HardwareRun, run_hardware_with};
+use crate::hardware::{EstimatorFactory, HardwareRun, header, run_hardware_with};
+use crate::outputs::{Exports, OutputError, RunOutputs};
 
 /// How often the truth is sampled, in world time (the emulator's `--truth` rate).
 pub const TRUTH_PERIOD: Duration = Duration::from_millis(100);
@@ -49,6 +51,9 @@ pub struct Rehearsal<'a> {
     /// Give every tracker the world's true target instead of its estimate: what the
     /// rest of the loop (link, planning, control) achieves with a perfect estimate.
     pub oracle: bool,
+    /// Write each robot's run (record, summary, CSV) into `<dir>/robot<id>`, as
+    /// `--backend khepera --output` does, for `tracker-app score` with the truth.
+    pub output: Option<PathBuf>,
 }
 
 /// What the world did: the truth, and how each robot's process ended.
@@ -79,6 +84,8 @@ impl RehearsalOutcome {
 pub enum RehearsalError {
     #[error("the rehearsal's world: {0}")]
     World(#[from] TeamError),
+    #[error("a robot's run: {0}")]
+    Output(#[from] OutputError),
 }
 
 /// Runs the team's robots against the emulated firmware for `duration_s` of world
@@ -98,21 +105,45 @@ pub fn rehearse(rehearsal: &Rehearsal<'_>) -> Result<RehearsalOutcome, Rehearsal
         }),
         turn: Condvar::new(),
     });
-    let failures = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..robots)
-            .map(|index| {
+    // Each robot's outputs, opened before anything runs so a bad directory stops it.
+    let mut outputs = Vec::with_capacity(robots);
+    for robot in &team.robots {
+        outputs.push(match &rehearsal.output {
+            Some(dir) => {
+                let dir = dir.join(format!("robot{}", robot.id));
+                crate::outputs::prepare(&dir, true)?;
+                let head = header(team, robot.id, REHEARSAL_PORT);
+                Some(RunOutputs::create(
+                    &dir,
+                    &head,
+                    team,
+                    Exports {
+                        csv: true,
+                        mcap: false,
+                    },
+                )?)
+            }
+            None => None,
+        });
+    }
+    let ended: Vec<Result<Option<String>, OutputError>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = outputs
+            .into_iter()
+            .enumerate()
+            .map(|(index, sink)| {
                 let line = Arc::clone(&line);
-                scope.spawn(move || run_robot(rehearsal, &line, index))
+                scope.spawn(move || run_robot(rehearsal, &line, index, sink))
             })
             .collect();
         handles
             .into_iter()
             .map(|h| {
                 h.join()
-                    .unwrap_or_else(|_| Some("the robot's thread panicked".into()))
+                    .unwrap_or_else(|_| Ok(Some("the robot's thread panicked".into())))
             })
             .collect()
     });
+    let failures = ended.into_iter().collect::<Result<Vec<_>, _>>()?;
     let mut state = line.lock();
     if let Some(start) = state.world_start {
         state.sample_truth_to(start + world_duration(rehearsal));
@@ -130,7 +161,15 @@ pub fn rehearse(rehearsal: &Rehearsal<'_>) -> Result<RehearsalOutcome, Rehearsal
 }
 
 /// One robot's process: its hardware run on the simulated line, until its duration.
-fn run_robot(rehearsal: &Rehearsal<'_>, line: &Arc<Line>, index: usize) -> Option<String> {
+/// What the robots' runs call their port.
+const REHEARSAL_PORT: &str = "rehearsal";
+
+fn run_robot(
+    rehearsal: &Rehearsal<'_>,
+    line: &Arc<Line>,
+    index: usize,
+    mut sink: Option<RunOutputs>,
+) -> Result<Option<String>, OutputError> {
     // Whatever ends this robot's run, its clock stops holding the others back.
     let _finished = Finished { line, index };
     let team = rehearsal.team;
@@ -159,7 +198,7 @@ fn run_robot(rehearsal: &Rehearsal<'_>, line: &Arc<Line>, index: usize) -> Optio
     let run = HardwareRun {
         config: team,
         robot_id: id,
-        port: "rehearsal",
+        port: REHEARSAL_PORT,
         baud: rehearsal.baud,
         // The clock ends the run, once the world has run its duration.
         duration_s: None,
@@ -173,9 +212,13 @@ fn run_robot(rehearsal: &Rehearsal<'_>, line: &Arc<Line>, index: usize) -> Optio
         index,
         world_duration: world_duration(rehearsal),
     };
-    run_hardware_with(&run, port, clock, &mut ())
+    let failure = run_hardware_with(&run, port, clock, &mut sink)
         .err()
-        .map(|e| e.to_string())
+        .map(|e| e.to_string());
+    if let Some(outputs) = sink {
+        outputs.finish()?;
+    }
+    Ok(failure)
 }
 
 /// How long a robot waits for the world to start (every robot's first wheel
@@ -287,7 +330,11 @@ impl LineState {
                 break;
             }
             self.world.advance_to(next);
-            self.truth.push(TruthSample::of(&self.world));
+            let mut sample = TruthSample::of(&self.world);
+            // On the robots' clock too, as the emulator's truth: records line up.
+            let start = self.world_start.map_or(0.0, |s| s.as_secs_f64());
+            sample.clock_s = Some(start + sample.time_s);
+            self.truth.push(sample);
         }
         self.world.advance_to(to);
     }
@@ -449,6 +496,7 @@ mod tests {
             duration_s,
             faults,
             oracle: false,
+            output: None,
         })
         .expect("rehearsed")
     }
@@ -499,9 +547,12 @@ mod tests {
         assert!(harsh_start > Duration::from_secs(1), "{harsh_start:?}");
         let team = emulator_pair();
         let world = team.build_world(5).expect("the world");
-        for outcome in [&clean, &harsh] {
+        for (outcome, start) in [(&clean, clean_start), (&harsh, harsh_start)] {
             assert_eq!(outcome.truth.len(), 21, "0 to 2 s of world time");
-            assert_eq!(outcome.truth[0], TruthSample::of(&world));
+            // The world as it was built, stamped with the robots' clock of its start.
+            let mut first = TruthSample::of(&world);
+            first.clock_s = Some(start.as_secs_f64());
+            assert_eq!(outcome.truth[0], first);
         }
     }
 

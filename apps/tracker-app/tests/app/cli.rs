@@ -361,6 +361,59 @@ fn a_run_that_never_acquires_says_so_and_exits_3() {
 }
 
 #[test]
+fn a_rehearsal_s_runs_are_written_and_scored_against_its_truth() {
+    let config = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../config/emulator-pair.toml"
+    );
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = dir.path().join("rehearsal");
+    let out_dir = out.display().to_string();
+    let rehearsed = tracker_app(&[
+        "rehearse",
+        "--config",
+        config,
+        "--seed",
+        "3",
+        "--duration",
+        "6",
+        "--output",
+        &out_dir,
+    ]);
+    assert!(rehearsed.status.success(), "{}", stderr(&rehearsed));
+    let seed = out.join("seed3");
+    for file in [
+        "truth.csv",
+        "robot1/record.bin",
+        "robot2/run.csv",
+        "robot2/summary.json",
+    ] {
+        assert!(seed.join(file).is_file(), "{file} missing");
+    }
+    let path = |p: &str| seed.join(p).display().to_string();
+    let scored = tracker_app(&[
+        "score",
+        &path("robot1"),
+        &path("robot2"),
+        "--truth",
+        &path("truth.csv"),
+    ]);
+    assert!(scored.status.success(), "{}", stderr(&scored));
+    let text = String::from_utf8_lossy(&scored.stdout);
+    // The truth is on the robots' clock (clock_s): every cycle after the world
+    // started lines up with it, and a clean line keeps the target in both views.
+    assert!(text.contains("truth:                61 samples"), "{text}");
+    let share: f64 = text
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("in all views (truth):"))
+        .and_then(|rest| rest.trim().split(' ').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no truth share in {text}"));
+    assert!(share > 95.0, "{text}");
+    assert!(text.contains("0 after it ends"), "{text}");
+}
+
+#[test]
 fn rehearse_runs_the_seeds_and_refuses_bad_faults() {
     let config = concat!(
         env!("CARGO_MANIFEST_DIR"),
