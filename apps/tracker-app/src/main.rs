@@ -103,9 +103,10 @@ enum Commands {
     ///
     /// A seed gives the same run every time, and a minute of robots takes a fraction of
     /// a second, so a change is judged on many seeds rather than on wall-clock runs
-    /// (which differ by tens of points from run to run). Prints, per seed, the share of
-    /// the world's truth samples (every 0.1 s) with the target in every robot's view,
-    /// then their mean.
+    /// (which differ by tens of points from run to run). As the emulator's, the world
+    /// stands until every robot has sent its first wheel command. Prints, per seed, the
+    /// share of the world's truth samples (every 0.1 s) with the target in every
+    /// robot's view, then their mean.
     #[command(after_long_help = REHEARSE_EXAMPLE)]
     Rehearse(RehearseArgs),
 }
