@@ -906,6 +906,45 @@ mod tests {
         assert!(!two_fix.start_from_one_ray(at(1.0), &one, prior));
     }
 
+    #[test]
+    fn the_range_limit_is_a_range_measurement_at_the_limit_and_nothing_within_it() {
+        // A model 0.35 m from the origin along (0.6, 0.8), its position sigma the
+        // limit's own (2 cm) and uncorrelated: the update goes half way to 0.25 m.
+        let origin = Point2::new(0.1, -0.2);
+        let along = Vector2::new(0.6, 0.8);
+        let at_range = |r: f64| {
+            let p = origin + r * along;
+            let mut covariance = Matrix4::identity() * 1e-4;
+            covariance[(0, 0)] = RANGE_LIMIT_SIGMA_M.powi(2);
+            covariance[(1, 1)] = RANGE_LIMIT_SIGMA_M.powi(2);
+            Gaussian {
+                mean: Vector4::new(p.x, p.y, 0.01, -0.02),
+                covariance,
+            }
+        };
+        let beyond = at_range(0.35);
+        let pulled = within_range(&beyond, origin, 0.25);
+        let moved = Point2::new(pulled.mean[0], pulled.mean[1]) - origin;
+        assert!((moved.norm() - 0.30).abs() < 1e-12, "{}", moved.norm());
+        assert!(
+            (moved / moved.norm() - along).norm() < 1e-12,
+            "along the range only"
+        );
+        assert_eq!((pulled.mean[2], pulled.mean[3]), (0.01, -0.02));
+        // Along the range the variance halves; across it and the velocity's stay.
+        let h = Vector4::new(along.x, along.y, 0.0, 0.0);
+        let across = Vector4::new(-along.y, along.x, 0.0, 0.0);
+        let variance = |g: &Gaussian, u: &Vector4<f64>| (u.transpose() * g.covariance * u)[(0, 0)];
+        let half = RANGE_LIMIT_SIGMA_M.powi(2) / 2.0;
+        assert!((variance(&pulled, &h) - half).abs() < 1e-15);
+        assert!((variance(&pulled, &across) - 2.0 * half).abs() < 1e-15);
+        assert_eq!(pulled.covariance[(2, 2)], 1e-4);
+        // At the limit, inside it, or with no limit: untouched.
+        for (model, max_m) in [(at_range(0.25), 0.25), (at_range(0.2), 0.25), (beyond, 0.0)] {
+            assert_eq!(within_range(&model, origin, max_m), model);
+        }
+    }
+
     /// The two robots' run for 5 s (the filter learns the target's 3 cm/s along +x),
     /// then the target stops and only the first robot, stopped too, sees it for 20 s:
     /// its bearings say nothing of the range, and the learnt velocity's part along

@@ -1578,7 +1578,8 @@ mod tests {
                 "started before the wait, at step {k}"
             );
         }
-        let out = step(&mut left, wait + 0.05, &left_scan, &[]);
+        // Exactly the wait after the first sighting: it starts.
+        let out = step(&mut left, wait, &left_scan, &[]);
         let estimate = out.estimate.expect("started from its bearing alone");
         let pose = Pose::new(-0.045, 0.0, heading);
         let lens = pose.position + left.config().camera.mount_offset_m * pose.forward();
@@ -1597,6 +1598,78 @@ mod tests {
             let out = step(&mut never, 0.1 * f64::from(k), &left_scan, &[]);
             assert!(out.estimate.is_none());
         }
+    }
+
+    #[test]
+    fn a_start_alone_takes_the_newer_bearing_and_spreads_the_range_over_the_camera_s() {
+        // The left robot saw the target at 0 s only; the right robot's frame of 0.9 s
+        // comes at 1 s. No pair (the start from bearings apart is off): the newer
+        // bearing, the teammate's, starts the estimate on its ray.
+        let heading = std::f64::consts::FRAC_PI_2;
+        let target = Point2::new(0.0, 0.2);
+        let (left_scan, right_scan) = scans_towards(target);
+        let config = TrackerConfig {
+            start_pairing_gap_s: 0.0,
+            ..TrackerConfig::default()
+        };
+        let at = |x| Pose::new(x, 0.0, heading);
+        let mut left = tracker_with(config.clone(), 1, Role::Left, at(-0.045), (2, Role::Right));
+        let mut right = tracker_with(config, 2, Role::Right, at(0.045), (1, Role::Left));
+        step(&mut left, 0.0, &left_scan, &[]);
+        for k in 1..=9 {
+            step(&mut left, 0.1 * f64::from(k), &flat_scan(), &[]);
+        }
+        let frame = step(&mut right, 0.9, &right_scan, &[]);
+        let out = step(&mut left, 1.0, &flat_scan(), &[packet(2, &frame)]);
+        let estimate = out.estimate.expect("started alone");
+        let lens = at(0.045).position + left.config().camera.mount_offset_m * at(0.045).forward();
+        let offset = estimate.position - lens;
+        let along = offset / offset.norm();
+        assert!(
+            wrap_angle(direction(&offset) - direction(&(target - lens))).abs() < 0.02,
+            "not on the teammate's ray: {:?}",
+            estimate.position
+        );
+        // Along the ray, the camera's range as a uniform spread (grown by 0.1 s of the
+        // prior speed since the teammate's bearing).
+        let camera = &left.config().camera;
+        let spread = (camera.max_range_m - camera.min_range_m) / 12f64.sqrt();
+        let covariance = estimate.position_covariance.expect("the filter's");
+        let along_variance = (along.transpose() * covariance * along)[(0, 0)];
+        assert!(
+            (along_variance / spread.powi(2) - 1.0).abs() < 0.02,
+            "{along_variance} against {}",
+            spread.powi(2)
+        );
+    }
+
+    /// An estimator that always says the target is at (1, 2), standing.
+    struct Fixed;
+
+    impl TargetEstimator for Fixed {
+        fn observe_fix(&mut self, _time: Time, _position: Point2<f64>) {}
+        fn estimate_at(&self, time: Time) -> Option<TargetEstimate> {
+            Some(TargetEstimate {
+                time,
+                position: Point2::new(1.0, 2.0),
+                velocity: Vector2::zeros(),
+                position_covariance: None,
+                velocity_covariance: None,
+            })
+        }
+        fn last_fix_time(&self) -> Option<Time> {
+            Some(Time::ZERO)
+        }
+        fn reset(&mut self) {}
+    }
+
+    #[test]
+    fn a_replaced_estimator_is_the_one_the_tracker_asks() {
+        let (mut left, _) = pair();
+        left.replace_estimator(Box::new(Fixed));
+        let out = step(&mut left, 0.0, &flat_scan(), &[]);
+        let estimate = out.estimate.expect("the replacement's");
+        assert_eq!(estimate.position, Point2::new(1.0, 2.0));
     }
 
     #[test]
