@@ -901,6 +901,13 @@ mod tests {
             assert!(!fresh.start_from_one_ray(at(1.0), &one, prior));
             assert!(fresh.estimate_at(at(1.0)).is_none());
         }
+        // Nor from a ray with no bearing noise (its across-ray variance would be 0).
+        let mut fresh = BearingFilter::new(config);
+        let exact = BearingRay {
+            sigma_rad: 0.0,
+            ..one
+        };
+        assert!(!fresh.start_from_one_ray(at(1.0), &exact, prior));
         // Estimators built on fixes do not start from one ray.
         let mut two_fix = super::super::motion::TwoFixEstimator::new(Span::from_millis(500));
         assert!(!two_fix.start_from_one_ray(at(1.0), &one, prior));
@@ -974,6 +981,11 @@ mod tests {
         // limit the estimate drifts beyond, with it it is held there (to the pull's
         // softness) and nearer the truth.
         assert!(range(&free) > 0.27, "free {}", range(&free));
+        // A range that is no range sets no limit.
+        for nothing in [0.0, -1.0, f64::NAN] {
+            let (unlimited, _) = stopped_and_seen_by_one(Some(nothing));
+            assert_eq!(unlimited, free, "{nothing}");
+        }
         assert!(range(&limited) < 0.255, "limited {}", range(&limited));
         let truth = target(5.0);
         assert!(
