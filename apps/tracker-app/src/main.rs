@@ -169,11 +169,12 @@ struct RehearseArgs {
     /// DIR/seed<N>/robot* --truth DIR/seed<N>/truth.csv` then scores the seed.
     #[arg(long, value_name = "DIR")]
     output: Option<PathBuf>,
-    /// Give every tracker the world's true target instead of its estimate (a
-    /// diagnostic, not a robot: it measures what the link, planning and control
-    /// achieve with a perfect estimate, the limit for any better estimator).
-    #[arg(long)]
-    oracle: bool,
+    /// Give every tracker the world's truth in place of its estimate (a diagnostic,
+    /// not a robot: it measures what the link, planning and control achieve with a
+    /// perfect estimate, the limit for any better estimator). `position` or
+    /// `velocity` replace only that part of the tracker's own filter's estimate.
+    #[arg(long, value_name = "KIND", num_args = 0..=1, default_missing_value = "all")]
+    oracle: Option<tracker_app::rehearsal::OracleKind>,
     /// The robots' loops log warnings for every rejected frame; quiet by default.
     #[arg(long, default_value = "error")]
     log_level: String,

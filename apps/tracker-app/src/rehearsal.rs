@@ -28,10 +28,12 @@ use hal_sim::target::TargetPath;
 use khepera_emu::{FaultConfig, Session, TimedInbox, TruthSample};
 use team_file::{Team, TeamError};
 use thiserror::Error;
-use tracker_core::estimation::TargetEstimate;
 use tracker_core::estimation::motion::TargetEstimator;
+use tracker_core::estimation::{
+    BearingOutcome, BearingRay, FilterCounters, RangePrior, TargetEstimate,
+};
 use tracker_core::geometry::Point2;
-use tracker_core::time::{Clock, Time};
+use tracker_core::time::{Clock, Span, Time};
 
 use crate::hardware::{EstimatorFactory, HardwareRun, header, run_hardware_with};
 use crate::outputs::{Exports, OutputError, RunOutputs};
@@ -48,9 +50,9 @@ pub struct Rehearsal<'a> {
     pub duration_s: f64,
     /// The same faults on every robot's line, each drawn from its own seeded stream.
     pub faults: FaultConfig,
-    /// Give every tracker the world's true target instead of its estimate: what the
-    /// rest of the loop (link, planning, control) achieves with a perfect estimate.
-    pub oracle: bool,
+    /// Give every tracker the world's truth in place of (part of) its estimate: what
+    /// the rest of the loop (link, planning, control) achieves with a perfect one.
+    pub oracle: Option<OracleKind>,
     /// Write each robot's run (record, summary, CSV) into `<dir>/robot<id>`, as
     /// `--backend khepera --output` does, for `tracker-app score` with the truth.
     pub output: Option<PathBuf>,
@@ -77,6 +79,17 @@ impl RehearsalOutcome {
             .count();
         all as f64 / self.truth.len().max(1) as f64
     }
+}
+
+/// What `--oracle` hands the trackers from the world's truth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum OracleKind {
+    /// The target's position and velocity: the estimator is not run.
+    All,
+    /// The position; the velocity is the tracker's own filter's.
+    Position,
+    /// The velocity; the position is the tracker's own filter's.
+    Velocity,
 }
 
 /// Why a rehearsal could not start.
@@ -188,8 +201,12 @@ fn run_robot(
     };
     let path = team.target_path().ok().cloned();
     let world_line = Arc::clone(line);
+    let own = team.tracker(index).config().estimator.clone();
+    let kind = rehearsal.oracle.unwrap_or(OracleKind::All);
     let oracle = move || -> Box<dyn TargetEstimator> {
         Box::new(Oracle {
+            kind,
+            own: own.build(),
             path: path.clone(),
             line: Arc::clone(&world_line),
             asked: Cell::new(None),
@@ -205,7 +222,10 @@ fn run_robot(
         stop: Arc::new(AtomicBool::new(false)),
         journal: None,
         resume: false,
-        estimator: rehearsal.oracle.then_some(&oracle as &EstimatorFactory),
+        estimator: rehearsal
+            .oracle
+            .is_some()
+            .then_some(&oracle as &EstimatorFactory),
     };
     let clock = SimClock {
         line: Arc::clone(line),
@@ -422,44 +442,105 @@ impl Clock for SimClock {
     }
 }
 
-/// The world's true target as an estimator (`--oracle`): it ignores fixes and
-/// bearings and always knows where the target is, with a covariance of nothing.
+/// The world's truth as an estimator (`--oracle`): all of the estimate, or its position
+/// or its velocity over the tracker's own filter's (which still gets every fix and
+/// bearing), with a covariance of nothing for what the truth gives.
 struct Oracle {
+    kind: OracleKind,
+    /// The tracker's own estimator, for what the truth does not give.
+    own: Box<dyn TargetEstimator>,
     /// None if the team has no target path (the estimate is then never known).
     path: Option<TargetPath>,
     /// Where the world's time is kept.
     line: Arc<Line>,
-    /// The latest time asked about: the estimate is always as fresh as that.
+    /// The latest time asked about: the whole truth is always as fresh as that.
     asked: Cell<Option<Time>>,
 }
 
+impl Oracle {
+    fn world_seconds(&self, time: Time) -> f64 {
+        let micros = u64::try_from((time - Time::ZERO).as_micros()).unwrap_or(0);
+        self.line
+            .lock()
+            .world_time(Duration::from_micros(micros))
+            .as_secs_f64()
+    }
+}
+
 impl TargetEstimator for Oracle {
-    fn observe_fix(&mut self, _time: Time, _position: Point2<f64>) {}
+    fn observe_fix(&mut self, time: Time, position: Point2<f64>) {
+        self.own.observe_fix(time, position);
+    }
+
+    fn observe_fix_rays(&mut self, time: Time, position: Point2<f64>, rays: &[BearingRay]) {
+        self.own.observe_fix_rays(time, position, rays);
+    }
+
+    fn start_from_rays_apart(
+        &mut self,
+        time: Time,
+        position: Point2<f64>,
+        rays: &[BearingRay],
+        apart: Span,
+    ) -> bool {
+        self.own.start_from_rays_apart(time, position, rays, apart)
+    }
+
+    fn start_from_one_ray(&mut self, time: Time, ray: &BearingRay, range: RangePrior) -> bool {
+        self.own.start_from_one_ray(time, ray, range)
+    }
+
+    fn set_camera_range(&mut self, max_m: f64) {
+        self.own.set_camera_range(max_m);
+    }
+
+    fn observe_bearing(&mut self, time: Time, ray: BearingRay) -> BearingOutcome {
+        self.own.observe_bearing(time, ray)
+    }
+
+    fn filter_counters(&self) -> Option<FilterCounters> {
+        self.own.filter_counters()
+    }
 
     fn estimate_at(&self, time: Time) -> Option<TargetEstimate> {
         let path = self.path.as_ref()?;
-        self.asked
-            .set(Some(self.asked.get().map_or(time, |t| t.max(time))));
-        let micros = u64::try_from((time - Time::ZERO).as_micros()).unwrap_or(0);
-        let seconds = self
-            .line
-            .lock()
-            .world_time(Duration::from_micros(micros))
-            .as_secs_f64();
-        Some(TargetEstimate {
-            time,
-            position: path.position(seconds),
-            velocity: path.velocity(seconds),
-            position_covariance: Some(nalgebra::Matrix2::zeros()),
-            velocity_covariance: Some(nalgebra::Matrix2::zeros()),
-        })
+        let seconds = self.world_seconds(time);
+        let nothing = Some(nalgebra::Matrix2::zeros());
+        match self.kind {
+            OracleKind::All => {
+                self.asked
+                    .set(Some(self.asked.get().map_or(time, |t| t.max(time))));
+                Some(TargetEstimate {
+                    time,
+                    position: path.position(seconds),
+                    velocity: path.velocity(seconds),
+                    position_covariance: nothing,
+                    velocity_covariance: nothing,
+                })
+            }
+            OracleKind::Position => self.own.estimate_at(time).map(|own| TargetEstimate {
+                position: path.position(seconds),
+                position_covariance: nothing,
+                ..own
+            }),
+            OracleKind::Velocity => self.own.estimate_at(time).map(|own| TargetEstimate {
+                velocity: path.velocity(seconds),
+                velocity_covariance: nothing,
+                ..own
+            }),
+        }
     }
 
     fn last_fix_time(&self) -> Option<Time> {
-        self.asked.get()
+        match self.kind {
+            OracleKind::All => self.asked.get(),
+            OracleKind::Position | OracleKind::Velocity => self.own.last_fix_time(),
+        }
     }
 
-    fn reset(&mut self) {}
+    fn reset(&mut self) {
+        self.own.reset();
+    }
 }
 
 #[cfg(test)]
@@ -488,6 +569,15 @@ mod tests {
     }
 
     fn rehearsed(faults: FaultConfig, seed: u64, duration_s: f64) -> RehearsalOutcome {
+        rehearsed_with(faults, seed, duration_s, None)
+    }
+
+    fn rehearsed_with(
+        faults: FaultConfig,
+        seed: u64,
+        duration_s: f64,
+        oracle: Option<OracleKind>,
+    ) -> RehearsalOutcome {
         let team = emulator_pair();
         rehearse(&Rehearsal {
             team: &team,
@@ -495,7 +585,7 @@ mod tests {
             baud: 38_400,
             duration_s,
             faults,
-            oracle: false,
+            oracle,
             output: None,
         })
         .expect("rehearsed")
@@ -554,6 +644,29 @@ mod tests {
             first.clock_s = Some(start.as_secs_f64());
             assert_eq!(outcome.truth[0], first);
         }
+    }
+
+    #[test]
+    fn the_oracle_s_truth_keeps_the_target_where_the_estimate_loses_it() {
+        // The harsh mix, seeds 1 to 10, 30 s: 74 % with the robots' own estimates, 95 %
+        // with the truth, 93 % with its position alone, 73 % with its velocity alone
+        // (when written). The truth's position is what the stalls take away.
+        let mean = |oracle| {
+            (1..=10)
+                .map(|seed| rehearsed_with(harsh(), seed, 30.0, oracle).all_in_view_share())
+                .sum::<f64>()
+                / 10.0
+        };
+        let own = mean(None);
+        let all = mean(Some(OracleKind::All));
+        let position = mean(Some(OracleKind::Position));
+        let velocity = mean(Some(OracleKind::Velocity));
+        assert!(all > 0.9 && all > own + 0.1, "all {all}, own {own}");
+        assert!(position > own + 0.1, "position {position}, own {own}");
+        assert!(
+            velocity < position,
+            "velocity {velocity}, position {position}"
+        );
     }
 
     #[test]
