@@ -15,9 +15,10 @@
 //!    cover the circle in half the time; the first to see the target tells the others
 //!    over the radio, which moves them to case 2.
 //!
-//! The robot turns in place while it searches, unless its estimate lies beyond the
-//! camera's range (25 cm): then it drives towards it while it looks. Nothing here
-//! assumes a team of two.
+//! The robot turns in place while it searches, unless it faces its estimate, more than
+//! 40 % of the camera's range (10 cm of 25) away, and does not see the target there:
+//! then the target is most likely farther than predicted, and it drives towards it
+//! while it looks. Nothing here assumes a team of two.
 
 use std::f64::consts::PI;
 
@@ -44,8 +45,8 @@ pub struct SearchConfig {
     /// heading. Until then a robot that sees the target keeps it in the middle of its
     /// view and keeps the formation's distance to the estimate.
     pub plan_below_speed_sigma_mps: f64,
-    /// A searching robot whose estimate lies beyond its camera's range drives towards
-    /// it at this speed, m/s.
+    /// A searching robot that faces its estimate (more than 40 % of its camera's range
+    /// away) and does not see the target drives towards it at this speed, m/s.
     pub approach_speed_mps: f64,
     /// An estimate is searched around (however long ago its last bearing) while its
     /// position standard deviation is below this, m; beyond, the robot searches
