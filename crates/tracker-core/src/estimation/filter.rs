@@ -63,6 +63,11 @@ pub struct FilterConfig {
     /// The start covariance is the fix's inverse Fisher information times this: a
     /// single fix is further from the truth than its linearisation says at short range.
     pub initial_covariance_scale: f64,
+    /// Above 0, two more models turn the target's velocity at this rate, rad/s, one
+    /// anticlockwise and one clockwise (with the steady model's acceleration density):
+    /// a bearing a second old is then carried along the curve the target turns on
+    /// rather than along its tangent. 0 leaves the two straight models alone.
+    pub turn_rate_rad_s: f64,
 }
 
 impl Default for FilterConfig {
@@ -75,6 +80,7 @@ impl Default for FilterConfig {
             lag_s: 2.5,
             gate_sigmas: 4.0,
             initial_covariance_scale: 2.0,
+            turn_rate_rad_s: 0.05,
         }
     }
 }
@@ -116,27 +122,46 @@ struct Gaussian {
     covariance: Matrix4<f64>,
 }
 
-/// The two models' states at one time and how likely each is: the steady model first,
-/// the manoeuvring one second.
+/// The models a filter can run: steady, manoeuvring, turning anticlockwise, turning
+/// clockwise ([`FilterConfig::turn_rate_rad_s`]).
+const MODELS: usize = 4;
+
+/// The models' states at one time and how likely each is: the steady model first, the
+/// manoeuvring one second, then the two turning ones. A model the configuration does
+/// not run keeps a weight of 0 and takes no part in anything.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Mixture {
     time: Time,
-    models: [Gaussian; 2],
-    weights: [f64; 2],
+    models: [Gaussian; MODELS],
+    weights: [f64; MODELS],
+}
+
+/// Whether the configuration runs model `j`.
+fn runs(config: &FilterConfig, j: usize) -> bool {
+    match j {
+        0 => true,
+        1 => config.manoeuvre_acceleration_density > 0.0,
+        _ => config.turn_rate_rad_s > 0.0,
+    }
+}
+
+/// The models the configuration runs, in order.
+fn running(config: &FilterConfig) -> impl Iterator<Item = usize> + '_ {
+    (0..MODELS).filter(move |&j| runs(config, j))
 }
 
 impl Mixture {
-    /// The moment-matched single Gaussian.
+    /// The moment-matched single Gaussian (over the models with any weight).
     fn combined(&self) -> Gaussian {
-        let mean = self.models[0].mean * self.weights[0] + self.models[1].mean * self.weights[1];
-        let covariance =
-            self.models
-                .iter()
-                .zip(self.weights)
-                .fold(Matrix4::zeros(), |acc, (model, weight)| {
-                    let spread = model.mean - mean;
-                    acc + (model.covariance + spread * spread.transpose()) * weight
-                });
+        let weighted = || (0..MODELS).filter(|&j| self.weights[j] > 0.0);
+        let mean = weighted()
+            .map(|j| self.models[j].mean * self.weights[j])
+            .reduce(|acc, term| acc + term)
+            .unwrap_or(self.models[0].mean);
+        let covariance = weighted().fold(Matrix4::zeros(), |acc, j| {
+            let spread = self.models[j].mean - mean;
+            acc + (self.models[j].covariance + spread * spread.transpose()) * self.weights[j]
+        });
         Gaussian { mean, covariance }
     }
 }
@@ -206,14 +231,15 @@ impl BearingFilter {
             mean: Vector4::new(position.x, position.y, 0.0, 0.0),
             covariance,
         };
+        let count = running(&self.config).count() as f64;
+        let mut weights = [0.0; MODELS];
+        for j in running(&self.config) {
+            weights[j] = 1.0 / count;
+        }
         let state = Mixture {
             time,
-            models: [model; 2],
-            weights: if self.config.manoeuvre_acceleration_density > 0.0 {
-                [0.5, 0.5]
-            } else {
-                [1.0, 0.0]
-            },
+            models: [model; MODELS],
+            weights,
         };
         self.folded = Some(state);
         self.head = Some(state);
@@ -327,10 +353,23 @@ impl BearingFilter {
 }
 
 /// One model predicted over `dt` seconds with acceleration density `density`.
-fn predict_model(model: &Gaussian, dt: f64, density: f64) -> Gaussian {
+fn predict_model(model: &Gaussian, dt: f64, density: f64, turn_rad_s: f64) -> Gaussian {
     let mut f = Matrix4::identity();
-    f[(0, 2)] = dt;
-    f[(1, 3)] = dt;
+    if turn_rad_s == 0.0 {
+        f[(0, 2)] = dt;
+        f[(1, 3)] = dt;
+    } else {
+        // The velocity turns at the rate; the position follows the arc.
+        let (sin, cos) = (turn_rad_s * dt).sin_cos();
+        f[(0, 2)] = sin / turn_rad_s;
+        f[(0, 3)] = -(1.0 - cos) / turn_rad_s;
+        f[(1, 2)] = (1.0 - cos) / turn_rad_s;
+        f[(1, 3)] = sin / turn_rad_s;
+        f[(2, 2)] = cos;
+        f[(2, 3)] = -sin;
+        f[(3, 2)] = sin;
+        f[(3, 3)] = cos;
+    }
     let (dt2, dt3) = (dt * dt / 2.0, dt * dt * dt / 3.0);
     let q = Matrix4::new(
         dt3, 0.0, dt2, 0.0, //
@@ -344,53 +383,59 @@ fn predict_model(model: &Gaussian, dt: f64, density: f64) -> Gaussian {
     }
 }
 
-fn densities(config: &FilterConfig) -> [f64; 2] {
-    [
-        config.acceleration_density,
-        config.manoeuvre_acceleration_density,
-    ]
-}
-
-/// Both models predicted to `time`, without mixing (never backwards: a bearing a
-/// little older than the state is fused against the state as it is).
-fn predict(state: &Mixture, time: Time, config: &FilterConfig) -> Mixture {
-    let dt = (time - state.time).as_secs_f64().max(0.0);
-    let [steady, manoeuvre] = densities(config);
-    Mixture {
-        time: state.time.max(time),
-        models: [
-            predict_model(&state.models[0], dt, steady),
-            predict_model(&state.models[1], dt, manoeuvre),
-        ],
-        weights: state.weights,
+/// Model `j`'s acceleration density and turn rate.
+fn model_motion(config: &FilterConfig, j: usize) -> (f64, f64) {
+    match j {
+        0 => (config.acceleration_density, 0.0),
+        1 => (config.manoeuvre_acceleration_density, 0.0),
+        2 => (config.acceleration_density, config.turn_rate_rad_s),
+        _ => (config.acceleration_density, -config.turn_rate_rad_s),
     }
 }
 
+/// The models predicted to `time`, without mixing (never backwards: a bearing a
+/// little older than the state is fused against the state as it is).
+fn predict(state: &Mixture, time: Time, config: &FilterConfig) -> Mixture {
+    let dt = (time - state.time).as_secs_f64().max(0.0);
+    let mut predicted = Mixture {
+        time: state.time.max(time),
+        ..*state
+    };
+    for j in running(config) {
+        let (density, turn) = model_motion(config, j);
+        predicted.models[j] = predict_model(&state.models[j], dt, density, turn);
+    }
+    predicted
+}
+
 /// The interacting-multiple-model mixing over `dt`: each model restarts from the
-/// mixture of both, weighted by how likely the target switched into it.
+/// mixture of all, weighted by how likely the target switched into it (the switching
+/// is symmetric: from any model to each other one alike).
 fn mix(state: &Mixture, dt: f64, config: &FilterConfig) -> Mixture {
-    if config.manoeuvre_acceleration_density <= 0.0 {
+    let count = running(config).count();
+    if count < 2 {
         return *state;
     }
     let switch = (config.mode_switch_rate_per_s * dt).clamp(0.0, 0.5);
     let stay = 1.0 - switch;
-    // Column j: the chances of coming into model j from model 0 and from model 1
-    // (the switching is symmetric).
-    let columns = [[stay, switch], [switch, stay]];
+    let to_each_other = switch / (count - 1) as f64;
+    let chance = |from: usize, into: usize| if from == into { stay } else { to_each_other };
     let mut mixed = *state;
-    for (j, from) in columns.iter().enumerate() {
-        let into = from[0] * state.weights[0] + from[1] * state.weights[1];
+    for j in running(config) {
+        let into = running(config)
+            .map(|i| chance(i, j) * state.weights[i])
+            .sum::<f64>();
         if into <= 0.0 {
             continue;
         }
-        let share = [
-            from[0] * state.weights[0] / into,
-            from[1] * state.weights[1] / into,
-        ];
-        let mean = state.models[0].mean * share[0] + state.models[1].mean * share[1];
-        let covariance = (0..2).fold(Matrix4::zeros(), |acc, i| {
+        let share = |i: usize| chance(i, j) * state.weights[i] / into;
+        let mean = running(config)
+            .map(|i| state.models[i].mean * share(i))
+            .reduce(|acc, term| acc + term)
+            .unwrap_or(state.models[j].mean);
+        let covariance = running(config).fold(Matrix4::zeros(), |acc, i| {
             let spread = state.models[i].mean - mean;
-            acc + (state.models[i].covariance + spread * spread.transpose()) * share[i]
+            acc + (state.models[i].covariance + spread * spread.transpose()) * share(i)
         });
         mixed.models[j] = Gaussian { mean, covariance };
         mixed.weights[j] = into;
@@ -474,9 +519,11 @@ fn fuse(
     let dt = (bearing.time - state.time).as_secs_f64().max(0.0);
     let prior = predict(&mix(state, dt, config), bearing.time, config);
     let mut posterior = prior;
-    let mut likelihoods = [0.0; 2];
-    for (j, model) in prior.models.iter().enumerate() {
-        if let Some((updated, likelihood)) = update(model, &bearing.ray, config.gate_sigmas) {
+    let mut likelihoods = [0.0; MODELS];
+    for j in running(config) {
+        if let Some((updated, likelihood)) =
+            update(&prior.models[j], &bearing.ray, config.gate_sigmas)
+        {
             posterior.models[j] = match max_range_m {
                 Some(max_m) => within_range(&updated, bearing.ray.origin, max_m),
                 None => updated,
@@ -484,13 +531,15 @@ fn fuse(
             likelihoods[j] = likelihood;
         }
     }
-    let weighted = [
-        prior.weights[0] * likelihoods[0],
-        prior.weights[1] * likelihoods[1],
-    ];
-    let total = weighted[0] + weighted[1];
+    let mut weighted = [0.0; MODELS];
+    for j in running(config) {
+        weighted[j] = prior.weights[j] * likelihoods[j];
+    }
+    let total = running(config).fold(0.0, |sum, j| sum + weighted[j]);
     if total.is_finite() && total > 0.0 {
-        posterior.weights = [weighted[0] / total, weighted[1] / total];
+        for j in running(config) {
+            posterior.weights[j] = weighted[j] / total;
+        }
     }
     posterior
 }
@@ -1083,13 +1132,19 @@ mod tests {
 
     #[test]
     fn the_models_start_equally_likely_unless_the_manoeuvring_one_is_off() {
-        let both = started_filter(FilterConfig::default());
-        assert_eq!(both.head.expect("started").weights, [0.5, 0.5]);
+        let all = started_filter(FilterConfig::default());
+        assert_eq!(all.head.expect("started").weights, [0.25; 4]);
+        let straight = FilterConfig {
+            turn_rate_rad_s: 0.0,
+            ..FilterConfig::default()
+        };
+        let both = started_filter(straight);
+        assert_eq!(both.head.expect("started").weights, [0.5, 0.5, 0.0, 0.0]);
         let steady = started_filter(FilterConfig {
             manoeuvre_acceleration_density: 0.0,
-            ..FilterConfig::default()
+            ..straight
         });
-        assert_eq!(steady.head.expect("started").weights, [1.0, 0.0]);
+        assert_eq!(steady.head.expect("started").weights, [1.0, 0.0, 0.0, 0.0]);
     }
 
     /// A still model at (x, 0) with 1 cm standard deviations.
@@ -1104,8 +1159,8 @@ mod tests {
     fn the_combined_estimate_counts_the_spread_between_the_models() {
         let mixture = Mixture {
             time: at(0.0),
-            models: [still_at(0.0), still_at(0.1)],
-            weights: [0.75, 0.25],
+            models: [still_at(0.0), still_at(0.1), still_at(9.0), still_at(9.0)],
+            weights: [0.75, 0.25, 0.0, 0.0],
         };
         let combined = mixture.combined();
         assert!((combined.mean[0] - 0.025).abs() < 1e-12);
@@ -1120,7 +1175,7 @@ mod tests {
             mean: Vector4::new(1.0, 2.0, 0.5, -0.25),
             covariance: Matrix4::zeros(),
         };
-        let predicted = predict_model(&model, 2.0, 1.0);
+        let predicted = predict_model(&model, 2.0, 1.0, 0.0);
         assert_eq!(predicted.mean, Vector4::new(2.0, 1.5, 0.5, -0.25));
         let c = predicted.covariance;
         // q [dt^3/3, dt^2/2; dt^2/2, dt] per axis, dt = 2.
@@ -1142,13 +1197,86 @@ mod tests {
     }
 
     #[test]
+    fn a_turning_model_carries_the_target_along_its_arc() {
+        // 3 cm/s along +x, turning anticlockwise at 0.5 rad/s for 2 s: a quarter
+        // circle... of 1 rad, on a circle of radius 0.06 m.
+        let model = Gaussian {
+            mean: Vector4::new(0.0, 0.0, 0.03, 0.0),
+            covariance: Matrix4::zeros(),
+        };
+        let turned = predict_model(&model, 2.0, 0.0, 0.5);
+        let radius = 0.03 / 0.5;
+        let expected = Vector4::new(
+            radius * 1f64.sin(),
+            radius * (1.0 - 1f64.cos()),
+            0.03 * 1f64.cos(),
+            0.03 * 1f64.sin(),
+        );
+        assert!((turned.mean - expected).norm() < 1e-12, "{:?}", turned.mean);
+        // Clockwise mirrors it; a rate of 0 is the straight model.
+        let clockwise = predict_model(&model, 2.0, 0.0, -0.5);
+        assert!((clockwise.mean[1] + expected[1]).abs() < 1e-12);
+        assert_eq!(
+            predict_model(&model, 2.0, 0.0, 0.0).mean,
+            Vector4::new(0.06, 0.0, 0.03, 0.0)
+        );
+    }
+
+    #[test]
+    fn the_turning_models_follow_a_turning_target_seen_seldom_better_than_the_straight_ones() {
+        // A target on a 0.4 m circle at 3 cm/s (0.075 rad/s), two robots behind it,
+        // each bearing a second after the other's: the straight models lag the turn.
+        let on_circle = |t: f64| {
+            let a = 0.075 * t;
+            Point2::new(0.4 * a.cos(), 0.4 * a.sin())
+        };
+        let error_after = |turn_rate_rad_s: f64| {
+            let config = FilterConfig {
+                turn_rate_rad_s,
+                ..FilterConfig::default()
+            };
+            let mut filter = BearingFilter::new(config);
+            let behind = |t: f64, side: f64| {
+                let a = 0.075 * t;
+                let back = Vector2::new(a.sin(), -a.cos()) * 0.2;
+                let across = Vector2::new(-a.cos(), -a.sin()) * side;
+                on_circle(t) + back + across
+            };
+            let start = [
+                ray(behind(0.0, 0.045), on_circle(0.0), 0.0),
+                ray(behind(0.0, -0.045), on_circle(0.0), 0.0),
+            ];
+            filter.observe_fix_rays(at(0.0), on_circle(0.0), &start);
+            let mut noise = Noise(29);
+            let mut worst: f64 = 0.0;
+            for k in 1..=60 {
+                let t = f64::from(k);
+                let side = if k % 2 == 0 { 0.045 } else { -0.045 };
+                filter.observe_bearing(at(t), ray(behind(t, side), on_circle(t), noise.next()));
+                if k > 20 {
+                    let estimate = filter.estimate_at(at(t)).expect("estimate");
+                    worst = worst.max((estimate.position - on_circle(t)).norm());
+                }
+            }
+            worst
+        };
+        let straight = error_after(0.0);
+        let turning = error_after(0.05);
+        assert!(turning < straight, "turning {turning}, straight {straight}");
+    }
+
+    #[test]
     fn mixing_moves_weight_by_the_switch_rate_and_not_without_a_manoeuvre_model() {
         let state = Mixture {
             time: at(0.0),
-            models: [still_at(0.0), still_at(0.1)],
-            weights: [1.0, 0.0],
+            models: [still_at(0.0), still_at(0.1), still_at(0.2), still_at(0.3)],
+            weights: [1.0, 0.0, 0.0, 0.0],
         };
-        let config = FilterConfig::default();
+        // The two straight models alone: all the switching goes to the other one.
+        let config = FilterConfig {
+            turn_rate_rad_s: 0.0,
+            ..FilterConfig::default()
+        };
         let mixed = mix(&state, 1.0, &config);
         let switch = config.mode_switch_rate_per_s;
         assert!(
@@ -1161,9 +1289,19 @@ mod tests {
             "{:?}",
             mixed.weights
         );
+        assert_eq!(&mixed.weights[2..], &[0.0, 0.0]);
+        // With the turning models it is shared among the three others alike.
+        let four = mix(&state, 1.0, &FilterConfig::default());
+        for j in 1..4 {
+            assert!(
+                (four.weights[j] - switch / 3.0).abs() < 1e-12,
+                "{:?}",
+                four.weights
+            );
+        }
         // All the weight came from the steady model: both restart from it.
         assert_eq!(mixed.models[1].mean, state.models[0].mean);
-        assert_eq!(mix(&state, 0.0, &config).weights, [1.0, 0.0]);
+        assert_eq!(mix(&state, 0.0, &config).weights, [1.0, 0.0, 0.0, 0.0]);
         let steady_only = FilterConfig {
             manoeuvre_acceleration_density: 0.0,
             ..config

@@ -353,6 +353,7 @@ impl TrackerConfig {
                     "estimator.mode_switch_rate_per_s",
                     filter.mode_switch_rate_per_s,
                 ),
+                ("estimator.turn_rate_rad_s", filter.turn_rate_rad_s),
             ]);
         }
         for (field, value) in positive {
