@@ -1216,6 +1216,28 @@ mod tests {
         // Clockwise mirrors it; a rate of 0 is the straight model.
         let clockwise = predict_model(&model, 2.0, 0.0, -0.5);
         assert!((clockwise.mean[1] + expected[1]).abs() < 1e-12);
+        // Heading +y, the same arc turned a quarter: x goes negative.
+        let north = Gaussian {
+            mean: Vector4::new(0.0, 0.0, 0.0, 0.03),
+            covariance: Matrix4::zeros(),
+        };
+        let turned_north = predict_model(&north, 2.0, 0.0, 0.5);
+        let rotated = Vector4::new(-expected[1], expected[0], -expected[3], expected[2]);
+        assert!(
+            (turned_north.mean - rotated).norm() < 1e-12,
+            "{:?}",
+            turned_north.mean
+        );
+        // The two turning models turn one each way, at the steady model's density.
+        let config = FilterConfig::default();
+        assert_eq!(
+            model_motion(&config, 2),
+            (config.acceleration_density, config.turn_rate_rad_s)
+        );
+        assert_eq!(
+            model_motion(&config, 3),
+            (config.acceleration_density, -config.turn_rate_rad_s)
+        );
         assert_eq!(
             predict_model(&model, 2.0, 0.0, 0.0).mean,
             Vector4::new(0.06, 0.0, 0.03, 0.0)
