@@ -108,7 +108,7 @@ fn without_the_radio_nobody_triangulates_and_each_robot_follows_its_own_bearing(
     // frame lost there is no fix. Each robot starts an estimate from its own bearing
     // alone (`tracker.start_alone_after_s`), its range the formation's distance, and
     // keeps the target in view on it, never driving into it. Robots that stood
-    // instead (the code before) lost the target after 4 s: about 21 % of 20 s.
+    // instead (the code before) lost it after about 4 s: 42 % and 43 % in view over 10 s on seed 1.
     let mut scenario = default_scenario();
     scenario.world.radio.loss_probability = 1.0;
     let mut shares = Vec::new();
