@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::{Value, json};
 use tracker_core::geometry::Pose;
-use tracker_core::planning::{FormationConfig, ReferenceArc};
+use tracker_core::planning::{Slot, slot_arc};
 use tracker_core::time::Time;
 
 use crate::clock::CLOCK_EPOCH_UNIX_S;
@@ -452,8 +452,7 @@ impl McapExport {
                 );
             }
             if let Some(plan) = &self.plans[index] {
-                let offset = self.header.expectation.lateral_offsets.get(index).copied();
-                if let Some(points) = offset.map(|o| arc_points(plan, o)) {
+                if let Some(points) = self.header.expectation.slot(index).map(|s| arc_points(plan, s)) {
                     push(&mut robot, "lines", line(0, points, 0.002, faded(c, 0.7)));
                 }
             }
@@ -516,24 +515,16 @@ impl McapExport {
     }
 }
 
-/// Points along the arc a plan gives the robot at lateral offset `offset_m`.
-fn arc_points(plan: &Plan, offset_m: f64) -> Vec<Value> {
+/// Points along the arc a plan gives the robot at `slot`.
+fn arc_points(plan: &Plan, slot: Slot) -> Vec<Value> {
     let [x, y, heading] = plan.midpoint_start;
-    let start = FormationConfig::slot_position(
-        tracker_core::geometry::Point2::new(x, y),
-        heading,
-        offset_m,
+    let arc = slot_arc(
+        Pose::new(x, y, heading),
+        plan.midpoint_speed_mps,
+        plan.midpoint_turn_rate_rad_s,
+        (plan.time, plan.period),
+        slot,
     );
-    let arc = ReferenceArc {
-        start: Pose {
-            position: start,
-            heading,
-        },
-        speed_mps: plan.midpoint_speed_mps - plan.midpoint_turn_rate_rad_s * offset_m,
-        turn_rate_rad_s: plan.midpoint_turn_rate_rad_s,
-        start_time: plan.time,
-        duration: plan.period,
-    };
     let period = plan.period.as_secs_f64();
     (0..=ARC_POINTS)
         .map(|k| {

@@ -6,7 +6,7 @@ use std::collections::VecDeque;
 use serde::{Deserialize, Serialize};
 use tracker_core::estimation::crb_rms;
 use tracker_core::geometry::{Point2, Pose, wrap_angle};
-use tracker_core::planning::FormationConfig;
+use tracker_core::planning::{FormationConfig, Slot};
 use tracker_core::time::{Span, Time};
 
 use crate::record::{
@@ -25,6 +25,10 @@ pub struct Expectation {
     pub desired_bearings: Vec<f64>,
     /// Per robot: lateral offset in the formation (+p/2 left, -p/2 right).
     pub lateral_offsets: Vec<f64>,
+    /// Per robot: how far ahead of the formation's midpoint its slot is (zero side by
+    /// side; records written before slots had distances have none).
+    #[serde(default)]
+    pub forward_offsets: Vec<f64>,
     pub event_period: Span,
     /// The camera's true bearing noise sigma, for the bound.
     pub bearing_sigma_rad: f64,
@@ -34,23 +38,34 @@ pub struct Expectation {
 }
 
 impl Expectation {
+    /// Robot `index`'s slot (in the team file's order).
+    pub fn slot(&self, index: usize) -> Option<Slot> {
+        let offset_m = *self.lateral_offsets.get(index)?;
+        let forward_m = self.forward_offsets.get(index).copied().unwrap_or(0.0);
+        Some(Slot {
+            offset_m,
+            forward_m,
+        })
+    }
+
     /// The team's formation, with the bearing noise and the lens offset the bound is
     /// computed with: the world's true ones in simulation, the tracker's belief on
     /// hardware, where there is no truth.
     pub fn of_team(team: &team_file::Team, bearing_sigma_rad: f64, lens_offset_m: f64) -> Self {
         let formation = team.tracker.formation;
-        let lateral_offsets: Vec<f64> = team
+        let slots: Vec<Slot> = team
             .robots
             .iter()
-            .map(|r| r.role.lateral_offset_m(&formation))
+            .map(|r| r.role.slot(&formation))
             .collect();
         Self {
             formation,
-            desired_bearings: lateral_offsets
+            desired_bearings: slots
                 .iter()
-                .map(|&offset| formation.desired_bearing(offset))
+                .map(|&slot| formation.desired_bearing(slot))
                 .collect(),
-            lateral_offsets,
+            lateral_offsets: slots.iter().map(|s| s.offset_m).collect(),
+            forward_offsets: slots.iter().map(|s| s.forward_m).collect(),
             // Checked at load, so the conversion cannot fail here.
             event_period: Span::from_secs_f64(team.tracker.event_period_s).unwrap_or(Span::ZERO),
             bearing_sigma_rad,
@@ -166,16 +181,15 @@ fn formation_errors(
     let midpoint = robots
         .iter()
         .fold(Point2::origin(), |m, r| m + r.position.coords / count);
-    // The worst pair: every two robots should be as far apart as their offsets say.
+    // The worst pair: every two robots should be as far apart as their slots say.
     let mut separation: f64 = 0.0;
     for i in 0..robots.len() {
         for j in i + 1..robots.len() {
-            let (Some(oi), Some(oj)) =
-                (expect.lateral_offsets.get(i), expect.lateral_offsets.get(j))
-            else {
+            let (Some(si), Some(sj)) = (expect.slot(i), expect.slot(j)) else {
                 continue;
             };
-            let error = (robots[i].position - robots[j].position).norm() - (oi - oj).abs();
+            let apart = (si.offset_m - sj.offset_m).hypot(si.forward_m - sj.forward_m);
+            let error = (robots[i].position - robots[j].position).norm() - apart;
             if error.abs() > separation.abs() {
                 separation = error;
             }
@@ -186,9 +200,15 @@ fn formation_errors(
         .zip(&expect.desired_bearings)
         .map(|(pose, desired)| wrap_angle(pose.relative_bearing_to(target) - desired))
         .collect();
+    // The robots' centroid stands at their mean slot, this far from the target.
+    let slots: Vec<Slot> = (0..robots.len()).filter_map(|i| expect.slot(i)).collect();
+    let known = slots.len().max(1) as f64;
+    let mean_offset = slots.iter().map(|s| s.offset_m).sum::<f64>() / known;
+    let mean_forward = slots.iter().map(|s| s.forward_m).sum::<f64>() / known;
+    let wanted = (expect.formation.target_distance_m - mean_forward).hypot(mean_offset);
     (
         separation,
-        (target - midpoint).norm() - expect.formation.target_distance_m,
+        (target - midpoint).norm() - wanted,
         bearings,
     )
 }
@@ -668,6 +688,7 @@ impl Expectation {
                 .map(|&o| formation.desired_bearing(o))
                 .collect(),
             lateral_offsets: offsets,
+            forward_offsets: vec![0.0, 0.0],
             event_period: Span::from_millis(500),
             bearing_sigma_rad: 0.02 / 3f64.sqrt(),
             lens_offset_m: 0.0,

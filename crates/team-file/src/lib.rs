@@ -387,8 +387,7 @@ fn resolve_starts(file: &mut TeamFile, target: Option<&TargetPath>) -> Result<()
     let midpoint =
         target - formation.target_distance_m * forward + offset.x_m * forward + offset.y_m * left;
     for robot in &mut file.robots {
-        let lateral = robot.role.lateral_offset_m(&formation);
-        let at = FormationConfig::slot_position(midpoint, heading, lateral);
+        let at = FormationConfig::slot_position(midpoint, heading, robot.role.slot(&formation));
         robot.start = Some(PoseConfig {
             x_m: at.x,
             y_m: at.y,
@@ -465,12 +464,12 @@ fn check_radio_range(file: &TeamFile, path: Option<&TargetPath>) -> Result<(), S
     };
     let formation = file.tracker.formation;
     // The farthest robot's slot from the target, and a margin for how far it strays.
-    let widest = file
+    let reach = file
         .robots
         .iter()
-        .map(|robot| robot.role.lateral_offset_m(&formation).abs())
-        .fold(0.0, f64::max);
-    let reach = formation.target_distance_m.hypot(widest) + 0.1;
+        .map(|robot| formation.desired_range(robot.role.slot(&formation)))
+        .fold(0.0, f64::max)
+        + 0.1;
     // One sample a second (at most 10 000, spread over the run) is enough: the
     // target moves centimetres per second.
     let duration_s = file.duration_s;

@@ -79,11 +79,11 @@ fn bench_plan_event(c: &mut Criterion) {
     let robots = [
         TeammatePosition {
             position: Point2::new(-0.046, 0.002),
-            lateral_offset_m: Role::Left.lateral_offset_m(&formation),
+            slot: Role::Left.slot(&formation),
         },
         TeammatePosition {
             position: Point2::new(0.044, -0.003),
-            lateral_offset_m: Role::Right.lateral_offset_m(&formation),
+            slot: Role::Right.slot(&formation),
         },
     ];
     c.bench_function("plan_event", |bench| {

@@ -761,7 +761,7 @@ impl Figure for DistanceBearing<'_> {
         }
         let id = self.robot.id;
         let formation = &self.setup.formation;
-        let offset = self.setup.role(id).lateral_offset_m(formation);
+        let offset = self.setup.role(id).slot(formation);
         let t = (
             self.run.time[0],
             self.run.time[0] + Self::window_s(self.run),

@@ -24,7 +24,9 @@ fn team_config(scenario: &Team) -> String {
         let role = match robot.role {
             tracker_core::planning::Role::Left => "left",
             tracker_core::planning::Role::Right => "right",
-            tracker_core::planning::Role::Offset(_) => unreachable!("pair scenario"),
+            tracker_core::planning::Role::Offset(_) | tracker_core::planning::Role::Slot { .. } => {
+                unreachable!("pair scenario")
+            }
         };
         text += &format!(
             "[[robots]]\nid = {}\nrole = \"{role}\"\nstart = {{ x_m = {}, y_m = {}, heading_rad = {} }}\n\n",

@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::arc::ReferenceArc;
-use super::formation::FormationConfig;
+use super::formation::{FormationConfig, Slot};
 use crate::estimation::TargetEstimate;
 use crate::geometry::{Point2, Pose, direction, left_normal, unit, wrap_angle};
 use crate::time::{Span, Time};
@@ -55,11 +55,11 @@ impl Default for PlannerConfig {
     }
 }
 
-/// A robot's position at the event and its lateral offset in the formation.
+/// A robot's position at the event and its slot in the formation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TeammatePosition {
     pub position: Point2<f64>,
-    pub lateral_offset_m: f64,
+    pub slot: Slot,
 }
 
 /// The formation's plan for one interval, shared by all robots.
@@ -80,26 +80,70 @@ pub struct EventPlan {
 }
 
 impl EventPlan {
-    /// The reference arc of the robot at lateral offset `offset_m`: paper (6),
-    /// v_i = v_m - omega_m * offset, omega_i = omega_m.
-    pub fn arc_for(&self, offset_m: f64) -> ReferenceArc {
-        let heading = self.midpoint_start.heading;
-        ReferenceArc {
-            start: Pose {
-                position: FormationConfig::slot_position(
-                    self.midpoint_start.position,
-                    heading,
-                    offset_m,
-                ),
-                heading,
-            },
-            speed_mps: self.midpoint_speed_mps - self.midpoint_turn_rate_rad_s * offset_m,
-            turn_rate_rad_s: self.midpoint_turn_rate_rad_s,
-            start_time: self.time,
-            duration: self.period,
-        }
+    /// The reference arc of the robot at `slot` ([`slot_arc`]).
+    pub fn arc_for(&self, slot: impl Into<Slot>) -> ReferenceArc {
+        slot_arc(
+            self.midpoint_start,
+            self.midpoint_speed_mps,
+            self.midpoint_turn_rate_rad_s,
+            (self.time, self.period),
+            slot.into(),
+        )
+    }
+
+    /// How far the path of the robot at `slot` heads off the formation's heading
+    /// ([`heading_offset`]).
+    pub fn heading_offset_for(&self, slot: Slot) -> f64 {
+        heading_offset(self.midpoint_speed_mps, self.midpoint_turn_rate_rad_s, slot)
     }
 }
+
+/// The path the robot at `slot` takes while the formation's midpoint starts at
+/// `midpoint_start` and moves at `speed_mps` and `turn_rate_rad_s` over `interval`
+/// (start, length): its slot's path with the formation turning as one body. Side by
+/// side that is paper (6), v_i = v_m - omega_m * offset, omega_i = omega_m, heading the
+/// formation's heading. A slot ahead of the midpoint by f also moves sideways at
+/// omega_m * f, so its path heads [`heading_offset`] off the formation's heading.
+pub fn slot_arc(
+    midpoint_start: Pose,
+    speed_mps: f64,
+    turn_rate_rad_s: f64,
+    interval: (Time, Span),
+    slot: Slot,
+) -> ReferenceArc {
+    let heading = midpoint_start.heading;
+    let along = speed_mps - turn_rate_rad_s * slot.offset_m;
+    let offset = heading_offset(speed_mps, turn_rate_rad_s, slot);
+    ReferenceArc {
+        start: Pose {
+            position: FormationConfig::slot_position(midpoint_start.position, heading, slot),
+            heading: wrap_angle(heading + offset),
+        },
+        speed_mps: along / offset.cos(),
+        turn_rate_rad_s,
+        start_time: interval.0,
+        duration: interval.1,
+    }
+}
+
+/// How far the path of the robot at `slot` heads off the formation's heading, rad,
+/// while the midpoint moves at `speed_mps` and turns at `turn_rate_rad_s`: its bearing
+/// to the target is that much less than its desired bearing on a straight plan. Zero
+/// side by side; kept within 60 degrees either way (a slot that would go sideways
+/// faster than forwards turns with the formation instead).
+pub fn heading_offset(speed_mps: f64, turn_rate_rad_s: f64, slot: Slot) -> f64 {
+    let along = speed_mps - turn_rate_rad_s * slot.offset_m;
+    let sideways = turn_rate_rad_s * slot.forward_m;
+    if sideways == 0.0 || along == 0.0 {
+        return 0.0;
+    }
+    (sideways / along)
+        .atan()
+        .clamp(-MAX_HEADING_OFFSET_RAD, MAX_HEADING_OFFSET_RAD)
+}
+
+/// See [`heading_offset`].
+const MAX_HEADING_OFFSET_RAD: f64 = std::f64::consts::FRAC_PI_3;
 
 /// Plans the interval [time, time + period] from the target estimate at `time`
 /// and the robots' positions (every robot of the formation that is known, own included).
@@ -151,11 +195,12 @@ fn reanchor(
     let centroid = robots
         .iter()
         .fold(Point2::origin(), |sum, r| sum + r.position.coords / count);
-    let mean_offset = robots.iter().map(|r| r.lateral_offset_m).sum::<f64>() / count;
+    let mean_offset = robots.iter().map(|r| r.slot.offset_m).sum::<f64>() / count;
+    let mean_forward = robots.iter().map(|r| r.slot.forward_m).sum::<f64>() / count;
     let heading = direction(&(target.position - centroid));
-    // Offsets need not be symmetric: the midpoint is where offset zero would stand.
+    // Slots need not be symmetric: the midpoint is where the slot (0, 0) would stand.
     Pose {
-        position: centroid - mean_offset * left_normal(heading),
+        position: centroid - mean_offset * left_normal(heading) - mean_forward * unit(heading),
         heading,
     }
 }
@@ -235,11 +280,11 @@ mod tests {
         [
             TeammatePosition {
                 position: left,
-                lateral_offset_m: 0.045,
+                slot: Slot::abreast(0.045),
             },
             TeammatePosition {
                 position: right,
-                lateral_offset_m: -0.045,
+                slot: Slot::abreast(-0.045),
             },
         ]
     }
@@ -348,11 +393,11 @@ mod tests {
         let robots = [
             TeammatePosition {
                 position: Point2::new(0.0, 0.09),
-                lateral_offset_m: 0.09,
+                slot: Slot::abreast(0.09),
             },
             TeammatePosition {
                 position: Point2::new(0.0, 0.0),
-                lateral_offset_m: 0.0,
+                slot: Slot::abreast(0.0),
             },
         ];
         let plan = plan_event(

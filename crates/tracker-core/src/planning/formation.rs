@@ -1,14 +1,17 @@
-//! The desired formation: robots side by side across the heading, the target straight
-//! ahead of their midpoint, for a team of any size.
+//! The desired formation: each robot at its own slot behind the target, an offset
+//! across the heading and a distance back from the target, for a team of any size.
+//! Side by side (line abreast, the paper's) every slot is at the formation's
+//! `target_distance_m`; an arc gives each robot its own distance.
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::geometry::{Point2, left_normal, unit};
 
-/// A robot's place in the formation. In a team file: `role = "left"`, `role = "right"`
-/// or `role = { offset_m = 0.0 }` (metres to the left of the formation's midline; the
-/// older `{ offset = 0.0 }` is read too).
+/// A robot's place in the formation. In a team file: `role = "left"`, `role = "right"`,
+/// `role = { offset_m = 0.0 }` (metres to the left of the formation's midline, at the
+/// formation's distance; the older `{ offset = 0.0 }` is read too) or
+/// `role = { offset_m = 0.0, distance_m = 0.3 }` (its own distance behind the target).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Role {
     /// Left of the heading (robot 1 in the paper): offset +p/2.
@@ -17,6 +20,29 @@ pub enum Role {
     Right,
     /// Any other lateral offset in metres, positive to the left, for larger teams.
     Offset(f64),
+    /// An offset and its own distance behind the target along the heading, metres: a
+    /// slot of an arc.
+    Slot { offset_m: f64, distance_m: f64 },
+}
+
+/// Where a robot stands relative to the formation's midpoint, in the formation's
+/// frame: `offset_m` to the left of the heading, `forward_m` ahead of the midpoint
+/// (the midpoint is `target_distance_m` behind the target, so the slot is
+/// `target_distance_m - forward_m` behind it).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Slot {
+    pub offset_m: f64,
+    pub forward_m: f64,
+}
+
+impl Slot {
+    /// A slot on the formation's line: side by side.
+    pub const fn abreast(offset_m: f64) -> Self {
+        Self {
+            offset_m,
+            forward_m: 0.0,
+        }
+    }
 }
 
 /// What a role says, how a team file writes it.
@@ -32,10 +58,11 @@ enum RoleText {
 struct OffsetText {
     #[serde(alias = "offset")]
     offset_m: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    distance_m: Option<f64>,
 }
 
-const ROLE_FORMS: &str =
-    r#"a role is "left", "right" or { offset_m = <metres to the left of the midline> }"#;
+const ROLE_FORMS: &str = r#"a role is "left", "right", { offset_m = <metres to the left of the midline> } or { offset_m = ..., distance_m = <metres behind the target> }"#;
 
 impl<'de> Deserialize<'de> for Role {
     fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
@@ -53,7 +80,17 @@ impl<'de> Deserialize<'de> for Role {
                     "role {other:?} is not known: {ROLE_FORMS}"
                 ))),
             },
-            RoleText::Offset(OffsetText { offset_m }) => Ok(Role::Offset(offset_m)),
+            RoleText::Offset(OffsetText {
+                offset_m,
+                distance_m: None,
+            }) => Ok(Role::Offset(offset_m)),
+            RoleText::Offset(OffsetText {
+                offset_m,
+                distance_m: Some(distance_m),
+            }) => Ok(Role::Slot {
+                offset_m,
+                distance_m,
+            }),
         }
     }
 }
@@ -63,7 +100,17 @@ impl Serialize for Role {
         match *self {
             Role::Left => RoleText::Name("left".into()),
             Role::Right => RoleText::Name("right".into()),
-            Role::Offset(offset_m) => RoleText::Offset(OffsetText { offset_m }),
+            Role::Offset(offset_m) => RoleText::Offset(OffsetText {
+                offset_m,
+                distance_m: None,
+            }),
+            Role::Slot {
+                offset_m,
+                distance_m,
+            } => RoleText::Offset(OffsetText {
+                offset_m,
+                distance_m: Some(distance_m),
+            }),
         }
         .serialize(serializer)
     }
@@ -127,12 +174,44 @@ pub enum FeasibilityError {
         min_m: f64,
         max_m: f64,
     },
+    #[error(
+        "robots {} and {} stand {gap_m:.3} m apart (offsets {:+.3} and {:+.3} m, {:.3} and {:.3} m behind the target), less than the {min_m:.3} m two 70 mm bodies need; move their offset_m or distance_m apart",
+        robots.0, robots.1, slots_m.0.0, slots_m.1.0, slots_m.0.1, slots_m.1.1
+    )]
+    TooClose {
+        robots: (u8, u8),
+        /// (offset, distance behind the target) of each.
+        slots_m: ((f64, f64), (f64, f64)),
+        gap_m: f64,
+        min_m: f64,
+    },
+    #[error(
+        "robot {by} would stand {clearance_m:.3} m from robot {robot}'s line of sight to the target, less than the {min_m:.3} m its 70 mm body needs to leave the target in view: move one of them across the heading"
+    )]
+    Hidden {
+        robot: u8,
+        by: u8,
+        clearance_m: f64,
+        min_m: f64,
+    },
+    #[error(
+        "robot {robot}'s role has offset_m = {offset_m} and distance_m = {distance_m}: a slot needs a finite offset and a positive distance behind the target"
+    )]
+    BadSlot {
+        robot: u8,
+        offset_m: f64,
+        distance_m: f64,
+    },
     #[error("formation.{field} = {value} must be a positive finite number")]
     NotPositive { field: &'static str, value: f64 },
 }
 
 /// Closest two robot centres may be: two 70 mm bodies plus a centimetre of clearance.
 pub const MIN_SEPARATION_M: f64 = 0.08;
+
+/// Closest a robot's centre may be to a teammate's line of sight to the target: its
+/// 35 mm radius, the target light's 5 mm and a centimetre of clearance.
+pub const LINE_OF_SIGHT_CLEARANCE_M: f64 = 0.05;
 
 impl Role {
     /// Lateral offset from the formation midpoint, positive to the left.
@@ -141,15 +220,36 @@ impl Role {
             Role::Left => 0.5 * formation.separation_m,
             Role::Right => -0.5 * formation.separation_m,
             Role::Offset(offset) => offset,
+            Role::Slot { offset_m, .. } => offset_m,
+        }
+    }
+
+    /// The robot's slot in the formation's frame.
+    pub fn slot(&self, formation: &FormationConfig) -> Slot {
+        let offset_m = self.lateral_offset_m(formation);
+        match *self {
+            Role::Slot { distance_m, .. } => Slot {
+                offset_m,
+                forward_m: formation.target_distance_m - distance_m,
+            },
+            _ => Slot::abreast(offset_m),
         }
     }
 }
 
+impl From<f64> for Slot {
+    /// A lateral offset alone is a slot on the formation's line.
+    fn from(offset_m: f64) -> Self {
+        Slot::abreast(offset_m)
+    }
+}
+
 impl FormationConfig {
-    /// Position of the robot with lateral offset `offset_m` when the formation midpoint
-    /// is at `midpoint` with heading `heading`.
-    pub fn slot_position(midpoint: Point2<f64>, heading: f64, offset_m: f64) -> Point2<f64> {
-        midpoint + offset_m * left_normal(heading)
+    /// Position of the robot at `slot` when the formation midpoint is at `midpoint`
+    /// with heading `heading`.
+    pub fn slot_position(midpoint: Point2<f64>, heading: f64, slot: impl Into<Slot>) -> Point2<f64> {
+        let slot = slot.into();
+        midpoint + slot.offset_m * left_normal(heading) + slot.forward_m * unit(heading)
     }
 
     /// Where the target sits for a formation at `midpoint` with `heading`.
@@ -157,15 +257,22 @@ impl FormationConfig {
         midpoint + self.target_distance_m * unit(heading)
     }
 
-    /// Desired relative bearing alpha of the robot at lateral offset `offset_m`:
-    /// -atan(offset / d_m), so the left robot looks right of its heading.
-    pub fn desired_bearing(&self, offset_m: f64) -> f64 {
-        (-offset_m).atan2(self.target_distance_m)
+    /// How far behind the target, along the heading, the robot at `slot` stands.
+    pub fn distance_behind(&self, slot: Slot) -> f64 {
+        self.target_distance_m - slot.forward_m
     }
 
-    /// Desired distance from the robot at `offset_m` to the target.
-    pub fn desired_range(&self, offset_m: f64) -> f64 {
-        self.target_distance_m.hypot(offset_m)
+    /// Desired relative bearing alpha of the robot at `slot` while the formation goes
+    /// straight: -atan(offset / distance), so the left robot looks right of its heading.
+    pub fn desired_bearing(&self, slot: impl Into<Slot>) -> f64 {
+        let slot = slot.into();
+        (-slot.offset_m).atan2(self.distance_behind(slot))
+    }
+
+    /// Desired distance from the robot at `slot` to the target.
+    pub fn desired_range(&self, slot: impl Into<Slot>) -> f64 {
+        let slot = slot.into();
+        self.distance_behind(slot).hypot(slot.offset_m)
     }
 
     /// Crossing angle of the two bearing lines: 2 atan(p / (2 d_m)).
@@ -173,13 +280,13 @@ impl FormationConfig {
         2.0 * (0.5 * self.separation_m).atan2(self.target_distance_m)
     }
 
-    /// Checks that every robot of `robots` (radio id, lateral offset) sees the target
-    /// with `margin_rad` to spare from `alpha_max_rad`, within the camera range, and
-    /// that the bodies fit. (Side by side, no robot can stand on a teammate's line of
-    /// sight once these hold: the gaps keep it a body's width off.)
-    pub fn check_feasible(
+    /// Checks that every robot of `robots` (radio id, slot or lateral offset) sees the
+    /// target with `margin_rad` to spare from `alpha_max_rad`, within the camera range,
+    /// that the bodies fit, and that no robot stands on a teammate's line of sight to
+    /// the target. (Side by side the gaps keep every body off the others' lines.)
+    pub fn check_feasible<S: Copy + Into<Slot>>(
         &self,
-        robots: &[(u8, f64)],
+        robots: &[(u8, S)],
         alpha_max_rad: f64,
         margin_rad: f64,
         range_m: (f64, f64),
@@ -192,7 +299,52 @@ impl FormationConfig {
                 return Err(FeasibilityError::NotPositive { field, value });
             }
         }
-        let mut across: Vec<(u8, f64)> = robots.to_vec();
+        let slots: Vec<(u8, Slot)> = robots.iter().map(|&(id, s)| (id, s.into())).collect();
+        if let Some(&(robot, slot)) = slots.iter().find(|(_, slot)| {
+            !(slot.offset_m.is_finite() && self.distance_behind(*slot).is_finite())
+                || self.distance_behind(*slot) <= 0.0
+        }) {
+            return Err(FeasibilityError::BadSlot {
+                robot,
+                offset_m: slot.offset_m,
+                distance_m: self.distance_behind(slot),
+            });
+        }
+        if slots.iter().all(|(_, slot)| slot.forward_m == slots[0].1.forward_m) {
+            Self::check_gaps_across(&slots)?;
+        } else {
+            self.check_gaps_around(&slots)?;
+        }
+        for &(robot, slot) in &slots {
+            let offset_m = slot.offset_m;
+            let bearing = self.desired_bearing(slot).abs();
+            if bearing + margin_rad >= alpha_max_rad {
+                return Err(FeasibilityError::OutOfView {
+                    robot,
+                    offset_m,
+                    bearing_deg: bearing.to_degrees(),
+                    margin_deg: margin_rad.to_degrees(),
+                    alpha_max_deg: alpha_max_rad.to_degrees(),
+                });
+            }
+            let range = self.desired_range(slot);
+            if range < range_m.0 || range > range_m.1 {
+                return Err(FeasibilityError::OutOfRange {
+                    robot,
+                    offset_m,
+                    range_m: range,
+                    min_m: range_m.0,
+                    max_m: range_m.1,
+                });
+            }
+        }
+        self.check_lines_of_sight(&slots)
+    }
+
+    /// Side by side: neighbours across the heading at least a body and its clearance
+    /// apart.
+    fn check_gaps_across(slots: &[(u8, Slot)]) -> Result<(), FeasibilityError> {
+        let mut across: Vec<(u8, f64)> = slots.iter().map(|(id, s)| (*id, s.offset_m)).collect();
         across.sort_by(|a, b| a.1.total_cmp(&b.1));
         for pair in across.windows(2) {
             let ((left_id, left), (right_id, right)) = (pair[1], pair[0]);
@@ -214,26 +366,79 @@ impl FormationConfig {
                 });
             }
         }
-        for &(robot, offset_m) in robots {
-            let bearing = self.desired_bearing(offset_m).abs();
-            if bearing + margin_rad >= alpha_max_rad {
-                return Err(FeasibilityError::OutOfView {
-                    robot,
-                    offset_m,
-                    bearing_deg: bearing.to_degrees(),
-                    margin_deg: margin_rad.to_degrees(),
-                    alpha_max_deg: alpha_max_rad.to_degrees(),
-                });
+        Ok(())
+    }
+
+    /// Slots at different distances: every two at least a body and its clearance
+    /// apart, the closest pair named.
+    fn check_gaps_around(&self, slots: &[(u8, Slot)]) -> Result<(), FeasibilityError> {
+        let mut closest: Option<(f64, usize, usize)> = None;
+        for i in 0..slots.len() {
+            for j in i + 1..slots.len() {
+                let gap = self.slot_gap_m(slots[i].1, slots[j].1);
+                if closest.is_none_or(|(g, _, _)| gap < g) {
+                    closest = Some((gap, i, j));
+                }
             }
-            let range = self.desired_range(offset_m);
-            if range < range_m.0 || range > range_m.1 {
-                return Err(FeasibilityError::OutOfRange {
-                    robot,
-                    offset_m,
-                    range_m: range,
-                    min_m: range_m.0,
-                    max_m: range_m.1,
-                });
+        }
+        let Some((gap_m, i, j)) = closest else {
+            return Ok(());
+        };
+        let ((a, sa), (b, sb)) = (slots[i], slots[j]);
+        if gap_m == 0.0 {
+            return Err(FeasibilityError::SameSlot {
+                robots: (a.min(b), a.max(b)),
+                offset_m: sa.offset_m,
+            });
+        }
+        if gap_m < MIN_SEPARATION_M - 1e-9 {
+            return Err(FeasibilityError::TooClose {
+                robots: (a, b),
+                slots_m: (
+                    (sa.offset_m, self.distance_behind(sa)),
+                    (sb.offset_m, self.distance_behind(sb)),
+                ),
+                gap_m,
+                min_m: MIN_SEPARATION_M,
+            });
+        }
+        Ok(())
+    }
+
+    fn slot_gap_m(&self, a: Slot, b: Slot) -> f64 {
+        let at = |s: Slot| Self::slot_position(Point2::origin(), 0.0, s);
+        (at(a) - at(b)).norm()
+    }
+
+    /// No robot's body within [`LINE_OF_SIGHT_CLEARANCE_M`] of a teammate's line of
+    /// sight to the target (the simulated camera hides the target behind a body).
+    fn check_lines_of_sight(&self, slots: &[(u8, Slot)]) -> Result<(), FeasibilityError> {
+        let target = self.target_position(Point2::origin(), 0.0);
+        for &(robot, slot) in slots {
+            let from = Self::slot_position(Point2::origin(), 0.0, slot);
+            let line = target - from;
+            let length = line.norm();
+            if length <= 0.0 {
+                continue;
+            }
+            for &(by, other) in slots {
+                if by == robot {
+                    continue;
+                }
+                let at = Self::slot_position(Point2::origin(), 0.0, other);
+                let along = (at - from).dot(&line) / length;
+                if along <= 0.0 || along >= length {
+                    continue;
+                }
+                let clearance_m = ((at - from) - along * line / length).norm();
+                if clearance_m < LINE_OF_SIGHT_CLEARANCE_M {
+                    return Err(FeasibilityError::Hidden {
+                        robot,
+                        by,
+                        clearance_m,
+                        min_m: LINE_OF_SIGHT_CLEARANCE_M,
+                    });
+                }
             }
         }
         Ok(())

@@ -9,6 +9,11 @@ mod formation;
 pub mod search;
 
 pub use arc::ReferenceArc;
-pub use event::{EventPlan, PlannerConfig, Reanchoring, StepReading, TeammatePosition, plan_event};
-pub use formation::{FeasibilityError, FormationConfig, Role};
+pub use event::{
+    EventPlan, PlannerConfig, Reanchoring, StepReading, TeammatePosition, heading_offset,
+    plan_event, slot_arc,
+};
+pub use formation::{
+    FeasibilityError, FormationConfig, LINE_OF_SIGHT_CLEARANCE_M, MIN_SEPARATION_M, Role, Slot,
+};
 pub use search::{SearchBasis, SearchConfig, SearchGoal, Sweep};

@@ -8,7 +8,7 @@ use crate::control::ControllerConfig;
 use crate::estimation::EstimatorConfig;
 use crate::geometry::Pose;
 use crate::odometry::WheelGeometry;
-use crate::planning::{FeasibilityError, FormationConfig, PlannerConfig, Role, SearchConfig};
+use crate::planning::{FeasibilityError, FormationConfig, PlannerConfig, Role, SearchConfig, Slot};
 use crate::time::Span;
 
 /// Shortest and longest control period accepted, in seconds.
@@ -263,8 +263,8 @@ impl TrackerConfig {
     }
 
     /// Checks every value before anything moves.
-    /// `robots` are the team's (radio id, lateral offset) pairs.
-    pub fn validate(&self, robots: &[(u8, f64)]) -> Result<(), ConfigError> {
+    /// `robots` are the team's (radio id, slot or lateral offset) pairs.
+    pub fn validate<S: Copy + Into<Slot>>(&self, robots: &[(u8, S)]) -> Result<(), ConfigError> {
         self.timing()?;
         let (window_field, window_s) = self.estimator.window_s();
         if !(window_s.is_finite()
@@ -396,11 +396,19 @@ impl TrackerConfig {
                 reason: "must be in [0, 1]: a share of the target's contrast",
             });
         }
-        if let Some(&(_, offset)) = robots.iter().find(|(_, o)| !o.is_finite()) {
+        let slots: Vec<Slot> = robots.iter().map(|&(_, slot)| slot.into()).collect();
+        if let Some(slot) = slots.iter().find(|s| !s.offset_m.is_finite()) {
             return Err(ConfigError::Invalid {
                 field: "role.offset_m",
-                value: offset,
+                value: slot.offset_m,
                 reason: "must be a finite lateral offset in metres",
+            });
+        }
+        if let Some(slot) = slots.iter().find(|s| !s.forward_m.is_finite()) {
+            return Err(ConfigError::Invalid {
+                field: "role.distance_m",
+                value: self.formation.distance_behind(*slot),
+                reason: "must be a finite distance behind the target in metres",
             });
         }
         if self.replay_window_s >= 200.0 * self.control_period_s {
@@ -499,7 +507,7 @@ impl TrackerConfig {
     /// value, the times and the camera calibration.
     pub fn check(self, identity: RobotIdentity) -> Result<CheckedConfig, ConfigError> {
         identity.validate()?;
-        self.validate(&identity.offsets_m(&self.formation))?;
+        self.validate(&identity.slots(&self.formation))?;
         let timing = self.timing()?;
         let calibration = self.camera.calibration()?;
         Ok(CheckedConfig {
@@ -528,11 +536,11 @@ impl RobotIdentity {
         Ok(())
     }
 
-    /// Every robot's (radio id, lateral offset), this one first.
-    pub fn offsets_m(&self, formation: &FormationConfig) -> Vec<(u8, f64)> {
+    /// Every robot's (radio id, slot), this one first.
+    pub fn slots(&self, formation: &FormationConfig) -> Vec<(u8, Slot)> {
         std::iter::once((self.id, self.role))
             .chain(self.teammates.iter().copied())
-            .map(|(id, role)| (id, role.lateral_offset_m(formation)))
+            .map(|(id, role)| (id, role.slot(formation)))
             .collect()
     }
 }

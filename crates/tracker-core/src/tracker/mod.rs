@@ -23,7 +23,7 @@ use crate::geometry::{Point2, Pose, direction, unit, wrap_angle};
 use crate::odometry::Odometry;
 use crate::planning::search::{along_ray, around_estimate, around_sighting};
 use crate::planning::{
-    EventPlan, ReferenceArc, SearchBasis, SearchGoal, Sweep, TeammatePosition, plan_event,
+    EventPlan, ReferenceArc, SearchBasis, SearchGoal, Slot, Sweep, TeammatePosition, plan_event,
 };
 use crate::radio::{EncodeError, FrameFlags, RADIO_PAYLOAD_LEN, RadioFrame, wrap_time_ms};
 use crate::robot::{EncoderCounts, RadioPacket, Scan, WheelCommand};
@@ -330,8 +330,11 @@ pub struct RobotTracker {
     config: TrackerConfig,
     timing: Timing,
     identity: RobotIdentity,
-    lateral_offset_m: f64,
+    slot: Slot,
     desired_bearing_rad: f64,
+    /// How far the current plan's path heads off the formation's heading (zero side by
+    /// side): the bearing to steer on is the desired one less this.
+    heading_offset_rad: f64,
     extractor: BearingExtractor,
     odometry: Odometry,
     estimator: Box<dyn TargetEstimator>,
@@ -383,9 +386,10 @@ impl RobotTracker {
     /// Builds a tracker from a checked configuration ([`TrackerConfig::check`]).
     pub fn new(checked: CheckedConfig) -> Self {
         let (config, identity, timing, calibration) = checked.into_parts();
-        let lateral_offset_m = identity.role.lateral_offset_m(&config.formation);
+        let slot = identity.role.slot(&config.formation);
         Self {
-            desired_bearing_rad: config.formation.desired_bearing(lateral_offset_m),
+            desired_bearing_rad: config.formation.desired_bearing(slot),
+            heading_offset_rad: 0.0,
             extractor: BearingExtractor::new(config.bearing.clone(), calibration),
             odometry: Odometry::new(config.wheels, identity.start),
             estimator: {
@@ -431,7 +435,7 @@ impl RobotTracker {
             rays: Vec::new(),
             positions: Vec::new(),
             timing,
-            lateral_offset_m,
+            slot,
             config,
             identity,
         }
@@ -981,7 +985,7 @@ impl RobotTracker {
         robots.clear();
         robots.push(TeammatePosition {
             position: pose.position,
-            lateral_offset_m: self.lateral_offset_m,
+            slot: self.slot,
         });
         for report in self.teammates.recent(now, self.timing.teammate_timeout) {
             // The report is up to a control period old. In formation the two robots
@@ -994,7 +998,7 @@ impl RobotTracker {
                 });
             robots.push(TeammatePosition {
                 position: report.frame.pose.position + moved,
-                lateral_offset_m: report.role.lateral_offset_m(&self.config.formation),
+                slot: report.role.slot(&self.config.formation),
             });
         }
         let plan = plan_event(
@@ -1006,7 +1010,8 @@ impl RobotTracker {
             period,
         );
         self.positions = robots;
-        self.arc = Some(plan.arc_for(self.lateral_offset_m));
+        self.arc = Some(plan.arc_for(self.slot));
+        self.heading_offset_rad = plan.heading_offset_for(self.slot);
         events.push(TrackerEvent::Planned { index });
         Some(plan)
     }
@@ -1075,10 +1080,7 @@ impl RobotTracker {
 
     /// This robot's distance to the target in formation, m.
     fn formation_range_m(&self) -> f64 {
-        self.config
-            .formation
-            .target_distance_m
-            .hypot(self.lateral_offset_m)
+        self.config.formation.desired_range(self.slot)
     }
 
     /// The fastest drive towards an estimate `range_m` away that, held for the longer
@@ -1284,6 +1286,12 @@ impl RobotTracker {
         Some((approach, turn))
     }
 
+    /// The bearing the plan keeps the target at: the desired one, less how far the
+    /// plan's path heads off the formation's heading.
+    fn steering_bearing_rad(&self) -> f64 {
+        wrap_angle(self.desired_bearing_rad - self.heading_offset_rad)
+    }
+
     /// alpha - alpha_desired from the camera, or while the target is lost, from where the
     /// prediction (pulled onto a teammate's bearing line when one sees it) says it is.
     fn bearing_error(
@@ -1294,7 +1302,7 @@ impl RobotTracker {
         estimate: Option<&TargetEstimate>,
     ) -> Option<f64> {
         if let Ok(alpha) = bearing {
-            return Some(wrap_angle(alpha - self.desired_bearing_rad));
+            return Some(wrap_angle(alpha - self.steering_bearing_rad()));
         }
         let mut predicted = estimate?.position;
         let seen_by_teammate = self
@@ -1314,7 +1322,7 @@ impl RobotTracker {
         }
         let limit = self.config.lost_bearing_error_limit_rad;
         Some(
-            wrap_angle(pose.relative_bearing_to(&predicted) - self.desired_bearing_rad)
+            wrap_angle(pose.relative_bearing_to(&predicted) - self.steering_bearing_rad())
                 .clamp(-limit, limit),
         )
     }
