@@ -8,10 +8,13 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use hal_sim::target::TargetMotion;
 use plotters::prelude::*;
 use team_file::{PoseConfig, StartConfig, Team, TeamError};
 use tracker_core::planning::Role;
-use tracker_core::planning::design::{Design, DesignError, DesignProblem, MAX_DESIGN_ROBOTS};
+use tracker_core::planning::design::{
+    Design, DesignError, DesignProblem, MAX_DESIGN_ROBOTS, Shape,
+};
 
 /// The design's inputs besides the base scenario (its camera, noise and target).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -25,6 +28,22 @@ pub struct DesignOptions {
     pub clearance_m: f64,
     pub formation_error_m: f64,
     pub heading_margin_rad: f64,
+    /// Which formations to search.
+    pub shapes: Shapes,
+    /// The tightest turn of the target to keep margin for (default: the base
+    /// scenario's circle, if its target goes round one).
+    pub turn_radius_m: Option<f64>,
+}
+
+/// Which formations the design searches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Shapes {
+    /// Side by side at one distance, evenly spaced.
+    Abreast,
+    /// Each robot at its own distance.
+    Arc,
+    /// Both, keeping the one with the smaller bound.
+    Best,
 }
 
 /// A Khepera II's body and the design's default margins (the CLI's defaults).
@@ -44,6 +63,8 @@ impl DesignOptions {
             clearance_m: DEFAULT_CLEARANCE_M,
             formation_error_m: DEFAULT_FORMATION_ERROR_M,
             heading_margin_rad: DEFAULT_HEADING_MARGIN_DEG.to_radians(),
+            shapes: Shapes::Best,
+            turn_radius_m: None,
         }
     }
 }
@@ -92,6 +113,30 @@ pub fn problem_of(base: &Team, options: &DesignOptions) -> DesignProblem {
         formation_error_m: options.formation_error_m,
         target_radius_m: camera.target_radius_m,
         heading_margin_rad: options.heading_margin_rad,
+        turn_radius_m: options.turn_radius_m.or_else(|| circle_radius(base)),
+    }
+}
+
+/// The radius of the base scenario's target circle, if it goes round one.
+fn circle_radius(base: &Team) -> Option<f64> {
+    match base.target {
+        Some(TargetMotion::Circle { radius_m, .. }) => Some(radius_m),
+        _ => None,
+    }
+}
+
+/// The best design of the shapes asked for: an arc only where it lowers the bound
+/// (by more than a thousandth; a tie stays side by side, which needs no turn margin).
+pub fn best_design(problem: &DesignProblem, shapes: Shapes) -> Result<Design, DesignError> {
+    match shapes {
+        Shapes::Abreast => problem.best(),
+        Shapes::Arc => problem.best_arc(),
+        Shapes::Best => match (problem.best(), problem.best_arc()) {
+            (Ok(abreast), Ok(arc)) if arc.bound_m < 0.999 * abreast.bound_m => Ok(arc),
+            (Ok(abreast), _) => Ok(abreast),
+            (Err(_), Ok(arc)) => Ok(arc),
+            (Err(error), Err(_)) => Err(error),
+        },
     }
 }
 
@@ -103,7 +148,7 @@ pub fn designed_scenario(
     name: &str,
 ) -> Result<(Design, String), DesignAppError> {
     let problem = problem_of(base, options);
-    let design = problem.best()?;
+    let design = best_design(&problem, options.shapes)?;
     let scenario = scenario_text(base, &problem, &design, name)?;
     // What is written must run as it is: it is loaded back before it is kept.
     Team::from_toml(&scenario, name)?;
@@ -123,11 +168,22 @@ pub fn run(
         path: out_dir.to_path_buf(),
         source,
     })?;
-    let by_margin = margin_sweep(&problem);
+    let by_margin = margin_sweep(&problem, options.shapes);
     let by_size = size_sweep(&problem)?;
+    let arcs_by_size = if options.shapes == Shapes::Abreast {
+        Vec::new()
+    } else {
+        arc_size_sweep(&problem)
+    };
     let scenario_path = out_dir.join(format!("{name}.toml"));
     write(&scenario_path, &scenario)?;
-    let text = report(&problem, &design, &by_margin, &by_size, &scenario_path);
+    let text = report(
+        &problem,
+        &design,
+        &by_margin,
+        (&by_size, &arcs_by_size),
+        &scenario_path,
+    );
     let report_path = out_dir.join("design.md");
     write(&report_path, &text)?;
     let mut files = vec![scenario_path, report_path];
@@ -148,7 +204,7 @@ fn write(path: &Path, text: &str) -> Result<(), DesignAppError> {
 }
 
 /// The best design at each heading margin of [`MARGIN_SWEEP_DEG`] (None: none fits).
-fn margin_sweep(problem: &DesignProblem) -> Vec<(f64, Option<Design>)> {
+fn margin_sweep(problem: &DesignProblem, shapes: Shapes) -> Vec<(f64, Option<Design>)> {
     MARGIN_SWEEP_DEG
         .iter()
         .map(|&deg| {
@@ -156,8 +212,15 @@ fn margin_sweep(problem: &DesignProblem) -> Vec<(f64, Option<Design>)> {
                 heading_margin_rad: deg.to_radians(),
                 ..*problem
             };
-            (deg, at.best().ok())
+            (deg, best_design(&at, shapes).ok())
         })
+        .collect()
+}
+
+/// For each team size: the best arc with this problem's camera (None: none fits).
+fn arc_size_sweep(problem: &DesignProblem) -> Vec<(usize, Option<Design>)> {
+    (2..=MAX_DESIGN_ROBOTS)
+        .map(|robots| (robots, DesignProblem { robots, ..*problem }.best_arc().ok()))
         .collect()
 }
 
@@ -186,19 +249,31 @@ fn size_sweep(problem: &DesignProblem) -> Result<Vec<(usize, Option<Design>)>, D
         .collect()
 }
 
+/// A team size and its best design (None: none fits).
+type SizedDesign = (usize, Option<Design>);
+
+/// The design's shape in words.
+fn shape_name(design: &Design) -> &'static str {
+    match design.shape {
+        Shape::Abreast => "line abreast",
+        Shape::Arc => "on an arc",
+    }
+}
+
 fn report(
     problem: &DesignProblem,
     design: &Design,
     by_margin: &[(f64, Option<Design>)],
-    by_size: &[(usize, Option<Design>)],
+    (by_size, arcs_by_size): (&[SizedDesign], &[SizedDesign]),
     scenario: &Path,
 ) -> String {
     let mut text = String::new();
     let mm = |m: f64| m * 1000.0;
     let _ = writeln!(
         text,
-        "# Formation design: {} robots, line abreast\n",
-        problem.robots
+        "# Formation design: {} robots, {}\n",
+        problem.robots,
+        shape_name(design)
     );
     let _ = writeln!(
         text,
@@ -212,22 +287,51 @@ fn report(
         problem.formation_error_m,
         problem.target_radius_m,
     );
-    let offsets: Vec<String> = design
-        .offsets_m
-        .iter()
-        .map(|o| format!("{o:+.3}"))
-        .collect();
-    let _ = writeln!(
-        text,
-        "**Chosen:** spacing {:.3} m (offsets {} m), target {:.3} m ahead; bound {:.2} mm; the outer robots keep {:.2} deg to the view's edge, {:.2} deg needed; camera range needed {:.3} m.\n",
-        design.spacing_m,
-        offsets.join(", "),
-        design.distance_m,
-        mm(design.bound_m),
-        design.margin_rad.to_degrees(),
-        design.required_margin_rad.to_degrees(),
-        design.needed_range_m,
-    );
+    if let Some(radius) = problem.turn_radius_m {
+        let _ = writeln!(
+            text,
+            "Turns: the target's tightest turn is taken as {radius:.2} m; a slot ahead of or behind the midpoint by f keeps atan(f / {radius:.2} m) more.\n"
+        );
+    }
+    match design.shape {
+        Shape::Abreast => {
+            let offsets: Vec<String> = design
+                .offsets_m
+                .iter()
+                .map(|o| format!("{o:+.3}"))
+                .collect();
+            let _ = writeln!(
+                text,
+                "**Chosen:** line abreast, spacing {:.3} m (offsets {} m), target {:.3} m ahead; bound {:.2} mm; the outer robots keep {:.2} deg to the view's edge, {:.2} deg needed; camera range needed {:.3} m.\n",
+                design.spacing_m,
+                offsets.join(", "),
+                design.distance_m,
+                mm(design.bound_m),
+                design.margin_rad.to_degrees(),
+                design.required_margin_rad.to_degrees(),
+                design.needed_range_m,
+            );
+        }
+        Shape::Arc => {
+            let slots: Vec<String> = design
+                .offsets_m
+                .iter()
+                .zip(&design.distances_m)
+                .map(|(o, d)| format!("({o:+.3}, {d:.3})"))
+                .collect();
+            let _ = writeln!(
+                text,
+                "**Chosen:** on an arc, slots (offset, distance behind the target) {} m, midpoint {:.3} m behind; closest two {:.3} m apart; bound {:.2} mm; the tightest robot keeps {:.2} deg to the view's edge, {:.2} deg needed; camera range needed {:.3} m.\n",
+                slots.join(", "),
+                design.distance_m,
+                design.spacing_m,
+                mm(design.bound_m),
+                design.margin_rad.to_degrees(),
+                design.required_margin_rad.to_degrees(),
+                design.needed_range_m,
+            );
+        }
+    }
     let _ = writeln!(text, "Scenario: `{}`\n", scenario.display());
     let _ = writeln!(
         text,
@@ -236,15 +340,16 @@ fn report(
     );
     let _ = writeln!(
         text,
-        "| heading margin (deg) | total margin, outer robot (deg) | spacing (m) | distance (m) | bound (mm) |"
+        "| heading margin (deg) | shape | total margin, tightest robot (deg) | spacing (m) | distance (m) | bound (mm) |"
     );
-    let _ = writeln!(text, "|---:|---:|---:|---:|---:|");
+    let _ = writeln!(text, "|---:|---|---:|---:|---:|---:|");
     for (deg, best) in by_margin {
         match best {
             Some(d) => {
                 let _ = writeln!(
                     text,
-                    "| {deg:.0} | {:.2} | {:.3} | {:.3} | {:.2} |",
+                    "| {deg:.0} | {} | {:.2} | {:.3} | {:.3} | {:.2} |",
+                    shape_name(d),
                     d.required_margin_rad.to_degrees(),
                     d.spacing_m,
                     d.distance_m,
@@ -252,7 +357,7 @@ fn report(
                 );
             }
             None => {
-                let _ = writeln!(text, "| {deg:.0} | does not fit | | | |");
+                let _ = writeln!(text, "| {deg:.0} | does not fit | | | | |");
             }
         }
     }
@@ -289,8 +394,43 @@ fn report(
     }
     let _ = writeln!(
         text,
-        "\nLine abreast only: every robot stands at the same distance, so a larger team needs the target farther ahead to keep its outer robots' bearings in view, and its bound grows with that distance."
+        "\nLine abreast: every robot stands at the same distance, so a larger team needs the target farther ahead to keep its outer robots' bearings in view, and its bound grows with that distance."
     );
+    if !arcs_by_size.is_empty() {
+        let _ = writeln!(
+            text,
+            "\n## On an arc, with this camera ({:.3} m)\n",
+            problem.max_range_m
+        );
+        let _ = writeln!(
+            text,
+            "| robots | camera range needed (m) | nearest / farthest slot (m) | bound (mm) | bound / best pair (line abreast) |"
+        );
+        let _ = writeln!(text, "|---:|---:|---:|---:|---:|");
+        for (robots, best) in arcs_by_size {
+            match best {
+                Some(d) => {
+                    let ratio = pair.map_or(String::new(), |p| format!("{:.2}", d.bound_m / p));
+                    let _ = writeln!(
+                        text,
+                        "| {robots} | {:.3} | {:.3} / {:.3} | {:.2} | {ratio} |",
+                        d.needed_range_m,
+                        d.distances_m.iter().copied().fold(f64::INFINITY, f64::min),
+                        d.distances_m.iter().copied().fold(0.0, f64::max),
+                        mm(d.bound_m)
+                    );
+                }
+                None => {
+                    let _ = writeln!(text, "| {robots} | does not fit | | | |");
+                }
+            }
+        }
+        let _ = writeln!(
+            text,
+            "\nOn an arc each robot has its own distance, found by a local search with restarts (not proven best). No robot may stand within {:.3} m of a teammate's line of sight to the target, so the wedge behind a near robot is closed to the others.",
+            tracker_core::planning::LINE_OF_SIGHT_CLEARANCE_M
+        );
+    }
     text
 }
 
@@ -308,14 +448,20 @@ fn scenario_text(
     file.robots = design
         .offsets_m
         .iter()
+        .zip(&design.distances_m)
         .enumerate()
-        .filter_map(|(index, &offset_m)| {
+        .filter_map(|(index, (&offset_m, &distance_m))| {
             let mut robot = template.clone()?;
             robot.id = u8::try_from(index + 1).ok()?;
-            robot.role = match index {
-                0 => Role::Left,
-                i if i == last => Role::Right,
-                _ => Role::Offset(offset_m),
+            robot.role = match (design.shape, index) {
+                // Micrometres: the search keeps more slack than that to every limit.
+                (Shape::Arc, _) => Role::Slot {
+                    offset_m: micrometres(offset_m),
+                    distance_m: micrometres(distance_m),
+                },
+                (Shape::Abreast, 0) => Role::Left,
+                (Shape::Abreast, i) if i == last => Role::Right,
+                (Shape::Abreast, _) => Role::Offset(offset_m),
             };
             robot.start = None;
             Some(robot)
@@ -330,19 +476,44 @@ fn scenario_text(
         },
     };
     file.name = name.to_string();
-    file.description = format!(
-        "Designed by tracker-app design: {} robots line abreast, spacing {:.3} m, d_m = {:.3} m, camera range {:.3} m; bound {:.2} mm",
-        design.offsets_m.len(),
-        design.spacing_m,
-        design.distance_m,
-        problem.max_range_m,
-        design.bound_m * 1000.0
-    );
-    file.tracker.formation.separation_m = 2.0 * outer;
-    file.tracker.formation.target_distance_m = design.distance_m;
-    // The tracker's own check wants the bearing plus its margin strictly inside the
-    // view: a hair less than what the design keeps.
-    file.tracker.view_margin_rad = ((design.margin_rad - 1e-4) * 1e4).floor() / 1e4;
+    file.description = match design.shape {
+        Shape::Abreast => format!(
+            "Designed by tracker-app design: {} robots line abreast, spacing {:.3} m, d_m = {:.3} m, camera range {:.3} m; bound {:.2} mm",
+            design.offsets_m.len(),
+            design.spacing_m,
+            design.distance_m,
+            problem.max_range_m,
+            design.bound_m * 1000.0
+        ),
+        Shape::Arc => format!(
+            "Designed by tracker-app design: {} robots on an arc, {:.3} to {:.3} m behind the target (midpoint {:.3} m), camera range {:.3} m{}; bound {:.2} mm",
+            design.offsets_m.len(),
+            design
+                .distances_m
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min),
+            design.distances_m.iter().copied().fold(0.0, f64::max),
+            design.distance_m,
+            problem.max_range_m,
+            problem
+                .turn_radius_m
+                .map_or(String::new(), |r| format!(", turns of {r:.2} m")),
+            design.bound_m * 1000.0
+        ),
+    };
+    file.tracker.formation.separation_m = 2.0 * outer.abs().max(0.5 * design.spacing_m);
+    file.tracker.formation.target_distance_m = micrometres(design.distance_m);
+    // The tracker's own check wants each bearing plus one margin strictly inside the
+    // view: a hair less than what the widest robot keeps.
+    let widest = design
+        .offsets_m
+        .iter()
+        .zip(&design.distances_m)
+        .map(|(o, d)| o.abs().atan2(*d))
+        .fold(0.0, f64::max);
+    let kept = (0.5 * problem.field_of_view_rad - widest).min(design.margin_rad);
+    file.tracker.view_margin_rad = ((kept - 1e-4) * 1e4).floor() / 1e4;
     file.tracker.camera.max_range_m = problem.max_range_m;
     file.world.camera.max_range_m = problem.max_range_m;
     let body = toml::to_string(&file)?;
@@ -351,6 +522,10 @@ fn scenario_text(
         design.offsets_m.len(),
         problem.max_range_m
     ))
+}
+
+fn micrometres(m: f64) -> f64 {
+    (m * 1e6).round() / 1e6
 }
 
 /// The bound against the heading margin, one line per team size (each with the

@@ -451,10 +451,11 @@ impl McapExport {
                     json!({"pose": planar_pose(fix.position[0], fix.position[1], 0.02, 0.0), "size": point(0.006, 0.006, 0.006), "color": colour([0.1, 0.1, 0.1, 0.8])}),
                 );
             }
-            if let Some(plan) = &self.plans[index] {
-                if let Some(points) = self.header.expectation.slot(index).map(|s| arc_points(plan, s)) {
-                    push(&mut robot, "lines", line(0, points, 0.002, faded(c, 0.7)));
-                }
+            if let Some(plan) = &self.plans[index]
+                && let Some(slot) = self.header.expectation.slot(index)
+            {
+                let points = arc_points(plan, slot);
+                push(&mut robot, "lines", line(0, points, 0.002, faded(c, 0.7)));
             }
             entities.push(Value::Object(robot));
         }

@@ -371,6 +371,15 @@ struct DesignArgs {
     /// Fixed angle kept besides, for the robot's heading error.
     #[arg(long, value_name = "DEG", default_value_t = tracker_app::design::DEFAULT_HEADING_MARGIN_DEG)]
     heading_margin_deg: f64,
+    /// Formations to search: side by side (`abreast`), each robot at its own
+    /// distance (`arc`), or both, keeping the smaller bound (`best`).
+    #[arg(long, value_enum, default_value_t = tracker_app::design::Shapes::Best)]
+    shape: tracker_app::design::Shapes,
+    /// The tightest turn the target makes, m: on a turn an arc's slots ahead of or
+    /// behind the midpoint head off the formation's heading, and keep that much more
+    /// margin (default: the scenario's target circle; none for other paths).
+    #[arg(long, value_name = "M")]
+    turn_radius_m: Option<f64>,
     /// Name of the scenario written (default: design-<robots>).
     #[arg(long)]
     name: Option<String>,
@@ -1023,6 +1032,8 @@ fn run_design(args: &DesignArgs) -> Result<(), Failure> {
         clearance_m: args.clearance_m,
         formation_error_m: args.formation_error_m,
         heading_margin_rad: args.heading_margin_deg.to_radians(),
+        shapes: args.shape,
+        turn_radius_m: args.turn_radius_m,
     };
     let name = args
         .name

@@ -206,11 +206,7 @@ fn formation_errors(
     let mean_offset = slots.iter().map(|s| s.offset_m).sum::<f64>() / known;
     let mean_forward = slots.iter().map(|s| s.forward_m).sum::<f64>() / known;
     let wanted = (expect.formation.target_distance_m - mean_forward).hypot(mean_offset);
-    (
-        separation,
-        (target - midpoint).norm() - wanted,
-        bearings,
-    )
+    (separation, (target - midpoint).norm() - wanted, bearings)
 }
 
 /// Sum of squares and largest magnitude of a stream of values.

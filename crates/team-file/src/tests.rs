@@ -457,6 +457,56 @@ fn roles_are_written_plainly_and_a_bare_offset_says_how() {
 }
 
 #[test]
+fn a_slot_with_its_own_distance_is_read_placed_and_written_back() {
+    // Robot 3 straight behind the pair, 0.09 m farther back: an arc of three.
+    let formation = "separation_m = 0.11\ntarget_distance_m = 0.25";
+    let text = team_of(&["{ offset_m = 0.0, distance_m = 0.34 }"], formation)
+        .replace("max_range_m = 0.25", "max_range_m = 0.35");
+    let team = Team::from_toml(&text, "arc").expect("a third robot behind the pair");
+    let role = team.robots[2].role;
+    assert_eq!(
+        role,
+        Role::Slot {
+            offset_m: 0.0,
+            distance_m: 0.34
+        }
+    );
+    let start = team.robots[2].start_pose();
+    let left = team.robots[0].start_pose();
+    let right = team.robots[1].start_pose();
+    // Placed 0.09 m behind the pair's midpoint, on its midline.
+    let midpoint = 0.5 * (left.position.coords + right.position.coords);
+    let back = midpoint - start.position.coords;
+    assert!((back.norm() - 0.09).abs() < 1e-9, "{back:?}");
+    let again =
+        Team::from_toml(&toml::to_string(team.file()).expect("toml"), "again").expect("reloads");
+    assert_eq!(again.robots[2].role, role);
+    // Straight behind robot 1 instead: robot 1's body hides the target from it.
+    let hidden = Team::from_toml(
+        &team_of(&["{ offset_m = 0.055, distance_m = 0.34 }"], formation)
+            .replace("max_range_m = 0.25", "max_range_m = 0.35"),
+        "hidden",
+    )
+    .expect_err("on robot 1's line of sight");
+    let text = hidden.to_string();
+    assert!(
+        text.contains("robot 1 would stand") && text.contains("from robot 3's line of sight"),
+        "{text}"
+    );
+    let ahead = Team::from_toml(
+        &team_of(&["{ offset_m = 0.0, distance_m = -0.1 }"], formation),
+        "ahead",
+    )
+    .expect_err("ahead of the target");
+    assert!(
+        ahead
+            .to_string()
+            .contains("robot 3's role has offset_m = 0.000 and distance_m = -0.100"),
+        "{ahead}"
+    );
+}
+
+#[test]
 fn an_infeasible_team_names_its_robots_and_the_constraint() {
     // A robot in the middle of the default pair: 0.045 m from each, bodies need 0.08.
     let error = Team::from_toml(

@@ -40,17 +40,37 @@ pub struct DesignProblem {
     pub target_radius_m: f64,
     /// A fixed angle on top: the robot's own heading error.
     pub heading_margin_rad: f64,
+    /// The tightest turn the target makes, m (None: it goes straight). On a turn a
+    /// slot ahead of or behind the formation's midpoint by f heads atan(f / radius)
+    /// off the formation's heading ([`crate::planning::heading_offset`]), and an arc
+    /// keeps that much more margin. Line abreast has f = 0.
+    pub turn_radius_m: Option<f64>,
 }
 
-/// A line-abreast formation and how it scores.
+/// Which family a design comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Shape {
+    /// Side by side at one distance, evenly spaced ([`DesignProblem::best`]).
+    Abreast,
+    /// Each robot at its own distance ([`DesignProblem::best_arc`]).
+    Arc,
+}
+
+/// A formation and how it scores.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Design {
-    /// Distance between neighbouring robots across the heading.
+    pub shape: Shape,
+    /// Distance between neighbouring robots across the heading (line abreast), or
+    /// between the closest two (an arc).
     pub spacing_m: f64,
-    /// Distance from the robots' line to the target (`formation.target_distance_m`).
+    /// Distance from the formation's midpoint to the target
+    /// (`formation.target_distance_m`): the robots' line, or halfway between the
+    /// nearest and farthest slot of an arc.
     pub distance_m: f64,
     /// Each robot's offset to the left of the midline, leftmost first.
     pub offsets_m: Vec<f64>,
+    /// Each robot's distance behind the target, in the order of `offsets_m`.
+    pub distances_m: Vec<f64>,
     /// The snapshot fix's RMS bound at the formation's target.
     pub bound_m: f64,
     /// The margin the outermost robot needs (the sum in the module note, less its
@@ -98,7 +118,7 @@ const ROUNDING_M: f64 = 1e-4;
 const BISECTIONS: usize = 33;
 
 impl DesignProblem {
-    fn check(&self) -> Result<(), DesignError> {
+    pub(super) fn check(&self) -> Result<(), DesignError> {
         if !(2..=MAX_DESIGN_ROBOTS).contains(&self.robots) {
             return Err(DesignError::TeamSize {
                 robots: self.robots,
@@ -124,6 +144,14 @@ impl DesignProblem {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(DesignError::Negative { field, value });
             }
+        }
+        if let Some(value) = self.turn_radius_m
+            && !(value.is_finite() && value > 0.0)
+        {
+            return Err(DesignError::NotPositive {
+                field: "turn_radius_m",
+                value,
+            });
         }
         Ok(())
     }
@@ -170,8 +198,10 @@ impl DesignProblem {
         let outer_range = distance_m.hypot(outer);
         let required = self.required_margin_rad(outer_range);
         Some(Design {
+            shape: Shape::Abreast,
             spacing_m,
             distance_m,
+            distances_m: vec![distance_m; offsets.len()],
             offsets_m: offsets,
             bound_m,
             required_margin_rad: required,
@@ -279,6 +309,7 @@ mod tests {
             formation_error_m: 0.01,
             target_radius_m: 0.005,
             heading_margin_rad: 1f64.to_radians(),
+            turn_radius_m: None,
         }
     }
 
@@ -398,6 +429,7 @@ mod tests {
         ));
         let narrow = DesignProblem {
             heading_margin_rad: 20f64.to_radians(),
+            turn_radius_m: None,
             ..k213(2)
         };
         assert!(matches!(narrow.best(), Err(DesignError::NoFit { .. })));

@@ -626,4 +626,53 @@ mod tests {
         assert_eq!(plan.midpoint_speed_mps, 0.0);
         assert_eq!(plan.midpoint_turn_rate_rad_s, 0.0);
     }
+
+    #[test]
+    fn a_slot_off_the_line_moves_with_the_formation_as_one_body() {
+        let start = Pose::new(0.3, -0.2, 0.8);
+        let (speed, turn) = (0.03, 0.12);
+        let interval = (Time::from_millis(1000), Span::from_millis(500));
+        let midpoint = slot_arc(start, speed, turn, interval, Slot::abreast(0.0));
+        for slot in [
+            Slot {
+                offset_m: 0.05,
+                forward_m: -0.1,
+            },
+            Slot {
+                offset_m: -0.08,
+                forward_m: 0.06,
+            },
+        ] {
+            let arc = slot_arc(start, speed, turn, interval, slot);
+            for tau in [0.0, 0.2, 0.5, 2.0] {
+                // Where the slot is on the turning formation: the midpoint's pose,
+                // the slot's offsets turned with it.
+                let frame = midpoint.pose_at(tau);
+                let wanted = frame.position
+                    + slot.forward_m * unit(frame.heading)
+                    + slot.offset_m * left_normal(frame.heading);
+                assert_relative_eq!(arc.position_at(tau), wanted, epsilon = 1e-12);
+            }
+            let offset = heading_offset(speed, turn, slot);
+            assert_relative_eq!(
+                offset,
+                (turn * slot.forward_m / (speed - turn * slot.offset_m)).atan(),
+                epsilon = 1e-15
+            );
+            assert_relative_eq!(arc.start.heading, wrap_angle(start.heading + offset));
+            assert!(
+                offset.abs() > 0.1,
+                "{offset}: the test must exercise the offset"
+            );
+        }
+        // Side by side, or going straight, the path heads the formation's way.
+        assert_eq!(heading_offset(speed, turn, Slot::abreast(0.05)), 0.0);
+        let straight = Slot {
+            offset_m: 0.05,
+            forward_m: -0.1,
+        };
+        assert_eq!(heading_offset(speed, 0.0, straight), 0.0);
+        let arc = slot_arc(start, speed, 0.0, interval, straight);
+        assert_relative_eq!(arc.speed_mps, speed);
+    }
 }

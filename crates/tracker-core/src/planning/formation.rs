@@ -195,7 +195,7 @@ pub enum FeasibilityError {
         min_m: f64,
     },
     #[error(
-        "robot {robot}'s role has offset_m = {offset_m} and distance_m = {distance_m}: a slot needs a finite offset and a positive distance behind the target"
+        "robot {robot}'s role has offset_m = {offset_m:.3} and distance_m = {distance_m:.3}: a slot needs a finite offset and a positive distance behind the target"
     )]
     BadSlot {
         robot: u8,
@@ -247,7 +247,11 @@ impl From<f64> for Slot {
 impl FormationConfig {
     /// Position of the robot at `slot` when the formation midpoint is at `midpoint`
     /// with heading `heading`.
-    pub fn slot_position(midpoint: Point2<f64>, heading: f64, slot: impl Into<Slot>) -> Point2<f64> {
+    pub fn slot_position(
+        midpoint: Point2<f64>,
+        heading: f64,
+        slot: impl Into<Slot>,
+    ) -> Point2<f64> {
         let slot = slot.into();
         midpoint + slot.offset_m * left_normal(heading) + slot.forward_m * unit(heading)
     }
@@ -310,7 +314,10 @@ impl FormationConfig {
                 distance_m: self.distance_behind(slot),
             });
         }
-        if slots.iter().all(|(_, slot)| slot.forward_m == slots[0].1.forward_m) {
+        if slots
+            .iter()
+            .all(|(_, slot)| slot.forward_m == slots[0].1.forward_m)
+        {
             Self::check_gaps_across(&slots)?;
         } else {
             self.check_gaps_around(&slots)?;
@@ -665,5 +672,109 @@ mod tests {
             formation.check_feasible(&offsets, alpha_max, 0.0, (range, range)),
             Ok(())
         );
+    }
+
+    #[test]
+    fn a_slot_s_distance_sets_its_bearing_range_and_place() {
+        let formation = FormationConfig::default();
+        let role = Role::Slot {
+            offset_m: 0.06,
+            distance_m: 0.30,
+        };
+        let slot = role.slot(&formation);
+        assert_relative_eq!(slot.forward_m, -0.10, epsilon = 1e-12);
+        assert_relative_eq!(formation.distance_behind(slot), 0.30, epsilon = 1e-12);
+        assert_relative_eq!(formation.desired_range(slot), 0.30f64.hypot(0.06));
+        let midpoint = Point2::new(0.5, -0.2);
+        let heading = 0.4;
+        let at = FormationConfig::slot_position(midpoint, heading, slot);
+        let target = formation.target_position(midpoint, heading);
+        let pose = crate::geometry::Pose {
+            position: at,
+            heading,
+        };
+        assert_relative_eq!(
+            pose.relative_bearing_to(&target),
+            formation.desired_bearing(slot),
+            epsilon = 1e-12
+        );
+        assert_relative_eq!((target - at).norm(), formation.desired_range(slot));
+        // The other roles stand on the formation's line.
+        assert_eq!(Role::Left.slot(&formation), Slot::abreast(0.045));
+        assert_eq!(Role::Offset(-0.1).slot(&formation), Slot::abreast(-0.1));
+    }
+
+    #[test]
+    fn slots_off_the_line_need_room_in_the_plane_and_a_clear_line_of_sight() {
+        let formation = FormationConfig::default();
+        let check = |robots: &[(u8, Slot)]| {
+            formation.check_feasible(robots, 18f64.to_radians(), 0.0, (0.03, 0.5))
+        };
+        let at = |offset_m: f64, distance_m: f64| {
+            Role::Slot {
+                offset_m,
+                distance_m,
+            }
+            .slot(&formation)
+        };
+        // A pair and a third robot behind the middle: clear of both lines of sight
+        // (0.06 m), but not behind a narrower pair (0.045 m from each line).
+        assert_eq!(
+            check(&[(1, at(0.06, 0.2)), (2, at(-0.06, 0.2)), (3, at(0.0, 0.3))]),
+            Ok(())
+        );
+        assert!(matches!(
+            check(&[(1, at(0.045, 0.2)), (2, at(-0.045, 0.2)), (3, at(0.0, 0.3))]),
+            Err(FeasibilityError::Hidden { robot: 3, .. })
+        ));
+        // 0.06 m across and 0.05 m back: 0.078 m apart, less than two bodies.
+        assert_eq!(
+            check(&[(1, at(0.045, 0.2)), (2, at(-0.015, 0.25))]),
+            Err(FeasibilityError::TooClose {
+                robots: (1, 2),
+                slots_m: ((0.045, 0.2), (-0.015, 0.25)),
+                gap_m: 0.06f64.hypot(0.05),
+                min_m: MIN_SEPARATION_M,
+            })
+        );
+        // Straight behind robot 1: hidden by it, whichever comes first in the file.
+        for robots in [
+            [(1, at(0.045, 0.2)), (3, at(0.09, 0.4))],
+            [(3, at(0.09, 0.4)), (1, at(0.045, 0.2))],
+        ] {
+            let Err(FeasibilityError::Hidden {
+                robot,
+                by,
+                clearance_m,
+                ..
+            }) = check(&robots)
+            else {
+                panic!("robot 3 stands behind robot 1");
+            };
+            assert_eq!((robot, by), (3, 1));
+            assert!(clearance_m < 1e-9, "{clearance_m}");
+        }
+        // Just clear of it: 0.05 m from the line, on the midline's side.
+        let line_clear = {
+            let origin = Point2::origin();
+            let from = FormationConfig::slot_position(origin, 0.0, at(0.09, 0.4));
+            let towards = (formation.target_position(origin, 0.0) - from).normalize();
+            let normal = crate::geometry::Vector2::new(-towards.y, towards.x);
+            let blocker = from + 0.12 * towards - (LINE_OF_SIGHT_CLEARANCE_M + 1e-6) * normal;
+            // Heading 0: x ahead of the midpoint, y to the left.
+            (blocker.y, formation.target_distance_m - blocker.x)
+        };
+        assert_eq!(
+            check(&[(3, at(0.09, 0.4)), (1, at(line_clear.0, line_clear.1))]),
+            Ok(())
+        );
+        assert!(matches!(
+            check(&[(1, at(0.0, 0.0))]),
+            Err(FeasibilityError::BadSlot { robot: 1, .. })
+        ));
+        assert!(matches!(
+            check(&[(1, at(f64::NAN, 0.2))]),
+            Err(FeasibilityError::BadSlot { robot: 1, .. })
+        ));
     }
 }

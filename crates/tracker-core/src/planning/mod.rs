@@ -3,6 +3,7 @@
 //! and, for a robot that does not see the target, where to look ([`search`]).
 
 mod arc;
+mod arc_design;
 pub mod design;
 mod event;
 mod formation;
