@@ -662,6 +662,44 @@ mod tests {
     }
 
     #[test]
+    fn an_arc_is_written_as_slots_with_their_distances_and_loads() {
+        let base = Team::built_in("team-3").expect("built in");
+        let options = DesignOptions {
+            max_range_m: Some(0.40),
+            ..options(3)
+        };
+        let (design, text) = designed_scenario(&base, &options, "arc-3").expect("designed");
+        assert_eq!(design.shape, Shape::Arc, "{design:?}");
+        let problem = problem_of(&base, &options);
+        assert_eq!(problem.turn_radius_m, Some(0.8), "the scenario's circle");
+        let abreast = problem.best().expect("three side by side fit 0.40 m");
+        assert!(design.bound_m < 0.9 * abreast.bound_m, "{design:?}");
+        let team = Team::from_toml(&text, "arc-3").expect("loads");
+        let formation = team.tracker.formation;
+        assert!((formation.target_distance_m - design.distance_m).abs() < 1e-6);
+        for ((robot, &offset), &distance) in team
+            .robots
+            .iter()
+            .zip(&design.offsets_m)
+            .zip(&design.distances_m)
+        {
+            let Role::Slot {
+                offset_m,
+                distance_m,
+            } = robot.role
+            else {
+                panic!("robot {} is not a slot: {:?}", robot.id, robot.role);
+            };
+            assert!((offset_m - offset).abs() <= 5e-7 && (distance_m - distance).abs() <= 5e-7);
+        }
+        // Every robot's bearing plus the written margin stays inside the view.
+        for robot in &team.robots {
+            let bearing = formation.desired_bearing(robot.role.slot(&formation)).abs();
+            assert!(bearing + team.tracker.view_margin_rad < 0.5 * problem.field_of_view_rad);
+        }
+    }
+
+    #[test]
     fn run_writes_the_scenario_the_report_and_the_figure() {
         let base = Team::built_in("paper-simulation").expect("built in");
         let dir = tempfile::tempdir().expect("temp dir");
