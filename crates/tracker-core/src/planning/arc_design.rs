@@ -79,14 +79,13 @@ impl DesignProblem {
         }
     }
 
-    /// Whether a robot at `place` keeps its view and range margins on its own.
+    /// Whether a robot at `place` keeps its view margins on its own (the grid of
+    /// [`Self::places`] keeps the ranges).
     fn holds_place(&self, place: &Place, reference_m: Option<f64>) -> bool {
         place.alpha_rad.abs()
             + self.required_margin_rad(place.range_m)
             + self.turn_margin_rad(place, reference_m)
             <= 0.5 * self.field_of_view_rad
-            && place.range_m - self.formation_error_m >= self.min_range_m
-            && place.range_m + self.formation_error_m <= self.max_range_m
     }
 
     /// Whether two places keep the bodies apart and each other's lines of sight clear.
@@ -421,6 +420,7 @@ mod tests {
         assert!((bound - arc.bound_m).abs() < 1e-12);
         for (i, a) in places.iter().enumerate() {
             assert!(problem.holds_place(a, None), "{a:?}");
+            assert!(a.range_m - problem.formation_error_m >= problem.min_range_m - 1e-12);
             for b in &places[i + 1..] {
                 assert!(problem.compatible(a, b), "{a:?} {b:?}");
             }
@@ -428,6 +428,48 @@ mod tests {
         assert!(arc.margin_rad >= arc.required_margin_rad - 1e-12);
         assert!(arc.needed_range_m <= problem.max_range_m + 1e-12);
         check_as_team(&problem, &arc).expect("the team file's own check agrees");
+    }
+
+    #[test]
+    fn on_turns_every_slot_keeps_the_margin_of_its_heading_offset() {
+        let straight = camera(4, 0.55);
+        let turning = DesignProblem {
+            turn_radius_m: Some(0.8),
+            ..straight
+        };
+        let half = 0.5 * straight.field_of_view_rad;
+        let slack = |design: &Design| {
+            design
+                .offsets_m
+                .iter()
+                .zip(&design.distances_m)
+                .map(|(&l, &b)| {
+                    let place = Place::new((-l).atan2(b), l.hypot(b));
+                    let turn = ((b - design.distance_m).abs() / 0.8).atan();
+                    half - place.alpha_rad.abs()
+                        - straight.required_margin_rad(place.range_m)
+                        - turn
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        let kept = turning.best_arc().expect("fits with the turns");
+        assert!(slack(&kept) >= -1e-12, "{kept:?}");
+        // Designed for straight paths, some slot would run out of view on the turns,
+        // and the smaller bound is what that margin costs.
+        let free = straight.best_arc().expect("fits");
+        assert!(slack(&free) < -0.01, "{free:?}");
+        assert!(free.bound_m < kept.bound_m);
+        assert!(matches!(
+            DesignProblem {
+                turn_radius_m: Some(0.0),
+                ..straight
+            }
+            .best_arc(),
+            Err(DesignError::NotPositive {
+                field: "turn_radius_m",
+                ..
+            })
+        ));
     }
 
     #[test]
@@ -451,6 +493,16 @@ mod tests {
         let aside = Place::new(0.1 + 0.3, 0.35);
         assert!(line_of_sight_clear(&aside, &front));
         assert!(!camera(2, 0.55).compatible(&front, &behind));
+        // Bodies: more than the least spacing apart, by the slack a file's rounding
+        // takes.
+        let problem = camera(2, 0.55);
+        let left = Place::new(0.0, 0.3);
+        let apart = |gap: f64| Place {
+            at: left.at + Vector2::new(gap, 0.0),
+            ..left
+        };
+        assert!(!problem.compatible(&left, &apart(problem.min_spacing_m)));
+        assert!(problem.compatible(&left, &apart(problem.min_spacing_m + 2.0 * SLACK_M)));
     }
 
     #[test]
