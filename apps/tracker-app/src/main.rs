@@ -83,9 +83,9 @@ enum Commands {
     Score(ScoreArgs),
     /// Seeded runs in parallel, summarised against the Cramer-Rao bound per variant.
     Montecarlo(MonteCarloArgs),
-    /// Find the line-abreast formation with the smallest Cramer-Rao bound for a camera,
-    /// a body size and a team size, keeping a margin that grows as the robots close
-    /// in; print the trade-off against the margin and the team size, draw it, and
+    /// Find the formation (line abreast, or an arc with each robot at its own
+    /// distance) with the smallest Cramer-Rao bound for a camera, a body size and a
+    /// team size, keeping a margin that grows as the robots close in; print the trade-off against the margin and the team size, draw it, and
     /// write a scenario of the chosen design that runs as it is.
     ///
     /// The camera (view, ranges, bearing noise, target radius) is the base scenario's.
