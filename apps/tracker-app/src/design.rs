@@ -76,6 +76,16 @@ pub const MARGIN_SWEEP_DEG: [f64; 7] = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
 pub enum DesignAppError {
     #[error(transparent)]
     Design(#[from] DesignError),
+    #[error(
+        "no formation of {robots} robots fits a camera that reaches {max_m:.3} m: line abreast needs {abreast_m:.3} m{}; set --max-range-m (and the scenario's camera) to at least that",
+        arc_m.map_or(String::new(), |m| format!(", an arc {m:.3} m"))
+    )]
+    NeedsRange {
+        robots: usize,
+        max_m: f64,
+        abreast_m: f64,
+        arc_m: Option<f64>,
+    },
     #[error("the written scenario does not load: {0}")]
     Scenario(#[from] TeamError),
     #[error("writing {}: {source}", .path.display())]
@@ -127,7 +137,23 @@ fn circle_radius(base: &Team) -> Option<f64> {
 
 /// The best design of the shapes asked for: an arc only where it lowers the bound
 /// (by more than a thousandth; a tie stays side by side, which needs no turn margin).
-pub fn best_design(problem: &DesignProblem, shapes: Shapes) -> Result<Design, DesignError> {
+/// When none fits, the error says the least camera range each shape would need.
+pub fn best_design(problem: &DesignProblem, shapes: Shapes) -> Result<Design, DesignAppError> {
+    match pick(problem, shapes) {
+        Err(DesignError::NeedsRange { least_m, .. }) if shapes != Shapes::Abreast => {
+            Err(DesignAppError::NeedsRange {
+                robots: problem.robots,
+                max_m: problem.max_range_m,
+                abreast_m: least_m,
+                arc_m: least_arc_range_m(problem, least_m),
+            })
+        }
+        other => other.map_err(DesignAppError::from),
+    }
+}
+
+/// [`best_design`] without the least ranges: what the trade-off tables take.
+fn pick(problem: &DesignProblem, shapes: Shapes) -> Result<Design, DesignError> {
     match shapes {
         Shapes::Abreast => problem.best(),
         Shapes::Arc => problem.best_arc(),
@@ -138,6 +164,38 @@ pub fn best_design(problem: &DesignProblem, shapes: Shapes) -> Result<Design, De
             (Err(error), Err(_)) => Err(error),
         },
     }
+}
+
+/// Bisections of [`least_arc_range_m`]: a millimetre over the few centimetres between
+/// the camera's range and line abreast's need.
+const ARC_RANGE_BISECTIONS: usize = 7;
+
+/// The least camera range at which an arc fits, between the problem's (where none
+/// does) and `abreast_m` (where line abreast does); None when an arc does not fit
+/// there either.
+fn least_arc_range_m(problem: &DesignProblem, abreast_m: f64) -> Option<f64> {
+    let fits = |max_range_m: f64| {
+        DesignProblem {
+            max_range_m,
+            ..*problem
+        }
+        .best_arc()
+        .ok()
+        .map(|design| design.needed_range_m)
+    };
+    let mut needed = fits(abreast_m)?;
+    let (mut short, mut long) = (problem.max_range_m, abreast_m);
+    for _ in 0..ARC_RANGE_BISECTIONS {
+        let middle = 0.5 * (short + long);
+        match fits(middle) {
+            Some(range) => {
+                long = middle;
+                needed = needed.min(range);
+            }
+            None => short = middle,
+        }
+    }
+    Some(needed)
 }
 
 /// The design for `options` and the scenario file of it, named `name`, checked to
@@ -212,7 +270,7 @@ fn margin_sweep(problem: &DesignProblem, shapes: Shapes) -> Vec<(f64, Option<Des
                 heading_margin_rad: deg.to_radians(),
                 ..*problem
             };
-            (deg, best_design(&at, shapes).ok())
+            (deg, pick(&at, shapes).ok())
         })
         .collect()
 }
@@ -723,9 +781,30 @@ mod tests {
     #[test]
     fn a_team_the_camera_cannot_hold_names_the_range_it_needs() {
         let base = Team::built_in("paper-simulation").expect("built in");
-        let error = problem_of(&base, &options(4))
-            .best()
-            .expect_err("25 cm is short");
+        let problem = problem_of(&base, &options(3));
+        let error = problem.best().expect_err("25 cm is short");
         assert!(error.to_string().contains("would have to reach"), "{error}");
+        let Err(DesignAppError::NeedsRange {
+            abreast_m, arc_m, ..
+        }) = best_design(&problem, Shapes::Best)
+        else {
+            panic!("three robots do not fit the K213");
+        };
+        // An arc needs less range than line abreast, and fits where it says.
+        let arc_m = arc_m.expect("an arc fits at line abreast's range");
+        assert!(arc_m < abreast_m, "{arc_m} {abreast_m}");
+        let at = DesignProblem {
+            max_range_m: arc_m,
+            ..problem
+        };
+        assert!(at.best_arc().is_ok());
+        assert!(
+            (DesignProblem {
+                max_range_m: arc_m - 0.003,
+                ..problem
+            })
+            .best_arc()
+            .is_err()
+        );
     }
 }

@@ -1045,7 +1045,9 @@ fn run_design(args: &DesignArgs) -> Result<(), Failure> {
         .unwrap_or_else(|| PathBuf::from(format!("runs/design-{}", args.robots)));
     let report =
         tracker_app::design::run(&base, &options, &name, &output).map_err(|e| match e {
-            DesignAppError::Design(_) => Failure::BadInput(e.into()),
+            DesignAppError::Design(_) | DesignAppError::NeedsRange { .. } => {
+                Failure::BadInput(e.into())
+            }
             other => Failure::Runtime(other.into()),
         })?;
     println!("{}", report.text);
