@@ -473,6 +473,60 @@ mod tests {
     }
 
     #[test]
+    fn the_search_reaches_the_bounds_it_was_measured_at() {
+        // The search is deterministic (a fixed seed): these are its results when it
+        // was written, kept so that a weaker search shows (40 random starts reached
+        // 10.4 mm for four robots on straight paths).
+        let straight = camera(4, 0.55).best_arc().expect("fits");
+        assert!(straight.bound_m <= 9.68e-3, "{straight:?}");
+        let turning = DesignProblem {
+            turn_radius_m: Some(0.8),
+            ..camera(4, 0.55)
+        }
+        .best_arc()
+        .expect("fits");
+        assert!(turning.bound_m <= 11.19e-3, "{turning:?}");
+        // A pair gains from one robot nearer than the other on straight paths.
+        let pair = camera(2, 0.25).best_arc().expect("fits");
+        assert!(pair.bound_m <= 6.83e-3, "{pair:?}");
+        let nearest = pair
+            .distances_m
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        let farthest = pair.distances_m.iter().copied().fold(0.0, f64::max);
+        assert!(farthest - nearest > 0.03, "{pair:?}");
+    }
+
+    #[test]
+    fn the_camera_s_ranges_hold_the_slots_with_the_formation_error_to_spare() {
+        // The nearest the robots may come binds: every slot stays a formation error
+        // beyond it, the nearest within the grid's step of that.
+        let near = DesignProblem {
+            min_range_m: 0.2,
+            ..camera(2, 0.4)
+        };
+        let design = near.best_arc().expect("fits");
+        let ranges: Vec<f64> = design
+            .offsets_m
+            .iter()
+            .zip(&design.distances_m)
+            .map(|(l, b)| l.hypot(*b))
+            .collect();
+        let nearest = ranges.iter().copied().fold(f64::INFINITY, f64::min);
+        assert!(nearest >= 0.21 - 1e-12, "{ranges:?}");
+        assert!(nearest < 0.21 + RANGE_STEP_M, "{ranges:?}");
+        // And the farthest: four robots in 0.45 m keep their farthest slot 1 cm in.
+        let short = camera(4, 0.45).best_arc().expect("fits");
+        assert!(short.needed_range_m <= 0.45 + 1e-12, "{short:?}");
+        assert!(
+            short.needed_range_m > 0.45 - 0.05,
+            "the range binds: {short:?}"
+        );
+        assert!(short.bound_m > camera(4, 0.55).best_arc().expect("fits").bound_m);
+    }
+
+    #[test]
     fn a_pair_on_an_arc_is_no_worse_than_the_pair_side_by_side() {
         let problem = camera(2, 0.25);
         let abreast = problem.best().expect("the K213 holds a pair");
