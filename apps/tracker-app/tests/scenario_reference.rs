@@ -56,7 +56,7 @@ const OTHER_VARIANTS: &[&str] = &[
 fn documented_values() -> BTreeMap<&'static str, Vec<&'static str>> {
     BTreeMap::from([
         ("start", vec!["given", "formation"]),
-        ("robots[].role", vec!["left", "right", "offset_m"]),
+        ("robots[].role", vec!["left", "right", "offset_m", "distance_m"]),
         (
             "target",
             vec![
@@ -253,6 +253,11 @@ fn full_scenario() -> TeamFile {
     });
     s.link.radio_reads_per_cycle = Some(4);
     s.robots[0].role = Role::Offset(0.045);
+    // The right robot's place written as a slot with its own distance: the same place.
+    s.robots[1].role = Role::Slot {
+        offset_m: -0.045,
+        distance_m: s.tracker.formation.target_distance_m,
+    };
     s.robots[0].wheel_base_m = Some(0.0545);
     s.robots[0].calibration_table = Some(vec![[0.0, 0.33], [64.0, -0.3]]);
     Team::new(s.clone(), "the full scenario").expect("the full scenario is valid");
