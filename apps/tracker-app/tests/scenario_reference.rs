@@ -56,7 +56,10 @@ const OTHER_VARIANTS: &[&str] = &[
 fn documented_values() -> BTreeMap<&'static str, Vec<&'static str>> {
     BTreeMap::from([
         ("start", vec!["given", "formation"]),
-        ("robots[].role", vec!["left", "right", "offset_m", "distance_m"]),
+        (
+            "robots[].role",
+            vec!["left", "right", "offset_m", "distance_m"],
+        ),
         (
             "target",
             vec![

@@ -675,4 +675,82 @@ mod tests {
         let arc = slot_arc(start, speed, 0.0, interval, straight);
         assert_relative_eq!(arc.speed_mps, speed);
     }
+
+    #[test]
+    fn strategy_one_finds_the_midpoint_of_slots_at_their_own_distances() {
+        let formation = FormationConfig::default();
+        let midpoint = Point2::new(0.3, -0.1);
+        let heading = 0.6;
+        // Offsets that sum to zero, so the centroid lies on the midline, ahead of
+        // and behind the midpoint.
+        let slots = [
+            Slot {
+                offset_m: 0.05,
+                forward_m: -0.1,
+            },
+            Slot {
+                offset_m: -0.05,
+                forward_m: 0.04,
+            },
+            Slot {
+                offset_m: 0.0,
+                forward_m: -0.03,
+            },
+        ];
+        let robots: Vec<TeammatePosition> = slots
+            .iter()
+            .map(|&slot| TeammatePosition {
+                position: FormationConfig::slot_position(midpoint, heading, slot),
+                slot,
+            })
+            .collect();
+        let target = formation.target_position(midpoint, heading);
+        let plan = plan_event(
+            &PlannerConfig::default(),
+            &formation,
+            &estimate(target.x, target.y, 0.0, 0.0),
+            &robots,
+            Time::from_millis(0),
+            Span::from_millis(500),
+        );
+        assert_relative_eq!(plan.midpoint_start.position, midpoint, epsilon = 1e-12);
+        assert_relative_eq!(plan.midpoint_start.heading, heading, epsilon = 1e-12);
+        for robot in &robots {
+            assert_relative_eq!(
+                plan.arc_for(robot.slot).start.position,
+                robot.position,
+                epsilon = 1e-12
+            );
+        }
+    }
+
+    #[test]
+    fn a_plan_s_heading_offset_is_its_slot_s() {
+        let plan = plan_event(
+            &PlannerConfig::default(),
+            &FormationConfig::default(),
+            &estimate(0.2, 0.0, 0.0, 0.03),
+            &pair(Point2::new(0.0, 0.05), Point2::new(0.0, -0.04)),
+            Time::from_millis(0),
+            Span::from_millis(500),
+        );
+        assert!(plan.midpoint_turn_rate_rad_s.abs() > 1e-3, "{plan:?}");
+        let slot = Slot {
+            offset_m: 0.02,
+            forward_m: -0.12,
+        };
+        let offset = plan.heading_offset_for(slot);
+        assert_eq!(
+            offset,
+            heading_offset(plan.midpoint_speed_mps, plan.midpoint_turn_rate_rad_s, slot)
+        );
+        assert!(offset.abs() > 1e-3, "{offset}");
+        // A slot that moves only sideways keeps the formation's heading.
+        let sideways = Slot {
+            offset_m: 0.3,
+            forward_m: 0.1,
+        };
+        assert_eq!(heading_offset(0.03, 0.1, sideways), 0.0);
+        assert!(heading_offset(0.0301, 0.1, sideways) > 1.0);
+    }
 }
