@@ -737,6 +737,23 @@ mod tests {
                 min_m: MIN_SEPARATION_M,
             })
         );
+        // Exactly two bodies apart in the plane (a 3-4-5 triangle) is allowed.
+        assert_eq!(
+            check(&[(1, at(0.048, 0.2)), (2, at(-0.016, 0.248))]),
+            Ok(())
+        );
+        // Of several pairs too close, the closest is named: 3 and 4 (0.07 m), not
+        // 1 and 2 (0.078 m), which come first.
+        let Err(FeasibilityError::TooClose { robots, gap_m, .. }) = check(&[
+            (1, at(0.045, 0.2)),
+            (2, at(-0.015, 0.25)),
+            (3, at(-0.1, 0.3)),
+            (4, at(-0.17, 0.3)),
+        ]) else {
+            panic!("robots too close");
+        };
+        assert_eq!(robots, (3, 4));
+        assert_relative_eq!(gap_m, 0.07, epsilon = 1e-12);
         // Straight behind robot 1: hidden by it, whichever comes first in the file.
         for robots in [
             [(1, at(0.045, 0.2)), (3, at(0.09, 0.4))],
