@@ -349,22 +349,10 @@ fn line_of_sight_clear(robot: &Place, blocker: &Place) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::estimation::uniform_sigma;
     use crate::planning::{FormationConfig, Role};
 
     fn camera(robots: usize, max_range_m: f64) -> DesignProblem {
-        DesignProblem {
-            robots,
-            field_of_view_rad: 36f64.to_radians(),
-            min_range_m: 0.05,
-            max_range_m,
-            bearing_sigma_rad: uniform_sigma(0.02),
-            min_spacing_m: 0.08,
-            formation_error_m: 0.01,
-            target_radius_m: 0.005,
-            heading_margin_rad: 1f64.to_radians(),
-            turn_radius_m: None,
-        }
+        crate::planning::design::test_problem(robots, max_range_m)
     }
 
     /// The design's slots as roles, checked as a team file would be.

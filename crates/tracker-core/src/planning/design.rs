@@ -292,25 +292,32 @@ impl DesignProblem {
     }
 }
 
+/// The default scenario's K213 (its view and noise) with the design's default
+/// margins, reaching `max_range_m`: the problem the tests design for.
+#[cfg(test)]
+pub(crate) fn test_problem(robots: usize, max_range_m: f64) -> DesignProblem {
+    DesignProblem {
+        robots,
+        field_of_view_rad: 36f64.to_radians(),
+        min_range_m: 0.05,
+        max_range_m,
+        bearing_sigma_rad: crate::estimation::uniform_sigma(0.02),
+        min_spacing_m: 0.08,
+        formation_error_m: 0.01,
+        target_radius_m: 0.005,
+        heading_margin_rad: 1f64.to_radians(),
+        turn_radius_m: None,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::estimation::{pair_crb_rms, uniform_sigma};
+    use crate::estimation::pair_crb_rms;
     use approx::assert_relative_eq;
 
     fn k213(robots: usize) -> DesignProblem {
-        DesignProblem {
-            robots,
-            field_of_view_rad: 36f64.to_radians(),
-            min_range_m: 0.05,
-            max_range_m: 0.25,
-            bearing_sigma_rad: uniform_sigma(0.02),
-            min_spacing_m: 0.08,
-            formation_error_m: 0.01,
-            target_radius_m: 0.005,
-            heading_margin_rad: 1f64.to_radians(),
-            turn_radius_m: None,
-        }
+        test_problem(robots, 0.25)
     }
 
     #[test]
