@@ -440,6 +440,13 @@ mod tests {
                 })
                 .fold(f64::INFINITY, f64::min)
         };
+        // A slot 0.1 m behind the midpoint on 0.8 m turns: atan(0.1 / 0.8).
+        let behind = Place::new(0.0, 0.4);
+        assert!(
+            (turning.turn_margin_rad(&behind, Some(0.3)) - (0.1f64 / 0.8).atan()).abs() < 1e-12
+        );
+        assert_eq!(turning.turn_margin_rad(&behind, None), 0.0);
+        assert_eq!(straight.turn_margin_rad(&behind, Some(0.3)), 0.0);
         let kept = turning.best_arc().expect("fits with the turns");
         assert!(slack(&kept) >= -1e-12, "{kept:?}");
         // Designed for straight paths, some slot would run out of view on the turns,
