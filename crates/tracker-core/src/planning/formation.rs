@@ -501,15 +501,26 @@ mod tests {
         let midpoint = Point2::new(0.0, 0.0);
         let heading = -1.1;
         let target = formation.target_position(midpoint, heading);
-        for offset in [0.045, -0.045] {
-            let robot = FormationConfig::slot_position(midpoint, heading, offset);
+        // Side by side, and a slot of an arc 0.1 m farther back.
+        let arc = Role::Slot {
+            offset_m: 0.06,
+            distance_m: 0.30,
+        }
+        .slot(&formation);
+        for slot in [Slot::abreast(0.045), Slot::abreast(-0.045), arc] {
+            let robot = FormationConfig::slot_position(midpoint, heading, slot);
             let pose = crate::geometry::Pose {
                 position: robot,
                 heading,
             };
             assert_relative_eq!(
                 pose.relative_bearing_to(&target),
-                formation.desired_bearing(offset),
+                formation.desired_bearing(slot),
+                epsilon = 1e-12
+            );
+            assert_relative_eq!(
+                (target - robot).norm(),
+                formation.desired_range(slot),
                 epsilon = 1e-12
             );
         }
@@ -685,20 +696,7 @@ mod tests {
         assert_relative_eq!(slot.forward_m, -0.10, epsilon = 1e-12);
         assert_relative_eq!(formation.distance_behind(slot), 0.30, epsilon = 1e-12);
         assert_relative_eq!(formation.desired_range(slot), 0.30f64.hypot(0.06));
-        let midpoint = Point2::new(0.5, -0.2);
-        let heading = 0.4;
-        let at = FormationConfig::slot_position(midpoint, heading, slot);
-        let target = formation.target_position(midpoint, heading);
-        let pose = crate::geometry::Pose {
-            position: at,
-            heading,
-        };
-        assert_relative_eq!(
-            pose.relative_bearing_to(&target),
-            formation.desired_bearing(slot),
-            epsilon = 1e-12
-        );
-        assert_relative_eq!((target - at).norm(), formation.desired_range(slot));
+        // Its bearing and range from its place: `desired_bearings_point_at_the_target`.
         // The other roles stand on the formation's line.
         assert_eq!(Role::Left.slot(&formation), Slot::abreast(0.045));
         assert_eq!(Role::Offset(-0.1).slot(&formation), Slot::abreast(-0.1));
