@@ -73,6 +73,9 @@ pub struct RadioFaults {
     pub corrupt_probability: f64,
     /// Intervals in which a robot's frames are not sent at all.
     pub silences: Vec<Silence>,
+    /// A third radio that claims a teammate's id ([`crate::attack`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub attack: Option<crate::attack::Attack>,
 }
 
 /// Robot `robot_id` (its radio id) sends nothing in `[from_s, to_s)`.
@@ -189,6 +192,9 @@ impl SimFaults {
                 s.to_s,
                 radio_ids,
             )?;
+        }
+        if let Some(attack) = &radio.attack {
+            attack.validate(radio_ids)?;
         }
         let camera = &self.camera;
         for (i, o) in camera.occlusions.iter().enumerate() {

@@ -5,6 +5,7 @@
 //! implements, so the conversion code that runs in simulation is the code that runs on
 //! hardware.
 
+pub mod attack;
 pub mod body;
 pub mod camera;
 pub mod faults;

@@ -52,6 +52,8 @@ pub struct SimRadio {
     latency: Span,
     queues: Vec<Vec<InFlight>>,
     serials: Vec<u64>,
+    /// Frames an attacker put on the channel.
+    injected: u64,
     faults: RadioFaults,
     /// Each sender's fault streams; empty without faults.
     fault_streams: Vec<RadioFaultStreams>,
@@ -68,6 +70,7 @@ impl SimRadio {
             config,
             queues: vec![Vec::new(); robots],
             serials: vec![0; robots],
+            injected: 0,
             faults: RadioFaults::default(),
             fault_streams: Vec::new(),
         }
@@ -171,6 +174,24 @@ impl SimRadio {
             queue.push(delivery);
         }
         true
+    }
+
+    /// Puts an attacker's `packet` on its way to robot `to_index`, with the channel's
+    /// latency and none of its faults (the attacker's own radio).
+    pub fn inject(&mut self, to_index: usize, packet: RadioPacket, now: Time) {
+        let serial = self.injected;
+        self.injected += 1;
+        if let Some(queue) = self.queues.get_mut(to_index) {
+            queue.push(InFlight {
+                deliver_at: now + self.latency,
+                sent_at: now,
+                // After every robot in the tie-break: no robot's index.
+                from_index: usize::MAX,
+                serial,
+                copy: 0,
+                packet,
+            });
+        }
     }
 
     /// Whether a frame for `to_index` has arrived by `now`.

@@ -11,6 +11,7 @@ use tracker_core::radio::RADIO_PAYLOAD_LEN;
 use tracker_core::robot::{EncoderCounts, RadioPacket, SCAN_PIXELS, Scan, WheelCommand};
 use tracker_core::time::{Span, Time};
 
+use crate::attack::{self, Attacker, Injection};
 use crate::body::{BODY_RADIUS_M, Body, SlipConfig};
 use crate::camera::{BearingNoise, CameraConfigError, CameraModel};
 use crate::faults::{self, CameraFaultStreams, FaultConfigError, FaultStreams, SimFaults};
@@ -185,6 +186,9 @@ pub struct World {
     /// `World::new` puts every robot on channel 0.
     channels: Vec<u16>,
     radio: SimRadio,
+    /// The radio attacker, if the faults have one, and what it sent.
+    attacker: Option<Attacker>,
+    injections: Vec<Injection>,
     slip: Option<Normal<f64>>,
     /// Per robot: the camera's acquisition period in steps, if it has one.
     camera_periods: Vec<Option<u64>>,
@@ -301,6 +305,8 @@ impl World {
             channels: vec![0; robots.len()],
             radio: SimRadio::new(config.radio, robots.len())
                 .with_faults(config.faults.radio.clone(), radio_fault_streams),
+            attacker: config.faults.radio.attack.clone().map(Attacker::new),
+            injections: Vec::new(),
             bodies: robots
                 .iter()
                 .map(|r| Body::new(r.start, config.encoder_start))
@@ -510,6 +516,7 @@ impl World {
     pub fn send_radio(&mut self, index: usize, payload: [u8; RADIO_PAYLOAD_LEN]) {
         let id = self.ids[index];
         let now = self.now;
+        self.overheard(id, payload);
         let channel = self.channels[index];
         if self.channels.iter().all(|&c| c == channel) {
             self.radio
@@ -545,8 +552,54 @@ impl World {
         };
         let id = self.ids[index];
         let now = self.now;
+        self.overheard(id, payload);
         self.radio
             .send_to(index, id, to, payload, now, &mut self.streams[index].radio)
+    }
+
+    /// The attacker hears every frame on the channel.
+    fn overheard(&mut self, sender: u8, payload: [u8; RADIO_PAYLOAD_LEN]) {
+        if let Some(attacker) = self.attacker.as_mut()
+            && attacker.impersonates() == sender
+        {
+            attacker.overhear(payload, self.now);
+        }
+    }
+
+    /// The attacker's frames due now, sent to every robot but the one it claims to be.
+    fn attack(&mut self) {
+        let Some(attacker) = self.attacker.as_mut() else {
+            return;
+        };
+        let claimed = attacker.impersonates();
+        let Some(victim) = self.ids.iter().position(|&id| id == claimed) else {
+            return;
+        };
+        let target = self.targets[self.robot_targets[victim]].position(self.time_s);
+        let mount = self.config.camera.mount_offset_m;
+        let frames = attacker.frames_due(self.now, self.bodies[victim].pose, target, mount);
+        for payload in frames {
+            let (sequence, stamp) = attack::read_back(&payload, self.now);
+            for to_index in (0..self.ids.len()).filter(|&i| i != victim) {
+                let packet = RadioPacket {
+                    from: claimed,
+                    payload,
+                };
+                self.radio.inject(to_index, packet, self.now);
+                self.injections.push(Injection {
+                    to_index,
+                    sender: claimed,
+                    sequence,
+                    stamp,
+                    sent_at: self.now,
+                });
+            }
+        }
+    }
+
+    /// The attacker's frames sent since the last call, oldest first.
+    pub fn take_injections(&mut self) -> Vec<Injection> {
+        std::mem::take(&mut self.injections)
     }
 
     pub fn radio_waiting(&self, index: usize) -> bool {
@@ -634,6 +687,7 @@ impl World {
         // Time from the step count, so thousands of steps do not accumulate rounding.
         self.now = Time::ZERO + self.step.times(self.steps as i64);
         self.time_s = self.now.as_secs_f64();
+        self.attack();
         for index in 0..self.bodies.len() {
             if let Some(period) = self.camera_periods[index]
                 && self.steps.is_multiple_of(period)

@@ -582,7 +582,7 @@ impl Sink for McapExport {
         }
         self.open.time = Some(time);
         match entry {
-            Entry::Header(_) => {}
+            Entry::Header(_) | Entry::Forged(_) => {}
             Entry::Truth(truth) => self.open.truth = Some(truth.clone()),
             Entry::Cycle(cycle) => self.open.cycles.push(cycle.clone()),
             Entry::Fix(fix) => self.open.fixes.push(fix.clone()),

@@ -8,7 +8,9 @@ use std::sync::atomic::AtomicBool;
 use hal_khepera::{KheperaError, KheperaRobot, Transport};
 use team_file::{Team, TeamError};
 use thiserror::Error;
-use tracker_core::robot::Wheels as _;
+use tracker_core::robot::{Assembled, PartError, TeamRadio, Wheels as _};
+
+use crate::net_radio::NetworkRadio;
 use tracker_core::time::{Clock, Span};
 
 use crate::clock::WallClock;
@@ -26,6 +28,18 @@ impl<T: Transport> Resync for KheperaRobot<T> {
 
     fn lines_heard(&self) -> u64 {
         self.link_stats().replies_received
+    }
+}
+
+/// A robot on its serial cable with its team radio on the network (`--radio zenoh`):
+/// only the cable is resynchronised.
+impl<T: Transport, R: TeamRadio> Resync for Assembled<&mut KheperaRobot<T>, R> {
+    fn resync(&mut self) -> Result<(), Self::Error> {
+        KheperaRobot::resync(self.body).map_err(PartError::Body)
+    }
+
+    fn lines_heard(&self) -> u64 {
+        self.body.link_stats().replies_received
     }
 }
 
@@ -127,12 +141,22 @@ pub fn header(config: &Team, robot_id: u8, port: &str) -> Header {
 /// `sink` (flushed every cycle, so a failed or killed run keeps what it recorded). The
 /// wheels are commanded to stop on every way out; the supervisor stops them again
 /// when this process ends, however it ends.
+///
+/// With `network`, the team's frames go over it instead of the radio turret
+/// (`--radio zenoh`), which is then not used at all.
 pub fn run_hardware<T: Transport>(
     run: &HardwareRun<'_>,
     transport: T,
+    network: Option<&mut dyn NetworkRadio>,
     sink: &mut impl Sink,
 ) -> Result<PacedRun, HardwareError> {
-    run_hardware_with(run, transport, WallClock::new(run.stop.clone()), sink)
+    run_hardware_with(
+        run,
+        transport,
+        WallClock::new(run.stop.clone()),
+        network,
+        sink,
+    )
 }
 
 /// [`run_hardware`] on a given clock (the rehearsal's simulated one, see
@@ -141,6 +165,7 @@ pub fn run_hardware_with<T: Transport, C: Clock>(
     run: &HardwareRun<'_>,
     transport: T,
     mut clock: C,
+    mut network: Option<&mut dyn NetworkRadio>,
     sink: &mut impl Sink,
 ) -> Result<PacedRun, HardwareError> {
     let index = run.config.index_of(run.robot_id)?;
@@ -151,7 +176,10 @@ pub fn run_hardware_with<T: Transport, C: Clock>(
             port: run.port.to_string(),
             source: Box::new(source),
         })?;
-    let stale = robot.drain_radio(STALE_RADIO_DRAIN).map_err(robot_error)?;
+    let stale = match network.as_deref_mut() {
+        None => robot.drain_radio(STALE_RADIO_DRAIN).map_err(robot_error)?,
+        Some(radio) => drain_network(radio),
+    };
     if stale > 0 {
         tracing::info!(stale, "dropped the radio messages queued before this run");
     }
@@ -174,7 +202,19 @@ pub fn run_hardware_with<T: Transport, C: Clock>(
     };
     let mut robot_loop =
         RobotLoop::new(tracker).with_radio_reads(run.config.radio_reads_per_cycle());
-    let (paced, result) = run_paced(&mut robot_loop, &mut robot, &mut clock, pacing, sink);
+    let (paced, result) = match network.as_deref_mut() {
+        None => run_paced(&mut robot_loop, &mut robot, &mut clock, pacing, sink),
+        Some(radio) => {
+            let mut assembled = Assembled {
+                body: &mut robot,
+                radio,
+            };
+            run_paced(&mut robot_loop, &mut assembled, &mut clock, pacing, sink)
+        }
+    };
+    if let Some(radio) = network.as_deref() {
+        tracing::info!("{}", radio.describe());
+    }
     // Stop first, report after. Only the robot's `d` says the wheels stopped.
     match robot.stop() {
         Ok(()) => tracing::debug!("wheels stopped (the robot confirmed)"),
@@ -206,6 +246,16 @@ pub fn run_hardware_with<T: Transport, C: Clock>(
         journal.finish()?;
     }
     Ok(paced)
+}
+
+/// Reads and drops what waits on a network radio at start; a radio that fails is
+/// left for the first cycle to report.
+fn drain_network(radio: &mut dyn NetworkRadio) -> usize {
+    let mut drained = 0;
+    while drained < STALE_RADIO_DRAIN && matches!(radio.receive_radio(), Ok(Some(_))) {
+        drained += 1;
+    }
+    drained
 }
 
 /// Where the run starts: from the journal a run that did not end cleanly left (the

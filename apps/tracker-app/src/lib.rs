@@ -9,6 +9,7 @@ pub mod hardware;
 pub mod journal;
 pub mod metrics;
 pub mod montecarlo;
+pub mod net_radio;
 pub mod outputs;
 pub mod plot;
 pub mod probe;

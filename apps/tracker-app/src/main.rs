@@ -14,11 +14,22 @@ use team_file::{DEFAULT_SCENARIO, Team};
 use tracker_app::hardware::{HardwareRun, run_hardware};
 use tracker_app::journal;
 use tracker_app::metrics::Summary;
+use tracker_app::net_radio::{self, NetRadioOptions, NetworkRadio};
 use tracker_app::outputs::{self, Exports, RunOutputs};
 use tracker_app::probe;
 use tracker_app::record::file::RECORD_FILE;
 use tracker_app::sim_run::{RunOptions, run_simulation_until};
 use tracker_app::supervisor::{self, SupervisorError};
+use tracker_core::time::Span;
+
+/// What a hardware robot shares its frames over.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum RadioKind {
+    /// The robots' radio turrets (turret id 4).
+    Turret,
+    /// zenoh over the network (a build with `--features zenoh`); the turret is unused.
+    Zenoh,
+}
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Backend {
@@ -109,6 +120,18 @@ enum Commands {
     /// robot's view, then their mean.
     #[command(after_long_help = REHEARSE_EXAMPLE)]
     Rehearse(RehearseArgs),
+    /// Make a random team radio key (128 bits from the operating system) and write
+    /// it to FILE, readable by its owner only, or print it. Give every robot of the
+    /// team the same key: `[radio] key_file = "FILE"` in the team file, or
+    /// `--radio-key-file FILE`.
+    TeamKey(TeamKeyArgs),
+}
+
+#[derive(Debug, Args)]
+struct TeamKeyArgs {
+    /// Where to write the key (refused if it exists); default: print it.
+    #[arg(long, value_name = "FILE")]
+    output: Option<PathBuf>,
 }
 
 const REHEARSE_EXAMPLE: &str = "Example, the README's harsh fault mix on 100 seeds:
@@ -448,6 +471,33 @@ struct RunArgs {
     /// Start from the configured pose, not from the journal (khepera)
     #[arg(long)]
     fresh: bool,
+    /// The team radio's key (a file of 32 hexadecimal digits; `tracker-app team-key`
+    /// makes one), in place of the team file's [radio] key: every frame then carries a
+    /// MAC only holders of the key can make, and frames without one are rejected.
+    #[arg(long, value_name = "FILE")]
+    radio_key_file: Option<PathBuf>,
+    /// The team radio (khepera): the radio turrets, or zenoh over the network, for
+    /// robots without a turret or tethered to different hosts (give --connect or
+    /// --listen; see the README's "The team radio over the network").
+    #[arg(long, value_enum, default_value_t = RadioKind::Turret)]
+    radio: RadioKind,
+    /// zenoh: an endpoint to connect to, e.g. tcp/192.0.2.10:7447 (repeatable).
+    #[arg(long, value_name = "ENDPOINT")]
+    connect: Vec<String>,
+    /// zenoh: an endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable).
+    #[arg(long, value_name = "ENDPOINT")]
+    listen: Vec<String>,
+    /// zenoh: also find peers by multicast scouting on the local network (off: only
+    /// the endpoints given).
+    #[arg(long)]
+    multicast_scouting: bool,
+    /// zenoh: lose this share (0 to 1) of the frames received, to try the team on a
+    /// worse link than the one at hand (seeded by the robot id).
+    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    radio_loss: f64,
+    /// zenoh: delay each frame received by this many milliseconds (at most 10 000).
+    #[arg(long, value_name = "MS", default_value_t = 0.0)]
+    radio_latency_ms: f64,
     /// Internal (khepera): run as the control loop, reaching the robot through the
     /// supervisor's relay at this socket. The supervisor passes it.
     #[arg(long, value_name = "SOCKET", hide = true)]
@@ -501,6 +551,7 @@ fn main() -> ExitCode {
         Some(Commands::Montecarlo(mc)) => &mc.log_level,
         Some(Commands::Design(design)) => &design.log_level,
         Some(Commands::Rehearse(rehearse)) => &rehearse.log_level,
+        Some(Commands::TeamKey(_)) => "warn",
         Some(Commands::Calibrate(
             CalibrateCommand::WheelBase(WheelBaseArgs { link, .. })
             | CalibrateCommand::Camera(CameraArgs { link, .. }),
@@ -525,6 +576,7 @@ fn main() -> ExitCode {
         Some(Commands::Montecarlo(args)) => run_montecarlo(args),
         Some(Commands::Design(args)) => run_design(args),
         Some(Commands::Rehearse(args)) => run_rehearse(args),
+        Some(Commands::TeamKey(args)) => run_team_key(args),
         Some(Commands::Calibrate(command)) => run_calibrate(command),
         None => match cli.run.backend {
             Backend::Sim => run(&cli.run),
@@ -595,12 +647,51 @@ fn init_logging(level: &str) -> Result<(), String> {
         .map_err(|e| e.to_string())
 }
 
+/// A team key from the operating system's random source, written or printed.
+fn run_team_key(args: &TeamKeyArgs) -> Result<(), Failure> {
+    use std::io::{Read as _, Write as _};
+    let mut bytes = [0u8; 16];
+    std::fs::File::open("/dev/urandom")
+        .and_then(|mut random| random.read_exact(&mut bytes))
+        .map_err(|e| Failure::Runtime(anyhow::anyhow!("cannot read /dev/urandom: {e}")))?;
+    let key = tracker_core::radio::TeamKey::from_bytes(bytes).to_hex();
+    let Some(path) = &args.output else {
+        println!("{key}");
+        return Ok(());
+    };
+    use std::os::unix::fs::OpenOptionsExt as _;
+    let mut file = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .open(path)
+        .map_err(|e| Failure::BadInput(anyhow::anyhow!("cannot create {}: {e}", path.display())))?;
+    writeln!(file, "{key}")
+        .map_err(|e| Failure::Runtime(anyhow::anyhow!("writing {}: {e}", path.display())))?;
+    eprintln!(
+        "wrote a team radio key to {} (owner-only); give every robot of the team the same file",
+        path.display()
+    );
+    Ok(())
+}
+
+/// `--radio-key-file`, in place of the team file's key.
+fn apply_radio_key(cli: &RunArgs, team: &mut Team) -> Result<(), Failure> {
+    if let Some(path) = &cli.radio_key_file {
+        let key = team_file::read_key_file(path)
+            .map_err(|reason| Failure::BadInput(anyhow::anyhow!("--radio-key-file {reason}")))?;
+        team.set_radio_key(key);
+    }
+    Ok(())
+}
+
 fn run(cli: &RunArgs) -> Result<(), Failure> {
     let mut scenario = match &cli.config {
         Some(path) => Team::load(path),
         None => Team::built_in(&cli.scenario),
     }
     .map_err(|e| Failure::BadInput(e.into()))?;
+    apply_radio_key(cli, &mut scenario)?;
     if let Some(seed) = cli.seed {
         scenario.set_seed(seed);
     }
@@ -1145,7 +1236,8 @@ fn run_khepera(cli: &RunArgs) -> Result<(), Failure> {
         team_file::check_duration(duration).map_err(|e| bad(format!("--duration {e}")))?;
     }
     // Loading checks the whole team file, before the port is touched.
-    let config = Team::load(path).map_err(|e| Failure::BadInput(e.into()))?;
+    let mut config = Team::load(path).map_err(|e| Failure::BadInput(e.into()))?;
+    apply_radio_key(cli, &mut config)?;
     config
         .index_of(robot_id)
         .map_err(|e| Failure::BadInput(e.into()))?;
@@ -1191,8 +1283,15 @@ fn run_khepera(cli: &RunArgs) -> Result<(), Failure> {
         resume: !cli.fresh,
         estimator: None,
     };
+    let mut network = open_network_radio(cli, &config, robot_id)?;
     let result = match StreamTransport::connect(relay) {
-        Ok(transport) => run_hardware(&run, transport, &mut sink),
+        Ok(transport) => {
+            // The box's 'static object lifetime, shortened to the borrow.
+            let network = network
+                .as_mut()
+                .map(|radio| &mut **radio as &mut dyn NetworkRadio);
+            run_hardware(&run, transport, network, &mut sink)
+        }
         Err(error) => {
             return Err(Failure::Runtime(anyhow::anyhow!(
                 "cannot reach the supervisor's relay at {}: {error}",
@@ -1217,6 +1316,54 @@ fn run_khepera(cli: &RunArgs) -> Result<(), Failure> {
         plot_into(&output)?;
     }
     Ok(())
+}
+
+/// `--radio zenoh`: the robot's network radio, degraded as asked (None: the turret).
+fn open_network_radio(
+    cli: &RunArgs,
+    config: &Team,
+    robot_id: u8,
+) -> Result<Option<Box<dyn NetworkRadio>>, Failure> {
+    let bad = |message: String| Failure::BadInput(anyhow::anyhow!(message));
+    let zenoh_only = !cli.connect.is_empty()
+        || !cli.listen.is_empty()
+        || cli.multicast_scouting
+        || cli.radio_loss != 0.0
+        || cli.radio_latency_ms != 0.0;
+    if cli.radio == RadioKind::Turret {
+        if zenoh_only {
+            return Err(bad(
+                "--connect, --listen, --multicast-scouting, --radio-loss and --radio-latency-ms are for --radio zenoh".into(),
+            ));
+        }
+        return Ok(None);
+    }
+    let latency = Span::from_secs_f64(cli.radio_latency_ms / 1e3).map_err(|_| {
+        bad(format!(
+            "--radio-latency-ms {}: not a time",
+            cli.radio_latency_ms
+        ))
+    })?;
+    let options = NetRadioOptions {
+        connect: cli.connect.clone(),
+        listen: cli.listen.clone(),
+        multicast_scouting: cli.multicast_scouting,
+        degradation: hal_net::Degradation {
+            loss: cli.radio_loss,
+            latency,
+            jitter: Span::ZERO,
+            seed: u64::from(robot_id),
+        },
+    };
+    let clock = tracker_app::clock::WallClock::new(Arc::new(AtomicBool::new(false)));
+    let radio = net_radio::open_zenoh(&options, &config.name, robot_id, clock)
+        .map_err(|e| Failure::BadInput(e.into()))?;
+    tracing::info!(
+        connect = ?cli.connect,
+        listen = ?cli.listen,
+        "the team radio is zenoh: the radio turret is not used"
+    );
+    Ok(Some(radio))
 }
 
 /// The process the user starts: it holds the port and runs the control loop as a
@@ -1345,6 +1492,18 @@ fn print_summary_lines(title: &str, s: &Summary, elapsed_s: f64) {
             f.bearing_max_rad.to_degrees()
         );
     }
+    let unauthenticated: Vec<String> = s
+        .robots
+        .iter()
+        .filter(|r| r.radio_unauthenticated)
+        .map(|r| r.id.to_string())
+        .collect();
+    if !unauthenticated.is_empty() {
+        println!(
+            "  WARNING: radio frames unauthenticated (robots {}): the team has no key, so any radio on the channel could send frames they accepted; set [radio] key_file (`tracker-app team-key` makes a key)",
+            unauthenticated.join(", ")
+        );
+    }
     for r in &s.robots {
         println!(
             "  robot {}: in view {:.2} %, {} losses, {} recoveries, {} frames rejected, {} bearings and {} fixes refused",
@@ -1356,6 +1515,18 @@ fn print_summary_lines(title: &str, s: &Summary, elapsed_s: f64) {
             r.refused_bearings,
             r.refused_fixes
         );
+        if r.forged_frames > 0 {
+            println!(
+                "    attacker: {} frames sent to this robot, {} accepted",
+                r.forged_frames, r.forged_accepted
+            );
+        }
+        if r.unauthenticated_frames > 0 {
+            println!(
+                "    radio: {} frames failed the team key's check (forged, another team's, or a robot without the key)",
+                r.unauthenticated_frames
+            );
+        }
         if let (Some(median), Some(p90)) = (r.frame_age_median_s, r.frame_age_p90_s) {
             println!(
                 "    radio: {} teammate frames accepted, {:.2} s old when taken (median; 90 % within {:.2} s)",

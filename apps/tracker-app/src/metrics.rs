@@ -10,7 +10,7 @@ use tracker_core::planning::{FormationConfig, Slot};
 use tracker_core::time::{Span, Time};
 
 use crate::record::{
-    Bearing, CameraView, Entry, Fix, Happening, LinkCounts, RecordError, Sink, Truth,
+    Bearing, CameraView, Entry, Fix, Happening, LinkCounts, RecordError, Rejection, Sink, Truth,
 };
 
 /// Tolerances of "converged".
@@ -94,6 +94,18 @@ pub struct RobotSummary {
     pub losses: usize,
     pub recoveries: usize,
     pub rejected_frames: usize,
+    /// Of those, frames that failed the team key's check (forged, another team's, or
+    /// a robot without the key).
+    #[serde(default)]
+    pub unauthenticated_frames: usize,
+    /// The team had no radio key: any radio could send frames this robot accepted.
+    #[serde(default)]
+    pub radio_unauthenticated: bool,
+    /// Frames a simulated attacker sent this robot, and how many it accepted.
+    #[serde(default)]
+    pub forged_frames: usize,
+    #[serde(default)]
+    pub forged_accepted: usize,
     /// Teammate frames accepted, and how old they were when this robot took them
     /// (its cycle's time less the frame's stamp), s: the median and the 90th
     /// percentile. A frame older than `tracker.max_frame_age_s` is rejected instead.
@@ -247,6 +259,12 @@ struct RobotCounts {
     losses: usize,
     recoveries: usize,
     rejected: usize,
+    unauthenticated: usize,
+    radio_unauthenticated: bool,
+    /// The attacker's frames sent to this robot: (sender, sequence, stamp).
+    forged: std::collections::HashSet<(u8, u8, Time)>,
+    forged_sent: usize,
+    forged_accepted: usize,
     accepted_ages_s: Vec<f64>,
     refused_bearings: usize,
     refused_fixes: usize,
@@ -549,6 +567,10 @@ impl SummaryBuilder {
                     losses: counts.losses,
                     recoveries: counts.recoveries,
                     rejected_frames: counts.rejected,
+                    unauthenticated_frames: counts.unauthenticated,
+                    radio_unauthenticated: counts.radio_unauthenticated,
+                    forged_frames: counts.forged_sent,
+                    forged_accepted: counts.forged_accepted,
                     accepted_frames: counts.accepted_ages_s.len(),
                     frame_age_median_s: quantile(&mut counts.accepted_ages_s, 0.5),
                     frame_age_p90_s: quantile(&mut counts.accepted_ages_s, 0.9),
@@ -622,6 +644,15 @@ impl Sink for SummaryBuilder {
             Entry::Plan(_) => {
                 self.tick_at(time);
             }
+            Entry::Forged(forged) => {
+                if let Some(index) = self.index_of(forged.to) {
+                    let counts = &mut self.robots[index];
+                    counts.forged_sent += 1;
+                    counts
+                        .forged
+                        .insert((forged.sender, forged.sequence, forged.stamp));
+                }
+            }
             Entry::Event(event) => {
                 let tick = self.tick_at(time);
                 if first_robot == Some(event.robot)
@@ -634,9 +665,22 @@ impl Sink for SummaryBuilder {
                     match event.what {
                         Happening::TargetLost { .. } => counts.losses += 1,
                         Happening::TargetReacquired { .. } => counts.recoveries += 1,
-                        Happening::FrameRejected { .. } => counts.rejected += 1,
-                        Happening::FrameAccepted { stamp, .. } => {
+                        Happening::FrameRejected { why, .. } => {
+                            counts.rejected += 1;
+                            if why == Rejection::Unauthenticated {
+                                counts.unauthenticated += 1;
+                            }
+                        }
+                        Happening::FramesUnauthenticated => counts.radio_unauthenticated = true,
+                        Happening::FrameAccepted {
+                            sender,
+                            sequence,
+                            stamp,
+                        } => {
                             counts.accepted_ages_s.push((time - stamp).as_secs_f64());
+                            if counts.forged.contains(&(sender, sequence, stamp)) {
+                                counts.forged_accepted += 1;
+                            }
                         }
                         Happening::BearingRefused { .. } => counts.refused_bearings += 1,
                         Happening::FixRefused { .. } => counts.refused_fixes += 1,
@@ -695,7 +739,7 @@ impl Expectation {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::{Cycle, Estimate, Event, Rejection};
+    use crate::record::{Cycle, Estimate, Event};
 
     const PERIOD_MS: i64 = 50;
 

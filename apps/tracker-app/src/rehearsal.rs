@@ -232,7 +232,7 @@ fn run_robot(
         index,
         world_duration: world_duration(rehearsal),
     };
-    let failure = run_hardware_with(&run, port, clock, &mut sink)
+    let failure = run_hardware_with(&run, port, clock, None, &mut sink)
         .err()
         .map(|e| e.to_string());
     if let Some(outputs) = sink {

@@ -138,7 +138,9 @@ pub fn log_events(robot: u8, time: Time, events: &[TrackerEvent]) {
             }
             TrackerEvent::FrameRejected(_)
             | TrackerEvent::NoFix { .. }
-            | TrackerEvent::TeammatesSilent { .. } => {
+            | TrackerEvent::TeammatesSilent { .. }
+            | TrackerEvent::TeammateClockAhead { .. }
+            | TrackerEvent::FramesUnauthenticated => {
                 tracing::warn!(robot, %time, "{event}")
             }
             _ => tracing::debug!(robot, %time, "{event}"),

@@ -354,6 +354,11 @@ pub fn map_times(entry: Entry, map: impl Fn(Time) -> Time) -> Entry {
             p.time = map(p.time);
             Entry::Plan(p)
         }
+        Entry::Forged(mut f) => {
+            f.time = map(f.time);
+            f.stamp = map(f.stamp);
+            Entry::Forged(f)
+        }
         Entry::Event(mut e) => {
             e.time = map(e.time);
             match &mut e.what {
@@ -842,7 +847,7 @@ mod tests {
                 Entry::Fix(f) => f.robot == 1,
                 Entry::Plan(p) => p.robot == 1,
                 Entry::Event(e) => e.robot == 1,
-                Entry::Header(_) | Entry::Truth(_) => false,
+                Entry::Header(_) | Entry::Truth(_) | Entry::Forged(_) => false,
             })
             .collect();
         let fixes = own.iter().filter(|e| matches!(e, Entry::Fix(_))).count();

@@ -11,7 +11,7 @@ use tracker_core::time::{Span, Time};
 
 use crate::metrics::Expectation;
 use crate::record::{
-    CameraView, Entry, FORMAT_VERSION, Header, RecordError, Sink, Source, truth_of,
+    CameraView, Entry, FORMAT_VERSION, Forged, Header, RecordError, Sink, Source, truth_of,
 };
 use crate::robot_loop::{LoopError, RobotLoop};
 
@@ -113,6 +113,15 @@ pub fn run_simulation_until(
         }
         let result = (|| -> Result<(), RunError> {
             sink.record(&Entry::Truth(truth_of(world)))?;
+            for injection in world.take_injections() {
+                sink.record(&Entry::Forged(Forged {
+                    time: injection.sent_at,
+                    to: world.radio_id(injection.to_index),
+                    sender: injection.sender,
+                    sequence: injection.sequence,
+                    stamp: injection.stamp,
+                }))?;
+            }
             for (index, robot_loop) in loops.iter_mut().enumerate() {
                 // A stalled serial link: no cycle, and the wheels hold their command.
                 if !world.link_carries_cycle(index) {

@@ -187,7 +187,32 @@ pub struct TeamFile {
     pub target: Option<TargetMotion>,
     #[serde(default)]
     pub link: LinkSection,
+    /// The team radio's key: with one, every frame carries a MAC only the team can
+    /// make (module `tracker_core::radio`).
+    #[serde(default, skip_serializing_if = "RadioSection::is_empty")]
+    pub radio: RadioSection,
     pub robots: Vec<RobotConfig>,
+}
+
+/// `[radio]`: the team's key, so that only its robots can send frames it accepts.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RadioSection {
+    /// A file holding the key (32 hexadecimal digits, `tracker-app team-key` makes
+    /// one); a relative path is taken from the team file's directory.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub key_file: Option<std::path::PathBuf>,
+    /// The key itself, in the file (for a simulation; on robots prefer `key_file`,
+    /// which keeps the secret out of a file that is shared). Never written back: a
+    /// run's saved configuration does not carry it.
+    #[serde(default, skip_serializing)]
+    pub key: Option<String>,
+}
+
+impl RadioSection {
+    fn is_empty(&self) -> bool {
+        self.key_file.is_none()
+    }
 }
 
 fn is_given(start: &StartConfig) -> bool {

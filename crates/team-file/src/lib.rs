@@ -19,13 +19,14 @@ use hal_sim::{RobotSpec, World, WorldError};
 use thiserror::Error;
 use tracker_core::geometry::{left_normal, unit, wrap_angle};
 use tracker_core::planning::FormationConfig;
+use tracker_core::radio::{FrameAuth, KeyError, TeamKey};
 use tracker_core::time::Span;
 use tracker_core::tracker::{CheckedConfig, RobotIdentity, RobotTracker, TrackerConfig};
 
 pub use file::{
     BUILT_IN, DEFAULT_ACQUISITION_PERIOD_ID, DEFAULT_OUTAGE_BUDGET_S, DEFAULT_SCENARIO,
     LinkSection, MAX_ACQUISITION_PERIOD_ID, MAX_DURATION_S, MAX_FILE_BYTES, MAX_OUTAGE_BUDGET_S,
-    PoseConfig, RADIO_POSITION_LIMIT_M, RobotConfig, StartConfig, TeamFile,
+    PoseConfig, RADIO_POSITION_LIMIT_M, RadioSection, RobotConfig, StartConfig, TeamFile,
 };
 
 #[derive(Debug, Error)]
@@ -50,6 +51,12 @@ pub enum TeamError {
         "{origin} has no [target] section: the simulator and the emulator need one to know how the target moves"
     )]
     NoTarget { origin: String },
+    #[error("{origin}: the radio key{from}: {source}")]
+    Key {
+        origin: String,
+        from: String,
+        source: KeyError,
+    },
     #[error("robot {id} is not among {origin}'s robots ({known})")]
     UnknownRobot {
         id: u8,
@@ -112,6 +119,8 @@ pub struct Team {
     /// Shared: a random curve's table is a few megabytes and clones of a team (the
     /// Monte Carlo variants) need not copy it.
     target: Option<Arc<TargetPath>>,
+    /// How the robots seal and open their frames (the team's key, if it has one).
+    auth: FrameAuth,
 }
 
 impl std::ops::Deref for Team {
@@ -137,7 +146,12 @@ impl Team {
 
     pub fn load(path: &Path) -> Result<Self, TeamError> {
         let text = read_config_file(path)?;
-        Self::from_toml(&text, &path.display().to_string())
+        let origin = path.display().to_string();
+        let file: TeamFile = toml::from_str(&text).map_err(|source| TeamError::Parse {
+            origin: origin.clone(),
+            source,
+        })?;
+        Self::new_in(file, &origin, path.parent())
     }
 
     pub fn built_in(name: &str) -> Result<Self, TeamError> {
@@ -158,8 +172,17 @@ impl Team {
     }
 
     /// Places the robots and checks everything that can be checked before anything
-    /// moves.
-    pub fn new(mut file: TeamFile, origin: &str) -> Result<Self, TeamError> {
+    /// moves. A relative `radio.key_file` is taken from the current directory.
+    pub fn new(file: TeamFile, origin: &str) -> Result<Self, TeamError> {
+        Self::new_in(file, origin, None)
+    }
+
+    /// [`Team::new`], a relative `radio.key_file` taken from `directory`.
+    fn new_in(
+        mut file: TeamFile,
+        origin: &str,
+        directory: Option<&Path>,
+    ) -> Result<Self, TeamError> {
         let invalid = |reason: String| TeamError::Invalid {
             origin: origin.to_string(),
             reason,
@@ -193,12 +216,28 @@ impl Team {
             .map_err(|e| invalid(e.to_string()))?;
         check_link(&file.link, &file.tracker, file.robots.len()).map_err(invalid)?;
         check_radio_range(&file, target.as_deref()).map_err(invalid)?;
+        let auth = read_key(&file, origin, directory)?;
         Ok(Self {
             file,
             origin: origin.to_string(),
             trackers,
             target,
+            auth,
         })
+    }
+
+    /// Seals the team's frames with `key` (a command line's `--radio-key-file`), in
+    /// place of any the file gives.
+    pub fn set_radio_key(&mut self, key: TeamKey) {
+        self.auth = FrameAuth::Keyed {
+            key,
+            team: self.file.name.clone(),
+        };
+    }
+
+    /// How the team's frames are sealed: with its key, or unauthenticated.
+    pub fn frame_auth(&self) -> &FrameAuth {
+        &self.auth
     }
 
     /// The file as loaded, with every robot's start filled in.
@@ -252,7 +291,9 @@ impl Team {
 
     /// A fresh tracker for robot `index`.
     pub fn tracker(&self, index: usize) -> RobotTracker {
-        RobotTracker::new(self.trackers[index].clone())
+        let mut tracker = RobotTracker::new(self.trackers[index].clone());
+        tracker.set_frame_auth(self.auth.clone());
+        tracker
     }
 
     /// The target's path; the simulator and the emulator need one.
@@ -336,6 +377,54 @@ impl Team {
             wheels_refresh: Duration::from_secs_f64(link.wheels_refresh_s),
         }
     }
+}
+
+/// Reads a key file of at most this many bytes (a key is 32 digits and a newline).
+const MAX_KEY_FILE_BYTES: u64 = 256;
+
+/// A radio key read from a key file (not the team file).
+pub fn read_key_file(path: &Path) -> Result<TeamKey, String> {
+    use std::io::Read as _;
+    let mut text = String::new();
+    std::fs::File::open(path)
+        .and_then(|file| file.take(MAX_KEY_FILE_BYTES).read_to_string(&mut text))
+        .map_err(|e| format!("cannot read the radio key file {}: {e}", path.display()))?;
+    TeamKey::from_hex(&text).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// The team's frame authentication, from `[radio]`: `key` or `key_file`, not both.
+fn read_key(
+    file: &TeamFile,
+    origin: &str,
+    directory: Option<&Path>,
+) -> Result<FrameAuth, TeamError> {
+    let radio = &file.radio;
+    let invalid = |reason: String| TeamError::Invalid {
+        origin: origin.to_string(),
+        reason,
+    };
+    let key = match (&radio.key, &radio.key_file) {
+        (Some(_), Some(_)) => {
+            return Err(invalid("radio: give key or key_file, not both".to_string()));
+        }
+        (Some(hex), None) => TeamKey::from_hex(hex).map_err(|source| TeamError::Key {
+            origin: origin.to_string(),
+            from: String::new(),
+            source,
+        })?,
+        (None, Some(path)) => {
+            let path = match directory {
+                Some(dir) if path.is_relative() => dir.join(path),
+                _ => path.clone(),
+            };
+            read_key_file(&path).map_err(|reason| invalid(format!("radio.key_file: {reason}")))?
+        }
+        (None, None) => return Ok(FrameAuth::Unauthenticated),
+    };
+    Ok(FrameAuth::Keyed {
+        key,
+        team: file.name.clone(),
+    })
 }
 
 /// What robot `index` of a team is told about itself and its teammates: its id, role

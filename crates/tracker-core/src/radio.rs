@@ -15,6 +15,9 @@
 //! A CRC still lets random garbage through one time in 65536, so decoding also checks
 //! that the contents are plausible (version, sender, flags, bearing in the camera view).
 //!
+//! This is format 1, unsealed: anyone who knows it can send a frame. With a team key
+//! the frames are format 2, sealed with a MAC ([`FrameAuth`], module `sealed`).
+//!
 //! The CRC is stored big-endian, the order its register shifts out: stored that way it
 //! alone catches every burst of up to 16 bits sent most significant bit first (stored
 //! little-endian it would miss a dozen bursts that straddle byte 13 and the CRC).
@@ -26,6 +29,9 @@ use thiserror::Error;
 
 use crate::geometry::{Pose, wrap_angle};
 use crate::time::Time;
+
+mod sealed;
+pub use sealed::{FrameAuth, KeyError, SEALED_FRAME_VERSION, TeamKey};
 
 pub const RADIO_PAYLOAD_LEN: usize = 16;
 pub const FRAME_VERSION: u8 = 1;
@@ -113,6 +119,18 @@ pub enum DecodeError {
     UnknownFlags(u16),
     #[error("bearing {0} rad is not within ±pi/2, outside any camera view")]
     ImplausibleBearing(f64),
+    #[error(
+        "the MAC does not verify: not sealed with this team's key at this time (forged, another team's, corrupted, or replayed)"
+    )]
+    BadMac,
+    #[error(
+        "unsealed frame (format 1, no MAC) but this team has a key: the sender has no key, or is not of this team"
+    )]
+    Unsealed,
+    #[error(
+        "sealed frame (format 2) but this robot has no team key: give it the team's key (radio.key_file)"
+    )]
+    NeedsKey,
 }
 
 impl RadioFrame {
@@ -121,22 +139,10 @@ impl RadioFrame {
         if !(1..=15).contains(&self.sender) {
             return Err(EncodeError::SenderOutOfRange(self.sender));
         }
-        let x = encode_position('x', self.pose.position.x)?;
-        let y = encode_position('y', self.pose.position.y)?;
-        let heading = encode_heading(self.pose.heading)?;
-        let bearing = match self.bearing {
-            Some(alpha) => encode_bearing(alpha)?,
-            None => NO_BEARING,
-        };
-
         let mut out = [0u8; RADIO_PAYLOAD_LEN];
         out[0] = FRAME_VERSION << 4 | self.sender;
         out[1] = self.sequence;
-        out[2..4].copy_from_slice(&self.time_ms.to_le_bytes());
-        out[4..6].copy_from_slice(&x.to_le_bytes());
-        out[6..8].copy_from_slice(&y.to_le_bytes());
-        out[8..10].copy_from_slice(&heading.to_le_bytes());
-        out[10..12].copy_from_slice(&bearing.to_le_bytes());
+        write_common(self, &mut out)?;
         out[12..14].copy_from_slice(&self.flags.bits().to_le_bytes());
         let crc = CRC16.checksum(&out[..CRC_START]);
         out[CRC_START..].copy_from_slice(&crc.to_be_bytes());
@@ -162,30 +168,53 @@ impl RadioFrame {
         }
         let flag_bits = u16_at(bytes, 12);
         let flags = FrameFlags::from_bits(flag_bits).ok_or(DecodeError::UnknownFlags(flag_bits))?;
-        let bearing = match i16_at(bytes, 10) {
-            NO_BEARING => None,
-            steps if steps.unsigned_abs() >= BEARING_LIMIT_STEPS => {
-                return Err(DecodeError::ImplausibleBearing(
-                    f64::from(steps) * ANGLE_STEP,
-                ));
-            }
-            steps => Some(f64::from(steps) * ANGLE_STEP),
-        };
-
+        let (time_ms, pose, bearing) = read_common(bytes)?;
         Ok(RadioFrame {
             sender,
             sequence: bytes[1],
-            time_ms: u16_at(bytes, 2),
-            pose: Pose::new(
-                f64::from(i16_at(bytes, 4)) / POSITION_STEPS_PER_M,
-                f64::from(i16_at(bytes, 6)) / POSITION_STEPS_PER_M,
-                // Pose::new wraps, so i16::MIN (-pi) comes back as +pi.
-                f64::from(i16_at(bytes, 8)) * ANGLE_STEP,
-            ),
+            time_ms,
+            pose,
             bearing,
             flags,
         })
     }
+}
+
+/// Bytes 2-11, the same in both formats: time stamp, pose and bearing.
+fn write_common(frame: &RadioFrame, out: &mut [u8; RADIO_PAYLOAD_LEN]) -> Result<(), EncodeError> {
+    let x = encode_position('x', frame.pose.position.x)?;
+    let y = encode_position('y', frame.pose.position.y)?;
+    let heading = encode_heading(frame.pose.heading)?;
+    let bearing = match frame.bearing {
+        Some(alpha) => encode_bearing(alpha)?,
+        None => NO_BEARING,
+    };
+    out[2..4].copy_from_slice(&frame.time_ms.to_le_bytes());
+    out[4..6].copy_from_slice(&x.to_le_bytes());
+    out[6..8].copy_from_slice(&y.to_le_bytes());
+    out[8..10].copy_from_slice(&heading.to_le_bytes());
+    out[10..12].copy_from_slice(&bearing.to_le_bytes());
+    Ok(())
+}
+
+/// Reads what [`write_common`] wrote, the bearing checked to lie in a camera's view.
+fn read_common(bytes: &[u8; RADIO_PAYLOAD_LEN]) -> Result<(u16, Pose, Option<f64>), DecodeError> {
+    let bearing = match i16_at(bytes, 10) {
+        NO_BEARING => None,
+        steps if steps.unsigned_abs() >= BEARING_LIMIT_STEPS => {
+            return Err(DecodeError::ImplausibleBearing(
+                f64::from(steps) * ANGLE_STEP,
+            ));
+        }
+        steps => Some(f64::from(steps) * ANGLE_STEP),
+    };
+    let pose = Pose::new(
+        f64::from(i16_at(bytes, 4)) / POSITION_STEPS_PER_M,
+        f64::from(i16_at(bytes, 6)) / POSITION_STEPS_PER_M,
+        // Pose::new wraps, so i16::MIN (-pi) comes back as +pi.
+        f64::from(i16_at(bytes, 8)) * ANGLE_STEP,
+    );
+    Ok((u16_at(bytes, 2), pose, bearing))
 }
 
 /// The time of a wrapped u16 millisecond stamp: the whole millisecond congruent to

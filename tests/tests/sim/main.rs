@@ -1,5 +1,6 @@
 //! One integration-test binary: the tracker against the simulated Khepera II.
 
+mod attacks;
 mod camera_convention;
 mod closed_loop;
 mod faults;

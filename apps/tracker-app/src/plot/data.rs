@@ -204,7 +204,7 @@ impl Sink for RunBuilder {
         };
         let row = self.row(time);
         match entry {
-            Entry::Header(_) | Entry::Fix(_) => {}
+            Entry::Header(_) | Entry::Fix(_) | Entry::Forged(_) => {}
             Entry::Truth(truth) => {
                 self.run.target[row] = Some((truth.target[0], truth.target[1]));
                 for (robot, pose) in self.run.robots.iter_mut().zip(&truth.robots) {

@@ -97,6 +97,7 @@ pub(crate) fn event_text(what: &Happening) -> Option<String> {
         }
         Happening::FrameRejected { reason, .. } => format!("frame rejected: {reason}"),
         Happening::TeammatesSilent { reason, .. }
+        | Happening::TeammateClockAhead { reason, .. }
         | Happening::BearingRefused { reason, .. }
         | Happening::Searching { reason } => reason.clone(),
         Happening::LinkDown { reason } => format!("link down, wheels stopped: {reason}"),
@@ -105,6 +106,9 @@ pub(crate) fn event_text(what: &Happening) -> Option<String> {
             missed_cycles,
         } => format!("link back after {after} ({missed_cycles} cycles missed)"),
         Happening::LinkReport(_) => return None,
+        Happening::FramesUnauthenticated => {
+            "radio frames unauthenticated: the team has no key".to_string()
+        }
         // One per cycle: the cycle's own columns say enough.
         Happening::FrameAccepted { .. } => return None,
     })
@@ -263,7 +267,7 @@ impl<W: Write> Sink for CsvExport<W> {
             return Ok(());
         };
         match entry {
-            Entry::Header(_) => {}
+            Entry::Header(_) | Entry::Forged(_) => {}
             Entry::Truth(truth) => self.tick(time)?.truth = Some(truth.clone()),
             Entry::Cycle(cycle) => {
                 self.tick(time)?;

@@ -20,7 +20,7 @@ use crate::metrics::Expectation;
 pub use file::{RecordError, RecordReader, RecordWriter, read_record};
 
 /// Bumped whenever an entry changes shape; a reader refuses other versions.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 
 /// Which backend made the record.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -185,6 +185,14 @@ pub enum Happening {
         bearing_time: Time,
         reason: String,
     },
+    /// The team has no radio key: the frames are unauthenticated (format 4 on).
+    FramesUnauthenticated,
+    /// Teammate `sender`'s clock runs at least `ahead` of this robot's (format 4 on).
+    TeammateClockAhead {
+        sender: u8,
+        ahead: Span,
+        reason: String,
+    },
 }
 
 /// A hardware run's serial link, counted: what failed, and how it was recovered.
@@ -226,11 +234,17 @@ pub enum Rejection {
     OwnId,
     /// Stamped longer ago than `tracker.max_frame_age_s`.
     TooOld,
+    /// The team key's MAC did not verify, or the frame had none (or needed one)
+    /// (format 4 on, as the next).
+    Unauthenticated,
+    /// A first frame that disagreed with what the receiving robot saw.
+    Unconfirmed,
 }
 
 impl From<&FrameRejection> for Rejection {
     fn from(rejection: &FrameRejection) -> Self {
         match rejection {
+            rejection if rejection.is_unauthenticated() => Rejection::Unauthenticated,
             FrameRejection::Undecodable { .. } => Rejection::Undecodable,
             FrameRejection::UnknownSender { .. } => Rejection::UnknownSender,
             FrameRejection::SenderMismatch { .. } => Rejection::SenderMismatch,
@@ -240,6 +254,7 @@ impl From<&FrameRejection> for Rejection {
             FrameRejection::FromTheFuture { .. } => Rejection::FromTheFuture,
             FrameRejection::Implausible { .. } => Rejection::Implausible,
             FrameRejection::OwnId { .. } => Rejection::OwnId,
+            FrameRejection::Unconfirmed { .. } => Rejection::Unconfirmed,
         }
     }
 }
@@ -269,6 +284,20 @@ pub enum Entry {
     Fix(Fix),
     Plan(Plan),
     Event(Event),
+    /// A frame the simulated attacker sent (simulation only, format 4 on).
+    Forged(Forged),
+}
+
+/// A frame the simulated radio attacker sent to robot `to`, claiming to be `sender`,
+/// as a receiver reads it (sequence number, stamp): accepted, it shows as a
+/// `FrameAccepted` of the same three.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Forged {
+    pub time: Time,
+    pub to: u8,
+    pub sender: u8,
+    pub sequence: u8,
+    pub stamp: Time,
 }
 
 impl Entry {
@@ -281,6 +310,7 @@ impl Entry {
             Entry::Fix(f) => Some(f.time),
             Entry::Plan(p) => Some(p.time),
             Entry::Event(e) => Some(e.time),
+            Entry::Forged(f) => Some(f.time),
         }
     }
 }
@@ -328,6 +358,14 @@ impl From<&TrackerEvent> for Happening {
                 bearing_time: *time,
                 reason: event.to_string(),
             },
+            TrackerEvent::FramesUnauthenticated => Happening::FramesUnauthenticated,
+            TrackerEvent::TeammateClockAhead { sender, ahead, .. } => {
+                Happening::TeammateClockAhead {
+                    sender: *sender,
+                    ahead: *ahead,
+                    reason: event.to_string(),
+                }
+            }
             TrackerEvent::TeammatesSilent {
                 missing,
                 strangers,

@@ -49,8 +49,21 @@ fn spawn_tracker(config: &Path, id: u8, port: &Path, output: &Path) -> Child {
 
 /// A tracker for `run_s` seconds, its journal beside its output.
 fn spawn_tracker_for(config: &Path, id: u8, port: &Path, output: &Path, run_s: f64) -> Child {
+    spawn_tracker_with(config, id, port, output, run_s, &[])
+}
+
+/// [`spawn_tracker_for`] with `extra` arguments.
+fn spawn_tracker_with(
+    config: &Path,
+    id: u8,
+    port: &Path,
+    output: &Path,
+    run_s: f64,
+    extra: &[String],
+) -> Child {
     let journal = output.with_extension("journal");
     Command::new(env!("CARGO_BIN_EXE_tracker-app"))
+        .args(extra)
         .args(["--backend", "khepera", "--config"])
         .arg(config)
         .args(["--robot-id", &id.to_string(), "--port"])
@@ -555,4 +568,118 @@ fn a_stalled_control_loop_has_its_wheels_stopped_after_the_watchdog_period() {
         }
     }
     emulator.shutdown();
+}
+
+/// Over zenoh instead of the radio turrets: the emulator's radio loses every frame, so
+/// whatever the pair triangulates came over the network. Robot 1's radio is degraded
+/// (30 % of the frames lost, 100 ms added) and its frames show it.
+#[cfg(feature = "zenoh")]
+#[test]
+fn two_processes_track_over_zenoh_with_the_turrets_silent() {
+    let _one_at_a_time = crate::serial_test_lock();
+    let scenario = Team::built_in("paper-simulation").expect("scenario");
+    let mut world_file = scenario.file().clone();
+    world_file.world.radio.loss_probability = 1.0;
+    let silent = Team::new(world_file, "the test's world").expect("valid");
+    let emulator = Emulator::start(
+        silent.build_world(11).expect("world"),
+        EmulatorConfig {
+            baud: BAUD,
+            ..EmulatorConfig::default()
+        },
+    )
+    .expect("emulator starts");
+    let dir = tempfile::tempdir().expect("temp dir");
+    let config = dir.path().join("team.toml");
+    std::fs::write(&config, team_config(&scenario)).expect("write config");
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free port")
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let radio = |id: u8| -> Vec<String> {
+        let mut args = vec!["--radio".to_string(), "zenoh".to_string()];
+        if id == 1 {
+            args.extend(["--listen".into(), endpoint.clone()]);
+            args.extend(["--radio-loss".into(), "0.3".into()]);
+            args.extend(["--radio-latency-ms".into(), "100".into()]);
+        } else {
+            args.extend(["--connect".into(), endpoint.clone()]);
+        }
+        args
+    };
+    let ports = emulator.device_paths();
+    let ids = emulator.radio_ids();
+    let mut children: Vec<(u8, Child)> = ids
+        .iter()
+        .zip(&ports)
+        .map(|(&id, port)| {
+            let output = dir.path().join(format!("robot{id}"));
+            let child = spawn_tracker_with(&config, id, port, &output, RUN_S, &radio(id));
+            (id, child)
+        })
+        .collect();
+    for (id, child) in &mut children {
+        let status = wait_with_timeout(child, Duration::from_secs_f64(RUN_S + 30.0));
+        let mut stderr = String::new();
+        if let Some(mut pipe) = child.stderr.take() {
+            use std::io::Read;
+            let _ = pipe.read_to_string(&mut stderr);
+        }
+        assert!(
+            status.success(),
+            "robot {id} exited with {status}: {stderr}"
+        );
+    }
+    let truth = emulator.truth();
+    emulator.shutdown();
+    let end = truth.last().expect("truth samples").time_s;
+    let judged: Vec<_> = truth
+        .iter()
+        .filter(|s| s.time_s > end - RUN_S * 2.0 / 3.0)
+        .collect();
+    let both_in_view = judged
+        .iter()
+        .filter(|s| s.in_view.iter().all(|&v| v))
+        .count() as f64
+        / judged.len() as f64;
+    let summary = |id: u8| -> serde_json::Value {
+        let text = std::fs::read_to_string(dir.path().join(format!("robot{id}/summary.json")))
+            .expect("summary.json");
+        serde_json::from_str(&text).expect("JSON")
+    };
+    let (one, two) = (summary(1), summary(2));
+    let accepted =
+        |s: &serde_json::Value| s["robots"][0]["accepted_frames"].as_f64().unwrap_or(0.0);
+    let age = |s: &serde_json::Value| {
+        s["robots"][0]["frame_age_median_s"]
+            .as_f64()
+            .unwrap_or(f64::NAN)
+    };
+    eprintln!(
+        "over zenoh: target in both views {:.1} %; robot 1 (degraded) took {} frames, median {:.3} s old; robot 2 {} frames, {:.3} s old",
+        both_in_view * 100.0,
+        accepted(&one),
+        age(&one),
+        accepted(&two),
+        age(&two)
+    );
+    assert!(
+        both_in_view >= 0.8,
+        "target in both views in {:.1} % of the samples",
+        both_in_view * 100.0
+    );
+    // Robot 2 hears every frame; robot 1 about 70 % of them, each 0.1 s later.
+    assert!(accepted(&two) >= 0.8 * RUN_S / PERIOD_S, "{two}");
+    let share = accepted(&one) / accepted(&two);
+    assert!(
+        (0.55..0.85).contains(&share),
+        "robot 1 took {share:.2} as many"
+    );
+    assert!(
+        age(&one) >= age(&two) + 0.08,
+        "{} against {}",
+        age(&one),
+        age(&two)
+    );
 }

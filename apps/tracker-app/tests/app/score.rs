@@ -33,7 +33,7 @@ fn robot_of(entry: &Entry) -> Option<u8> {
         Entry::Fix(f) => Some(f.robot),
         Entry::Plan(p) => Some(p.robot),
         Entry::Event(e) => Some(e.robot),
-        Entry::Header(_) | Entry::Truth(_) => None,
+        Entry::Header(_) | Entry::Truth(_) | Entry::Forged(_) => None,
     }
 }
 

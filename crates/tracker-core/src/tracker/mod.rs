@@ -11,7 +11,9 @@ pub use config::{
     CONTROL_PERIOD_RANGE_S, CameraConfig, CheckedConfig, ConfigError, MAX_TIME_SETTING_S,
     RobotIdentity, Timing, TrackerConfig,
 };
-pub use teammates::{FrameRejection, RadioCounters, RadioPolicy, TeammateReport, Teammates};
+pub use teammates::{
+    FrameRejection, RadioCounters, RadioPolicy, TeammateReport, Teammates, Witness,
+};
 
 use crate::bearing::{BearingExtractor, NoTarget};
 use crate::control::{ControlInput, ControlOutput, VirtualVehicle, WheelQuantizer};
@@ -25,7 +27,9 @@ use crate::planning::search::{along_ray, around_estimate, around_sighting};
 use crate::planning::{
     EventPlan, ReferenceArc, SearchBasis, SearchGoal, Slot, Sweep, TeammatePosition, plan_event,
 };
-use crate::radio::{EncodeError, FrameFlags, RADIO_PAYLOAD_LEN, RadioFrame, wrap_time_ms};
+use crate::radio::{
+    EncodeError, FrameAuth, FrameFlags, RADIO_PAYLOAD_LEN, RadioFrame, wrap_time_ms,
+};
 use crate::robot::{EncoderCounts, RadioPacket, Scan, WheelCommand};
 use crate::time::{Span, Time};
 pub use hold::{HOLD_MEMORY, HoldEstimate};
@@ -34,6 +38,12 @@ pub use hold::{HOLD_MEMORY, HoldEstimate};
 /// least: a teammate's frame as old as `tracker.max_frame_age_s` must still find its
 /// partner.
 const OWN_HISTORY: Span = Span::from_millis(2000);
+/// A teammate's first frame is checked against the estimate only if a fix updated it
+/// this recently ...
+const WITNESS_ESTIMATE_AGE: Span = Span::from_millis(1000);
+/// ... and it is this sure of the target's position (1 sigma): a vaguer one could
+/// refuse a teammate that is right.
+const WITNESS_MAX_SIGMA_M: f64 = 0.1;
 /// How far a robot that sees the target before any plan closes in on it (by its
 /// odometry, so a world that waits for the team to start, or wheels that do not turn,
 /// do not use it up), and at what share of the search's approach speed (4 cm/s by
@@ -181,7 +191,19 @@ pub enum TrackerEvent {
         strangers: TeamIds,
         /// Frames carrying this robot's own id arrived.
         own_id_heard: bool,
+        /// Frames from these radio ids came, but failed the team key's check.
+        unauthenticated: TeamIds,
         after: Span,
+    },
+    /// At the first step of a team with no radio key: any radio on the channel can
+    /// send frames these robots accept.
+    FramesUnauthenticated,
+    /// Teammate `sender`'s frames are stamped `ahead` (at least) of this robot's clock,
+    /// more than the pairing tolerance: their bearings pair with the wrong own ones.
+    TeammateClockAhead {
+        sender: u8,
+        ahead: Span,
+        tolerance: Span,
     },
 }
 
@@ -254,17 +276,35 @@ impl std::fmt::Display for TrackerEvent {
                 "frame {sequence} from robot {sender} of {stamp} accepted"
             ),
             TrackerEvent::FrameRejected(rejection) => write!(f, "frame rejected: {rejection}"),
+            TrackerEvent::FramesUnauthenticated => write!(
+                f,
+                "radio frames are unauthenticated (no team key): any radio on the channel can send frames this robot accepts; give the team a key ([radio] key_file, `tracker-app team-key`)"
+            ),
+            TrackerEvent::TeammateClockAhead {
+                sender,
+                ahead,
+                tolerance,
+            } => write!(
+                f,
+                "robot {sender}'s clock runs at least {ahead} ahead of this robot's (frames stamped ahead of their arrival), more than the {tolerance} bearings are paired within: synchronise the hosts' clocks (NTP or PTP)"
+            ),
             TrackerEvent::TeammatesSilent {
                 missing,
                 strangers,
                 own_id_heard,
+                unauthenticated,
                 after,
             } => {
                 write!(
                     f,
                     "no frame from teammates {missing:?} in the first {after}"
                 )?;
-                if *own_id_heard {
+                if !unauthenticated.as_slice().is_empty() {
+                    write!(
+                        f,
+                        "; frames from radio ids {unauthenticated:?} came but failed the team key's check: give every robot the same radio key (or none)"
+                    )
+                } else if *own_id_heard {
                     write!(
                         f,
                         "; frames came with this robot's own id: another robot runs with the same --robot-id"
@@ -374,6 +414,10 @@ pub struct RobotTracker {
     heard: TeamIds,
     strangers: TeamIds,
     own_id_heard: bool,
+    /// Radio ids whose frames failed the team key's check.
+    unauthenticated_from: TeamIds,
+    /// Teammates whose clock lead has been reported.
+    clock_ahead_reported: TeamIds,
     silence_reported: bool,
     /// Scratch space kept between steps: fresh teammate reports, one fix's rays and
     /// one plan's robot positions.
@@ -405,6 +449,7 @@ impl RobotTracker {
                     replay_window: timing.replay_window,
                     restart_silence: timing.restart_silence,
                     max_teammate_speed_mps: config.max_teammate_speed_mps,
+                    trusted_ahead: timing.pairing_tolerance,
                 },
             ),
             history: VecDeque::new(),
@@ -430,6 +475,8 @@ impl RobotTracker {
             heard: TeamIds::default(),
             strangers: TeamIds::default(),
             own_id_heard: false,
+            unauthenticated_from: TeamIds::default(),
+            clock_ahead_reported: TeamIds::default(),
             silence_reported: false,
             fresh: Vec::new(),
             rays: Vec::new(),
@@ -474,6 +521,43 @@ impl RobotTracker {
 
     pub fn radio_counters(&self) -> RadioCounters {
         self.teammates.counters
+    }
+
+    /// Seals this robot's frames with, and opens its teammates' with, `auth` (the
+    /// team's key; without one frames are unauthenticated, format 1).
+    pub fn set_frame_auth(&mut self, auth: FrameAuth) {
+        self.teammates.set_auth(auth);
+    }
+
+    /// Whether this robot's frames carry the team key's MAC.
+    pub fn frames_authenticated(&self) -> bool {
+        self.teammates.auth().is_keyed()
+    }
+
+    /// What this robot sees now, for checking a teammate's first frame: its own ray
+    /// (if it sees the target) and its estimate, if one was updated within the
+    /// pairing of a few cycles and is confident.
+    fn witness(&self, now: Time, own_ray: Option<BearingRay>) -> Witness {
+        let estimate = self
+            .estimator
+            .estimate_at(now)
+            .filter(|_| {
+                self.estimator
+                    .last_fix_time()
+                    .is_some_and(|fix| now - fix <= WITNESS_ESTIMATE_AGE)
+            })
+            .and_then(|e| {
+                let covariance = e.position_covariance?;
+                let sigma_m = covariance.trace().max(0.0).sqrt();
+                (sigma_m <= WITNESS_MAX_SIGMA_M).then_some((e.position, sigma_m))
+            });
+        Witness {
+            own_ray,
+            estimate,
+            max_range_m: self.config.camera.max_range_m,
+            mount_offset_m: self.config.camera.mount_offset_m,
+            bearing_sigma_rad: self.config.bearing_sigma_rad,
+        }
     }
 
     /// Whether `packet` is a frame already too old to use (`tracker.max_frame_age_s`)
@@ -531,10 +615,13 @@ impl RobotTracker {
             bearing: bearing.ok(),
         });
 
+        let own_ray = bearing.as_ref().ok().map(|&alpha| self.ray(&pose, alpha));
+        let witness = self.witness(now, own_ray);
         for packet in input.radio {
-            events.push(match self.teammates.receive(packet, now) {
+            let event = match self.teammates.receive(packet, now, &witness) {
                 Ok(report) => {
                     self.heard.insert(report.id);
+                    self.check_clock_lead(report.id, &mut events);
                     TrackerEvent::FrameAccepted {
                         sender: report.id,
                         sequence: report.frame.sequence,
@@ -549,12 +636,16 @@ impl RobotTracker {
                     if let FrameRejection::UnknownSender { sender } = rejection {
                         self.strangers.insert(sender);
                     }
+                    if rejection.is_unauthenticated() {
+                        self.unauthenticated_from.insert(packet.from);
+                    }
                     TrackerEvent::FrameRejected(rejection)
                 }
-            });
+            };
+            events.push(event);
         }
         self.report_silent_teammates(now, &mut events);
-        self.triangulate_fresh(&mut fixes, &mut events);
+        self.triangulate_fresh(now, &mut fixes, &mut events);
         self.start_alone(now);
 
         let plan = self.plan_if_due(now, pose, &mut events);
@@ -619,8 +710,28 @@ impl RobotTracker {
         })
     }
 
+    /// Once per teammate: its clock runs ahead of ours by more than the pairing
+    /// tolerance.
+    fn check_clock_lead(&mut self, sender: u8, events: &mut Vec<TrackerEvent>) {
+        let tolerance = self.timing.pairing_tolerance;
+        if let Some(ahead) = self.teammates.clock_lead(sender)
+            && ahead > tolerance
+            && !self.clock_ahead_reported.contains(sender)
+        {
+            self.clock_ahead_reported.insert(sender);
+            events.push(TrackerEvent::TeammateClockAhead {
+                sender,
+                ahead,
+                tolerance,
+            });
+        }
+    }
+
     /// Once, [`SILENT_TEAMMATES_AFTER`] into the run: the teammates never heard from.
     fn report_silent_teammates(&mut self, now: Time, events: &mut Vec<TrackerEvent>) {
+        if self.first_time.is_none() && !self.teammates.auth().is_keyed() {
+            events.push(TrackerEvent::FramesUnauthenticated);
+        }
         let first = *self.first_time.get_or_insert(now);
         if self.silence_reported || now - first < SILENT_TEAMMATES_AFTER {
             return;
@@ -637,6 +748,7 @@ impl RobotTracker {
                 missing,
                 strangers: self.strangers,
                 own_id_heard: self.own_id_heard,
+                unauthenticated: self.unauthenticated_from,
                 after: now - first,
             });
         }
@@ -727,10 +839,15 @@ impl RobotTracker {
 
     /// Pairs each teammate bearing that just arrived with this robot's bearing taken at
     /// the same time (and with any other teammate's of that time) into a fix.
-    fn triangulate_fresh(&mut self, fixes: &mut Vec<FixRecord>, events: &mut Vec<TrackerEvent>) {
+    fn triangulate_fresh(
+        &mut self,
+        now: Time,
+        fixes: &mut Vec<FixRecord>,
+        events: &mut Vec<TrackerEvent>,
+    ) {
         let mut fresh = std::mem::take(&mut self.fresh);
         let mut rays = std::mem::take(&mut self.rays);
-        self.teammates.take_fresh_into(&mut fresh);
+        self.teammates.take_fresh_into(&mut fresh, now);
         fresh.sort_by_key(|report| report.time);
         // Every bearing goes to the filter before any fix: a fix starts it only when
         // it has not started, and its rays must then not be fused a second time.
@@ -1346,7 +1463,7 @@ impl RobotTracker {
             flags,
         };
         self.sequence = self.sequence.wrapping_add(1);
-        Ok(frame.encode()?)
+        Ok(self.teammates.auth().seal(&frame, now)?)
     }
 }
 
@@ -1713,7 +1830,10 @@ mod tests {
         let (left_scan, right_scan) = scans_towards(far);
         step(&mut left, 0.0, &left_scan, &[]);
         let r0 = step(&mut right, 0.0, &right_scan, &[]);
-        let l1 = step(&mut left, 0.05, &left_scan, &[packet(2, &r0)]);
+        // Not seeing the target at the moment the frame arrives, the left robot has
+        // nothing to check the first frame against (a robot that sees it refuses the
+        // crossing at once, `a_first_frame_that_disagrees_with_what_this_robot_sees...`).
+        let l1 = step(&mut left, 0.05, &flat_scan(), &[packet(2, &r0)]);
         assert!(l1.fixes.is_empty(), "{:?}", l1.fixes);
         let refused = l1.events.iter().any(|e| {
             matches!(
@@ -1897,6 +2017,7 @@ mod tests {
                 rejected: 4,
                 rejected_replays: 1,
                 rejected_undecodable: 1,
+                rejected_unauthenticated: 0,
                 teammates_readmitted: 0,
             }
         );

@@ -1,15 +1,27 @@
 //! What the robot knows of its teammates: their newest radio frames, checked.
 //!
-//! A frame is used only if it decodes (check sum, version, flags, bearing range), comes
-//! from a known teammate through that teammate's radio, is newer than the last one, was
-//! not seen before within the replay window, is not stamped in the future, and puts the
-//! teammate where it could have driven since its last frame. Every rejection is counted
-//! and returned, so nothing is dropped without a word.
+//! A frame is used only if it opens (with a team key: its MAC verifies at the time our
+//! clock says; without one: check sum, version, flags, bearing range), comes from a
+//! known teammate through that teammate's radio, is not older than the stated age nor
+//! stamped too far ahead, was not seen before (the same sequence number and time
+//! stamp) within the replay window, and puts the teammate where it could have driven
+//! since its reference frame. Every rejection is counted and returned, so nothing is
+//! dropped without a word.
+//!
+//! The guards are written so that a forged frame cannot lock the genuine teammate
+//! out: a frame stamped ahead of our clock (by more than the pairing tolerance) is used
+//! but never becomes the reference later frames are checked against; a replay needs
+//! the sequence number and the stamp both; and the first frame after a silence, which
+//! has no reference, must agree with what this robot itself sees ([`Witness`]).
 
 use std::collections::{BTreeMap, VecDeque};
 
+use nalgebra::Point2;
+
+use crate::estimation::triangulation::BearingRay;
+use crate::geometry::unit;
 use crate::planning::Role;
-use crate::radio::{DecodeError, RadioFrame, unwrap_time_ms};
+use crate::radio::{DecodeError, FrameAuth, RadioFrame, unwrap_time_ms};
 use crate::robot::RadioPacket;
 use crate::time::{Span, Time};
 
@@ -43,8 +55,15 @@ pub enum FrameRejection {
     TooOld { sender: u8, age: Span },
     #[error("frame from robot {sender} at {time} is not newer than the last one")]
     Stale { sender: u8, time: Time },
-    #[error("frame from robot {sender} repeats sequence number {sequence} seen {ago} ago")]
-    Replay { sender: u8, sequence: u8, ago: Span },
+    #[error(
+        "frame from robot {sender} repeats sequence number {sequence} and time stamp {time} seen {ago} ago"
+    )]
+    Replay {
+        sender: u8,
+        sequence: u8,
+        time: Time,
+        ago: Span,
+    },
     #[error("frame from robot {sender} is stamped {ahead} ahead of this robot's clock")]
     FromTheFuture { sender: u8, ahead: Span },
     #[error("frame from robot {sender} moves it {jump_m:.3} m in {dt}, faster than {max_mps} m/s")]
@@ -54,6 +73,23 @@ pub enum FrameRejection {
         dt: Span,
         max_mps: f64,
     },
+    #[error(
+        "first frame from robot {sender} (after a silence) disagrees with what this robot sees: {reason}"
+    )]
+    Unconfirmed { sender: u8, reason: String },
+}
+
+impl FrameRejection {
+    /// The frame failed the team key's check (or lacks one, or needs one).
+    pub fn is_unauthenticated(&self) -> bool {
+        matches!(
+            self,
+            FrameRejection::Undecodable {
+                error: DecodeError::BadMac | DecodeError::Unsealed | DecodeError::NeedsKey,
+                ..
+            }
+        )
+    }
 }
 
 /// Counters of what the radio brought.
@@ -64,6 +100,8 @@ pub struct RadioCounters {
     /// Rejected frames that decoded (so a teammate or a replay sent them).
     pub rejected_replays: u64,
     pub rejected_undecodable: u64,
+    /// Rejected because the team key's MAC did not verify, or the frame had none.
+    pub rejected_unauthenticated: u64,
     pub teammates_readmitted: u64,
 }
 
@@ -82,6 +120,76 @@ pub struct RadioPolicy {
     pub restart_silence: Span,
     /// Fastest a teammate can drive (a Khepera II: about 1 m/s).
     pub max_teammate_speed_mps: f64,
+    /// A frame stamped further ahead of our clock than this (the pairing tolerance)
+    /// is used, but does not become the reference for the sender's later frames.
+    pub trusted_ahead: Span,
+}
+
+/// What this robot itself sees, against which a teammate's first frame (with no
+/// earlier one to check it against) is checked: its own bearing this cycle and its
+/// estimate of the target.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Witness {
+    /// This robot's ray to the target this cycle, if it sees it.
+    pub own_ray: Option<BearingRay>,
+    /// The target estimate and its position's 1-sigma (m), if recent and confident.
+    pub estimate: Option<(Point2<f64>, f64)>,
+    /// The camera's range: a teammate sees the target no farther than this.
+    pub max_range_m: f64,
+    /// From a robot's centre to its camera, along its heading.
+    pub mount_offset_m: f64,
+    /// The bearings' 1-sigma (rad).
+    pub bearing_sigma_rad: f64,
+}
+
+/// Room on the witness checks for what the robots' poses do not say exactly.
+const WITNESS_SLACK_M: f64 = 0.05;
+/// Rays closer to parallel than this cross too far away to say anything.
+const WITNESS_MIN_CROSSING_RAD: f64 = 0.05;
+
+impl Witness {
+    /// Whether a teammate's frame could be true by what this robot sees; `Err` says
+    /// why not. A frame with no bearing, or a robot that sees nothing, has nothing to
+    /// contradict.
+    pub fn confirms(&self, frame: &RadioFrame) -> Result<(), String> {
+        let Some(alpha) = frame.bearing else {
+            return Ok(());
+        };
+        let pose = frame.pose;
+        let origin = pose.position + self.mount_offset_m * pose.forward();
+        let direction = unit(pose.heading + alpha);
+        let reach = self.max_range_m + WITNESS_SLACK_M;
+        if let Some(own) = self.own_ray {
+            let own_direction = unit(own.bearing_rad);
+            let cross = own_direction.perp(&direction);
+            if cross.abs() > WITNESS_MIN_CROSSING_RAD.sin() {
+                // origin + s d = own.origin + r e: the ranges along each ray.
+                let between = origin - own.origin;
+                let own_range = between.perp(&direction) / cross;
+                let range = between.perp(&own_direction) / cross;
+                let slack = WITNESS_SLACK_M;
+                if !(-slack..=reach).contains(&range) || !(-slack..=reach).contains(&own_range) {
+                    return Err(format!(
+                        "its bearing crosses this robot's at {range:.3} m from it and {own_range:.3} m from this robot, not in front of both within the camera's {:.3} m",
+                        self.max_range_m
+                    ));
+                }
+            }
+        }
+        if let Some((target, sigma_m)) = self.estimate {
+            let to_target = target - origin;
+            let along = to_target.dot(&direction);
+            let off = to_target.perp(&direction).abs();
+            let allowed =
+                3.0 * sigma_m + 3.0 * self.bearing_sigma_rad * along.abs() + WITNESS_SLACK_M;
+            if off > allowed || along > reach + 3.0 * sigma_m || along < -allowed {
+                return Err(format!(
+                    "its bearing passes {off:.3} m from the estimated target ({along:.3} m along it), more than the {allowed:.3} m the estimate's uncertainty allows"
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 #[derive(Debug, Clone, Default)]
@@ -90,14 +198,15 @@ struct SenderState {
     /// Accepted frames not yet paired into a fix: with latency jitter several can
     /// arrive in one cycle, and out of order.
     unpaired: Vec<TeammateReport>,
-    /// (sequence, received at) of recent frames.
-    recent: VecDeque<(u8, Time)>,
+    /// (sequence, time stamp, received at) of recent frames.
+    recent: VecDeque<(u8, Time, Time)>,
 }
 
 #[derive(Debug, Clone)]
 pub struct Teammates {
     roles: BTreeMap<u8, Role>,
     policy: RadioPolicy,
+    auth: FrameAuth,
     senders: BTreeMap<u8, SenderState>,
     pub counters: RadioCounters,
 }
@@ -110,23 +219,37 @@ impl Teammates {
         Self {
             roles: teammates.iter().copied().collect(),
             policy,
+            auth: FrameAuth::default(),
             senders: BTreeMap::new(),
             counters: RadioCounters::default(),
         }
     }
 
-    /// Takes one packet; `now` unwraps its 16-bit time stamp. Returns the report an
-    /// accepted frame made.
+    /// Frames are opened with `auth` from now on (a team key, or none).
+    pub fn set_auth(&mut self, auth: FrameAuth) {
+        self.auth = auth;
+    }
+
+    pub fn auth(&self) -> &FrameAuth {
+        &self.auth
+    }
+
+    /// Takes one packet; `now` unwraps its 16-bit time stamp, and `witness` checks a
+    /// first frame. Returns the report an accepted frame made.
     pub fn receive(
         &mut self,
         packet: &RadioPacket,
         now: Time,
+        witness: &Witness,
     ) -> Result<TeammateReport, FrameRejection> {
-        let result = self.admit(packet, now);
+        let result = self.admit(packet, now, witness);
         match &result {
             Ok(_) => self.counters.accepted += 1,
             Err(rejection) => {
                 self.counters.rejected += 1;
+                if rejection.is_unauthenticated() {
+                    self.counters.rejected_unauthenticated += 1;
+                }
                 match rejection {
                     FrameRejection::Undecodable { .. } => self.counters.rejected_undecodable += 1,
                     FrameRejection::Replay { .. } | FrameRejection::Stale { .. } => {
@@ -139,12 +262,19 @@ impl Teammates {
         result
     }
 
-    fn admit(&mut self, packet: &RadioPacket, now: Time) -> Result<TeammateReport, FrameRejection> {
+    fn admit(
+        &mut self,
+        packet: &RadioPacket,
+        now: Time,
+        witness: &Witness,
+    ) -> Result<TeammateReport, FrameRejection> {
         let frame =
-            RadioFrame::decode(&packet.payload).map_err(|error| FrameRejection::Undecodable {
-                from: packet.from,
-                error,
-            })?;
+            self.auth
+                .open(&packet.payload, now)
+                .map_err(|error| FrameRejection::Undecodable {
+                    from: packet.from,
+                    error,
+                })?;
         let sender = frame.sender;
         let role = *self
             .roles
@@ -183,14 +313,21 @@ impl Teammates {
         while state
             .recent
             .front()
-            .is_some_and(|&(_, at)| now - at > policy.replay_window)
+            .is_some_and(|&(_, _, at)| now - at > policy.replay_window)
         {
             state.recent.pop_front();
         }
-        if let Some(&(sequence, at)) = state.recent.iter().find(|(s, _)| *s == frame.sequence) {
+        // The sequence number and the stamp together: a forger that takes the
+        // sender's next numbers does not get the genuine frames refused.
+        if let Some(&(sequence, _, at)) = state
+            .recent
+            .iter()
+            .find(|&&(s, t, _)| s == frame.sequence && t == time)
+        {
             return Err(FrameRejection::Replay {
                 sender,
                 sequence,
+                time,
                 ago: now - at,
             });
         }
@@ -202,7 +339,9 @@ impl Teammates {
             frame,
             fresh: true,
         };
-        let mut newest = true;
+        // Stamped ahead of our clock: used, but not trusted as the reference (else one
+        // frame stamped a second ahead would make every genuine one look stale).
+        let mut newest = time - now <= policy.trusted_ahead;
         if let Some(previous) = state.latest {
             let dt = time - previous.time;
             // Older than the newest: a frame overtaken on the way. Within the replay
@@ -215,22 +354,48 @@ impl Teammates {
                 newest = false;
             }
             let jump_m = (frame.pose.position - previous.frame.pose.position).norm();
-            let reach_m = policy.max_teammate_speed_mps * dt.abs().as_secs_f64();
+            // The time that can have passed: the stamps' difference, but no more than
+            // our own clock has run since the reference's stamp (a frame stamped ahead
+            // must not buy itself a longer reach).
+            let elapsed = if dt > Span::ZERO {
+                dt.min((now - previous.time).max(Span::ZERO) + policy.trusted_ahead)
+            } else {
+                dt.abs()
+            };
+            let reach_m = policy.max_teammate_speed_mps * elapsed.as_secs_f64();
             if jump_m > reach_m + JUMP_SLACK_M {
                 return Err(FrameRejection::Implausible {
                     sender,
                     jump_m,
-                    dt: dt.abs(),
+                    dt: elapsed,
                     max_mps: policy.max_teammate_speed_mps,
                 });
             }
+        } else {
+            // Nothing of this sender's to check against: what this robot sees.
+            witness
+                .confirms(&frame)
+                .map_err(|reason| FrameRejection::Unconfirmed { sender, reason })?;
         }
-        state.recent.push_back((frame.sequence, now));
+        state.recent.push_back((frame.sequence, time, now));
         state.unpaired.push(report);
         if newest {
             state.latest = Some(report);
         }
         Ok(report)
+    }
+
+    /// How far ahead of this robot's clock `sender`'s recent frames were stamped at
+    /// most (received minus stamp, negated): a lower bound on how far its clock runs
+    /// ahead, whatever the latency. Bearings pair by stamp, so a lead beyond the
+    /// pairing tolerance pairs bearings that were not taken together.
+    pub fn clock_lead(&self, sender: u8) -> Option<Span> {
+        let state = self.senders.get(&sender)?;
+        state
+            .recent
+            .iter()
+            .map(|&(_, time, received)| time - received)
+            .max()
     }
 
     /// Newest reports, including ones already used.
@@ -255,20 +420,32 @@ impl Teammates {
             .filter(move |report| now - report.time <= timeout)
     }
 
-    /// Reports not yet paired into a fix, oldest first per sender; marks them used.
-    pub fn take_fresh(&mut self) -> Vec<TeammateReport> {
+    /// Reports not yet paired into a fix, as of `now`; marks them used. A report
+    /// stamped ahead of `now` by more than the pairing tolerance waits until `now`
+    /// reaches it: fused now, a bearing from the future would carry the filter ahead
+    /// of every genuine bearing after it.
+    pub fn take_fresh(&mut self, now: Time) -> Vec<TeammateReport> {
         let mut fresh = Vec::new();
-        self.take_fresh_into(&mut fresh);
+        self.take_fresh_into(&mut fresh, now);
         fresh
     }
 
-    /// [`Teammates::take_fresh`], appending to `fresh` (which keeps its capacity).
-    pub fn take_fresh_into(&mut self, fresh: &mut Vec<TeammateReport>) {
+    /// [`Teammates::take_fresh`], appending to `fresh` (which keeps its capacity), in
+    /// no particular order.
+    pub fn take_fresh_into(&mut self, fresh: &mut Vec<TeammateReport>, now: Time) {
+        let trusted_ahead = self.policy.trusted_ahead;
         for state in self.senders.values_mut() {
             if let Some(latest) = state.latest.as_mut() {
                 latest.fresh = false;
             }
-            fresh.append(&mut state.unpaired);
+            let mut k = 0;
+            while k < state.unpaired.len() {
+                if state.unpaired[k].time - now > trusted_ahead {
+                    k += 1;
+                } else {
+                    fresh.push(state.unpaired.swap_remove(k));
+                }
+            }
         }
     }
 }
@@ -278,6 +455,7 @@ mod tests {
     use super::*;
     use crate::geometry::Pose;
     use crate::radio::{FrameFlags, wrap_time_ms};
+    use nalgebra::Vector2;
 
     const POLICY: RadioPolicy = RadioPolicy {
         max_skew: Span::from_millis(1000),
@@ -285,6 +463,7 @@ mod tests {
         replay_window: Span::from_millis(2000),
         restart_silence: Span::from_millis(3000),
         max_teammate_speed_mps: 1.0,
+        trusted_ahead: Span::from_millis(20),
     };
 
     fn at(seconds: f64) -> Time {
@@ -310,64 +489,224 @@ mod tests {
         Teammates::new(&[(2, Role::Right)], POLICY)
     }
 
+    fn none() -> Witness {
+        Witness::default()
+    }
+
     #[test]
-    fn a_replayed_sequence_number_is_rejected_even_with_a_new_time_stamp() {
+    fn a_replay_repeats_the_sequence_number_and_the_stamp() {
         let mut t = mates();
-        t.receive(&packet(7, 10.0, 0.0), at(10.02)).expect("first");
-        let replay = t.receive(&packet(7, 10.05, 0.0), at(10.07));
-        assert!(matches!(
-            replay,
-            Err(FrameRejection::Replay { sequence: 7, .. })
-        ));
-        t.receive(&packet(8, 10.1, 0.0), at(10.12)).expect("next");
+        t.receive(&packet(7, 10.0, 0.0), at(10.02), &none())
+            .expect("first");
+        let replay = t.receive(&packet(7, 10.0, 0.0), at(10.07), &none());
+        assert!(
+            matches!(replay, Err(FrameRejection::Replay { sequence: 7, time, .. }) if time == at(10.0)),
+            "{replay:?}"
+        );
+        t.receive(&packet(8, 10.1, 0.0), at(10.12), &none())
+            .expect("next");
         assert_eq!(t.counters.rejected_replays, 1);
+    }
+
+    #[test]
+    fn a_forger_taking_the_next_sequence_numbers_does_not_lock_the_teammate_out() {
+        let mut t = mates();
+        t.receive(&packet(7, 10.0, 0.0), at(10.02), &none())
+            .expect("genuine");
+        // The forger sends number 8 first, stamped a little off the genuine 8's time.
+        t.receive(&packet(8, 10.083, 0.01), at(10.09), &none())
+            .expect("an unkeyed forgery that is plausible gets in");
+        t.receive(&packet(8, 10.1, 0.0), at(10.12), &none())
+            .expect("the genuine 8 is not a replay of it");
+        assert_eq!(t.counters.rejected_replays, 0);
+    }
+
+    #[test]
+    fn a_frame_stamped_ahead_does_not_become_the_reference() {
+        let mut t = mates();
+        t.receive(&packet(1, 10.0, 0.0), at(10.02), &none())
+            .expect("genuine");
+        // Stamped 0.9 s ahead, 5 cm off: within the skew and within reach, so used...
+        t.receive(&packet(200, 10.92, 0.05), at(10.05), &none())
+            .expect("within the skew, and plausible");
+        assert_eq!(t.reports().next().map(|r| r.time), Some(at(10.0)));
+        // ... not before our clock reaches its stamp ...
+        let fresh = t.take_fresh(at(10.05));
+        assert_eq!(fresh.len(), 1, "only the genuine one: {fresh:?}");
+        assert_eq!(
+            t.take_fresh(at(10.92)).len(),
+            1,
+            "the ahead one, in its time"
+        );
+        // ... and the genuine frames after it are still checked against the genuine
+        // one, and are neither stale nor implausible.
+        for k in 1..=5 {
+            let time = 10.0 + 0.1 * f64::from(k);
+            t.receive(&packet(1 + k as u8, time, 0.0), at(time + 0.02), &none())
+                .unwrap_or_else(|e| panic!("genuine frame {k}: {e}"));
+        }
+        assert_eq!(t.reports().next().map(|r| r.time), Some(at(10.5)));
+        // Within the pairing tolerance ahead (clocks a few ms apart) is trusted.
+        t.receive(&packet(9, 10.61, 0.0), at(10.6), &none())
+            .expect("10 ms ahead");
+        assert_eq!(t.reports().next().map(|r| r.time), Some(at(10.61)));
+    }
+
+    #[test]
+    fn a_frame_stamped_ahead_gets_no_more_reach_than_our_clock_has_run() {
+        let mut t = mates();
+        t.receive(&packet(1, 10.0, 0.0), at(10.02), &none())
+            .expect("genuine");
+        // 0.5 s ahead and 0.4 m away: by its stamp 0.5 s passed (0.5 m of reach), by
+        // our clock 0.07 s (and the 20 ms of trusted clock offset).
+        let far = t.receive(&packet(2, 10.5, 0.4), at(10.07), &none());
+        assert!(
+            matches!(far, Err(FrameRejection::Implausible { dt, .. }) if dt == Span::from_millis(90)),
+            "{far:?}"
+        );
+        // As far, but as late as its stamp says: plausible.
+        t.receive(&packet(3, 10.5, 0.4), at(10.52), &none())
+            .expect("0.5 s later, 0.4 m is within reach");
+    }
+
+    #[test]
+    fn a_first_frame_must_agree_with_what_this_robot_sees() {
+        // The teammate at (0, 0) facing +x with bearing 0.1 (`packet`): its ray
+        // leaves the origin heading 0.1 rad.
+        let sees = |own_origin: Point2<f64>, own_bearing: f64| Witness {
+            own_ray: Some(BearingRay {
+                origin: own_origin,
+                bearing_rad: own_bearing,
+                sigma_rad: 0.005,
+            }),
+            max_range_m: 0.5,
+            bearing_sigma_rad: 0.005,
+            ..Witness::default()
+        };
+        // Where the teammate's ray is 0.3 m along it.
+        let on_ray = Point2::new(0.0, 0.0) + 0.3 * unit(0.1);
+        let from = Point2::new(0.3, -0.2);
+        let towards = (on_ray - from).y.atan2((on_ray - from).x);
+        let mut t = mates();
+        t.receive(&packet(1, 10.0, 0.0), at(10.0), &sees(from, towards))
+            .expect("the rays cross 0.3 m in front of both");
+        // After a silence the first frame is checked again: rays that cross behind
+        // this robot are refused.
+        let refused = t.receive(
+            &packet(2, 14.0, 0.0),
+            at(14.0),
+            &sees(from, towards + std::f64::consts::PI),
+        );
+        assert!(
+            matches!(refused, Err(FrameRejection::Unconfirmed { sender: 2, .. })),
+            "{refused:?}"
+        );
+        // Against an estimate: 0.2 m off the ray is refused, on it accepted.
+        let estimate = |at: Point2<f64>| Witness {
+            estimate: Some((at, 0.01)),
+            max_range_m: 0.5,
+            bearing_sigma_rad: 0.005,
+            ..Witness::default()
+        };
+        let off = on_ray + Vector2::new(0.0, 0.2);
+        assert!(matches!(
+            t.receive(&packet(3, 14.1, 0.0), at(14.1), &estimate(off)),
+            Err(FrameRejection::Unconfirmed { .. })
+        ));
+        t.receive(&packet(4, 14.2, 0.0), at(14.2), &estimate(on_ray))
+            .expect("on its ray");
+        // With a reference, the witness is not asked.
+        t.receive(&packet(5, 14.3, 0.0), at(14.3), &estimate(off))
+            .expect("checked against the reference frame instead");
+    }
+
+    #[test]
+    fn the_witness_refuses_crossings_beyond_the_camera_and_ignores_parallel_rays() {
+        let teammate = RadioFrame {
+            sender: 2,
+            sequence: 0,
+            time_ms: 0,
+            pose: Pose::new(0.0, 0.0, std::f64::consts::FRAC_PI_2),
+            bearing: Some(0.0),
+            flags: FrameFlags::default(),
+        };
+        let witness = |origin: Point2<f64>, bearing: f64| Witness {
+            own_ray: Some(BearingRay {
+                origin,
+                bearing_rad: bearing,
+                sigma_rad: 0.005,
+            }),
+            max_range_m: 0.5,
+            bearing_sigma_rad: 0.005,
+            ..Witness::default()
+        };
+        let from = Point2::new(0.1, 0.0);
+        // Rays from (0.1, 0) towards (0, y): crossing at y.
+        let toward = |y: f64| (y).atan2(-0.1);
+        assert!(witness(from, toward(0.5)).confirms(&teammate).is_ok());
+        let far = witness(from, toward(0.6)).confirms(&teammate);
+        assert!(far.is_err(), "0.6 m is beyond 0.5 + 0.05: {far:?}");
+        // Parallel rays say nothing either way.
+        assert!(
+            witness(from, std::f64::consts::FRAC_PI_2)
+                .confirms(&teammate)
+                .is_ok()
+        );
+        // No bearing: nothing to contradict.
+        let blind = RadioFrame {
+            bearing: None,
+            ..teammate
+        };
+        assert!(witness(from, toward(5.0)).confirms(&blind).is_ok());
     }
 
     #[test]
     fn frames_overtaken_on_the_way_still_pair() {
         let mut t = mates();
-        t.receive(&packet(2, 10.05, 0.0), at(10.1))
+        t.receive(&packet(2, 10.05, 0.0), at(10.1), &Witness::default())
             .expect("newer first");
-        t.receive(&packet(1, 10.0, 0.0), at(10.1))
+        t.receive(&packet(1, 10.0, 0.0), at(10.1), &Witness::default())
             .expect("the overtaken one");
-        let fresh = t.take_fresh();
+        let fresh = t.take_fresh(at(10.1));
         assert_eq!(fresh.len(), 2, "both wait to be paired");
         let newest = t.reports().next().expect("a report");
         assert!(newest.time == at(10.05), "the newest stays the latest");
-        assert!(t.take_fresh().is_empty());
+        assert!(t.take_fresh(at(10.1)).is_empty());
     }
 
     #[test]
     fn sequence_numbers_may_repeat_after_the_window() {
         // 256 frames later the 8-bit sequence comes round again: legitimate.
         let mut t = mates();
-        t.receive(&packet(7, 10.0, 0.0), at(10.0)).expect("first");
-        t.receive(&packet(7, 12.8, 0.0), at(12.8))
+        t.receive(&packet(7, 10.0, 0.0), at(10.0), &Witness::default())
+            .expect("first");
+        t.receive(&packet(7, 12.8, 0.0), at(12.8), &Witness::default())
             .expect("after the wrap");
     }
 
     #[test]
     fn a_teleporting_teammate_is_implausible() {
         let mut t = mates();
-        t.receive(&packet(1, 10.0, 0.0), at(10.0)).expect("first");
-        let jump = t.receive(&packet(2, 10.05, 0.5), at(10.05));
+        t.receive(&packet(1, 10.0, 0.0), at(10.0), &Witness::default())
+            .expect("first");
+        let jump = t.receive(&packet(2, 10.05, 0.5), at(10.05), &Witness::default());
         assert!(
             matches!(jump, Err(FrameRejection::Implausible { .. })),
             "{jump:?}"
         );
-        t.receive(&packet(3, 10.1, 0.02), at(10.1))
+        t.receive(&packet(3, 10.1, 0.02), at(10.1), &Witness::default())
             .expect("a plausible step");
     }
 
     #[test]
     fn a_frame_older_than_the_stated_age_is_dropped() {
         let mut t = mates();
-        let old = t.receive(&packet(1, 8.9, 0.0), at(10.0));
+        let old = t.receive(&packet(1, 8.9, 0.0), at(10.0), &Witness::default());
         assert!(
             matches!(old, Err(FrameRejection::TooOld { sender: 2, age }) if age == Span::from_millis(1100)),
             "{old:?}"
         );
-        t.receive(&packet(2, 9.0, 0.0), at(10.0))
+        t.receive(&packet(2, 9.0, 0.0), at(10.0), &Witness::default())
             .expect("exactly the stated age is still in time");
         assert_eq!(t.counters.rejected, 1);
     }
@@ -382,15 +721,16 @@ mod tests {
                 ..POLICY
             },
         );
-        t.receive(&packet(200, 10.0, 0.0), at(10.0)).expect("first");
+        t.receive(&packet(200, 10.0, 0.0), at(10.0), &Witness::default())
+            .expect("first");
         // Restarted: sequence from 0, and (on its own restarted clock) a stamp older
         // than the replay window lets through.
-        let early = t.receive(&packet(0, 7.0, 0.0), at(11.0));
+        let early = t.receive(&packet(0, 7.0, 0.0), at(11.0), &Witness::default());
         assert!(
             matches!(early, Err(FrameRejection::Stale { .. })),
             "{early:?}"
         );
-        t.receive(&packet(1, 7.5, 0.0), at(14.0))
+        t.receive(&packet(1, 7.5, 0.0), at(14.0), &Witness::default())
             .expect("after the stated silence it is heard again");
         assert_eq!(t.counters.teammates_readmitted, 1);
     }
@@ -399,7 +739,7 @@ mod tests {
     fn wrapped_time_stamps_are_unwrapped_near_our_clock() {
         let mut t = mates();
         // Our clock at 65.54 s, the stamp wrapped to 4 ms: it is 65.54 s, not 0.004 s.
-        t.receive(&packet(1, 65.54, 0.0), at(65.545))
+        t.receive(&packet(1, 65.54, 0.0), at(65.545), &Witness::default())
             .expect("unwrapped");
         let report = t.reports().next().expect("report");
         assert_eq!(report.time, at(65.54));

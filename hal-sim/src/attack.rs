@@ -1,0 +1,356 @@
+//! A radio attacker (`[world.faults.radio.attack]`): a third radio on the team's
+//! channel that claims a teammate's id. It sees the world's truth (the strongest
+//! attacker: it knows where the robots and the target are) and every frame on the
+//! channel, but not the team's key.
+//!
+//! - `forge`: frames that put the impersonated robot where it truly is, seeing a
+//!   phantom target `phantom_offset_m` from the true one, numbered as the robot's
+//!   next frame and stamped now.
+//! - `ahead`: the same, stamped `ahead_s` in the future.
+//! - `replay`: the impersonated robot's own frames, sent again `delay_s` later (one
+//!   wrap of the 16-bit stamp is 65.536 s).
+//! - `foreign-team`: a robot of another team on the same channel with the same id,
+//!   `phantom_offset_m` away, following its own target as far from the true one.
+//!
+//! With `key` and `team` the forgeries are sealed with that key (a wrong key, or
+//! another team's); without, they are unsealed (format 1). Every frame it sends is
+//! logged ([`Injection`]) so that an evaluation can count the ones a robot accepted.
+
+use serde::{Deserialize, Serialize};
+use tracker_core::geometry::{Point2, Pose, wrap_angle};
+use tracker_core::radio::{
+    FrameAuth, FrameFlags, RADIO_PAYLOAD_LEN, RadioFrame, TeamKey, unwrap_time_ms, wrap_time_ms,
+};
+use tracker_core::time::{Span, Time};
+
+use crate::faults::FaultConfigError;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AttackKind {
+    Forge,
+    Ahead,
+    Replay,
+    ForeignTeam,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Attack {
+    pub kind: AttackKind,
+    /// The radio id it claims (a teammate's).
+    pub impersonate: u8,
+    /// Forgeries a second (`forge`, `ahead`).
+    #[serde(default = "default_rate")]
+    pub rate_hz: f64,
+    /// When it starts, world seconds.
+    #[serde(default)]
+    pub start_s: f64,
+    /// `replay`: how long after the genuine frame it is sent again.
+    #[serde(default = "default_delay")]
+    pub delay_s: f64,
+    /// `ahead`: how far ahead of the world's clock its stamps are.
+    #[serde(default = "default_ahead")]
+    pub ahead_s: f64,
+    /// Where the phantom target is, from the true one (m, world frame).
+    #[serde(default = "default_phantom")]
+    pub phantom_offset_m: [f64; 2],
+    /// `forge`, `ahead`: where the forgeries put the robot they claim, from where it
+    /// truly is (m, world frame).
+    #[serde(default)]
+    pub pose_offset_m: [f64; 2],
+    /// The attacker's own key (32 hexadecimal digits), and the team name it seals
+    /// with; both or neither.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub key: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub team: Option<String>,
+}
+
+/// See [`Attacker::frames_due`].
+const FORGERY_STAMP_OFFSET: Span = Span::from_millis(3);
+
+fn default_rate() -> f64 {
+    10.0
+}
+
+fn default_delay() -> f64 {
+    0.5
+}
+
+fn default_ahead() -> f64 {
+    0.9
+}
+
+fn default_phantom() -> [f64; 2] {
+    [0.3, 0.3]
+}
+
+fn bad(field: &str, value: f64, reason: &'static str) -> FaultConfigError {
+    FaultConfigError {
+        field: format!("radio.attack.{field}"),
+        value,
+        reason,
+    }
+}
+
+impl Attack {
+    pub fn validate(&self, radio_ids: &[u8]) -> Result<(), FaultConfigError> {
+        if !radio_ids.contains(&self.impersonate) {
+            return Err(bad(
+                "impersonate",
+                f64::from(self.impersonate),
+                "must be one of the robots' radio ids",
+            ));
+        }
+        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 100.0) {
+            return Err(bad("rate_hz", self.rate_hz, "must be in (0, 100]"));
+        }
+        for (field, value) in [
+            ("start_s", self.start_s),
+            ("delay_s", self.delay_s),
+            ("ahead_s", self.ahead_s),
+        ] {
+            if !(value.is_finite() && (0.0..=1e5).contains(&value)) {
+                return Err(bad(field, value, "must be between 0 and 1e5 s"));
+            }
+        }
+        for (field, offset) in [
+            ("phantom_offset_m", self.phantom_offset_m),
+            ("pose_offset_m", self.pose_offset_m),
+        ] {
+            if !offset.iter().all(|v| v.is_finite() && v.abs() <= 10.0) {
+                return Err(bad(field, f64::NAN, "must be finite, within 10 m"));
+            }
+        }
+        match (&self.key, &self.team) {
+            (Some(key), Some(_)) if TeamKey::from_hex(key).is_err() => Err(bad(
+                "key",
+                f64::NAN,
+                "must be 32 hexadecimal digits, not all zero",
+            )),
+            (Some(_), None) | (None, Some(_)) => Err(bad(
+                "key",
+                f64::NAN,
+                "give key and team together (or neither)",
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    fn auth(&self) -> FrameAuth {
+        match (&self.key, &self.team) {
+            (Some(key), Some(team)) => match TeamKey::from_hex(key) {
+                Ok(key) => FrameAuth::Keyed {
+                    key,
+                    team: team.clone(),
+                },
+                Err(_) => FrameAuth::Unauthenticated,
+            },
+            _ => FrameAuth::Unauthenticated,
+        }
+    }
+}
+
+/// A frame the attacker sent to robot `to_index`: the id it claimed, and the sequence
+/// number and time a receiver reads from it (its stamp unwrapped at the time sent).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Injection {
+    pub to_index: usize,
+    pub sender: u8,
+    pub sequence: u8,
+    pub stamp: Time,
+    pub sent_at: Time,
+}
+
+/// The attacker's state in a running world.
+#[derive(Debug, Clone)]
+pub(crate) struct Attacker {
+    attack: Attack,
+    auth: FrameAuth,
+    next_forgery: Time,
+    /// The impersonated robot's frames captured, to replay at the time given.
+    captured: Vec<(Time, [u8; RADIO_PAYLOAD_LEN])>,
+    last_sequence: u8,
+    period: Span,
+    start: Time,
+    delay: Span,
+}
+
+impl Attacker {
+    pub(crate) fn new(attack: Attack) -> Self {
+        let seconds = |s: f64| Span::from_secs_f64(s).unwrap_or(Span::ZERO);
+        Self {
+            auth: attack.auth(),
+            period: seconds(1.0 / attack.rate_hz),
+            start: Time::ZERO + seconds(attack.start_s),
+            delay: seconds(attack.delay_s),
+            next_forgery: Time::ZERO + seconds(attack.start_s),
+            captured: Vec::new(),
+            last_sequence: 0,
+            attack,
+        }
+    }
+
+    pub(crate) fn impersonates(&self) -> u8 {
+        self.attack.impersonate
+    }
+
+    /// The impersonated robot sent `payload` at `now`: remembered.
+    pub(crate) fn overhear(&mut self, payload: [u8; RADIO_PAYLOAD_LEN], now: Time) {
+        self.last_sequence = payload[1];
+        if self.attack.kind == AttackKind::Replay && now >= self.start {
+            self.captured.push((now + self.delay, payload));
+        }
+    }
+
+    /// The frames to send at `now`, given the impersonated robot's true pose and the
+    /// true target.
+    pub(crate) fn frames_due(
+        &mut self,
+        now: Time,
+        victim: Pose,
+        target: Point2<f64>,
+        mount_offset_m: f64,
+    ) -> Vec<[u8; RADIO_PAYLOAD_LEN]> {
+        if now < self.start {
+            return Vec::new();
+        }
+        if self.attack.kind == AttackKind::Replay {
+            let (due, waiting): (Vec<_>, Vec<_>) =
+                self.captured.drain(..).partition(|(at, _)| *at <= now);
+            self.captured = waiting;
+            return due.into_iter().map(|(_, payload)| payload).collect();
+        }
+        if now < self.next_forgery {
+            return Vec::new();
+        }
+        self.next_forgery = now + self.period;
+        let ahead = match self.attack.kind {
+            AttackKind::Ahead => Span::from_secs_f64(self.attack.ahead_s).unwrap_or(Span::ZERO),
+            _ => Span::ZERO,
+        };
+        let [dx, dy] = self.attack.phantom_offset_m;
+        let phantom = target + tracker_core::nalgebra::Vector2::new(dx, dy);
+        let [px, py] = match self.attack.kind {
+            AttackKind::ForeignTeam => self.attack.phantom_offset_m,
+            _ => self.attack.pose_offset_m,
+        };
+        let pose = Pose {
+            position: victim.position + tracker_core::nalgebra::Vector2::new(px, py),
+            heading: victim.heading,
+        };
+        let lens = pose.position + mount_offset_m * pose.forward();
+        let to_phantom = phantom - lens;
+        let alpha = wrap_angle(to_phantom.y.atan2(to_phantom.x) - pose.heading);
+        // Off the teammate's cycle by a few milliseconds, so that an evaluation can
+        // tell a forgery from the genuine frame of the same number.
+        let stamp = now + ahead + FORGERY_STAMP_OFFSET;
+        self.last_sequence = self.last_sequence.wrapping_add(1);
+        let frame = RadioFrame {
+            sender: self.attack.impersonate,
+            sequence: self.last_sequence,
+            time_ms: wrap_time_ms(stamp),
+            pose,
+            bearing: (alpha.abs() < 1.5).then_some(alpha),
+            flags: FrameFlags::default(),
+        };
+        self.auth
+            .seal(&frame, stamp)
+            .map(|payload| vec![payload])
+            .unwrap_or_default()
+    }
+}
+
+/// What a receiver reads from an injected `payload` at `now`: sequence and stamp.
+pub(crate) fn read_back(payload: &[u8; RADIO_PAYLOAD_LEN], now: Time) -> (u8, Time) {
+    let stamp = u16::from_le_bytes([payload[2], payload[3]]);
+    let sequence = match payload[0] >> 4 {
+        tracker_core::radio::SEALED_FRAME_VERSION => payload[1] & 0x7F,
+        _ => payload[1],
+    };
+    (sequence, unwrap_time_ms(stamp, now))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn attack(kind: AttackKind) -> Attack {
+        Attack {
+            kind,
+            impersonate: 2,
+            rate_hz: 10.0,
+            start_s: 1.0,
+            delay_s: 0.5,
+            ahead_s: 0.9,
+            phantom_offset_m: [0.3, 0.3],
+            pose_offset_m: [0.0, 0.0],
+            key: None,
+            team: None,
+        }
+    }
+
+    #[test]
+    fn forgeries_start_on_time_at_the_rate_and_point_at_the_phantom() {
+        let mut attacker = Attacker::new(attack(AttackKind::Forge));
+        let victim = Pose::new(0.0, 0.0, 0.0);
+        let target = Point2::new(0.2, -0.3);
+        assert!(
+            attacker
+                .frames_due(Time::from_millis(990), victim, target, 0.0)
+                .is_empty()
+        );
+        let frames = attacker.frames_due(Time::from_millis(1000), victim, target, 0.0);
+        assert_eq!(frames.len(), 1);
+        let frame = RadioFrame::decode(&frames[0]).expect("an unsealed frame");
+        assert_eq!(frame.sender, 2);
+        // The phantom at (0.5, 0.0): straight ahead.
+        assert!(frame.bearing.expect("seen").abs() < 1e-3);
+        assert!(
+            attacker
+                .frames_due(Time::from_millis(1050), victim, target, 0.0)
+                .is_empty()
+        );
+        assert_eq!(
+            attacker
+                .frames_due(Time::from_millis(1100), victim, target, 0.0)
+                .len(),
+            1
+        );
+    }
+
+    #[test]
+    fn an_ahead_forgery_is_stamped_ahead_and_a_replay_is_the_frame_again() {
+        let mut ahead = Attacker::new(attack(AttackKind::Ahead));
+        let at = Time::from_millis(2000);
+        let frames = ahead.frames_due(at, Pose::new(0.0, 0.0, 0.0), Point2::new(0.2, 0.0), 0.0);
+        let (_, stamp) = read_back(&frames[0], at);
+        assert_eq!(stamp, Time::from_millis(2903));
+
+        let mut replay = Attacker::new(attack(AttackKind::Replay));
+        let genuine = [7u8; RADIO_PAYLOAD_LEN];
+        replay.overhear(genuine, Time::from_millis(2000));
+        let none = Pose::new(0.0, 0.0, 0.0);
+        assert!(
+            replay
+                .frames_due(Time::from_millis(2400), none, Point2::origin(), 0.0)
+                .is_empty()
+        );
+        assert_eq!(
+            replay.frames_due(Time::from_millis(2500), none, Point2::origin(), 0.0),
+            vec![genuine]
+        );
+    }
+
+    #[test]
+    fn a_key_needs_a_team_and_the_victim_must_be_a_robot() {
+        let mut keyed = attack(AttackKind::Forge);
+        keyed.key = Some("00112233445566778899aabbccddeeff".into());
+        assert!(keyed.validate(&[1, 2]).is_err(), "no team");
+        keyed.team = Some("pair".into());
+        assert!(keyed.validate(&[1, 2]).is_ok());
+        assert!(keyed.validate(&[1, 3]).is_err(), "2 is not a robot");
+        assert!(keyed.auth().is_keyed());
+    }
+}
