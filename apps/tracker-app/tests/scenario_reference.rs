@@ -31,7 +31,11 @@ const TOP_LEVEL: &[&str] = &[
     "target",
     "robots",
     "link",
+    "radio",
 ];
+
+/// Keys the types read but never write back (a secret), so no serialised file has them.
+const NEVER_WRITTEN: &[&str] = &["radio.key"];
 
 /// Keys that only other variants have (other target kinds, the formation start), so
 /// neither the default scenario nor the full one below serialises them. Each must be
@@ -238,6 +242,22 @@ fn full_scenario() -> TeamFile {
         from_s: 20.0,
         to_s: 23.0,
     }];
+    radio.attack = Some(hal_sim::attack::Attack {
+        kind: hal_sim::attack::AttackKind::Forge,
+        impersonate: 2,
+        rate_hz: 10.0,
+        start_s: 2.0,
+        delay_s: 0.5,
+        ahead_s: 0.9,
+        phantom_offset_m: [0.3, 0.3],
+        pose_offset_m: [0.0, 0.0],
+        key: Some("00112233445566778899aabbccddeeff".into()),
+        team: Some("another-team".into()),
+    });
+    // A key file that exists, for the full scenario to load.
+    let key_file = std::env::temp_dir().join("khepera-tracker-scenario-reference.key");
+    std::fs::write(&key_file, "5f3c2a9e0b7d4168a1e6c3f2d9b08e47\n").expect("a key file");
+    s.radio.key_file = Some(key_file);
     let camera = &mut s.world.faults.camera;
     camera.occlusions = vec![Occlusion {
         robot_id: Some(1),
@@ -468,7 +488,11 @@ fn every_key_is_documented_and_every_documented_key_exists() {
     let unknown: Vec<&String> = doc
         .key_tokens
         .iter()
-        .filter(|t| !known.nodes.contains(*t) && !OTHER_VARIANTS.contains(&t.as_str()))
+        .filter(|t| {
+            !known.nodes.contains(*t)
+                && !OTHER_VARIANTS.contains(&t.as_str())
+                && !NEVER_WRITTEN.contains(&t.as_str())
+        })
         .collect();
     assert!(
         unknown.is_empty(),

@@ -593,3 +593,58 @@ fn radio_reads_default_to_two_per_teammate_and_too_few_are_refused() {
     // Written back without the key when it was not given.
     assert!(!text.contains("radio_reads_per_cycle"), "{text}");
 }
+
+/// The default scenario with `radio` as its `[radio]` section.
+fn with_radio(radio: &str) -> String {
+    format!("{}\n[radio]\n{radio}\n", BUILT_IN[0].1)
+}
+
+#[test]
+fn a_radio_key_is_read_used_and_never_written_back() {
+    let hex = "5f3c2a9e0b7d4168a1e6c3f2d9b08e47";
+    let team = Team::from_toml(&with_radio(&format!("key = \"{hex}\"")), "keyed").expect("valid");
+    assert!(team.frame_auth().is_keyed());
+    assert!(team.tracker(0).frames_authenticated());
+    let written = toml::to_string(&team).expect("serialises");
+    assert!(
+        !written.contains(hex),
+        "the key was written back:\n{written}"
+    );
+    let plain = Team::built_in("paper-simulation").expect("valid");
+    assert!(!plain.frame_auth().is_keyed());
+    assert!(!plain.tracker(0).frames_authenticated());
+}
+
+#[test]
+fn a_key_file_is_found_beside_the_team_file_and_bad_keys_are_named() {
+    let dir = std::env::temp_dir().join(format!("team-file-key-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("a directory");
+    std::fs::write(dir.join("team.key"), "5f3c2a9e0b7d4168a1e6c3f2d9b08e47\n").expect("key");
+    let path = dir.join("team.toml");
+    std::fs::write(&path, with_radio("key_file = \"team.key\"")).expect("team file");
+    let team = Team::load(&path).expect("the key file is beside the team file");
+    assert!(team.frame_auth().is_keyed());
+    let short = Team::from_toml(&with_radio("key = \"abc\""), "short").expect_err("short key");
+    assert!(
+        short.to_string().contains("32 hexadecimal digits"),
+        "{short}"
+    );
+    let both = Team::from_toml(
+        &with_radio("key = \"5f3c2a9e0b7d4168a1e6c3f2d9b08e47\"\nkey_file = \"x\""),
+        "both",
+    )
+    .expect_err("both");
+    assert!(both.to_string().contains("not both"), "{both}");
+    let missing = Team::from_toml(
+        &with_radio("key_file = \"/nonexistent/team.key\""),
+        "missing",
+    )
+    .expect_err("missing");
+    assert!(
+        missing
+            .to_string()
+            .contains("cannot read the radio key file"),
+        "{missing}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -364,6 +364,18 @@ mod tests {
         assert_eq!(format!("{key:?}"), "TeamKey(<secret>)");
     }
 
+    proptest::proptest! {
+        #[test]
+        fn opening_arbitrary_bytes_never_panics_and_never_verifies(
+            bytes in proptest::prelude::any::<[u8; RADIO_PAYLOAD_LEN]>(),
+            now_ms in -10_000_000i64..10_000_000,
+        ) {
+            // Forging a 32-bit tag at random: one in 2^32; a proptest run never gets one.
+            let opened = keyed(7, "pair").open(&bytes, at(now_ms));
+            proptest::prop_assert!(opened.is_err());
+        }
+    }
+
     #[test]
     fn a_sealed_sender_must_be_a_robot_id() {
         let auth = keyed(7, "pair");

@@ -406,7 +406,8 @@ impl Teammates {
     /// Whether `packet` would be refused at `now` as older than the policy's
     /// `max_age` (a frame that does not decode is not: its rejection says why).
     pub fn is_stale(&self, packet: &RadioPacket, now: Time) -> bool {
-        RadioFrame::decode(&packet.payload)
+        self.auth
+            .open(&packet.payload, now)
             .is_ok_and(|frame| self.too_old(unwrap_time_ms(frame.time_ms, now), now))
     }
 
@@ -491,6 +492,35 @@ mod tests {
 
     fn none() -> Witness {
         Witness::default()
+    }
+
+    #[test]
+    fn a_sealed_backlog_is_seen_as_stale_too() {
+        let auth = FrameAuth::Keyed {
+            key: crate::radio::TeamKey::from_bytes([9; 16]),
+            team: "pair".into(),
+        };
+        let mut t = mates();
+        t.set_auth(auth.clone());
+        let frame = RadioFrame::decode(&packet(1, 8.0, 0.0).payload).expect("a frame");
+        let sealed = RadioPacket {
+            from: 2,
+            payload: auth.seal(&frame, at(8.0)).expect("seals"),
+        };
+        assert!(
+            t.is_stale(&sealed, at(9.5)),
+            "1.5 s old, the policy allows 1 s"
+        );
+        assert!(!t.is_stale(&sealed, at(8.5)));
+        t.receive(&sealed, at(8.5), &none())
+            .expect("a sealed frame opens");
+        // Unsealed frames are refused once the team has a key, and counted.
+        let plain = t.receive(&packet(2, 8.6, 0.0), at(8.6), &none());
+        assert!(
+            matches!(plain, Err(ref r) if r.is_unauthenticated()),
+            "{plain:?}"
+        );
+        assert_eq!(t.counters.rejected_unauthenticated, 1);
     }
 
     #[test]
