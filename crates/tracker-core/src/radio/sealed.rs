@@ -281,6 +281,23 @@ mod tests {
     }
 
     #[test]
+    fn a_frame_without_the_lost_flag_opens_without_it() {
+        let auth = keyed(7, "pair");
+        assert!(auth.is_keyed());
+        assert!(!FrameAuth::Unauthenticated.is_keyed());
+        let seen = RadioFrame {
+            flags: FrameFlags::default(),
+            sequence: 5,
+            ..frame()
+        };
+        let bytes = auth.seal(&seen, at(1_000)).expect("valid");
+        assert_eq!(bytes[1], 5);
+        let back = auth.open(&bytes, at(1_010)).expect("opens");
+        assert!(!back.flags.contains(FrameFlags::TARGET_LOST));
+        assert_eq!(back.sequence, 5);
+    }
+
+    #[test]
     fn every_bit_flip_is_refused() {
         let auth = keyed(7, "pair");
         let bytes = auth.seal(&frame(), at(5_000)).expect("valid");
@@ -289,6 +306,16 @@ mod tests {
             bad[bit / 8] ^= 1 << (bit % 8);
             assert!(auth.open(&bad, at(5_010)).is_err(), "bit {bit} accepted");
         }
+    }
+
+    #[test]
+    fn a_tag_wrong_in_two_bytes_is_refused_even_when_the_errors_cancel_out() {
+        let auth = keyed(7, "pair");
+        let mut bytes = auth.seal(&frame(), at(5_000)).expect("valid");
+        // The same bit wrong in two bytes of the tag: their XORs cancel.
+        bytes[12] ^= 0x10;
+        bytes[13] ^= 0x10;
+        assert_eq!(auth.open(&bytes, at(5_010)), Err(DecodeError::BadMac));
     }
 
     #[test]

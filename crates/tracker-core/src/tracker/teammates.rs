@@ -651,6 +651,76 @@ mod tests {
     }
 
     #[test]
+    fn the_witness_measures_both_ranges_and_the_distance_to_the_estimate() {
+        // The teammate at the origin facing +y, bearing 0: its ray is the y axis.
+        let teammate = RadioFrame {
+            sender: 2,
+            sequence: 0,
+            time_ms: 0,
+            pose: Pose::new(0.0, 0.0, std::f64::consts::FRAC_PI_2),
+            bearing: Some(0.0),
+            flags: FrameFlags::default(),
+        };
+        let seen_from = |from: Point2<f64>, towards: Point2<f64>| Witness {
+            own_ray: Some(BearingRay {
+                origin: from,
+                bearing_rad: (towards - from).y.atan2((towards - from).x),
+                sigma_rad: 0.005,
+            }),
+            max_range_m: 0.5,
+            bearing_sigma_rad: 0.005,
+            ..Witness::default()
+        };
+        let crossing = |c: f64| Point2::new(0.0, c);
+        // Reach 0.5 + 0.05 m along both rays, and 0.05 m behind either.
+        let near = Point2::new(0.1, 0.0);
+        assert!(seen_from(near, crossing(0.5)).confirms(&teammate).is_ok());
+        assert!(seen_from(near, crossing(0.57)).confirms(&teammate).is_err());
+        // 0.5 m along the teammate's ray but 0.58 m along this robot's.
+        let wide = Point2::new(0.3, 0.0);
+        assert!(seen_from(wide, crossing(0.5)).confirms(&teammate).is_err());
+        assert!(seen_from(wide, crossing(0.4)).confirms(&teammate).is_ok());
+        // A crossing 2 cm in front of this robot (its lens all but on the ray) is fine.
+        let close = Point2::new(0.02, 0.3);
+        assert!(seen_from(close, crossing(0.3)).confirms(&teammate).is_ok());
+        // Just behind the teammate is slack; further is not; behind this robot is not.
+        assert!(seen_from(near, crossing(-0.03)).confirms(&teammate).is_ok());
+        assert!(
+            seen_from(near, crossing(-0.08))
+                .confirms(&teammate)
+                .is_err()
+        );
+        let mut away = seen_from(near, crossing(0.3));
+        if let Some(ray) = away.own_ray.as_mut() {
+            ray.bearing_rad += std::f64::consts::PI;
+        }
+        assert!(away.confirms(&teammate).is_err());
+        // The lens sits 0.1 m ahead: the ray starts at (0, 0.1).
+        let mounted = Witness {
+            mount_offset_m: 0.1,
+            ..seen_from(Point2::new(0.1, 0.5), crossing(0.62))
+        };
+        assert!(mounted.confirms(&teammate).is_ok(), "0.52 m from the lens");
+        // Against an estimate of sigma 1 cm 0.3 m up the ray: allowed 3 sigma + 3
+        // bearing sigmas x 0.3 m + 5 cm = 0.0845 m off the ray.
+        let estimate = |at: Point2<f64>| Witness {
+            estimate: Some((at, 0.01)),
+            max_range_m: 0.5,
+            bearing_sigma_rad: 0.005,
+            ..Witness::default()
+        };
+        assert!(estimate(Point2::new(0.08, 0.3)).confirms(&teammate).is_ok());
+        assert!(
+            estimate(Point2::new(0.09, 0.3))
+                .confirms(&teammate)
+                .is_err()
+        );
+        // Beyond the reach (0.55 m and 3 sigma) along the ray.
+        assert!(estimate(Point2::new(0.0, 0.57)).confirms(&teammate).is_ok());
+        assert!(estimate(Point2::new(0.0, 0.6)).confirms(&teammate).is_err());
+    }
+
+    #[test]
     fn the_witness_refuses_crossings_beyond_the_camera_and_ignores_parallel_rays() {
         let teammate = RadioFrame {
             sender: 2,
