@@ -95,6 +95,22 @@ fn bad(field: &str, value: f64, reason: &'static str) -> FaultConfigError {
 }
 
 impl Attack {
+    /// An attack of `kind` claiming `impersonate`, every other field its default.
+    pub fn new(kind: AttackKind, impersonate: u8) -> Self {
+        Self {
+            kind,
+            impersonate,
+            rate_hz: default_rate(),
+            start_s: 0.0,
+            delay_s: default_delay(),
+            ahead_s: default_ahead(),
+            phantom_offset_m: default_phantom(),
+            pose_offset_m: [0.0, 0.0],
+            key: None,
+            team: None,
+        }
+    }
+
     pub fn validate(&self, radio_ids: &[u8]) -> Result<(), FaultConfigError> {
         if !radio_ids.contains(&self.impersonate) {
             return Err(bad(
@@ -278,16 +294,8 @@ mod tests {
 
     fn attack(kind: AttackKind) -> Attack {
         Attack {
-            kind,
-            impersonate: 2,
-            rate_hz: 10.0,
             start_s: 1.0,
-            delay_s: 0.5,
-            ahead_s: 0.9,
-            phantom_offset_m: [0.3, 0.3],
-            pose_offset_m: [0.0, 0.0],
-            key: None,
-            team: None,
+            ..Attack::new(kind, 2)
         }
     }
 

@@ -243,16 +243,9 @@ fn full_scenario() -> TeamFile {
         to_s: 23.0,
     }];
     radio.attack = Some(hal_sim::attack::Attack {
-        kind: hal_sim::attack::AttackKind::Forge,
-        impersonate: 2,
-        rate_hz: 10.0,
-        start_s: 2.0,
-        delay_s: 0.5,
-        ahead_s: 0.9,
-        phantom_offset_m: [0.3, 0.3],
-        pose_offset_m: [0.0, 0.0],
         key: Some("00112233445566778899aabbccddeeff".into()),
         team: Some("another-team".into()),
+        ..hal_sim::attack::Attack::new(hal_sim::attack::AttackKind::Forge, 2)
     });
     // A key file that exists, for the full scenario to load.
     let key_file = std::env::temp_dir().join("khepera-tracker-scenario-reference.key");

@@ -14,16 +14,9 @@ const SEED: u64 = 3;
 
 fn attack(kind: AttackKind) -> Attack {
     Attack {
-        kind,
-        impersonate: 2,
-        rate_hz: 10.0,
         start_s: 2.0,
-        delay_s: 0.5,
-        ahead_s: 0.9,
         phantom_offset_m: [0.06, 0.0],
-        pose_offset_m: [0.0, 0.0],
-        key: None,
-        team: None,
+        ..Attack::new(kind, 2)
     }
 }
 

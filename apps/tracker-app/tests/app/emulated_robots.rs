@@ -8,7 +8,7 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use khepera_emu::{Emulator, EmulatorConfig};
+use khepera_emu::{Emulator, EmulatorConfig, TruthSample};
 use team_file::Team;
 
 const BAUD: u32 = 38400;
@@ -41,10 +41,6 @@ fn team_config(scenario: &Team) -> String {
     text += "[tracker.estimator]\nkind = \"line_fit\"\nwindow_s = 2.0\n\n";
     text += "[link]\ncamera_read = \"full\"\n";
     text
-}
-
-fn spawn_tracker(config: &Path, id: u8, port: &Path, output: &Path) -> Child {
-    spawn_tracker_for(config, id, port, output, RUN_S)
 }
 
 /// A tracker for `run_s` seconds, its journal beside its output.
@@ -85,6 +81,59 @@ fn spawn_tracker_with(
         .expect("tracker-app starts")
 }
 
+/// Runs one tracker per emulated robot for [`RUN_S`], robot `id` with the arguments
+/// `extra(id)`, checks that each exited 0, and returns the ids and the emulator's truth.
+fn run_trackers(
+    emulator: Emulator,
+    config: &Path,
+    dir: &Path,
+    extra: impl Fn(u8) -> Vec<String>,
+) -> (Vec<u8>, Vec<TruthSample>) {
+    let ids = emulator.radio_ids();
+    let mut children: Vec<(u8, Child)> = ids
+        .iter()
+        .zip(emulator.device_paths())
+        .map(|(&id, port)| {
+            let output = dir.join(format!("robot{id}"));
+            let child = spawn_tracker_with(config, id, &port, &output, RUN_S, &extra(id));
+            (id, child)
+        })
+        .collect();
+    for (id, child) in &mut children {
+        let status = wait_with_timeout(child, Duration::from_secs_f64(RUN_S + 30.0));
+        let mut stderr = String::new();
+        if let Some(mut pipe) = child.stderr.take() {
+            use std::io::Read;
+            let _ = pipe.read_to_string(&mut stderr);
+        }
+        assert!(
+            status.success(),
+            "robot {id} exited with {status}: {stderr}"
+        );
+    }
+    let truth = emulator.truth();
+    emulator.shutdown();
+    (ids, truth)
+}
+
+/// The last two thirds of a run's truth: both processes are connected by then.
+fn last_two_thirds(truth: &[TruthSample]) -> Vec<&TruthSample> {
+    let end = truth.last().expect("truth samples").time_s;
+    truth
+        .iter()
+        .filter(|s| s.time_s > end - RUN_S * 2.0 / 3.0)
+        .collect()
+}
+
+/// The share of `judged` with the target in every robot's view.
+fn share_in_both_views(judged: &[&TruthSample]) -> f64 {
+    judged
+        .iter()
+        .filter(|s| s.in_view.iter().all(|&v| v))
+        .count() as f64
+        / judged.len() as f64
+}
+
 fn wait_with_timeout(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
     let start = Instant::now();
     loop {
@@ -115,43 +164,10 @@ fn two_processes_track_the_target_through_the_emulated_serial_link() {
     let dir = tempfile::tempdir().expect("temp dir");
     let config = dir.path().join("team.toml");
     std::fs::write(&config, team_config(&scenario)).expect("write config");
-    let ports = emulator.device_paths();
-    let ids = emulator.radio_ids();
-    let mut children: Vec<(u8, Child)> = ids
-        .iter()
-        .zip(&ports)
-        .map(|(&id, port)| {
-            let output = dir.path().join(format!("robot{id}"));
-            (id, spawn_tracker(&config, id, port, &output))
-        })
-        .collect();
-    for (id, child) in &mut children {
-        let status = wait_with_timeout(child, Duration::from_secs_f64(RUN_S + 30.0));
-        let mut stderr = String::new();
-        if let Some(mut pipe) = child.stderr.take() {
-            use std::io::Read;
-            let _ = pipe.read_to_string(&mut stderr);
-        }
-        assert!(
-            status.success(),
-            "robot {id} exited with {status}: {stderr}"
-        );
-    }
-    let truth = emulator.truth();
-    emulator.shutdown();
-
-    // Judge the last two thirds of the run: both processes are connected by then.
-    let end = truth.last().expect("truth samples").time_s;
-    let judged: Vec<_> = truth
-        .iter()
-        .filter(|s| s.time_s > end - RUN_S * 2.0 / 3.0)
-        .collect();
+    let (ids, truth) = run_trackers(emulator, &config, dir.path(), |_| Vec::new());
+    let judged = last_two_thirds(&truth);
     assert!(judged.len() > 100, "{} truth samples", judged.len());
-    let both_in_view = judged
-        .iter()
-        .filter(|s| s.in_view.iter().all(|&v| v))
-        .count() as f64
-        / judged.len() as f64;
+    let both_in_view = share_in_both_views(&judged);
     assert!(
         both_in_view >= 0.9,
         "target in both views in {:.1} % of the samples",
@@ -608,41 +624,8 @@ fn two_processes_track_over_zenoh_with_the_turrets_silent() {
         }
         args
     };
-    let ports = emulator.device_paths();
-    let ids = emulator.radio_ids();
-    let mut children: Vec<(u8, Child)> = ids
-        .iter()
-        .zip(&ports)
-        .map(|(&id, port)| {
-            let output = dir.path().join(format!("robot{id}"));
-            let child = spawn_tracker_with(&config, id, port, &output, RUN_S, &radio(id));
-            (id, child)
-        })
-        .collect();
-    for (id, child) in &mut children {
-        let status = wait_with_timeout(child, Duration::from_secs_f64(RUN_S + 30.0));
-        let mut stderr = String::new();
-        if let Some(mut pipe) = child.stderr.take() {
-            use std::io::Read;
-            let _ = pipe.read_to_string(&mut stderr);
-        }
-        assert!(
-            status.success(),
-            "robot {id} exited with {status}: {stderr}"
-        );
-    }
-    let truth = emulator.truth();
-    emulator.shutdown();
-    let end = truth.last().expect("truth samples").time_s;
-    let judged: Vec<_> = truth
-        .iter()
-        .filter(|s| s.time_s > end - RUN_S * 2.0 / 3.0)
-        .collect();
-    let both_in_view = judged
-        .iter()
-        .filter(|s| s.in_view.iter().all(|&v| v))
-        .count() as f64
-        / judged.len() as f64;
+    let (_, truth) = run_trackers(emulator, &config, dir.path(), radio);
+    let both_in_view = share_in_both_views(&last_two_thirds(&truth));
     let summary = |id: u8| -> serde_json::Value {
         let text = std::fs::read_to_string(dir.path().join(format!("robot{id}/summary.json")))
             .expect("summary.json");
