@@ -153,17 +153,8 @@ fn two_processes_track_the_target_through_the_emulated_serial_link() {
     let _one_at_a_time = crate::serial_test_lock();
     let scenario = Team::built_in("paper-simulation").expect("scenario");
     let world = scenario.build_world(11).expect("world");
-    let emulator = Emulator::start(
-        world,
-        EmulatorConfig {
-            baud: BAUD,
-            ..EmulatorConfig::default()
-        },
-    )
-    .expect("emulator starts");
-    let dir = tempfile::tempdir().expect("temp dir");
-    let config = dir.path().join("team.toml");
-    std::fs::write(&config, team_config(&scenario)).expect("write config");
+    let emulator = emulator_on(world);
+    let (dir, config) = team_dir(&scenario);
     let (ids, truth) = run_trackers(emulator, &config, dir.path(), |_| Vec::new());
     let judged = last_two_thirds(&truth);
     assert!(judged.len() > 100, "{} truth samples", judged.len());
@@ -215,7 +206,11 @@ fn two_processes_track_the_target_through_the_emulated_serial_link() {
 }
 
 fn start_emulator(scenario: &Team) -> Emulator {
-    let world = scenario.build_world(3).expect("world");
+    emulator_on(scenario.build_world(3).expect("world"))
+}
+
+/// The emulator at [`BAUD`] on `world`.
+fn emulator_on(world: hal_sim::World) -> Emulator {
     Emulator::start(
         world,
         EmulatorConfig {
@@ -224,6 +219,14 @@ fn start_emulator(scenario: &Team) -> Emulator {
         },
     )
     .expect("emulator starts")
+}
+
+/// A temporary directory holding the team file of `scenario` (`team.toml`).
+fn team_dir(scenario: &Team) -> (tempfile::TempDir, std::path::PathBuf) {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let config = dir.path().join("team.toml");
+    std::fs::write(&config, team_config(scenario)).expect("write config");
+    (dir, config)
 }
 
 #[test]
@@ -597,17 +600,8 @@ fn two_processes_track_over_zenoh_with_the_turrets_silent() {
     let mut world_file = scenario.file().clone();
     world_file.world.radio.loss_probability = 1.0;
     let silent = Team::new(world_file, "the test's world").expect("valid");
-    let emulator = Emulator::start(
-        silent.build_world(11).expect("world"),
-        EmulatorConfig {
-            baud: BAUD,
-            ..EmulatorConfig::default()
-        },
-    )
-    .expect("emulator starts");
-    let dir = tempfile::tempdir().expect("temp dir");
-    let config = dir.path().join("team.toml");
-    std::fs::write(&config, team_config(&scenario)).expect("write config");
+    let emulator = emulator_on(silent.build_world(11).expect("world"));
+    let (dir, config) = team_dir(&scenario);
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .and_then(|l| l.local_addr())
         .expect("a free port")
