@@ -691,6 +691,11 @@ fn run(cli: &RunArgs) -> Result<(), Failure> {
         None => Team::built_in(&cli.scenario),
     }
     .map_err(|e| Failure::BadInput(e.into()))?;
+    if cli.radio != RadioKind::Turret || !cli.connect.is_empty() || !cli.listen.is_empty() {
+        return Err(Failure::BadInput(anyhow::anyhow!(
+            "--radio zenoh, --connect and --listen are for --backend khepera: the simulator runs the whole team in one process on its simulated radio"
+        )));
+    }
     apply_radio_key(cli, &mut scenario)?;
     if let Some(seed) = cli.seed {
         scenario.set_seed(seed);

@@ -158,6 +158,24 @@ fn bad_input_exits_2_and_names_what_was_wrong() {
 }
 
 #[test]
+fn the_network_radio_is_refused_where_it_cannot_run() {
+    let sim = tracker_app(&["--radio", "zenoh", "--duration", "1"]);
+    assert_eq!(sim.status.code(), Some(2), "{}", stderr(&sim));
+    assert!(
+        stderr(&sim).contains("--backend khepera"),
+        "{}",
+        stderr(&sim)
+    );
+    let key = tracker_app(&["--radio-key-file", "/nonexistent.key", "--duration", "1"]);
+    assert_eq!(key.status.code(), Some(2), "{}", stderr(&key));
+    assert!(
+        stderr(&key).contains("cannot read the radio key file"),
+        "{}",
+        stderr(&key)
+    );
+}
+
+#[test]
 fn the_readme_shows_the_real_help() {
     let output = tracker_app(&["-h"]);
     assert!(output.status.success());
