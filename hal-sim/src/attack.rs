@@ -280,11 +280,7 @@ impl Attacker {
 
 /// What a receiver reads from an injected `payload` at `now`: sequence and stamp.
 pub(crate) fn read_back(payload: &[u8; RADIO_PAYLOAD_LEN], now: Time) -> (u8, Time) {
-    let stamp = u16::from_le_bytes([payload[2], payload[3]]);
-    let sequence = match payload[0] >> 4 {
-        tracker_core::radio::SEALED_FRAME_VERSION => payload[1] & 0x7F,
-        _ => payload[1],
-    };
+    let (sequence, stamp) = tracker_core::radio::peek_sequence_and_stamp(payload);
     (sequence, unwrap_time_ms(stamp, now))
 }
 

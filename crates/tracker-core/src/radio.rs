@@ -231,6 +231,17 @@ pub fn unwrap_time_ms(wrapped: u16, reference: Time) -> Time {
     Time::from_millis(candidate)
 }
 
+/// The sequence number and the 16-bit stamp of a frame of either format, as a
+/// receiver would read them, whether or not it verifies (for tools that log what was
+/// sent: the simulator's attacker).
+pub fn peek_sequence_and_stamp(bytes: &[u8; RADIO_PAYLOAD_LEN]) -> (u8, u16) {
+    let sequence = match bytes[0] >> 4 {
+        SEALED_FRAME_VERSION => bytes[1] & 0x7F,
+        _ => bytes[1],
+    };
+    (sequence, u16_at(bytes, 2))
+}
+
 /// The u16 millisecond stamp of a time (to the nearest millisecond, wrapping).
 pub fn wrap_time_ms(time: Time) -> u16 {
     let ms = time.as_micros().saturating_add(500).div_euclid(1000);
