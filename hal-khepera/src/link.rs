@@ -122,6 +122,9 @@ pub struct Link<T: Transport> {
     config: LinkConfig,
     pending: Vec<u8>,
     timer: ReplyTimer,
+    /// When the attempt that the last transaction's reply answered was written, on
+    /// the transport's clock: the robot reads its sensors as a command arrives.
+    answered_sent_at: Option<Duration>,
     pub stats: LinkStats,
 }
 
@@ -160,6 +163,7 @@ impl<T: Transport> Link<T> {
             config,
             pending: Vec::new(),
             timer: ReplyTimer::default(),
+            answered_sent_at: None,
             stats: LinkStats::default(),
         }
     }
@@ -171,6 +175,15 @@ impl<T: Transport> Link<T> {
     /// The time on the transport's clock, which the link's time-outs run on.
     pub fn now(&self) -> Duration {
         self.transport.now()
+    }
+
+    /// When the robot took the reading that the last successful transaction returned,
+    /// on the transport's clock: when the attempt it answered was written. After a
+    /// lost reply the robot answered the retry, so its camera image (or its counters)
+    /// are of the retry's time, not the first attempt's; a late reply kept
+    /// ([`LinkStats::late_answers_kept`]) answers the attempt before the markers.
+    pub fn last_answer_written_at(&self) -> Option<Duration> {
+        self.answered_sent_at
     }
 
     /// How long ago `at` (on the transport's clock) was.
@@ -273,6 +286,7 @@ impl<T: Transport> Link<T> {
         // queue and may stall it once more. The transaction fails after its attempts;
         // the caller's outage budget counts the robot's silence, not its slowness.
         let stall_wait = Duration::from_millis(self.config.stall_wait_ms);
+        self.answered_sent_at = None;
         let mut sent_at = self.transport.now();
         for attempt in 1..=attempts {
             if attempt > 1 {
@@ -286,7 +300,10 @@ impl<T: Transport> Link<T> {
                     if let Some(reply) =
                         self.settle_after_timeout(command, timeout, stall_wait, first)?
                     {
+                        // The robot answers in order: a reply before the markers'
+                        // answers the attempt they followed.
                         self.stats.late_answers_kept += 1;
+                        self.answered_sent_at = Some(sent_at);
                         return Ok(reply);
                     }
                 } else {
@@ -312,6 +329,7 @@ impl<T: Transport> Link<T> {
                         let delay = self.since(sent_at).saturating_sub(wire);
                         self.timer.observe(kind, delay, self.config.slack_bounds());
                     }
+                    self.answered_sent_at = Some(sent_at);
                     return Ok(reply);
                 }
                 Attempt::Retry(error) => {
@@ -662,12 +680,15 @@ mod tests {
         written: Vec<u8>,
         late: Option<(Duration, &'static str)>,
         first_write: Option<Duration>,
+        /// When each write came, on the simulated clock.
+        writes_at: Vec<Duration>,
         clock: Duration,
     }
 
     impl Transport for Scripted {
         fn write_all(&mut self, bytes: &[u8]) -> std::io::Result<()> {
             self.written.extend_from_slice(bytes);
+            self.writes_at.push(self.clock);
             self.first_write.get_or_insert(self.clock);
             if let Some(reply) = self.replies.pop_front() {
                 self.ready.extend_from_slice(reply.as_bytes());
@@ -719,6 +740,7 @@ mod tests {
             written: Vec::new(),
             late: None,
             first_write: None,
+            writes_at: Vec::new(),
             clock: Duration::ZERO,
         };
         let config = LinkConfig {
@@ -841,6 +863,44 @@ mod tests {
         assert!(late_answer_counts(&Command::Camera(
             CameraCommand::Image4Bit
         )));
+    }
+
+    /// A 4-bit image reply, as the robot sends it.
+    fn image_reply(trailer: &str) -> &'static str {
+        let reply = Reply::Camera(khepera_protocol::CameraReply::Image4Bit([51; 32])).encode();
+        let text = String::from_utf8(reply).expect("ASCII") + trailer;
+        Box::leak(text.into_boxed_str())
+    }
+
+    #[test]
+    fn the_reading_returned_is_dated_by_the_attempt_that_it_answers() {
+        let camera = Command::Camera(CameraCommand::Image4Bit);
+        // The first reply lost (the marker answered in its place): the image is the
+        // retry's, taken when the retry came (the third write, after the marker).
+        let mut lost = link(&["", "b,5.02,5.01\r\n", image_reply("")]);
+        lost.transact(&camera).expect("the retry's image");
+        let writes = lost.transport.writes_at.clone();
+        assert_eq!(written(&lost), "T,2,M\nB\nT,2,M\n");
+        assert!(writes[2] > writes[0]);
+        assert_eq!(lost.last_answer_written_at(), Some(writes[2]));
+        // A garbled first reply: the same.
+        let mut garbled = link(&["t,2,m,5#\r\n", image_reply("")]);
+        garbled.transact(&camera).expect("the retry's image");
+        let writes = garbled.transport.writes_at.clone();
+        assert_eq!(writes.len(), 2);
+        assert!(writes[1] > writes[0]);
+        assert_eq!(garbled.last_answer_written_at(), Some(writes[1]));
+        // A stalled reply, kept: it answers the first attempt, whose image it is.
+        let mut stalled = link(&["", image_reply("b,5.02,5.01\r\n")]);
+        stalled.transact(&camera).expect("the late image");
+        assert_eq!(stalled.stats.late_answers_kept, 1);
+        let first = stalled.transport.writes_at[0];
+        assert!(stalled.now() > first);
+        assert_eq!(stalled.last_answer_written_at(), Some(first));
+        // A transaction that fails dates nothing.
+        let mut silent = link(&[]);
+        silent.transact(&camera).expect_err("no reply");
+        assert_eq!(silent.last_answer_written_at(), None);
     }
 
     #[test]

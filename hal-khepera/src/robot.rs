@@ -11,6 +11,7 @@ use tracker_core::radio::RADIO_PAYLOAD_LEN;
 use tracker_core::robot::{
     EncoderCounts, ErrorType, LinearCamera, RadioPacket, Scan, TeamRadio, WheelCommand, Wheels,
 };
+use tracker_core::time::Span;
 
 use crate::camera::{CameraRead, scan_from_reply, scan_from_window, window_start};
 use crate::error::KheperaError;
@@ -115,6 +116,8 @@ pub struct KheperaRobot<T: Transport> {
     /// changed them unseen (a failed command, a reset, a resync, a position move).
     standing_wheels: Option<StandingWheels>,
     wheel_commands_skipped: u64,
+    /// When the last scan's image was taken, on the link's clock.
+    scan_taken_at: Option<Duration>,
 }
 
 impl<T: Transport> KheperaRobot<T> {
@@ -144,6 +147,7 @@ impl<T: Transport> KheperaRobot<T> {
             booted_at_connect: false,
             standing_wheels: None,
             wheel_commands_skipped: 0,
+            scan_taken_at: None,
         };
         let (drained, banner) = robot
             .link
@@ -529,7 +533,9 @@ impl<T: Transport> KheperaRobot<T> {
 impl<T: Transport> KheperaRobot<T> {
     /// `O`, then the `R` window around the pixel it names (see [`CameraRead::Brightest`]).
     fn read_brightest_window(&mut self) -> Result<Scan, KheperaError> {
-        let brightest = match self.camera(CameraCommand::BrightestPixel)? {
+        let brightest = self.camera(CameraCommand::BrightestPixel);
+        self.scan_taken_at = self.link.last_answer_written_at();
+        let brightest = match brightest? {
             khepera_protocol::CameraReply::BrightestPixel(index) => index,
             other => {
                 return Err(Self::unexpected(
@@ -604,12 +610,23 @@ impl<T: Transport> Wheels for KheperaRobot<T> {
 }
 
 impl<T: Transport> LinearCamera for KheperaRobot<T> {
+    /// The brightest-pixel read's image is its first command's (the index); the
+    /// window read after it only shapes the peak.
+    fn last_scan_age(&self) -> Option<Span> {
+        self.scan_taken_at
+            .map(|at| self.link.now().saturating_sub(at))
+            .and_then(|age| i64::try_from(age.as_micros()).ok())
+            .map(Span::from_micros)
+    }
+
     fn read_scan(&mut self) -> Result<Scan, KheperaError> {
         if self.config.camera_read == CameraRead::Brightest {
             return self.read_brightest_window();
         }
         let camera = self.config.camera_read.command();
-        let reply = self.camera(camera)?;
+        let reply = self.camera(camera);
+        self.scan_taken_at = self.link.last_answer_written_at();
+        let reply = reply?;
         scan_from_reply(&reply)
             .ok_or_else(|| Self::unexpected(&Command::Camera(camera), &Reply::Camera(reply)))
     }

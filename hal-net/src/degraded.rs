@@ -259,6 +259,9 @@ impl<R: LinearCamera, C> LinearCamera for Degraded<R, C> {
     fn read_scan(&mut self) -> Result<Scan, Self::Error> {
         self.inner.read_scan()
     }
+    fn last_scan_age(&self) -> Option<tracker_core::time::Span> {
+        self.inner.last_scan_age()
+    }
 }
 
 #[cfg(test)]

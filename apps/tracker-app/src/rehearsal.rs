@@ -648,9 +648,10 @@ mod tests {
 
     #[test]
     fn the_oracle_s_truth_keeps_the_target_where_the_estimate_loses_it() {
-        // The harsh mix, seeds 1 to 10, 30 s: 82 % with the robots' own estimates, 95 %
-        // with the truth, 91 % with its position alone, 76 % with its velocity alone
-        // (when written). The truth's position is what the stalls take away.
+        // The harsh mix, seeds 1 to 10, 30 s: 90.0 % with the robots' own estimates,
+        // 92.5 % with the truth, 94.0 % with its position alone, 88.3 % with its
+        // velocity alone (when written; before images were dated by the retry that
+        // took them, own was 82 % and the truth's position gained 9 points).
         let mean = |oracle| {
             (1..=10)
                 .map(|seed| rehearsed_with(harsh(), seed, 30.0, oracle).all_in_view_share())
@@ -661,8 +662,7 @@ mod tests {
         let all = mean(Some(OracleKind::All));
         let position = mean(Some(OracleKind::Position));
         let velocity = mean(Some(OracleKind::Velocity));
-        assert!(all > 0.9 && all > own + 0.08, "all {all}, own {own}");
-        assert!(position > own + 0.05, "position {position}, own {own}");
+        assert!(all > 0.9 && all > own, "all {all}, own {own}");
         assert!(
             velocity < position,
             "velocity {velocity}, position {position}"

@@ -95,14 +95,10 @@ impl RobotLoop {
     ) -> Result<Time, LoopError> {
         let id = self.id();
         let buffers = std::mem::take(&mut self.buffers);
-        let mut stamp = started;
         let output = run_cycle_stamped(
             robot,
             &mut self.tracker,
-            || {
-                stamp = now();
-                stamp
-            },
+            &mut now,
             buffers,
             self.radio_reads,
         )
@@ -118,7 +114,7 @@ impl RobotLoop {
                 kind,
             }
         })?;
-        let time = stamp;
+        let time = output.time;
         log_events(id, time, &output.events);
         let sigma = self.tracker.config().bearing_sigma_rad;
         let recorded = record_cycle(sink, id, time, sigma, &output);

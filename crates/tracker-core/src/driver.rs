@@ -5,13 +5,17 @@
 //! caller's.
 
 use crate::radio::RADIO_PAYLOAD_LEN;
-use crate::robot::{RadioPacket, Robot, WheelCommand};
-use crate::time::Time;
+use crate::robot::{EncoderCounts, RadioPacket, Robot, WheelCommand};
+use crate::time::{Span, Time};
 use crate::tracker::{RobotTracker, StepBuffers, StepInput, StepOutput, TrackerError};
 
 /// Radio messages taken per cycle at most; the rest wait for the next cycle, so a
 /// flooded radio cannot stall the control loop.
 pub const MAX_RADIO_PER_CYCLE: usize = 16;
+
+/// An image taken this long or more after the cycle's stamp (its read was retried:
+/// the first reply was lost, often to a stall) is seen from a pose read again.
+const IMAGE_AFTER_STAMP: Span = Span::from_millis(40);
 
 #[derive(Debug, thiserror::Error)]
 pub enum CycleError<E: std::error::Error + 'static> {
@@ -46,6 +50,8 @@ pub fn run_cycle_with<R: Robot>(
 /// and the camera reads: on a real link the reads before them (the radio, retries
 /// after a fault) can take a good part of a period, and a bearing must carry the
 /// time it was taken to pair with a teammate's. The caller's clock, not the core's.
+/// An image the camera says it took well after that stamp (a retried read) is dated
+/// by the camera, and the encoders are read once more to place the robot then.
 /// At most `max_radio` radio messages are read (capped at [`MAX_RADIO_PER_CYCLE`]): on
 /// a serial link each costs transactions.
 pub fn run_cycle_stamped<R: Robot>(
@@ -99,9 +105,21 @@ fn cycle<R: Robot>(
             None => break,
         }
     }
-    let encoders = robot.read_encoders().map_err(CycleError::Robot)?;
-    let time = now();
+    let mut encoders = robot.read_encoders().map_err(CycleError::Robot)?;
+    let mut time = now();
     let scan = robot.read_scan().map_err(CycleError::Robot)?;
+    if let Some(age) = robot.last_scan_age() {
+        let taken = now() - age;
+        if taken - time >= IMAGE_AFTER_STAMP {
+            // The robot moved on between the counters and the image, with the wheels
+            // at one command throughout: the counters at the image's time lie on the
+            // line between two readings that bracket it.
+            let later = robot.read_encoders().map_err(CycleError::Robot)?;
+            let later_time = now();
+            encoders = interpolate(encoders, time, later, later_time, taken);
+            time = taken.min(later_time);
+        }
+    }
     let output = tracker.step_with(
         StepInput {
             time,
@@ -119,6 +137,31 @@ fn cycle<R: Robot>(
         .set_wheel_speeds(output.wheels)
         .map_err(CycleError::Robot)?;
     Ok(output)
+}
+
+/// The counters at `at`, on the line from `(before, before_time)` to
+/// `(after, after_time)`, `at` clamped to the interval.
+fn interpolate(
+    before: EncoderCounts,
+    before_time: Time,
+    after: EncoderCounts,
+    after_time: Time,
+    at: Time,
+) -> EncoderCounts {
+    let whole = (after_time - before_time).as_secs_f64();
+    if whole <= 0.0 {
+        return after;
+    }
+    let share = ((at - before_time).as_secs_f64() / whole).clamp(0.0, 1.0);
+    let between = |a: i32, b: i32| {
+        let value = f64::from(a) + share * (f64::from(b) - f64::from(a));
+        // Between two i32 values, so in range.
+        value.round() as i32
+    };
+    EncoderCounts {
+        left: between(before.left, after.left),
+        right: between(before.right, after.right),
+    }
 }
 
 #[cfg(test)]
@@ -151,6 +194,10 @@ mod tests {
         commands: Vec<WheelCommand>,
         inbox: Vec<RadioPacket>,
         writes: Vec<&'static str>,
+        /// What the encoder reads return, in turn (zeros once used up).
+        counts: Vec<EncoderCounts>,
+        encoder_reads: usize,
+        scan_age: Option<Span>,
     }
 
     impl ErrorType for MockRobot {
@@ -159,7 +206,12 @@ mod tests {
 
     impl Wheels for MockRobot {
         fn read_encoders(&mut self) -> Result<EncoderCounts, MockError> {
-            Ok(EncoderCounts::default())
+            self.encoder_reads += 1;
+            Ok(if self.counts.is_empty() {
+                EncoderCounts::default()
+            } else {
+                self.counts.remove(0)
+            })
         }
         fn set_wheel_speeds(&mut self, command: WheelCommand) -> Result<(), MockError> {
             self.commands.push(command);
@@ -171,6 +223,9 @@ mod tests {
     impl LinearCamera for MockRobot {
         fn read_scan(&mut self) -> Result<Scan, MockError> {
             Ok(Scan([60; 64]))
+        }
+        fn last_scan_age(&self) -> Option<Span> {
+            self.scan_age
         }
     }
 
@@ -221,6 +276,87 @@ mod tests {
         let mut tracker = tracker();
         run_cycle(&mut robot, &mut tracker, Time::ZERO).expect("a cycle");
         assert_eq!(robot.writes, ["radio", "wheels"]);
+    }
+
+    /// One cycle whose clock reads `times` in turn, its camera saying its image is
+    /// `scan_age` old when returned; the encoders read 0 then 220 pulses a wheel.
+    fn cycle_with_image_age(times: [i64; 3], scan_age: Option<Span>) -> (StepOutput, usize) {
+        let mut robot = MockRobot {
+            counts: vec![
+                EncoderCounts { left: 0, right: 0 },
+                EncoderCounts {
+                    left: 220,
+                    right: 220,
+                },
+            ],
+            scan_age,
+            ..MockRobot::default()
+        };
+        let mut tracker = tracker();
+        let mut clock = times.into_iter().map(Time::from_millis);
+        let mut last = Time::ZERO;
+        let mut now = || {
+            last = clock.next().unwrap_or(last);
+            last
+        };
+        let output = run_cycle_stamped(
+            &mut robot,
+            &mut tracker,
+            &mut now,
+            StepBuffers::default(),
+            0,
+        )
+        .expect("cycle");
+        (output, robot.encoder_reads)
+    }
+
+    #[test]
+    fn an_image_taken_after_the_stamp_is_seen_from_the_counters_of_its_time() {
+        // Counters at 1.0 s, the scan back at 2.0 s holding an image taken at 1.95 s
+        // (a retry after a stall), the counters read again at 2.1 s: the cycle is of
+        // 1.95 s, its counters 0.95 / 1.1 of the way from the first to the second.
+        let (output, reads) = cycle_with_image_age([1000, 2000, 2100], Some(Span::from_millis(50)));
+        assert_eq!(reads, 2);
+        assert_eq!(output.time, Time::from_millis(1950));
+        assert_eq!(
+            output.encoders,
+            EncoderCounts {
+                left: 190,
+                right: 190
+            }
+        );
+        // An image taken with the counters (less than 40 ms after them) needs no read.
+        let (output, reads) = cycle_with_image_age([1000, 1050, 2100], Some(Span::from_millis(20)));
+        assert_eq!(reads, 1);
+        assert_eq!(output.time, Time::from_millis(1000));
+        assert_eq!(output.encoders, EncoderCounts::default());
+        // A camera that cannot tell is taken to have read as the call began.
+        let (output, reads) = cycle_with_image_age([1000, 2000, 2100], None);
+        assert_eq!((reads, output.time), (1, Time::from_millis(1000)));
+    }
+
+    #[test]
+    fn counters_between_two_readings_lie_on_the_line_between_them() {
+        let before = EncoderCounts {
+            left: -100,
+            right: 50,
+        };
+        let after = EncoderCounts {
+            left: 100,
+            right: 150,
+        };
+        let (t0, t1) = (Time::from_millis(0), Time::from_millis(1000));
+        let at = |ms| interpolate(before, t0, after, t1, Time::from_millis(ms));
+        assert_eq!(
+            at(250),
+            EncoderCounts {
+                left: -50,
+                right: 75
+            }
+        );
+        assert_eq!(at(-5), before);
+        assert_eq!(at(2000), after);
+        assert_eq!(interpolate(before, t1, after, t1, t1), after);
     }
 
     #[test]

@@ -8,6 +8,7 @@
 //! three.
 
 use crate::radio::RADIO_PAYLOAD_LEN;
+use crate::time::Span;
 
 /// Number of pixels in a K213 linear camera scan.
 pub const SCAN_PIXELS: usize = 64;
@@ -92,6 +93,14 @@ pub trait Wheels: ErrorType {
 pub trait LinearCamera: ErrorType {
     /// Reads the latest camera acquisition.
     fn read_scan(&mut self) -> Result<Scan, Self::Error>;
+
+    /// How long before the last [`Self::read_scan`] returned its image was taken, if
+    /// the camera can tell. A serial read whose first reply was lost holds the
+    /// retry's image, taken up to seconds after the call began (a stall in between):
+    /// the pose it was seen from is that time's. None: taken as the call began.
+    fn last_scan_age(&self) -> Option<Span> {
+        None
+    }
 }
 
 /// The radio the team shares its 16-byte frames over.
@@ -118,6 +127,9 @@ impl<T: Wheels + ?Sized> Wheels for &mut T {
 impl<T: LinearCamera + ?Sized> LinearCamera for &mut T {
     fn read_scan(&mut self) -> Result<Scan, Self::Error> {
         T::read_scan(self)
+    }
+    fn last_scan_age(&self) -> Option<Span> {
+        T::last_scan_age(self)
     }
 }
 
@@ -182,6 +194,9 @@ impl<B: Wheels, R: ErrorType> Wheels for Assembled<B, R> {
 impl<B: LinearCamera, R: ErrorType> LinearCamera for Assembled<B, R> {
     fn read_scan(&mut self) -> Result<Scan, Self::Error> {
         self.body.read_scan().map_err(PartError::Body)
+    }
+    fn last_scan_age(&self) -> Option<Span> {
+        self.body.last_scan_age()
     }
 }
 

@@ -214,6 +214,8 @@ pub const SILENT_TEAMMATES_AFTER: Span = Span::from_millis(3000);
 /// What one cycle computed, for the caller to act on and to log.
 #[derive(Debug, Clone)]
 pub struct StepOutput {
+    /// The time the readings were stamped with (the step's input time).
+    pub time: Time,
     pub wheels: WheelCommand,
     /// The frame to broadcast to the teammates.
     pub radio: [u8; RADIO_PAYLOAD_LEN],
@@ -697,6 +699,7 @@ impl RobotTracker {
 
         let radio = self.outgoing_frame(now, pose, &bearing)?;
         Ok(StepOutput {
+            time: input.time,
             wheels,
             radio,
             encoders: input.encoders,
