@@ -98,6 +98,7 @@ pub struct KheperaRobot<T: Transport> {
     radio_messages_lost: u64,
     radio_reads_failed: u64,
     radio_sends_failed: u64,
+    radio_sends_unconfirmed: u64,
     radio_reads: RadioReads,
     /// Added to the firmware's counters so that they go on from where they were when
     /// the robot reset (which zeroes them): odometry sees no jump.
@@ -137,6 +138,7 @@ impl<T: Transport> KheperaRobot<T> {
             radio_messages_lost: 0,
             radio_reads_failed: 0,
             radio_sends_failed: 0,
+            radio_sends_unconfirmed: 0,
             // The first read asks the status: a turret that cannot send shows at once.
             radio_reads: RadioReads::Ask,
             counter_offset: EncoderCounts { left: 0, right: 0 },
@@ -311,6 +313,12 @@ impl<T: Transport> KheperaRobot<T> {
     /// retransmissions): the teammate missed that frame.
     pub fn radio_sends_failed(&self) -> u64 {
         self.radio_sends_failed
+    }
+
+    /// Radio sends whose reply was lost or damaged on the serial line, not sent again
+    /// (the robot most likely sent the frame).
+    pub fn radio_sends_unconfirmed(&self) -> u64 {
+        self.radio_sends_unconfirmed
     }
 
     /// Wheel commands not sent because the robot already runs at them
@@ -641,9 +649,28 @@ impl<T: Transport> TeamRadio for KheperaRobot<T> {
                 destination,
                 data: payload.to_vec(),
             });
-            match self.transact(&command)? {
-                Reply::Radio(RadioReply::Sent) => {}
-                other => return Err(Self::unexpected(&command, &other)),
+            let reply = match self.link.transact_once(&command) {
+                // The robot says it did not take the command: it sent nothing.
+                Err(KheperaError::CommandNotFound { .. } | KheperaError::Rejected { .. }) => {
+                    self.transact(&command)
+                }
+                other => other,
+            };
+            match reply {
+                Ok(Reply::Radio(RadioReply::Sent)) => {}
+                Ok(other) => return Err(Self::unexpected(&command, &other)),
+                Err(error @ (KheperaError::Disconnected | KheperaError::Io(_))) => {
+                    return Err(error);
+                }
+                Err(KheperaError::RobotReset { .. }) => self.recover_from_reset()?,
+                // The robot acts on a command as it arrives: a lost or damaged reply
+                // most likely followed a frame that went out, and sending it again
+                // would cost the teammate the read of a duplicate. The next cycle's
+                // frame is newer anyway.
+                Err(error) => {
+                    tracing::debug!(%error, "a radio send's reply was lost on the serial line");
+                    self.radio_sends_unconfirmed += 1;
+                }
             }
         }
         Ok(())

@@ -748,6 +748,60 @@ mod cli {
 }
 
 #[test]
+fn memory_a_radio_send_whose_reply_is_lost_is_not_sent_again() {
+    // The robot sends as the command arrives: a lost reply followed a frame that went
+    // out, and a repeat would reach the teammate as a duplicate it must read.
+    for fault in [Fault::Drop, Fault::Garble, Fault::Partial] {
+        let world = shared_world();
+        // Reply 0 answers connect's B, 1 the send.
+        let mut first = memory_robot(
+            &world,
+            0,
+            FaultConfig::scripted(vec![(1, fault.clone())]),
+            CameraRead::Full,
+        );
+        let mut second = memory_robot(&world, 1, FaultConfig::default(), CameraRead::Full);
+        first
+            .send_radio(&[7; 16])
+            .expect("a lost reply is not an error");
+        assert_eq!(first.link_stats().retries, 0, "{fault:?}: sent again");
+        assert_eq!(first.radio_sends_unconfirmed(), 1, "{fault:?}");
+        world
+            .lock()
+            .expect("world lock")
+            .advance_to(Time::from_millis(50));
+        let received = second.receive_radio().expect("a read");
+        assert_eq!(received.map(|p| p.payload), Some([7; 16]), "{fault:?}");
+        assert_eq!(
+            second.receive_radio().expect("a read"),
+            None,
+            "{fault:?}: twice"
+        );
+    }
+    // A command the robot did not understand sent nothing: it is sent again.
+    let world = shared_world();
+    let mut first = memory_robot(
+        &world,
+        0,
+        FaultConfig::scripted(vec![(1, Fault::CommandNotFound)]),
+        CameraRead::Full,
+    );
+    let mut second = memory_robot(&world, 1, FaultConfig::default(), CameraRead::Full);
+    let before = first.link_stats().transactions;
+    first.send_radio(&[9; 16]).expect("sent on the retry");
+    assert_eq!(first.link_stats().transactions - before, 2, "sent twice");
+    assert_eq!(first.link_stats().not_found, 1);
+    assert_eq!(first.radio_sends_unconfirmed(), 0);
+    world
+        .lock()
+        .expect("world lock")
+        .advance_to(Time::from_millis(50));
+    let received = second.receive_radio().expect("a read");
+    assert_eq!(received.map(|p| p.payload), Some([9; 16]));
+    assert_eq!(second.receive_radio().expect("a read"), None, "once");
+}
+
+#[test]
 fn memory_a_garbled_radio_read_is_a_counted_loss_not_a_retry() {
     // Reading the radio buffer empties it, so the driver must not retry T,4,R: the retry
     // would read the next message (or none) in the lost one's place.

@@ -228,6 +228,7 @@ pub fn run_hardware_with<T: Transport, C: Clock>(
         ?counts,
         late_answers_kept = robot.link_stats().late_answers_kept,
         wheel_commands_skipped = robot.wheel_commands_skipped(),
+        radio_sends_unconfirmed = robot.radio_sends_unconfirmed(),
         "link statistics"
     );
     let time = clock.now();

@@ -74,6 +74,8 @@ const KEEP_IN_VIEW_SLACK_RAD: f64 = 0.0175;
 const CAUTIOUS_HOLD: Span = Span::from_millis(1000);
 /// A search turns at most this share of the camera's view in one command's hold.
 const SWEEP_PER_HOLD: f64 = 0.5;
+/// This robot's own bearings refused in a row after which the estimate is dropped.
+const OWN_REFUSALS_TO_RESTART: u32 = 3;
 /// Refinement passes of the N-robot least-squares fix.
 const LEAST_SQUARES_ITERATIONS: usize = 2;
 
@@ -397,6 +399,8 @@ pub struct RobotTracker {
     seen_while_holding_from: Option<Point2<f64>>,
     /// This robot's camera has seen the target (at any time).
     ever_seen: bool,
+    /// This robot's own bearings the estimator refused in a row.
+    own_refusals_in_a_row: u32,
     /// An event has planned the formation (at any time): the start is over.
     ever_planned: bool,
     /// The heading of the first step: where the initial search starts from.
@@ -465,6 +469,7 @@ impl RobotTracker {
             fixes_out_of_range: 0,
             holding: true,
             ever_seen: false,
+            own_refusals_in_a_row: 0,
             ever_planned: false,
             seen_while_holding_from: None,
             start_heading: None,
@@ -1054,6 +1059,17 @@ impl RobotTracker {
         events: &mut Vec<TrackerEvent>,
     ) {
         let outcome = self.estimator.observe_bearing(time, ray);
+        if robot == self.identity.id {
+            if outcome == BearingOutcome::Gated {
+                self.own_refusals_in_a_row += 1;
+                if self.own_refusals_in_a_row >= OWN_REFUSALS_TO_RESTART {
+                    self.estimator.reset();
+                    self.own_refusals_in_a_row = 0;
+                }
+            } else if outcome == BearingOutcome::Taken {
+                self.own_refusals_in_a_row = 0;
+            }
+        }
         if matches!(outcome, BearingOutcome::Gated | BearingOutcome::TooLate) {
             events.push(TrackerEvent::BearingRefused {
                 robot,
@@ -1596,6 +1612,49 @@ mod tests {
         }
         assert_eq!(l1.fixes[0].robots.as_slice(), [1, 2]);
         assert_eq!(r1.fixes[0].robots.as_slice(), [2, 1]);
+    }
+
+    #[test]
+    fn an_estimate_that_refuses_this_robot_s_own_bearings_three_times_is_dropped() {
+        // Both see a still target 20 cm ahead for 3 s: the filter is sure of it.
+        let (mut left, mut right) = facing_pair();
+        let target = Point2::new(0.0, 0.2);
+        let (left_scan, right_scan) = scans_towards(target);
+        let (mut to_left, mut to_right) = (Vec::new(), Vec::new());
+        let mut t = 0.0;
+        while t < 3.0 {
+            let l = step(&mut left, t, &left_scan, &to_left);
+            let r = step(&mut right, t, &right_scan, &to_right);
+            to_left = vec![packet(2, &r)];
+            to_right = vec![packet(1, &l)];
+            t += 0.05;
+        }
+        assert!(
+            left.estimator
+                .estimate_at(Time::from_secs_f64(t).expect("time"))
+                .is_some()
+        );
+        // Then this robot alone sees it 5 degrees off (the estimate was wrong, or the
+        // target jumped): far outside the gate of a sure filter.
+        let pose = Pose::new(-0.045, 0.0, std::f64::consts::FRAC_PI_2);
+        let alpha = pose.relative_bearing_to(&target) + 5f64.to_radians();
+        let moved = scan_at(alpha);
+        let mut refused = Vec::new();
+        for k in 0..8 {
+            let output = step(&mut left, t + 0.05 * f64::from(k), &moved, &[]);
+            refused.push(
+                output
+                    .events
+                    .iter()
+                    .any(|e| matches!(e, TrackerEvent::BearingRefused { robot: 1, .. })),
+            );
+        }
+        // The first three are refused, and then the estimate is dropped, not the
+        // bearings (the filter alone would refuse six before it starts again).
+        assert_eq!(
+            refused,
+            [true, true, true, false, false, false, false, false]
+        );
     }
 
     #[test]
