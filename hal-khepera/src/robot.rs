@@ -139,6 +139,7 @@ impl<T: Transport> KheperaRobot<T> {
             radio_reads_failed: 0,
             radio_sends_failed: 0,
             radio_sends_unconfirmed: 0,
+
             // The first read asks the status: a turret that cannot send shows at once.
             radio_reads: RadioReads::Ask,
             counter_offset: EncoderCounts { left: 0, right: 0 },
@@ -530,6 +531,37 @@ impl<T: Transport> KheperaRobot<T> {
         });
     }
 
+    /// Sends a command that acts as it arrives (a radio send), once: a reply lost or
+    /// damaged on the line most likely followed a command that acted, and sending it
+    /// again costs another transaction that may stall (and, for a radio send, a
+    /// duplicate the teammate must read). None then. Sent again only when the robot
+    /// says it did not take it, or after it reset.
+    fn transact_acting(&mut self, command: &Command) -> Result<Option<Reply>, KheperaError> {
+        let reply = match self.link.transact_once(command) {
+            Err(KheperaError::CommandNotFound { .. } | KheperaError::Rejected { .. }) => {
+                self.transact(command)
+            }
+            Err(KheperaError::RobotReset { .. }) => {
+                self.recover_from_reset()?;
+                self.transact(command)
+            }
+            other => other,
+        };
+        match reply {
+            Ok(reply) => Ok(Some(reply)),
+            Err(error @ (KheperaError::Disconnected | KheperaError::Io(_))) => Err(error),
+            Err(KheperaError::RobotReset { .. }) => {
+                self.recover_from_reset()?;
+                Ok(None)
+            }
+            Err(error) => {
+                let command = crate::link::describe(command);
+                tracing::debug!(%error, "{command} may have acted: its reply was lost");
+                Ok(None)
+            }
+        }
+    }
+
     fn ack(&mut self, command: Command) -> Result<(), KheperaError> {
         match self.transact(&command)? {
             Reply::Ack(_) => Ok(()),
@@ -649,28 +681,12 @@ impl<T: Transport> TeamRadio for KheperaRobot<T> {
                 destination,
                 data: payload.to_vec(),
             });
-            let reply = match self.link.transact_once(&command) {
-                // The robot says it did not take the command: it sent nothing.
-                Err(KheperaError::CommandNotFound { .. } | KheperaError::Rejected { .. }) => {
-                    self.transact(&command)
-                }
-                other => other,
-            };
-            match reply {
-                Ok(Reply::Radio(RadioReply::Sent)) => {}
-                Ok(other) => return Err(Self::unexpected(&command, &other)),
-                Err(error @ (KheperaError::Disconnected | KheperaError::Io(_))) => {
-                    return Err(error);
-                }
-                Err(KheperaError::RobotReset { .. }) => self.recover_from_reset()?,
-                // The robot acts on a command as it arrives: a lost or damaged reply
-                // most likely followed a frame that went out, and sending it again
-                // would cost the teammate the read of a duplicate. The next cycle's
-                // frame is newer anyway.
-                Err(error) => {
-                    tracing::debug!(%error, "a radio send's reply was lost on the serial line");
-                    self.radio_sends_unconfirmed += 1;
-                }
+            match self.transact_acting(&command)? {
+                Some(Reply::Radio(RadioReply::Sent)) => {}
+                Some(other) => return Err(Self::unexpected(&command, &other)),
+                // A teammate would read a repeat as a duplicate; the next cycle's frame
+                // is newer anyway.
+                None => self.radio_sends_unconfirmed += 1,
             }
         }
         Ok(())
@@ -681,7 +697,24 @@ impl<T: Transport> TeamRadio for KheperaRobot<T> {
             RadioReads::Direct(_) => false,
             RadioReads::Drain => true,
             RadioReads::Ask => {
-                let status = self.radio_status()?;
+                // Asked once: a status lost on the line leaves the messages waiting for
+                // the next cycle, which asks again, rather than retry it now.
+                let command = Command::Radio(RadioCommand::Status);
+                let status = match self.link.transact_once(&command) {
+                    Ok(Reply::Radio(RadioReply::Status(status))) => status,
+                    Ok(other) => return Err(Self::unexpected(&command, &other)),
+                    Err(error @ (KheperaError::Disconnected | KheperaError::Io(_))) => {
+                        return Err(error);
+                    }
+                    Err(KheperaError::RobotReset { .. }) => {
+                        self.recover_from_reset()?;
+                        return Ok(None);
+                    }
+                    Err(error) => {
+                        tracing::debug!(%error, "a radio status was lost on the serial line");
+                        return Ok(None);
+                    }
+                };
                 if status.last_send_failed {
                     self.radio_sends_failed += 1;
                     tracing::debug!("the radio turret reports a failed send");

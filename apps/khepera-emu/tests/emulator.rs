@@ -829,6 +829,29 @@ fn memory_a_garbled_radio_read_is_a_counted_loss_not_a_retry() {
     );
 }
 
+#[test]
+fn memory_a_radio_status_lost_on_the_line_leaves_the_message_for_the_next_ask() {
+    let world = shared_world();
+    let mut first = memory_robot(&world, 0, FaultConfig::default(), CameraRead::Full);
+    // Reply 0 answers connect's B, 1 the status F (dropped), 2 the next F, 3 the R.
+    let mut second = memory_robot(
+        &world,
+        1,
+        FaultConfig::scripted(vec![(1, Fault::Drop)]),
+        CameraRead::Full,
+    );
+    first.send_radio(&[5; 16]).expect("sent");
+    world
+        .lock()
+        .expect("world lock")
+        .advance_to(Time::from_millis(50));
+    assert_eq!(second.receive_radio().expect("no error"), None);
+    assert_eq!(second.link_stats().retries, 0, "T,4,F was retried");
+    assert_eq!(second.radio_messages_lost(), 0);
+    let received = second.receive_radio().expect("a read");
+    assert_eq!(received.map(|p| p.payload), Some([5; 16]));
+}
+
 /// A robot whose banner comes `delay` after the port opens, as when it is switched on
 /// with the cable in.
 fn powered_up_robot(
