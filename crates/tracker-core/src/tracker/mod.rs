@@ -1658,6 +1658,39 @@ mod tests {
     }
 
     #[test]
+    fn own_bearings_refused_between_taken_ones_do_not_drop_the_estimate() {
+        let (mut left, mut right) = facing_pair();
+        let target = Point2::new(0.0, 0.2);
+        let (left_scan, right_scan) = scans_towards(target);
+        let (mut to_left, mut to_right) = (Vec::new(), Vec::new());
+        let mut t = 0.0;
+        while t < 3.0 {
+            let l = step(&mut left, t, &left_scan, &to_left);
+            let r = step(&mut right, t, &right_scan, &to_right);
+            to_left = vec![packet(2, &r)];
+            to_right = vec![packet(1, &l)];
+            t += 0.05;
+        }
+        // Outliers between good bearings: each is refused, and none is the third in
+        // a row.
+        let pose = Pose::new(-0.045, 0.0, std::f64::consts::FRAC_PI_2);
+        let outlier = scan_at(pose.relative_bearing_to(&target) + 5f64.to_radians());
+        let mut refused = Vec::new();
+        for k in 0..10 {
+            let scan = if k % 2 == 0 { &outlier } else { &left_scan };
+            let output = step(&mut left, t + 0.05 * f64::from(k), scan, &[]);
+            refused.push(
+                output
+                    .events
+                    .iter()
+                    .any(|e| matches!(e, TrackerEvent::BearingRefused { robot: 1, .. })),
+            );
+        }
+        let expected: Vec<bool> = (0..10).map(|k| k % 2 == 0).collect();
+        assert_eq!(refused, expected);
+    }
+
+    #[test]
     fn a_frame_as_old_as_the_configured_age_still_finds_its_partner() {
         // With tracker.max_frame_age_s = 2.5, a frame 2.5 s late (a stalled link) is
         // accepted, and this robot still remembers its own bearing of that time.
