@@ -830,6 +830,44 @@ fn memory_a_garbled_radio_read_is_a_counted_loss_not_a_retry() {
 }
 
 #[test]
+fn memory_in_a_team_of_three_a_cycle_reads_a_frame_per_teammate_before_it_asks() {
+    let team = Team::built_in("team-3").expect("built-in scenario");
+    let world = Arc::new(Mutex::new(team.build_world(1).expect("valid world")));
+    let mut robots: Vec<_> = (0..3)
+        .map(|i| memory_robot(&world, i, FaultConfig::default(), CameraRead::Full))
+        .collect();
+    // Robot 3's send ends its cycle: the next one expects a frame from each teammate.
+    robots[2].send_radio(&[3; 16]).expect("sent");
+    robots[0].send_radio(&[1; 16]).expect("sent");
+    robots[1].send_radio(&[2; 16]).expect("sent");
+    world
+        .lock()
+        .expect("world lock")
+        .advance_to(Time::from_millis(50));
+    let reader = &mut robots[2];
+    let before = reader.link_stats().transactions;
+    let mut payloads: Vec<u8> = (0..2)
+        .map(|_| {
+            let packet = reader.receive_radio().expect("a read").expect("a frame");
+            packet.payload[0]
+        })
+        .collect();
+    payloads.sort_unstable();
+    assert_eq!(payloads, [1, 2]);
+    assert_eq!(
+        reader.link_stats().transactions - before,
+        2,
+        "two reads and no status"
+    );
+    assert_eq!(reader.receive_radio().expect("the status"), None);
+    assert_eq!(
+        reader.link_stats().transactions - before,
+        3,
+        "then the status"
+    );
+}
+
+#[test]
 fn memory_a_radio_status_lost_on_the_line_leaves_the_message_for_the_next_ask() {
     let world = shared_world();
     let mut first = memory_robot(&world, 0, FaultConfig::default(), CameraRead::Full);
