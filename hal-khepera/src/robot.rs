@@ -536,6 +536,24 @@ impl<T: Transport> KheperaRobot<T> {
     /// again costs another transaction that may stall (and, for a radio send, a
     /// duplicate the teammate must read). None then. Sent again only when the robot
     /// says it did not take it, or after it reset.
+    /// One attempt of `command`, for a caller that copes with a reply lost on the line:
+    /// the outer error ends the link (a port gone, or a reset the robot could not be
+    /// set up again after), the inner one is the line's (after a reset the robot is
+    /// set up again and the reset returned, the command lost).
+    fn transact_once_on_the_line(
+        &mut self,
+        command: &Command,
+    ) -> Result<Result<Reply, KheperaError>, KheperaError> {
+        match self.link.transact_once(command) {
+            Err(error @ (KheperaError::Disconnected | KheperaError::Io(_))) => Err(error),
+            Err(reset @ KheperaError::RobotReset { .. }) => {
+                self.recover_from_reset()?;
+                Ok(Err(reset))
+            }
+            other => Ok(other),
+        }
+    }
+
     fn transact_acting(&mut self, command: &Command) -> Result<Option<Reply>, KheperaError> {
         let reply = match self.link.transact_once(command) {
             Err(KheperaError::CommandNotFound { .. } | KheperaError::Rejected { .. }) => {
@@ -700,16 +718,10 @@ impl<T: Transport> TeamRadio for KheperaRobot<T> {
                 // Asked once: a status lost on the line leaves the messages waiting for
                 // the next cycle, which asks again, rather than retry it now.
                 let command = Command::Radio(RadioCommand::Status);
-                let status = match self.link.transact_once(&command) {
+                let status = match self.transact_once_on_the_line(&command)? {
                     Ok(Reply::Radio(RadioReply::Status(status))) => status,
                     Ok(other) => return Err(Self::unexpected(&command, &other)),
-                    Err(error @ (KheperaError::Disconnected | KheperaError::Io(_))) => {
-                        return Err(error);
-                    }
-                    Err(KheperaError::RobotReset { .. }) => {
-                        self.recover_from_reset()?;
-                        return Ok(None);
-                    }
+                    Err(KheperaError::RobotReset { .. }) => return Ok(None),
                     Err(error) => {
                         tracing::debug!(%error, "a radio status was lost on the serial line");
                         return Ok(None);
@@ -745,14 +757,10 @@ impl<T: Transport> KheperaRobot<T> {
         let command = Command::Radio(RadioCommand::Read);
         // Reading empties the turret's buffer, so a retry would lose this message and
         // read the next one (or none) in its place: read once, and say so if it fails.
-        let reply = match self.link.transact_once(&command) {
+        let reply = match self.transact_once_on_the_line(&command)? {
             Ok(reply) => reply,
-            Err(error @ (KheperaError::Disconnected | KheperaError::Io(_))) => return Err(error),
-            Err(KheperaError::RobotReset { .. }) => {
-                // The reset emptied the turret's buffer: nothing to read.
-                self.recover_from_reset()?;
-                return Ok(None);
-            }
+            // The reset emptied the turret's buffer: nothing to read.
+            Err(KheperaError::RobotReset { .. }) => return Ok(None),
             Err(error) if asked => {
                 tracing::warn!(%error, "a radio message was lost on the serial line");
                 self.radio_messages_lost += 1;

@@ -1614,9 +1614,10 @@ mod tests {
         assert_eq!(r1.fixes[0].robots.as_slice(), [2, 1]);
     }
 
-    #[test]
-    fn an_estimate_that_refuses_this_robot_s_own_bearings_three_times_is_dropped() {
-        // Both see a still target 20 cm ahead for 3 s: the filter is sure of it.
+    /// The left robot of [`facing_pair`] after both saw a still target 20 cm ahead for
+    /// 3 s, sharing frames (its filter is sure of it): the robot, the target, the
+    /// robot's scan of it and the time reached.
+    fn sure_of_a_still_target() -> (RobotTracker, Point2<f64>, Scan, f64) {
         let (mut left, mut right) = facing_pair();
         let target = Point2::new(0.0, 0.2);
         let (left_scan, right_scan) = scans_towards(target);
@@ -1629,6 +1630,12 @@ mod tests {
             to_right = vec![packet(1, &l)];
             t += 0.05;
         }
+        (left, target, left_scan, t)
+    }
+
+    #[test]
+    fn an_estimate_that_refuses_this_robot_s_own_bearings_three_times_is_dropped() {
+        let (mut left, target, _, t) = sure_of_a_still_target();
         assert!(
             left.estimator
                 .estimate_at(Time::from_secs_f64(t).expect("time"))
@@ -1659,18 +1666,7 @@ mod tests {
 
     #[test]
     fn own_bearings_refused_between_taken_ones_do_not_drop_the_estimate() {
-        let (mut left, mut right) = facing_pair();
-        let target = Point2::new(0.0, 0.2);
-        let (left_scan, right_scan) = scans_towards(target);
-        let (mut to_left, mut to_right) = (Vec::new(), Vec::new());
-        let mut t = 0.0;
-        while t < 3.0 {
-            let l = step(&mut left, t, &left_scan, &to_left);
-            let r = step(&mut right, t, &right_scan, &to_right);
-            to_left = vec![packet(2, &r)];
-            to_right = vec![packet(1, &l)];
-            t += 0.05;
-        }
+        let (mut left, target, left_scan, t) = sure_of_a_still_target();
         // Outliers between good bearings: each is refused, and none is the third in
         // a row.
         let pose = Pose::new(-0.045, 0.0, std::f64::consts::FRAC_PI_2);

@@ -650,17 +650,21 @@ mod tests {
             .expect("checked against the reference frame instead");
     }
 
-    #[test]
-    fn the_witness_measures_both_ranges_and_the_distance_to_the_estimate() {
-        // The teammate at the origin facing +y, bearing 0: its ray is the y axis.
-        let teammate = RadioFrame {
+    /// The teammate at the origin facing +y, bearing 0: its ray is the y axis.
+    fn teammate_on_the_y_axis() -> RadioFrame {
+        RadioFrame {
             sender: 2,
             sequence: 0,
             time_ms: 0,
             pose: Pose::new(0.0, 0.0, std::f64::consts::FRAC_PI_2),
             bearing: Some(0.0),
             flags: FrameFlags::default(),
-        };
+        }
+    }
+
+    #[test]
+    fn the_witness_measures_both_ranges_and_the_distance_to_the_estimate() {
+        let teammate = teammate_on_the_y_axis();
         let seen_from = |from: Point2<f64>, towards: Point2<f64>| Witness {
             own_ray: Some(BearingRay {
                 origin: from,
@@ -722,14 +726,7 @@ mod tests {
 
     #[test]
     fn the_witness_refuses_crossings_beyond_the_camera_and_ignores_parallel_rays() {
-        let teammate = RadioFrame {
-            sender: 2,
-            sequence: 0,
-            time_ms: 0,
-            pose: Pose::new(0.0, 0.0, std::f64::consts::FRAC_PI_2),
-            bearing: Some(0.0),
-            flags: FrameFlags::default(),
-        };
+        let teammate = teammate_on_the_y_axis();
         let witness = |origin: Point2<f64>, bearing: f64| Witness {
             own_ray: Some(BearingRay {
                 origin,
