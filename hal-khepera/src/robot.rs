@@ -166,6 +166,9 @@ impl<T: Transport> KheperaRobot<T> {
                 robot.booted_at_connect = true;
                 robot.link.transact(&command)?
             }
+            // Short attempts miss a robot that stalls just then: wait for it once as
+            // long as a stall lasts before saying that nothing answers.
+            Err(KheperaError::Timeout { .. }) => robot.link.await_robot()?,
             other => other?,
         };
         let Reply::Versions { bios, protocol } = reply else {

@@ -1263,3 +1263,32 @@ fn memory_a_standing_command_is_sent_again_once_its_refresh_has_passed() {
     assert_eq!(robot.link_stats().transactions, transactions + 1);
     assert_eq!(robot.wheel_commands_skipped(), 0);
 }
+
+/// Connects to a robot whose first `lost` answers are dropped.
+fn connect_losing(lost: u64) -> Result<KheperaRobot<MemoryPort>, KheperaError> {
+    let world = shared_world();
+    let faults = FaultConfig::scripted((0..lost).map(|n| (n, Fault::Drop)).collect());
+    let config = KheperaConfig {
+        link: fast_link(),
+        acquisition_period_id: None,
+        ..KheperaConfig::default()
+    };
+    KheperaRobot::connect(MemoryPort::new(&world, 0, faults), config)
+}
+
+#[test]
+fn memory_connecting_waits_once_for_a_robot_whose_first_answers_are_lost() {
+    // Ten answers lost: the connect's four attempts and their markers all go
+    // unanswered (nine suffice for a later attempt to get through), then one wait as
+    // long as a stall hears the robot.
+    let robot = connect_losing(10).expect("the long wait hears the robot");
+    assert_eq!(robot.link_stats().transactions, 2);
+    // One more lost and nothing answers: a time-out, which the caller reports as
+    // no robot on the port.
+    let result = connect_losing(11);
+    assert!(
+        matches!(result, Err(KheperaError::Timeout { .. })),
+        "{:?}",
+        result.map(|_| ())
+    );
+}

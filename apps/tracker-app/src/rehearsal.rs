@@ -187,6 +187,8 @@ fn run_robot(
     let _finished = Finished { line, index };
     let team = rehearsal.team;
     let id = team.robots[index].id;
+    // The robots share one log: each line of this thread's says whose it is.
+    let _span = tracing::info_span!("rehearsed", robot = id).entered();
     // Seeded as the emulator's: one seed, a stream per robot's session.
     let faults = FaultConfig {
         seed: rehearsal.seed,

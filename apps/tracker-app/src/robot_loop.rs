@@ -266,10 +266,11 @@ fn paced_cycles<R: Resync, C: Clock, S: Sink>(
         // Stamped with when the cycle really starts, so a late cycle pairs (or not) by
         // its real time rather than by the slot it was meant for.
         let time = clock.now();
+        let heard_before = robot.lines_heard();
         let flushed = match robot_loop.cycle_stamped(robot, time, || clock.now(), sink) {
             Err(error) if error.is_transient() => {
                 let down = Outage::begin(id, time, &error, sink)?;
-                let Some(back) = down.recover(robot, clock, pacing)? else {
+                let Some(back) = down.recover(robot, clock, pacing, heard_before)? else {
                     run.stopped = true;
                     break;
                 };
@@ -358,16 +359,25 @@ impl Outage {
     }
 
     /// Tries to bring the link back until it answers (its time), the clock is stopped
-    /// (None) or the budget is spent (an error).
+    /// (None) or the budget is spent (an error). `heard_before` is the count of lines
+    /// heard when the failed cycle began.
     fn recover<R: Resync, C: Clock>(
         &self,
         robot: &mut R,
         clock: &mut C,
         pacing: Pacing,
+        heard_before: u64,
     ) -> Result<Option<Time>, LoopError> {
         let mut back_off = FIRST_BACK_OFF;
         let mut heard = robot.lines_heard();
-        let mut silent_since = self.since;
+        // A cycle that failed after its retries may have lasted seconds while the robot
+        // kept answering (garbled, cut short): its silence starts at the failure then,
+        // not at the cycle's start, or one slow cycle spends the whole budget.
+        let mut silent_since = if heard == heard_before {
+            self.since
+        } else {
+            clock.now()
+        };
         loop {
             let message = match robot.resync() {
                 Ok(()) => return Ok(Some(clock.now())),
@@ -416,6 +426,8 @@ mod tests {
     use super::*;
     use crate::clock::ManualClock;
     use crate::record::{Entry, Happening};
+    use std::cell::Cell;
+    use std::rc::Rc;
     use tracker_core::geometry::Pose;
     use tracker_core::planning::Role;
     use tracker_core::radio::RADIO_PAYLOAD_LEN;
@@ -447,6 +459,33 @@ mod tests {
         heard_while_failing: bool,
         lines: u64,
         commands: Vec<WheelCommand>,
+        /// The failing reads take this long on the clock, the robot answering
+        /// (garbled, cut short) throughout or not.
+        slow_failure: Option<SlowFailure>,
+    }
+
+    struct SlowFailure {
+        clock_owes: Rc<Cell<Span>>,
+        lasts: Span,
+        heard: bool,
+    }
+
+    /// A manual clock that also runs on by what the robot's slow failures took.
+    struct SharedClock {
+        clock: ManualClock,
+        owes: Rc<Cell<Span>>,
+    }
+
+    impl Clock for SharedClock {
+        fn now(&mut self) -> Time {
+            self.clock.advance(self.owes.replace(Span::ZERO));
+            self.clock.now()
+        }
+
+        fn wait_until(&mut self, deadline: Time) -> bool {
+            self.clock.advance(self.owes.replace(Span::ZERO));
+            self.clock.wait_until(deadline)
+        }
     }
 
     impl Default for TestRobot {
@@ -460,6 +499,7 @@ mod tests {
                 heard_while_failing: false,
                 lines: 0,
                 commands: Vec::new(),
+                slow_failure: None,
             }
         }
     }
@@ -475,6 +515,12 @@ mod tests {
                 .as_ref()
                 .is_some_and(|r| r.contains(&self.reads))
             {
+                if let Some(slow) = &self.slow_failure {
+                    slow.clock_owes.set(slow.clock_owes.get() + slow.lasts);
+                    if slow.heard {
+                        self.lines += 1;
+                    }
+                }
                 return Err(Broken(self.failure));
             }
             Ok(EncoderCounts::default())
@@ -754,6 +800,55 @@ mod tests {
         assert_eq!(robot.commands.last(), Some(&WheelCommand::STOP));
         assert_eq!(cycle_times(&entries), vec![100]);
         assert_eq!(run.outages, 0);
+    }
+
+    /// A run whose second cycle fails after 1.5 s of retries (a 1 s budget), the
+    /// robot answering during them or not, and whose first resync after it fails
+    /// silently.
+    fn after_a_slow_failure(heard: bool) -> (TestRobot, PacedRun, Result<(), LoopError>) {
+        let owes = Rc::new(Cell::new(Span::ZERO));
+        let mut robot = TestRobot {
+            failing_reads: Some(2..=2),
+            failing_resyncs: 1,
+            slow_failure: Some(SlowFailure {
+                clock_owes: Rc::clone(&owes),
+                lasts: Span::from_millis(1500),
+                heard,
+            }),
+            ..TestRobot::default()
+        };
+        let mut clock = SharedClock {
+            clock: ManualClock::starting_at(Time::ZERO),
+            owes,
+        };
+        let mut entries = Vec::new();
+        let (run, ended) = run_paced(
+            &mut robot_loop(),
+            &mut robot,
+            &mut clock,
+            PACING,
+            &mut entries,
+        );
+        (robot, run, ended)
+    }
+
+    #[test]
+    fn a_cycle_that_failed_slowly_while_the_robot_answered_leaves_the_budget_whole() {
+        let (robot, run, ended) = after_a_slow_failure(true);
+        ended.expect("the robot answered until the cycle failed: its silence starts then");
+        assert_eq!(robot.resyncs, 2);
+        assert_eq!(run.outages, 1);
+    }
+
+    #[test]
+    fn a_cycle_that_failed_slowly_in_silence_spent_the_budget() {
+        let (robot, _, ended) = after_a_slow_failure(false);
+        let error = ended.expect_err("silent for 1.5 s of a 1 s budget");
+        assert!(
+            matches!(&error, LoopError::LinkLost { id: 1, since, .. } if *since == Time::from_millis(200)),
+            "{error}"
+        );
+        assert_eq!(robot.resyncs, 1);
     }
 
     #[test]

@@ -152,6 +152,12 @@ impl<W: Write> CsvExport<W> {
                     if column == "alpha_rad" {
                         header.push_str(",sigma_rad");
                     }
+                    if column == "estimate_y_m" {
+                        header.push_str(concat!(
+                            ",estimate_vx_mps,estimate_vy_mps",
+                            ",estimate_xx_m2,estimate_xy_m2,estimate_yy_m2"
+                        ));
+                    }
                 }
             }
         }
@@ -204,10 +210,18 @@ impl<W: Write> CsvExport<W> {
         if sigma {
             push_opt(line, seen.map(|s| s.1));
         }
-        push_xy(
-            line,
-            cycle.and_then(|c| c.estimate.as_ref()).map(|e| e.position),
-        );
+        let estimate = cycle.and_then(|c| c.estimate.as_ref());
+        push_xy(line, estimate.map(|e| e.position));
+        if sigma {
+            // The long layout is the one analyses read: the filter's velocity and
+            // covariance say what it believed and how sure it was, to check against
+            // the truth.
+            push_xy(line, estimate.map(|e| e.velocity));
+            let covariance = estimate.and_then(|e| e.covariance);
+            for entry in 0..3 {
+                push_opt(line, covariance.map(|c| c[entry]));
+            }
+        }
         push_opt(line, part.fix.map(|(t, _)| t.as_secs_f64()));
         push_xy(line, part.fix.map(|(_, p)| p));
         push_xy(line, cycle.and_then(|c| c.reference));
@@ -334,6 +348,19 @@ mod tests {
         })
     }
 
+    /// The cycle with an estimate whose covariance entries are 1, 2 and 3 mm^2.
+    fn with_estimate(mut entry: Entry) -> Entry {
+        if let Entry::Cycle(cycle) = &mut entry {
+            cycle.estimate = Some(crate::record::Estimate {
+                time: cycle.time,
+                position: [0.002, 0.198],
+                velocity: [0.0, 0.01],
+                covariance: Some([1e-6, 2e-6, 3e-6]),
+            });
+        }
+        entry
+    }
+
     fn export(layout: Layout, entries: &[Entry]) -> String {
         let mut out = Vec::new();
         let mut csv =
@@ -362,7 +389,7 @@ mod tests {
                 target: [0.0, 0.21],
                 robots: vec![[-0.045, 0.0, 0.0], [0.045, 0.0, 0.0]],
             }),
-            cycle(1, t1, Some(0.21)),
+            with_estimate(cycle(1, t1, Some(0.21))),
             Entry::Fix(Fix {
                 robot: 1,
                 time: t1,
@@ -409,11 +436,23 @@ mod tests {
         assert_eq!(lines.len(), 4, "{text}");
         assert_eq!(
             lines[0].split(',').count(),
-            4 + ROBOT_COLUMNS.len() + 1,
+            4 + ROBOT_COLUMNS.len() + 6,
             "{}",
             lines[0]
         );
         assert!(lines[0].contains(",alpha_rad,sigma_rad,"));
+        assert!(lines[0].contains(
+            ",estimate_x_m,estimate_y_m,estimate_vx_mps,estimate_vy_mps,estimate_xx_m2,"
+        ));
+        assert!(lines[0].contains(",estimate_yy_m2,fix_time_s,"));
+        // No estimate: its seven columns are empty; with one, its velocity and
+        // covariance follow it.
+        assert!(lines[1].contains(",0.010000,,,,,,,,"), "{}", lines[1]);
+        assert!(
+            lines[3].contains(",0.002000,0.198000,0.000000,0.010000,0.000001,0.000002,0.000003,"),
+            "{}",
+            lines[3]
+        );
         assert!(lines[1].starts_with("0.000,1,"));
         assert!(lines[1].contains(",0.200000,0.010000,"), "{}", lines[1]);
         assert!(lines[2].starts_with("0.000,2,"));
