@@ -31,7 +31,7 @@ pub struct LinkConfig {
     /// Longest time spent draining the boot banner after opening the port (its text
     /// and length are not documented).
     pub boot_drain_ms: u64,
-    /// After a time-out, how long the robot is waited for to answer the `B` marker
+    /// After a time-out, how long the robot is waited for to answer the marker (`B`)
     /// before anything else is sent: commands sent to a robot that stalls queue up
     /// behind it, and each can stall it again.
     pub stall_wait_ms: u64,
@@ -297,8 +297,9 @@ impl<T: Transport> Link<T> {
                 // ends the transaction instead ([`late_answer_counts`]).
                 if matches!(last_error, Some(KheperaError::Timeout { .. })) {
                     let first = (attempt == 2).then_some(Sent { at: sent_at, wire });
+                    let marker = marker_for(command, attempt - 1);
                     if let Some(reply) =
-                        self.settle_after_timeout(command, timeout, stall_wait, first)?
+                        self.settle_after_timeout(command, &marker, timeout, stall_wait, first)?
                     {
                         // The robot answers in order: a reply before the markers'
                         // answers the attempt they followed.
@@ -389,8 +390,9 @@ impl<T: Transport> Link<T> {
     }
 
     /// After a time-out, makes sure the late reply (if it comes at all) is not taken
-    /// for the retry's: the robot answers in order, so `B` is sent as a marker and
-    /// everything before its `b` belongs to the failed attempt. A reply dropped on the
+    /// for the retry's: the robot answers in order, so `marker` is sent (`B`, or in a
+    /// transaction's second settle `E`: see [`marker_for`]) and everything before its
+    /// answer belongs to the failed attempt. A reply dropped on the
     /// way costs one short round trip instead of a whole time-out of quiet. A robot
     /// that stalls is waited for (up to `stall_wait`) until it answers the marker. The marker is sent a second time in case its own
     /// answer was lost, and no more: every command sent to a stalled robot queues
@@ -401,6 +403,7 @@ impl<T: Transport> Link<T> {
     fn settle_after_timeout(
         &mut self,
         command: &Command,
+        marker: &Command,
         timeout: Duration,
         stall_wait: Duration,
         first: Option<Sent>,
@@ -408,9 +411,8 @@ impl<T: Transport> Link<T> {
         let mut answer = None;
         // Half a reply that never ended would swallow the marker's answer.
         self.pending.clear();
-        let marker = Command::Versions;
         let marker_bytes = marker.encode();
-        let (_, marker_timeout) = self.attempt_timing(&marker, &marker_bytes);
+        let (_, marker_timeout) = self.attempt_timing(marker, &marker_bytes);
         let give_up = self.transport.now() + timeout + stall_wait;
         let mut late = false;
         for marker_sent in 1..=2 {
@@ -427,10 +429,8 @@ impl<T: Transport> Link<T> {
                 if is_banner_line(&line) {
                     self.reset_seen(command)?;
                 }
-                let versions = |r: &Reply| matches!(r, Reply::Versions { .. });
-                if Reply::parse(&line).is_ok_and(|r| versions(&r))
-                    || salvage(&line, versions).is_some()
-                {
+                let marks = |r: &Reply| r.answers(marker);
+                if Reply::parse(&line).is_ok_and(|r| marks(&r)) || salvage(&line, marks).is_some() {
                     if late {
                         self.stats.late_replies += 1;
                     }
@@ -597,6 +597,22 @@ impl<T: Transport> Link<T> {
             Err(e) if is_disconnect(&e) => Err(KheperaError::Disconnected),
             Err(e) => Err(KheperaError::Io(e)),
         }
+    }
+}
+
+/// The marker of a transaction's `round`-th settle (from 1): `B`, then a speed read
+/// (`E`), in turn. A stall longer than a settle's wait holds its markers back behind
+/// the retry, and their answers come during the next settle: with one letter, that
+/// settle would take the first `b` for its own marker's and the retry after it would
+/// be answered by the attempt before (counters a second old, dated now). Neither
+/// changes anything on the robot; a transaction that reads the speed marks with `K`.
+fn marker_for(command: &Command, round: u32) -> Command {
+    if round % 2 == 1 {
+        Command::Versions
+    } else if matches!(command, Command::ReadSpeed) {
+        Command::MotionStatus
+    } else {
+        Command::ReadSpeed
     }
 }
 
@@ -901,6 +917,39 @@ mod tests {
         let mut silent = link(&[]);
         silent.transact(&camera).expect_err("no reply");
         assert_eq!(silent.last_answer_written_at(), None);
+    }
+
+    #[test]
+    fn a_transaction_s_settles_mark_with_b_then_with_e() {
+        // Nothing answers: every settle sends its two markers, B the first time and E
+        // the second, so the second cannot take the first's late `b` for its own.
+        let mut link = link(&[]);
+        link.config.retries = 2;
+        link.transact(&Command::ReadPosition).expect_err("no reply");
+        assert_eq!(written(&link), "H\nB\nB\nH\nE\nE\nH\n");
+        // A transaction that reads the speed marks with K in its second settle.
+        let mut speed = self::link(&[]);
+        speed.config.retries = 2;
+        speed.transact(&Command::ReadSpeed).expect_err("no reply");
+        assert_eq!(written(&speed), "E\nB\nB\nE\nK\nK\nE\n");
+    }
+
+    #[test]
+    fn a_late_b_is_not_taken_for_the_second_settle_s_marker() {
+        // H's reply and the first settle's markers come 1.8 s late, during the second
+        // settle (the first gave up at 1.2 s): only the second's own marker (E) ends
+        // it, and the retry's reply is the third H's, not the second's.
+        let mut link = link(&["", "", "", "", "", "", "h,3,3\r\n"]);
+        link.config.retries = 2;
+        link.transport.late = Some((
+            Duration::from_millis(1800),
+            "h,1,1\r\nb,5.02,5.01\r\nb,5.02,5.01\r\nh,2,2\r\ne,0,0\r\n",
+        ));
+        assert_eq!(
+            link.transact(&Command::ReadPosition).expect("H"),
+            Reply::Position { left: 3, right: 3 }
+        );
+        assert_eq!(written(&link), "H\nB\nB\nH\nE\nE\nH\n");
     }
 
     #[test]

@@ -1292,3 +1292,36 @@ fn memory_connecting_waits_once_for_a_robot_whose_first_answers_are_lost() {
         result.map(|_| ())
     );
 }
+
+#[test]
+fn memory_a_retry_is_answered_by_its_own_reply_when_a_stall_holds_the_markers_back() {
+    // The first `H`'s reply stalls 2 s, longer than the link waits for its markers'
+    // answers: its markers and the retry queue behind it. The retry's settle must not
+    // take the first markers' `b` for its own, or the next retry is answered by the
+    // one before (counters seconds old, dated now).
+    let world = shared_world();
+    let faults = FaultConfig::scripted(vec![(1, Fault::Stall(Duration::from_secs(2)))]);
+    let config = KheperaConfig {
+        link: LinkConfig {
+            baud: 115_200,
+            reply_slack_ms: 20,
+            drain_quiet_ms: 5,
+            stall_wait_ms: 1200,
+            ..LinkConfig::default()
+        },
+        acquisition_period_id: None,
+        ..KheperaConfig::default()
+    };
+    let mut robot =
+        KheperaRobot::connect(MemoryPort::new(&world, 0, faults), config).expect("connects");
+    robot
+        .read_encoders()
+        .expect("the counters, after the stall");
+    let stale = robot.link_stats().stale_lines;
+    robot.read_encoders().expect("the counters");
+    assert_eq!(
+        robot.link_stats().stale_lines,
+        stale,
+        "a reply left over from the first read came during the second: the first took an older attempt's answer"
+    );
+}
