@@ -125,6 +125,9 @@ pub struct Link<T: Transport> {
     /// When the attempt that the last transaction's reply answered was written, on
     /// the transport's clock: the robot reads its sensors as a command arrives.
     answered_sent_at: Option<Duration>,
+    /// How many settles the link has made: each marks with the next letter of
+    /// [`MARKERS`].
+    settles: usize,
     pub stats: LinkStats,
 }
 
@@ -164,6 +167,7 @@ impl<T: Transport> Link<T> {
             pending: Vec::new(),
             timer: ReplyTimer::default(),
             answered_sent_at: None,
+            settles: 0,
             stats: LinkStats::default(),
         }
     }
@@ -297,7 +301,8 @@ impl<T: Transport> Link<T> {
                 // ends the transaction instead ([`late_answer_counts`]).
                 if matches!(last_error, Some(KheperaError::Timeout { .. })) {
                     let first = (attempt == 2).then_some(Sent { at: sent_at, wire });
-                    let marker = marker_for(command, attempt - 1);
+                    let marker = marker_for(command, self.settles);
+                    self.settles = self.settles.wrapping_add(1);
                     if let Some(reply) =
                         self.settle_after_timeout(command, &marker, timeout, stall_wait, first)?
                     {
@@ -390,9 +395,9 @@ impl<T: Transport> Link<T> {
     }
 
     /// After a time-out, makes sure the late reply (if it comes at all) is not taken
-    /// for the retry's: the robot answers in order, so `marker` is sent (`B`, or in a
-    /// transaction's second settle `E`: see [`marker_for`]) and everything before its
-    /// answer belongs to the failed attempt. A reply dropped on the
+    /// for the retry's: the robot answers in order, so `marker` is sent (`B`, `E`, `K` or
+    /// `N` in turn: see [`marker_for`]) and everything before its answer belongs to the
+    /// failed attempt. A reply dropped on the
     /// way costs one short round trip instead of a whole time-out of quiet. A robot
     /// that stalls is waited for (up to `stall_wait`) until it answers the marker. The marker is sent a second time in case its own
     /// answer was lost, and no more: every command sent to a stalled robot queues
@@ -600,20 +605,29 @@ impl<T: Transport> Link<T> {
     }
 }
 
-/// The marker of a transaction's `round`-th settle (from 1): `B`, then a speed read
-/// (`E`), in turn. A stall longer than a settle's wait holds its markers back behind
-/// the retry, and their answers come during the next settle: with one letter, that
-/// settle would take the first `b` for its own marker's and the retry after it would
-/// be answered by the attempt before (counters a second old, dated now). Neither
-/// changes anything on the robot; a transaction that reads the speed marks with `K`.
-fn marker_for(command: &Command, round: u32) -> Command {
-    if round % 2 == 1 {
-        Command::Versions
-    } else if matches!(command, Command::ReadSpeed) {
-        Command::MotionStatus
-    } else {
-        Command::ReadSpeed
-    }
+/// The commands that mark the end of a failed attempt's replies, in turn: `B`, a speed
+/// read (`E`), a motion status (`K`), the proximity sensors (`N`). None changes
+/// anything on the robot.
+const MARKERS: [Command; 4] = [
+    Command::Versions,
+    Command::ReadSpeed,
+    Command::MotionStatus,
+    Command::ReadProximity,
+];
+
+/// The marker of the link's `settle`-th settle (from 0), never `command` itself. A
+/// stall longer than a settle's wait holds its markers back behind what follows,
+/// and their answers come during later settles, of this transaction or the next:
+/// with one letter, a later settle would take an earlier one's answer for its own
+/// and the retry after it would be answered by an attempt before (counters seconds
+/// old, dated now). Markers in turn are confused only four settles apart.
+fn marker_for(command: &Command, settle: usize) -> Command {
+    let mut others = MARKERS.iter().filter(|marker| *marker != command);
+    let count = if MARKERS.contains(command) { 3 } else { 4 };
+    others
+        .nth(settle % count)
+        .cloned()
+        .unwrap_or(Command::Versions)
 }
 
 /// A reply at the end of a line that a cut-short line ran into: a reply that lost its
@@ -920,18 +934,24 @@ mod tests {
     }
 
     #[test]
-    fn a_transaction_s_settles_mark_with_b_then_with_e() {
+    fn a_transaction_s_settles_mark_with_b_then_e_then_k() {
         // Nothing answers: every settle sends its two markers, B the first time and E
         // the second, so the second cannot take the first's late `b` for its own.
         let mut link = link(&[]);
         link.config.retries = 2;
         link.transact(&Command::ReadPosition).expect_err("no reply");
         assert_eq!(written(&link), "H\nB\nB\nH\nE\nE\nH\n");
-        // A transaction that reads the speed marks with K in its second settle.
+        // Three settles, three letters; one that reads the speed skips its own.
+        let mut three = self::link(&[]);
+        three.config.retries = 3;
+        three
+            .transact(&Command::ReadPosition)
+            .expect_err("no reply");
+        assert_eq!(written(&three), "H\nB\nB\nH\nE\nE\nH\nK\nK\nH\n");
         let mut speed = self::link(&[]);
-        speed.config.retries = 2;
+        speed.config.retries = 3;
         speed.transact(&Command::ReadSpeed).expect_err("no reply");
-        assert_eq!(written(&speed), "E\nB\nB\nE\nK\nK\nE\n");
+        assert_eq!(written(&speed), "E\nB\nB\nE\nK\nK\nE\nN\nN\nE\n");
     }
 
     #[test]

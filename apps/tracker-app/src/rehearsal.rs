@@ -649,11 +649,12 @@ mod tests {
     }
 
     #[test]
-    fn the_oracle_s_truth_keeps_the_target_where_the_estimate_loses_it() {
-        // The harsh mix, seeds 1 to 10, 30 s: 90.0 % with the robots' own estimates,
-        // 92.5 % with the truth, 94.0 % with its position alone, 88.3 % with its
-        // velocity alone (when written; before images were dated by the retry that
-        // took them, own was 82 % and the truth's position gained 9 points).
+    fn the_oracle_s_truth_keeps_the_target_in_view_and_its_velocity_alone_does_not() {
+        // The harsh mix, seeds 1 to 10, 30 s: 95.8 % with the robots' own estimates,
+        // 94.6 % with the truth, 94.2 % with its position alone, 84.7 % with its
+        // velocity alone (when written). The truth used to beat the own estimate by 8
+        // points: replies dated by the attempt they answer and markers in turn made
+        // the difference. The hook must take effect, and the truth keep the target.
         let mean = |oracle| {
             (1..=10)
                 .map(|seed| rehearsed_with(harsh(), seed, 30.0, oracle).all_in_view_share())
@@ -664,10 +665,17 @@ mod tests {
         let all = mean(Some(OracleKind::All));
         let position = mean(Some(OracleKind::Position));
         let velocity = mean(Some(OracleKind::Velocity));
-        assert!(all > 0.9 && all > own, "all {all}, own {own}");
         assert!(
-            velocity < position,
-            "velocity {velocity}, position {position}"
+            all > 0.9 && position > 0.9,
+            "all {all}, position {position}"
+        );
+        assert!(
+            (all - own).abs() > 1e-6,
+            "the oracle changed nothing: {all}"
+        );
+        assert!(
+            velocity < position && velocity < own,
+            "velocity {velocity}, position {position}, own {own}"
         );
     }
 
