@@ -66,8 +66,11 @@ const SAFE_HOLD: Span = Span::from_millis(3000);
 const LONG_HOLD_PERIODS: f64 = 2.0;
 /// A command held on a stalling link may stand for its own hold and, when a stall
 /// falls inside the next cycle (after its readings, before its command), one more.
-/// Its turn must keep a seen target in view that long.
-const KEEP_IN_VIEW_HOLDS: f64 = 2.0;
+/// Its turn keeps a seen target in view for one: sized for two, no turn outwards fits
+/// in one wheel unit, the formation narrows until a teammate's body hides the target,
+/// and rehearsed on the harsh mix one hold keeps the target in both views 2 to 5
+/// points more of the time (seeds 1 to 7200; half a hold loses it by angle instead).
+const KEEP_IN_VIEW_HOLDS: f64 = 1.0;
 /// ... short of the view's edge by this much, rad (1 degree: the bearing noise).
 const KEEP_IN_VIEW_SLACK_RAD: f64 = 0.0175;
 /// Before a plan, commands are sized as if held at least this long.
@@ -2448,10 +2451,10 @@ mod tests {
         config.camera.mount_offset_m = 0.03;
         let start = Pose::new(0.0, 0.0, 0.0);
         let mut robot = tracker_with(config, 1, Role::Left, start, (2, Role::Right));
-        // A link that stalled for 0.8 s: each command may stand 1.6 s.
+        // A link that stalled for 0.8 s: each command may stand that long.
         robot.hold.observe(Span::from_millis(800));
+        assert_relative_eq!(robot.hold.seconds(), 0.8, epsilon = 1e-12);
         let hold_s = KEEP_IN_VIEW_HOLDS * robot.hold.seconds();
-        assert_relative_eq!(hold_s, 1.6, epsilon = 1e-12);
         let half_view = 0.5 * robot.config.camera.field_of_view_rad;
         let edge = half_view - KEEP_IN_VIEW_SLACK_RAD;
         // Anywhere, heading anywhere: the bound is the robot's own.
