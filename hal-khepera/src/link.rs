@@ -620,14 +620,11 @@ const MARKERS: [Command; 4] = [
 /// and their answers come during later settles, of this transaction or the next:
 /// with one letter, a later settle would take an earlier one's answer for its own
 /// and the retry after it would be answered by an attempt before (counters seconds
-/// old, dated now). Markers in turn are confused only four settles apart.
+/// old, dated now). Markers in turn are confused only three or four settles apart.
 fn marker_for(command: &Command, settle: usize) -> Command {
-    let mut others = MARKERS.iter().filter(|marker| *marker != command);
-    let count = if MARKERS.contains(command) { 3 } else { 4 };
-    others
-        .nth(settle % count)
-        .cloned()
-        .unwrap_or(Command::Versions)
+    let others = || MARKERS.iter().filter(|marker| *marker != command);
+    let index = settle % others().count();
+    others().nth(index).cloned().unwrap_or(Command::Versions)
 }
 
 /// A reply at the end of a line that a cut-short line ran into: a reply that lost its
