@@ -615,7 +615,7 @@ mod tests {
     fn the_fault_mix_without_stalls_keeps_the_target_in_both_views() {
         // The README's mix but its stalls: 84.9 % on these seeds when written; a
         // drop below 75 % is a regression of the driver or the tracker on a faulty
-        // line. (With the stalls the mean is about 77 % on seeds 1 to 200, short of issue 10's 90 %.)
+        // line. (With the stalls, the test below.)
         let faults = FaultConfig {
             stall_probability: 0.0,
             ..harsh()
@@ -625,6 +625,26 @@ mod tests {
             .collect();
         let mean = shares.iter().sum::<f64>() / shares.len() as f64;
         assert!(mean > 0.75, "mean {mean:.3}: {shares:?}");
+    }
+
+    #[test]
+    fn the_harsh_fault_mix_keeps_the_target_in_both_views_nine_tenths_of_the_time() {
+        // Issue 10's goal, by the emulated world's truth: the README's mix, a minute
+        // per seed. Seeds 1 to 200 gave 92.7 % when written (91.8 % over seeds 1 to
+        // 200, 1001 to 1200, ..., 7001 to 7200; 100-seed halves 90.4 to 93.4 %), 3
+        // runs below half, none ended early. 200 seeds keep the mean's chance spread
+        // (about 1 point) inside the margin; fewer would not.
+        let shares: Vec<f64> = (1..=200)
+            .map(|seed| {
+                let outcome = rehearsed(harsh(), seed, 60.0);
+                assert_eq!(outcome.failures, [None, None], "seed {seed}");
+                outcome.all_in_view_share()
+            })
+            .collect();
+        let mean = shares.iter().sum::<f64>() / shares.len() as f64;
+        let below_half = shares.iter().filter(|&&share| share < 0.5).count();
+        assert!(mean >= 0.90, "mean {mean:.3}");
+        assert!(below_half <= 10, "{below_half} runs below half");
     }
 
     #[test]
