@@ -631,7 +631,7 @@ mod tests {
     fn the_harsh_fault_mix_keeps_the_target_in_both_views_nine_tenths_of_the_time() {
         // Issue 10's goal, by the emulated world's truth: the README's mix, a minute
         // per seed. Seeds 1 to 200 gave 92.7 % when written (91.8 % over seeds 1 to
-        // 200, 1001 to 1200, ..., 7001 to 7200; 100-seed halves 90.4 to 93.4 %), 3
+        // 200, 1001 to 1200, ..., 7001 to 7200; 100-seed halves 89.8 to 93.4 %), 3
         // runs below half, none ended early. 200 seeds keep the mean's chance spread
         // (about 1 point) inside the margin; fewer would not.
         let shares: Vec<f64> = (1..=200)
