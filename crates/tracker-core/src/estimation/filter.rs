@@ -114,6 +114,9 @@ pub struct FilterCounters {
     pub starts_apart: u64,
     /// Starts from one bearing and a range prior, not from a fix.
     pub starts_alone: u64,
+    /// Bearings fused into the models' states (a bearing in order costs one; a late
+    /// one re-fuses the window's bearings newer than itself): the filter's work.
+    pub fuses: u64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -172,6 +175,15 @@ struct TimedBearing {
     ray: BearingRay,
 }
 
+/// A bearing in the unfolded window with the state it leaves the filter in: a late
+/// bearing then starts from its predecessor's state and re-runs only the bearings
+/// newer than itself, not the whole window.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Held {
+    bearing: TimedBearing,
+    after: Mixture,
+}
+
 /// The filter of this module's documentation.
 #[derive(Debug, Clone)]
 pub struct BearingFilter {
@@ -179,10 +191,10 @@ pub struct BearingFilter {
     lag: Span,
     /// The state with every bearing older than the window folded in.
     folded: Option<Mixture>,
-    /// Bearings after `folded.time`, in time order.
-    pending: Vec<TimedBearing>,
-    /// `folded` run through `pending`: what estimates are made from.
-    head: Option<Mixture>,
+    /// Bearings after `folded.time`, in time order, each with `folded` run through it
+    /// and those before it. The last one's state is the head, which estimates are
+    /// made from.
+    pending: Vec<Held>,
     refusals_in_a_row: u32,
     last_taken: Option<Time>,
     /// The cameras' greatest range, if known ([`TargetEstimator::set_camera_range`]).
@@ -200,7 +212,6 @@ impl BearingFilter {
             lag,
             folded: None,
             pending: Vec::new(),
-            head: None,
             refusals_in_a_row: 0,
             last_taken: None,
             max_range_m: None,
@@ -242,14 +253,21 @@ impl BearingFilter {
             weights,
         };
         self.folded = Some(state);
-        self.head = Some(state);
         self.pending.clear();
         self.refusals_in_a_row = 0;
         self.last_taken = Some(time);
     }
 
     fn started(&self) -> bool {
-        self.head.is_some()
+        self.folded.is_some()
+    }
+
+    /// The folded state run through every pending bearing.
+    fn head(&self) -> Option<&Mixture> {
+        self.pending
+            .last()
+            .map(|held| &held.after)
+            .or(self.folded.as_ref())
     }
 
     /// Fuses one bearing ray taken at `time`.
@@ -264,33 +282,18 @@ impl BearingFilter {
             self.counters.bearings_too_late += 1;
             return BearingOutcome::TooLate;
         }
-        // Gate against the estimate at the bearing's own time: the folded state run
-        // through the bearings before it (a late teammate bearing is up to a second
-        // old, in which the target moves centimetres, far outside the gate).
-        // The head is the folded state run through every pending bearing, so a
-        // bearing newer than all of them is gated against it and fused onto it alone;
-        // only a late one makes the window run again.
-        let before = self.pending.partition_point(|b| b.time <= time);
-        let in_order = before == self.pending.len();
-        let then = match self.head {
-            Some(head) if in_order => head,
-            _ => self.pending[..before]
-                .iter()
-                .fold(folded, |state, bearing| {
-                    fuse(&state, bearing, &self.config, self.max_range_m)
-                }),
+        // Gate against the estimate at the bearing's own time: the state the bearings
+        // before it leave (a late teammate bearing is up to a second old, in which the
+        // target moves centimetres, far outside the gate).
+        let before = self
+            .pending
+            .partition_point(|held| held.bearing.time <= time);
+        let then = match before {
+            0 => folded,
+            _ => self.pending[before - 1].after,
         };
-        let prior = predict(
-            &mix(
-                &then,
-                (time - then.time).as_secs_f64().max(0.0),
-                &self.config,
-            ),
-            time,
-            &self.config,
-        )
-        .combined();
-        if update(&prior, &ray, self.config.gate_sigmas).is_none() {
+        let prior = prior_at(&then, time, &self.config);
+        if update(&prior.combined(), &ray, self.config.gate_sigmas).is_none() {
             self.counters.bearings_gated += 1;
             self.refusals_in_a_row += 1;
             if self.refusals_in_a_row >= RESTART_AFTER_REFUSALS {
@@ -302,51 +305,50 @@ impl BearingFilter {
         self.counters.bearings_taken += 1;
         self.last_taken = Some(self.last_taken.map_or(time, |t| t.max(time)));
         let bearing = TimedBearing { time, ray };
-        self.pending.insert(before, bearing);
-        // Folding moves bearings from the window into the folded state in the same
-        // order, which leaves the head as it was.
-        self.fold_older_than(self.newest_time() - self.lag);
-        if in_order {
-            self.head = Some(fuse(&then, &bearing, &self.config, self.max_range_m));
-        } else {
-            self.recompute_head();
+        self.counters.fuses += 1;
+        let after = update_models(&prior, &bearing, &self.config, self.max_range_m);
+        self.pending.insert(before, Held { bearing, after });
+        // The bearings newer than a late one are fused again after it, each from the
+        // state before it; one in order has none.
+        for k in before + 1..self.pending.len() {
+            let previous = self.pending[k - 1].after;
+            self.counters.fuses += 1;
+            self.pending[k].after = fuse(
+                &previous,
+                &self.pending[k].bearing,
+                &self.config,
+                self.max_range_m,
+            );
         }
+        // Folding takes bearings from the window with the states they left, so the
+        // head stays as it was.
+        self.fold_older_than(self.newest_time() - self.lag);
         BearingOutcome::Taken
     }
 
     fn newest_time(&self) -> Time {
-        let pending = self.pending.last().map(|b| b.time);
+        let pending = self.pending.last().map(|held| held.bearing.time);
         let folded = self.folded.map(|g| g.time);
         pending.max(folded).unwrap_or(Time::ZERO)
     }
 
     /// Folds the bearings before `until` into the folded state for good.
     fn fold_older_than(&mut self, until: Time) {
-        let Some(mut state) = self.folded else {
+        if self.folded.is_none() {
             return;
-        };
+        }
         let keep_from = self
             .pending
-            .partition_point(|b| b.time < until)
+            .partition_point(|held| held.bearing.time < until)
             .max(self.pending.len().saturating_sub(MAX_PENDING));
-        for bearing in self.pending.drain(..keep_from) {
-            state = fuse(&state, &bearing, &self.config, self.max_range_m);
+        if let Some(newest_folded) = self.pending.drain(..keep_from).next_back() {
+            self.folded = Some(newest_folded.after);
         }
-        self.folded = Some(state);
-    }
-
-    fn recompute_head(&mut self) {
-        self.head = self.folded.map(|folded| {
-            self.pending.iter().fold(folded, |state, bearing| {
-                fuse(&state, bearing, &self.config, self.max_range_m)
-            })
-        });
     }
 
     fn restart(&mut self) {
         self.counters.restarts += 1;
         self.folded = None;
-        self.head = None;
         self.pending.clear();
         self.refusals_in_a_row = 0;
     }
@@ -507,18 +509,35 @@ fn within_range(model: &Gaussian, origin: Point2<f64>, max_m: f64) -> Gaussian {
     }
 }
 
+/// The models mixed and predicted to `time`: the prior a bearing taken then is gated
+/// against and fused into.
+fn prior_at(state: &Mixture, time: Time, config: &FilterConfig) -> Mixture {
+    let dt = (time - state.time).as_secs_f64().max(0.0);
+    predict(&mix(state, dt, config), time, config)
+}
+
 /// Mixes, predicts to the bearing and fuses it into each model, weighing the models
-/// by how well each predicted it. A model whose gate refuses the bearing (the window
-/// was refolded after a late bearing) only moves in time and keeps its weight.
+/// by how well each predicted it.
 fn fuse(
     state: &Mixture,
     bearing: &TimedBearing,
     config: &FilterConfig,
     max_range_m: Option<f64>,
 ) -> Mixture {
-    let dt = (bearing.time - state.time).as_secs_f64().max(0.0);
-    let prior = predict(&mix(state, dt, config), bearing.time, config);
-    let mut posterior = prior;
+    let prior = prior_at(state, bearing.time, config);
+    update_models(&prior, bearing, config, max_range_m)
+}
+
+/// Fuses a bearing into each model of the prior at its time, weighing the models by
+/// how well each predicted it. A model whose gate refuses the bearing (the window was
+/// run again after a late bearing) only moves in time and keeps its weight.
+fn update_models(
+    prior: &Mixture,
+    bearing: &TimedBearing,
+    config: &FilterConfig,
+    max_range_m: Option<f64>,
+) -> Mixture {
+    let mut posterior = *prior;
     let mut likelihoods = [0.0; MODELS];
     for j in running(config) {
         if let Some((updated, likelihood)) =
@@ -631,8 +650,8 @@ impl TargetEstimator for BearingFilter {
     }
 
     fn estimate_at(&self, time: Time) -> Option<TargetEstimate> {
-        let head = self.head?;
-        let state = predict(&head, time, &self.config).combined();
+        let head = self.head()?;
+        let state = predict(head, time, &self.config).combined();
         // Asked about the past (a fix a little older than the newest bearing): the
         // mean runs back along the velocity; the covariance stays the head's.
         let back = (head.time - time).as_secs_f64().max(0.0);
@@ -647,12 +666,11 @@ impl TargetEstimator for BearingFilter {
     }
 
     fn last_fix_time(&self) -> Option<Time> {
-        self.head.and(self.last_taken)
+        self.head().and(self.last_taken)
     }
 
     fn reset(&mut self) {
         self.folded = None;
-        self.head = None;
         self.pending.clear();
         self.refusals_in_a_row = 0;
         self.last_taken = None;
@@ -843,6 +861,80 @@ mod tests {
         );
         assert!((a.position - b.position).norm() < 1e-9, "{a:?} {b:?}");
         assert!((a.velocity - b.velocity).norm() < 1e-9, "{a:?} {b:?}");
+    }
+
+    /// `team` robots side by side behind the target, 9 cm apart, moving with it.
+    fn team_at(team: usize, t: f64) -> Vec<Point2<f64>> {
+        (0..team)
+            .map(|i| Point2::new(0.03 * t + 0.09 * (i as f64 - (team - 1) as f64 / 2.0), 0.0))
+            .collect()
+    }
+
+    #[test]
+    fn a_teammate_bearing_a_tick_late_costs_a_few_fuses_whatever_the_window() {
+        for team in [2, 3, 6] {
+            for lag_s in [0.5, 2.5, 4.0, 10.0] {
+                let config = FilterConfig {
+                    lag_s,
+                    ..FilterConfig::default()
+                };
+                let start = |filter: &mut BearingFilter| {
+                    let rays: Vec<_> = team_at(team, 0.0)
+                        .into_iter()
+                        .map(|o| ray(o, target(0.0), 0.0))
+                        .collect();
+                    filter.observe_fix_rays(at(0.0), target(0.0), &rays);
+                };
+                let (mut late, mut in_order) =
+                    (BearingFilter::new(config), BearingFilter::new(config));
+                start(&mut late);
+                start(&mut in_order);
+                let mut noise = Noise(team as u64);
+                let ticks: Vec<Vec<(f64, BearingRay)>> = (1..=300)
+                    .map(|k| {
+                        let t = k as f64 * 0.05;
+                        team_at(team, t)
+                            .into_iter()
+                            .map(|o| (t, ray(o, target(t), noise.next() * 0.1)))
+                            .collect()
+                    })
+                    .collect();
+                let mut most = 0;
+                let mut observe = |filter: &mut BearingFilter, (t, r): (f64, BearingRay)| {
+                    let fuses = filter.counters.fuses;
+                    assert_eq!(filter.observe_bearing(at(t), r), BearingOutcome::Taken);
+                    most = most.max(filter.counters.fuses - fuses);
+                };
+                // This robot's bearing of a tick first, then its teammates' bearings of
+                // the tick before, one radio latency late.
+                for k in 0..ticks.len() {
+                    observe(&mut late, ticks[k][0]);
+                    for &mate in ticks.get(k.wrapping_sub(1)).map_or(&[][..], |t| &t[1..]) {
+                        observe(&mut late, mate);
+                    }
+                }
+                for &mate in &ticks[ticks.len() - 1][1..] {
+                    observe(&mut late, mate);
+                }
+                let taken = late.counters.bearings_taken;
+                assert_eq!(taken, 300 * team as u64);
+                assert!(late.counters.fuses >= taken, "{:?}", late.counters);
+                assert!(
+                    most <= team as u64 + 2,
+                    "team {team}, lag {lag_s} s: {most} fuses for one bearing"
+                );
+                // Late or in order, the bearings make the same estimate.
+                for &bearing in ticks.iter().flatten() {
+                    in_order.observe_bearing(at(bearing.0), bearing.1);
+                }
+                let (a, b) = (
+                    in_order.estimate_at(at(15.0)).expect("estimate"),
+                    late.estimate_at(at(15.0)).expect("estimate"),
+                );
+                assert!((a.position - b.position).norm() < 1e-9, "{a:?} {b:?}");
+                assert!((a.velocity - b.velocity).norm() < 1e-9, "{a:?} {b:?}");
+            }
+        }
     }
 
     #[test]
@@ -1056,7 +1148,7 @@ mod tests {
     fn a_turn_shifts_the_weight_to_the_manoeuvring_model() {
         let mut filter = started_filter(FilterConfig::default());
         run(&mut filter, 10.0, &mut Noise(11));
-        let steady = filter.head.expect("started").weights[0];
+        let steady = filter.head().expect("started").weights[0];
         assert!(steady > 0.5, "steady weight {steady}");
         // A right-angle turn: from 10 s the target goes +y at 3 cm/s.
         let turned = |t: f64| target(10.0) + Vector2::new(0.0, 0.03 * (t - 10.0));
@@ -1066,7 +1158,7 @@ mod tests {
             for origin in observers(10.0) {
                 filter.observe_bearing(at(t), ray(origin, turned(t), 0.0));
             }
-            lowest = lowest.min(filter.head.expect("started").weights[0]);
+            lowest = lowest.min(filter.head().expect("started").weights[0]);
         }
         assert!(
             lowest < 0.5,
@@ -1133,18 +1225,21 @@ mod tests {
     #[test]
     fn the_models_start_equally_likely_unless_the_manoeuvring_one_is_off() {
         let all = started_filter(FilterConfig::default());
-        assert_eq!(all.head.expect("started").weights, [0.25; 4]);
+        assert_eq!(all.head().expect("started").weights, [0.25; 4]);
         let straight = FilterConfig {
             turn_rate_rad_s: 0.0,
             ..FilterConfig::default()
         };
         let both = started_filter(straight);
-        assert_eq!(both.head.expect("started").weights, [0.5, 0.5, 0.0, 0.0]);
+        assert_eq!(both.head().expect("started").weights, [0.5, 0.5, 0.0, 0.0]);
         let steady = started_filter(FilterConfig {
             manoeuvre_acceleration_density: 0.0,
             ..straight
         });
-        assert_eq!(steady.head.expect("started").weights, [1.0, 0.0, 0.0, 0.0]);
+        assert_eq!(
+            steady.head().expect("started").weights,
+            [1.0, 0.0, 0.0, 0.0]
+        );
     }
 
     /// A still model at (x, 0) with 1 cm standard deviations.
@@ -1337,8 +1432,13 @@ mod tests {
         let mut filter = started_filter(config);
         run(&mut filter, 3.0, &mut Noise(17));
         let lag = Span::from_secs_f64(config.lag_s).expect("lag");
-        let newest = filter.pending.last().expect("pending").time;
-        assert!(filter.pending.iter().all(|b| b.time >= newest - lag));
+        let newest = filter.pending.last().expect("pending").bearing.time;
+        assert!(
+            filter
+                .pending
+                .iter()
+                .all(|held| held.bearing.time >= newest - lag)
+        );
         let folded = filter.folded.expect("started").time;
         assert!(
             folded >= newest - lag - Span::from_millis(50),
