@@ -9,7 +9,10 @@ use tracker_core::time::{Span, Time};
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use tracker_core::bearing::{BearingExtractor, PixelCalibration};
 use tracker_core::control::{ControlInput, ControllerConfig, VirtualVehicle};
-use tracker_core::estimation::{BearingRay, TargetEstimate, triangulate_pair};
+use tracker_core::estimation::motion::TargetEstimator;
+use tracker_core::estimation::{
+    BearingFilter, BearingOutcome, BearingRay, FilterConfig, TargetEstimate, triangulate_pair,
+};
 use tracker_core::geometry::{Point2, Pose};
 use tracker_core::nalgebra::Vector2;
 use tracker_core::planning::{
@@ -189,14 +192,15 @@ fn bench_tracker_step(c: &mut Criterion) {
     let left_scan = scan_at(Pose::new(-0.045, 0.0, heading).relative_bearing_to(&target));
     let right_scan = scan_at(Pose::new(0.045, 0.0, heading).relative_bearing_to(&target));
     let mut group = c.benchmark_group("robot_tracker_step");
-    // Cycle 9 (t = 0.45 s): odometry, bearing, one frame checked, one fix, estimator,
-    // controller; no event. Cycle 10 (t = 0.5 s) is an event: it also plans.
-    for (name, cycle) in [("fix_no_event", 9u32), ("fix_and_event", 10u32)] {
+    // Cycle 19 (t = 0.95 s): odometry, bearing, one frame checked, one fix, estimator,
+    // controller; no event. Cycle 20 (t = 1 s) is the first event the planner acts on
+    // (the estimate has settled): it also plans.
+    for (name, cycle) in [("fix_no_event", 19u32), ("fix_and_event", 20u32)] {
         let time = Time::from_millis(i64::from(cycle) * 50);
         let (mut left, packet) = warmed_pair(cycle, &left_scan, &right_scan);
         let out = step(&mut left, time, &left_scan, std::slice::from_ref(&packet));
         assert_eq!(out.fixes.len(), 1, "{name}: one fix");
-        assert_eq!(out.plan.is_some(), cycle == 10, "{name}: plan");
+        assert_eq!(out.plan.is_some(), cycle == 20, "{name}: plan");
         group.bench_function(name, |bench| {
             bench.iter_batched(
                 || warmed_pair(cycle, &left_scan, &right_scan),
@@ -218,10 +222,94 @@ fn bench_tracker_step(c: &mut Criterion) {
     group.finish();
 }
 
+/// The ray from `origin` to a target at (0.03 t, 0.2) moving +x at 3 cm/s, with a
+/// bearing `noise` rad off.
+fn ray_at(t: f64, origin: Point2<f64>, noise: f64) -> BearingRay {
+    let d = Point2::new(0.03 * t, 0.2) - origin;
+    BearingRay {
+        origin,
+        bearing_rad: d.y.atan2(d.x) + noise,
+        sigma_rad: 0.011547,
+    }
+}
+
+/// Two robots 9 cm apart, 20 cm behind the target, moving with it.
+fn pair_at(t: f64) -> [Point2<f64>; 2] {
+    [
+        Point2::new(0.03 * t - 0.045, 0.0),
+        Point2::new(0.03 * t + 0.045, 0.0),
+    ]
+}
+
+/// The bearings of cycle `k` as a tracker feeds them to its filter: this robot's own
+/// of cycle k, then its teammate's of cycle k - 1, one radio latency late.
+fn cycle_bearings(k: u32) -> [(Time, BearingRay); 2] {
+    let t = f64::from(k) * 0.05;
+    let noise = 0.004 * f64::from(k % 5) - 0.008;
+    let before = t - 0.05;
+    [
+        (
+            Time::from_millis(i64::from(k) * 50),
+            ray_at(t, pair_at(t)[0], noise),
+        ),
+        (
+            Time::from_millis(i64::from(k - 1) * 50),
+            ray_at(before, pair_at(before)[1], -noise),
+        ),
+    ]
+}
+
+/// The default bearing filter, started from a fix and fed `ticks` cycles: its window
+/// then holds its default 2.5 s of bearings.
+fn warmed_filter(ticks: u32) -> BearingFilter {
+    let mut filter = BearingFilter::new(FilterConfig::default());
+    let rays = pair_at(0.0).map(|o| ray_at(0.0, o, 0.0));
+    filter.observe_fix_rays(Time::ZERO, Point2::new(0.0, 0.2), &rays);
+    for k in 1..=ticks {
+        for (time, ray) in cycle_bearings(k) {
+            assert_eq!(filter.observe_bearing(time, ray), BearingOutcome::Taken);
+        }
+    }
+    filter
+}
+
+/// One `observe_bearing` of the default filter in steady state, the target tracked:
+/// the filter runs on through the cycles and only the call of each cycle that
+/// `which` names is timed (its own bearing, in order, or the teammate's, a tick
+/// late), so the window is as the tracker keeps it and warm in the cache.
+fn bench_filter(c: &mut Criterion) {
+    const WARM_TICKS: u32 = 200;
+    let mut group = c.benchmark_group("bearing_filter_observe_bearing");
+    for (name, which) in [("in_order", 0), ("a_tick_late", 1)] {
+        group.bench_function(name, |bench| {
+            bench.iter_custom(|iters| {
+                let mut filter = warmed_filter(WARM_TICKS);
+                let mut timed = Duration::ZERO;
+                for k in 0..iters {
+                    let k = WARM_TICKS + 1 + u32::try_from(k % 20_000).expect("small");
+                    if k == WARM_TICKS + 1 {
+                        filter = warmed_filter(WARM_TICKS);
+                    }
+                    for (i, (time, ray)) in cycle_bearings(k).into_iter().enumerate() {
+                        let start = std::time::Instant::now();
+                        let outcome = filter.observe_bearing(black_box(time), black_box(ray));
+                        if i == which {
+                            timed += start.elapsed();
+                        }
+                        assert_eq!(outcome, BearingOutcome::Taken);
+                    }
+                }
+                timed
+            })
+        });
+    }
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = config();
     targets = bench_triangulate, bench_extract, bench_plan_event, bench_controller,
-        bench_tracker_step
+        bench_tracker_step, bench_filter
 }
 criterion_main!(benches);

@@ -21,6 +21,8 @@
 //! refused and counted. A run of refusals means the filter, not the bearings, is wrong
 //! (the target turned harder than the model allows): it starts again from the next fix.
 
+use std::collections::VecDeque;
+
 use nalgebra::{Matrix2, Matrix4, RowVector4, Vector4};
 
 use super::bound::fisher_information;
@@ -194,7 +196,7 @@ pub struct BearingFilter {
     /// Bearings after `folded.time`, in time order, each with `folded` run through it
     /// and those before it. The last one's state is the head, which estimates are
     /// made from.
-    pending: Vec<Held>,
+    pending: VecDeque<Held>,
     refusals_in_a_row: u32,
     last_taken: Option<Time>,
     /// The cameras' greatest range, if known ([`TargetEstimator::set_camera_range`]).
@@ -211,7 +213,7 @@ impl BearingFilter {
             config,
             lag,
             folded: None,
-            pending: Vec::new(),
+            pending: VecDeque::new(),
             refusals_in_a_row: 0,
             last_taken: None,
             max_range_m: None,
@@ -265,7 +267,7 @@ impl BearingFilter {
     /// The folded state run through every pending bearing.
     fn head(&self) -> Option<&Mixture> {
         self.pending
-            .last()
+            .back()
             .map(|held| &held.after)
             .or(self.folded.as_ref())
     }
@@ -293,7 +295,7 @@ impl BearingFilter {
             _ => self.pending[before - 1].after,
         };
         let prior = prior_at(&then, time, &self.config);
-        if update(&prior.combined(), &ray, self.config.gate_sigmas).is_none() {
+        if !within_gate(&prior.combined(), &ray, self.config.gate_sigmas) {
             self.counters.bearings_gated += 1;
             self.refusals_in_a_row += 1;
             if self.refusals_in_a_row >= RESTART_AFTER_REFUSALS {
@@ -327,7 +329,7 @@ impl BearingFilter {
     }
 
     fn newest_time(&self) -> Time {
-        let pending = self.pending.last().map(|held| held.bearing.time);
+        let pending = self.pending.back().map(|held| held.bearing.time);
         let folded = self.folded.map(|g| g.time);
         pending.max(folded).unwrap_or(Time::ZERO)
     }
@@ -381,8 +383,22 @@ fn predict_model(model: &Gaussian, dt: f64, density: f64, turn_rad_s: f64) -> Ga
     ) * density;
     Gaussian {
         mean: f * model.mean,
-        covariance: f * model.covariance * f.transpose() + q,
+        covariance: product(&product(&f, &model.covariance), &f.transpose()) + q,
     }
+}
+
+/// The product of two 4x4 matrices, with nalgebra's sums in nalgebra's order (each
+/// entry the terms over k = 0..3 added in turn), so bit for bit its result: its
+/// generic product of fixed-size matrices goes through strided column-by-column calls
+/// that cost the filter a third of its time.
+fn product(a: &Matrix4<f64>, b: &Matrix4<f64>) -> Matrix4<f64> {
+    Matrix4::from_fn(|i, j| {
+        let mut sum = a[(i, 0)] * b[(0, j)];
+        for k in 1..4 {
+            sum = a[(i, k)] * b[(k, j)] + sum;
+        }
+        sum
+    })
 }
 
 /// Model `j`'s acceleration density and turn rate.
@@ -398,7 +414,11 @@ fn model_motion(config: &FilterConfig, j: usize) -> (f64, f64) {
 /// The models predicted to `time`, without mixing (never backwards: a bearing a
 /// little older than the state is fused against the state as it is).
 fn predict(state: &Mixture, time: Time, config: &FilterConfig) -> Mixture {
-    let dt = (time - state.time).as_secs_f64().max(0.0);
+    if time <= state.time {
+        // No time passes: the prediction is the identity (F = I, Q = 0).
+        return *state;
+    }
+    let dt = (time - state.time).as_secs_f64();
     let mut predicted = Mixture {
         time: state.time.max(time),
         ..*state
@@ -445,10 +465,14 @@ fn mix(state: &Mixture, dt: f64, config: &FilterConfig) -> Mixture {
     mixed
 }
 
-/// The Kalman update with one bearing and the bearing's likelihood, or None when its
-/// innovation is outside `gate_sigmas` (or the geometry degenerates: the ray starts on
-/// the estimate).
-fn update(prior: &Gaussian, ray: &BearingRay, gate_sigmas: f64) -> Option<(Gaussian, f64)> {
+/// A bearing's linearisation at a prior: its measurement row h, its innovation and
+/// the innovation's variance s; None where the geometry degenerates (the ray starts on
+/// the estimate) or the innovation is outside `gate_sigmas`.
+fn innovation(
+    prior: &Gaussian,
+    ray: &BearingRay,
+    gate_sigmas: f64,
+) -> Option<(RowVector4<f64>, f64, f64)> {
     let dx = prior.mean[0] - ray.origin.x;
     let dy = prior.mean[1] - ray.origin.y;
     let r2 = dx * dx + dy * dy;
@@ -461,10 +485,23 @@ fn update(prior: &Gaussian, ray: &BearingRay, gate_sigmas: f64) -> Option<(Gauss
     if !(s.is_finite() && s > 0.0) || innovation * innovation > gate_sigmas.powi(2) * s {
         return None;
     }
+    Some((h, innovation, s))
+}
+
+/// Whether [`update`] would take the bearing, without making the update.
+fn within_gate(prior: &Gaussian, ray: &BearingRay, gate_sigmas: f64) -> bool {
+    innovation(prior, ray, gate_sigmas).is_some()
+}
+
+/// The Kalman update with one bearing and the bearing's likelihood, or None when its
+/// innovation is outside `gate_sigmas` (or the geometry degenerates: the ray starts on
+/// the estimate).
+fn update(prior: &Gaussian, ray: &BearingRay, gate_sigmas: f64) -> Option<(Gaussian, f64)> {
+    let (h, innovation, s) = self::innovation(prior, ray, gate_sigmas)?;
     let gain = prior.covariance * h.transpose() / s;
     let i_kh = Matrix4::identity() - gain * h;
     // Joseph form: stays symmetric positive definite through many small updates.
-    let covariance = i_kh * prior.covariance * i_kh.transpose()
+    let covariance = product(&product(&i_kh, &prior.covariance), &i_kh.transpose())
         + gain * gain.transpose() * ray.sigma_rad.powi(2);
     let likelihood =
         (-0.5 * innovation * innovation / s).exp() / (2.0 * std::f64::consts::PI * s).sqrt();
@@ -501,8 +538,8 @@ fn within_range(model: &Gaussian, origin: Point2<f64>, max_m: f64) -> Gaussian {
     }
     let gain = model.covariance * h.transpose() / s;
     let i_kh = Matrix4::identity() - gain * h;
-    let covariance =
-        i_kh * model.covariance * i_kh.transpose() + gain * gain.transpose() * variance;
+    let covariance = product(&product(&i_kh, &model.covariance), &i_kh.transpose())
+        + gain * gain.transpose() * variance;
     Gaussian {
         mean: model.mean + gain * (max_m - range),
         covariance: (covariance + covariance.transpose()) / 2.0,
@@ -512,7 +549,12 @@ fn within_range(model: &Gaussian, origin: Point2<f64>, max_m: f64) -> Gaussian {
 /// The models mixed and predicted to `time`: the prior a bearing taken then is gated
 /// against and fused into.
 fn prior_at(state: &Mixture, time: Time, config: &FilterConfig) -> Mixture {
-    let dt = (time - state.time).as_secs_f64().max(0.0);
+    if time <= state.time {
+        // No time passes: no model switches and none moves. A teammate's bearing of
+        // the cycle of this robot's own lands here, half of all bearings.
+        return *state;
+    }
+    let dt = (time - state.time).as_secs_f64();
     predict(&mix(state, dt, config), time, config)
 }
 
@@ -1432,7 +1474,7 @@ mod tests {
         let mut filter = started_filter(config);
         run(&mut filter, 3.0, &mut Noise(17));
         let lag = Span::from_secs_f64(config.lag_s).expect("lag");
-        let newest = filter.pending.last().expect("pending").bearing.time;
+        let newest = filter.pending.back().expect("pending").bearing.time;
         assert!(
             filter
                 .pending
