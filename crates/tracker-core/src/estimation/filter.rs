@@ -383,22 +383,8 @@ fn predict_model(model: &Gaussian, dt: f64, density: f64, turn_rad_s: f64) -> Ga
     ) * density;
     Gaussian {
         mean: f * model.mean,
-        covariance: product(&product(&f, &model.covariance), &f.transpose()) + q,
+        covariance: f * model.covariance * f.transpose() + q,
     }
-}
-
-/// The product of two 4x4 matrices, with nalgebra's sums in nalgebra's order (each
-/// entry the terms over k = 0..3 added in turn), so bit for bit its result: its
-/// generic product of fixed-size matrices goes through strided column-by-column calls
-/// that cost the filter a third of its time.
-fn product(a: &Matrix4<f64>, b: &Matrix4<f64>) -> Matrix4<f64> {
-    Matrix4::from_fn(|i, j| {
-        let mut sum = a[(i, 0)] * b[(0, j)];
-        for k in 1..4 {
-            sum = a[(i, k)] * b[(k, j)] + sum;
-        }
-        sum
-    })
 }
 
 /// Model `j`'s acceleration density and turn rate.
@@ -501,7 +487,7 @@ fn update(prior: &Gaussian, ray: &BearingRay, gate_sigmas: f64) -> Option<(Gauss
     let gain = prior.covariance * h.transpose() / s;
     let i_kh = Matrix4::identity() - gain * h;
     // Joseph form: stays symmetric positive definite through many small updates.
-    let covariance = product(&product(&i_kh, &prior.covariance), &i_kh.transpose())
+    let covariance = i_kh * prior.covariance * i_kh.transpose()
         + gain * gain.transpose() * ray.sigma_rad.powi(2);
     let likelihood =
         (-0.5 * innovation * innovation / s).exp() / (2.0 * std::f64::consts::PI * s).sqrt();
@@ -538,8 +524,8 @@ fn within_range(model: &Gaussian, origin: Point2<f64>, max_m: f64) -> Gaussian {
     }
     let gain = model.covariance * h.transpose() / s;
     let i_kh = Matrix4::identity() - gain * h;
-    let covariance = product(&product(&i_kh, &model.covariance), &i_kh.transpose())
-        + gain * gain.transpose() * variance;
+    let covariance =
+        i_kh * model.covariance * i_kh.transpose() + gain * gain.transpose() * variance;
     Gaussian {
         mean: model.mean + gain * (max_m - range),
         covariance: (covariance + covariance.transpose()) / 2.0,
