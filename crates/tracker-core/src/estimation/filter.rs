@@ -512,6 +512,11 @@ const RANGE_LIMIT_SIGMA_M: f64 = 0.02;
 fn within_range(model: &Gaussian, origin: Point2<f64>, max_m: f64) -> Gaussian {
     let dx = model.mean[0] - origin.x;
     let dy = model.mean[1] - origin.y;
+    // Well inside the range (almost every bearing) the pull is nothing: known from
+    // the squares, whose error is a few ulps, without the slower exact hypot.
+    if dx * dx + dy * dy < max_m * max_m * (1.0 - 1e-9) {
+        return *model;
+    }
     let range = dx.hypot(dy);
     if !(range.is_finite() && range > max_m && max_m > 0.0) {
         return *model;
@@ -693,6 +698,10 @@ impl TargetEstimator for BearingFilter {
         })
     }
 
+    fn has_estimate_at(&self, _time: Time) -> bool {
+        self.head().is_some()
+    }
+
     fn last_fix_time(&self) -> Option<Time> {
         self.head().and(self.last_taken)
     }
@@ -830,13 +839,17 @@ mod tests {
             BearingOutcome::NotStarted
         );
         assert_eq!(filter.estimate_at(at(0.0)), None);
+        assert!(!filter.has_estimate_at(at(0.0)));
         let rays = observers(0.0).map(|o| ray(o, target(0.0), 0.0));
         filter.observe_fix_rays(at(0.0), target(0.0), &rays);
         let estimate = filter.estimate_at(at(0.0)).expect("started");
+        assert!(filter.has_estimate_at(at(0.0)) && filter.has_estimate_at(at(5.0)));
         assert_eq!(estimate.position, target(0.0));
         let covariance = estimate.position_covariance.expect("a covariance");
         // The fix's own information, doubled: millimetres, not centimetres or metres.
         assert!(covariance[(0, 0)].sqrt() > 1e-4 && covariance[(1, 1)].sqrt() < 0.05);
+        filter.reset();
+        assert!(!filter.has_estimate_at(at(0.0)));
     }
 
     #[test]

@@ -79,6 +79,11 @@ pub trait TargetEstimator: Send {
     }
     /// The estimate predicted (extrapolated) to `time`; None before the first fix.
     fn estimate_at(&self, time: Time) -> Option<TargetEstimate>;
+    /// Whether [`TargetEstimator::estimate_at`] gives an estimate at `time`; an
+    /// estimator that can tell without making the estimate says so more cheaply.
+    fn has_estimate_at(&self, time: Time) -> bool {
+        self.estimate_at(time).is_some()
+    }
     /// Time of the newest fix used.
     fn last_fix_time(&self) -> Option<Time>;
     fn reset(&mut self);

@@ -947,7 +947,7 @@ impl RobotTracker {
         let Some(newest) = fresh.last() else {
             return;
         };
-        if gap == Span::ZERO || self.estimator.estimate_at(newest.time).is_some() {
+        if gap == Span::ZERO || self.estimator.has_estimate_at(newest.time) {
             return;
         }
         let nearest = fresh
@@ -989,7 +989,7 @@ impl RobotTracker {
     /// formation's distance, spread over the camera's range.
     fn start_alone(&mut self, now: Time) {
         let wait = self.timing.start_alone_after;
-        if wait == Span::ZERO || self.estimator.estimate_at(now).is_some() {
+        if wait == Span::ZERO || self.estimator.has_estimate_at(now) {
             self.sighted_unstarted_since = None;
             return;
         }
