@@ -358,22 +358,6 @@ impl BearingFilter {
 
 /// One model predicted over `dt` seconds with acceleration density `density`.
 fn predict_model(model: &Gaussian, dt: f64, density: f64, turn_rad_s: f64) -> Gaussian {
-    let mut f = Matrix4::identity();
-    if turn_rad_s == 0.0 {
-        f[(0, 2)] = dt;
-        f[(1, 3)] = dt;
-    } else {
-        // The velocity turns at the rate; the position follows the arc.
-        let (sin, cos) = (turn_rad_s * dt).sin_cos();
-        f[(0, 2)] = sin / turn_rad_s;
-        f[(0, 3)] = -(1.0 - cos) / turn_rad_s;
-        f[(1, 2)] = (1.0 - cos) / turn_rad_s;
-        f[(1, 3)] = sin / turn_rad_s;
-        f[(2, 2)] = cos;
-        f[(2, 3)] = -sin;
-        f[(3, 2)] = sin;
-        f[(3, 3)] = cos;
-    }
     let (dt2, dt3) = (dt * dt / 2.0, dt * dt * dt / 3.0);
     let q = Matrix4::new(
         dt3, 0.0, dt2, 0.0, //
@@ -381,10 +365,59 @@ fn predict_model(model: &Gaussian, dt: f64, density: f64, turn_rad_s: f64) -> Ga
         dt2, 0.0, dt, 0.0, //
         0.0, dt2, 0.0, dt,
     ) * density;
+    if turn_rad_s == 0.0 {
+        let m = &model.mean;
+        return Gaussian {
+            mean: Vector4::new(m[0] + dt * m[2], m[1] + dt * m[3], m[2], m[3]),
+            covariance: straight_motion(&model.covariance, dt) + q,
+        };
+    }
+    // The velocity turns at the rate; the position follows the arc.
+    let (sin, cos) = (turn_rad_s * dt).sin_cos();
+    let mut f = Matrix4::identity();
+    f[(0, 2)] = sin / turn_rad_s;
+    f[(0, 3)] = -(1.0 - cos) / turn_rad_s;
+    f[(1, 2)] = (1.0 - cos) / turn_rad_s;
+    f[(1, 3)] = sin / turn_rad_s;
+    f[(2, 2)] = cos;
+    f[(2, 3)] = -sin;
+    f[(3, 2)] = sin;
+    f[(3, 3)] = cos;
     Gaussian {
         mean: f * model.mean,
         covariance: f * model.covariance * f.transpose() + q,
     }
+}
+
+// The two products below skip the terms that the zeros of their matrices make and add
+// the others in the order nalgebra's product adds them (term k = 0 to 3, each onto the
+// sum so far), so their results are the dense products' to the bit; a skipped term
+// could only have changed the sign of an entry that is exactly zero.
+
+/// F P F^T for the straight motion over `dt` (F = [I dt I; 0 I]).
+fn straight_motion(p: &Matrix4<f64>, dt: f64) -> Matrix4<f64> {
+    // F P: the position rows gain dt times the velocity rows.
+    let fp = Matrix4::from_fn(|i, j| match i {
+        0 | 1 => p[(i, j)] + dt * p[(i + 2, j)],
+        _ => p[(i, j)],
+    });
+    Matrix4::from_fn(|i, j| match j {
+        0 | 1 => fp[(i, j)] + fp[(i, j + 2)] * dt,
+        _ => fp[(i, j)],
+    })
+}
+
+/// A P A^T for the Joseph form's A = I - K h of a measurement of the position alone
+/// (h's velocity entries zero, so A's last two columns are the identity's).
+fn joseph_product(a: &Matrix4<f64>, p: &Matrix4<f64>) -> Matrix4<f64> {
+    let ap = Matrix4::from_fn(|i, j| {
+        let sum = a[(i, 0)] * p[(0, j)] + a[(i, 1)] * p[(1, j)];
+        if i < 2 { sum } else { sum + p[(i, j)] }
+    });
+    Matrix4::from_fn(|i, j| {
+        let sum = ap[(i, 0)] * a[(j, 0)] + ap[(i, 1)] * a[(j, 1)];
+        if j < 2 { sum } else { sum + ap[(i, j)] }
+    })
 }
 
 /// Model `j`'s acceleration density and turn rate.
@@ -487,8 +520,8 @@ fn update(prior: &Gaussian, ray: &BearingRay, gate_sigmas: f64) -> Option<(Gauss
     let gain = prior.covariance * h.transpose() / s;
     let i_kh = Matrix4::identity() - gain * h;
     // Joseph form: stays symmetric positive definite through many small updates.
-    let covariance = i_kh * prior.covariance * i_kh.transpose()
-        + gain * gain.transpose() * ray.sigma_rad.powi(2);
+    let covariance =
+        joseph_product(&i_kh, &prior.covariance) + gain * gain.transpose() * ray.sigma_rad.powi(2);
     let likelihood =
         (-0.5 * innovation * innovation / s).exp() / (2.0 * std::f64::consts::PI * s).sqrt();
     Some((
@@ -529,8 +562,7 @@ fn within_range(model: &Gaussian, origin: Point2<f64>, max_m: f64) -> Gaussian {
     }
     let gain = model.covariance * h.transpose() / s;
     let i_kh = Matrix4::identity() - gain * h;
-    let covariance =
-        i_kh * model.covariance * i_kh.transpose() + gain * gain.transpose() * variance;
+    let covariance = joseph_product(&i_kh, &model.covariance) + gain * gain.transpose() * variance;
     Gaussian {
         mean: model.mean + gain * (max_m - range),
         covariance: (covariance + covariance.transpose()) / 2.0,
@@ -975,6 +1007,32 @@ mod tests {
                 assert!((a.position - b.position).norm() < 1e-9, "{a:?} {b:?}");
                 assert!((a.velocity - b.velocity).norm() < 1e-9, "{a:?} {b:?}");
             }
+        }
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn the_structured_products_are_the_dense_ones_to_the_bit(
+            entries in proptest::array::uniform16(-1.0f64..1.0),
+            gain in proptest::array::uniform4(-1.0f64..1.0),
+            (h0, h1) in (-50.0f64..50.0, -50.0f64..50.0),
+            dt in 0.001f64..3.0,
+        ) {
+            let p = Matrix4::from_row_slice(&entries);
+            let mut f = Matrix4::identity();
+            f[(0, 2)] = dt;
+            f[(1, 3)] = dt;
+            let bits = |m: Matrix4<f64>| m.map(f64::to_bits);
+            let model = Gaussian { mean: Vector4::from(gain), covariance: p };
+            let q = predict_model(&model, dt, 0.0, 0.0);
+            proptest::prop_assert_eq!(q.mean.map(f64::to_bits), (f * model.mean).map(f64::to_bits));
+            proptest::prop_assert_eq!(bits(straight_motion(&p, dt)), bits(f * p * f.transpose()));
+            let i_kh = Matrix4::identity()
+                - Vector4::from(gain) * RowVector4::new(h0, h1, 0.0, 0.0);
+            proptest::prop_assert_eq!(
+                bits(joseph_product(&i_kh, &p)),
+                bits(i_kh * p * i_kh.transpose())
+            );
         }
     }
 
