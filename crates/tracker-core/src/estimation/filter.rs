@@ -991,11 +991,14 @@ mod tests {
                 }
                 let taken = late.counters.bearings_taken;
                 assert_eq!(taken, 300 * team as u64);
-                assert!(late.counters.fuses >= taken, "{:?}", late.counters);
                 assert!(
                     most <= team as u64 + 2,
                     "team {team}, lag {lag_s} s: {most} fuses for one bearing"
                 );
+                // Each bearing once, and each own bearing once more after every
+                // teammate bearing of the cycle before it.
+                let late_ones = 299 * (team as u64 - 1);
+                assert_eq!(late.counters.fuses, taken + late_ones, "{:?}", late.counters);
                 // Late or in order, the bearings make the same estimate.
                 for &bearing in ticks.iter().flatten() {
                     in_order.observe_bearing(at(bearing.0), bearing.1);
@@ -1530,14 +1533,25 @@ mod tests {
         let config = FilterConfig::default();
         let mut filter = started_filter(config);
         run(&mut filter, 3.0, &mut Noise(17));
+        // One more bearing between the cycles, so the window's new edge falls between
+        // two bearings rather than on one.
+        let between = 3.037;
+        let late_ray = ray(observers(between)[0], target(between), 0.0);
+        assert_eq!(
+            filter.observe_bearing(at(between), late_ray),
+            BearingOutcome::Taken
+        );
         let lag = Span::from_secs_f64(config.lag_s).expect("lag");
         let newest = filter.pending.back().expect("pending").bearing.time;
+        assert_eq!(newest, at(between));
         assert!(
             filter
                 .pending
                 .iter()
                 .all(|held| held.bearing.time >= newest - lag)
         );
+        // Both robots' bearings of the cycles from 0.55 s to 3 s, and the one between.
+        assert_eq!(filter.pending.len(), 2 * 50 + 1);
         let folded = filter.folded.expect("started").time;
         assert!(
             folded >= newest - lag - Span::from_millis(50),
