@@ -111,6 +111,7 @@ pub fn rehearse(rehearsal: &Rehearsal<'_>) -> Result<RehearsalOutcome, Rehearsal
         state: Mutex::new(LineState {
             world,
             clocks: vec![Duration::ZERO; robots],
+            waiting: vec![false; robots],
             driven: vec![false; robots],
             world_start: None,
             world_duration: world_duration(rehearsal),
@@ -265,6 +266,8 @@ struct LineState {
     world: World,
     /// Each robot's time; `Duration::MAX` once its run has ended.
     clocks: Vec<Duration>,
+    /// Which robots wait for their turn at the world.
+    waiting: Vec<bool>,
     /// Which robots have sent a wheel command.
     driven: Vec<bool>,
     /// The robots' time at which the world started (world time 0), once all drove.
@@ -289,8 +292,13 @@ impl Line {
     fn advance(&self, index: usize, to: Duration) {
         let mut state = self.lock();
         state.clocks[index] = state.clocks[index].max(to);
+        // Only a waiting robot whose turn this makes is woken: a wake-up for nothing
+        // costs two thread switches, and clocks advance on every read of a reply.
+        let wake = (0..state.clocks.len()).any(|j| state.waiting[j] && state.has_turn(j));
         drop(state);
-        self.turn.notify_all();
+        if wake {
+            self.turn.notify_all();
+        }
     }
 
     /// Runs `f` on the world at robot `index`'s time, once every other robot's clock
@@ -304,18 +312,11 @@ impl Line {
         f: impl FnOnce(&mut World, Duration) -> R,
     ) -> R {
         let mut state = self.lock();
-        loop {
-            let now = state.clocks[index];
-            let first = state
-                .clocks
-                .iter()
-                .enumerate()
-                .all(|(j, &t)| j == index || t > now || (t == now && j > index));
-            if first {
-                break;
-            }
+        while !state.has_turn(index) {
+            state.waiting[index] = true;
             state = self.turn.wait(state).unwrap_or_else(|p| p.into_inner());
         }
+        state.waiting[index] = false;
         let now = state.clocks[index];
         if drives && state.world_start.is_none() {
             state.driven[index] = true;
@@ -324,14 +325,22 @@ impl Line {
             }
         }
         state.sample_truth_to(now);
-        let result = f(&mut state.world, now);
-        drop(state);
-        self.turn.notify_all();
-        result
+        // No clock moves here, so no other robot's turn comes of it.
+        f(&mut state.world, now)
     }
 }
 
 impl LineState {
+    /// Whether robot `index` may touch the world: every other robot's clock has
+    /// passed its own (ties go to the lower index).
+    fn has_turn(&self, index: usize) -> bool {
+        let now = self.clocks[index];
+        self.clocks
+            .iter()
+            .enumerate()
+            .all(|(j, &t)| j == index || t > now || (t == now && j > index))
+    }
+
     /// World time at the robots' time `at`: 0 until the world starts.
     fn world_time(&self, at: Duration) -> Duration {
         self.world_start
