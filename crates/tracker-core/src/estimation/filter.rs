@@ -998,7 +998,12 @@ mod tests {
                 // Each bearing once, and each own bearing once more after every
                 // teammate bearing of the cycle before it.
                 let late_ones = 299 * (team as u64 - 1);
-                assert_eq!(late.counters.fuses, taken + late_ones, "{:?}", late.counters);
+                assert_eq!(
+                    late.counters.fuses,
+                    taken + late_ones,
+                    "{:?}",
+                    late.counters
+                );
                 // Late or in order, the bearings make the same estimate.
                 for &bearing in ticks.iter().flatten() {
                     in_order.observe_bearing(at(bearing.0), bearing.1);
