@@ -23,7 +23,7 @@ use tracker_core::radio::{
 };
 use tracker_core::time::{Span, Time};
 
-use crate::faults::FaultConfigError;
+use crate::fault_error::FaultConfigError;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "kebab-case")]

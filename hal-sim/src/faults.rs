@@ -15,6 +15,8 @@ use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
 use tracker_core::radio::RADIO_PAYLOAD_LEN;
 
+pub use crate::fault_error::FaultConfigError;
+
 /// Every injectable fault of the simulated world (`[world.faults]`).
 #[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
@@ -112,15 +114,6 @@ pub struct Occlusion {
     pub robot_id: Option<u8>,
     pub from_s: f64,
     pub to_s: f64,
-}
-
-/// A fault parameter out of its valid range; `field` is the path below `world.`.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("faults.{field} = {value}: {reason}")]
-pub struct FaultConfigError {
-    pub field: String,
-    pub value: f64,
-    pub reason: &'static str,
 }
 
 fn invalid(field: impl Into<String>, value: f64, reason: &'static str) -> FaultConfigError {

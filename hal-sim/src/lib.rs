@@ -8,6 +8,7 @@
 pub mod attack;
 pub mod body;
 pub mod camera;
+mod fault_error;
 pub mod faults;
 pub mod motor;
 pub mod radio;

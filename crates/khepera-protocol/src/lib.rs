@@ -32,6 +32,7 @@ mod line;
 pub mod radio;
 pub mod reply;
 pub mod transcript;
+mod version;
 
 #[cfg(test)]
 mod command_tests;

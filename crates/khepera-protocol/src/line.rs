@@ -162,9 +162,9 @@ impl<'a> Fields<'a> {
         &self,
         index: usize,
         what: &'static str,
-    ) -> Result<crate::reply::Version, ParseError> {
+    ) -> Result<crate::version::Version, ParseError> {
         let text = self.items.get(index).copied().unwrap_or("");
-        crate::reply::Version::parse(text).ok_or_else(|| ParseError::BadVersion {
+        crate::version::Version::parse(text).ok_or_else(|| ParseError::BadVersion {
             field: self.first + index,
             text: text.to_string(),
             what,

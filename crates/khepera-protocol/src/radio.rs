@@ -6,7 +6,7 @@
 use std::ops::RangeInclusive;
 
 use crate::line::{TurretLine, Writer};
-use crate::reply::Version;
+use crate::version::Version;
 use crate::{ParseError, RADIO_DATA_LEN};
 
 /// The bits of the `f` status value that have a meaning (kMatlab reads bits 1 to 3,
