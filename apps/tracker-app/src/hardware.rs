@@ -84,7 +84,7 @@ impl HardwareError {
 /// The evaluation's expectations for a hardware run (no ground truth: only what the
 /// robot itself measured is summarised, with the tracker's own noise and lens).
 pub fn expectation(config: &Team) -> crate::metrics::Expectation {
-    crate::metrics::Expectation::of_team(
+    crate::metrics::expectation_of_team(
         config,
         config.tracker.bearing_sigma_rad,
         config.tracker.camera.mount_offset_m,

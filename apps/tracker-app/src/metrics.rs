@@ -6,73 +6,17 @@ use std::collections::VecDeque;
 use serde::{Deserialize, Serialize};
 use tracker_core::estimation::crb_rms;
 use tracker_core::geometry::{Point2, Pose, wrap_angle};
-use tracker_core::planning::{FormationConfig, Slot};
+use tracker_core::planning::Slot;
 use tracker_core::time::{Span, Time};
 
 use crate::record::{
     Bearing, CameraView, Entry, Fix, Happening, LinkCounts, RecordError, Rejection, Sink, Truth,
 };
+pub use run_record::Expectation;
 
 /// Tolerances of "converged".
 pub const CONVERGED_DISTANCE_M: f64 = 0.01;
 pub const CONVERGED_BEARING_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
-
-/// What the formation should be, for the evaluation.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Expectation {
-    pub formation: FormationConfig,
-    /// Per robot: desired relative bearing alpha_i.
-    pub desired_bearings: Vec<f64>,
-    /// Per robot: lateral offset in the formation (+p/2 left, -p/2 right).
-    pub lateral_offsets: Vec<f64>,
-    /// Per robot: how far ahead of the formation's midpoint its slot is (zero side by
-    /// side; records written before slots had distances have none).
-    #[serde(default)]
-    pub forward_offsets: Vec<f64>,
-    pub event_period: Span,
-    /// The camera's true bearing noise sigma, for the bound.
-    pub bearing_sigma_rad: f64,
-    /// How far ahead of the turning axis the true lens sits: the bound is for
-    /// bearings taken from there.
-    pub lens_offset_m: f64,
-}
-
-impl Expectation {
-    /// Robot `index`'s slot (in the team file's order).
-    pub fn slot(&self, index: usize) -> Option<Slot> {
-        let offset_m = *self.lateral_offsets.get(index)?;
-        let forward_m = self.forward_offsets.get(index).copied().unwrap_or(0.0);
-        Some(Slot {
-            offset_m,
-            forward_m,
-        })
-    }
-
-    /// The team's formation, with the bearing noise and the lens offset the bound is
-    /// computed with: the world's true ones in simulation, the tracker's belief on
-    /// hardware, where there is no truth.
-    pub fn of_team(team: &team_file::Team, bearing_sigma_rad: f64, lens_offset_m: f64) -> Self {
-        let formation = team.tracker.formation;
-        let slots: Vec<Slot> = team
-            .robots
-            .iter()
-            .map(|r| r.role.slot(&formation))
-            .collect();
-        Self {
-            formation,
-            desired_bearings: slots
-                .iter()
-                .map(|&slot| formation.desired_bearing(slot))
-                .collect(),
-            lateral_offsets: slots.iter().map(|s| s.offset_m).collect(),
-            forward_offsets: slots.iter().map(|s| s.forward_m).collect(),
-            // Checked at load, so the conversion cannot fail here.
-            event_period: Span::from_secs_f64(team.tracker.event_period_s).unwrap_or(Span::ZERO),
-            bearing_sigma_rad,
-            lens_offset_m,
-        }
-    }
-}
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct FormationErrors {
@@ -715,25 +659,27 @@ impl Summary {
     }
 }
 
-impl Expectation {
-    /// The paper's pair in the default formation, for unit tests.
-    #[cfg(test)]
-    pub fn for_test() -> Self {
-        let formation = FormationConfig::default();
-        let offsets = vec![formation.separation_m / 2.0, -formation.separation_m / 2.0];
-        Expectation {
-            formation,
-            desired_bearings: offsets
-                .iter()
-                .map(|&o| formation.desired_bearing(o))
-                .collect(),
-            lateral_offsets: offsets,
-            forward_offsets: vec![0.0, 0.0],
-            event_period: Span::from_millis(500),
-            bearing_sigma_rad: 0.02 / 3f64.sqrt(),
-            lens_offset_m: 0.0,
-        }
-    }
+/// The expectation of a team file's formation (see [`Expectation::new`]).
+pub fn expectation_of_team(
+    team: &team_file::Team,
+    bearing_sigma_rad: f64,
+    lens_offset_m: f64,
+) -> Expectation {
+    let formation = team.tracker.formation;
+    let slots: Vec<Slot> = team
+        .robots
+        .iter()
+        .map(|r| r.role.slot(&formation))
+        .collect();
+    // Checked at load, so the conversion cannot fail here.
+    let event_period = Span::from_secs_f64(team.tracker.event_period_s).unwrap_or(Span::ZERO);
+    Expectation::new(
+        formation,
+        &slots,
+        event_period,
+        bearing_sigma_rad,
+        lens_offset_m,
+    )
 }
 
 #[cfg(test)]
@@ -760,7 +706,7 @@ mod tests {
         separation_error_m: f64,
         bearing_error_rad: f64,
     ) -> Entry {
-        let expect = Expectation::for_test();
+        let expect = Expectation::paper_pair();
         let target = [
             MIDPOINT[0],
             MIDPOINT[1] + expect.formation.target_distance_m + distance_error_m,
@@ -827,7 +773,7 @@ mod tests {
     }
 
     fn summarise(entries: &[Entry]) -> Summary {
-        Summary::of_entries(&Expectation::for_test(), &[1, 2], entries)
+        Summary::of_entries(&Expectation::paper_pair(), &[1, 2], entries)
     }
 
     /// `ticks` ticks in formation (or off it by `error_m` on the ticks it says), both
@@ -851,7 +797,7 @@ mod tests {
             source: crate::record::Source::Simulation { seed: 1 },
             robot_ids: vec![1, 2],
             control_period: Span::from_millis(PERIOD_MS),
-            expectation: Expectation::for_test(),
+            expectation: Expectation::paper_pair(),
             camera,
         })
     }
@@ -1067,7 +1013,7 @@ mod tests {
             .map(|r| {
                 (
                     Point2::new(r[0], r[1]),
-                    Expectation::for_test().bearing_sigma_rad,
+                    Expectation::paper_pair().bearing_sigma_rad,
                 )
             })
             .collect();
@@ -1111,7 +1057,7 @@ mod tests {
         }));
         let expect = Expectation {
             lens_offset_m: 0.03,
-            ..Expectation::for_test()
+            ..Expectation::paper_pair()
         };
         let summary = Summary::of_entries(&expect, &[1, 2], &entries);
         let Entry::Truth(then) = truth(1, 0.0) else {
@@ -1264,7 +1210,7 @@ mod tests {
                 ]
             })
             .collect();
-        let summary = Summary::of_entries(&Expectation::for_test(), &[1], &entries);
+        let summary = Summary::of_entries(&Expectation::paper_pair(), &[1], &entries);
         assert_eq!(summary.ticks, 10);
         assert_eq!(summary.fixes, 10);
         assert_eq!(summary.scored_fixes, 0);

@@ -47,7 +47,7 @@ pub struct SimOutcome {
 /// The evaluation's expectations for a simulated run: the bound with the world's true
 /// bearing noise and lens.
 pub fn expectation(scenario: &Team) -> Expectation {
-    Expectation::of_team(
+    crate::metrics::expectation_of_team(
         scenario,
         scenario.true_bearing_sigma(),
         scenario.world.camera.mount_offset_m,

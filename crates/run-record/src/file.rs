@@ -11,7 +11,7 @@ use std::fs::File;
 use std::io::{BufReader, ErrorKind, Read, Write};
 use std::path::{Path, PathBuf};
 
-use super::{Entry, FORMAT_VERSION, Header, Sink};
+use crate::{Entry, FORMAT_VERSION, Header, Sink};
 
 /// The oldest record format this program still reads.
 const OLDEST_READABLE_FORMAT: u32 = 1;
@@ -329,7 +329,7 @@ pub fn read_record(path: &Path, sink: &mut impl Sink) -> Result<(Header, bool), 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::{Event, Happening, Truth};
+    use crate::{Event, Happening, Truth};
     use tracker_core::time::{Span, Time};
 
     fn entries() -> Vec<Entry> {
@@ -353,11 +353,11 @@ mod tests {
         Header {
             format: FORMAT_VERSION,
             scenario: "test".into(),
-            source: crate::record::Source::Simulation { seed: 3 },
+            source: crate::Source::Simulation { seed: 3 },
             robot_ids: vec![1, 2],
             control_period: Span::from_millis(50),
-            expectation: crate::metrics::Expectation::for_test(),
-            camera: crate::record::CameraView {
+            expectation: crate::Expectation::paper_pair(),
+            camera: crate::CameraView {
                 field_of_view_rad: 0.6,
                 max_range_m: 0.25,
                 mount_offset_m: 0.0,

@@ -1,0 +1,443 @@
+//! The run record: typed, time-stamped entries, streamed to a sink as the run goes.
+//!
+//! Every robot cycle becomes entries (the cycle's readings and commands, the frames it
+//! accepted or rejected, its fixes, its plan, its events), and in simulation every tick
+//! starts with the ground truth. The summary, the plots, the CSV export and the MCAP
+//! export all read these entries, from a sink or back from the file, so nothing parses
+//! log text. The file format (`record.bin`) is in [`crate::file`].
+
+use serde::{Deserialize, Serialize};
+use tracker_core::estimation::NoFix;
+use tracker_core::geometry::Pose;
+use tracker_core::time::{Span, Time};
+use tracker_core::tracker::{FrameRejection, StepOutput, TrackerEvent};
+
+use crate::{Expectation, RecordError, Sink};
+
+/// Bumped whenever an entry changes shape; a reader refuses other versions.
+pub const FORMAT_VERSION: u32 = 4;
+
+/// Which backend made the record.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Source {
+    Simulation { seed: u64 },
+    Hardware { robot_id: u8, port: String },
+}
+
+/// The first entry of every record: what the run was and what it should achieve.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    pub format: u32,
+    pub scenario: String,
+    pub source: Source,
+    /// The robots of the team, in scenario order.
+    pub robot_ids: Vec<u8>,
+    pub control_period: Span,
+    pub expectation: Expectation,
+    /// The robots' camera, for drawing its view.
+    pub camera: CameraView,
+}
+
+/// What a camera sees: its full view, its range, and how far ahead of the turning
+/// axis its lens sits.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CameraView {
+    pub field_of_view_rad: f64,
+    pub max_range_m: f64,
+    pub mount_offset_m: f64,
+}
+
+/// x, y in metres.
+pub type Xy = [f64; 2];
+/// x, y in metres and heading in radians.
+pub type Xyh = [f64; 3];
+
+pub fn xyh(pose: &Pose) -> Xyh {
+    [pose.position.x, pose.position.y, pose.heading]
+}
+
+/// What the camera gave this cycle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Bearing {
+    /// Relative bearing alpha and the noise the tracker assumes for it.
+    Seen {
+        alpha_rad: f64,
+        sigma_rad: f64,
+    },
+    NotSeen {
+        reason: String,
+    },
+}
+
+/// A target estimate; the covariance (xx, xy, yy in m^2) where the estimator has one.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Estimate {
+    pub time: Time,
+    pub position: Xy,
+    pub velocity: Xy,
+    pub covariance: Option<[f64; 3]>,
+}
+
+/// One robot's control cycle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Cycle {
+    pub robot: u8,
+    pub time: Time,
+    pub encoders: [i32; 2],
+    pub odometry: Xyh,
+    pub bearing: Bearing,
+    pub estimate: Option<Estimate>,
+    /// Where the plan says the robot should be now.
+    pub reference: Option<Xy>,
+    pub wheels: [i16; 2],
+}
+
+/// A triangulated fix, made in the cycle at `time` from bearings taken at `fix_time`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fix {
+    pub robot: u8,
+    pub time: Time,
+    pub fix_time: Time,
+    pub position: Xy,
+    /// Radio ids whose bearings went into it, the recording robot's first.
+    pub robots: Vec<u8>,
+}
+
+/// The formation's plan for one event interval, as one robot made it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Plan {
+    pub robot: u8,
+    pub time: Time,
+    pub period: Span,
+    pub midpoint_start: Xyh,
+    pub midpoint_speed_mps: f64,
+    pub midpoint_turn_rate_rad_s: f64,
+    pub target: Xy,
+    pub target_velocity: Xy,
+    pub predicted_target: Xy,
+}
+
+/// Something that happened, as data.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Happening {
+    Planned {
+        index: i64,
+    },
+    Held {
+        index: i64,
+    },
+    TargetLost {
+        reason: String,
+    },
+    TargetReacquired {
+        after: Span,
+    },
+    NoFix {
+        fix_time: Time,
+        reason: String,
+    },
+    FrameAccepted {
+        sender: u8,
+        sequence: u8,
+        stamp: Time,
+    },
+    FrameRejected {
+        why: Rejection,
+        reason: String,
+    },
+    /// No frame came from `missing` in the run's first `after`; `strangers` sent
+    /// frames but are not teammates.
+    TeammatesSilent {
+        missing: Vec<u8>,
+        strangers: Vec<u8>,
+        after: Span,
+        reason: String,
+    },
+    /// A cycle failed on the serial link: the wheels were commanded to stop and the
+    /// link is being brought back.
+    LinkDown {
+        reason: String,
+    },
+    /// The link answers again after `after`; `missed_cycles` control slots went by.
+    LinkBack {
+        after: Span,
+        missed_cycles: u64,
+    },
+    /// What the serial link went through over the whole run (the run's last entry).
+    LinkReport(LinkCounts),
+    /// The robot searches for the target it does not see (`reason` says on what).
+    Searching {
+        reason: String,
+    },
+    /// A fix lay beyond the camera's range from a robot that made it and was refused.
+    FixRefused {
+        fix_time: Time,
+        reason: String,
+    },
+    /// The filter refused robot `from`'s bearing taken at `bearing_time`.
+    BearingRefused {
+        from: u8,
+        bearing_time: Time,
+        reason: String,
+    },
+    /// The team has no radio key: the frames are unauthenticated (format 4 on).
+    FramesUnauthenticated,
+    /// Teammate `sender`'s clock runs at least `ahead` of this robot's (format 4 on).
+    TeammateClockAhead {
+        sender: u8,
+        ahead: Span,
+        reason: String,
+    },
+}
+
+/// A hardware run's serial link, counted: what failed, and how it was recovered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct LinkCounts {
+    pub transactions: u64,
+    pub retries: u64,
+    /// Replies that never came.
+    pub dropped: u64,
+    /// Replies that came after their time-out (the robot stalled).
+    pub stalled: u64,
+    /// Replies cut short.
+    pub partial: u64,
+    pub garbled: u64,
+    pub not_found: u64,
+    /// Lines that answered an earlier command, skipped.
+    pub stale_lines: u64,
+    /// Transactions that failed after all their attempts: each stopped the wheels.
+    pub failed_transactions: u64,
+    pub resyncs: u64,
+    pub robot_resets: u64,
+    /// Times the control loop lost the link and got it back.
+    pub outages: u64,
+    pub missed_cycles: u64,
+    pub longest_outage: Span,
+}
+
+/// Which check a rejected frame failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Rejection {
+    Undecodable,
+    UnknownSender,
+    SenderMismatch,
+    Stale,
+    Replay,
+    FromTheFuture,
+    Implausible,
+    /// The frame carries the receiving robot's own id.
+    OwnId,
+    /// Stamped longer ago than `tracker.max_frame_age_s`.
+    TooOld,
+    /// The team key's MAC did not verify, or the frame had none (or needed one)
+    /// (format 4 on, as the next).
+    Unauthenticated,
+    /// A first frame that disagreed with what the receiving robot saw.
+    Unconfirmed,
+}
+
+impl From<&FrameRejection> for Rejection {
+    fn from(rejection: &FrameRejection) -> Self {
+        match rejection {
+            rejection if rejection.is_unauthenticated() => Rejection::Unauthenticated,
+            FrameRejection::Undecodable { .. } => Rejection::Undecodable,
+            FrameRejection::UnknownSender { .. } => Rejection::UnknownSender,
+            FrameRejection::SenderMismatch { .. } => Rejection::SenderMismatch,
+            FrameRejection::Stale { .. } => Rejection::Stale,
+            FrameRejection::TooOld { .. } => Rejection::TooOld,
+            FrameRejection::Replay { .. } => Rejection::Replay,
+            FrameRejection::FromTheFuture { .. } => Rejection::FromTheFuture,
+            FrameRejection::Implausible { .. } => Rejection::Implausible,
+            FrameRejection::OwnId { .. } => Rejection::OwnId,
+            FrameRejection::Unconfirmed { .. } => Rejection::Unconfirmed,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Event {
+    pub robot: u8,
+    pub time: Time,
+    pub what: Happening,
+}
+
+/// The ground truth at one tick (simulation only).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Truth {
+    pub time: Time,
+    pub target: Xy,
+    /// Per robot, in scenario order.
+    pub robots: Vec<Xyh>,
+}
+
+/// One entry of the record.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Entry {
+    Header(Header),
+    Truth(Truth),
+    Cycle(Cycle),
+    Fix(Fix),
+    Plan(Plan),
+    Event(Event),
+    /// A frame the simulated attacker sent (simulation only, format 4 on).
+    Forged(Forged),
+}
+
+/// A frame the simulated radio attacker sent to robot `to`, claiming to be `sender`,
+/// as a receiver reads it (sequence number, stamp): accepted, it shows as a
+/// `FrameAccepted` of the same three.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Forged {
+    pub time: Time,
+    pub to: u8,
+    pub sender: u8,
+    pub sequence: u8,
+    pub stamp: Time,
+}
+
+impl Entry {
+    /// The time the entry belongs to (None for the header).
+    pub fn time(&self) -> Option<Time> {
+        match self {
+            Entry::Header(_) => None,
+            Entry::Truth(t) => Some(t.time),
+            Entry::Cycle(c) => Some(c.time),
+            Entry::Fix(f) => Some(f.time),
+            Entry::Plan(p) => Some(p.time),
+            Entry::Event(e) => Some(e.time),
+            Entry::Forged(f) => Some(f.time),
+        }
+    }
+}
+
+impl From<&TrackerEvent> for Happening {
+    fn from(event: &TrackerEvent) -> Self {
+        match event {
+            TrackerEvent::Planned { index } => Happening::Planned { index: *index },
+            TrackerEvent::Held { index } => Happening::Held { index: *index },
+            TrackerEvent::TargetLost { reason } => Happening::TargetLost {
+                reason: reason.to_string(),
+            },
+            TrackerEvent::TargetReacquired { after } => {
+                Happening::TargetReacquired { after: *after }
+            }
+            TrackerEvent::NoFix {
+                time,
+                reason: reason @ NoFix::BeyondRange { .. },
+            } => Happening::FixRefused {
+                fix_time: *time,
+                reason: reason.to_string(),
+            },
+            TrackerEvent::NoFix { time, reason } => Happening::NoFix {
+                fix_time: *time,
+                reason: reason.to_string(),
+            },
+            TrackerEvent::FrameAccepted {
+                sender,
+                sequence,
+                stamp,
+            } => Happening::FrameAccepted {
+                sender: *sender,
+                sequence: *sequence,
+                stamp: *stamp,
+            },
+            TrackerEvent::FrameRejected(rejection) => Happening::FrameRejected {
+                why: rejection.into(),
+                reason: rejection.to_string(),
+            },
+            TrackerEvent::Searching { .. } => Happening::Searching {
+                reason: event.to_string(),
+            },
+            TrackerEvent::BearingRefused { robot, time, .. } => Happening::BearingRefused {
+                from: *robot,
+                bearing_time: *time,
+                reason: event.to_string(),
+            },
+            TrackerEvent::FramesUnauthenticated => Happening::FramesUnauthenticated,
+            TrackerEvent::TeammateClockAhead { sender, ahead, .. } => {
+                Happening::TeammateClockAhead {
+                    sender: *sender,
+                    ahead: *ahead,
+                    reason: event.to_string(),
+                }
+            }
+            TrackerEvent::TeammatesSilent {
+                missing,
+                strangers,
+                after,
+                ..
+            } => Happening::TeammatesSilent {
+                missing: missing.as_slice().to_vec(),
+                strangers: strangers.as_slice().to_vec(),
+                after: *after,
+                reason: event.to_string(),
+            },
+        }
+    }
+}
+
+/// Records one robot's cycle: the cycle, then its fixes, its plan and its events.
+pub fn record_cycle(
+    sink: &mut impl Sink,
+    robot: u8,
+    time: Time,
+    sigma_rad: f64,
+    output: &StepOutput,
+) -> Result<(), RecordError> {
+    let bearing = match output.bearing {
+        Ok(alpha_rad) => Bearing::Seen {
+            alpha_rad,
+            sigma_rad,
+        },
+        Err(reason) => Bearing::NotSeen {
+            reason: reason.to_string(),
+        },
+    };
+    sink.record(&Entry::Cycle(Cycle {
+        robot,
+        time,
+        encoders: [output.encoders.left, output.encoders.right],
+        odometry: xyh(&output.pose),
+        bearing,
+        estimate: output.estimate.map(|e| Estimate {
+            time: e.time,
+            position: [e.position.x, e.position.y],
+            velocity: [e.velocity.x, e.velocity.y],
+            covariance: e
+                .position_covariance
+                .map(|c| [c[(0, 0)], c[(0, 1)], c[(1, 1)]]),
+        }),
+        reference: output.control.map(|c| [c.reference.x, c.reference.y]),
+        wheels: [output.wheels.left, output.wheels.right],
+    }))?;
+    for fix in &output.fixes {
+        sink.record(&Entry::Fix(Fix {
+            robot,
+            time,
+            fix_time: fix.time,
+            position: [fix.position.x, fix.position.y],
+            robots: fix.robots.as_slice().to_vec(),
+        }))?;
+    }
+    if let Some(plan) = &output.plan {
+        sink.record(&Entry::Plan(Plan {
+            robot,
+            time,
+            period: plan.period,
+            midpoint_start: xyh(&plan.midpoint_start),
+            midpoint_speed_mps: plan.midpoint_speed_mps,
+            midpoint_turn_rate_rad_s: plan.midpoint_turn_rate_rad_s,
+            target: [plan.target.position.x, plan.target.position.y],
+            target_velocity: [plan.target.velocity.x, plan.target.velocity.y],
+            predicted_target: [plan.predicted_target.x, plan.predicted_target.y],
+        }))?;
+    }
+    for event in &output.events {
+        sink.record(&Entry::Event(Event {
+            robot,
+            time,
+            what: event.into(),
+        }))?;
+    }
+    Ok(())
+}
