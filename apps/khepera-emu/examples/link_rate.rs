@@ -11,7 +11,7 @@
 use std::time::{Duration, Instant};
 
 use hal_khepera::{CameraRead, KheperaConfig, KheperaRobot, LinkConfig, SerialTransport};
-use khepera_emu::{Emulator, EmulatorConfig};
+use khepera_firmware::{Emulator, EmulatorConfig};
 use team_file::Team;
 use tracker_app::robot_loop::RobotLoop;
 use tracker_core::time::Time;

@@ -16,8 +16,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use clap::Parser;
-use khepera_emu::faults::DEFAULT_STALL_MS;
-use khepera_emu::{Emulator, EmulatorConfig, FaultConfig};
+use khepera_firmware::faults::DEFAULT_STALL_MS;
+use khepera_firmware::{Emulator, EmulatorConfig, FaultConfig};
 use team_file::{DEFAULT_SCENARIO, Team};
 
 #[derive(Debug, Parser)]

@@ -168,7 +168,7 @@ struct RehearseArgs {
     #[arg(long, value_name = "P", default_value_t = 0.0)]
     stall: f64,
     /// How long a stalled reply is delayed, in milliseconds.
-    #[arg(long, value_name = "N", default_value_t = khepera_emu::faults::DEFAULT_STALL_MS)]
+    #[arg(long, value_name = "N", default_value_t = khepera_firmware::faults::DEFAULT_STALL_MS)]
     stall_ms: u64,
     /// Probability that a reply is cut short.
     #[arg(long, value_name = "P", default_value_t = 0.0)]
@@ -1021,7 +1021,7 @@ fn run_rehearse(args: &RehearseArgs) -> Result<(), Failure> {
     if args.baud == 0 {
         return Err(bad("--baud 0: the wire needs a speed".into()));
     }
-    let faults = khepera_emu::FaultConfig {
+    let faults = khepera_firmware::FaultConfig {
         garble_probability: args.garble,
         drop_probability: args.drop,
         stall_probability: args.stall,
@@ -1030,7 +1030,7 @@ fn run_rehearse(args: &RehearseArgs) -> Result<(), Failure> {
         interleave_probability: args.interleave,
         not_found_probability: args.not_found,
         random_from_reply: args.faults_from,
-        ..khepera_emu::FaultConfig::default()
+        ..khepera_firmware::FaultConfig::default()
     };
     faults
         .validate()
@@ -1102,14 +1102,14 @@ fn run_rehearse(args: &RehearseArgs) -> Result<(), Failure> {
 fn write_rehearsal_truth(
     path: &Path,
     team: &Team,
-    truth: &[khepera_emu::TruthSample],
+    truth: &[khepera_firmware::TruthSample],
 ) -> anyhow::Result<()> {
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir)?;
     }
     let file = std::fs::File::create(path).with_context(|| path.display().to_string())?;
     let ids: Vec<u8> = team.robots.iter().map(|r| r.id).collect();
-    khepera_emu::truth::write_csv(std::io::BufWriter::new(file), &ids, truth)?;
+    khepera_firmware::truth::write_csv(std::io::BufWriter::new(file), &ids, truth)?;
     Ok(())
 }
 

@@ -1,6 +1,6 @@
 //! The hardware flow rehearsed in simulated time: each robot's real control loop and
 //! serial driver (`run_hardware_with`, `hal-khepera`) talk to the emulator's firmware
-//! and faults (`khepera_emu::Session`) over an in-memory line, and a scheduler steps
+//! and faults (`khepera_firmware::Session`) over an in-memory line, and a scheduler steps
 //! one shared world to each command's time. Nothing waits on the wall clock, so a
 //! seed gives the same run every time, and a minute of robots takes well under a
 //! minute. (On the pseudo-terminals the trackers' cycles follow the host's clock, and
@@ -25,7 +25,7 @@ use std::time::Duration;
 use hal_khepera::Transport;
 use hal_sim::World;
 use hal_sim::target::TargetPath;
-use khepera_emu::{FaultConfig, Session, TimedInbox, TruthSample};
+use khepera_firmware::{FaultConfig, Session, TimedInbox, TruthSample};
 use team_file::{Team, TeamError};
 use thiserror::Error;
 use tracker_core::estimation::motion::TargetEstimator;

@@ -5,7 +5,7 @@
 use hal_sim::camera::{BearingNoise, CameraModel};
 use hal_sim::target::TargetMotion;
 use hal_sim::world::{RobotSpec, World, WorldConfig};
-use khepera_emu::{Emulator, EmulatorConfig};
+use khepera_firmware::{Emulator, EmulatorConfig};
 use tracker_app::calibrate::{self, CameraOptions, Motion, WheelBaseOptions};
 use tracker_core::bearing::{BearingExtractor, PixelCalibration};
 use tracker_core::geometry::{Pose, unit};

@@ -268,7 +268,7 @@ fn hardware_bad_input_exits_2_before_anything_moves() {
         assert!(!said.contains("recorded"), "nothing ran: {said}");
     }
     // A serial port where no robot answers (a pseudo-terminal nobody serves).
-    let (_master, slave) = khepera_emu::emulator::pty_pair().expect("a pseudo-terminal");
+    let (_master, slave) = khepera_firmware::emulator::pty_pair().expect("a pseudo-terminal");
     let port = serialport::SerialPort::name(&slave).expect("the pty has a name");
     let output = hardware(&config, &port);
     let said = stderr(&output);

@@ -8,7 +8,7 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use khepera_emu::{Emulator, EmulatorConfig, TruthSample};
+use khepera_firmware::{Emulator, EmulatorConfig, TruthSample};
 use team_file::Team;
 
 const BAUD: u32 = 38400;

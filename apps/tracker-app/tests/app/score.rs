@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use khepera_emu::truth::{TruthSample, write_csv};
+use khepera_firmware::truth::{TruthSample, write_csv};
 use team_file::Team;
 use tracker_app::metrics::Summary;
 use tracker_app::outputs::{Exports, RunOutputs};

@@ -4,8 +4,8 @@
 //! text, or text lines that start the same way. Exchanges marked `@ differs:` are the
 //! documented places where a simulator or one client disagrees with the rest.
 
-use khepera_emu::faults::FaultConfig;
-use khepera_emu::session::{Output, Session};
+use khepera_firmware::faults::FaultConfig;
+use khepera_firmware::session::{Output, Session};
 use khepera_protocol::transcript::{self, reply_shape, text_shape};
 use team_file::Team;
 

@@ -1,6 +1,11 @@
-//! A Khepera II firmware emulator: a `hal-sim` world whose robots answer the serial
-//! protocol (with the K213 camera and radio turrets) on pseudo-terminals, so the real
-//! driver (`hal-khepera`) can be tested end to end without hardware.
+//! The Khepera II firmware, emulated: a `hal-sim` world whose robots answer the serial
+//! protocol (with the K213 camera and radio turrets), in memory on a simulated clock
+//! (the driver's tests, the rehearsal) or on pseudo-terminals in real time (the
+//! `khepera-emu` command), so the real driver (`hal-khepera`) can be tested end to end
+//! without hardware.
+//!
+//! It knows the robot's side of the line and nothing of the tracker that drives it: it
+//! depends on the protocol codec and the simulator, never on the driver or a runner.
 //!
 //! - [`firmware`]: what one robot answers to each command, against the world.
 //! - [`proximity`]: the assumed infrared model behind the proximity sensors.
