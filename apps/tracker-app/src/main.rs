@@ -10,6 +10,7 @@ use std::time::Instant;
 use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use hal_khepera::StreamTransport;
+use run_record::{OutputError, RunSink};
 use team_file::{DEFAULT_SCENARIO, Team};
 use tracker_app::hardware::{HardwareRun, run_hardware};
 use tracker_app::journal;
@@ -1037,6 +1038,21 @@ fn run_rehearse(args: &RehearseArgs) -> Result<(), Failure> {
         .map_err(|e| Failure::BadInput(anyhow::anyhow!("the faults: {e}")))?;
     let mut shares = Vec::new();
     for seed in (0..args.runs).map(|k| args.seed.wrapping_add(k)) {
+        // Each robot's run in `<output>/seed<N>/robot<id>`, as a hardware run writes it.
+        let open_run = |header: &run_record::Header| -> Result<Box<dyn RunSink>, OutputError> {
+            let base = args.output.as_deref().unwrap_or(Path::new("."));
+            let id = match &header.source {
+                run_record::Source::Hardware { robot_id, .. } => *robot_id,
+                run_record::Source::Simulation { .. } => 0,
+            };
+            let dir = base.join(format!("seed{seed}")).join(format!("robot{id}"));
+            outputs::prepare(&dir, true)?;
+            let exports = Exports {
+                csv: true,
+                mcap: false,
+            };
+            Ok(Box::new(RunOutputs::create(&dir, header, &team, exports)?))
+        };
         let outcome = tracker_app::rehearsal::rehearse(&tracker_app::rehearsal::Rehearsal {
             team: &team,
             seed,
@@ -1044,10 +1060,10 @@ fn run_rehearse(args: &RehearseArgs) -> Result<(), Failure> {
             duration_s: args.duration,
             faults: faults.clone(),
             oracle: args.oracle,
-            output: args
+            outputs: args
                 .output
                 .as_ref()
-                .map(|dir| dir.join(format!("seed{seed}"))),
+                .map(|_| &open_run as &tracker_app::rehearsal::SinkFactory),
         })
         .map_err(|e| Failure::BadInput(e.into()))?;
         if let Some(dir) = &args.truth {

@@ -659,29 +659,6 @@ impl Summary {
     }
 }
 
-/// The expectation of a team file's formation (see [`Expectation::new`]).
-pub fn expectation_of_team(
-    team: &team_file::Team,
-    bearing_sigma_rad: f64,
-    lens_offset_m: f64,
-) -> Expectation {
-    let formation = team.tracker.formation;
-    let slots: Vec<Slot> = team
-        .robots
-        .iter()
-        .map(|r| r.role.slot(&formation))
-        .collect();
-    // Checked at load, so the conversion cannot fail here.
-    let event_period = Span::from_secs_f64(team.tracker.event_period_s).unwrap_or(Span::ZERO);
-    Expectation::new(
-        formation,
-        &slots,
-        event_period,
-        bearing_sigma_rad,
-        lens_offset_m,
-    )
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -6,12 +6,14 @@
 //! no simulator, no serial link, no team file, no summary or score. Runners turn what
 //! they do into entries; the evaluation, the plots and the exports read entries back.
 
+pub mod dir;
 mod entry;
 mod expectation;
 pub mod file;
 mod sink;
 
+pub use dir::OutputError;
 pub use entry::*;
 pub use expectation::Expectation;
 pub use file::{RECORD_FILE, RecordError, RecordReader, RecordWriter, read_record};
-pub use sink::{Sink, Tee};
+pub use sink::{RunSink, Sink, Tee};

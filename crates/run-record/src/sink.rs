@@ -1,6 +1,6 @@
 //! Where entries go, and the sinks every user of the record shares.
 
-use crate::{Entry, RecordError};
+use crate::{Entry, OutputError, RecordError};
 
 /// Where entries go: a file, the summary being computed, a viewer export, or several.
 pub trait Sink {
@@ -32,6 +32,15 @@ impl<S: Sink> Sink for Option<S> {
     }
 }
 
+impl<S: Sink + ?Sized> Sink for Box<S> {
+    fn record(&mut self, entry: &Entry) -> Result<(), RecordError> {
+        S::record(self, entry)
+    }
+    fn flush(&mut self) -> Result<(), RecordError> {
+        S::flush(self)
+    }
+}
+
 impl Sink for Vec<Entry> {
     fn record(&mut self, entry: &Entry) -> Result<(), RecordError> {
         self.push(entry.clone());
@@ -58,4 +67,12 @@ impl Sink for () {
     fn record(&mut self, _: &Entry) -> Result<(), RecordError> {
         Ok(())
     }
+}
+
+/// A sink a run hands over and the caller closes: a run directory's files, which a
+/// runner that makes several runs at once (one per rehearsed robot) opens through
+/// its caller and ends when the run ends.
+pub trait RunSink: Sink + Send {
+    /// Flushes and closes what the sink writes.
+    fn finish(self: Box<Self>) -> Result<(), OutputError>;
 }

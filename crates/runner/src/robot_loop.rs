@@ -9,7 +9,7 @@ use tracker_core::robot::{Error as _, ErrorKind, Robot};
 use tracker_core::time::{Clock, Span, Time};
 use tracker_core::tracker::{RobotTracker, StepBuffers, TrackerEvent};
 
-use crate::record::{Entry, Event, Happening, RecordError, Sink, record_cycle};
+use run_record::{Entry, Event, Happening, RecordError, Sink, record_cycle};
 
 #[derive(Debug, Error)]
 pub enum LoopError {
@@ -425,7 +425,7 @@ impl Outage {
 mod tests {
     use super::*;
     use crate::clock::ManualClock;
-    use crate::record::{Entry, Happening};
+    use run_record::{Entry, Happening};
     use std::cell::Cell;
     use std::rc::Rc;
     use tracker_core::geometry::Pose;

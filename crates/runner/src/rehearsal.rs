@@ -17,7 +17,6 @@
 
 use std::cell::Cell;
 use std::io;
-use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::Duration;
@@ -36,13 +35,13 @@ use tracker_core::geometry::Point2;
 use tracker_core::time::{Clock, Span, Time};
 
 use crate::hardware::{EstimatorFactory, HardwareRun, header, run_hardware_with};
-use crate::outputs::{Exports, OutputError, RunOutputs};
+use run_record::{Header, OutputError, RunSink};
 
 /// How often the truth is sampled, in world time (the emulator's `--truth` rate).
 pub const TRUTH_PERIOD: Duration = Duration::from_millis(100);
 
 /// One rehearsal: the team, its seed and faults, for how long.
-#[derive(Debug, Clone)]
+#[derive(Clone)]
 pub struct Rehearsal<'a> {
     pub team: &'a Team,
     pub seed: u64,
@@ -53,9 +52,10 @@ pub struct Rehearsal<'a> {
     /// Give every tracker the world's truth in place of (part of) its estimate: what
     /// the rest of the loop (link, planning, control) achieves with a perfect one.
     pub oracle: Option<OracleKind>,
-    /// Write each robot's run (record, summary, CSV) into `<dir>/robot<id>`, as
-    /// `--backend khepera --output` does, for `tracker-app score` with the truth.
-    pub output: Option<PathBuf>,
+    /// Where each robot's run goes, as `--backend khepera --output` writes it (for
+    /// `tracker-app score` with the truth): made from the robot's header (its id is
+    /// in its source) before anything runs, so a bad directory stops the rehearsal.
+    pub outputs: Option<&'a SinkFactory<'a>>,
 }
 
 /// What the world did: the truth, and how each robot's process ended.
@@ -92,6 +92,10 @@ pub enum OracleKind {
     Velocity,
 }
 
+/// Opens where one rehearsed robot's run goes, from the header its record starts
+/// with.
+pub type SinkFactory<'a> = dyn Fn(&Header) -> Result<Box<dyn RunSink>, OutputError> + Sync + 'a;
+
 /// Why a rehearsal could not start.
 #[derive(Debug, Error)]
 pub enum RehearsalError {
@@ -122,21 +126,8 @@ pub fn rehearse(rehearsal: &Rehearsal<'_>) -> Result<RehearsalOutcome, Rehearsal
     // Each robot's outputs, opened before anything runs so a bad directory stops it.
     let mut outputs = Vec::with_capacity(robots);
     for robot in &team.robots {
-        outputs.push(match &rehearsal.output {
-            Some(dir) => {
-                let dir = dir.join(format!("robot{}", robot.id));
-                crate::outputs::prepare(&dir, true)?;
-                let head = header(team, robot.id, REHEARSAL_PORT);
-                Some(RunOutputs::create(
-                    &dir,
-                    &head,
-                    team,
-                    Exports {
-                        csv: true,
-                        mcap: false,
-                    },
-                )?)
-            }
+        outputs.push(match rehearsal.outputs {
+            Some(open) => Some(open(&header(team, robot.id, REHEARSAL_PORT))?),
             None => None,
         });
     }
@@ -182,7 +173,7 @@ fn run_robot(
     rehearsal: &Rehearsal<'_>,
     line: &Arc<Line>,
     index: usize,
-    mut sink: Option<RunOutputs>,
+    mut sink: Option<Box<dyn RunSink>>,
 ) -> Result<Option<String>, OutputError> {
     // Whatever ends this robot's run, its clock stops holding the others back.
     let _finished = Finished { line, index };
@@ -597,7 +588,7 @@ mod tests {
             duration_s,
             faults,
             oracle,
-            output: None,
+            outputs: None,
         })
         .expect("rehearsed")
     }

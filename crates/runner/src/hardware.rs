@@ -15,11 +15,11 @@ use tracker_core::time::{Clock, Span};
 
 use crate::clock::WallClock;
 use crate::journal::{self, Journal, JournalError, Previous, Start};
-use crate::record::{
+use crate::robot_loop::{LoopError, PacedRun, Pacing, Resync, RobotLoop, run_paced};
+use run_record::{
     CameraView, Entry, Event, FORMAT_VERSION, Happening, Header, LinkCounts, RecordError, Sink,
     Source, Tee,
 };
-use crate::robot_loop::{LoopError, PacedRun, Pacing, Resync, RobotLoop, run_paced};
 
 impl<T: Transport> Resync for KheperaRobot<T> {
     fn resync(&mut self) -> Result<(), KheperaError> {
@@ -83,8 +83,8 @@ impl HardwareError {
 
 /// The evaluation's expectations for a hardware run (no ground truth: only what the
 /// robot itself measured is summarised, with the tracker's own noise and lens).
-pub fn expectation(config: &Team) -> crate::metrics::Expectation {
-    crate::metrics::expectation_of_team(
+pub fn expectation(config: &Team) -> run_record::Expectation {
+    crate::expectation_of_team(
         config,
         config.tracker.bearing_sigma_rad,
         config.tracker.camera.mount_offset_m,

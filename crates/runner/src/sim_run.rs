@@ -9,11 +9,11 @@ use team_file::{Team, TeamError, check_duration};
 use thiserror::Error;
 use tracker_core::time::{Span, Time};
 
-use crate::metrics::Expectation;
-use crate::record::{
-    CameraView, Entry, FORMAT_VERSION, Forged, Header, RecordError, Sink, Source, truth_of,
-};
 use crate::robot_loop::{LoopError, RobotLoop};
+use run_record::Expectation;
+use run_record::{
+    CameraView, Entry, FORMAT_VERSION, Forged, Header, RecordError, Sink, Source, Truth, xyh,
+};
 
 #[derive(Debug, Error)]
 pub enum RunError {
@@ -47,7 +47,7 @@ pub struct SimOutcome {
 /// The evaluation's expectations for a simulated run: the bound with the world's true
 /// bearing noise and lens.
 pub fn expectation(scenario: &Team) -> Expectation {
-    crate::metrics::expectation_of_team(
+    crate::expectation_of_team(
         scenario,
         scenario.true_bearing_sigma(),
         scenario.world.camera.mount_offset_m,
@@ -145,5 +145,17 @@ pub fn run_simulation_until(
     match failure {
         Some(error) => Err(error),
         None => Ok(SimOutcome { ticks, interrupted }),
+    }
+}
+
+/// The ground truth of a world at its current time.
+pub fn truth_of(world: &hal_sim::World) -> Truth {
+    let target = world.target_position();
+    Truth {
+        time: world.now(),
+        target: [target.x, target.y],
+        robots: (0..world.robot_count())
+            .map(|i| xyh(&world.true_pose(i)))
+            .collect(),
     }
 }

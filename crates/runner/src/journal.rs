@@ -16,7 +16,7 @@ use tracker_core::geometry::Pose;
 use tracker_core::robot::EncoderCounts;
 use tracker_core::time::{Span, Time};
 
-use crate::record::{Entry, RecordError, Sink};
+use run_record::{Entry, RecordError, Sink};
 
 const FORMAT: &str = "khepera-tracker journal 1";
 const END: &str = "end";
@@ -333,9 +333,9 @@ impl Sink for Journal {
 /// `runs/<team>-robot<id>.journal`: beside the runs, so that a restart's new output
 /// directory finds it.
 pub fn default_path(team: &str, robot: u8) -> PathBuf {
-    Path::new(crate::outputs::RUNS_DIR).join(format!(
+    Path::new(run_record::dir::RUNS_DIR).join(format!(
         "{}-robot{robot}.journal",
-        crate::outputs::safe_name(team)
+        run_record::dir::safe_name(team)
     ))
 }
 
@@ -564,12 +564,12 @@ mod tests {
     }
 
     fn cycle(robot: u8, time_ms: i64, encoders: [i32; 2]) -> Entry {
-        Entry::Cycle(crate::record::Cycle {
+        Entry::Cycle(run_record::Cycle {
             robot,
             time: Time::from_millis(time_ms),
             encoders,
             odometry: [0.405, 0.117, 1.2],
-            bearing: crate::record::Bearing::NotSeen {
+            bearing: run_record::Bearing::NotSeen {
                 reason: "test".into(),
             },
             estimate: None,
@@ -648,7 +648,7 @@ mod tests {
     fn the_default_journal_is_beside_the_runs() {
         assert_eq!(
             default_path("pair", 2),
-            Path::new(crate::outputs::RUNS_DIR).join("pair-robot2.journal")
+            Path::new(run_record::dir::RUNS_DIR).join("pair-robot2.journal")
         );
     }
 }
