@@ -1538,14 +1538,16 @@ mod tests {
         let config = FilterConfig::default();
         let mut filter = started_filter(config);
         run(&mut filter, 3.0, &mut Noise(17));
-        // One more bearing between the cycles, so the window's new edge falls between
-        // two bearings rather than on one.
-        let between = 3.037;
-        let late_ray = ray(observers(between)[0], target(between), 0.0);
-        assert_eq!(
-            filter.observe_bearing(at(between), late_ray),
-            BearingOutcome::Taken
-        );
+        // Two more bearings between the cycles, so the window's new edges fall between
+        // bearings rather than on one (the second moves the edge past 0.55 s).
+        let between = 3.081;
+        for t in [3.037, between] {
+            let late_ray = ray(observers(t)[0], target(t), 0.0);
+            assert_eq!(
+                filter.observe_bearing(at(t), late_ray),
+                BearingOutcome::Taken
+            );
+        }
         let lag = Span::from_secs_f64(config.lag_s).expect("lag");
         let newest = filter.pending.back().expect("pending").bearing.time;
         assert_eq!(newest, at(between));
@@ -1555,8 +1557,8 @@ mod tests {
                 .iter()
                 .all(|held| held.bearing.time >= newest - lag)
         );
-        // Both robots' bearings of the cycles from 0.55 s to 3 s, and the one between.
-        assert_eq!(filter.pending.len(), 2 * 50 + 1);
+        // Both robots' bearings of the cycles from 0.6 s to 3 s, and the two between.
+        assert_eq!(filter.pending.len(), 2 * 49 + 2);
         let folded = filter.folded.expect("started").time;
         assert!(
             folded >= newest - lag - Span::from_millis(50),
