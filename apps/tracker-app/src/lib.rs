@@ -1,15 +1,12 @@
 //! The tracker application as a library, so the integration tests run exactly what
 //! the binary runs.
 
-pub mod design;
 pub mod foxglove;
-pub mod metrics;
-pub mod montecarlo;
 pub mod outputs;
 pub mod plot;
 pub mod record;
-pub mod score;
 
+pub use eval::{design, metrics, montecarlo, score};
 pub use runner::{
     calibrate, clock, hardware, journal, net_radio, probe, rehearsal, robot_loop, sim_run,
     supervisor,

@@ -1155,13 +1155,15 @@ fn run_design(args: &DesignArgs) -> Result<(), Failure> {
         .output
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("runs/design-{}", args.robots)));
-    let report =
-        tracker_app::design::run(&base, &options, &name, &output).map_err(|e| match e {
-            DesignAppError::Design(_) | DesignAppError::NeedsRange { .. } => {
-                Failure::BadInput(e.into())
-            }
-            other => Failure::Runtime(other.into()),
-        })?;
+    let failed = |e: DesignAppError| match e {
+        DesignAppError::Design(_) | DesignAppError::NeedsRange { .. } => {
+            Failure::BadInput(e.into())
+        }
+        other => Failure::Runtime(other.into()),
+    };
+    let mut report = tracker_app::design::run(&base, &options, &name, &output).map_err(failed)?;
+    let figure = tracker_app::plot::design_figure::draw(&report.problem, &output.join("design"));
+    report.files.extend(figure.map_err(failed)?);
     println!("{}", report.text);
     for file in &report.files {
         println!("wrote {}", file.display());

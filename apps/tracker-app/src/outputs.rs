@@ -7,6 +7,7 @@ use crate::foxglove::McapExport;
 use crate::metrics::{Summary, SummaryBuilder};
 use crate::record::csv::{CsvExport, Layout};
 use crate::record::{Entry, Header, RecordError, RecordWriter, Sink};
+pub use eval::write_summary;
 
 pub use run_record::dir::*;
 
@@ -86,19 +87,6 @@ impl RunOutputs {
         write_summary(&self.dir, &summary)?;
         Ok(summary)
     }
-}
-
-/// Writes `summary.json` into `dir`.
-pub fn write_summary(dir: &Path, summary: &Summary) -> Result<(), OutputError> {
-    let path = dir.join(SUMMARY_FILE);
-    let json = serde_json::to_string_pretty(summary).map_err(|e| OutputError::Write {
-        path: path.clone(),
-        reason: e.to_string(),
-    })?;
-    std::fs::write(&path, json + "\n").map_err(|e| OutputError::Write {
-        path,
-        reason: e.to_string(),
-    })
 }
 
 impl run_record::RunSink for RunOutputs {

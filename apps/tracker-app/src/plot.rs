@@ -18,6 +18,7 @@
 //! estimated target), figure 6 is skipped and figure 7 shows the estimate alone.
 
 mod data;
+pub mod design_figure;
 mod figures;
 mod labels;
 #[cfg(feature = "pdf")]

@@ -14,7 +14,7 @@ use thiserror::Error;
 use tracker_core::geometry::wrap_angle;
 use tracker_core::time::{Span, Time};
 
-use crate::record::{Xy, Xyh};
+use run_record::{Xy, Xyh};
 
 #[derive(Debug, Error)]
 pub enum TruthError {

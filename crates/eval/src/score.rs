@@ -19,9 +19,10 @@ use thiserror::Error;
 use tracker_core::time::{Span, Time};
 
 use crate::metrics::{Summary, SummaryBuilder};
-use crate::outputs::{CONFIG_FILE, OutputError};
-use crate::record::file::RECORD_FILE;
-use crate::record::{Entry, Happening, Header, RecordError, RecordReader, Sink, Source, Truth};
+use run_record::OutputError;
+use run_record::dir::CONFIG_FILE;
+use run_record::file::RECORD_FILE;
+use run_record::{Entry, Happening, Header, RecordError, RecordReader, Sink, Source, Truth};
 use truth::{TruthError, TruthTable};
 
 #[derive(Debug, Error)]
@@ -576,15 +577,15 @@ pub fn write_summary(dir: &Path, summary: &Summary) -> Result<PathBuf, ScoreErro
         path: dir.to_path_buf(),
         source,
     })?;
-    crate::outputs::write_summary(dir, summary)?;
-    Ok(dir.join(crate::outputs::SUMMARY_FILE))
+    crate::write_summary(dir, summary)?;
+    Ok(dir.join(run_record::dir::SUMMARY_FILE))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::metrics::Summary;
-    use crate::record::{Bearing, Cycle, Fix};
+    use run_record::{Bearing, Cycle, Fix};
 
     /// The robot clock's slot 0 of the tests: about 3 years after the clock's epoch, as
     /// on hardware (a multiple of the paper scenario's 50 ms period).
@@ -621,7 +622,7 @@ mod tests {
     fn run(id: u8, entries: Vec<Entry>) -> RobotRun<std::vec::IntoIter<Entry>> {
         RobotRun {
             dir: PathBuf::from(format!("robot{id}-run")),
-            header: crate::hardware::header(&team(), id, "/dev/pts/9"),
+            header: runner::hardware::header(&team(), id, "/dev/pts/9"),
             team_ids: vec![1, 2],
             entries: entries.into_iter(),
         }
@@ -831,9 +832,9 @@ mod tests {
     fn a_hardware_record_counts_its_fixes_without_truth() {
         let team = team();
         let mut entries: Vec<Entry> = Vec::new();
-        crate::sim_run::run_simulation(
+        runner::sim_run::run_simulation(
             &team,
-            crate::sim_run::RunOptions {
+            runner::sim_run::RunOptions {
                 seed: 3,
                 duration_s: 5.0,
             },
@@ -854,19 +855,21 @@ mod tests {
         let cycles = own.iter().filter(|e| matches!(e, Entry::Cycle(_))).count();
         assert!(fixes > cycles / 2, "{fixes} fixes in {cycles} cycles");
         let dir = tempfile::tempdir().expect("tempdir");
-        let header = crate::hardware::header(&team, 1, "/dev/pts/9");
-        let mut outputs = crate::outputs::RunOutputs::create(
-            dir.path(),
-            &header,
-            &team,
-            crate::outputs::Exports::default(),
-        )
-        .expect("outputs");
+        let header = runner::hardware::header(&team, 1, "/dev/pts/9");
+        // The run directory as a hardware run writes it: its configuration, its record
+        // and the summary of what it recorded.
+        let config = toml::to_string_pretty(&team).expect("the team as TOML");
+        std::fs::write(dir.path().join(CONFIG_FILE), config).expect("config.toml");
+        let mut record =
+            run_record::RecordWriter::create(&dir.path().join(RECORD_FILE)).expect("record");
+        let mut summary = SummaryBuilder::new(header.expectation.clone(), header.robot_ids.clone());
+        let mut outputs = run_record::Tee(&mut record, &mut summary);
         outputs.record(&Entry::Header(header)).expect("header");
         for entry in &own {
             outputs.record(entry).expect("entry");
         }
-        let written = outputs.finish().expect("summary");
+        record.flush().expect("flushed");
+        let written = summary.finish();
         let (_, read_back, truncated) = score_record(dir.path()).expect("score");
         assert!(!truncated);
         assert_eq!(written, read_back);

@@ -9,7 +9,6 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use hal_sim::target::TargetMotion;
-use plotters::prelude::*;
 use team_file::{PoseConfig, StartConfig, Team, TeamError};
 use tracker_core::planning::Role;
 use tracker_core::planning::design::{
@@ -213,7 +212,8 @@ pub fn designed_scenario(
     Ok((design, scenario))
 }
 
-/// Finds the design, writes design.md, the figure and `<name>.toml` into `out_dir`.
+/// Finds the design and writes design.md and `<name>.toml` into `out_dir` (the
+/// figure of [`bound_by_margin`] is the caller's to draw).
 pub fn run(
     base: &Team,
     options: &DesignOptions,
@@ -244,8 +244,7 @@ pub fn run(
     );
     let report_path = out_dir.join("design.md");
     write(&report_path, &text)?;
-    let mut files = vec![scenario_path, report_path];
-    files.extend(draw(&problem, &out_dir.join("design"))?);
+    let files = vec![scenario_path, report_path];
     Ok(DesignReport {
         problem,
         design,
@@ -586,11 +585,10 @@ fn micrometres(m: f64) -> f64 {
     (m * 1e6).round() / 1e6
 }
 
-/// The bound against the heading margin, one line per team size (each with the
-/// range it needs), as `<stem>.png` and `<stem>.svg`.
-fn draw(problem: &DesignProblem, stem: &Path) -> Result<Vec<PathBuf>, DesignAppError> {
-    crate::plot::register_font();
-    let series: Vec<(usize, Vec<(f64, f64)>)> = (2..=MAX_DESIGN_ROBOTS)
+/// The best line-abreast bound (mm) against the heading margin (deg), one series
+/// per team size (each at the range it needs): the design command's figure.
+pub fn bound_by_margin(problem: &DesignProblem) -> Vec<(usize, Vec<(f64, f64)>)> {
+    (2..=MAX_DESIGN_ROBOTS)
         .filter_map(|robots| {
             let points = MARGIN_SWEEP_DEG
                 .iter()
@@ -606,79 +604,7 @@ fn draw(problem: &DesignProblem, stem: &Path) -> Result<Vec<PathBuf>, DesignAppE
                 .collect::<Vec<_>>();
             (!points.is_empty()).then_some((robots, points))
         })
-        .collect();
-    let png = stem.with_extension("png");
-    let svg = stem.with_extension("svg");
-    let failed = |path: &Path| {
-        let path = path.to_path_buf();
-        move |e: Box<dyn std::error::Error>| DesignAppError::Draw {
-            path,
-            reason: e.to_string(),
-        }
-    };
-    chart(
-        BitMapBackend::new(&png, FIGURE_SIZE).into_drawing_area(),
-        &series,
-    )
-    .map_err(failed(&png))?;
-    chart(
-        SVGBackend::new(&svg, FIGURE_SIZE).into_drawing_area(),
-        &series,
-    )
-    .map_err(failed(&svg))?;
-    Ok(vec![png, svg])
-}
-
-const FIGURE_SIZE: (u32, u32) = (720, 480);
-
-fn chart<DB: DrawingBackend>(
-    root: DrawingArea<DB, plotters::coord::Shift>,
-    series: &[(usize, Vec<(f64, f64)>)],
-) -> Result<(), Box<dyn std::error::Error>>
-where
-    DB::ErrorType: 'static,
-{
-    let top = series
-        .iter()
-        .flat_map(|(_, p)| p.iter().map(|&(_, b)| b))
-        .fold(1.0_f64, f64::max)
-        * 1.1;
-    root.fill(&WHITE)?;
-    let last_margin = MARGIN_SWEEP_DEG[MARGIN_SWEEP_DEG.len() - 1];
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            "Best line-abreast bound against the heading margin",
-            ("sans-serif", 20),
-        )
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(56)
-        .build_cartesian_2d(0.0..last_margin, 0.0..top)?;
-    chart
-        .configure_mesh()
-        .x_desc("heading margin (deg), on top of formation error and target radius")
-        .y_desc("bound (mm)")
-        .label_style(("sans-serif", 14))
-        .draw()?;
-    for (index, (robots, points)) in series.iter().enumerate() {
-        let colour = Palette99::pick(index).to_rgba();
-        chart
-            .draw_series(LineSeries::new(
-                points.iter().copied(),
-                colour.stroke_width(2),
-            ))?
-            .label(format!("{robots} robots"))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour));
-    }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()?;
-    root.present()?;
-    Ok(())
+        .collect()
 }
 
 #[cfg(test)]
@@ -758,11 +684,17 @@ mod tests {
     }
 
     #[test]
-    fn run_writes_the_scenario_the_report_and_the_figure() {
+    fn run_writes_the_scenario_and_the_report() {
         let base = Team::built_in("paper-simulation").expect("built in");
         let dir = tempfile::tempdir().expect("temp dir");
         let report = run(&base, &options(2), "pair", dir.path()).expect("designed");
-        for name in ["pair.toml", "design.md", "design.png", "design.svg"] {
+        assert_eq!(report.files.len(), 2);
+        let series = bound_by_margin(&report.problem);
+        assert!(
+            series.len() >= 2 && series.iter().all(|(_, points)| !points.is_empty()),
+            "{series:?}"
+        );
+        for name in ["pair.toml", "design.md"] {
             let path = dir.path().join(name);
             let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
             assert!(size > 100, "{name}: {size} bytes");

@@ -26,7 +26,7 @@ use team_file::Team;
 pub use aggregate::{Aggregate, RunResult};
 
 use crate::metrics::SummaryBuilder;
-use crate::sim_run::{RunOptions, run_simulation};
+use runner::sim_run::{RunOptions, run_simulation};
 
 #[derive(Debug, Clone)]
 pub struct MonteCarloOptions {
@@ -339,7 +339,7 @@ fn evaluate(
 /// One seeded run and its summary; an error or a panic becomes a failed run.
 fn one_run(scenario: &Team, seed: u64, duration_s: f64) -> RunResult {
     let outcome = catch_unwind(AssertUnwindSafe(|| {
-        let header = crate::sim_run::header(scenario, seed);
+        let header = runner::sim_run::header(scenario, seed);
         let mut summary = SummaryBuilder::new(header.expectation, header.robot_ids);
         run_simulation(scenario, RunOptions { seed, duration_s }, &mut summary)
             .map(|_| summary.finish())

@@ -9,10 +9,10 @@ use tracker_core::geometry::{Point2, Pose, wrap_angle};
 use tracker_core::planning::Slot;
 use tracker_core::time::{Span, Time};
 
-use crate::record::{
+pub use run_record::Expectation;
+use run_record::{
     Bearing, CameraView, Entry, Fix, Happening, LinkCounts, RecordError, Rejection, Sink, Truth,
 };
-pub use run_record::Expectation;
 
 /// Tolerances of "converged".
 pub const CONVERGED_DISTANCE_M: f64 = 0.01;
@@ -662,7 +662,7 @@ impl Summary {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::{Cycle, Estimate, Event};
+    use run_record::{Cycle, Estimate, Event};
 
     const PERIOD_MS: i64 = 50;
 
@@ -768,10 +768,10 @@ mod tests {
     }
 
     fn header_with(camera: CameraView) -> Entry {
-        Entry::Header(crate::record::Header {
-            format: crate::record::FORMAT_VERSION,
+        Entry::Header(run_record::Header {
+            format: run_record::FORMAT_VERSION,
             scenario: "test".into(),
-            source: crate::record::Source::Simulation { seed: 1 },
+            source: run_record::Source::Simulation { seed: 1 },
             robot_ids: vec![1, 2],
             control_period: Span::from_millis(PERIOD_MS),
             expectation: Expectation::paper_pair(),
