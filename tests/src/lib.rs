@@ -2,10 +2,10 @@
 //! summarise it exactly as `tracker-app` does.
 
 use team_file::{Team, TeamFile};
-use tracker_app::metrics::{Summary, SummaryBuilder};
-use tracker_app::record::file::encode_record;
-use tracker_app::record::{Cycle, Entry, Event, Header, Tee, Truth};
-use tracker_app::sim_run::{RunOptions, header, run_simulation};
+use eval::metrics::{Summary, SummaryBuilder};
+use run_record::file::encode_record;
+use run_record::{Cycle, Entry, Event, Header, Tee, Truth};
+use runner::sim_run::{RunOptions, header, run_simulation};
 
 /// The default scenario, `paper-simulation`, as a file to change; [`run`] checks it.
 pub fn default_scenario() -> TeamFile {

@@ -6,7 +6,7 @@
 use hal_sim::attack::{Attack, AttackKind};
 use integration_tests::{default_scenario, run};
 use team_file::TeamFile;
-use tracker_app::metrics::{RobotSummary, Summary};
+use eval::metrics::{RobotSummary, Summary};
 
 const TEAM_KEY: &str = "5f3c2a9e0b7d4168a1e6c3f2d9b08e47";
 const OTHER_KEY: &str = "00112233445566778899aabbccddeeff";

@@ -186,7 +186,7 @@ fn a_lens_ahead_of_the_axis_is_corrected_by_the_mount_offset() {
     let (_, ignored) = run(&scenario, 3, 60.0);
     scenario.tracker.camera.mount_offset_m = 0.02;
     let (_, corrected) = run(&scenario, 3, 60.0);
-    let rmse = |s: &tracker_app::metrics::Summary| s.snapshot_rmse_m.expect("fixes");
+    let rmse = |s: &eval::metrics::Summary| s.snapshot_rmse_m.expect("fixes");
     assert!(corrected.tracks, "{corrected:?}");
     assert!(
         rmse(&corrected) < 0.8 * rmse(&ignored),

@@ -12,8 +12,8 @@ use std::sync::OnceLock;
 use hal_sim::faults::{Occlusion, Silence};
 use integration_tests::{default_scenario, run};
 use team_file::TeamFile;
-use tracker_app::metrics::Summary;
-use tracker_app::record::{Entry, Happening, Rejection, Truth};
+use eval::metrics::Summary;
+use run_record::{Entry, Happening, Rejection, Truth};
 
 /// One seed for the whole matrix, so the rows differ only by their fault.
 const SEED: u64 = 11;

@@ -16,7 +16,7 @@
 
 use integration_tests::{Recording, run, run_seeds};
 use team_file::{Team, TeamFile};
-use tracker_app::metrics::Summary;
+use eval::metrics::Summary;
 
 const SEEDS: [u64; 8] = [101, 102, 103, 104, 105, 106, 107, 108];
 const DURATION_S: f64 = 60.0;

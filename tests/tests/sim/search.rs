@@ -5,8 +5,8 @@
 use hal_sim::faults::Occlusion;
 use integration_tests::{default_scenario, run, run_seeds};
 use team_file::{PoseConfig, StartConfig, Team, TeamFile};
-use tracker_app::metrics::Summary;
-use tracker_app::montecarlo::{Aggregate, RunResult};
+use eval::metrics::Summary;
+use eval::montecarlo::{Aggregate, RunResult};
 
 /// The default scenario with the robots in the formation, turned 20 degrees to the
 /// left: the desired bearings (about 12.7 degrees either side) move to 7 and 33

@@ -93,7 +93,7 @@ fn tracked_rmse(team: &TeamFile, seeds: &[u64]) -> f64 {
 
 #[test]
 fn four_robots_on_an_arc_track_with_a_smaller_error_than_four_side_by_side() {
-    use tracker_app::design::{DesignOptions, Shapes, designed_scenario};
+    use eval::design::{DesignOptions, Shapes, designed_scenario};
     let base = Team::built_in("team-4").expect("built in");
     let options = DesignOptions {
         max_range_m: Some(0.55),
@@ -116,7 +116,7 @@ fn four_robots_on_an_arc_track_with_a_smaller_error_than_four_side_by_side() {
 
 #[test]
 fn the_designed_pair_tracks_with_a_smaller_error_than_the_paper_formation() {
-    use tracker_app::design::{DesignOptions, designed_scenario};
+    use eval::design::{DesignOptions, designed_scenario};
     let base = Team::built_in("paper-simulation").expect("built in");
     let (design, text) =
         designed_scenario(&base, &DesignOptions::khepera(2), "designed-pair").expect("designed");
