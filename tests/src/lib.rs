@@ -1,11 +1,11 @@
 //! Shared helpers for the closed-loop tests: run a built-in scenario, with changes, and
 //! summarise it exactly as `tracker-app` does.
 
-use team_file::{Team, TeamFile};
 use eval::metrics::{Summary, SummaryBuilder};
 use run_record::file::encode_record;
 use run_record::{Cycle, Entry, Event, Header, Tee, Truth};
 use runner::sim_run::{RunOptions, header, run_simulation};
+use team_file::{Team, TeamFile};
 
 /// The default scenario, `paper-simulation`, as a file to change; [`run`] checks it.
 pub fn default_scenario() -> TeamFile {

@@ -12,8 +12,8 @@ use std::time::{Duration, Instant};
 
 use hal_khepera::{CameraRead, KheperaConfig, KheperaRobot, LinkConfig, SerialTransport};
 use khepera_firmware::{Emulator, EmulatorConfig};
-use team_file::Team;
 use runner::robot_loop::RobotLoop;
+use team_file::Team;
 use tracker_core::time::Time;
 
 const BITS_PER_CHAR: f64 = khepera_protocol::BITS_PER_CHAR as f64;

@@ -25,7 +25,7 @@ use tracker_core::planning::{Slot, slot_arc};
 use tracker_core::time::Time;
 
 use crate::clock::CLOCK_EPOCH_UNIX_S;
-use crate::record::{
+use run_record::{
     Bearing, Cycle, Entry, Fix, Happening, Header, Plan, RecordError, Sink, Source, Truth,
 };
 
@@ -598,7 +598,7 @@ impl Sink for McapExport {
                 let message = json!({
                     "timestamp": stamp(self.nanos(time)),
                     "level": event_level(&event.what),
-                    "message": crate::record::csv::event_text(&event.what).unwrap_or_default(),
+                    "message": run_record::csv::event_text(&event.what).unwrap_or_default(),
                     "name": format!("robot{}", event.robot),
                     "file": "", "line": 0,
                 });
@@ -644,7 +644,7 @@ mod tests {
                 seed: 2,
                 duration_s: 5.0,
             },
-            &mut crate::record::Tee(&mut outputs, &mut entries),
+            &mut run_record::Tee(&mut outputs, &mut entries),
         )
         .expect("runs");
         outputs.finish().expect("finished");

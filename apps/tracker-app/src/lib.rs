@@ -4,7 +4,6 @@
 pub mod foxglove;
 pub mod outputs;
 pub mod plot;
-pub mod record;
 
 pub use eval::{design, metrics, montecarlo, score};
 pub use runner::{

@@ -5,9 +5,9 @@ use std::path::{Path, PathBuf};
 
 use crate::foxglove::McapExport;
 use crate::metrics::{Summary, SummaryBuilder};
-use crate::record::csv::{CsvExport, Layout};
-use crate::record::{Entry, Header, RecordError, RecordWriter, Sink};
 pub use eval::write_summary;
+use run_record::csv::{CsvExport, Layout};
+use run_record::{Entry, Header, RecordError, RecordWriter, Sink};
 
 pub use run_record::dir::*;
 
@@ -125,7 +125,7 @@ impl Sink for RunOutputs {
 /// Writes the exports of the record in `dir` (`tracker-app export`) and returns the
 /// files written.
 pub fn export(dir: &Path, exports: Exports) -> Result<Vec<PathBuf>, OutputError> {
-    let mut reader = crate::record::RecordReader::open(&dir.join(RECORD_FILE))?;
+    let mut reader = run_record::RecordReader::open(&dir.join(RECORD_FILE))?;
     let header = reader.header()?;
     let mut files = Vec::new();
     let mut csv = None;

@@ -42,7 +42,7 @@ const FONT_BYTES: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf")
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
     #[error(transparent)]
-    Record(#[from] crate::record::RecordError),
+    Record(#[from] run_record::RecordError),
     #[error("{}: no ticks recorded after the header", .path.display())]
     NoRows { path: PathBuf },
     #[error("{}: the record names no robots", .path.display())]
@@ -113,7 +113,7 @@ fn write_both<F: Figure>(
 /// The run's record, and the figure directory (default `run_dir/figures`), created
 /// and ready to draw in.
 fn open_run(run_dir: &Path, out_dir: Option<&Path>) -> Result<(data::Run, PathBuf), PlotError> {
-    let run = data::load_run(&run_dir.join(crate::record::file::RECORD_FILE))?;
+    let run = data::load_run(&run_dir.join(run_record::file::RECORD_FILE))?;
     let out_dir = out_dir.map_or_else(|| run_dir.join("figures"), Path::to_path_buf);
     std::fs::create_dir_all(&out_dir).map_err(|source| PlotError::CreateDir {
         path: out_dir.clone(),
@@ -208,9 +208,9 @@ pub fn animate_run(
 mod tests {
     use super::*;
     use crate::outputs::{Exports, RunOutputs};
-    use crate::record::file::RECORD_FILE;
-    use crate::record::{Entry, RecordWriter, Sink};
     use crate::sim_run::{RunOptions, header, run_simulation};
+    use run_record::file::RECORD_FILE;
+    use run_record::{Entry, RecordWriter, Sink};
     use team_file::Team;
 
     /// A 10 s paper simulation written into a fresh directory.
@@ -288,7 +288,7 @@ mod tests {
         // Drop the truth as a hardware run would have none.
         let path = dir.path().join(RECORD_FILE);
         let mut entries = Vec::new();
-        let (head, _) = crate::record::read_record(&path, &mut entries).expect("read");
+        let (head, _) = run_record::read_record(&path, &mut entries).expect("read");
         let mut writer = RecordWriter::create(&path).expect("rewrite");
         writer.record(&Entry::Header(head)).expect("header");
         for entry in entries.iter().filter(|e| !matches!(e, Entry::Truth(_))) {

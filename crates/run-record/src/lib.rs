@@ -6,6 +6,7 @@
 //! no simulator, no serial link, no team file, no summary or score. Runners turn what
 //! they do into entries; the evaluation, the plots and the exports read entries back.
 
+pub mod csv;
 pub mod dir;
 mod entry;
 mod expectation;

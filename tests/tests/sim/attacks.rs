@@ -3,10 +3,10 @@
 //! pair tracks as without the attacker; without one, the guards keep the genuine
 //! teammate in (no lockout) though forgeries get in.
 
+use eval::metrics::{RobotSummary, Summary};
 use hal_sim::attack::{Attack, AttackKind};
 use integration_tests::{default_scenario, run};
 use team_file::TeamFile;
-use eval::metrics::{RobotSummary, Summary};
 
 const TEAM_KEY: &str = "5f3c2a9e0b7d4168a1e6c3f2d9b08e47";
 const OTHER_KEY: &str = "00112233445566778899aabbccddeeff";

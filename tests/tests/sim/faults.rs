@@ -9,11 +9,11 @@
 
 use std::sync::OnceLock;
 
+use eval::metrics::Summary;
 use hal_sim::faults::{Occlusion, Silence};
 use integration_tests::{default_scenario, run};
-use team_file::TeamFile;
-use eval::metrics::Summary;
 use run_record::{Entry, Happening, Rejection, Truth};
+use team_file::TeamFile;
 
 /// One seed for the whole matrix, so the rows differ only by their fault.
 const SEED: u64 = 11;

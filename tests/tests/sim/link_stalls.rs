@@ -14,9 +14,9 @@
 //!
 //! The seeds were not used to tune anything (seeds 1 to 6 were).
 
+use eval::metrics::Summary;
 use integration_tests::{Recording, run, run_seeds};
 use team_file::{Team, TeamFile};
-use eval::metrics::Summary;
 
 const SEEDS: [u64; 8] = [101, 102, 103, 104, 105, 106, 107, 108];
 const DURATION_S: f64 = 60.0;

@@ -2,11 +2,11 @@
 //! search), closed loop against the simulator with seeds. Each behaviour is also run
 //! with the search switched off, to show that the search is what does it.
 
+use eval::metrics::Summary;
+use eval::montecarlo::{Aggregate, RunResult};
 use hal_sim::faults::Occlusion;
 use integration_tests::{default_scenario, run, run_seeds};
 use team_file::{PoseConfig, StartConfig, Team, TeamFile};
-use eval::metrics::Summary;
-use eval::montecarlo::{Aggregate, RunResult};
 
 /// The default scenario with the robots in the formation, turned 20 degrees to the
 /// left: the desired bearings (about 12.7 degrees either side) move to 7 and 33

@@ -8,7 +8,7 @@ use tracker_core::planning::{FormationConfig, Role};
 use tracker_core::tracker::TrackerConfig;
 
 use super::PlotError;
-use crate::record::{Bearing, CameraView, Entry, Happening, RecordError, RecordReader, Sink};
+use run_record::{Bearing, CameraView, Entry, Happening, RecordError, RecordReader, Sink};
 use tracker_core::time::{Span, Time};
 
 /// A point in the plane, metres.

@@ -8,10 +8,10 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use khepera_firmware::truth::{TruthSample, write_csv};
+use run_record::{Entry, Sink as _, Truth};
 use team_file::Team;
 use tracker_app::metrics::Summary;
 use tracker_app::outputs::{Exports, RunOutputs};
-use tracker_app::record::{Entry, Sink as _, Truth};
 use tracker_app::score::{Scored, map_times};
 use tracker_app::sim_run::{RunOptions, run_simulation};
 use tracker_core::time::{Span, Time};

@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use super::{Bearing, Cycle, Entry, Happening, RecordError, Sink, Truth, Xy, Xyh};
+use crate::{Bearing, Cycle, Entry, Happening, RecordError, Sink, Truth, Xy, Xyh};
 use tracker_core::time::Time;
 
 /// One robot's part of a tick.
@@ -85,7 +85,7 @@ fn push_xyh(line: &mut String, pose: Option<Xyh>) {
 }
 
 /// The event text of a record entry, for the CSV's last column.
-pub(crate) fn event_text(what: &Happening) -> Option<String> {
+pub fn event_text(what: &Happening) -> Option<String> {
     Some(match what {
         Happening::Planned { index } => format!("event {index} planned"),
         Happening::Held { index } => format!("event {index} held: no usable estimate"),
@@ -325,7 +325,7 @@ impl<W: Write> Sink for CsvExport<W> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::{Event, Fix};
+    use crate::{Event, Fix};
 
     fn cycle(robot: u8, time: Time, alpha: Option<f64>) -> Entry {
         Entry::Cycle(Cycle {
@@ -351,7 +351,7 @@ mod tests {
     /// The cycle with an estimate whose covariance entries are 1, 2 and 3 mm^2.
     fn with_estimate(mut entry: Entry) -> Entry {
         if let Entry::Cycle(cycle) = &mut entry {
-            cycle.estimate = Some(crate::record::Estimate {
+            cycle.estimate = Some(crate::Estimate {
                 time: cycle.time,
                 position: [0.002, 0.198],
                 velocity: [0.0, 0.01],
