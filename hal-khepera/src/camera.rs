@@ -1,43 +1,11 @@
 //! How the driver reads the K213, and how each reply becomes a 64-pixel scan for the
 //! core's bearing extractor.
 
-use khepera_protocol::{CameraCommand, CameraReply};
-use serde::{Deserialize, Serialize};
+use khepera_protocol::CameraReply;
 use tracker_core::robot::{SCAN_PIXELS, Scan};
 
-/// Camera reads, from the most to the least bytes on the wire. At 9600 baud a full
-/// image alone takes about 0.3 s.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum CameraRead {
-    /// `N`: 64 values, about 260 characters.
-    #[default]
-    Full,
-    /// `M`: 64 pixels at 4 bits, 32 values.
-    FourBit,
-    /// `S`: every second pixel, 32 values.
-    Subsampled2,
-    /// `T`: every fourth pixel, 16 values.
-    Subsampled4,
-    /// `O`, the index of the brightest pixel, then `R`, the 16 pixels around it: the
-    /// blob's centroid and its contrast against the background beside it, so a lost
-    /// target shows as a flat window (the index alone always names some pixel, and
-    /// the light level `L` is the whole image's). About 100 characters in two
-    /// commands.
-    Brightest,
-}
-
-impl CameraRead {
-    pub fn command(self) -> CameraCommand {
-        match self {
-            CameraRead::Full => CameraCommand::FullImage,
-            CameraRead::FourBit => CameraCommand::Image4Bit,
-            CameraRead::Subsampled2 => CameraCommand::Subsampled2,
-            CameraRead::Subsampled4 => CameraCommand::Subsampled4,
-            CameraRead::Brightest => CameraCommand::BrightestPixel,
-        }
-    }
-}
+/// The read modes are the protocol's (`khepera_protocol::camera::CameraRead`).
+pub use khepera_protocol::camera::CameraRead;
 
 /// Grey level of the synthetic blob drawn for a brightest-pixel read.
 const BRIGHTEST_LEVEL: u8 = 255;

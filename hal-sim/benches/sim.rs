@@ -17,6 +17,8 @@
 //! cycle (`tracker_core::driver::run_cycle`) runs in turn at each tick of the
 //! `Lockstep`, on one thread, as `tracker-app --backend sim` does (without recording).
 
+use hal_sim::TeamWorld as _;
+use hal_sim::camera::Render as _;
 use std::hint::black_box;
 use std::time::Duration;
 

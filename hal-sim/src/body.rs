@@ -1,7 +1,6 @@
 //! A differential-drive Khepera II body: integer speed commands in, integer encoder
 //! counters out, with optional wheel slip so odometry drifts as on a real floor.
 
-use serde::{Deserialize, Serialize};
 use tracker_core::geometry::Pose;
 use tracker_core::odometry::{WheelGeometry, advance};
 use tracker_core::robot::{EncoderCounts, WheelCommand};
@@ -12,20 +11,8 @@ use crate::motor::{AxisMove, Profile};
 /// through.
 pub const BODY_RADIUS_M: f64 = 0.035;
 
-/// How the floor lets the wheels slip.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SlipConfig {
-    /// Standard deviation of each wheel's travel lost to slip, as a fraction of its
-    /// commanded travel, drawn per physics step (the encoder still counts it all).
-    pub std_fraction: f64,
-}
-
-impl Default for SlipConfig {
-    fn default() -> Self {
-        Self { std_fraction: 0.0 }
-    }
-}
+/// How the floor lets the wheels slip is the scenario file's (`team_file::world`).
+pub use team_file::world::SlipConfig;
 
 #[derive(Debug, Clone)]
 pub struct Body {

@@ -8,13 +8,15 @@
 pub mod attack;
 pub mod body;
 pub mod camera;
-mod fault_error;
 pub mod faults;
 pub mod motor;
 pub mod radio;
 pub mod server;
-pub mod target;
 pub mod world;
 
 pub use server::{Lockstep, SimError, SimRobot};
-pub use world::{RobotSpec, World, WorldConfig, WorldError};
+/// The target's motions are the scenario file's (`team_file::target`).
+pub use team_file::target;
+/// The world's description is the scenario file's (`team_file::world`).
+pub use team_file::world::WorldConfigError;
+pub use world::{RobotSpec, TeamWorld, World, WorldConfig, WorldError};

@@ -4,29 +4,13 @@
 
 use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
 use tracker_core::radio::RADIO_PAYLOAD_LEN;
 use tracker_core::robot::RadioPacket;
 use tracker_core::time::{Span, Time};
 
 use crate::faults::{self, RadioFaultStreams, RadioFaults};
-
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RadioConfig {
-    pub latency_s: f64,
-    /// Probability that one frame does not reach one receiver.
-    pub loss_probability: f64,
-}
-
-impl Default for RadioConfig {
-    fn default() -> Self {
-        Self {
-            latency_s: 0.02,
-            loss_probability: 0.0,
-        }
-    }
-}
+/// The radio's description is the scenario file's (`team_file::world`).
+pub use team_file::world::RadioConfig;
 
 #[derive(Debug, Clone)]
 struct InFlight {

@@ -3,112 +3,20 @@
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use serde::{Deserialize, Serialize};
 use thiserror::Error;
 use tracker_core::geometry::{Point2, Pose};
-use tracker_core::odometry::WheelGeometry;
 use tracker_core::radio::RADIO_PAYLOAD_LEN;
 use tracker_core::robot::{EncoderCounts, RadioPacket, SCAN_PIXELS, Scan, WheelCommand};
 use tracker_core::time::{Span, Time};
 
 use crate::attack::{self, Attacker, Injection};
-use crate::body::{BODY_RADIUS_M, Body, SlipConfig};
-use crate::camera::{BearingNoise, CameraConfigError, CameraModel};
-use crate::faults::{self, CameraFaultStreams, FaultConfigError, FaultStreams, SimFaults};
+use crate::body::{BODY_RADIUS_M, Body};
+use crate::camera::{BearingNoise, CameraModel, Render};
+use crate::faults::{self, CameraFaultStreams, FaultStreams};
 use crate::motor::Profile;
-use crate::radio::{RadioConfig, SimRadio};
+use crate::radio::SimRadio;
 use crate::target::{TargetConfigError, TargetMotion, TargetPath};
-
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct WorldConfig {
-    /// Fixed physics step; 10 ms is the Khepera's own motor-control period.
-    pub physics_step_s: f64,
-    /// The robots' true wheel geometry (the tracker's belief may differ).
-    pub wheels: WheelGeometry,
-    pub slip: SlipConfig,
-    pub camera: CameraModel,
-    pub radio: RadioConfig,
-    /// Where the encoder counters start; near i32::MAX exercises the wrap.
-    pub encoder_start: i32,
-    /// Injected radio and camera faults; all off by default.
-    pub faults: SimFaults,
-}
-
-impl Default for WorldConfig {
-    fn default() -> Self {
-        Self {
-            physics_step_s: 0.01,
-            wheels: WheelGeometry::default(),
-            slip: SlipConfig::default(),
-            camera: CameraModel::default(),
-            radio: RadioConfig::default(),
-            encoder_start: 0,
-            faults: SimFaults::default(),
-        }
-    }
-}
-
-impl WorldConfig {
-    /// Checks every value before anything is built, the faults against the robots'
-    /// radio ids; gives the physics step as a span.
-    pub fn validate(&self, radio_ids: &[u8]) -> Result<Span, WorldError> {
-        let step_s = self.physics_step_s;
-        let (min_step, max_step) = PHYSICS_STEP_RANGE_S;
-        let step = match Span::from_secs_f64(step_s) {
-            Ok(step) if step_s >= min_step && step_s <= max_step => step,
-            _ => {
-                return Err(WorldError::Invalid {
-                    field: "physics_step_s",
-                    value: step_s,
-                    reason: "must be between 0.0001 s and 0.05 s",
-                });
-            }
-        };
-        let wheels = &self.wheels;
-        for (field, value) in [
-            ("wheels.pulses_per_mm", wheels.pulses_per_mm),
-            ("wheels.wheel_base_m", wheels.wheel_base_m),
-            ("wheels.speed_unit_period_s", wheels.speed_unit_period_s),
-            ("wheels.max_speed_units", f64::from(wheels.max_speed_units)),
-        ] {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(WorldError::Invalid {
-                    field,
-                    value,
-                    reason: "must be positive",
-                });
-            }
-        }
-        let slip_std = self.slip.std_fraction;
-        if !(slip_std.is_finite() && (0.0..0.5).contains(&slip_std)) {
-            return Err(WorldError::Invalid {
-                field: "slip.std_fraction",
-                value: slip_std,
-                reason: "must be in [0, 0.5)",
-            });
-        }
-        let loss = self.radio.loss_probability;
-        if !(0.0..=1.0).contains(&loss) {
-            return Err(WorldError::Invalid {
-                field: "radio.loss_probability",
-                value: loss,
-                reason: "must be in [0, 1]",
-            });
-        }
-        let latency = self.radio.latency_s;
-        if !(latency.is_finite() && (0.0..=10.0).contains(&latency)) {
-            return Err(WorldError::Invalid {
-                field: "radio.latency_s",
-                value: latency,
-                reason: "must be between 0 and 10 s",
-            });
-        }
-        self.camera.validate()?;
-        self.faults.validate(radio_ids)?;
-        Ok(step)
-    }
-}
+pub use team_file::world::{PHYSICS_STEP_RANGE_S, WorldConfig, WorldConfigError};
 
 /// A robot placed in the world.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -119,16 +27,8 @@ pub struct RobotSpec {
 
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum WorldError {
-    #[error("world.{field} = {value}: {reason}")]
-    Invalid {
-        field: &'static str,
-        value: f64,
-        reason: &'static str,
-    },
-    #[error("world.camera: {0}")]
-    Camera(#[from] CameraConfigError),
-    #[error("world.{0}")]
-    Faults(#[from] FaultConfigError),
+    #[error(transparent)]
+    Config(#[from] WorldConfigError),
     #[error("target: {0}")]
     Target(#[from] TargetConfigError),
     #[error("robots: {0}")]
@@ -195,10 +95,6 @@ pub struct World {
     /// Per robot: the last acquisition and its world time.
     acquisitions: Vec<Option<(Scan, Time)>>,
 }
-
-/// The physics steps accepted, in seconds: finer costs time for nothing, coarser
-/// integrates the wheels too roughly.
-pub const PHYSICS_STEP_RANGE_S: (f64, f64) = (1e-4, 0.05);
 
 /// One wheel's motion controller state, as the firmware's `K` reports it.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -719,9 +615,67 @@ fn blocks_sight(centre: Point2<f64>, lens: Point2<f64>, target: Point2<f64>) -> 
     along > 0.0 && along < 1.0 && across < BODY_RADIUS_M
 }
 
+/// The world a team file describes.
+pub trait TeamWorld {
+    /// The simulated world this file describes, its random streams seeded by `seed`.
+    fn build_world(&self, seed: u64) -> Result<World, team_file::TeamError>;
+
+    /// The robots as the world places them: their radio ids and starts.
+    fn robot_specs(&self) -> Vec<RobotSpec>;
+}
+
+impl TeamWorld for team_file::Team {
+    fn build_world(&self, seed: u64) -> Result<World, team_file::TeamError> {
+        let path = self.target_path()?.clone();
+        let robots = self.robot_specs();
+        World::with_paths(
+            self.world.clone(),
+            vec![path],
+            &robots,
+            &vec![0; robots.len()],
+            seed,
+        )
+        .map_err(|e: WorldError| team_file::TeamError::Invalid {
+            origin: self.origin().to_string(),
+            reason: e.to_string(),
+        })
+    }
+
+    fn robot_specs(&self) -> Vec<RobotSpec> {
+        self.robots
+            .iter()
+            .map(|r| RobotSpec {
+                radio_id: r.id,
+                start: r.start_pose(),
+            })
+            .collect()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_built_in_scenario_builds_its_world_and_a_team_without_a_target_none() {
+        for (name, _) in team_file::BUILT_IN {
+            let team = team_file::Team::built_in(name).expect("built in");
+            let world = team.build_world(7).expect("the checked world builds");
+            assert_eq!(world.robot_count(), team.robots.len(), "{name}");
+            assert_eq!(team.robot_specs()[0].start, team.robots[0].start_pose());
+        }
+        let text = team_file::BUILT_IN[0].1;
+        let at = text.find("[target]").expect("a target");
+        let end = text[at + 1..]
+            .find("\n[")
+            .map_or(text.len(), |i| at + 1 + i + 1);
+        let without = format!("{}{}", &text[..at], &text[end..]);
+        let team = team_file::Team::from_toml(&without, "no target").expect("loads");
+        assert!(matches!(
+            team.build_world(1),
+            Err(team_file::TeamError::NoTarget { .. })
+        ));
+    }
     use crate::faults::Occlusion;
 
     fn world(config: WorldConfig) -> Result<World, WorldError> {

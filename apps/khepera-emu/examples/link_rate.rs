@@ -8,6 +8,7 @@
 //! sleep, for each baud rate and camera read. By default the pair of the paper's
 //! simulation; name `team-3`, `team-4` (or any built-in scenario) for larger teams.
 
+use hal_sim::TeamWorld as _;
 use std::time::{Duration, Instant};
 
 use hal_khepera::{CameraRead, KheperaConfig, KheperaRobot, LinkConfig, SerialTransport};

@@ -7,6 +7,7 @@
 //! truth goes to `--truth` as it is sampled, each row flushed. Exit status 0 on
 //! success, 2 for bad arguments or scenarios, 1 for failures while running.
 
+use hal_sim::TeamWorld as _;
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::PathBuf;

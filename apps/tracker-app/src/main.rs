@@ -1394,7 +1394,7 @@ fn open_network_radio(
 fn supervise(cli: &RunArgs, port: &str, config: &Team) -> Result<(), Failure> {
     let stop = stop_on_ctrl_c().map_err(Failure::Runtime)?;
     let loop_args: Vec<std::ffi::OsString> = std::env::args_os().skip(1).collect();
-    let link = config.khepera_config(0, cli.baud).link;
+    let link = runner::hardware::khepera_config(config, 0, cli.baud).link;
     let watchdog = std::time::Duration::from_secs_f64(config.link.watchdog_s);
     let supervised = supervisor::supervise(port, cli.baud, link, watchdog, loop_args, stop)
         .map_err(|e| match e {

@@ -1,3 +1,4 @@
+use hal_sim::TeamWorld as _;
 use std::ops::Not;
 
 use super::*;

@@ -1,4 +1,5 @@
 use super::*;
+use hal_sim::TeamWorld as _;
 use team_file::Team;
 
 fn world() -> World {

@@ -1,6 +1,7 @@
 //! The real driver (`hal-khepera`) against the emulator: in memory, where the test
 //! steps the world and faults are scripted, and over real pseudo-terminals.
 
+use hal_sim::TeamWorld as _;
 use std::io;
 use std::sync::{Arc, Mutex};
 use std::thread;

@@ -4,6 +4,7 @@
 //! text, or text lines that start the same way. Exchanges marked `@ differs:` are the
 //! documented places where a simulator or one client disagrees with the rest.
 
+use hal_sim::TeamWorld as _;
 use khepera_firmware::faults::FaultConfig;
 use khepera_firmware::session::{Output, Session};
 use khepera_protocol::transcript::{self, reply_shape, text_shape};

@@ -329,6 +329,41 @@ impl CameraReply {
     }
 }
 
+/// How a driver reads the camera: the image commands, from the most to the least
+/// bytes on the wire. At 9600 baud a full
+/// image alone takes about 0.3 s.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum CameraRead {
+    /// `N`: 64 values, about 260 characters.
+    #[default]
+    Full,
+    /// `M`: 64 pixels at 4 bits, 32 values.
+    FourBit,
+    /// `S`: every second pixel, 32 values.
+    Subsampled2,
+    /// `T`: every fourth pixel, 16 values.
+    Subsampled4,
+    /// `O`, the index of the brightest pixel, then `R`, the 16 pixels around it: the
+    /// blob's centroid and its contrast against the background beside it, so a lost
+    /// target shows as a flat window (the index alone always names some pixel, and
+    /// the light level `L` is the whole image's). About 100 characters in two
+    /// commands.
+    Brightest,
+}
+
+impl CameraRead {
+    pub fn command(self) -> CameraCommand {
+        match self {
+            CameraRead::Full => CameraCommand::FullImage,
+            CameraRead::FourBit => CameraCommand::Image4Bit,
+            CameraRead::Subsampled2 => CameraCommand::Subsampled2,
+            CameraRead::Subsampled4 => CameraCommand::Subsampled4,
+            CameraRead::Brightest => CameraCommand::BrightestPixel,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

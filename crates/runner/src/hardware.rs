@@ -5,7 +5,9 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
-use hal_khepera::{KheperaError, KheperaRobot, Transport};
+use std::time::Duration;
+
+use hal_khepera::{KheperaConfig, KheperaError, KheperaRobot, LinkConfig, Transport};
 use team_file::{Team, TeamError};
 use thiserror::Error;
 use tracker_core::robot::{Assembled, PartError, TeamRadio, Wheels as _};
@@ -171,11 +173,11 @@ pub fn run_hardware_with<T: Transport, C: Clock>(
     let index = run.config.index_of(run.robot_id)?;
     let id = run.robot_id;
     let robot_error = |source| HardwareError::Robot { id, source };
-    let mut robot = KheperaRobot::connect(transport, run.config.khepera_config(index, run.baud))
+    let mut robot = KheperaRobot::connect(transport, khepera_config(run.config, index, run.baud))
         .map_err(|source| HardwareError::Connect {
-            port: run.port.to_string(),
-            source: Box::new(source),
-        })?;
+        port: run.port.to_string(),
+        source: Box::new(source),
+    })?;
     let stale = match network.as_deref_mut() {
         None => robot.drain_radio(STALE_RADIO_DRAIN).map_err(robot_error)?,
         Some(radio) => drain_network(radio),
@@ -342,5 +344,67 @@ fn link_counts<T: Transport>(robot: &KheperaRobot<T>, paced: &PacedRun) -> LinkC
         outages: paced.outages,
         missed_cycles: paced.missed_cycles,
         longest_outage: paced.longest_outage,
+    }
+}
+
+/// The serial driver's configuration for robot `index` of `team` at `baud`: the team
+/// file's `[link]`, and the robot's teammates as its radio's destinations.
+pub fn khepera_config(team: &Team, index: usize, baud: u32) -> KheperaConfig {
+    let link = &team.link;
+    KheperaConfig {
+        link: LinkConfig {
+            baud,
+            reply_slack_ms: link.reply_slack_ms,
+            min_reply_slack_ms: link.min_reply_slack_ms,
+            retries: link.retries,
+            drain_quiet_ms: link.drain_quiet_ms,
+            boot_drain_ms: link.boot_drain_ms,
+            stall_wait_ms: link.stall_wait_ms,
+        },
+        camera_read: link.camera_read,
+        radio_destinations: team
+            .identity(index)
+            .teammates
+            .iter()
+            .map(|(id, _)| *id)
+            .collect(),
+        acquisition_period_id: link.acquisition_period_id,
+        wheels_refresh: Duration::from_secs_f64(link.wheels_refresh_s),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_team_file_s_link_defaults_are_the_driver_s() {
+        // The team file keeps its own defaults (it knows no driver): they must be
+        // the driver's, so a file without `[link]` runs as the driver would alone.
+        let team = Team::built_in("paper-simulation").expect("built in");
+        let config = khepera_config(&team, 0, 9600);
+        let driver = KheperaConfig::default();
+        assert_eq!(config.link, driver.link);
+        assert_eq!(config.camera_read, driver.camera_read);
+        assert_eq!(config.wheels_refresh, driver.wheels_refresh);
+    }
+
+    #[test]
+    fn the_shipped_team_file_names_each_robot_s_teammates_as_its_radio_s_destinations() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/khepera-pair.toml");
+        let team = Team::load(&path).expect("the shipped team file loads");
+        let config = khepera_config(&team, team.index_of(2).expect("robot 2"), 38_400);
+        assert_eq!(config.radio_destinations, vec![1]);
+        assert_eq!(config.link.baud, 38_400);
+        let text = format!(
+            "{}\n[link]\nwheels_refresh_s = 2.4\n",
+            team_file::BUILT_IN[0].1
+        );
+        let team = Team::from_toml(&text, "link").expect("just inside the 2.5 s watchdog");
+        assert_eq!(
+            khepera_config(&team, 0, 38_400).wheels_refresh,
+            Duration::from_secs_f64(2.4)
+        );
     }
 }

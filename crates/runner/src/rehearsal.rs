@@ -15,6 +15,7 @@
 //! first wheel command (connecting over a faulty line may take seconds): world time 0
 //! is that moment, and the truth starts there.
 
+use hal_sim::TeamWorld as _;
 use std::cell::Cell;
 use std::io;
 use std::sync::atomic::AtomicBool;

@@ -1,6 +1,7 @@
 //! Runs a scenario on the simulated backend: every robot's loop in lockstep on one
 //! thread, the record streamed to a sink as the run goes.
 
+use hal_sim::TeamWorld as _;
 use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, Ordering};
 

@@ -1,14 +1,15 @@
 //! The file's shape: what a scenario or team file may say, as written. Nothing here is
 //! checked; [`crate::Team`] checks it.
 
-use hal_khepera::{CameraRead, DEFAULT_WHEELS_REFRESH, LinkConfig};
-use hal_sim::WorldConfig;
-use hal_sim::target::TargetMotion;
+use khepera_protocol::camera::CameraRead;
 use serde::{Deserialize, Serialize};
 use tracker_core::driver::MAX_RADIO_PER_CYCLE;
 use tracker_core::geometry::Pose;
 use tracker_core::planning::Role;
 use tracker_core::tracker::TrackerConfig;
+
+use crate::target::TargetMotion;
+use crate::world::WorldConfig;
 
 /// Scenarios shipped in the repository, by name.
 pub const BUILT_IN: &[(&str, &str)] = &[
@@ -296,14 +297,16 @@ pub const MAX_OUTAGE_BUDGET_S: f64 = 60.0;
 pub const MAX_ACQUISITION_PERIOD_ID: u8 = 7;
 
 impl Default for LinkSection {
+    /// The serial driver's own defaults (`hal_khepera::LinkConfig::default()`; a test
+    /// of the runner, which knows both, holds them equal).
     fn default() -> Self {
-        let link = LinkConfig::default();
         Self {
             camera_read: CameraRead::Full,
-            reply_slack_ms: link.reply_slack_ms,
-            min_reply_slack_ms: link.min_reply_slack_ms,
-            retries: link.retries,
-            drain_quiet_ms: link.drain_quiet_ms,
+            reply_slack_ms: 150,
+            // Above a USB serial adapter's usual 16 ms latency timer.
+            min_reply_slack_ms: 25,
+            retries: 3,
+            drain_quiet_ms: 30,
             reset_counters: true,
             // Above one command's worst case of retries at 9600 baud (a full image:
             // 4 attempts of about 0.46 s), so an ordinary fault does not trip it.
@@ -311,11 +314,12 @@ impl Default for LinkSection {
             // A few of the emulator's 1 s stalls in a row, or an unplugged and
             // re-plugged cable.
             outage_budget_s: DEFAULT_OUTAGE_BUDGET_S,
-            boot_drain_ms: link.boot_drain_ms,
-            stall_wait_ms: link.stall_wait_ms,
+            boot_drain_ms: 500,
+            stall_wait_ms: 1200,
             acquisition_period_id: Some(DEFAULT_ACQUISITION_PERIOD_ID),
             radio_reads_per_cycle: None,
-            wheels_refresh_s: DEFAULT_WHEELS_REFRESH.as_secs_f64(),
+            // A wheel command repeated at least this often (`hal_khepera`'s default).
+            wheels_refresh_s: 1.0,
         }
     }
 }

@@ -5,23 +5,34 @@
 //! which every run needs; the world and the target, which a simulation needs; and the
 //! serial link, which real robots need. [`Team::load`] reads it, places the robots,
 //! and checks every value; what it returns is ready to run and is not checked again.
+//!
+//! This crate is the file's schema and its checks, and nothing that runs: it depends
+//! on the tracker's types (tracker-core) and the protocol's camera read modes, never on
+//! a HAL. The simulator builds its world from a [`Team`] (`hal_sim::TeamWorld`), the
+//! runner the serial driver's configuration (`runner::hardware::khepera_config`). The
+//! world's parts are described here ([`world`], [`camera`], [`faults`], [`attack`])
+//! and the target's path ([`target`]), which the checks need to know where the target
+//! will be; how a world steps, renders and injects faults is `hal-sim`'s.
 
+pub mod attack;
+pub mod camera;
+pub mod faults;
 mod file;
+pub mod target;
+pub mod world;
 
 use std::path::Path;
 use std::sync::Arc;
-use std::time::Duration;
 
-use hal_khepera::{KheperaConfig, LinkConfig};
-use hal_sim::camera::BearingNoise;
-use hal_sim::target::TargetPath;
-use hal_sim::{RobotSpec, World, WorldError};
 use thiserror::Error;
 use tracker_core::geometry::{left_normal, unit, wrap_angle};
 use tracker_core::planning::FormationConfig;
 use tracker_core::radio::{FrameAuth, KeyError, TeamKey};
 use tracker_core::time::Span;
 use tracker_core::tracker::{CheckedConfig, RobotIdentity, RobotTracker, TrackerConfig};
+
+use crate::camera::BearingNoise;
+use crate::target::TargetPath;
 
 pub use file::{
     BUILT_IN, DEFAULT_ACQUISITION_PERIOD_ID, DEFAULT_OUTAGE_BUDGET_S, DEFAULT_SCENARIO,
@@ -240,6 +251,11 @@ impl Team {
         &self.auth
     }
 
+    /// What the file is called in errors: its path, or what it is.
+    pub fn origin(&self) -> &str {
+        &self.origin
+    }
+
     /// The file as loaded, with every robot's start filled in.
     pub fn file(&self) -> &TeamFile {
         &self.file
@@ -303,33 +319,6 @@ impl Team {
         })
     }
 
-    /// The simulated world this file describes, its random streams seeded by `seed`.
-    pub fn build_world(&self, seed: u64) -> Result<World, TeamError> {
-        let path = self.target_path()?.clone();
-        let robots = self.robot_specs();
-        World::with_paths(
-            self.world.clone(),
-            vec![path],
-            &robots,
-            &vec![0; robots.len()],
-            seed,
-        )
-        .map_err(|e: WorldError| TeamError::Invalid {
-            origin: self.origin.clone(),
-            reason: e.to_string(),
-        })
-    }
-
-    pub fn robot_specs(&self) -> Vec<RobotSpec> {
-        self.robots
-            .iter()
-            .map(|r| RobotSpec {
-                radio_id: r.id,
-                start: r.start_pose(),
-            })
-            .collect()
-    }
-
     /// Robots (by id) that cannot see the target at t = 0: the run can still work (a
     /// search is not built yet, so they may never find it), but the user should know.
     pub fn blind_at_start(&self) -> Vec<u8> {
@@ -350,31 +339,6 @@ impl Team {
             BearingNoise::None => 0.0,
             BearingNoise::Uniform { half_width_rad } => half_width_rad / 3f64.sqrt(),
             BearingNoise::Gaussian { std_rad } => std_rad,
-        }
-    }
-
-    /// The serial driver's configuration for robot `index` at `baud`.
-    pub fn khepera_config(&self, index: usize, baud: u32) -> KheperaConfig {
-        let link = &self.link;
-        KheperaConfig {
-            link: LinkConfig {
-                baud,
-                reply_slack_ms: link.reply_slack_ms,
-                min_reply_slack_ms: link.min_reply_slack_ms,
-                retries: link.retries,
-                drain_quiet_ms: link.drain_quiet_ms,
-                boot_drain_ms: link.boot_drain_ms,
-                stall_wait_ms: link.stall_wait_ms,
-            },
-            camera_read: link.camera_read,
-            radio_destinations: self
-                .identity(index)
-                .teammates
-                .iter()
-                .map(|(id, _)| *id)
-                .collect(),
-            acquisition_period_id: link.acquisition_period_id,
-            wheels_refresh: Duration::from_secs_f64(link.wheels_refresh_s),
         }
     }
 }

@@ -185,9 +185,6 @@ fn the_shipped_team_file_is_the_same_kind_of_file() {
         team.identity(second).teammates,
         vec![(1, team.robots[0].role)]
     );
-    let config = team.khepera_config(second, 38_400);
-    assert_eq!(config.radio_destinations, vec![1]);
-    assert_eq!(config.link.baud, 38_400);
     let unknown = team.index_of(3).expect_err("no robot 3").to_string();
     assert!(
         unknown.contains("robot 3") && unknown.contains("1, 2"),
@@ -212,7 +209,7 @@ fn a_file_without_a_target_runs_real_robots_but_not_the_simulator() {
     let without = without_table_at(text, target_at);
     let team = Team::from_toml(&without, "no target").expect("robots and tracker suffice");
     assert!(team.blind_at_start().is_empty(), "nothing to be blind to");
-    let error = team.build_world(1).err().expect("no target to simulate");
+    let error = team.target_path().expect_err("no target to simulate");
     assert!(matches!(error, TeamError::NoTarget { .. }), "{error}");
     let formation = format!("start = \"formation\"\n{without}");
     let error = Team::from_toml(&formation, "no target").expect_err("nothing to stand behind");
@@ -251,23 +248,18 @@ fn link_and_world_values_are_checked_at_load() {
     Team::from_toml(&text, "link").expect("7 is the K213's slowest period");
     let text = format!("{}\n[link]\nwheels_refresh_s = 2.4\n", BUILT_IN[0].1);
     let team = Team::from_toml(&text, "link").expect("just inside the 2.5 s watchdog");
-    assert_eq!(
-        team.khepera_config(0, 38_400).wheels_refresh,
-        std::time::Duration::from_secs_f64(2.4)
-    );
+    assert_eq!(team.link.wheels_refresh_s, 2.4);
     let wheel = edited("[world]", "[world.wheels]\nwheel_base_m = 0.0\n\n[world]");
     let error = Team::from_toml(&wheel, "wheels").expect_err("no wheel base");
     assert!(error.to_string().contains("wheels.wheel_base_m"), "{error}");
 }
 
 #[test]
-fn a_loaded_team_builds_its_trackers_and_world_without_checking_again() {
+fn a_loaded_team_builds_its_trackers_without_checking_again() {
     let team = Team::built_in(DEFAULT_SCENARIO).expect("valid");
     let tracker = team.tracker(1);
     assert_eq!(tracker.id(), team.robots[1].id);
     assert_eq!(tracker.config(), team.tracker_config(1));
-    let world = team.build_world(7).expect("the checked world builds");
-    assert_eq!(world.robot_count(), 2);
     // A clone shares the target's table rather than copying it.
     let clone = team.clone();
     assert!(std::ptr::eq(
@@ -304,7 +296,6 @@ fn the_emulator_team_file_is_the_default_scenario_s_world() {
     world.physics_step_s = default.world.physics_step_s;
     assert_eq!(world, default.world);
     assert_eq!(rehearsal.tracker.formation, default.tracker.formation);
-    assert!(rehearsal.build_world(1).is_ok());
 }
 
 /// The default scenario with its `[target]` table replaced by `target`.

@@ -2,6 +2,7 @@
 //! drawn at low pixel indices and comes back as a positive bearing, through the
 //! simulator's renderer and the core's extractor together.
 
+use hal_sim::camera::Render as _;
 use hal_sim::camera::{BearingNoise, CameraModel};
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;

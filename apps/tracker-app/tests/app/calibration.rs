@@ -2,6 +2,7 @@
 //! lens differ from the nominal ones, seen through the real driver on a pseudo-
 //! terminal. On the wall clock, so the moves are fast and the sweeps short.
 
+use hal_sim::camera::Render as _;
 use hal_sim::camera::{BearingNoise, CameraModel};
 use hal_sim::target::TargetMotion;
 use hal_sim::world::{RobotSpec, World, WorldConfig};

@@ -4,6 +4,7 @@
 //! emulator's ground truth judges the tracking; being on the real clock, the bounds
 //! have margins.
 
+use hal_sim::TeamWorld as _;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};

@@ -1,0 +1,149 @@
+//! A radio attacker as a scenario file describes it (`[world.faults.radio.attack]`):
+//! a third radio on the team's channel that claims a teammate's id. What it sends
+//! during a run is the simulator's (`hal_sim::attack`).
+
+use serde::{Deserialize, Serialize};
+use tracker_core::radio::{FrameAuth, TeamKey};
+
+use crate::faults::FaultConfigError;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AttackKind {
+    Forge,
+    Ahead,
+    Replay,
+    ForeignTeam,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Attack {
+    pub kind: AttackKind,
+    /// The radio id it claims (a teammate's).
+    pub impersonate: u8,
+    /// Forgeries a second (`forge`, `ahead`).
+    #[serde(default = "default_rate")]
+    pub rate_hz: f64,
+    /// When it starts, world seconds.
+    #[serde(default)]
+    pub start_s: f64,
+    /// `replay`: how long after the genuine frame it is sent again.
+    #[serde(default = "default_delay")]
+    pub delay_s: f64,
+    /// `ahead`: how far ahead of the world's clock its stamps are.
+    #[serde(default = "default_ahead")]
+    pub ahead_s: f64,
+    /// Where the phantom target is, from the true one (m, world frame).
+    #[serde(default = "default_phantom")]
+    pub phantom_offset_m: [f64; 2],
+    /// `forge`, `ahead`: where the forgeries put the robot they claim, from where it
+    /// truly is (m, world frame).
+    #[serde(default)]
+    pub pose_offset_m: [f64; 2],
+    /// The attacker's own key (32 hexadecimal digits), and the team name it seals
+    /// with; both or neither.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub key: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub team: Option<String>,
+}
+
+fn default_rate() -> f64 {
+    10.0
+}
+
+fn default_delay() -> f64 {
+    0.5
+}
+
+fn default_ahead() -> f64 {
+    0.9
+}
+
+fn default_phantom() -> [f64; 2] {
+    [0.3, 0.3]
+}
+
+fn bad(field: &str, value: f64, reason: &'static str) -> FaultConfigError {
+    FaultConfigError {
+        field: format!("radio.attack.{field}"),
+        value,
+        reason,
+    }
+}
+
+impl Attack {
+    /// An attack of `kind` claiming `impersonate`, every other field its default.
+    pub fn new(kind: AttackKind, impersonate: u8) -> Self {
+        Self {
+            kind,
+            impersonate,
+            rate_hz: default_rate(),
+            start_s: 0.0,
+            delay_s: default_delay(),
+            ahead_s: default_ahead(),
+            phantom_offset_m: default_phantom(),
+            pose_offset_m: [0.0, 0.0],
+            key: None,
+            team: None,
+        }
+    }
+
+    pub fn validate(&self, radio_ids: &[u8]) -> Result<(), FaultConfigError> {
+        if !radio_ids.contains(&self.impersonate) {
+            return Err(bad(
+                "impersonate",
+                f64::from(self.impersonate),
+                "must be one of the robots' radio ids",
+            ));
+        }
+        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 100.0) {
+            return Err(bad("rate_hz", self.rate_hz, "must be in (0, 100]"));
+        }
+        for (field, value) in [
+            ("start_s", self.start_s),
+            ("delay_s", self.delay_s),
+            ("ahead_s", self.ahead_s),
+        ] {
+            if !(value.is_finite() && (0.0..=1e5).contains(&value)) {
+                return Err(bad(field, value, "must be between 0 and 1e5 s"));
+            }
+        }
+        for (field, offset) in [
+            ("phantom_offset_m", self.phantom_offset_m),
+            ("pose_offset_m", self.pose_offset_m),
+        ] {
+            if !offset.iter().all(|v| v.is_finite() && v.abs() <= 10.0) {
+                return Err(bad(field, f64::NAN, "must be finite, within 10 m"));
+            }
+        }
+        match (&self.key, &self.team) {
+            (Some(key), Some(_)) if TeamKey::from_hex(key).is_err() => Err(bad(
+                "key",
+                f64::NAN,
+                "must be 32 hexadecimal digits, not all zero",
+            )),
+            (Some(_), None) | (None, Some(_)) => Err(bad(
+                "key",
+                f64::NAN,
+                "give key and team together (or neither)",
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// How the attacker seals its frames: with the key it was given, or not at all.
+    pub fn auth(&self) -> FrameAuth {
+        match (&self.key, &self.team) {
+            (Some(key), Some(team)) => match TeamKey::from_hex(key) {
+                Ok(key) => FrameAuth::Keyed {
+                    key,
+                    team: team.clone(),
+                },
+                Err(_) => FrameAuth::Unauthenticated,
+            },
+            _ => FrameAuth::Unauthenticated,
+        }
+    }
+}
