@@ -26,7 +26,8 @@ use std::collections::VecDeque;
 use nalgebra::{Matrix2, Matrix4, RowVector4, Vector4};
 
 use super::bound::fisher_information;
-use super::motion::{RangePrior, TargetEstimate, TargetEstimator};
+pub use super::estimator::{BearingOutcome, FilterCounters};
+use super::estimator::{RangePrior, TargetEstimate, TargetEstimator};
 use super::triangulation::BearingRay;
 use crate::geometry::{Point2, Vector2, wrap_angle};
 use crate::time::{Span, Time};
@@ -85,40 +86,6 @@ impl Default for FilterConfig {
             turn_rate_rad_s: 0.05,
         }
     }
-}
-
-/// What the filter did with a bearing.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum BearingOutcome {
-    /// Fused (or held to be fused in order).
-    Taken,
-    /// The estimator works on fixes only.
-    Ignored,
-    /// Before the first fix: a bearing alone cannot start the filter.
-    NotStarted,
-    /// Its innovation was outside the gate.
-    Gated,
-    /// Older than the unfolded window.
-    TooLate,
-    /// Not finite, or its sigma not positive.
-    Invalid,
-}
-
-/// What an estimator refused, for the summary.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct FilterCounters {
-    pub bearings_taken: u64,
-    pub bearings_gated: u64,
-    pub bearings_too_late: u64,
-    /// Times the filter started again after a run of refusals or a long silence.
-    pub restarts: u64,
-    /// Starts from two bearings taken apart in time, not from a fix.
-    pub starts_apart: u64,
-    /// Starts from one bearing and a range prior, not from a fix.
-    pub starts_alone: u64,
-    /// Bearings fused into the models' states (a bearing in order costs one; a late
-    /// one re-fuses the window's bearings newer than itself): the filter's work.
-    pub fuses: u64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]

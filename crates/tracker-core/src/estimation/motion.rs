@@ -5,10 +5,7 @@
 
 use std::collections::VecDeque;
 
-use nalgebra::Matrix2;
-
-use super::filter::{BearingFilter, BearingOutcome, FilterConfig, FilterCounters};
-use super::triangulation::BearingRay;
+pub use super::estimator::{RangePrior, TargetEstimate, TargetEstimator};
 use crate::geometry::{Point2, Vector2};
 use crate::time::{Span, Time};
 
@@ -16,78 +13,6 @@ use crate::time::{Span, Time};
 /// 50 ms control period the estimators below need about a dozen (two-fix, 0.5 s) or
 /// twenty (line fit, 1 s); past the cap the oldest fix goes first.
 const MAX_FIXES: usize = 1024;
-
-/// A target state at `time`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TargetEstimate {
-    pub time: Time,
-    pub position: Point2<f64>,
-    pub velocity: Vector2<f64>,
-    /// The position's covariance (m^2), where the estimator has one (the filter).
-    pub position_covariance: Option<Matrix2<f64>>,
-    /// The velocity's covariance (m^2/s^2), where the estimator has one (the filter).
-    pub velocity_covariance: Option<Matrix2<f64>>,
-}
-
-/// What is known of a target's range along a single bearing: a camera that sees it
-/// sees it between its least and greatest range, most likely near the formation's.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RangePrior {
-    pub mean_m: f64,
-    pub sigma_m: f64,
-}
-
-/// Fixes and bearings in, a state estimate at any time out. Estimators built on fixes
-/// ignore the bearings; the recursive filter starts from a fix and then fuses bearings.
-/// Times are passed in; nothing reads a clock.
-pub trait TargetEstimator: Send {
-    fn observe_fix(&mut self, time: Time, position: Point2<f64>);
-    /// A fix with the rays it was triangulated from.
-    fn observe_fix_rays(&mut self, time: Time, position: Point2<f64>, _rays: &[BearingRay]) {
-        self.observe_fix(time, position);
-    }
-    /// Starts an estimator that has not started from two rays taken `apart` in time
-    /// (a faulty link left no pair taken together): the target moved meanwhile, so
-    /// the fix is looser than its rays say. Fix-based estimators ignore it, since
-    /// their fixes are the snapshots compared with the bound. Returns whether it
-    /// started.
-    fn start_from_rays_apart(
-        &mut self,
-        _time: Time,
-        _position: Point2<f64>,
-        _rays: &[BearingRay],
-        _apart: Span,
-    ) -> bool {
-        false
-    }
-    /// Starts an estimator that has not started from one ray and a prior on the
-    /// target's range along it (no teammate's bearing came to cross it with). Fix-based
-    /// estimators ignore it. Returns whether it started.
-    fn start_from_one_ray(&mut self, _time: Time, _ray: &BearingRay, _range: RangePrior) -> bool {
-        false
-    }
-    /// The cameras' range: a bearing's target lies at most `max_m` from its origin.
-    /// Estimators built on fixes ignore it (the tracker gates their fixes).
-    fn set_camera_range(&mut self, _max_m: f64) {}
-    /// One bearing, as it arrives (own or a teammate's, in any time order).
-    fn observe_bearing(&mut self, _time: Time, _ray: BearingRay) -> BearingOutcome {
-        BearingOutcome::Ignored
-    }
-    /// What a filter took and refused; None for the fix-based estimators.
-    fn filter_counters(&self) -> Option<FilterCounters> {
-        None
-    }
-    /// The estimate predicted (extrapolated) to `time`; None before the first fix.
-    fn estimate_at(&self, time: Time) -> Option<TargetEstimate>;
-    /// Whether [`TargetEstimator::estimate_at`] gives an estimate at `time`; an
-    /// estimator that can tell without making the estimate says so more cheaply.
-    fn has_estimate_at(&self, time: Time) -> bool {
-        self.estimate_at(time).is_some()
-    }
-    /// Time of the newest fix used.
-    fn last_fix_time(&self) -> Option<Time>;
-    fn reset(&mut self);
-}
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Fix {
@@ -320,50 +245,6 @@ impl TargetEstimator for LineFitEstimator {
     }
 }
 
-/// Which estimator a scenario asks for: `{ kind = "bearing_filter" }` (the recursive
-/// filter, its keys in [`FilterConfig`]), `{ kind = "two_fix", min_baseline_s = 0.5 }`,
-/// `{ kind = "line_fit", window_s = 1.0 }` or `{ kind = "quadratic_fit", window_s = 2.0 }`.
-#[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum EstimatorConfig {
-    TwoFix { min_baseline_s: f64 },
-    LineFit { window_s: f64 },
-    QuadraticFit { window_s: f64 },
-    BearingFilter(FilterConfig),
-}
-
-/// Longest estimator window or baseline accepted.
-pub const MAX_ESTIMATOR_WINDOW_S: f64 = 60.0;
-
-impl EstimatorConfig {
-    /// The window (or baseline) in seconds, under its name in the file.
-    pub fn window_s(&self) -> (&'static str, f64) {
-        match *self {
-            Self::TwoFix { min_baseline_s } => ("estimator.min_baseline_s", min_baseline_s),
-            Self::LineFit { window_s } | Self::QuadraticFit { window_s } => {
-                ("estimator.window_s", window_s)
-            }
-            Self::BearingFilter(filter) => ("estimator.lag_s", filter.lag_s),
-        }
-    }
-
-    /// Builds the estimator; a window the configuration check would refuse (not
-    /// finite, negative) is taken as zero.
-    pub fn build(&self) -> Box<dyn TargetEstimator> {
-        let window = Span::from_secs_f64(self.window_s().1)
-            .unwrap_or(Span::ZERO)
-            .max(Span::ZERO);
-        match self {
-            Self::TwoFix { .. } => Box::new(TwoFixEstimator::new(window)),
-            Self::LineFit { .. } => Box::new(LineFitEstimator::new(window)),
-            Self::QuadraticFit { .. } => {
-                Box::new(super::quadratic::QuadraticFitEstimator::new(window))
-            }
-            Self::BearingFilter(filter) => Box::new(BearingFilter::new(*filter)),
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -520,94 +401,5 @@ mod tests {
             (e.estimate_at(at(2.5)).expect("fixes").position - truth).norm()
         };
         assert!(err(&line_fit) < err(&two_fix));
-    }
-
-    mod config {
-        use super::super::*;
-        use super::at;
-        use serde::Deserialize;
-        use serde::de::value::{Error, MapDeserializer};
-        use serde::de::{self, IntoDeserializer, Visitor};
-
-        /// A scalar of a scenario file; enough of a data format to check the serde
-        /// attributes without a format crate.
-        enum Scalar {
-            Str(&'static str),
-            Num(f64),
-        }
-
-        impl<'de> de::Deserializer<'de> for Scalar {
-            type Error = Error;
-
-            fn deserialize_any<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, Error> {
-                match self {
-                    Scalar::Str(s) => visitor.visit_borrowed_str(s),
-                    Scalar::Num(x) => visitor.visit_f64(x),
-                }
-            }
-
-            serde::forward_to_deserialize_any! {
-                bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes
-                byte_buf option unit unit_struct newtype_struct seq tuple tuple_struct map
-                struct enum identifier ignored_any
-            }
-        }
-
-        impl<'de> IntoDeserializer<'de, Error> for Scalar {
-            type Deserializer = Self;
-            fn into_deserializer(self) -> Self {
-                self
-            }
-        }
-
-        fn parse(entries: Vec<(&'static str, Scalar)>) -> Result<EstimatorConfig, Error> {
-            EstimatorConfig::deserialize(MapDeserializer::new(entries.into_iter()))
-        }
-
-        #[test]
-        fn deserialises_both_kinds() {
-            let two_fix = parse(vec![
-                ("kind", Scalar::Str("two_fix")),
-                ("min_baseline_s", Scalar::Num(0.5)),
-            ]);
-            assert_eq!(
-                two_fix,
-                Ok(EstimatorConfig::TwoFix {
-                    min_baseline_s: 0.5
-                })
-            );
-            let line_fit = parse(vec![
-                ("kind", Scalar::Str("line_fit")),
-                ("window_s", Scalar::Num(1.0)),
-            ]);
-            assert_eq!(line_fit, Ok(EstimatorConfig::LineFit { window_s: 1.0 }));
-            assert!(
-                parse(vec![
-                    ("kind", Scalar::Str("kalman")),
-                    ("window_s", Scalar::Num(1.0))
-                ])
-                .is_err()
-            );
-            assert!(parse(vec![("kind", Scalar::Str("line_fit"))]).is_err());
-        }
-
-        #[test]
-        fn builds_the_configured_estimator() {
-            let mut est = EstimatorConfig::TwoFix {
-                min_baseline_s: 0.5,
-            }
-            .build();
-            est.observe_fix(at(0.0), Point2::new(0.0, 0.0));
-            est.observe_fix(at(0.5), Point2::new(0.015, 0.0));
-            let ahead = est.estimate_at(at(1.0)).expect("fixes");
-            assert!((ahead.position - Point2::new(0.03, 0.0)).norm() < 1e-15);
-            let mut fit = EstimatorConfig::LineFit { window_s: 1.0 }.build();
-            for k in 0..5 {
-                let t = k as f64 * 0.1;
-                fit.observe_fix(at(t), Point2::new(0.0, 2.0 * t));
-            }
-            let v = fit.estimate_at(at(0.4)).expect("fixes").velocity;
-            assert!((v - Vector2::new(0.0, 2.0)).norm() < 1e-12);
-        }
     }
 }

@@ -6,7 +6,7 @@ use std::collections::VecDeque;
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::motion::{TargetEstimate, TargetEstimator};
+use super::estimator::{TargetEstimate, TargetEstimator};
 use crate::geometry::{Point2, Vector2};
 use crate::time::{Span, Time};
 
