@@ -5,7 +5,7 @@ use thiserror::Error;
 
 use crate::bearing::{BearingConfig, CalibrationError, PixelCalibration};
 use crate::control::ControllerConfig;
-use crate::estimation::EstimatorConfig;
+use crate::estimation::{EstimatorConfig, FilterConfig, MAX_ESTIMATOR_WINDOW_S};
 use crate::geometry::Pose;
 use crate::odometry::WheelGeometry;
 use crate::planning::{FeasibilityError, FormationConfig, PlannerConfig, Role, SearchConfig, Slot};
@@ -264,153 +264,101 @@ impl TrackerConfig {
 
     /// Checks every value before anything moves.
     /// `robots` are the team's (radio id, slot or lateral offset) pairs.
+    /// Stops at the first bad value, checking the sections in the order below.
     pub fn validate<S: Copy + Into<Slot>>(&self, robots: &[(u8, S)]) -> Result<(), ConfigError> {
         self.timing()?;
-        let (window_field, window_s) = self.estimator.window_s();
-        if !(window_s.is_finite()
-            && (0.0..=crate::estimation::MAX_ESTIMATOR_WINDOW_S).contains(&window_s))
-        {
-            return Err(ConfigError::Invalid {
-                field: window_field,
-                value: window_s,
-                reason: "must be between 0 and 60 s",
-            });
+        validate_estimator_window(&self.estimator)?;
+        self.validate_signs()?;
+        validate_bearing(&self.bearing)?;
+        validate_slots(&self.formation, robots)?;
+        self.validate_periods()?;
+        self.camera.validate_placement()?;
+        validate_planner(&self.planner)?;
+        self.validate_crossing()?;
+        let half_view = self.camera.checked_half_view()?;
+        self.formation.check_feasible(
+            robots,
+            half_view,
+            self.view_margin_rad,
+            (self.camera.min_range_m, self.camera.max_range_m),
+        )?;
+        Ok(())
+    }
+
+    /// Every section's values that must be positive, then those that must not be
+    /// negative.
+    fn validate_signs(&self) -> Result<(), ConfigError> {
+        let own = self.own_signs();
+        let steering = self.steering_signs();
+        let search = search_signs(&self.search);
+        let camera = self.camera.signs();
+        let controller = controller_signs(&self.controller);
+        let wheels = wheel_signs(&self.wheels);
+        let planner = planner_signs(&self.planner);
+        let filter = match &self.estimator {
+            EstimatorConfig::BearingFilter(filter) => Some(filter_signs(filter)),
+            _ => None,
+        };
+        // The order decides which of several bad values is reported: kept as it was
+        // before the check was split per section (it differs between the two kinds).
+        require_positive(
+            own.positive
+                .into_iter()
+                .chain(search.positive)
+                .chain(steering.positive)
+                .chain(camera.positive)
+                .chain(controller.positive)
+                .chain(wheels.positive)
+                .chain(filter.iter().flat_map(|filter| filter.positive)),
+        )?;
+        require_non_negative(
+            search
+                .non_negative
+                .into_iter()
+                .chain(filter.iter().flat_map(|filter| filter.non_negative))
+                .chain(steering.non_negative)
+                .chain(camera.non_negative)
+                .chain(controller.non_negative)
+                .chain(planner.non_negative),
+        )
+    }
+
+    /// The tracker's own periods, tolerances, noise and limits.
+    fn own_signs(&self) -> Signs<13, 0> {
+        Signs {
+            positive: [
+                ("control_period_s", self.control_period_s),
+                ("event_period_s", self.event_period_s),
+                ("bearing_sigma_rad", self.bearing_sigma_rad),
+                ("min_crossing_sin", self.min_crossing_sin),
+                ("pairing_tolerance_s", self.pairing_tolerance_s),
+                ("teammate_timeout_s", self.teammate_timeout_s),
+                ("estimate_timeout_s", self.estimate_timeout_s),
+                ("max_clock_skew_s", self.max_clock_skew_s),
+                ("max_frame_age_s", self.max_frame_age_s),
+                ("replay_window_s", self.replay_window_s),
+                ("restart_silence_s", self.restart_silence_s),
+                ("max_teammate_speed_mps", self.max_teammate_speed_mps),
+                ("range_gate_factor", self.range_gate_factor),
+            ],
+            non_negative: [],
         }
-        let mut positive = vec![
-            ("control_period_s", self.control_period_s),
-            ("event_period_s", self.event_period_s),
-            ("bearing_sigma_rad", self.bearing_sigma_rad),
-            ("min_crossing_sin", self.min_crossing_sin),
-            ("pairing_tolerance_s", self.pairing_tolerance_s),
-            ("teammate_timeout_s", self.teammate_timeout_s),
-            ("estimate_timeout_s", self.estimate_timeout_s),
-            ("max_clock_skew_s", self.max_clock_skew_s),
-            ("max_frame_age_s", self.max_frame_age_s),
-            ("replay_window_s", self.replay_window_s),
-            ("restart_silence_s", self.restart_silence_s),
-            ("max_teammate_speed_mps", self.max_teammate_speed_mps),
-            ("range_gate_factor", self.range_gate_factor),
-            ("search.turn_rate_rad_s", self.search.turn_rate_rad_s),
-            ("search.plan_below_sigma_m", self.search.plan_below_sigma_m),
-            (
-                "search.plan_below_speed_sigma_mps",
-                self.search.plan_below_speed_sigma_mps,
-            ),
-            ("search.max_sigma_m", self.search.max_sigma_m),
-            (
+    }
+
+    /// The bearing steered on: its margin to the view's edge, and its error's limit
+    /// while the target is lost.
+    fn steering_signs(&self) -> Signs<1, 1> {
+        Signs {
+            positive: [(
                 "lost_bearing_error_limit_rad",
                 self.lost_bearing_error_limit_rad,
-            ),
-            ("camera.field_of_view_rad", self.camera.field_of_view_rad),
-            ("camera.max_range_m", self.camera.max_range_m),
-            ("controller.look_ahead_m", self.controller.look_ahead_m),
-            ("controller.max_speed_mps", self.controller.max_speed_mps),
-            (
-                "controller.max_turn_rate_rad_s",
-                self.controller.max_turn_rate_rad_s,
-            ),
-            (
-                "controller.max_gain_period_product",
-                self.controller.max_gain_period_product,
-            ),
-            ("wheels.wheel_base_m", self.wheels.wheel_base_m),
-            ("wheels.pulses_per_mm", self.wheels.pulses_per_mm),
-            (
-                "wheels.speed_unit_period_s",
-                self.wheels.speed_unit_period_s,
-            ),
-            (
-                "wheels.max_speed_units",
-                f64::from(self.wheels.max_speed_units),
-            ),
-        ];
-        let mut non_negative = vec![
-            ("search.widening_rad_per_s", self.search.widening_rad_per_s),
-            ("search.approach_speed_mps", self.search.approach_speed_mps),
-        ];
-        if let EstimatorConfig::BearingFilter(filter) = &self.estimator {
-            positive.extend([
-                (
-                    "estimator.acceleration_density",
-                    filter.acceleration_density,
-                ),
-                (
-                    "estimator.initial_speed_sigma_mps",
-                    filter.initial_speed_sigma_mps,
-                ),
-                ("estimator.gate_sigmas", filter.gate_sigmas),
-                (
-                    "estimator.initial_covariance_scale",
-                    filter.initial_covariance_scale,
-                ),
-            ]);
-            non_negative.extend([
-                (
-                    "estimator.manoeuvre_acceleration_density",
-                    filter.manoeuvre_acceleration_density,
-                ),
-                (
-                    "estimator.mode_switch_rate_per_s",
-                    filter.mode_switch_rate_per_s,
-                ),
-                ("estimator.turn_rate_rad_s", filter.turn_rate_rad_s),
-            ]);
+            )],
+            non_negative: [("view_margin_rad", self.view_margin_rad)],
         }
-        for (field, value) in positive {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(ConfigError::Invalid {
-                    field,
-                    value,
-                    reason: "must be a positive finite number",
-                });
-            }
-        }
-        non_negative.extend([
-            ("view_margin_rad", self.view_margin_rad),
-            ("camera.min_range_m", self.camera.min_range_m),
-            ("controller.position_gain", self.controller.position_gain),
-            (
-                "controller.progress_gain_per_m",
-                self.controller.progress_gain_per_m,
-            ),
-            ("controller.bearing_gain", self.controller.bearing_gain),
-            (
-                "planner.min_heading_speed_mps",
-                self.planner.min_heading_speed_mps,
-            ),
-        ]);
-        for (field, value) in non_negative {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(ConfigError::Invalid {
-                    field,
-                    value,
-                    reason: "must be a non-negative finite number",
-                });
-            }
-        }
-        let blob_fraction = self.bearing.blob_fraction;
-        if !(0.0..=1.0).contains(&blob_fraction) {
-            return Err(ConfigError::Invalid {
-                field: "bearing.blob_fraction",
-                value: blob_fraction,
-                reason: "must be in [0, 1]: a share of the target's contrast",
-            });
-        }
-        let slots: Vec<Slot> = robots.iter().map(|&(_, slot)| slot.into()).collect();
-        if let Some(slot) = slots.iter().find(|s| !s.offset_m.is_finite()) {
-            return Err(ConfigError::Invalid {
-                field: "role.offset_m",
-                value: slot.offset_m,
-                reason: "must be a finite lateral offset in metres",
-            });
-        }
-        if let Some(slot) = slots.iter().find(|s| !s.forward_m.is_finite()) {
-            return Err(ConfigError::Invalid {
-                field: "role.distance_m",
-                value: self.formation.distance_behind(*slot),
-                reason: "must be a finite distance behind the target in metres",
-            });
-        }
+    }
+
+    /// The replay window and the event period, both counted in control periods.
+    fn validate_periods(&self) -> Result<(), ConfigError> {
         if self.replay_window_s >= 200.0 * self.control_period_s {
             return Err(ConfigError::Invalid {
                 field: "replay_window_s",
@@ -425,28 +373,10 @@ impl TrackerConfig {
                 reason: "must be at least control_period_s",
             });
         }
-        let offset = self.camera.mount_offset_m;
-        if !(offset.is_finite() && offset.abs() <= MAX_MOUNT_OFFSET_M) {
-            return Err(ConfigError::Invalid {
-                field: "camera.mount_offset_m",
-                value: offset,
-                reason: "must be within the body's radius, 0.035 m, of the turning axis",
-            });
-        }
-        if self.camera.min_range_m >= self.camera.max_range_m {
-            return Err(ConfigError::Invalid {
-                field: "camera.min_range_m",
-                value: self.camera.min_range_m,
-                reason: "must be below camera.max_range_m",
-            });
-        }
-        if !(self.planner.distance_gain > 0.0 && self.planner.distance_gain <= 1.0) {
-            return Err(ConfigError::Invalid {
-                field: "planner.distance_gain",
-                value: self.planner.distance_gain,
-                reason: "k_d must be in (0, 1]",
-            });
-        }
+        Ok(())
+    }
+
+    fn validate_crossing(&self) -> Result<(), ConfigError> {
         if self.min_crossing_sin >= 1.0 {
             return Err(ConfigError::Invalid {
                 field: "min_crossing_sin",
@@ -454,8 +384,44 @@ impl TrackerConfig {
                 reason: "must be below 1",
             });
         }
-        let calibration = self.camera.calibration()?;
-        let half_view = calibration.half_field_of_view();
+        Ok(())
+    }
+}
+
+impl CameraConfig {
+    fn signs(&self) -> Signs<2, 1> {
+        Signs {
+            positive: [
+                ("camera.field_of_view_rad", self.field_of_view_rad),
+                ("camera.max_range_m", self.max_range_m),
+            ],
+            non_negative: [("camera.min_range_m", self.min_range_m)],
+        }
+    }
+
+    /// The lens within the body, and a range that is not empty.
+    fn validate_placement(&self) -> Result<(), ConfigError> {
+        let offset = self.mount_offset_m;
+        if !(offset.is_finite() && offset.abs() <= MAX_MOUNT_OFFSET_M) {
+            return Err(ConfigError::Invalid {
+                field: "camera.mount_offset_m",
+                value: offset,
+                reason: "must be within the body's radius, 0.035 m, of the turning axis",
+            });
+        }
+        if self.min_range_m >= self.max_range_m {
+            return Err(ConfigError::Invalid {
+                field: "camera.min_range_m",
+                value: self.min_range_m,
+                reason: "must be below camera.max_range_m",
+            });
+        }
+        Ok(())
+    }
+
+    /// Half the calibrated field of view, which the radio frame's bearings must fit.
+    fn checked_half_view(&self) -> Result<f64, ConfigError> {
+        let half_view = self.calibration()?.half_field_of_view();
         if half_view >= std::f64::consts::FRAC_PI_2 {
             return Err(ConfigError::Invalid {
                 field: "camera",
@@ -463,14 +429,202 @@ impl TrackerConfig {
                 reason: "half field of view must be below pi/2 rad (the radio frame carries bearings inside it)",
             });
         }
-        self.formation.check_feasible(
-            robots,
-            calibration.half_field_of_view(),
-            self.view_margin_rad,
-            (self.camera.min_range_m, self.camera.max_range_m),
-        )?;
-        Ok(())
+        Ok(half_view)
     }
+}
+
+/// One section's values that must be positive and those that must not be negative,
+/// each under its path in the file.
+struct Signs<const POSITIVE: usize, const NON_NEGATIVE: usize> {
+    positive: [(&'static str, f64); POSITIVE],
+    non_negative: [(&'static str, f64); NON_NEGATIVE],
+}
+
+fn require_positive(
+    values: impl IntoIterator<Item = (&'static str, f64)>,
+) -> Result<(), ConfigError> {
+    for (field, value) in values {
+        if !(value.is_finite() && value > 0.0) {
+            return Err(ConfigError::Invalid {
+                field,
+                value,
+                reason: "must be a positive finite number",
+            });
+        }
+    }
+    Ok(())
+}
+
+fn require_non_negative(
+    values: impl IntoIterator<Item = (&'static str, f64)>,
+) -> Result<(), ConfigError> {
+    for (field, value) in values {
+        if !(value.is_finite() && value >= 0.0) {
+            return Err(ConfigError::Invalid {
+                field,
+                value,
+                reason: "must be a non-negative finite number",
+            });
+        }
+    }
+    Ok(())
+}
+
+fn search_signs(search: &SearchConfig) -> Signs<4, 2> {
+    Signs {
+        positive: [
+            ("search.turn_rate_rad_s", search.turn_rate_rad_s),
+            ("search.plan_below_sigma_m", search.plan_below_sigma_m),
+            (
+                "search.plan_below_speed_sigma_mps",
+                search.plan_below_speed_sigma_mps,
+            ),
+            ("search.max_sigma_m", search.max_sigma_m),
+        ],
+        non_negative: [
+            ("search.widening_rad_per_s", search.widening_rad_per_s),
+            ("search.approach_speed_mps", search.approach_speed_mps),
+        ],
+    }
+}
+
+fn controller_signs(controller: &ControllerConfig) -> Signs<4, 3> {
+    Signs {
+        positive: [
+            ("controller.look_ahead_m", controller.look_ahead_m),
+            ("controller.max_speed_mps", controller.max_speed_mps),
+            (
+                "controller.max_turn_rate_rad_s",
+                controller.max_turn_rate_rad_s,
+            ),
+            (
+                "controller.max_gain_period_product",
+                controller.max_gain_period_product,
+            ),
+        ],
+        non_negative: [
+            ("controller.position_gain", controller.position_gain),
+            (
+                "controller.progress_gain_per_m",
+                controller.progress_gain_per_m,
+            ),
+            ("controller.bearing_gain", controller.bearing_gain),
+        ],
+    }
+}
+
+fn wheel_signs(wheels: &WheelGeometry) -> Signs<4, 0> {
+    Signs {
+        positive: [
+            ("wheels.wheel_base_m", wheels.wheel_base_m),
+            ("wheels.pulses_per_mm", wheels.pulses_per_mm),
+            ("wheels.speed_unit_period_s", wheels.speed_unit_period_s),
+            ("wheels.max_speed_units", f64::from(wheels.max_speed_units)),
+        ],
+        non_negative: [],
+    }
+}
+
+fn planner_signs(planner: &PlannerConfig) -> Signs<0, 1> {
+    Signs {
+        positive: [],
+        non_negative: [(
+            "planner.min_heading_speed_mps",
+            planner.min_heading_speed_mps,
+        )],
+    }
+}
+
+/// The bearing filter's densities, rates and gate (the fix-based estimators have only
+/// their window).
+fn filter_signs(filter: &FilterConfig) -> Signs<4, 3> {
+    Signs {
+        positive: [
+            (
+                "estimator.acceleration_density",
+                filter.acceleration_density,
+            ),
+            (
+                "estimator.initial_speed_sigma_mps",
+                filter.initial_speed_sigma_mps,
+            ),
+            ("estimator.gate_sigmas", filter.gate_sigmas),
+            (
+                "estimator.initial_covariance_scale",
+                filter.initial_covariance_scale,
+            ),
+        ],
+        non_negative: [
+            (
+                "estimator.manoeuvre_acceleration_density",
+                filter.manoeuvre_acceleration_density,
+            ),
+            (
+                "estimator.mode_switch_rate_per_s",
+                filter.mode_switch_rate_per_s,
+            ),
+            ("estimator.turn_rate_rad_s", filter.turn_rate_rad_s),
+        ],
+    }
+}
+
+/// Any estimator's window (or baseline).
+fn validate_estimator_window(estimator: &EstimatorConfig) -> Result<(), ConfigError> {
+    let (field, window_s) = estimator.window_s();
+    if !(window_s.is_finite() && (0.0..=MAX_ESTIMATOR_WINDOW_S).contains(&window_s)) {
+        return Err(ConfigError::Invalid {
+            field,
+            value: window_s,
+            reason: "must be between 0 and 60 s",
+        });
+    }
+    Ok(())
+}
+
+fn validate_bearing(bearing: &BearingConfig) -> Result<(), ConfigError> {
+    let blob_fraction = bearing.blob_fraction;
+    if !(0.0..=1.0).contains(&blob_fraction) {
+        return Err(ConfigError::Invalid {
+            field: "bearing.blob_fraction",
+            value: blob_fraction,
+            reason: "must be in [0, 1]: a share of the target's contrast",
+        });
+    }
+    Ok(())
+}
+
+/// Each robot's slot: a finite lateral offset and a finite distance behind the target.
+fn validate_slots<S: Copy + Into<Slot>>(
+    formation: &FormationConfig,
+    robots: &[(u8, S)],
+) -> Result<(), ConfigError> {
+    let slots: Vec<Slot> = robots.iter().map(|&(_, slot)| slot.into()).collect();
+    if let Some(slot) = slots.iter().find(|s| !s.offset_m.is_finite()) {
+        return Err(ConfigError::Invalid {
+            field: "role.offset_m",
+            value: slot.offset_m,
+            reason: "must be a finite lateral offset in metres",
+        });
+    }
+    if let Some(slot) = slots.iter().find(|s| !s.forward_m.is_finite()) {
+        return Err(ConfigError::Invalid {
+            field: "role.distance_m",
+            value: formation.distance_behind(*slot),
+            reason: "must be a finite distance behind the target in metres",
+        });
+    }
+    Ok(())
+}
+
+fn validate_planner(planner: &PlannerConfig) -> Result<(), ConfigError> {
+    if !(planner.distance_gain > 0.0 && planner.distance_gain <= 1.0) {
+        return Err(ConfigError::Invalid {
+            field: "planner.distance_gain",
+            value: planner.distance_gain,
+            reason: "k_d must be in (0, 1]",
+        });
+    }
+    Ok(())
 }
 
 /// A tracker configuration checked together with one robot's identity. It is what
