@@ -1,6 +1,6 @@
 //! What every target estimator offers the tracker ([`TargetEstimator`]) and the data it
-//! speaks in. The estimators ([`super::motion`], [`super::quadratic`], [`super::filter`])
-//! implement it, and this module names none of them.
+//! speaks in. The estimators (`motion`, `quadratic`, `filter`) implement it, and this
+//! module names none of them: `config` above them builds one.
 
 use nalgebra::Matrix2;
 
