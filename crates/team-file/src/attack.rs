@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 use tracker_core::radio::{FrameAuth, TeamKey};
 
-use crate::faults::FaultConfigError;
+use crate::fault_error::FaultConfigError;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "kebab-case")]

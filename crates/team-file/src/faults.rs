@@ -8,14 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
-/// A fault parameter out of its valid range; `field` is the path below `world.`.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("faults.{field} = {value}: {reason}")]
-pub struct FaultConfigError {
-    pub field: String,
-    pub value: f64,
-    pub reason: &'static str,
-}
+pub use crate::fault_error::FaultConfigError;
 
 /// Every injectable fault of the simulated world (`[world.faults]`).
 #[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize)]

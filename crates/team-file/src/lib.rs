@@ -16,6 +16,7 @@
 
 pub mod attack;
 pub mod camera;
+mod fault_error;
 pub mod faults;
 mod file;
 pub mod target;
