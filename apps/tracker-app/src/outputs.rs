@@ -120,6 +120,11 @@ impl Sink for RunOutputs {
         }
         Ok(())
     }
+
+    fn close(&mut self, outcome: &run_record::RunOutcome) -> Result<(), RecordError> {
+        self.flush()?;
+        self.record.close(outcome)
+    }
 }
 
 /// Writes the exports of the record in `dir` (`tracker-app export`) and returns the

@@ -15,7 +15,7 @@ use tracker_core::tracker::{FrameRejection, StepOutput, TrackerEvent};
 use crate::{Expectation, RecordError, Sink};
 
 /// Bumped whenever an entry changes shape; a reader refuses other versions.
-pub const FORMAT_VERSION: u32 = 4;
+pub const FORMAT_VERSION: u32 = 5;
 
 /// Which backend made the record.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

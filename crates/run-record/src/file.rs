@@ -1,30 +1,76 @@
 //! `record.bin`: the record as a file, written as the run goes.
 //!
-//! The file is the 8 bytes `KTREC\0\0\x01` then one frame per entry: the entry's
-//! length as a 4-byte little-endian integer, then the entry in postcard (serde's
-//! compact binary format). Frames are self-delimiting, so a file cut short by a crash
-//! or a kill reads back up to its last whole entry, and the reader says so. The writer
-//! buffers and flushes when the buffer fills and whenever asked (the hardware loop
-//! asks every cycle), so memory stays bounded however long the run.
+//! Format 5 (written now): the 8 bytes `KTREC\0\0\x05`, then blocks. A block is a
+//! 20-byte head (the payload's length, the block's index from 0, the record's id, and
+//! a CRC-32C of the index, the id and the payload, each little-endian) and its
+//! payload: frames, each the frame's length (4 bytes), its kind (1 byte: 0 an entry,
+//! 1 the record's end) and the entry or the end in postcard (serde's compact binary
+//! format). The writer makes one block of whatever it holds when its buffer fills or
+//! is flushed (every cycle on hardware), so memory stays bounded however long the run.
+//! The record's id is a CRC-64 of its header's frame. A run that ends in a way the
+//! program handles (completed, stopped, failed) closes the record with an end frame
+//! ([`End`]); a record without one was cut short (killed, crashed, a full disk).
+//!
+//! So the reader tells apart a record that is whole, one cut short (it reads up to the
+//! last whole block and says so), one that was changed (a block fails its checksum),
+//! and one with blocks missing, repeated or spliced from another record (out of
+//! sequence, or entries after the end).
+//!
+//! Formats 1 to 4 (read still): `KTREC\0\0\x01`, then one frame per entry, the
+//! entry's length (4 bytes) then the entry, with no checksum and no end.
 
 use std::fs::File;
 use std::io::{BufReader, ErrorKind, Read, Write};
 use std::path::{Path, PathBuf};
+
+use crc::{CRC_32_ISCSI, CRC_64_ECMA_182, Crc};
+use serde::{Deserialize, Serialize};
 
 use crate::{Entry, FORMAT_VERSION, Header, Sink};
 
 /// The oldest record format this program still reads.
 const OLDEST_READABLE_FORMAT: u32 = 1;
 
-/// The file's first bytes: a name and the format version.
-const MAGIC: [u8; 8] = *b"KTREC\0\0\x01";
+/// The file's first bytes: a name and the framing's version.
+const MAGIC: [u8; 8] = *b"KTREC\0\0\x05";
+/// The framing's version byte of formats 1 to 4: one frame per entry, no blocks.
+const LEGACY_FRAMING: u8 = 1;
 /// Largest entry accepted on reading: far above any real one, so a corrupt length
 /// cannot make the reader allocate gigabytes.
 const MAX_ENTRY_BYTES: u32 = 1 << 20;
+/// Largest block accepted on reading: the writer's buffer and one entry over it.
+const MAX_BLOCK_BYTES: u32 = BUFFER_BYTES as u32 + MAX_ENTRY_BYTES;
 /// The writer's buffer: a run loses at most this much when it is killed.
 const BUFFER_BYTES: usize = 64 * 1024;
+/// A block's head: length, index, record id, checksum.
+const BLOCK_HEAD_BYTES: usize = 4 + 4 + 8 + 4;
+/// A frame's kinds.
+const ENTRY_FRAME: u8 = 0;
+const END_FRAME: u8 = 1;
+
+const CRC32C: Crc<u32> = Crc::<u32>::new(&CRC_32_ISCSI);
+const CRC64: Crc<u64> = Crc::<u64>::new(&CRC_64_ECMA_182);
 
 pub const RECORD_FILE: &str = "record.bin";
+
+/// How a run ended, as its record's last frame says.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub enum RunOutcome {
+    /// It ran its whole duration.
+    Completed,
+    /// It was stopped before its end (Ctrl-C, a signal), and ended its record.
+    Stopped,
+    /// It failed, and said why.
+    Failed { error: String },
+}
+
+/// The end of a record, written when its run ends in a way the program handles.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct End {
+    /// Entries before the end, the header included.
+    pub entries: u64,
+    pub outcome: RunOutcome,
+}
 
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
@@ -52,18 +98,44 @@ pub enum RecordError {
     Version { path: PathBuf, found: u32 },
     #[error("{path}: the record has no header entry")]
     NoHeader { path: PathBuf },
+    #[error(
+        "{path}: block {index} at byte {offset} fails its checksum: the file was changed after it was written"
+    )]
+    Checksum {
+        path: PathBuf,
+        index: u64,
+        offset: u64,
+    },
+    #[error(
+        "{path}: block {found} at byte {offset}, where block {expected} of this record belongs: blocks are missing, repeated or from another record"
+    )]
+    OutOfSequence {
+        path: PathBuf,
+        found: u64,
+        expected: u64,
+        offset: u64,
+    },
+    #[error(
+        "{path}: entries follow the record's end at byte {offset}: another record's entries were appended"
+    )]
+    AfterEnd { path: PathBuf, offset: u64 },
     /// The robot's journal, written with the record, failed.
     #[error("{0}")]
     Journal(String),
 }
 
-/// Streams entries to a file. Entries are encoded straight into the buffer, which is
-/// written out when it fills and on every flush.
+/// Streams entries to a file. Entries are encoded straight into the current block's
+/// payload, which is written out when it fills and on every flush.
 pub struct RecordWriter {
     path: PathBuf,
     file: File,
-    buffer: Vec<u8>,
+    payload: Vec<u8>,
+    /// The next block's index.
+    block: u32,
+    /// The record's id: a CRC-64 of the header's frame (0 until the header).
+    id: u64,
     entries: u64,
+    ended: bool,
 }
 
 impl RecordWriter {
@@ -73,14 +145,16 @@ impl RecordWriter {
             path: path.to_path_buf(),
             source,
         };
-        let file = File::create(path).map_err(io)?;
-        let mut buffer = Vec::with_capacity(BUFFER_BYTES + 4096);
-        buffer.extend_from_slice(&MAGIC);
+        let mut file = File::create(path).map_err(io)?;
+        file.write_all(&MAGIC).map_err(io)?;
         Ok(Self {
             path: path.to_path_buf(),
             file,
-            buffer,
+            payload: Vec::with_capacity(BUFFER_BYTES + 4096),
+            block: 0,
+            id: 0,
             entries: 0,
+            ended: false,
         })
     }
 
@@ -99,28 +173,74 @@ impl RecordWriter {
         }
     }
 
-    /// Writes out the buffer. On a failure the buffer is dropped too: part of it may
-    /// have reached the file, and writing it again would corrupt the frames after
-    /// that; the file then ends in a cut frame, which the reader reports.
-    fn write_buffer(&mut self) -> Result<(), RecordError> {
-        let written = self.file.write_all(&self.buffer);
-        self.buffer.clear();
+    /// Writes out the current block. On a failure the block is dropped too: part of
+    /// it may have reached the file, and writing it again would corrupt the blocks
+    /// after it; the file then ends in a cut block, which the reader reports.
+    fn write_block(&mut self) -> Result<(), RecordError> {
+        if self.payload.is_empty() {
+            return Ok(());
+        }
+        let head = block_head(&self.payload, self.block, self.id);
+        self.block = self.block.wrapping_add(1);
+        let written = self
+            .file
+            .write_all(&head)
+            .and_then(|()| self.file.write_all(&self.payload));
+        self.payload.clear();
         written.map_err(|e| self.io(e))
+    }
+
+    /// Ends the record with `outcome` and writes out what it holds.
+    pub fn end(&mut self, outcome: RunOutcome) -> Result<(), RecordError> {
+        if self.ended {
+            return Ok(());
+        }
+        let end = End {
+            entries: self.entries,
+            outcome,
+        };
+        encode_frame(END_FRAME, &end, &mut self.payload)?;
+        self.ended = true;
+        self.write_block()
     }
 }
 
-/// Appends one entry's frame (length, then the entry) to `out`.
-pub fn encode_entry(entry: &Entry, out: &mut Vec<u8>) -> Result<(), RecordError> {
+/// A block's head for `payload`: its length, index, the record's id and the checksum.
+fn block_head(payload: &[u8], index: u32, id: u64) -> [u8; BLOCK_HEAD_BYTES] {
+    let mut head = [0u8; BLOCK_HEAD_BYTES];
+    head[0..4].copy_from_slice(&(payload.len() as u32).to_le_bytes());
+    head[4..8].copy_from_slice(&index.to_le_bytes());
+    head[8..16].copy_from_slice(&id.to_le_bytes());
+    let crc = block_checksum(&head[4..16], payload);
+    head[16..20].copy_from_slice(&crc.to_le_bytes());
+    head
+}
+
+fn block_checksum(index_and_id: &[u8], payload: &[u8]) -> u32 {
+    let mut digest = CRC32C.digest();
+    digest.update(index_and_id);
+    digest.update(payload);
+    digest.finalize()
+}
+
+/// Appends one frame (length, kind, then the value) to `out`; on an error nothing.
+fn encode_frame(kind: u8, value: &impl Serialize, out: &mut Vec<u8>) -> Result<(), RecordError> {
     let start = out.len();
-    // Room for the length, filled in once the entry's size is known.
+    // Room for the length, filled in once the value's size is known.
     out.extend_from_slice(&[0; 4]);
-    if let Err(error) = postcard::serialize_with_flavor(entry, Append(out)) {
+    out.push(kind);
+    if let Err(error) = postcard::serialize_with_flavor(value, Append(out)) {
         out.truncate(start);
         return Err(RecordError::Encode(error));
     }
     let length = (out.len() - start - 4) as u32;
     out[start..start + 4].copy_from_slice(&length.to_le_bytes());
     Ok(())
+}
+
+/// Appends one entry's frame to `out`.
+pub fn encode_entry(entry: &Entry, out: &mut Vec<u8>) -> Result<(), RecordError> {
+    encode_frame(ENTRY_FRAME, entry, out)
 }
 
 /// A postcard output that appends to a borrowed vector, so the caller keeps it on an
@@ -145,35 +265,66 @@ impl postcard::ser_flavors::Flavor for Append<'_> {
     }
 }
 
-/// A whole record as the file holds it: magic bytes, then every entry's frame.
+/// A whole record as the file holds it: magic bytes, then the entries in one block,
+/// ended as completed.
 pub fn encode_record(entries: &[Entry]) -> Result<Vec<u8>, RecordError> {
-    let mut bytes = MAGIC.to_vec();
+    let mut payload = Vec::new();
+    let mut id = 0;
     for entry in entries {
-        encode_entry(entry, &mut bytes)?;
+        let start = payload.len();
+        encode_entry(entry, &mut payload)?;
+        if let (0, Entry::Header(_)) = (start, entry) {
+            id = CRC64.checksum(&payload);
+        }
     }
+    let end = End {
+        entries: entries.len() as u64,
+        outcome: RunOutcome::Completed,
+    };
+    encode_frame(END_FRAME, &end, &mut payload)?;
+    let mut bytes = MAGIC.to_vec();
+    bytes.extend_from_slice(&block_head(&payload, 0, id));
+    bytes.extend_from_slice(&payload);
     Ok(bytes)
 }
 
 impl Sink for RecordWriter {
     fn record(&mut self, entry: &Entry) -> Result<(), RecordError> {
+        if self.ended {
+            return Err(RecordError::AfterEnd {
+                path: self.path.clone(),
+                offset: 0,
+            });
+        }
+        let start = self.payload.len();
         // On an error no part of the entry stays in the buffer.
-        encode_entry(entry, &mut self.buffer)?;
+        encode_entry(entry, &mut self.payload)?;
+        if self.entries == 0 && self.block == 0 && start == 0 {
+            if let Entry::Header(_) = entry {
+                self.id = CRC64.checksum(&self.payload);
+            }
+        }
         self.entries += 1;
-        if self.buffer.len() >= BUFFER_BYTES {
-            self.write_buffer()?;
+        if self.payload.len() >= BUFFER_BYTES {
+            self.write_block()?;
         }
         Ok(())
     }
 
     fn flush(&mut self) -> Result<(), RecordError> {
-        self.write_buffer()
+        self.write_block()
+    }
+
+    fn close(&mut self, outcome: &RunOutcome) -> Result<(), RecordError> {
+        self.end(outcome.clone())
     }
 }
 
 impl Drop for RecordWriter {
     fn drop(&mut self) {
-        // Whatever the run recorded reaches the file on every way out.
-        let _ = self.write_buffer();
+        // Whatever the run recorded reaches the file on every way out; without an end
+        // it reads as cut short, which it was.
+        let _ = self.write_block();
     }
 }
 
@@ -181,11 +332,21 @@ impl Drop for RecordWriter {
 pub struct RecordReader<R> {
     path: PathBuf,
     input: R,
+    /// Formats 1 to 4: one frame per entry, no blocks.
+    legacy: bool,
+    /// Where the next unread byte of the file is.
     offset: u64,
     index: u64,
     buffer: Vec<u8>,
-    /// Set when the file ended inside an entry: the run was cut short.
+    /// The current block's payload and how far into it the entries have been read.
+    block: Vec<u8>,
+    in_block: usize,
+    /// The next block's index, and the record's id (from its first block).
+    next_block: u64,
+    id: Option<u64>,
+    /// Set when the file ended inside a frame or a block: the run was cut short.
     truncated: bool,
+    end: Option<End>,
 }
 
 impl RecordReader<BufReader<File>> {
@@ -203,7 +364,7 @@ impl<R: Read> RecordReader<R> {
     pub fn new(path: &Path, mut input: R) -> Result<Self, RecordError> {
         let mut magic = [0u8; 8];
         match input.read_exact(&mut magic) {
-            Ok(()) if magic[..5] == MAGIC[..5] => {}
+            Ok(()) if magic[..7] == MAGIC[..7] => {}
             Ok(()) => {
                 return Err(RecordError::NotARecord {
                     path: path.to_path_buf(),
@@ -222,8 +383,8 @@ impl<R: Read> RecordReader<R> {
             }
         }
         let found = u32::from(magic[7]);
-        // Format 2 only added entries, so a format 1 record still reads.
-        if !(OLDEST_READABLE_FORMAT..=FORMAT_VERSION).contains(&found) {
+        let legacy = magic[7] == LEGACY_FRAMING;
+        if !(legacy || found == FORMAT_VERSION) || found < OLDEST_READABLE_FORMAT {
             return Err(RecordError::Version {
                 path: path.to_path_buf(),
                 found,
@@ -232,16 +393,35 @@ impl<R: Read> RecordReader<R> {
         Ok(Self {
             path: path.to_path_buf(),
             input,
+            legacy,
             offset: MAGIC.len() as u64,
             index: 0,
             buffer: Vec::new(),
+            block: Vec::new(),
+            in_block: 0,
+            next_block: 0,
+            id: None,
             truncated: false,
+            end: None,
         })
     }
 
-    /// Whether the file ended in the middle of an entry (a run killed while writing).
+    /// Whether the file ended in the middle of an entry or a block (a run killed while
+    /// writing).
     pub fn truncated(&self) -> bool {
         self.truncated
+    }
+
+    /// The record's end, once read: None before it, or for a record cut short (or of
+    /// formats 1 to 4, which have none).
+    pub fn end(&self) -> Option<&End> {
+        self.end.as_ref()
+    }
+
+    /// Whether the record was cut short: it ended inside a frame or a block, or (from
+    /// format 5) it has no end. Meaningful once every entry was read.
+    pub fn cut_short(&self) -> bool {
+        self.truncated || (!self.legacy && self.end.is_none())
     }
 
     fn corrupt(&self, reason: String) -> RecordError {
@@ -274,11 +454,128 @@ impl<R: Read> RecordReader<R> {
         Ok(filled)
     }
 
-    /// The next entry; None at the end (see [`truncated`](Self::truncated)).
+    /// The next entry; None at the end (see [`truncated`](Self::truncated) and
+    /// [`end`](Self::end)).
     pub fn next_entry(&mut self) -> Result<Option<Entry>, RecordError> {
         if self.truncated {
             return Ok(None);
         }
+        if self.legacy {
+            return self.next_legacy_entry();
+        }
+        loop {
+            if self.in_block < self.block.len() {
+                return self.next_frame_in_block();
+            }
+            if !self.next_block()? {
+                return Ok(None);
+            }
+        }
+    }
+
+    /// Reads the next block into `block`; false at the end of the file.
+    fn next_block(&mut self) -> Result<bool, RecordError> {
+        let got = self.fill(BLOCK_HEAD_BYTES)?;
+        if got < BLOCK_HEAD_BYTES {
+            // No byte of a block is a clean end of the file; some bytes of one is not.
+            self.truncated = got > 0;
+            return Ok(false);
+        }
+        if self.end.is_some() {
+            return Err(RecordError::AfterEnd {
+                path: self.path.clone(),
+                offset: self.offset,
+            });
+        }
+        let head: [u8; BLOCK_HEAD_BYTES] = self.buffer[..BLOCK_HEAD_BYTES]
+            .try_into()
+            .map_err(|_| self.corrupt("a short block head".into()))?;
+        let word =
+            |at: usize| u32::from_le_bytes([head[at], head[at + 1], head[at + 2], head[at + 3]]);
+        let (length, index, checksum) = (word(0), u64::from(word(4)), word(16));
+        let mut id = [0u8; 8];
+        id.copy_from_slice(&head[8..16]);
+        let id = u64::from_le_bytes(id);
+        if length == 0 || length > MAX_BLOCK_BYTES {
+            return Err(self.corrupt(format!("length {length} is not a block's")));
+        }
+        if index != self.next_block || self.id.is_some_and(|first| first != id) {
+            return Err(RecordError::OutOfSequence {
+                path: self.path.clone(),
+                found: index,
+                expected: self.next_block,
+                offset: self.offset,
+            });
+        }
+        if self.fill(length as usize)? < length as usize {
+            self.truncated = true;
+            return Ok(false);
+        }
+        if block_checksum(&head[4..16], &self.buffer) != checksum {
+            return Err(RecordError::Checksum {
+                path: self.path.clone(),
+                index,
+                offset: self.offset,
+            });
+        }
+        self.id = Some(id);
+        self.next_block += 1;
+        self.offset += (BLOCK_HEAD_BYTES + length as usize) as u64;
+        std::mem::swap(&mut self.block, &mut self.buffer);
+        self.in_block = 0;
+        Ok(true)
+    }
+
+    /// The next frame of the current block: an entry, or the record's end.
+    fn next_frame_in_block(&mut self) -> Result<Option<Entry>, RecordError> {
+        if self.end.is_some() {
+            return Err(RecordError::AfterEnd {
+                path: self.path.clone(),
+                offset: self.offset,
+            });
+        }
+        let rest = &self.block[self.in_block..];
+        let length = match rest {
+            [a, b, c, d, ..] => u32::from_le_bytes([*a, *b, *c, *d]) as usize,
+            _ => return Err(self.corrupt("a frame cut inside its block".into())),
+        };
+        let Some(frame) = rest.get(4..4 + length).filter(|f| !f.is_empty()) else {
+            return Err(self.corrupt(format!("length {length} is not a frame's")));
+        };
+        let (kind, value) = (frame[0], &frame[1..]);
+        self.in_block += 4 + length;
+        match kind {
+            ENTRY_FRAME => {
+                let entry: Entry =
+                    postcard::from_bytes(value).map_err(|e| self.corrupt(e.to_string()))?;
+                self.index += 1;
+                Ok(Some(entry))
+            }
+            END_FRAME => {
+                let end: End =
+                    postcard::from_bytes(value).map_err(|e| self.corrupt(e.to_string()))?;
+                if self.in_block < self.block.len() {
+                    return Err(RecordError::AfterEnd {
+                        path: self.path.clone(),
+                        offset: self.offset,
+                    });
+                }
+                // Nothing may follow the end: a byte more is another run's, or a copy.
+                if self.fill(1)? > 0 {
+                    return Err(RecordError::AfterEnd {
+                        path: self.path.clone(),
+                        offset: self.offset,
+                    });
+                }
+                self.end = Some(end);
+                Ok(None)
+            }
+            other => Err(self.corrupt(format!("frame kind {other} is not a record's"))),
+        }
+    }
+
+    /// Formats 1 to 4: the next frame of the file, an entry.
+    fn next_legacy_entry(&mut self) -> Result<Option<Entry>, RecordError> {
         let got = self.fill(4)?;
         if got < 4 {
             // No byte of a length is a clean end; some bytes of one is not.
@@ -316,14 +613,14 @@ impl<R: Read> RecordReader<R> {
 }
 
 /// Reads a whole record: the header, every entry after it into `sink`, and whether the
-/// file was cut short.
+/// record was cut short ([`RecordReader::cut_short`]).
 pub fn read_record(path: &Path, sink: &mut impl Sink) -> Result<(Header, bool), RecordError> {
     let mut reader = RecordReader::open(path)?;
     let header = reader.header()?;
     while let Some(entry) = reader.next_entry()? {
         sink.record(&entry)?;
     }
-    Ok((header, reader.truncated()))
+    Ok((header, reader.cut_short()))
 }
 
 #[cfg(test)]
@@ -365,41 +662,162 @@ mod tests {
         }
     }
 
+    /// Writes the header and the entries, one block for the header and one for the
+    /// rest, and ends the record as completed; returns the file's length.
     fn write(path: &Path) -> u64 {
         let mut writer = RecordWriter::create(path).expect("create");
         writer.record(&Entry::Header(header())).expect("header");
+        writer.flush().expect("the first block");
         for entry in entries() {
             writer.record(&entry).expect("entry");
         }
-        writer.flush().expect("flush");
+        writer.end(RunOutcome::Completed).expect("ended");
         std::fs::metadata(path).expect("written").len()
     }
 
-    #[test]
-    fn entries_read_back_as_written() {
-        let dir = tempfile::tempdir().expect("tempdir");
-        let path = dir.path().join(RECORD_FILE);
-        write(&path);
+    fn read(path: &Path) -> Result<(Header, Vec<Entry>, bool), RecordError> {
         let mut back = Vec::new();
-        let (read_header, truncated) = read_record(&path, &mut back).expect("read");
-        assert_eq!(read_header, header());
-        assert_eq!(back, entries());
-        assert!(!truncated);
+        let (header, cut_short) = read_record(path, &mut back)?;
+        Ok((header, back, cut_short))
     }
 
     #[test]
-    fn a_file_cut_inside_an_entry_reads_up_to_it_and_says_so() {
+    fn entries_read_back_as_written_with_their_end() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join(RECORD_FILE);
+        write(&path);
+        let (read_header, back, cut_short) = read(&path).expect("read");
+        assert_eq!(read_header, header());
+        assert_eq!(back, entries());
+        assert!(!cut_short);
+        let mut reader = RecordReader::open(&path).expect("open");
+        while reader.next_entry().expect("entry").is_some() {}
+        assert_eq!(
+            reader.end(),
+            Some(&End {
+                entries: 3,
+                outcome: RunOutcome::Completed
+            })
+        );
+    }
+
+    #[test]
+    fn a_file_cut_anywhere_reads_its_whole_blocks_and_says_so() {
         let dir = tempfile::tempdir().expect("tempdir");
         let path = dir.path().join(RECORD_FILE);
         let full = write(&path);
         let bytes = std::fs::read(&path).expect("read");
-        for cut in [full - 1, full - 5, full - 7] {
+        let first_block = MAGIC.len()
+            + BLOCK_HEAD_BYTES
+            + u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize;
+        for cut in (first_block as u64..full).chain([full - 1]) {
             std::fs::write(&path, &bytes[..cut as usize]).expect("cut");
-            let mut back = Vec::new();
-            let (_, truncated) = read_record(&path, &mut back).expect("read");
-            assert!(truncated, "cut at {cut} of {full}");
-            assert_eq!(back, entries()[..1].to_vec(), "cut at {cut}");
+            let (_, back, cut_short) = read(&path).expect("read");
+            assert!(cut_short, "cut at {cut} of {full}");
+            assert!(
+                back.is_empty(),
+                "cut at {cut}: the second block is lost whole"
+            );
         }
+    }
+
+    #[test]
+    fn a_record_without_its_end_is_cut_short_even_at_a_block_boundary() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join(RECORD_FILE);
+        let mut writer = RecordWriter::create(&path).expect("create");
+        writer.record(&Entry::Header(header())).expect("header");
+        for entry in entries() {
+            writer.record(&entry).expect("entry");
+        }
+        // Killed here: the block reached the file, the end never did.
+        drop(writer);
+        let (_, back, cut_short) = read(&path).expect("read");
+        assert_eq!(back, entries());
+        assert!(cut_short);
+    }
+
+    #[test]
+    fn no_flipped_bit_reads_as_a_whole_record() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join(RECORD_FILE);
+        write(&path);
+        let bytes = std::fs::read(&path).expect("read");
+        for bit in 0..bytes.len() * 8 {
+            let mut flipped = bytes.clone();
+            flipped[bit / 8] ^= 1 << (bit % 8);
+            std::fs::write(&path, &flipped).expect("write");
+            // An error, or a record that says it was cut short: never a whole one.
+            if let Ok((_, _, cut_short)) = read(&path) {
+                assert!(cut_short, "bit {bit} flipped reads as a whole record");
+            }
+        }
+    }
+
+    #[test]
+    fn blocks_repeated_spliced_or_after_the_end_are_refused() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join(RECORD_FILE);
+        write(&path);
+        let bytes = std::fs::read(&path).expect("read");
+        // The record followed by a copy of its own blocks.
+        let mut twice = bytes.clone();
+        twice.extend_from_slice(&bytes[MAGIC.len()..]);
+        std::fs::write(&path, &twice).expect("write");
+        let error = read(&path).expect_err("entries after the end");
+        assert!(matches!(error, RecordError::AfterEnd { .. }), "{error}");
+        // This record's first block, then another record's second.
+        let first_len = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize;
+        let second_at = MAGIC.len() + BLOCK_HEAD_BYTES + first_len;
+        let mut other = RecordWriter::create(&dir.path().join("other.bin")).expect("create");
+        let mut header = header();
+        header.scenario = "another run".into();
+        other.record(&Entry::Header(header)).expect("header");
+        other.flush().expect("block 0");
+        other.record(&entries()[0]).expect("entry");
+        other.end(RunOutcome::Stopped).expect("ended");
+        drop(other);
+        let other_bytes = std::fs::read(dir.path().join("other.bin")).expect("read");
+        let other_first = u32::from_le_bytes([
+            other_bytes[8],
+            other_bytes[9],
+            other_bytes[10],
+            other_bytes[11],
+        ]) as usize;
+        // This record's header block, then the other record's second block.
+        let mut spliced = bytes[..second_at].to_vec();
+        spliced.extend_from_slice(&other_bytes[MAGIC.len() + BLOCK_HEAD_BYTES + other_first..]);
+        std::fs::write(&path, &spliced).expect("write");
+        let error = read(&path).expect_err("another record's block");
+        assert!(
+            matches!(error, RecordError::OutOfSequence { .. }),
+            "{error}"
+        );
+        assert!(error.to_string().contains("another record"), "{error}");
+    }
+
+    #[test]
+    fn records_of_formats_1_to_4_still_read() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join(RECORD_FILE);
+        // One frame per entry: the length, then the entry, and no end.
+        let mut bytes = b"KTREC\0\0\x01".to_vec();
+        let mut header = header();
+        header.format = 4;
+        for entry in std::iter::once(Entry::Header(header.clone())).chain(entries()) {
+            let encoded = postcard::to_stdvec(&entry).expect("encodes");
+            bytes.extend_from_slice(&(encoded.len() as u32).to_le_bytes());
+            bytes.extend_from_slice(&encoded);
+        }
+        std::fs::write(&path, &bytes).expect("write");
+        let (read_header, back, cut_short) = read(&path).expect("read");
+        assert_eq!(read_header, header);
+        assert_eq!(back, entries());
+        assert!(!cut_short, "a format 4 record has no end to miss");
+        std::fs::write(&path, &bytes[..bytes.len() - 3]).expect("cut");
+        let (_, back, cut_short) = read(&path).expect("read");
+        assert!(cut_short);
+        assert_eq!(back.len(), entries().len() - 1);
     }
 
     #[test]

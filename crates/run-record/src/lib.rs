@@ -16,5 +16,7 @@ mod sink;
 pub use dir::OutputError;
 pub use entry::*;
 pub use expectation::Expectation;
-pub use file::{RECORD_FILE, RecordError, RecordReader, RecordWriter, read_record};
+pub use file::{
+    End, RECORD_FILE, RecordError, RecordReader, RecordWriter, RunOutcome, read_record,
+};
 pub use sink::{RunSink, Sink, Tee};

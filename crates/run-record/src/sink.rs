@@ -1,5 +1,6 @@
 //! Where entries go, and the sinks every user of the record shares.
 
+use crate::file::RunOutcome;
 use crate::{Entry, OutputError, RecordError};
 
 /// Where entries go: a file, the summary being computed, a viewer export, or several.
@@ -10,6 +11,12 @@ pub trait Sink {
     fn flush(&mut self) -> Result<(), RecordError> {
         Ok(())
     }
+
+    /// The run ended so: a file writes the record's end ([`crate::file::End`]); the
+    /// default flushes.
+    fn close(&mut self, _outcome: &RunOutcome) -> Result<(), RecordError> {
+        self.flush()
+    }
 }
 
 impl<S: Sink + ?Sized> Sink for &mut S {
@@ -19,9 +26,11 @@ impl<S: Sink + ?Sized> Sink for &mut S {
     fn flush(&mut self) -> Result<(), RecordError> {
         S::flush(self)
     }
+    fn close(&mut self, outcome: &RunOutcome) -> Result<(), RecordError> {
+        S::close(self, outcome)
+    }
 }
 
-/// Keeps every entry: for tests and for short runs read whole.
 /// Nothing to record into (an optional sink that is absent).
 impl<S: Sink> Sink for Option<S> {
     fn record(&mut self, entry: &Entry) -> Result<(), RecordError> {
@@ -29,6 +38,9 @@ impl<S: Sink> Sink for Option<S> {
     }
     fn flush(&mut self) -> Result<(), RecordError> {
         self.as_mut().map_or(Ok(()), |sink| sink.flush())
+    }
+    fn close(&mut self, outcome: &RunOutcome) -> Result<(), RecordError> {
+        self.as_mut().map_or(Ok(()), |sink| sink.close(outcome))
     }
 }
 
@@ -39,8 +51,12 @@ impl<S: Sink + ?Sized> Sink for Box<S> {
     fn flush(&mut self) -> Result<(), RecordError> {
         S::flush(self)
     }
+    fn close(&mut self, outcome: &RunOutcome) -> Result<(), RecordError> {
+        S::close(self, outcome)
+    }
 }
 
+/// Keeps every entry: for tests and for short runs read whole.
 impl Sink for Vec<Entry> {
     fn record(&mut self, entry: &Entry) -> Result<(), RecordError> {
         self.push(entry.clone());
@@ -59,6 +75,10 @@ impl<A: Sink, B: Sink> Sink for Tee<A, B> {
     fn flush(&mut self) -> Result<(), RecordError> {
         self.0.flush()?;
         self.1.flush()
+    }
+    fn close(&mut self, outcome: &RunOutcome) -> Result<(), RecordError> {
+        self.0.close(outcome)?;
+        self.1.close(outcome)
     }
 }
 

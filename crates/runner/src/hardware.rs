@@ -19,8 +19,8 @@ use crate::clock::WallClock;
 use crate::journal::{self, Journal, JournalError, Previous, Start};
 use crate::robot_loop::{LoopError, PacedRun, Pacing, Resync, RobotLoop, run_paced};
 use run_record::{
-    CameraView, Entry, Event, FORMAT_VERSION, Happening, Header, LinkCounts, RecordError, Sink,
-    Source, Tee,
+    CameraView, Entry, Event, FORMAT_VERSION, Happening, Header, LinkCounts, RecordError,
+    RunOutcome, Sink, Source, Tee,
 };
 
 impl<T: Transport> Resync for KheperaRobot<T> {
@@ -234,13 +234,21 @@ pub fn run_hardware_with<T: Transport, C: Clock>(
         "link statistics"
     );
     let time = clock.now();
+    // The record ends as the run did, also when it failed.
+    let outcome = match &result {
+        Err(error) => RunOutcome::Failed {
+            error: error.to_string(),
+        },
+        Ok(_) if paced.stopped => RunOutcome::Stopped,
+        Ok(_) => RunOutcome::Completed,
+    };
     let recorded = sink
         .record(&Entry::Event(Event {
             robot: id,
             time,
             what: Happening::LinkReport(counts),
         }))
-        .and_then(|()| sink.flush());
+        .and_then(|()| sink.close(&outcome));
     // The loop's own error, if any, is the one to report.
     result?;
     recorded?;

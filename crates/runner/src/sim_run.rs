@@ -13,7 +13,8 @@ use tracker_core::time::{Span, Time};
 use crate::robot_loop::{LoopError, RobotLoop};
 use run_record::Expectation;
 use run_record::{
-    CameraView, Entry, FORMAT_VERSION, Forged, Header, RecordError, Sink, Source, Truth, xyh,
+    CameraView, Entry, FORMAT_VERSION, Forged, Header, RecordError, RunOutcome, Sink, Source,
+    Truth, xyh,
 };
 
 #[derive(Debug, Error)]
@@ -142,10 +143,20 @@ pub fn run_simulation_until(
             }
         }
     });
-    sink.flush()?;
+    // The record ends as the run did, also when it failed.
+    let outcome = match (&failure, interrupted) {
+        (Some(error), _) => RunOutcome::Failed {
+            error: error.to_string(),
+        },
+        (None, true) => RunOutcome::Stopped,
+        (None, false) => RunOutcome::Completed,
+    };
+    let closed = sink.close(&outcome);
     match failure {
         Some(error) => Err(error),
-        None => Ok(SimOutcome { ticks, interrupted }),
+        None => closed
+            .map(|()| SimOutcome { ticks, interrupted })
+            .map_err(Into::into),
     }
 }
 
