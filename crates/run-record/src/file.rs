@@ -299,10 +299,9 @@ impl Sink for RecordWriter {
         let start = self.payload.len();
         // On an error no part of the entry stays in the buffer.
         encode_entry(entry, &mut self.payload)?;
-        if self.entries == 0 && self.block == 0 && start == 0 {
-            if let Entry::Header(_) = entry {
-                self.id = CRC64.checksum(&self.payload);
-            }
+        // The record's id is its header's frame's checksum.
+        if let (0, 0, 0, Entry::Header(_)) = (self.entries, self.block, start, entry) {
+            self.id = CRC64.checksum(&self.payload);
         }
         self.entries += 1;
         if self.payload.len() >= BUFFER_BYTES {
