@@ -183,7 +183,9 @@ pub struct Bearing {
 }
 
 /// Why a scan gave no bearing.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, thiserror::Error, serde::Serialize, serde::Deserialize,
+)]
 pub enum NoTarget {
     #[error(
         "no target: the brightest pixel is only {contrast} grey levels above the background, {required} needed"

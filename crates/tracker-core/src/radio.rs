@@ -107,7 +107,7 @@ pub enum EncodeError {
     BearingOutOfRange(f64),
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Error)]
+#[derive(Debug, Clone, Copy, PartialEq, Error, serde::Serialize, serde::Deserialize)]
 pub enum DecodeError {
     #[error("bad checksum: computed {computed:#06x}, received {received:#06x}")]
     BadChecksum { computed: u16, received: u16 },

@@ -45,7 +45,7 @@ pub struct RadioPacket {
 }
 
 /// What kind of failure a backend hit, independent of the backend.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[non_exhaustive]
 pub enum ErrorKind {
     /// No (complete) answer in time.

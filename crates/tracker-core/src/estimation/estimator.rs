@@ -81,7 +81,7 @@ pub trait TargetEstimator: Send {
 }
 
 /// What the filter did with a bearing.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum BearingOutcome {
     /// Fused (or held to be fused in order).
     Taken,

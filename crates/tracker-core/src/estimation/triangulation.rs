@@ -32,7 +32,7 @@ pub struct PairFix {
 }
 
 /// Why a set of bearings gave no fix.
-#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error, serde::Serialize, serde::Deserialize)]
 pub enum NoFix {
     #[error("need at least two bearing rays, got {count}")]
     TooFewRays { count: usize },

@@ -81,7 +81,7 @@ pub enum SearchGoal {
 }
 
 /// Which of the module documentation's cases a search is in.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum SearchBasis {
     Estimate,
     TeammateBearing,

@@ -8,7 +8,7 @@ use crate::planning::SearchBasis;
 use crate::time::{Span, Time};
 
 /// Something worth a line in the log.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum TrackerEvent {
     /// A planner event t_k.
     Planned {

@@ -36,7 +36,7 @@ pub use hold::{HOLD_MEMORY, HoldEstimate};
 pub use radio_watch::SILENT_TEAMMATES_AFTER;
 pub use team_ids::TeamIds;
 pub use teammates::{
-    FrameRejection, RadioCounters, RadioPolicy, TeammateReport, Teammates, Witness,
+    Disagreement, FrameRejection, RadioCounters, RadioPolicy, TeammateReport, Teammates, Witness,
 };
 
 use crate::bearing::{BearingExtractor, NoTarget};

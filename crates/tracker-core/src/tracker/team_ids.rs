@@ -35,3 +35,28 @@ impl std::fmt::Debug for TeamIds {
         f.debug_list().entries(self.as_slice()).finish()
     }
 }
+
+/// Written as the list of ids.
+impl serde::Serialize for TeamIds {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_seq(self.as_slice())
+    }
+}
+
+/// Read from a list of at most [`TeamIds::CAPACITY`] ids (repeats kept once).
+impl<'de> serde::Deserialize<'de> for TeamIds {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let ids = Vec::<u8>::deserialize(deserializer)?;
+        if ids.len() > TeamIds::CAPACITY {
+            return Err(serde::de::Error::invalid_length(
+                ids.len(),
+                &"at most 15 radio ids",
+            ));
+        }
+        let mut set = TeamIds::default();
+        for id in ids {
+            set.insert(id);
+        }
+        Ok(set)
+    }
+}

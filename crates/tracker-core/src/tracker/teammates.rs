@@ -39,7 +39,7 @@ pub struct TeammateReport {
 }
 
 /// Why a received frame was not used.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error, serde::Serialize, serde::Deserialize)]
 pub enum FrameRejection {
     #[error("undecodable frame from radio {from}: {error}")]
     Undecodable { from: u8, error: DecodeError },
@@ -76,7 +76,28 @@ pub enum FrameRejection {
     #[error(
         "first frame from robot {sender} (after a silence) disagrees with what this robot sees: {reason}"
     )]
-    Unconfirmed { sender: u8, reason: String },
+    Unconfirmed { sender: u8, reason: Disagreement },
+}
+
+/// How a teammate's first frame disagrees with what the receiving robot sees.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error, serde::Serialize, serde::Deserialize)]
+pub enum Disagreement {
+    #[error(
+        "its bearing crosses this robot's at {range_m:.3} m from it and {own_range_m:.3} m from this robot, not in front of both within the camera's {max_range_m:.3} m"
+    )]
+    Crossing {
+        range_m: f64,
+        own_range_m: f64,
+        max_range_m: f64,
+    },
+    #[error(
+        "its bearing passes {off_m:.3} m from the estimated target ({along_m:.3} m along it), more than the {allowed_m:.3} m the estimate's uncertainty allows"
+    )]
+    OffEstimate {
+        off_m: f64,
+        along_m: f64,
+        allowed_m: f64,
+    },
 }
 
 impl FrameRejection {
@@ -151,7 +172,7 @@ impl Witness {
     /// Whether a teammate's frame could be true by what this robot sees; `Err` says
     /// why not. A frame with no bearing, or a robot that sees nothing, has nothing to
     /// contradict.
-    pub fn confirms(&self, frame: &RadioFrame) -> Result<(), String> {
+    pub fn confirms(&self, frame: &RadioFrame) -> Result<(), Disagreement> {
         let Some(alpha) = frame.bearing else {
             return Ok(());
         };
@@ -169,10 +190,11 @@ impl Witness {
                 let range = between.perp(&own_direction) / cross;
                 let slack = WITNESS_SLACK_M;
                 if !(-slack..=reach).contains(&range) || !(-slack..=reach).contains(&own_range) {
-                    return Err(format!(
-                        "its bearing crosses this robot's at {range:.3} m from it and {own_range:.3} m from this robot, not in front of both within the camera's {:.3} m",
-                        self.max_range_m
-                    ));
+                    return Err(Disagreement::Crossing {
+                        range_m: range,
+                        own_range_m: own_range,
+                        max_range_m: self.max_range_m,
+                    });
                 }
             }
         }
@@ -183,9 +205,11 @@ impl Witness {
             let allowed =
                 3.0 * sigma_m + 3.0 * self.bearing_sigma_rad * along.abs() + WITNESS_SLACK_M;
             if off > allowed || along > reach + 3.0 * sigma_m || along < -allowed {
-                return Err(format!(
-                    "its bearing passes {off:.3} m from the estimated target ({along:.3} m along it), more than the {allowed:.3} m the estimate's uncertainty allows"
-                ));
+                return Err(Disagreement::OffEstimate {
+                    off_m: off,
+                    along_m: along,
+                    allowed_m: allowed,
+                });
             }
         }
         Ok(())
