@@ -19,6 +19,7 @@ use tracker_app::metrics::Summary;
 use tracker_app::net_radio::{self, NetRadioOptions, NetworkRadio};
 use tracker_app::outputs::{self, Exports, RunOutputs};
 use tracker_app::probe;
+use tracker_app::rehearsal;
 use tracker_app::sim_run::{RunOptions, run_simulation_until};
 use tracker_app::supervisor::{self, SupervisorError};
 use tracker_core::time::Span;
@@ -776,7 +777,7 @@ fn run(cli: &RunArgs) -> Result<(), Failure> {
     if cli.plot {
         plot_into(&output)?;
     }
-    if never_acquired(&summary) {
+    if summary.never_acquired() {
         // A result, not an error, but not a success either.
         return Err(Failure::Reported(NEVER_ACQUIRED));
     }
@@ -786,10 +787,6 @@ fn run(cli: &RunArgs) -> Result<(), Failure> {
 /// Exit status of a simulated run that completed without the target ever being in
 /// every robot's view at once.
 const NEVER_ACQUIRED: u8 = 3;
-
-fn never_acquired(summary: &Summary) -> bool {
-    summary.ticks > 0 && summary.first_all_in_view_s.is_none()
-}
 
 /// A flag that Ctrl-C, SIGTERM and SIGHUP set.
 fn stop_on_ctrl_c() -> anyhow::Result<Arc<AtomicBool>> {
@@ -857,14 +854,7 @@ fn run_score(args: &ScoreArgs) -> Result<(), Failure> {
                     path.join(RECORD_FILE).display()
                 );
             }
-            let ids: Vec<String> = scored.header.robot_ids.iter().map(u8::to_string).collect();
-            let title = format!(
-                "{} (robots {}) scored against {}",
-                scored.header.scenario,
-                ids.join(", "),
-                truth.display()
-            );
-            (title, scored.summary, score_notes(&scored.stats))
+            (scored.title(truth), scored.summary, scored.stats.notes())
         }
     };
     let written = match &args.output {
@@ -888,46 +878,6 @@ fn run_score(args: &ScoreArgs) -> Result<(), Failure> {
         println!("  summary in {}", path.display());
     }
     Ok(())
-}
-
-/// What a merged score left out, as summary lines.
-fn score_notes(stats: &tracker_app::score::MergeStats) -> Vec<String> {
-    let mut notes = Vec::new();
-    let unscored: Vec<String> = stats
-        .unscored
-        .iter()
-        .filter(|u| u.before + u.after > 0)
-        .map(|u| {
-            format!(
-                "robot {}: {} before the truth starts, {} after it ends",
-                u.robot, u.before, u.after
-            )
-        })
-        .collect();
-    notes.push(format!(
-        "  cycles not scored:    {}",
-        if unscored.is_empty() {
-            "none (every cycle is within the truth's time)".to_string()
-        } else {
-            unscored.join("; ")
-        }
-    ));
-    notes.push(format!(
-        "  truth:                {} samples{}",
-        stats.truth_samples,
-        stats
-            .truth_partial_line
-            .map_or(String::new(), |line| format!(
-                "; its last line ({line}) was cut short and is ignored"
-            ))
-    ));
-    if !stats.missing.is_empty() {
-        notes.push(format!(
-            "  robots without a run: {:?} (the target is never in all views)",
-            stats.missing
-        ));
-    }
-    notes
 }
 
 fn plot_into(run_dir: &Path) -> Result<(), Failure> {
@@ -1068,64 +1018,24 @@ fn run_rehearse(args: &RehearseArgs) -> Result<(), Failure> {
         .map_err(|e| Failure::BadInput(e.into()))?;
         if let Some(dir) = &args.truth {
             let path = dir.join(format!("truth-seed{seed}.csv"));
-            write_rehearsal_truth(&path, &team, &outcome.truth)
-                .map_err(|e| Failure::Runtime(e.context(format!("--truth {}", dir.display()))))?;
+            rehearsal::write_truth(&path, &team, &outcome.truth).map_err(|e| {
+                Failure::Runtime(
+                    anyhow::Error::new(e).context(format!("--truth {}", dir.display())),
+                )
+            })?;
         }
         if let Some(dir) = &args.output {
             let path = dir.join(format!("seed{seed}")).join("truth.csv");
-            write_rehearsal_truth(&path, &team, &outcome.truth)
-                .map_err(|e| Failure::Runtime(e.context(format!("--output {}", dir.display()))))?;
+            rehearsal::write_truth(&path, &team, &outcome.truth).map_err(|e| {
+                Failure::Runtime(
+                    anyhow::Error::new(e).context(format!("--output {}", dir.display())),
+                )
+            })?;
         }
-        let share = outcome.all_in_view_share();
-        let ended: Vec<String> = team
-            .robots
-            .iter()
-            .zip(&outcome.failures)
-            .filter_map(|(robot, failure)| {
-                failure
-                    .as_ref()
-                    .map(|f| format!("robot {} ended: {f}", robot.id))
-            })
-            .collect();
-        let started = outcome.world_start.map_or_else(
-            || "the world never started: a robot never drove".to_string(),
-            |t| format!("world started at {:.2} s", t.as_secs_f64()),
-        );
-        println!(
-            "seed {seed}: target in every view {:.1} % of {} truth samples ({started}){}",
-            share * 100.0,
-            outcome.truth.len(),
-            if ended.is_empty() {
-                String::new()
-            } else {
-                format!("; {}", ended.join("; "))
-            }
-        );
-        shares.push(share);
+        println!("{}", outcome.seed_line(seed, &team));
+        shares.push(outcome.all_in_view_share());
     }
-    let runs = shares.len() as f64;
-    let mean = shares.iter().sum::<f64>() / runs;
-    let below = shares.iter().filter(|&&s| s < 0.5).count();
-    let above = shares.iter().filter(|&&s| s >= 0.9).count();
-    println!(
-        "{} runs: mean {:.1} % in every view; {below} below 50 %, {above} at 90 % or more",
-        shares.len(),
-        mean * 100.0
-    );
-    Ok(())
-}
-
-fn write_rehearsal_truth(
-    path: &Path,
-    team: &Team,
-    truth: &[khepera_firmware::TruthSample],
-) -> anyhow::Result<()> {
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir)?;
-    }
-    let file = std::fs::File::create(path).with_context(|| path.display().to_string())?;
-    let ids: Vec<u8> = team.robots.iter().map(|r| r.id).collect();
-    khepera_firmware::truth::write_csv(std::io::BufWriter::new(file), &ids, truth)?;
+    println!("{}", rehearsal::shares_line(&shares));
     Ok(())
 }
 
@@ -1209,15 +1119,7 @@ fn run_calibrate(command: &CalibrateCommand) -> Result<(), Failure> {
             };
             let result = calibrate::wheel_base(&mut robot, &extractor, &motion, &options)
                 .map_err(runtime)?;
-            println!(
-                "wheel base: {:.2} mm over {} turns ({} pulses of counter difference); the first, nominal turn ended {:.1} degrees from a whole turn",
-                result.wheel_base_m * 1e3,
-                result.turns,
-                result.pulses,
-                result.first_turn_error_rad.to_degrees()
-            );
-            println!("paste under this robot's [[robots]] entry in the team file:");
-            println!("wheel_base_m = {:.5}", result.wheel_base_m);
+            println!("{}", result.report());
         }
         CalibrateCommand::Camera(args) => {
             let options = CameraOptions {
@@ -1229,16 +1131,7 @@ fn run_calibrate(command: &CalibrateCommand) -> Result<(), Failure> {
             };
             let result =
                 calibrate::camera(&mut robot, &extractor, &motion, &options).map_err(runtime)?;
-            println!(
-                "camera: {} samples at two ranges, fit residual {:.3} px; lens {:.1} mm ahead of the turning axis",
-                result.samples.len(),
-                result.rms_px,
-                result.mount_offset_m * 1e3
-            );
-            println!("paste under this robot's [[robots]] entry in the team file:");
-            println!("{}", calibrate::table_toml(&result.table));
-            println!("and, for the team (the same turret on every robot), under [tracker.camera]:");
-            println!("mount_offset_m = {:.4}", result.mount_offset_m);
+            println!("{}", result.report());
         }
     }
     Ok(())
@@ -1439,145 +1332,5 @@ fn print_summary(title: &str, s: &Summary, elapsed_s: f64, dir: &Path) {
 }
 
 fn print_summary_lines(title: &str, s: &Summary, elapsed_s: f64) {
-    // A hardware run's own record has no truth: say so rather than "0 fixes scored".
-    let judged = s.truth_ticks > 0 || s.ticks == 0;
-    let mm = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{:.2} mm", v * 1e3));
-    let pct = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{:.2} %", v * 100.0));
-    println!(
-        "{title}: {:.1} s of robot time in {elapsed_s:.2} s wall",
-        s.duration_s
-    );
-    if never_acquired(s) {
-        println!(
-            "  acquired:             NEVER: the target was not in {} view at any step",
-            if judged {
-                "every robot's"
-            } else {
-                "this robot's"
-            }
-        );
-    } else if let Some(at) = s.first_all_in_view_s {
-        println!("  acquired:             at {at:.2} s");
-    }
-    if !judged {
-        println!(
-            "  fixes:                {} in {} cycles; no ground truth here to score them or the formation against (see `tracker-app score --truth`)",
-            s.fixes, s.ticks
-        );
-        println!(
-            "  target in all views:  {} of steps",
-            pct(Some(s.all_in_view_share))
-        );
-    } else {
-        match (s.events_to_converge, s.converged_at_s) {
-            (Some(events), Some(at)) => {
-                let noun = if events == 1 { "event" } else { "events" };
-                println!("  converged:            after {events} {noun} ({at:.2} s)")
-            }
-            _ => println!("  converged:            no"),
-        }
-        println!(
-            "  target in all views:  {} of steps ({} after convergence); tracks: {}",
-            pct(Some(s.all_in_view_share)),
-            pct(s.all_in_view_after_convergence),
-            if s.tracks { "yes" } else { "no" }
-        );
-        if s.truth_all_in_view_share.is_some() {
-            println!(
-                "  in all views (truth): {} of steps with truth, by the true poses (counts the steps a stalled loop took no picture)",
-                pct(s.truth_all_in_view_share)
-            );
-        }
-        println!(
-            "  snapshot RMSE:        {} over {} of {} fixes; Cramer-Rao bound {}; ratio {}",
-            mm(s.snapshot_rmse_m),
-            s.scored_fixes,
-            s.fixes,
-            mm(s.snapshot_bound_m),
-            s.snapshot_rmse_over_bound
-                .map_or("n/a".into(), |r| format!("{r:.3}"))
-        );
-        println!("  estimate RMSE:        {}", mm(s.estimate_rmse_m));
-        if let Some(nees) = s.mean_nees {
-            println!(
-                "  estimate NEES:        {nees:.2} (position, mean over the steps; 2 for a consistent filter)"
-            );
-        }
-    }
-    if let Some(f) = &s.formation_after_convergence {
-        println!(
-            "  formation errors:     separation {:.2} mm rms ({:.2} max), distance {:.2} mm rms ({:.2} max), bearing {:.2} deg rms ({:.2} max)",
-            f.separation_rms_m * 1e3,
-            f.separation_max_m * 1e3,
-            f.distance_rms_m * 1e3,
-            f.distance_max_m * 1e3,
-            f.bearing_rms_rad.to_degrees(),
-            f.bearing_max_rad.to_degrees()
-        );
-    }
-    let unauthenticated: Vec<String> = s
-        .robots
-        .iter()
-        .filter(|r| r.radio_unauthenticated)
-        .map(|r| r.id.to_string())
-        .collect();
-    if !unauthenticated.is_empty() {
-        println!(
-            "  WARNING: radio frames unauthenticated (robots {}): the team has no key, so any radio on the channel could send frames they accepted; set [radio] key_file (`tracker-app team-key` makes a key)",
-            unauthenticated.join(", ")
-        );
-    }
-    for r in &s.robots {
-        println!(
-            "  robot {}: in view {:.2} %, {} losses, {} recoveries, {} frames rejected, {} bearings and {} fixes refused",
-            r.id,
-            r.in_view_share * 100.0,
-            r.losses,
-            r.recoveries,
-            r.rejected_frames,
-            r.refused_bearings,
-            r.refused_fixes
-        );
-        if r.forged_frames > 0 {
-            println!(
-                "    attacker: {} frames sent to this robot, {} accepted",
-                r.forged_frames, r.forged_accepted
-            );
-        }
-        if r.unauthenticated_frames > 0 {
-            println!(
-                "    radio: {} frames failed the team key's check (forged, another team's, or a robot without the key)",
-                r.unauthenticated_frames
-            );
-        }
-        if let (Some(median), Some(p90)) = (r.frame_age_median_s, r.frame_age_p90_s) {
-            println!(
-                "    radio: {} teammate frames accepted, {:.2} s old when taken (median; 90 % within {:.2} s)",
-                r.accepted_frames, median, p90
-            );
-        }
-        if let Some(link) = &r.link {
-            println!(
-                "    serial link: {} transactions, {} retries; replies dropped {}, stalled {}, cut short {}, garbled {}, not found {}; {} stale lines skipped",
-                link.transactions,
-                link.retries,
-                link.dropped,
-                link.stalled,
-                link.partial,
-                link.garbled,
-                link.not_found,
-                link.stale_lines
-            );
-            println!(
-                "    outages: {} ({} failed transactions, {} resyncs, {} robot resets), {} cycles missed, longest {:.2} s; longest gap between cycles {:.2} s",
-                link.outages,
-                link.failed_transactions,
-                link.resyncs,
-                link.robot_resets,
-                link.missed_cycles,
-                link.longest_outage.as_secs_f64(),
-                r.longest_cycle_gap_s
-            );
-        }
-    }
+    print!("{}", eval::report::summary_text(title, s, elapsed_s));
 }

@@ -1,8 +1,9 @@
 //! The evaluation: what a run achieved, judged from its record. The summary of a
 //! run as its entries stream (`metrics`), hardware runs scored against the emulated
 //! world's truth (`score`), seeded Monte Carlo runs and generated robustness suites
-//! against the Cramer-Rao bound (`montecarlo`), and the search for the formation
-//! with the smallest bound (`design`).
+//! against the Cramer-Rao bound (`montecarlo`), the search for the formation with
+//! the smallest bound (`design`), and the summary as the text a run prints
+//! (`report`).
 //!
 //! It reads records and runs simulations through the runners; it draws nothing, has
 //! no command line, and never drives a robot.
@@ -10,6 +11,7 @@
 pub mod design;
 pub mod metrics;
 pub mod montecarlo;
+pub mod report;
 pub mod score;
 
 use std::path::Path;

@@ -648,6 +648,12 @@ fn quantile(values: &mut [f64], q: f64) -> Option<f64> {
 }
 
 impl Summary {
+    /// Whether the run had steps but the target was never in every robot's view at
+    /// once: the team never acquired it (a result, not an error).
+    pub fn never_acquired(&self) -> bool {
+        self.ticks > 0 && self.first_all_in_view_s.is_none()
+    }
+
     /// The summary of a record held whole (tests, short runs).
     pub fn of_entries(expect: &Expectation, robot_ids: &[u8], entries: &[Entry]) -> Summary {
         let mut builder = SummaryBuilder::new(expect.clone(), robot_ids.to_vec());

@@ -168,6 +168,48 @@ pub struct MergeStats {
     pub truth_partial_line: Option<usize>,
 }
 
+impl MergeStats {
+    /// What the merge left out, as lines to print after the summary (indented as its
+    /// lines are).
+    pub fn notes(&self) -> Vec<String> {
+        let mut notes = Vec::new();
+        let unscored: Vec<String> = self
+            .unscored
+            .iter()
+            .filter(|u| u.before + u.after > 0)
+            .map(|u| {
+                format!(
+                    "robot {}: {} before the truth starts, {} after it ends",
+                    u.robot, u.before, u.after
+                )
+            })
+            .collect();
+        notes.push(format!(
+            "  cycles not scored:    {}",
+            if unscored.is_empty() {
+                "none (every cycle is within the truth's time)".to_string()
+            } else {
+                unscored.join("; ")
+            }
+        ));
+        notes.push(format!(
+            "  truth:                {} samples{}",
+            self.truth_samples,
+            self.truth_partial_line
+                .map_or(String::new(), |line| format!(
+                    "; its last line ({line}) was cut short and is ignored"
+                ))
+        ));
+        if !self.missing.is_empty() {
+            notes.push(format!(
+                "  robots without a run: {:?} (the target is never in all views)",
+                self.missing
+            ));
+        }
+        notes
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Unscored {
     pub robot: u8,
@@ -526,6 +568,20 @@ pub struct Scored {
     pub header: Header,
     pub summary: Summary,
     pub stats: MergeStats,
+}
+
+impl Scored {
+    /// The summary's title: the team, its robots, and the truth they were scored
+    /// against.
+    pub fn title(&self, truth: &Path) -> String {
+        let ids: Vec<String> = self.header.robot_ids.iter().map(u8::to_string).collect();
+        format!(
+            "{} (robots {}) scored against {}",
+            self.header.scenario,
+            ids.join(", "),
+            truth.display()
+        )
+    }
 }
 
 /// Scores hardware run directories, one per robot, against a truth file.

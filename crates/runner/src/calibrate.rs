@@ -122,6 +122,23 @@ pub struct WheelBase {
     pub pulses: i64,
 }
 
+impl WheelBase {
+    /// What `tracker-app calibrate wheel-base` prints: the measure and the team-file
+    /// line to paste.
+    pub fn report(&self) -> String {
+        format!(
+            "wheel base: {:.2} mm over {} turns ({} pulses of counter difference); the first, nominal turn ended {:.1} degrees from a whole turn\n\
+             paste under this robot's [[robots]] entry in the team file:\n\
+             wheel_base_m = {:.5}",
+            self.wheel_base_m * 1e3,
+            self.turns,
+            self.pulses,
+            self.first_turn_error_rad.to_degrees(),
+            self.wheel_base_m
+        )
+    }
+}
+
 /// Options of the wheel-base calibration.
 #[derive(Debug, Clone)]
 pub struct WheelBaseOptions {
@@ -330,6 +347,25 @@ pub struct CameraCalibration {
     pub samples: Vec<SweepSample>,
 }
 
+impl CameraCalibration {
+    /// What `tracker-app calibrate camera` prints: the fit and the team-file lines to
+    /// paste, the robot's table and the team's lens offset.
+    pub fn report(&self) -> String {
+        format!(
+            "camera: {} samples at two ranges, fit residual {:.3} px; lens {:.1} mm ahead of the turning axis\n\
+             paste under this robot's [[robots]] entry in the team file:\n\
+             {}\n\
+             and, for the team (the same turret on every robot), under [tracker.camera]:\n\
+             mount_offset_m = {:.4}",
+            self.samples.len(),
+            self.rms_px,
+            self.mount_offset_m * 1e3,
+            table_toml(&self.table),
+            self.mount_offset_m
+        )
+    }
+}
+
 /// Fits the camera: with the target straight ahead at `range_m`, the robot turns
 /// through known rotations across the view and records where the blob's centre is;
 /// then it backs away straight by `back_off_m` and sweeps again (at one range the
@@ -408,4 +444,40 @@ pub fn table_toml(table: &[[f64; 2]]) -> String {
         .map(|[c, alpha]| format!("[{c:.3}, {alpha:.5}]"))
         .collect();
     format!("calibration_table = [{}]", points.join(", "))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_reports_give_the_lines_to_paste() {
+        let wheel_base = WheelBase {
+            wheel_base_m: 0.053_12,
+            first_estimate_m: 0.053,
+            first_turn_error_rad: -0.1,
+            turns: 3,
+            pulses: 1234,
+        };
+        assert_eq!(
+            wheel_base.report(),
+            "wheel base: 53.12 mm over 3 turns (1234 pulses of counter difference); the first, nominal turn ended -5.7 degrees from a whole turn\n\
+             paste under this robot's [[robots]] entry in the team file:\n\
+             wheel_base_m = 0.05312"
+        );
+        let camera = CameraCalibration {
+            table: vec![[0.0, -0.5], [63.5, 0.25]],
+            mount_offset_m: 0.0123,
+            rms_px: 0.4567,
+            samples: Vec::new(),
+        };
+        assert_eq!(
+            camera.report(),
+            "camera: 0 samples at two ranges, fit residual 0.457 px; lens 12.3 mm ahead of the turning axis\n\
+             paste under this robot's [[robots]] entry in the team file:\n\
+             calibration_table = [[0.000, -0.50000], [63.500, 0.25000]]\n\
+             and, for the team (the same turret on every robot), under [tracker.camera]:\n\
+             mount_offset_m = 0.0123"
+        );
+    }
 }

@@ -17,6 +17,7 @@
 
 use std::cell::Cell;
 use std::io;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::Duration;
@@ -79,6 +80,78 @@ impl RehearsalOutcome {
             .count();
         all as f64 / self.truth.len().max(1) as f64
     }
+
+    /// The seed's line of `tracker-app rehearse`: the share, when the world started,
+    /// and how each robot that failed ended.
+    pub fn seed_line(&self, seed: u64, team: &Team) -> String {
+        let ended: Vec<String> = team
+            .robots
+            .iter()
+            .zip(&self.failures)
+            .filter_map(|(robot, failure)| {
+                failure
+                    .as_ref()
+                    .map(|f| format!("robot {} ended: {f}", robot.id))
+            })
+            .collect();
+        let started = self.world_start.map_or_else(
+            || "the world never started: a robot never drove".to_string(),
+            |t| format!("world started at {:.2} s", t.as_secs_f64()),
+        );
+        format!(
+            "seed {seed}: target in every view {:.1} % of {} truth samples ({started}){}",
+            self.all_in_view_share() * 100.0,
+            self.truth.len(),
+            if ended.is_empty() {
+                String::new()
+            } else {
+                format!("; {}", ended.join("; "))
+            }
+        )
+    }
+}
+
+/// The closing line over every seed's share of truth samples in every view: their
+/// mean, and how many were poor (below 50 %) or good (90 % or more).
+pub fn shares_line(shares: &[f64]) -> String {
+    let runs = shares.len() as f64;
+    let mean = shares.iter().sum::<f64>() / runs;
+    let below = shares.iter().filter(|&&s| s < 0.5).count();
+    let above = shares.iter().filter(|&&s| s >= 0.9).count();
+    format!(
+        "{} runs: mean {:.1} % in every view; {below} below 50 %, {above} at 90 % or more",
+        shares.len(),
+        mean * 100.0
+    )
+}
+
+/// Why a rehearsal's truth file could not be written.
+#[derive(Debug, Error)]
+pub enum TruthFileError {
+    /// Making its directory, or writing the rows.
+    #[error(transparent)]
+    Io(#[from] io::Error),
+    #[error("{}", .path.display())]
+    Create {
+        path: PathBuf,
+        #[source]
+        source: io::Error,
+    },
+}
+
+/// Writes a rehearsal's truth to `path` as `khepera-emu --truth` writes it (the
+/// team's robots' columns), making its directory.
+pub fn write_truth(path: &Path, team: &Team, truth: &[TruthSample]) -> Result<(), TruthFileError> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let file = std::fs::File::create(path).map_err(|source| TruthFileError::Create {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let ids: Vec<u8> = team.robots.iter().map(|r| r.id).collect();
+    khepera_firmware::truth::write_csv(io::BufWriter::new(file), &ids, truth)?;
+    Ok(())
 }
 
 /// What `--oracle` hands the trackers from the world's truth.
