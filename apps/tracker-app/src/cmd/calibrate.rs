@@ -1,0 +1,129 @@
+//! `tracker-app calibrate`: a robot's wheel base measured, or its camera table
+//! fitted, against a still target, and the team-file lines printed.
+
+use runner::calibrate::{self, CameraOptions, Motion, WheelBaseOptions};
+
+use super::{Failure, bad_input, parse_baud};
+
+#[derive(Debug, clap::Subcommand)]
+pub enum Command {
+    /// Turn on the spot, whole turns, with the target (or any bright stripe) 10 to 20
+    /// cm ahead, and print the wheel base from the encoders and the camera.
+    WheelBase(WheelBaseArgs),
+    /// With the target straight ahead at a measured range, sweep it across the view at
+    /// two ranges and print the camera table and the lens's offset from the axis.
+    Camera(CameraArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct Link {
+    /// Serial port of the robot.
+    #[arg(long, value_name = "PATH")]
+    pub port: String,
+    /// Baud rate, as set by the robot's mode switch.
+    #[arg(long, default_value_t = 9600, value_parser = parse_baud)]
+    pub baud: u32,
+    /// Maximum wheel speed of the moves, pulses per 10 ms (the firmware's J profile).
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(i32).range(1..=127))]
+    pub speed: i32,
+    /// Acceleration of the moves, J profile units (64 is the firmware's default).
+    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(i32).range(1..=255))]
+    pub acceleration: i32,
+    /// Scans averaged for each bearing.
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub samples: u32,
+    /// Log level on stderr (info shows each step).
+    #[arg(long, default_value = "info")]
+    pub log_level: String,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct WheelBaseArgs {
+    #[command(flatten)]
+    pub link: Link,
+    /// The wheel base the first turn assumes, in millimetres.
+    #[arg(long, default_value_t = 53.0)]
+    pub nominal_mm: f64,
+    /// Whole turns of the refining move.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=20))]
+    pub turns: u32,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct CameraArgs {
+    #[command(flatten)]
+    pub link: Link,
+    /// Distance from the robot's turning axis to the target, straight ahead, in metres.
+    #[arg(long, value_name = "M")]
+    pub range_m: f64,
+    /// How far the robot backs away for the second sweep, in metres.
+    #[arg(long, default_value_t = 0.08, value_name = "M")]
+    pub back_off_m: f64,
+    /// This robot's wheel base in millimetres (measure it first with wheel-base).
+    #[arg(long, default_value_t = 53.0)]
+    pub wheel_base_mm: f64,
+    /// Rotations per sweep.
+    #[arg(long, default_value_t = 15, value_parser = clap::value_parser!(u32).range(5..=60))]
+    pub steps: u32,
+}
+
+impl Command {
+    /// The robot's link and the moves' options, either calibration's.
+    pub fn link(&self) -> &Link {
+        match self {
+            Command::WheelBase(args) => &args.link,
+            Command::Camera(args) => &args.link,
+        }
+    }
+}
+
+pub fn run(command: &Command) -> Result<(), Failure> {
+    let link = command.link();
+    let motion = Motion {
+        max_speed: link.speed,
+        acceleration: link.acceleration,
+        samples: link.samples as usize,
+        ..Motion::default()
+    };
+    if let Command::Camera(args) = command
+        && !(args.range_m.is_finite() && (0.05..=0.5).contains(&args.range_m))
+    {
+        return Err(bad_input(format!(
+            "--range-m {}: the target must be 5 to 50 cm from the turning axis",
+            args.range_m
+        )));
+    }
+    let mut robot = runner::probe::connect(
+        &link.port,
+        link.baud,
+        Some(calibrate::CALIBRATION_ACQUISITION_ID),
+    )
+    .map_err(|e| Failure::Runtime(e.into()))?;
+    let extractor = tracker_core::bearing::BearingExtractor::default();
+    let runtime = |e: calibrate::CalibrationError| Failure::Runtime(e.into());
+    match command {
+        Command::WheelBase(args) => {
+            let options = WheelBaseOptions {
+                nominal_m: args.nominal_mm * 1e-3,
+                turns: args.turns,
+                ..WheelBaseOptions::default()
+            };
+            let result = calibrate::wheel_base(&mut robot, &extractor, &motion, &options)
+                .map_err(runtime)?;
+            println!("{}", result.report());
+        }
+        Command::Camera(args) => {
+            let options = CameraOptions {
+                range_m: args.range_m,
+                back_off_m: args.back_off_m,
+                wheel_base_m: args.wheel_base_mm * 1e-3,
+                steps: args.steps as usize,
+                ..CameraOptions::default()
+            };
+            let result =
+                calibrate::camera(&mut robot, &extractor, &motion, &options).map_err(runtime)?;
+            println!("{}", result.report());
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,102 @@
+//! `tracker-app design`: the formation with the smallest Cramer-Rao bound for a
+//! camera, a body size and a team size; its report printed, its trade-off drawn, its
+//! scenario written.
+
+use std::path::PathBuf;
+
+use eval::design::{self, DesignAppError, DesignOptions, Shapes};
+use team_file::DEFAULT_SCENARIO;
+use tracker_app::plot::design_figure;
+
+use super::{Failure, load_team};
+
+pub const EXAMPLE: &str = "Examples:
+  tracker-app design --robots 2
+  tracker-app design --robots 4 --max-range-m 0.5 --name team-4 --output runs/design-4
+  tracker-app --config runs/design-4/team-4.toml";
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Robots in the team (2 to 8).
+    #[arg(long, default_value_t = 2)]
+    pub robots: usize,
+    /// The scenario whose camera, noise, target and tuning the design starts from.
+    #[arg(long, value_name = "NAME", default_value = DEFAULT_SCENARIO, conflicts_with = "config")]
+    pub scenario: String,
+    /// A scenario file instead.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Camera reach to design for (default: the scenario's). A team larger than the
+    /// camera holds is refused with the least range it needs.
+    #[arg(long, value_name = "M")]
+    pub max_range_m: Option<f64>,
+    /// The nearest a robot may stand to the target (default: the camera's minimum).
+    #[arg(long, value_name = "M")]
+    pub min_range_m: Option<f64>,
+    /// Robot body diameter (the Khepera II: 70 mm).
+    #[arg(long, value_name = "M", default_value_t = design::KHEPERA_BODY_DIAMETER_M)]
+    pub body_diameter_m: f64,
+    /// Clearance between two bodies side by side.
+    #[arg(long, value_name = "M", default_value_t = design::DEFAULT_CLEARANCE_M)]
+    pub clearance_m: f64,
+    /// How far a robot may be off its slot while it tracks.
+    #[arg(long, value_name = "M", default_value_t = design::DEFAULT_FORMATION_ERROR_M)]
+    pub formation_error_m: f64,
+    /// Fixed angle kept besides, for the robot's heading error.
+    #[arg(long, value_name = "DEG", default_value_t = design::DEFAULT_HEADING_MARGIN_DEG)]
+    pub heading_margin_deg: f64,
+    /// Formations to search: side by side (`abreast`), each robot at its own
+    /// distance (`arc`), or both, keeping the smaller bound (`best`).
+    #[arg(long, value_enum, default_value_t = Shapes::Best)]
+    pub shape: Shapes,
+    /// The tightest turn the target makes, m: on a turn an arc's slots ahead of or
+    /// behind the midpoint head off the formation's heading, and keep that much more
+    /// margin (default: the scenario's target circle; none for other paths).
+    #[arg(long, value_name = "M")]
+    pub turn_radius_m: Option<f64>,
+    /// Name of the scenario written (default: design-<robots>).
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Directory for the scenario, design.md and design.svg (default: runs/design-<robots>).
+    #[arg(long, value_name = "DIR")]
+    pub output: Option<PathBuf>,
+    #[arg(long, default_value = "warn")]
+    pub log_level: String,
+}
+
+pub fn run(args: &Args) -> Result<(), Failure> {
+    let base = load_team(args.config.as_deref(), &args.scenario)?;
+    let options = DesignOptions {
+        robots: args.robots,
+        max_range_m: args.max_range_m,
+        min_range_m: args.min_range_m,
+        body_diameter_m: args.body_diameter_m,
+        clearance_m: args.clearance_m,
+        formation_error_m: args.formation_error_m,
+        heading_margin_rad: args.heading_margin_deg.to_radians(),
+        shapes: args.shape,
+        turn_radius_m: args.turn_radius_m,
+    };
+    let name = args
+        .name
+        .clone()
+        .unwrap_or_else(|| format!("design-{}", args.robots));
+    let output = args
+        .output
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("runs/design-{}", args.robots)));
+    let failed = |e: DesignAppError| match e {
+        DesignAppError::Design(_) | DesignAppError::NeedsRange { .. } => {
+            Failure::BadInput(e.into())
+        }
+        other => Failure::Runtime(other.into()),
+    };
+    let mut report = design::run(&base, &options, &name, &output).map_err(failed)?;
+    let figure = design_figure::draw(&report.problem, &output.join("design"));
+    report.files.extend(figure.map_err(failed)?);
+    println!("{}", report.text);
+    for file in &report.files {
+        println!("wrote {}", file.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,33 @@
+//! `tracker-app export`: a run's record written again as CSV or MCAP.
+
+use std::path::PathBuf;
+
+use tracker_app::outputs::{self, Exports};
+
+use super::Failure;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// A directory a run wrote (it holds record.bin).
+    pub run_dir: PathBuf,
+    /// Write run.csv and run_long.csv (the default when no format is given).
+    #[arg(long)]
+    pub csv: bool,
+    /// Write run.mcap, which Foxglove opens (see foxglove/layout.json).
+    #[arg(long)]
+    pub mcap: bool,
+    #[arg(long, default_value = "warn")]
+    pub log_level: String,
+}
+
+pub fn run(args: &Args) -> Result<(), Failure> {
+    let exports = Exports {
+        csv: args.csv || !args.mcap,
+        mcap: args.mcap,
+    };
+    let files = outputs::export(&args.run_dir, exports).map_err(|e| Failure::BadInput(e.into()))?;
+    for file in files {
+        println!("{}", file.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,84 @@
+//! `tracker-app montecarlo`: seeded runs of a scenario or a suite in parallel, and
+//! the table of their results against the Cramer-Rao bound.
+
+use std::path::PathBuf;
+
+use eval::montecarlo::{self, MonteCarloOptions, suite::SUITES};
+use team_file::DEFAULT_SCENARIO;
+
+use super::{Failure, bad_input, load_team};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// A scenario shipped with the program, by name.
+    #[arg(long, value_name = "NAME", default_value = DEFAULT_SCENARIO, conflicts_with = "config")]
+    pub scenario: String,
+    /// A TOML scenario file instead.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Runs per variant.
+    #[arg(long, default_value_t = 20)]
+    pub runs: usize,
+    /// Seed of the first run; run k uses seed + k.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Simulated seconds per run (default: the scenario's).
+    #[arg(long, value_name = "SECONDS")]
+    pub duration: Option<f64>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Also evaluate every variant the core offers (re-anchoring strategy, event-step
+    /// reading, event period, estimator).
+    #[arg(long, conflicts_with = "suite")]
+    pub variants: bool,
+    /// Run a suite of generated cases instead of one scenario: `robustness` (start
+    /// errors up to 5 cm and 30 deg, random curves, circles both ways, occlusions of
+    /// every camera). Each seed generates its own case; runs last 60 s unless
+    /// --duration says otherwise.
+    #[arg(long, value_name = "NAME", conflicts_with_all = ["config", "scenario"])]
+    pub suite: Option<String>,
+    /// Directory for montecarlo.md and montecarlo.json (default: runs/montecarlo-<scenario or suite>).
+    #[arg(long, value_name = "DIR")]
+    pub output: Option<PathBuf>,
+    /// Log level on stderr (per-run losses are info; the progress bar shows progress).
+    #[arg(long, default_value = "warn")]
+    pub log_level: String,
+}
+
+pub fn run(args: &Args) -> Result<(), Failure> {
+    let scenario = load_team(args.config.as_deref(), &args.scenario)?;
+    if args.runs == 0 {
+        return Err(bad_input("--runs 0: need at least one run".into()));
+    }
+    if let Some(duration) = args.duration {
+        // Checked here too, so that a bad duration is the user's error (exit 2).
+        scenario
+            .clone()
+            .set_duration(duration)
+            .map_err(|reason| bad_input(format!("--duration {reason}")))?;
+    }
+    let options = MonteCarloOptions {
+        runs: args.runs,
+        first_seed: args.seed,
+        duration_s: args.duration,
+        threads: args.threads,
+        variants: args.variants,
+        suite: args.suite.clone(),
+        output: args.output.clone().unwrap_or_else(|| {
+            let subject = args.suite.as_deref().unwrap_or(&scenario.name);
+            PathBuf::from(format!("runs/montecarlo-{subject}"))
+        }),
+    };
+    if let Some(name) = &args.suite
+        && !SUITES.contains(&name.as_str())
+    {
+        return Err(bad_input(format!(
+            "--suite {name}: no such suite (there is: {})",
+            SUITES.join(", ")
+        )));
+    }
+    let table = montecarlo::run(&scenario, &options).map_err(|e| Failure::Runtime(e.into()))?;
+    println!("{table}");
+    Ok(())
+}

@@ -1,0 +1,47 @@
+//! `tracker-app plot`: the paper's figures of a run directory, and its animation;
+//! also the figures a run draws when given `--plot`.
+
+use std::path::{Path, PathBuf};
+
+use tracker_app::plot;
+
+use super::Failure;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// A directory a run wrote (record.bin and config.toml).
+    pub run_dir: PathBuf,
+    /// Where to write the figures (default: RUN_DIR/figures).
+    #[arg(long, value_name = "DIR")]
+    pub output: Option<PathBuf>,
+    /// Also draw the run as an animated GIF (run.gif): target, robots, view wedges,
+    /// bearing rays and estimates, at most 300 frames.
+    #[arg(long)]
+    pub animate: bool,
+    #[arg(long, default_value = "warn")]
+    pub log_level: String,
+}
+
+pub fn plot_into(run_dir: &Path) -> Result<(), Failure> {
+    let files = plot::plot_run(run_dir, None).map_err(|e| Failure::Runtime(e.into()))?;
+    println!(
+        "  figures: {} files in {}",
+        files.len(),
+        run_dir.join("figures").display()
+    );
+    Ok(())
+}
+
+pub fn run(args: &Args) -> Result<(), Failure> {
+    let files = plot::plot_run(&args.run_dir, args.output.as_deref())
+        .map_err(|e| Failure::BadInput(e.into()))?;
+    for file in files {
+        println!("{}", file.display());
+    }
+    if args.animate {
+        let gif = plot::animate_run(&args.run_dir, args.output.as_deref(), plot::MAX_FRAMES)
+            .map_err(|e| Failure::Runtime(e.into()))?;
+        println!("{}", gif.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,158 @@
+//! `tracker-app rehearse`: the hardware flow rehearsed in simulated time on a range
+//! of seeds, each seed's robot runs and truth written if asked, the shares printed.
+
+use std::path::{Path, PathBuf};
+
+use run_record::{OutputError, RunSink};
+use runner::rehearsal::{self, OracleKind, Rehearsal, SinkFactory};
+use team_file::DEFAULT_SCENARIO;
+use tracker_app::outputs::{self, Exports, RunOutputs};
+
+use super::{Failure, bad_input, load_team};
+
+pub const EXAMPLE: &str = "Example, the README's harsh fault mix on 100 seeds:
+  tracker-app rehearse --config config/emulator-pair.toml --seed 1 --runs 100 \\
+    --garble 0.05 --drop 0.05 --stall 0.02 --partial 0.05 --interleave 0.05 --not-found 0.02";
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// A team file (as `--backend khepera` reads it; its world is the emulator's).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// A scenario shipped with the program, by name, instead.
+    #[arg(long, value_name = "NAME", default_value = DEFAULT_SCENARIO, conflicts_with = "config")]
+    pub scenario: String,
+    /// Seed of the first run (the world's and the faults'); run k uses seed + k.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// How many seeds to run.
+    #[arg(long, default_value_t = 1)]
+    pub runs: u64,
+    /// Seconds of world time per run.
+    #[arg(long, value_name = "S", default_value_t = 60.0)]
+    pub duration: f64,
+    /// Wire speed the replies' timing follows.
+    #[arg(long, value_name = "N", default_value_t = 38_400)]
+    pub baud: u32,
+    /// Probability that a reply is garbled.
+    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    pub garble: f64,
+    /// Probability that a reply is dropped.
+    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    pub drop: f64,
+    /// Probability that a reply is delayed by --stall-ms.
+    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    pub stall: f64,
+    /// How long a stalled reply is delayed, in milliseconds.
+    #[arg(long, value_name = "N", default_value_t = khepera_firmware::faults::DEFAULT_STALL_MS)]
+    pub stall_ms: u64,
+    /// Probability that a reply is cut short.
+    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    pub partial: f64,
+    /// Probability that a stale line comes before the reply.
+    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    pub interleave: f64,
+    /// Probability that the robot answers "Command not found".
+    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    pub not_found: f64,
+    /// Random faults start with reply number N (from 0) of each robot.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub faults_from: u64,
+    /// Write each seed's ground truth as DIR/truth-seed<N>.csv (the emulator's
+    /// `--truth` form).
+    #[arg(long, value_name = "DIR")]
+    pub truth: Option<PathBuf>,
+    /// Write each seed's robot runs as DIR/seed<N>/robot<ID> (record, summary.json,
+    /// run.csv, as `--backend khepera --output` writes them) and its truth as
+    /// DIR/seed<N>/truth.csv, replacing what is there; `tracker-app score
+    /// DIR/seed<N>/robot* --truth DIR/seed<N>/truth.csv` then scores the seed.
+    #[arg(long, value_name = "DIR")]
+    pub output: Option<PathBuf>,
+    /// Give every tracker the world's truth in place of its estimate (a diagnostic,
+    /// not a robot: it measures what the link, planning and control achieve with a
+    /// perfect estimate, the limit for any better estimator). `position` or
+    /// `velocity` replace only that part of the tracker's own filter's estimate.
+    #[arg(long, value_name = "KIND", num_args = 0..=1, default_missing_value = "all")]
+    pub oracle: Option<OracleKind>,
+    /// The robots' loops log warnings for every rejected frame; quiet by default.
+    #[arg(long, default_value = "error")]
+    pub log_level: String,
+}
+
+pub fn run(args: &Args) -> Result<(), Failure> {
+    let team = load_team(args.config.as_deref(), &args.scenario)?;
+    if !(args.duration.is_finite() && args.duration > 0.0 && args.duration <= 3600.0) {
+        return Err(bad_input(format!(
+            "--duration {}: must be more than 0 and at most 3600 s",
+            args.duration
+        )));
+    }
+    if args.runs == 0 {
+        return Err(bad_input("--runs 0: need at least one run".into()));
+    }
+    if args.baud == 0 {
+        return Err(bad_input("--baud 0: the wire needs a speed".into()));
+    }
+    let faults = khepera_firmware::FaultConfig {
+        garble_probability: args.garble,
+        drop_probability: args.drop,
+        stall_probability: args.stall,
+        stall_ms: args.stall_ms,
+        partial_probability: args.partial,
+        interleave_probability: args.interleave,
+        not_found_probability: args.not_found,
+        random_from_reply: args.faults_from,
+        ..khepera_firmware::FaultConfig::default()
+    };
+    faults
+        .validate()
+        .map_err(|e| bad_input(format!("the faults: {e}")))?;
+    let mut shares = Vec::new();
+    for seed in (0..args.runs).map(|k| args.seed.wrapping_add(k)) {
+        // Each robot's run in `<output>/seed<N>/robot<id>`, as a hardware run writes it.
+        let open_run = |header: &run_record::Header| -> Result<Box<dyn RunSink>, OutputError> {
+            let base = args.output.as_deref().unwrap_or(Path::new("."));
+            let id = match &header.source {
+                run_record::Source::Hardware { robot_id, .. } => *robot_id,
+                run_record::Source::Simulation { .. } => 0,
+            };
+            let dir = base.join(format!("seed{seed}")).join(format!("robot{id}"));
+            outputs::prepare(&dir, true)?;
+            let exports = Exports {
+                csv: true,
+                mcap: false,
+            };
+            Ok(Box::new(RunOutputs::create(&dir, header, &team, exports)?))
+        };
+        let outcome = rehearsal::rehearse(&Rehearsal {
+            team: &team,
+            seed,
+            baud: args.baud,
+            duration_s: args.duration,
+            faults: faults.clone(),
+            oracle: args.oracle,
+            outputs: args.output.as_ref().map(|_| &open_run as &SinkFactory),
+        })
+        .map_err(|e| Failure::BadInput(e.into()))?;
+        if let Some(dir) = &args.truth {
+            let path = dir.join(format!("truth-seed{seed}.csv"));
+            rehearsal::write_truth(&path, &team, &outcome.truth).map_err(|e| {
+                Failure::Runtime(
+                    anyhow::Error::new(e).context(format!("--truth {}", dir.display())),
+                )
+            })?;
+        }
+        if let Some(dir) = &args.output {
+            let path = dir.join(format!("seed{seed}")).join("truth.csv");
+            rehearsal::write_truth(&path, &team, &outcome.truth).map_err(|e| {
+                Failure::Runtime(
+                    anyhow::Error::new(e).context(format!("--output {}", dir.display())),
+                )
+            })?;
+        }
+        println!("{}", outcome.seed_line(seed, &team));
+        shares.push(outcome.all_in_view_share());
+    }
+    println!("{}", rehearsal::shares_line(&shares));
+    Ok(())
+}

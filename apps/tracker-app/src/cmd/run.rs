@@ -1,0 +1,127 @@
+//! The options of a run (`tracker-app` without a subcommand), the simulator's and a
+//! real robot's alike, and the radio key they both take.
+
+use std::path::PathBuf;
+
+use clap::ValueEnum;
+use team_file::{DEFAULT_SCENARIO, Team};
+
+use super::{Failure, bad_input, parse_baud};
+
+/// What a hardware robot shares its frames over.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum RadioKind {
+    /// The robots' radio turrets (turret id 4).
+    Turret,
+    /// zenoh over the network (a build with `--features zenoh`); the turret is unused.
+    Zenoh,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Backend {
+    /// The deterministic simulated Khepera II world.
+    Sim,
+    /// A real Khepera II (or the emulator) on a serial port: one process per robot.
+    Khepera,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// Which robots to drive.
+    #[arg(long, value_enum, default_value_t = Backend::Sim)]
+    pub backend: Backend,
+    /// A TOML scenario (sim) or robot team configuration (khepera); see scenarios/
+    /// and config/ in the repository.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// A scenario shipped with the program, by name (sim only).
+    #[arg(long, value_name = "NAME", default_value = DEFAULT_SCENARIO)]
+    pub scenario: String,
+    /// Seed of the simulation's random generators (default: the scenario's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Seconds to run (sim: simulated, default the scenario's; khepera: wall clock,
+    /// default until Ctrl-C).
+    #[arg(long, value_name = "SECONDS")]
+    pub duration: Option<f64>,
+    /// Directory for record.bin, config.toml and summary.json (default:
+    /// runs/<scenario>-seed<seed>, or runs/<config>-robot<id>; a default directory that
+    /// holds a run gets a new one beside it, -2, -3 ...).
+    #[arg(long, value_name = "DIR")]
+    pub output: Option<PathBuf>,
+    /// Replace the run in an --output directory that already holds one.
+    #[arg(long)]
+    pub overwrite: bool,
+    /// Also write the record as CSV (run.csv and run_long.csv; see `tracker-app export`).
+    #[arg(long)]
+    pub csv: bool,
+    /// Also write run.mcap, to watch the run in Foxglove (see foxglove/layout.json).
+    #[arg(long)]
+    pub mcap: bool,
+    /// Serial port of the robot (khepera).
+    #[arg(long, value_name = "PATH")]
+    pub port: Option<String>,
+    /// Baud rate, as set by the robot's mode switch (khepera).
+    #[arg(long, default_value_t = 9600, value_parser = parse_baud)]
+    pub baud: u32,
+    /// This robot's radio id in the configuration (khepera).
+    #[arg(long, value_name = "N")]
+    pub robot_id: Option<u8>,
+    /// Also draw the paper's figures into OUTPUT/figures (see `tracker-app plot`).
+    #[arg(long)]
+    pub plot: bool,
+    /// Log level on stderr: error, warn, info, debug or trace (RUST_LOG overrides).
+    #[arg(long, default_value = "info")]
+    pub log_level: String,
+    /// Robot journal for resuming after a crash (khepera) [default: runs/<team>-robot<id>.journal]
+    ///
+    /// Its pose and encoder counters, appended every cycle. A run that did not end
+    /// cleanly (a crash, a lost link, kill -9) is resumed from it by the next, within
+    /// 60 s, if the robot's counters say it was not reset meanwhile.
+    #[arg(long, value_name = "FILE")]
+    pub journal: Option<PathBuf>,
+    /// Start from the configured pose, not from the journal (khepera)
+    #[arg(long)]
+    pub fresh: bool,
+    /// The team radio's key (a file of 32 hexadecimal digits; `tracker-app team-key`
+    /// makes one), in place of the team file's [radio] key: every frame then carries a
+    /// MAC only holders of the key can make, and frames without one are rejected.
+    #[arg(long, value_name = "FILE")]
+    pub radio_key_file: Option<PathBuf>,
+    /// The team radio (khepera): the radio turrets, or zenoh over the network, for
+    /// robots without a turret or tethered to different hosts (give --connect or
+    /// --listen; see the README's "The team radio over the network").
+    #[arg(long, value_enum, default_value_t = RadioKind::Turret)]
+    pub radio: RadioKind,
+    /// zenoh: an endpoint to connect to, e.g. tcp/192.0.2.10:7447 (repeatable).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// zenoh: an endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// zenoh: also find peers by multicast scouting on the local network (off: only
+    /// the endpoints given).
+    #[arg(long)]
+    pub multicast_scouting: bool,
+    /// zenoh: lose this share (0 to 1) of the frames received, to try the team on a
+    /// worse link than the one at hand (seeded by the robot id).
+    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    pub radio_loss: f64,
+    /// zenoh: delay each frame received by this many milliseconds (at most 10 000).
+    #[arg(long, value_name = "MS", default_value_t = 0.0)]
+    pub radio_latency_ms: f64,
+    /// Internal (khepera): run as the control loop, reaching the robot through the
+    /// supervisor's relay at this socket. The supervisor passes it.
+    #[arg(long, value_name = "SOCKET", hide = true)]
+    pub relay: Option<PathBuf>,
+}
+
+/// `--radio-key-file`, in place of the team file's key.
+pub fn apply_radio_key(cli: &RunArgs, team: &mut Team) -> Result<(), Failure> {
+    if let Some(path) = &cli.radio_key_file {
+        let key = team_file::read_key_file(path)
+            .map_err(|reason| bad_input(format!("--radio-key-file {reason}")))?;
+        team.set_radio_key(key);
+    }
+    Ok(())
+}

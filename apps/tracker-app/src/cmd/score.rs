@@ -1,0 +1,96 @@
+//! `tracker-app score`: the summary of a run's own record, or of hardware runs merged
+//! and scored against the emulator's truth, printed as text or JSON.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use eval::score::{self, ScoreError};
+use run_record::file::RECORD_FILE;
+
+use super::Failure;
+
+pub const EXAMPLE: &str = "Example, a rehearsal on the emulator (PTY1 and PTY2 are the ports it prints):
+  khepera-emu --config config/emulator-pair.toml --baud 38400 --duration 40 --truth truth.csv
+  tracker-app --backend khepera --config config/emulator-pair.toml --robot-id 1 --port PTY1 --baud 38400 --duration 30 --output robot1-run
+  tracker-app --backend khepera --config config/emulator-pair.toml --robot-id 2 --port PTY2 --baud 38400 --duration 30 --output robot2-run
+  tracker-app score robot1-run robot2-run --truth truth.csv --output scored
+
+Exit status: 0 scored, 2 bad input: runs of different teams, two runs of one robot, a
+robot without columns in the truth, a truth without clock_s values, no overlap in time.";
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Directories runs wrote (each holds record.bin); with --truth, one per robot.
+    #[arg(required = true, value_name = "RUN_DIR")]
+    pub run_dirs: Vec<PathBuf>,
+    /// The ground truth CSV of the runs (`khepera-emu --truth FILE`).
+    #[arg(long, value_name = "FILE")]
+    pub truth: Option<PathBuf>,
+    /// Also write the summary as DIR/summary.json (not into a run's own directory).
+    #[arg(long, value_name = "DIR")]
+    pub output: Option<PathBuf>,
+    /// Print the summary as JSON (summary.json's form) instead of text.
+    #[arg(long)]
+    pub json: bool,
+    #[arg(long, default_value = "warn")]
+    pub log_level: String,
+}
+
+pub fn run(args: &Args) -> Result<(), Failure> {
+    let failure = |e: ScoreError| {
+        if e.is_bad_input() {
+            Failure::BadInput(e.into())
+        } else {
+            Failure::Runtime(e.into())
+        }
+    };
+    let started = Instant::now();
+    let (title, summary, notes) = match (&args.truth, args.run_dirs.as_slice()) {
+        (None, [dir]) => {
+            let (header, summary, truncated) = score::score_record(dir).map_err(failure)?;
+            if truncated {
+                eprintln!(
+                    "warning: {} ends inside an entry: the run was cut short",
+                    dir.join(RECORD_FILE).display()
+                );
+            }
+            (header.scenario, summary, Vec::new())
+        }
+        (None, _) => return Err(failure(ScoreError::SeveralWithoutTruth)),
+        (Some(truth), dirs) => {
+            let scored = score::score_runs(dirs, truth).map_err(failure)?;
+            for path in &scored.stats.truncated {
+                eprintln!(
+                    "warning: {} ends inside an entry: the run was cut short",
+                    path.join(RECORD_FILE).display()
+                );
+            }
+            (scored.title(truth), scored.summary, scored.stats.notes())
+        }
+    };
+    let written = match &args.output {
+        Some(dir) => Some(score::write_summary(dir, &summary).map_err(failure)?),
+        None => None,
+    };
+    if args.json {
+        let json = serde_json::to_string_pretty(&summary)
+            .map_err(|e| Failure::Runtime(anyhow::Error::new(e)))?;
+        println!("{json}");
+        for note in &notes {
+            eprintln!("{}", note.trim_start());
+        }
+        return Ok(());
+    }
+    let elapsed_s = started.elapsed().as_secs_f64();
+    print!(
+        "{}",
+        eval::report::summary_text(&title, &summary, elapsed_s)
+    );
+    for note in &notes {
+        println!("{note}");
+    }
+    if let Some(path) = written {
+        println!("  summary in {}", path.display());
+    }
+    Ok(())
+}
