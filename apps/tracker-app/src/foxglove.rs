@@ -24,10 +24,10 @@ use tracker_core::geometry::Pose;
 use tracker_core::planning::{Slot, slot_arc};
 use tracker_core::time::Time;
 
-use crate::clock::CLOCK_EPOCH_UNIX_S;
 use run_record::{
     Bearing, Cycle, Entry, Fix, Happening, Header, Plan, RecordError, Sink, Source, Truth,
 };
+use runner::clock::CLOCK_EPOCH_UNIX_S;
 
 /// Chunks small enough that a run killed while writing loses little (a chunk still
 /// open is unreadable).
@@ -619,7 +619,7 @@ impl Sink for McapExport {
 mod tests {
     use super::*;
     use crate::outputs::{Exports, RunOutputs};
-    use crate::sim_run::{RunOptions, header, run_simulation};
+    use runner::sim_run::{RunOptions, header, run_simulation};
     use team_file::Team;
 
     #[test]

@@ -4,6 +4,9 @@
 //! logging set-up.
 
 mod cmd;
+mod foxglove;
+mod outputs;
+mod plot;
 
 use std::process::ExitCode;
 

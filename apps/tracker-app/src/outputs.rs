@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::foxglove::McapExport;
-use crate::metrics::{Summary, SummaryBuilder};
+use eval::metrics::{Summary, SummaryBuilder};
 pub use eval::write_summary;
 use run_record::csv::{CsvExport, Layout};
 use run_record::{Entry, Header, RecordError, RecordWriter, Sink};
@@ -70,10 +70,6 @@ impl RunOutputs {
             csv,
             mcap,
         })
-    }
-
-    pub fn dir(&self) -> &Path {
-        &self.dir
     }
 
     /// Flushes everything and writes the summary of what was recorded (also after a
@@ -163,37 +159,4 @@ pub fn export(dir: &Path, exports: Exports) -> Result<Vec<PathBuf>, OutputError>
         tracing::warn!("the record ends inside an entry: the run was cut short");
     }
     Ok(files)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn names_cannot_leave_the_runs_directory() {
-        assert_eq!(safe_name("paper-simulation"), "paper-simulation");
-        assert_eq!(safe_name("../../etc/passwd"), "______etc_passwd");
-        assert_eq!(safe_name("/abs"), "_abs");
-        assert_eq!(safe_name(""), "run");
-        assert_eq!(safe_name(&"x".repeat(300)).len(), 64);
-    }
-
-    #[test]
-    fn a_directory_holding_a_run_is_not_overwritten_silently() {
-        let dir = tempfile::tempdir().expect("tempdir");
-        let out = dir.path().join("r");
-        prepare(&out, false).expect("fresh");
-        std::fs::write(out.join(SUMMARY_FILE), "{}").expect("write");
-        assert!(matches!(prepare(&out, false), Err(OutputError::Exists(_))));
-        prepare(&out, true).expect("asked to overwrite");
-    }
-
-    #[test]
-    fn an_unwritable_directory_is_found_before_the_run() {
-        let dir = tempfile::tempdir().expect("tempdir");
-        let file = dir.path().join("plain-file");
-        std::fs::write(&file, "x").expect("write");
-        let error = prepare(&file.join("sub"), false).expect_err("under a file");
-        assert!(matches!(error, OutputError::Unwritable { .. }), "{error}");
-    }
 }

@@ -208,9 +208,9 @@ pub fn animate_run(
 mod tests {
     use super::*;
     use crate::outputs::{Exports, RunOutputs};
-    use crate::sim_run::{RunOptions, header, run_simulation};
     use run_record::file::RECORD_FILE;
     use run_record::{Entry, RecordWriter, Sink};
+    use runner::sim_run::{RunOptions, header, run_simulation};
     use team_file::Team;
 
     /// A 10 s paper simulation written into a fresh directory.

@@ -87,3 +87,36 @@ pub fn prepare(dir: &Path, overwrite: bool) -> Result<(), OutputError> {
     std::fs::remove_file(&probe).map_err(unwritable)?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_cannot_leave_the_runs_directory() {
+        assert_eq!(safe_name("paper-simulation"), "paper-simulation");
+        assert_eq!(safe_name("../../etc/passwd"), "______etc_passwd");
+        assert_eq!(safe_name("/abs"), "_abs");
+        assert_eq!(safe_name(""), "run");
+        assert_eq!(safe_name(&"x".repeat(300)).len(), 64);
+    }
+
+    #[test]
+    fn a_directory_holding_a_run_is_not_overwritten_silently() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let out = dir.path().join("r");
+        prepare(&out, false).expect("fresh");
+        std::fs::write(out.join(SUMMARY_FILE), "{}").expect("write");
+        assert!(matches!(prepare(&out, false), Err(OutputError::Exists(_))));
+        prepare(&out, true).expect("asked to overwrite");
+    }
+
+    #[test]
+    fn an_unwritable_directory_is_found_before_the_run() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let file = dir.path().join("plain-file");
+        std::fs::write(&file, "x").expect("write");
+        let error = prepare(&file.join("sub"), false).expect_err("under a file");
+        assert!(matches!(error, OutputError::Unwritable { .. }), "{error}");
+    }
+}

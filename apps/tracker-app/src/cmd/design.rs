@@ -4,9 +4,9 @@
 
 use std::path::PathBuf;
 
+use crate::plot::design_figure;
 use eval::design::{self, DesignAppError, DesignOptions, Shapes};
 use team_file::DEFAULT_SCENARIO;
-use tracker_app::plot::design_figure;
 
 use super::{Failure, load_team};
 

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use tracker_app::outputs::{self, Exports};
+use crate::outputs::{self, Exports};
 
 use super::Failure;
 

@@ -7,13 +7,13 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
+use crate::outputs::{self, Exports, RunOutputs};
 use hal_khepera::StreamTransport;
 use runner::hardware::{self, HardwareRun, run_hardware};
 use runner::journal;
 use runner::net_radio::{self, NetRadioOptions, NetworkRadio};
 use runner::supervisor::{self, SupervisorError};
 use team_file::Team;
-use tracker_app::outputs::{self, Exports, RunOutputs};
 use tracker_core::time::Span;
 
 use super::run::{RadioKind, RunArgs, apply_radio_key};

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use tracker_app::plot;
+use crate::plot;
 
 use super::Failure;
 

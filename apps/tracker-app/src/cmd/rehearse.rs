@@ -3,10 +3,10 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::outputs::{self, Exports, RunOutputs};
 use run_record::{OutputError, RunSink};
 use runner::rehearsal::{self, OracleKind, Rehearsal, SinkFactory};
 use team_file::DEFAULT_SCENARIO;
-use tracker_app::outputs::{self, Exports, RunOutputs};
 
 use super::{Failure, bad_input, load_team};
 

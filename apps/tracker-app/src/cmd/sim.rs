@@ -4,8 +4,8 @@
 use std::io::IsTerminal as _;
 use std::time::Instant;
 
+use crate::outputs::{self, Exports, RunOutputs};
 use runner::sim_run::{self, RunOptions, run_simulation_until};
-use tracker_app::outputs::{self, Exports, RunOutputs};
 
 use super::run::{RadioKind, RunArgs, apply_radio_key};
 use super::{Failure, bad_input, load_team, plot, print_summary, stop_on_ctrl_c};

@@ -1,6 +1,5 @@
 //! One integration-test binary: the `tracker-app` binary as users run it.
 
-mod calibration;
 mod cli;
 mod emulated_robots;
 mod score;

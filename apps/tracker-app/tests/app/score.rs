@@ -1,20 +1,21 @@
-//! `tracker-app score RUN_DIR... --truth FILE` against a simulated run of the same
-//! world: the simulator's record split into two hardware-style run directories (one
-//! per robot, on the robot clock, stamped a little after their slots, no truth) and the
-//! world's truth written as `khepera-emu --truth` writes it, every 0.1 s. Scored, they
-//! must give the simulated run's own summary.
+//! `tracker-app score RUN_DIR... --truth FILE` on a simulated run of the same world:
+//! the simulator's record split into two hardware-style run directories (one per
+//! robot, on the robot clock, stamped a little after their slots, no truth) and the
+//! world's truth written as `khepera-emu --truth` writes it, every 0.1 s. The binary
+//! prints and writes the score `eval::score` gives (whose agreement with the simulated
+//! run's own summary the eval crate's tests check), and one run alone its own summary.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use eval::metrics::Summary;
+use eval::score::map_times;
 use khepera_firmware::truth::{TruthSample, write_csv};
-use run_record::{Entry, Sink as _, Truth};
+use run_record::dir::{CONFIG_FILE, RECORD_FILE};
+use run_record::{Entry, RecordWriter, Sink as _, Truth};
+use runner::sim_run::{RunOptions, run_simulation};
 use team_file::Team;
-use tracker_app::metrics::Summary;
-use tracker_app::outputs::{Exports, RunOutputs};
-use tracker_app::score::{Scored, map_times};
-use tracker_app::sim_run::{RunOptions, run_simulation};
-use tracker_core::time::{Span, Time};
+use tracker_core::time::Time;
 
 /// World time 0 on the robot clock: a slot of the 50 ms period, some three years after
 /// the clock's epoch, as the emulator's clock_s is.
@@ -38,16 +39,18 @@ fn robot_of(entry: &Entry) -> Option<u8> {
 }
 
 /// Writes robot `id`'s part of `entries` as its hardware run would: header, config and
-/// record in `dir`, the robot's entries on the robot clock. Returns its own summary.
-fn hardware_run(team: &Team, id: u8, entries: &[Entry], dir: &Path) -> Summary {
-    let header = tracker_app::hardware::header(team, id, "/dev/pts/9");
-    let mut outputs = RunOutputs::create(dir, &header, team, Exports::default()).expect("outputs");
-    outputs.record(&Entry::Header(header)).expect("header");
+/// record in `dir`, the robot's entries on the robot clock.
+fn hardware_run(team: &Team, id: u8, entries: &[Entry], dir: &Path) {
+    let header = runner::hardware::header(team, id, "/dev/pts/9");
+    let config = toml::to_string_pretty(team).expect("the team serialises");
+    std::fs::write(dir.join(CONFIG_FILE), config).expect("config.toml");
+    let mut record = RecordWriter::create(&dir.join(RECORD_FILE)).expect("record");
+    record.record(&Entry::Header(header)).expect("header");
     for entry in entries.iter().filter(|e| robot_of(e) == Some(id)) {
         let moved = map_times(entry.clone(), |t| stamp(id, t));
-        outputs.record(&moved).expect("entry");
+        record.record(&moved).expect("entry");
     }
-    outputs.finish().expect("summary")
+    record.flush().expect("record written");
 }
 
 /// The world's truth every `step_us`, as khepera-emu writes it, cut inside a last row as
@@ -85,7 +88,7 @@ fn close(name: &str, scored: Option<f64>, simulated: Option<f64>, relative: f64)
 }
 
 #[test]
-fn hardware_runs_scored_against_their_truth_give_the_simulated_summary() {
+fn score_prints_and_writes_the_score_of_hardware_runs_against_their_truth() {
     let team = Team::built_in("paper-simulation").expect("scenario");
     let mut entries: Vec<Entry> = Vec::new();
     let options = RunOptions {
@@ -105,29 +108,11 @@ fn hardware_runs_scored_against_their_truth_give_the_simulated_summary() {
         .collect();
     for (id, run_dir) in header.robot_ids.iter().zip(&dirs) {
         std::fs::create_dir(run_dir).expect("run dir");
-        let own = hardware_run(&team, *id, &entries, run_dir);
-        // A hardware run's own summary counts the fixes it made.
-        let made = entries
-            .iter()
-            .filter(|e| matches!(e, Entry::Fix(f) if f.robot == *id))
-            .count();
-        assert_eq!(own.fixes, made, "robot {id}");
-        assert_eq!((own.truth_ticks, own.scored_fixes), (0, 0));
+        hardware_run(&team, *id, &entries, run_dir);
     }
-    // At the cycles' own 50 ms, only the file's micrometres stand between the two.
-    let every_tick = dir.path().join("every-tick.csv");
-    truth_file(&entries, &header.robot_ids, 50_000, &every_tick);
-    let exact = tracker_app::score::score_runs(&dirs, &every_tick).expect("scored");
-    agree(&exact, &simulated, 1e-4, 1e-4, 0.0);
-    // At the emulator's 0.1 s, half the ticks' truth is interpolated between rows. The
-    // positions agree as closely, but the headings wiggle from cycle to cycle (the
-    // wheels answer each noisy bearing), which rows 0.1 s apart cannot carry: the
-    // bearing errors come out some 5 % lower, and the converged spell may start a tick
-    // apart.
     let truth = dir.path().join("truth.csv");
     truth_file(&entries, &header.robot_ids, 100_000, &truth);
-    let scored = tracker_app::score::score_runs(&dirs, &truth).expect("scored");
-    agree(&scored, &simulated, 1e-3, 0.1, 1.0);
+    let scored = eval::score::score_runs(&dirs, &truth).expect("scored");
     let s = &scored.summary;
 
     // The binary says the same, and writes it where asked.
@@ -187,125 +172,4 @@ fn hardware_runs_scored_against_their_truth_give_the_simulated_summary() {
         "a hardware run's own summary counts its fixes: {said}"
     );
     assert!(!said.contains("over 0"), "{said}");
-
-    // The agreement is no accident: the same truth half a second off the records'
-    // clock scores the fixes against where the target was not.
-    let late = dir.path().join("late.csv");
-    truth_file(&entries, &header.robot_ids, 100_000, &late);
-    let text = std::fs::read_to_string(&late).expect("truth");
-    let shifted: String = text
-        .lines()
-        .map(|line| shift_clock(line, Span::from_millis(500)))
-        .collect::<Vec<_>>()
-        .join("\n");
-    std::fs::write(&late, shifted).expect("write");
-    let off = tracker_app::score::score_runs(&dirs, &late).expect("scored");
-    let rmse = off.summary.snapshot_rmse_m.expect("scored");
-    assert!(
-        rmse > 1.5 * simulated.snapshot_rmse_m.expect("scored"),
-        "{rmse} against a truth 0.5 s late"
-    );
-}
-
-/// A truth row with its clock_s moved by `by` (the header as it is).
-fn shift_clock(line: &str, by: Span) -> String {
-    let mut cells: Vec<String> = line.split(',').map(str::to_string).collect();
-    if let Some(clock) = cells.get(1).and_then(|c| c.parse::<f64>().ok()) {
-        cells[1] = format!("{:.6}", clock + by.as_secs_f64());
-    }
-    cells.join(",")
-}
-
-/// Checks a score against the simulated run's summary: counts exactly, errors within
-/// `relative`, bearing errors within `bearing_relative`.
-/// `ticks_apart`: how many 50 ms ticks the convergence time may differ by (a truth
-/// interpolated between rows can move the start of the converged spell by one).
-fn agree(
-    scored: &Scored,
-    simulated: &Summary,
-    relative: f64,
-    bearing_relative: f64,
-    ticks_apart: f64,
-) {
-    let s = &scored.summary;
-    eprintln!("scored: {s:?}\nsimulated: {simulated:?}");
-    assert!(
-        scored
-            .stats
-            .unscored
-            .iter()
-            .all(|u| u.before + u.after == 0),
-        "every cycle is within the truth: {:?}",
-        scored.stats
-    );
-    assert_eq!(s.ticks, simulated.ticks);
-    assert_eq!(s.truth_ticks, simulated.ticks);
-    assert_eq!(s.fixes, simulated.fixes);
-    assert_eq!(s.scored_fixes, simulated.scored_fixes);
-    assert!(s.scored_fixes > s.ticks, "both robots' fixes are scored");
-    assert_eq!(s.all_in_view_share, simulated.all_in_view_share);
-    assert_eq!(s.robots, simulated.robots);
-    assert_eq!(s.events_to_converge, simulated.events_to_converge);
-    let (Some(at), Some(expected)) = (s.converged_at_s, simulated.converged_at_s) else {
-        panic!(
-            "converged at: scored {:?}, simulated {:?}",
-            s.converged_at_s, simulated.converged_at_s
-        );
-    };
-    assert!(
-        (at - expected).abs() <= 0.05 * ticks_apart + 1e-9,
-        "converged at (s): scored {at}, simulated {expected}"
-    );
-    close(
-        "duration (s)",
-        Some(s.duration_s),
-        Some(simulated.duration_s),
-        1e-9,
-    );
-    close(
-        "snapshot RMSE (m)",
-        s.snapshot_rmse_m,
-        simulated.snapshot_rmse_m,
-        relative,
-    );
-    close(
-        "bound (m)",
-        s.snapshot_bound_m,
-        simulated.snapshot_bound_m,
-        relative,
-    );
-    close(
-        "estimate RMSE (m)",
-        s.estimate_rmse_m,
-        simulated.estimate_rmse_m,
-        relative,
-    );
-    let (Some(f), Some(g)) = (
-        &s.formation_after_convergence,
-        &simulated.formation_after_convergence,
-    ) else {
-        panic!("both converge: {s:?}");
-    };
-    // Fractions of a millimetre: the file's rounding to micrometres shows more, and a
-    // converged spell that starts a tick apart counts one tick more or less of its
-    // largest errors.
-    let mm = 10.0 * relative * (1.0 + 2.0 * ticks_apart);
-    close(
-        "separation RMS (m)",
-        Some(f.separation_rms_m),
-        Some(g.separation_rms_m),
-        mm,
-    );
-    close(
-        "distance RMS (m)",
-        Some(f.distance_rms_m),
-        Some(g.distance_rms_m),
-        mm,
-    );
-    close(
-        "bearing RMS (rad)",
-        Some(f.bearing_rms_rad),
-        Some(g.bearing_rms_rad),
-        bearing_relative,
-    );
 }

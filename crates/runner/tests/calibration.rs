@@ -1,14 +1,25 @@
-//! `tracker-app calibrate` against the emulator: a robot whose true wheel base and
-//! lens differ from the nominal ones, seen through the real driver on a pseudo-
-//! terminal. On the wall clock, so the moves are fast and the sweeps short.
+//! The calibrations (`tracker-app calibrate`) against the emulator: a robot whose true
+//! wheel base and lens differ from the nominal ones, seen through the real driver on a
+//! pseudo-terminal. On the wall clock, so the moves are fast and the sweeps short.
+
+use std::sync::{Mutex, MutexGuard};
 
 use hal_sim::camera::{BearingNoise, CameraModel};
 use hal_sim::target::TargetMotion;
 use hal_sim::world::{RobotSpec, World, WorldConfig};
 use khepera_firmware::{Emulator, EmulatorConfig};
-use tracker_app::calibrate::{self, CameraOptions, Motion, WheelBaseOptions};
+use runner::calibrate::{self, CameraOptions, Motion, WheelBaseOptions};
 use tracker_core::bearing::{BearingExtractor, PixelCalibration};
 use tracker_core::geometry::{Pose, unit};
+
+/// The tests on pseudo-terminals and the wall clock run one at a time.
+static SERIAL_TESTS: Mutex<()> = Mutex::new(());
+
+fn serial_test_lock() -> MutexGuard<'static, ()> {
+    SERIAL_TESTS
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+}
 
 /// One robot at the origin facing +x, a still target at `range_m`, `bearing_rad` to
 /// its left, and the world's own wheel base and camera.
@@ -59,12 +70,12 @@ fn start(world: World) -> Emulator {
 
 #[test]
 fn wheel_base_is_recovered_within_a_tenth_of_a_millimetre() {
-    let _one_at_a_time = crate::serial_test_lock();
+    let _one_at_a_time = serial_test_lock();
     // 10 degrees left: the nominal first turn (53 mm against 54.5) ends 10 degrees
     // short, which puts the target at 20 degrees, out of the 18 degree half view.
     let emulator = start(world(0.0545, sharp_camera(), 0.15, 10f64.to_radians()));
     let path = emulator.device_paths()[0].display().to_string();
-    let mut robot = tracker_app::probe::connect(&path, 115_200, Some(1)).expect("connects");
+    let mut robot = runner::probe::connect(&path, 115_200, Some(1)).expect("connects");
     let result = calibrate::wheel_base(
         &mut robot,
         &BearingExtractor::default(),
@@ -84,7 +95,7 @@ fn wheel_base_is_recovered_within_a_tenth_of_a_millimetre() {
 
 #[test]
 fn camera_table_brings_the_bearing_error_under_a_fifth_of_a_degree() {
-    let _one_at_a_time = crate::serial_test_lock();
+    let _one_at_a_time = serial_test_lock();
     let lens = CameraModel {
         lens_distortion: 0.08,
         mount_offset_m: 0.015,
@@ -92,7 +103,7 @@ fn camera_table_brings_the_bearing_error_under_a_fifth_of_a_degree() {
     };
     let emulator = start(world(0.053, lens.clone(), 0.12, 0.0));
     let path = emulator.device_paths()[0].display().to_string();
-    let mut robot = tracker_app::probe::connect(&path, 115_200, Some(1)).expect("connects");
+    let mut robot = runner::probe::connect(&path, 115_200, Some(1)).expect("connects");
     let options = CameraOptions {
         range_m: 0.12,
         back_off_m: 0.1,
