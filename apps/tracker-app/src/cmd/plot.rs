@@ -22,6 +22,8 @@ pub struct Args {
     pub log_level: String,
 }
 
+/// `--plot`: the figures of the run just written, into `run_dir/figures` (this process
+/// wrote the directory, so a failure is at run time, not bad input).
 pub fn plot_into(run_dir: &Path) -> Result<(), Failure> {
     let files = plot::plot_run(run_dir, None).map_err(|e| Failure::Runtime(e.into()))?;
     println!(
