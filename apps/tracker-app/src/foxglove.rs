@@ -25,7 +25,8 @@ use tracker_core::planning::{Slot, slot_arc};
 use tracker_core::time::Time;
 
 use run_record::{
-    Bearing, Cycle, Entry, Fix, Happening, Header, Plan, RecordError, Sink, Source, Truth,
+    Bearing, Cycle, Entry, EventKind, Fix, Happening, Header, Plan, RecordError, Sink, Source,
+    Truth,
 };
 use runner::clock::CLOCK_EPOCH_UNIX_S;
 
@@ -480,7 +481,12 @@ impl McapExport {
                     alpha_rad,
                     sigma_rad,
                 } => (true, Some(*alpha_rad), Some(*sigma_rad), String::new()),
-                Bearing::NotSeen { reason } => (false, None, None, reason.clone()),
+                Bearing::NotSeen { reason } => (
+                    false,
+                    None,
+                    None,
+                    reason.map(|r| r.to_string()).unwrap_or_default(),
+                ),
             };
             let bearing = json!({
                 "timestamp": stamp(nanos), "seen": seen, "alpha_rad": alpha,
@@ -562,12 +568,13 @@ fn ellipse(x: f64, y: f64, cov: [f64; 3]) -> Option<Vec<Value>> {
 }
 
 fn event_level(what: &Happening) -> u32 {
-    match what {
-        Happening::TargetLost { .. } | Happening::NoFix { .. } => 3,
-        Happening::FrameRejected { .. }
-        | Happening::TeammatesSilent { .. }
-        | Happening::LinkDown { .. } => 3,
-        Happening::FrameAccepted { .. } => 1,
+    match what.kind() {
+        EventKind::TargetLost
+        | EventKind::NoFix
+        | EventKind::FrameRejected(_)
+        | EventKind::TeammatesSilent
+        | EventKind::LinkDown => 3,
+        EventKind::FrameAccepted => 1,
         _ => 2,
     }
 }
@@ -592,7 +599,7 @@ impl Sink for McapExport {
                 }
             }
             Entry::Event(event) => {
-                if matches!(event.what, Happening::FrameAccepted { .. }) {
+                if event.what.kind() == EventKind::FrameAccepted {
                     return Ok(());
                 }
                 let message = json!({
@@ -697,7 +704,7 @@ mod tests {
         };
         let events = entries
             .iter()
-            .filter(|e| matches!(e, Entry::Event(ev) if !matches!(ev.what, Happening::FrameAccepted { .. })))
+            .filter(|e| matches!(e, Entry::Event(ev) if ev.what.kind() != EventKind::FrameAccepted))
             .count();
         assert_eq!(ticks, 101);
         assert_eq!(counts["/scene"], ticks);

@@ -11,7 +11,7 @@ use tracker_core::time::{Span, Time};
 
 pub use run_record::Expectation;
 use run_record::{
-    Bearing, CameraView, Entry, Fix, Happening, LinkCounts, RecordError, Rejection, Sink, Truth,
+    Bearing, CameraView, Entry, EventKind, Fix, LinkCounts, RecordError, Rejection, Sink, Truth,
 };
 
 /// Tolerances of "converged".
@@ -599,36 +599,33 @@ impl Sink for SummaryBuilder {
             }
             Entry::Event(event) => {
                 let tick = self.tick_at(time);
-                if first_robot == Some(event.robot)
-                    && matches!(event.what, Happening::Planned { .. })
-                {
+                let kind = event.what.kind();
+                if first_robot == Some(event.robot) && kind == EventKind::Planned {
                     tick.planned_by_first += 1;
                 }
                 if let Some(index) = self.index_of(event.robot) {
                     let counts = &mut self.robots[index];
-                    match event.what {
-                        Happening::TargetLost { .. } => counts.losses += 1,
-                        Happening::TargetReacquired { .. } => counts.recoveries += 1,
-                        Happening::FrameRejected { why, .. } => {
+                    match kind {
+                        EventKind::TargetLost => counts.losses += 1,
+                        EventKind::TargetReacquired => counts.recoveries += 1,
+                        EventKind::FrameRejected(why) => {
                             counts.rejected += 1;
                             if why == Rejection::Unauthenticated {
                                 counts.unauthenticated += 1;
                             }
                         }
-                        Happening::FramesUnauthenticated => counts.radio_unauthenticated = true,
-                        Happening::FrameAccepted {
-                            sender,
-                            sequence,
-                            stamp,
-                        } => {
-                            counts.accepted_ages_s.push((time - stamp).as_secs_f64());
-                            if counts.forged.contains(&(sender, sequence, stamp)) {
-                                counts.forged_accepted += 1;
+                        EventKind::FramesUnauthenticated => counts.radio_unauthenticated = true,
+                        EventKind::FrameAccepted => {
+                            if let Some((sender, sequence, stamp)) = event.what.accepted_frame() {
+                                counts.accepted_ages_s.push((time - stamp).as_secs_f64());
+                                if counts.forged.contains(&(sender, sequence, stamp)) {
+                                    counts.forged_accepted += 1;
+                                }
                             }
                         }
-                        Happening::BearingRefused { .. } => counts.refused_bearings += 1,
-                        Happening::FixRefused { .. } => counts.refused_fixes += 1,
-                        Happening::LinkReport(link) => counts.link = Some(link),
+                        EventKind::BearingRefused => counts.refused_bearings += 1,
+                        EventKind::FixRefused => counts.refused_fixes += 1,
+                        EventKind::LinkReport => counts.link = event.what.link_report().copied(),
                         _ => {}
                     }
                 }
@@ -668,7 +665,10 @@ impl Summary {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use run_record::{Cycle, Estimate, Event};
+    use run_record::{Cycle, Estimate, Event, Happening, legacy};
+    use tracker_core::bearing::NoTarget;
+    use tracker_core::estimation::{BearingOutcome, NoFix};
+    use tracker_core::tracker::{FrameRejection, TrackerEvent};
 
     const PERIOD_MS: i64 = 50;
 
@@ -733,7 +733,7 @@ mod tests {
                 }
             } else {
                 Bearing::NotSeen {
-                    reason: "occluded".into(),
+                    reason: Some(NoTarget::Saturated),
                 }
             },
             estimate: estimate.map(|position| Estimate {
@@ -744,6 +744,18 @@ mod tests {
             }),
             reference: None,
             wheels: [0, 0],
+        })
+    }
+
+    fn planned(index: i64) -> Happening {
+        Happening::Tracker(TrackerEvent::Planned { index })
+    }
+
+    fn accepted(sender: u8, sequence: u8, stamp: Time) -> Happening {
+        Happening::Tracker(TrackerEvent::FrameAccepted {
+            sender,
+            sequence,
+            stamp,
         })
     }
 
@@ -874,10 +886,10 @@ mod tests {
         // Robot 1 plans at ticks 0, 10, 20; robot 2's plans (at other ticks) do not
         // count.
         for k in [0, 10, 20] {
-            entries.push(event(k, 1, Happening::Planned { index: k / 10 }));
+            entries.push(event(k, 1, planned(k / 10)));
         }
         for k in [1, 2, 3, 5, 25] {
-            entries.push(event(k, 2, Happening::Planned { index: k }));
+            entries.push(event(k, 2, planned(k)));
         }
         entries.sort_by_key(|e| e.time());
         let summary = summarise(&entries);
@@ -1064,58 +1076,124 @@ mod tests {
             cycle(0, 1, true, Some([MIDPOINT[0], MIDPOINT[1] + 0.23])),
             cycle(0, 2, true, Some([MIDPOINT[0] + 0.04, MIDPOINT[1] + 0.2])),
         ];
-        entries.extend([
-            event(0, 2, Happening::TargetLost { reason: "x".into() }),
+        let tracker = |what| Happening::Tracker(what);
+        let events = [
             event(
                 0,
                 2,
-                Happening::TargetReacquired {
+                tracker(TrackerEvent::TargetLost {
+                    reason: NoTarget::Saturated,
+                }),
+            ),
+            event(
+                0,
+                2,
+                tracker(TrackerEvent::TargetReacquired {
                     after: Span::from_millis(100),
-                },
+                }),
             ),
             event(
                 0,
                 1,
-                Happening::FrameRejected {
+                tracker(TrackerEvent::FrameRejected(FrameRejection::Replay {
+                    sender: 2,
+                    sequence: 4,
+                    time: at(0),
+                    ago: Span::from_millis(50),
+                })),
+            ),
+            event(0, 1, accepted(2, 0, at(0))),
+            event(
+                0,
+                2,
+                tracker(TrackerEvent::BearingRefused {
+                    robot: 1,
+                    time: at(0),
+                    outcome: BearingOutcome::Gated,
+                }),
+            ),
+            event(
+                0,
+                2,
+                tracker(TrackerEvent::NoFix {
+                    time: at(0),
+                    reason: NoFix::BeyondRange {
+                        range_m: 1.0,
+                        limit_m: 0.3,
+                    },
+                }),
+            ),
+            event(
+                0,
+                2,
+                tracker(TrackerEvent::NoFix {
+                    time: at(0),
+                    reason: NoFix::NotFinite,
+                }),
+            ),
+        ];
+        // The same events as a record of format 4 holds them, their reasons text.
+        let earlier = |what| Happening::Earlier(what);
+        let earlier_events = [
+            event(
+                0,
+                2,
+                earlier(legacy::Happening::TargetLost { reason: "x".into() }),
+            ),
+            event(
+                0,
+                2,
+                earlier(legacy::Happening::TargetReacquired {
+                    after: Span::from_millis(100),
+                }),
+            ),
+            event(
+                0,
+                1,
+                earlier(legacy::Happening::FrameRejected {
                     why: Rejection::Replay,
                     reason: "replay".into(),
-                },
+                }),
             ),
             event(
                 0,
                 1,
-                Happening::FrameAccepted {
+                earlier(legacy::Happening::FrameAccepted {
                     sender: 2,
                     sequence: 0,
                     stamp: at(0),
-                },
+                }),
             ),
             event(
                 0,
                 2,
-                Happening::BearingRefused {
+                earlier(legacy::Happening::BearingRefused {
                     from: 1,
                     bearing_time: at(0),
                     reason: "gate".into(),
-                },
+                }),
             ),
             event(
                 0,
                 2,
-                Happening::FixRefused {
+                earlier(legacy::Happening::FixRefused {
                     fix_time: at(0),
                     reason: "1 m away".into(),
-                },
+                }),
             ),
             event(
                 0,
                 2,
-                Happening::NoFix {
+                earlier(legacy::Happening::NoFix {
                     fix_time: at(0),
                     reason: "parallel".into(),
-                },
+                }),
             ),
-        ]);
+        ];
+        let mut earlier_entries = entries.clone();
+        earlier_entries.extend(earlier_events);
+        entries.extend(events);
+        assert_eq!(summarise(&earlier_entries), summarise(&entries));
         let summary = summarise(&entries);
         assert_eq!(
             (
@@ -1147,17 +1225,7 @@ mod tests {
     fn frame_ages_are_the_cycle_s_time_less_the_stamp() {
         // Ten frames taken at tick 10, stamped at ticks 10, 9, ... 1.
         let entries: Vec<Entry> = (1..=10)
-            .map(|stamp| {
-                event(
-                    10,
-                    1,
-                    Happening::FrameAccepted {
-                        sender: 2,
-                        sequence: stamp as u8,
-                        stamp: at(stamp),
-                    },
-                )
-            })
+            .map(|stamp| event(10, 1, accepted(2, stamp as u8, at(stamp))))
             .collect();
         let summary = summarise(&entries);
         let robot = &summary.robots[0];

@@ -22,7 +22,7 @@ use crate::metrics::{Summary, SummaryBuilder};
 use run_record::OutputError;
 use run_record::dir::CONFIG_FILE;
 use run_record::file::RECORD_FILE;
-use run_record::{Entry, Happening, Header, RecordError, RecordReader, Sink, Source, Truth};
+use run_record::{Entry, Header, RecordError, RecordReader, Sink, Source, Truth};
 use truth::{TruthError, TruthTable};
 
 #[derive(Debug, Error)]
@@ -404,11 +404,7 @@ pub fn map_times(entry: Entry, map: impl Fn(Time) -> Time) -> Entry {
         }
         Entry::Event(mut e) => {
             e.time = map(e.time);
-            match &mut e.what {
-                Happening::NoFix { fix_time, .. } => *fix_time = map(*fix_time),
-                Happening::FrameAccepted { stamp, .. } => *stamp = map(*stamp),
-                _ => {}
-            }
+            e.what.map_times(map);
             Entry::Event(e)
         }
         Entry::Truth(mut t) => {

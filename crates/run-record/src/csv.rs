@@ -86,32 +86,7 @@ fn push_xyh(line: &mut String, pose: Option<Xyh>) {
 
 /// The event text of a record entry, for the CSV's last column.
 pub fn event_text(what: &Happening) -> Option<String> {
-    Some(match what {
-        Happening::Planned { index } => format!("event {index} planned"),
-        Happening::Held { index } => format!("event {index} held: no usable estimate"),
-        Happening::TargetLost { reason } => format!("target lost: {reason}"),
-        Happening::TargetReacquired { after } => format!("target reacquired after {after}"),
-        Happening::NoFix { fix_time, reason } => format!("no fix at {fix_time}: {reason}"),
-        Happening::FixRefused { fix_time, reason } => {
-            format!("fix at {fix_time} refused: {reason}")
-        }
-        Happening::FrameRejected { reason, .. } => format!("frame rejected: {reason}"),
-        Happening::TeammatesSilent { reason, .. }
-        | Happening::TeammateClockAhead { reason, .. }
-        | Happening::BearingRefused { reason, .. }
-        | Happening::Searching { reason } => reason.clone(),
-        Happening::LinkDown { reason } => format!("link down, wheels stopped: {reason}"),
-        Happening::LinkBack {
-            after,
-            missed_cycles,
-        } => format!("link back after {after} ({missed_cycles} cycles missed)"),
-        Happening::LinkReport(_) => return None,
-        Happening::FramesUnauthenticated => {
-            "radio frames unauthenticated: the team has no key".to_string()
-        }
-        // One per cycle: the cycle's own columns say enough.
-        Happening::FrameAccepted { .. } => return None,
-    })
+    what.text()
 }
 
 impl CsvExport<std::io::BufWriter<std::fs::File>> {
@@ -339,7 +314,7 @@ mod tests {
                     sigma_rad: 0.01,
                 },
                 None => Bearing::NotSeen {
-                    reason: "flat".into(),
+                    reason: Some(tracker_core::bearing::NoTarget::Saturated),
                 },
             },
             estimate: None,
@@ -400,9 +375,10 @@ mod tests {
             Entry::Event(Event {
                 robot: 1,
                 time: t1,
-                what: Happening::TargetLost {
+                // Text with quotes in it, as an earlier record may hold.
+                what: Happening::Earlier(crate::legacy::Happening::TargetLost {
                     reason: "say \"no\"".into(),
-                },
+                }),
             }),
         ]
     }

@@ -7,15 +7,17 @@
 //! log text. The file format (`record.bin`) is in [`crate::file`].
 
 use serde::{Deserialize, Serialize};
+use tracker_core::bearing::NoTarget;
 use tracker_core::estimation::NoFix;
 use tracker_core::geometry::Pose;
+use tracker_core::robot::ErrorKind;
 use tracker_core::time::{Span, Time};
 use tracker_core::tracker::{FrameRejection, StepOutput, TrackerEvent};
 
-use crate::{Expectation, RecordError, Sink};
+use crate::{Expectation, RecordError, Sink, legacy};
 
 /// Bumped whenever an entry changes shape; a reader refuses other versions.
-pub const FORMAT_VERSION: u32 = 5;
+pub const FORMAT_VERSION: u32 = 6;
 
 /// Which backend made the record.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -60,13 +62,10 @@ pub fn xyh(pose: &Pose) -> Xyh {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Bearing {
     /// Relative bearing alpha and the noise the tracker assumes for it.
-    Seen {
-        alpha_rad: f64,
-        sigma_rad: f64,
-    },
-    NotSeen {
-        reason: String,
-    },
+    Seen { alpha_rad: f64, sigma_rad: f64 },
+    /// Why the scan gave no bearing (None in records of formats 1 to 5, which said it
+    /// as text).
+    NotSeen { reason: Option<NoTarget> },
 }
 
 /// A target estimate; the covariance (xx, xy, yy in m^2) where the estimator has one.
@@ -117,46 +116,16 @@ pub struct Plan {
     pub predicted_target: Xy,
 }
 
-/// Something that happened, as data.
+/// Something that happened, as data: what a robot's tracker reported, as it reported
+/// it, or what its serial link went through.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Happening {
-    Planned {
-        index: i64,
-    },
-    Held {
-        index: i64,
-    },
-    TargetLost {
-        reason: String,
-    },
-    TargetReacquired {
-        after: Span,
-    },
-    NoFix {
-        fix_time: Time,
-        reason: String,
-    },
-    FrameAccepted {
-        sender: u8,
-        sequence: u8,
-        stamp: Time,
-    },
-    FrameRejected {
-        why: Rejection,
-        reason: String,
-    },
-    /// No frame came from `missing` in the run's first `after`; `strangers` sent
-    /// frames but are not teammates.
-    TeammatesSilent {
-        missing: Vec<u8>,
-        strangers: Vec<u8>,
-        after: Span,
-        reason: String,
-    },
-    /// A cycle failed on the serial link: the wheels were commanded to stop and the
-    /// link is being brought back.
+    Tracker(TrackerEvent),
+    /// A cycle failed on the serial link with a robot error of this kind (None: not
+    /// a robot's error): the wheels were commanded to stop and the link is being
+    /// brought back.
     LinkDown {
-        reason: String,
+        kind: Option<ErrorKind>,
     },
     /// The link answers again after `after`; `missed_cycles` control slots went by.
     LinkBack {
@@ -165,29 +134,129 @@ pub enum Happening {
     },
     /// What the serial link went through over the whole run (the run's last entry).
     LinkReport(LinkCounts),
-    /// The robot searches for the target it does not see (`reason` says on what).
-    Searching {
-        reason: String,
-    },
-    /// A fix lay beyond the camera's range from a robot that made it and was refused.
-    FixRefused {
-        fix_time: Time,
-        reason: String,
-    },
-    /// The filter refused robot `from`'s bearing taken at `bearing_time`.
-    BearingRefused {
-        from: u8,
-        bearing_time: Time,
-        reason: String,
-    },
-    /// The team has no radio key: the frames are unauthenticated (format 4 on).
+    /// An event of a record of formats 1 to 5, as it was recorded (its reasons text).
+    Earlier(legacy::Happening),
+}
+
+/// What kind of thing happened, whatever the record's format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EventKind {
+    Planned,
+    Held,
+    TargetLost,
+    TargetReacquired,
+    Searching,
+    BearingRefused,
+    /// Bearings that did not triangulate.
+    NoFix,
+    /// A fix beyond the camera's range from a robot that made it.
+    FixRefused,
+    FrameAccepted,
+    FrameRejected(Rejection),
+    TeammatesSilent,
     FramesUnauthenticated,
-    /// Teammate `sender`'s clock runs at least `ahead` of this robot's (format 4 on).
-    TeammateClockAhead {
-        sender: u8,
-        ahead: Span,
-        reason: String,
-    },
+    TeammateClockAhead,
+    LinkDown,
+    LinkBack,
+    LinkReport,
+}
+
+impl Happening {
+    pub fn kind(&self) -> EventKind {
+        match self {
+            Happening::Tracker(event) => match event {
+                TrackerEvent::Planned { .. } => EventKind::Planned,
+                TrackerEvent::Held { .. } => EventKind::Held,
+                TrackerEvent::TargetLost { .. } => EventKind::TargetLost,
+                TrackerEvent::TargetReacquired { .. } => EventKind::TargetReacquired,
+                TrackerEvent::Searching { .. } => EventKind::Searching,
+                TrackerEvent::BearingRefused { .. } => EventKind::BearingRefused,
+                TrackerEvent::NoFix {
+                    reason: NoFix::BeyondRange { .. },
+                    ..
+                } => EventKind::FixRefused,
+                TrackerEvent::NoFix { .. } => EventKind::NoFix,
+                TrackerEvent::FrameAccepted { .. } => EventKind::FrameAccepted,
+                TrackerEvent::FrameRejected(rejection) => {
+                    EventKind::FrameRejected(rejection.into())
+                }
+                TrackerEvent::TeammatesSilent { .. } => EventKind::TeammatesSilent,
+                TrackerEvent::FramesUnauthenticated => EventKind::FramesUnauthenticated,
+                TrackerEvent::TeammateClockAhead { .. } => EventKind::TeammateClockAhead,
+            },
+            Happening::LinkDown { .. } => EventKind::LinkDown,
+            Happening::LinkBack { .. } => EventKind::LinkBack,
+            Happening::LinkReport(_) => EventKind::LinkReport,
+            Happening::Earlier(earlier) => earlier.kind(),
+        }
+    }
+
+    /// An accepted frame's sender, sequence number and time stamp.
+    pub fn accepted_frame(&self) -> Option<(u8, u8, Time)> {
+        match self {
+            Happening::Tracker(TrackerEvent::FrameAccepted {
+                sender,
+                sequence,
+                stamp,
+            })
+            | Happening::Earlier(legacy::Happening::FrameAccepted {
+                sender,
+                sequence,
+                stamp,
+            }) => Some((*sender, *sequence, *stamp)),
+            _ => None,
+        }
+    }
+
+    pub fn link_report(&self) -> Option<&LinkCounts> {
+        match self {
+            Happening::LinkReport(counts)
+            | Happening::Earlier(legacy::Happening::LinkReport(counts)) => Some(counts),
+            _ => None,
+        }
+    }
+
+    /// Moves the times the event names (a fix's bearings, a frame's stamp) by `map`:
+    /// robot clocks put on one.
+    pub fn map_times(&mut self, map: impl Fn(Time) -> Time) {
+        match self {
+            Happening::Tracker(TrackerEvent::NoFix { time, .. })
+            | Happening::Tracker(TrackerEvent::FrameAccepted { stamp: time, .. })
+            | Happening::Earlier(legacy::Happening::NoFix { fix_time: time, .. })
+            | Happening::Earlier(legacy::Happening::FrameAccepted { stamp: time, .. }) => {
+                *time = map(*time);
+            }
+            _ => {}
+        }
+    }
+
+    /// The event in words (the CSV's and the viewer's), or None for those that say
+    /// nothing the cycle's own columns do not (an accepted frame, the link's report).
+    pub fn text(&self) -> Option<String> {
+        Some(match self {
+            Happening::Tracker(event) => match event {
+                TrackerEvent::NoFix {
+                    time,
+                    reason: reason @ NoFix::BeyondRange { .. },
+                } => format!("fix at {time} refused: {reason}"),
+                TrackerEvent::FramesUnauthenticated => {
+                    "radio frames unauthenticated: the team has no key".to_string()
+                }
+                TrackerEvent::FrameAccepted { .. } => return None,
+                other => other.to_string(),
+            },
+            Happening::LinkDown { kind } => match kind {
+                Some(kind) => format!("link down, wheels stopped: {kind:?}"),
+                None => "link down, wheels stopped".to_string(),
+            },
+            Happening::LinkBack {
+                after,
+                missed_cycles,
+            } => format!("link back after {after} ({missed_cycles} cycles missed)"),
+            Happening::LinkReport(_) => return None,
+            Happening::Earlier(earlier) => return earlier.text(),
+        })
+    }
 }
 
 /// A hardware run's serial link, counted: what failed, and how it was recovered.
@@ -310,72 +379,6 @@ impl Entry {
     }
 }
 
-impl From<&TrackerEvent> for Happening {
-    fn from(event: &TrackerEvent) -> Self {
-        match event {
-            TrackerEvent::Planned { index } => Happening::Planned { index: *index },
-            TrackerEvent::Held { index } => Happening::Held { index: *index },
-            TrackerEvent::TargetLost { reason } => Happening::TargetLost {
-                reason: reason.to_string(),
-            },
-            TrackerEvent::TargetReacquired { after } => {
-                Happening::TargetReacquired { after: *after }
-            }
-            TrackerEvent::NoFix {
-                time,
-                reason: reason @ NoFix::BeyondRange { .. },
-            } => Happening::FixRefused {
-                fix_time: *time,
-                reason: reason.to_string(),
-            },
-            TrackerEvent::NoFix { time, reason } => Happening::NoFix {
-                fix_time: *time,
-                reason: reason.to_string(),
-            },
-            TrackerEvent::FrameAccepted {
-                sender,
-                sequence,
-                stamp,
-            } => Happening::FrameAccepted {
-                sender: *sender,
-                sequence: *sequence,
-                stamp: *stamp,
-            },
-            TrackerEvent::FrameRejected(rejection) => Happening::FrameRejected {
-                why: rejection.into(),
-                reason: rejection.to_string(),
-            },
-            TrackerEvent::Searching { .. } => Happening::Searching {
-                reason: event.to_string(),
-            },
-            TrackerEvent::BearingRefused { robot, time, .. } => Happening::BearingRefused {
-                from: *robot,
-                bearing_time: *time,
-                reason: event.to_string(),
-            },
-            TrackerEvent::FramesUnauthenticated => Happening::FramesUnauthenticated,
-            TrackerEvent::TeammateClockAhead { sender, ahead, .. } => {
-                Happening::TeammateClockAhead {
-                    sender: *sender,
-                    ahead: *ahead,
-                    reason: event.to_string(),
-                }
-            }
-            TrackerEvent::TeammatesSilent {
-                missing,
-                strangers,
-                after,
-                ..
-            } => Happening::TeammatesSilent {
-                missing: missing.as_slice().to_vec(),
-                strangers: strangers.as_slice().to_vec(),
-                after: *after,
-                reason: event.to_string(),
-            },
-        }
-    }
-}
-
 /// Records one robot's cycle: the cycle, then its fixes, its plan and its events.
 pub fn record_cycle(
     sink: &mut impl Sink,
@@ -390,7 +393,7 @@ pub fn record_cycle(
             sigma_rad,
         },
         Err(reason) => Bearing::NotSeen {
-            reason: reason.to_string(),
+            reason: Some(reason),
         },
     };
     sink.record(&Entry::Cycle(Cycle {
@@ -436,7 +439,7 @@ pub fn record_cycle(
         sink.record(&Entry::Event(Event {
             robot,
             time,
-            what: event.into(),
+            what: Happening::Tracker(event.clone()),
         }))?;
     }
     Ok(())

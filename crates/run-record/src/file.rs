@@ -1,6 +1,7 @@
 //! `record.bin`: the record as a file, written as the run goes.
 //!
-//! Format 5 (written now): the 8 bytes `KTREC\0\0\x05`, then blocks. A block is a
+//! Formats 5 and 6 (6 written now): the 8 bytes `KTREC\0\0` and the format's
+//! number, then blocks. A block is a
 //! 20-byte head (the payload's length, the block's index from 0, the record's id, and
 //! a CRC-32C of the index, the id and the payload, each little-endian) and its
 //! payload: frames, each the frame's length (4 bytes), its kind (1 byte: 0 an entry,
@@ -18,6 +19,9 @@
 //!
 //! Formats 1 to 4 (read still): `KTREC\0\0\x01`, then one frame per entry, the
 //! entry's length (4 bytes) then the entry, with no checksum and no end.
+//!
+//! Formats 1 to 5 hold the entries of [`legacy`] (events with their reasons as text);
+//! format 6 holds today's, with the tracker's events as it typed them.
 
 use std::fs::File;
 use std::io::{BufReader, ErrorKind, Read, Write};
@@ -26,13 +30,15 @@ use std::path::{Path, PathBuf};
 use crc::{CRC_32_ISCSI, CRC_64_ECMA_182, Crc};
 use serde::{Deserialize, Serialize};
 
-use crate::{Entry, FORMAT_VERSION, Header, Sink};
+use crate::{Entry, FORMAT_VERSION, Header, Sink, legacy};
 
 /// The oldest record format this program still reads.
 const OLDEST_READABLE_FORMAT: u32 = 1;
 
-/// The file's first bytes: a name and the framing's version.
-const MAGIC: [u8; 8] = *b"KTREC\0\0\x05";
+/// The file's first bytes: a name and the format's number.
+const MAGIC: [u8; 8] = *b"KTREC\0\0\x06";
+/// The first format of blocks, whose entries were still those of [`legacy`].
+const FIRST_BLOCK_FORMAT: u32 = 5;
 /// The framing's version byte of formats 1 to 4: one frame per entry, no blocks.
 const LEGACY_FRAMING: u8 = 1;
 /// Largest entry accepted on reading: far above any real one, so a corrupt length
@@ -268,12 +274,22 @@ impl postcard::ser_flavors::Flavor for Append<'_> {
 /// A whole record as the file holds it: magic bytes, then the entries in one block,
 /// ended as completed.
 pub fn encode_record(entries: &[Entry]) -> Result<Vec<u8>, RecordError> {
+    let header_first = matches!(entries.first(), Some(Entry::Header(_)));
+    encode_blocks(MAGIC[7], entries, header_first)
+}
+
+/// Magic bytes of `format`, then `entries` (`header_first`: the first is the header,
+/// which gives the record its id) in one block, ended as completed.
+fn encode_blocks(
+    format: u8,
+    entries: &[impl Serialize],
+    header_first: bool,
+) -> Result<Vec<u8>, RecordError> {
     let mut payload = Vec::new();
     let mut id = 0;
-    for entry in entries {
-        let start = payload.len();
-        encode_entry(entry, &mut payload)?;
-        if let (0, Entry::Header(_)) = (start, entry) {
+    for (index, entry) in entries.iter().enumerate() {
+        encode_frame(ENTRY_FRAME, entry, &mut payload)?;
+        if index == 0 && header_first {
             id = CRC64.checksum(&payload);
         }
     }
@@ -283,6 +299,7 @@ pub fn encode_record(entries: &[Entry]) -> Result<Vec<u8>, RecordError> {
     };
     encode_frame(END_FRAME, &end, &mut payload)?;
     let mut bytes = MAGIC.to_vec();
+    bytes[7] = format;
     bytes.extend_from_slice(&block_head(&payload, 0, id));
     bytes.extend_from_slice(&payload);
     Ok(bytes)
@@ -333,6 +350,8 @@ pub struct RecordReader<R> {
     input: R,
     /// Formats 1 to 4: one frame per entry, no blocks.
     legacy: bool,
+    /// Formats 1 to 5: the entries of [`legacy`].
+    earlier_entries: bool,
     /// Where the next unread byte of the file is.
     offset: u64,
     index: u64,
@@ -383,7 +402,8 @@ impl<R: Read> RecordReader<R> {
         }
         let found = u32::from(magic[7]);
         let legacy = magic[7] == LEGACY_FRAMING;
-        if !(legacy || found == FORMAT_VERSION) || found < OLDEST_READABLE_FORMAT {
+        let blocks = (FIRST_BLOCK_FORMAT..=FORMAT_VERSION).contains(&found);
+        if !(legacy || blocks) || found < OLDEST_READABLE_FORMAT {
             return Err(RecordError::Version {
                 path: path.to_path_buf(),
                 found,
@@ -393,6 +413,7 @@ impl<R: Read> RecordReader<R> {
             path: path.to_path_buf(),
             input,
             legacy,
+            earlier_entries: found < FORMAT_VERSION,
             offset: MAGIC.len() as u64,
             index: 0,
             buffer: Vec::new(),
@@ -545,8 +566,12 @@ impl<R: Read> RecordReader<R> {
         self.in_block += 4 + length;
         match kind {
             ENTRY_FRAME => {
-                let entry: Entry =
-                    postcard::from_bytes(value).map_err(|e| self.corrupt(e.to_string()))?;
+                let entry = if self.earlier_entries {
+                    postcard::from_bytes::<legacy::Entry>(value).map(Entry::from)
+                } else {
+                    postcard::from_bytes::<Entry>(value)
+                }
+                .map_err(|e| self.corrupt(e.to_string()))?;
                 self.index += 1;
                 Ok(Some(entry))
             }
@@ -594,10 +619,11 @@ impl<R: Read> RecordReader<R> {
             self.truncated = true;
             return Ok(None);
         }
-        let entry = postcard::from_bytes(&self.buffer).map_err(|e| self.corrupt(e.to_string()))?;
+        let entry: legacy::Entry =
+            postcard::from_bytes(&self.buffer).map_err(|e| self.corrupt(e.to_string()))?;
         self.offset += 4 + u64::from(length);
         self.index += 1;
-        Ok(Some(entry))
+        Ok(Some(entry.into()))
     }
 
     /// The header, which must be the first entry.
@@ -627,6 +653,7 @@ mod tests {
     use super::*;
     use crate::{Event, Happening, Truth};
     use tracker_core::time::{Span, Time};
+    use tracker_core::tracker::TrackerEvent;
 
     fn entries() -> Vec<Entry> {
         vec![
@@ -638,9 +665,9 @@ mod tests {
             Entry::Event(Event {
                 robot: 2,
                 time: Time::from_millis(50),
-                what: Happening::TargetReacquired {
+                what: Happening::Tracker(TrackerEvent::TargetReacquired {
                     after: Span::from_millis(300),
-                },
+                }),
             }),
         ]
     }
@@ -803,20 +830,117 @@ mod tests {
         let mut bytes = b"KTREC\0\0\x01".to_vec();
         let mut header = header();
         header.format = 4;
-        for entry in std::iter::once(Entry::Header(header.clone())).chain(entries()) {
-            let encoded = postcard::to_stdvec(&entry).expect("encodes");
+        // As format 4 wrote them: the event's reason as text, and a missing bearing's.
+        let earlier = legacy::Happening::TargetLost {
+            reason: "no target: more than half of the scan is saturated at 255".into(),
+        };
+        let written = [
+            legacy::Entry::Header(header.clone()),
+            legacy::Entry::Truth(Truth {
+                time: Time::from_millis(50),
+                target: [0.1, 0.2],
+                robots: vec![[0.0, 0.0, 1.0]],
+            }),
+            legacy::Entry::Cycle(legacy::Cycle {
+                robot: 1,
+                time: Time::from_millis(50),
+                encoders: [3, 4],
+                odometry: [0.0, 0.0, 1.0],
+                bearing: legacy::Bearing::NotSeen {
+                    reason: "saturated".into(),
+                },
+                estimate: None,
+                reference: None,
+                wheels: [1, 2],
+            }),
+            legacy::Entry::Event(legacy::Event {
+                robot: 2,
+                time: Time::from_millis(50),
+                what: earlier.clone(),
+            }),
+        ];
+        for entry in &written {
+            let encoded = postcard::to_stdvec(entry).expect("encodes");
             bytes.extend_from_slice(&(encoded.len() as u32).to_le_bytes());
             bytes.extend_from_slice(&encoded);
         }
         std::fs::write(&path, &bytes).expect("write");
         let (read_header, back, cut_short) = read(&path).expect("read");
         assert_eq!(read_header, header);
-        assert_eq!(back, entries());
+        let expected: Vec<Entry> = written[1..].iter().cloned().map(Entry::from).collect();
+        assert_eq!(back, expected);
+        let Entry::Event(event) = &back[2] else {
+            panic!("an event: {back:?}")
+        };
+        assert_eq!(event.what, Happening::Earlier(earlier));
+        assert_eq!(event.what.kind(), crate::EventKind::TargetLost);
+        assert_eq!(
+            event.what.text().as_deref(),
+            Some("target lost: no target: more than half of the scan is saturated at 255")
+        );
+        let Entry::Cycle(cycle) = &back[1] else {
+            panic!("a cycle: {back:?}")
+        };
+        assert_eq!(cycle.bearing, crate::Bearing::NotSeen { reason: None });
         assert!(!cut_short, "a format 4 record has no end to miss");
         std::fs::write(&path, &bytes[..bytes.len() - 3]).expect("cut");
         let (_, back, cut_short) = read(&path).expect("read");
         assert!(cut_short);
-        assert_eq!(back.len(), entries().len() - 1);
+        assert_eq!(back.len(), expected.len() - 1);
+    }
+
+    #[test]
+    fn records_of_format_5_read_their_blocks_of_earlier_entries() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join(RECORD_FILE);
+        let mut header = header();
+        header.format = 5;
+        let earlier = legacy::Happening::NoFix {
+            fix_time: Time::from_millis(50),
+            reason: "bearings too close to parallel".into(),
+        };
+        let written = [
+            legacy::Entry::Header(header.clone()),
+            legacy::Entry::Event(legacy::Event {
+                robot: 1,
+                time: Time::from_millis(100),
+                what: earlier.clone(),
+            }),
+        ];
+        let bytes = encode_blocks(5, &written, true).expect("encodes");
+        std::fs::write(&path, &bytes).expect("write");
+        let (read_header, back, cut_short) = read(&path).expect("read");
+        assert_eq!(read_header, header);
+        assert!(!cut_short, "the record has its end");
+        let [Entry::Event(event)] = back.as_slice() else {
+            panic!("one event: {back:?}")
+        };
+        assert_eq!(event.what, Happening::Earlier(earlier));
+        assert_eq!(event.what.kind(), crate::EventKind::NoFix);
+        // The reader goes by the format's number: today's entries do not read as format 5's.
+        let mut today_entries = vec![Entry::Header(read_header.clone())];
+        today_entries.push(Entry::Event(Event {
+            robot: 1,
+            time: Time::from_millis(100),
+            what: Happening::Tracker(TrackerEvent::TargetLost {
+                reason: tracker_core::bearing::NoTarget::Saturated,
+            }),
+        }));
+        let mut today = encode_record(&today_entries).expect("encodes");
+        today[7] = 5;
+        std::fs::write(&path, &today).expect("write");
+        let misread = read(&path).map(|(_, back, _)| back);
+        assert!(
+            misread
+                .as_ref()
+                .map_or(true, |back| back[..] != today_entries[1..]),
+            "typed events read as format 5's: {misread:?}"
+        );
+        // And read back as format 6, they are what was written.
+        today[7] = 6;
+        std::fs::write(&path, &today).expect("write");
+        let (_, back, _) = read(&path).expect("read");
+        assert_eq!(back[..], today_entries[1..]);
     }
 
     #[test]

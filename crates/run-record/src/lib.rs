@@ -11,6 +11,7 @@ pub mod dir;
 mod entry;
 mod expectation;
 pub mod file;
+pub mod legacy;
 mod sink;
 
 pub use dir::OutputError;

@@ -569,9 +569,7 @@ mod tests {
             time: Time::from_millis(time_ms),
             encoders,
             odometry: [0.405, 0.117, 1.2],
-            bearing: run_record::Bearing::NotSeen {
-                reason: "test".into(),
-            },
+            bearing: run_record::Bearing::NotSeen { reason: None },
             estimate: None,
             reference: None,
             wheels: [0, 0],

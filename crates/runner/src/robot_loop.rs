@@ -321,7 +321,6 @@ fn paced_cycles<R: Resync, C: Clock, S: Sink>(
 struct Outage {
     id: u8,
     since: Time,
-    message: String,
 }
 
 impl Outage {
@@ -336,14 +335,12 @@ impl Outage {
             other => other.to_string(),
         };
         tracing::warn!(robot = id, %since, "link down, wheels commanded to stop: {message}");
-        let down = Self { id, since, message };
-        down.record(
-            since,
-            Happening::LinkDown {
-                reason: down.message.clone(),
-            },
-            sink,
-        )?;
+        let down = Self { id, since };
+        let kind = match error {
+            LoopError::Cycle { kind, .. } => *kind,
+            _ => None,
+        };
+        down.record(since, Happening::LinkDown { kind }, sink)?;
         Ok(down)
     }
 
@@ -641,7 +638,7 @@ mod tests {
         // No teammate, so no fix: the events at 0 (the first cycle) and 1.5 s hold.
         assert!(entries.iter().any(|e| matches!(
             e,
-            Entry::Event(ev) if matches!(ev.what, Happening::Held { index: 3 })
+            Entry::Event(ev) if ev.what == Happening::Tracker(TrackerEvent::Held { index: 3 })
         )));
     }
 
@@ -724,7 +721,7 @@ mod tests {
                 (
                     300,
                     Happening::LinkDown {
-                        reason: "test robot failed (Timeout)".into()
+                        kind: Some(ErrorKind::Timeout)
                     }
                 ),
                 (

@@ -12,8 +12,9 @@ use std::sync::OnceLock;
 use eval::metrics::Summary;
 use hal_sim::faults::{Occlusion, Silence};
 use integration_tests::{default_scenario, run};
-use run_record::{Entry, Happening, Rejection, Truth};
+use run_record::{Entry, EventKind, Happening, Rejection, Truth};
 use team_file::TeamFile;
+use tracker_core::tracker::TrackerEvent;
 
 /// One seed for the whole matrix, so the rows differ only by their fault.
 const SEED: u64 = 11;
@@ -229,20 +230,15 @@ fn run_case(case: &Case) -> Row {
                 let Some(index) = index_of(event.robot) else {
                     continue;
                 };
-                match &event.what {
-                    Happening::FrameRejected {
-                        why: Rejection::Replay | Rejection::Stale,
-                        ..
-                    } => row.replays[index] += 1,
-                    Happening::FrameRejected {
-                        why: Rejection::Undecodable,
-                        ..
-                    } => row.undecodable[index] += 1,
-                    Happening::TargetReacquired { after } => {
-                        row.longest_loss_s[index] =
-                            row.longest_loss_s[index].max(after.as_secs_f64())
+                match &event.what.kind() {
+                    EventKind::FrameRejected(Rejection::Replay | Rejection::Stale) => {
+                        row.replays[index] += 1
                     }
+                    EventKind::FrameRejected(Rejection::Undecodable) => row.undecodable[index] += 1,
                     _ => {}
+                }
+                if let Happening::Tracker(TrackerEvent::TargetReacquired { after }) = &event.what {
+                    row.longest_loss_s[index] = row.longest_loss_s[index].max(after.as_secs_f64())
                 }
             }
             Entry::Cycle(cycle) => {

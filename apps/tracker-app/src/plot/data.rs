@@ -8,7 +8,7 @@ use tracker_core::planning::{FormationConfig, Role};
 use tracker_core::tracker::TrackerConfig;
 
 use super::PlotError;
-use run_record::{Bearing, CameraView, Entry, Happening, RecordError, RecordReader, Sink};
+use run_record::{Bearing, CameraView, Entry, EventKind, RecordError, RecordReader, Sink};
 use tracker_core::time::{Span, Time};
 
 /// A point in the plane, metres.
@@ -233,10 +233,7 @@ impl Sink for RunBuilder {
                 }
             }
             Entry::Event(event) => {
-                let at_event = matches!(
-                    event.what,
-                    Happening::Planned { .. } | Happening::Held { .. }
-                );
+                let at_event = matches!(event.what.kind(), EventKind::Planned | EventKind::Held);
                 if let Some(robot) = self.robot(event.robot) {
                     robot.event_tick[row] |= at_event;
                 }
