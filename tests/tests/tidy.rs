@@ -21,6 +21,8 @@ const MAY_DEPEND_ON: &[(&str, &[&str])] = &[
             "tracker-core",
             "khepera-protocol",
             "hal-sim",
+            // It writes its ground truth as a record.
+            "run-record",
             // Its tests drive it with the real driver, from a scenario file.
             "hal-khepera",
             "team-file",

@@ -4,12 +4,11 @@
 //! Prints `robot <radio id>: <device path>` per robot on stdout. The world waits at
 //! time 0 until every robot's port has received a wheel command, `D` (`--start-now` starts it at
 //! once), then runs for `--duration` seconds or until Ctrl-C or SIGTERM. The ground
-//! truth goes to `--truth` as it is sampled, each row flushed. Exit status 0 on
+//! truth goes to `--truth` as it is sampled, a record of one block per sample. Exit status 0 on
 //! success, 2 for bad arguments or scenarios, 1 for failures while running.
 
 use hal_sim::TeamWorld as _;
-use std::fs::File;
-use std::io::{self, BufWriter, Write};
+use std::io::{self, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::mpsc;
@@ -18,7 +17,9 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use clap::Parser;
 use khepera_firmware::faults::DEFAULT_STALL_MS;
-use khepera_firmware::{Emulator, EmulatorConfig, FaultConfig};
+use khepera_firmware::{Emulator, EmulatorConfig, FaultConfig, TruthRecording};
+use run_record::RecordWriter;
+use runner::sim_run::truth_header;
 use team_file::{DEFAULT_SCENARIO, Team};
 
 #[derive(Debug, Parser)]
@@ -48,7 +49,9 @@ struct Cli {
     /// wheel command (D).
     #[arg(long)]
     start_now: bool,
-    /// Write the ground truth here as CSV, a row per 0.1 s of world time, as it goes.
+    /// Write the ground truth here as it goes, a sample per 0.1 s of world time on the
+    /// robots' clock: a record (`tracker-app score RUN_DIR... --truth FILE` scores the
+    /// robots' runs against it, `tracker-app export FILE` writes it as CSV).
     #[arg(long, value_name = "FILE")]
     truth: Option<PathBuf>,
     /// Probability that a reply is garbled.
@@ -175,13 +178,13 @@ fn run(cli: &Cli) -> Result<(), Failure> {
         .build_world(seed)
         .with_context(|| format!("scenario {}", scenario.name))
         .map_err(bad_input)?;
-    // Opened now, so a bad path fails before the run rather than after it.
-    let truth_file = cli
+    // Created now, so a bad path fails before the run rather than after it.
+    let truth_out = cli
         .truth
         .as_ref()
         .map(|path| {
-            File::create(path)
-                .map(|file| (path, file))
+            RecordWriter::create(path)
+                .map(|writer| TruthRecording::new(writer, truth_header(&scenario)))
                 .with_context(|| format!("cannot create truth file {}", path.display()))
         })
         .transpose()
@@ -205,10 +208,9 @@ fn run(cli: &Cli) -> Result<(), Failure> {
         wait_for_ports: !cli.start_now,
         ..EmulatorConfig::default()
     };
-    let truth_out = truth_file.map(|(path, file)| {
+    if let Some(path) = &cli.truth {
         tracing::info!(path = %path.display(), "writing the truth as it goes");
-        Box::new(BufWriter::new(file)) as Box<dyn Write + Send>
-    });
+    }
     let emulator = Emulator::start_recording(world, config, truth_out)
         .context("cannot start the emulator")
         .map_err(Failure::Runtime)?;

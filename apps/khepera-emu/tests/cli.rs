@@ -6,7 +6,9 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use hal_khepera::{KheperaConfig, KheperaRobot, LinkConfig, SerialTransport};
+use run_record::{Entry, Header, RecordReader, Source, Truth};
 use tracker_core::robot::{LinearCamera, Wheels};
+use tracker_core::time::{Span, Time};
 
 const BIN: &str = env!("CARGO_BIN_EXE_khepera-emu");
 
@@ -50,19 +52,28 @@ fn connect(path: &str) -> KheperaRobot<SerialTransport> {
     KheperaRobot::connect(transport, config).expect("the robot answers")
 }
 
-/// Truth rows (after the header) in the file now.
-fn truth_rows(path: &std::path::Path) -> Vec<String> {
-    std::fs::read_to_string(path)
-        .unwrap_or_default()
-        .lines()
-        .skip(1)
-        .map(str::to_string)
-        .collect()
+/// The truth record as the file holds it now: its header once the world started, its
+/// samples, and whether it was ended.
+fn truth_now(path: &std::path::Path) -> (Option<Header>, Vec<Truth>, bool) {
+    let Ok(mut reader) = RecordReader::open(path) else {
+        return (None, Vec::new(), false);
+    };
+    let Ok(header) = reader.header() else {
+        return (None, Vec::new(), false);
+    };
+    let mut samples = Vec::new();
+    while let Ok(Some(entry)) = reader.next_entry() {
+        if let Entry::Truth(truth) = entry {
+            samples.push(truth);
+        }
+    }
+    let ended = reader.end().is_some();
+    (Some(header), samples, ended)
 }
 
 #[test]
 fn cli_announces_the_ports_serves_them_and_writes_the_truth() {
-    let truth = std::env::temp_dir().join(format!("khepera-emu-truth-{}.csv", std::process::id()));
+    let truth = std::env::temp_dir().join(format!("khepera-emu-truth-{}.bin", std::process::id()));
     let (mut child, paths) =
         spawn_emulator(&["--duration", "1.5", "--seed", "3", "--start-now"], &truth);
     let mut robot = connect(&paths[1]);
@@ -70,23 +81,22 @@ fn cli_announces_the_ports_serves_them_and_writes_the_truth() {
     drop(robot);
     let status = child.wait().expect("the binary ends");
     assert!(status.success(), "{status:?}");
-    let csv = std::fs::read_to_string(&truth).expect("the truth file");
+    let (header, samples, ended) = truth_now(&truth);
     let _ = std::fs::remove_file(&truth);
-    let mut rows = csv.lines();
-    assert_eq!(
-        rows.next(),
-        Some(
-            "time_s,clock_s,target_x_m,target_y_m,r1_x_m,r1_y_m,r1_heading_rad,r1_in_view,\
-             r2_x_m,r2_y_m,r2_heading_rad,r2_in_view"
-        )
+    let header = header.expect("the truth's header");
+    assert!(
+        matches!(header.source, Source::EmulatorTruth { .. }),
+        "{header:?}"
     );
-    assert!(rows.count() >= 10, "about 15 samples in 1.5 s");
+    assert_eq!(header.robot_ids, [1, 2]);
+    assert!(samples.len() >= 10, "about 15 samples in 1.5 s");
+    assert!(ended, "a run to its duration ends its record");
 }
 
 #[test]
 fn cli_world_waits_for_every_port_and_a_killed_emulator_keeps_its_truth() {
     let truth = std::env::temp_dir().join(format!(
-        "khepera-emu-paused-truth-{}.csv",
+        "khepera-emu-paused-truth-{}.bin",
         std::process::id()
     ));
     let (mut child, paths) = spawn_emulator(&[], &truth);
@@ -95,12 +105,12 @@ fn cli_world_waits_for_every_port_and_a_killed_emulator_keeps_its_truth() {
     let mut first = connect(&paths[0]);
     let mut second = connect(&paths[1]);
     std::thread::sleep(Duration::from_millis(300));
-    assert!(truth_rows(&truth).is_empty(), "started by a connection");
+    assert!(truth_now(&truth).1.is_empty(), "started by a connection");
     first.stop().expect("D");
     std::thread::sleep(Duration::from_millis(500));
     assert!(
-        truth_rows(&truth).is_empty(),
-        "no sample while the world waits"
+        truth_now(&truth).0.is_none(),
+        "no header, no sample while the world waits"
     );
     assert!(
         child.try_wait().expect("status").is_none(),
@@ -108,44 +118,35 @@ fn cli_world_waits_for_every_port_and_a_killed_emulator_keeps_its_truth() {
     );
     second.stop().expect("D");
     let deadline = Instant::now() + Duration::from_secs(10);
-    while truth_rows(&truth).len() < 4 && Instant::now() < deadline {
+    while truth_now(&truth).1.len() < 4 && Instant::now() < deadline {
         std::thread::sleep(Duration::from_millis(50));
     }
-    // Killed without a chance to clean up: the rows written so far are there.
+    // Killed without a chance to clean up: the samples written so far are there.
     child.kill().expect("killed");
     let _ = child.wait();
     drop((first, second));
-    let rows = truth_rows(&truth);
+    let (header, samples, ended) = truth_now(&truth);
     let _ = std::fs::remove_file(&truth);
-    assert!(rows.len() >= 4, "{rows:?}");
-    let column = |k: usize| -> Vec<f64> {
-        rows.iter()
-            .map(|r| {
-                r.split(',')
-                    .nth(k)
-                    .and_then(|t| t.parse().ok())
-                    .expect("a number")
-            })
-            .collect()
+    assert!(samples.len() >= 4, "{samples:?}");
+    assert!(!ended, "killed, it could not end its record");
+    let Some(Source::EmulatorTruth { world_start }) = header.map(|h| h.source) else {
+        panic!("the truth's header")
     };
-    let (times, clocks) = (column(0), column(1));
-    assert_eq!(times[0], 0.0);
+    assert_eq!(samples[0].time, world_start);
     assert!(
-        times.windows(2).all(|w| (w[1] - w[0] - 0.1).abs() < 1e-9),
-        "a row per 0.1 s of world time from 0: {times:?}"
+        samples
+            .windows(2)
+            .all(|w| w[1].time - w[0].time == Span::from_millis(100)),
+        "a sample per 0.1 s of world time from 0"
     );
-    // The trackers' clock: world time plus when the world started, which was
-    // within the last ten seconds.
+    // The trackers' clock: the world started within the last ten seconds.
     let now_s = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .expect("after 1970")
         .as_secs_f64()
         - tracker_core::time::ROBOT_CLOCK_EPOCH_UNIX_S as f64;
-    let age = now_s - clocks[0];
-    assert!(age > 0.0 && age < 10.0, "started {age} s ago: {clocks:?}");
-    for (time, clock) in times.iter().zip(&clocks) {
-        assert!((clock - clocks[0] - time).abs() < 1e-5, "{time} {clock}");
-    }
+    let age = now_s - (world_start - Time::ZERO).as_secs_f64();
+    assert!(age > 0.0 && age < 10.0, "started {age} s ago");
 }
 
 #[test]

@@ -312,7 +312,9 @@ impl McapExport {
             )?);
         }
         let epoch_nanos = match header.source {
-            Source::Hardware { .. } => CLOCK_EPOCH_UNIX_S * 1_000_000_000,
+            Source::Hardware { .. } | Source::EmulatorTruth { .. } => {
+                CLOCK_EPOCH_UNIX_S * 1_000_000_000
+            }
             Source::Simulation { .. } => 0,
         };
         Ok(Self {

@@ -47,8 +47,8 @@ enum Commands {
     /// Draw the paper's figures (PNG and SVG; PDF with the pdf feature) from a run directory; --animate draws the
     /// run as a GIF.
     Plot(cmd::plot::Args),
-    /// Write a run's record as CSV (run.csv, one row per tick; run_long.csv, one row
-    /// per robot and tick) or as MCAP for Foxglove (run.mcap).
+    /// Write a run's record (or the emulator's truth) as CSV (run.csv, one row per
+    /// tick; run_long.csv, one row per robot and tick) or as MCAP for Foxglove (run.mcap).
     Export(cmd::export::Args),
     /// Print the summary of a run directory's record, or score hardware runs against
     /// the emulator's ground truth.
@@ -58,15 +58,15 @@ enum Commands {
     ///
     /// With --truth FILE: hardware runs, one directory per robot of the team (each
     /// written by `tracker-app --backend khepera --robot-id N`, with its record.bin and
-    /// config.toml), scored against the ground truth CSV that `khepera-emu --truth FILE`
-    /// wrote during those runs. Their records and the truth's clock_s column are on one
-    /// time base, the shared robot clock (seconds since 2023-11-14 22:13:20 UTC), so the
-    /// emulator and the trackers must have run together on this host. The runs are
-    /// merged into the record a simulated run of the team would have: each robot's cycle
-    /// in the control-period slot it ran in, with the truth interpolated at the slot
-    /// (linearly; headings the short way round). Cycles outside the truth's clock range
-    /// are not scored, and the summary says how many. The summary is the simulator's,
-    /// its times world time (the truth's time_s).
+    /// config.toml), scored against the ground truth record that `khepera-emu --truth
+    /// FILE` wrote during those runs. The runs and the truth are on one time base, the
+    /// shared robot clock (seconds since 2023-11-14 22:13:20 UTC), so the emulator and
+    /// the trackers must have run together on this host. The runs are merged into the
+    /// record a simulated run of the team would have: each robot's cycle in the
+    /// control-period slot it ran in, with the truth interpolated at the slot (linearly;
+    /// headings the short way round). Cycles outside the truth's time are not scored,
+    /// and the summary says how many. The summary is the simulator's, its times world
+    /// time (0 when the emulator's world started).
     #[command(after_long_help = cmd::score::EXAMPLE)]
     Score(cmd::score::Args),
     /// Seeded runs in parallel, summarised against the Cramer-Rao bound per variant.

@@ -123,15 +123,37 @@ impl Sink for RunOutputs {
     }
 }
 
-/// Writes the exports of the record in `dir` (`tracker-app export`) and returns the
-/// files written.
-pub fn export(dir: &Path, exports: Exports) -> Result<Vec<PathBuf>, OutputError> {
-    let mut reader = run_record::RecordReader::open(&dir.join(RECORD_FILE))?;
+/// Writes the exports of the record in run directory `path`, or of the record file
+/// `path` (the emulator's truth), beside it (`tracker-app export`), and returns the
+/// files written: a run's as `--csv`/`--mcap` name them, a file's named after it
+/// (`truth.bin`: `truth.csv`, `truth_long.csv`, `truth.mcap`).
+pub fn export(path: &Path, exports: Exports) -> Result<Vec<PathBuf>, OutputError> {
+    let (record, [wide, long, mcap_file]) = if path.is_file() {
+        let named = |suffix: &str| {
+            let stem = path
+                .file_stem()
+                .map_or_else(|| "record".into(), |s| s.to_string_lossy().into_owned());
+            path.with_file_name(format!("{stem}{suffix}"))
+        };
+        (
+            path.to_path_buf(),
+            [named(".csv"), named("_long.csv"), named(".mcap")],
+        )
+    } else {
+        (
+            path.join(RECORD_FILE),
+            [
+                path.join(WIDE_CSV_FILE),
+                path.join(LONG_CSV_FILE),
+                path.join(MCAP_FILE),
+            ],
+        )
+    };
+    let mut reader = run_record::RecordReader::open(&record)?;
     let header = reader.header()?;
     let mut files = Vec::new();
     let mut csv = None;
     if exports.csv {
-        let (wide, long) = (dir.join(WIDE_CSV_FILE), dir.join(LONG_CSV_FILE));
         csv = Some((
             CsvExport::create(&wide, Layout::Wide, &header.robot_ids)?,
             CsvExport::create(&long, Layout::Long, &header.robot_ids)?,
@@ -140,9 +162,8 @@ pub fn export(dir: &Path, exports: Exports) -> Result<Vec<PathBuf>, OutputError>
     }
     let mut mcap = None;
     if exports.mcap {
-        let path = dir.join(MCAP_FILE);
-        mcap = Some(McapExport::create(&path, &header)?);
-        files.push(path);
+        mcap = Some(McapExport::create(&mcap_file, &header)?);
+        files.push(mcap_file);
     }
     while let Some(entry) = reader.next_entry()? {
         if let Some((wide, long)) = &mut csv {

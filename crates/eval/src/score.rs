@@ -41,6 +41,8 @@ pub enum ScoreError {
         "{dir} is a simulated run: it carries its own ground truth (score it alone, without --truth)"
     )]
     Simulated { dir: PathBuf },
+    #[error("{dir} holds the emulator's ground truth, not a robot's run: give it to --truth")]
+    TruthAsRun { dir: PathBuf },
     #[error("{dir} and {other} are runs of different teams: {what}")]
     DifferentTeams {
         dir: PathBuf,
@@ -54,7 +56,7 @@ pub enum ScoreError {
         other: PathBuf,
     },
     #[error(
-        "{truth} has no columns for robot {id} (r{id}_x_m, ...; it has robots {found}): is it the truth of this team's run?"
+        "{truth} has no truth for robot {id} (it has robots {found}): is it the truth of this team's run?"
     )]
     NoTruthColumns {
         id: u8,
@@ -62,7 +64,7 @@ pub enum ScoreError {
         found: String,
     },
     #[error(
-        "no cycle of the runs falls within the truth's time: the runs' cycles are at clock {runs}, {truth} covers {covered} (clock_s); were they recorded together?"
+        "no cycle of the runs falls within the truth's time: the runs' cycles are at clock {runs}, {truth} covers {covered}; were they recorded together?"
     )]
     NoOverlap {
         runs: String,
@@ -128,7 +130,7 @@ impl<E> RobotRun<E> {
     fn robot_id(&self) -> Option<u8> {
         match self.header.source {
             Source::Hardware { robot_id, .. } => Some(robot_id),
-            Source::Simulation { .. } => None,
+            Source::Simulation { .. } | Source::EmulatorTruth { .. } => None,
         }
     }
 }
@@ -165,7 +167,8 @@ pub struct MergeStats {
     pub truncated: Vec<PathBuf>,
     /// The truth's rows with a clock, and the line of a cut last row it ignored.
     pub truth_samples: usize,
-    pub truth_partial_line: Option<usize>,
+    /// The truth record was cut short (a killed emulator).
+    pub truth_cut_short: bool,
 }
 
 impl MergeStats {
@@ -195,10 +198,11 @@ impl MergeStats {
         notes.push(format!(
             "  truth:                {} samples{}",
             self.truth_samples,
-            self.truth_partial_line
-                .map_or(String::new(), |line| format!(
-                    "; its last line ({line}) was cut short and is ignored"
-                ))
+            if self.truth_cut_short {
+                "; the record was cut short (the emulator killed?): scored up to its last whole block"
+            } else {
+                ""
+            }
         ));
         if !self.missing.is_empty() {
             notes.push(format!(
@@ -234,8 +238,10 @@ fn plan<E>(runs: &[RobotRun<E>], truth: &TruthTable) -> Result<Plan, ScoreError>
     let mut by_id: HashMap<u8, usize> = HashMap::new();
     for (index, run) in runs.iter().enumerate() {
         let Some(id) = run.robot_id() else {
-            return Err(ScoreError::Simulated {
-                dir: run.dir.clone(),
+            let dir = run.dir.clone();
+            return Err(match run.header.source {
+                Source::EmulatorTruth { .. } => ScoreError::TruthAsRun { dir },
+                _ => ScoreError::Simulated { dir },
             });
         };
         let differ = |what: String| ScoreError::DifferentTeams {
@@ -480,7 +486,7 @@ impl<'t, E: Entries> Merger<'t, E> {
                 .collect(),
             missing: self.plan.missing.clone(),
             truth_samples: self.truth.samples(),
-            truth_partial_line: self.truth.partial_last_line,
+            truth_cut_short: self.truth.cut_short,
             ..MergeStats::default()
         };
         sink.record(&Entry::Header(self.plan.header.clone()))?;
@@ -685,26 +691,25 @@ mod tests {
         (0..=8).map(|k| cycle(id, k)).collect()
     }
 
-    /// Rows every 0.1 s of world time from world time 0 to 0.3 s, the target moving
-    /// along +y at 3 cm/s; the robots still, `ids` their columns.
+    /// Samples every 0.1 s of world time from world time 0 to 0.3 s, the target moving
+    /// along +y at 3 cm/s; the robots still, `ids` the robots the truth has.
     fn truth_of(ids: &[u8], world0_us: i64) -> TruthTable {
-        let mut text = String::from("time_s,clock_s,target_x_m,target_y_m");
-        for id in ids {
-            text += &format!(",r{id}_x_m,r{id}_y_m,r{id}_heading_rad,r{id}_in_view");
-        }
-        for j in 0..=3 {
-            let t = j as f64 * 0.1;
-            text += &format!(
-                "\n{t:.3},{:.6},0.4,{:.6}",
-                (world0_us as f64 * 1e-6) + t,
-                0.03 * t
-            );
-            for id in ids {
-                text += &format!(",{:.3},-0.2,1.57,1", 0.3 + 0.1 * f64::from(*id));
-            }
-        }
-        text.push('\n');
-        TruthTable::parse(Path::new("truth.csv"), &text).expect("truth")
+        let mut header = runner::sim_run::truth_header(&team());
+        header.robot_ids = ids.to_vec();
+        header.source = Source::EmulatorTruth {
+            world_start: Time::from_micros(world0_us),
+        };
+        let samples = (0..=3)
+            .map(|j| Truth {
+                time: Time::from_micros(world0_us + j * 100_000),
+                target: [0.4, 0.003 * j as f64],
+                robots: ids
+                    .iter()
+                    .map(|&id| [0.3 + 0.1 * f64::from(id), -0.2, 1.57])
+                    .collect(),
+            })
+            .collect();
+        TruthTable::new(Path::new("truth.bin"), &header, samples, false).expect("truth")
     }
 
     fn truth() -> TruthTable {
@@ -841,12 +846,12 @@ mod tests {
             &truth_of(&[1, 3], WORLD0_US),
         );
         assert!(
-            said.contains("truth.csv has no columns for robot 2") && said.contains("[1, 3]"),
+            said.contains("truth.bin has no truth for robot 2") && said.contains("[1, 3]"),
             "{said}"
         );
         // Robot 2 has no run here, but the formation needs its truth all the same.
         let said = refusal(vec![run(1, cycles(1))], &truth_of(&[1], WORLD0_US));
-        assert!(said.contains("no columns for robot 2"), "{said}");
+        assert!(said.contains("no truth for robot 2"), "{said}");
 
         // A truth of an hour later: nothing to score.
         let later = truth_of(&[1, 2], WORLD0_US + 3_600_000_000);

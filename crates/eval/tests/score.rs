@@ -1,7 +1,7 @@
 //! `eval::score::score_runs` against a simulated run of the same world: the
 //! simulator's record split into two hardware-style run directories (one per robot,
 //! on the robot clock, stamped a little after their slots, no truth) and the world's
-//! truth written as `khepera-emu --truth` writes it, every 0.1 s. Scored, they must
+//! truth written as `khepera-emu --truth` writes it (a record), every 0.1 s. Scored, they must
 //! give the simulated run's own summary. (`tracker-app score` on the same files is
 //! tested in the app's tests.)
 
@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use eval::metrics::{Summary, SummaryBuilder};
 use eval::score::{Scored, map_times};
-use khepera_firmware::truth::{TruthSample, write_csv};
+use khepera_firmware::truth::write_truth;
 use run_record::dir::{CONFIG_FILE, RECORD_FILE};
 use run_record::{Entry, RecordWriter, Sink as _, Truth};
 use runner::sim_run::{RunOptions, run_simulation};
@@ -17,7 +17,7 @@ use team_file::Team;
 use tracker_core::time::{Span, Time};
 
 /// World time 0 on the robot clock: a slot of the 50 ms period, some three years after
-/// the clock's epoch, as the emulator's clock_s is.
+/// the clock's epoch, as the emulator's is.
 const WORLD0_US: i64 = 97_000_000_000_000;
 
 /// How late after its slot a robot's loop stamps a cycle: up to 3 ms, varying.
@@ -57,27 +57,26 @@ fn hardware_run(team: &Team, id: u8, entries: &[Entry], dir: &Path) -> Summary {
     summary.finish()
 }
 
-/// The world's truth every `step_us`, as khepera-emu writes it, cut inside a last row as
-/// a killed emulator leaves it.
-fn truth_file(entries: &[Entry], ids: &[u8], step_us: i64, path: &Path) {
-    let samples: Vec<TruthSample> = entries
+/// The world's truth every `step_us`, as khepera-emu writes it (a record on the robot
+/// clock, `late` after the records' clock), cut inside its end as a killed emulator
+/// leaves it.
+fn truth_file(team: &Team, entries: &[Entry], step_us: i64, late: Span, path: &Path) {
+    let samples: Vec<Truth> = entries
         .iter()
         .filter_map(|e| match e {
             Entry::Truth(t) if t.time.as_micros() % step_us == 0 => Some(t),
             _ => None,
         })
-        .map(|t: &Truth| TruthSample {
-            time_s: t.time.as_secs_f64(),
-            clock_s: Some((WORLD0_US + t.time.as_micros()) as f64 * 1e-6),
-            target: t.target,
-            robots: t.robots.clone(),
-            in_view: vec![true; t.robots.len()],
+        .map(|t: &Truth| Truth {
+            time: Time::from_micros(WORLD0_US + t.time.as_micros()) + late,
+            ..t.clone()
         })
         .collect();
-    let mut text = Vec::new();
-    write_csv(&mut text, ids, &samples).expect("csv");
-    text.extend_from_slice(b"30.100,97000030.1000");
-    std::fs::write(path, text).expect("write truth");
+    let world_start = Time::from_micros(WORLD0_US) + late;
+    let header = runner::sim_run::truth_header(team);
+    write_truth(path, header, world_start, &samples).expect("truth written");
+    let bytes = std::fs::read(path).expect("truth");
+    std::fs::write(path, &bytes[..bytes.len() - 3]).expect("cut");
 }
 
 fn close(name: &str, scored: Option<f64>, simulated: Option<f64>, relative: f64) {
@@ -121,47 +120,33 @@ fn hardware_runs_scored_against_their_truth_give_the_simulated_summary() {
         assert_eq!(own.fixes, made, "robot {id}");
         assert_eq!((own.truth_ticks, own.scored_fixes), (0, 0));
     }
-    // At the cycles' own 50 ms, only the file's micrometres stand between the two.
-    let every_tick = dir.path().join("every-tick.csv");
-    truth_file(&entries, &header.robot_ids, 50_000, &every_tick);
+    // At the cycles' own 50 ms, the truth is the simulator's own: the errors agree to
+    // the last digit printed, the bound to its sixth.
+    let every_tick = dir.path().join("every-tick.bin");
+    truth_file(&team, &entries, 50_000, Span::ZERO, &every_tick);
     let exact = eval::score::score_runs(&dirs, &every_tick).expect("scored");
-    agree(&exact, &simulated, 1e-4, 1e-4, 0.0);
+    assert!(exact.stats.truth_cut_short, "the truth's end was cut");
+    agree(&exact, &simulated, 1e-5, 1e-9, 0.0);
     // At the emulator's 0.1 s, half the ticks' truth is interpolated between rows. The
     // positions agree as closely, but the headings wiggle from cycle to cycle (the
     // wheels answer each noisy bearing), which rows 0.1 s apart cannot carry: the
     // bearing errors come out some 5 % lower, and the converged spell may start a tick
     // apart.
-    let truth = dir.path().join("truth.csv");
-    truth_file(&entries, &header.robot_ids, 100_000, &truth);
+    let truth = dir.path().join("truth.bin");
+    truth_file(&team, &entries, 100_000, Span::ZERO, &truth);
     let scored = eval::score::score_runs(&dirs, &truth).expect("scored");
     agree(&scored, &simulated, 1e-3, 0.1, 1.0);
 
     // The agreement is no accident: the same truth half a second off the records'
     // clock scores the fixes against where the target was not.
-    let late = dir.path().join("late.csv");
-    truth_file(&entries, &header.robot_ids, 100_000, &late);
-    let text = std::fs::read_to_string(&late).expect("truth");
-    let shifted: String = text
-        .lines()
-        .map(|line| shift_clock(line, Span::from_millis(500)))
-        .collect::<Vec<_>>()
-        .join("\n");
-    std::fs::write(&late, shifted).expect("write");
+    let late = dir.path().join("late.bin");
+    truth_file(&team, &entries, 100_000, Span::from_millis(500), &late);
     let off = eval::score::score_runs(&dirs, &late).expect("scored");
     let rmse = off.summary.snapshot_rmse_m.expect("scored");
     assert!(
         rmse > 1.5 * simulated.snapshot_rmse_m.expect("scored"),
         "{rmse} against a truth 0.5 s late"
     );
-}
-
-/// A truth row with its clock_s moved by `by` (the header as it is).
-fn shift_clock(line: &str, by: Span) -> String {
-    let mut cells: Vec<String> = line.split(',').map(str::to_string).collect();
-    if let Some(clock) = cells.get(1).and_then(|c| c.parse::<f64>().ok()) {
-        cells[1] = format!("{:.6}", clock + by.as_secs_f64());
-    }
-    cells.join(",")
 }
 
 /// Checks a score against the simulated run's summary: counts exactly, errors within

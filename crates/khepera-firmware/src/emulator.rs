@@ -17,8 +17,8 @@ use tracker_core::time::{ROBOT_CLOCK_EPOCH_UNIX_S, Span, Time};
 
 use crate::faults::{FaultConfig, FaultConfigError};
 use crate::session::{Output, Session};
-use crate::truth;
-pub use crate::truth::TruthSample;
+use crate::truth::{self, TruthRecording};
+use run_record::Truth;
 
 /// Bits on the wire per character (8N2).
 use khepera_protocol::BITS_PER_CHAR;
@@ -74,12 +74,13 @@ pub enum EmuError {
 
 pub struct Emulator {
     world: Arc<Mutex<World>>,
-    truth: Arc<Mutex<Vec<TruthSample>>>,
+    truth: Arc<Mutex<Vec<Truth>>>,
     stop: Arc<AtomicBool>,
     /// Per robot: its port has received a wheel command.
     spoken: Arc<Vec<AtomicBool>>,
-    /// When world time 0 was, once the world runs.
-    started: Arc<Mutex<Option<Instant>>>,
+    /// When world time 0 was, once the world runs: on this machine's clock, and on
+    /// the robots' clock.
+    started: Arc<Mutex<Option<(Instant, Time)>>>,
     threads: Vec<JoinHandle<()>>,
     /// Held open so that a client closing its end does not hang up the master.
     slaves: Vec<TTYPort>,
@@ -115,12 +116,13 @@ impl Emulator {
         Self::start_recording(world, config, None)
     }
 
-    /// [`Emulator::start`], writing the truth to `truth_out` as CSV as it is sampled,
-    /// each row flushed, so a killed emulator leaves the truth up to its last sample.
+    /// [`Emulator::start`], writing the truth to `truth_out` as it is sampled, each
+    /// sample in a block of its own, so a killed emulator leaves the truth up to its
+    /// last sample; the record is ended when the emulator shuts down.
     pub fn start_recording(
         world: World,
         config: EmulatorConfig,
-        truth_out: Option<Box<dyn Write + Send>>,
+        truth_out: Option<TruthRecording>,
     ) -> Result<Emulator, EmuError> {
         if config.baud == 0 {
             return Err(EmuError::Baud(config.baud));
@@ -144,15 +146,7 @@ impl Emulator {
             masters.push(master);
             slaves.push(slave);
         }
-        let truth_out =
-            truth_out.and_then(|mut out| match truth::write_header(&mut out, &radio_ids) {
-                Ok(()) => Some(out),
-                Err(error) => {
-                    tracing::error!(%error, "cannot write the truth; it is kept in memory only");
-                    None
-                }
-            });
-        let truth = Arc::new(Mutex::new(vec![TruthSample::of(&world)]));
+        let truth = Arc::new(Mutex::new(Vec::new()));
         let mut emulator = Emulator {
             world: Arc::new(Mutex::new(world)),
             truth,
@@ -227,7 +221,17 @@ impl Emulator {
 
     /// When world time 0 was: `None` while the world waits for the robots' ports.
     pub fn started(&self) -> Option<Instant> {
-        *lock(&self.started)
+        lock(&self.started).map(|(instant, _)| instant)
+    }
+
+    /// When world time 0 was on the robots' clock, once the world runs.
+    pub fn world_start(&self) -> Option<Time> {
+        lock(&self.started).map(|(_, clock)| clock)
+    }
+
+    /// Per robot: whether the target is in its camera's view in `truth`.
+    pub fn in_view(&self, truth: &Truth) -> Vec<bool> {
+        truth::in_view(&lock(&self.world), truth)
     }
 
     /// The robots (by radio id) whose ports have not received a wheel command yet.
@@ -240,8 +244,9 @@ impl Emulator {
             .collect()
     }
 
-    /// The truth recorded so far, one sample per truth period from time 0.
-    pub fn truth(&self) -> Vec<TruthSample> {
+    /// The truth recorded so far on the robots' clock, one sample per truth period
+    /// from world time 0 (none before the world starts).
+    pub fn truth(&self) -> Vec<Truth> {
         lock(&self.truth).clone()
     }
 
@@ -291,16 +296,26 @@ fn open_pty(robot: u8) -> Result<(TTYPort, TTYPort), EmuError> {
 /// the clock never drifts; a late thread steps several times to catch up.
 struct WorldClock {
     world: Arc<Mutex<World>>,
-    truth: Arc<Mutex<Vec<TruthSample>>>,
-    truth_out: Option<Box<dyn Write + Send>>,
+    truth: Arc<Mutex<Vec<Truth>>>,
+    truth_out: Option<TruthRecording>,
     stop: Arc<AtomicBool>,
     spoken: Arc<Vec<AtomicBool>>,
-    started: Arc<Mutex<Option<Instant>>>,
+    started: Arc<Mutex<Option<(Instant, Time)>>>,
     truth_period: Span,
 }
 
 impl WorldClock {
     fn run(mut self) {
+        self.step_until_stopped();
+        if let Some(recording) = self.truth_out.take() {
+            let path = recording.path().display().to_string();
+            if let Err(error) = recording.end() {
+                tracing::error!(%error, path, "cannot end the truth record");
+            }
+        }
+    }
+
+    fn step_until_stopped(&mut self) {
         // Held at time 0 until every port has heard from its tracker.
         while !self.spoken.iter().all(|s| s.load(Ordering::Relaxed)) {
             if self.stop.load(Ordering::Relaxed) {
@@ -309,18 +324,21 @@ impl WorldClock {
             thread::sleep(STOP_POLL);
         }
         let start = Instant::now();
-        *lock(&self.started) = Some(start);
         // World time 0 on the trackers' clock, so the truth lines up with their records.
-        let clock_zero_s = SystemTime::now()
+        let unix_us = SystemTime::now()
             .duration_since(UNIX_EPOCH)
-            .map_or(0.0, |d| d.as_secs_f64())
-            - ROBOT_CLOCK_EPOCH_UNIX_S as f64;
-        let first = {
-            let mut truth = lock(&self.truth);
-            truth[0].clock_s = Some(clock_zero_s);
-            truth[0].clone()
-        };
-        write_truth(&mut self.truth_out, &first);
+            .map_or(0, |d| i64::try_from(d.as_micros()).unwrap_or(i64::MAX));
+        let epoch_us = (ROBOT_CLOCK_EPOCH_UNIX_S as i64).saturating_mul(1_000_000);
+        let world_start = Time::from_micros(unix_us.saturating_sub(epoch_us));
+        *lock(&self.started) = Some((start, world_start));
+        if let Some(recording) = &mut self.truth_out
+            && let Err(error) = recording.start(world_start)
+        {
+            tracing::error!(%error, "cannot write the truth; it is kept in memory only");
+            self.truth_out = None;
+        }
+        let first = truth::truth_of(&lock(&self.world), world_start);
+        self.keep(first);
         let step_s = lock(&self.world).physics_step().as_secs_f64();
         let mut steps: u64 = 0;
         let mut next_truth = Time::ZERO + self.truth_period;
@@ -331,15 +349,14 @@ impl WorldClock {
             }
             // At least the step whose deadline passed, more if the thread was late.
             let due = ((start.elapsed().as_secs_f64() / step_s).floor() as u64).max(steps + 1);
-            let mut world = lock(&self.world);
+            let shared = Arc::clone(&self.world);
+            let mut world = lock(&shared);
             while steps < due {
                 world.step();
                 steps += 1;
                 if world.now() >= next_truth {
-                    let mut sample = TruthSample::of(&world);
-                    sample.clock_s = Some(clock_zero_s + sample.time_s);
-                    write_truth(&mut self.truth_out, &sample);
-                    lock(&self.truth).push(sample);
+                    let sample = truth::truth_of(&world, world_start + (world.now() - Time::ZERO));
+                    self.keep(sample);
                     while next_truth <= world.now() {
                         next_truth = next_truth + self.truth_period;
                     }
@@ -349,14 +366,17 @@ impl WorldClock {
     }
 }
 
-/// Appends a row to the truth file, if there is one; a failed write is reported once
-/// and the truth is kept in memory only.
-fn write_truth(truth_out: &mut Option<Box<dyn Write + Send>>, sample: &TruthSample) {
-    if let Some(out) = truth_out.as_mut()
-        && let Err(error) = truth::write_row(out, sample)
-    {
-        tracing::error!(%error, "cannot write the truth; it is kept in memory only");
-        *truth_out = None;
+impl WorldClock {
+    /// Keeps a sample, and writes it to the truth record if there is one; a failed
+    /// write is reported once and the truth is kept in memory only.
+    fn keep(&mut self, sample: Truth) {
+        if let Some(recording) = &mut self.truth_out
+            && let Err(error) = recording.sample(&sample)
+        {
+            tracing::error!(%error, "cannot write the truth; it is kept in memory only");
+            self.truth_out = None;
+        }
+        lock(&self.truth).push(sample);
     }
 }
 

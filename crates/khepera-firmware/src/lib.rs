@@ -12,7 +12,7 @@
 //! - [`session`]: one robot's byte stream: line framing, answers, injected faults.
 //! - [`faults`]: the faults, random (seeded) or scripted per reply.
 //! - [`emulator`]: the world in real time, one pty and thread per robot.
-//! - [`truth`]: the ground truth the emulator records, and its CSV.
+//! - [`truth`]: the ground truth the emulator records, as a record.
 //!
 //! The wire format is the `khepera-protocol` codec's alone; physics is `hal-sim`'s.
 
@@ -29,4 +29,4 @@ pub use faults::{Fault, FaultConfig, FaultConfigError, FaultInjector};
 pub use firmware::Firmware;
 pub use inbox::TimedInbox;
 pub use session::{Output, Session};
-pub use truth::TruthSample;
+pub use truth::TruthRecording;

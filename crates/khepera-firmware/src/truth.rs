@@ -1,115 +1,145 @@
-//! Ground truth recorded while the emulator runs, and its CSV form.
+//! The emulator's ground truth: the world read off as the record's [`Truth`], stamped
+//! on the robots' clock so that it lines up with their records, and written as a record
+//! (`tracker-app score` reads it with the same reader as the runs).
 
-use std::io::{self, Write};
+use std::path::Path;
 
 use hal_sim::World;
+use run_record::{Header, RecordError, RecordWriter, RunOutcome, Sink, Source, Truth};
+use tracker_core::geometry::{Point2, Pose};
+use tracker_core::time::Time;
 
-/// The world at one instant: for evaluating a tracker run against the emulator.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TruthSample {
-    /// World time: 0 when the world started.
-    pub time_s: f64,
-    /// The same instant on the trackers' shared robot clock (seconds since
-    /// `ROBOT_CLOCK_EPOCH_UNIX_S`), once the world has started.
-    pub clock_s: Option<f64>,
-    /// Target position (x, y) in metres.
-    pub target: [f64; 2],
-    /// Per robot in world order: x and y in metres, heading in radians.
-    pub robots: Vec<[f64; 3]>,
-    /// Per robot: whether the target is geometrically in its camera's view.
-    pub in_view: Vec<bool>,
-}
-
-impl TruthSample {
-    /// Reads the truth off the world now.
-    pub fn of(world: &World) -> Self {
-        let target = world.target_position();
-        let poses: Vec<_> = (0..world.robot_count())
-            .map(|i| world.true_pose(i))
-            .collect();
-        Self {
-            time_s: world.time_s(),
-            clock_s: None,
-            target: [target.x, target.y],
-            robots: poses.iter().map(|p| [p.x(), p.y(), p.heading]).collect(),
-            in_view: poses
-                .iter()
-                .map(|p| world.config().camera.in_view(p, &target))
-                .collect(),
-        }
+/// The world now, stamped `clock`: the same instant on the robots' clock.
+pub fn truth_of(world: &World, clock: Time) -> Truth {
+    let target = world.target_position();
+    Truth {
+        time: clock,
+        target: [target.x, target.y],
+        robots: (0..world.robot_count())
+            .map(|i| {
+                let pose = world.true_pose(i);
+                [pose.x(), pose.y(), pose.heading]
+            })
+            .collect(),
     }
 }
 
-/// Writes `time_s,clock_s,target_x_m,target_y_m,r<id>_x_m,r<id>_y_m,r<id>_heading_rad,
-/// r<id>_in_view,...` then one row per sample; in-view is 0 or 1, and `clock_s` (the
-/// trackers' clock, to line the truth up with their records) is empty until the world
-/// starts.
-pub fn write_csv(mut out: impl Write, radio_ids: &[u8], samples: &[TruthSample]) -> io::Result<()> {
-    write_header(&mut out, radio_ids)?;
+/// Per robot of `truth`: whether the target is geometrically in its camera's view in
+/// `world`'s camera (no noise: what the camera should see).
+pub fn in_view(world: &World, truth: &Truth) -> Vec<bool> {
+    let target = Point2::new(truth.target[0], truth.target[1]);
+    truth
+        .robots
+        .iter()
+        .map(|&[x, y, heading]| {
+            world
+                .config()
+                .camera
+                .in_view(&Pose::new(x, y, heading), &target)
+        })
+        .collect()
+}
+
+/// A truth record as it is written: its header (the team's; its source becomes
+/// [`Source::EmulatorTruth`] when the world starts), then each sample, each in a block
+/// of its own, so a killed emulator leaves the truth up to its last sample.
+pub struct TruthRecording {
+    writer: RecordWriter,
+    header: Header,
+}
+
+impl TruthRecording {
+    /// `writer` freshly created; `header` the team's (see `runner::truth_header`).
+    pub fn new(writer: RecordWriter, header: Header) -> Self {
+        Self { writer, header }
+    }
+
+    pub fn path(&self) -> &Path {
+        self.writer.path()
+    }
+
+    /// Writes the header: world time 0 was `world_start` on the robots' clock.
+    pub fn start(&mut self, world_start: Time) -> Result<(), RecordError> {
+        let mut header = self.header.clone();
+        header.source = Source::EmulatorTruth { world_start };
+        self.writer.record(&run_record::Entry::Header(header))?;
+        self.writer.flush()
+    }
+
+    pub fn sample(&mut self, truth: &Truth) -> Result<(), RecordError> {
+        self.writer
+            .record(&run_record::Entry::Truth(truth.clone()))?;
+        self.writer.flush()
+    }
+
+    /// Ends the record: the emulator stopped when its owner said.
+    pub fn end(mut self) -> Result<(), RecordError> {
+        self.writer.end(RunOutcome::Completed)
+    }
+}
+
+/// Writes a whole truth record at `path`: the rehearsal's, as the emulator writes its
+/// own.
+pub fn write_truth(
+    path: &Path,
+    header: Header,
+    world_start: Time,
+    samples: &[Truth],
+) -> Result<(), RecordError> {
+    let mut recording = TruthRecording::new(RecordWriter::create(path)?, header);
+    recording.start(world_start)?;
     for sample in samples {
-        write_row(&mut out, sample)?;
+        recording.sample(sample)?;
     }
-    Ok(())
-}
-
-/// The CSV's header line, flushed.
-pub fn write_header(out: &mut impl Write, radio_ids: &[u8]) -> io::Result<()> {
-    let mut header = String::from("time_s,clock_s,target_x_m,target_y_m");
-    for id in radio_ids {
-        header.push_str(&format!(
-            ",r{id}_x_m,r{id}_y_m,r{id}_heading_rad,r{id}_in_view"
-        ));
-    }
-    writeln!(out, "{header}")?;
-    out.flush()
-}
-
-/// One sample's CSV row, flushed.
-pub fn write_row(out: &mut impl Write, sample: &TruthSample) -> io::Result<()> {
-    // Fixed precision: micrometres and microradians are below any effect.
-    let clock = sample.clock_s.map_or(String::new(), |c| format!("{c:.6}"));
-    let mut row = format!(
-        "{:.3},{clock},{:.6},{:.6}",
-        sample.time_s, sample.target[0], sample.target[1]
-    );
-    for (pose, in_view) in sample.robots.iter().zip(&sample.in_view) {
-        row.push_str(&format!(
-            ",{:.6},{:.6},{:.6},{}",
-            pose[0],
-            pose[1],
-            pose[2],
-            u8::from(*in_view)
-        ));
-    }
-    writeln!(out, "{row}")?;
-    out.flush()
+    recording.end()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use run_record::{Entry, read_record};
 
     #[test]
-    fn csv_has_a_column_group_per_robot() {
-        let sample = TruthSample {
-            time_s: 0.1,
-            clock_s: Some(97_000_000.25),
-            target: [0.4, 0.0],
-            robots: vec![[0.1, 0.2, 1.5], [0.3, -0.2, -1.0]],
-            in_view: vec![true, false],
+    fn a_truth_record_reads_back_with_its_world_start() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("truth.bin");
+        let header = Header {
+            format: run_record::FORMAT_VERSION,
+            scenario: "pair".into(),
+            source: Source::Simulation { seed: 1 },
+            robot_ids: vec![1, 2],
+            control_period: tracker_core::time::Span::from_millis(50),
+            expectation: run_record::Expectation::paper_pair(),
+            camera: run_record::CameraView {
+                field_of_view_rad: 0.6,
+                max_range_m: 0.25,
+                mount_offset_m: 0.0,
+            },
         };
-        let mut out = Vec::new();
-        write_csv(&mut out, &[1, 2], &[sample]).expect("written to memory");
-        let text = String::from_utf8(out).expect("ASCII");
-        let lines: Vec<_> = text.lines().collect();
+        let start = Time::from_millis(97_000_000);
+        let samples: Vec<Truth> = (0..3)
+            .map(|k| Truth {
+                time: Time::from_millis(97_000_000 + 100 * k),
+                target: [0.4, 0.01 * k as f64],
+                robots: vec![[0.1, 0.2, 1.5], [0.3, -0.2, -1.0]],
+            })
+            .collect();
+        write_truth(&path, header.clone(), start, &samples).expect("written");
+        let mut back = Vec::new();
+        let (read_header, cut_short) = read_record(&path, &mut back).expect("read");
+        assert!(!cut_short);
         assert_eq!(
-            lines[0],
-            "time_s,clock_s,target_x_m,target_y_m,r1_x_m,r1_y_m,r1_heading_rad,r1_in_view,\
-             r2_x_m,r2_y_m,r2_heading_rad,r2_in_view"
+            read_header.source,
+            Source::EmulatorTruth { world_start: start }
         );
-        assert_eq!(
-            lines[1],
-            "0.100,97000000.250000,0.400000,0.000000,0.100000,0.200000,1.500000,1,0.300000,-0.200000,-1.000000,0"
-        );
+        assert_eq!(read_header.robot_ids, header.robot_ids);
+        let read: Vec<Truth> = back
+            .into_iter()
+            .filter_map(|e| match e {
+                Entry::Truth(t) => Some(t),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(read, samples);
     }
 }

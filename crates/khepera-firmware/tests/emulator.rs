@@ -490,13 +490,13 @@ fn pty_driver_runs_both_robots() {
     drop((first, second));
     let truth = emulator.truth();
     assert!(truth.len() >= 3, "{} samples", truth.len());
-    assert_eq!(truth[0].time_s, 0.0);
+    assert_eq!(Some(truth[0].time), emulator.world_start());
     assert!(
         truth
             .windows(2)
-            .all(|w| (w[1].time_s - w[0].time_s - 0.1).abs() < 1e-6)
+            .all(|w| w[1].time - w[0].time == tracker_core::time::Span::from_millis(100))
     );
-    assert!(truth[0].in_view.iter().all(|&seen| seen));
+    assert!(emulator.in_view(&truth[0]).iter().all(|&seen| seen));
     let started = Instant::now();
     emulator.shutdown();
     assert!(

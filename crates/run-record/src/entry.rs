@@ -22,8 +22,18 @@ pub const FORMAT_VERSION: u32 = 6;
 /// Which backend made the record.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Source {
-    Simulation { seed: u64 },
-    Hardware { robot_id: u8, port: String },
+    Simulation {
+        seed: u64,
+    },
+    Hardware {
+        robot_id: u8,
+        port: String,
+    },
+    /// The emulator's ground truth (format 6 on): its [`Truth`] entries are on the
+    /// robots' clock, and world time 0 was `world_start` on it.
+    EmulatorTruth {
+        world_start: Time,
+    },
 }
 
 /// The first entry of every record: what the run was and what it should achieve.
@@ -330,7 +340,8 @@ pub struct Event {
     pub what: Happening,
 }
 
-/// The ground truth at one tick (simulation only).
+/// The ground truth at one instant: at every tick of a simulated run, and every truth
+/// period of the emulator's truth record (there on the robots' clock).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Truth {
     pub time: Time,

@@ -18,7 +18,7 @@
 use hal_sim::TeamWorld as _;
 use std::cell::Cell;
 use std::io;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::Duration;
@@ -26,7 +26,8 @@ use std::time::Duration;
 use hal_khepera::Transport;
 use hal_sim::World;
 use hal_sim::target::TargetPath;
-use khepera_firmware::{FaultConfig, Session, TimedInbox, TruthSample};
+use khepera_firmware::truth::{in_view, truth_of};
+use khepera_firmware::{FaultConfig, Session, TimedInbox};
 use team_file::{Team, TeamError};
 use thiserror::Error;
 use tracker_core::estimation::motion::TargetEstimator;
@@ -37,7 +38,7 @@ use tracker_core::geometry::Point2;
 use tracker_core::time::{Clock, Span, Time};
 
 use crate::hardware::{EstimatorFactory, HardwareRun, header, run_hardware_with};
-use run_record::{Header, OutputError, RunSink};
+use run_record::{Header, OutputError, RecordError, RunSink, Truth};
 
 /// How often the truth is sampled, in world time (the emulator's `--truth` rate).
 pub const TRUTH_PERIOD: Duration = Duration::from_millis(100);
@@ -63,7 +64,10 @@ pub struct Rehearsal<'a> {
 /// What the world did: the truth, and how each robot's process ended.
 #[derive(Debug)]
 pub struct RehearsalOutcome {
-    pub truth: Vec<TruthSample>,
+    /// On the robots' clock, as the emulator's truth.
+    pub truth: Vec<Truth>,
+    /// Per truth sample: whether the target was in every robot's view.
+    pub in_every_view: Vec<bool>,
     /// Per robot, in the team's order: its process's error, if the run failed.
     pub failures: Vec<Option<String>>,
     /// When, on the robots' clocks, the last robot's first wheel command started the
@@ -74,12 +78,8 @@ pub struct RehearsalOutcome {
 impl RehearsalOutcome {
     /// The share of truth samples with the target in every robot's view.
     pub fn all_in_view_share(&self) -> f64 {
-        let all = self
-            .truth
-            .iter()
-            .filter(|s| s.in_view.iter().all(|&v| v))
-            .count();
-        all as f64 / self.truth.len().max(1) as f64
+        let all = self.in_every_view.iter().filter(|&&all| all).count();
+        all as f64 / self.in_every_view.len().max(1) as f64
     }
 
     /// The seed's line of `tracker-app rehearse`: the share, when the world started,
@@ -126,33 +126,29 @@ pub fn shares_line(shares: &[f64]) -> String {
     )
 }
 
-/// Why a rehearsal's truth file could not be written.
-#[derive(Debug, Error)]
-pub enum TruthFileError {
-    /// Making its directory, or writing the rows.
-    #[error(transparent)]
-    Io(#[from] io::Error),
-    #[error("{}", .path.display())]
-    Create {
-        path: PathBuf,
-        #[source]
-        source: io::Error,
-    },
-}
+/// The file a rehearsal's truth goes to in each seed's directory.
+pub const TRUTH_FILE: &str = "truth.bin";
 
-/// Writes a rehearsal's truth to `path` as `khepera-emu --truth` writes it (the
-/// team's robots' columns), making its directory.
-pub fn write_truth(path: &Path, team: &Team, truth: &[TruthSample]) -> Result<(), TruthFileError> {
+/// Writes a rehearsal's truth to `path` as `khepera-emu --truth` writes it (a record
+/// with the team's header), making its directory.
+pub fn write_truth(
+    path: &Path,
+    team: &Team,
+    outcome: &RehearsalOutcome,
+) -> Result<(), RecordError> {
     if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir)?;
+        std::fs::create_dir_all(dir).map_err(|source| RecordError::Io {
+            path: dir.to_path_buf(),
+            source,
+        })?;
     }
-    let file = std::fs::File::create(path).map_err(|source| TruthFileError::Create {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let ids: Vec<u8> = team.robots.iter().map(|r| r.id).collect();
-    khepera_firmware::truth::write_csv(io::BufWriter::new(file), &ids, truth)?;
-    Ok(())
+    let world_start = Time::ZERO + span(outcome.world_start.unwrap_or_default());
+    khepera_firmware::truth::write_truth(
+        path,
+        crate::sim_run::truth_header(team),
+        world_start,
+        &outcome.truth,
+    )
 }
 
 /// What `--oracle` hands the trackers from the world's truth.
@@ -194,6 +190,7 @@ pub fn rehearse(rehearsal: &Rehearsal<'_>) -> Result<RehearsalOutcome, Rehearsal
             world_start: None,
             world_duration: world_duration(rehearsal),
             truth: Vec::new(),
+            in_every_view: Vec::new(),
         }),
         turn: Condvar::new(),
     });
@@ -229,11 +226,11 @@ pub fn rehearse(rehearsal: &Rehearsal<'_>) -> Result<RehearsalOutcome, Rehearsal
     }
     if state.truth.is_empty() {
         // No robot ever drove: the world stood at its start the whole time.
-        let sample = TruthSample::of(&state.world);
-        state.truth.push(sample);
+        state.sample(Time::ZERO);
     }
     Ok(RehearsalOutcome {
         truth: std::mem::take(&mut state.truth),
+        in_every_view: std::mem::take(&mut state.in_every_view),
         failures,
         world_start: state.world_start,
     })
@@ -340,7 +337,8 @@ struct LineState {
     /// The truth is sampled up to this world time (the robots' last commands, the
     /// stops after their runs, still step the world).
     world_duration: Duration,
-    truth: Vec<TruthSample>,
+    truth: Vec<Truth>,
+    in_every_view: Vec<bool>,
 }
 
 impl Line {
@@ -426,13 +424,19 @@ impl LineState {
                 break;
             }
             self.world.advance_to(next);
-            let mut sample = TruthSample::of(&self.world);
-            // On the robots' clock too, as the emulator's truth: records line up.
-            let start = self.world_start.map_or(0.0, |s| s.as_secs_f64());
-            sample.clock_s = Some(start + sample.time_s);
-            self.truth.push(sample);
+            // On the robots' clock, as the emulator's truth: records line up.
+            let start = Time::ZERO + span(self.world_start.unwrap_or_default());
+            self.sample(start + (next - Time::ZERO));
         }
         self.world.advance_to(to);
+    }
+
+    /// Keeps the world's truth now, stamped `clock` on the robots' clock.
+    fn sample(&mut self, clock: Time) {
+        let truth = truth_of(&self.world, clock);
+        self.in_every_view
+            .push(in_view(&self.world, &truth).iter().all(|&seen| seen));
+        self.truth.push(truth);
     }
 }
 
@@ -736,9 +740,9 @@ mod tests {
         for (outcome, start) in [(&clean, clean_start), (&harsh, harsh_start)] {
             assert_eq!(outcome.truth.len(), 21, "0 to 2 s of world time");
             // The world as it was built, stamped with the robots' clock of its start.
-            let mut first = TruthSample::of(&world);
-            first.clock_s = Some(start.as_secs_f64());
+            let first = truth_of(&world, Time::ZERO + span(start));
             assert_eq!(outcome.truth[0], first);
+            assert_eq!(outcome.in_every_view.len(), outcome.truth.len());
         }
     }
 

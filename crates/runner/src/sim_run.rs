@@ -74,6 +74,18 @@ pub fn header(scenario: &Team, seed: u64) -> Header {
     }
 }
 
+/// The header of the emulator's truth record for `team`: the simulation's, as the
+/// emulator runs the same world (its expectation holds the world's true noise); the
+/// emulator sets when the world started.
+pub fn truth_header(team: &Team) -> Header {
+    Header {
+        source: Source::EmulatorTruth {
+            world_start: Time::ZERO,
+        },
+        ..header(team, team.seed)
+    }
+}
+
 /// Runs the whole scenario, streaming the record (header first) into `sink`.
 pub fn run_simulation(
     scenario: &Team,

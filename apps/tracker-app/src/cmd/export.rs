@@ -1,4 +1,5 @@
-//! `tracker-app export`: a run's record written again as CSV or MCAP.
+//! `tracker-app export`: a run's record (or the emulator's truth) written again as CSV
+//! or MCAP.
 
 use std::path::PathBuf;
 
@@ -8,7 +9,9 @@ use super::Failure;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A directory a run wrote (it holds record.bin).
+    /// A directory a run wrote (it holds record.bin), or a record file (the truth
+    /// `khepera-emu --truth FILE` wrote), whose exports go beside it, named after it.
+    #[arg(value_name = "RUN_DIR|RECORD")]
     pub run_dir: PathBuf,
     /// Write run.csv and run_long.csv (the default when no format is given).
     #[arg(long)]

@@ -58,14 +58,14 @@ pub struct Args {
     /// Random faults start with reply number N (from 0) of each robot.
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub faults_from: u64,
-    /// Write each seed's ground truth as DIR/truth-seed<N>.csv (the emulator's
-    /// `--truth` form).
+    /// Write each seed's ground truth as DIR/truth-seed<N>.bin (a record, as the
+    /// emulator's `--truth` writes it).
     #[arg(long, value_name = "DIR")]
     pub truth: Option<PathBuf>,
     /// Write each seed's robot runs as DIR/seed<N>/robot<ID> (record, summary.json,
     /// run.csv, as `--backend khepera --output` writes them) and its truth as
-    /// DIR/seed<N>/truth.csv, replacing what is there; `tracker-app score
-    /// DIR/seed<N>/robot* --truth DIR/seed<N>/truth.csv` then scores the seed.
+    /// DIR/seed<N>/truth.bin, replacing what is there; `tracker-app score
+    /// DIR/seed<N>/robot* --truth DIR/seed<N>/truth.bin` then scores the seed.
     #[arg(long, value_name = "DIR")]
     pub output: Option<PathBuf>,
     /// Give every tracker the world's truth in place of its estimate (a diagnostic,
@@ -114,7 +114,8 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             let base = args.output.as_deref().unwrap_or(Path::new("."));
             let id = match &header.source {
                 run_record::Source::Hardware { robot_id, .. } => *robot_id,
-                run_record::Source::Simulation { .. } => 0,
+                run_record::Source::Simulation { .. }
+                | run_record::Source::EmulatorTruth { .. } => 0,
             };
             let dir = base.join(format!("seed{seed}")).join(format!("robot{id}"));
             outputs::prepare(&dir, true)?;
@@ -135,16 +136,16 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         })
         .map_err(|e| Failure::BadInput(e.into()))?;
         if let Some(dir) = &args.truth {
-            let path = dir.join(format!("truth-seed{seed}.csv"));
-            rehearsal::write_truth(&path, &team, &outcome.truth).map_err(|e| {
+            let path = dir.join(format!("truth-seed{seed}.bin"));
+            rehearsal::write_truth(&path, &team, &outcome).map_err(|e| {
                 Failure::Runtime(
                     anyhow::Error::new(e).context(format!("--truth {}", dir.display())),
                 )
             })?;
         }
         if let Some(dir) = &args.output {
-            let path = dir.join(format!("seed{seed}")).join("truth.csv");
-            rehearsal::write_truth(&path, &team, &outcome.truth).map_err(|e| {
+            let path = dir.join(format!("seed{seed}")).join(rehearsal::TRUTH_FILE);
+            rehearsal::write_truth(&path, &team, &outcome).map_err(|e| {
                 Failure::Runtime(
                     anyhow::Error::new(e).context(format!("--output {}", dir.display())),
                 )

@@ -10,20 +10,20 @@ use run_record::file::RECORD_FILE;
 use super::Failure;
 
 pub const EXAMPLE: &str = "Example, a rehearsal on the emulator (PTY1 and PTY2 are the ports it prints):
-  khepera-emu --config config/emulator-pair.toml --baud 38400 --duration 40 --truth truth.csv
+  khepera-emu --config config/emulator-pair.toml --baud 38400 --duration 40 --truth truth.bin
   tracker-app --backend khepera --config config/emulator-pair.toml --robot-id 1 --port PTY1 --baud 38400 --duration 30 --output robot1-run
   tracker-app --backend khepera --config config/emulator-pair.toml --robot-id 2 --port PTY2 --baud 38400 --duration 30 --output robot2-run
-  tracker-app score robot1-run robot2-run --truth truth.csv --output scored
+  tracker-app score robot1-run robot2-run --truth truth.bin --output scored
 
 Exit status: 0 scored, 2 bad input: runs of different teams, two runs of one robot, a
-robot without columns in the truth, a truth without clock_s values, no overlap in time.";
+robot the truth does not hold, a truth that is not the emulator's record, no overlap in time.";
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Directories runs wrote (each holds record.bin); with --truth, one per robot.
     #[arg(required = true, value_name = "RUN_DIR")]
     pub run_dirs: Vec<PathBuf>,
-    /// The ground truth CSV of the runs (`khepera-emu --truth FILE`).
+    /// The ground truth of the runs: the record `khepera-emu --truth FILE` wrote.
     #[arg(long, value_name = "FILE")]
     pub truth: Option<PathBuf>,
     /// Also write the summary as DIR/summary.json (not into a run's own directory).

@@ -283,7 +283,7 @@ fn score_explains_its_files_and_refuses_what_it_cannot_score() {
     let text = String::from_utf8_lossy(&help.stdout);
     for needle in [
         "--truth",
-        "clock_s",
+        "ground truth record",
         "robot clock",
         "khepera-emu",
         "record.bin",
@@ -303,17 +303,27 @@ fn score_explains_its_files_and_refuses_what_it_cannot_score() {
         "warn",
     ]);
     assert!(ran.status.success(), "{}", stderr(&ran));
-    let header = "time_s,clock_s,target_x_m,target_y_m,r1_x_m,r1_y_m,r1_heading_rad,r1_in_view,r2_x_m,r2_y_m,r2_heading_rad,r2_in_view";
-    let truth = write(
-        dir.path(),
-        "truth.csv",
-        &format!("{header}\n0.0,1.0,0.4,0,0.36,-0.2,1.5,1,0.45,-0.2,1.6,1\n"),
-    );
-    let no_clock = write(
+    let truth = dir.path().join("truth.bin");
+    let team = team_file::Team::built_in("paper-simulation").expect("built in");
+    let sample = run_record::Truth {
+        time: tracker_core::time::Time::from_millis(1000),
+        target: [0.4, 0.0],
+        robots: vec![[0.36, -0.2, 1.5], [0.45, -0.2, 1.6]],
+    };
+    khepera_firmware::truth::write_truth(
+        &truth,
+        runner::sim_run::truth_header(&team),
+        sample.time,
+        &[sample],
+    )
+    .expect("truth written");
+    let truth = truth.display().to_string();
+    let old_csv = write(
         dir.path(),
         "old.csv",
-        &format!("{header}\n0.0,,0.4,0,0.36,-0.2,1.5,1,0.45,-0.2,1.6,1\n"),
+        "time_s,clock_s,target_x_m,target_y_m,r1_x_m,r1_y_m,r1_heading_rad,r1_in_view\n",
     );
+    let run_record = run.join("record.bin").display().to_string();
     for (args, needle) in [
         (vec!["score", &run_str, &run_str], "needs --truth"),
         (
@@ -321,8 +331,12 @@ fn score_explains_its_files_and_refuses_what_it_cannot_score() {
             "no/such.csv",
         ),
         (
-            vec!["score", &run_str, "--truth", &no_clock],
-            "no row has a clock_s value",
+            vec!["score", &run_str, "--truth", &old_csv],
+            "record the run again",
+        ),
+        (
+            vec!["score", &run_str, "--truth", &run_record],
+            "is the record of a simulated run, not a ground truth",
         ),
         (
             vec!["score", &run_str, "--truth", &truth],
@@ -401,7 +415,7 @@ fn a_rehearsal_s_runs_are_written_and_scored_against_its_truth() {
     assert!(rehearsed.status.success(), "{}", stderr(&rehearsed));
     let seed = out.join("seed3");
     for file in [
-        "truth.csv",
+        "truth.bin",
         "robot1/record.bin",
         "robot2/run.csv",
         "robot2/summary.json",
@@ -414,11 +428,11 @@ fn a_rehearsal_s_runs_are_written_and_scored_against_its_truth() {
         &path("robot1"),
         &path("robot2"),
         "--truth",
-        &path("truth.csv"),
+        &path("truth.bin"),
     ]);
     assert!(scored.status.success(), "{}", stderr(&scored));
     let text = String::from_utf8_lossy(&scored.stdout);
-    // The truth is on the robots' clock (clock_s): every cycle after the world
+    // The truth is on the robots' clock: every cycle after the world
     // started lines up with it, and a clean line keeps the target in both views.
     assert!(text.contains("truth:                61 samples"), "{text}");
     let share: f64 = text
@@ -454,9 +468,24 @@ fn rehearse_runs_the_seeds_and_refuses_bad_faults() {
         &truth_dir,
     ]);
     assert!(output.status.success(), "{}", stderr(&output));
-    let csv = std::fs::read_to_string(truth.join("truth-seed6.csv")).expect("seed 6's truth");
-    assert!(csv.starts_with("time_s,clock_s,target_x_m"), "{csv}");
-    assert_eq!(csv.lines().count(), 1 + 41, "a header and a row per 0.1 s");
+    let seed6 = truth.join("truth-seed6.bin");
+    let mut samples = Vec::new();
+    let (header, cut_short) =
+        run_record::read_record(&seed6, &mut samples).expect("seed 6's truth");
+    assert!(!cut_short);
+    assert!(
+        matches!(header.source, run_record::Source::EmulatorTruth { .. }),
+        "{header:?}"
+    );
+    assert_eq!(samples.len(), 41, "a sample per 0.1 s");
+    // Its CSV export has a row per sample.
+    let seed6_str = seed6.display().to_string();
+    let exported = tracker_app(&["export", &seed6_str]);
+    assert!(exported.status.success(), "{}", stderr(&exported));
+    let csv = std::fs::read_to_string(truth.join("truth-seed6.csv")).expect("exported");
+    assert!(csv.starts_with("time_s,"), "{csv}");
+    assert!(csv.contains("r1_true_x_m"), "{csv}");
+    assert_eq!(csv.lines().count(), 1 + 41, "a header and a row per sample");
     let text = String::from_utf8_lossy(&output.stdout);
     assert!(
         text.contains("seed 5: target in every view 100.0 % of 41 truth samples"),

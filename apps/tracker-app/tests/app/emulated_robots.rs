@@ -9,7 +9,7 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use khepera_firmware::{Emulator, EmulatorConfig, TruthSample};
+use khepera_firmware::{Emulator, EmulatorConfig};
 use team_file::Team;
 
 const BAUD: u32 = 38400;
@@ -89,7 +89,7 @@ fn run_trackers(
     config: &Path,
     dir: &Path,
     extra: impl Fn(u8) -> Vec<String>,
-) -> (Vec<u8>, Vec<TruthSample>) {
+) -> (Vec<u8>, Vec<Sample>) {
     let ids = emulator.radio_ids();
     let mut children: Vec<(u8, Child)> = ids
         .iter()
@@ -112,13 +112,42 @@ fn run_trackers(
             "robot {id} exited with {status}: {stderr}"
         );
     }
-    let truth = emulator.truth();
+    let truth = samples(&emulator);
     emulator.shutdown();
     (ids, truth)
 }
 
+/// A truth sample as these tests judge it: on the world's time line and the robots'
+/// clock, in seconds, with each camera's view.
+#[derive(Debug)]
+struct Sample {
+    time_s: f64,
+    clock_s: f64,
+    target: [f64; 2],
+    robots: Vec<[f64; 3]>,
+    in_view: Vec<bool>,
+}
+
+/// The emulator's truth so far (none before its world starts).
+fn samples(emulator: &Emulator) -> Vec<Sample> {
+    let Some(start) = emulator.world_start() else {
+        return Vec::new();
+    };
+    emulator
+        .truth()
+        .into_iter()
+        .map(|truth| Sample {
+            time_s: (truth.time - start).as_secs_f64(),
+            clock_s: (truth.time - tracker_core::time::Time::ZERO).as_secs_f64(),
+            in_view: emulator.in_view(&truth),
+            target: truth.target,
+            robots: truth.robots,
+        })
+        .collect()
+}
+
 /// The last two thirds of a run's truth: both processes are connected by then.
-fn last_two_thirds(truth: &[TruthSample]) -> Vec<&TruthSample> {
+fn last_two_thirds(truth: &[Sample]) -> Vec<&Sample> {
     let end = truth.last().expect("truth samples").time_s;
     truth
         .iter()
@@ -127,7 +156,7 @@ fn last_two_thirds(truth: &[TruthSample]) -> Vec<&TruthSample> {
 }
 
 /// The share of `judged` with the target in every robot's view.
-fn share_in_both_views(judged: &[&TruthSample]) -> f64 {
+fn share_in_both_views(judged: &[&Sample]) -> f64 {
     judged
         .iter()
         .filter(|s| s.in_view.iter().all(|&v| v))
@@ -369,7 +398,7 @@ fn wait_until_driving(emulator: &Emulator, index: usize, after_s: f64) {
     let deadline = Instant::now() + Duration::from_secs(20);
     while emulator.with_world(|world| world.command(index))
         == tracker_core::robot::WheelCommand::STOP
-        || emulator.truth().last().is_none_or(|s| s.time_s < after_s)
+        || samples(emulator).last().is_none_or(|s| s.time_s < after_s)
     {
         assert!(Instant::now() < deadline, "robot {} never drove", index + 1);
         std::thread::sleep(Duration::from_millis(20));
@@ -412,7 +441,7 @@ fn a_killed_control_loop_has_its_wheels_stopped_and_a_restart_resumes_from_the_j
         .status()
         .expect("kill runs");
     assert!(killed.success());
-    let killed_at = emulator.truth().last().expect("truth").time_s;
+    let killed_at = samples(&emulator).last().expect("truth").time_s;
 
     let (status, stderr) = finish(&mut supervisors[1], Duration::from_secs(15));
     assert_eq!(status.code(), Some(1), "{stderr}");
@@ -430,8 +459,7 @@ fn a_killed_control_loop_has_its_wheels_stopped_and_a_restart_resumes_from_the_j
     const RESTART_S: f64 = 6.0;
     // Down for a second first: the truth shows it standing still meanwhile.
     let deadline = Instant::now() + Duration::from_secs(10);
-    while emulator
-        .truth()
+    while samples(&emulator)
         .last()
         .is_none_or(|s| s.time_s < killed_at + 1.0)
     {
@@ -459,7 +487,7 @@ fn a_killed_control_loop_has_its_wheels_stopped_and_a_restart_resumes_from_the_j
         .stderr(Stdio::piped())
         .spawn()
         .expect("tracker-app starts");
-    let restarted_at = emulator.truth().last().expect("truth").time_s;
+    let restarted_at = samples(&emulator).last().expect("truth").time_s;
     let (status, stderr) = finish(&mut restarted, Duration::from_secs_f64(RESTART_S + 20.0));
     assert!(status.success(), "{stderr}");
     assert!(stderr.contains("resuming from the journal"), "{stderr}");
@@ -473,7 +501,7 @@ fn a_killed_control_loop_has_its_wheels_stopped_and_a_restart_resumes_from_the_j
         first[column("r2_odo_x_m")].parse::<f64>().expect("x"),
         first[column("r2_odo_y_m")].parse::<f64>().expect("y"),
     ];
-    let truth = emulator.truth();
+    let truth = samples(&emulator);
     // By the truth: robot 2 stood still from shortly after the kill (the supervisor
     // sees the end of file at once; one watchdog period is the bound) until its
     // restarted loop's first cycle.
@@ -481,9 +509,7 @@ fn a_killed_control_loop_has_its_wheels_stopped_and_a_restart_resumes_from_the_j
     let first_cycle_clock: f64 = first[0].parse().expect("time");
     let still: Vec<_> = truth
         .iter()
-        .filter(|s| {
-            s.time_s >= killed_at + 0.15 && s.clock_s.is_some_and(|c| c <= first_cycle_clock)
-        })
+        .filter(|s| s.time_s >= killed_at + 0.15 && s.clock_s <= first_cycle_clock)
         .collect();
     assert!(
         still.len() >= 6 && 0.15 < watchdog_s,

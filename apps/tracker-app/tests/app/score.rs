@@ -1,7 +1,7 @@
 //! `tracker-app score RUN_DIR... --truth FILE` on a simulated run of the same world:
 //! the simulator's record split into two hardware-style run directories (one per
 //! robot, on the robot clock, stamped a little after their slots, no truth) and the
-//! world's truth written as `khepera-emu --truth` writes it, every 0.1 s. The binary
+//! world's truth written as `khepera-emu --truth` writes it (a record), every 0.1 s. The binary
 //! prints and writes the score `eval::score` gives (whose agreement with the simulated
 //! run's own summary the eval crate's tests check), and one run alone its own summary.
 
@@ -10,7 +10,7 @@ use std::process::Command;
 
 use eval::metrics::Summary;
 use eval::score::map_times;
-use khepera_firmware::truth::{TruthSample, write_csv};
+use khepera_firmware::truth::write_truth;
 use run_record::dir::{CONFIG_FILE, RECORD_FILE};
 use run_record::{Entry, RecordWriter, Sink as _, Truth};
 use runner::sim_run::{RunOptions, run_simulation};
@@ -18,7 +18,7 @@ use team_file::Team;
 use tracker_core::time::Time;
 
 /// World time 0 on the robot clock: a slot of the 50 ms period, some three years after
-/// the clock's epoch, as the emulator's clock_s is.
+/// the clock's epoch, as the emulator's is.
 const WORLD0_US: i64 = 97_000_000_000_000;
 
 /// How late after its slot a robot's loop stamps a cycle: up to 3 ms, varying.
@@ -53,27 +53,22 @@ fn hardware_run(team: &Team, id: u8, entries: &[Entry], dir: &Path) {
     record.flush().expect("record written");
 }
 
-/// The world's truth every `step_us`, as khepera-emu writes it, cut inside a last row as
-/// a killed emulator leaves it.
-fn truth_file(entries: &[Entry], ids: &[u8], step_us: i64, path: &Path) {
-    let samples: Vec<TruthSample> = entries
+/// The world's truth every `step_us`, as khepera-emu writes it: a record on the robot
+/// clock.
+fn truth_file(team: &Team, entries: &[Entry], step_us: i64, path: &Path) {
+    let samples: Vec<Truth> = entries
         .iter()
         .filter_map(|e| match e {
             Entry::Truth(t) if t.time.as_micros() % step_us == 0 => Some(t),
             _ => None,
         })
-        .map(|t: &Truth| TruthSample {
-            time_s: t.time.as_secs_f64(),
-            clock_s: Some((WORLD0_US + t.time.as_micros()) as f64 * 1e-6),
-            target: t.target,
-            robots: t.robots.clone(),
-            in_view: vec![true; t.robots.len()],
+        .map(|t: &Truth| Truth {
+            time: Time::from_micros(WORLD0_US + t.time.as_micros()),
+            ..t.clone()
         })
         .collect();
-    let mut text = Vec::new();
-    write_csv(&mut text, ids, &samples).expect("csv");
-    text.extend_from_slice(b"30.100,97000030.1000");
-    std::fs::write(path, text).expect("write truth");
+    let header = runner::sim_run::truth_header(team);
+    write_truth(path, header, Time::from_micros(WORLD0_US), &samples).expect("truth written");
 }
 
 fn close(name: &str, scored: Option<f64>, simulated: Option<f64>, relative: f64) {
@@ -110,8 +105,8 @@ fn score_prints_and_writes_the_score_of_hardware_runs_against_their_truth() {
         std::fs::create_dir(run_dir).expect("run dir");
         hardware_run(&team, *id, &entries, run_dir);
     }
-    let truth = dir.path().join("truth.csv");
-    truth_file(&entries, &header.robot_ids, 100_000, &truth);
+    let truth = dir.path().join("truth.bin");
+    truth_file(&team, &entries, 100_000, &truth);
     let scored = eval::score::score_runs(&dirs, &truth).expect("scored");
     let s = &scored.summary;
 
