@@ -18,6 +18,7 @@ use anyhow::Context;
 use clap::Parser;
 use khepera_firmware::faults::DEFAULT_STALL_MS;
 use khepera_firmware::{Emulator, EmulatorConfig, FaultConfig, TruthRecording};
+use khepera_protocol::parse_baud;
 use run_record::RecordWriter;
 use runner::sim_run::truth_header;
 use team_file::{DEFAULT_SCENARIO, Team};
@@ -88,20 +89,6 @@ struct Cli {
     /// Log filter (RUST_LOG wins when set).
     #[arg(long, value_name = "L", default_value = "info")]
     log_level: String,
-}
-
-/// The rates a Khepera II mode switch offers.
-const BAUD_RATES: [u32; 5] = [9600, 19200, 38400, 57600, 115200];
-
-fn parse_baud(text: &str) -> Result<u32, String> {
-    let baud: u32 = text
-        .parse()
-        .map_err(|_| format!("'{text}' is not a number"))?;
-    if BAUD_RATES.contains(&baud) {
-        Ok(baud)
-    } else {
-        Err(format!("{baud} is not a Khepera II rate ({BAUD_RATES:?})"))
-    }
 }
 
 fn parse_duration(text: &str) -> Result<f64, String> {

@@ -23,22 +23,6 @@ use anyhow::Context as _;
 use eval::metrics::Summary;
 use team_file::Team;
 
-/// The rates a Khepera II mode switch offers.
-const BAUD_RATES: [u32; 5] = [9600, 19200, 38400, 57600, 115200];
-
-pub fn parse_baud(text: &str) -> Result<u32, String> {
-    let baud: u32 = text
-        .parse()
-        .map_err(|_| format!("'{text}' is not a number"))?;
-    if BAUD_RATES.contains(&baud) {
-        Ok(baud)
-    } else {
-        Err(format!(
-            "{baud} is not a Khepera II rate (9600, 19200, 38400, 57600, 115200)"
-        ))
-    }
-}
-
 /// Failures sorted by whose fault they are, for the exit status.
 pub enum Failure {
     BadInput(anyhow::Error),

@@ -3,7 +3,8 @@
 
 use runner::calibrate::{self, CameraOptions, Motion, WheelBaseOptions};
 
-use super::{Failure, bad_input, parse_baud};
+use super::{Failure, bad_input};
+use khepera_protocol::parse_baud;
 
 #[derive(Debug, clap::Subcommand)]
 pub enum Command {

@@ -1,6 +1,7 @@
 //! `tracker-app probe`: a robot's serial link checked (versions, sensors, the scan).
 
-use super::{Failure, parse_baud};
+use super::Failure;
+use khepera_protocol::parse_baud;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {

@@ -6,7 +6,8 @@ use std::path::PathBuf;
 use clap::ValueEnum;
 use team_file::{DEFAULT_SCENARIO, Team};
 
-use super::{Failure, bad_input, parse_baud};
+use super::{Failure, bad_input};
+use khepera_protocol::parse_baud;
 
 /// What a hardware robot shares its frames over.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
