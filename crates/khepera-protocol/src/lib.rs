@@ -24,6 +24,7 @@
 //! and [`boot::BANNER_LINES`]. The exchanges public sources show are a test corpus in
 //! `tests/transcripts/`, in the [`transcript`] format.
 
+pub mod baud;
 pub mod boot;
 pub mod camera;
 pub mod command;
@@ -41,6 +42,7 @@ mod proptests;
 #[cfg(test)]
 mod reply_tests;
 
+pub use baud::{BAUD_RATES, BaudError, parse_baud};
 pub use boot::TextCommand;
 pub use camera::{CameraCommand, CameraReply, unpack_4bit};
 pub use command::{Command, LedAction};
@@ -50,53 +52,6 @@ pub use reply::{AxisStatus, Reply, Version};
 
 /// Bits on the wire per character: a start bit, 8 data bits and 2 stop bits (8N2).
 pub const BITS_PER_CHAR: u32 = 11;
-
-/// The serial rates a Khepera II's mode switch offers (docs/protocol.md).
-pub const BAUD_RATES: [u32; 5] = [9600, 19200, 38400, 57600, 115_200];
-
-/// A serial rate asked for that a Khepera II does not offer.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum BaudError {
-    #[error("'{0}' is not a number")]
-    NotANumber(String),
-    #[error("{0} is not a Khepera II rate ({rates})", rates = rates_text())]
-    Unsupported(u32),
-}
-
-fn rates_text() -> String {
-    BAUD_RATES.map(|rate| rate.to_string()).join(", ")
-}
-
-/// `text` as one of the rates a Khepera II offers.
-pub fn parse_baud(text: &str) -> Result<u32, BaudError> {
-    let baud: u32 = text
-        .trim()
-        .parse()
-        .map_err(|_| BaudError::NotANumber(text.to_string()))?;
-    if BAUD_RATES.contains(&baud) {
-        Ok(baud)
-    } else {
-        Err(BaudError::Unsupported(baud))
-    }
-}
-
-#[cfg(test)]
-mod baud_tests {
-    use super::*;
-
-    #[test]
-    fn only_the_mode_switch_rates_parse() {
-        for rate in BAUD_RATES {
-            assert_eq!(parse_baud(&rate.to_string()), Ok(rate));
-        }
-        assert_eq!(parse_baud("1234"), Err(BaudError::Unsupported(1234)));
-        assert_eq!(
-            BaudError::Unsupported(1234).to_string(),
-            "1234 is not a Khepera II rate (9600, 19200, 38400, 57600, 115200)"
-        );
-        assert!(matches!(parse_baud("fast"), Err(BaudError::NotANumber(_))));
-    }
-}
 
 /// Ends every command the driver sends: exactly one per command, LF as every public
 /// client sends (the FAQ types CR; the robot takes both). The parser also accepts CR,
