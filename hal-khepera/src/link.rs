@@ -576,6 +576,25 @@ impl<T: Transport> Link<T> {
         }
     }
 
+    /// Waits `span` on the transport's clock, keeping what arrives meanwhile for the
+    /// next transaction (which skips it as stale): a pause between commands that a
+    /// simulated transport passes without sleeping.
+    pub fn pause(&mut self, span: Duration) -> Result<(), KheperaError> {
+        let end = self.transport.now() + span;
+        let mut buf = [0u8; 512];
+        loop {
+            let now = self.transport.now();
+            if now >= end {
+                return Ok(());
+            }
+            let n = self.read(&mut buf, end - now)?;
+            // Bounded as a line is: a run-on line is thrown away when it is read.
+            if self.pending.len() + n <= 2 * MAX_LINE_LEN {
+                self.pending.extend_from_slice(&buf[..n]);
+            }
+        }
+    }
+
     /// Writes bytes that are not a command (a line end that closes a half-sent one).
     pub fn write_raw(&mut self, bytes: &[u8]) -> Result<(), KheperaError> {
         self.write(bytes)
@@ -793,6 +812,29 @@ mod tests {
             "{text}"
         );
         assert_eq!(link.stats.garbled, 2);
+    }
+
+    #[test]
+    fn a_pause_waits_on_the_transport_s_clock_and_loses_nothing_that_arrives() {
+        // A stray line waiting when the pause starts: the next transaction must see the
+        // line as it would have without the pause.
+        let stray = |paused: bool| {
+            let mut link = link(&["h,3,4\r\n"]);
+            link.transport.ready.extend_from_slice(b"h,1,2\r\n");
+            if paused {
+                link.pause(Duration::from_millis(100)).expect("a pause");
+                assert_eq!(link.now(), Duration::from_millis(100));
+                assert!(link.transport.ready.is_empty(), "read during the pause");
+            }
+            let reply = link.transact(&Command::ReadPosition).expect("H");
+            (reply, link.stats.stale_lines)
+        };
+        assert_eq!(stray(true), stray(false));
+        // Nothing waiting: the pause is its span on the clock, and nothing is written.
+        let mut link = link(&[]);
+        link.pause(Duration::from_millis(250)).expect("a pause");
+        assert_eq!(link.now(), Duration::from_millis(250));
+        assert!(written(&link).is_empty());
     }
 
     #[test]

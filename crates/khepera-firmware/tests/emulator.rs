@@ -4,7 +4,6 @@
 use hal_sim::TeamWorld as _;
 use std::io;
 use std::sync::{Arc, Mutex};
-use std::thread;
 use std::time::{Duration, Instant};
 
 use hal_khepera::{
@@ -459,7 +458,8 @@ fn pty_driver_runs_both_robots() {
     first
         .set_wheel_speeds(WheelCommand { left: 5, right: 5 })
         .expect("D");
-    thread::sleep(Duration::from_millis(300));
+    // The emulator's world runs on the wall clock: this test is of that thread.
+    first.pause(Duration::from_millis(300)).expect("a pause");
     first.stop().expect("stop");
     let counts = first.read_encoders().expect("H");
     // 5 pulses per 10 ms for about 0.3 s of wall (and world) time.
@@ -479,7 +479,7 @@ fn pty_driver_runs_both_robots() {
 
     let payload = [42u8; 16];
     second.send_radio(&payload).expect("sent");
-    thread::sleep(Duration::from_millis(80));
+    second.pause(Duration::from_millis(80)).expect("a pause");
     let packet = first.receive_radio().expect("read").expect("delivered");
     assert_eq!(
         (packet.from, packet.payload),
@@ -952,6 +952,54 @@ fn pty_a_reset_while_waiting_on_a_move_sends_the_move_again() {
     assert_eq!(robot.resets(), 1);
     let counts = robot.read_encoders().expect("H");
     assert_eq!((counts.left, counts.right), (300, -300));
+}
+
+#[test]
+fn memory_a_move_that_never_arrives_times_out_on_the_line_s_clock() {
+    // The test never steps this world, so the wheels never reach the target: the
+    // wait gives up after its time-out as the line's clock counts it (a simulated
+    // clock that only the driver's waits move), polling K meanwhile, and stops them.
+    let world = shared_world();
+    let mut robot = memory_robot(&world, 0, FaultConfig::default(), CameraRead::Full);
+    robot.set_profile(40, 128).expect("J");
+    robot
+        .move_to(tracker_core::robot::EncoderCounts {
+            left: 300,
+            right: -300,
+        })
+        .expect("C");
+    let before = robot.link_clock();
+    let polls = replies(&robot);
+    let error = robot
+        .wait_on_target(Duration::from_secs(2))
+        .expect_err("the world stands still");
+    assert!(
+        matches!(
+            error,
+            hal_khepera::KheperaError::MoveTimeout {
+                timeout_ms: 2000,
+                ..
+            }
+        ),
+        "{error}"
+    );
+    let waited = robot.link_clock() - before;
+    assert!(
+        waited >= Duration::from_secs(2) && waited < Duration::from_millis(2100),
+        "{waited:?} on the line's clock"
+    );
+    // A K per poll period, and the stop after them.
+    let asked = replies(&robot) - polls;
+    let period = hal_khepera::robot::ON_TARGET_POLL;
+    assert!(
+        asked >= (2000 / period.as_millis() as u64)
+            && asked <= 2000 / period.as_millis() as u64 + 3,
+        "{asked} replies in 2 s of {period:?} polls"
+    );
+    assert_eq!(
+        world.lock().expect("world lock").command(0),
+        WheelCommand::STOP
+    );
 }
 
 /// The robot in memory with its replies counted: what reached the wire.

@@ -74,7 +74,7 @@ fn look<T: Transport>(
     let mut seen: Vec<Bearing> = Vec::new();
     for _ in 0..motion.samples.max(1) {
         // Also before the first: the image must be taken after the move ended.
-        std::thread::sleep(motion.sample_gap);
+        robot.pause(motion.sample_gap)?;
         if let Ok(bearing) = extractor.extract(&robot.read_scan()?) {
             seen.push(bearing);
         }

@@ -180,22 +180,9 @@ pub enum RehearsalError {
 pub fn rehearse(rehearsal: &Rehearsal<'_>) -> Result<RehearsalOutcome, RehearsalError> {
     let team = rehearsal.team;
     let world = team.build_world(rehearsal.seed)?;
-    let robots = world.robot_count();
-    let line = Arc::new(Line {
-        state: Mutex::new(LineState {
-            world,
-            clocks: vec![Duration::ZERO; robots],
-            waiting: vec![false; robots],
-            driven: vec![false; robots],
-            world_start: None,
-            world_duration: world_duration(rehearsal),
-            truth: Vec::new(),
-            in_every_view: Vec::new(),
-        }),
-        turn: Condvar::new(),
-    });
+    let line = Arc::new(Line::new(world, None, world_duration(rehearsal)));
     // Each robot's outputs, opened before anything runs so a bad directory stops it.
-    let mut outputs = Vec::with_capacity(robots);
+    let mut outputs = Vec::with_capacity(team.robots.len());
     for robot in &team.robots {
         outputs.push(match rehearsal.outputs {
             Some(open) => Some(open(&header(team, robot.id, REHEARSAL_PORT))?),
@@ -342,6 +329,25 @@ struct LineState {
 }
 
 impl Line {
+    /// A line to each robot of `world`, the world started at `world_start` (None: once
+    /// every robot has driven) and its truth sampled for `world_duration`.
+    fn new(world: World, world_start: Option<Duration>, world_duration: Duration) -> Self {
+        let robots = world.robot_count();
+        Line {
+            state: Mutex::new(LineState {
+                world,
+                clocks: vec![Duration::ZERO; robots],
+                waiting: vec![false; robots],
+                driven: vec![false; robots],
+                world_start,
+                world_duration,
+                truth: Vec::new(),
+                in_every_view: Vec::new(),
+            }),
+            turn: Condvar::new(),
+        }
+    }
+
     fn lock(&self) -> MutexGuard<'_, LineState> {
         // A robot thread that panicked poisons nothing the others cannot go on with.
         self.state.lock().unwrap_or_else(|p| p.into_inner())
@@ -494,6 +500,20 @@ impl Transport for SimPort {
 
     fn now(&self) -> Duration {
         self.line.clock(self.index)
+    }
+}
+
+/// The first robot of `world` on an in-memory line to the emulated firmware at `baud`,
+/// with `faults`: its world runs from the line's time 0 and moves only as the line's
+/// clock does, which only the driver's waits move. For what drives one robot
+/// (calibration, position moves) without a pseudo-terminal or the wall clock.
+pub fn simulated_line(world: World, faults: FaultConfig, baud: u32) -> impl Transport {
+    SimPort {
+        line: Arc::new(Line::new(world, Some(Duration::ZERO), Duration::MAX)),
+        index: 0,
+        session: Session::new(faults, 0),
+        inbox: TimedInbox::new(),
+        char_time: char_time(baud),
     }
 }
 

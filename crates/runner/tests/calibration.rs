@@ -1,26 +1,17 @@
-//! The calibrations (`tracker-app calibrate`) against the emulator: a robot whose true
-//! wheel base and lens differ from the nominal ones, seen through the real driver on a
-//! pseudo-terminal. On the wall clock, so the moves are fast and the sweeps short.
+//! The calibrations (`tracker-app calibrate`) against the emulated firmware: a robot
+//! whose true wheel base and lens differ from the nominal ones, seen through the real
+//! driver on an in-memory line on a simulated clock (no pseudo-terminal, no sleeping:
+//! the moves take their time on the line's clock only).
 
-use std::sync::{Mutex, MutexGuard};
-
+use hal_khepera::{KheperaConfig, KheperaRobot, LinkConfig, Transport};
 use hal_sim::camera::Render as _;
 use hal_sim::camera::{BearingNoise, CameraModel};
 use hal_sim::target::TargetMotion;
 use hal_sim::world::{RobotSpec, World, WorldConfig};
-use khepera_firmware::{Emulator, EmulatorConfig};
+use khepera_firmware::FaultConfig;
 use runner::calibrate::{self, CameraOptions, Motion, WheelBaseOptions};
 use tracker_core::bearing::{BearingExtractor, PixelCalibration};
 use tracker_core::geometry::{Pose, unit};
-
-/// The tests on pseudo-terminals and the wall clock run one at a time.
-static SERIAL_TESTS: Mutex<()> = Mutex::new(());
-
-fn serial_test_lock() -> MutexGuard<'static, ()> {
-    SERIAL_TESTS
-        .lock()
-        .unwrap_or_else(|poisoned| poisoned.into_inner())
-}
 
 /// One robot at the origin facing +x, a still target at `range_m`, `bearing_rad` to
 /// its left, and the world's own wheel base and camera.
@@ -61,22 +52,26 @@ fn quick() -> Motion {
     }
 }
 
-fn start(world: World) -> Emulator {
-    let config = EmulatorConfig {
-        baud: 115_200,
-        ..EmulatorConfig::default()
+/// The driver connected to `world`'s robot over the simulated line, as
+/// `tracker-app calibrate` connects over a port.
+fn connect(world: World) -> KheperaRobot<impl Transport> {
+    let transport = runner::rehearsal::simulated_line(world, FaultConfig::default(), 115_200);
+    let config = KheperaConfig {
+        link: LinkConfig {
+            baud: 115_200,
+            ..LinkConfig::default()
+        },
+        acquisition_period_id: Some(1),
+        ..KheperaConfig::default()
     };
-    Emulator::start(world, config).expect("the emulator starts")
+    KheperaRobot::connect(transport, config).expect("connects")
 }
 
 #[test]
 fn wheel_base_is_recovered_within_a_tenth_of_a_millimetre() {
-    let _one_at_a_time = serial_test_lock();
     // 10 degrees left: the nominal first turn (53 mm against 54.5) ends 10 degrees
     // short, which puts the target at 20 degrees, out of the 18 degree half view.
-    let emulator = start(world(0.0545, sharp_camera(), 0.15, 10f64.to_radians()));
-    let path = emulator.device_paths()[0].display().to_string();
-    let mut robot = runner::probe::connect(&path, 115_200, Some(1)).expect("connects");
+    let mut robot = connect(world(0.0545, sharp_camera(), 0.15, 10f64.to_radians()));
     let result = calibrate::wheel_base(
         &mut robot,
         &BearingExtractor::default(),
@@ -96,15 +91,12 @@ fn wheel_base_is_recovered_within_a_tenth_of_a_millimetre() {
 
 #[test]
 fn camera_table_brings_the_bearing_error_under_a_fifth_of_a_degree() {
-    let _one_at_a_time = serial_test_lock();
     let lens = CameraModel {
         lens_distortion: 0.08,
         mount_offset_m: 0.015,
         ..sharp_camera()
     };
-    let emulator = start(world(0.053, lens.clone(), 0.12, 0.0));
-    let path = emulator.device_paths()[0].display().to_string();
-    let mut robot = runner::probe::connect(&path, 115_200, Some(1)).expect("connects");
+    let mut robot = connect(world(0.053, lens.clone(), 0.12, 0.0));
     let options = CameraOptions {
         range_m: 0.12,
         back_off_m: 0.1,

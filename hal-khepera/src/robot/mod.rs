@@ -1,6 +1,6 @@
 //! The `Robot` trait over a Khepera II serial link.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use khepera_protocol::boot::is_banner_start;
 use khepera_protocol::{
@@ -402,7 +402,7 @@ impl<T: Transport> KheperaRobot<T> {
     /// again; one that left position mode without a banner (a reset whose banner was
     /// lost) is an error at once.
     pub fn wait_on_target(&mut self, timeout: Duration) -> Result<(), KheperaError> {
-        let deadline = Instant::now() + timeout;
+        let deadline = self.link.now() + timeout;
         let mut resets = self.resets;
         loop {
             let (left, right) = self.motion_status()?;
@@ -424,15 +424,21 @@ impl<T: Transport> KheperaRobot<T> {
                     reply: "speed mode during a position move: did the robot reset?".into(),
                 });
             }
-            if Instant::now() >= deadline {
+            if self.link.now() >= deadline {
                 self.stop()?;
                 return Err(KheperaError::MoveTimeout {
                     command: "C".into(),
                     timeout_ms: timeout.as_millis() as u64,
                 });
             }
-            std::thread::sleep(ON_TARGET_POLL);
+            self.link.pause(ON_TARGET_POLL)?;
         }
+    }
+
+    /// Waits `span` on the link's clock before the next command (a settle, a gap
+    /// between samples): no command is sent meanwhile.
+    pub fn pause(&mut self, span: Duration) -> Result<(), KheperaError> {
+        self.link.pause(span)
     }
 
     /// Moves each wheel by these pulses from where it is, and waits until it is there.
