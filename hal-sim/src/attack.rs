@@ -23,7 +23,7 @@ use tracker_core::radio::{
 use tracker_core::time::{Span, Time};
 
 /// The attack's description is the scenario file's (`team_file::attack`).
-pub use team_file::attack::{Attack, AttackKind};
+pub use team_file::attack::{Attack, AttackKind, AttackTiming};
 
 /// See [`Attacker::frames_due`].
 const FORGERY_STAMP_OFFSET: Span = Span::from_millis(3);
@@ -51,17 +51,19 @@ pub(crate) struct Attacker {
     period: Span,
     start: Time,
     delay: Span,
+    ahead: Span,
 }
 
 impl Attacker {
-    pub(crate) fn new(attack: Attack) -> Self {
-        let seconds = |s: f64| Span::from_secs_f64(s).unwrap_or(Span::ZERO);
+    /// The attacker of `attack`, `timing` its times as its check converted them.
+    pub(crate) fn new(attack: Attack, timing: AttackTiming) -> Self {
         Self {
             auth: attack.auth(),
-            period: seconds(1.0 / attack.rate_hz),
-            start: Time::ZERO + seconds(attack.start_s),
-            delay: seconds(attack.delay_s),
-            next_forgery: Time::ZERO + seconds(attack.start_s),
+            period: timing.period,
+            start: Time::ZERO + timing.start,
+            delay: timing.delay,
+            ahead: timing.ahead,
+            next_forgery: Time::ZERO + timing.start,
             captured: Vec::new(),
             last_sequence: 0,
             attack,
@@ -103,7 +105,7 @@ impl Attacker {
         }
         self.next_forgery = now + self.period;
         let ahead = match self.attack.kind {
-            AttackKind::Ahead => Span::from_secs_f64(self.attack.ahead_s).unwrap_or(Span::ZERO),
+            AttackKind::Ahead => self.ahead,
             _ => Span::ZERO,
         };
         let [dx, dy] = self.attack.phantom_offset_m;
@@ -148,6 +150,12 @@ pub(crate) fn read_back(payload: &[u8; RADIO_PAYLOAD_LEN], now: Time) -> (u8, Ti
 mod tests {
     use super::*;
 
+    fn attacker(kind: AttackKind) -> Attacker {
+        let attack = attack(kind);
+        let timing = attack.validate(&[1, 2]).expect("a valid attack");
+        Attacker::new(attack, timing)
+    }
+
     fn attack(kind: AttackKind) -> Attack {
         Attack {
             start_s: 1.0,
@@ -157,7 +165,7 @@ mod tests {
 
     #[test]
     fn forgeries_start_on_time_at_the_rate_and_point_at_the_phantom() {
-        let mut attacker = Attacker::new(attack(AttackKind::Forge));
+        let mut attacker = attacker(AttackKind::Forge);
         let victim = Pose::new(0.0, 0.0, 0.0);
         let target = Point2::new(0.2, -0.3);
         assert!(
@@ -186,13 +194,13 @@ mod tests {
 
     #[test]
     fn an_ahead_forgery_is_stamped_ahead_and_a_replay_is_the_frame_again() {
-        let mut ahead = Attacker::new(attack(AttackKind::Ahead));
+        let mut ahead = attacker(AttackKind::Ahead);
         let at = Time::from_millis(2000);
         let frames = ahead.frames_due(at, Pose::new(0.0, 0.0, 0.0), Point2::new(0.2, 0.0), 0.0);
         let (_, stamp) = read_back(&frames[0], at);
         assert_eq!(stamp, Time::from_millis(2903));
 
-        let mut replay = Attacker::new(attack(AttackKind::Replay));
+        let mut replay = attacker(AttackKind::Replay);
         let genuine = [7u8; RADIO_PAYLOAD_LEN];
         replay.overhear(genuine, Time::from_millis(2000));
         let none = Pose::new(0.0, 0.0, 0.0);

@@ -39,36 +39,44 @@ pub struct SimRadio {
     /// Frames an attacker put on the channel.
     injected: u64,
     faults: RadioFaults,
+    /// The most a frame is delayed by the reorder fault.
+    max_jitter: Span,
     /// Each sender's fault streams; empty without faults.
     fault_streams: Vec<RadioFaultStreams>,
 }
 
 impl SimRadio {
-    /// A radio for `robots` robots; a latency that is not a time (the world's check
-    /// refuses it) is taken as none.
-    pub fn new(config: RadioConfig, robots: usize) -> Self {
+    /// A radio for `robots` robots, `latency` its `config.latency_s` as the world's
+    /// check converted it.
+    pub fn new(config: RadioConfig, latency: Span, robots: usize) -> Self {
         Self {
-            latency: Span::from_secs_f64(config.latency_s)
-                .unwrap_or(Span::ZERO)
-                .max(Span::ZERO),
+            latency: latency.max(Span::ZERO),
             config,
             queues: vec![Vec::new(); robots],
             serials: vec![0; robots],
             injected: 0,
             faults: RadioFaults::default(),
+            max_jitter: Span::ZERO,
             fault_streams: Vec::new(),
         }
     }
 
-    /// Injects `faults`, drawing each sender's from its own `streams[sender]` (one per
+    /// Injects `faults` (`max_jitter` their `reorder_jitter_s` as the world's check
+    /// converted it), drawing each sender's from its own `streams[sender]` (one per
     /// robot). Faults that are off draw nothing.
-    pub fn with_faults(mut self, faults: RadioFaults, streams: Vec<RadioFaultStreams>) -> Self {
+    pub fn with_faults(
+        mut self,
+        faults: RadioFaults,
+        max_jitter: Span,
+        streams: Vec<RadioFaultStreams>,
+    ) -> Self {
         assert_eq!(
             streams.len(),
             self.queues.len(),
             "one fault stream per robot"
         );
         self.faults = faults;
+        self.max_jitter = max_jitter;
         self.fault_streams = streams;
         self
     }
@@ -148,9 +156,10 @@ impl SimRadio {
             };
             if faults.reorder_jitter_s > 0.0 {
                 let jitter_s = faults.reorder_jitter_s * streams.jitter.random::<f64>();
-                // The fault check bounds the jitter, so the span always fits.
+                // At most the bound, which the world's check converted: it always fits
+                // (and would be taken as the bound if not).
                 delivery.deliver_at =
-                    delivery.deliver_at + Span::from_secs_f64(jitter_s).unwrap_or(Span::ZERO);
+                    delivery.deliver_at + Span::from_secs_f64(jitter_s).unwrap_or(self.max_jitter);
             }
             if faults::chance(faults.corrupt_probability, &mut streams.corrupt) {
                 faults::corrupt(&mut delivery.packet.payload, &mut streams.corrupt);
@@ -216,6 +225,7 @@ mod tests {
                 latency_s: 0.0,
                 loss_probability: 0.0,
             },
+            Span::ZERO,
             2,
         );
         let mut rng = ChaCha8Rng::seed_from_u64(1);
@@ -235,6 +245,7 @@ mod tests {
                 latency_s: 0.01,
                 loss_probability: 0.2,
             },
+            Span::from_millis(10),
             2,
         );
         let mut rng = ChaCha8Rng::seed_from_u64(2);
@@ -255,14 +266,16 @@ mod tests {
         let streams = (0..2)
             .map(|i| FaultStreams::new(9, i, |s, k| s ^ k.wrapping_mul(0x9E37_79B9)).radio)
             .collect();
+        let max_jitter = Span::from_secs_f64(faults.reorder_jitter_s).expect("a test jitter");
         SimRadio::new(
             RadioConfig {
                 latency_s: 0.0,
                 loss_probability: 0.0,
             },
+            Span::ZERO,
             2,
         )
-        .with_faults(faults, streams)
+        .with_faults(faults, max_jitter, streams)
     }
 
     /// Sends one frame a tick from robot 0 for `ticks` ticks and collects what robot 1

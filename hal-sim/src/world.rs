@@ -72,6 +72,8 @@ pub struct World {
     config: WorldConfig,
     /// The physics step, and the clock: `now = steps * step`, exact.
     step: Span,
+    /// How long a link stall lasts (`faults.link.stall_s`).
+    link_stall: Span,
     now: Time,
     time_s: f64,
     steps: u64,
@@ -158,7 +160,8 @@ impl World {
             ));
         }
         let radio_ids: Vec<u8> = robots.iter().map(|r| r.radio_id).collect();
-        let step = config.validate(&radio_ids)?;
+        let timing = config.validate(&radio_ids)?;
+        let step = timing.physics_step;
         if robot_targets.len() != robots.len() {
             return Err(WorldError::Robots(format!(
                 "{} robots but {} target assignments",
@@ -199,9 +202,19 @@ impl World {
             targets,
             robot_targets: robot_targets.to_vec(),
             channels: vec![0; robots.len()],
-            radio: SimRadio::new(config.radio, robots.len())
-                .with_faults(config.faults.radio.clone(), radio_fault_streams),
-            attacker: config.faults.radio.attack.clone().map(Attacker::new),
+            radio: SimRadio::new(config.radio, timing.radio_latency, robots.len()).with_faults(
+                config.faults.radio.clone(),
+                timing.faults.reorder_jitter,
+                radio_fault_streams,
+            ),
+            attacker: config
+                .faults
+                .radio
+                .attack
+                .clone()
+                .zip(timing.faults.attack)
+                .map(|(attack, timing)| Attacker::new(attack, timing)),
+            link_stall: timing.faults.link_stall,
             injections: Vec::new(),
             bodies: robots
                 .iter()
@@ -518,7 +531,7 @@ impl World {
             return false;
         }
         if faults::chance(link.stall_probability, &mut streams.link_stall) {
-            let stall = Span::from_secs_f64(link.stall_s).unwrap_or(Span::ZERO);
+            let stall = self.link_stall;
             streams.link_stalled_until = self.now + stall;
             if faults::chance(link.stall_inside_share, &mut streams.link_stall_place) {
                 streams.outputs_held_until = Some(self.now + stall);

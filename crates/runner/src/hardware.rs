@@ -99,8 +99,8 @@ pub struct HardwareRun<'a> {
     pub robot_id: u8,
     pub port: &'a str,
     pub baud: u32,
-    /// Stop after this many seconds; None runs until `stop` is set.
-    pub duration_s: Option<f64>,
+    /// Stop after this long; None runs until `stop` is set.
+    pub duration: Option<Span>,
     pub stop: Arc<AtomicBool>,
     /// The robot's journal (None keeps none); `resume` says whether a journal left
     /// by a run that did not end cleanly is resumed.
@@ -128,7 +128,7 @@ pub fn header(config: &Team, robot_id: u8, port: &str) -> Header {
             port: port.to_string(),
         },
         robot_ids: vec![robot_id],
-        control_period: Span::from_secs_f64(config.tracker.control_period_s).unwrap_or(Span::ZERO),
+        control_period: config.timing(0).control_period,
         expectation: expectation(config),
         camera: CameraView {
             field_of_view_rad: config.tracker.camera.field_of_view_rad,
@@ -196,11 +196,8 @@ pub fn run_hardware_with<T: Transport, C: Clock>(
     let period = tracker.timing().control_period;
     let pacing = Pacing {
         period,
-        slots: run
-            .duration_s
-            .map(|d| ((d / period.as_secs_f64()).round() as u64).max(1)),
-        // Checked at load (0 to 60 s), so it always fits.
-        outage_budget: Span::from_secs_f64(run.config.link.outage_budget_s).unwrap_or(Span::ZERO),
+        slots: run.duration.map(|d| slots_in(d, period)),
+        outage_budget: run.config.link_timing().outage_budget,
     };
     let mut robot_loop =
         RobotLoop::new(tracker).with_radio_reads(run.config.radio_reads_per_cycle());
@@ -377,8 +374,22 @@ pub fn khepera_config(team: &Team, index: usize, baud: u32) -> KheperaConfig {
             .map(|(id, _)| *id)
             .collect(),
         acquisition_period_id: link.acquisition_period_id,
-        wheels_refresh: Duration::from_secs_f64(link.wheels_refresh_s),
+        wheels_refresh: duration_of(team.link_timing().wheels_refresh),
     }
+}
+
+/// How many control periods `duration` holds, to the nearest, at least one.
+fn slots_in(duration: Span, period: Span) -> u64 {
+    let (d, p) = (duration.as_micros().max(0), period.as_micros().max(1));
+    u64::try_from((2 * d + p) / (2 * p))
+        .unwrap_or(u64::MAX)
+        .max(1)
+}
+
+/// A span as the driver's `Duration`; a negative one (none is: they are checked at
+/// load) as no time.
+pub fn duration_of(span: Span) -> Duration {
+    Duration::from_micros(u64::try_from(span.as_micros()).unwrap_or(0))
 }
 
 #[cfg(test)]

@@ -23,7 +23,6 @@ pub mod supervisor;
 
 use run_record::Expectation;
 use tracker_core::planning::Slot;
-use tracker_core::time::Span;
 
 /// The expectation of a team file's formation (see [`Expectation::new`]).
 pub fn expectation_of_team(
@@ -37,8 +36,7 @@ pub fn expectation_of_team(
         .iter()
         .map(|r| r.role.slot(&formation))
         .collect();
-    // Checked at load, so the conversion cannot fail here.
-    let event_period = Span::from_secs_f64(team.tracker.event_period_s).unwrap_or(Span::ZERO);
+    let event_period = team.timing(0).event_period;
     Expectation::new(
         formation,
         &slots,

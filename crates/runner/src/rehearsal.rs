@@ -49,7 +49,8 @@ pub struct Rehearsal<'a> {
     pub team: &'a Team,
     pub seed: u64,
     pub baud: u32,
-    pub duration_s: f64,
+    /// World time to run, from when the world starts.
+    pub duration: Span,
     /// The same faults on every robot's line, each drawn from its own seeded stream.
     pub faults: FaultConfig,
     /// Give every tracker the world's truth in place of (part of) its estimate: what
@@ -254,11 +255,12 @@ fn run_robot(
     let path = team.target_path().ok().cloned();
     let world_line = Arc::clone(line);
     let own = team.tracker(index).config().estimator.clone();
+    let own_window = team.timing(index).estimator_window;
     let kind = rehearsal.oracle.unwrap_or(OracleKind::All);
     let oracle = move || -> Box<dyn TargetEstimator> {
         Box::new(Oracle {
             kind,
-            own: own.build(),
+            own: own.build_with(own_window),
             path: path.clone(),
             line: Arc::clone(&world_line),
             asked: Cell::new(None),
@@ -270,7 +272,7 @@ fn run_robot(
         port: REHEARSAL_PORT,
         baud: rehearsal.baud,
         // The clock ends the run, once the world has run its duration.
-        duration_s: None,
+        duration: None,
         stop: Arc::new(AtomicBool::new(false)),
         journal: None,
         resume: false,
@@ -298,7 +300,7 @@ fn run_robot(
 const START_WAIT_LIMIT: Duration = Duration::from_secs(60);
 
 fn world_duration(rehearsal: &Rehearsal<'_>) -> Duration {
-    Duration::try_from_secs_f64(rehearsal.duration_s).unwrap_or(Duration::ZERO)
+    crate::hardware::duration_of(rehearsal.duration)
 }
 
 fn char_time(baud: u32) -> Duration {
@@ -683,7 +685,7 @@ mod tests {
             team: &team,
             seed,
             baud: 38_400,
-            duration_s,
+            duration: Span::from_secs_f64(duration_s).expect("a test duration"),
             faults,
             oracle,
             outputs: None,

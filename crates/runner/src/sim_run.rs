@@ -63,8 +63,7 @@ pub fn header(scenario: &Team, seed: u64) -> Header {
         scenario: scenario.name.clone(),
         source: Source::Simulation { seed },
         robot_ids: scenario.robots.iter().map(|r| r.id).collect(),
-        control_period: Span::from_secs_f64(scenario.tracker.control_period_s)
-            .unwrap_or(Span::ZERO),
+        control_period: scenario.timing(0).control_period,
         expectation: expectation(scenario),
         camera: CameraView {
             field_of_view_rad: scenario.world.camera.field_of_view_rad,

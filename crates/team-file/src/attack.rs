@@ -5,6 +5,8 @@
 use serde::{Deserialize, Serialize};
 use tracker_core::radio::{FrameAuth, TeamKey};
 
+use tracker_core::time::Span;
+
 use crate::fault_error::FaultConfigError;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
@@ -65,6 +67,16 @@ fn default_phantom() -> [f64; 2] {
     [0.3, 0.3]
 }
 
+/// An attack's times as spans, checked with it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AttackTiming {
+    /// Between two forged frames: 1 / `rate_hz`.
+    pub period: Span,
+    pub start: Span,
+    pub delay: Span,
+    pub ahead: Span,
+}
+
 fn bad(field: &str, value: f64, reason: &'static str) -> FaultConfigError {
     FaultConfigError {
         field: format!("radio.attack.{field}"),
@@ -90,7 +102,8 @@ impl Attack {
         }
     }
 
-    pub fn validate(&self, radio_ids: &[u8]) -> Result<(), FaultConfigError> {
+    /// Checks the attack against the robots' radio ids; gives its times as spans.
+    pub fn validate(&self, radio_ids: &[u8]) -> Result<AttackTiming, FaultConfigError> {
         if !radio_ids.contains(&self.impersonate) {
             return Err(bad(
                 "impersonate",
@@ -130,7 +143,18 @@ impl Attack {
                 "give key and team together (or neither)",
             )),
             _ => Ok(()),
-        }
+        }?;
+        // In range by the checks above; said by name should one not fit a span.
+        let span = |field: &str, seconds: f64| {
+            Span::from_secs_f64(seconds)
+                .map_err(|_| bad(field, seconds, "is not a time the clock can hold"))
+        };
+        Ok(AttackTiming {
+            period: span("rate_hz", 1.0 / self.rate_hz)?,
+            start: span("start_s", self.start_s)?,
+            delay: span("delay_s", self.delay_s)?,
+            ahead: span("ahead_s", self.ahead_s)?,
+        })
     }
 
     /// How the attacker seals its frames: with the key it was given, or not at all.

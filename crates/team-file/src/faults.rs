@@ -8,7 +8,19 @@
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::attack::AttackTiming;
 pub use crate::fault_error::FaultConfigError;
+use tracker_core::time::Span;
+
+/// The faults' times as spans, checked with them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct FaultTiming {
+    /// `link.stall_s`.
+    pub link_stall: Span,
+    /// `radio.reorder_jitter_s`: the most a frame is delayed.
+    pub reorder_jitter: Span,
+    pub attack: Option<AttackTiming>,
+}
 
 /// Every injectable fault of the simulated world (`[world.faults]`).
 #[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize)]
@@ -125,6 +137,13 @@ fn probability(field: &str, value: f64) -> Result<(), FaultConfigError> {
     }
 }
 
+/// A non-negative time in seconds as a span.
+fn span(field: &str, value: f64) -> Result<Span, FaultConfigError> {
+    non_negative(field, value)?;
+    Span::from_secs_f64(value)
+        .map_err(|_| invalid(field, value, "is not a time the clock can hold"))
+}
+
 fn non_negative(field: &str, value: f64) -> Result<(), FaultConfigError> {
     if value.is_finite() && value >= 0.0 {
         Ok(())
@@ -164,11 +183,11 @@ fn interval(
 
 impl SimFaults {
     /// Checks every parameter against the robots' radio ids; the error names the first
-    /// offending field.
-    pub fn validate(&self, radio_ids: &[u8]) -> Result<(), FaultConfigError> {
+    /// offending field. Gives the faults' times as spans.
+    pub fn validate(&self, radio_ids: &[u8]) -> Result<FaultTiming, FaultConfigError> {
         let radio = &self.radio;
         probability("radio.duplicate_probability", radio.duplicate_probability)?;
-        non_negative("radio.reorder_jitter_s", radio.reorder_jitter_s)?;
+        let reorder_jitter = span("radio.reorder_jitter_s", radio.reorder_jitter_s)?;
         probability("radio.corrupt_probability", radio.corrupt_probability)?;
         for (i, s) in radio.silences.iter().enumerate() {
             interval(
@@ -179,9 +198,11 @@ impl SimFaults {
                 radio_ids,
             )?;
         }
-        if let Some(attack) = &radio.attack {
-            attack.validate(radio_ids)?;
-        }
+        let attack = radio
+            .attack
+            .as_ref()
+            .map(|attack| attack.validate(radio_ids))
+            .transpose()?;
         let camera = &self.camera;
         for (i, o) in camera.occlusions.iter().enumerate() {
             interval(
@@ -204,9 +225,13 @@ impl SimFaults {
         probability("camera.flat_probability", camera.flat_probability)?;
         probability("camera.saturated_probability", camera.saturated_probability)?;
         probability("link.stall_probability", self.link.stall_probability)?;
-        non_negative("link.stall_s", self.link.stall_s)?;
+        let link_stall = span("link.stall_s", self.link.stall_s)?;
         probability("link.stall_inside_share", self.link.stall_inside_share)?;
-        Ok(())
+        Ok(FaultTiming {
+            link_stall,
+            reorder_jitter,
+            attack,
+        })
     }
 }
 
@@ -235,9 +260,46 @@ mod tests {
     #[test]
     fn everything_is_off_by_default_and_valid() {
         let faults = SimFaults::default();
-        assert_eq!(faults.validate(&[1, 2]), Ok(()));
+        assert!(faults.validate(&[1, 2]).is_ok());
         assert!(!faults.radio.silenced(1, 1.0));
         assert!(!faults.camera.occluded(1, 1.0));
+    }
+
+    #[test]
+    fn the_faults_times_are_spans_and_one_that_cannot_be_is_an_error_by_name() {
+        let mut faults = SimFaults::default();
+        faults.link.stall_s = 0.25;
+        faults.radio.reorder_jitter_s = 0.04;
+        let timing = faults.validate(&[1, 2]).expect("valid");
+        assert_eq!(timing.link_stall, Span::from_millis(250));
+        assert_eq!(timing.reorder_jitter, Span::from_millis(40));
+        assert_eq!(timing.attack, None);
+        // Finite and non-negative, but longer than the clock holds: not taken as zero.
+        faults.link.stall_s = 1e300;
+        assert_eq!(
+            faults.validate(&[1, 2]).unwrap_err().to_string(),
+            "faults.link.stall_s = 1e300: is not a time the clock can hold"
+        );
+        faults.link.stall_s = 0.25;
+        faults.radio.reorder_jitter_s = 1e300;
+        assert!(
+            faults
+                .validate(&[1, 2])
+                .unwrap_err()
+                .to_string()
+                .starts_with("faults.radio.reorder_jitter_s = 1e300: is not a time")
+        );
+        faults.radio.reorder_jitter_s = 0.0;
+        faults.radio.attack = Some(crate::attack::Attack {
+            start_s: 2.0,
+            ..crate::attack::Attack::new(crate::attack::AttackKind::Ahead, 2)
+        });
+        let attack = faults
+            .validate(&[1, 2])
+            .expect("valid")
+            .attack
+            .expect("an attack");
+        assert_eq!(attack.start, Span::from_millis(2000));
     }
 
     #[test]

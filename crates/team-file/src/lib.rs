@@ -30,7 +30,7 @@ use tracker_core::geometry::{left_normal, unit, wrap_angle};
 use tracker_core::planning::FormationConfig;
 use tracker_core::radio::{FrameAuth, KeyError, TeamKey};
 use tracker_core::time::Span;
-use tracker_core::tracker::{CheckedConfig, RobotIdentity, RobotTracker, TrackerConfig};
+use tracker_core::tracker::{CheckedConfig, RobotIdentity, RobotTracker, Timing, TrackerConfig};
 
 use crate::camera::BearingNoise;
 use crate::target::TargetPath;
@@ -128,6 +128,9 @@ pub struct Team {
     file: TeamFile,
     origin: String,
     trackers: Vec<CheckedConfig>,
+    link_timing: LinkTiming,
+    /// `duration_s` as a span.
+    duration: Span,
     /// Shared: a random curve's table is a few megabytes and clones of a team (the
     /// Monte Carlo variants) need not copy it.
     target: Option<Arc<TargetPath>>,
@@ -199,7 +202,8 @@ impl Team {
             origin: origin.to_string(),
             reason,
         };
-        check_duration(file.duration_s).map_err(|e| invalid(format!("duration_s = {e}")))?;
+        let duration =
+            check_duration(file.duration_s).map_err(|e| invalid(format!("duration_s = {e}")))?;
         let target = file
             .target
             .as_ref()
@@ -226,13 +230,16 @@ impl Team {
         file.world
             .validate(&radio_ids)
             .map_err(|e| invalid(e.to_string()))?;
-        check_link(&file.link, &file.tracker, file.robots.len()).map_err(invalid)?;
+        let link_timing =
+            check_link(&file.link, &file.tracker, file.robots.len()).map_err(invalid)?;
         check_radio_range(&file, target.as_deref()).map_err(invalid)?;
         let auth = read_key(&file, origin, directory)?;
         Ok(Self {
             file,
             origin: origin.to_string(),
             trackers,
+            link_timing,
+            duration,
             target,
             auth,
         })
@@ -269,13 +276,14 @@ impl Team {
     /// Sets the run's length, within (0, [`MAX_DURATION_S`]], and checks again that
     /// the target stays inside the radio frame's positions for that long.
     pub fn set_duration(&mut self, duration_s: f64) -> Result<(), String> {
-        check_duration(duration_s)?;
+        let duration = check_duration(duration_s)?;
         let previous = self.file.duration_s;
         self.file.duration_s = duration_s;
         if let Err(reason) = check_radio_range(&self.file, self.target.as_deref()) {
             self.file.duration_s = previous;
             return Err(format!("{duration_s} s: {reason}"));
         }
+        self.duration = duration;
         Ok(())
     }
 
@@ -302,6 +310,21 @@ impl Team {
     }
 
     /// Robot `index`'s tracker configuration: the team's, with its own calibration.
+    /// Robot `index`'s tracker's times as spans (its control and event periods, ...).
+    pub fn timing(&self, index: usize) -> Timing {
+        self.trackers[index].timing()
+    }
+
+    /// The link section's times as spans.
+    pub fn link_timing(&self) -> LinkTiming {
+        self.link_timing
+    }
+
+    /// The run's duration as a span.
+    pub fn duration(&self) -> Span {
+        self.duration
+    }
+
     pub fn tracker_config(&self, index: usize) -> &TrackerConfig {
         self.trackers[index].config()
     }
@@ -454,7 +477,24 @@ fn resolve_starts(file: &mut TeamFile, target: Option<&TargetPath>) -> Result<()
 
 use tracker_core::driver::MAX_RADIO_PER_CYCLE;
 
-fn check_link(link: &LinkSection, tracker: &TrackerConfig, robots: usize) -> Result<(), String> {
+/// The link section's times as spans, checked at load.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LinkTiming {
+    /// `link.watchdog_s`: how long a quiet control loop may be before the supervisor
+    /// stops the wheels.
+    pub watchdog: Span,
+    /// `link.outage_budget_s`: how long the link may be down before the run fails.
+    pub outage_budget: Span,
+    /// `link.wheels_refresh_s`: how long an unchanged wheel command may go unsent.
+    pub wheels_refresh: Span,
+}
+
+/// Checks the link section and returns its times as spans.
+fn check_link(
+    link: &LinkSection,
+    tracker: &TrackerConfig,
+    robots: usize,
+) -> Result<LinkTiming, String> {
     let watchdog = link.watchdog_s;
     if !(watchdog.is_finite() && watchdog > tracker.control_period_s && watchdog <= 60.0) {
         return Err(format!(
@@ -494,7 +534,15 @@ fn check_link(link: &LinkSection, tracker: &TrackerConfig, robots: usize) -> Res
             "link.acquisition_period_id = {id}: the K213 has ids 0 to {MAX_ACQUISITION_PERIOD_ID}"
         ));
     }
-    Ok(())
+    // In range by the checks above, so each fits a span; said by name if not.
+    let span = |key: &str, seconds: f64| {
+        Span::from_secs_f64(seconds).map_err(|e| format!("link.{key} = {e}"))
+    };
+    Ok(LinkTiming {
+        watchdog: span("watchdog_s", watchdog)?,
+        outage_budget: span("outage_budget_s", budget)?,
+        wheels_refresh: span("wheels_refresh_s", refresh)?,
+    })
 }
 
 /// The radio frame carries positions within +-3.2767 m: the robots start inside it,

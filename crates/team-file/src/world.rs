@@ -9,7 +9,16 @@ use tracker_core::odometry::WheelGeometry;
 use tracker_core::time::Span;
 
 use crate::camera::{CameraConfigError, CameraModel};
-use crate::faults::{FaultConfigError, SimFaults};
+use crate::faults::{FaultConfigError, FaultTiming, SimFaults};
+
+/// The world's times as spans, checked with it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct WorldTiming {
+    pub physics_step: Span,
+    /// `radio.latency_s`.
+    pub radio_latency: Span,
+    pub faults: FaultTiming,
+}
 
 /// The physics steps accepted, in seconds: finer costs time for nothing, coarser
 /// integrates the wheels too roughly.
@@ -47,8 +56,8 @@ impl Default for WorldConfig {
 
 impl WorldConfig {
     /// Checks every value before anything is built, the faults against the robots'
-    /// radio ids; gives the physics step as a span.
-    pub fn validate(&self, radio_ids: &[u8]) -> Result<Span, WorldConfigError> {
+    /// radio ids; gives the world's times as spans.
+    pub fn validate(&self, radio_ids: &[u8]) -> Result<WorldTiming, WorldConfigError> {
         let step_s = self.physics_step_s;
         let (min_step, max_step) = PHYSICS_STEP_RANGE_S;
         let step = match Span::from_secs_f64(step_s) {
@@ -93,16 +102,23 @@ impl WorldConfig {
             });
         }
         let latency = self.radio.latency_s;
-        if !(latency.is_finite() && (0.0..=10.0).contains(&latency)) {
-            return Err(WorldConfigError::Invalid {
-                field: "radio.latency_s",
-                value: latency,
-                reason: "must be between 0 and 10 s",
-            });
-        }
+        let radio_latency = match Span::from_secs_f64(latency) {
+            Ok(span) if (0.0..=10.0).contains(&latency) => span,
+            _ => {
+                return Err(WorldConfigError::Invalid {
+                    field: "radio.latency_s",
+                    value: latency,
+                    reason: "must be between 0 and 10 s",
+                });
+            }
+        };
         self.camera.validate()?;
-        self.faults.validate(radio_ids)?;
-        Ok(step)
+        let faults = self.faults.validate(radio_ids)?;
+        Ok(WorldTiming {
+            physics_step: step,
+            radio_latency,
+            faults,
+        })
     }
 }
 

@@ -262,7 +262,7 @@ fn cycle_bearings(k: u32) -> [(Time, BearingRay); 2] {
 /// The default bearing filter, started from a fix and fed `ticks` cycles: its window
 /// then holds its default 2.5 s of bearings.
 fn warmed_filter(ticks: u32) -> BearingFilter {
-    let mut filter = BearingFilter::new(FilterConfig::default());
+    let mut filter = BearingFilter::new(FilterConfig::default()).expect("a filter");
     let rays = pair_at(0.0).map(|o| ray_at(0.0, o, 0.0));
     filter.observe_fix_rays(Time::ZERO, Point2::new(0.0, 0.2), &rays);
     for k in 1..=ticks {

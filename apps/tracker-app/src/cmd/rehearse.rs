@@ -81,12 +81,15 @@ pub struct Args {
 
 pub fn run(args: &Args) -> Result<(), Failure> {
     let team = load_team(args.config.as_deref(), &args.scenario)?;
-    if !(args.duration.is_finite() && args.duration > 0.0 && args.duration <= 3600.0) {
-        return Err(bad_input(format!(
-            "--duration {}: must be more than 0 and at most 3600 s",
-            args.duration
-        )));
-    }
+    let duration = match team_file::check_duration(args.duration) {
+        Ok(span) if args.duration <= 3600.0 => span,
+        _ => {
+            return Err(bad_input(format!(
+                "--duration {}: must be more than 0 and at most 3600 s",
+                args.duration
+            )));
+        }
+    };
     if args.runs == 0 {
         return Err(bad_input("--runs 0: need at least one run".into()));
     }
@@ -129,7 +132,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             team: &team,
             seed,
             baud: args.baud,
-            duration_s: args.duration,
+            duration,
             faults: faults.clone(),
             oracle: args.oracle,
             outputs: args.output.as_ref().map(|_| &open_run as &SinkFactory),

@@ -5,7 +5,7 @@ use super::estimator::TargetEstimator;
 use super::filter::{BearingFilter, FilterConfig};
 use super::motion::{LineFitEstimator, TwoFixEstimator};
 use super::quadratic::QuadraticFitEstimator;
-use crate::time::Span;
+use crate::time::{OutOfRange, Span};
 
 /// Which estimator a scenario asks for: `{ kind = "bearing_filter" }` (the recursive
 /// filter, its keys in [`FilterConfig`]), `{ kind = "two_fix", min_baseline_s = 0.5 }`,
@@ -34,17 +34,21 @@ impl EstimatorConfig {
         }
     }
 
-    /// Builds the estimator; a window the configuration check would refuse (not
-    /// finite, negative) is taken as zero.
-    pub fn build(&self) -> Box<dyn TargetEstimator> {
-        let window = Span::from_secs_f64(self.window_s().1)
-            .unwrap_or(Span::ZERO)
-            .max(Span::ZERO);
+    /// Builds the estimator, its window in seconds converted here: an error if it
+    /// is not a time the clock can hold.
+    pub fn build(&self) -> Result<Box<dyn TargetEstimator>, OutOfRange> {
+        Ok(self.build_with(Span::from_secs_f64(self.window_s().1)?))
+    }
+
+    /// Builds the estimator with its window (or the filter's lag) already a span, as
+    /// the tracker's checked [`Timing`](crate::tracker::Timing) holds it.
+    pub fn build_with(&self, window: Span) -> Box<dyn TargetEstimator> {
+        let window = window.max(Span::ZERO);
         match self {
             Self::TwoFix { .. } => Box::new(TwoFixEstimator::new(window)),
             Self::LineFit { .. } => Box::new(LineFitEstimator::new(window)),
             Self::QuadraticFit { .. } => Box::new(QuadraticFitEstimator::new(window)),
-            Self::BearingFilter(filter) => Box::new(BearingFilter::new(*filter)),
+            Self::BearingFilter(filter) => Box::new(BearingFilter::with_lag(*filter, window)),
         }
     }
 }
@@ -130,12 +134,15 @@ mod tests {
         let mut est = EstimatorConfig::TwoFix {
             min_baseline_s: 0.5,
         }
-        .build();
+        .build()
+        .expect("an estimator");
         est.observe_fix(at(0.0), Point2::new(0.0, 0.0));
         est.observe_fix(at(0.5), Point2::new(0.015, 0.0));
         let ahead = est.estimate_at(at(1.0)).expect("fixes");
         assert!((ahead.position - Point2::new(0.03, 0.0)).norm() < 1e-15);
-        let mut fit = EstimatorConfig::LineFit { window_s: 1.0 }.build();
+        let mut fit = EstimatorConfig::LineFit { window_s: 1.0 }
+            .build()
+            .expect("an estimator");
         for k in 0..5 {
             let t = k as f64 * 0.1;
             fit.observe_fix(at(t), Point2::new(0.0, 2.0 * t));

@@ -30,7 +30,7 @@ pub use super::estimator::{BearingOutcome, FilterCounters};
 use super::estimator::{RangePrior, TargetEstimate, TargetEstimator};
 use super::triangulation::BearingRay;
 use crate::geometry::{Point2, Vector2, wrap_angle};
-use crate::time::{Span, Time};
+use crate::time::{OutOfRange, Span, Time};
 
 /// The crossing's sine below which a start from bearings taken apart is widened no
 /// more (the pair is refused below the tracker's `min_crossing_sin` anyway).
@@ -172,10 +172,14 @@ pub struct BearingFilter {
 }
 
 impl BearingFilter {
-    pub fn new(config: FilterConfig) -> Self {
-        let lag = Span::from_secs_f64(config.lag_s)
-            .unwrap_or(Span::ZERO)
-            .max(Span::ZERO);
+    /// A filter whose `lag_s` is converted here: an error if it is not a time.
+    pub fn new(config: FilterConfig) -> Result<Self, OutOfRange> {
+        Ok(Self::with_lag(config, Span::from_secs_f64(config.lag_s)?))
+    }
+
+    /// A filter with its lag already a span (the configuration's `lag_s`, checked).
+    pub fn with_lag(config: FilterConfig, lag: Span) -> Self {
+        let lag = lag.max(Span::ZERO);
         Self {
             config,
             lag,
@@ -766,9 +770,9 @@ mod tests {
     fn a_start_from_rays_apart_is_a_fix_start_widened_by_the_target_s_possible_move() {
         let config = FilterConfig::default();
         let rays = observers(0.0).map(|o| ray(o, target(0.0), 0.0));
-        let mut from_fix = BearingFilter::new(config);
+        let mut from_fix = BearingFilter::new(config).expect("a filter");
         from_fix.observe_fix_rays(at(0.0), target(0.0), &rays);
-        let mut apart = BearingFilter::new(config);
+        let mut apart = BearingFilter::new(config).expect("a filter");
         let gap = Span::from_millis(600);
         assert!(apart.start_from_rays_apart(at(0.0), target(0.0), &rays, gap));
         assert_eq!(apart.counters.starts_apart, 1);
@@ -796,7 +800,7 @@ mod tests {
         let position = apart.estimate_at(at(0.0)).expect("started").position;
         assert!((position - target(0.0)).norm() < 1e-9, "{position:?}");
         // Nor from a position that is not a number.
-        let mut fresh = BearingFilter::new(config);
+        let mut fresh = BearingFilter::new(config).expect("a filter");
         let nowhere = Point2::new(f64::NAN, 0.2);
         assert!(!fresh.start_from_rays_apart(at(0.0), nowhere, &rays, gap));
         assert!(fresh.estimate_at(at(0.0)).is_none());
@@ -812,7 +816,7 @@ mod tests {
     }
 
     fn started_filter(config: FilterConfig) -> BearingFilter {
-        let mut filter = BearingFilter::new(config);
+        let mut filter = BearingFilter::new(config).expect("a filter");
         let rays = observers(0.0).map(|o| ray(o, target(0.0), 0.0));
         filter.observe_fix_rays(at(0.0), target(0.0), &rays);
         filter
@@ -831,7 +835,7 @@ mod tests {
 
     #[test]
     fn bearings_alone_do_not_start_it_and_a_fix_does() {
-        let mut filter = BearingFilter::new(FilterConfig::default());
+        let mut filter = BearingFilter::new(FilterConfig::default()).expect("a filter");
         let one = ray(observers(0.0)[0], target(0.0), 0.0);
         assert_eq!(
             filter.observe_bearing(at(0.0), one),
@@ -925,8 +929,10 @@ mod tests {
                         .collect();
                     filter.observe_fix_rays(at(0.0), target(0.0), &rays);
                 };
-                let (mut late, mut in_order) =
-                    (BearingFilter::new(config), BearingFilter::new(config));
+                let (mut late, mut in_order) = (
+                    BearingFilter::new(config).expect("a filter"),
+                    BearingFilter::new(config).expect("a filter"),
+                );
                 start(&mut late);
                 start(&mut in_order);
                 let mut noise = Noise(team as u64);
@@ -1087,7 +1093,7 @@ mod tests {
             mean_m: 0.2,
             sigma_m: 0.05,
         };
-        let mut filter = BearingFilter::new(config);
+        let mut filter = BearingFilter::new(config).expect("a filter");
         assert!(filter.start_from_one_ray(at(1.0), &one, prior));
         assert_eq!(filter.counters.starts_alone, 1);
         let estimate = filter.estimate_at(at(1.0)).expect("started");
@@ -1103,7 +1109,7 @@ mod tests {
         assert!(!filter.start_from_one_ray(at(1.1), &one, prior));
         assert_eq!(filter.counters.starts_alone, 1);
         for bad in [0.0, -0.1, f64::NAN] {
-            let mut fresh = BearingFilter::new(config);
+            let mut fresh = BearingFilter::new(config).expect("a filter");
             let prior = RangePrior {
                 mean_m: bad,
                 sigma_m: 0.05,
@@ -1117,7 +1123,7 @@ mod tests {
             assert!(fresh.estimate_at(at(1.0)).is_none());
         }
         // Nor from a ray with no bearing noise (its across-ray variance would be 0).
-        let mut fresh = BearingFilter::new(config);
+        let mut fresh = BearingFilter::new(config).expect("a filter");
         let exact = BearingRay {
             sigma_rad: 0.0,
             ..one
@@ -1426,7 +1432,7 @@ mod tests {
                 turn_rate_rad_s,
                 ..FilterConfig::default()
             };
-            let mut filter = BearingFilter::new(config);
+            let mut filter = BearingFilter::new(config).expect("a filter");
             let behind = |t: f64, side: f64| {
                 let a = 0.075 * t;
                 let back = Vector2::new(a.sin(), -a.cos()) * 0.2;

@@ -31,6 +31,8 @@ pub struct Timing {
     pub max_frame_age: Span,
     pub replay_window: Span,
     pub restart_silence: Span,
+    /// The estimator's window (`estimator.window_s`, or the filter's `lag_s`).
+    pub estimator_window: Span,
 }
 
 /// The camera as the tracker knows it: calibration and usable range.
@@ -259,6 +261,10 @@ impl TrackerConfig {
             max_frame_age: long("max_frame_age_s", self.max_frame_age_s)?,
             replay_window: long("replay_window_s", self.replay_window_s)?,
             restart_silence: long("restart_silence_s", self.restart_silence_s)?,
+            estimator_window: {
+                let (field, value) = self.estimator.window_s();
+                span(field, value, 0.0, MAX_ESTIMATOR_WINDOW_S)?
+            },
         })
     }
 

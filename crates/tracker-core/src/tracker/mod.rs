@@ -206,7 +206,7 @@ impl RobotTracker {
             extractor: BearingExtractor::new(config.bearing.clone(), calibration),
             odometry: Odometry::new(config.wheels, identity.start),
             estimator: {
-                let mut estimator = config.estimator.build();
+                let mut estimator = config.estimator.build_with(timing.estimator_window);
                 estimator.set_camera_range(config.camera.max_range_m);
                 estimator
             },
