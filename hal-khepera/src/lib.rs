@@ -18,4 +18,4 @@ pub use error::KheperaError;
 pub use link::{Link, LinkConfig, LinkStats};
 pub use relay::{RelayConfig, RelayReport, relay};
 pub use robot::{DEFAULT_WHEELS_REFRESH, KheperaConfig, KheperaRobot, Versions};
-pub use transport::{SerialTransport, StreamTransport, Transport};
+pub use transport::{HostClock, SerialTransport, SharedClock, StreamTransport, Transport};

@@ -2,7 +2,7 @@
 //! retries. What a line says is the protocol crate's business; this module only cuts
 //! the byte stream into lines at LF (dropping a CR before it).
 
-use std::time::Duration;
+use tracker_core::time::{ReadClock, Span, Time};
 
 use khepera_protocol::boot::{BANNER_START, is_banner_line};
 use khepera_protocol::{Command, MAX_LINE_LEN, Reply};
@@ -56,18 +56,22 @@ impl LinkConfig {
     /// Where the learnt reply slack is kept.
     pub fn slack_bounds(&self) -> SlackBounds {
         SlackBounds {
-            floor: Duration::from_millis(self.min_reply_slack_ms),
-            ceiling: Duration::from_millis(self.reply_slack_ms),
+            floor: ms(self.min_reply_slack_ms),
+            ceiling: ms(self.reply_slack_ms),
         }
     }
 
-    /// Wire time of `chars` characters.
-    pub fn wire_time(&self, chars: usize) -> Duration {
+    /// Wire time of `chars` characters, to the microsecond.
+    pub fn wire_time(&self, chars: usize) -> Span {
         // A zero baud rate is rejected by connect; max(1) keeps this from dividing by it.
-        Duration::from_secs_f64(
-            chars as f64 * f64::from(BITS_PER_CHAR) / f64::from(self.baud.max(1)),
-        )
+        let micros = chars as f64 * f64::from(BITS_PER_CHAR) * 1e6 / f64::from(self.baud.max(1));
+        Span::from_micros(micros.round() as i64)
     }
+}
+
+/// A configured number of milliseconds as a span.
+fn ms(millis: u64) -> Span {
+    Span::from_millis(i64::try_from(millis).unwrap_or(i64::MAX))
 }
 
 /// Stands for a line that ran past MAX_LINE_LEN without an end (never a real reply:
@@ -119,12 +123,15 @@ impl LinkStats {
 
 pub struct Link<T: Transport> {
     transport: T,
+    /// The clock the time-outs run on: the host's over a port, a simulated line's
+    /// over an in-memory one.
+    clock: Box<dyn ReadClock>,
     config: LinkConfig,
     pending: Vec<u8>,
     timer: ReplyTimer,
     /// When the attempt that the last transaction's reply answered was written, on
     /// the transport's clock: the robot reads its sensors as a command arrives.
-    answered_sent_at: Option<Duration>,
+    answered_sent_at: Option<Time>,
     /// How many settles the link has made: each marks with the next letter of
     /// [`MARKERS`].
     settles: usize,
@@ -147,9 +154,9 @@ fn contains(haystack: &[u8], needle: &str) -> bool {
 /// When an attempt was written, and the wire time its time-out allowed.
 #[derive(Debug, Clone, Copy)]
 struct Sent {
-    /// On the transport's clock.
-    at: Duration,
-    wire: Duration,
+    /// On the link's clock.
+    at: Time,
+    wire: Span,
 }
 
 /// What one attempt ended with.
@@ -160,9 +167,11 @@ enum Attempt {
 }
 
 impl<T: Transport> Link<T> {
-    pub fn new(transport: T, config: LinkConfig) -> Self {
+    /// A link over `transport` whose time-outs run on `clock`.
+    pub fn new(transport: T, clock: impl ReadClock + 'static, config: LinkConfig) -> Self {
         Self {
             transport,
+            clock: Box::new(clock),
             config,
             pending: Vec::new(),
             timer: ReplyTimer::default(),
@@ -176,9 +185,9 @@ impl<T: Transport> Link<T> {
         &self.config
     }
 
-    /// The time on the transport's clock, which the link's time-outs run on.
-    pub fn now(&self) -> Duration {
-        self.transport.now()
+    /// The time on the link's clock, which its time-outs run on.
+    pub fn now(&self) -> Time {
+        self.clock.now()
     }
 
     /// When the robot took the reading that the last successful transaction returned,
@@ -186,21 +195,21 @@ impl<T: Transport> Link<T> {
     /// lost reply the robot answered the retry, so its camera image (or its counters)
     /// are of the retry's time, not the first attempt's; a late reply kept
     /// ([`LinkStats::late_answers_kept`]) answers the attempt before the markers.
-    pub fn last_answer_written_at(&self) -> Option<Duration> {
+    pub fn last_answer_written_at(&self) -> Option<Time> {
         self.answered_sent_at
     }
 
-    /// How long ago `at` (on the transport's clock) was.
-    fn since(&self, at: Duration) -> Duration {
-        self.transport.now().saturating_sub(at)
+    /// How long ago `at` (on the link's clock) was; never negative.
+    fn since(&self, at: Time) -> Span {
+        (self.clock.now() - at).max(Span::ZERO)
     }
 
     /// Reads and throws away input until the line has been quiet for the drain time
     /// or `at_most` has passed (the boot banner after opening the port): how many
     /// bytes, and whether a banner went by (the robot was switched on or reset just
     /// before).
-    pub fn drain_boot(&mut self, at_most: Duration) -> Result<(usize, bool), KheperaError> {
-        let quiet = Duration::from_millis(self.config.drain_quiet_ms);
+    pub fn drain_boot(&mut self, at_most: Span) -> Result<(usize, bool), KheperaError> {
+        let quiet = ms(self.config.drain_quiet_ms);
         let drained = self.drain_until_quiet(quiet, at_most)?;
         Ok((drained.bytes, drained.banner))
     }
@@ -211,20 +220,15 @@ impl<T: Transport> Link<T> {
     pub fn discard_in_flight(&mut self) -> Result<bool, KheperaError> {
         self.stats.resyncs += 1;
         // As long as a short reply may take to start: its slack and a few characters.
-        let quiet = self.config.wire_time(RESYNC_QUIET_CHARS)
-            + Duration::from_millis(self.config.reply_slack_ms);
-        let at_most = quiet + Duration::from_millis(self.config.boot_drain_ms);
+        let quiet = self.config.wire_time(RESYNC_QUIET_CHARS) + ms(self.config.reply_slack_ms);
+        let at_most = quiet + ms(self.config.boot_drain_ms);
         Ok(self.drain_until_quiet(quiet, at_most)?.banner)
     }
 
     /// Reads and throws away input until nothing has come for `quiet`, or `at_most`,
     /// noting whether a banner went by.
-    fn drain_until_quiet(
-        &mut self,
-        quiet: Duration,
-        at_most: Duration,
-    ) -> Result<Drained, KheperaError> {
-        let end = self.transport.now() + at_most;
+    fn drain_until_quiet(&mut self, quiet: Span, at_most: Span) -> Result<Drained, KheperaError> {
+        let end = self.clock.now() + at_most;
         let mut buf = [0u8; 256];
         // The drained bytes' tail, enough to hold the banner's first words across reads.
         let mut tail = std::mem::take(&mut self.pending);
@@ -232,11 +236,8 @@ impl<T: Transport> Link<T> {
             bytes: tail.len(),
             banner: contains(&tail, BANNER_START),
         };
-        while self.transport.now() < end {
-            let n = self.read(
-                &mut buf,
-                quiet.min(end.saturating_sub(self.transport.now())),
-            )?;
+        while self.clock.now() < end {
+            let n = self.read(&mut buf, quiet.min(end - self.clock.now()))?;
             if n == 0 {
                 break;
             }
@@ -253,8 +254,8 @@ impl<T: Transport> Link<T> {
 
     /// The robot reset: let the rest of its banner go by and say so.
     fn reset_seen(&mut self, command: &Command) -> Result<Attempt, KheperaError> {
-        let quiet = Duration::from_millis(self.config.drain_quiet_ms);
-        self.drain_until_quiet(quiet, Duration::from_millis(self.config.boot_drain_ms))?;
+        let quiet = ms(self.config.drain_quiet_ms);
+        self.drain_until_quiet(quiet, ms(self.config.boot_drain_ms))?;
         self.stats.resets += 1;
         Err(KheperaError::RobotReset {
             command: describe(command),
@@ -289,9 +290,9 @@ impl<T: Transport> Link<T> {
         // and again is slow, not gone, and each command sent to it meanwhile would
         // queue and may stall it once more. The transaction fails after its attempts;
         // the caller's outage budget counts the robot's silence, not its slowness.
-        let stall_wait = Duration::from_millis(self.config.stall_wait_ms);
+        let stall_wait = ms(self.config.stall_wait_ms);
         self.answered_sent_at = None;
-        let mut sent_at = self.transport.now();
+        let mut sent_at = self.clock.now();
         for attempt in 1..=attempts {
             if attempt > 1 {
                 // Whatever is still arriving belongs to the failed attempt. After a
@@ -316,7 +317,7 @@ impl<T: Transport> Link<T> {
                     // A robot that reset while the last attempt waited prints its
                     // banner into this drain: the retry must not be taken for a clean
                     // answer.
-                    let quiet = Duration::from_millis(self.config.drain_quiet_ms);
+                    let quiet = ms(self.config.drain_quiet_ms);
                     if self.drain_until_quiet(quiet, timeout + quiet)?.banner {
                         self.reset_seen(command)?;
                     }
@@ -326,13 +327,13 @@ impl<T: Transport> Link<T> {
                 self.stats.retries += 1;
             }
             self.write(&bytes)?;
-            sent_at = self.transport.now();
+            sent_at = self.clock.now();
             match self.await_reply(command, timeout, attempt)? {
                 Attempt::Reply(reply) => {
                     // Only a first attempt's reply times the robot: after a retry it
                     // may answer either attempt.
                     if attempt == 1 {
-                        let delay = self.since(sent_at).saturating_sub(wire);
+                        let delay = (self.since(sent_at) - wire).max(Span::ZERO);
                         self.timer.observe(kind, delay, self.config.slack_bounds());
                     }
                     self.answered_sent_at = Some(sent_at);
@@ -348,21 +349,21 @@ impl<T: Transport> Link<T> {
         Err(last_error.unwrap_or(KheperaError::Timeout {
             command: describe(command),
             attempts,
-            timeout_ms: timeout.as_millis() as u64,
+            timeout_ms: timeout.as_millis().max(0) as u64,
         }))
     }
 
     /// How long one attempt of `command` waits for its reply now: the wire time of
     /// the command and its longest reply, and the slack learnt for its kind. None for
     /// a command that cannot be encoded.
-    pub fn reply_timeout(&self, command: &Command) -> Option<Duration> {
+    pub fn reply_timeout(&self, command: &Command) -> Option<Span> {
         let bytes = command.try_encode().ok()?;
         Some(self.attempt_timing(command, &bytes).1)
     }
 
     /// The wire time of `command` (encoded as `bytes`) and its longest reply, and the
     /// attempt's whole time-out: that and the slack learnt for its kind.
-    fn attempt_timing(&self, command: &Command, bytes: &[u8]) -> (Duration, Duration) {
+    fn attempt_timing(&self, command: &Command, bytes: &[u8]) -> (Span, Span) {
         let wire = self
             .config
             .wire_time(bytes.len() + command.longest_reply_len());
@@ -383,7 +384,7 @@ impl<T: Transport> Link<T> {
         let timeout = self
             .config
             .wire_time(bytes.len() + command.longest_reply_len())
-            + Duration::from_millis(self.config.reply_slack_ms + self.config.stall_wait_ms);
+            + ms(self.config.reply_slack_ms + self.config.stall_wait_ms);
         self.write(&bytes)?;
         match self.await_reply(&command, timeout, 1)? {
             Attempt::Reply(reply) => Ok(reply),
@@ -409,8 +410,8 @@ impl<T: Transport> Link<T> {
         &mut self,
         command: &Command,
         marker: &Command,
-        timeout: Duration,
-        stall_wait: Duration,
+        timeout: Span,
+        stall_wait: Span,
         first: Option<Sent>,
     ) -> Result<Option<Reply>, KheperaError> {
         let mut answer = None;
@@ -418,14 +419,14 @@ impl<T: Transport> Link<T> {
         self.pending.clear();
         let marker_bytes = marker.encode();
         let (_, marker_timeout) = self.attempt_timing(marker, &marker_bytes);
-        let give_up = self.transport.now() + timeout + stall_wait;
+        let give_up = self.clock.now() + timeout + stall_wait;
         let mut late = false;
         for marker_sent in 1..=2 {
             self.write(&marker_bytes)?;
             let deadline = if marker_sent == 1 {
-                self.transport.now() + marker_timeout
+                self.clock.now() + marker_timeout
             } else {
-                give_up.max(self.transport.now() + marker_timeout)
+                give_up.max(self.clock.now() + marker_timeout)
             };
             while let Some(line) = self.read_line(deadline)? {
                 if line.is_empty() {
@@ -455,14 +456,14 @@ impl<T: Transport> Link<T> {
                 {
                     // A slow robot, not a lost reply: learn how slow (a stall's
                     // delay is beyond the ceiling and ignored).
-                    let delay = self.since(sent.at).saturating_sub(sent.wire);
+                    let delay = (self.since(sent.at) - sent.wire).max(Span::ZERO);
                     let kind = ReplyKind::of(&command.encode());
                     self.timer.observe(kind, delay, self.config.slack_bounds());
                 }
                 late = true;
                 self.stats.stale_lines += 1;
             }
-            if self.transport.now() >= give_up {
+            if self.clock.now() >= give_up {
                 break;
             }
         }
@@ -482,10 +483,10 @@ impl<T: Transport> Link<T> {
     fn await_reply(
         &mut self,
         command: &Command,
-        timeout: Duration,
+        timeout: Span,
         attempt: u32,
     ) -> Result<Attempt, KheperaError> {
-        let deadline = self.transport.now() + timeout;
+        let deadline = self.clock.now() + timeout;
         loop {
             let Some(line) = self.read_line(deadline)? else {
                 self.stats.timeouts += 1;
@@ -495,7 +496,7 @@ impl<T: Transport> Link<T> {
                 return Ok(Attempt::Retry(KheperaError::Timeout {
                     command: describe(command),
                     attempts: attempt,
-                    timeout_ms: timeout.as_millis() as u64,
+                    timeout_ms: timeout.as_millis().max(0) as u64,
                 }));
             };
             if line.is_empty() {
@@ -547,7 +548,7 @@ impl<T: Transport> Link<T> {
     }
 
     /// The next line without its CR LF, or None at the deadline.
-    fn read_line(&mut self, deadline: Duration) -> Result<Option<Vec<u8>>, KheperaError> {
+    fn read_line(&mut self, deadline: Time) -> Result<Option<Vec<u8>>, KheperaError> {
         let mut buf = [0u8; 512];
         loop {
             if let Some(end) = self.pending.iter().position(|&b| b == b'\n') {
@@ -567,7 +568,7 @@ impl<T: Transport> Link<T> {
                 self.pending.clear();
                 return Ok(Some(Vec::from(OVERLONG_MARKER)));
             }
-            let now = self.transport.now();
+            let now = self.clock.now();
             if now >= deadline {
                 return Ok(None);
             }
@@ -579,11 +580,11 @@ impl<T: Transport> Link<T> {
     /// Waits `span` on the transport's clock, keeping what arrives meanwhile for the
     /// next transaction (which skips it as stale): a pause between commands that a
     /// simulated transport passes without sleeping.
-    pub fn pause(&mut self, span: Duration) -> Result<(), KheperaError> {
-        let end = self.transport.now() + span;
+    pub fn pause(&mut self, span: Span) -> Result<(), KheperaError> {
+        let end = self.clock.now() + span;
         let mut buf = [0u8; 512];
         loop {
-            let now = self.transport.now();
+            let now = self.clock.now();
             if now >= end {
                 return Ok(());
             }
@@ -600,7 +601,7 @@ impl<T: Transport> Link<T> {
         self.write(bytes)
     }
 
-    fn read(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, KheperaError> {
+    fn read(&mut self, buf: &mut [u8], timeout: Span) -> Result<usize, KheperaError> {
         match self.transport.read_timeout(buf, timeout) {
             Ok(n) => {
                 self.stats.bytes_received += n as u64;
@@ -691,15 +692,15 @@ impl<T: Transport> Link<T> {
     pub fn send_text(
         &mut self,
         bytes: &[u8],
-        quiet: Duration,
-        at_most: Duration,
+        quiet: Span,
+        at_most: Span,
     ) -> Result<Vec<String>, KheperaError> {
         self.pending.clear();
         self.write(bytes)?;
-        let end = self.transport.now() + at_most;
+        let end = self.clock.now() + at_most;
         let mut lines = Vec::new();
         loop {
-            let deadline = (self.transport.now() + quiet).min(end);
+            let deadline = (self.clock.now() + quiet).min(end);
             match self.read_line(deadline)? {
                 Some(line) if line == OVERLONG_MARKER => {}
                 Some(line) if line.is_empty() => {}
@@ -724,38 +725,40 @@ mod tests {
         replies: VecDeque<&'static str>,
         ready: Vec<u8>,
         written: Vec<u8>,
-        late: Option<(Duration, &'static str)>,
-        first_write: Option<Duration>,
+        late: Option<(Span, &'static str)>,
+        first_write: Option<Time>,
         /// When each write came, on the simulated clock.
-        writes_at: Vec<Duration>,
-        clock: Duration,
+        writes_at: Vec<Time>,
+        clock: crate::transport::SharedClock,
     }
 
     impl Transport for Scripted {
         fn write_all(&mut self, bytes: &[u8]) -> std::io::Result<()> {
             self.written.extend_from_slice(bytes);
-            self.writes_at.push(self.clock);
-            self.first_write.get_or_insert(self.clock);
+            let now = self.clock.now();
+            self.writes_at.push(now);
+            self.first_write.get_or_insert(now);
             if let Some(reply) = self.replies.pop_front() {
                 self.ready.extend_from_slice(reply.as_bytes());
             }
             Ok(())
         }
 
-        fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> std::io::Result<usize> {
+        fn read_timeout(&mut self, buf: &mut [u8], timeout: Span) -> std::io::Result<usize> {
             if self.ready.is_empty() {
+                let now = self.clock.now();
                 // As a port does: wait up to the time-out for the late bytes.
                 let due = self
                     .late
                     .zip(self.first_write)
                     .map(|((after, text), first)| (first + after, text));
                 match due {
-                    Some((at, text)) if at <= self.clock + timeout => {
-                        self.clock = self.clock.max(at);
+                    Some((at, text)) if at <= now + timeout => {
+                        self.clock.advance_to(at);
                         self.ready.extend_from_slice(text.as_bytes());
                         self.late = None;
                     }
-                    _ => self.clock += timeout,
+                    _ => self.clock.advance(timeout),
                 }
             }
             let n = buf.len().min(self.ready.len());
@@ -767,10 +770,6 @@ mod tests {
         fn discard_input(&mut self) -> std::io::Result<()> {
             self.ready.clear();
             Ok(())
-        }
-
-        fn now(&self) -> Duration {
-            self.clock
         }
     }
 
@@ -787,7 +786,7 @@ mod tests {
             late: None,
             first_write: None,
             writes_at: Vec::new(),
-            clock: Duration::ZERO,
+            clock: crate::transport::SharedClock::new(),
         };
         let config = LinkConfig {
             retries: 1,
@@ -795,7 +794,8 @@ mod tests {
             reply_slack_ms: 5,
             ..LinkConfig::default()
         };
-        Link::new(transport, config)
+        let clock = transport.clock.clone();
+        Link::new(transport, clock, config)
     }
 
     #[test]
@@ -822,8 +822,8 @@ mod tests {
             let mut link = link(&["h,3,4\r\n"]);
             link.transport.ready.extend_from_slice(b"h,1,2\r\n");
             if paused {
-                link.pause(Duration::from_millis(100)).expect("a pause");
-                assert_eq!(link.now(), Duration::from_millis(100));
+                link.pause(Span::from_millis(100)).expect("a pause");
+                assert_eq!(link.now(), Time::from_millis(100));
                 assert!(link.transport.ready.is_empty(), "read during the pause");
             }
             let reply = link.transact(&Command::ReadPosition).expect("H");
@@ -832,8 +832,8 @@ mod tests {
         assert_eq!(stray(true), stray(false));
         // Nothing waiting: the pause is its span on the clock, and nothing is written.
         let mut link = link(&[]);
-        link.pause(Duration::from_millis(250)).expect("a pause");
-        assert_eq!(link.now(), Duration::from_millis(250));
+        link.pause(Span::from_millis(250)).expect("a pause");
+        assert_eq!(link.now(), Time::from_millis(250));
         assert!(written(&link).is_empty());
     }
 
@@ -867,9 +867,9 @@ mod tests {
         let timeout = link
             .config
             .wire_time(2 + Command::ReadPosition.longest_reply_len())
-            + Duration::from_millis(link.config.reply_slack_ms);
+            + Span::from_millis(link.config.reply_slack_ms as i64);
         link.transport.late = Some((
-            timeout + Duration::from_millis(2),
+            timeout + Span::from_millis(2),
             "ROM of minirobot KHEPERA, Edoardo Franzi K-Team S.A. October 22, 1998 Rev. 5.01\r\n",
         ));
         let error = link.transact(&Command::ReadPosition).expect_err("a reset");
@@ -1001,7 +1001,7 @@ mod tests {
         let mut link = link(&["", "", "", "", "", "", "h,3,3\r\n"]);
         link.config.retries = 2;
         link.transport.late = Some((
-            Duration::from_millis(1800),
+            Span::from_millis(1800),
             "h,1,1\r\nb,5.02,5.01\r\nb,5.02,5.01\r\nh,2,2\r\ne,0,0\r\n",
         ));
         assert_eq!(
@@ -1101,13 +1101,13 @@ mod tests {
         }
         let learnt = link.reply_timeout(&read).expect("H encodes");
         // Answers within microseconds: the floor, 190 ms less than the configured slack.
-        assert_eq!(configured - learnt, Duration::from_millis(190));
+        assert_eq!(configured - learnt, Span::from_millis(190));
         // D has not answered yet: it keeps the configured slack.
         let wheels = Command::SetSpeed { left: 1, right: 1 };
         let before = link.reply_timeout(&wheels).expect("D encodes");
         assert_eq!(
             before - link.config.wire_time(6 + wheels.longest_reply_len()),
-            Duration::from_millis(200)
+            Span::from_millis(200)
         );
     }
 
@@ -1125,7 +1125,7 @@ mod tests {
         // The next H answers 60 ms late: after its time-out, while the marker (whose
         // own time-out is still the configured 200 ms) waits.
         link.transport.first_write = None;
-        link.transport.late = Some((Duration::from_millis(60), "h,1,1\r\nb,5.02,5.01\r\n"));
+        link.transport.late = Some((Span::from_millis(60), "h,1,1\r\nb,5.02,5.01\r\n"));
         link.transport.replies = ["", "", "h,2,2\r\n"].into_iter().collect();
         assert_eq!(
             link.transact(&read).expect("H"),
@@ -1133,7 +1133,7 @@ mod tests {
         );
         let longer = link.reply_timeout(&read).expect("H encodes");
         assert!(
-            longer > short + Duration::from_millis(40),
+            longer > short + Span::from_millis(40),
             "{short:?} -> {longer:?}"
         );
     }
@@ -1146,7 +1146,7 @@ mod tests {
         link.config.baud = 115_200;
         link.config.stall_wait_ms = 400;
         link.transport.late = Some((
-            Duration::from_millis(60),
+            Span::from_millis(60),
             "h,1,1\r\nb,5.02,5.01\r\nb,5.02,5.01\r\n",
         ));
         link.transport.replies = ["", "", "", "h,2,2\r\n"].into_iter().collect();
@@ -1163,7 +1163,7 @@ mod tests {
     fn bringing_a_link_back_waits_for_a_stalled_robot_with_one_marker() {
         let mut stalled = link(&[""]);
         stalled.config.stall_wait_ms = 300;
-        stalled.transport.late = Some((Duration::from_millis(80), "b,5.02,5.01\r\n"));
+        stalled.transport.late = Some((Span::from_millis(80), "b,5.02,5.01\r\n"));
         assert!(matches!(
             stalled
                 .await_robot()
@@ -1215,8 +1215,8 @@ mod tests {
         let timeout = link
             .config
             .wire_time(2 + Command::ReadPosition.longest_reply_len())
-            + Duration::from_millis(link.config.reply_slack_ms);
-        link.transport.late = Some((timeout * 5 / 2, "h,1,1\r\n"));
+            + Span::from_millis(link.config.reply_slack_ms as i64);
+        link.transport.late = Some((Span::from_micros(timeout.as_micros() * 5 / 2), "h,1,1\r\n"));
         let error = link.transact(&Command::ReadPosition).expect_err("no reply");
         assert!(matches!(error, KheperaError::Timeout { .. }), "{error}");
         assert_eq!((link.stats.timeouts, link.stats.late_replies), (2, 1));
@@ -1242,7 +1242,7 @@ mod tests {
             .ready
             .extend_from_slice(b"h,1,2\r\nb,5.02,5.01\r\n");
         assert_eq!(
-            link.drain_boot(Duration::from_millis(50)).expect("drains"),
+            link.drain_boot(Span::from_millis(50)).expect("drains"),
             (20, false)
         );
         // The banner's first words split across two reads (256 bytes each).
@@ -1250,12 +1250,12 @@ mod tests {
         link.transport.ready.extend_from_slice(&noise);
         link.transport.ready.extend_from_slice(BANNER.as_bytes());
         assert_eq!(
-            link.drain_boot(Duration::from_millis(50)).expect("drains"),
+            link.drain_boot(Span::from_millis(50)).expect("drains"),
             (250 + BANNER.len(), true)
         );
         link.transport.ready.extend_from_slice(b"h,1,2\r\n");
         assert_eq!(
-            link.drain_boot(Duration::from_millis(50)).expect("drains"),
+            link.drain_boot(Span::from_millis(50)).expect("drains"),
             (7, false)
         );
         // A resync that meets a banner says the robot reset.
@@ -1310,7 +1310,7 @@ mod tests {
             Ok(())
         }
 
-        fn read_timeout(&mut self, _: &mut [u8], _: Duration) -> std::io::Result<usize> {
+        fn read_timeout(&mut self, _: &mut [u8], _: Span) -> std::io::Result<usize> {
             if self.when_writing {
                 return Ok(0);
             }
@@ -1328,7 +1328,11 @@ mod tests {
         use std::io::ErrorKind::{BrokenPipe, PermissionDenied};
         for when_writing in [true, false] {
             for (kind, gone) in [(BrokenPipe, true), (PermissionDenied, false)] {
-                let mut link = Link::new(Failing { kind, when_writing }, LinkConfig::default());
+                let mut link = Link::new(
+                    Failing { kind, when_writing },
+                    crate::transport::SharedClock::new(),
+                    LinkConfig::default(),
+                );
                 let error = link
                     .transact_once(&Command::ReadPosition)
                     .expect_err("fails");
@@ -1354,11 +1358,7 @@ mod tests {
         ));
         let mut link = link(&[answer]);
         let lines = link
-            .send_text(
-                b"restart\n",
-                Duration::from_millis(5),
-                Duration::from_millis(500),
-            )
+            .send_text(b"restart\n", Span::from_millis(5), Span::from_millis(500))
             .expect("sent");
         assert_eq!(lines, ["restarting", "ready"]);
         assert_eq!(link.transport.written, b"restart\n");

@@ -16,10 +16,12 @@ use khepera_protocol::{Command, Reply, TERMINATOR};
 
 use crate::error::KheperaError;
 use crate::link::{Link, LinkConfig};
-use crate::transport::Transport;
+use crate::transport::{HostClock, Transport};
+use tracker_core::time::Span;
 
 /// How often each side is polled for bytes (and the watchdog checked).
 const POLL: Duration = Duration::from_millis(10);
+const POLL_SPAN: Span = Span::from_millis(10);
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RelayConfig {
@@ -144,7 +146,7 @@ fn robot_to_loop<T: Transport>(
     let mut forwarded = 0;
     let mut loop_open = true;
     while !done.load(Ordering::Relaxed) {
-        match robot.read_timeout(&mut buf, POLL) {
+        match robot.read_timeout(&mut buf, POLL_SPAN) {
             Ok(0) => {}
             Ok(n) if loop_open => {
                 if to_loop.write_all(&buf[..n]).is_err() {
@@ -170,7 +172,7 @@ fn stop_and_confirm<T: Transport>(
     at_line_start: bool,
     config: LinkConfig,
 ) -> Result<(), KheperaError> {
-    let mut link = Link::new(Duplex { reader, writer }, config);
+    let mut link = Link::new(Duplex { reader, writer }, HostClock, config);
     if !at_line_start {
         // Whatever the robot makes of half a command, its answer is skipped as stale.
         link.write_raw(&[TERMINATOR])?;
@@ -196,7 +198,7 @@ impl<T: Transport> Transport for Duplex<T> {
         self.writer.write_all(bytes)
     }
 
-    fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+    fn read_timeout(&mut self, buf: &mut [u8], timeout: Span) -> io::Result<usize> {
         self.reader.read_timeout(buf, timeout)
     }
 

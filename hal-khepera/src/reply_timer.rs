@@ -8,7 +8,7 @@
 //! turret forwards the command over the extension bus and may take longer.
 
 use std::collections::HashMap;
-use std::time::Duration;
+use tracker_core::time::Span;
 
 /// Gains of the smoothed delay and of its deviation (RFC 6298: 1/8, 1/4).
 const DELAY_GAIN: f64 = 0.125;
@@ -56,8 +56,8 @@ struct Estimate {
 /// turns the learning off.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SlackBounds {
-    pub floor: Duration,
-    pub ceiling: Duration,
+    pub floor: Span,
+    pub ceiling: Span,
 }
 
 /// The learnt reply slack of each kind of command.
@@ -68,12 +68,15 @@ pub struct ReplyTimer {
 
 impl ReplyTimer {
     /// The slack to wait for a reply of `kind` beyond its wire time.
-    pub fn slack(&self, kind: ReplyKind, bounds: SlackBounds) -> Duration {
+    pub fn slack(&self, kind: ReplyKind, bounds: SlackBounds) -> Span {
         let ceiling = bounds.ceiling;
         match self.estimates.get(&kind) {
             Some(estimate) if estimate.samples >= SAMPLES_BEFORE_USE => {
                 let learnt = estimate.delay_s + DEVIATIONS * estimate.deviation_s;
-                Duration::from_secs_f64(learnt.max(0.0)).clamp(bounds.floor.min(ceiling), ceiling)
+                Span::from_secs_f64(learnt.max(0.0))
+                    // Finite by the estimates' updates; the ceiling if it were not.
+                    .unwrap_or(ceiling)
+                    .clamp(bounds.floor.min(ceiling), ceiling)
             }
             _ => ceiling,
         }
@@ -82,7 +85,7 @@ impl ReplyTimer {
     /// A reply of `kind` came `delay` after its wire time. Only replies to a first
     /// attempt count (after a retry, which attempt a reply answers is unknown), and
     /// none slower than the ceiling: a stall says nothing about the next reply.
-    pub fn observe(&mut self, kind: ReplyKind, delay: Duration, bounds: SlackBounds) {
+    pub fn observe(&mut self, kind: ReplyKind, delay: Span, bounds: SlackBounds) {
         if delay > bounds.ceiling {
             return;
         }
@@ -107,15 +110,15 @@ impl ReplyTimer {
 mod tests {
     use super::*;
 
-    const FLOOR: Duration = Duration::from_millis(20);
-    const CEILING: Duration = Duration::from_millis(150);
+    const FLOOR: Span = Span::from_millis(20);
+    const CEILING: Span = Span::from_millis(150);
     const BOUNDS: SlackBounds = SlackBounds {
         floor: FLOOR,
         ceiling: CEILING,
     };
 
-    fn ms(n: u64) -> Duration {
-        Duration::from_millis(n)
+    fn ms(n: u64) -> Span {
+        Span::from_millis(n as i64)
     }
 
     #[test]

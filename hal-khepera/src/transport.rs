@@ -5,29 +5,66 @@ use std::io;
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
-/// A narrow, blocking byte transport.
+use tracker_core::time::{ReadClock, Span, Time};
+
+/// A narrow, blocking byte transport. It has no clock: the link reads the one it is
+/// given ([`HostClock`] over a port; a simulated line's over an in-memory one, which
+/// its reads move).
 pub trait Transport: Send {
     fn write_all(&mut self, bytes: &[u8]) -> io::Result<()>;
 
     /// Reads what arrives within `timeout` into `buf`; `Ok(0)` when nothing came.
-    fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize>;
+    fn read_timeout(&mut self, buf: &mut [u8], timeout: Span) -> io::Result<usize>;
 
     /// Throws away whatever is waiting to be read.
     fn discard_input(&mut self) -> io::Result<()>;
+}
 
-    /// The clock the link times its replies on: time since an arbitrary start, never
-    /// going back. A port's is the host's ([`host_clock`]); a simulated transport's
-    /// moves only as its reads wait, so time-outs and stalls are tested without
-    /// sleeping.
-    fn now(&self) -> Duration {
-        host_clock()
+/// The host's monotonic clock, counted from the first time any is read.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct HostClock;
+
+impl ReadClock for HostClock {
+    fn now(&self) -> Time {
+        static START: OnceLock<Instant> = OnceLock::new();
+        let elapsed = START.get_or_init(Instant::now).elapsed();
+        Time::from_micros(i64::try_from(elapsed.as_micros()).unwrap_or(i64::MAX))
     }
 }
 
-/// The host's monotonic clock, from the first time it is read.
-pub fn host_clock() -> Duration {
-    static START: OnceLock<Instant> = OnceLock::new();
-    START.get_or_init(Instant::now).elapsed()
+/// A clock that moves only when told, shared by a simulated transport (whose reads
+/// wait on it by moving it) and the link that reads it: time-outs without sleeping.
+#[derive(Debug, Clone, Default)]
+pub struct SharedClock(std::sync::Arc<std::sync::atomic::AtomicI64>);
+
+impl SharedClock {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Moves the clock on to `to`; never back.
+    pub fn advance_to(&self, to: Time) {
+        self.0
+            .fetch_max(to.as_micros(), std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// Moves the clock on by `by`.
+    pub fn advance(&self, by: Span) {
+        self.advance_to(self.now() + by.max(Span::ZERO));
+    }
+}
+
+impl ReadClock for SharedClock {
+    fn now(&self) -> Time {
+        Time::from_micros(self.0.load(std::sync::atomic::Ordering::Relaxed))
+    }
+}
+
+/// A span as the OS's wait: at least a millisecond (serialport rejects a zero
+/// time-out on some platforms; a negative span is none).
+fn os_timeout(timeout: Span) -> Duration {
+    Duration::from_micros(u64::try_from(timeout.as_micros()).unwrap_or(0))
+        .max(Duration::from_millis(1))
 }
 
 /// The Khepera II link framing: 8 data bits, no parity, 2 stop bits, no flow control.
@@ -65,10 +102,9 @@ impl Transport for SerialTransport {
         self.port.write_all(bytes)
     }
 
-    fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
-        // serialport rejects a zero timeout on some platforms.
+    fn read_timeout(&mut self, buf: &mut [u8], timeout: Span) -> io::Result<usize> {
         self.port
-            .set_timeout(timeout.max(Duration::from_millis(1)))
+            .set_timeout(os_timeout(timeout))
             .map_err(io::Error::other)?;
         match self.port.read(buf) {
             Ok(n) => Ok(n),
@@ -112,10 +148,9 @@ impl Transport for StreamTransport {
         self.stream.write_all(bytes)
     }
 
-    fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+    fn read_timeout(&mut self, buf: &mut [u8], timeout: Span) -> io::Result<usize> {
         use std::io::Read as _;
-        self.stream
-            .set_read_timeout(Some(timeout.max(Duration::from_millis(1))))?;
+        self.stream.set_read_timeout(Some(os_timeout(timeout)))?;
         match self.stream.read(buf) {
             // The supervisor closed its side: the port is gone for this loop.
             Ok(0) => Err(io::Error::from(io::ErrorKind::UnexpectedEof)),
@@ -136,7 +171,7 @@ impl Transport for StreamTransport {
 
     fn discard_input(&mut self) -> io::Result<()> {
         let mut buf = [0u8; 256];
-        while self.read_timeout(&mut buf, Duration::from_millis(1))? > 0 {}
+        while self.read_timeout(&mut buf, Span::from_millis(1))? > 0 {}
         Ok(())
     }
 }

@@ -7,7 +7,8 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use hal_khepera::{
-    CameraRead, KheperaConfig, KheperaError, KheperaRobot, LinkConfig, SerialTransport, Transport,
+    CameraRead, KheperaConfig, KheperaError, KheperaRobot, LinkConfig, SerialTransport,
+    SharedClock, Transport,
 };
 use hal_sim::World;
 use khepera_firmware::firmware::{BIOS_VERSION, PROTOCOL_VERSION};
@@ -15,7 +16,7 @@ use khepera_firmware::{Emulator, EmulatorConfig, Fault, FaultConfig, Output, Ses
 use team_file::Team;
 use tracker_core::bearing::BearingExtractor;
 use tracker_core::robot::{LinearCamera, Scan, TeamRadio, WheelCommand, Wheels};
-use tracker_core::time::Time;
+use tracker_core::time::{ReadClock, Span, Time};
 
 fn paper_world(seed: u64) -> World {
     let scenario = Team::built_in("paper-simulation").expect("built-in scenario");
@@ -46,7 +47,7 @@ struct MemoryPort {
     world: Arc<Mutex<World>>,
     index: usize,
     inbox: TimedInbox,
-    clock: Duration,
+    clock: SharedClock,
     closed: bool,
 }
 
@@ -57,7 +58,7 @@ impl MemoryPort {
             world: Arc::clone(world),
             index,
             inbox: TimedInbox::new(),
-            clock: Duration::ZERO,
+            clock: SharedClock::new(),
             closed: false,
         }
     }
@@ -74,7 +75,12 @@ impl Transport for MemoryPort {
         };
         if self
             .inbox
-            .deliver(outputs, self.clock, bytes.len(), Duration::ZERO)
+            .deliver(
+                outputs,
+                as_duration(self.clock.now()),
+                bytes.len(),
+                Duration::ZERO,
+            )
             .is_err()
         {
             self.closed = true;
@@ -82,24 +88,36 @@ impl Transport for MemoryPort {
         Ok(())
     }
 
-    fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+    fn read_timeout(&mut self, buf: &mut [u8], timeout: Span) -> io::Result<usize> {
         if self.closed {
             // What a pty's slave reads once its master has gone: EIO.
             return Err(io::Error::from_raw_os_error(5));
         }
-        let (n, after) = self.inbox.read(buf, self.clock, timeout);
-        self.clock = after;
+        let now = as_duration(self.clock.now());
+        let (n, after) = self.inbox.read(buf, now, as_duration(Time::ZERO + timeout));
+        self.clock
+            .advance_to(Time::from_micros(after.as_micros() as i64));
         Ok(n)
     }
 
     fn discard_input(&mut self) -> io::Result<()> {
-        self.inbox.discard(self.clock);
+        self.inbox.discard(as_duration(self.clock.now()));
         Ok(())
     }
+}
 
-    fn now(&self) -> Duration {
-        self.clock
-    }
+/// The line's time as the inbox keeps it.
+fn as_duration(time: Time) -> Duration {
+    Duration::from_micros(time.as_micros().max(0) as u64)
+}
+
+/// The driver over a memory port, its time-outs on the port's clock.
+fn connect_memory(
+    port: MemoryPort,
+    config: KheperaConfig,
+) -> Result<KheperaRobot<MemoryPort>, KheperaError> {
+    let clock = port.clock.clone();
+    KheperaRobot::connect_on(port, clock, config)
 }
 
 /// Short time-outs: in memory the wire takes no time.
@@ -133,7 +151,7 @@ fn memory_robot(
         acquisition_period_id: None,
         ..KheperaConfig::default()
     };
-    KheperaRobot::connect(MemoryPort::new(world, index, faults), config).expect("connects")
+    connect_memory(MemoryPort::new(world, index, faults), config).expect("connects")
 }
 
 fn shared_world() -> Arc<Mutex<World>> {
@@ -347,7 +365,7 @@ fn memory_stall_past_the_time_out() {
         matches!(result, Err(KheperaError::Timeout { .. })),
         "{result:?}"
     );
-    assert!(robot.link_clock() - started < Duration::from_secs(2));
+    assert!(robot.link_clock() - started < Span::from_secs(2));
     // A little longer than one attempt: a later attempt gets an answer.
     let mut robot = faulted_robot(Fault::Stall(Duration::from_millis(60)));
     robot.read_encoders().expect("recovered on a retry");
@@ -459,7 +477,7 @@ fn pty_driver_runs_both_robots() {
         .set_wheel_speeds(WheelCommand { left: 5, right: 5 })
         .expect("D");
     // The emulator's world runs on the wall clock: this test is of that thread.
-    first.pause(Duration::from_millis(300)).expect("a pause");
+    first.pause(Span::from_millis(300)).expect("a pause");
     first.stop().expect("stop");
     let counts = first.read_encoders().expect("H");
     // 5 pulses per 10 ms for about 0.3 s of wall (and world) time.
@@ -479,7 +497,7 @@ fn pty_driver_runs_both_robots() {
 
     let payload = [42u8; 16];
     second.send_radio(&payload).expect("sent");
-    second.pause(Duration::from_millis(80)).expect("a pause");
+    second.pause(Span::from_millis(80)).expect("a pause");
     let packet = first.receive_radio().expect("read").expect("delivered");
     assert_eq!(
         (packet.from, packet.payload),
@@ -726,7 +744,8 @@ fn powered_up_robot(
     };
     for output in banner {
         if let Output::Bytes(bytes) = output {
-            port.inbox.push(port.clock + delay, bytes);
+            port.inbox
+                .push(as_duration(port.clock.now()) + delay, bytes);
         }
     }
     let config = KheperaConfig {
@@ -736,7 +755,7 @@ fn powered_up_robot(
         acquisition_period_id: Some(1),
         ..KheperaConfig::default()
     };
-    KheperaRobot::connect(port, config).expect("connects through the banner")
+    connect_memory(port, config).expect("connects through the banner")
 }
 
 #[test]
@@ -877,7 +896,7 @@ fn pty_move_by_waits_for_the_firmware_and_the_counters_agree() {
     robot.set_counters(0, 0).expect("G");
     let started = Instant::now();
     robot
-        .move_by(300, -300, Duration::from_secs(5))
+        .move_by(300, -300, Span::from_secs(5))
         .expect("the move ends");
     // A 300-pulse triangle profile takes about 0.7 s of world time.
     let took = started.elapsed();
@@ -947,7 +966,7 @@ fn pty_a_reset_while_waiting_on_a_move_sends_the_move_again() {
         })
         .expect("C");
     robot
-        .wait_on_target(Duration::from_secs(5))
+        .wait_on_target(Span::from_secs(5))
         .expect("the move ends despite the reset");
     assert_eq!(robot.resets(), 1);
     let counts = robot.read_encoders().expect("H");
@@ -971,7 +990,7 @@ fn memory_a_move_that_never_arrives_times_out_on_the_line_s_clock() {
     let before = robot.link_clock();
     let polls = replies(&robot);
     let error = robot
-        .wait_on_target(Duration::from_secs(2))
+        .wait_on_target(Span::from_secs(2))
         .expect_err("the world stands still");
     assert!(
         matches!(
@@ -985,7 +1004,7 @@ fn memory_a_move_that_never_arrives_times_out_on_the_line_s_clock() {
     );
     let waited = robot.link_clock() - before;
     assert!(
-        waited >= Duration::from_secs(2) && waited < Duration::from_millis(2100),
+        waited >= Span::from_secs(2) && waited < Span::from_millis(2100),
         "{waited:?} on the line's clock"
     );
     // A K per poll period, and the stop after them.
@@ -1042,11 +1061,11 @@ fn memory_a_zero_refresh_sends_every_wheel_command() {
     let config = KheperaConfig {
         link: fast_link(),
         radio_destinations: vec![2],
-        wheels_refresh: Duration::ZERO,
+        wheels_refresh: Span::ZERO,
         ..KheperaConfig::default()
     };
     let port = MemoryPort::new(&world, 0, FaultConfig::default());
-    let mut robot = KheperaRobot::connect(port, config).expect("connects");
+    let mut robot = connect_memory(port, config).expect("connects");
     let turn = WheelCommand { left: 4, right: 6 };
     robot.set_wheel_speeds(turn).expect("D");
     let sent = replies(&robot);
@@ -1117,16 +1136,16 @@ fn memory_a_standing_command_is_sent_again_once_its_refresh_has_passed() {
     let config = KheperaConfig {
         link: fast_link(),
         radio_destinations: vec![2],
-        wheels_refresh: Duration::from_millis(100),
+        wheels_refresh: Span::from_millis(100),
         ..KheperaConfig::default()
     };
     let port = MemoryPort::new(&world, 0, faults);
-    let mut robot = KheperaRobot::connect(port, config).expect("connects");
+    let mut robot = connect_memory(port, config).expect("connects");
     let turn = WheelCommand { left: 4, right: 6 };
     robot.set_wheel_speeds(turn).expect("D");
     let confirmed = robot.link_clock();
     let _ = robot.read_encoders();
-    assert!(robot.link_clock() - confirmed > Duration::from_millis(100));
+    assert!(robot.link_clock() - confirmed > Span::from_millis(100));
     // Sent, not skipped (whether the stalled line answers it in time or not).
     let transactions = robot.link_stats().transactions;
     let _ = robot.set_wheel_speeds(turn);
@@ -1143,7 +1162,7 @@ fn connect_losing(lost: u64) -> Result<KheperaRobot<MemoryPort>, KheperaError> {
         acquisition_period_id: None,
         ..KheperaConfig::default()
     };
-    KheperaRobot::connect(MemoryPort::new(&world, 0, faults), config)
+    connect_memory(MemoryPort::new(&world, 0, faults), config)
 }
 
 #[test]
@@ -1182,8 +1201,7 @@ fn memory_a_retry_is_answered_by_its_own_reply_when_a_stall_holds_the_markers_ba
         acquisition_period_id: None,
         ..KheperaConfig::default()
     };
-    let mut robot =
-        KheperaRobot::connect(MemoryPort::new(&world, 0, faults), config).expect("connects");
+    let mut robot = connect_memory(MemoryPort::new(&world, 0, faults), config).expect("connects");
     robot
         .read_encoders()
         .expect("the counters, after the stall");

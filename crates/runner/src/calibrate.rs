@@ -5,7 +5,7 @@
 pub mod fit;
 
 use std::f64::consts::TAU;
-use std::time::Duration;
+use tracker_core::time::Span;
 
 use hal_khepera::{KheperaError, KheperaRobot, Transport};
 use thiserror::Error;
@@ -25,9 +25,9 @@ pub struct Motion {
     /// Scans averaged for one bearing.
     pub samples: usize,
     /// Wait between two scans: longer than the camera's acquisition period.
-    pub sample_gap: Duration,
+    pub sample_gap: Span,
     /// Longest wait for one position move.
-    pub move_timeout: Duration,
+    pub move_timeout: Span,
 }
 
 impl Default for Motion {
@@ -38,8 +38,8 @@ impl Default for Motion {
             pulses_per_m: 12_000.0,
             samples: 8,
             // The driver sets a 50 ms acquisition period for calibration.
-            sample_gap: Duration::from_millis(60),
-            move_timeout: Duration::from_secs(30),
+            sample_gap: Span::from_millis(60),
+            move_timeout: Span::from_secs(30),
         }
     }
 }

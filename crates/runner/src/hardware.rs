@@ -7,13 +7,13 @@ use std::sync::atomic::AtomicBool;
 
 use std::time::Duration;
 
-use hal_khepera::{KheperaConfig, KheperaError, KheperaRobot, LinkConfig, Transport};
+use hal_khepera::{HostClock, KheperaConfig, KheperaError, KheperaRobot, LinkConfig, Transport};
 use team_file::{Team, TeamError};
 use thiserror::Error;
 use tracker_core::robot::{Assembled, PartError, TeamRadio, Wheels as _};
 
 use crate::net_radio::NetworkRadio;
-use tracker_core::time::{Clock, Span};
+use tracker_core::time::{Clock, ReadClock, Span};
 
 use crate::clock::WallClock;
 use crate::journal::{self, Journal, JournalError, Previous, Start};
@@ -155,6 +155,7 @@ pub fn run_hardware<T: Transport>(
     run_hardware_with(
         run,
         transport,
+        HostClock,
         WallClock::new(run.stop.clone()),
         network,
         sink,
@@ -166,6 +167,7 @@ pub fn run_hardware<T: Transport>(
 pub fn run_hardware_with<T: Transport, C: Clock>(
     run: &HardwareRun<'_>,
     transport: T,
+    link_clock: impl ReadClock + 'static,
     mut clock: C,
     mut network: Option<&mut dyn NetworkRadio>,
     sink: &mut impl Sink,
@@ -173,10 +175,12 @@ pub fn run_hardware_with<T: Transport, C: Clock>(
     let index = run.config.index_of(run.robot_id)?;
     let id = run.robot_id;
     let robot_error = |source| HardwareError::Robot { id, source };
-    let mut robot = KheperaRobot::connect(transport, khepera_config(run.config, index, run.baud))
-        .map_err(|source| HardwareError::Connect {
-        port: run.port.to_string(),
-        source: Box::new(source),
+    let config = khepera_config(run.config, index, run.baud);
+    let mut robot = KheperaRobot::connect_on(transport, link_clock, config).map_err(|source| {
+        HardwareError::Connect {
+            port: run.port.to_string(),
+            source: Box::new(source),
+        }
     })?;
     let stale = match network.as_deref_mut() {
         None => robot.drain_radio(STALE_RADIO_DRAIN).map_err(robot_error)?,
@@ -374,7 +378,7 @@ pub fn khepera_config(team: &Team, index: usize, baud: u32) -> KheperaConfig {
             .map(|(id, _)| *id)
             .collect(),
         acquisition_period_id: link.acquisition_period_id,
-        wheels_refresh: duration_of(team.link_timing().wheels_refresh),
+        wheels_refresh: team.link_timing().wheels_refresh,
     }
 }
 
@@ -423,7 +427,7 @@ mod tests {
         let team = Team::from_toml(&text, "link").expect("just inside the 2.5 s watchdog");
         assert_eq!(
             khepera_config(&team, 0, 38_400).wheels_refresh,
-            Duration::from_secs_f64(2.4)
+            Span::from_millis(2400)
         );
     }
 }

@@ -175,7 +175,6 @@ pub fn plot_scan(scan: &Scan) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::time::Duration;
 
     /// A robot with no turrets fitted, answering as KiKS does for an absent turret.
     #[derive(Default)]
@@ -198,7 +197,11 @@ mod tests {
             Ok(())
         }
 
-        fn read_timeout(&mut self, buf: &mut [u8], _: Duration) -> std::io::Result<usize> {
+        fn read_timeout(
+            &mut self,
+            buf: &mut [u8],
+            _: tracker_core::time::Span,
+        ) -> std::io::Result<usize> {
             let n = buf.len().min(self.ready.len());
             buf[..n].copy_from_slice(&self.ready[..n]);
             self.ready.drain(..n);

@@ -35,7 +35,7 @@ use tracker_core::estimation::{
     BearingOutcome, BearingRay, FilterCounters, RangePrior, TargetEstimate,
 };
 use tracker_core::geometry::Point2;
-use tracker_core::time::{Clock, Span, Time};
+use tracker_core::time::{Clock, ReadClock, Span, Time};
 
 use crate::hardware::{EstimatorFactory, HardwareRun, header, run_hardware_with};
 use run_record::{Header, OutputError, RecordError, RunSink, Truth};
@@ -286,7 +286,11 @@ fn run_robot(
         index,
         world_duration: world_duration(rehearsal),
     };
-    let failure = run_hardware_with(&run, port, clock, None, &mut sink)
+    let link_clock = LineClock {
+        line: Arc::clone(line),
+        index,
+    };
+    let failure = run_hardware_with(&run, port, link_clock, clock, None, &mut sink)
         .err()
         .map(|e| e.to_string());
     if let Some(outputs) = sink {
@@ -488,8 +492,9 @@ impl Transport for SimPort {
             .map_err(|_| io::Error::from(io::ErrorKind::BrokenPipe))
     }
 
-    fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+    fn read_timeout(&mut self, buf: &mut [u8], timeout: Span) -> io::Result<usize> {
         let now = self.line.clock(self.index);
+        let timeout = Duration::from_micros(u64::try_from(timeout.as_micros()).unwrap_or(0));
         let (n, after) = self.inbox.read(buf, now, timeout);
         self.line.advance(self.index, after);
         Ok(n)
@@ -499,24 +504,40 @@ impl Transport for SimPort {
         self.inbox.discard(self.line.clock(self.index));
         Ok(())
     }
+}
 
-    fn now(&self) -> Duration {
-        self.line.clock(self.index)
+/// Robot `index`'s time on the line: the one clock its driver's time-outs, its
+/// control loop ([`SimClock`]) and its line's replies all run on.
+struct LineClock {
+    line: Arc<Line>,
+    index: usize,
+}
+
+impl ReadClock for LineClock {
+    fn now(&self) -> Time {
+        Time::ZERO + span(self.line.clock(self.index))
     }
 }
 
 /// The first robot of `world` on an in-memory line to the emulated firmware at `baud`,
-/// with `faults`: its world runs from the line's time 0 and moves only as the line's
-/// clock does, which only the driver's waits move. For what drives one robot
-/// (calibration, position moves) without a pseudo-terminal or the wall clock.
-pub fn simulated_line(world: World, faults: FaultConfig, baud: u32) -> impl Transport {
-    SimPort {
-        line: Arc::new(Line::new(world, Some(Duration::ZERO), Duration::MAX)),
+/// with `faults`, and the line's clock for the driver's time-outs: its world runs
+/// from the line's time 0 and moves only as that clock does, which only the driver's
+/// waits move. For what drives one robot (calibration, position moves) without a
+/// pseudo-terminal or the wall clock.
+pub fn simulated_line(
+    world: World,
+    faults: FaultConfig,
+    baud: u32,
+) -> (impl Transport, impl ReadClock + 'static) {
+    let line = Arc::new(Line::new(world, Some(Duration::ZERO), Duration::MAX));
+    let port = SimPort {
+        line: Arc::clone(&line),
         index: 0,
         session: Session::new(faults, 0),
         inbox: TimedInbox::new(),
         char_time: char_time(baud),
-    }
+    };
+    (port, LineClock { line, index: 0 })
 }
 
 /// The robot process's clock: the same as its line's.

@@ -55,7 +55,8 @@ fn quick() -> Motion {
 /// The driver connected to `world`'s robot over the simulated line, as
 /// `tracker-app calibrate` connects over a port.
 fn connect(world: World) -> KheperaRobot<impl Transport> {
-    let transport = runner::rehearsal::simulated_line(world, FaultConfig::default(), 115_200);
+    let (transport, clock) =
+        runner::rehearsal::simulated_line(world, FaultConfig::default(), 115_200);
     let config = KheperaConfig {
         link: LinkConfig {
             baud: 115_200,
@@ -64,7 +65,7 @@ fn connect(world: World) -> KheperaRobot<impl Transport> {
         acquisition_period_id: Some(1),
         ..KheperaConfig::default()
     };
-    KheperaRobot::connect(transport, config).expect("connects")
+    KheperaRobot::connect_on(transport, clock, config).expect("connects")
 }
 
 #[test]

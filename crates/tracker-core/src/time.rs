@@ -107,6 +107,15 @@ impl Span {
         micros_from_secs(seconds).map(Span)
     }
 
+    pub const fn from_secs(secs: i64) -> Self {
+        Span(secs.saturating_mul(MICROS_PER_SECOND))
+    }
+
+    /// Whole milliseconds, rounded toward zero (for messages).
+    pub const fn as_millis(self) -> i64 {
+        self.0 / 1000
+    }
+
     pub const fn as_micros(self) -> i64 {
         self.0
     }
@@ -183,6 +192,19 @@ pub trait Clock {
     /// Returns once the clock has reached `deadline` (a simulated clock steps to it).
     /// False when the wait was cut short because a stop was asked for.
     fn wait_until(&mut self, deadline: Time) -> bool;
+}
+
+/// Reading a clock, and nothing else: what a time-out needs (the serial link's). A
+/// host's is monotonic; a simulated one moves only as its owner's waits move it, so
+/// every time-out is testable without sleeping.
+pub trait ReadClock: Send {
+    fn now(&self) -> Time;
+}
+
+impl<C: ReadClock + Sync + ?Sized> ReadClock for std::sync::Arc<C> {
+    fn now(&self) -> Time {
+        C::now(self)
+    }
 }
 
 impl<C: Clock + ?Sized> Clock for &mut C {

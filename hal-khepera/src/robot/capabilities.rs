@@ -66,8 +66,7 @@ impl<T: Transport> Wheels for KheperaRobot<T> {
         if self.standing_wheels.is_some_and(|standing| {
             standing.left == left
                 && standing.right == right
-                && self.link.now().saturating_sub(standing.confirmed_at)
-                    < self.config.wheels_refresh
+                && self.link.now() - standing.confirmed_at < self.config.wheels_refresh
         }) {
             self.wheel_commands_skipped += 1;
             return Ok(());
@@ -86,9 +85,7 @@ impl<T: Transport> LinearCamera for KheperaRobot<T> {
     /// window read after it only shapes the peak.
     fn last_scan_age(&self) -> Option<Span> {
         self.scan_taken_at
-            .map(|at| self.link.now().saturating_sub(at))
-            .and_then(|age| i64::try_from(age.as_micros()).ok())
-            .map(Span::from_micros)
+            .map(|at| (self.link.now() - at).max(Span::ZERO))
     }
 
     fn read_scan(&mut self) -> Result<Scan, KheperaError> {

@@ -1,6 +1,8 @@
 //! The `Robot` trait over a Khepera II serial link.
 
-use std::time::Duration;
+use tracker_core::time::{ReadClock, Span, Time};
+
+use crate::transport::HostClock;
 
 use khepera_protocol::boot::is_banner_start;
 use khepera_protocol::{
@@ -35,11 +37,11 @@ pub struct KheperaConfig {
     /// faulty line every transaction is another chance of a stall. Zero sends every
     /// command. Keep it below the supervisor's watchdog, whose stop the loop does not
     /// see: a command older than the watchdog is always sent.
-    pub wheels_refresh: Duration,
+    pub wheels_refresh: Span,
 }
 
 /// How long an unchanged wheel command stands unsent unless configured.
-pub const DEFAULT_WHEELS_REFRESH: Duration = Duration::from_secs(1);
+pub const DEFAULT_WHEELS_REFRESH: Span = Span::from_secs(1);
 
 impl Default for KheperaConfig {
     fn default() -> Self {
@@ -59,7 +61,7 @@ struct StandingWheels {
     left: i32,
     right: i32,
     /// On the link's clock.
-    confirmed_at: Duration,
+    confirmed_at: Time,
 }
 
 /// Versions the robot reports, for the probe and the log: `b,5.02,5.01`.
@@ -70,7 +72,7 @@ pub struct Versions {
 }
 
 /// How often [`KheperaRobot::wait_on_target`] asks the motion controller (`K`).
-pub const ON_TARGET_POLL: Duration = Duration::from_millis(20);
+pub const ON_TARGET_POLL: Span = Span::from_millis(20);
 
 /// How a cycle reads the radio turret: a cycle's radio reads come before its send,
 /// which starts the next plan.
@@ -88,7 +90,7 @@ enum RadioReads {
 }
 
 /// Longest wait for the banner after `restart`.
-const RESTART_WAIT: Duration = Duration::from_secs(3);
+const RESTART_WAIT: Span = Span::from_secs(3);
 
 pub struct KheperaRobot<T: Transport> {
     link: Link<T>,
@@ -116,12 +118,23 @@ pub struct KheperaRobot<T: Transport> {
     standing_wheels: Option<StandingWheels>,
     wheel_commands_skipped: u64,
     /// When the last scan's image was taken, on the link's clock.
-    scan_taken_at: Option<Duration>,
+    scan_taken_at: Option<Time>,
 }
 
 impl<T: Transport> KheperaRobot<T> {
     /// Drains the boot banner, then checks that the robot answers.
+    /// Connects over `transport` (a serial port), its time-outs on the host's clock.
     pub fn connect(transport: T, config: KheperaConfig) -> Result<Self, KheperaError> {
+        Self::connect_on(transport, HostClock, config)
+    }
+
+    /// Connects over `transport`, its time-outs on `clock` (a simulated line's, which
+    /// only the line's waits move).
+    pub fn connect_on(
+        transport: T,
+        clock: impl ReadClock + 'static,
+        config: KheperaConfig,
+    ) -> Result<Self, KheperaError> {
         if config.link.baud == 0 {
             return Err(KheperaError::InvalidArgument("baud rate 0".into()));
         }
@@ -131,7 +144,7 @@ impl<T: Transport> KheperaRobot<T> {
             )));
         }
         let mut robot = Self {
-            link: Link::new(transport, config.link),
+            link: Link::new(transport, clock, config.link),
             config,
             radio_messages_lost: 0,
             radio_reads_failed: 0,
@@ -150,9 +163,9 @@ impl<T: Transport> KheperaRobot<T> {
             wheel_commands_skipped: 0,
             scan_taken_at: None,
         };
-        let (drained, banner) = robot
-            .link
-            .drain_boot(Duration::from_millis(robot.config.link.boot_drain_ms))?;
+        let (drained, banner) = robot.link.drain_boot(Span::from_millis(
+            i64::try_from(robot.config.link.boot_drain_ms).unwrap_or(i64::MAX),
+        ))?;
         robot.booted_at_connect = banner;
         tracing::debug!(drained, banner, "boot banner drained");
         // A robot switched on as the port opened prints its banner after the drain:
@@ -291,7 +304,7 @@ impl<T: Transport> KheperaRobot<T> {
     }
 
     /// The time on the link's clock (the transport's), which its time-outs run on.
-    pub fn link_clock(&self) -> Duration {
+    pub fn link_clock(&self) -> Time {
         self.link.now()
     }
 
@@ -401,7 +414,7 @@ impl<T: Transport> KheperaRobot<T> {
     /// wheels are then stopped). A robot that reset on the way is sent its target
     /// again; one that left position mode without a banner (a reset whose banner was
     /// lost) is an error at once.
-    pub fn wait_on_target(&mut self, timeout: Duration) -> Result<(), KheperaError> {
+    pub fn wait_on_target(&mut self, timeout: Span) -> Result<(), KheperaError> {
         let deadline = self.link.now() + timeout;
         let mut resets = self.resets;
         loop {
@@ -428,7 +441,7 @@ impl<T: Transport> KheperaRobot<T> {
                 self.stop()?;
                 return Err(KheperaError::MoveTimeout {
                     command: "C".into(),
-                    timeout_ms: timeout.as_millis() as u64,
+                    timeout_ms: timeout.as_millis().max(0) as u64,
                 });
             }
             self.link.pause(ON_TARGET_POLL)?;
@@ -437,17 +450,12 @@ impl<T: Transport> KheperaRobot<T> {
 
     /// Waits `span` on the link's clock before the next command (a settle, a gap
     /// between samples): no command is sent meanwhile.
-    pub fn pause(&mut self, span: Duration) -> Result<(), KheperaError> {
+    pub fn pause(&mut self, span: Span) -> Result<(), KheperaError> {
         self.link.pause(span)
     }
 
     /// Moves each wheel by these pulses from where it is, and waits until it is there.
-    pub fn move_by(
-        &mut self,
-        left: i32,
-        right: i32,
-        timeout: Duration,
-    ) -> Result<(), KheperaError> {
+    pub fn move_by(&mut self, left: i32, right: i32, timeout: Span) -> Result<(), KheperaError> {
         let now = self.read_encoders()?;
         self.move_to(EncoderCounts {
             left: now.left.wrapping_add(left),
@@ -476,7 +484,9 @@ impl<T: Transport> KheperaRobot<T> {
     /// Resets the robot with the text command `restart` and waits for its banner; the
     /// driver then sets the robot up again. Returns the banner's lines.
     pub fn restart(&mut self) -> Result<Vec<String>, KheperaError> {
-        let quiet = Duration::from_millis(self.config.link.drain_quiet_ms.max(1) * 4);
+        let quiet = Span::from_millis(
+            i64::try_from(self.config.link.drain_quiet_ms.max(1) * 4).unwrap_or(i64::MAX),
+        );
         let lines = self
             .link
             .send_text(&TextCommand::Restart.encode(), quiet, RESTART_WAIT)?;
