@@ -10,14 +10,14 @@
 use std::io::{self, Read, Write};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use khepera_protocol::{Command, Reply, TERMINATOR};
 
 use crate::error::KheperaError;
 use crate::link::{Link, LinkConfig};
-use crate::transport::{HostClock, Transport};
-use tracker_core::time::Span;
+use crate::transport::Transport;
+use tracker_core::time::{ReadClock, Span};
 
 /// How often each side is polled for bytes (and the watchdog checked).
 const POLL: Duration = Duration::from_millis(10);
@@ -26,7 +26,7 @@ const POLL_SPAN: Span = Span::from_millis(10);
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RelayConfig {
     /// The loop sending nothing for this long has its wheels stopped.
-    pub watchdog: Duration,
+    pub watchdog: Span,
     /// The link the supervisor uses itself, to stop the wheels and hear the `d`.
     pub link: LinkConfig,
 }
@@ -47,13 +47,15 @@ pub struct RelayReport {
 /// on one port) and a control loop (`from_loop` must have a read time-out, so that a
 /// read returns `TimedOut` or `WouldBlock` when nothing came; `Ok(0)` is its end)
 /// until the loop's side closes, then stops the wheels and waits for the robot to
-/// confirm.
-pub fn relay<T: Transport + 'static>(
+/// confirm. The watchdog and the final stop's time-outs run on `clock` (the host's
+/// over a port; a test's moves as its `from_loop` waits).
+pub fn relay<T: Transport + 'static, C: ReadClock + Clone + 'static>(
     robot: T,
     robot_writer: T,
     mut from_loop: impl Read,
     to_loop: impl Write + Send + 'static,
     config: RelayConfig,
+    clock: C,
 ) -> RelayReport {
     let done = Arc::new(AtomicBool::new(false));
     let to_loop_thread = {
@@ -70,7 +72,7 @@ pub fn relay<T: Transport + 'static>(
         wheels_stopped: Ok(()),
     };
     let stop_line = Command::SetSpeed { left: 0, right: 0 }.encode();
-    let mut last_from_loop = Instant::now();
+    let mut last_from_loop = clock.now();
     let mut at_line_start = true;
     let mut tripped = false;
     let mut buf = [0u8; 512];
@@ -84,7 +86,7 @@ pub fn relay<T: Transport + 'static>(
                 }
                 report.bytes_to_robot += n as u64;
                 at_line_start = buf[n - 1] == TERMINATOR;
-                last_from_loop = Instant::now();
+                last_from_loop = clock.now();
                 tripped = false;
             }
             Err(e)
@@ -98,7 +100,7 @@ pub fn relay<T: Transport + 'static>(
                 break;
             }
         }
-        let quiet = last_from_loop.elapsed();
+        let quiet = clock.now() - last_from_loop;
         if quiet > config.watchdog && !tripped {
             tracing::warn!(
                 quiet_s = quiet.as_secs_f64(),
@@ -126,7 +128,7 @@ pub fn relay<T: Transport + 'static>(
         _ => None,
     };
     report.wheels_stopped = match robot {
-        Some(robot) => stop_and_confirm(robot, writer, at_line_start, config.link),
+        Some(robot) => stop_and_confirm(robot, writer, at_line_start, config.link, clock),
         None => Err(KheperaError::Io(io::Error::other(
             "the relay's reading thread failed",
         ))),
@@ -171,8 +173,9 @@ fn stop_and_confirm<T: Transport>(
     writer: T,
     at_line_start: bool,
     config: LinkConfig,
+    clock: impl ReadClock + 'static,
 ) -> Result<(), KheperaError> {
-    let mut link = Link::new(Duplex { reader, writer }, HostClock, config);
+    let mut link = Link::new(Duplex { reader, writer }, clock, config);
     if !at_line_start {
         // Whatever the robot makes of half a command, its answer is skipped as stale.
         link.write_raw(&[TERMINATOR])?;
@@ -204,5 +207,158 @@ impl<T: Transport> Transport for Duplex<T> {
 
     fn discard_input(&mut self) -> io::Result<()> {
         self.reader.discard_input()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Mutex;
+
+    use super::*;
+    use crate::transport::SharedClock;
+    use tracker_core::time::Time;
+
+    /// What the robot's port saw: each write and when, on the test's clock.
+    #[derive(Default)]
+    struct Port {
+        writes: Vec<(Time, String)>,
+        ready: Vec<u8>,
+    }
+
+    /// One handle on the robot's port; the firmware answers each `D` with `d` at once.
+    #[derive(Clone)]
+    struct Robot {
+        port: Arc<Mutex<Port>>,
+        clock: SharedClock,
+    }
+
+    impl Transport for Robot {
+        fn write_all(&mut self, bytes: &[u8]) -> io::Result<()> {
+            if bytes.is_empty() {
+                return Ok(());
+            }
+            let mut port = self.port.lock().expect("port");
+            let text = String::from_utf8_lossy(bytes).into_owned();
+            let stops = text.lines().filter(|l| l.starts_with('D')).count();
+            port.writes.push((self.clock.now(), text));
+            for _ in 0..stops {
+                port.ready.extend_from_slice(b"d\r\n");
+            }
+            Ok(())
+        }
+
+        fn read_timeout(&mut self, buf: &mut [u8], _: Span) -> io::Result<usize> {
+            let mut port = self.port.lock().expect("port");
+            let n = buf.len().min(port.ready.len());
+            buf[..n].copy_from_slice(&port.ready[..n]);
+            port.ready.drain(..n);
+            drop(port);
+            if n == 0 {
+                // The relay's reading thread polls: let the test's thread run.
+                std::thread::yield_now();
+            }
+            Ok(n)
+        }
+
+        fn discard_input(&mut self) -> io::Result<()> {
+            self.port.lock().expect("port").ready.clear();
+            Ok(())
+        }
+    }
+
+    /// The control loop's side: bytes, or a poll period of silence (the socket's read
+    /// time-out, which moves the clock), then its end.
+    enum Step {
+        Send(&'static str),
+        Quiet(u32),
+    }
+
+    struct Loop {
+        steps: std::collections::VecDeque<Step>,
+        clock: SharedClock,
+    }
+
+    impl Read for Loop {
+        fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+            match self.steps.pop_front() {
+                None => Ok(0),
+                Some(Step::Send(text)) => {
+                    buf[..text.len()].copy_from_slice(text.as_bytes());
+                    Ok(text.len())
+                }
+                Some(Step::Quiet(polls)) => {
+                    if polls > 1 {
+                        self.steps.push_front(Step::Quiet(polls - 1));
+                    }
+                    self.clock.advance(POLL_SPAN);
+                    Err(io::ErrorKind::WouldBlock.into())
+                }
+            }
+        }
+    }
+
+    fn relayed(steps: Vec<Step>) -> (RelayReport, Vec<(Time, String)>) {
+        let clock = SharedClock::new();
+        let robot = Robot {
+            port: Arc::default(),
+            clock: clock.clone(),
+        };
+        let from_loop = Loop {
+            steps: steps.into(),
+            clock: clock.clone(),
+        };
+        let config = RelayConfig {
+            watchdog: Span::from_millis(100),
+            link: LinkConfig {
+                retries: 0,
+                ..LinkConfig::default()
+            },
+        };
+        let report = relay(
+            robot.clone(),
+            robot.clone(),
+            from_loop,
+            io::sink(),
+            config,
+            clock,
+        );
+        let writes = robot.port.lock().expect("port").writes.clone();
+        (report, writes)
+    }
+
+    #[test]
+    fn a_loop_quiet_past_the_watchdog_has_the_wheels_stopped_once_on_the_relay_s_clock() {
+        let (report, writes) = relayed(vec![
+            Step::Send("D,5,5\n"),
+            Step::Quiet(15),
+            Step::Send("H\n"),
+            Step::Quiet(3),
+        ]);
+        let texts: Vec<&str> = writes.iter().map(|(_, t)| t.as_str()).collect();
+        assert_eq!(
+            texts,
+            ["D,5,5\n", "D,0,0\n", "H\n", "D,0,0\n"],
+            "{writes:?}"
+        );
+        // The stop came at the first poll past 100 ms of silence, not before.
+        assert_eq!(writes[1].0, Time::from_millis(110));
+        assert_eq!(report.stalls, 1);
+        assert!(report.wheels_stopped.is_ok(), "{:?}", report.wheels_stopped);
+        assert_eq!(report.bytes_to_robot, 8);
+    }
+
+    #[test]
+    fn a_loop_that_speaks_within_the_watchdog_is_left_alone_until_it_ends() {
+        let (report, writes) = relayed(vec![
+            Step::Send("D,5,5\n"),
+            Step::Quiet(10),
+            Step::Send("D,5,5\n"),
+            Step::Quiet(10),
+        ]);
+        let texts: Vec<&str> = writes.iter().map(|(_, t)| t.as_str()).collect();
+        assert_eq!(texts, ["D,5,5\n", "D,5,5\n", "D,0,0\n"], "{writes:?}");
+        assert_eq!(report.stalls, 0);
+        // Its end stops the wheels, confirmed by the robot's d.
+        assert!(report.wheels_stopped.is_ok());
     }
 }

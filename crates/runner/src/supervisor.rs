@@ -13,8 +13,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use hal_khepera::{LinkConfig, RelayConfig, RelayReport, SerialTransport, relay};
+use hal_khepera::{HostClock, LinkConfig, RelayConfig, RelayReport, SerialTransport, relay};
 use thiserror::Error;
+use tracker_core::time::Span;
 
 /// Longest wait for the control loop to connect (it loads and checks the team file
 /// first).
@@ -51,7 +52,7 @@ pub fn supervise(
     port: &str,
     baud: u32,
     link: LinkConfig,
-    watchdog: Duration,
+    watchdog: Span,
     loop_args: Vec<OsString>,
     stop: Arc<AtomicBool>,
 ) -> Result<Supervised, SupervisorError> {
@@ -107,7 +108,7 @@ fn relay_stream(
         tracing::error!(%error, "cannot relay to the control loop");
         return None;
     }
-    Some(relay(reader, writer, stream, to_loop, config))
+    Some(relay(reader, writer, stream, to_loop, config, HostClock))
 }
 
 enum Accepted {

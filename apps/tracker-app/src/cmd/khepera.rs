@@ -174,7 +174,7 @@ fn supervise(cli: &RunArgs, port: &str, config: &Team) -> Result<(), Failure> {
     let stop = stop_on_ctrl_c()?;
     let loop_args: Vec<std::ffi::OsString> = std::env::args_os().skip(1).collect();
     let link = runner::hardware::khepera_config(config, 0, cli.baud).link;
-    let watchdog = runner::hardware::duration_of(config.link_timing().watchdog);
+    let watchdog = config.link_timing().watchdog;
     let supervised = supervisor::supervise(port, cli.baud, link, watchdog, loop_args, stop)
         .map_err(|e| match e {
             SupervisorError::Open { .. } => Failure::BadInput(e.into()),
