@@ -104,10 +104,12 @@ fn cli_world_waits_for_every_port_and_a_killed_emulator_keeps_its_truth() {
     // several truth periods). Connecting alone does not start it.
     let mut first = connect(&paths[0]);
     let mut second = connect(&paths[1]);
-    std::thread::sleep(Duration::from_millis(300));
+    // The binary's world thread runs on the wall clock, in another process: only
+    // waiting on that clock shows that it does not start (three truth periods).
+    first.pause(Span::from_millis(300)).expect("a pause");
     assert!(truth_now(&truth).1.is_empty(), "started by a connection");
     first.stop().expect("D");
-    std::thread::sleep(Duration::from_millis(500));
+    first.pause(Span::from_millis(500)).expect("a pause");
     assert!(
         truth_now(&truth).0.is_none(),
         "no header, no sample while the world waits"
@@ -119,6 +121,7 @@ fn cli_world_waits_for_every_port_and_a_killed_emulator_keeps_its_truth() {
     second.stop().expect("D");
     let deadline = Instant::now() + Duration::from_secs(10);
     while truth_now(&truth).1.len() < 4 && Instant::now() < deadline {
+        // Polling another process's file: the wall clock is the only one it shares.
         std::thread::sleep(Duration::from_millis(50));
     }
     // Killed without a chance to clean up: the samples written so far are there.
