@@ -45,6 +45,9 @@ pub struct RobotLoop {
     buffers: StepBuffers,
     /// Radio messages read per cycle at most.
     radio_reads: usize,
+    /// Nobody else is on the radio channel (a simulated world without an attacker):
+    /// unauthenticated frames are then noted, not warned about.
+    closed_channel: bool,
 }
 
 impl RobotLoop {
@@ -53,7 +56,15 @@ impl RobotLoop {
             tracker,
             buffers: StepBuffers::default(),
             radio_reads: MAX_RADIO_PER_CYCLE,
+            closed_channel: false,
         }
+    }
+
+    /// The radio channel carries the team's frames and nothing else (a simulated
+    /// world with no attacker): frames without a key are an info note, not a warning.
+    pub fn on_closed_channel(mut self, closed: bool) -> Self {
+        self.closed_channel = closed;
+        self
     }
 
     /// Reads at most `reads` radio messages per cycle (a serial link's `[link]
@@ -115,7 +126,7 @@ impl RobotLoop {
             }
         })?;
         let time = output.time;
-        log_events(id, time, &output.events);
+        log_events(id, time, &output.events, self.closed_channel);
         let sigma = self.tracker.config().bearing_sigma_rad;
         let recorded = record_cycle(sink, id, time, sigma, &output);
         self.buffers = output.into_buffers();
@@ -125,11 +136,15 @@ impl RobotLoop {
 }
 
 /// Logs a cycle's events: losses and recoveries as info, rejected frames and failed
-/// fixes as warnings, the rest as debug.
-pub fn log_events(robot: u8, time: Time, events: &[TrackerEvent]) {
+/// fixes as warnings, the rest as debug. On a `closed_channel` (nobody else on the
+/// radio) unauthenticated frames are info: nothing could have forged them.
+pub fn log_events(robot: u8, time: Time, events: &[TrackerEvent], closed_channel: bool) {
     for event in events {
         match event {
             TrackerEvent::TargetLost { .. } | TrackerEvent::TargetReacquired { .. } => {
+                tracing::info!(robot, %time, "{event}")
+            }
+            TrackerEvent::FramesUnauthenticated if closed_channel => {
                 tracing::info!(robot, %time, "{event}")
             }
             TrackerEvent::FrameRejected(_)

@@ -108,6 +108,7 @@ pub fn run_simulation_until(
         .map(|index| {
             RobotLoop::new(scenario.tracker(index))
                 .with_radio_reads(scenario.radio_reads_per_cycle())
+                .on_closed_channel(scenario.world.faults.radio.attack.is_none())
         })
         .collect();
     let period = loops

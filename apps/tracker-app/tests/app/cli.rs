@@ -44,6 +44,11 @@ fn a_short_run_writes_its_outputs_and_the_config_reloads() {
     assert!(output.status.success(), "{}", stderr(&output));
     let stdout = String::from_utf8_lossy(&output.stdout);
     assert!(stdout.contains("snapshot RMSE"), "{stdout}");
+    // A simulated radio has no third party: nothing to warn about at warn level, and a
+    // log that is not a terminal gets no colour codes.
+    let log = stderr(&output);
+    assert!(!log.contains("WARN"), "{log}");
+    assert!(!log.contains('\u{1b}'), "{log}");
     let csv = std::fs::read_to_string(out.join("run.csv")).expect("run.csv");
     assert_eq!(csv.lines().count(), 5 * 20 + 2);
     let long = std::fs::read_to_string(out.join("run_long.csv")).expect("run_long.csv");
