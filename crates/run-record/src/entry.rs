@@ -294,6 +294,40 @@ pub struct LinkCounts {
     pub longest_outage: Span,
 }
 
+/// In words, for logs and summaries: the counts that are not zero, and the longest
+/// outage if there was one.
+impl std::fmt::Display for LinkCounts {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} transactions", self.transactions)?;
+        for (count, what) in [
+            (self.retries, "retries"),
+            (self.dropped, "replies dropped"),
+            (self.stalled, "replies late"),
+            (self.partial, "replies cut short"),
+            (self.garbled, "replies garbled"),
+            (self.not_found, "commands not found"),
+            (self.stale_lines, "stale lines skipped"),
+            (self.failed_transactions, "transactions failed"),
+            (self.resyncs, "resyncs"),
+            (self.robot_resets, "robot resets"),
+            (self.outages, "outages"),
+            (self.missed_cycles, "cycles missed"),
+        ] {
+            if count > 0 {
+                write!(f, ", {count} {what}")?;
+            }
+        }
+        if self.longest_outage > Span::ZERO {
+            write!(
+                f,
+                ", the longest outage {:.2} s",
+                self.longest_outage.as_secs_f64()
+            )?;
+        }
+        Ok(())
+    }
+}
+
 /// Which check a rejected frame failed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Rejection {
@@ -454,4 +488,27 @@ pub fn record_cycle(
         }))?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod link_counts_tests {
+    use super::*;
+
+    #[test]
+    fn link_counts_read_as_words_leaving_out_the_zeros() {
+        let counts = LinkCounts {
+            transactions: 888,
+            retries: 3,
+            dropped: 2,
+            outages: 1,
+            missed_cycles: 4,
+            longest_outage: Span::from_millis(350),
+            ..LinkCounts::default()
+        };
+        assert_eq!(
+            counts.to_string(),
+            "888 transactions, 3 retries, 2 replies dropped, 1 outages, 4 cycles missed, the longest outage 0.35 s"
+        );
+        assert_eq!(LinkCounts::default().to_string(), "0 transactions");
+    }
 }

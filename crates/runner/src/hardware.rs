@@ -228,7 +228,7 @@ pub fn run_hardware_with<T: Transport, C: Clock>(
     }
     let counts = link_counts(&robot, &paced);
     tracing::info!(
-        ?counts,
+        %counts,
         late_answers_kept = robot.link_stats().late_answers_kept,
         wheel_commands_skipped = robot.wheel_commands_skipped(),
         radio_sends_unconfirmed = robot.radio_sends_unconfirmed(),
