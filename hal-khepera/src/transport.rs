@@ -5,7 +5,7 @@ use std::io;
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
-use tracker_core::time::{ReadClock, Span, Time};
+use tracker_core::time::{Cancel, Clock, ReadClock, Span, Time, Waited};
 
 /// A narrow, blocking byte transport. It has no clock: the link reads the one it is
 /// given ([`HostClock`] over a port; a simulated line's over an in-memory one, which
@@ -29,6 +29,27 @@ impl ReadClock for HostClock {
         static START: OnceLock<Instant> = OnceLock::new();
         let elapsed = START.get_or_init(Instant::now).elapsed();
         Time::from_micros(i64::try_from(elapsed.as_micros()).unwrap_or(i64::MAX))
+    }
+}
+
+/// The longest a host wait sleeps before it asks its cancel again.
+const CANCEL_POLL: Duration = Duration::from_millis(50);
+
+/// Waits by sleeping, in slices short enough that a cancel (Ctrl-C) is seen within
+/// [`CANCEL_POLL`].
+impl Clock for HostClock {
+    fn wait_until(&mut self, deadline: Time, cancel: &dyn Cancel) -> Waited {
+        loop {
+            if cancel.is_cancelled() {
+                return Waited::Cancelled;
+            }
+            let remaining = deadline - self.now();
+            if remaining <= Span::ZERO {
+                return Waited::Reached;
+            }
+            let micros = remaining.as_micros().unsigned_abs();
+            std::thread::sleep(Duration::from_micros(micros).min(CANCEL_POLL));
+        }
     }
 }
 

@@ -11,7 +11,7 @@ use tracker_core::radio::RADIO_PAYLOAD_LEN;
 use tracker_core::robot::{
     EncoderCounts, ErrorType, LinearCamera, RadioPacket, Scan, TeamRadio, WheelCommand, Wheels,
 };
-use tracker_core::time::{Clock, Span, Time};
+use tracker_core::time::{ReadClock, Span, Time};
 
 /// Longest latency or jitter accepted: far beyond any radio, so a larger value is a
 /// unit mistake (milliseconds given as seconds).
@@ -125,7 +125,7 @@ impl Ord for Held {
 }
 
 /// Any [`TeamRadio`] with received frames lost and delayed as a [`Degradation`] says,
-/// timed by a [`Clock`]. Sending passes straight through: the receiving side's
+/// timed by a [`ReadClock`]. Sending passes straight through: the receiving side's
 /// degradation stands for the whole link's. Wheels and camera pass through too, so a
 /// whole robot can be wrapped.
 #[derive(Debug)]
@@ -142,7 +142,7 @@ pub struct Degraded<R, C> {
     lost: u64,
 }
 
-impl<R: TeamRadio, C: Clock> Degraded<R, C> {
+impl<R: TeamRadio, C: ReadClock> Degraded<R, C> {
     /// Wraps `inner`, refusing a degradation that [`Degradation::check`] refuses.
     pub fn new(inner: R, clock: C, degradation: Degradation) -> Result<Self, DegradationError> {
         degradation.check()?;
@@ -192,7 +192,7 @@ impl<R, C> Degraded<R, C> {
     }
 }
 
-impl<R: TeamRadio, C: Clock> Degraded<R, C> {
+impl<R: TeamRadio, C: ReadClock> Degraded<R, C> {
     /// The extra delay for one frame: latency plus a uniform draw in 0..=jitter.
     fn delay(&mut self) -> Span {
         let jitter = self.degradation.jitter.as_micros();
@@ -209,7 +209,7 @@ impl<R: ErrorType, C> ErrorType for Degraded<R, C> {
     type Error = R::Error;
 }
 
-impl<R: TeamRadio, C: Clock> TeamRadio for Degraded<R, C> {
+impl<R: TeamRadio, C: ReadClock> TeamRadio for Degraded<R, C> {
     fn send_radio(&mut self, payload: &[u8; RADIO_PAYLOAD_LEN]) -> Result<(), Self::Error> {
         self.inner.send_radio(payload)
     }
@@ -284,15 +284,9 @@ mod tests {
         }
     }
 
-    impl Clock for ManualClock {
-        fn now(&mut self) -> Time {
+    impl ReadClock for ManualClock {
+        fn now(&self) -> Time {
             self.0.get()
-        }
-        fn wait_until(&mut self, deadline: Time) -> bool {
-            if deadline > self.0.get() {
-                self.0.set(deadline);
-            }
-            true
         }
     }
 

@@ -16,7 +16,7 @@ use tracker_core::robot::{
     self, EncoderCounts, ErrorKind, ErrorType, LinearCamera, RadioPacket, Scan, TeamRadio,
     WheelCommand, Wheels,
 };
-use tracker_core::time::{Clock, Span, Time};
+use tracker_core::time::{ReadClock, Span, Time};
 
 use crate::world::{HeldOutput, World};
 
@@ -89,15 +89,11 @@ impl TeamRadio for SimRobot<'_> {
     }
 }
 
-/// The world is its own clock: waiting steps the physics.
-impl Clock for World {
-    fn now(&mut self) -> Time {
+/// The world's time is a clock to read; only [`Lockstep`] moves it, stepping the
+/// physics.
+impl ReadClock for World {
+    fn now(&self) -> Time {
         World::now(self)
-    }
-
-    fn wait_until(&mut self, deadline: Time) -> bool {
-        self.advance_to(deadline);
-        true
     }
 }
 
@@ -153,7 +149,7 @@ impl Lockstep {
     ) -> u64 {
         for tick in 0..=self.last_tick {
             let time = self.time_of(tick);
-            world.wait_until(time);
+            world.advance_to(time);
             if each_tick(tick, time, world).is_break() {
                 return tick + 1;
             }

@@ -1,11 +1,11 @@
-//! The wall clock and a manual clock for tests; the simulated world is the third
-//! [`Clock`] (hal-sim).
+//! The wall clock and a manual clock for tests; a simulated world (hal-sim) and a
+//! rehearsal's line ([`crate::rehearsal`]) are the others.
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::cell::Cell;
+use std::time::{SystemTime, UNIX_EPOCH};
 
-use tracker_core::time::{Clock, Span, Time};
+use hal_khepera::HostClock;
+use tracker_core::time::{Cancel, Clock, ReadClock, Span, Time, Waited};
 
 /// Robot clocks on hardware are the host's wall clock counted from this instant
 /// (2023-11-14 22:13:20 UTC), so two processes, even on two hosts with synchronised
@@ -13,20 +13,13 @@ use tracker_core::time::{Clock, Span, Time};
 /// records line up.
 pub const CLOCK_EPOCH_UNIX_S: u64 = tracker_core::time::ROBOT_CLOCK_EPOCH_UNIX_S;
 
-/// The longest a wait sleeps before it looks at the stop flag again.
-const STOP_POLL: Duration = Duration::from_millis(50);
-
-/// The host's clock, interruptible by a stop flag (Ctrl-C).
-#[derive(Debug, Clone)]
-pub struct WallClock {
-    stop: Arc<AtomicBool>,
-}
+/// The host's clock on the shared robot time line. It waits on the host's monotonic
+/// clock ([`HostClock`]), so a step of the system clock moves readings, not the
+/// length of a wait already begun.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct WallClock;
 
 impl WallClock {
-    pub fn new(stop: Arc<AtomicBool>) -> Self {
-        Self { stop }
-    }
-
     /// The time now on the shared robot clock.
     pub fn read() -> Time {
         let micros = SystemTime::now()
@@ -36,50 +29,41 @@ impl WallClock {
     }
 }
 
-impl Clock for WallClock {
-    fn now(&mut self) -> Time {
+impl ReadClock for WallClock {
+    fn now(&self) -> Time {
         Self::read()
-    }
-
-    fn wait_until(&mut self, deadline: Time) -> bool {
-        loop {
-            if self.stop.load(Ordering::Relaxed) {
-                return false;
-            }
-            let remaining = deadline - Self::read();
-            if remaining <= Span::ZERO {
-                return true;
-            }
-            let micros = remaining.as_micros().unsigned_abs();
-            std::thread::sleep(Duration::from_micros(micros).min(STOP_POLL));
-        }
     }
 }
 
-/// A clock a test moves: waits jump to their deadline at once, and each reading can
-/// cost time, so a test can make cycles overrun without sleeping.
+impl Clock for WallClock {
+    fn wait_until(&mut self, deadline: Time, cancel: &dyn Cancel) -> Waited {
+        let host = HostClock.now() + (deadline - Self::read()).max(Span::ZERO);
+        HostClock.wait_until(host, cancel)
+    }
+}
+
+/// A clock a test moves: waits jump to their deadline at once (unless cancelled),
+/// and each reading can cost time, so a test can make cycles overrun without
+/// sleeping. Clones share nothing.
 #[derive(Debug, Clone)]
 pub struct ManualClock {
-    now: Time,
+    now: Cell<Time>,
     /// Added to the clock at every `now()`: what one reading of the robot costs.
     pub cost_per_read: Span,
-    /// The wait at which a stop is asked for (the n-th wait returns false).
-    pub stop_at_wait: Option<u64>,
     waits: u64,
 }
 
 impl ManualClock {
     pub fn starting_at(now: Time) -> Self {
         Self {
-            now,
+            now: Cell::new(now),
             cost_per_read: Span::ZERO,
-            stop_at_wait: None,
             waits: 0,
         }
     }
 
-    pub fn advance(&mut self, span: Span) {
-        self.now = self.now + span;
+    pub fn advance(&self, span: Span) {
+        self.now.set(self.now.get() + span);
     }
 
     pub fn waits(&self) -> u64 {
@@ -87,36 +71,68 @@ impl ManualClock {
     }
 }
 
-impl Clock for ManualClock {
-    fn now(&mut self) -> Time {
-        let now = self.now;
-        self.now = self.now + self.cost_per_read;
+impl ReadClock for ManualClock {
+    fn now(&self) -> Time {
+        let now = self.now.get();
+        self.now.set(now + self.cost_per_read);
         now
     }
+}
 
-    fn wait_until(&mut self, deadline: Time) -> bool {
+impl Clock for ManualClock {
+    fn wait_until(&mut self, deadline: Time, cancel: &dyn Cancel) -> Waited {
         self.waits += 1;
-        if self.stop_at_wait.is_some_and(|n| self.waits >= n) {
-            return false;
+        if cancel.is_cancelled() {
+            return Waited::Cancelled;
         }
-        self.now = self.now.max(deadline);
-        true
+        self.now.set(self.now.get().max(deadline));
+        Waited::Reached
+    }
+}
+
+/// A cancel that a test arms for its `at`-th check (Ctrl-C at a chosen moment).
+#[derive(Debug, Default)]
+pub struct CancelOnCheck {
+    at: u64,
+    checks: Cell<u64>,
+}
+
+impl CancelOnCheck {
+    pub fn at(check: u64) -> Self {
+        Self {
+            at: check,
+            checks: Cell::new(0),
+        }
+    }
+}
+
+impl Cancel for CancelOnCheck {
+    fn is_cancelled(&self) -> bool {
+        self.checks.set(self.checks.get() + 1);
+        self.checks.get() >= self.at
     }
 }
 
 #[cfg(test)]
 mod tests {
+    use std::sync::atomic::AtomicBool;
+
+    use tracker_core::time::NeverCancelled;
+
     use super::*;
 
     #[test]
-    fn the_wall_clock_counts_from_the_epoch_and_a_stop_cuts_a_wait_short() {
+    fn the_wall_clock_counts_from_the_epoch_and_a_cancel_cuts_a_wait_short() {
         // 2026 is about 96 million seconds after the epoch.
         let now = WallClock::read().as_secs_f64();
         assert!((5e7..1e9).contains(&now), "{now}");
-        let stop = Arc::new(AtomicBool::new(true));
-        let mut clock = WallClock::new(stop);
+        let mut clock = WallClock;
         let far = clock.now() + Span::from_millis(60_000);
-        assert!(!clock.wait_until(far), "a stopped clock does not wait");
+        let stop = AtomicBool::new(true);
+        assert_eq!(clock.wait_until(far, &stop), Waited::Cancelled);
+        // A deadline already past is reached without sleeping.
+        let past = clock.now() - Span::from_millis(1);
+        assert_eq!(clock.wait_until(past, &NeverCancelled), Waited::Reached);
     }
 
     #[test]
@@ -125,13 +141,37 @@ mod tests {
         clock.cost_per_read = Span::from_millis(30);
         assert_eq!(clock.now(), Time::from_millis(1000));
         assert_eq!(clock.now(), Time::from_millis(1030));
-        assert!(clock.wait_until(Time::from_millis(2000)));
+        let never = NeverCancelled;
+        assert_eq!(
+            clock.wait_until(Time::from_millis(2000), &never),
+            Waited::Reached
+        );
         assert_eq!(clock.now(), Time::from_millis(2000));
         // A deadline in the past does not turn the clock back.
-        assert!(clock.wait_until(Time::from_millis(1500)));
+        assert_eq!(
+            clock.wait_until(Time::from_millis(1500), &never),
+            Waited::Reached
+        );
         assert_eq!(clock.now(), Time::from_millis(2030));
-        clock.stop_at_wait = Some(3);
-        assert!(!clock.wait_until(Time::from_millis(9000)));
-        assert_eq!(clock.waits(), 3);
+        // Cancelled on the third check: the first two waits reach their deadlines.
+        let cancel = CancelOnCheck::at(3);
+        assert_eq!(
+            clock.wait_until(Time::from_millis(3000), &cancel),
+            Waited::Reached
+        );
+        assert_eq!(
+            clock.wait_until(Time::from_millis(4000), &cancel),
+            Waited::Reached
+        );
+        assert_eq!(
+            clock.wait_until(Time::from_millis(9000), &cancel),
+            Waited::Cancelled
+        );
+        assert_eq!(
+            clock.now(),
+            Time::from_millis(4000),
+            "a cancelled wait does not move"
+        );
+        assert_eq!(clock.waits(), 5);
     }
 }

@@ -152,18 +152,12 @@ pub fn run_hardware<T: Transport>(
     network: Option<&mut dyn NetworkRadio>,
     sink: &mut impl Sink,
 ) -> Result<PacedRun, HardwareError> {
-    run_hardware_with(
-        run,
-        transport,
-        HostClock,
-        WallClock::new(run.stop.clone()),
-        network,
-        sink,
-    )
+    run_hardware_with(run, transport, HostClock, WallClock, network, sink)
 }
 
 /// [`run_hardware`] on a given clock (the rehearsal's simulated one, see
-/// [`crate::rehearsal`]), which must be the transport's too.
+/// [`crate::rehearsal`]), which must be the transport's too; `run.stop` cancels its
+/// waits.
 pub fn run_hardware_with<T: Transport, C: Clock>(
     run: &HardwareRun<'_>,
     transport: T,
@@ -206,13 +200,27 @@ pub fn run_hardware_with<T: Transport, C: Clock>(
     let mut robot_loop =
         RobotLoop::new(tracker).with_radio_reads(run.config.radio_reads_per_cycle());
     let (paced, result) = match network.as_deref_mut() {
-        None => run_paced(&mut robot_loop, &mut robot, &mut clock, pacing, sink),
+        None => run_paced(
+            &mut robot_loop,
+            &mut robot,
+            &mut clock,
+            &*run.stop,
+            pacing,
+            sink,
+        ),
         Some(radio) => {
             let mut assembled = Assembled {
                 body: &mut robot,
                 radio,
             };
-            run_paced(&mut robot_loop, &mut assembled, &mut clock, pacing, sink)
+            run_paced(
+                &mut robot_loop,
+                &mut assembled,
+                &mut clock,
+                &*run.stop,
+                pacing,
+                sink,
+            )
         }
     };
     if let Some(radio) = network.as_deref() {

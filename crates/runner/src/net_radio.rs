@@ -7,7 +7,7 @@ use hal_net::Degradation;
 use hal_net::Degraded;
 use tracker_core::radio::RADIO_PAYLOAD_LEN;
 use tracker_core::robot::{ErrorKind, ErrorType, RadioPacket, TeamRadio};
-use tracker_core::time::Clock;
+use tracker_core::time::ReadClock;
 
 /// A network radio's failure, whatever its kind of radio.
 #[derive(Debug, thiserror::Error)]
@@ -55,7 +55,7 @@ impl<R: TeamRadio> TeamRadio for Erased<R> {
 }
 
 #[cfg(feature = "zenoh")]
-impl<C: Clock> NetworkRadio for Erased<Degraded<hal_net::ZenohRadio, C>> {
+impl<C: ReadClock> NetworkRadio for Erased<Degraded<hal_net::ZenohRadio, C>> {
     fn describe(&self) -> String {
         let stats = self.0.inner().stats();
         let counters = self.0.counters();
@@ -94,7 +94,7 @@ pub enum NetOpenError {
 }
 
 /// Opens robot `robot_id`'s zenoh radio for `team`, degraded as asked, on `clock`.
-pub fn open_zenoh<C: Clock + 'static>(
+pub fn open_zenoh<C: ReadClock + 'static>(
     options: &NetRadioOptions,
     team: &str,
     robot_id: u8,
@@ -108,7 +108,7 @@ pub fn open_zenoh<C: Clock + 'static>(
 }
 
 #[cfg(feature = "zenoh")]
-fn open_built<C: Clock + 'static>(
+fn open_built<C: ReadClock + 'static>(
     options: &NetRadioOptions,
     team: &str,
     robot_id: u8,
@@ -125,7 +125,7 @@ fn open_built<C: Clock + 'static>(
 }
 
 #[cfg(not(feature = "zenoh"))]
-fn open_built<C: Clock + 'static>(
+fn open_built<C: ReadClock + 'static>(
     _: &NetRadioOptions,
     _: &str,
     _: u8,

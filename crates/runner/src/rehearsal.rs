@@ -35,7 +35,7 @@ use tracker_core::estimation::{
     BearingOutcome, BearingRay, FilterCounters, RangePrior, TargetEstimate,
 };
 use tracker_core::geometry::Point2;
-use tracker_core::time::{Clock, ReadClock, Span, Time};
+use tracker_core::time::{Cancel, Clock, ReadClock, Span, Time, Waited};
 
 use crate::hardware::{EstimatorFactory, HardwareRun, header, run_hardware_with};
 use run_record::{Header, OutputError, RecordError, RunSink, Truth};
@@ -548,19 +548,29 @@ struct SimClock {
     world_duration: Duration,
 }
 
-impl Clock for SimClock {
-    fn now(&mut self) -> Time {
+impl ReadClock for SimClock {
+    fn now(&self) -> Time {
         Time::ZERO + span(self.line.clock(self.index))
     }
+}
 
-    fn wait_until(&mut self, deadline: Time) -> bool {
+impl Clock for SimClock {
+    fn wait_until(&mut self, deadline: Time, cancel: &dyn Cancel) -> Waited {
+        if cancel.is_cancelled() {
+            return Waited::Cancelled;
+        }
         let micros = (deadline - Time::ZERO).as_micros().max(0);
         let at = Duration::from_micros(micros as u64);
         self.line.advance(self.index, at);
-        // As a stopped clock ends a hardware run (Ctrl-C), the world's end ends this.
-        match self.line.lock().world_start {
-            Some(start) => at < start + self.world_duration,
-            None => at < START_WAIT_LIMIT,
+        // As a Ctrl-C ends a hardware run, the world's end ends this.
+        let over = match self.line.lock().world_start {
+            Some(start) => at >= start + self.world_duration,
+            None => at >= START_WAIT_LIMIT,
+        };
+        if over {
+            Waited::Cancelled
+        } else {
+            Waited::Reached
         }
     }
 }

@@ -6,7 +6,7 @@
 use thiserror::Error;
 use tracker_core::driver::{CycleError, MAX_RADIO_PER_CYCLE, run_cycle_stamped};
 use tracker_core::robot::{Error as _, ErrorKind, Robot};
-use tracker_core::time::{Clock, Span, Time};
+use tracker_core::time::{Cancel, Clock, Span, Time, Waited};
 use tracker_core::tracker::{RobotTracker, StepBuffers, TrackerEvent};
 
 use run_record::{Entry, Event, Happening, RecordError, Sink, record_cycle};
@@ -231,8 +231,8 @@ impl LoopError {
 }
 
 /// Runs `robot_loop` on `robot` at the slots of `pacing` on `clock`, flushing the
-/// record after every cycle, until the cycles are done, the clock is stopped or the
-/// link is lost. A cycle that fails on the link has commanded the wheels to stop; the
+/// record after every cycle, until the cycles are done, a wait is cancelled (`stop`,
+/// or a clock with no more time) or the link is lost. A cycle that fails on the link has commanded the wheels to stop; the
 /// link is then brought back (with a growing back-off) and the cycles go on: the
 /// tracker sees the slots missed as readings it did not get. Only a link down for
 /// longer than the outage budget, or a fatal error, ends the run. Returns what ran,
@@ -242,11 +242,12 @@ pub fn run_paced<R: Resync, C: Clock, S: Sink>(
     robot_loop: &mut RobotLoop,
     robot: &mut R,
     clock: &mut C,
+    stop: &dyn Cancel,
     pacing: Pacing,
     sink: &mut S,
 ) -> (PacedRun, Result<(), LoopError>) {
     let mut run = PacedRun::default();
-    let ended = paced_cycles(robot_loop, robot, clock, pacing, sink, &mut run);
+    let ended = paced_cycles(robot_loop, robot, clock, stop, pacing, sink, &mut run);
     if run.overruns > 0 {
         tracing::warn!(
             overruns = run.overruns,
@@ -261,6 +262,7 @@ fn paced_cycles<R: Resync, C: Clock, S: Sink>(
     robot_loop: &mut RobotLoop,
     robot: &mut R,
     clock: &mut C,
+    stop: &dyn Cancel,
     pacing: Pacing,
     sink: &mut S,
     run: &mut PacedRun,
@@ -273,8 +275,8 @@ fn paced_cycles<R: Resync, C: Clock, S: Sink>(
         .slots
         .map(|n| slot.saturating_add(i64::try_from(n).unwrap_or(i64::MAX)));
     while end.is_none_or(|end| slot < end) {
-        let on_time = clock.wait_until(Time::ZERO + period.times(slot));
-        if !on_time {
+        let waited = clock.wait_until(Time::ZERO + period.times(slot), stop);
+        if waited == Waited::Cancelled {
             run.stopped = true;
             break;
         }
@@ -285,7 +287,7 @@ fn paced_cycles<R: Resync, C: Clock, S: Sink>(
         let flushed = match robot_loop.cycle_stamped(robot, time, || clock.now(), sink) {
             Err(error) if error.is_transient() => {
                 let down = Outage::begin(id, time, &error, sink)?;
-                let Some(back) = down.recover(robot, clock, pacing, heard_before)? else {
+                let Some(back) = down.recover(robot, clock, stop, pacing, heard_before)? else {
                     run.stopped = true;
                     break;
                 };
@@ -377,6 +379,7 @@ impl Outage {
         &self,
         robot: &mut R,
         clock: &mut C,
+        stop: &dyn Cancel,
         pacing: Pacing,
         heard_before: u64,
     ) -> Result<Option<Time>, LoopError> {
@@ -423,8 +426,8 @@ impl Outage {
                 });
             }
             // The last attempt comes at the budget's end, not a back-off past it.
-            let waited = clock.wait_until((now + back_off).min(give_up));
-            if !waited {
+            let waited = clock.wait_until((now + back_off).min(give_up), stop);
+            if waited == Waited::Cancelled {
                 let _ = robot.stop();
                 return Ok(None);
             }
@@ -436,7 +439,7 @@ impl Outage {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::clock::ManualClock;
+    use crate::clock::{CancelOnCheck, ManualClock};
     use run_record::{Entry, Happening};
     use std::cell::Cell;
     use std::rc::Rc;
@@ -447,6 +450,7 @@ mod tests {
         EncoderCounts, ErrorKind, ErrorType, LinearCamera, RadioPacket, Scan, TeamRadio,
         WheelCommand, Wheels,
     };
+    use tracker_core::time::{NeverCancelled, ReadClock};
     use tracker_core::tracker::{RobotIdentity, TrackerConfig};
 
     #[derive(Debug, thiserror::Error)]
@@ -488,15 +492,17 @@ mod tests {
         owes: Rc<Cell<Span>>,
     }
 
-    impl Clock for SharedClock {
-        fn now(&mut self) -> Time {
+    impl ReadClock for SharedClock {
+        fn now(&self) -> Time {
             self.clock.advance(self.owes.replace(Span::ZERO));
             self.clock.now()
         }
+    }
 
-        fn wait_until(&mut self, deadline: Time) -> bool {
+    impl Clock for SharedClock {
+        fn wait_until(&mut self, deadline: Time, cancel: &dyn Cancel) -> Waited {
             self.clock.advance(self.owes.replace(Span::ZERO));
-            self.clock.wait_until(deadline)
+            self.clock.wait_until(deadline, cancel)
         }
     }
 
@@ -630,7 +636,14 @@ mod tests {
         pacing: Pacing,
     ) -> (PacedRun, Result<(), LoopError>, Vec<Entry>) {
         let mut entries = Vec::new();
-        let (run, ended) = run_paced(&mut robot_loop(), robot, clock, pacing, &mut entries);
+        let (run, ended) = run_paced(
+            &mut robot_loop(),
+            robot,
+            clock,
+            &NeverCancelled,
+            pacing,
+            &mut entries,
+        );
         (run, ended, entries)
     }
 
@@ -679,12 +692,12 @@ mod tests {
     #[test]
     fn a_stop_ends_the_run() {
         let mut clock = ManualClock::starting_at(Time::ZERO);
-        clock.stop_at_wait = Some(3);
         let mut entries = Vec::new();
         let (run, ended) = run_paced(
             &mut robot_loop(),
             &mut TestRobot::default(),
             &mut clock,
+            &CancelOnCheck::at(3),
             Pacing {
                 slots: None,
                 ..PACING
@@ -838,6 +851,7 @@ mod tests {
             &mut robot_loop(),
             &mut robot,
             &mut clock,
+            &NeverCancelled,
             PACING,
             &mut entries,
         );

@@ -11,17 +11,19 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use hal_khepera::{HostClock, LinkConfig, RelayConfig, RelayReport, SerialTransport, relay};
 use thiserror::Error;
-use tracker_core::time::Span;
+use tracker_core::time::{Cancel, Clock, Span, Time, Waited};
 
 /// Longest wait for the control loop to connect (it loads and checks the team file
 /// first).
-const CONNECT_WAIT: Duration = Duration::from_secs(30);
-/// How long the supervisor sleeps between checks while waiting.
-const POLL: Duration = Duration::from_millis(10);
+const CONNECT_WAIT: Span = Span::from_secs(30);
+/// How long the supervisor waits between looks while the loop connects.
+const POLL: Span = Span::from_millis(10);
+/// How long a read of the loop's socket waits before the relay looks at its watchdog.
+const SOCKET_POLL: Duration = Duration::from_millis(10);
 
 #[derive(Debug, Error)]
 pub enum SupervisorError {
@@ -32,8 +34,8 @@ pub enum SupervisorError {
     },
     #[error("cannot start the control loop: {0}")]
     Spawn(std::io::Error),
-    #[error("the control loop did not connect within {0:?}")]
-    NoConnection(Duration),
+    #[error("the control loop did not connect within {0}")]
+    NoConnection(Span),
 }
 
 /// How a supervised run ended.
@@ -47,7 +49,8 @@ pub struct Supervised {
 /// Opens `port`, starts the control loop with `loop_args` and `--relay SOCKET`, relays
 /// until the loop's side closes, stops the wheels and waits for the loop to end. A
 /// stop asked of the supervisor (Ctrl-C, SIGTERM) is passed on to the loop, which
-/// ends its run and writes its record.
+/// ends its run and writes its record. Every wait here, and the relay's watchdog, runs
+/// on the host's monotonic clock.
 pub fn supervise(
     port: &str,
     baud: u32,
@@ -72,7 +75,7 @@ pub fn supervise(
         .spawn()
         .map_err(SupervisorError::Spawn)?;
     tracing::debug!(pid = child.id(), "control loop started");
-    let stream = match accept(&listener, &mut child)? {
+    let stream = match accept(&listener, &mut child, HostClock, &*stop)? {
         Accepted::Stream(stream) => stream,
         Accepted::Ended(status) => {
             return Ok(Supervised {
@@ -104,7 +107,7 @@ fn relay_stream(
             return None;
         }
     };
-    if let Err(error) = stream.set_read_timeout(Some(POLL)) {
+    if let Err(error) = stream.set_read_timeout(Some(SOCKET_POLL)) {
         tracing::error!(%error, "cannot relay to the control loop");
         return None;
     }
@@ -116,12 +119,19 @@ enum Accepted {
     Ended(ExitStatus),
 }
 
-/// Waits for the loop to connect, or to end first (bad input it reports itself).
-fn accept(listener: &UnixListener, child: &mut Child) -> Result<Accepted, SupervisorError> {
+/// Waits on `clock` for the loop to connect, or to end first (bad input it reports
+/// itself). A loop that does not connect within [`CONNECT_WAIT`], or a stop asked
+/// meanwhile, is killed: it has not touched the robot.
+fn accept(
+    listener: &UnixListener,
+    child: &mut Child,
+    mut clock: impl Clock,
+    stop: &dyn Cancel,
+) -> Result<Accepted, SupervisorError> {
     listener
         .set_nonblocking(true)
         .map_err(SupervisorError::Spawn)?;
-    let started = Instant::now();
+    let give_up = clock.now() + CONNECT_WAIT;
     loop {
         match listener.accept() {
             Ok((stream, _)) => {
@@ -136,12 +146,17 @@ fn accept(listener: &UnixListener, child: &mut Child) -> Result<Accepted, Superv
         if let Some(status) = child.try_wait().map_err(SupervisorError::Spawn)? {
             return Ok(Accepted::Ended(status));
         }
-        if started.elapsed() > CONNECT_WAIT {
+        let now = clock.now();
+        if now >= give_up {
             let _ = child.kill();
             let _ = child.wait();
             return Err(SupervisorError::NoConnection(CONNECT_WAIT));
         }
-        std::thread::sleep(POLL);
+        if clock.wait_until((now + POLL).min(give_up), stop) == Waited::Cancelled {
+            let _ = child.kill();
+            let status = child.wait().map_err(SupervisorError::Spawn)?;
+            return Ok(Accepted::Ended(status));
+        }
     }
 }
 
@@ -154,16 +169,15 @@ fn pass_stop_on(stop: Arc<AtomicBool>, pid: u32) -> Arc<AtomicBool> {
     let spawned = std::thread::Builder::new()
         .name("pass-stop-on".into())
         .spawn(move || {
-            while !over_here.load(Ordering::Relaxed) {
-                if stop.load(Ordering::Relaxed) {
-                    if let Ok(pid) = libc::pid_t::try_from(pid) {
-                        // SAFETY: kill has no memory effects; the pid is our child's,
-                        // which is not reaped before the relay is over.
-                        unsafe { libc::kill(pid, libc::SIGTERM) };
-                    }
-                    return;
-                }
-                std::thread::sleep(POLL);
+            let mut clock = HostClock;
+            let either = (&*stop, &*over_here);
+            while clock.wait_until(Time::MAX, &either) == Waited::Reached {}
+            if !over_here.load(Ordering::Relaxed)
+                && let Ok(pid) = libc::pid_t::try_from(pid)
+            {
+                // SAFETY: kill has no memory effects; the pid is our child's,
+                // which is not reaped before the relay is over.
+                unsafe { libc::kill(pid, libc::SIGTERM) };
             }
         });
     if let Err(error) = spawned {
@@ -199,5 +213,77 @@ fn remove_if_there(path: &Path) -> std::io::Result<()> {
 impl Drop for SocketPath {
     fn drop(&mut self) {
         let _ = remove_if_there(&self.0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::os::unix::process::ExitStatusExt;
+
+    use tracker_core::time::{NeverCancelled, ReadClock};
+
+    use super::*;
+    use crate::clock::{CancelOnCheck, ManualClock};
+
+    /// A control loop that never connects (nor ends by itself), on a listener of its
+    /// own.
+    fn silent_loop() -> (SocketPath, UnixListener, Child) {
+        let socket = SocketPath::new().expect("a socket path");
+        let listener = UnixListener::bind(&socket.0).expect("binds");
+        let child = Command::new("sleep")
+            .arg("600")
+            .spawn()
+            .expect("spawns sleep");
+        (socket, listener, child)
+    }
+
+    fn killed(child: &mut Child) -> bool {
+        child
+            .try_wait()
+            .expect("waits")
+            .is_some_and(|status| status.signal() == Some(libc::SIGKILL))
+    }
+
+    #[test]
+    fn a_loop_that_does_not_connect_is_killed_after_the_connect_wait() {
+        let (_socket, listener, mut child) = silent_loop();
+        let mut clock = ManualClock::starting_at(Time::from_millis(5000));
+        let accepted = accept(&listener, &mut child, &mut clock, &NeverCancelled);
+        assert!(
+            matches!(accepted, Err(SupervisorError::NoConnection(wait)) if wait == CONNECT_WAIT),
+            "{:?}",
+            accepted.err()
+        );
+        assert_eq!(
+            clock.now(),
+            Time::from_millis(35_000),
+            "gave up at the wait's end"
+        );
+        assert_eq!(clock.waits(), 3000, "looked every 10 ms");
+        assert!(killed(&mut child), "the loop was killed and reaped");
+    }
+
+    #[test]
+    fn a_stop_while_the_loop_connects_kills_it() {
+        let (_socket, listener, mut child) = silent_loop();
+        let mut clock = ManualClock::starting_at(Time::ZERO);
+        let accepted = accept(&listener, &mut child, &mut clock, &CancelOnCheck::at(4));
+        let Ok(Accepted::Ended(status)) = accepted else {
+            panic!("a stop ends the wait with the loop's end");
+        };
+        assert_eq!(status.signal(), Some(libc::SIGKILL));
+        assert_eq!(clock.waits(), 4, "the fourth look was cancelled");
+    }
+
+    #[test]
+    fn a_loop_that_connects_is_accepted_before_any_wait() {
+        let (socket, listener, mut child) = silent_loop();
+        let _loop_side = UnixStream::connect(&socket.0).expect("connects");
+        let mut clock = ManualClock::starting_at(Time::ZERO);
+        let accepted = accept(&listener, &mut child, &mut clock, &NeverCancelled);
+        assert!(matches!(accepted, Ok(Accepted::Stream(_))));
+        assert_eq!(clock.waits(), 0);
+        let _ = child.kill();
+        let _ = child.wait();
     }
 }

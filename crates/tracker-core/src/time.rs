@@ -49,6 +49,8 @@ fn micros_from_secs(seconds: f64) -> Result<i64, OutOfRange> {
 
 impl Time {
     pub const ZERO: Time = Time(0);
+    /// The end of the clock: a deadline never reached.
+    pub const MAX: Time = Time(i64::MAX);
 
     pub const fn from_micros(micros: i64) -> Self {
         Time(micros)
@@ -182,37 +184,102 @@ impl std::fmt::Display for Span {
     }
 }
 
-/// Where a control loop gets its time and waits for its next cycle. The core never
-/// calls one (time is passed in); the loops around it do, so the same loop runs on a
-/// simulated world's lockstep, on the wall clock, or on a manual clock in a test.
-pub trait Clock {
-    /// The time now.
-    fn now(&mut self) -> Time;
-
-    /// Returns once the clock has reached `deadline` (a simulated clock steps to it).
-    /// False when the wait was cut short because a stop was asked for.
-    fn wait_until(&mut self, deadline: Time) -> bool;
-}
-
-/// Reading a clock, and nothing else: what a time-out needs (the serial link's). A
-/// host's is monotonic; a simulated one moves only as its owner's waits move it, so
-/// every time-out is testable without sleeping.
-pub trait ReadClock: Send {
+/// Reading a clock, and nothing else: what a time-out needs (the serial link's, the
+/// radio's delays). A host's is monotonic; a simulated one moves only as its owner's
+/// waits move it, so every time-out is testable without sleeping.
+pub trait ReadClock {
     fn now(&self) -> Time;
 }
 
-impl<C: ReadClock + Sync + ?Sized> ReadClock for std::sync::Arc<C> {
+impl<C: ReadClock + ?Sized> ReadClock for &C {
     fn now(&self) -> Time {
         C::now(self)
     }
 }
 
-impl<C: Clock + ?Sized> Clock for &mut C {
-    fn now(&mut self) -> Time {
+impl<C: ReadClock + ?Sized> ReadClock for &mut C {
+    fn now(&self) -> Time {
         C::now(self)
     }
-    fn wait_until(&mut self, deadline: Time) -> bool {
-        C::wait_until(self, deadline)
+}
+
+impl<C: ReadClock + ?Sized> ReadClock for std::sync::Arc<C> {
+    fn now(&self) -> Time {
+        C::now(self)
+    }
+}
+
+impl<C: ReadClock + ?Sized> ReadClock for Box<C> {
+    fn now(&self) -> Time {
+        C::now(self)
+    }
+}
+
+/// Asking a wait to end early: Ctrl-C on the host, the supervisor's relay ending, a
+/// test's chosen moment. Separate from the clock, so one stop reaches every wait and
+/// a clock need not know who may stop it.
+pub trait Cancel {
+    fn is_cancelled(&self) -> bool;
+}
+
+impl Cancel for std::sync::atomic::AtomicBool {
+    fn is_cancelled(&self) -> bool {
+        self.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
+impl<C: Cancel + ?Sized> Cancel for &C {
+    fn is_cancelled(&self) -> bool {
+        C::is_cancelled(self)
+    }
+}
+
+impl<C: Cancel + ?Sized> Cancel for std::sync::Arc<C> {
+    fn is_cancelled(&self) -> bool {
+        C::is_cancelled(self)
+    }
+}
+
+/// Cancelled once either is.
+impl<A: Cancel, B: Cancel> Cancel for (A, B) {
+    fn is_cancelled(&self) -> bool {
+        self.0.is_cancelled() || self.1.is_cancelled()
+    }
+}
+
+/// A wait nothing can cut short.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NeverCancelled;
+
+impl Cancel for NeverCancelled {
+    fn is_cancelled(&self) -> bool {
+        false
+    }
+}
+
+/// How a wait ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Waited {
+    /// The clock reached the deadline.
+    Reached,
+    /// Cut short: the cancel asked for it, or the clock has no more time to give (a
+    /// rehearsal's world has run its course).
+    Cancelled,
+}
+
+/// Waiting on a clock until a deadline: where a control loop waits for its next
+/// cycle, the supervisor for its loop to connect. The core never calls one (time is
+/// passed in); the loops around it do, so the same loop runs on the wall clock, on a
+/// rehearsal's simulated line, or on a manual clock in a test.
+pub trait Clock: ReadClock {
+    /// Returns once the clock has reached `deadline` (a simulated clock steps to it),
+    /// or earlier once `cancel` says so; a clock checks `cancel` at least once.
+    fn wait_until(&mut self, deadline: Time, cancel: &dyn Cancel) -> Waited;
+}
+
+impl<C: Clock + ?Sized> Clock for &mut C {
+    fn wait_until(&mut self, deadline: Time, cancel: &dyn Cancel) -> Waited {
+        C::wait_until(self, deadline, cancel)
     }
 }
 

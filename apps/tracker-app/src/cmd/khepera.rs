@@ -3,8 +3,6 @@
 //! process of the same command line (with `--relay`); that one opens the robot's
 //! outputs and its network radio if asked, and runs the loop.
 
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use crate::outputs::{self, Exports, RunOutputs};
@@ -157,7 +155,7 @@ fn open_network_radio(
             seed: u64::from(robot_id),
         },
     };
-    let clock = runner::clock::WallClock::new(Arc::new(AtomicBool::new(false)));
+    let clock = runner::clock::WallClock;
     let radio = net_radio::open_zenoh(&options, &config.name, robot_id, clock)
         .map_err(|e| Failure::BadInput(e.into()))?;
     tracing::info!(
