@@ -300,6 +300,20 @@ mod tests {
     }
 
     #[test]
+    fn a_pair_of_cancels_is_cancelled_once_either_is() {
+        use std::sync::atomic::{AtomicBool, Ordering};
+        let (stop, over) = (AtomicBool::new(false), AtomicBool::new(false));
+        let either = (&stop, &over);
+        assert!(!either.is_cancelled());
+        over.store(true, Ordering::Relaxed);
+        assert!(either.is_cancelled());
+        over.store(false, Ordering::Relaxed);
+        stop.store(true, Ordering::Relaxed);
+        assert!(either.is_cancelled());
+        assert!(!NeverCancelled.is_cancelled());
+    }
+
+    #[test]
     fn seconds_the_clock_cannot_hold_are_refused() {
         for bad in [f64::NAN, f64::INFINITY, -f64::INFINITY, 1e13, -1e13] {
             assert!(Time::from_secs_f64(bad).is_err(), "{bad}");
