@@ -125,6 +125,11 @@ pub struct Summary {
     pub nees_by_tick: Vec<(f64, u32)>,
     pub formation_after_convergence: Option<FormationErrors>,
     pub robots: Vec<RobotSummary>,
+    /// A simulated world in which no radio but the team's sent a frame: frames without
+    /// a key could not have come from anyone else, so the text does not warn of them
+    /// (not in the JSON; the robots' `radio_unauthenticated` still says what was).
+    #[serde(skip)]
+    pub closed_channel: bool,
 }
 
 /// True formation errors at one tick: separation, distance, and per-robot bearing.
@@ -258,6 +263,8 @@ pub struct SummaryBuilder {
     all_in_view_from_s: Vec<f64>,
     all_seen_before: bool,
     robots: Vec<RobotCounts>,
+    /// The header says the record is a simulated world's.
+    simulated: bool,
 }
 
 /// The position NEES e^T P^-1 e of an error against a covariance (xx, xy, yy); None
@@ -315,6 +322,7 @@ impl SummaryBuilder {
             fix_bounds: Moments::default(),
             estimate_errors: Moments::default(),
             nees_by_tick: Vec::new(),
+            simulated: false,
             all_in_view_from_s: Vec::new(),
             all_seen_before: false,
         }
@@ -493,6 +501,7 @@ impl SummaryBuilder {
                 (count > 0).then(|| sum / count as f64)
             },
             nees_by_tick: std::mem::take(&mut self.nees_by_tick),
+            closed_channel: self.simulated && self.robots.iter().all(|r| r.forged_sent == 0),
             formation_after_convergence: converged.map(|_| FormationErrors {
                 separation_rms_m: since.separation.rms().unwrap_or(0.0),
                 separation_max_m: since.separation.max_abs,
@@ -532,6 +541,7 @@ impl Sink for SummaryBuilder {
     fn record(&mut self, entry: &Entry) -> Result<(), RecordError> {
         if let Entry::Header(header) = entry {
             self.camera = Some(header.camera);
+            self.simulated = matches!(header.source, run_record::Source::Simulation { .. });
         }
         let Some(time) = entry.time() else {
             return Ok(());
@@ -802,6 +812,39 @@ mod tests {
         max_range_m: 0.25,
         mount_offset_m: 0.0,
     };
+
+    #[test]
+    fn only_a_simulated_world_without_forged_frames_is_a_closed_channel() {
+        let mut entries = vec![header_with(K213)];
+        entries.extend(ticks(0..3, |_| 0.0));
+        assert!(summarise(&entries).closed_channel);
+        let mut attacked = entries.clone();
+        attacked.push(Entry::Forged(run_record::Forged {
+            time: Time::from_millis(2 * PERIOD_MS),
+            to: 2,
+            sender: 1,
+            sequence: 9,
+            stamp: Time::from_millis(2 * PERIOD_MS),
+        }));
+        assert!(
+            !summarise(&attacked).closed_channel,
+            "an attacker sent a frame"
+        );
+        if let Entry::Header(header) = &mut entries[0] {
+            header.source = run_record::Source::Hardware {
+                robot_id: 1,
+                port: "/dev/ttyS0".into(),
+            };
+        }
+        assert!(
+            !summarise(&entries).closed_channel,
+            "a real radio has neighbours"
+        );
+        assert!(
+            !summarise(&entries[1..]).closed_channel,
+            "no header, no promise"
+        );
+    }
 
     #[test]
     fn the_truth_s_in_view_share_counts_the_poses_not_the_pictures() {

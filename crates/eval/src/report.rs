@@ -83,7 +83,7 @@ impl fmt::Display for SummaryText<'_> {
         let unauthenticated: Vec<String> = s
             .robots
             .iter()
-            .filter(|r| r.radio_unauthenticated)
+            .filter(|r| r.radio_unauthenticated && !s.closed_channel)
             .map(|r| r.id.to_string())
             .collect();
         if !unauthenticated.is_empty() {
@@ -214,6 +214,18 @@ impl SummaryText<'_> {
 mod tests {
     use super::*;
     use crate::metrics::Expectation;
+
+    #[test]
+    fn unauthenticated_frames_are_warned_of_only_where_a_third_radio_could_send() {
+        let mut summary = Summary::of_entries(&Expectation::paper_pair(), &[1, 2], &[]);
+        summary.robots[1].radio_unauthenticated = true;
+        let warning = "  WARNING: radio frames unauthenticated (robots 2):";
+        let open = summary_text("robot 2", &summary, 0.0).to_string();
+        assert!(open.contains(warning), "{open}");
+        summary.closed_channel = true;
+        let closed = summary_text("seed 1", &summary, 0.0).to_string();
+        assert!(!closed.contains("WARNING"), "{closed}");
+    }
 
     #[test]
     fn an_empty_run_never_acquired_nothing_and_a_blind_one_says_never() {

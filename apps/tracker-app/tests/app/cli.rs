@@ -44,8 +44,9 @@ fn a_short_run_writes_its_outputs_and_the_config_reloads() {
     assert!(output.status.success(), "{}", stderr(&output));
     let stdout = String::from_utf8_lossy(&output.stdout);
     assert!(stdout.contains("snapshot RMSE"), "{stdout}");
-    // A simulated radio has no third party: nothing to warn about at warn level, and a
-    // log that is not a terminal gets no colour codes.
+    // A simulated radio has no third party: nothing to warn about at warn level or in
+    // the summary, and a log that is not a terminal gets no colour codes.
+    assert!(!stdout.contains("WARNING"), "{stdout}");
     let log = stderr(&output);
     assert!(!log.contains("WARN"), "{log}");
     assert!(!log.contains('\u{1b}'), "{log}");
