@@ -77,6 +77,11 @@ pub struct RobotSummary {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Summary {
     pub duration_s: f64,
+    /// A hardware run's start on the shared robot clock (seconds since its epoch); the
+    /// summary's other times count from it. None in simulation, whose clock starts at
+    /// the run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clock_at_start_s: Option<f64>,
     pub ticks: usize,
     /// Ticks that had their ground truth: none in a hardware run's own record, which
     /// then scores nothing (`tracker-app score --truth` merges in the emulator's).
@@ -265,6 +270,9 @@ pub struct SummaryBuilder {
     robots: Vec<RobotCounts>,
     /// The header says the record is a simulated world's.
     simulated: bool,
+    /// The header says the record is one robot's on hardware: its times are the shared
+    /// robot clock's, and the summary counts from its first tick.
+    hardware: bool,
 }
 
 /// The position NEES e^T P^-1 e of an error against a covariance (xx, xy, yy); None
@@ -323,6 +331,7 @@ impl SummaryBuilder {
             estimate_errors: Moments::default(),
             nees_by_tick: Vec::new(),
             simulated: false,
+            hardware: false,
             all_in_view_from_s: Vec::new(),
             all_seen_before: false,
         }
@@ -346,6 +355,15 @@ impl SummaryBuilder {
         })
     }
 
+    /// Seconds of `time` from the run's start: a hardware run's first tick, or the
+    /// simulated clock's zero.
+    fn since_start(&self, time: Time) -> f64 {
+        match self.first_time.filter(|_| self.hardware) {
+            Some(first) => (time - first).as_secs_f64(),
+            None => time.as_secs_f64(),
+        }
+    }
+
     fn close_tick(&mut self) {
         let Some(tick) = self.open.take() else {
             return;
@@ -357,7 +375,8 @@ impl SummaryBuilder {
         let all_seen = !tick.seen.is_empty() && tick.seen.iter().all(|&s| s);
         self.all_seen += u64::from(all_seen);
         if all_seen && !self.all_seen_before {
-            self.all_in_view_from_s.push(tick.time.as_secs_f64());
+            let since_start = self.since_start(tick.time);
+            self.all_in_view_from_s.push(since_start);
         }
         self.all_seen_before = all_seen;
         if let (Some(truth), Some(camera)) = (&tick.truth, &self.camera) {
@@ -471,9 +490,13 @@ impl SummaryBuilder {
                 (Some(first), Some(last)) => (last - first).as_secs_f64(),
                 _ => 0.0,
             },
+            clock_at_start_s: self
+                .first_time
+                .filter(|_| self.hardware)
+                .map(Time::as_secs_f64),
             ticks: self.ticks as usize,
             truth_ticks: self.truth_ticks as usize,
-            converged_at_s: converged.map(|(start, _)| start.as_secs_f64()),
+            converged_at_s: converged.map(|(start, _)| self.since_start(start)),
             events_to_converge: converged.map(|(_, planned)| planned),
             all_in_view_share: share(self.all_seen, self.ticks),
             first_all_in_view_s: self.all_in_view_from_s.first().copied(),
@@ -542,6 +565,7 @@ impl Sink for SummaryBuilder {
         if let Entry::Header(header) = entry {
             self.camera = Some(header.camera);
             self.simulated = matches!(header.source, run_record::Source::Simulation { .. });
+            self.hardware = matches!(header.source, run_record::Source::Hardware { .. });
         }
         let Some(time) = entry.time() else {
             return Ok(());
@@ -812,6 +836,35 @@ mod tests {
         max_range_m: 0.25,
         mount_offset_m: 0.0,
     };
+
+    #[test]
+    fn a_hardware_run_counts_its_times_from_its_first_tick_and_keeps_the_clock() {
+        // Ticks 20 000 on: 1000 s into the clock.
+        let mut entries = vec![header_with(K213)];
+        entries.extend(ticks(20_000..20_040, |_| 0.0));
+        let simulated = summarise(&entries);
+        assert_eq!(simulated.first_all_in_view_s, Some(1000.0));
+        assert_eq!(simulated.clock_at_start_s, None);
+        if let Entry::Header(header) = &mut entries[0] {
+            header.source = run_record::Source::Hardware {
+                robot_id: 1,
+                port: "/dev/ttyS0".into(),
+            };
+        }
+        let hardware = summarise(&entries);
+        assert_eq!(hardware.first_all_in_view_s, Some(0.0));
+        assert_eq!(hardware.all_in_view_from_s, vec![0.0]);
+        assert_eq!(hardware.clock_at_start_s, Some(1000.0));
+        let converged = hardware.converged_at_s.expect("in formation throughout");
+        assert!((0.0..2.0).contains(&converged), "{converged}");
+        let json = serde_json::to_string(&hardware).expect("serialises");
+        assert!(json.contains("\"clock_at_start_s\":1000.0"), "{json}");
+        let json = serde_json::to_string(&simulated).expect("serialises");
+        assert!(
+            !json.contains("clock_at_start_s"),
+            "a simulated run's JSON is as it was"
+        );
+    }
 
     #[test]
     fn only_a_simulated_world_without_forged_frames_is_a_closed_channel() {
