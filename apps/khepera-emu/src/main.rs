@@ -27,7 +27,10 @@ use team_file::{DEFAULT_SCENARIO, Team};
 #[command(
     name = "khepera-emu",
     version,
-    about = "Khepera II robots on pseudo-terminals"
+    about = "Khepera II robots on pseudo-terminals",
+    // Help wrapped to 100 columns at most (where clap wraps: a build with its
+    // wrap_help); the longer helps below keep their own line breaks to fit unwrapped.
+    max_term_width = 100
 )]
 struct Cli {
     /// Built-in scenario to run [default: paper-simulation].
@@ -42,18 +45,19 @@ struct Cli {
     /// Wire speed the reply timing follows.
     #[arg(long, value_name = "N", default_value_t = 9600, value_parser = parse_baud)]
     baud: u32,
-    /// Seconds of world time to run, from when the world starts [default: until
-    /// Ctrl-C or SIGTERM].
-    #[arg(long, value_name = "S", value_parser = parse_duration)]
+    /// Seconds of world time to run, from when the world starts
+    /// [default: until Ctrl-C or SIGTERM]
+    #[arg(verbatim_doc_comment, long, value_name = "S", value_parser = parse_duration)]
     duration: Option<f64>,
-    /// Start the world at once rather than when every robot's port has received a
-    /// wheel command (D).
-    #[arg(long)]
+    /// Start the world at once rather than when every robot's port has
+    /// received a wheel command (D)
+    #[arg(verbatim_doc_comment, long)]
     start_now: bool,
-    /// Write the ground truth here as it goes, a sample per 0.1 s of world time on the
-    /// robots' clock: a record (`tracker-app score RUN_DIR... --truth FILE` scores the
-    /// robots' runs against it, `tracker-app export FILE` writes it as CSV).
-    #[arg(long, value_name = "FILE")]
+    /// Write the ground truth here as it goes, a sample per 0.1 s of world
+    /// time on the robots' clock: a record (`tracker-app score RUN_DIR...
+    /// --truth FILE` scores the robots' runs against it, `tracker-app export
+    /// FILE` writes it as CSV)
+    #[arg(verbatim_doc_comment, long, value_name = "FILE")]
     truth: Option<PathBuf>,
     /// Probability that a reply is garbled.
     #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = parse_probability)]
@@ -67,24 +71,28 @@ struct Cli {
     /// How long a stalled reply is delayed, in milliseconds.
     #[arg(long, value_name = "N", default_value_t = DEFAULT_STALL_MS)]
     stall_ms: u64,
-    /// Probability that a reply is truncated (its first half, no line end).
-    #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = parse_probability)]
+    /// Probability that a reply is truncated (its first half, no line
+    /// end)
+    #[arg(verbatim_doc_comment, long, value_name = "P", default_value_t = 0.0, value_parser = parse_probability)]
     partial: f64,
-    /// Probability that a stale reply line is sent before the real one.
+    /// Probability that a stale reply line comes before the real one.
     #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = parse_probability)]
     interleave: f64,
-    /// Probability that the robot answers "Command not found" (and ignores the command).
-    #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = parse_probability)]
+    /// Probability that the robot answers "Command not found" (and
+    /// ignores the command)
+    #[arg(verbatim_doc_comment, long, value_name = "P", default_value_t = 0.0, value_parser = parse_probability)]
     not_found: f64,
-    /// Random faults start with reply number N (from 0); before it the line is clean.
-    #[arg(long, value_name = "N", default_value_t = 0)]
+    /// Random faults start with reply number N (from 0); before it the
+    /// line is clean
+    #[arg(verbatim_doc_comment, long, value_name = "N", default_value_t = 0)]
     faults_from: u64,
     /// Close each robot's port after this many replies: the port disappears.
     #[arg(long, value_name = "N")]
     close_after: Option<u64>,
-    /// Reset each robot once, instead of sending reply number N (from 0): the command
-    /// is lost, the wheels stop, the counters are zeroed and the boot banner printed.
-    #[arg(long, value_name = "N")]
+    /// Reset each robot once, instead of sending reply number N (from
+    /// 0): the command is lost, the wheels stop, the counters are zeroed
+    /// and the boot banner printed
+    #[arg(verbatim_doc_comment, long, value_name = "N")]
     reset_at: Option<u64>,
     /// Log filter (RUST_LOG wins when set).
     #[arg(long, value_name = "L", default_value = "info")]

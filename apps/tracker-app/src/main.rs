@@ -3,6 +3,8 @@
 //! module under `cmd`, the exit status each failure maps to, the error report and the
 //! logging set-up.
 
+#[cfg(test)]
+mod cli_reference;
 mod cmd;
 mod foxglove;
 mod outputs;
@@ -16,23 +18,31 @@ use cmd::Failure;
 use cmd::calibrate::Command as CalibrateCommand;
 use cmd::run::{Backend, RunArgs};
 
-/// Two Khepera II robots localise and follow a moving target from bearings alone.
-///
-/// With `--backend sim` it runs a scenario in the simulator (by default the paper's
-/// simulation: a target on a circle, bearing noise U(-0.02, 0.02) rad), streams the run's
-/// record (record.bin) with the effective configuration and a JSON summary into the
-/// output directory, and prints the summary.
-///
-/// With `--backend khepera --port PATH --robot-id N --config FILE` it drives one real
-/// robot: run one such process per robot; they share bearings over the radio turrets.
-/// Ctrl-C stops the wheels and writes the run.
-///
-/// Exit status: 0 success, 1 failure at run time, 2 bad usage or bad input, 3 a
-/// simulated run that completed but in which the target was never in every robot's
-/// view at once (the team never acquired it: a result, not an error, and not a
-/// success).
+/// The top level's help: what the program does, its two backends and its exit status.
+/// Its options (a run's) have no long help, so `--help` is `-h` and stays short: the
+/// details are in each subcommand's `--help` and in docs/cli.md.
+const ABOUT: &str = "\
+Khepera II robots localise and follow a moving target from bearings alone. Without a subcommand \
+it runs the tracker; the subcommands check robots, and score, draw and study runs.
+
+--backend sim (the default) runs a scenario in the simulator (by default the paper's), writes the \
+run's record, configuration and summary into --output and prints the summary; \
+--backend khepera --port PATH --robot-id N --config FILE drives one real robot, one process per \
+robot (they share bearings over the radio), and Ctrl-C stops the wheels and writes the run.
+
+Exit status: 0 success, 1 failure at run time, 2 bad usage or input, 3 target never acquired (sim).";
+
+/// Columns the help is wrapped to at most (fewer on a narrower terminal).
+const HELP_COLUMNS: usize = 100;
+
 #[derive(Debug, Parser)]
-#[command(version, about, long_about, args_conflicts_with_subcommands = true)]
+#[command(
+    version,
+    about = ABOUT,
+    long_about = None,
+    max_term_width = HELP_COLUMNS,
+    args_conflicts_with_subcommands = true
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Commands>,
@@ -44,22 +54,26 @@ struct Cli {
 enum Commands {
     /// Check a robot's serial link: versions, sensors, and the K213 scan as a text plot.
     Probe(cmd::probe::Args),
-    /// Draw the paper's figures (PNG and SVG; PDF with the pdf feature) from a run directory; --animate draws the
-    /// run as a GIF.
+    /// Draw the paper's figures (PNG and SVG) from a run directory; --animate draws a GIF.
+    ///
+    /// The figures go into --output (default: RUN_DIR/figures) as PNG and SVG, and as
+    /// PDF too in a build with the pdf feature. `--animate` also draws the run as an
+    /// animated GIF.
     Plot(cmd::plot::Args),
-    /// Write a run's record (or the emulator's truth) as CSV (run.csv, one row per
-    /// tick; run_long.csv, one row per robot and tick) or as MCAP for Foxglove (run.mcap).
+    /// Write a run's record (or the emulator's truth) as CSV, or as MCAP for Foxglove.
+    ///
+    /// CSV: run.csv, one row per tick, and run_long.csv, one row per robot and tick.
+    /// MCAP: run.mcap, which Foxglove opens (see foxglove/layout.json).
     Export(cmd::export::Args),
-    /// Print the summary of a run directory's record, or score hardware runs against
-    /// the emulator's ground truth.
+    /// Print a run directory's summary, or score hardware runs against the emulator's truth.
     ///
     /// With one RUN_DIR and no --truth: the summary of that run's own record (score a
     /// run again).
     ///
-    /// With --truth FILE: hardware runs, one directory per robot of the team (each
-    /// written by `tracker-app --backend khepera --robot-id N`, with its record.bin and
-    /// config.toml), scored against the ground truth record that `khepera-emu --truth
-    /// FILE` wrote during those runs. The runs and the truth are on one time base, the
+    /// With --truth FILE: hardware runs scored against the ground truth record that
+    /// `khepera-emu --truth FILE` wrote during those runs, one directory per robot of
+    /// the team (each written by `tracker-app --backend khepera --robot-id N`, with its
+    /// record.bin and config.toml). The runs and the truth are on one time base, the
     /// shared robot clock (seconds since 2023-11-14 22:13:20 UTC), so the emulator and
     /// the trackers must have run together on this host. The runs are merged into the
     /// record a simulated run of the team would have: each robot's cycle in the
@@ -70,11 +84,16 @@ enum Commands {
     #[command(after_long_help = cmd::score::EXAMPLE)]
     Score(cmd::score::Args),
     /// Seeded runs in parallel, summarised against the Cramer-Rao bound per variant.
+    ///
+    /// Prints the table, and writes it into --output as montecarlo.md, with the options
+    /// and every run's summary and seed in montecarlo.json.
     Montecarlo(cmd::montecarlo::Args),
-    /// Find the formation (line abreast, or an arc with each robot at its own
-    /// distance) with the smallest Cramer-Rao bound for a camera, a body size and a
-    /// team size, keeping a margin that grows as the robots close in; print the trade-off against the margin and the team size, draw it, and
-    /// write a scenario of the chosen design that runs as it is.
+    /// Find the formation with the smallest Cramer-Rao bound, and write a scenario of it.
+    ///
+    /// The formation is line abreast, or an arc with each robot at its own distance,
+    /// for a camera, a body size and a team size, keeping a margin that grows as the
+    /// robots close in. Prints the trade-off against the margin and the team size,
+    /// draws it, and writes a scenario of the chosen design that runs as it is.
     ///
     /// The camera (view, ranges, bearing noise, target radius) is the base scenario's.
     /// Every robot must keep its desired bearing inside the half view by
@@ -85,22 +104,24 @@ enum Commands {
     /// Measure a robot's wheel base, or fit its camera table, against a still target.
     #[command(subcommand)]
     Calibrate(CalibrateCommand),
-    /// Rehearse the hardware flow in simulated time: each robot's control loop and
-    /// serial driver (as `--backend khepera` runs them) against the emulator's firmware
-    /// and serial faults, on a simulated clock instead of pseudo-terminals.
+    /// Rehearse the hardware flow (control loops, serial drivers, faults) in simulated time.
     ///
-    /// A seed gives the same run every time, and a minute of robots takes a fraction of
-    /// a second, so a change is judged on many seeds rather than on wall-clock runs
-    /// (which differ by tens of points from run to run). As the emulator's, the world
-    /// stands until every robot has sent its first wheel command. Prints, per seed, the
-    /// share of the world's truth samples (every 0.1 s) with the target in every
-    /// robot's view, then their mean.
+    /// Each robot's control loop and serial driver (as `--backend khepera` runs them)
+    /// against the emulator's firmware and serial faults, on a simulated clock instead
+    /// of pseudo-terminals. A seed gives the same run every time, and a minute of robots
+    /// takes a fraction of a second, so a change is judged on many seeds rather than on
+    /// wall-clock runs (which differ by tens of points from run to run). As the
+    /// emulator's, the world stands until every robot has sent its first wheel command.
+    ///
+    /// Prints, per seed, the share of the world's truth samples (every 0.1 s) with the
+    /// target in every robot's view, then their mean.
     #[command(after_long_help = cmd::rehearse::EXAMPLE)]
     Rehearse(cmd::rehearse::Args),
-    /// Make a random team radio key (128 bits from the operating system) and write
-    /// it to FILE, readable by its owner only, or print it. Give every robot of the
-    /// team the same key: `[radio] key_file = "FILE"` in the team file, or
-    /// `--radio-key-file FILE`.
+    /// Make a random team radio key, and write it to a file or print it.
+    ///
+    /// The key is 128 bits from the operating system, written to FILE readable by its
+    /// owner only, or printed. Give every robot of the team the same key: `[radio]
+    /// key_file = "FILE"` in the team file, or `--radio-key-file FILE`.
     TeamKey(cmd::team_key::Args),
 }
 

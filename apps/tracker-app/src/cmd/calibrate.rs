@@ -8,11 +8,15 @@ use khepera_protocol::parse_baud;
 
 #[derive(Debug, clap::Subcommand)]
 pub enum Command {
-    /// Turn on the spot, whole turns, with the target (or any bright stripe) 10 to 20
-    /// cm ahead, and print the wheel base from the encoders and the camera.
+    /// Print the wheel base, from whole turns on the spot before a still target.
+    ///
+    /// The robot turns on the spot, whole turns, with the target (or any bright
+    /// stripe) 10 to 20 cm ahead; the wheel base comes from the encoders and the camera.
     WheelBase(WheelBaseArgs),
-    /// With the target straight ahead at a measured range, sweep it across the view at
-    /// two ranges and print the camera table and the lens's offset from the axis.
+    /// Print the camera table and the lens's offset, from sweeps across a still target.
+    ///
+    /// With the target straight ahead at a measured range, the robot sweeps it across
+    /// the view at two ranges; the table and the lens's offset from the axis follow.
     Camera(CameraArgs),
 }
 

@@ -11,9 +11,10 @@ use team_file::DEFAULT_SCENARIO;
 use super::{Failure, load_team};
 
 pub const EXAMPLE: &str = "Examples:
-  tracker-app design --robots 2
-  tracker-app design --robots 4 --max-range-m 0.5 --name team-4 --output runs/design-4
-  tracker-app --config runs/design-4/team-4.toml";
+
+    tracker-app design --robots 2
+    tracker-app design --robots 4 --max-range-m 0.5 --name team-4 --output runs/design-4
+    tracker-app --config runs/design-4/team-4.toml";
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -26,8 +27,9 @@ pub struct Args {
     /// A scenario file instead.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Camera reach to design for (default: the scenario's). A team larger than the
-    /// camera holds is refused with the least range it needs.
+    /// Camera reach to design for (default: the scenario's).
+    ///
+    /// A team larger than the camera holds is refused with the least range it needs.
     #[arg(long, value_name = "M")]
     pub max_range_m: Option<f64>,
     /// The nearest a robot may stand to the target (default: the camera's minimum).
@@ -45,21 +47,24 @@ pub struct Args {
     /// Fixed angle kept besides, for the robot's heading error.
     #[arg(long, value_name = "DEG", default_value_t = design::DEFAULT_HEADING_MARGIN_DEG)]
     pub heading_margin_deg: f64,
-    /// Formations to search: side by side (`abreast`), each robot at its own
-    /// distance (`arc`), or both, keeping the smaller bound (`best`).
+    /// Formations to search: one, or both keeping the smaller bound.
     #[arg(long, value_enum, default_value_t = Shapes::Best)]
     pub shape: Shapes,
-    /// The tightest turn the target makes, m: on a turn an arc's slots ahead of or
-    /// behind the midpoint head off the formation's heading, and keep that much more
-    /// margin (default: the scenario's target circle; none for other paths).
+    /// The tightest turn the target makes, m (default: the scenario's target circle).
+    ///
+    /// On a turn an arc's slots ahead of or behind the midpoint head off the
+    /// formation's heading, and keep that much more margin. A scenario whose target
+    /// does not circle has none by default.
     #[arg(long, value_name = "M")]
     pub turn_radius_m: Option<f64>,
-    /// Name of the scenario written (default: design-<robots>).
+    /// Name of the scenario written (default: `design-<robots>`).
     #[arg(long)]
     pub name: Option<String>,
-    /// Directory for the scenario, design.md and design.svg (default: runs/design-<robots>).
+    /// Directory for the scenario, design.md and design.svg (default:
+    /// `runs/design-<robots>`).
     #[arg(long, value_name = "DIR")]
     pub output: Option<PathBuf>,
+    /// Log level on stderr.
     #[arg(long, default_value = "warn")]
     pub log_level: String,
 }

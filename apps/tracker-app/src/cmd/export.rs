@@ -9,8 +9,10 @@ use super::Failure;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A directory a run wrote (it holds record.bin), or a record file (the truth
-    /// `khepera-emu --truth FILE` wrote), whose exports go beside it, named after it.
+    /// A directory a run wrote (it holds record.bin), or a record file.
+    ///
+    /// A record file (such as the truth `khepera-emu --truth FILE` wrote) has its
+    /// exports beside it, named after it.
     #[arg(value_name = "RUN_DIR|RECORD")]
     pub run_dir: PathBuf,
     /// Write run.csv and run_long.csv (the default when no format is given).
@@ -19,6 +21,7 @@ pub struct Args {
     /// Write run.mcap, which Foxglove opens (see foxglove/layout.json).
     #[arg(long)]
     pub mcap: bool,
+    /// Log level on stderr.
     #[arg(long, default_value = "warn")]
     pub log_level: String,
 }

@@ -28,20 +28,26 @@ pub struct Args {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Also evaluate every variant the core offers (re-anchoring strategy, event-step
-    /// reading, event period, estimator).
+    /// Also evaluate every variant the core offers.
+    ///
+    /// The re-anchoring strategy, the event-step reading, the event period and the
+    /// estimator.
     #[arg(long, conflicts_with = "suite")]
     pub variants: bool,
-    /// Run a suite of generated cases instead of one scenario: `robustness` (start
-    /// errors up to 5 cm and 30 deg, random curves, circles both ways, occlusions of
-    /// every camera). Each seed generates its own case; runs last 60 s unless
-    /// --duration says otherwise.
+    /// Run a suite of generated cases instead of one scenario: `robustness`.
+    ///
+    /// `robustness`: start errors up to 5 cm and 30 deg, random curves, circles both
+    /// ways, occlusions of every camera. Each seed generates its own case; runs last
+    /// 60 s unless --duration says otherwise.
     #[arg(long, value_name = "NAME", conflicts_with_all = ["config", "scenario"])]
     pub suite: Option<String>,
-    /// Directory for montecarlo.md and montecarlo.json (default: runs/montecarlo-<scenario or suite>).
+    /// Directory for montecarlo.md and montecarlo.json (default:
+    /// `runs/montecarlo-<scenario or suite>`).
     #[arg(long, value_name = "DIR")]
     pub output: Option<PathBuf>,
-    /// Log level on stderr (per-run losses are info; the progress bar shows progress).
+    /// Log level on stderr.
+    ///
+    /// Per-run losses are info; the progress bar shows progress.
     #[arg(long, default_value = "warn")]
     pub log_level: String,
 }

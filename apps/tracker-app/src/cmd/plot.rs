@@ -14,10 +14,12 @@ pub struct Args {
     /// Where to write the figures (default: RUN_DIR/figures).
     #[arg(long, value_name = "DIR")]
     pub output: Option<PathBuf>,
-    /// Also draw the run as an animated GIF (run.gif): target, robots, view wedges,
-    /// bearing rays and estimates, at most 300 frames.
+    /// Also draw the run as an animated GIF (run.gif).
+    ///
+    /// Target, robots, view wedges, bearing rays and estimates, at most 300 frames.
     #[arg(long)]
     pub animate: bool,
+    /// Log level on stderr.
     #[arg(long, default_value = "warn")]
     pub log_level: String,
 }

@@ -11,12 +11,13 @@ use team_file::DEFAULT_SCENARIO;
 use super::{Failure, bad_input, load_team};
 
 pub const EXAMPLE: &str = "Example, the README's harsh fault mix on 100 seeds:
-  tracker-app rehearse --config config/emulator-pair.toml --seed 1 --runs 100 \\
-    --garble 0.05 --drop 0.05 --stall 0.02 --partial 0.05 --interleave 0.05 --not-found 0.02";
+
+    tracker-app rehearse --config config/emulator-pair.toml --seed 1 --runs 100 \\
+      --garble 0.05 --drop 0.05 --stall 0.02 --partial 0.05 --interleave 0.05 --not-found 0.02";
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A team file (as `--backend khepera` reads it; its world is the emulator's).
+    /// A team file, as `--backend khepera` reads it (its world is the emulator's).
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
     /// A scenario shipped with the program, by name, instead.
@@ -58,23 +59,26 @@ pub struct Args {
     /// Random faults start with reply number N (from 0) of each robot.
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub faults_from: u64,
-    /// Write each seed's ground truth as DIR/truth-seed<N>.bin (a record, as the
-    /// emulator's `--truth` writes it).
+    /// Write each seed's ground truth as `DIR/truth-seed<N>.bin` (as `khepera-emu
+    /// --truth` writes it).
     #[arg(long, value_name = "DIR")]
     pub truth: Option<PathBuf>,
-    /// Write each seed's robot runs as DIR/seed<N>/robot<ID> (record, summary.json,
-    /// run.csv, as `--backend khepera --output` writes them) and its truth as
-    /// DIR/seed<N>/truth.bin, replacing what is there; `tracker-app score
+    /// Write each seed's robot runs and its truth into `DIR/seed<N>`, to score them.
+    ///
+    /// The robot runs go to `DIR/seed<N>/robot<ID>` (record, summary.json, run.csv, as
+    /// `--backend khepera --output` writes them) and the truth to
+    /// `DIR/seed<N>/truth.bin`, replacing what is there; `tracker-app score
     /// DIR/seed<N>/robot* --truth DIR/seed<N>/truth.bin` then scores the seed.
     #[arg(long, value_name = "DIR")]
     pub output: Option<PathBuf>,
-    /// Give every tracker the world's truth in place of its estimate (a diagnostic,
-    /// not a robot: it measures what the link, planning and control achieve with a
-    /// perfect estimate, the limit for any better estimator). `position` or
-    /// `velocity` replace only that part of the tracker's own filter's estimate.
+    /// Give every tracker the world's truth in place of its estimate (a diagnostic).
+    ///
+    /// Not a robot: it measures what the link, planning and control achieve with a
+    /// perfect estimate, the limit for any better estimator. `position` or `velocity`
+    /// replace only that part of the tracker's own filter's estimate.
     #[arg(long, value_name = "KIND", num_args = 0..=1, default_missing_value = "all")]
     pub oracle: Option<OracleKind>,
-    /// The robots' loops log warnings for every rejected frame; quiet by default.
+    /// Log level on stderr (quiet: the loops warn of every rejected frame).
     #[arg(long, default_value = "error")]
     pub log_level: String,
 }

@@ -10,105 +10,102 @@ use super::{Failure, bad_input};
 use khepera_protocol::parse_baud;
 
 /// What a hardware robot shares its frames over.
+///
+/// The values' notes are plain comments, not doc comments: a value's doc comment is
+/// long help, and any long help at the top level makes its `--help` long (three lines
+/// and more an option), past the 60 lines it is kept to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum RadioKind {
-    /// The robots' radio turrets (turret id 4).
+    // The robots' radio turrets (turret id 4).
     Turret,
-    /// zenoh over the network (a build with `--features zenoh`); the turret is unused.
+    // zenoh over the network (a build with `--features zenoh`); the turret is unused.
     Zenoh,
 }
 
+/// Which robots a run drives; its values' notes are plain comments, as `RadioKind`'s.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Backend {
-    /// The deterministic simulated Khepera II world.
+    // The deterministic simulated Khepera II world.
     Sim,
-    /// A real Khepera II (or the emulator) on a serial port: one process per robot.
+    // A real Khepera II (or the emulator) on a serial port: one process per robot.
     Khepera,
 }
 
+/// A run's options. Each help is one line, with no long help (see `RadioKind`): the
+/// top level's `--help` is its `-h`.
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
     /// Which robots to drive.
     #[arg(long, value_enum, default_value_t = Backend::Sim)]
     pub backend: Backend,
-    /// A TOML scenario (sim) or robot team configuration (khepera); see scenarios/
-    /// and config/ in the repository.
+    /// A TOML scenario (sim) or team file (khepera); see scenarios/, config/.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// A scenario shipped with the program, by name (sim only).
+    /// A scenario shipped with the program (sim).
     #[arg(long, value_name = "NAME", default_value = DEFAULT_SCENARIO)]
     pub scenario: String,
     /// Seed of the simulation's random generators (default: the scenario's).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Seconds to run (sim: simulated, default the scenario's; khepera: wall clock,
-    /// default until Ctrl-C).
+    /// Seconds to run (default: the scenario's; khepera: until Ctrl-C).
     #[arg(long, value_name = "SECONDS")]
     pub duration: Option<f64>,
-    /// Directory for record.bin, config.toml and summary.json (default:
-    /// runs/<scenario>-seed<seed>, or runs/<config>-robot<id>; a default directory that
-    /// holds a run gets a new one beside it, -2, -3 ...).
+    /// Directory for the run (default: `runs/<scenario>-seed<seed>` or
+    /// `runs/<config>-robot<id>`; -2, -3 ... beside one that holds a run).
     #[arg(long, value_name = "DIR")]
     pub output: Option<PathBuf>,
     /// Replace the run in an --output directory that already holds one.
     #[arg(long)]
     pub overwrite: bool,
-    /// Also write the record as CSV (run.csv and run_long.csv; see `tracker-app export`).
+    /// Also write the record as CSV, run.csv and run_long.csv (see `export`).
     #[arg(long)]
     pub csv: bool,
-    /// Also write run.mcap, to watch the run in Foxglove (see foxglove/layout.json).
+    /// Also write run.mcap, to watch the run in Foxglove (see foxglove/).
     #[arg(long)]
     pub mcap: bool,
     /// Serial port of the robot (khepera).
     #[arg(long, value_name = "PATH")]
     pub port: Option<String>,
-    /// Baud rate, as set by the robot's mode switch (khepera).
+    /// Baud rate, set by the robot's mode switch (khepera).
     #[arg(long, default_value_t = 9600, value_parser = parse_baud)]
     pub baud: u32,
     /// This robot's radio id in the configuration (khepera).
     #[arg(long, value_name = "N")]
     pub robot_id: Option<u8>,
-    /// Also draw the paper's figures into OUTPUT/figures (see `tracker-app plot`).
+    /// Also draw the paper's figures into OUTPUT/figures (see `plot`).
     #[arg(long)]
     pub plot: bool,
-    /// Log level on stderr: error, warn, info, debug or trace (RUST_LOG overrides).
+    /// Log level on stderr, error to trace (RUST_LOG wins).
     #[arg(long, default_value = "info")]
     pub log_level: String,
-    /// Robot journal for resuming after a crash (khepera) [default: runs/<team>-robot<id>.journal]
-    ///
-    /// Its pose and encoder counters, appended every cycle. A run that did not end
-    /// cleanly (a crash, a lost link, kill -9) is resumed from it by the next, within
-    /// 60 s, if the robot's counters say it was not reset meanwhile.
+    /// Journal of pose and counters: a run that did not end cleanly resumes from it within
+    /// 60 s (khepera; default: `runs/<team>-robot<id>.journal`).
     #[arg(long, value_name = "FILE")]
     pub journal: Option<PathBuf>,
     /// Start from the configured pose, not from the journal (khepera)
     #[arg(long)]
     pub fresh: bool,
-    /// The team radio's key (a file of 32 hexadecimal digits; `tracker-app team-key`
-    /// makes one), in place of the team file's [radio] key: every frame then carries a
-    /// MAC only holders of the key can make, and frames without one are rejected.
+    /// The team radio's key, 32 hex digits (see `team-key`), for the team file's: frames
+    /// then carry a MAC, and frames without one are rejected.
     #[arg(long, value_name = "FILE")]
     pub radio_key_file: Option<PathBuf>,
-    /// The team radio (khepera): the radio turrets, or zenoh over the network, for
-    /// robots without a turret or tethered to different hosts (give --connect or
-    /// --listen; see the README's "The team radio over the network").
+    /// The team radio (khepera): the turrets, or zenoh over the network (a build with
+    /// `--features zenoh`).
     #[arg(long, value_enum, default_value_t = RadioKind::Turret)]
     pub radio: RadioKind,
-    /// zenoh: an endpoint to connect to, e.g. tcp/192.0.2.10:7447 (repeatable).
+    /// zenoh: endpoint to connect to, e.g. tcp/192.0.2.10:7447 (repeatable).
     #[arg(long, value_name = "ENDPOINT")]
     pub connect: Vec<String>,
-    /// zenoh: an endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable).
+    /// zenoh: endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable).
     #[arg(long, value_name = "ENDPOINT")]
     pub listen: Vec<String>,
-    /// zenoh: also find peers by multicast scouting on the local network (off: only
-    /// the endpoints given).
+    /// zenoh: also find peers by multicast scouting, not only the endpoints.
     #[arg(long)]
     pub multicast_scouting: bool,
-    /// zenoh: lose this share (0 to 1) of the frames received, to try the team on a
-    /// worse link than the one at hand (seeded by the robot id).
+    /// zenoh: lose this share (0 to 1) of the frames received (seeded by the robot id).
     #[arg(long, value_name = "P", default_value_t = 0.0)]
     pub radio_loss: f64,
-    /// zenoh: delay each frame received by this many milliseconds (at most 10 000).
+    /// zenoh: delay each frame received by MS (at most 10 000).
     #[arg(long, value_name = "MS", default_value_t = 0.0)]
     pub radio_latency_ms: f64,
     /// Internal (khepera): run as the control loop, reaching the robot through the

@@ -9,11 +9,15 @@ use run_record::file::RECORD_FILE;
 
 use super::Failure;
 
-pub const EXAMPLE: &str = "Example, a rehearsal on the emulator (PTY1 and PTY2 are the ports it prints):
-  khepera-emu --config config/emulator-pair.toml --baud 38400 --duration 40 --truth truth.bin
-  tracker-app --backend khepera --config config/emulator-pair.toml --robot-id 1 --port PTY1 --baud 38400 --duration 30 --output robot1-run
-  tracker-app --backend khepera --config config/emulator-pair.toml --robot-id 2 --port PTY2 --baud 38400 --duration 30 --output robot2-run
-  tracker-app score robot1-run robot2-run --truth truth.bin --output scored
+pub const EXAMPLE: &str =
+    "Example, a rehearsal on the emulator (PTY1 and PTY2 are the ports it prints):
+
+    khepera-emu --config config/emulator-pair.toml --baud 38400 --duration 40 --truth truth.bin
+    tracker-app --backend khepera --config config/emulator-pair.toml --robot-id 1 --port PTY1 \\
+      --baud 38400 --duration 30 --output robot1-run
+    tracker-app --backend khepera --config config/emulator-pair.toml --robot-id 2 --port PTY2 \\
+      --baud 38400 --duration 30 --output robot2-run
+    tracker-app score robot1-run robot2-run --truth truth.bin --output scored
 
 Exit status: 0 scored, 2 bad input: runs of different teams, two runs of one robot, a
 robot the truth does not hold, a truth that is not the emulator's record, no overlap in time.";
@@ -32,6 +36,7 @@ pub struct Args {
     /// Print the summary as JSON (summary.json's form) instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Log level on stderr.
     #[arg(long, default_value = "warn")]
     pub log_level: String,
 }
