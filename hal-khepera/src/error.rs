@@ -49,6 +49,15 @@ pub enum KheperaError {
     RobotReset { command: String },
     #[error("{command}: the wheels did not reach their targets within {timeout_ms} ms")]
     MoveTimeout { command: String, timeout_ms: u64 },
+    /// Connecting: not one byte came back.
+    #[error("nothing came back at {baud} baud in {waited_ms} ms")]
+    NoAnswer { baud: u32, waited_ms: u64 },
+    /// Connecting: bytes came back, but not one line of a reply: a robot at another
+    /// rate (or another device) on the port.
+    #[error(
+        "{bytes} bytes came back at {baud} baud but not one reply: is the robot set to this rate (its mode switch)?"
+    )]
+    NoReply { baud: u32, bytes: u64 },
 }
 
 impl robot::Error for KheperaError {
@@ -66,7 +75,8 @@ impl robot::Error for KheperaError {
                 ErrorKind::InvalidArgument
             }
             KheperaError::RobotReset { .. } => ErrorKind::Protocol,
-            KheperaError::MoveTimeout { .. } => ErrorKind::Timeout,
+            KheperaError::MoveTimeout { .. } | KheperaError::NoAnswer { .. } => ErrorKind::Timeout,
+            KheperaError::NoReply { .. } => ErrorKind::Protocol,
         }
     }
 }

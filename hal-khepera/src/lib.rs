@@ -6,6 +6,7 @@
 //! error: it never blocks forever. Dropping a robot commands its wheels to stop.
 
 pub mod camera;
+pub mod cycle;
 pub mod error;
 pub mod link;
 pub mod relay;
@@ -14,6 +15,7 @@ pub mod robot;
 pub mod transport;
 
 pub use camera::CameraRead;
+pub use cycle::CycleOnTheWire;
 pub use error::KheperaError;
 pub use link::{Link, LinkConfig, LinkStats};
 pub use relay::{RelayConfig, RelayReport, relay};

@@ -263,7 +263,8 @@ impl<T: Transport> Link<T> {
     }
 
     /// Sends `command` once and returns its reply: for commands that must not be
-    /// repeated (reading the radio buffer empties it).
+    /// repeated (reading the radio buffer empties it), and a first contact, which must
+    /// find out fast whether anything is there at all.
     pub fn transact_once(&mut self, command: &Command) -> Result<Reply, KheperaError> {
         self.transact_with(command, 0)
     }

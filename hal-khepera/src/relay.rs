@@ -128,7 +128,15 @@ pub fn relay<T: Transport + 'static, C: ReadClock + Clone + 'static>(
         _ => None,
     };
     report.wheels_stopped = match robot {
-        Some(robot) => stop_and_confirm(robot, writer, at_line_start, config.link, clock),
+        Some(mut robot) => {
+            // A robot that never sent a byte (nothing on the port) cannot confirm: it
+            // gets the stop without the seconds of retries a confirmation would wait.
+            if report.bytes_to_loop == 0 && !heard_anything(&mut robot) {
+                stop_unconfirmed(&mut writer, at_line_start, config.link.baud)
+            } else {
+                stop_and_confirm(robot, writer, at_line_start, config.link, clock)
+            }
+        }
         None => Err(KheperaError::Io(io::Error::other(
             "the relay's reading thread failed",
         ))),
@@ -165,6 +173,26 @@ fn robot_to_loop<T: Transport>(
         }
     }
     (robot, forwarded)
+}
+
+/// Whether anything is still arriving from the robot (the reading thread may have
+/// ended before the robot's last bytes came).
+fn heard_anything<T: Transport>(robot: &mut T) -> bool {
+    let mut buf = [0u8; 64];
+    robot.read_timeout(&mut buf, POLL_SPAN).is_ok_and(|n| n > 0)
+}
+
+/// Sends the stop and says that nothing answered.
+fn stop_unconfirmed<T: Transport>(
+    writer: &mut T,
+    at_line_start: bool,
+    baud: u32,
+) -> Result<(), KheperaError> {
+    let end_line: &[u8] = if at_line_start { &[] } else { &[TERMINATOR] };
+    let stop = Command::SetSpeed { left: 0, right: 0 }.encode();
+    writer.write_all(end_line)?;
+    writer.write_all(&stop)?;
+    Err(KheperaError::NoAnswer { baud, waited_ms: 0 })
 }
 
 /// Stops the wheels on a line of the supervisor's own and waits for the robot's `d`.
@@ -230,6 +258,8 @@ mod tests {
     struct Robot {
         port: Arc<Mutex<Port>>,
         clock: SharedClock,
+        /// Nothing on the port: no `d` ever comes.
+        mute: bool,
     }
 
     impl Transport for Robot {
@@ -241,13 +271,18 @@ mod tests {
             let text = String::from_utf8_lossy(bytes).into_owned();
             let stops = text.lines().filter(|l| l.starts_with('D')).count();
             port.writes.push((self.clock.now(), text));
-            for _ in 0..stops {
+            for _ in 0..stops * usize::from(!self.mute) {
                 port.ready.extend_from_slice(b"d\r\n");
             }
             Ok(())
         }
 
-        fn read_timeout(&mut self, buf: &mut [u8], _: Span) -> io::Result<usize> {
+        fn read_timeout(&mut self, buf: &mut [u8], timeout: Span) -> io::Result<usize> {
+            if self.mute {
+                self.clock.advance(timeout);
+                std::thread::yield_now();
+                return Ok(0);
+            }
             let mut port = self.port.lock().expect("port");
             let n = buf.len().min(port.ready.len());
             buf[..n].copy_from_slice(&port.ready[..n]);
@@ -298,10 +333,15 @@ mod tests {
     }
 
     fn relayed(steps: Vec<Step>) -> (RelayReport, Vec<(Time, String)>) {
+        relayed_to(steps, false)
+    }
+
+    fn relayed_to(steps: Vec<Step>, mute: bool) -> (RelayReport, Vec<(Time, String)>) {
         let clock = SharedClock::new();
         let robot = Robot {
             port: Arc::default(),
             clock: clock.clone(),
+            mute,
         };
         let from_loop = Loop {
             steps: steps.into(),
@@ -360,5 +400,23 @@ mod tests {
         assert_eq!(report.stalls, 0);
         // Its end stops the wheels, confirmed by the robot's d.
         assert!(report.wheels_stopped.is_ok());
+    }
+
+    #[test]
+    fn a_robot_that_never_answered_gets_its_stop_without_a_wait_for_confirmation() {
+        let (report, writes) = relayed_to(vec![Step::Send("B\n"), Step::Quiet(2)], true);
+        let texts: Vec<&str> = writes.iter().map(|(_, t)| t.as_str()).collect();
+        assert_eq!(texts, ["B\n", "D,0,0\n"], "{writes:?}");
+        assert!(
+            matches!(
+                report.wheels_stopped,
+                Err(KheperaError::NoAnswer { baud: 9600, .. })
+            ),
+            "{:?}",
+            report.wheels_stopped
+        );
+        // The reading thread's polls move the shared clock too: well under a second,
+        // not the seconds a confirmation's retries take.
+        assert!(writes[1].0 < Time::from_millis(1000), "{writes:?}");
     }
 }

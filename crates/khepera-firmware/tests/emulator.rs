@@ -1167,16 +1167,15 @@ fn connect_losing(lost: u64) -> Result<KheperaRobot<MemoryPort>, KheperaError> {
 
 #[test]
 fn memory_connecting_waits_once_for_a_robot_whose_first_answers_are_lost() {
-    // Ten answers lost: the connect's four attempts and their markers all go
-    // unanswered (nine suffice for a later attempt to get through), then one wait as
-    // long as a stall hears the robot.
-    let robot = connect_losing(10).expect("the long wait hears the robot");
-    assert_eq!(robot.link_stats().transactions, 2);
-    // One more lost and nothing answers: a time-out, which the caller reports as
-    // no robot on the port.
-    let result = connect_losing(11);
+    // Four answers lost: the connect's four short asks go unanswered, then one wait
+    // as long as a stall hears the robot.
+    let robot = connect_losing(4).expect("the long wait hears the robot");
+    assert_eq!(robot.link_stats().transactions, 5);
+    // One more lost and nothing answers: the port has no robot on it, said within
+    // seconds rather than after every retry's wait.
+    let result = connect_losing(5);
     assert!(
-        matches!(result, Err(KheperaError::Timeout { .. })),
+        matches!(result, Err(KheperaError::NoAnswer { .. })),
         "{:?}",
         result.map(|_| ())
     );

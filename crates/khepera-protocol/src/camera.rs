@@ -353,6 +353,17 @@ pub enum CameraRead {
 }
 
 impl CameraRead {
+    /// Its name in a team file (`[link] camera_read`).
+    pub fn name(self) -> &'static str {
+        match self {
+            CameraRead::Full => "full",
+            CameraRead::FourBit => "four_bit",
+            CameraRead::Subsampled2 => "subsampled2",
+            CameraRead::Subsampled4 => "subsampled4",
+            CameraRead::Brightest => "brightest",
+        }
+    }
+
     pub fn command(self) -> CameraCommand {
         match self {
             CameraRead::Full => CameraCommand::FullImage,
@@ -367,6 +378,20 @@ impl CameraRead {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn each_read_s_name_is_its_team_file_spelling() {
+        for read in [
+            CameraRead::Full,
+            CameraRead::FourBit,
+            CameraRead::Subsampled2,
+            CameraRead::Subsampled4,
+            CameraRead::Brightest,
+        ] {
+            let quoted = format!("\"{}\"", read.name());
+            assert_eq!(serde_json::to_string(&read).ok(), Some(quoted));
+        }
+    }
 
     #[test]
     fn unpack_scales_nibbles_high_first() {

@@ -61,6 +61,16 @@ pub enum HardwareError {
         port: String,
         source: Box<KheperaError>,
     },
+    #[error(
+        "at {baud} baud a control cycle takes {needed} on the serial line ({chars} characters, camera read `{camera}`), more than the control period of {period}\n  give the robot's rate with --baud (38400 for the emulator), a [tracker] control_period_s of at least {needed}, or a smaller [link] camera_read"
+    )]
+    LinkTooSlow {
+        baud: u32,
+        chars: usize,
+        needed: Span,
+        period: Span,
+        camera: String,
+    },
     #[error("robot {id}: {source}")]
     Robot { id: u8, source: KheperaError },
     #[error(transparent)]
@@ -78,7 +88,10 @@ impl HardwareError {
     pub fn is_bad_input(&self) -> bool {
         matches!(
             self,
-            HardwareError::Team(_) | HardwareError::Open { .. } | HardwareError::Connect { .. }
+            HardwareError::Team(_)
+                | HardwareError::Open { .. }
+                | HardwareError::Connect { .. }
+                | HardwareError::LinkTooSlow { .. }
         )
     }
 }
@@ -145,7 +158,9 @@ pub fn header(config: &Team, robot_id: u8, port: &str) -> Header {
 /// when this process ends, however it ends.
 ///
 /// With `network`, the team's frames go over it instead of the radio turret
-/// (`--radio zenoh`), which is then not used at all.
+/// (`--radio zenoh`), which is then not used at all. Whether the line can carry a
+/// cycle in the period is the caller's to check first ([`check_link_budget`]: the
+/// supervisor does, before it opens the port).
 pub fn run_hardware<T: Transport>(
     run: &HardwareRun<'_>,
     transport: T,
@@ -390,6 +405,42 @@ pub fn khepera_config(team: &Team, index: usize, baud: u32) -> KheperaConfig {
     }
 }
 
+/// A cycle that takes more than this share of the control period on the wire leaves
+/// too little for the robot's replies and a retry: warned of.
+const LINK_BUDGET_WARN_SHARE: (i64, i64) = (4, 5);
+
+/// Whether robot `index`'s serial line at `baud` can carry one control cycle in its
+/// control period (what [`KheperaConfig::cycle_on_the_wire`] counts): an error when
+/// it cannot, a warning when it leaves less than a fifth of the period to spare.
+pub fn check_link_budget(team: &Team, index: usize, baud: u32) -> Result<(), HardwareError> {
+    let config = khepera_config(team, index, baud);
+    // A cycle reads one frame per teammate; the extra reads of `radio_reads_per_cycle`
+    // drain a queue after an outage and may overrun then.
+    let cycle = config.cycle_on_the_wire(config.radio_destinations.len());
+    let period = team.timing(index).control_period;
+    let camera = config.camera_read.name().to_string();
+    if cycle.time > period {
+        return Err(HardwareError::LinkTooSlow {
+            baud,
+            chars: cycle.chars,
+            needed: cycle.time,
+            period,
+            camera,
+        });
+    }
+    let (share, of) = LINK_BUDGET_WARN_SHARE;
+    if cycle.time.times(of) > period.times(share) {
+        tracing::warn!(
+            baud,
+            chars = cycle.chars,
+            needed_s = cycle.time.as_secs_f64(),
+            period_s = period.as_secs_f64(),
+            "one control cycle takes most of the control period on the serial line: a slow reply or a retry will overrun it"
+        );
+    }
+    Ok(())
+}
+
 /// How many control periods `duration` holds, to the nearest, at least one.
 fn slots_in(duration: Span, period: Span) -> u64 {
     let (d, p) = (duration.as_micros().max(0), period.as_micros().max(1));
@@ -407,6 +458,33 @@ pub fn duration_of(span: Span) -> Duration {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_link_too_slow_for_the_control_period_is_refused_with_the_numbers() {
+        let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../config/emulator-pair.toml");
+        let team = Team::load(&shipped).expect("the shipped pair file");
+        check_link_budget(&team, 0, 38_400).expect("its own rate carries a cycle");
+        // Forgetting --baud 38400: the 0.125 s period cannot be kept at 9600.
+        let error = check_link_budget(&team, 0, 9600).expect_err("too slow");
+        assert!(error.is_bad_input());
+        let text = error.to_string();
+        for part in [
+            "at 9600 baud",
+            "0.398 s",
+            "347 characters",
+            "`four_bit`",
+            "0.125 s",
+        ] {
+            assert!(text.contains(part), "{part}: {text}");
+        }
+        // A period long enough at 9600 passes.
+        let text = std::fs::read_to_string(&shipped).expect("readable");
+        let longer = text.replace("control_period_s = 0.125", "control_period_s = 0.5");
+        assert_ne!(longer, text, "the pair file sets its period");
+        let slow = Team::from_toml(&longer, "test").expect("still a team file");
+        check_link_budget(&slow, 0, 9600).expect("0.5 s is enough at 9600");
+    }
 
     #[test]
     fn a_team_file_s_link_defaults_are_the_driver_s() {

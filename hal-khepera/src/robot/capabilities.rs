@@ -205,7 +205,14 @@ impl<T: Transport> KheperaRobot<T> {
 
 impl<T: Transport> Drop for KheperaRobot<T> {
     fn drop(&mut self) {
-        // Whatever ended the program, the wheels must not keep turning.
+        // Whatever ended the program, the wheels must not keep turning. A robot that
+        // never gave one reply (nothing on the port, or another rate) gets the stop
+        // without a wait for the confirmation it cannot give.
+        if self.link.stats.replies_received == 0 {
+            let stop = Command::SetSpeed { left: 0, right: 0 }.encode();
+            let _ = self.link.write_raw(&stop);
+            return;
+        }
         if let Err(error) = self.stop() {
             tracing::warn!(%error, "could not stop the wheels on shutdown");
         }

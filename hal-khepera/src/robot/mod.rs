@@ -9,7 +9,7 @@ use khepera_protocol::{
     AxisStatus, CameraCommand, Command, RadioCommand, RadioReply, Reply, TextCommand, Version,
 };
 use serde::{Deserialize, Serialize};
-use tracker_core::robot::{EncoderCounts, TeamRadio, Wheels};
+use tracker_core::robot::{EncoderCounts, Error as _, ErrorKind, TeamRadio, Wheels};
 
 use crate::camera::CameraRead;
 use crate::error::KheperaError;
@@ -39,6 +39,10 @@ pub struct KheperaConfig {
     /// see: a command older than the watchdog is always sent.
     pub wheels_refresh: Span,
 }
+
+/// Short asks for the versions before the long wait for a stalled robot, on
+/// connecting: each costs a reply's time-out (a quarter second at 9600 baud).
+const FIRST_CONTACT_ATTEMPTS: u32 = 4;
 
 /// How long an unchanged wheel command stands unsent unless configured.
 pub const DEFAULT_WHEELS_REFRESH: Span = Span::from_secs(1);
@@ -171,15 +175,20 @@ impl<T: Transport> KheperaRobot<T> {
         // A robot switched on as the port opened prints its banner after the drain:
         // that is a power-up, not a reset during the run, so it is not counted.
         let command = Command::Versions;
-        let reply = match robot.link.transact(&command) {
+        let started = robot.link.now();
+        let reply = match robot.first_contact(&command) {
             Err(KheperaError::RobotReset { .. }) => {
                 robot.link.stats.resets = 0;
                 robot.booted_at_connect = true;
                 robot.link.transact(&command)?
             }
             // Short attempts miss a robot that stalls just then: wait for it once as
-            // long as a stall lasts before saying that nothing answers.
-            Err(KheperaError::Timeout { .. }) => robot.link.await_robot()?,
+            // long as a stall lasts before saying that nothing answers. A port with
+            // nothing on it fails here, within about two and a half seconds.
+            Err(KheperaError::Timeout { .. }) => match robot.link.await_robot() {
+                Err(KheperaError::Timeout { .. }) => return Err(robot.silence_since(started)),
+                other => other?,
+            },
             other => other?,
         };
         let Reply::Versions { bios, protocol } = reply else {
@@ -340,6 +349,53 @@ impl<T: Transport> KheperaRobot<T> {
     /// ([`KheperaConfig::wheels_refresh`]).
     pub fn wheel_commands_skipped(&self) -> u64 {
         self.wheel_commands_skipped
+    }
+
+    /// The first ask for the versions: [`FIRST_CONTACT_ATTEMPTS`] short attempts, none
+    /// waiting out a stall, so that silence is found out in a second or so. Once
+    /// anything has come back (something is on the port), the link's own retries
+    /// sort it out.
+    fn first_contact(&mut self, command: &Command) -> Result<Reply, KheperaError> {
+        let mut last = None;
+        for _ in 0..FIRST_CONTACT_ATTEMPTS {
+            match self.link.transact_once(command) {
+                Err(KheperaError::Timeout { .. }) if self.link.stats.bytes_received == 0 => {
+                    last = Some(Err(KheperaError::Timeout {
+                        command: describe(command),
+                        attempts: FIRST_CONTACT_ATTEMPTS,
+                        timeout_ms: 0,
+                    }));
+                }
+                // A power-up's banner: the caller's to count as no reset.
+                reset @ Err(KheperaError::RobotReset { .. }) => return reset,
+                // Something answers, if badly: the link's retries are worth their time.
+                Err(KheperaError::Timeout { .. }) => return self.link.transact(command),
+                Err(error) if error.kind() == ErrorKind::Protocol => {
+                    return self.link.transact(command);
+                }
+                other => return other,
+            }
+        }
+        last.unwrap_or_else(|| self.link.transact(command))
+    }
+
+    /// Why a first contact got no reply since `started`: nothing at all came back, or
+    /// bytes that made no reply (another rate).
+    fn silence_since(&self, started: Time) -> KheperaError {
+        let stats = &self.link.stats;
+        let baud = self.config.link.baud;
+        if stats.bytes_received == 0 {
+            let waited = (self.link.now() - started).as_millis().max(0);
+            KheperaError::NoAnswer {
+                baud,
+                waited_ms: u64::try_from(waited).unwrap_or(0),
+            }
+        } else {
+            KheperaError::NoReply {
+                baud,
+                bytes: stats.bytes_received,
+            }
+        }
     }
 
     fn unexpected(command: &Command, reply: &Reply) -> KheperaError {
@@ -612,5 +668,113 @@ fn profile_command(max_speed: i32, acceleration: i32) -> Command {
         acc_left: acceleration,
         max_speed_right: max_speed,
         acc_right: acceleration,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::transport::SharedClock;
+
+    /// A port on a simulated clock: nothing on it, or a device that answers every
+    /// write with bytes that are no reply (a robot at another rate).
+    struct Port {
+        clock: SharedClock,
+        noise: bool,
+        ready: Vec<u8>,
+        written: std::sync::Arc<std::sync::Mutex<Vec<u8>>>,
+    }
+
+    impl Transport for Port {
+        fn write_all(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+            if let Ok(mut written) = self.written.lock() {
+                written.extend_from_slice(bytes);
+            }
+            if self.noise {
+                self.ready.extend_from_slice(&[0xf0, 0x0f, 0xff]);
+            }
+            Ok(())
+        }
+
+        fn read_timeout(&mut self, buf: &mut [u8], timeout: Span) -> std::io::Result<usize> {
+            if self.ready.is_empty() {
+                self.clock.advance(timeout);
+                return Ok(0);
+            }
+            let n = buf.len().min(self.ready.len());
+            buf[..n].copy_from_slice(&self.ready[..n]);
+            self.ready.drain(..n);
+            Ok(n)
+        }
+
+        fn discard_input(&mut self) -> std::io::Result<()> {
+            self.ready.clear();
+            Ok(())
+        }
+    }
+
+    /// Connects on a [`Port`]: the result, how long it took on the line's clock (the
+    /// failed robot's drop included) and what was written.
+    fn connect(noise: bool, baud: u32) -> (Result<KheperaRobot<Port>, KheperaError>, Span, String) {
+        let clock = SharedClock::new();
+        let written = std::sync::Arc::default();
+        let port = Port {
+            clock: clock.clone(),
+            noise,
+            ready: Vec::new(),
+            written: std::sync::Arc::clone(&written),
+        };
+        let config = KheperaConfig {
+            link: LinkConfig {
+                baud,
+                ..LinkConfig::default()
+            },
+            ..KheperaConfig::default()
+        };
+        let robot = KheperaRobot::connect_on(port, clock.clone(), config);
+        let written = String::from_utf8_lossy(&written.lock().expect("written")).into_owned();
+        (robot, clock.now() - Time::ZERO, written)
+    }
+
+    #[test]
+    fn a_port_with_nothing_on_it_fails_within_three_seconds_and_says_so() {
+        for baud in [9600, 38400, 115_200] {
+            let (robot, took, written) = connect(false, baud);
+            let Err(error) = robot else {
+                panic!("nothing answers at {baud}");
+            };
+            assert!(
+                matches!(error, KheperaError::NoAnswer { baud: b, .. } if b == baud),
+                "{error}"
+            );
+            assert!(took < Span::from_millis(3000), "{baud} baud: {took}");
+            // It waited for a stalled robot first (1.2 s by default).
+            assert!(took > Span::from_millis(1200), "{baud} baud: {took}");
+            assert!(
+                error.to_string().contains(&format!("at {baud} baud")),
+                "{error}"
+            );
+            // Four short asks for the versions and a long one, then a stop for
+            // safety, not waited for.
+            assert_eq!(written, "B\nB\nB\nB\nB\nD,0,0\n", "{baud} baud");
+        }
+    }
+
+    #[test]
+    fn bytes_that_make_no_reply_ask_whether_the_rate_is_right() {
+        let (robot, took, _) = connect(true, 9600);
+        let Err(error) = robot else {
+            panic!("noise is no robot");
+        };
+        assert!(
+            matches!(error, KheperaError::NoReply { baud: 9600, bytes } if bytes > 0),
+            "{error}"
+        );
+        assert!(
+            error.to_string().contains("is the robot set to this rate"),
+            "{error}"
+        );
+        // Something is on the port: the link's retries are given their time.
+        assert!(took > Span::from_millis(3000), "{took}");
     }
 }

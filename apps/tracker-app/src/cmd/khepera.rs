@@ -35,10 +35,13 @@ pub fn run(cli: &RunArgs) -> Result<(), Failure> {
     // Loading checks the whole team file, before the port is touched.
     let mut config = Team::load(path).map_err(|e| Failure::BadInput(e.into()))?;
     apply_radio_key(cli, &mut config)?;
-    config
-        .index_of(robot_id)
-        .map_err(|e| Failure::BadInput(e.into()))?;
     let Some(relay) = &cli.relay else {
+        // Before the port is opened: a line too slow for the period is bad input.
+        let index = config
+            .index_of(robot_id)
+            .map_err(|e| Failure::BadInput(e.into()))?;
+        hardware::check_link_budget(&config, index, cli.baud)
+            .map_err(|e| Failure::BadInput(e.into()))?;
         return supervise(cli, port, &config);
     };
     let output = match &cli.output {
@@ -187,6 +190,9 @@ fn supervise(cli: &RunArgs, port: &str, config: &Team) -> Result<(), Failure> {
         }
         match &relay.wheels_stopped {
             Ok(()) => tracing::info!("wheels stopped (the robot confirmed)"),
+            Err(hal_khepera::KheperaError::NoAnswer { .. }) => {
+                tracing::info!("the robot never answered: a stop was sent, unconfirmed")
+            }
             Err(error) => {
                 tracing::error!(%error, "could not confirm that the wheels stopped: check the robot")
             }

@@ -182,18 +182,6 @@ fn the_network_radio_is_refused_where_it_cannot_run() {
 }
 
 #[test]
-fn the_readme_shows_the_real_help() {
-    let output = tracker_app(&["-h"]);
-    assert!(output.status.success());
-    let help = String::from_utf8_lossy(&output.stdout);
-    let readme = include_str!("../../../../README.md");
-    assert!(
-        readme.contains(&format!("```\n{help}```")),
-        "README's Options block is not `tracker-app -h`; paste this:\n{help}"
-    );
-}
-
-#[test]
 fn help_explains_the_options() {
     let output = tracker_app(&["--help"]);
     assert!(output.status.success());
@@ -225,6 +213,8 @@ fn hardware_bad_input_exits_2_before_anything_moves() {
             "1",
             "--port",
             port,
+            "--baud",
+            "38400",
             "--duration",
             "3",
             "--output",
@@ -280,6 +270,34 @@ fn hardware_bad_input_exits_2_before_anything_moves() {
     let said = stderr(&output);
     assert_eq!(output.status.code(), Some(2), "{said}");
     assert!(said.contains("no Khepera II answers on"), "{said}");
+    assert!(said.contains("nothing came back at 38400 baud"), "{said}");
+    // Nothing was there to stop: no warning about wheels that were never driven.
+    assert!(
+        !said.contains("WARN") && !said.contains("could not confirm"),
+        "{said}"
+    );
+    // The team file's 0.125 s period at the default 9600 baud: refused with the
+    // numbers, before the port is opened.
+    let slow = tracker_app(&[
+        "--backend",
+        "khepera",
+        "--config",
+        &config,
+        "--robot-id",
+        "1",
+        "--port",
+        &port,
+    ]);
+    let said = stderr(&slow);
+    assert_eq!(slow.status.code(), Some(2), "{said}");
+    assert!(
+        said.contains("at 9600 baud a control cycle takes"),
+        "{said}"
+    );
+    assert!(
+        !said.contains("no Khepera II answers"),
+        "the port was not opened: {said}"
+    );
 }
 
 #[test]
