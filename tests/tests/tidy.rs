@@ -9,6 +9,8 @@ use std::path::{Path, PathBuf};
 /// Everything else the workspace holds is off limits to it.
 const MAY_DEPEND_ON: &[(&str, &[&str])] = &[
     ("tracker-core", &[]),
+    // Project chores: it runs the programs, it does not link them.
+    ("xtask", &[]),
     ("khepera-protocol", &[]),
     ("team-file", &["tracker-core", "khepera-protocol"]),
     ("run-record", &["tracker-core"]),
