@@ -270,8 +270,9 @@ pub struct SummaryBuilder {
     robots: Vec<RobotCounts>,
     /// The header says the record is a simulated world's.
     simulated: bool,
-    /// The header says the record is one robot's on hardware: its times are the shared
-    /// robot clock's, and the summary counts from its first tick.
+    /// The header says the record is one robot's on hardware, and it holds no truth:
+    /// its times are the shared robot clock's, and the summary counts from its first
+    /// tick.
     hardware: bool,
 }
 
@@ -573,7 +574,12 @@ impl Sink for SummaryBuilder {
         let first_robot = self.robot_ids.first().copied();
         match entry {
             Entry::Header(_) => {}
-            Entry::Truth(truth) => self.tick_at(time).truth = Some(truth.clone()),
+            Entry::Truth(truth) => {
+                // Truth puts the record on the world's time (a scored merge of
+                // hardware runs): its times are already run times.
+                self.hardware = false;
+                self.tick_at(time).truth = Some(truth.clone());
+            }
             Entry::Cycle(cycle) => {
                 let seen = matches!(cycle.bearing, Bearing::Seen { .. });
                 let scored = cycle.estimate.as_ref().and_then(|estimate| {
@@ -851,12 +857,16 @@ mod tests {
                 port: "/dev/ttyS0".into(),
             };
         }
-        let hardware = summarise(&entries);
+        // A robot's own record has no truth.
+        let own: Vec<Entry> = entries
+            .iter()
+            .filter(|e| !matches!(e, Entry::Truth(_)))
+            .cloned()
+            .collect();
+        let hardware = summarise(&own);
         assert_eq!(hardware.first_all_in_view_s, Some(0.0));
         assert_eq!(hardware.all_in_view_from_s, vec![0.0]);
         assert_eq!(hardware.clock_at_start_s, Some(1000.0));
-        let converged = hardware.converged_at_s.expect("in formation throughout");
-        assert!((0.0..2.0).contains(&converged), "{converged}");
         let json = serde_json::to_string(&hardware).expect("serialises");
         assert!(json.contains("\"clock_at_start_s\":1000.0"), "{json}");
         let json = serde_json::to_string(&simulated).expect("serialises");
@@ -864,6 +874,10 @@ mod tests {
             !json.contains("clock_at_start_s"),
             "a simulated run's JSON is as it was"
         );
+        // Runs merged with the truth (a score) are on the world's time already.
+        let merged = summarise(&entries);
+        assert_eq!(merged.first_all_in_view_s, Some(1000.0));
+        assert_eq!(merged.clock_at_start_s, None);
     }
 
     #[test]

@@ -577,8 +577,14 @@ impl Scored {
     /// against.
     pub fn title(&self, truth: &Path) -> String {
         let ids: Vec<String> = self.header.robot_ids.iter().map(u8::to_string).collect();
+        let missing: Vec<String> = self.stats.missing.iter().map(u8::to_string).collect();
+        let missing = match missing.as_slice() {
+            [] => String::new(),
+            [one] => format!("; NO RUN of robot {one}"),
+            many => format!("; NO RUN of robots {}", many.join(", ")),
+        };
         format!(
-            "{} (robots {}) scored against {}",
+            "{} (robots {}{missing}) scored against {}",
             self.header.scenario,
             ids.join(", "),
             truth.display()
@@ -593,19 +599,49 @@ pub fn score_runs(dirs: &[PathBuf], truth: &Path) -> Result<Scored, ScoreError> 
         .iter()
         .map(|dir| open_run(dir))
         .collect::<Result<Vec<_>, _>>()?;
-    score_merged(runs, &truth)
+    score_merged(runs, &truth, &mut ())
 }
 
-/// Merges the runs with the truth and summarises the merge with the simulator's
-/// [`SummaryBuilder`].
+/// [`score_runs`], also writing the scored run into `out` as a run directory of its
+/// own: the merged record with the truth in it (record.bin), the first run's
+/// config.toml and summary.json, which `plot` and `export` take as a simulated run's.
+/// `out` must not hold a run already.
+pub fn score_runs_into(dirs: &[PathBuf], truth: &Path, out: &Path) -> Result<Scored, ScoreError> {
+    if out.join(RECORD_FILE).exists() {
+        return Err(ScoreError::OutputIsARun(out.to_path_buf()));
+    }
+    let unwritable = |source| OutputError::Unwritable {
+        path: out.to_path_buf(),
+        source,
+    };
+    std::fs::create_dir_all(out).map_err(unwritable)?;
+    let truth = TruthTable::load(truth)?;
+    let runs = dirs
+        .iter()
+        .map(|dir| open_run(dir))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut record = run_record::file::RecordWriter::create(&out.join(RECORD_FILE))?;
+    let scored = score_merged(runs, &truth, &mut record)?;
+    record.end(run_record::file::RunOutcome::Completed)?;
+    if let Some(first) = dirs.first() {
+        let config = run_record::dir::CONFIG_FILE;
+        std::fs::copy(first.join(config), out.join(config)).map_err(unwritable)?;
+    }
+    crate::write_summary(out, &scored.summary)?;
+    Ok(scored)
+}
+
+/// Merges the runs with the truth, streams the merged record into `also` and
+/// summarises it with the simulator's [`SummaryBuilder`].
 pub fn score_merged<E: Entries>(
     runs: Vec<RobotRun<E>>,
     truth: &TruthTable,
+    also: &mut impl Sink,
 ) -> Result<Scored, ScoreError> {
     let merger = Merger::new(runs, truth)?;
     let header = merger.header().clone();
     let mut builder = SummaryBuilder::new(header.expectation.clone(), header.robot_ids.clone());
-    let stats = merger.run(&mut builder)?;
+    let stats = merger.run(&mut run_record::Tee(&mut builder, also))?;
     Ok(Scored {
         header,
         summary: builder.finish(),
@@ -619,6 +655,8 @@ pub fn score_record(dir: &Path) -> Result<(Header, Summary, bool), ScoreError> {
     let mut reader = RecordReader::open(&dir.join(RECORD_FILE))?;
     let header = reader.header()?;
     let mut summary = SummaryBuilder::new(header.expectation.clone(), header.robot_ids.clone());
+    // The header too: its source and camera shape the summary as they did the run's.
+    summary.record(&Entry::Header(header.clone()))?;
     while let Some(entry) = reader.next_entry()? {
         summary.record(&entry)?;
     }
@@ -876,7 +914,7 @@ mod tests {
 
     #[test]
     fn a_robot_without_a_run_is_reported_and_never_in_view() {
-        let scored = score_merged(vec![run(2, cycles(2))], &truth()).expect("scored");
+        let scored = score_merged(vec![run(2, cycles(2))], &truth(), &mut ()).expect("scored");
         assert_eq!(scored.stats.missing, vec![1]);
         assert_eq!(scored.summary.ticks, 6);
         assert_eq!(scored.summary.all_in_view_share, 0.0);

@@ -20,7 +20,8 @@ pub const EXAMPLE: &str =
     tracker-app score robot1-run robot2-run --truth truth.bin --output scored
 
 Exit status: 0 scored, 2 bad input: runs of different teams, two runs of one robot, a
-robot the truth does not hold, a truth that is not the emulator's record, no overlap in time.";
+robot of the team without a run (the summary is printed first), a robot the truth does not
+hold, a truth that is not the emulator's record, no overlap in time.";
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -30,7 +31,9 @@ pub struct Args {
     /// The ground truth of the runs: the record `khepera-emu --truth FILE` wrote.
     #[arg(long, value_name = "FILE")]
     pub truth: Option<PathBuf>,
-    /// Also write the summary as DIR/summary.json (not into a run's own directory).
+    /// Also write the summary as DIR/summary.json (not into a run's own directory); with
+    /// --truth, the scored run: DIR/record.bin with the truth in it, config.toml and
+    /// summary.json, which `plot` and `export` take.
     #[arg(long, value_name = "DIR")]
     pub output: Option<PathBuf>,
     /// Print the summary as JSON (summary.json's form) instead of text.
@@ -50,6 +53,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         }
     };
     let started = Instant::now();
+    let mut missing = Vec::new();
     let (title, summary, notes) = match (&args.truth, args.run_dirs.as_slice()) {
         (None, [dir]) => {
             let (header, summary, truncated) = score::score_record(dir).map_err(failure)?;
@@ -63,7 +67,12 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         }
         (None, _) => return Err(failure(ScoreError::SeveralWithoutTruth)),
         (Some(truth), dirs) => {
-            let scored = score::score_runs(dirs, truth).map_err(failure)?;
+            let scored = match &args.output {
+                Some(out) => score::score_runs_into(dirs, truth, out),
+                None => score::score_runs(dirs, truth),
+            }
+            .map_err(failure)?;
+            missing = scored.stats.missing.clone();
             for path in &scored.stats.truncated {
                 eprintln!(
                     "warning: {} ends inside an entry: the run was cut short",
@@ -73,9 +82,10 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             (scored.title(truth), scored.summary, scored.stats.notes())
         }
     };
-    let written = match &args.output {
-        Some(dir) => Some(score::write_summary(dir, &summary).map_err(failure)?),
-        None => None,
+    let written = match (&args.output, &args.truth) {
+        (Some(dir), None) => Some(score::write_summary(dir, &summary).map_err(failure)?),
+        (Some(dir), Some(_)) => Some(dir.join(run_record::dir::SUMMARY_FILE)),
+        (None, _) => None,
     };
     if args.json {
         let json = serde_json::to_string_pretty(&summary)
@@ -84,7 +94,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         for note in &notes {
             eprintln!("{}", note.trim_start());
         }
-        return Ok(());
+        return without_missing(&missing);
     }
     let elapsed_s = started.elapsed().as_secs_f64();
     print!(
@@ -94,8 +104,26 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     for note in &notes {
         println!("{note}");
     }
-    if let Some(path) = written {
-        println!("  summary in {}", path.display());
+    match (&args.truth, written) {
+        (Some(_), Some(path)) => println!(
+            "  scored run in {} (record with the truth, config, summary: plot and export take it)",
+            path.parent().unwrap_or(&path).display()
+        ),
+        (_, Some(path)) => println!("  summary in {}", path.display()),
+        (_, None) => {}
     }
-    Ok(())
+    without_missing(&missing)
+}
+
+/// A team scored without one of its robots' runs is not a score of the team: said in
+/// the summary's first line, and exit status 2 (after the summary, which still says
+/// what the given runs did).
+fn without_missing(missing: &[u8]) -> Result<(), Failure> {
+    if missing.is_empty() {
+        return Ok(());
+    }
+    eprintln!(
+        "error: no run given for robot(s) {missing:?} of the team: give one run directory per robot"
+    );
+    Err(Failure::Reported(2))
 }

@@ -61,6 +61,16 @@ fn a_short_run_writes_its_outputs_and_the_config_reloads() {
     let record = std::fs::read(out.join("record.bin")).expect("record.bin");
     let summary = std::fs::read_to_string(out.join("summary.json")).expect("summary.json");
     assert!(summary.contains("\"snapshot_rmse_over_bound\""));
+    // Scoring the record again says what the run said (after the title line).
+    let rescored = tracker_app(&["score", &out_str]);
+    assert!(rescored.status.success(), "{}", stderr(&rescored));
+    let rescored = String::from_utf8_lossy(&rescored.stdout);
+    let said: Vec<&str> = stdout
+        .lines()
+        .skip(1)
+        .filter(|l| !l.contains("outputs in"))
+        .collect();
+    assert_eq!(rescored.lines().skip(1).collect::<Vec<_>>(), said);
     // The same directory again is refused: a run is not overwritten silently.
     let refused = tracker_app(&["--duration", "1", "--output", &out_str]);
     assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));

@@ -148,6 +148,55 @@ fn score_prints_and_writes_the_score_of_hardware_runs_against_their_truth() {
         s.snapshot_rmse_m,
         1e-12,
     );
+    // The scored run is a run directory: its own record (the truth in it) scores to
+    // the same summary, and export takes it, truth columns filled.
+    assert!(stdout.contains("scored run in"), "{stdout}");
+    let again = Command::new(env!("CARGO_BIN_EXE_tracker-app"))
+        .args(["score".as_ref(), out.as_os_str(), "--json".as_ref()])
+        .output()
+        .expect("tracker-app starts");
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    let rescored: Summary = serde_json::from_slice(&again.stdout).expect("a summary");
+    assert_eq!(rescored.scored_fixes, s.scored_fixes);
+    close(
+        "rescored RMSE (m)",
+        rescored.snapshot_rmse_m,
+        s.snapshot_rmse_m,
+        1e-12,
+    );
+    let export = Command::new(env!("CARGO_BIN_EXE_tracker-app"))
+        .arg("export")
+        .arg(&out)
+        .output()
+        .expect("tracker-app starts");
+    assert!(
+        export.status.success(),
+        "{}",
+        String::from_utf8_lossy(&export.stderr)
+    );
+    let csv = std::fs::read_to_string(out.join("run.csv")).expect("run.csv");
+    let first_row = csv.lines().nth(1).expect("a row");
+    assert!(
+        first_row.split(',').nth(1).is_some_and(|x| !x.is_empty()),
+        "{first_row}"
+    );
+
+    // One robot's run for a pair: said in the first line, and exit status 2.
+    let lone = Command::new(env!("CARGO_BIN_EXE_tracker-app"))
+        .arg("score")
+        .arg(&dirs[0])
+        .arg("--truth")
+        .arg(&truth)
+        .output()
+        .expect("tracker-app starts");
+    let said = String::from_utf8_lossy(&lone.stdout);
+    assert_eq!(lone.status.code(), Some(2), "{said}");
+    let first = said.lines().next().unwrap_or_default();
+    assert!(first.contains("NO RUN of robot 2"), "{first}");
 
     let own = Command::new(env!("CARGO_BIN_EXE_tracker-app"))
         .arg("score")
