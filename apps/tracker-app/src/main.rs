@@ -216,7 +216,8 @@ fn init_logging(level: &str) -> Result<(), String> {
     .map_err(|e| format!("bad log level '{level}': {e}"))?;
     tracing_subscriber::fmt()
         .with_env_filter(filter)
-        .with_writer(std::io::stderr)
+        // Through whatever progress bar is shown: a log line prints above it.
+        .with_writer(|| eval::progress::LogWriter)
         // Colours for a terminal only: a redirected log stays plain text.
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .with_target(false)

@@ -11,6 +11,7 @@
 pub mod design;
 pub mod metrics;
 pub mod montecarlo;
+pub mod progress;
 pub mod report;
 pub mod score;
 

@@ -250,12 +250,15 @@ fn evaluate(
 ) -> (Vec<Vec<RunResult>>, Vec<Aggregate>) {
     let runs = options.runs;
     let jobs = variants.len() * runs;
-    let bar = ProgressBar::new(jobs as u64);
+    let new_bar = ProgressBar::new(jobs as u64);
     if let Ok(style) = ProgressStyle::with_template(
         "{elapsed_precise} [{bar:40}] {pos}/{len} runs, eta {eta}: {msg}",
     ) {
-        bar.set_style(style.progress_chars("=> "));
+        new_bar.set_style(style.progress_chars("=> "));
     }
+    // The runs' log lines print above the bar, not through it.
+    let shown = crate::progress::show(new_bar);
+    let bar = shown.bar();
 
     let mut slots: Vec<Option<RunResult>> = vec![None; jobs];
     let mut remaining = vec![runs; variants.len()];
@@ -266,7 +269,7 @@ fn evaluate(
     std::thread::scope(|scope| {
         for worker in 0..threads {
             let tx = tx.clone();
-            let (next, bar) = (&next, &bar);
+            let (next, bar) = (&next, bar);
             let spawned = std::thread::Builder::new()
                 .name(format!("montecarlo-{worker}"))
                 .spawn_scoped(scope, move || {
@@ -310,7 +313,7 @@ fn evaluate(
             }
         }
     });
-    bar.finish_and_clear();
+    drop(shown);
 
     // Jobs no worker ran (only if no worker could be started) are failures too.
     let mut results: Vec<Vec<RunResult>> = Vec::with_capacity(variants.len());

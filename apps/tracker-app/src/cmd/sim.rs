@@ -68,14 +68,12 @@ pub fn run(cli: &RunArgs) -> Result<(), Failure> {
         &mut sink,
         &stop,
         |time| {
-            if let Some(bar) = &progress {
-                bar.set_position(time.as_secs_f64() as u64);
+            if let Some(shown) = &progress {
+                shown.bar().set_position(time.as_secs_f64() as u64);
             }
         },
     );
-    if let Some(bar) = progress {
-        bar.finish_and_clear();
-    }
+    drop(progress);
     let elapsed = started.elapsed().as_secs_f64();
     // The summary covers what was recorded, also when the run failed or was stopped.
     let summary = sink.finish().map_err(|e| Failure::Runtime(e.into()))?;
@@ -109,7 +107,7 @@ const NEVER_ACQUIRED: u8 = 3;
 
 /// A progress bar over the simulated seconds, for runs long enough to wait for and
 /// only on a terminal.
-fn progress_bar(duration_s: f64) -> Option<indicatif::ProgressBar> {
+fn progress_bar(duration_s: f64) -> Option<eval::progress::Shown> {
     if duration_s < 3600.0 || !std::io::stderr().is_terminal() {
         return None;
     }
@@ -119,5 +117,5 @@ fn progress_bar(duration_s: f64) -> Option<indicatif::ProgressBar> {
     {
         bar.set_style(style);
     }
-    Some(bar)
+    Some(eval::progress::show(bar))
 }
