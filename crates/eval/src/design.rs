@@ -212,6 +212,27 @@ pub fn designed_scenario(
     Ok((design, scenario))
 }
 
+/// A search of the design's as it starts and as it ends: the steps of a progress bar
+/// (the whole design takes some seconds, 14 s for three robots on a 0.6 m camera).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Search {
+    /// A search starts, for the part of the report named.
+    Started(&'static str),
+    /// The search that started last is done.
+    Done,
+}
+
+/// The searches [`run`] makes for `options` (each a [`Search::Done`]).
+pub fn searches(options: &DesignOptions) -> u64 {
+    let sizes = (MAX_DESIGN_ROBOTS - 1) as u64;
+    let arcs = if options.shapes == Shapes::Abreast {
+        0
+    } else {
+        sizes
+    };
+    1 + MARGIN_SWEEP_DEG.len() as u64 + sizes + arcs
+}
+
 /// Finds the design and writes design.md and `<name>.toml` into `out_dir` (the
 /// figure of [`bound_by_margin`] is the caller's to draw).
 pub fn run(
@@ -220,18 +241,31 @@ pub fn run(
     name: &str,
     out_dir: &Path,
 ) -> Result<DesignReport, DesignAppError> {
+    run_with_progress(base, options, name, out_dir, &|_| {})
+}
+
+/// [`run`], telling `progress` as each of its [`searches`] starts and ends.
+pub fn run_with_progress(
+    base: &Team,
+    options: &DesignOptions,
+    name: &str,
+    out_dir: &Path,
+    progress: &dyn Fn(Search),
+) -> Result<DesignReport, DesignAppError> {
     let problem = problem_of(base, options);
+    progress(Search::Started("the chosen design"));
     let (design, scenario) = designed_scenario(base, options, name)?;
+    progress(Search::Done);
     std::fs::create_dir_all(out_dir).map_err(|source| DesignAppError::Write {
         path: out_dir.to_path_buf(),
         source,
     })?;
-    let by_margin = margin_sweep(&problem, options.shapes);
-    let by_size = size_sweep(&problem)?;
+    let by_margin = margin_sweep(&problem, options.shapes, progress);
+    let by_size = size_sweep(&problem, progress)?;
     let arcs_by_size = if options.shapes == Shapes::Abreast {
         Vec::new()
     } else {
-        arc_size_sweep(&problem)
+        arc_size_sweep(&problem, progress)
     };
     let scenario_path = out_dir.join(format!("{name}.toml"));
     write(&scenario_path, &scenario)?;
@@ -253,6 +287,14 @@ pub fn run(
     })
 }
 
+/// `search` between a [`Search::Started`] of `stage` and a [`Search::Done`].
+fn step<T>(progress: &dyn Fn(Search), stage: &'static str, search: impl FnOnce() -> T) -> T {
+    progress(Search::Started(stage));
+    let found = search();
+    progress(Search::Done);
+    found
+}
+
 fn write(path: &Path, text: &str) -> Result<(), DesignAppError> {
     std::fs::write(path, text).map_err(|source| DesignAppError::Write {
         path: path.to_path_buf(),
@@ -261,7 +303,11 @@ fn write(path: &Path, text: &str) -> Result<(), DesignAppError> {
 }
 
 /// The best design at each heading margin of [`MARGIN_SWEEP_DEG`] (None: none fits).
-fn margin_sweep(problem: &DesignProblem, shapes: Shapes) -> Vec<(f64, Option<Design>)> {
+fn margin_sweep(
+    problem: &DesignProblem,
+    shapes: Shapes,
+    progress: &dyn Fn(Search),
+) -> Vec<(f64, Option<Design>)> {
     MARGIN_SWEEP_DEG
         .iter()
         .map(|&deg| {
@@ -269,15 +315,23 @@ fn margin_sweep(problem: &DesignProblem, shapes: Shapes) -> Vec<(f64, Option<Des
                 heading_margin_rad: deg.to_radians(),
                 ..*problem
             };
-            (deg, pick(&at, shapes).ok())
+            (
+                deg,
+                step(progress, "bound against margin", || pick(&at, shapes).ok()),
+            )
         })
         .collect()
 }
 
 /// For each team size: the best arc with this problem's camera (None: none fits).
-fn arc_size_sweep(problem: &DesignProblem) -> Vec<(usize, Option<Design>)> {
+fn arc_size_sweep(problem: &DesignProblem, progress: &dyn Fn(Search)) -> Vec<SizedDesign> {
     (2..=MAX_DESIGN_ROBOTS)
-        .map(|robots| (robots, DesignProblem { robots, ..*problem }.best_arc().ok()))
+        .map(|robots| {
+            let arc = step(progress, "arcs by team size", || {
+                DesignProblem { robots, ..*problem }.best_arc().ok()
+            });
+            (robots, arc)
+        })
         .collect()
 }
 
@@ -295,13 +349,16 @@ fn best_at_needed_range(problem: &DesignProblem) -> Result<Option<Design>, Desig
 }
 
 /// For each team size: its best design at the least camera range it needs.
-fn size_sweep(problem: &DesignProblem) -> Result<Vec<(usize, Option<Design>)>, DesignError> {
+fn size_sweep(
+    problem: &DesignProblem,
+    progress: &dyn Fn(Search),
+) -> Result<Vec<SizedDesign>, DesignError> {
     (2..=MAX_DESIGN_ROBOTS)
         .map(|robots| {
-            Ok((
-                robots,
-                best_at_needed_range(&DesignProblem { robots, ..*problem })?,
-            ))
+            let best = step(progress, "bound against team size", || {
+                best_at_needed_range(&DesignProblem { robots, ..*problem })
+            })?;
+            Ok((robots, best))
         })
         .collect()
 }
@@ -708,6 +765,34 @@ mod tests {
             report.text.contains("| 8 |"),
             "the team-size table reaches 8"
         );
+    }
+
+    #[test]
+    fn run_tells_of_each_search_as_it_starts_and_ends() {
+        let base = Team::built_in("paper-simulation").expect("built in");
+        let dir = tempfile::tempdir().expect("temp dir");
+        // Line abreast only: the quick searches.
+        let abreast = DesignOptions {
+            shapes: Shapes::Abreast,
+            ..options(2)
+        };
+        let events = std::cell::RefCell::new(Vec::new());
+        run_with_progress(&base, &abreast, "pair", dir.path(), &|search| {
+            events.borrow_mut().push(search);
+        })
+        .expect("designed");
+        let events = events.into_inner();
+        assert_eq!(events.len() as u64, 2 * searches(&abreast), "{events:?}");
+        for pair in events.chunks(2) {
+            assert!(
+                matches!(pair, [Search::Started(_), Search::Done]),
+                "{pair:?}"
+            );
+        }
+        assert_eq!(events[0], Search::Started("the chosen design"));
+        assert_eq!(searches(&abreast), 1 + 7 + 7);
+        // The arcs add a search for each team size.
+        assert_eq!(searches(&options(2)), 1 + 7 + 7 + 7);
     }
 
     #[test]

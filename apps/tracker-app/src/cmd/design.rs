@@ -96,12 +96,33 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         }
         other => Failure::Runtime(other.into()),
     };
-    let mut report = design::run(&base, &options, &name, &output).map_err(failed)?;
+    // A bar over the searches and the figure, on stderr (hidden unless a terminal).
+    let shown = eval::progress::show(search_bar(design::searches(&options) + 1));
+    let bar = shown.bar();
+    let progress = |search| match search {
+        design::Search::Started(stage) => bar.set_message(stage),
+        design::Search::Done => bar.inc(1),
+    };
+    let mut report =
+        design::run_with_progress(&base, &options, &name, &output, &progress).map_err(failed)?;
+    bar.set_message("the figure");
     let figure = design_figure::draw(&report.problem, &output.join("design"));
     report.files.extend(figure.map_err(failed)?);
+    drop(shown);
     println!("{}", report.text);
     for file in &report.files {
         println!("wrote {}", file.display());
     }
     Ok(())
+}
+
+/// A progress bar over the design's `searches`.
+fn search_bar(searches: u64) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(searches);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{elapsed_precise} [{bar:40}] {pos}/{len} searches: {msg}",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar
 }
