@@ -16,10 +16,16 @@
 //!
 //! A hardware run has no ground truth: figures 4 and 5 then use odometry (and the
 //! estimated target), figure 6 is skipped and figure 7 shows the estimate alone.
+//!
+//! Each legend goes where it covers none of its chart's data (the plot grows beside
+//! the data when no spot is free), and Fig. 4's notes where they cover the fewest of
+//! its lines; `--no-title` leaves the titles out. `--animate` adds `run.gif`, written
+//! by [`gif_writer`] frame by frame, each frame only what changed.
 
 mod data;
 pub mod design_figure;
 mod figures;
+mod gif_writer;
 mod labels;
 #[cfg(feature = "pdf")]
 mod pdf;
@@ -31,11 +37,26 @@ use plotters::prelude::*;
 use plotters::style::FontStyle;
 
 use figures::{Animation, DistanceBearing, Estimate, Figure, RobotZoom, Trajectories, pick_robot};
+use gif_writer::{GifWriter, Palette};
 
-/// Frames an animation has at most: GIF encoding costs about 20 ms a frame.
+/// Frames an animation has at most (a frame of the default run: some 4 kB, 5 ms).
 pub const MAX_FRAMES: usize = 300;
 /// Each frame shows this long, in milliseconds (10 frames a second).
 pub const FRAME_DELAY_MS: u32 = 100;
+
+/// How the figures are drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PlotOptions {
+    /// Each figure's title above it (`--no-title` leaves them out, for a paper's own
+    /// captions).
+    pub titles: bool,
+}
+
+impl Default for PlotOptions {
+    fn default() -> Self {
+        Self { titles: true }
+    }
+}
 
 const FONT_BYTES: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
 
@@ -72,6 +93,7 @@ pub(crate) fn register_font() {
 /// the `pdf` feature).
 fn write_both<F: Figure>(
     figure: &F,
+    options: PlotOptions,
     out_dir: &Path,
     name: &str,
     files: &mut Vec<PathBuf>,
@@ -81,7 +103,7 @@ fn write_both<F: Figure>(
     let drawn = {
         let root = BitMapBackend::new(&png, size).into_drawing_area();
         figure
-            .draw(&root)
+            .draw(&root, options.titles)
             .and_then(|()| root.present().map_err(Into::into))
     };
     drawn.map_err(|e| PlotError::Draw {
@@ -93,7 +115,7 @@ fn write_both<F: Figure>(
     let drawn = {
         let root = SVGBackend::new(&svg, size).into_drawing_area();
         figure
-            .draw(&root)
+            .draw(&root, options.titles)
             .and_then(|()| root.present().map_err(Into::into))
     };
     drawn.map_err(|e| PlotError::Draw {
@@ -125,7 +147,11 @@ fn open_run(run_dir: &Path, out_dir: Option<&Path>) -> Result<(data::Run, PathBu
 
 /// Draws the figures of the run in `run_dir` into `out_dir` (default
 /// `run_dir/figures`) and returns the files written.
-pub fn plot_run(run_dir: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, PlotError> {
+pub fn plot_run(
+    run_dir: &Path,
+    out_dir: Option<&Path>,
+    options: PlotOptions,
+) -> Result<Vec<PathBuf>, PlotError> {
     let (run, out_dir) = open_run(run_dir, out_dir)?;
     let setup = data::load_setup(&run_dir.join("config.toml"))?;
 
@@ -137,6 +163,7 @@ pub fn plot_run(run_dir: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, 
             run: &run,
             zoom_robot: robot2,
         },
+        options,
         &out_dir,
         "fig4_trajectories",
         &mut files,
@@ -144,6 +171,7 @@ pub fn plot_run(run_dir: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, 
     if let Some(robot) = robot2 {
         write_both(
             &RobotZoom { run: &run, robot },
+            options,
             &out_dir,
             "fig5_robot2_zoom",
             &mut files,
@@ -154,7 +182,7 @@ pub fn plot_run(run_dir: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, 
             setup: &setup,
         };
         if fig6.available() {
-            write_both(&fig6, &out_dir, "fig6_d2_alpha2", &mut files)?;
+            write_both(&fig6, options, &out_dir, "fig6_d2_alpha2", &mut files)?;
         } else {
             tracing::warn!("no ground truth in the run: skipping fig6_d2_alpha2");
         }
@@ -162,7 +190,7 @@ pub fn plot_run(run_dir: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, 
     if let Some(robot) = robot1 {
         let fig7 = Estimate { run: &run, robot };
         if fig7.available() {
-            write_both(&fig7, &out_dir, "fig7_estimate", &mut files)?;
+            write_both(&fig7, options, &out_dir, "fig7_estimate", &mut files)?;
         } else {
             tracing::warn!(
                 "robot {} never estimated the target: skipping fig7_estimate",
@@ -173,34 +201,66 @@ pub fn plot_run(run_dir: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, 
     Ok(files)
 }
 
+/// The rows an animation of `rows` rows draws: at most `max_frames`, evenly spread
+/// from the first.
+pub fn frame_rows(rows: usize, max_frames: usize) -> Vec<usize> {
+    let stride = rows.div_ceil(max_frames.max(1)).max(1);
+    (0..rows).step_by(stride).collect()
+}
+
 /// Draws the run in `run_dir` as an animated GIF (`run.gif` in `out_dir`, default
-/// `run_dir/figures`): at most `max_frames` frames spread evenly over the run.
+/// `run_dir/figures`): at most `max_frames` frames spread evenly over the run, each
+/// frame only what changed since the one before, on one palette (the most frequent
+/// colours of the first, the middle and the last frame). `progress` counts the frames
+/// written (its length is set here).
 pub fn animate_run(
     run_dir: &Path,
     out_dir: Option<&Path>,
     max_frames: usize,
+    progress: &indicatif::ProgressBar,
 ) -> Result<PathBuf, PlotError> {
     let (run, out_dir) = open_run(run_dir, out_dir)?;
-    let rows = run.time.len();
-    let stride = rows.div_ceil(max_frames.max(1)).max(1);
-    let animation = Animation {
-        frames: (0..rows).step_by(stride).collect(),
-        run: &run,
-    };
     let path = out_dir.join("run.gif");
     let failed = |reason: String| PlotError::Draw {
         path: path.clone(),
         reason,
     };
-    let root = BitMapBackend::gif(&path, Animation::SIZE, FRAME_DELAY_MS)
-        .map_err(|e| failed(e.to_string()))?
-        .into_drawing_area();
-    for &row in &animation.frames {
+    let animation = Animation::new(&run, frame_rows(run.time.len(), max_frames))
+        .map_err(|e| failed(e.to_string()))?;
+    let size = Animation::SIZE;
+    let render = |row: usize, rgb: &mut Vec<u8>| {
+        rgb.resize(3 * size.0 as usize * size.1 as usize, 0);
+        let root = BitMapBackend::with_buffer(rgb, size).into_drawing_area();
         animation
             .draw_frame(&root, row)
-            .map_err(|e| failed(e.to_string()))?;
-        root.present().map_err(|e| failed(e.to_string()))?;
+            .and_then(|()| root.present().map_err(Into::into))
+            .map_err(|e| failed(e.to_string()))
+    };
+    let rows = animation.frames();
+    let mut samples = Vec::new();
+    for k in [0, rows.len() / 2, rows.len().saturating_sub(1)] {
+        if let Some(&row) = rows.get(k) {
+            let mut rgb = Vec::new();
+            render(row, &mut rgb)?;
+            samples.push(rgb);
+        }
     }
+    let mut palette = Palette::from_samples(samples.iter().map(Vec::as_slice));
+    let io_failed = |e: std::io::Error| failed(e.to_string());
+    let file = std::fs::File::create(&path).map_err(io_failed)?;
+    let gif_size = (size.0 as u16, size.1 as u16);
+    let delay_cs = (FRAME_DELAY_MS / 10) as u16;
+    let mut gif = GifWriter::new(std::io::BufWriter::new(file), gif_size, &palette, delay_cs)
+        .map_err(io_failed)?;
+    progress.set_length(rows.len() as u64);
+    let (mut rgb, mut indices) = (Vec::new(), Vec::new());
+    for &row in rows {
+        render(row, &mut rgb)?;
+        palette.map(&rgb, &mut indices);
+        gif.frame(&indices).map_err(io_failed)?;
+        progress.inc(1);
+    }
+    gif.finish().map_err(io_failed)?;
     Ok(path)
 }
 
@@ -215,6 +275,12 @@ mod tests {
 
     /// A 10 s paper simulation written into a fresh directory.
     fn short_run() -> tempfile::TempDir {
+        run_of(10.0)
+    }
+
+    /// A paper simulation of `duration_s`, seed 1, written into a fresh directory (120 s
+    /// is the default run).
+    fn run_of(duration_s: f64) -> tempfile::TempDir {
         let scenario = Team::built_in("paper-simulation").expect("built-in scenario");
         let dir = tempfile::tempdir().expect("temporary directory");
         let mut outputs = RunOutputs::create(
@@ -228,7 +294,7 @@ mod tests {
             &scenario,
             RunOptions {
                 seed: 1,
-                duration_s: 10.0,
+                duration_s,
             },
             &mut outputs,
         )
@@ -247,7 +313,7 @@ mod tests {
     #[test]
     fn plot_run_writes_each_figure_in_every_format() {
         let dir = short_run();
-        let files = plot_run(dir.path(), None).expect("figures drawn");
+        let files = plot_run(dir.path(), None, PlotOptions::default()).expect("figures drawn");
         assert_eq!(files.len(), 4 * FORMATS.len(), "{files:?}");
         for name in [
             "fig4_trajectories",
@@ -297,7 +363,8 @@ mod tests {
         drop(writer);
         std::fs::remove_file(dir.path().join("config.toml")).expect("remove config");
         let target = dir.path().join("elsewhere");
-        let files = plot_run(dir.path(), Some(&target)).expect("figures drawn");
+        let files =
+            plot_run(dir.path(), Some(&target), PlotOptions::default()).expect("figures drawn");
         let names: Vec<String> = files
             .iter()
             .map(|f| f.file_name().unwrap().to_string_lossy().into_owned())
@@ -313,7 +380,8 @@ mod tests {
     #[test]
     fn animate_writes_a_gif_with_a_frame_per_sample() {
         let dir = short_run();
-        let path = animate_run(dir.path(), None, 20).expect("animated");
+        let progress = indicatif::ProgressBar::hidden();
+        let path = animate_run(dir.path(), None, 20, &progress).expect("animated");
         let file = std::fs::File::open(&path).expect("GIF readable");
         let mut decoder = gif::DecodeOptions::new().read_info(file).expect("a GIF");
         assert_eq!(
@@ -327,12 +395,159 @@ mod tests {
         }
         // 201 ticks over 10 s, every 11th drawn.
         assert_eq!(frames, 19);
+        assert_eq!(progress.position(), 19, "a step a frame");
+        // The first frame whole, then only what changed: 160 kB here, under 10 kB a
+        // frame (the default run's 267 frames, drawn every 9th tick: 1.1 MB).
+        let bytes = std::fs::metadata(&path).expect("GIF written").len();
+        assert!(bytes < 19 * 10_000, "{bytes} bytes");
+    }
+
+    #[test]
+    fn frames_are_spread_evenly_and_capped() {
+        assert_eq!(frame_rows(10, 300), (0..10).collect::<Vec<_>>());
+        let rows = frame_rows(2401, MAX_FRAMES);
+        assert!(rows.len() <= MAX_FRAMES && rows.len() > MAX_FRAMES / 2);
+        assert_eq!(rows[1] - rows[0], 9);
+        assert_eq!(frame_rows(0, 300), Vec::<usize>::new());
+    }
+
+    /// Where `figure` put its legends and notes, drawn in memory with its title.
+    fn placement_of<F: Figure>(figure: &F) -> figures::Placement {
+        register_font();
+        let (w, h) = figure.size();
+        let mut rgb = vec![0; 3 * w as usize * h as usize];
+        let mut placed = figures::Placement::default();
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        figure.draw_placed(&root, true, &mut placed).expect("drawn");
+        placed
+    }
+
+    /// How many of `points` `rect` covers, with the room a legend keeps around it.
+    fn covered(rect: &labels::Rect, points: &[labels::Px]) -> usize {
+        rect.grown(figures::LEGEND_CLEARANCE).count(points)
+    }
+
+    #[test]
+    fn fig4_legend_and_notes_sit_clear_of_the_default_run() {
+        let dir = run_of(120.0);
+        let run = data::load_run(&dir.path().join(RECORD_FILE)).expect("run");
+        let fig4 = Trajectories {
+            run: &run,
+            zoom_robot: pick_robot(&run, 2, 1),
+        };
+        let placed = placement_of(&fig4);
+        let [(legend, points)] = placed.legends.as_slice() else {
+            panic!("one legend: {:?}", placed.legends.len());
+        };
+        // The paths, the triangles and the zoom box, a point every 3 pixels.
+        assert!(points.len() > 2_000, "{} points", points.len());
+        assert_eq!(covered(legend, points), 0, "legend {legend:?}");
+        // The five events' times and the zoom box's name.
+        let [notes] = placed.notes.as_slice() else {
+            panic!("one chart's notes");
+        };
+        assert_eq!(notes.boxes.len(), 6);
+        let counts: Vec<usize> = notes.boxes.iter().map(|b| b.count(&notes.points)).collect();
+        // Placed blind to the data, as they were, they sit on the paths.
+        let blind: usize = labels::place(&notes.labels, notes.bounds, &notes.obstacles, &[])
+            .into_iter()
+            .zip(&notes.labels)
+            .map(|(offset, label)| label.boxed(offset).count(&notes.points))
+            .sum();
+        // Four are clear of every line (within 4 pixels). Near "t = 0 s" the paths of
+        // the start, the zoom box and the legend leave no room: it crosses robot 1's
+        // path; "t = 48 s" touches the end of its triangle's side. Together they cover
+        // less than half the points they did placed blind (114 against 274).
+        let clear = counts.iter().filter(|&&c| c == 0).count();
+        assert!(clear >= 4, "{counts:?}");
+        let total: usize = counts.iter().sum();
+        assert!(
+            2 * total < blind,
+            "{counts:?}: {total} points covered, {blind} blind"
+        );
+        for (k, note) in notes.boxes.iter().enumerate() {
+            assert!(!note.overlaps(legend), "note {k} {note:?} on the legend");
+            assert!(note.inside(&notes.bounds), "note {k} {note:?}");
+        }
+    }
+
+    #[test]
+    fn fig7_legend_sits_clear_of_the_circle() {
+        let dir = run_of(120.0);
+        let run = data::load_run(&dir.path().join(RECORD_FILE)).expect("run");
+        let robot = pick_robot(&run, 1, 0).expect("robot 1");
+        let placed = placement_of(&Estimate { run: &run, robot });
+        let [(legend, points)] = placed.legends.as_slice() else {
+            panic!("one legend: {:?}", placed.legends.len());
+        };
+        // A whole circle, estimated and true: no corner of the plot is free until the
+        // plot grows beside it.
+        assert!(points.len() > 1_000, "{} points", points.len());
+        assert_eq!(covered(legend, points), 0, "legend {legend:?}");
+    }
+
+    #[test]
+    fn fig5_and_fig6_legends_sit_clear_of_their_data() {
+        let dir = run_of(30.0);
+        let run = data::load_run(&dir.path().join(RECORD_FILE)).expect("run");
+        let robot = pick_robot(&run, 2, 1).expect("robot 2");
+        let setup = data::load_setup(&dir.path().join("config.toml")).expect("setup");
+        let fig5 = placement_of(&RobotZoom { run: &run, robot });
+        let fig6 = placement_of(&DistanceBearing {
+            run: &run,
+            robot,
+            setup: &setup,
+        });
+        assert_eq!((fig5.legends.len(), fig6.legends.len()), (1, 2));
+        for (legend, points) in fig5.legends.iter().chain(&fig6.legends) {
+            assert!(!points.is_empty());
+            assert_eq!(covered(legend, points), 0, "legend {legend:?}");
+        }
+    }
+
+    #[test]
+    fn the_animation_legend_sits_clear_of_every_path() {
+        let dir = run_of(120.0);
+        let run = data::load_run(&dir.path().join(RECORD_FILE)).expect("run");
+        register_font();
+        let animation = Animation::new(&run, vec![0]).expect("laid out");
+        let [(legend, points)] = animation.placement().legends.as_slice() else {
+            panic!("one legend");
+        };
+        assert!(points.len() > 1_000, "{} points", points.len());
+        assert_eq!(covered(legend, points), 0, "legend {legend:?}");
+    }
+
+    #[test]
+    fn no_title_leaves_the_titles_out() {
+        let dir = short_run();
+        let titled = dir.path().join("titled");
+        let bare = dir.path().join("bare");
+        plot_run(dir.path(), Some(&titled), PlotOptions::default()).expect("drawn");
+        plot_run(dir.path(), Some(&bare), PlotOptions { titles: false }).expect("drawn");
+        let svg = |dir: &Path, name: &str| {
+            std::fs::read_to_string(dir.join(format!("{name}.svg"))).expect("SVG")
+        };
+        for (name, title) in [
+            ("fig4_trajectories", "Trajectories of the target"),
+            ("fig5_robot2_zoom", "Robot 2, first 8 s"),
+            ("fig6_d2_alpha2", "first 10 s"),
+            ("fig7_estimate", "Estimated against true target path"),
+        ] {
+            assert!(svg(&titled, name).contains(title), "{name} has its title");
+            let text = svg(&bare, name);
+            assert!(!text.contains(title), "{name} has no title");
+            assert!(
+                text.contains("x [m]") || text.contains("time [s]"),
+                "{name} axes"
+            );
+        }
     }
 
     #[test]
     fn plot_missing_record_names_the_path() {
         let dir = tempfile::tempdir().unwrap();
-        let error = plot_run(dir.path(), None).unwrap_err();
+        let error = plot_run(dir.path(), None, PlotOptions::default()).unwrap_err();
         let path = dir.path().join(RECORD_FILE);
         assert!(
             error.to_string().contains(&path.display().to_string()),

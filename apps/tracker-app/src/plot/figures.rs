@@ -17,11 +17,11 @@ use std::f64::consts::PI;
 
 use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
-use plotters::element::DashedPathElement;
+use plotters::element::{DashedPathElement, MultiLineText};
 use plotters::prelude::*;
 
 use super::data::{P, RobotSeries, Run, Setup};
-use super::labels;
+use super::labels::{self, Px};
 
 pub type DrawResult = Result<(), Box<dyn Error>>;
 
@@ -63,24 +63,19 @@ pub fn symbol(letter: char, id: u8) -> String {
 }
 
 /// Writes each note's text beside its point, placed by [`labels::place`] so that the
-/// notes stay inside the plot and clear of each other.
+/// notes stay inside the plot, clear of `obstacles` (pixels) and of each other, and
+/// cover the fewest of `points` (the data drawn, in pixels); `placed` learns where.
 fn draw_notes<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     chart: &mut XyChart<'_, DB>,
     notes: &[(String, P, (f64, f64))],
-    keep_clear: &[(P, P)],
+    (obstacles, points): (&[labels::Rect], &[Px]),
+    placed: &mut Placement,
 ) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
     let style = (FONT, NOTE_SIZE).into_font().color(&GRAY);
-    let (xs, ys) = chart.plotting_area().get_pixel_range();
-    let bounds = labels::Rect {
-        x: xs.start,
-        y: ys.start,
-        w: xs.end - xs.start,
-        h: ys.end - ys.start,
-    };
     let mut wanted = Vec::with_capacity(notes.len());
     for (text, at, preferred) in notes {
         wanted.push(labels::Label {
@@ -89,33 +84,130 @@ where
             preferred: *preferred,
         });
     }
-    let obstacles: Vec<labels::Rect> = keep_clear
-        .iter()
-        .map(|(a, b)| {
-            let (a, b) = (chart.backend_coord(a), chart.backend_coord(b));
-            labels::Rect {
-                x: a.0.min(b.0),
-                y: a.1.min(b.1),
-                w: (a.0 - b.0).abs(),
-                h: (a.1 - b.1).abs(),
-            }
-        })
-        .collect();
-    let offsets = labels::place(&wanted, bounds, &obstacles);
-    for ((text, at, _), offset) in notes.iter().zip(offsets) {
+    let bounds = plot_rect(chart);
+    let offsets = labels::place(&wanted, bounds, obstacles, points);
+    let mut boxes = Vec::with_capacity(notes.len());
+    for (((text, at, _), offset), label) in notes.iter().zip(&offsets).zip(&wanted) {
         chart.draw_series(std::iter::once(
-            EmptyElement::at(*at) + Text::new(text.clone(), offset, style.clone()),
+            EmptyElement::at(*at) + Text::new(text.clone(), *offset, style.clone()),
         ))?;
+        boxes.push(label.boxed(*offset));
     }
+    placed.notes.push(Notes {
+        labels: wanted,
+        bounds,
+        obstacles: obstacles.to_vec(),
+        points: points.to_vec(),
+        boxes,
+    });
     Ok(())
 }
 
-/// A figure that can draw itself on a drawing area of a given size.
+/// The chart's plotting area, in the backend's pixels.
+fn plot_rect<DB: DrawingBackend>(chart: &XyChart<'_, DB>) -> labels::Rect {
+    let (xs, ys) = chart.plotting_area().get_pixel_range();
+    labels::Rect {
+        x: xs.start,
+        y: ys.start,
+        w: xs.end - xs.start,
+        h: ys.end - ys.start,
+    }
+}
+
+/// The box `(a, b)` (two opposite corners in data coordinates) in the chart's pixels.
+fn pixel_box<DB: DrawingBackend>(chart: &XyChart<'_, DB>, (a, b): (P, P)) -> labels::Rect {
+    let (a, b) = (chart.backend_coord(&a), chart.backend_coord(&b));
+    labels::Rect {
+        x: a.0.min(b.0),
+        y: a.1.min(b.1),
+        w: (a.0 - b.0).abs(),
+        h: (a.1 - b.1).abs(),
+    }
+}
+
+/// Pixels between two points [`traced`] keeps at most.
+const TRACE_STEP_PX: f64 = 3.0;
+
+/// `data`'s polylines in the chart's pixels, with points every few pixels along their
+/// lines: what a legend or a note must keep clear of.
+fn traced<DB: DrawingBackend>(chart: &XyChart<'_, DB>, data: &[Vec<P>]) -> Vec<Px> {
+    let paths: Vec<Vec<Px>> = data
+        .iter()
+        .map(|path| path.iter().map(|p| chart.backend_coord(p)).collect())
+        .collect();
+    labels::trace(paths.iter().map(Vec::as_slice), TRACE_STEP_PX)
+}
+
+/// A figure that can draw itself on a drawing area of a given size, with its title
+/// above it or (`titles` false, for a paper's own captions) without.
 pub trait Figure {
     fn size(&self) -> (u32, u32);
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+
+    /// Draws the figure, telling `placed` where its legends and notes went.
+    fn draw_placed<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        titles: bool,
+        placed: &mut Placement,
+    ) -> DrawResult
     where
         DB::ErrorType: 'static;
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, titles: bool) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        self.draw_placed(root, titles, &mut Placement::default())
+    }
+}
+
+/// Where a figure put its legends and notes, and the points of the data they keep
+/// clear of, in the backend's pixels: what the tests look at.
+#[derive(Debug, Clone, Default)]
+pub struct Placement {
+    /// Each legend's box, and the data of its chart.
+    pub legends: Vec<(labels::Rect, Vec<Px>)>,
+    /// Each chart's notes, with what they were placed among.
+    pub notes: Vec<Notes>,
+}
+
+/// A chart's notes: what [`labels::place`] was given and the boxes it chose (each the
+/// text's, with the room kept around it).
+#[derive(Debug, Clone)]
+#[allow(dead_code, reason = "the tests look at it")]
+pub struct Notes {
+    pub labels: Vec<labels::Label>,
+    pub bounds: labels::Rect,
+    pub obstacles: Vec<labels::Rect>,
+    pub points: Vec<Px>,
+    pub boxes: Vec<labels::Rect>,
+}
+
+impl Placement {
+    fn legend<DB: DrawingBackend>(
+        &mut self,
+        chart: &XyChart<'_, DB>,
+        spot: &labels::Spot,
+        data: &[Vec<P>],
+    ) {
+        self.legends.push((spot.rect, traced(chart, data)));
+    }
+}
+
+/// The area under `title` on `root`, or all of `root` without titles.
+fn titled<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    titles: bool,
+) -> Result<DrawingArea<DB, Shift>, Box<dyn Error>>
+where
+    DB::ErrorType: 'static,
+{
+    Ok(if titles {
+        root.titled(title, (FONT, TITLE_SIZE))?
+    } else {
+        root.clone()
+    })
 }
 
 fn robot_color(index: usize) -> RGBColor {
@@ -164,16 +256,34 @@ fn aspect_distortion(x: (f64, f64), y: (f64, f64), pixels: (u32, u32)) -> f64 {
     (sx / sy).max(sy / sx)
 }
 
+/// The room around a chart's plot, in pixels: its margin (the right one apart), and
+/// the areas for the tick labels and axis descriptions below it and beside it.
+#[derive(Debug, Clone, Copy)]
+pub struct Margins {
+    pub margin: u32,
+    pub right: u32,
+    pub x_labels: u32,
+    pub y_labels: u32,
+}
+
+/// The figures' margins: room for their large tick labels and axis descriptions.
+pub const FIGURE_MARGINS: Margins = Margins {
+    margin: 18,
+    right: 36,
+    x_labels: 100,
+    y_labels: 150,
+};
+
 fn configure_builder<'a, 'b, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
+    margins: &Margins,
 ) -> ChartBuilder<'a, 'b, DB> {
     let mut builder = ChartBuilder::on(area);
     builder
-        .margin(18)
-        .margin_right(36)
-        // Room for the tick labels and the axis description beside them.
-        .x_label_area_size(100)
-        .y_label_area_size(150);
+        .margin(margins.margin)
+        .margin_right(margins.right)
+        .x_label_area_size(margins.x_labels)
+        .y_label_area_size(margins.y_labels);
     builder
 }
 
@@ -183,18 +293,19 @@ fn xy_chart<'a, DB: DrawingBackend>(
     x: (f64, f64),
     y: (f64, f64),
     equal: bool,
+    margins: &Margins,
 ) -> Result<XyChart<'a, DB>, Box<dyn Error>>
 where
     DB::ErrorType: 'static,
 {
     let (x, y) = if equal {
         // Build once to learn the plotting area's size in pixels.
-        let probe = configure_builder(area).build_cartesian_2d(0.0..1.0, 0.0..1.0)?;
+        let probe = configure_builder(area, margins).build_cartesian_2d(0.0..1.0, 0.0..1.0)?;
         equalise(x, y, probe.plotting_area().dim_in_pixel())
     } else {
         (x, y)
     };
-    Ok(configure_builder(area).build_cartesian_2d(x.0..x.1, y.0..y.1)?)
+    Ok(configure_builder(area, margins).build_cartesian_2d(x.0..x.1, y.0..y.1)?)
 }
 
 /// Decimals enough to tell ticks apart on a span.
@@ -257,91 +368,197 @@ where
     draw_mesh(chart, "x [m]", "y [m]", dx, dy)
 }
 
-/// The legend corner (or centre) that covers the fewest of `points`.
-fn legend_spot(points: &[P], x: (f64, f64), y: (f64, f64)) -> SeriesLabelPosition {
-    legend_spot_and_box(points, x, y).0
+/// How a legend is drawn: its font, the length of its line samples and its margin, in
+/// pixels. Its size follows from these and its lines ([`Legend::size`]).
+#[derive(Debug, Clone, Copy)]
+pub struct LegendStyle {
+    pub font: u32,
+    pub sample: i32,
+    pub margin: u32,
 }
 
-/// Where [`draw_legend_clear_of`] will put the legend, as two opposite corners in data
-/// coordinates (the candidate region it was chosen by, which holds the legend).
-fn legend_region<DB: DrawingBackend>(chart: &XyChart<'_, DB>, points: &[P]) -> (P, P) {
-    let (x, y) = (chart.x_range(), chart.y_range());
-    let (_, (l, r, b, t)) = legend_spot_and_box(points, (x.start, x.end), (y.start, y.end));
-    let (w, h) = (x.end - x.start, y.end - y.start);
-    (
-        (x.start + l * w, y.start + b * h),
-        (x.start + r * w, y.start + t * h),
-    )
+/// The figures' legends.
+pub const LEGEND: LegendStyle = LegendStyle {
+    font: LEGEND_SIZE,
+    sample: LEGEND_SAMPLE,
+    margin: 12,
+};
+
+/// Pixels between a legend and the edge of the plot.
+const LEGEND_INSET: i32 = 5;
+/// Pixels a legend keeps clear of the data around it.
+pub const LEGEND_CLEARANCE: i32 = 8;
+/// The most a plot's range grows on one side to make room for its legend, in legends.
+const MAX_GROWTH: f64 = 8.0;
+/// Halvings of the growth step: the growth found is within a sixteenth of the
+/// legend's room of the least.
+const GROWTH_BISECTIONS: usize = 4;
+
+/// A legend: its lines, in the order the series are drawn, and its look.
+#[derive(Debug, Clone)]
+pub struct Legend {
+    pub lines: Vec<String>,
+    pub style: LegendStyle,
 }
 
-/// The legend's spot and its candidate region as fractions of the plot (left, right,
-/// bottom, top).
-fn legend_spot_and_box(
-    points: &[P],
-    x: (f64, f64),
-    y: (f64, f64),
-) -> (SeriesLabelPosition, (f64, f64, f64, f64)) {
-    let (w, h) = (x.1 - x.0, y.1 - y.0);
-    // Candidate boxes as fractions of the plot: (left, right, bottom, top).
-    let candidates = [
-        (SeriesLabelPosition::UpperRight, (0.6, 1.0, 0.7, 1.0)),
-        (SeriesLabelPosition::UpperLeft, (0.0, 0.4, 0.7, 1.0)),
-        (SeriesLabelPosition::LowerRight, (0.6, 1.0, 0.0, 0.3)),
-        (SeriesLabelPosition::LowerLeft, (0.0, 0.4, 0.0, 0.3)),
-        (SeriesLabelPosition::MiddleMiddle, (0.3, 0.7, 0.35, 0.65)),
-    ];
-    let mut best = (
-        usize::MAX,
-        SeriesLabelPosition::UpperRight,
-        (0.6, 1.0, 0.7, 1.0),
-    );
-    for (position, (l, r, b, t)) in candidates {
-        let count = points
-            .iter()
-            .filter(|(px, py)| {
-                let fx = (px - x.0) / w;
-                let fy = (py - y.0) / h;
-                (l..=r).contains(&fx) && (b..=t).contains(&fy)
-            })
-            .count();
-        if count < best.0 {
-            best = (count, position, (l, r, b, t));
+impl Legend {
+    pub fn new(lines: impl IntoIterator<Item = impl Into<String>>, style: LegendStyle) -> Self {
+        Self {
+            lines: lines.into_iter().map(Into::into).collect(),
+            style,
         }
     }
-    (best.1, best.2)
+
+    /// The size plotters draws the legend in, in pixels (its own arithmetic).
+    pub fn size(&self) -> Result<(u32, u32), Box<dyn Error>> {
+        let font: TextStyle = (FONT, self.style.font).into();
+        let mut text = MultiLineText::<_, &str>::new((0, 0), &font);
+        for line in &self.lines {
+            text.push_line(line.as_str());
+        }
+        let (w, h) = text
+            .estimate_dimension()
+            .map_err(|e| format!("cannot measure the legend: {e:?}"))?;
+        let margin = 2 * self.style.margin as i32;
+        let w = w + self.sample_area() as i32 + margin;
+        Ok((w.max(0) as u32, (h + margin).max(0) as u32))
+    }
+
+    /// Pixels before each line's text, for its sample.
+    fn sample_area(&self) -> u32 {
+        (self.style.sample + 12).max(0) as u32
+    }
 }
 
+/// A side of the plot whose range can grow to make room for a legend.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Side {
+    Top,
+    Right,
+    Bottom,
+    Left,
+}
+
+impl Side {
+    pub const ALL: [Side; 4] = [Side::Top, Side::Right, Side::Bottom, Side::Left];
+}
+
+/// The chart of ranges `x` and `y` (equal scales with `equal`) on `area`, and where
+/// its legend goes: the spot of the plot that covers the fewest of
+/// `data`'s lines and points ([`labels::emptiest_spot`]). When every spot covers
+/// some, the range grows on one of `sides`, the least that clears a spot (to a
+/// sixteenth of the legend), on the side that leaves the data the most pixels.
+fn chart_with_legend<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    (x, y): ((f64, f64), (f64, f64)),
+    equal: bool,
+    data: &[Vec<P>],
+    legend: &Legend,
+    sides: &[Side],
+    margins: &Margins,
+) -> Result<(XyChart<'a, DB>, labels::Spot), Box<dyn Error>>
+where
+    DB::ErrorType: 'static,
+{
+    let size = legend.size()?;
+    let layout = |x: (f64, f64), y: (f64, f64)| -> Result<_, Box<dyn Error>> {
+        let chart = xy_chart(area, x, y, equal, margins)?;
+        let spot = labels::emptiest_spot(
+            size,
+            plot_rect(&chart),
+            LEGEND_INSET,
+            LEGEND_CLEARANCE,
+            &traced(&chart, data),
+        );
+        Ok((chart, spot))
+    };
+    let (chart, spot) = layout(x, y)?;
+    if spot.covered == 0 {
+        return Ok((chart, spot));
+    }
+    // Data units per pixel on each axis; their product is what a pixel holds.
+    let scale = |chart: &XyChart<'_, DB>| {
+        let (pw, ph) = chart.plotting_area().dim_in_pixel();
+        let (xr, yr) = (chart.x_range(), chart.y_range());
+        (
+            (xr.end - xr.start) / f64::from(pw.max(1)),
+            (yr.end - yr.start) / f64::from(ph.max(1)),
+        )
+    };
+    let room = (
+        f64::from(size.0) + f64::from(2 * (LEGEND_INSET + LEGEND_CLEARANCE)),
+        f64::from(size.1) + f64::from(2 * (LEGEND_INSET + LEGEND_CLEARANCE)),
+    );
+    // The chart with the range grown on `side` by `times` the legend's room, counted
+    // at the first chart's scale.
+    let (sx, sy) = scale(&chart);
+    let grown = |side: Side, times: f64| {
+        let (mut gx, mut gy) = (x, y);
+        match side {
+            Side::Top => gy.1 += times * room.1 * sy,
+            Side::Bottom => gy.0 -= times * room.1 * sy,
+            Side::Right => gx.1 += times * room.0 * sx,
+            Side::Left => gx.0 -= times * room.0 * sx,
+        }
+        layout(gx, gy)
+    };
+    let area_per_pixel = |c: &XyChart<'_, DB>| {
+        let (sx, sy) = scale(c);
+        sx * sy
+    };
+    let mut best = (chart, spot);
+    for &side in sides {
+        // Double the growth until a spot is clear, then halve the step back to the
+        // least growth that clears one.
+        let mut times = 1.0;
+        let mut found = grown(side, times)?;
+        while found.1.covered > 0 && times < MAX_GROWTH {
+            times *= 2.0;
+            found = grown(side, times)?;
+        }
+        if found.1.covered == 0 {
+            let mut step = 0.5 * times;
+            for _ in 0..GROWTH_BISECTIONS {
+                step *= 0.5;
+                let less = grown(side, times - step)?;
+                if less.1.covered == 0 {
+                    times -= step;
+                    found = less;
+                }
+            }
+        }
+        let better =
+            (found.1.covered, area_per_pixel(&found.0)) < (best.1.covered, area_per_pixel(&best.0));
+        if better {
+            best = found;
+        }
+    }
+    Ok(best)
+}
+
+/// Draws the chart's legend in `spot` (backend pixels, from [`chart_with_legend`]).
 fn draw_legend<'a, DB: DrawingBackend + 'a>(
     chart: &mut XyChart<'a, DB>,
-    position: SeriesLabelPosition,
+    legend: &Legend,
+    spot: &labels::Spot,
 ) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
+    let plot = plot_rect(chart);
     chart
         .configure_series_labels()
-        .position(position)
-        .margin(12)
-        .legend_area_size(LEGEND_SAMPLE + 12)
-        .label_font((FONT, LEGEND_SIZE))
+        .position(SeriesLabelPosition::Coordinate(
+            spot.rect.x - plot.x,
+            spot.rect.y - plot.y,
+        ))
+        .margin(legend.style.margin)
+        .legend_area_size(legend.sample_area())
+        .label_font((FONT, legend.style.font))
         .background_style(WHITE.mix(0.9))
         .border_style(RGBColor(150, 150, 150))
         .draw()?;
     Ok(())
-}
-
-/// The legend, in the corner of the whole plot that hides the fewest of `points`.
-fn draw_legend_clear_of<'a, DB: DrawingBackend + 'a>(
-    chart: &mut XyChart<'a, DB>,
-    points: &[P],
-) -> DrawResult
-where
-    DB::ErrorType: 'static,
-{
-    let x = chart.x_range();
-    let y = chart.y_range();
-    let spot = legend_spot(points, (x.start, x.end), (y.start, y.end));
-    draw_legend(chart, spot)
 }
 
 /// Drops the points of `path` less than `min_px` pixels from the last one kept (the

@@ -5,9 +5,9 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::{
-    DrawResult, FONT, Figure, P, RobotSeries, Run, Setup, TARGET_COLOR, TITLE_SIZE, bounds,
-    configure_builder, draw_legend, draw_legend_clear_of, draw_mesh, draw_segments, draw_xy_mesh,
-    legend_spot, pad, robot_color, robot_index, runs, symbol, wrap_angle, xy_chart,
+    DrawResult, FIGURE_MARGINS, Figure, LEGEND, Legend, P, Placement, RobotSeries, Run, Setup,
+    Side, TARGET_COLOR, bounds, chart_with_legend, configure_builder, draw_legend, draw_mesh,
+    draw_segments, draw_xy_mesh, pad, robot_color, robot_index, runs, symbol, titled, wrap_angle,
 };
 
 /// Fig. 6: one robot's distance to the target and relative bearing against their
@@ -51,7 +51,12 @@ impl Figure for DistanceBearing<'_> {
         (1000, 800)
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    fn draw_placed<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        titles: bool,
+        placed: &mut Placement,
+    ) -> DrawResult
     where
         DB::ErrorType: 'static,
     {
@@ -67,15 +72,13 @@ impl Figure for DistanceBearing<'_> {
             self.run.time[0] + Self::window_s(self.run),
         );
         root.fill(&WHITE)?;
-        let area = root.titled(
-            &format!(
-                "Robot {id}: {} and {}, first {:.0} s",
-                symbol('d', id),
-                symbol('α', id),
-                t.1 - t.0
-            ),
-            (FONT, TITLE_SIZE),
-        )?;
+        let title = format!(
+            "Robot {id}: {} and {}, first {:.0} s",
+            symbol('d', id),
+            symbol('α', id),
+            t.1 - t.0
+        );
+        let area = titled(root, &title, titles)?;
         let panels = area.split_evenly((2, 1));
         let d_name = symbol('d', id);
         let a_name = symbol('α', id);
@@ -102,24 +105,40 @@ impl Figure for DistanceBearing<'_> {
         for (panel, series, desired, y_desc, name, unit, y_decimals) in specs {
             let (_, y) = bounds(series.iter().copied()).ok_or("no samples")?;
             let y = pad((y.0.min(desired), y.1.max(desired)), 0.08, 1e-3);
-            let mut chart = configure_builder(panel).build_cartesian_2d(t.0..t.1, y.0..y.1)?;
+            let level = vec![(t.0, desired), (t.1, desired)];
+            let legend = Legend::new(
+                [
+                    format!("desired {name} = {desired:.3} {unit}"),
+                    format!("{name} (true)"),
+                ],
+                LEGEND,
+            );
+            let (mut chart, spot) = chart_with_legend(
+                panel,
+                (t, y),
+                false,
+                &[level.clone(), series.clone()],
+                &legend,
+                &[Side::Top, Side::Bottom],
+                &FIGURE_MARGINS,
+            )?;
+            placed.legend(&chart, &spot, &[level.clone(), series.clone()]);
             draw_mesh(&mut chart, "time [s]", &y_desc, 0, y_decimals)?;
             draw_segments(
                 &mut chart,
-                &[vec![(t.0, desired), (t.1, desired)]],
+                &[level],
                 BLACK.stroke_width(3),
                 true,
-                Some(&format!("desired {name} = {desired:.3} {unit}")),
+                Some(&legend.lines[0]),
             )?;
             draw_segments(
                 &mut chart,
                 std::slice::from_ref(&series),
                 robot_color(robot_index(self.run, self.robot)).stroke_width(2),
                 false,
-                Some(&format!("{name} (true)")),
+                Some(&legend.lines[1]),
             )?;
-            let spot = legend_spot(&series, (t.0, t.1), y);
-            draw_legend(&mut chart, spot)?;
+            draw_legend(&mut chart, &legend, &spot)?;
         }
         Ok(())
     }
@@ -142,17 +161,22 @@ impl Figure for Estimate<'_> {
         (1000, 900)
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    fn draw_placed<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        titles: bool,
+        placed: &mut Placement,
+    ) -> DrawResult
     where
         DB::ErrorType: 'static,
     {
         let run = self.run;
         let estimate = runs(self.robot.estimate.iter().copied());
         let truth = runs(run.target.iter().copied());
-        let all: Vec<P> = estimate.iter().chain(&truth).flatten().copied().collect();
-        let (x, y) = bounds(all.iter().copied()).ok_or("no target positions to draw")?;
+        let all: Vec<Vec<P>> = estimate.iter().chain(&truth).cloned().collect();
+        let (x, y) = bounds(all.iter().flatten().copied()).ok_or("no target positions to draw")?;
         root.fill(&WHITE)?;
-        let area = root.titled("Estimated against true target path", (FONT, TITLE_SIZE))?;
+        let area = titled(root, "Estimated against true target path", titles)?;
         // The error is millimetres on a path of decimetres: it gets its own panel.
         let errors: Vec<P> = (0..run.time.len())
             .filter_map(|i| {
@@ -167,28 +191,44 @@ impl Figure for Estimate<'_> {
             let (top, bottom) = area.split_vertically(area.dim_in_pixel().1 * 62 / 100);
             (top, Some(bottom))
         };
-        let mut chart = xy_chart(&path_area, pad(x, 0.05, 0.05), pad(y, 0.05, 0.05), true)?;
+        let legend = Legend::new(
+            [
+                format!("target estimated by robot {}", self.robot.id),
+                "target (true)".to_string(),
+            ],
+            LEGEND,
+        );
+        let (mut chart, spot) = chart_with_legend(
+            &path_area,
+            (pad(x, 0.05, 0.05), pad(y, 0.05, 0.05)),
+            true,
+            &all,
+            &legend,
+            &Side::ALL,
+            &FIGURE_MARGINS,
+        )?;
+        placed.legend(&chart, &spot, &all);
         draw_xy_mesh(&mut chart)?;
         draw_segments(
             &mut chart,
             &estimate,
             robot_color(robot_index(run, self.robot)).stroke_width(3),
             true,
-            Some(&format!("target estimated by robot {}", self.robot.id)),
+            Some(&legend.lines[0]),
         )?;
         draw_segments(
             &mut chart,
             &truth,
             TARGET_COLOR.stroke_width(1),
             false,
-            Some("target (true)"),
+            Some(&legend.lines[1]),
         )?;
-        draw_legend_clear_of(&mut chart, &all)?;
+        draw_legend(&mut chart, &legend, &spot)?;
         if let Some(panel) = error_area {
             let t = (run.time[0], run.time[0] + run.duration_s().max(1e-3));
             let top = errors.iter().fold(0.0f64, |m, e| m.max(e.1)).max(1.0);
-            let mut chart =
-                configure_builder(&panel).build_cartesian_2d(t.0..t.1, 0.0..1.05 * top)?;
+            let mut chart = configure_builder(&panel, &FIGURE_MARGINS)
+                .build_cartesian_2d(t.0..t.1, 0.0..1.05 * top)?;
             draw_mesh(&mut chart, "time [s]", "error [mm]", 0, 1)?;
             draw_segments(
                 &mut chart,

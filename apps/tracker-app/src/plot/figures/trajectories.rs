@@ -5,10 +5,10 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::{
-    DrawResult, FONT, Figure, GRAY, LEGEND_SAMPLE, P, PLAN_COLOR, ROBOT_COLORS, RobotSeries, Run,
-    TARGET_COLOR, TITLE_SIZE, ZOOM_S, aspect_distortion, bounds, configure_builder,
-    draw_legend_clear_of, draw_notes, draw_segments, draw_xy_mesh, legend_region, pad, positions,
-    robot_color, robot_index, runs, xy_chart,
+    DrawResult, FIGURE_MARGINS, Figure, GRAY, LEGEND, LEGEND_SAMPLE, Legend, P, PLAN_COLOR,
+    Placement, ROBOT_COLORS, RobotSeries, Run, Side, TARGET_COLOR, ZOOM_S, aspect_distortion,
+    bounds, chart_with_legend, configure_builder, draw_legend, draw_notes, draw_segments,
+    draw_xy_mesh, pad, pixel_box, positions, robot_color, robot_index, runs, titled, traced,
 };
 
 /// A six-spoke asterisk of radius `$r` pixels at `$at`.
@@ -59,17 +59,19 @@ impl Figure for Trajectories<'_> {
         (1000, 900)
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    fn draw_placed<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        titles: bool,
+        placed: &mut Placement,
+    ) -> DrawResult
     where
         DB::ErrorType: 'static,
     {
         let run = self.run;
         let rows = run.time.len();
         root.fill(&WHITE)?;
-        let area = root.titled(
-            "Trajectories of the target and the robots",
-            (FONT, TITLE_SIZE),
-        )?;
+        let area = titled(root, "Trajectories of the target and the robots", titles)?;
         let truth = run.has_target_truth();
         let target: Vec<Option<P>> = if truth {
             run.target.clone()
@@ -80,82 +82,133 @@ impl Figure for Trajectories<'_> {
                 .unwrap_or_default()
         };
         let paths: Vec<Vec<Option<P>>> = run.robots.iter().map(|r| positions(r, rows)).collect();
-        let all: Vec<P> = target
-            .iter()
-            .chain(paths.iter().flatten())
-            .flatten()
-            .copied()
+        let (x, y) = bounds(
+            target
+                .iter()
+                .chain(paths.iter().flatten())
+                .flatten()
+                .copied(),
+        )
+        .ok_or("the run has no positions to draw")?;
+
+        // The formation at the chosen events: the robots and the target, closed.
+        let triangles: Vec<(usize, Vec<P>)> = self
+            .triangle_rows()
+            .into_iter()
+            .filter_map(|row| {
+                let mut vertices: Vec<P> =
+                    run.robots.iter().filter_map(|r| r.position(row)).collect();
+                vertices.push(target[row]?);
+                (vertices.len() >= 3).then(|| {
+                    vertices.push(vertices[0]);
+                    (row, vertices)
+                })
+            })
             .collect();
-        let (x, y) = bounds(all.iter().copied()).ok_or("the run has no positions to draw")?;
-        let mut chart = xy_chart(&area, pad(x, 0.05, 0.05), pad(y, 0.05, 0.05), true)?;
-        draw_xy_mesh(&mut chart)?;
-
-        // Notes beside points: each event's time at the target, and the zoom box's name.
-        let mut notes: Vec<(String, P, (f64, f64))> = Vec::new();
-        let mut keep_clear: Vec<(P, P)> = Vec::new();
-        let centre = (0.5 * (x.0 + x.1), 0.5 * (y.0 + y.1));
-        let triangle_style = GRAY.stroke_width(1);
-        for (k, &row) in self.triangle_rows().iter().enumerate() {
-            let mut vertices: Vec<P> = run.robots.iter().filter_map(|r| r.position(row)).collect();
-            let Some(t) = target[row] else { continue };
-            vertices.push(t);
-            if vertices.len() < 3 {
-                continue;
-            }
-            vertices.push(vertices[0]);
-            let label = (k == 0).then_some("formation at an event");
-            draw_segments(&mut chart, &[vertices], triangle_style, true, label)?;
-            // Away from the drawing's centre (screen y is down).
-            let outward = (t.0 - centre.0, centre.1 - t.1);
-            notes.push((format!("t = {:.0} s", run.time[row]), t, outward));
-        }
-
-        if let Some(robot) = self.zoom_robot {
+        // The region Fig. 5 zooms into: two opposite corners.
+        let zoom: Option<(P, P)> = self.zoom_robot.and_then(|robot| {
             let n = run.rows_within(ZOOM_S);
-            if let Some((zx, zy)) = bounds(positions(robot, n).into_iter().flatten()) {
-                let (zx, zy) = (pad(zx, 0.15, 0.02), pad(zy, 0.15, 0.02));
-                let style = GRAY.stroke_width(1);
-                let corners = vec![
-                    (zx.0, zy.0),
-                    (zx.1, zy.0),
-                    (zx.1, zy.1),
-                    (zx.0, zy.1),
-                    (zx.0, zy.0),
-                ];
-                chart.draw_series(DashedLineSeries::new(corners, 3, 3, style))?;
-                notes.push(("zoomed in".into(), (zx.0, zy.1), (0.0, -1.0)));
-                keep_clear.push(((zx.0, zy.0), (zx.1, zy.1)));
-            }
-        }
-        keep_clear.push(legend_region(&chart, &all));
-        draw_notes(&area, &mut chart, &notes, &keep_clear)?;
+            let (zx, zy) = bounds(positions(robot, n).into_iter().flatten())?;
+            let (zx, zy) = (pad(zx, 0.15, 0.02), pad(zy, 0.15, 0.02));
+            Some(((zx.0, zy.0), (zx.1, zy.1)))
+        });
+        let zoom_outline =
+            zoom.map(|((x0, y0), (x1, y1))| vec![(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)]);
 
         let target_label = if truth {
             "target (true)"
         } else {
             "target (estimated by robot 1)"
         };
-        draw_segments(
-            &mut chart,
-            &runs(target.iter().copied()),
-            TARGET_COLOR.stroke_width(3),
-            !truth,
-            Some(target_label),
-        )?;
         let source = if run.robots.iter().any(RobotSeries::has_truth) {
             ""
         } else {
             " (odometry)"
         };
-        for (index, (robot, path)) in run.robots.iter().zip(&paths).enumerate() {
-            let color = robot_color(index);
-            let label = format!("robot {}{source}", robot.id);
+        let robot_labels: Vec<String> = run
+            .robots
+            .iter()
+            .map(|robot| format!("robot {}{source}", robot.id))
+            .collect();
+        let legend = Legend::new(
+            (!triangles.is_empty())
+                .then_some("formation at an event".to_string())
+                .into_iter()
+                .chain(std::iter::once(target_label.to_string()))
+                .chain(robot_labels.iter().cloned()),
+            LEGEND,
+        );
+
+        // Everything drawn, which the legend and the notes keep clear of.
+        let target_runs = runs(target.iter().copied());
+        let path_runs: Vec<Vec<Vec<P>>> = paths.iter().map(|p| runs(p.iter().copied())).collect();
+        let data: Vec<Vec<P>> = target_runs
+            .iter()
+            .chain(path_runs.iter().flatten())
+            .chain(triangles.iter().map(|(_, t)| t))
+            .chain(&zoom_outline)
+            .cloned()
+            .collect();
+        let (mut chart, spot) = chart_with_legend(
+            &area,
+            // A tenth on each side: room for the notes outside the paths.
+            (pad(x, 0.1, 0.05), pad(y, 0.1, 0.05)),
+            true,
+            &data,
+            &legend,
+            &Side::ALL,
+            &FIGURE_MARGINS,
+        )?;
+        placed.legend(&chart, &spot, &data);
+        draw_xy_mesh(&mut chart)?;
+
+        // Notes beside points: each event's time at the target, and the zoom box's name.
+        let mut notes: Vec<(String, P, (f64, f64))> = Vec::new();
+        let mut obstacles = vec![spot.rect];
+        let centre = (0.5 * (x.0 + x.1), 0.5 * (y.0 + y.1));
+        let triangle_style = GRAY.stroke_width(1);
+        for (k, (row, vertices)) in triangles.iter().enumerate() {
+            let label = (k == 0).then_some("formation at an event");
             draw_segments(
                 &mut chart,
-                &runs(path.iter().copied()),
+                std::slice::from_ref(vertices),
+                triangle_style,
+                true,
+                label,
+            )?;
+            // Away from the drawing's centre (screen y is down).
+            let t = vertices[vertices.len() - 2];
+            let outward = (t.0 - centre.0, centre.1 - t.1);
+            notes.push((format!("t = {:.0} s", run.time[*row]), t, outward));
+        }
+        if let (Some(corners), Some(outline)) = (zoom, zoom_outline) {
+            let style = GRAY.stroke_width(1);
+            chart.draw_series(DashedLineSeries::new(outline, 3, 3, style))?;
+            // Below the box: above it the paths gather where the run starts.
+            let below = (0.5 * (corners.0.0 + corners.1.0), corners.0.1);
+            notes.push(("zoomed in".into(), below, (0.0, 1.0)));
+            obstacles.push(pixel_box(&chart, corners));
+        }
+        let points = traced(&chart, &data);
+        draw_notes(&area, &mut chart, &notes, (&obstacles, &points), placed)?;
+
+        draw_segments(
+            &mut chart,
+            &target_runs,
+            TARGET_COLOR.stroke_width(3),
+            !truth,
+            Some(target_label),
+        )?;
+        for (index, ((path, segments), label)) in
+            paths.iter().zip(&path_runs).zip(&robot_labels).enumerate()
+        {
+            let color = robot_color(index);
+            draw_segments(
+                &mut chart,
+                segments,
                 color.stroke_width(1),
                 false,
-                Some(&label),
+                Some(label),
             )?;
             if let Some(start) = path.iter().flatten().next() {
                 chart.draw_series(std::iter::once(Circle::new(
@@ -165,7 +218,7 @@ impl Figure for Trajectories<'_> {
                 )))?;
             }
         }
-        draw_legend_clear_of(&mut chart, &all)
+        draw_legend(&mut chart, &legend, &spot)
     }
 }
 
@@ -180,7 +233,12 @@ impl Figure for RobotZoom<'_> {
         (1000, 900)
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    fn draw_placed<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        titles: bool,
+        placed: &mut Placement,
+    ) -> DrawResult
     where
         DB::ErrorType: 'static,
     {
@@ -230,8 +288,8 @@ impl Figure for RobotZoom<'_> {
 
         root.fill(&WHITE)?;
         // Equal scales unless that would squash the interesting axis more than 2.5 times.
-        let probe_area = root.titled(" ", (FONT, TITLE_SIZE))?;
-        let pixels = configure_builder(&probe_area)
+        let probe_area = titled(root, " ", titles)?;
+        let pixels = configure_builder(&probe_area, &FIGURE_MARGINS)
             .build_cartesian_2d(0.0..1.0, 0.0..1.0)?
             .plotting_area()
             .dim_in_pixel();
@@ -245,45 +303,78 @@ impl Figure for RobotZoom<'_> {
                 " (x and y scales differ)"
             }
         );
-        let area = root.titled(&title, (FONT, TITLE_SIZE))?;
-        let mut chart = xy_chart(&area, x, y, equal)?;
-        draw_xy_mesh(&mut chart)?;
-
-        let color = robot_color(robot_index(run, robot));
+        let area = titled(root, &title, titles)?;
         let source = if robot.has_truth() {
             "true"
         } else {
             "odometry"
         };
+        let legend = Legend::new(
+            [
+                format!("robot {} ({source})", robot.id),
+                "planned path (reference)".to_string(),
+                "corrected start point at t_k".to_string(),
+                format!("robot {} at t_k", robot.id),
+                "planned end point of the arc".to_string(),
+            ],
+            LEGEND,
+        );
+        let path_runs = runs(path.iter().copied());
+        let data: Vec<Vec<P>> = path_runs
+            .iter()
+            .chain(&arcs)
+            .cloned()
+            .chain(
+                starts
+                    .iter()
+                    .chain(&at_events)
+                    .chain(&ends)
+                    .map(|&p| vec![p]),
+            )
+            .collect();
+        let (mut chart, spot) = chart_with_legend(
+            &area,
+            (x, y),
+            equal,
+            &data,
+            &legend,
+            &Side::ALL,
+            &FIGURE_MARGINS,
+        )?;
+        placed.legend(&chart, &spot, &data);
+        draw_xy_mesh(&mut chart)?;
+
+        let color = robot_color(robot_index(run, robot));
+        let line = |k: usize| legend.lines[k].clone();
         draw_segments(
             &mut chart,
-            &runs(path.iter().copied()),
+            &path_runs,
             color.stroke_width(2),
             false,
-            Some(&format!("robot {} ({source})", robot.id)),
+            Some(&line(0)),
         )?;
         draw_segments(
             &mut chart,
             &arcs,
             PLAN_COLOR.stroke_width(3),
             true,
-            Some("planned path (reference)"),
+            Some(&line(1)),
         )?;
         let circle_style = BLACK.stroke_width(2);
         chart
             .draw_series(starts.iter().map(|&p| Circle::new(p, 6, circle_style)))?
-            .label("corrected start point at t_k")
+            .label(line(2))
             .legend(move |(x, y)| Circle::new((x + LEGEND_SAMPLE / 2, y), 6, circle_style));
         let star_style = color.stroke_width(2);
         chart
             .draw_series(at_events.iter().map(|&p| asterisk!(p, 7, star_style)))?
-            .label(format!("robot {} at t_k", robot.id))
+            .label(line(3))
             .legend(move |(x, y)| asterisk!((x + LEGEND_SAMPLE / 2, y), 7, star_style));
         let end_style = ROBOT_COLORS[3].filled();
         chart
             .draw_series(ends.iter().map(|&p| TriangleMarker::new(p, 7, end_style)))?
-            .label("planned end point of the arc")
+            .label(line(4))
             .legend(move |(x, y)| TriangleMarker::new((x + LEGEND_SAMPLE / 2, y), 7, end_style));
-        draw_legend_clear_of(&mut chart, &all)
+        draw_legend(&mut chart, &legend, &spot)
     }
 }
