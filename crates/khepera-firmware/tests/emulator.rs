@@ -216,13 +216,7 @@ fn memory_an_occlusion_is_a_loss_in_every_camera_mode() {
             to_s: 0.7,
         });
     let team = Team::new(file, "occluded").expect("valid");
-    for read in [
-        CameraRead::Full,
-        CameraRead::FourBit,
-        CameraRead::Subsampled2,
-        CameraRead::Subsampled4,
-        CameraRead::Brightest,
-    ] {
+    for read in CameraRead::ALL {
         let world = Arc::new(Mutex::new(team.build_world(1).expect("world")));
         let mut robot = memory_robot(&world, 1, FaultConfig::default(), read);
         let extractor = BearingExtractor::default();

@@ -353,6 +353,15 @@ pub enum CameraRead {
 }
 
 impl CameraRead {
+    /// Every read mode.
+    pub const ALL: [CameraRead; 5] = [
+        CameraRead::Full,
+        CameraRead::FourBit,
+        CameraRead::Subsampled2,
+        CameraRead::Subsampled4,
+        CameraRead::Brightest,
+    ];
+
     /// Its name in a team file (`[link] camera_read`).
     pub fn name(self) -> &'static str {
         match self {
@@ -381,13 +390,7 @@ mod tests {
 
     #[test]
     fn each_read_s_name_is_its_team_file_spelling() {
-        for read in [
-            CameraRead::Full,
-            CameraRead::FourBit,
-            CameraRead::Subsampled2,
-            CameraRead::Subsampled4,
-            CameraRead::Brightest,
-        ] {
+        for read in CameraRead::ALL {
             let quoted = format!("\"{}\"", read.name());
             assert_eq!(serde_json::to_string(&read).ok(), Some(quoted));
         }
