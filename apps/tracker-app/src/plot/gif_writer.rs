@@ -5,13 +5,12 @@
 //! Plotters' own GIF backend encodes every frame whole, each with a palette of its
 //! own (a quantiser run per frame when a frame has more than 256 colours): the
 //! default run's 267 frames of 720 pixels took 6.9 MB and 15 s that way, 1.1 MB and
-//! 1.5 s this way. The format is GIF89a: a global colour table, the looping
-//! extension, and per frame a graphic control extension (its delay; kept, not
-//! disposed; one transparent index) and the LZW-compressed indices of its rectangle.
+//! 1.5 s this way. The `gif` crate encodes; this picks the palette, and per frame the
+//! rectangle and its transparent pixels.
 
-use std::collections::HashMap;
-use std::hash::{BuildHasherDefault, Hasher};
 use std::io::{self, Write};
+
+use rustc_hash::FxHashMap;
 
 /// An RGB colour.
 pub type Rgb = [u8; 3];
@@ -27,14 +26,14 @@ pub struct Palette {
     colours: Vec<Rgb>,
     /// Each colour met so far and its index, the nearest one's for a colour not in
     /// the palette.
-    index: HashMap<Rgb, u8, BuildHasherDefault<Fnv>>,
+    index: FxHashMap<Rgb, u8>,
 }
 
 impl Palette {
     /// The palette of the frames `samples` (RGB, three bytes a pixel): their most
     /// frequent colours, at most `MAX_COLOURS - 1` (one index is transparency).
     pub fn from_samples<'a>(samples: impl IntoIterator<Item = &'a [u8]>) -> Self {
-        let mut counts: HashMap<Rgb, u64, BuildHasherDefault<Fnv>> = HashMap::default();
+        let mut counts: FxHashMap<Rgb, u64> = FxHashMap::default();
         for frame in samples {
             for pixel in frame.chunks_exact(3) {
                 *counts.entry([pixel[0], pixel[1], pixel[2]]).or_default() += 1;
@@ -94,41 +93,37 @@ impl Palette {
     }
 }
 
-/// Writes an animated GIF, frame by frame.
+/// Writes an animated GIF, frame by frame, with the `gif` crate's encoder.
 pub struct GifWriter<W: Write> {
-    out: W,
+    encoder: gif::Encoder<W>,
     size: (u16, u16),
-    /// Bits of an index: the colour table holds `1 << bits` colours.
-    bits: u8,
     transparent: u8,
     delay_cs: u16,
     previous: Option<Vec<u8>>,
 }
 
+fn encoding(error: gif::EncodingError) -> io::Error {
+    match error {
+        gif::EncodingError::Io(error) => error,
+        other => io::Error::other(other),
+    }
+}
+
 impl<W: Write> GifWriter<W> {
     /// Starts a GIF of `size` pixels in `palette`'s colours, looping forever, each
     /// frame shown `delay_cs` hundredths of a second.
-    pub fn new(mut out: W, size: (u16, u16), palette: &Palette, delay_cs: u16) -> io::Result<Self> {
-        // One more entry than the colours, for transparency; at least four.
+    pub fn new(out: W, size: (u16, u16), palette: &Palette, delay_cs: u16) -> io::Result<Self> {
+        // One more entry than the colours, for transparency.
         let colours = palette.colours();
-        let entries = (colours.len() + 1).next_power_of_two().max(4);
-        let bits = entries.trailing_zeros() as u8;
-        out.write_all(b"GIF89a")?;
-        out.write_all(&size.0.to_le_bytes())?;
-        out.write_all(&size.1.to_le_bytes())?;
-        // A global colour table of 2^bits entries, colour resolution 8 bits.
-        out.write_all(&[0x80 | 0x70 | (bits - 1), 0, 0])?;
-        for k in 0..entries {
-            out.write_all(colours.get(k).unwrap_or(&[0, 0, 0]))?;
-        }
-        // NETSCAPE2.0: loop forever.
-        out.write_all(&[0x21, 0xFF, 0x0B])?;
-        out.write_all(b"NETSCAPE2.0")?;
-        out.write_all(&[0x03, 0x01, 0x00, 0x00, 0x00])?;
+        let mut table: Vec<u8> = colours.iter().flatten().copied().collect();
+        table.extend_from_slice(&[0, 0, 0]);
+        let mut encoder = gif::Encoder::new(out, size.0, size.1, &table).map_err(encoding)?;
+        encoder
+            .set_repeat(gif::Repeat::Infinite)
+            .map_err(encoding)?;
         Ok(Self {
-            out,
+            encoder,
             size,
-            bits,
             transparent: colours.len() as u8,
             delay_cs,
             previous: None,
@@ -166,23 +161,20 @@ impl<W: Write> GifWriter<W> {
                 }
             }
         }
-        let [d0, d1] = self.delay_cs.to_le_bytes();
-        // Graphic control: kept under the next frame (disposal 1), transparency on.
-        self.out
-            .write_all(&[0x21, 0xF9, 0x04, 0x05, d0, d1, self.transparent, 0x00])?;
-        self.out.write_all(&[0x2C])?;
-        for v in [x0, y0, x1 - x0, y1 - y0] {
-            self.out.write_all(&(v as u16).to_le_bytes())?;
-        }
-        self.out.write_all(&[0x00])?;
-        let min_code_size = self.bits.max(2);
-        self.out.write_all(&[min_code_size])?;
-        let data = lzw(&pixels, min_code_size);
-        for block in data.chunks(255) {
-            self.out.write_all(&[block.len() as u8])?;
-            self.out.write_all(block)?;
-        }
-        self.out.write_all(&[0x00])?;
+        // Sizes are within the GIF's u16 canvas, checked above.
+        let frame = gif::Frame {
+            left: x0 as u16,
+            top: y0 as u16,
+            width: (x1 - x0) as u16,
+            height: (y1 - y0) as u16,
+            delay: self.delay_cs,
+            // Kept under the next frame, which draws only what changed.
+            dispose: gif::DisposalMethod::Keep,
+            transparent: Some(self.transparent),
+            buffer: std::borrow::Cow::Owned(pixels),
+            ..gif::Frame::default()
+        };
+        self.encoder.write_frame(&frame).map_err(encoding)?;
         match &mut self.previous {
             Some(before) => before.copy_from_slice(indices),
             None => self.previous = Some(indices.to_vec()),
@@ -191,10 +183,10 @@ impl<W: Write> GifWriter<W> {
     }
 
     /// Ends the GIF and returns its writer.
-    pub fn finish(mut self) -> io::Result<W> {
-        self.out.write_all(&[0x3B])?;
-        self.out.flush()?;
-        Ok(self.out)
+    pub fn finish(self) -> io::Result<W> {
+        let mut out = self.encoder.into_inner()?;
+        out.flush()?;
+        Ok(out)
     }
 }
 
@@ -219,105 +211,6 @@ fn changed(a: &[u8], b: &[u8], w: usize) -> Option<(usize, usize, usize, usize)>
         });
     }
     found
-}
-
-/// The largest code GIF's LZW has: codes are at most 12 bits.
-const MAX_CODE: u16 = 4095;
-
-/// `pixels` compressed as GIF's variable-length LZW with `min_code_size`-bit
-/// indices: a clear code first, the table started afresh when full, an end code last.
-fn lzw(pixels: &[u8], min_code_size: u8) -> Vec<u8> {
-    let clear: u16 = 1 << min_code_size;
-    let end = clear + 1;
-    let mut bits = BitWriter::default();
-    let mut table: HashMap<u32, u16, BuildHasherDefault<Fnv>> = HashMap::default();
-    let mut size = min_code_size + 1;
-    let mut next = end + 1;
-    bits.put(clear, size);
-    let mut pixels = pixels.iter().copied();
-    let Some(first) = pixels.next() else {
-        bits.put(end, size);
-        return bits.finish();
-    };
-    let mut prefix = u16::from(first);
-    for k in pixels {
-        let key = (u32::from(prefix) << 8) | u32::from(k);
-        if let Some(&code) = table.get(&key) {
-            prefix = code;
-            continue;
-        }
-        bits.put(prefix, size);
-        // The decoder adds its entry a code later: it widens its codes after the
-        // code that follows the table's reaching 2^size entries, as this does.
-        if next == 1 << size && size < 12 {
-            size += 1;
-        }
-        if next <= MAX_CODE {
-            table.insert(key, next);
-            next += 1;
-        } else {
-            bits.put(clear, size);
-            table.clear();
-            size = min_code_size + 1;
-            next = end + 1;
-        }
-        prefix = u16::from(k);
-    }
-    bits.put(prefix, size);
-    if next == 1 << size && size < 12 {
-        size += 1;
-    }
-    bits.put(end, size);
-    bits.finish()
-}
-
-/// Codes packed least significant bit first, as GIF has them.
-#[derive(Default)]
-struct BitWriter {
-    bytes: Vec<u8>,
-    acc: u32,
-    held: u8,
-}
-
-impl BitWriter {
-    fn put(&mut self, code: u16, size: u8) {
-        self.acc |= u32::from(code) << self.held;
-        self.held += size;
-        while self.held >= 8 {
-            self.bytes.push(self.acc as u8);
-            self.acc >>= 8;
-            self.held -= 8;
-        }
-    }
-
-    fn finish(mut self) -> Vec<u8> {
-        if self.held > 0 {
-            self.bytes.push(self.acc as u8);
-        }
-        self.bytes
-    }
-}
-
-/// FNV-1a: a fast hash for the small keys of the palette's and the LZW's tables.
-pub struct Fnv(u64);
-
-impl Default for Fnv {
-    fn default() -> Self {
-        Self(0xcbf2_9ce4_8422_2325)
-    }
-}
-
-impl Hasher for Fnv {
-    fn finish(&self) -> u64 {
-        self.0
-    }
-
-    fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.0 ^= u64::from(b);
-            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
-        }
-    }
 }
 
 #[cfg(test)]
