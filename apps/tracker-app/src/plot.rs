@@ -6,7 +6,8 @@
 //!
 //! - `fig4_trajectories`: the target (thick) and the robots (thin), with the formation
 //!   triangle at the first event and four more spread over the run;
-//! - `fig5_robot2_zoom`: robot 2's first seconds, its planned path (the reference
+//! - `fig5_robot2_zoom`: robot 2's (or a one-robot record's robot N's, then named
+//!   `fig5_robotN_zoom`, as fig6 is) first seconds, its planned path (the reference
 //!   points, thick dashed, one piece per event), the reference at each event (circles,
 //!   the corrected start point), the robot at each event (asterisks) and where each
 //!   arc would have ended (triangles);
@@ -169,11 +170,14 @@ pub fn plot_run(
         &mut files,
     )?;
     if let Some(robot) = robot2 {
+        // Named for the robot they show: robot 2 in the paper's pair, the only robot
+        // of a hardware run's own record.
+        let id = robot.id;
         write_both(
             &RobotZoom { run: &run, robot },
             options,
             &out_dir,
-            "fig5_robot2_zoom",
+            &format!("fig5_robot{id}_zoom"),
             &mut files,
         )?;
         let fig6 = DistanceBearing {
@@ -181,10 +185,11 @@ pub fn plot_run(
             robot,
             setup: &setup,
         };
+        let name = format!("fig6_d{id}_alpha{id}");
         if fig6.available() {
-            write_both(&fig6, options, &out_dir, "fig6_d2_alpha2", &mut files)?;
+            write_both(&fig6, options, &out_dir, &name, &mut files)?;
         } else {
-            tracing::warn!("no ground truth in the run: skipping fig6_d2_alpha2");
+            tracing::warn!("no ground truth in the run: skipping {name}");
         }
     }
     if let Some(robot) = robot1 {
@@ -346,6 +351,37 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn a_one_robot_record_s_figures_are_named_for_its_robot() {
+        let dir = short_run();
+        // Robot 1's own record, as a hardware run writes it: no truth, no robot 2.
+        let path = dir.path().join(RECORD_FILE);
+        let mut entries = Vec::new();
+        let (mut head, _) = run_record::read_record(&path, &mut entries).expect("read");
+        head.robot_ids = vec![1];
+        let mut writer = RecordWriter::create(&path).expect("rewrite");
+        writer.record(&Entry::Header(head)).expect("header");
+        for entry in &entries {
+            let robot = match entry {
+                Entry::Cycle(cycle) => Some(cycle.robot),
+                Entry::Fix(fix) => Some(fix.robot),
+                Entry::Truth(_) => continue,
+                _ => None,
+            };
+            if robot.is_none_or(|id| id == 1) {
+                writer.record(entry).expect("entry");
+            }
+        }
+        drop(writer);
+        let files = plot_run(dir.path(), None, PlotOptions::default()).expect("figures drawn");
+        let names: Vec<String> = files
+            .iter()
+            .filter_map(|f| f.file_stem().map(|n| n.to_string_lossy().into_owned()))
+            .collect();
+        assert!(names.iter().any(|n| n == "fig5_robot1_zoom"), "{names:?}");
+        assert!(!names.iter().any(|n| n.contains("robot2")), "{names:?}");
     }
 
     #[test]
