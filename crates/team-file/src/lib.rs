@@ -489,6 +489,15 @@ pub struct LinkTiming {
     pub wheels_refresh: Span,
 }
 
+/// The ceilings of the link's waits (ms) and retries: far above what any line needs
+/// (the defaults are 150, 30, 500, 1200 ms and 3), low enough that a run still ends
+/// within seconds of its duration or a Ctrl-C.
+pub const MAX_REPLY_SLACK_MS: u64 = 5_000;
+pub const MAX_DRAIN_QUIET_MS: u64 = 1_000;
+pub const MAX_BOOT_DRAIN_MS: u64 = 5_000;
+pub const MAX_STALL_WAIT_MS: u64 = 10_000;
+pub const MAX_RETRIES: u32 = 10;
+
 /// Checks the link section and returns its times as spans.
 fn check_link(
     link: &LinkSection,
@@ -525,6 +534,24 @@ fn check_link(
             return Err(format!(
                 "link.radio_reads_per_cycle = {reads} reads fewer frames a cycle than the {teammates} teammates send: the turret's queue would grow for as long as the run lasts and every frame read would be stale; remove the key (two reads per teammate) or set at least {teammates}"
             ));
+        }
+    }
+    // Every wait and count of the link has a ceiling, so that no setting makes a run
+    // that ignores its duration and Ctrl-C, nor wraps a count.
+    for (key, value, most) in [
+        ("reply_slack_ms", link.reply_slack_ms, MAX_REPLY_SLACK_MS),
+        (
+            "min_reply_slack_ms",
+            link.min_reply_slack_ms,
+            MAX_REPLY_SLACK_MS,
+        ),
+        ("drain_quiet_ms", link.drain_quiet_ms, MAX_DRAIN_QUIET_MS),
+        ("boot_drain_ms", link.boot_drain_ms, MAX_BOOT_DRAIN_MS),
+        ("stall_wait_ms", link.stall_wait_ms, MAX_STALL_WAIT_MS),
+        ("retries", u64::from(link.retries), u64::from(MAX_RETRIES)),
+    ] {
+        if value > most {
+            return Err(format!("link.{key} = {value}: must be at most {most}"));
         }
     }
     if let Some(id) = link.acquisition_period_id

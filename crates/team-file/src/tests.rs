@@ -639,3 +639,40 @@ fn a_key_file_is_found_beside_the_team_file_and_bad_keys_are_named() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn every_link_wait_and_retry_count_has_a_ceiling() {
+    let team = |link: &str| {
+        let text = format!("{}\n[link]\n{link}\n", without_link(BUILT_IN[0].1));
+        Team::from_toml(&text, "test")
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    };
+    team("stall_wait_ms = 10000").expect("the ceiling itself is allowed");
+    for (key, too_much) in [
+        ("stall_wait_ms", "18446744073709551615"),
+        ("stall_wait_ms", "10001"),
+        ("reply_slack_ms", "5001"),
+        ("min_reply_slack_ms", "18446744073709551615"),
+        ("drain_quiet_ms", "1001"),
+        ("boot_drain_ms", "5001"),
+        ("retries", "4294967295"),
+        ("retries", "11"),
+    ] {
+        let err = team(&format!("{key} = {too_much}")).expect_err(key);
+        assert!(
+            err.contains(&format!("link.{key} = {too_much}: must be at most")),
+            "{key}: {err}"
+        );
+    }
+}
+
+/// `text` without its `[link]` table, if it has one (the next table ends it).
+fn without_link(text: &str) -> String {
+    let Some(start) = text.find("\n[link]\n") else {
+        return text.to_string();
+    };
+    let rest = &text[start + 1..];
+    let end = rest[1..].find("\n[").map_or(rest.len(), |i| i + 2);
+    format!("{}{}", &text[..start + 1], &rest[end..])
+}
