@@ -356,15 +356,14 @@ impl<T: Transport> KheperaRobot<T> {
     /// anything has come back (something is on the port), the link's own retries
     /// sort it out.
     fn first_contact(&mut self, command: &Command) -> Result<Reply, KheperaError> {
-        let mut last = None;
+        let mut silence = None;
         for _ in 0..FIRST_CONTACT_ATTEMPTS {
             match self.link.transact_once(command) {
-                Err(KheperaError::Timeout { .. }) if self.link.stats.bytes_received == 0 => {
-                    last = Some(Err(KheperaError::Timeout {
-                        command: describe(command),
-                        attempts: FIRST_CONTACT_ATTEMPTS,
-                        timeout_ms: 0,
-                    }));
+                // Silence so far: ask again, briefly.
+                Err(timeout @ KheperaError::Timeout { .. })
+                    if self.link.stats.bytes_received == 0 =>
+                {
+                    silence = Some(timeout);
                 }
                 // A power-up's banner: the caller's to count as no reset.
                 reset @ Err(KheperaError::RobotReset { .. }) => return reset,
@@ -376,7 +375,10 @@ impl<T: Transport> KheperaRobot<T> {
                 other => return other,
             }
         }
-        last.unwrap_or_else(|| self.link.transact(command))
+        match silence {
+            Some(timeout) => Err(timeout),
+            None => self.link.transact(command),
+        }
     }
 
     /// Why a first contact got no reply since `started`: nothing at all came back, or
