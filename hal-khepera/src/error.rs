@@ -50,6 +50,10 @@ pub enum KheperaError {
     #[error("{command}: the wheels did not reach their targets within {timeout_ms} ms")]
     MoveTimeout { command: String, timeout_ms: u64 },
     /// Connecting: not one byte came back.
+    #[error(
+        "the control loop found the supervisor frozen and took the port over: the supervisor left the port alone"
+    )]
+    Superseded,
     #[error("nothing came back at {baud} baud in {waited_ms} ms")]
     NoAnswer { baud: u32, waited_ms: u64 },
     /// Connecting: bytes came back, but not one line of a reply: a robot at another
@@ -63,7 +67,9 @@ pub enum KheperaError {
 impl robot::Error for KheperaError {
     fn kind(&self) -> ErrorKind {
         match self {
-            KheperaError::Open { .. } | KheperaError::Disconnected => ErrorKind::Disconnected,
+            KheperaError::Open { .. } | KheperaError::Disconnected | KheperaError::Superseded => {
+                ErrorKind::Disconnected
+            }
             KheperaError::Io(_) => ErrorKind::Other,
             KheperaError::Timeout { .. } => ErrorKind::Timeout,
             KheperaError::CommandNotFound { .. }

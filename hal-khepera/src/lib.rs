@@ -8,6 +8,7 @@
 pub mod camera;
 pub mod cycle;
 pub mod error;
+pub mod guard;
 pub mod link;
 pub mod relay;
 pub mod reply_timer;
@@ -17,6 +18,7 @@ pub mod transport;
 pub use camera::CameraRead;
 pub use cycle::CycleOnTheWire;
 pub use error::KheperaError;
+pub use guard::{BeatLine, LoopLine, NoLoopLine, SupervisorGuard, SupervisorLost, TakeOver};
 pub use link::{Link, LinkConfig, LinkStats};
 pub use relay::{RelayConfig, RelayReport, relay};
 pub use robot::{DEFAULT_WHEELS_REFRESH, KheperaConfig, KheperaRobot, Versions};

@@ -10,17 +10,16 @@
 use std::io::{self, Read, Write};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
 
 use khepera_protocol::{Command, Reply, TERMINATOR};
 
 use crate::error::KheperaError;
+use crate::guard::LoopLine;
 use crate::link::{Link, LinkConfig};
 use crate::transport::Transport;
 use tracker_core::time::{ReadClock, Span};
 
 /// How often each side is polled for bytes (and the watchdog checked).
-const POLL: Duration = Duration::from_millis(10);
 const POLL_SPAN: Span = Span::from_millis(10);
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -41,6 +40,11 @@ pub struct RelayReport {
     pub stalls: u64,
     /// The final stop: Ok only when the robot's `d` confirmed it.
     pub wheels_stopped: Result<(), KheperaError>,
+    /// The loop found this supervisor frozen and took the port over; the relay then
+    /// wrote nothing more to it (no final stop either: the loop sent it).
+    pub superseded: bool,
+    /// The robot's port failed (unplugged, closed): reported once, and the relay ended.
+    pub port_failed: Option<String>,
 }
 
 /// Relays between the robot's port (`robot` reads, `robot_writer` writes: two handles
@@ -49,6 +53,10 @@ pub struct RelayReport {
 /// until the loop's side closes, then stops the wheels and waits for the robot to
 /// confirm. The watchdog and the final stop's time-outs run on `clock` (the host's
 /// over a port; a test's moves as its `from_loop` waits).
+///
+/// On `line` the relay beats for the loop's guard, and it looks for the loop's notice
+/// that it took the port over before every write to the port ([`crate::guard`]): a
+/// supervisor resumed after a freeze must not replay the loop's queued commands.
 pub fn relay<T: Transport + 'static, C: ReadClock + Clone + 'static>(
     robot: T,
     robot_writer: T,
@@ -56,13 +64,15 @@ pub fn relay<T: Transport + 'static, C: ReadClock + Clone + 'static>(
     to_loop: impl Write + Send + 'static,
     config: RelayConfig,
     clock: C,
+    line: &mut dyn LoopLine,
 ) -> RelayReport {
     let done = Arc::new(AtomicBool::new(false));
+    let port_failed = Arc::new(std::sync::Mutex::new(None));
     let to_loop_thread = {
-        let done = done.clone();
+        let (done, port_failed) = (done.clone(), port_failed.clone());
         std::thread::Builder::new()
             .name("robot-to-loop".into())
-            .spawn(move || robot_to_loop(robot, to_loop, &done))
+            .spawn(move || robot_to_loop(robot, to_loop, &done, &port_failed))
     };
     let mut writer = robot_writer;
     let mut report = RelayReport {
@@ -70,6 +80,8 @@ pub fn relay<T: Transport + 'static, C: ReadClock + Clone + 'static>(
         bytes_to_loop: 0,
         stalls: 0,
         wheels_stopped: Ok(()),
+        superseded: false,
+        port_failed: None,
     };
     let stop_line = Command::SetSpeed { left: 0, right: 0 }.encode();
     let mut last_from_loop = clock.now();
@@ -77,11 +89,21 @@ pub fn relay<T: Transport + 'static, C: ReadClock + Clone + 'static>(
     let mut tripped = false;
     let mut buf = [0u8; 512];
     loop {
+        line.beat(clock.now());
+        if done.load(Ordering::Relaxed) {
+            // The reading thread found the port broken.
+            break;
+        }
         match from_loop.read(&mut buf) {
             Ok(0) => break,
             Ok(n) => {
+                if line.superseded() {
+                    report.superseded = true;
+                    break;
+                }
                 if let Err(error) = writer.write_all(&buf[..n]) {
                     tracing::error!(%error, "cannot write to the robot's port");
+                    report.port_failed = Some(error.to_string());
                     break;
                 }
                 report.bytes_to_robot += n as u64;
@@ -102,6 +124,10 @@ pub fn relay<T: Transport + 'static, C: ReadClock + Clone + 'static>(
         }
         let quiet = clock.now() - last_from_loop;
         if quiet > config.watchdog && !tripped {
+            if line.superseded() {
+                report.superseded = true;
+                break;
+            }
             tracing::warn!(
                 quiet_s = quiet.as_secs_f64(),
                 "the control loop is stalled: commanding the wheels to stop"
@@ -127,6 +153,14 @@ pub fn relay<T: Transport + 'static, C: ReadClock + Clone + 'static>(
         }
         _ => None,
     };
+    if let Some(error) = port_failed.lock().unwrap_or_else(|p| p.into_inner()).take() {
+        report.port_failed.get_or_insert(error);
+    }
+    if report.superseded || line.superseded() {
+        report.superseded = true;
+        report.wheels_stopped = Err(KheperaError::Superseded);
+        return report;
+    }
     report.wheels_stopped = match robot {
         Some(mut robot) => {
             // A robot that never sent a byte (nothing on the port) cannot confirm: it
@@ -147,10 +181,14 @@ pub fn relay<T: Transport + 'static, C: ReadClock + Clone + 'static>(
 /// Copies the robot's bytes to the loop until `done`; returns the port's reading
 /// handle and the bytes copied. A loop that is gone loses them, which is fine: only
 /// the supervisor's own stop is still to be answered.
+///
+/// A port that fails to read (unplugged, closed) is reported once, in `port_failed`,
+/// and ends the relay (`done`): retrying a dead port only floods the log.
 fn robot_to_loop<T: Transport>(
     mut robot: T,
     mut to_loop: impl Write,
     done: &AtomicBool,
+    port_failed: &std::sync::Mutex<Option<String>>,
 ) -> (T, u64) {
     let mut buf = [0u8; 512];
     let mut forwarded = 0;
@@ -166,9 +204,15 @@ fn robot_to_loop<T: Transport>(
                 }
             }
             Ok(_) => {}
+            Err(error)
+                if matches!(
+                    error.kind(),
+                    io::ErrorKind::Interrupted | io::ErrorKind::WouldBlock
+                ) => {}
             Err(error) => {
-                tracing::warn!(%error, "cannot read the robot's port");
-                std::thread::sleep(POLL);
+                tracing::error!(%error, "cannot read the robot's port: ending the relay");
+                *port_failed.lock().unwrap_or_else(|p| p.into_inner()) = Some(error.to_string());
+                done.store(true, Ordering::Relaxed);
             }
         }
     }
@@ -243,6 +287,7 @@ mod tests {
     use std::sync::Mutex;
 
     use super::*;
+    use crate::guard::NoLoopLine;
     use crate::transport::SharedClock;
     use tracker_core::time::Time;
 
@@ -251,6 +296,7 @@ mod tests {
     struct Port {
         writes: Vec<(Time, String)>,
         ready: Vec<u8>,
+        failed_reads: u32,
     }
 
     /// One handle on the robot's port; the firmware answers each `D` with `d` at once.
@@ -260,6 +306,8 @@ mod tests {
         clock: SharedClock,
         /// Nothing on the port: no `d` ever comes.
         mute: bool,
+        /// Every read fails, as a port whose device is gone.
+        broken: bool,
     }
 
     impl Transport for Robot {
@@ -278,6 +326,12 @@ mod tests {
         }
 
         fn read_timeout(&mut self, buf: &mut [u8], timeout: Span) -> io::Result<usize> {
+            if self.broken {
+                self.port.lock().expect("port").failed_reads += 1;
+                self.clock.advance(timeout);
+                std::thread::yield_now();
+                return Err(io::Error::from_raw_os_error(5));
+            }
             if self.mute {
                 self.clock.advance(timeout);
                 std::thread::yield_now();
@@ -306,11 +360,14 @@ mod tests {
     enum Step {
         Send(&'static str),
         Quiet(u32),
+        /// Silence until the robot's port has failed a read.
+        UntilThePortFails,
     }
 
     struct Loop {
         steps: std::collections::VecDeque<Step>,
         clock: SharedClock,
+        port: Arc<Mutex<Port>>,
     }
 
     impl Read for Loop {
@@ -328,6 +385,13 @@ mod tests {
                     self.clock.advance(POLL_SPAN);
                     Err(io::ErrorKind::WouldBlock.into())
                 }
+                Some(Step::UntilThePortFails) => {
+                    if self.port.lock().expect("port").failed_reads == 0 {
+                        self.steps.push_front(Step::UntilThePortFails);
+                    }
+                    std::thread::yield_now();
+                    Err(io::ErrorKind::WouldBlock.into())
+                }
             }
         }
     }
@@ -337,15 +401,46 @@ mod tests {
     }
 
     fn relayed_to(steps: Vec<Step>, mute: bool) -> (RelayReport, Vec<(Time, String)>) {
+        let port = Arc::default();
+        relayed_on(steps, mute, false, &mut NoLoopLine, &port)
+    }
+
+    /// A beat line whose loop took the port over after `superseded_after` looks.
+    struct Line {
+        beats: Vec<Time>,
+        looks: u32,
+        superseded_after: u32,
+    }
+
+    impl LoopLine for Line {
+        fn beat(&mut self, now: Time) {
+            self.beats.push(now);
+        }
+
+        fn superseded(&mut self) -> bool {
+            self.looks += 1;
+            self.looks > self.superseded_after
+        }
+    }
+
+    fn relayed_on(
+        steps: Vec<Step>,
+        mute: bool,
+        broken: bool,
+        line: &mut dyn LoopLine,
+        port: &Arc<Mutex<Port>>,
+    ) -> (RelayReport, Vec<(Time, String)>) {
         let clock = SharedClock::new();
         let robot = Robot {
-            port: Arc::default(),
+            port: port.clone(),
             clock: clock.clone(),
             mute,
+            broken,
         };
         let from_loop = Loop {
             steps: steps.into(),
             clock: clock.clone(),
+            port: port.clone(),
         };
         let config = RelayConfig {
             watchdog: Span::from_millis(100),
@@ -361,6 +456,7 @@ mod tests {
             io::sink(),
             config,
             clock,
+            line,
         );
         let writes = robot.port.lock().expect("port").writes.clone();
         (report, writes)
@@ -418,5 +514,62 @@ mod tests {
         // The reading thread's polls move the shared clock too: well under a second,
         // not the seconds a confirmation's retries take.
         assert!(writes[1].0 < Time::from_millis(1000), "{writes:?}");
+    }
+
+    #[test]
+    fn a_superseded_relay_writes_nothing_more_to_the_port() {
+        // The loop's second command waits in the socket when the supervisor resumes
+        // from a freeze to find the loop's notice: it is not replayed, and no final
+        // stop follows.
+        let mut line = Line {
+            beats: Vec::new(),
+            looks: 0,
+            superseded_after: 1,
+        };
+        let port = Arc::default();
+        let steps = vec![
+            Step::Send("D,5,5\n"),
+            Step::Quiet(3),
+            Step::Send("D,9,9\n"),
+            Step::Quiet(3),
+        ];
+        let (report, writes) = relayed_on(steps, false, false, &mut line, &port);
+        let texts: Vec<&str> = writes.iter().map(|(_, t)| t.as_str()).collect();
+        assert_eq!(texts, ["D,5,5\n"], "{writes:?}");
+        assert!(report.superseded);
+        assert!(matches!(
+            report.wheels_stopped,
+            Err(KheperaError::Superseded)
+        ));
+        // It beat on every pass until then.
+        assert_eq!(line.beats.len(), 5, "{:?}", line.beats);
+    }
+
+    #[test]
+    fn a_port_that_fails_is_reported_once_and_ends_the_relay() {
+        let port = Arc::default();
+        // The loop would go on for ten seconds of polls.
+        let steps = vec![
+            Step::Send("D,5,5\n"),
+            Step::UntilThePortFails,
+            Step::Quiet(1000),
+        ];
+        let (report, writes) = relayed_on(steps, false, true, &mut NoLoopLine, &port);
+        assert!(
+            report
+                .port_failed
+                .as_deref()
+                .is_some_and(|e| e.contains("os error 5")),
+            "{:?}",
+            report.port_failed
+        );
+        let failed_reads = port.lock().expect("port").failed_reads;
+        // The reading thread's one failure, and the final stop's (bounded) tries.
+        assert!(failed_reads < 10, "{failed_reads} reads of a dead port");
+        // Ended at once: the final stop went out within a second of the loop's
+        // command, not after the loop's ten seconds.
+        let last = writes.last().expect("the final stop");
+        assert!(last.1.contains("D,0,0"), "{writes:?}");
+        assert!(last.0 < Time::from_millis(1000), "{writes:?}");
     }
 }

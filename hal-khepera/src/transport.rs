@@ -1,7 +1,9 @@
 //! The byte pipe under the driver: a serial port, or anything else that moves bytes
 //! (an in-memory emulator in tests).
 
-use std::io;
+use std::io::{self, Read as _, Write as _};
+
+use serialport::SerialPort as _;
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
@@ -90,7 +92,7 @@ fn os_timeout(timeout: Span) -> Duration {
 
 /// The Khepera II link framing: 8 data bits, no parity, 2 stop bits, no flow control.
 pub struct SerialTransport {
-    port: Box<dyn serialport::SerialPort>,
+    port: serialport::TTYPort,
 }
 
 impl SerialTransport {
@@ -101,7 +103,7 @@ impl SerialTransport {
             .stop_bits(serialport::StopBits::Two)
             .flow_control(serialport::FlowControl::None)
             .timeout(Duration::from_millis(50))
-            .open()?;
+            .open_native()?;
         Ok(Self { port })
     }
 }
@@ -111,8 +113,19 @@ impl SerialTransport {
     /// while the control loop is stuck in a read.
     pub fn try_clone(&self) -> Result<Self, serialport::Error> {
         Ok(Self {
-            port: self.port.try_clone()?,
+            port: self.port.try_clone_native()?,
         })
+    }
+
+    /// A plain write handle on the same port (the same open file, so its settings and
+    /// its lock), for the control loop to stop the wheels with if its supervisor is
+    /// lost ([`crate::guard`]).
+    pub fn stop_handle(&self) -> io::Result<std::fs::File> {
+        use std::os::fd::{AsRawFd as _, BorrowedFd};
+        // SAFETY: the descriptor is the port's, open for as long as `self` is.
+        let port = unsafe { BorrowedFd::borrow_raw(self.port.as_raw_fd()) };
+        let fd = port.try_clone_to_owned()?;
+        Ok(std::fs::File::from(fd))
     }
 }
 

@@ -7,7 +7,10 @@ use std::sync::atomic::AtomicBool;
 
 use std::time::Duration;
 
-use hal_khepera::{HostClock, KheperaConfig, KheperaError, KheperaRobot, LinkConfig, Transport};
+use hal_khepera::{
+    HostClock, KheperaConfig, KheperaError, KheperaRobot, LinkConfig, SupervisorGuard, TakeOver,
+    Transport,
+};
 use team_file::{Team, TeamError};
 use thiserror::Error;
 use tracker_core::robot::{Assembled, PartError, TeamRadio, Wheels as _};
@@ -79,6 +82,9 @@ pub enum HardwareError {
     Record(#[from] RecordError),
     #[error(transparent)]
     Journal(#[from] JournalError),
+    /// The loop's guard found the supervisor dead or frozen and stopped the wheels.
+    #[error("{0}")]
+    SupervisorLost(TakeOver),
 }
 
 impl HardwareError {
@@ -122,6 +128,24 @@ pub struct HardwareRun<'a> {
     /// Builds the tracker's target estimator instead of the configuration (None
     /// builds the configured one; the rehearsal's `--oracle` passes the truth).
     pub estimator: Option<&'a EstimatorFactory>,
+    /// The loop's watch on its supervisor (None without one: the rehearsal). It sets
+    /// `stop` when it takes the port over.
+    pub guard: Option<&'a SupervisorGuard>,
+}
+
+/// How long a loop whose relay failed waits for its guard's verdict: a supervisor
+/// that died closes the relay and the beat line at once, and the guard's look at its
+/// line comes a moment after the loop's failed read.
+const GUARD_VERDICT_WAIT: std::time::Duration = std::time::Duration::from_millis(300);
+
+/// What the guard did, once the run ended (`failed`: the guard may still be deciding).
+fn supervisor_lost(guard: Option<&SupervisorGuard>, failed: bool) -> Option<TakeOver> {
+    let guard = guard?;
+    if failed {
+        guard.wait_for_take_over(GUARD_VERDICT_WAIT)
+    } else {
+        guard.took_over()
+    }
 }
 
 /// Builds a target estimator for a robot's tracker.
@@ -186,9 +210,12 @@ pub fn run_hardware_with<T: Transport, C: Clock>(
     let robot_error = |source| HardwareError::Robot { id, source };
     let config = khepera_config(run.config, index, run.baud);
     let mut robot = KheperaRobot::connect_on(transport, link_clock, config).map_err(|source| {
-        HardwareError::Connect {
-            port: run.port.to_string(),
-            source: Box::new(source),
+        match supervisor_lost(run.guard, true) {
+            Some(taken) => HardwareError::SupervisorLost(taken),
+            None => HardwareError::Connect {
+                port: run.port.to_string(),
+                source: Box::new(source),
+            },
         }
     })?;
     let stale = match network.as_deref_mut() {
@@ -241,14 +268,28 @@ pub fn run_hardware_with<T: Transport, C: Clock>(
     if let Some(radio) = network.as_deref() {
         tracing::info!("{}", radio.describe());
     }
-    // Stop first, report after. Only the robot's `d` says the wheels stopped.
-    match robot.stop() {
-        Ok(()) => tracing::debug!("wheels stopped (the robot confirmed)"),
-        Err(error) => tracing::warn!(
-            %error,
-            "could not confirm that the wheels stopped (the supervisor tries again)"
-        ),
+    // Stop first, report after. Only the robot's `d` says the wheels stopped. A loop
+    // whose guard took the port over has stopped them itself: the relay is dead or
+    // frozen.
+    let mut taken = supervisor_lost(run.guard, result.is_err());
+    if taken.is_none() {
+        match robot.stop() {
+            Ok(()) => tracing::debug!("wheels stopped (the robot confirmed)"),
+            Err(error) => tracing::warn!(
+                %error,
+                "could not confirm that the wheels stopped (the supervisor tries again)"
+            ),
+        }
     }
+    // Before the relay closes: the supervisor's end of the beat line closing after it
+    // is not its death.
+    if let Some(guard) = run.guard {
+        taken = taken.or(guard.disarm());
+    }
+    let result = match taken {
+        Some(taken) => Err(HardwareError::SupervisorLost(taken)),
+        None => result.map_err(HardwareError::from),
+    };
     let counts = link_counts(&robot, &paced);
     tracing::info!(
         %counts,
@@ -273,6 +314,9 @@ pub fn run_hardware_with<T: Transport, C: Clock>(
             what: Happening::LinkReport(counts),
         }))
         .and_then(|()| sink.close(&outcome));
+    if matches!(result, Err(HardwareError::SupervisorLost(_))) {
+        robot.release_without_stop();
+    }
     // The loop's own error, if any, is the one to report.
     result?;
     recorded?;

@@ -280,6 +280,7 @@ fn run_robot(
             .oracle
             .is_some()
             .then_some(&oracle as &EstimatorFactory),
+        guard: None,
     };
     let clock = SimClock {
         line: Arc::clone(line),

@@ -13,7 +13,13 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use hal_khepera::{HostClock, LinkConfig, RelayConfig, RelayReport, SerialTransport, relay};
+use std::os::fd::{AsRawFd as _, FromRawFd as _};
+use std::os::unix::process::CommandExt as _;
+
+use hal_khepera::{
+    BeatLine, HostClock, LinkConfig, LoopLine, RelayConfig, RelayReport, SerialTransport,
+    SupervisorGuard, relay,
+};
 use thiserror::Error;
 use tracker_core::time::{Cancel, Clock, Span, Time, Waited};
 
@@ -36,6 +42,8 @@ pub enum SupervisorError {
     Spawn(std::io::Error),
     #[error("the control loop did not connect within {0}")]
     NoConnection(Span),
+    #[error("--guard {spec}: {reason} (an internal option: the supervisor passes it)")]
+    Guard { spec: String, reason: String },
 }
 
 /// How a supervised run ended.
@@ -68,14 +76,38 @@ pub fn supervise(
     let socket = SocketPath::new().map_err(SupervisorError::Spawn)?;
     let listener = UnixListener::bind(&socket.0).map_err(SupervisorError::Spawn)?;
     let exe = std::env::current_exe().map_err(SupervisorError::Spawn)?;
-    let mut child = Command::new(exe)
+    // The loop's guard: a handle on the port and the beat line, inherited.
+    let stop_handle = reader.stop_handle().map_err(SupervisorError::Spawn)?;
+    let (beat_line, loop_end) = UnixStream::pair().map_err(SupervisorError::Spawn)?;
+    beat_line
+        .set_nonblocking(true)
+        .map_err(SupervisorError::Spawn)?;
+    let inherited = [stop_handle.as_raw_fd(), loop_end.as_raw_fd()];
+    let mut command = Command::new(exe);
+    command
         .args(loop_args)
         .arg("--relay")
         .arg(&socket.0)
-        .spawn()
-        .map_err(SupervisorError::Spawn)?;
+        .arg("--guard")
+        .arg(format!("{},{}", inherited[0], inherited[1]));
+    // SAFETY: between fork and exec only fcntl runs, which is async-signal-safe; it
+    // lets the two descriptors live on in the loop (Rust opens every file
+    // close-on-exec).
+    unsafe {
+        command.pre_exec(move || {
+            for fd in inherited {
+                if libc::fcntl(fd, libc::F_SETFD, 0) == -1 {
+                    return Err(std::io::Error::last_os_error());
+                }
+            }
+            Ok(())
+        });
+    }
+    let mut child = command.spawn().map_err(SupervisorError::Spawn)?;
+    drop((stop_handle, loop_end));
     tracing::debug!(pid = child.id(), "control loop started");
-    let stream = match accept(&listener, &mut child, HostClock, &*stop)? {
+    let mut line = BeatLine::new(beat_line);
+    let stream = match accept(&listener, &mut child, HostClock, &*stop, &mut line)? {
         Accepted::Stream(stream) => stream,
         Accepted::Ended(status) => {
             return Ok(Supervised {
@@ -85,13 +117,87 @@ pub fn supervise(
         }
     };
     let pass_on = pass_stop_on(stop, child.id());
-    let report = relay_stream(reader, writer, stream, RelayConfig { watchdog, link });
+    let report = relay_stream(
+        reader,
+        writer,
+        stream,
+        RelayConfig { watchdog, link },
+        &mut line,
+    );
     pass_on.store(true, Ordering::Relaxed);
-    let status = child.wait().map_err(SupervisorError::Spawn)?;
+    let status = wait_beating(&mut child, HostClock, &mut line)?;
     Ok(Supervised {
         status,
         relay: report,
     })
+}
+
+/// The control loop's side of `--guard PORT_FD,LINE_FD`: adopts the port handle and
+/// the beat line the supervisor passed down, and watches the supervisor on the host's
+/// clock; on losing it, the guard stops the wheels and sets `stop`.
+pub fn watch_supervisor(
+    spec: &str,
+    watchdog: Span,
+    stop: Arc<AtomicBool>,
+) -> Result<SupervisorGuard, SupervisorError> {
+    let refuse = |reason: String| SupervisorError::Guard {
+        spec: spec.to_string(),
+        reason,
+    };
+    let fds: Vec<libc::c_int> = spec
+        .split(',')
+        .map(|part| part.trim().parse())
+        .collect::<Result<_, _>>()
+        .map_err(|e| refuse(format!("not two descriptor numbers: {e}")))?;
+    let [port, line] = fds[..] else {
+        return Err(refuse("not two descriptor numbers".into()));
+    };
+    if port < 3 || line < 3 || port == line {
+        return Err(refuse("not two descriptors past stderr".into()));
+    }
+    // SAFETY: fcntl, isatty and fstat only look at the descriptors.
+    let (port_ok, line_ok) = unsafe {
+        let mut stat: libc::stat = std::mem::zeroed();
+        let line_is_socket =
+            libc::fstat(line, &mut stat) == 0 && (stat.st_mode & libc::S_IFMT) == libc::S_IFSOCK;
+        (libc::isatty(port) == 1, line_is_socket)
+    };
+    if !port_ok {
+        return Err(refuse(format!("descriptor {port} is not a terminal")));
+    }
+    if !line_ok {
+        return Err(refuse(format!("descriptor {line} is not a socket")));
+    }
+    // SAFETY: both were checked open above, were passed to this process alone, and
+    // are owned from here on (closed on exec again, so no child of the loop holds the
+    // port).
+    let (port, line) = unsafe {
+        libc::fcntl(port, libc::F_SETFD, libc::FD_CLOEXEC);
+        libc::fcntl(line, libc::F_SETFD, libc::FD_CLOEXEC);
+        (
+            std::fs::File::from_raw_fd(port),
+            UnixStream::from_raw_fd(line),
+        )
+    };
+    SupervisorGuard::start(line, port, watchdog, stop, HostClock)
+        .map_err(|e| refuse(format!("cannot start the guard: {e}")))
+}
+
+/// Waits for the loop to end, beating meanwhile: a loop whose relay ended (a broken
+/// port) is still writing its record, and must not take this supervisor for dead.
+fn wait_beating(
+    child: &mut Child,
+    mut clock: impl Clock,
+    line: &mut dyn LoopLine,
+) -> Result<ExitStatus, SupervisorError> {
+    loop {
+        if let Some(status) = child.try_wait().map_err(SupervisorError::Spawn)? {
+            return Ok(status);
+        }
+        line.beat(clock.now());
+        let next = clock.now() + POLL;
+        clock.wait_until(next, &tracker_core::time::NeverCancelled);
+    }
 }
 
 fn relay_stream(
@@ -99,6 +205,7 @@ fn relay_stream(
     writer: SerialTransport,
     stream: UnixStream,
     config: RelayConfig,
+    line: &mut dyn LoopLine,
 ) -> Option<RelayReport> {
     let to_loop = match stream.try_clone() {
         Ok(clone) => clone,
@@ -111,7 +218,9 @@ fn relay_stream(
         tracing::error!(%error, "cannot relay to the control loop");
         return None;
     }
-    Some(relay(reader, writer, stream, to_loop, config, HostClock))
+    Some(relay(
+        reader, writer, stream, to_loop, config, HostClock, line,
+    ))
 }
 
 enum Accepted {
@@ -120,13 +229,15 @@ enum Accepted {
 }
 
 /// Waits on `clock` for the loop to connect, or to end first (bad input it reports
-/// itself). A loop that does not connect within [`CONNECT_WAIT`], or a stop asked
-/// meanwhile, is killed: it has not touched the robot.
+/// itself), beating on `line` meanwhile. A loop that does not connect within
+/// [`CONNECT_WAIT`], or a stop asked meanwhile, is killed: it has not touched the
+/// robot.
 fn accept(
     listener: &UnixListener,
     child: &mut Child,
     mut clock: impl Clock,
     stop: &dyn Cancel,
+    line: &mut dyn LoopLine,
 ) -> Result<Accepted, SupervisorError> {
     listener
         .set_nonblocking(true)
@@ -147,6 +258,7 @@ fn accept(
             return Ok(Accepted::Ended(status));
         }
         let now = clock.now();
+        line.beat(now);
         if now >= give_up {
             let _ = child.kill();
             let _ = child.wait();
@@ -224,6 +336,7 @@ mod tests {
 
     use super::*;
     use crate::clock::{CancelOnCheck, ManualClock};
+    use hal_khepera::NoLoopLine;
 
     /// A control loop that never connects (nor ends by itself), on a listener of its
     /// own.
@@ -248,7 +361,13 @@ mod tests {
     fn a_loop_that_does_not_connect_is_killed_after_the_connect_wait() {
         let (_socket, listener, mut child) = silent_loop();
         let mut clock = ManualClock::starting_at(Time::from_millis(5000));
-        let accepted = accept(&listener, &mut child, &mut clock, &NeverCancelled);
+        let accepted = accept(
+            &listener,
+            &mut child,
+            &mut clock,
+            &NeverCancelled,
+            &mut NoLoopLine,
+        );
         assert!(
             matches!(accepted, Err(SupervisorError::NoConnection(wait)) if wait == CONNECT_WAIT),
             "{:?}",
@@ -267,7 +386,13 @@ mod tests {
     fn a_stop_while_the_loop_connects_kills_it() {
         let (_socket, listener, mut child) = silent_loop();
         let mut clock = ManualClock::starting_at(Time::ZERO);
-        let accepted = accept(&listener, &mut child, &mut clock, &CancelOnCheck::at(4));
+        let accepted = accept(
+            &listener,
+            &mut child,
+            &mut clock,
+            &CancelOnCheck::at(4),
+            &mut NoLoopLine,
+        );
         let Ok(Accepted::Ended(status)) = accepted else {
             panic!("a stop ends the wait with the loop's end");
         };
@@ -280,7 +405,13 @@ mod tests {
         let (socket, listener, mut child) = silent_loop();
         let _loop_side = UnixStream::connect(&socket.0).expect("connects");
         let mut clock = ManualClock::starting_at(Time::ZERO);
-        let accepted = accept(&listener, &mut child, &mut clock, &NeverCancelled);
+        let accepted = accept(
+            &listener,
+            &mut child,
+            &mut clock,
+            &NeverCancelled,
+            &mut NoLoopLine,
+        );
         assert!(matches!(accepted, Ok(Accepted::Stream(_))));
         assert_eq!(clock.waits(), 0);
         let _ = child.kill();

@@ -208,6 +208,9 @@ impl<T: Transport> Drop for KheperaRobot<T> {
         // Whatever ended the program, the wheels must not keep turning. A robot that
         // never gave one reply (nothing on the port, or another rate) gets the stop
         // without a wait for the confirmation it cannot give.
+        if !self.stop_on_drop {
+            return;
+        }
         if self.link.stats.replies_received == 0 {
             let stop = Command::SetSpeed { left: 0, right: 0 }.encode();
             let _ = self.link.write_raw(&stop);

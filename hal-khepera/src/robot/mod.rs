@@ -117,6 +117,9 @@ pub struct KheperaRobot<T: Transport> {
     /// A boot banner came while connecting: the robot was just switched on or reset,
     /// so its counters are zero whatever a journal says.
     booted_at_connect: bool,
+    /// Whether dropping the robot stops its wheels (not once the loop's guard took the
+    /// port over: the link is then dead or frozen, and the guard stopped them).
+    stop_on_drop: bool,
     /// The speeds the wheels are known to run at; None after anything that may have
     /// changed them unseen (a failed command, a reset, a resync, a position move).
     standing_wheels: Option<StandingWheels>,
@@ -163,6 +166,7 @@ impl<T: Transport> KheperaRobot<T> {
             profile: None,
             move_target: None,
             booted_at_connect: false,
+            stop_on_drop: true,
             standing_wheels: None,
             wheel_commands_skipped: 0,
             scan_taken_at: None,
@@ -290,6 +294,12 @@ impl<T: Transport> KheperaRobot<T> {
     /// reset: its counters are zero).
     pub fn booted_at_connect(&self) -> bool {
         self.booted_at_connect
+    }
+
+    /// Drops the robot without the stop a drop sends: for a loop whose guard already
+    /// stopped the wheels on a port of its own, the link being dead or frozen.
+    pub fn release_without_stop(mut self) {
+        self.stop_on_drop = false;
     }
 
     /// Reads and throws away the radio messages waiting in the turret (at most

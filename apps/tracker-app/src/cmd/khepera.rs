@@ -68,6 +68,14 @@ pub fn run(cli: &RunArgs) -> Result<(), Failure> {
     )
     .map_err(|e| Failure::Runtime(e.into()))?;
     let started = Instant::now();
+    // From here on, a supervisor that dies or freezes has the wheels stopped by this
+    // process.
+    let guard = cli
+        .guard
+        .as_deref()
+        .map(|spec| supervisor::watch_supervisor(spec, config.link_timing().watchdog, stop.clone()))
+        .transpose()
+        .map_err(|e| Failure::Runtime(e.into()))?;
     let run = HardwareRun {
         config: &config,
         robot_id,
@@ -86,6 +94,7 @@ pub fn run(cli: &RunArgs) -> Result<(), Failure> {
         ),
         resume: !cli.fresh,
         estimator: None,
+        guard: guard.as_ref(),
     };
     let mut network = open_network_radio(cli, &config, robot_id)?;
     let result = match StreamTransport::connect(relay) {
@@ -182,6 +191,16 @@ fn supervise(cli: &RunArgs, port: &str, config: &Team) -> Result<(), Failure> {
             _ => Failure::Runtime(e.into()),
         })?;
     if let Some(relay) = &supervised.relay {
+        if relay.superseded {
+            // The loop reported its take-over itself; this process only says why it
+            // wrote nothing more.
+            return Err(Failure::Runtime(anyhow::anyhow!(
+                "this supervisor was frozen long enough (past link.watchdog_s) for the control loop to take the port over and stop the wheels; it exits without touching the port"
+            )));
+        }
+        if let Some(error) = &relay.port_failed {
+            tracing::error!(%error, "the robot's port failed: the run ended");
+        }
         if relay.stalls > 0 {
             tracing::warn!(
                 stalls = relay.stalls,

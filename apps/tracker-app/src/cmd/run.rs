@@ -112,6 +112,10 @@ pub struct RunArgs {
     /// supervisor's relay at this socket. The supervisor passes it.
     #[arg(long, value_name = "SOCKET", hide = true)]
     pub relay: Option<PathBuf>,
+    /// Internal (khepera): the control loop's handle on the port and its beat line
+    /// from the supervisor, for stopping the wheels if the supervisor is lost.
+    #[arg(long, value_name = "PORT_FD,LINE_FD", hide = true, requires = "relay")]
+    pub guard: Option<String>,
 }
 
 /// `--radio-key-file`, in place of the team file's key.

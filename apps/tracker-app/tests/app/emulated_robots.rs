@@ -616,6 +616,120 @@ fn a_stalled_control_loop_has_its_wheels_stopped_after_the_watchdog_period() {
     emulator.shutdown();
 }
 
+/// Sends `signal` (as `kill` names it, "-STOP") to process `pid`.
+fn signal(pid: u32, signal: &str) {
+    let sent = Command::new("kill")
+        .args([signal, &pid.to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(sent.success(), "kill {signal} {pid}");
+}
+
+/// How the record at `path` says its run ended (its end frame, as debug text).
+fn record_outcome(path: &Path) -> String {
+    let mut reader = run_record::RecordReader::open(path).expect("the record opens");
+    while reader.next_entry().expect("a whole entry").is_some() {}
+    format!("{:?}", reader.end().map(|end| &end.outcome))
+}
+
+/// Seconds until robot `index`'s wheels are commanded to stop, polled on the emulator;
+/// fails past `limit_s`.
+fn seconds_until_stopped(emulator: &Emulator, index: usize, limit_s: f64) -> f64 {
+    let since = Instant::now();
+    while emulator.with_world(|world| world.command(index))
+        != tracker_core::robot::WheelCommand::STOP
+    {
+        assert!(
+            since.elapsed().as_secs_f64() < limit_s,
+            "robot {}'s wheels still turn {:?} on",
+            index + 1,
+            since.elapsed()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    since.elapsed().as_secs_f64()
+}
+
+#[test]
+fn a_killed_supervisor_has_its_wheels_stopped_by_the_control_loop() {
+    let _one_at_a_time = crate::serial_test_lock();
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/emulator-pair.toml");
+    let scenario = Team::load(&config).expect("config/emulator-pair.toml");
+    let watchdog_s = scenario.link.watchdog_s;
+    let emulator = start_emulator(&scenario);
+    let dir = tempfile::tempdir().expect("temp dir");
+    let mut supervisors = spawn_pair(&emulator, &config, dir.path(), 12.0);
+    wait_until_driving(&emulator, 0, 2.0);
+    signal(supervisors[0].id(), "-KILL");
+    // The loop's beat line closes with the supervisor: it stops the wheels at once.
+    let stopped_after = seconds_until_stopped(&emulator, 0, watchdog_s);
+    // Its stderr (the supervisor's, inherited) ends when the orphaned loop does.
+    let (status, stderr) = finish(&mut supervisors[0], Duration::from_secs(30));
+    assert!(!status.success());
+    assert!(
+        stderr.contains(
+            "the supervisor died (its beat line closed): the control loop stopped the wheels itself"
+        ),
+        "{stderr}"
+    );
+    assert!(
+        !stderr.contains("could not stop the wheels on shutdown"),
+        "the loop does not blame the dead link: {stderr}"
+    );
+    // The record says how the run ended.
+    let outcome = record_outcome(&dir.path().join("robot1").join("record.bin"));
+    assert!(
+        outcome.contains("Failed") && outcome.contains("the supervisor died"),
+        "the record ends with the supervisor's death: {outcome}"
+    );
+    eprintln!("the loop stopped the wheels {stopped_after:.3} s after its supervisor was killed");
+    assert!(
+        emulator.with_world(|world| world.command(0)) == tracker_core::robot::WheelCommand::STOP
+    );
+    let (status, stderr) = finish(&mut supervisors[1], Duration::from_secs(30));
+    assert!(status.success(), "robot 2: {status}: {stderr}");
+    emulator.shutdown();
+}
+
+#[test]
+fn a_frozen_supervisor_is_superseded_by_the_control_loop_and_leaves_the_port_alone() {
+    let _one_at_a_time = crate::serial_test_lock();
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/emulator-pair.toml");
+    let scenario = Team::load(&config).expect("config/emulator-pair.toml");
+    let watchdog_s = scenario.link.watchdog_s;
+    let emulator = start_emulator(&scenario);
+    let dir = tempfile::tempdir().expect("temp dir");
+    let mut supervisors = spawn_pair(&emulator, &config, dir.path(), 12.0);
+    wait_until_driving(&emulator, 0, 2.0);
+    let frozen = supervisors[0].id();
+    signal(frozen, "-STOP");
+    let stopped_after = seconds_until_stopped(&emulator, 0, watchdog_s + 1.0);
+    // Not before the watchdog period: a supervisor slow for a moment is left alone.
+    assert!(
+        stopped_after > watchdog_s - 0.3,
+        "stopped {stopped_after} s after the freeze, before the {watchdog_s} s watchdog"
+    );
+    // Resumed, the supervisor finds the loop's notice and writes nothing more: the
+    // commands the loop queued in its socket are not replayed.
+    signal(frozen, "-CONT");
+    let (status, stderr) = finish(&mut supervisors[0], Duration::from_secs(30));
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("the supervisor froze (no heartbeat for")
+            && stderr.contains("exits without touching the port"),
+        "{stderr}"
+    );
+    assert_eq!(
+        emulator.with_world(|world| world.command(0)),
+        tracker_core::robot::WheelCommand::STOP,
+        "robot 1 drives again after its supervisor resumed"
+    );
+    eprintln!("the loop stopped the wheels {stopped_after:.2} s after its supervisor froze");
+    let (status, stderr) = finish(&mut supervisors[1], Duration::from_secs(30));
+    assert!(status.success(), "robot 2: {status}: {stderr}");
+    emulator.shutdown();
+}
+
 /// Over zenoh instead of the radio turrets: the emulator's radio loses every frame, so
 /// whatever the pair triangulates came over the network. Robot 1's radio is degraded
 /// (30 % of the frames lost, 100 ms added) and its frames show it.
