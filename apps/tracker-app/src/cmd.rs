@@ -13,6 +13,7 @@ pub mod rehearse;
 pub mod run;
 pub mod score;
 pub mod sim;
+pub mod supervised;
 pub mod team_key;
 
 use std::path::Path;

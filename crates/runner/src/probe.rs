@@ -3,7 +3,7 @@
 
 use std::fmt::Write as _;
 
-use hal_khepera::{KheperaConfig, KheperaRobot, LinkConfig, SerialTransport, Transport};
+use hal_khepera::{KheperaConfig, KheperaRobot, LinkConfig, Transport};
 use khepera_protocol::CameraCommand;
 use tracker_core::bearing::BearingExtractor;
 use tracker_core::robot::{LinearCamera, Scan, Wheels};
@@ -13,17 +13,14 @@ use crate::hardware::HardwareError;
 /// Rows of the scan plot.
 const PLOT_ROWS: u8 = 8;
 
-/// Opens `port` and connects to the robot on it, with a K213 acquisition period id
-/// to set if given. The robot's own radio id is not known here, so it never sends.
-pub fn connect(
-    port: &str,
+/// Connects to the robot over `transport` (the supervisor's relay to its port, at
+/// `baud`), with a K213 acquisition period id to set if given. The robot's own radio
+/// id is not known here, so it never sends.
+pub fn connect<T: Transport>(
+    transport: T,
     baud: u32,
     acquisition_period_id: Option<u8>,
-) -> Result<KheperaRobot<SerialTransport>, HardwareError> {
-    let transport = SerialTransport::open(port, baud).map_err(|source| HardwareError::Open {
-        port: port.to_string(),
-        source,
-    })?;
+) -> Result<KheperaRobot<T>, HardwareError> {
     let config = KheperaConfig {
         link: LinkConfig {
             baud,
@@ -34,14 +31,6 @@ pub fn connect(
     };
     KheperaRobot::connect(transport, config)
         .map_err(|source| HardwareError::Robot { id: 0, source })
-}
-
-/// Opens `port` and prints the versions, sensors and a K213 scan.
-pub fn run(port: &str, baud: u32) -> Result<(), HardwareError> {
-    let mut robot = connect(port, baud, None)?;
-    let report = probe(&mut robot).map_err(|source| HardwareError::Robot { id: 0, source })?;
-    println!("{report}");
-    Ok(())
 }
 
 /// Reads everything the probe shows and formats it.

@@ -3,8 +3,11 @@
 
 use runner::calibrate::{self, CameraOptions, Motion, WheelBaseOptions};
 
-use super::{Failure, bad_input};
+use hal_khepera::LinkConfig;
 use khepera_protocol::parse_baud;
+
+use super::supervised::{self, LoopSide};
+use super::{Failure, bad_input};
 
 #[derive(Debug, clap::Subcommand)]
 pub enum Command {
@@ -40,6 +43,8 @@ pub struct Link {
     /// Log level on stderr (info shows each step).
     #[arg(long, default_value = "info")]
     pub log_level: String,
+    #[command(flatten)]
+    pub loop_side: LoopSide,
 }
 
 #[derive(Debug, clap::Args)]
@@ -98,24 +103,29 @@ pub fn run(command: &Command) -> Result<(), Failure> {
             args.range_m
         )));
     }
-    let mut robot = runner::probe::connect(
-        &link.port,
-        link.baud,
-        Some(calibrate::CALIBRATION_ACQUISITION_ID),
-    )
-    .map_err(|e| Failure::Runtime(e.into()))?;
+    let watchdog = supervised::default_watchdog();
+    let Some(relay) = &link.loop_side.relay else {
+        let line = LinkConfig {
+            baud: link.baud,
+            ..LinkConfig::default()
+        };
+        return supervised::supervise(&link.port, line, watchdog);
+    };
+    let stop = super::stop_on_ctrl_c()?;
+    let ends = supervised::connect_loop(relay, link.loop_side.guard.as_deref(), watchdog, stop)?;
     let extractor = tracker_core::bearing::BearingExtractor::default();
     let runtime = |e: calibrate::CalibrationError| Failure::Runtime(e.into());
-    match command {
+    let acquisition = Some(calibrate::CALIBRATION_ACQUISITION_ID);
+    let report = supervised::on_robot(ends, link.baud, acquisition, |robot| match command {
         Command::WheelBase(args) => {
             let options = WheelBaseOptions {
                 nominal_m: args.nominal_mm * 1e-3,
                 turns: args.turns,
                 ..WheelBaseOptions::default()
             };
-            let result = calibrate::wheel_base(&mut robot, &extractor, &motion, &options)
-                .map_err(runtime)?;
-            println!("{}", result.report());
+            calibrate::wheel_base(robot, &extractor, &motion, &options)
+                .map(|result| result.report())
+                .map_err(runtime)
         }
         Command::Camera(args) => {
             let options = CameraOptions {
@@ -125,10 +135,11 @@ pub fn run(command: &Command) -> Result<(), Failure> {
                 steps: args.steps as usize,
                 ..CameraOptions::default()
             };
-            let result =
-                calibrate::camera(&mut robot, &extractor, &motion, &options).map_err(runtime)?;
-            println!("{}", result.report());
+            calibrate::camera(robot, &extractor, &motion, &options)
+                .map(|result| result.report())
+                .map_err(runtime)
         }
-    }
+    })?;
+    println!("{report}");
     Ok(())
 }

@@ -6,15 +6,14 @@
 use std::time::Instant;
 
 use crate::outputs::{self, Exports, RunOutputs};
-use hal_khepera::StreamTransport;
 use runner::hardware::{self, HardwareRun, run_hardware};
 use runner::journal;
 use runner::net_radio::{self, NetRadioOptions, NetworkRadio};
-use runner::supervisor::{self, SupervisorError};
 use team_file::Team;
 use tracker_core::time::Span;
 
 use super::run::{RadioKind, RunArgs, apply_radio_key};
+use super::supervised::{self, LoopEnds};
 use super::{Failure, bad_input, plot, print_summary, stop_on_ctrl_c};
 
 pub fn run(cli: &RunArgs) -> Result<(), Failure> {
@@ -35,14 +34,15 @@ pub fn run(cli: &RunArgs) -> Result<(), Failure> {
     // Loading checks the whole team file, before the port is touched.
     let mut config = Team::load(path).map_err(|e| Failure::BadInput(e.into()))?;
     apply_radio_key(cli, &mut config)?;
-    let Some(relay) = &cli.relay else {
+    let Some(relay) = &cli.loop_side.relay else {
         // Before the port is opened: a line too slow for the period is bad input.
         let index = config
             .index_of(robot_id)
             .map_err(|e| Failure::BadInput(e.into()))?;
         hardware::check_link_budget(&config, index, cli.baud)
             .map_err(|e| Failure::BadInput(e.into()))?;
-        return supervise(cli, port, &config);
+        let link = hardware::khepera_config(&config, index, cli.baud).link;
+        return supervised::supervise(port, link, config.link_timing().watchdog);
     };
     let output = match &cli.output {
         Some(dir) => dir.clone(),
@@ -70,12 +70,12 @@ pub fn run(cli: &RunArgs) -> Result<(), Failure> {
     let started = Instant::now();
     // From here on, a supervisor that dies or freezes has the wheels stopped by this
     // process.
-    let guard = cli
-        .guard
-        .as_deref()
-        .map(|spec| supervisor::watch_supervisor(spec, config.link_timing().watchdog, stop.clone()))
-        .transpose()
-        .map_err(|e| Failure::Runtime(e.into()))?;
+    let LoopEnds { transport, guard } = supervised::connect_loop(
+        relay,
+        cli.loop_side.guard.as_deref(),
+        config.link_timing().watchdog,
+        stop.clone(),
+    )?;
     let run = HardwareRun {
         config: &config,
         robot_id,
@@ -97,21 +97,11 @@ pub fn run(cli: &RunArgs) -> Result<(), Failure> {
         guard: guard.as_ref(),
     };
     let mut network = open_network_radio(cli, &config, robot_id)?;
-    let result = match StreamTransport::connect(relay) {
-        Ok(transport) => {
-            // The box's 'static object lifetime, shortened to the borrow.
-            let network = network
-                .as_mut()
-                .map(|radio| &mut **radio as &mut dyn NetworkRadio);
-            run_hardware(&run, transport, network, &mut sink)
-        }
-        Err(error) => {
-            return Err(Failure::Runtime(anyhow::anyhow!(
-                "cannot reach the supervisor's relay at {}: {error}",
-                relay.display()
-            )));
-        }
-    };
+    // The box's 'static object lifetime, shortened to the borrow.
+    let network = network
+        .as_mut()
+        .map(|radio| &mut **radio as &mut dyn NetworkRadio);
+    let result = run_hardware(&run, transport, network, &mut sink);
     // Also after a failure: the cycles that ran are what the user needs to see.
     let summary = sink.finish().map_err(|e| Failure::Runtime(e.into()))?;
     result.map_err(|e| {
@@ -176,61 +166,4 @@ fn open_network_radio(
         "the team radio is zenoh: the radio turret is not used"
     );
     Ok(Some(radio))
-}
-
-/// The process the user starts: it holds the port and runs the control loop as a
-/// second process (see `runner::supervisor`), then stops the wheels.
-fn supervise(cli: &RunArgs, port: &str, config: &Team) -> Result<(), Failure> {
-    let stop = stop_on_ctrl_c()?;
-    let loop_args: Vec<std::ffi::OsString> = std::env::args_os().skip(1).collect();
-    let link = runner::hardware::khepera_config(config, 0, cli.baud).link;
-    let watchdog = config.link_timing().watchdog;
-    let supervised = supervisor::supervise(port, cli.baud, link, watchdog, loop_args, stop)
-        .map_err(|e| match e {
-            SupervisorError::Open { .. } => Failure::BadInput(e.into()),
-            _ => Failure::Runtime(e.into()),
-        })?;
-    if let Some(relay) = &supervised.relay {
-        if relay.superseded {
-            // The loop reported its take-over itself; this process only says why it
-            // wrote nothing more.
-            return Err(Failure::Runtime(anyhow::anyhow!(
-                "this supervisor was frozen long enough (past link.watchdog_s) for the control loop to take the port over and stop the wheels; it exits without touching the port"
-            )));
-        }
-        if let Some(error) = &relay.port_failed {
-            tracing::error!(%error, "the robot's port failed: the run ended");
-        }
-        if relay.stalls > 0 {
-            tracing::warn!(
-                stalls = relay.stalls,
-                "the control loop stalled past link.watchdog_s; its wheels were commanded to stop each time"
-            );
-        }
-        match &relay.wheels_stopped {
-            Ok(()) => tracing::info!("wheels stopped (the robot confirmed)"),
-            Err(hal_khepera::KheperaError::NoAnswer { .. }) => {
-                tracing::info!("the robot never answered: a stop was sent, unconfirmed")
-            }
-            Err(error) => {
-                tracing::error!(%error, "could not confirm that the wheels stopped: check the robot")
-            }
-        }
-    }
-    let status = supervised.status;
-    match status.code() {
-        Some(0) => Ok(()),
-        Some(code) => Err(Failure::Reported(u8::try_from(code).unwrap_or(1))),
-        None => {
-            use std::os::unix::process::ExitStatusExt as _;
-            let signal = status.signal().unwrap_or(0);
-            let stopped = match supervised.relay.as_ref().map(|r| &r.wheels_stopped) {
-                Some(Ok(())) => "the supervisor stopped the wheels (the robot confirmed)",
-                _ => "the wheels may still turn: check the robot",
-            };
-            Err(Failure::Runtime(anyhow::anyhow!(
-                "the control loop was killed by signal {signal}; {stopped}"
-            )))
-        }
-    }
 }

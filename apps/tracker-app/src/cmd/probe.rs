@@ -1,7 +1,10 @@
 //! `tracker-app probe`: a robot's serial link checked (versions, sensors, the scan).
 
-use super::Failure;
+use hal_khepera::LinkConfig;
 use khepera_protocol::parse_baud;
+
+use super::Failure;
+use super::supervised::{self, LoopSide};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -14,14 +17,25 @@ pub struct Args {
     /// Log level on stderr.
     #[arg(long, default_value = "warn")]
     pub log_level: String,
+    #[command(flatten)]
+    pub loop_side: LoopSide,
 }
 
+/// Under a supervisor, as every command that talks to a robot runs.
 pub fn run(args: &Args) -> Result<(), Failure> {
-    runner::probe::run(&args.port, args.baud).map_err(|e| {
-        if e.is_bad_input() {
-            Failure::BadInput(e.into())
-        } else {
-            Failure::Runtime(e.into())
-        }
-    })
+    let link = LinkConfig {
+        baud: args.baud,
+        ..LinkConfig::default()
+    };
+    let watchdog = supervised::default_watchdog();
+    let Some(relay) = &args.loop_side.relay else {
+        return supervised::supervise(&args.port, link, watchdog);
+    };
+    let stop = super::stop_on_ctrl_c()?;
+    let ends = supervised::connect_loop(relay, args.loop_side.guard.as_deref(), watchdog, stop)?;
+    let report = supervised::on_robot(ends, args.baud, None, |robot| {
+        runner::probe::probe(robot).map_err(|e| Failure::Runtime(e.into()))
+    })?;
+    println!("{report}");
+    Ok(())
 }

@@ -108,14 +108,9 @@ pub struct RunArgs {
     /// zenoh: delay each frame received by MS (at most 10 000).
     #[arg(long, value_name = "MS", default_value_t = 0.0)]
     pub radio_latency_ms: f64,
-    /// Internal (khepera): run as the control loop, reaching the robot through the
-    /// supervisor's relay at this socket. The supervisor passes it.
-    #[arg(long, value_name = "SOCKET", hide = true)]
-    pub relay: Option<PathBuf>,
-    /// Internal (khepera): the control loop's handle on the port and its beat line
-    /// from the supervisor, for stopping the wheels if the supervisor is lost.
-    #[arg(long, value_name = "PORT_FD,LINE_FD", hide = true, requires = "relay")]
-    pub guard: Option<String>,
+    /// Internal (khepera): the supervisor's relay and guard for the control loop.
+    #[command(flatten)]
+    pub loop_side: super::supervised::LoopSide,
 }
 
 /// `--radio-key-file`, in place of the team file's key.

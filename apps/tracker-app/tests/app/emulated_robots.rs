@@ -334,6 +334,64 @@ fn ctrl_c_stops_the_wheels_and_writes_the_run() {
 }
 
 #[test]
+fn a_killed_calibration_has_its_wheels_stopped_by_its_supervisor() {
+    let _one_at_a_time = crate::serial_test_lock();
+    let scenario = Team::built_in("paper-simulation").expect("scenario");
+    let emulator = start_emulator(&scenario);
+    let port = emulator.device_paths()[0].display().to_string();
+    let mut supervisor = Command::new(env!("CARGO_BIN_EXE_tracker-app"))
+        .args([
+            "calibrate",
+            "wheel-base",
+            "--port",
+            &port,
+            "--baud",
+            &BAUD.to_string(),
+        ])
+        .args(["--log-level", "warn"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("calibrate starts");
+    // Calibration runs under a supervisor too: its one child is the control loop.
+    let calibrating = control_loop_of(&supervisor);
+    // Its turns are position moves (C): the wheels' measured speeds show them.
+    let turning = || {
+        emulator
+            .with_world(|world| world.wheel_speeds(0))
+            .iter()
+            .any(|speed| speed.abs() > 1e-6)
+    };
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while !turning() {
+        assert!(Instant::now() < deadline, "the calibration never turned");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    signal(calibrating, "-KILL");
+    let killed = Instant::now();
+    while turning() {
+        assert!(
+            killed.elapsed() < Duration::from_secs(2),
+            "the wheels still turn {:?} after the calibration was killed",
+            killed.elapsed()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let stopped_after = killed.elapsed().as_secs_f64();
+    let (status, stderr) = finish(&mut supervisor, Duration::from_secs(15));
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("killed by signal 9")
+            && stderr.contains("stopped the wheels (the robot confirmed)"),
+        "{stderr}"
+    );
+    eprintln!(
+        "the supervisor stopped a killed calibration's wheels {stopped_after:.3} s after the kill"
+    );
+    emulator.shutdown();
+}
+
+#[test]
 fn probe_reports_versions_sensors_and_the_scan() {
     let scenario = Team::built_in("paper-simulation").expect("scenario");
     let emulator = start_emulator(&scenario);
