@@ -54,6 +54,10 @@ pub enum KheperaError {
         "the control loop found the supervisor frozen and took the port over: the supervisor left the port alone"
     )]
     Superseded,
+    #[error("stopped (Ctrl-C or a signal) while waiting for the robot")]
+    Cancelled,
+    #[error("the wait's budget ran out before the robot answered")]
+    OutOfTime,
     #[error("nothing came back at {baud} baud in {waited_ms} ms")]
     NoAnswer { baud: u32, waited_ms: u64 },
     /// Connecting: bytes came back, but not one line of a reply: a robot at another
@@ -81,7 +85,10 @@ impl robot::Error for KheperaError {
                 ErrorKind::InvalidArgument
             }
             KheperaError::RobotReset { .. } => ErrorKind::Protocol,
-            KheperaError::MoveTimeout { .. } | KheperaError::NoAnswer { .. } => ErrorKind::Timeout,
+            KheperaError::MoveTimeout { .. }
+            | KheperaError::NoAnswer { .. }
+            | KheperaError::OutOfTime => ErrorKind::Timeout,
+            KheperaError::Cancelled => ErrorKind::Other,
             KheperaError::NoReply { .. } => ErrorKind::Protocol,
         }
     }

@@ -21,5 +21,5 @@ pub use error::KheperaError;
 pub use guard::{BeatLine, LoopLine, NoLoopLine, SupervisorGuard, SupervisorLost, TakeOver};
 pub use link::{Link, LinkConfig, LinkStats};
 pub use relay::{RelayConfig, RelayReport, relay};
-pub use robot::{DEFAULT_WHEELS_REFRESH, KheperaConfig, KheperaRobot, Versions};
+pub use robot::{DEFAULT_WHEELS_REFRESH, FINAL_STOP_BUDGET, KheperaConfig, KheperaRobot, Versions};
 pub use transport::{HostClock, SerialTransport, SharedClock, StreamTransport, Transport};

@@ -2,6 +2,9 @@
 //! retries. What a line says is the protocol crate's business; this module only cuts
 //! the byte stream into lines at LF (dropping a CR before it).
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use tracker_core::time::{ReadClock, Span, Time};
 
 use khepera_protocol::boot::{BANNER_START, is_banner_line};
@@ -78,6 +81,9 @@ fn ms(millis: u64) -> Span {
 /// it is not ASCII).
 const OVERLONG_MARKER: &[u8] = &[0xFF, 0x00];
 
+/// The longest a wait goes on without a look at the link's cancel.
+pub const CANCEL_SLICE: Span = Span::from_millis(100);
+
 /// Characters' worth of wire time added to the slack for the quiet that ends a resync.
 const RESYNC_QUIET_CHARS: usize = 16;
 
@@ -135,6 +141,12 @@ pub struct Link<T: Transport> {
     /// How many settles the link has made: each marks with the next letter of
     /// [`MARKERS`].
     settles: usize,
+    /// Set (Ctrl-C, SIGTERM): every wait ends within [`CANCEL_SLICE`] with
+    /// [`KheperaError::Cancelled`], however long the time-outs are configured.
+    cancel: Option<Arc<AtomicBool>>,
+    /// No wait goes past this (a final stop's budget): reads then fail with
+    /// [`KheperaError::OutOfTime`].
+    hard_deadline: Option<Time>,
     pub stats: LinkStats,
 }
 
@@ -177,8 +189,20 @@ impl<T: Transport> Link<T> {
             timer: ReplyTimer::default(),
             answered_sent_at: None,
             settles: 0,
+            cancel: None,
+            hard_deadline: None,
             stats: LinkStats::default(),
         }
+    }
+
+    /// Makes every wait end soon after `cancel` is set (None: waits run their course).
+    pub fn set_cancel(&mut self, cancel: Option<Arc<AtomicBool>>) {
+        self.cancel = cancel;
+    }
+
+    /// Bounds every wait to end by `deadline` on the link's clock (None: no bound).
+    pub fn set_deadline(&mut self, deadline: Option<Time>) {
+        self.hard_deadline = deadline;
     }
 
     pub fn config(&self) -> &LinkConfig {
@@ -602,7 +626,32 @@ impl<T: Transport> Link<T> {
         self.write(bytes)
     }
 
+    /// Reads what comes within `timeout`, in slices of at most [`CANCEL_SLICE`] when
+    /// the link can be cancelled, and never past its hard deadline.
     fn read(&mut self, buf: &mut [u8], timeout: Span) -> Result<usize, KheperaError> {
+        let mut end = self.clock.now() + timeout;
+        if let Some(deadline) = self.hard_deadline {
+            if self.clock.now() >= deadline {
+                return Err(KheperaError::OutOfTime);
+            }
+            end = end.min(deadline);
+        }
+        let Some(cancel) = self.cancel.clone() else {
+            return self.read_once(buf, end - self.clock.now());
+        };
+        loop {
+            if cancel.load(Ordering::Relaxed) {
+                return Err(KheperaError::Cancelled);
+            }
+            let left = end - self.clock.now();
+            let n = self.read_once(buf, left.min(CANCEL_SLICE))?;
+            if n > 0 || self.clock.now() >= end {
+                return Ok(n);
+            }
+        }
+    }
+
+    fn read_once(&mut self, buf: &mut [u8], timeout: Span) -> Result<usize, KheperaError> {
         match self.transport.read_timeout(buf, timeout) {
             Ok(n) => {
                 self.stats.bytes_received += n as u64;
@@ -731,6 +780,8 @@ mod tests {
         /// When each write came, on the simulated clock.
         writes_at: Vec<Time>,
         clock: crate::transport::SharedClock,
+        /// Set this flag once the clock reaches this time (a Ctrl-C mid-wait).
+        cancel_at: Option<(Time, Arc<AtomicBool>)>,
     }
 
     impl Transport for Scripted {
@@ -762,6 +813,11 @@ mod tests {
                     _ => self.clock.advance(timeout),
                 }
             }
+            if let Some((at, flag)) = &self.cancel_at
+                && self.clock.now() >= *at
+            {
+                flag.store(true, Ordering::Relaxed);
+            }
             let n = buf.len().min(self.ready.len());
             buf[..n].copy_from_slice(&self.ready[..n]);
             self.ready.drain(..n);
@@ -788,6 +844,7 @@ mod tests {
             first_write: None,
             writes_at: Vec::new(),
             clock: crate::transport::SharedClock::new(),
+            cancel_at: None,
         };
         let config = LinkConfig {
             retries: 1,
@@ -797,6 +854,58 @@ mod tests {
         };
         let clock = transport.clock.clone();
         Link::new(transport, clock, config)
+    }
+
+    /// A robot that never answers, behind the longest waits a team file allows (5 s
+    /// of slack, 10 s of stall wait, 10 retries), and a stop asked at 3 s.
+    fn silent_link_at_the_ceilings(cancel: Option<Arc<AtomicBool>>) -> Link<Scripted> {
+        let mut link = link(&[]);
+        link.config = LinkConfig {
+            retries: 10,
+            reply_slack_ms: 5_000,
+            min_reply_slack_ms: 5_000,
+            stall_wait_ms: 10_000,
+            ..link.config
+        };
+        if let Some(flag) = &cancel {
+            link.transport.cancel_at = Some((Time::from_millis(3_000), flag.clone()));
+        }
+        link.set_cancel(cancel);
+        link
+    }
+
+    #[test]
+    fn a_cancel_ends_a_wait_within_a_slice_whatever_the_time_outs() {
+        let mut uncancelled = silent_link_at_the_ceilings(None);
+        let error = uncancelled
+            .transact(&Command::Versions)
+            .expect_err("silence");
+        assert!(matches!(error, KheperaError::Timeout { .. }), "{error}");
+        // The premise: uncancelled, the waits run for minutes.
+        assert!(
+            uncancelled.now() > Time::from_millis(60_000),
+            "{:?}",
+            uncancelled.now()
+        );
+
+        let flag = Arc::new(AtomicBool::new(false));
+        let mut link = silent_link_at_the_ceilings(Some(flag));
+        let error = link.transact(&Command::Versions).expect_err("cancelled");
+        assert!(matches!(error, KheperaError::Cancelled), "{error}");
+        assert!(
+            link.now() <= Time::from_millis(3_000) + CANCEL_SLICE,
+            "ended at {:?}",
+            link.now()
+        );
+    }
+
+    #[test]
+    fn a_deadline_bounds_every_wait() {
+        let mut link = silent_link_at_the_ceilings(None);
+        link.set_deadline(Some(Time::from_millis(1_000)));
+        let error = link.transact(&Command::SetSpeed { left: 0, right: 0 });
+        assert!(matches!(error, Err(KheperaError::OutOfTime)), "{error:?}");
+        assert_eq!(link.now(), Time::from_millis(1_000));
     }
 
     #[test]

@@ -82,6 +82,8 @@ pub enum HardwareError {
     Record(#[from] RecordError),
     #[error(transparent)]
     Journal(#[from] JournalError),
+    #[error("stopped (Ctrl-C or a signal) before the robot on {port} answered: nothing ran")]
+    StoppedConnecting { port: String },
     /// The loop's guard found the supervisor dead or frozen and stopped the wheels.
     #[error("{0}")]
     SupervisorLost(TakeOver),
@@ -209,14 +211,17 @@ pub fn run_hardware_with<T: Transport, C: Clock>(
     let id = run.robot_id;
     let robot_error = |source| HardwareError::Robot { id, source };
     let config = khepera_config(run.config, index, run.baud);
-    let mut robot = KheperaRobot::connect_on(transport, link_clock, config).map_err(|source| {
-        match supervisor_lost(run.guard, true) {
-            Some(taken) => HardwareError::SupervisorLost(taken),
-            None => HardwareError::Connect {
-                port: run.port.to_string(),
-                source: Box::new(source),
-            },
-        }
+    let cancel = Some(run.stop.clone());
+    let connected = KheperaRobot::connect_cancellable(transport, link_clock, config, cancel);
+    let mut robot = connected.map_err(|source| match supervisor_lost(run.guard, true) {
+        Some(taken) => HardwareError::SupervisorLost(taken),
+        None if matches!(source, KheperaError::Cancelled) => HardwareError::StoppedConnecting {
+            port: run.port.to_string(),
+        },
+        None => HardwareError::Connect {
+            port: run.port.to_string(),
+            source: Box::new(source),
+        },
     })?;
     let stale = match network.as_deref_mut() {
         None => robot.drain_radio(STALE_RADIO_DRAIN).map_err(robot_error)?,
@@ -273,7 +278,7 @@ pub fn run_hardware_with<T: Transport, C: Clock>(
     // frozen.
     let mut taken = supervisor_lost(run.guard, result.is_err());
     if taken.is_none() {
-        match robot.stop() {
+        match robot.stop_within(hal_khepera::FINAL_STOP_BUDGET) {
             Ok(()) => tracing::debug!("wheels stopped (the robot confirmed)"),
             Err(error) => tracing::warn!(
                 %error,

@@ -3,7 +3,10 @@
 
 use std::fmt::Write as _;
 
-use hal_khepera::{KheperaConfig, KheperaRobot, LinkConfig, Transport};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+use hal_khepera::{HostClock, KheperaConfig, KheperaRobot, LinkConfig, Transport};
 use khepera_protocol::CameraCommand;
 use tracker_core::bearing::BearingExtractor;
 use tracker_core::robot::{LinearCamera, Scan, Wheels};
@@ -16,10 +19,13 @@ const PLOT_ROWS: u8 = 8;
 /// Connects to the robot over `transport` (the supervisor's relay to its port, at
 /// `baud`), with a K213 acquisition period id to set if given. The robot's own radio
 /// id is not known here, so it never sends.
+///
+/// Every wait ends soon after `cancel` is set (Ctrl-C).
 pub fn connect<T: Transport>(
     transport: T,
     baud: u32,
     acquisition_period_id: Option<u8>,
+    cancel: Arc<AtomicBool>,
 ) -> Result<KheperaRobot<T>, HardwareError> {
     let config = KheperaConfig {
         link: LinkConfig {
@@ -29,7 +35,7 @@ pub fn connect<T: Transport>(
         acquisition_period_id,
         ..KheperaConfig::default()
     };
-    KheperaRobot::connect(transport, config)
+    KheperaRobot::connect_cancellable(transport, HostClock, config, Some(cancel))
         .map_err(|source| HardwareError::Robot { id: 0, source })
 }
 

@@ -203,6 +203,9 @@ impl<T: Transport> KheperaRobot<T> {
     }
 }
 
+/// The longest the stop a dropped robot sends may wait for its confirmation.
+pub const FINAL_STOP_BUDGET: Span = Span::from_millis(1000);
+
 impl<T: Transport> Drop for KheperaRobot<T> {
     fn drop(&mut self) {
         // Whatever ended the program, the wheels must not keep turning. A robot that
@@ -216,7 +219,7 @@ impl<T: Transport> Drop for KheperaRobot<T> {
             let _ = self.link.write_raw(&stop);
             return;
         }
-        if let Err(error) = self.stop() {
+        if let Err(error) = self.stop_within(FINAL_STOP_BUDGET) {
             tracing::warn!(%error, "could not stop the wheels on shutdown");
         }
     }

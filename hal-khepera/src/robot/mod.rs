@@ -1,5 +1,8 @@
 //! The `Robot` trait over a Khepera II serial link.
 
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
 use tracker_core::time::{ReadClock, Span, Time};
 
 use crate::transport::HostClock;
@@ -17,6 +20,8 @@ use crate::link::{Link, LinkConfig, LinkStats, describe};
 use crate::transport::Transport;
 
 mod capabilities;
+
+pub use capabilities::FINAL_STOP_BUDGET;
 
 /// Speed commands are clamped to the protocol crate's assumed firmware limit.
 pub const MAX_SPEED_UNITS: i16 = khepera_protocol::command::SPEED_LIMIT as i16;
@@ -142,6 +147,17 @@ impl<T: Transport> KheperaRobot<T> {
         clock: impl ReadClock + 'static,
         config: KheperaConfig,
     ) -> Result<Self, KheperaError> {
+        Self::connect_cancellable(transport, clock, config, None)
+    }
+
+    /// [`KheperaRobot::connect_on`], with every wait from the first (the connection's
+    /// own) ended soon after `cancel` is set ([`KheperaRobot::set_cancel`]).
+    pub fn connect_cancellable(
+        transport: T,
+        clock: impl ReadClock + 'static,
+        config: KheperaConfig,
+        cancel: Option<Arc<AtomicBool>>,
+    ) -> Result<Self, KheperaError> {
         if config.link.baud == 0 {
             return Err(KheperaError::InvalidArgument("baud rate 0".into()));
         }
@@ -171,6 +187,7 @@ impl<T: Transport> KheperaRobot<T> {
             wheel_commands_skipped: 0,
             scan_taken_at: None,
         };
+        robot.link.set_cancel(cancel);
         let (drained, banner) = robot.link.drain_boot(Span::from_millis(
             i64::try_from(robot.config.link.boot_drain_ms).unwrap_or(i64::MAX),
         ))?;
@@ -294,6 +311,23 @@ impl<T: Transport> KheperaRobot<T> {
     /// reset: its counters are zero).
     pub fn booted_at_connect(&self) -> bool {
         self.booted_at_connect
+    }
+
+    /// Makes every wait of the link end within [`crate::link::CANCEL_SLICE`] of
+    /// `cancel` being set ([`KheperaError::Cancelled`]): Ctrl-C ends a run at once
+    /// however long the team file's time-outs are.
+    pub fn set_cancel(&mut self, cancel: Arc<AtomicBool>) {
+        self.link.set_cancel(Some(cancel));
+    }
+
+    /// Stops the wheels within `budget` on the link's clock (a cancel no longer
+    /// applies: this is the stop a cancelled run still owes).
+    pub fn stop_within(&mut self, budget: Span) -> Result<(), KheperaError> {
+        self.link.set_cancel(None);
+        self.link.set_deadline(Some(self.link.now() + budget));
+        let stopped = self.stop();
+        self.link.set_deadline(None);
+        stopped
     }
 
     /// Drops the robot without the stop a drop sends: for a loop whose guard already

@@ -70,7 +70,9 @@ pub fn run(cli: &RunArgs) -> Result<(), Failure> {
     let started = Instant::now();
     // From here on, a supervisor that dies or freezes has the wheels stopped by this
     // process.
-    let LoopEnds { transport, guard } = supervised::connect_loop(
+    let LoopEnds {
+        transport, guard, ..
+    } = supervised::connect_loop(
         relay,
         cli.loop_side.guard.as_deref(),
         config.link_timing().watchdog,

@@ -9,7 +9,6 @@ use std::sync::atomic::AtomicBool;
 
 use hal_khepera::{KheperaRobot, LinkConfig, StreamTransport, SupervisorGuard};
 use runner::supervisor::{self, SupervisorError};
-use tracker_core::robot::Wheels as _;
 use tracker_core::time::Span;
 
 use super::{Failure, stop_on_ctrl_c};
@@ -92,6 +91,8 @@ pub struct LoopEnds {
     pub transport: StreamTransport,
     /// None when the supervisor passed no `--guard`.
     pub guard: Option<SupervisorGuard>,
+    /// Set by Ctrl-C, SIGTERM, or the guard when it takes the port over.
+    pub stop: Arc<AtomicBool>,
 }
 
 /// Connects the control loop to its supervisor (`relay`), and starts its guard, which
@@ -103,7 +104,7 @@ pub fn connect_loop(
     stop: Arc<AtomicBool>,
 ) -> Result<LoopEnds, Failure> {
     let guard = guard
-        .map(|spec| supervisor::watch_supervisor(spec, watchdog, stop))
+        .map(|spec| supervisor::watch_supervisor(spec, watchdog, stop.clone()))
         .transpose()
         .map_err(|e| Failure::Runtime(e.into()))?;
     let transport = StreamTransport::connect(relay).map_err(|error| {
@@ -112,7 +113,11 @@ pub fn connect_loop(
             relay.display()
         ))
     })?;
-    Ok(LoopEnds { transport, guard })
+    Ok(LoopEnds {
+        transport,
+        guard,
+        stop,
+    })
 }
 
 /// Connects to the robot through `ends` (with a K213 acquisition period id to set if
@@ -124,9 +129,13 @@ pub fn on_robot<R>(
     acquisition_period_id: Option<u8>,
     work: impl FnOnce(&mut KheperaRobot<StreamTransport>) -> Result<R, Failure>,
 ) -> Result<R, Failure> {
-    let LoopEnds { transport, guard } = ends;
+    let LoopEnds {
+        transport,
+        guard,
+        stop,
+    } = ends;
     let guard = guard.as_ref();
-    let mut robot = match runner::probe::connect(transport, baud, acquisition_period_id) {
+    let mut robot = match runner::probe::connect(transport, baud, acquisition_period_id, stop) {
         Ok(robot) => robot,
         Err(e) if e.is_bad_input() => return Err(blame(guard, Failure::BadInput(e.into()))),
         Err(e) => return Err(blame(guard, Failure::Runtime(e.into()))),
@@ -134,7 +143,7 @@ pub fn on_robot<R>(
     let done = work(&mut robot).map_err(|failure| blame(guard, failure));
     let taken = guard.and_then(SupervisorGuard::took_over);
     if taken.is_none()
-        && let Err(error) = robot.stop()
+        && let Err(error) = robot.stop_within(hal_khepera::FINAL_STOP_BUDGET)
     {
         tracing::warn!(%error, "could not confirm that the wheels stopped (the supervisor tries again)");
     }

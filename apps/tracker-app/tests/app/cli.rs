@@ -551,3 +551,94 @@ fn rehearse_runs_the_seeds_and_refuses_bad_faults() {
         stderr(&bad)
     );
 }
+
+#[test]
+fn ctrl_c_ends_the_longest_waits_a_team_file_allows_within_a_second() {
+    // Every wait at its ceiling: 5 s of reply slack, 10 s of stall wait, 10 retries.
+    // Connecting to a robot that never answers then waits about 15 s once the short
+    // first attempts fail.
+    let team = r#"name = "longest-waits"
+
+[[robots]]
+id = 1
+role = "left"
+start = { x_m = 0.0, y_m = 0.0, heading_rad = 0.0 }
+
+[[robots]]
+id = 2
+role = "right"
+start = { x_m = 0.3, y_m = 0.0, heading_rad = 0.0 }
+
+[tracker]
+control_period_s = 0.5
+
+[link]
+reply_slack_ms = 5000
+min_reply_slack_ms = 5000
+stall_wait_ms = 10000
+retries = 10
+camera_read = "brightest"
+"#;
+    let dir = tempfile::tempdir().expect("temp dir");
+    let config = write(dir.path(), "team.toml", team);
+    let (_master, slave) = khepera_firmware::emulator::pty_pair().expect("a pseudo-terminal");
+    let port = serialport::SerialPort::name(&slave).expect("the pty has a name");
+    let mut supervisor = Command::new(env!("CARGO_BIN_EXE_tracker-app"))
+        .args([
+            "--backend",
+            "khepera",
+            "--config",
+            &config,
+            "--robot-id",
+            "1",
+        ])
+        .args(["--port", &port, "--baud", "38400", "--output"])
+        .arg(dir.path().join("out"))
+        .arg("--journal")
+        .arg(dir.path().join("journal"))
+        .env_remove("RUST_LOG")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("tracker-app starts");
+    // Into the long wait (the short attempts take about 2.5 s).
+    std::thread::sleep(std::time::Duration::from_secs(4));
+    assert!(
+        supervisor.try_wait().expect("waits").is_none(),
+        "still connecting"
+    );
+    // SIGINT to the supervisor alone, as `kill -INT` would: it passes it on.
+    let signalled = std::time::Instant::now();
+    let sent = Command::new("kill")
+        .args(["-INT", &supervisor.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(sent.success());
+    let status = loop {
+        if let Some(status) = supervisor.try_wait().expect("waits") {
+            break status;
+        }
+        assert!(
+            signalled.elapsed() < std::time::Duration::from_secs(10),
+            "still running 10 s after SIGINT"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    };
+    let ended_after = signalled.elapsed().as_secs_f64();
+    let mut said = String::new();
+    if let Some(mut pipe) = supervisor.stderr.take() {
+        use std::io::Read as _;
+        let _ = pipe.read_to_string(&mut said);
+    }
+    assert_eq!(status.code(), Some(1), "{said}");
+    assert!(
+        said.contains("stopped (Ctrl-C or a signal) before the robot on"),
+        "{said}"
+    );
+    // Within a second, with a margin for a loaded machine.
+    assert!(
+        ended_after < 1.5,
+        "ended {ended_after:.2} s after SIGINT: {said}"
+    );
+    eprintln!("ended {ended_after:.2} s after SIGINT");
+}
