@@ -46,7 +46,12 @@ pub const TRUTH_PERIOD: Duration = Duration::from_millis(100);
 /// One rehearsal: the team, its seed and faults, for how long.
 #[derive(Clone)]
 pub struct Rehearsal<'a> {
+    /// The team file the robots' processes read.
     pub team: &'a Team,
+    /// The scenario whose world the emulator runs (the team file itself when it has a
+    /// world; khepera-emu's default scenario when it has none): its robots' true start
+    /// poses and the target's path, which the team file may not know.
+    pub world: &'a Team,
     pub seed: u64,
     pub baud: u32,
     /// World time to run, from when the world starts.
@@ -170,6 +175,10 @@ pub type SinkFactory<'a> = dyn Fn(&Header) -> Result<Box<dyn RunSink>, OutputErr
 /// Why a rehearsal could not start.
 #[derive(Debug, Error)]
 pub enum RehearsalError {
+    #[error(
+        "the team file's robots {team:?} are not the world's {world:?}: the emulator presents the world's robots"
+    )]
+    Robots { team: Vec<u8>, world: Vec<u8> },
     #[error("the rehearsal's world: {0}")]
     World(#[from] TeamError),
     #[error("a robot's run: {0}")]
@@ -180,7 +189,15 @@ pub enum RehearsalError {
 /// time.
 pub fn rehearse(rehearsal: &Rehearsal<'_>) -> Result<RehearsalOutcome, RehearsalError> {
     let team = rehearsal.team;
-    let world = team.build_world(rehearsal.seed)?;
+    let world_ids: Vec<u8> = rehearsal.world.robots.iter().map(|r| r.id).collect();
+    let team_ids: Vec<u8> = team.robots.iter().map(|r| r.id).collect();
+    if world_ids != team_ids {
+        return Err(RehearsalError::Robots {
+            team: team_ids,
+            world: world_ids,
+        });
+    }
+    let world = rehearsal.world.build_world(rehearsal.seed)?;
     let line = Arc::new(Line::new(world, None, world_duration(rehearsal)));
     // Each robot's outputs, opened before anything runs so a bad directory stops it.
     let mut outputs = Vec::with_capacity(team.robots.len());
@@ -252,7 +269,7 @@ fn run_robot(
         inbox: TimedInbox::new(),
         char_time: char_time(rehearsal.baud),
     };
-    let path = team.target_path().ok().cloned();
+    let path = rehearsal.world.target_path().ok().cloned();
     let world_line = Arc::clone(line);
     let own = team.tracker(index).config().estimator.clone();
     let own_window = team.timing(index).estimator_window;
@@ -715,6 +732,7 @@ mod tests {
         let team = emulator_pair();
         rehearse(&Rehearsal {
             team: &team,
+            world: &team,
             seed,
             baud: 38_400,
             duration: Span::from_secs_f64(duration_s).expect("a test duration"),

@@ -23,6 +23,14 @@ pub struct Args {
     /// A scenario shipped with the program, by name, instead.
     #[arg(long, value_name = "NAME", default_value = DEFAULT_SCENARIO, conflicts_with = "config")]
     pub scenario: String,
+    /// The emulator's world, as `khepera-emu --config FILE` runs it [default: the team
+    /// file's own world; for a team file without a [target], the emulator's default
+    /// scenario, as `khepera-emu` without --config runs it].
+    #[arg(long, value_name = "FILE", conflicts_with = "world")]
+    pub world_config: Option<PathBuf>,
+    /// The emulator's world, as `khepera-emu --scenario NAME` runs it.
+    #[arg(long, value_name = "NAME")]
+    pub world: Option<String>,
     /// Seed of the first run (the world's and the faults'); run k uses seed + k.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -85,6 +93,19 @@ pub struct Args {
 
 pub fn run(args: &Args) -> Result<(), Failure> {
     let team = load_team(args.config.as_deref(), &args.scenario)?;
+    let world = match (&args.world_config, &args.world) {
+        (Some(path), _) => load_team(Some(path), DEFAULT_SCENARIO)?,
+        (None, Some(name)) => load_team(None, name)?,
+        // As the emulator: a team file that does not say how the target moves runs in
+        // khepera-emu's default world.
+        (None, None) if team.target_path().is_err() => {
+            eprintln!(
+                "the team file has no [target]: rehearsing in the {DEFAULT_SCENARIO} world, as khepera-emu runs without --config (--world NAME or --world-config FILE to choose)"
+            );
+            load_team(None, DEFAULT_SCENARIO)?
+        }
+        (None, None) => team.clone(),
+    };
     let duration = match team_file::check_duration(args.duration) {
         Ok(span) if args.duration <= 3600.0 => span,
         _ => {
@@ -134,6 +155,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         };
         let outcome = rehearsal::rehearse(&Rehearsal {
             team: &team,
+            world: &world,
             seed,
             baud: args.baud,
             duration,

@@ -80,7 +80,7 @@ impl Default for FilterConfig {
             manoeuvre_acceleration_density: 1.0e-4,
             mode_switch_rate_per_s: 0.1,
             initial_speed_sigma_mps: 0.05,
-            lag_s: 2.5,
+            lag_s: 4.0,
             gate_sigmas: 4.0,
             initial_covariance_scale: 2.0,
             turn_rate_rad_s: 0.05,
@@ -1508,7 +1508,11 @@ mod tests {
 
     #[test]
     fn bearings_older_than_the_window_are_folded_and_one_at_the_fold_is_still_taken() {
-        let config = FilterConfig::default();
+        // A window shorter than the run, whatever the default.
+        let config = FilterConfig {
+            lag_s: 2.5,
+            ..FilterConfig::default()
+        };
         let mut filter = started_filter(config);
         run(&mut filter, 3.0, &mut Noise(17));
         // Two more bearings between the cycles, so the window's new edges fall between

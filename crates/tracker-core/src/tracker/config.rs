@@ -159,7 +159,7 @@ impl Default for TrackerConfig {
             range_gate_factor: 1.2,
             lost_bearing_error_limit_rad: 0.3,
             max_clock_skew_s: 1.0,
-            max_frame_age_s: 2.5,
+            max_frame_age_s: 4.0,
             replay_window_s: 2.0,
             restart_silence_s: 3.0,
             max_teammate_speed_mps: 1.0,
