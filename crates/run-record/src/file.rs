@@ -12,10 +12,12 @@
 //! program handles (completed, stopped, failed) closes the record with an end frame
 //! ([`End`]); a record without one was cut short (killed, crashed, a full disk).
 //!
-//! So the reader tells apart a record that is whole, one cut short (it reads up to the
-//! last whole block and says so), one that was changed (a block fails its checksum),
-//! and one with blocks missing, repeated or spliced from another record (out of
-//! sequence, or entries after the end).
+//! So the reader ([`read`]) tells apart a record that is whole, one cut short (it reads
+//! up to the last whole block and says when it ended), one that was changed (a block
+//! fails its checksum: it is skipped to the next good block of the record), one with
+//! blocks missing, repeated or spliced from another record, bytes after the end, and
+//! entries out of time order; it reads what is good and says the rest in its
+//! [`RecordStatus`](crate::RecordStatus).
 //!
 //! Formats 1 to 4 (read still): `KTREC\0\0\x01`, then one frame per entry, the
 //! entry's length (4 bytes) then the entry, with no checksum and no end.
@@ -23,14 +25,17 @@
 //! Formats 1 to 5 hold the entries of [`legacy`] (events with their reasons as text);
 //! format 6 holds today's, with the tracker's events as it typed them.
 
+mod read;
+
 use std::fs::File;
-use std::io::{BufReader, ErrorKind, Read, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crc::{CRC_32_ISCSI, CRC_64_ECMA_182, Crc};
 use serde::{Deserialize, Serialize};
 
-use crate::{Entry, FORMAT_VERSION, Header, Sink, legacy};
+use crate::{Entry, FORMAT_VERSION, Sink};
+pub use read::{RecordReader, read_record, read_record_checked};
 
 /// The oldest record format this program still reads.
 const OLDEST_READABLE_FORMAT: u32 = 1;
@@ -104,23 +109,6 @@ pub enum RecordError {
     Version { path: PathBuf, found: u32 },
     #[error("{path}: the record has no header entry")]
     NoHeader { path: PathBuf },
-    #[error(
-        "{path}: block {index} at byte {offset} fails its checksum: the file was changed after it was written"
-    )]
-    Checksum {
-        path: PathBuf,
-        index: u64,
-        offset: u64,
-    },
-    #[error(
-        "{path}: block {found} at byte {offset}, where block {expected} of this record belongs: blocks are missing, repeated or from another record"
-    )]
-    OutOfSequence {
-        path: PathBuf,
-        found: u64,
-        expected: u64,
-        offset: u64,
-    },
     #[error(
         "{path}: entries follow the record's end at byte {offset}: another record's entries were appended"
     )]
@@ -344,314 +332,10 @@ impl Drop for RecordWriter {
     }
 }
 
-/// Reads entries back, one at a time.
-pub struct RecordReader<R> {
-    path: PathBuf,
-    input: R,
-    /// Formats 1 to 4: one frame per entry, no blocks.
-    legacy: bool,
-    /// Formats 1 to 5: the entries of [`legacy`].
-    earlier_entries: bool,
-    /// Where the next unread byte of the file is.
-    offset: u64,
-    index: u64,
-    buffer: Vec<u8>,
-    /// The current block's payload and how far into it the entries have been read.
-    block: Vec<u8>,
-    in_block: usize,
-    /// The next block's index, and the record's id (from its first block).
-    next_block: u64,
-    id: Option<u64>,
-    /// Set when the file ended inside a frame or a block: the run was cut short.
-    truncated: bool,
-    end: Option<End>,
-}
-
-impl RecordReader<BufReader<File>> {
-    pub fn open(path: &Path) -> Result<Self, RecordError> {
-        let file = File::open(path).map_err(|source| RecordError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        RecordReader::new(path, BufReader::new(file))
-    }
-}
-
-impl<R: Read> RecordReader<R> {
-    /// Reads and checks the magic bytes; `path` names the source in errors.
-    pub fn new(path: &Path, mut input: R) -> Result<Self, RecordError> {
-        let mut magic = [0u8; 8];
-        match input.read_exact(&mut magic) {
-            Ok(()) if magic[..7] == MAGIC[..7] => {}
-            Ok(()) => {
-                return Err(RecordError::NotARecord {
-                    path: path.to_path_buf(),
-                });
-            }
-            Err(e) if e.kind() == ErrorKind::UnexpectedEof => {
-                return Err(RecordError::NotARecord {
-                    path: path.to_path_buf(),
-                });
-            }
-            Err(source) => {
-                return Err(RecordError::Io {
-                    path: path.to_path_buf(),
-                    source,
-                });
-            }
-        }
-        let found = u32::from(magic[7]);
-        let legacy = magic[7] == LEGACY_FRAMING;
-        let blocks = (FIRST_BLOCK_FORMAT..=FORMAT_VERSION).contains(&found);
-        if !(legacy || blocks) || found < OLDEST_READABLE_FORMAT {
-            return Err(RecordError::Version {
-                path: path.to_path_buf(),
-                found,
-            });
-        }
-        Ok(Self {
-            path: path.to_path_buf(),
-            input,
-            legacy,
-            earlier_entries: found < FORMAT_VERSION,
-            offset: MAGIC.len() as u64,
-            index: 0,
-            buffer: Vec::new(),
-            block: Vec::new(),
-            in_block: 0,
-            next_block: 0,
-            id: None,
-            truncated: false,
-            end: None,
-        })
-    }
-
-    /// Whether the file ended in the middle of an entry or a block (a run killed while
-    /// writing).
-    pub fn truncated(&self) -> bool {
-        self.truncated
-    }
-
-    /// The record's end, once read: None before it, or for a record cut short (or of
-    /// formats 1 to 4, which have none).
-    pub fn end(&self) -> Option<&End> {
-        self.end.as_ref()
-    }
-
-    /// Whether the record was cut short: it ended inside a frame or a block, or (from
-    /// format 5) it has no end. Meaningful once every entry was read.
-    pub fn cut_short(&self) -> bool {
-        self.truncated || (!self.legacy && self.end.is_none())
-    }
-
-    fn corrupt(&self, reason: String) -> RecordError {
-        RecordError::Corrupt {
-            path: self.path.clone(),
-            index: self.index,
-            offset: self.offset,
-            reason,
-        }
-    }
-
-    /// Reads `len` bytes into the buffer; returns how many there were (fewer only at
-    /// the end of the input).
-    fn fill(&mut self, len: usize) -> Result<usize, RecordError> {
-        self.buffer.resize(len, 0);
-        let mut filled = 0;
-        while filled < len {
-            match self.input.read(&mut self.buffer[filled..]) {
-                Ok(0) => return Ok(filled),
-                Ok(n) => filled += n,
-                Err(e) if e.kind() == ErrorKind::Interrupted => {}
-                Err(source) => {
-                    return Err(RecordError::Io {
-                        path: self.path.clone(),
-                        source,
-                    });
-                }
-            }
-        }
-        Ok(filled)
-    }
-
-    /// The next entry; None at the end (see [`truncated`](Self::truncated) and
-    /// [`end`](Self::end)).
-    pub fn next_entry(&mut self) -> Result<Option<Entry>, RecordError> {
-        if self.truncated {
-            return Ok(None);
-        }
-        if self.legacy {
-            return self.next_legacy_entry();
-        }
-        loop {
-            if self.in_block < self.block.len() {
-                return self.next_frame_in_block();
-            }
-            if !self.next_block()? {
-                return Ok(None);
-            }
-        }
-    }
-
-    /// Reads the next block into `block`; false at the end of the file.
-    fn next_block(&mut self) -> Result<bool, RecordError> {
-        let got = self.fill(BLOCK_HEAD_BYTES)?;
-        if got < BLOCK_HEAD_BYTES {
-            // No byte of a block is a clean end of the file; some bytes of one is not.
-            self.truncated = got > 0;
-            return Ok(false);
-        }
-        if self.end.is_some() {
-            return Err(RecordError::AfterEnd {
-                path: self.path.clone(),
-                offset: self.offset,
-            });
-        }
-        let head: [u8; BLOCK_HEAD_BYTES] = self.buffer[..BLOCK_HEAD_BYTES]
-            .try_into()
-            .map_err(|_| self.corrupt("a short block head".into()))?;
-        let word =
-            |at: usize| u32::from_le_bytes([head[at], head[at + 1], head[at + 2], head[at + 3]]);
-        let (length, index, checksum) = (word(0), u64::from(word(4)), word(16));
-        let mut id = [0u8; 8];
-        id.copy_from_slice(&head[8..16]);
-        let id = u64::from_le_bytes(id);
-        if length == 0 || length > MAX_BLOCK_BYTES {
-            return Err(self.corrupt(format!("length {length} is not a block's")));
-        }
-        if index != self.next_block || self.id.is_some_and(|first| first != id) {
-            return Err(RecordError::OutOfSequence {
-                path: self.path.clone(),
-                found: index,
-                expected: self.next_block,
-                offset: self.offset,
-            });
-        }
-        if self.fill(length as usize)? < length as usize {
-            self.truncated = true;
-            return Ok(false);
-        }
-        if block_checksum(&head[4..16], &self.buffer) != checksum {
-            return Err(RecordError::Checksum {
-                path: self.path.clone(),
-                index,
-                offset: self.offset,
-            });
-        }
-        self.id = Some(id);
-        self.next_block += 1;
-        self.offset += (BLOCK_HEAD_BYTES + length as usize) as u64;
-        std::mem::swap(&mut self.block, &mut self.buffer);
-        self.in_block = 0;
-        Ok(true)
-    }
-
-    /// The next frame of the current block: an entry, or the record's end.
-    fn next_frame_in_block(&mut self) -> Result<Option<Entry>, RecordError> {
-        if self.end.is_some() {
-            return Err(RecordError::AfterEnd {
-                path: self.path.clone(),
-                offset: self.offset,
-            });
-        }
-        let rest = &self.block[self.in_block..];
-        let length = match rest {
-            [a, b, c, d, ..] => u32::from_le_bytes([*a, *b, *c, *d]) as usize,
-            _ => return Err(self.corrupt("a frame cut inside its block".into())),
-        };
-        let Some(frame) = rest.get(4..4 + length).filter(|f| !f.is_empty()) else {
-            return Err(self.corrupt(format!("length {length} is not a frame's")));
-        };
-        let (kind, value) = (frame[0], &frame[1..]);
-        self.in_block += 4 + length;
-        match kind {
-            ENTRY_FRAME => {
-                let entry = if self.earlier_entries {
-                    postcard::from_bytes::<legacy::Entry>(value).map(Entry::from)
-                } else {
-                    postcard::from_bytes::<Entry>(value)
-                }
-                .map_err(|e| self.corrupt(e.to_string()))?;
-                self.index += 1;
-                Ok(Some(entry))
-            }
-            END_FRAME => {
-                let end: End =
-                    postcard::from_bytes(value).map_err(|e| self.corrupt(e.to_string()))?;
-                if self.in_block < self.block.len() {
-                    return Err(RecordError::AfterEnd {
-                        path: self.path.clone(),
-                        offset: self.offset,
-                    });
-                }
-                // Nothing may follow the end: a byte more is another run's, or a copy.
-                if self.fill(1)? > 0 {
-                    return Err(RecordError::AfterEnd {
-                        path: self.path.clone(),
-                        offset: self.offset,
-                    });
-                }
-                self.end = Some(end);
-                Ok(None)
-            }
-            other => Err(self.corrupt(format!("frame kind {other} is not a record's"))),
-        }
-    }
-
-    /// Formats 1 to 4: the next frame of the file, an entry.
-    fn next_legacy_entry(&mut self) -> Result<Option<Entry>, RecordError> {
-        let got = self.fill(4)?;
-        if got < 4 {
-            // No byte of a length is a clean end; some bytes of one is not.
-            self.truncated = got > 0;
-            return Ok(None);
-        }
-        let length = u32::from_le_bytes([
-            self.buffer[0],
-            self.buffer[1],
-            self.buffer[2],
-            self.buffer[3],
-        ]);
-        if length == 0 || length > MAX_ENTRY_BYTES {
-            return Err(self.corrupt(format!("length {length} is not an entry's")));
-        }
-        if self.fill(length as usize)? < length as usize {
-            self.truncated = true;
-            return Ok(None);
-        }
-        let entry: legacy::Entry =
-            postcard::from_bytes(&self.buffer).map_err(|e| self.corrupt(e.to_string()))?;
-        self.offset += 4 + u64::from(length);
-        self.index += 1;
-        Ok(Some(entry.into()))
-    }
-
-    /// The header, which must be the first entry.
-    pub fn header(&mut self) -> Result<Header, RecordError> {
-        match self.next_entry()? {
-            Some(Entry::Header(header)) => Ok(header),
-            _ => Err(RecordError::NoHeader {
-                path: self.path.clone(),
-            }),
-        }
-    }
-}
-
-/// Reads a whole record: the header, every entry after it into `sink`, and whether the
-/// record was cut short ([`RecordReader::cut_short`]).
-pub fn read_record(path: &Path, sink: &mut impl Sink) -> Result<(Header, bool), RecordError> {
-    let mut reader = RecordReader::open(path)?;
-    let header = reader.header()?;
-    while let Some(entry) = reader.next_entry()? {
-        sink.record(&entry)?;
-    }
-    Ok((header, reader.cut_short()))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{Event, Happening, Truth};
+    use crate::{Event, Happening, Header, Truth, legacy};
     use tracker_core::time::{Span, Time};
     use tracker_core::tracker::TrackerEvent;
 
@@ -773,15 +457,15 @@ mod tests {
             let mut flipped = bytes.clone();
             flipped[bit / 8] ^= 1 << (bit % 8);
             std::fs::write(&path, &flipped).expect("write");
-            // An error, or a record that says it was cut short: never a whole one.
-            if let Ok((_, _, cut_short)) = read(&path) {
-                assert!(cut_short, "bit {bit} flipped reads as a whole record");
+            // An error, or a record that says what is wrong with it: never a whole one.
+            if let Ok((_, status)) = read_record_checked(&path, &mut Vec::new()) {
+                assert!(!status.is_complete(), "bit {bit} flipped reads as whole");
             }
         }
     }
 
     #[test]
-    fn blocks_repeated_spliced_or_after_the_end_are_refused() {
+    fn blocks_repeated_spliced_or_after_the_end_are_skipped_and_reported() {
         let dir = tempfile::tempdir().expect("tempdir");
         let path = dir.path().join(RECORD_FILE);
         write(&path);
@@ -790,8 +474,21 @@ mod tests {
         let mut twice = bytes.clone();
         twice.extend_from_slice(&bytes[MAGIC.len()..]);
         std::fs::write(&path, &twice).expect("write");
-        let error = read(&path).expect_err("entries after the end");
-        assert!(matches!(error, RecordError::AfterEnd { .. }), "{error}");
+        let (_, status) = read_record_checked(&path, &mut Vec::new()).expect("read");
+        assert!(
+            matches!(
+                status.damage.as_slice(),
+                [crate::Damage {
+                    kind: crate::DamageKind::AfterEnd,
+                    ..
+                }]
+            ),
+            "{status:?}"
+        );
+        assert!(
+            status.to_string().contains("after the record's end"),
+            "{status}"
+        );
         // This record's first block, then another record's second.
         let first_len = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize;
         let second_at = MAGIC.len() + BLOCK_HEAD_BYTES + first_len;
@@ -814,12 +511,14 @@ mod tests {
         let mut spliced = bytes[..second_at].to_vec();
         spliced.extend_from_slice(&other_bytes[MAGIC.len() + BLOCK_HEAD_BYTES + other_first..]);
         std::fs::write(&path, &spliced).expect("write");
-        let error = read(&path).expect_err("another record's block");
+        let mut back = Vec::new();
+        let (_, status) = read_record_checked(&path, &mut back).expect("read");
         assert!(
-            matches!(error, RecordError::OutOfSequence { .. }),
-            "{error}"
+            back.is_empty(),
+            "the other record's entries are not read: {back:?}"
         );
-        assert!(error.to_string().contains("another record"), "{error}");
+        assert!(!status.is_complete());
+        assert!(status.to_string().contains("another record"), "{status}");
     }
 
     #[test]

@@ -13,11 +13,14 @@ mod expectation;
 pub mod file;
 pub mod legacy;
 mod sink;
+pub mod status;
 
 pub use dir::OutputError;
 pub use entry::*;
 pub use expectation::Expectation;
 pub use file::{
     End, RECORD_FILE, RecordError, RecordReader, RecordWriter, RunOutcome, read_record,
+    read_record_checked,
 };
 pub use sink::{RunSink, Sink, Tee};
+pub use status::{Damage, DamageKind, Ending, RecordStatus};
