@@ -5,9 +5,10 @@ use std::path::{Path, PathBuf};
 
 use crate::foxglove::McapExport;
 use eval::metrics::{Summary, SummaryBuilder};
+use eval::outcome::{Outcome, RecordCheck};
 pub use eval::write_summary;
 use run_record::csv::{CsvExport, Layout};
-use run_record::{Entry, Header, RecordError, RecordWriter, Sink};
+use run_record::{Entry, Header, RecordError, RecordWriter, RunOutcome, Sink};
 
 pub use run_record::dir::*;
 
@@ -30,6 +31,10 @@ pub struct RunOutputs {
     /// The wide and the long CSV.
     csv: Option<(FileCsv, FileCsv)>,
     mcap: Option<McapExport>,
+    /// How the run closed its outputs, once it did; the record's end written or why not.
+    closed: Option<(RunOutcome, Result<(), String>)>,
+    /// The first write of the record that failed: the record ends there.
+    record_failed: Option<String>,
 }
 
 impl RunOutputs {
@@ -46,10 +51,10 @@ impl RunOutputs {
             path: config_path.clone(),
             reason: e.to_string(),
         })?;
-        std::fs::write(&config_path, text).map_err(|e| OutputError::Write {
-            path: config_path,
-            reason: e.to_string(),
-        })?;
+        write_whole(&config_path, text.as_bytes())?;
+        // Until the run ends, its summary says that it has not: a killed run leaves
+        // that, and the room it takes is there for the last summary on a full disk.
+        eval::reserve_summary(dir)?;
         let csv = if exports.csv {
             Some((
                 CsvExport::create(&dir.join(WIDE_CSV_FILE), Layout::Wide, &header.robot_ids)?,
@@ -69,19 +74,42 @@ impl RunOutputs {
             summary: SummaryBuilder::new(header.expectation.clone(), header.robot_ids.clone()),
             csv,
             mcap,
+            closed: None,
+            record_failed: None,
         })
     }
 
     /// Flushes everything and writes the summary of what was recorded (also after a
-    /// failed run: the summary covers the cycles that ran).
+    /// failed run: the summary covers the cycles that ran, and says how the run ended
+    /// and whether its record is whole). The summary is written even when an export
+    /// fails to flush; that error is returned after it.
     pub fn finish(mut self) -> Result<Summary, OutputError> {
-        self.flush()?;
-        if let Some(mcap) = self.mcap.take() {
-            mcap.finish()?;
-        }
-        let summary = self.summary.finish();
+        let flushed = self.flush().map_err(OutputError::from);
+        let flushed = match self.mcap.take() {
+            Some(mcap) => flushed.and(mcap.finish().map_err(OutputError::from)),
+            None => flushed,
+        };
+        let mut summary = self.summary.finish();
+        let (outcome, ended) = match self.closed.take() {
+            Some((outcome, ended)) => (Outcome::from(&outcome), ended),
+            None => (
+                Outcome::Failed("the run did not close its outputs".into()),
+                Err("the run did not end its record".into()),
+            ),
+        };
+        let ended = match self.record_failed.take() {
+            Some(why) => Err(why),
+            None => ended,
+        };
+        summary.outcome = Some(match (outcome, &ended) {
+            // A run that completed but whose record could not be ended did not succeed.
+            (Outcome::Failed(why), _) => Outcome::Failed(why),
+            (_, Err(why)) => Outcome::Failed(why.clone()),
+            (outcome, Ok(())) => outcome,
+        });
+        summary.record = Some(RecordCheck::written(ended));
         write_summary(&self.dir, &summary)?;
-        Ok(summary)
+        flushed.map(|()| summary)
     }
 }
 
@@ -93,7 +121,10 @@ impl run_record::RunSink for RunOutputs {
 
 impl Sink for RunOutputs {
     fn record(&mut self, entry: &Entry) -> Result<(), RecordError> {
-        self.record.record(entry)?;
+        if let Err(error) = self.record.record(entry) {
+            self.record_failed.get_or_insert_with(|| error.to_string());
+            return Err(error);
+        }
         self.summary.record(entry)?;
         if let Some((wide, long)) = &mut self.csv {
             wide.record(entry)?;
@@ -106,7 +137,10 @@ impl Sink for RunOutputs {
     }
 
     fn flush(&mut self) -> Result<(), RecordError> {
-        self.record.flush()?;
+        if let Err(error) = self.record.flush() {
+            self.record_failed.get_or_insert_with(|| error.to_string());
+            return Err(error);
+        }
         if let Some((wide, long)) = &mut self.csv {
             wide.flush()?;
             long.flush()?;
@@ -117,9 +151,11 @@ impl Sink for RunOutputs {
         Ok(())
     }
 
-    fn close(&mut self, outcome: &run_record::RunOutcome) -> Result<(), RecordError> {
-        self.flush()?;
-        self.record.close(outcome)
+    fn close(&mut self, outcome: &RunOutcome) -> Result<(), RecordError> {
+        let closed = self.flush().and_then(|()| self.record.close(outcome));
+        let ended = closed.as_ref().map(|_| ()).map_err(ToString::to_string);
+        self.closed = Some((outcome.clone(), ended));
+        closed
     }
 }
 
@@ -181,8 +217,12 @@ pub fn export(path: &Path, exports: Exports) -> Result<Vec<PathBuf>, OutputError
     if let Some(mcap) = mcap {
         mcap.finish()?;
     }
-    if reader.truncated() {
-        tracing::warn!("the record ends inside an entry: the run was cut short");
+    let status = reader.status();
+    if !status.is_complete() {
+        eprintln!(
+            "warning: {}: {status}; the exports hold what it holds",
+            record.display()
+        );
     }
     Ok(files)
 }

@@ -76,6 +76,12 @@ pub struct RobotSummary {
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Summary {
+    /// How the run ended, when known (a run's own summary, or its record's end).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outcome: Option<crate::outcome::Outcome>,
+    /// Whether the record is whole, or what is wrong with it, when known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub record: Option<crate::outcome::RecordCheck>,
     pub duration_s: f64,
     /// A hardware run's start on the shared robot clock (seconds since its epoch); the
     /// summary's other times count from it. None in simulation, whose clock starts at
@@ -487,6 +493,8 @@ impl SummaryBuilder {
         let snapshot_bound_m = self.fix_bounds.rms();
         let since = &self.since;
         Summary {
+            outcome: None,
+            record: None,
             duration_s: match (self.first_time, self.last_time) {
                 (Some(first), Some(last)) => (last - first).as_secs_f64(),
                 _ => 0.0,

@@ -4,6 +4,7 @@
 use std::fmt;
 
 use crate::metrics::Summary;
+use crate::outcome::Outcome;
 
 /// The text of a summary (its `Display`), each line ending in a newline.
 pub struct SummaryText<'a> {
@@ -36,9 +37,18 @@ impl fmt::Display for SummaryText<'_> {
         let (title, s, elapsed_s) = (self.title, self.summary, self.elapsed_s);
         // A hardware run's own record has no truth: say so rather than "0 fixes scored".
         let judged = s.truth_ticks > 0 || s.ticks == 0;
+        // The first line says a failed run and a damaged record before any number.
+        let failed = match &s.outcome {
+            Some(Outcome::Failed(why)) => format!(" FAILED: {why};"),
+            _ => String::new(),
+        };
+        let record = match &s.record {
+            Some(check) => format!("; record {}", check.status),
+            None => String::new(),
+        };
         writeln!(
             f,
-            "{title}: {:.1} s of robot time in {elapsed_s:.2} s wall",
+            "{title}:{failed} {:.1} s of robot time in {elapsed_s:.2} s wall{record}",
             s.duration_s
         )?;
         if s.never_acquired() {

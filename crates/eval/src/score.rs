@@ -19,10 +19,11 @@ use thiserror::Error;
 use tracker_core::time::{Span, Time};
 
 use crate::metrics::{Summary, SummaryBuilder};
+use crate::outcome::{Outcome, RecordCheck};
 use run_record::OutputError;
 use run_record::dir::CONFIG_FILE;
 use run_record::file::RECORD_FILE;
-use run_record::{Entry, Header, RecordError, RecordReader, Sink, Source, Truth};
+use run_record::{Entry, Header, RecordError, RecordReader, RecordStatus, Sink, Source, Truth};
 use truth::{TruthError, TruthTable};
 
 #[derive(Debug, Error)]
@@ -100,6 +101,11 @@ pub trait Entries {
     fn truncated(&self) -> bool {
         false
     }
+
+    /// What the reader found, once read (None for a source that is no file).
+    fn status(&self) -> Option<RecordStatus> {
+        None
+    }
 }
 
 impl<R: std::io::Read> Entries for RecordReader<R> {
@@ -108,6 +114,9 @@ impl<R: std::io::Read> Entries for RecordReader<R> {
     }
     fn truncated(&self) -> bool {
         RecordReader::truncated(self)
+    }
+    fn status(&self) -> Option<RecordStatus> {
+        Some(RecordReader::status(self))
     }
 }
 
@@ -169,6 +178,8 @@ pub struct MergeStats {
     pub truth_samples: usize,
     /// The truth record was cut short (a killed emulator).
     pub truth_cut_short: bool,
+    /// What the reader found in each run's record, and in the truth's (last).
+    pub records: Vec<(PathBuf, RecordStatus)>,
 }
 
 impl MergeStats {
@@ -545,6 +556,17 @@ impl<'t, E: Entries> Merger<'t, E> {
             .filter(|c| c.run.entries.truncated())
             .map(|c| c.run.dir.clone())
             .collect();
+        stats.records = self
+            .cursors
+            .iter()
+            .filter_map(|c| Some((c.run.dir.join(RECORD_FILE), c.run.entries.status()?)))
+            .chain(
+                self.truth
+                    .status
+                    .clone()
+                    .map(|s| (self.truth.path().to_path_buf(), s)),
+            )
+            .collect();
         if stats.ticks == 0 {
             let spans: Vec<String> = self
                 .cursors
@@ -642,16 +664,37 @@ pub fn score_merged<E: Entries>(
     let header = merger.header().clone();
     let mut builder = SummaryBuilder::new(header.expectation.clone(), header.robot_ids.clone());
     let stats = merger.run(&mut run_record::Tee(&mut builder, also))?;
+    let mut summary = builder.finish();
+    summary.record = records_check(&stats.records);
     Ok(Scored {
         header,
-        summary: builder.finish(),
+        summary,
         stats,
     })
 }
 
-/// The summary of one run directory's own record (`tracker-app score DIR`), and
-/// whether the record was cut short.
-pub fn score_record(dir: &Path) -> Result<(Header, Summary, bool), ScoreError> {
+/// The records of a merge in one check: whole if every one is, else each one's state.
+fn records_check(records: &[(PathBuf, RecordStatus)]) -> Option<RecordCheck> {
+    if records.is_empty() {
+        return None;
+    }
+    let complete = records.iter().all(|(_, s)| s.is_complete());
+    let status = if complete {
+        "complete (every run's and the truth's)".to_string()
+    } else {
+        records
+            .iter()
+            .filter(|(_, s)| !s.is_complete())
+            .map(|(path, s)| format!("{}: {s}", path.display()))
+            .collect::<Vec<_>>()
+            .join("; ")
+    };
+    Some(RecordCheck { complete, status })
+}
+
+/// The summary of one run directory's own record (`tracker-app score DIR`), with what
+/// the reader found in it (also in the summary's `record` and `outcome`).
+pub fn score_record(dir: &Path) -> Result<(Header, Summary, RecordStatus), ScoreError> {
     let mut reader = RecordReader::open(&dir.join(RECORD_FILE))?;
     let header = reader.header()?;
     let mut summary = SummaryBuilder::new(header.expectation.clone(), header.robot_ids.clone());
@@ -660,7 +703,11 @@ pub fn score_record(dir: &Path) -> Result<(Header, Summary, bool), ScoreError> {
     while let Some(entry) = reader.next_entry()? {
         summary.record(&entry)?;
     }
-    Ok((header, summary.finish(), reader.truncated()))
+    let status = reader.status();
+    let mut summary = summary.finish();
+    summary.record = Some(RecordCheck::from(&status));
+    summary.outcome = status.outcome().map(Outcome::from);
+    Ok((header, summary, status))
 }
 
 /// Writes the score's summary.json into `dir`, which must not hold a run (its own
@@ -965,8 +1012,10 @@ mod tests {
         }
         record.flush().expect("flushed");
         let written = summary.finish();
-        let (_, read_back, truncated) = score_record(dir.path()).expect("score");
-        assert!(!truncated);
+        let (_, mut read_back, status) = score_record(dir.path()).expect("score");
+        // Not ended: the record says it was cut short, the numbers are the written ones.
+        assert!(status.cut_short());
+        assert_eq!(read_back.record.take().map(|r| r.complete), Some(false));
         assert_eq!(written, read_back);
         assert_eq!(read_back.fixes, fixes);
         assert_eq!(read_back.ticks, cycles);

@@ -133,14 +133,14 @@ pub struct RecordWriter {
 }
 
 impl RecordWriter {
-    /// Creates (truncating) the file and writes the magic bytes.
+    /// Creates (truncating) the file; the magic bytes go out with the first block, so
+    /// that a file that cannot be written (a full disk) fails the run as any later
+    /// write does, at a tick, with the run's summary saying so.
     pub fn create(path: &Path) -> Result<Self, RecordError> {
-        let io = |source| RecordError::Io {
+        let file = File::create(path).map_err(|source| RecordError::Io {
             path: path.to_path_buf(),
             source,
-        };
-        let mut file = File::create(path).map_err(io)?;
-        file.write_all(&MAGIC).map_err(io)?;
+        })?;
         Ok(Self {
             path: path.to_path_buf(),
             file,
@@ -175,11 +175,15 @@ impl RecordWriter {
             return Ok(());
         }
         let head = block_head(&self.payload, self.block, self.id);
+        let first = self.block == 0;
         self.block = self.block.wrapping_add(1);
-        let written = self
-            .file
-            .write_all(&head)
-            .and_then(|()| self.file.write_all(&self.payload));
+        let written = (if first {
+            self.file.write_all(&MAGIC)
+        } else {
+            Ok(())
+        })
+        .and_then(|()| self.file.write_all(&head))
+        .and_then(|()| self.file.write_all(&self.payload));
         self.payload.clear();
         written.map_err(|e| self.io(e))
     }

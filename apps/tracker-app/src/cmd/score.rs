@@ -56,12 +56,9 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let mut missing = Vec::new();
     let (title, summary, notes) = match (&args.truth, args.run_dirs.as_slice()) {
         (None, [dir]) => {
-            let (header, summary, truncated) = score::score_record(dir).map_err(failure)?;
-            if truncated {
-                eprintln!(
-                    "warning: {} ends inside an entry: the run was cut short",
-                    dir.join(RECORD_FILE).display()
-                );
+            let (header, summary, status) = score::score_record(dir).map_err(failure)?;
+            if !status.is_complete() {
+                eprintln!("warning: {}: {status}", dir.join(RECORD_FILE).display());
             }
             (header.scenario, summary, Vec::new())
         }
@@ -73,11 +70,10 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             }
             .map_err(failure)?;
             missing = scored.stats.missing.clone();
-            for path in &scored.stats.truncated {
-                eprintln!(
-                    "warning: {} ends inside an entry: the run was cut short",
-                    path.join(RECORD_FILE).display()
-                );
+            for (path, status) in &scored.stats.records {
+                if !status.is_complete() {
+                    eprintln!("warning: {}: {status}", path.display());
+                }
             }
             (scored.title(truth), scored.summary, scored.stats.notes())
         }

@@ -37,7 +37,9 @@ pub fn run(cli: &RunArgs) -> Result<(), Failure> {
         Some(dir) => dir.clone(),
         None => outputs::default_output(&format!("{}-seed{}", scenario.name, scenario.seed)),
     };
-    outputs::prepare(&output, cli.overwrite).map_err(|e| Failure::BadInput(e.into()))?;
+    // Held until the run's outputs are written: a second run into the directory is
+    // refused, naming this process.
+    let _lock = outputs::claim(&output, cli.overwrite).map_err(|e| Failure::BadInput(e.into()))?;
     let stop = stop_on_ctrl_c()?;
 
     tracing::info!(
@@ -75,21 +77,37 @@ pub fn run(cli: &RunArgs) -> Result<(), Failure> {
     );
     drop(progress);
     let elapsed = started.elapsed().as_secs_f64();
-    // The summary covers what was recorded, also when the run failed or was stopped.
-    let summary = sink.finish().map_err(|e| Failure::Runtime(e.into()))?;
-    let outcome = result.map_err(|e| {
-        Failure::Runtime(anyhow::Error::new(e).context(format!(
-            "the run failed; what it recorded is in {}",
-            output.display()
-        )))
-    })?;
+    // The summary covers what was recorded, also when the run failed or was stopped,
+    // and says how it ended; it is printed before the run's error.
+    let finished = sink.finish();
+    let title = format!("scenario {} seed {}", scenario.name, scenario.seed);
+    let outcome = match (result, finished) {
+        (Ok(outcome), Ok(summary)) => (outcome, summary),
+        (Ok(_), Err(error)) => return Err(Failure::Runtime(error.into())),
+        (Err(error), finished) => {
+            let context = match &finished {
+                Ok(summary) => {
+                    print_summary(&title, summary, elapsed, &output);
+                    format!(
+                        "the run failed and stopped; what it recorded is in {}",
+                        output.display()
+                    )
+                }
+                Err(summary_error) => format!(
+                    "the run failed and stopped, and its summary could not be written either ({summary_error}); what it recorded is in {}",
+                    output.display()
+                ),
+            };
+            return Err(Failure::Runtime(anyhow::Error::new(error).context(context)));
+        }
+    };
+    let (outcome, summary) = outcome;
     if outcome.interrupted {
         eprintln!(
             "stopped by Ctrl-C after {:.1} s of robot time; what ran is recorded",
             summary.duration_s
         );
     }
-    let title = format!("scenario {} seed {}", scenario.name, scenario.seed);
     print_summary(&title, &summary, elapsed, &output);
     if cli.plot {
         plot::plot_into(&output)?;

@@ -256,9 +256,11 @@ pub fn load_run(path: &Path) -> Result<Run, PlotError> {
     while let Some(entry) = reader.next_entry()? {
         builder.record(&entry)?;
     }
-    if reader.truncated() {
-        tracing::warn!(
-            "{} ends inside an entry (the run was cut short): plotting what it holds",
+    // Said whatever the log level: figures of a damaged record are not a good run's.
+    let status = reader.status();
+    if !status.is_complete() {
+        eprintln!(
+            "warning: {}: {status}; the figures show what it holds",
             path.display()
         );
     }

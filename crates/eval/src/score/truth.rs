@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use run_record::{Entry, Header, RecordError, RecordReader, Source, Truth};
+use run_record::{Entry, Header, RecordError, RecordReader, RecordStatus, Source, Truth};
 use thiserror::Error;
 use tracker_core::geometry::wrap_angle;
 use tracker_core::time::{Span, Time};
@@ -60,6 +60,8 @@ pub struct TruthTable {
     /// The record was cut short (the emulator was killed): it holds the truth up to
     /// its last whole block.
     pub cut_short: bool,
+    /// What the reader found in the truth's record (None when not read from a file).
+    pub status: Option<RecordStatus>,
 }
 
 impl TruthTable {
@@ -72,7 +74,9 @@ impl TruthTable {
                 samples.push(truth);
             }
         }
-        Self::new(path, &header, samples, reader.cut_short())
+        let mut table = Self::new(path, &header, samples, reader.cut_short())?;
+        table.status = Some(reader.status());
+        Ok(table)
     }
 
     /// The truth of a record's `header` and `samples`, checked; `path` names it.
@@ -128,6 +132,7 @@ impl TruthTable {
             world_start,
             samples,
             cut_short,
+            status: None,
         })
     }
 
