@@ -187,19 +187,73 @@ pub fn export(path: &Path, exports: Exports) -> Result<Vec<PathBuf>, OutputError
     };
     let mut reader = run_record::RecordReader::open(&record)?;
     let header = reader.header()?;
+    // Each export is written to a temporary name and renamed once whole: a failure
+    // (a full disk) leaves no part of one, and the old one, if any, stays.
     let mut files = Vec::new();
+    if exports.csv {
+        files.extend([wide, long]);
+    }
+    if exports.mcap {
+        files.push(mcap_file);
+    }
+    let temps: Vec<PathBuf> = files.iter().map(|f| temp_path(f)).collect();
+    let written = write_exports(&mut reader, &header, exports, &temps);
+    if let Err(error) = written {
+        for temp in &temps {
+            let _ = std::fs::remove_file(temp);
+        }
+        // A write that failed is named by the export's own name, not its temporary's.
+        return Err(match error {
+            OutputError::Record(RecordError::Io { path, source }) => {
+                match temps.iter().position(|t| *t == path) {
+                    Some(i) => OutputError::Write {
+                        path: files[i].clone(),
+                        reason: format!("{source}; nothing of it was left"),
+                    },
+                    None => OutputError::Record(RecordError::Io { path, source }),
+                }
+            }
+            other => other,
+        });
+    }
+    for (temp, file) in temps.iter().zip(&files) {
+        finish_whole(temp, file, Ok(()))?;
+    }
+    let status = reader.status();
+    if !status.is_complete() {
+        eprintln!(
+            "warning: {}: {status}; the exports hold what it holds",
+            record.display()
+        );
+    }
+    Ok(files)
+}
+
+/// Streams the record's entries into the exports at `temps` (the CSVs', then the
+/// MCAP's, as asked for), flushed and synced.
+fn write_exports<R: std::io::Read>(
+    reader: &mut run_record::RecordReader<R>,
+    header: &Header,
+    exports: Exports,
+    temps: &[PathBuf],
+) -> Result<(), OutputError> {
+    let mut temps = temps.iter();
+    let mut next = || {
+        temps.next().ok_or_else(|| OutputError::Write {
+            path: PathBuf::new(),
+            reason: "no file for an export".into(),
+        })
+    };
     let mut csv = None;
     if exports.csv {
         csv = Some((
-            CsvExport::create(&wide, Layout::Wide, &header.robot_ids)?,
-            CsvExport::create(&long, Layout::Long, &header.robot_ids)?,
+            CsvExport::create(next()?, Layout::Wide, &header.robot_ids)?,
+            CsvExport::create(next()?, Layout::Long, &header.robot_ids)?,
         ));
-        files.extend([wide, long]);
     }
     let mut mcap = None;
     if exports.mcap {
-        mcap = Some(McapExport::create(&mcap_file, &header)?);
-        files.push(mcap_file);
+        mcap = Some(McapExport::create(next()?, header)?);
     }
     while let Some(entry) = reader.next_entry()? {
         if let Some((wide, long)) = &mut csv {
@@ -217,12 +271,5 @@ pub fn export(path: &Path, exports: Exports) -> Result<Vec<PathBuf>, OutputError
     if let Some(mcap) = mcap {
         mcap.finish()?;
     }
-    let status = reader.status();
-    if !status.is_complete() {
-        eprintln!(
-            "warning: {}: {status}; the exports hold what it holds",
-            record.display()
-        );
-    }
-    Ok(files)
+    Ok(())
 }

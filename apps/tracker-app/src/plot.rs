@@ -100,29 +100,27 @@ fn write_both<F: Figure>(
     files: &mut Vec<PathBuf>,
 ) -> Result<(), PlotError> {
     let size = figure.size();
+    // Each file is drawn under a temporary name (its extension kept, which says the
+    // format) and renamed once whole: a failure (a full disk) leaves no part of one.
     let png = out_dir.join(format!("{name}.png"));
+    let png_temp = out_dir.join(format!(".{name}.partial.png"));
     let drawn = {
-        let root = BitMapBackend::new(&png, size).into_drawing_area();
+        let root = BitMapBackend::new(&png_temp, size).into_drawing_area();
         figure
             .draw(&root, options.titles)
             .and_then(|()| root.present().map_err(Into::into))
     };
-    drawn.map_err(|e| PlotError::Draw {
-        path: png.clone(),
-        reason: e.to_string(),
-    })?;
+    whole(&png_temp, &png, drawn.map_err(|e| e.to_string()))?;
     files.push(png);
     let svg = out_dir.join(format!("{name}.svg"));
+    let svg_temp = out_dir.join(format!(".{name}.partial.svg"));
     let drawn = {
-        let root = SVGBackend::new(&svg, size).into_drawing_area();
+        let root = SVGBackend::new(&svg_temp, size).into_drawing_area();
         figure
             .draw(&root, options.titles)
             .and_then(|()| root.present().map_err(Into::into))
     };
-    drawn.map_err(|e| PlotError::Draw {
-        path: svg.clone(),
-        reason: e.to_string(),
-    })?;
+    whole(&svg_temp, &svg, drawn.map_err(|e| e.to_string()))?;
     files.push(svg.clone());
     #[cfg(feature = "pdf")]
     {
@@ -131,6 +129,19 @@ fn write_both<F: Figure>(
         files.push(pdf);
     }
     Ok(())
+}
+
+/// Renames the drawn `temp` to `path`, or removes it when the drawing failed; the
+/// error names `path`.
+fn whole(temp: &Path, path: &Path, drawn: Result<(), String>) -> Result<(), PlotError> {
+    let done = drawn.and_then(|()| std::fs::rename(temp, path).map_err(|e| e.to_string()));
+    done.map_err(|reason| {
+        let _ = std::fs::remove_file(temp);
+        PlotError::Draw {
+            path: path.to_path_buf(),
+            reason,
+        }
+    })
 }
 
 /// The run's record, and the figure directory (default `run_dir/figures`), created
@@ -251,22 +262,39 @@ pub fn animate_run(
         }
     }
     let mut palette = Palette::from_samples(samples.iter().map(Vec::as_slice));
-    let io_failed = |e: std::io::Error| failed(e.to_string());
-    let file = std::fs::File::create(&path).map_err(io_failed)?;
+    // Written under a temporary name and renamed once whole, as the figures are.
+    let temp = out_dir.join(".run.partial.gif");
+    let written = write_gif(&temp, rows, &mut palette, progress, &render);
+    whole(&temp, &path, written)?;
+    Ok(path)
+}
+
+/// The animation's frames into the GIF at `path`.
+fn write_gif(
+    path: &Path,
+    rows: &[usize],
+    palette: &mut Palette,
+    progress: &indicatif::ProgressBar,
+    render: &impl Fn(usize, &mut Vec<u8>) -> Result<(), PlotError>,
+) -> Result<(), String> {
+    use std::io::Write as _;
+    let size = Animation::SIZE;
+    let io_failed = |e: std::io::Error| e.to_string();
+    let file = std::fs::File::create(path).map_err(io_failed)?;
     let gif_size = (size.0 as u16, size.1 as u16);
     let delay_cs = (FRAME_DELAY_MS / 10) as u16;
-    let mut gif = GifWriter::new(std::io::BufWriter::new(file), gif_size, &palette, delay_cs)
+    let mut gif = GifWriter::new(std::io::BufWriter::new(file), gif_size, palette, delay_cs)
         .map_err(io_failed)?;
     progress.set_length(rows.len() as u64);
     let (mut rgb, mut indices) = (Vec::new(), Vec::new());
     for &row in rows {
-        render(row, &mut rgb)?;
+        render(row, &mut rgb).map_err(|e| e.to_string())?;
         palette.map(&rgb, &mut indices);
         gif.frame(&indices).map_err(io_failed)?;
         progress.inc(1);
     }
-    gif.finish().map_err(io_failed)?;
-    Ok(path)
+    let mut out = gif.finish().map_err(io_failed)?;
+    out.flush().map_err(io_failed)
 }
 
 #[cfg(test)]

@@ -31,7 +31,12 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         csv: args.csv || !args.mcap,
         mcap: args.mcap,
     };
-    let files = outputs::export(&args.run_dir, exports).map_err(|e| Failure::BadInput(e.into()))?;
+    // A record that cannot be read is bad input; an export that cannot be written is
+    // a failure at run time.
+    let files = outputs::export(&args.run_dir, exports).map_err(|e| match e {
+        outputs::OutputError::Write { .. } => Failure::Runtime(e.into()),
+        other => Failure::BadInput(other.into()),
+    })?;
     for file in files {
         println!("{}", file.display());
     }
