@@ -97,8 +97,8 @@ fn a_short_run_writes_its_outputs_and_the_config_reloads() {
         record == record_again,
         "re-running the written config reproduces the run byte for byte"
     );
-    // The record exports to the same CSV the run wrote.
-    std::fs::remove_file(out.join("run.csv")).expect("remove");
+    // --overwrite removed the first run's CSV; the record exports to the CSV it wrote.
+    assert!(!out.join("run.csv").exists(), "the old run's CSV left");
     let export = tracker_app(&["export", &out_str]);
     assert!(export.status.success(), "{}", stderr(&export));
     let exported = std::fs::read_to_string(out.join("run.csv")).expect("exported run.csv");
