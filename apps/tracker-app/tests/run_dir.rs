@@ -42,10 +42,11 @@ fn summary_json(dir: &Path) -> serde_json::Value {
 fn three_concurrent_runs_into_one_directory_leave_one_whole_run_and_two_refusals() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("run");
-    // Started at once: each spawned before any is waited for.
+    // Started at once: each spawned before any is waited for; long enough runs (the
+    // default 1200 s scenario, about a second here) that all three overlap.
     let running: Vec<_> = (0..3)
         .map(|_| {
-            sim_into(&dir.path().join("together"))
+            sim_of(&dir.path().join("together"), "1200")
                 .stdout(std::process::Stdio::piped())
                 .stderr(std::process::Stdio::piped())
                 .spawn()
@@ -71,9 +72,9 @@ fn three_concurrent_runs_into_one_directory_leave_one_whole_run_and_two_refusals
     for refused in outputs.iter().filter(|o| o.status.code() == Some(2)) {
         let stderr = String::from_utf8_lossy(&refused.stderr);
         eprintln!("refused: {}", stderr.trim());
+        // Refused by the lock, while the other run writes: not after it.
         assert!(
-            stderr.contains("is being written by another run (process")
-                || stderr.contains("already holds a run's record"),
+            stderr.contains("is being written by another run (process"),
             "{stderr}"
         );
     }

@@ -48,7 +48,8 @@ pub fn run(cli: &RunArgs) -> Result<(), Failure> {
         Some(dir) => dir.clone(),
         None => outputs::default_output(&format!("{}-robot{robot_id}", config.name)),
     };
-    outputs::prepare(&output, cli.overwrite).map_err(|e| Failure::BadInput(e.into()))?;
+    // One writer per directory: held for the whole run.
+    let _lock = outputs::claim(&output, cli.overwrite).map_err(|e| Failure::BadInput(e.into()))?;
     let stop = stop_on_ctrl_c()?;
     tracing::info!(
         robot_id,
