@@ -4,13 +4,18 @@
 //!
 //! The file is text, one line per cycle: `<time µs> <left> <right> <x> <y> <heading>`
 //! after a header naming the team and the robot; `end` closes a run that ended
-//! cleanly, which is then not resumed. It is rewritten with its last line when it
-//! passes [`ROTATE_AT_BYTES`], so it stays small.
+//! cleanly, which is then not resumed. Every line ends with the CRC-32C of the text
+//! before it (8 hexadecimal digits), so that a changed digit is refused rather than
+//! resumed from. It is rewritten with its last line when it passes
+//! [`ROTATE_AT_BYTES`], so it stays small. It is never opened through a symbolic
+//! link: a journal on a link would write over whatever the link points at.
 
 use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, Write};
+use std::os::unix::fs::{FileExt as _, OpenOptionsExt as _};
 use std::path::{Path, PathBuf};
 
+use crc::{CRC_32_ISCSI, Crc};
 use thiserror::Error;
 use tracker_core::geometry::Pose;
 use tracker_core::robot::EncoderCounts;
@@ -18,7 +23,13 @@ use tracker_core::time::{Span, Time};
 
 use run_record::{Entry, RecordError, Sink};
 
-const FORMAT: &str = "khepera-tracker journal 1";
+/// Format 2 added the line checksums. Format 1 is refused, not read: without a
+/// checksum its pose cannot be told from a damaged one, and refusing costs only a start
+/// from the configured pose, as a journal older than [`RESUME_WITHIN`] gets anyway.
+const FORMAT: &str = "khepera-tracker journal 2";
+/// What every format's header starts with.
+const FORMAT_NAME: &str = "khepera-tracker journal ";
+const LINE_CRC: Crc<u32> = Crc::<u32>::new(&CRC_32_ISCSI);
 const END: &str = "end";
 /// A journal past this size is rewritten with its last entry.
 pub const ROTATE_AT_BYTES: u64 = 64 * 1024;
@@ -42,6 +53,23 @@ pub enum JournalError {
         line: usize,
         reason: String,
     },
+    #[error(
+        "journal {path} is a symbolic link: refused, since writing it would change the file it points at; give the journal's own path (--journal)"
+    )]
+    Symlink { path: PathBuf },
+}
+
+impl JournalError {
+    /// `source` from opening `path`, said as a link when `path` is one (the open
+    /// refused to follow it).
+    fn opening(path: &Path, source: std::io::Error) -> Self {
+        let path = path.to_path_buf();
+        if std::fs::symlink_metadata(&path).is_ok_and(|m| m.file_type().is_symlink()) {
+            Self::Symlink { path }
+        } else {
+            Self::Io { path, source }
+        }
+    }
 }
 
 /// One cycle's pose and the counters (as the tracker read them) it belongs to.
@@ -60,6 +88,8 @@ pub enum Previous {
     Ended,
     /// The journal is another team's or robot's.
     Foreign(String),
+    /// The journal is of another format (its header).
+    OtherFormat(String),
     Entry(JournalEntry),
 }
 
@@ -75,17 +105,46 @@ fn header(team: &str, robot: u8) -> String {
     format!("{FORMAT} team={team} robot={robot}")
 }
 
+/// `text` as a journal line: followed by its checksum.
+fn sealed(text: &str) -> String {
+    format!("{text} {:08x}", LINE_CRC.checksum(text.as_bytes()))
+}
+
+/// The text of a journal `line`, if its checksum matches.
+fn checked(line: &str) -> Result<&str, String> {
+    let (text, sum) = line
+        .rsplit_once(' ')
+        .ok_or_else(|| "no checksum at the line's end".to_string())?;
+    let expected = LINE_CRC.checksum(text.as_bytes());
+    match u32::from_str_radix(sum, 16) {
+        Ok(found) if found == expected && sum.len() == 8 => Ok(text),
+        _ => Err(format!(
+            "checksum {sum:?} does not match the line's text (its checksum is {expected:08x}): the journal was changed or damaged"
+        )),
+    }
+}
+
 /// The last entry of the journal at `path`, if it is this team's and robot's. A line
-/// cut short by a crash (no line end) is ignored.
+/// cut short by a crash (no line end) is ignored. The header and the last line must
+/// carry their checksums; the lines between are not used, so not checked.
 pub fn read_last(path: &Path, team: &str, robot: u8) -> Result<Previous, JournalError> {
     let io = |source| JournalError::Io {
         path: path.to_path_buf(),
         source,
     };
-    let file = match File::open(path) {
+    let opened = OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NOFOLLOW)
+        .open(path);
+    let file = match opened {
         Ok(file) => file,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Previous::Nothing),
-        Err(e) => return Err(io(e)),
+        Err(e) => return Err(JournalError::opening(path, e)),
+    };
+    let corrupt = |line: usize, reason: String| JournalError::Corrupt {
+        path: path.to_path_buf(),
+        line,
+        reason,
     };
     let mut reader = BufReader::new(file);
     let mut line = String::new();
@@ -101,6 +160,13 @@ pub fn read_last(path: &Path, team: &str, robot: u8) -> Result<Previous, Journal
             break;
         };
         if number == 1 {
+            // Another format's header says which it is; its lines are not this one's.
+            if let Some(rest) = text.strip_prefix(FORMAT_NAME)
+                && FORMAT.strip_prefix(FORMAT_NAME) != rest.split(' ').next()
+            {
+                return Ok(Previous::OtherFormat(text.to_string()));
+            }
+            let text = checked(text).map_err(|reason| corrupt(1, reason))?;
             if text != header(team, robot) {
                 return Ok(Previous::Foreign(text.to_string()));
             }
@@ -108,19 +174,16 @@ pub fn read_last(path: &Path, team: &str, robot: u8) -> Result<Previous, Journal
         }
         last = Some((number, text.to_string()));
     }
-    match last {
-        None => Ok(Previous::Nothing),
-        Some((_, text)) if text == END => Ok(Previous::Ended),
-        Some((number, text)) => {
-            parse_entry(&text)
-                .map(Previous::Entry)
-                .map_err(|reason| JournalError::Corrupt {
-                    path: path.to_path_buf(),
-                    line: number,
-                    reason,
-                })
-        }
+    let Some((number, line)) = last else {
+        return Ok(Previous::Nothing);
+    };
+    let text = checked(&line).map_err(|reason| corrupt(number, reason))?;
+    if text == END {
+        return Ok(Previous::Ended);
     }
+    parse_entry(text)
+        .map(Previous::Entry)
+        .map_err(|reason| corrupt(number, reason))
 }
 
 fn parse_entry(text: &str) -> Result<JournalEntry, String> {
@@ -162,8 +225,20 @@ pub fn decide(
                 "the journal is another team's or robot's ({header})"
             )));
         }
+        Previous::OtherFormat(header) => {
+            return Start::Configured(Some(format!(
+                "the journal is of another format ({header}; this version writes and reads {FORMAT}, with a checksum on every line), so its pose is not trusted"
+            )));
+        }
         Previous::Entry(entry) => entry,
     };
+    // Checked as a configured start is: a pose the loop could not run from (its
+    // frames cannot carry it) is refused here rather than failing at the first cycle.
+    if let Err(why) = team_file::check_start_pose(&entry.pose) {
+        return Start::Configured(Some(format!(
+            "the journal's last entry puts the robot at {why}, where no start may be"
+        )));
+    }
     let age = now - entry.time;
     if age > RESUME_WITHIN || age < Span::ZERO {
         return Start::Configured(Some(format!(
@@ -207,9 +282,21 @@ impl Journal {
         Ok(journal)
     }
 
-    /// The journal of a run that resumes: its entries go on after the earlier ones.
+    /// The journal of a run that resumes: its entries go on after the earlier ones,
+    /// on a line of their own after a line a crash cut short.
     pub fn resume(path: &Path, team: &str, robot: u8) -> Result<Self, JournalError> {
-        Self::open(path, team, robot, true)
+        let mut journal = Self::open(path, team, robot, true)?;
+        let mut last = [0u8; 1];
+        if journal.bytes > 0 {
+            journal
+                .file
+                .read_exact_at(&mut last, journal.bytes - 1)
+                .map_err(|e| journal.io(e))?;
+            if last[0] != b'\n' {
+                journal.write_raw("\n")?;
+            }
+        }
+        Ok(journal)
     }
 
     fn open(path: &Path, team: &str, robot: u8, append: bool) -> Result<Self, JournalError> {
@@ -222,11 +309,13 @@ impl Journal {
         }
         let file = OpenOptions::new()
             .create(true)
+            .read(true)
             .write(true)
             .append(append)
             .truncate(!append)
+            .custom_flags(libc::O_NOFOLLOW)
             .open(path)
-            .map_err(io)?;
+            .map_err(|e| JournalError::opening(path, e))?;
         let bytes = file.metadata().map_err(io)?.len();
         Ok(Self {
             path: path.to_path_buf(),
@@ -252,7 +341,10 @@ impl Journal {
     }
 
     fn write_line(&mut self, line: &str) -> Result<(), JournalError> {
-        let text = format!("{line}\n");
+        self.write_raw(&format!("{}\n", sealed(line)))
+    }
+
+    fn write_raw(&mut self, text: &str) -> Result<(), JournalError> {
         self.file
             .write_all(text.as_bytes())
             .and_then(|()| self.file.flush())
@@ -263,8 +355,8 @@ impl Journal {
 
     fn write_entry(&mut self, entry: JournalEntry) -> Result<(), JournalError> {
         let line = entry_line(&entry);
-        // The line and its line end.
-        if self.bytes + line.len() as u64 + 1 > ROTATE_AT_BYTES {
+        // The line, its checksum and its line end.
+        if self.bytes + sealed(&line).len() as u64 + 1 > ROTATE_AT_BYTES {
             self.rotate(&line)?;
         } else {
             self.write_line(&line)?;
@@ -274,17 +366,31 @@ impl Journal {
     }
 
     /// Rewrites the journal as its header and `line`, by a rename, so that a crash
-    /// meanwhile leaves one whole journal or the other.
+    /// meanwhile leaves one whole journal or the other. The new file is written
+    /// without following a link and kept open: the rename replaces the journal's
+    /// name (a link put there meanwhile included), never a file a link points at.
     fn rotate(&mut self, line: &str) -> Result<(), JournalError> {
         let fresh = self.path.with_extension("journal.new");
-        let text = format!("{}\n{line}\n", header(&self.team, self.robot));
-        std::fs::write(&fresh, &text)
+        let text = format!(
+            "{}\n{}\n",
+            sealed(&header(&self.team, self.robot)),
+            sealed(line)
+        );
+        let mut file = OpenOptions::new()
+            .create(true)
+            .read(true)
+            .write(true)
+            .truncate(true)
+            .custom_flags(libc::O_NOFOLLOW)
+            .open(&fresh)
+            .map_err(|e| JournalError::opening(&fresh, e))?;
+        file.write_all(text.as_bytes())
+            .and_then(|()| file.flush())
             .and_then(|()| std::fs::rename(&fresh, &self.path))
             .map_err(|e| self.io(e))?;
-        self.file = OpenOptions::new()
-            .append(true)
-            .open(&self.path)
-            .map_err(|e| self.io(e))?;
+        // Written from the start, so its position is at its end: the next lines
+        // append.
+        self.file = file;
         self.bytes = text.len() as u64;
         Ok(())
     }
@@ -391,8 +497,13 @@ mod tests {
             Previous::Nothing
         );
         let mut journal = Journal::resume(&path, "pair", 2).expect("resumed");
-        journal.write_line("").expect("ends the torn line");
+        // The torn line stays a line of its own, not the start of the next entry's.
         journal.write_entry(entry(400, 40, 45)).expect("written");
+        assert_eq!(
+            read_last(&path, "pair", 2).expect("reads"),
+            Previous::Entry(entry(400, 40, 45))
+        );
+        assert_eq!(lines(&path)[3], "300000 30 3");
         journal.finish().expect("finished");
         assert_eq!(read_last(&path, "pair", 2).expect("reads"), Previous::Ended);
     }
@@ -403,7 +514,11 @@ mod tests {
         let path = dir.path().join("r1.journal");
         std::fs::write(
             &path,
-            format!("{}\n100000 1 2 0.1 nan 0.0\n", header("pair", 1)),
+            format!(
+                "{}\n{}\n",
+                sealed(&header("pair", 1)),
+                sealed("100000 1 2 0.1 nan 0.0")
+            ),
         )
         .expect("written");
         let error = read_last(&path, "pair", 1).expect_err("nan");
@@ -494,19 +609,198 @@ mod tests {
 
     #[test]
     fn the_file_format_is_the_documented_one() {
-        // A journal left by an earlier build must still be read after an upgrade, so
-        // the header and the entry line are pinned, not only read back by this code.
+        // The header and the entry line are pinned, not only read back by this code:
+        // a change to them must come with a new format number. The checksum is the
+        // CRC-32C of the text before it (pinned by the line's own known value).
         let dir = tempfile::tempdir().expect("temp dir");
         let path = dir.path().join("r2.journal");
         let mut journal = Journal::create(&path, "pair", 2).expect("created");
         assert_eq!(journal.path, path);
         journal.write_entry(entry(200, 20, -25)).expect("written");
+        let header = "khepera-tracker journal 2 team=pair robot=2";
+        let line = "200000 20 -25 0.405000 0.117000 1.200000";
         assert_eq!(
             lines(&path),
             [
-                "khepera-tracker journal 1 team=pair robot=2",
-                "200000 20 -25 0.405000 0.117000 1.200000"
+                format!("{header} {:08x}", crc32c(header)),
+                format!("{line} {:08x}", crc32c(line)),
             ]
+        );
+        assert_eq!(crc32c("123456789"), 0xe306_9283, "the CRC-32C check value");
+    }
+
+    /// CRC-32C bit by bit (Castagnoli, reflected 0x82F63B78), to pin the crate's.
+    fn crc32c(text: &str) -> u32 {
+        let mut crc = !0u32;
+        for &byte in text.as_bytes() {
+            crc ^= u32::from(byte);
+            for _ in 0..8 {
+                crc = if crc & 1 == 1 {
+                    (crc >> 1) ^ 0x82f6_3b78
+                } else {
+                    crc >> 1
+                };
+            }
+        }
+        !crc
+    }
+
+    /// A journal of `pair` robot 1 whose last line is `line` as given.
+    fn journal_ending(dir: &Path, line: &str) -> PathBuf {
+        let path = dir.join("r1.journal");
+        std::fs::write(
+            &path,
+            format!(
+                "{}\n{}\n{}\n",
+                sealed(&header("pair", 1)),
+                sealed("100000 50000 52000 0.300000 0.100000 0.500000"),
+                line
+            ),
+        )
+        .expect("written");
+        path
+    }
+
+    #[test]
+    fn a_journal_with_one_digit_changed_is_refused_by_its_checksum() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let genuine = sealed("200000 50010 52010 0.368000 0.117000 1.200000");
+        let path = journal_ending(dir.path(), &genuine);
+        assert!(matches!(
+            read_last(&path, "pair", 1).expect("reads"),
+            Previous::Entry(_)
+        ));
+        // x 0.368 -> 0.868: the pose half a metre off, the checksum unchanged.
+        let changed = genuine.replacen("0.368", "0.868", 1);
+        let path = journal_ending(dir.path(), &changed);
+        let error = read_last(&path, "pair", 1).expect_err("refused");
+        assert!(
+            matches!(error, JournalError::Corrupt { line: 3, .. })
+                && error.to_string().contains("checksum"),
+            "{error}"
+        );
+        // A line with no checksum at all (as format 1 wrote them).
+        let path = journal_ending(dir.path(), "200000 50010 52010 0.368000 0.117000 1.200000");
+        assert!(read_last(&path, "pair", 1).is_err());
+        // Nor is a changed header trusted.
+        std::fs::write(
+            &path,
+            format!(
+                "{}\n",
+                sealed(&header("pair", 1)).replace("robot=1", "robot=2")
+            ),
+        )
+        .expect("written");
+        let error = read_last(&path, "pair", 1).expect_err("refused");
+        assert!(
+            matches!(error, JournalError::Corrupt { line: 1, .. }),
+            "{error}"
+        );
+    }
+
+    #[test]
+    fn a_journal_pose_outside_where_a_robot_may_start_is_not_resumed() {
+        // A valid checksum and finite numbers, but x = 1e9 m: the start pose check of
+        // the team file refuses it, as it would refuse it configured.
+        let dir = tempfile::tempdir().expect("temp dir");
+        let far = sealed("200000 50000 52000 1000000000.000000 0.117000 1.200000");
+        let path = journal_ending(dir.path(), &far);
+        let previous = read_last(&path, "pair", 1).expect("reads");
+        assert!(matches!(previous, Previous::Entry(_)), "{previous:?}");
+        // Recent, the counters where they were: only the pose is wrong.
+        let start = decide(
+            previous,
+            Time::from_millis(201),
+            false,
+            counts(50_000, 52_000),
+            MPP,
+        );
+        let Start::Configured(Some(reason)) = start else {
+            panic!("resumed from {start:?}");
+        };
+        assert!(reason.contains("radio frame"), "{reason}");
+        // The edge of the radio frame still resumes; just past it does not.
+        let at = |x: f64| {
+            decide(
+                Previous::Entry(JournalEntry {
+                    pose: Pose::new(0.0, x, 0.0),
+                    ..entry(200, 50_000, 52_000)
+                }),
+                Time::from_millis(201),
+                false,
+                counts(50_000, 52_000),
+                MPP,
+            )
+        };
+        let limit = team_file::RADIO_POSITION_LIMIT_M;
+        assert!(matches!(at(-limit), Start::Resume(_)));
+        assert!(matches!(at(-limit - 1e-3), Start::Configured(Some(_))));
+    }
+
+    #[test]
+    fn a_journal_of_the_format_before_the_checksums_is_refused_with_its_reason() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("r2.journal");
+        std::fs::write(
+            &path,
+            "khepera-tracker journal 1 team=pair robot=2\n200000 20 -25 0.405000 0.117000 1.200000\n",
+        )
+        .expect("written");
+        let previous = read_last(&path, "pair", 2).expect("reads");
+        assert_eq!(
+            previous,
+            Previous::OtherFormat("khepera-tracker journal 1 team=pair robot=2".into())
+        );
+        let Start::Configured(Some(reason)) = decide(
+            previous,
+            Time::from_millis(201),
+            false,
+            counts(20, -25),
+            MPP,
+        ) else {
+            panic!("format 1 resumed");
+        };
+        assert!(
+            reason.contains("another format") && reason.contains("journal 2"),
+            "{reason}"
+        );
+    }
+
+    #[test]
+    fn a_journal_on_a_symbolic_link_is_refused_and_the_links_target_kept() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let target = dir.path().join("precious.txt");
+        std::fs::write(&target, "keep me\n").expect("written");
+        let link = dir.path().join("r1.journal");
+        std::os::unix::fs::symlink(&target, &link).expect("linked");
+        let refused = |error: JournalError| {
+            assert!(matches!(error, JournalError::Symlink { .. }), "{error}");
+            assert!(error.to_string().contains("symbolic link"), "{error}");
+        };
+        refused(read_last(&link, "pair", 1).expect_err("not read through"));
+        refused(
+            Journal::create(&link, "pair", 1)
+                .err()
+                .expect("not created"),
+        );
+        refused(
+            Journal::resume(&link, "pair", 1)
+                .err()
+                .expect("not resumed"),
+        );
+        assert_eq!(
+            std::fs::read_to_string(&target).expect("reads"),
+            "keep me\n"
+        );
+        // The rotation's temporary file is not written through a link either.
+        let path = dir.path().join("r2.journal");
+        let mut journal = Journal::create(&path, "pair", 2).expect("created");
+        std::os::unix::fs::symlink(&target, path.with_extension("journal.new")).expect("linked");
+        journal.bytes = ROTATE_AT_BYTES;
+        refused(journal.write_entry(entry(100, 1, 1)).expect_err("refused"));
+        assert_eq!(
+            std::fs::read_to_string(&target).expect("reads"),
+            "keep me\n"
         );
     }
 
@@ -551,7 +845,7 @@ mod tests {
         assert_eq!(lines(&path).len(), 101);
         // An entry that ends exactly at the limit is appended...
         let at_limit = entry(100, 1, 1);
-        journal.bytes = ROTATE_AT_BYTES - entry_line(&at_limit).len() as u64 - 1;
+        journal.bytes = ROTATE_AT_BYTES - sealed(&entry_line(&at_limit)).len() as u64 - 1;
         journal.write_entry(at_limit).expect("written");
         assert_eq!(lines(&path).len(), 102);
         // ...and the next one, past it, rewrites the journal as the header and itself.

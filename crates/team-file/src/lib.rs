@@ -26,7 +26,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use thiserror::Error;
-use tracker_core::geometry::{left_normal, unit, wrap_angle};
+use tracker_core::geometry::{Pose, left_normal, unit, wrap_angle};
 use tracker_core::planning::FormationConfig;
 use tracker_core::radio::{FrameAuth, KeyError, TeamKey};
 use tracker_core::time::Span;
@@ -572,21 +572,31 @@ fn check_link(
     })
 }
 
+/// Whether a robot may start at `pose`: a finite pose inside the radio frame's
+/// +-[`RADIO_POSITION_LIMIT_M`] (its frames could not carry it beyond). The check of
+/// every configured start, and of a pose a restarted loop would resume from its
+/// journal. The reason reads after "starts at".
+pub fn check_start_pose(pose: &Pose) -> Result<(), String> {
+    let limit = RADIO_POSITION_LIMIT_M;
+    if pose.heading.is_finite() && pose.x().abs() <= limit && pose.y().abs() <= limit {
+        Ok(())
+    } else {
+        Err(format!(
+            "({:.3}, {:.3}) m, outside the radio frame's +-{limit} m",
+            pose.x(),
+            pose.y()
+        ))
+    }
+}
+
 /// The radio frame carries positions within +-3.2767 m: the robots start inside it,
 /// and the target keeps far enough inside it over the run that the formation
 /// following it does too.
 fn check_radio_range(file: &TeamFile, path: Option<&TargetPath>) -> Result<(), String> {
     let limit = RADIO_POSITION_LIMIT_M;
     for robot in &file.robots {
-        let start = robot.start_pose();
-        if !(start.heading.is_finite() && start.x().abs() <= limit && start.y().abs() <= limit) {
-            return Err(format!(
-                "robot {} starts at ({:.3}, {:.3}) m, outside the radio frame's +-{limit} m",
-                robot.id,
-                start.x(),
-                start.y()
-            ));
-        }
+        check_start_pose(&robot.start_pose())
+            .map_err(|why| format!("robot {} starts at {why}", robot.id))?;
     }
     let Some(path) = path else {
         return Ok(());
