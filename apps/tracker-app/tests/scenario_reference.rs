@@ -250,6 +250,12 @@ fn full_scenario() -> TeamFile {
     // A key file that exists, for the full scenario to load.
     let key_file = std::env::temp_dir().join("khepera-tracker-scenario-reference.key");
     std::fs::write(&key_file, "5f3c2a9e0b7d4168a1e6c3f2d9b08e47\n").expect("a key file");
+    // Owner-only, as a key file must be (an existing file keeps its mode on write).
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        std::fs::set_permissions(&key_file, std::fs::Permissions::from_mode(0o600))
+            .expect("chmod 600");
+    }
     s.radio.key_file = Some(key_file);
     let camera = &mut s.world.faults.camera;
     camera.occlusions = vec![Occlusion {

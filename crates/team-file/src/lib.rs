@@ -370,14 +370,39 @@ impl Team {
 /// Reads a key file of at most this many bytes (a key is 32 digits and a newline).
 const MAX_KEY_FILE_BYTES: u64 = 256;
 
-/// A radio key read from a key file (not the team file).
+/// A radio key read from a key file (not the team file). A key file that its
+/// group or others may read is refused: whoever reads the key can forge the team's
+/// frames (`tracker-app team-key` writes it owner-only).
 pub fn read_key_file(path: &Path) -> Result<TeamKey, String> {
     use std::io::Read as _;
+    let cannot =
+        |e: std::io::Error| format!("cannot read the radio key file {}: {e}", path.display());
+    let file = std::fs::File::open(path).map_err(cannot)?;
+    check_key_file_mode(path, &file.metadata().map_err(cannot)?)?;
     let mut text = String::new();
-    std::fs::File::open(path)
-        .and_then(|file| file.take(MAX_KEY_FILE_BYTES).read_to_string(&mut text))
-        .map_err(|e| format!("cannot read the radio key file {}: {e}", path.display()))?;
+    file.take(MAX_KEY_FILE_BYTES)
+        .read_to_string(&mut text)
+        .map_err(cannot)?;
     TeamKey::from_hex(&text).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Refuses a key file whose mode lets its group or others read or write it.
+#[cfg(unix)]
+fn check_key_file_mode(path: &Path, metadata: &std::fs::Metadata) -> Result<(), String> {
+    use std::os::unix::fs::PermissionsExt as _;
+    let mode = metadata.permissions().mode() & 0o777;
+    if mode & 0o077 == 0 {
+        return Ok(());
+    }
+    Err(format!(
+        "the radio key file {path} has mode {mode:03o}: its group or others can read or change it, and whoever reads the key can forge the team's frames; make it the owner's only with `chmod 600 {path}`",
+        path = path.display()
+    ))
+}
+
+#[cfg(not(unix))]
+fn check_key_file_mode(_: &Path, _: &std::fs::Metadata) -> Result<(), String> {
+    Ok(())
 }
 
 /// The team's frame authentication, from `[radio]`: `key` or `key_file`, not both.

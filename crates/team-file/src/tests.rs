@@ -610,11 +610,30 @@ fn a_radio_key_is_read_used_and_never_written_back() {
 fn a_key_file_is_found_beside_the_team_file_and_bad_keys_are_named() {
     let dir = std::env::temp_dir().join(format!("team-file-key-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("a directory");
-    std::fs::write(dir.join("team.key"), "5f3c2a9e0b7d4168a1e6c3f2d9b08e47\n").expect("key");
+    let key = dir.join("team.key");
+    std::fs::write(&key, "5f3c2a9e0b7d4168a1e6c3f2d9b08e47\n").expect("key");
     let path = dir.join("team.toml");
     std::fs::write(&path, with_radio("key_file = \"team.key\"")).expect("team file");
+    let mode = |bits| {
+        use std::os::unix::fs::PermissionsExt as _;
+        std::fs::set_permissions(&key, std::fs::Permissions::from_mode(bits)).expect("chmod");
+    };
+    mode(0o600);
     let team = Team::load(&path).expect("the key file is beside the team file");
     assert!(team.frame_auth().is_keyed());
+    // Readable by the group or by others, or writable by them: refused, saying how.
+    for bits in [0o644, 0o640, 0o604, 0o620] {
+        mode(bits);
+        let open = Team::load(&path).expect_err("a key others can read");
+        assert!(
+            open.to_string()
+                .contains(&format!("chmod 600 {}", key.display()))
+                && open.to_string().contains(&format!("mode {bits:03o}")),
+            "{open}"
+        );
+    }
+    mode(0o400);
+    assert!(Team::load(&path).is_ok(), "read-only for its owner is fine");
     let short = Team::from_toml(&with_radio("key = \"abc\""), "short").expect_err("short key");
     assert!(
         short.to_string().contains("32 hexadecimal digits"),
