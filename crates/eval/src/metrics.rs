@@ -14,6 +14,14 @@ use run_record::{
     Bearing, CameraView, Entry, EventKind, Fix, LinkCounts, RecordError, Rejection, Sink, Truth,
 };
 
+/// A robot that refused this many frames or more within one second, frames too old
+/// to use aside (a backlog after a stall is the link's, not another radio's), saw a
+/// flood: more than a teammate at a 50 ms period sends, so that corrupted frames
+/// and duplicates (replays) of a team's own traffic stay below it.
+pub const FLOOD_REFUSED_PER_S: usize = 30;
+
+const ONE_SECOND: Span = Span::from_secs(1);
+
 /// Tolerances of "converged".
 pub const CONVERGED_DISTANCE_M: f64 = 0.01;
 pub const CONVERGED_BEARING_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
@@ -42,6 +50,10 @@ pub struct RobotSummary {
     /// a robot without the key).
     #[serde(default)]
     pub unauthenticated_frames: usize,
+    /// The most frames refused within one second, those too old to use aside: a
+    /// flood of forgeries shows here, see [`FLOOD_REFUSED_PER_S`].
+    #[serde(default)]
+    pub refused_peak_per_s: usize,
     /// The team had no radio key: any radio could send frames this robot accepted.
     #[serde(default)]
     pub radio_unauthenticated: bool,
@@ -213,6 +225,10 @@ struct RobotCounts {
     losses: usize,
     recoveries: usize,
     rejected: usize,
+    /// The times of the frames refused within the last second (too old ones aside),
+    /// and the most ever.
+    recent_rejections: VecDeque<Time>,
+    rejected_peak: usize,
     unauthenticated: usize,
     radio_unauthenticated: bool,
     /// The attacker's frames sent to this robot: (sender, sequence, stamp).
@@ -544,6 +560,7 @@ impl SummaryBuilder {
                     losses: counts.losses,
                     recoveries: counts.recoveries,
                     rejected_frames: counts.rejected,
+                    refused_peak_per_s: counts.rejected_peak,
                     unauthenticated_frames: counts.unauthenticated,
                     radio_unauthenticated: counts.radio_unauthenticated,
                     forged_frames: counts.forged_sent,
@@ -650,6 +667,14 @@ impl Sink for SummaryBuilder {
                         EventKind::TargetReacquired => counts.recoveries += 1,
                         EventKind::FrameRejected(why) => {
                             counts.rejected += 1;
+                            if !matches!(why, Rejection::TooOld | Rejection::Stale) {
+                                let window = &mut counts.recent_rejections;
+                                window.push_back(time);
+                                while window.front().is_some_and(|&t| time - t >= ONE_SECOND) {
+                                    window.pop_front();
+                                }
+                                counts.rejected_peak = counts.rejected_peak.max(window.len());
+                            }
                             if why == Rejection::Unauthenticated {
                                 counts.unauthenticated += 1;
                             }
@@ -1177,6 +1202,48 @@ mod tests {
         let observers: Vec<_> = then.robots.iter().map(lens).collect();
         let bound = crb_rms(&observers, &point(then.target)).expect("bound");
         assert!((summary.snapshot_bound_m.expect("scored") - bound).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_most_frames_refused_within_a_second_is_the_floods_peak() {
+        let tracker = |what| Happening::Tracker(what);
+        let forged = || {
+            tracker(TrackerEvent::FrameRejected(FrameRejection::Undecodable {
+                from: 2,
+                error: tracker_core::radio::DecodeError::BadMac,
+            }))
+        };
+        let too_old = || {
+            tracker(TrackerEvent::FrameRejected(FrameRejection::TooOld {
+                sender: 1,
+                age: Span::from_millis(5000),
+            }))
+        };
+        let mut entries = ticks(0..60, |_| 0.0);
+        // Robot 1: five forgeries a 50 ms tick from 0.5 s to 1.5 s (100 a second),
+        // then one a tick.
+        for k in 10..30 {
+            entries.extend((0..5).map(|_| event(k, 1, forged())));
+        }
+        for k in 30..60 {
+            entries.push(event(k, 1, forged()));
+        }
+        // Robot 2: a backlog of 80 frames too old, after a stall, and 29 others.
+        entries.extend((0..80).map(|_| event(40, 2, too_old())));
+        entries.extend((0..29).map(|_| event(41, 2, forged())));
+        entries.sort_by_key(|e| e.time());
+        let summary = summarise(&entries);
+        let [one, two] = &summary.robots[..] else {
+            panic!("two robots")
+        };
+        assert_eq!((one.rejected_frames, one.refused_peak_per_s), (130, 100));
+        assert_eq!((two.rejected_frames, two.refused_peak_per_s), (109, 29));
+        let text = crate::report::summary_text("seed 1", &summary, 0.0).to_string();
+        assert!(
+            text.contains("    radio flood: 130 frames refused, up to 100 within one second\n"),
+            "{text}"
+        );
+        assert_eq!(text.matches("radio flood").count(), 1, "{text}");
     }
 
     #[test]

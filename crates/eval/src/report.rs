@@ -166,6 +166,13 @@ impl SummaryText<'_> {
                     r.forged_frames, r.forged_accepted
                 )?;
             }
+            if r.refused_peak_per_s >= crate::metrics::FLOOD_REFUSED_PER_S {
+                writeln!(
+                    f,
+                    "    radio flood: {} frames refused, up to {} within one second",
+                    r.rejected_frames, r.refused_peak_per_s
+                )?;
+            }
             if r.unauthenticated_frames > 0 {
                 writeln!(
                     f,
