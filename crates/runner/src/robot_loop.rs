@@ -4,7 +4,7 @@
 //! the same cycle on the multiples of the control period.
 
 use thiserror::Error;
-use tracker_core::driver::{CycleError, MAX_RADIO_PER_CYCLE, run_cycle_stamped};
+use tracker_core::driver::{CycleError, MAX_RADIO_PER_CYCLE, RadioBudget, run_cycle_stamped};
 use tracker_core::robot::{Error as _, ErrorKind, Robot};
 use tracker_core::time::{Cancel, Clock, Span, Time, Waited};
 use tracker_core::tracker::{RobotTracker, StepBuffers, TrackerEvent};
@@ -43,8 +43,10 @@ pub struct RobotLoop {
     tracker: RobotTracker,
     /// The last cycle's output vectors, reused so that a cycle allocates nothing.
     buffers: StepBuffers,
-    /// Radio messages read per cycle at most.
+    /// Usable radio messages read per cycle at most.
     radio_reads: usize,
+    /// Radio messages read per cycle at most, usable or not.
+    radio_read_limit: usize,
     /// Nobody else is on the radio channel (a simulated world without an attacker):
     /// unauthenticated frames are then noted, not warned about.
     closed_channel: bool,
@@ -56,6 +58,8 @@ impl RobotLoop {
             tracker,
             buffers: StepBuffers::default(),
             radio_reads: MAX_RADIO_PER_CYCLE,
+            // What a serial link's cycle can afford (each read is a transaction).
+            radio_read_limit: MAX_RADIO_PER_CYCLE,
             closed_channel: false,
         }
     }
@@ -71,6 +75,13 @@ impl RobotLoop {
     /// radio_reads_per_cycle`).
     pub fn with_radio_reads(mut self, reads: usize) -> Self {
         self.radio_reads = reads;
+        self
+    }
+
+    /// Reads at most `reads` radio messages per cycle in all, those its first checks
+    /// refuse included ([`RadioBudget`]); [`MAX_RADIO_PER_CYCLE`] unless set.
+    pub fn with_radio_read_limit(mut self, reads: usize) -> Self {
+        self.radio_read_limit = reads;
         self
     }
 
@@ -111,7 +122,7 @@ impl RobotLoop {
             &mut self.tracker,
             &mut now,
             buffers,
-            self.radio_reads,
+            RadioBudget::new(self.radio_reads, self.radio_read_limit),
         )
         .map_err(|error| {
             let (message, kind) = match &error {

@@ -108,6 +108,8 @@ pub fn run_simulation_until(
         .map(|index| {
             RobotLoop::new(scenario.tracker(index))
                 .with_radio_reads(scenario.radio_reads_per_cycle())
+                // Reads cost nothing here: a flood is drained.
+                .with_radio_read_limit(tracker_core::driver::MAX_RADIO_READS_PER_CYCLE)
                 .on_closed_channel(scenario.world.faults.radio.attack.is_none())
         })
         .collect();

@@ -9,9 +9,58 @@ use crate::robot::{EncoderCounts, RadioPacket, Robot, WheelCommand};
 use crate::time::{Span, Time};
 use crate::tracker::{RobotTracker, StepBuffers, StepInput, StepOutput, TrackerError};
 
-/// Radio messages taken per cycle at most; the rest wait for the next cycle, so a
-/// flooded radio cannot stall the control loop.
+/// Usable radio messages taken per cycle at most (see [`RadioBudget`]); the rest wait
+/// for the next cycle, so a backlog cannot stall the control loop.
 pub const MAX_RADIO_PER_CYCLE: usize = 16;
+
+/// Radio messages read per cycle at most, usable or not: the buffer they are read
+/// into. Where reads cost nothing (the simulator) a cycle reads this many, so a
+/// flood of forgeries is drained (at 100 a second, the fastest the simulated attacker
+/// sends, for control periods up to 0.6 s) instead of queueing ahead of the genuine
+/// frames.
+pub const MAX_RADIO_READS_PER_CYCLE: usize = 64;
+
+/// How many radio messages a cycle reads: at most `usable` that pass its first
+/// checks (they decode, pass the key's check and are not too old; each may give a
+/// fix), and at most `reads` in all. Frames those checks refuse, a flood of forgeries
+/// or a backlog from a stall, cost a read but not a usable one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RadioBudget {
+    usable: usize,
+    reads: usize,
+}
+
+impl RadioBudget {
+    /// Reads are free (a simulated radio): the radio is drained.
+    pub const DRAIN: Self = Self::new(MAX_RADIO_PER_CYCLE, MAX_RADIO_READS_PER_CYCLE);
+
+    /// `usable` capped at [`MAX_RADIO_PER_CYCLE`] and `reads` at
+    /// [`MAX_RADIO_READS_PER_CYCLE`]; `usable` never more than `reads`.
+    pub const fn new(usable: usize, reads: usize) -> Self {
+        let reads = if reads < MAX_RADIO_READS_PER_CYCLE {
+            reads
+        } else {
+            MAX_RADIO_READS_PER_CYCLE
+        };
+        let usable = if usable < MAX_RADIO_PER_CYCLE {
+            usable
+        } else {
+            MAX_RADIO_PER_CYCLE
+        };
+        Self {
+            usable: if usable < reads { usable } else { reads },
+            reads,
+        }
+    }
+
+    pub const fn usable(&self) -> usize {
+        self.usable
+    }
+
+    pub const fn reads(&self) -> usize {
+        self.reads
+    }
+}
 
 /// An image taken this long or more after the cycle's stamp (its read was retried:
 /// the first reply was lost, often to a stall) is seen from a pose read again.
@@ -43,7 +92,7 @@ pub fn run_cycle_with<R: Robot>(
     time: Time,
     buffers: StepBuffers,
 ) -> Result<StepOutput, CycleError<R::Error>> {
-    run_cycle_stamped(robot, tracker, || time, buffers, MAX_RADIO_PER_CYCLE)
+    run_cycle_stamped(robot, tracker, || time, buffers, RadioBudget::DRAIN)
 }
 
 /// [`run_cycle_with`], the readings stamped with what `now` says between the encoder
@@ -52,22 +101,16 @@ pub fn run_cycle_with<R: Robot>(
 /// time it was taken to pair with a teammate's. The caller's clock, not the core's.
 /// An image the camera says it took well after that stamp (a retried read) is dated
 /// by the camera, and the encoders are read once more to place the robot then.
-/// At most `max_radio` radio messages are read (capped at [`MAX_RADIO_PER_CYCLE`]): on
-/// a serial link each costs transactions.
+/// The radio is read within `radio` ([`RadioBudget`]): on a serial link each read
+/// costs transactions.
 pub fn run_cycle_stamped<R: Robot>(
     robot: &mut R,
     tracker: &mut RobotTracker,
     now: impl FnMut() -> Time,
     buffers: StepBuffers,
-    max_radio: usize,
+    radio: RadioBudget,
 ) -> Result<StepOutput, CycleError<R::Error>> {
-    let result = cycle(
-        robot,
-        tracker,
-        now,
-        buffers,
-        max_radio.min(MAX_RADIO_PER_CYCLE),
-    );
+    let result = cycle(robot, tracker, now, buffers, radio);
     if result.is_err() {
         // Best effort: the original error is the one worth reporting.
         let _ = robot.set_wheel_speeds(WheelCommand::STOP);
@@ -80,23 +123,24 @@ fn cycle<R: Robot>(
     tracker: &mut RobotTracker,
     mut now: impl FnMut() -> Time,
     buffers: StepBuffers,
-    max_radio: usize,
+    budget: RadioBudget,
 ) -> Result<StepOutput, CycleError<R::Error>> {
     // The radio first: a frame it brings was sent before this cycle's time stamp
     // was taken (at its start), however long a faulty link makes the reads after it.
     let mut radio = [RadioPacket {
         from: 0,
         payload: [0; RADIO_PAYLOAD_LEN],
-    }; MAX_RADIO_PER_CYCLE];
+    }; MAX_RADIO_READS_PER_CYCLE];
     let mut received = 0;
-    // Frames already too old to use do not count against `max_radio`: after a stall
-    // the turret holds a backlog, and reading it a few per cycle (while new frames
-    // join it) keeps every frame read stale for cycles on end.
+    // Frames the first checks refuse do not count as usable. After a stall the
+    // turret holds a backlog of frames too old to use, and under a flood of
+    // forgeries most frames fail the key's check: read a few a cycle, counted, such
+    // frames queue ahead of the genuine ones, which then come late or never.
     let mut usable = 0;
-    while usable < max_radio && received < MAX_RADIO_PER_CYCLE {
+    while usable < budget.usable && received < budget.reads {
         match robot.receive_radio().map_err(CycleError::Robot)? {
             Some(packet) => {
-                if !tracker.frame_is_stale(&packet) {
+                if !tracker.frame_is_refused_early(&packet) {
                     usable += 1;
                 }
                 radio[received] = packet;
@@ -197,6 +241,8 @@ mod tests {
         /// What the encoder reads return, in turn (zeros once used up).
         counts: Vec<EncoderCounts>,
         encoder_reads: usize,
+        /// Calls of `receive_radio`, an empty radio's included.
+        radio_reads: usize,
         scan_age: Option<Span>,
     }
 
@@ -239,6 +285,7 @@ mod tests {
             }
         }
         fn receive_radio(&mut self) -> Result<Option<RadioPacket>, MockError> {
+            self.radio_reads += 1;
             Ok(self.inbox.pop())
         }
     }
@@ -304,7 +351,7 @@ mod tests {
             &mut tracker,
             &mut now,
             StepBuffers::default(),
-            0,
+            RadioBudget::new(0, 0),
         )
         .expect("cycle");
         (output, robot.encoder_reads)
@@ -410,9 +457,14 @@ mod tests {
         let stall = now - max_age - Span::from_millis(500);
         inbox.extend((0..10).map(|i| frame_at(i, stall + Span::from_millis(10 * i64::from(i)))));
         robot.inbox = inbox;
-        let output =
-            run_cycle_stamped(&mut robot, &mut tracker, || next, StepBuffers::default(), 3)
-                .expect("cycle");
+        let output = run_cycle_stamped(
+            &mut robot,
+            &mut tracker,
+            || next,
+            StepBuffers::default(),
+            RadioBudget::new(3, MAX_RADIO_PER_CYCLE),
+        )
+        .expect("cycle");
         // All ten stale frames and three usable ones were read: the newest waits. (The
         // one exactly max_frame_age_s old counted as usable; by this step it is too old.)
         assert_eq!(robot.inbox.len(), 1);
@@ -438,22 +490,143 @@ mod tests {
             payload: [0; RADIO_PAYLOAD_LEN],
         };
         let mut robot = MockRobot {
-            inbox: vec![packet; 3 * MAX_RADIO_PER_CYCLE],
+            inbox: vec![packet; 3 * MAX_RADIO_READS_PER_CYCLE],
             ..MockRobot::default()
         };
         let mut tracker = tracker();
-        let output = run_cycle(&mut robot, &mut tracker, Time::ZERO).expect("cycle");
-        assert_eq!(robot.inbox.len(), 2 * MAX_RADIO_PER_CYCLE);
+        run_cycle(&mut robot, &mut tracker, Time::ZERO).expect("first cycle");
+        let read_before = robot.radio_reads;
+        let output = run_cycle(&mut robot, &mut tracker, Time::from_millis(50)).expect("cycle");
+        // Garbage never counts as usable, so the cycle reads its whole budget.
+        assert_eq!(robot.radio_reads - read_before, MAX_RADIO_READS_PER_CYCLE);
+        assert_eq!(robot.inbox.len(), 3 * MAX_RADIO_READS_PER_CYCLE - 16 - 64);
         // All-zero frames fail their check sum: each is rejected and said so.
         let rejected = output
             .events
             .iter()
             .filter(|e| matches!(e, crate::tracker::TrackerEvent::FrameRejected(_)))
             .count();
-        assert_eq!(rejected, MAX_RADIO_PER_CYCLE);
+        assert_eq!(rejected, MAX_RADIO_READS_PER_CYCLE);
+    }
+
+    /// A keyed pair's robot 1, and what its teammate 2 or a forger (without the key)
+    /// sends it: a frame stamped `at`.
+    fn keyed() -> (RobotTracker, impl Fn(Time, bool) -> RadioPacket) {
+        use crate::radio::{FrameAuth, FrameFlags, RadioFrame, TeamKey, wrap_time_ms};
+        let key = |hex| FrameAuth::Keyed {
+            key: TeamKey::from_hex(hex).expect("a key"),
+            team: "pair".into(),
+        };
+        let team = key("5f3c2a9e0b7d4168a1e6c3f2d9b08e47");
+        let forger = key("00112233445566778899aabbccddeeff");
+        let mut tracker = tracker();
+        tracker.set_frame_auth(team.clone());
+        let sequence = std::cell::Cell::new(0u8);
+        let frame = move |at: Time, genuine: bool| {
+            sequence.set(sequence.get().wrapping_add(1));
+            let frame = RadioFrame {
+                sender: 2,
+                sequence: sequence.get(),
+                time_ms: wrap_time_ms(at),
+                pose: Pose::new(0.09, 0.0, 0.0),
+                bearing: None,
+                flags: FrameFlags::default(),
+            };
+            let auth = if genuine { &team } else { &forger };
+            RadioPacket {
+                from: 2,
+                payload: auth.seal(&frame, at).expect("sealed"),
+            }
+        };
+        (tracker, frame)
+    }
+
+    #[test]
+    fn forgeries_do_not_use_up_the_usable_reads_and_the_genuine_frame_is_taken() {
+        let (mut tracker, frame) = keyed();
+        let mut robot = MockRobot::default();
+        let start = Time::from_millis(10_000);
+        run_cycle(&mut robot, &mut tracker, start).expect("first cycle");
+        // A 100 Hz flood at a 50 ms period: five forgeries then the teammate's frame
+        // (the inbox pops from its end), and three usable reads a cycle, a pair's.
+        let budget = RadioBudget::new(3, MAX_RADIO_PER_CYCLE);
+        for k in 1..=20 {
+            let now = start + Span::from_millis(50 * k);
+            let mut inbox = vec![frame(now - Span::from_millis(30), true)];
+            inbox.extend((0..5).map(|i| frame(now - Span::from_millis(40 - 10 * i), false)));
+            robot.inbox = inbox;
+            let reads = robot.radio_reads;
+            let output = run_cycle_stamped(
+                &mut robot,
+                &mut tracker,
+                || now,
+                StepBuffers::default(),
+                budget,
+            )
+            .expect("cycle");
+            // Six frames and the read that found the radio empty.
+            assert_eq!(robot.radio_reads - reads, 7, "cycle {k}");
+            assert!(robot.inbox.is_empty());
+            let accepted = output
+                .events
+                .iter()
+                .filter(|e| matches!(e, crate::tracker::TrackerEvent::FrameAccepted { .. }))
+                .count();
+            assert_eq!(accepted, 1, "cycle {k}: the genuine frame");
+        }
+        let counters = tracker.radio_counters();
         assert_eq!(
-            tracker.radio_counters().rejected,
-            MAX_RADIO_PER_CYCLE as u64
+            (counters.accepted, counters.rejected_unauthenticated),
+            (20, 100)
         );
+    }
+
+    #[test]
+    fn a_flood_past_the_read_budget_is_left_for_the_next_cycle() {
+        // A serial link's budget: 16 reads in all, 3 usable. Twenty forgeries: the
+        // cycle reads 16 and leaves four; the genuine frame behind them waits.
+        let (mut tracker, frame) = keyed();
+        let mut robot = MockRobot::default();
+        let start = Time::from_millis(10_000);
+        run_cycle(&mut robot, &mut tracker, start).expect("first cycle");
+        let now = start + Span::from_millis(50);
+        let mut inbox = vec![frame(now, true)];
+        inbox.extend((0..20).map(|_| frame(now, false)));
+        robot.inbox = inbox;
+        let reads = robot.radio_reads;
+        let budget = RadioBudget::new(3, MAX_RADIO_PER_CYCLE);
+        run_cycle_stamped(
+            &mut robot,
+            &mut tracker,
+            || now,
+            StepBuffers::default(),
+            budget,
+        )
+        .expect("cycle");
+        assert_eq!(robot.radio_reads - reads, MAX_RADIO_PER_CYCLE);
+        assert_eq!(robot.inbox.len(), 5);
+        // Genuine frames count against the usable three: the fourth is left.
+        robot.inbox = (0..5).map(|_| frame(now, true)).collect();
+        let reads = robot.radio_reads;
+        run_cycle_stamped(
+            &mut robot,
+            &mut tracker,
+            || now,
+            StepBuffers::default(),
+            budget,
+        )
+        .expect("cycle");
+        assert_eq!(robot.radio_reads - reads, 3);
+    }
+
+    #[test]
+    fn a_radio_budget_is_capped_by_the_buffer_and_usable_by_reads() {
+        let budget = RadioBudget::new(100, 1000);
+        assert_eq!(
+            (budget.usable(), budget.reads()),
+            (MAX_RADIO_PER_CYCLE, MAX_RADIO_READS_PER_CYCLE)
+        );
+        let budget = RadioBudget::new(5, 2);
+        assert_eq!((budget.usable(), budget.reads()), (2, 2));
     }
 }

@@ -185,3 +185,40 @@ fn without_a_key_forgeries_get_in_but_do_not_lock_the_teammate_out() {
     );
     assert_eq!(victim.accepted_frames, genuine_accepted);
 }
+
+#[test]
+fn with_a_key_a_flood_of_forgeries_at_100_hz_does_not_starve_the_team() {
+    // Five forgeries every 50 ms cycle, a pair's radio budget of three usable
+    // frames: the forgeries fail the MAC when read and do not use it up, so every
+    // genuine frame is still taken the cycle it arrives, and the run is the same.
+    let baseline = run(&scenario(Some(TEAM_KEY), None), SEED, 30.0).1;
+    let flood = Attack {
+        rate_hz: 100.0,
+        ..attack(AttackKind::Forge)
+    };
+    let summary = run(&scenario(Some(TEAM_KEY), Some(flood)), SEED, 30.0).1;
+    assert_eq!(assert_tracked_under_attack(&summary, "a flood"), 0);
+    let victim = robot(&summary, 1);
+    // Every one failed the MAC, but the two the radio's 20 ms still carry at the end.
+    assert!(
+        victim.forged_frames - victim.unauthenticated_frames <= 2,
+        "{victim:?}"
+    );
+    assert!(victim.forged_frames > 2700, "{victim:?}");
+    assert_eq!(
+        victim.accepted_frames,
+        robot(&baseline, 1).accepted_frames,
+        "genuine frames lost"
+    );
+    assert_eq!(
+        victim.frame_age_median_s,
+        robot(&baseline, 1).frame_age_median_s
+    );
+    assert_eq!(summary.estimate_rmse_m, baseline.estimate_rmse_m);
+    // The summary says a flood was seen, at the attacker's rate.
+    assert!(
+        (95..=100).contains(&victim.refused_peak_per_s),
+        "{victim:?}"
+    );
+    assert_eq!(robot(&baseline, 1).refused_peak_per_s, 0);
+}

@@ -299,6 +299,16 @@ impl RobotTracker {
             .is_some_and(|previous| self.teammates.is_stale(packet, previous))
     }
 
+    /// Whether `packet` will be refused by the first checks, as of the previous
+    /// step's time: it does not decode or fails the team key's check (a forgery), or
+    /// is stale ([`RobotTracker::frame_is_stale`]). Before the first step, no. The step
+    /// still receives, refuses and counts it.
+    pub fn frame_is_refused_early(&self, packet: &RadioPacket) -> bool {
+        self.cycles
+            .last
+            .is_some_and(|previous| self.teammates.is_refused_early(packet, previous))
+    }
+
     /// One control cycle. Sensors -> estimation -> planning -> control -> wheels.
     pub fn step(&mut self, input: StepInput<'_>) -> Result<StepOutput, TrackerError> {
         self.step_with(input, StepBuffers::default())

@@ -435,6 +435,15 @@ impl Teammates {
             .is_ok_and(|frame| self.too_old(unwrap_time_ms(frame.time_ms, now), now))
     }
 
+    /// Whether `packet` would be refused at `now` by the checks that need no state:
+    /// it does not open (no decode, or fails the team key's check), or is older than
+    /// the policy's `max_age`.
+    pub fn is_refused_early(&self, packet: &RadioPacket, now: Time) -> bool {
+        self.auth.open(&packet.payload, now).map_or(true, |frame| {
+            self.too_old(unwrap_time_ms(frame.time_ms, now), now)
+        })
+    }
+
     fn too_old(&self, time: Time, now: Time) -> bool {
         now - time > self.policy.max_age
     }
