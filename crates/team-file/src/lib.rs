@@ -26,7 +26,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use thiserror::Error;
-use tracker_core::geometry::{left_normal, unit, wrap_angle};
+use tracker_core::geometry::{Pose, left_normal, unit, wrap_angle};
 use tracker_core::planning::FormationConfig;
 use tracker_core::radio::{FrameAuth, KeyError, TeamKey};
 use tracker_core::time::Span;
@@ -370,14 +370,39 @@ impl Team {
 /// Reads a key file of at most this many bytes (a key is 32 digits and a newline).
 const MAX_KEY_FILE_BYTES: u64 = 256;
 
-/// A radio key read from a key file (not the team file).
+/// A radio key read from a key file (not the team file). A key file that its
+/// group or others may read is refused: whoever reads the key can forge the team's
+/// frames (`tracker-app team-key` writes it owner-only).
 pub fn read_key_file(path: &Path) -> Result<TeamKey, String> {
     use std::io::Read as _;
+    let cannot =
+        |e: std::io::Error| format!("cannot read the radio key file {}: {e}", path.display());
+    let file = std::fs::File::open(path).map_err(cannot)?;
+    check_key_file_mode(path, &file.metadata().map_err(cannot)?)?;
     let mut text = String::new();
-    std::fs::File::open(path)
-        .and_then(|file| file.take(MAX_KEY_FILE_BYTES).read_to_string(&mut text))
-        .map_err(|e| format!("cannot read the radio key file {}: {e}", path.display()))?;
+    file.take(MAX_KEY_FILE_BYTES)
+        .read_to_string(&mut text)
+        .map_err(cannot)?;
     TeamKey::from_hex(&text).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Refuses a key file whose mode lets its group or others read or write it.
+#[cfg(unix)]
+fn check_key_file_mode(path: &Path, metadata: &std::fs::Metadata) -> Result<(), String> {
+    use std::os::unix::fs::PermissionsExt as _;
+    let mode = metadata.permissions().mode() & 0o777;
+    if mode & 0o077 == 0 {
+        return Ok(());
+    }
+    Err(format!(
+        "the radio key file {path} has mode {mode:03o}: its group or others can read or change it, and whoever reads the key can forge the team's frames; make it the owner's only with `chmod 600 {path}`",
+        path = path.display()
+    ))
+}
+
+#[cfg(not(unix))]
+fn check_key_file_mode(_: &Path, _: &std::fs::Metadata) -> Result<(), String> {
+    Ok(())
 }
 
 /// The team's frame authentication, from `[radio]`: `key` or `key_file`, not both.
@@ -572,21 +597,31 @@ fn check_link(
     })
 }
 
+/// Whether a robot may start at `pose`: a finite pose inside the radio frame's
+/// +-[`RADIO_POSITION_LIMIT_M`] (its frames could not carry it beyond). The check of
+/// every configured start, and of a pose a restarted loop would resume from its
+/// journal. The reason reads after "starts at".
+pub fn check_start_pose(pose: &Pose) -> Result<(), String> {
+    let limit = RADIO_POSITION_LIMIT_M;
+    if pose.heading.is_finite() && pose.x().abs() <= limit && pose.y().abs() <= limit {
+        Ok(())
+    } else {
+        Err(format!(
+            "({:.3}, {:.3}) m, outside the radio frame's +-{limit} m",
+            pose.x(),
+            pose.y()
+        ))
+    }
+}
+
 /// The radio frame carries positions within +-3.2767 m: the robots start inside it,
 /// and the target keeps far enough inside it over the run that the formation
 /// following it does too.
 fn check_radio_range(file: &TeamFile, path: Option<&TargetPath>) -> Result<(), String> {
     let limit = RADIO_POSITION_LIMIT_M;
     for robot in &file.robots {
-        let start = robot.start_pose();
-        if !(start.heading.is_finite() && start.x().abs() <= limit && start.y().abs() <= limit) {
-            return Err(format!(
-                "robot {} starts at ({:.3}, {:.3}) m, outside the radio frame's +-{limit} m",
-                robot.id,
-                start.x(),
-                start.y()
-            ));
-        }
+        check_start_pose(&robot.start_pose())
+            .map_err(|why| format!("robot {} starts at {why}", robot.id))?;
     }
     let Some(path) = path else {
         return Ok(());
