@@ -78,11 +78,12 @@ pub struct AttackTiming {
 }
 
 fn bad(field: &str, value: f64, reason: &'static str) -> FaultConfigError {
-    FaultConfigError {
-        field: format!("radio.attack.{field}"),
-        value,
-        reason,
-    }
+    FaultConfigError::number(format!("radio.attack.{field}"), value, reason)
+}
+
+/// A value that is not one number (a key, a pair of offsets), shown as written.
+fn bad_text(field: &str, value: String, reason: &'static str) -> FaultConfigError {
+    FaultConfigError::text(format!("radio.attack.{field}"), value, reason)
 }
 
 impl Attack {
@@ -128,19 +129,30 @@ impl Attack {
             ("pose_offset_m", self.pose_offset_m),
         ] {
             if !offset.iter().all(|v| v.is_finite() && v.abs() <= 10.0) {
-                return Err(bad(field, f64::NAN, "must be finite, within 10 m"));
+                return Err(bad_text(
+                    field,
+                    format!("[{}, {}]", offset[0], offset[1]),
+                    "must be finite, within 10 m",
+                ));
             }
         }
+        // The attacker's key is the simulated attacker's own, not the team's secret:
+        // shown as written (escaped) so the user sees what was refused.
         match (&self.key, &self.team) {
-            (Some(key), Some(_)) if TeamKey::from_hex(key).is_err() => Err(bad(
+            (Some(key), Some(_)) if TeamKey::from_hex(key).is_err() => Err(bad_text(
                 "key",
-                f64::NAN,
-                "must be 32 hexadecimal digits, not all zero",
+                format!("{key:?}"),
+                "not a valid key: must be 32 hexadecimal digits, not all zero",
             )),
-            (Some(_), None) | (None, Some(_)) => Err(bad(
+            (Some(key), None) => Err(bad_text(
                 "key",
-                f64::NAN,
-                "give key and team together (or neither)",
+                format!("{key:?}"),
+                "give team with key (or neither)",
+            )),
+            (None, Some(team)) => Err(bad_text(
+                "team",
+                format!("{team:?}"),
+                "give key with team (or neither)",
             )),
             _ => Ok(()),
         }?;
@@ -169,5 +181,38 @@ impl Attack {
             },
             _ => FrameAuth::Unauthenticated,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_bad_key_or_offset_is_shown_as_written_not_as_nan() {
+        let mut attack = Attack {
+            key: Some("abcd".into()),
+            team: Some("rivals".into()),
+            ..Attack::new(AttackKind::ForeignTeam, 1)
+        };
+        assert_eq!(
+            attack.validate(&[1, 2]).unwrap_err().to_string(),
+            "faults.radio.attack.key = \"abcd\": not a valid key: must be 32 hexadecimal digits, not all zero"
+        );
+        attack.team = None;
+        assert_eq!(
+            attack.validate(&[1, 2]).unwrap_err().to_string(),
+            "faults.radio.attack.key = \"abcd\": give team with key (or neither)"
+        );
+        attack.key = None;
+        attack.pose_offset_m = [f64::NAN, 0.5];
+        assert_eq!(
+            attack.validate(&[1, 2]).unwrap_err().to_string(),
+            "faults.radio.attack.pose_offset_m = [NaN, 0.5]: must be finite, within 10 m"
+        );
+        attack.pose_offset_m = [0.0, 0.0];
+        attack.key = Some("0123456789abcdef0123456789abcdef".into());
+        attack.team = Some("rivals".into());
+        assert!(attack.validate(&[1, 2]).is_ok());
     }
 }

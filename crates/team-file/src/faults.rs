@@ -12,6 +12,8 @@ pub use crate::attack::AttackTiming;
 pub use crate::fault_error::FaultConfigError;
 use tracker_core::time::Span;
 
+use crate::file::MAX_DURATION_S;
+
 /// The faults' times as spans, checked with them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct FaultTiming {
@@ -122,11 +124,7 @@ pub struct Occlusion {
 }
 
 fn invalid(field: impl Into<String>, value: f64, reason: &'static str) -> FaultConfigError {
-    FaultConfigError {
-        field: field.into(),
-        value,
-        reason,
-    }
+    FaultConfigError::number(field, value, reason)
 }
 
 fn probability(field: &str, value: f64) -> Result<(), FaultConfigError> {
@@ -137,9 +135,18 @@ fn probability(field: &str, value: f64) -> Result<(), FaultConfigError> {
     }
 }
 
-/// A non-negative time in seconds as a span.
+/// A non-negative time in seconds as a span, at most the longest run
+/// ([`MAX_DURATION_S`]): a stall or a delay longer than any run is one that never
+/// ends, and a ceiling said as one is clearer than a span that overflows.
 fn span(field: &str, value: f64) -> Result<Span, FaultConfigError> {
     non_negative(field, value)?;
+    if value > MAX_DURATION_S {
+        return Err(invalid(
+            field,
+            value,
+            "must be at most 1e6 s (the longest run, duration_s)",
+        ));
+    }
     Span::from_secs_f64(value)
         .map_err(|_| invalid(field, value, "is not a time the clock can hold"))
 }
@@ -274,11 +281,21 @@ mod tests {
         assert_eq!(timing.link_stall, Span::from_millis(250));
         assert_eq!(timing.reorder_jitter, Span::from_millis(40));
         assert_eq!(timing.attack, None);
-        // Finite and non-negative, but longer than the clock holds: not taken as zero.
-        faults.link.stall_s = 1e300;
+        // Finite and non-negative, but longer than any run: refused with the ceiling,
+        // not taken as zero (1e13 s once made no stall at all).
+        for stall_s in [1e300, 1e13, 1.000_001e6] {
+            faults.link.stall_s = stall_s;
+            let error = faults.validate(&[1, 2]).unwrap_err().to_string();
+            assert!(
+                error.starts_with("faults.link.stall_s = ")
+                    && error.ends_with("must be at most 1e6 s (the longest run, duration_s)"),
+                "{error}"
+            );
+        }
+        faults.link.stall_s = 1e6;
         assert_eq!(
-            faults.validate(&[1, 2]).unwrap_err().to_string(),
-            "faults.link.stall_s = 1e300: is not a time the clock can hold"
+            faults.validate(&[1, 2]).expect("the ceiling").link_stall,
+            Span::from_secs(1_000_000)
         );
         faults.link.stall_s = 0.25;
         faults.radio.reorder_jitter_s = 1e300;
@@ -287,7 +304,7 @@ mod tests {
                 .validate(&[1, 2])
                 .unwrap_err()
                 .to_string()
-                .starts_with("faults.radio.reorder_jitter_s = 1e300: is not a time")
+                .starts_with("faults.radio.reorder_jitter_s = 1e300: must be at most 1e6 s")
         );
         faults.radio.reorder_jitter_s = 0.0;
         faults.radio.attack = Some(crate::attack::Attack {

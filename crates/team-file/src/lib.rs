@@ -120,6 +120,23 @@ pub fn check_duration(duration_s: f64) -> Result<Span, String> {
     }
 }
 
+/// A run shorter than a control period takes no step, and its summary would report
+/// a perfect run of nothing: refused, naming the period it needs.
+fn check_one_period(duration_s: f64, trackers: &[CheckedConfig]) -> Result<(), String> {
+    let longest = trackers
+        .iter()
+        .map(|t| t.timing().control_period)
+        .max()
+        .unwrap_or(Span::ZERO);
+    if duration_s < longest.as_secs_f64() {
+        return Err(format!(
+            "{duration_s:?} s: shorter than one control period ({} s), the run would take no step",
+            longest.as_secs_f64()
+        ));
+    }
+    Ok(())
+}
+
 /// A scenario or team file, loaded and checked: every robot placed, every tracker's
 /// configuration checked against its robot, the world's and the link's values in
 /// range, and the target's path built.
@@ -226,6 +243,8 @@ impl Team {
                     .map_err(|e| invalid(format!("robot {}: {e}", robot.id)))
             })
             .collect::<Result<Vec<_>, _>>()?;
+        check_one_period(file.duration_s, &trackers)
+            .map_err(|e| invalid(format!("duration_s = {e}")))?;
         let radio_ids: Vec<u8> = file.robots.iter().map(|r| r.id).collect();
         file.world
             .validate(&radio_ids)
@@ -277,6 +296,7 @@ impl Team {
     /// the target stays inside the radio frame's positions for that long.
     pub fn set_duration(&mut self, duration_s: f64) -> Result<(), String> {
         let duration = check_duration(duration_s)?;
+        check_one_period(duration_s, &self.trackers)?;
         let previous = self.file.duration_s;
         self.file.duration_s = duration_s;
         if let Err(reason) = check_radio_range(&self.file, self.target.as_deref()) {
@@ -579,7 +599,22 @@ fn check_radio_range(file: &TeamFile, path: Option<&TargetPath>) -> Result<(), S
     let limit = RADIO_POSITION_LIMIT_M;
     for robot in &file.robots {
         let start = robot.start_pose();
-        if !(start.heading.is_finite() && start.x().abs() <= limit && start.y().abs() <= limit) {
+        // A NaN heading is not a place: said as what it is, not as a position.
+        if !start.heading.is_finite() {
+            return Err(format!(
+                "robot {} starts with heading_rad = {}: must be a finite number",
+                robot.id, start.heading
+            ));
+        }
+        if !(start.x().is_finite() && start.y().is_finite()) {
+            return Err(format!(
+                "robot {} starts at ({}, {}) m: x_m and y_m must be finite numbers",
+                robot.id,
+                start.x(),
+                start.y()
+            ));
+        }
+        if !(start.x().abs() <= limit && start.y().abs() <= limit) {
             return Err(format!(
                 "robot {} starts at ({:.3}, {:.3}) m, outside the radio frame's +-{limit} m",
                 robot.id,

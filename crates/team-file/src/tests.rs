@@ -67,6 +67,31 @@ fn a_robot_without_a_start_is_named() {
 }
 
 #[test]
+fn a_run_shorter_than_a_control_period_is_refused() {
+    let mut scenario = Team::built_in("paper-simulation").expect("valid");
+    // The paper's control period is 0.05 s: one step is the shortest run.
+    assert_eq!(
+        scenario.set_duration(1e-9).unwrap_err(),
+        "1e-9 s: shorter than one control period (0.05 s), the run would take no step"
+    );
+    assert!(scenario.set_duration(0.05).is_ok());
+    let text = BUILT_IN[0]
+        .1
+        .replacen("duration_s = 120.0", "duration_s = 0.01", 1);
+    assert_ne!(
+        text, BUILT_IN[0].1,
+        "the paper's file gives duration_s = 120.0"
+    );
+    let error = Team::from_toml(&text, "short").expect_err("shorter than a period");
+    assert!(
+        error
+            .to_string()
+            .contains("duration_s = 0.01 s: shorter than one control period"),
+        "{error}"
+    );
+}
+
+#[test]
 fn runaway_runs_and_files_are_refused() {
     let mut scenario = Team::built_in("paper-simulation").expect("valid");
     assert!(scenario.set_duration(MAX_DURATION_S).is_ok());
@@ -340,7 +365,11 @@ fn robots_starting_outside_the_frame_or_with_no_heading_are_refused() {
         ),
         (
             "x_m = 0.362, y_m = -0.207, heading_rad = nan",
-            "robot 1 starts at",
+            "robot 1 starts with heading_rad = NaN: must be a finite number",
+        ),
+        (
+            "x_m = nan, y_m = -0.207, heading_rad = 1.5708",
+            "robot 1 starts at (NaN, -0.207) m: x_m and y_m must be finite",
         ),
     ] {
         let text = BUILT_IN[0].1.replacen(
