@@ -154,7 +154,9 @@ fn main() -> ExitCode {
         Some(Commands::TeamKey(args)) => cmd::team_key::run(args),
         Some(Commands::Calibrate(command)) => cmd::calibrate::run(command),
         None => match cli.run.backend {
-            Backend::Sim => cmd::sim::run(&cli.run),
+            Backend::Sim => {
+                cmd::run::check_sim_options(&cli.run).and_then(|()| cmd::sim::run(&cli.run))
+            }
             Backend::Khepera => cmd::khepera::run(&cli.run),
         },
     };
@@ -207,8 +209,26 @@ fn report(error: &anyhow::Error) -> String {
         .join("\n")
 }
 
+/// The levels `--log-level` takes, alone or as `target=level` directives.
+const LOG_LEVELS: [&str; 6] = ["off", "error", "warn", "info", "debug", "trace"];
+
+/// Whether every comma-separated directive of `level` ends in a level: the filter's
+/// own parser takes a bare word ("bogus") as a target and logs nothing, silently.
+fn is_log_level(level: &str) -> bool {
+    level.split(',').all(|directive| {
+        let named = directive.rsplit('=').next().unwrap_or(directive);
+        LOG_LEVELS.contains(&named.trim().to_ascii_lowercase().as_str())
+    })
+}
+
 fn init_logging(level: &str) -> Result<(), String> {
     use tracing_subscriber::EnvFilter;
+    if !is_log_level(level) {
+        return Err(format!(
+            "--log-level {level:?}: not a level (give one of {}, or target=level directives)",
+            LOG_LEVELS.join(", ")
+        ));
+    }
     let filter = match std::env::var("RUST_LOG") {
         Ok(value) if !value.is_empty() => EnvFilter::try_new(value),
         _ => EnvFilter::try_new(level),

@@ -51,6 +51,11 @@ pub const DEFAULT_CLEARANCE_M: f64 = 0.01;
 pub const DEFAULT_FORMATION_ERROR_M: f64 = 0.01;
 pub const DEFAULT_HEADING_MARGIN_DEG: f64 = 1.0;
 
+/// The farthest camera reach a design is searched for, m: the farthest the camera is
+/// calibrated at (5 to 50 cm), and the search's time grows steeply with the reach (a
+/// few seconds at 0.25 m, minutes at 1 m, hours at 5 m).
+pub const MAX_DESIGN_RANGE_M: f64 = 0.5;
+
 impl DesignOptions {
     /// `robots` Khepera IIs with the default margins and the scenario's camera.
     pub fn khepera(robots: usize) -> Self {
@@ -85,6 +90,8 @@ pub enum DesignAppError {
         abreast_m: f64,
         arc_m: Option<f64>,
     },
+    #[error("{0}")]
+    Bounds(String),
     #[error("the written scenario does not load: {0}")]
     Scenario(#[from] TeamError),
     #[error("writing {}: {source}", .path.display())]
@@ -124,6 +131,24 @@ pub fn problem_of(base: &Team, options: &DesignOptions) -> DesignProblem {
         heading_margin_rad: options.heading_margin_rad,
         turn_radius_m: options.turn_radius_m.or_else(|| circle_radius(base)),
     }
+}
+
+/// The reach and the nearest range, from the options or the base scenario's camera,
+/// within what the search takes in reasonable time and memory (a reach of 1e300 m
+/// once grew to 24 GB; a nearest range beyond the reach once panicked).
+pub fn check_bounds(problem: &DesignProblem) -> Result<(), DesignAppError> {
+    let (min, max) = (problem.min_range_m, problem.max_range_m);
+    if !(max.is_finite() && max > 0.0 && max <= MAX_DESIGN_RANGE_M) {
+        return Err(DesignAppError::Bounds(format!(
+            "the camera reach to design for is {max} m (--max-range-m, or the scenario's camera max_range_m): it must be more than 0 and at most {MAX_DESIGN_RANGE_M} m"
+        )));
+    }
+    if !(min.is_finite() && min < max) {
+        return Err(DesignAppError::Bounds(format!(
+            "the nearest range is {min} m (--min-range-m, or the scenario's camera min_range_m): it must be below the reach, {max} m"
+        )));
+    }
+    Ok(())
 }
 
 /// The radius of the base scenario's target circle, if it goes round one.
@@ -205,6 +230,7 @@ pub fn designed_scenario(
     name: &str,
 ) -> Result<(Design, String), DesignAppError> {
     let problem = problem_of(base, options);
+    check_bounds(&problem)?;
     let design = best_design(&problem, options.shapes)?;
     let scenario = scenario_text(base, &problem, &design, name)?;
     // What is written must run as it is: it is loaded back before it is kept.

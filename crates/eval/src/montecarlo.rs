@@ -53,6 +53,8 @@ pub enum MonteCarloError {
     UnknownSuite(String),
     #[error("duration {0}")]
     BadDuration(String),
+    #[error("seeds {first} + {runs} runs go past the largest seed, {}", u64::MAX)]
+    SeedsWrap { first: u64, runs: usize },
     #[error("cannot create output directory {path}: {source}")]
     CreateOutput {
         path: PathBuf,
@@ -104,6 +106,14 @@ pub fn run(scenario: &Team, options: &MonteCarloOptions) -> Result<String, Monte
     if options.runs == 0 {
         return Err(MonteCarloError::NoRuns);
     }
+    // Run k's seed is first_seed + k: the last must not wrap (in debug it panicked).
+    let last_seed = u64::try_from(options.runs - 1)
+        .ok()
+        .and_then(|k| options.first_seed.checked_add(k))
+        .ok_or(MonteCarloError::SeedsWrap {
+            first: options.first_seed,
+            runs: options.runs,
+        })?;
     let mut scenario = scenario.clone();
     if let Some(duration_s) = options.duration_s {
         scenario
@@ -133,7 +143,6 @@ pub fn run(scenario: &Team, options: &MonteCarloOptions) -> Result<String, Monte
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
         .clamp(1, jobs);
-    let last_seed = options.first_seed + (options.runs as u64 - 1);
     tracing::info!(
         scenario = %title,
         variants = variants.len(),

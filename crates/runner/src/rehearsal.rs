@@ -83,6 +83,12 @@ impl RehearsalOutcome {
         all as f64 / self.in_every_view.len().max(1) as f64
     }
 
+    /// Whether every robot's run failed (none answered, say): `rehearse` then exits 1
+    /// rather than report the share of a world that hardly ran as a result.
+    pub fn no_robot_ran(&self) -> bool {
+        self.failures.iter().all(Option::is_some)
+    }
+
     /// The seed's line of `tracker-app rehearse`: the share, when the world started,
     /// and how each robot that failed ended.
     pub fn seed_line(&self, seed: u64, team: &Team) -> String {

@@ -3,8 +3,16 @@
 
 use runner::calibrate::{self, CameraOptions, Motion, WheelBaseOptions};
 
-use super::{Failure, bad_input};
+use super::Failure;
+use super::run::real;
 use khepera_protocol::parse_baud;
+
+/// A Khepera II's wheel base, in millimetres: 53 nominal, and the calibration's own
+/// range (a real one is within a few millimetres of it).
+fn wheel_base_mm(text: &str) -> Result<f64, String> {
+    // Below 80: the calibration's range is half-open.
+    real(30.0, 79.999, " mm")(text)
+}
 
 #[derive(Debug, clap::Subcommand)]
 pub enum Command {
@@ -46,8 +54,8 @@ pub struct Link {
 pub struct WheelBaseArgs {
     #[command(flatten)]
     pub link: Link,
-    /// The wheel base the first turn assumes, in millimetres.
-    #[arg(long, default_value_t = 53.0)]
+    /// The wheel base the first turn assumes, 30 to 80 millimetres.
+    #[arg(long, default_value_t = 53.0, value_parser = wheel_base_mm)]
     pub nominal_mm: f64,
     /// Whole turns of the refining move.
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=20))]
@@ -58,14 +66,16 @@ pub struct WheelBaseArgs {
 pub struct CameraArgs {
     #[command(flatten)]
     pub link: Link,
-    /// Distance from the robot's turning axis to the target, straight ahead, in metres.
-    #[arg(long, value_name = "M")]
+    /// Distance from the robot's turning axis to the target, straight ahead, 0.05 to
+    /// 0.5 metres.
+    #[arg(long, value_name = "M", value_parser = real(0.05, 0.5, " m"))]
     pub range_m: f64,
-    /// How far the robot backs away for the second sweep, in metres.
-    #[arg(long, default_value_t = 0.08, value_name = "M")]
+    /// How far the robot backs away for the second sweep, 0.01 to 0.3 metres.
+    #[arg(long, default_value_t = 0.08, value_name = "M", value_parser = real(0.01, 0.3, " m"))]
     pub back_off_m: f64,
-    /// This robot's wheel base in millimetres (measure it first with wheel-base).
-    #[arg(long, default_value_t = 53.0)]
+    /// This robot's wheel base, 30 to 80 millimetres (measure it first with
+    /// wheel-base).
+    #[arg(long, default_value_t = 53.0, value_parser = wheel_base_mm)]
     pub wheel_base_mm: f64,
     /// Rotations per sweep.
     #[arg(long, default_value_t = 15, value_parser = clap::value_parser!(u32).range(5..=60))]
@@ -90,20 +100,15 @@ pub fn run(command: &Command) -> Result<(), Failure> {
         samples: link.samples as usize,
         ..Motion::default()
     };
-    if let Command::Camera(args) = command
-        && !(args.range_m.is_finite() && (0.05..=0.5).contains(&args.range_m))
-    {
-        return Err(bad_input(format!(
-            "--range-m {}: the target must be 5 to 50 cm from the turning axis",
-            args.range_m
-        )));
-    }
+    // A port that does not open, or no robot answering on it, is the user's --port or
+    // --baud to correct (exit 2); a calibration that fails on a robot is a run-time
+    // failure (exit 1).
     let mut robot = runner::probe::connect(
         &link.port,
         link.baud,
         Some(calibrate::CALIBRATION_ACQUISITION_ID),
     )
-    .map_err(|e| Failure::Runtime(e.into()))?;
+    .map_err(|e| Failure::BadInput(e.into()))?;
     let extractor = tracker_core::bearing::BearingExtractor::default();
     let runtime = |e: calibrate::CalibrationError| Failure::Runtime(e.into());
     match command {

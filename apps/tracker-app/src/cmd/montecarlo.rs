@@ -6,7 +6,12 @@ use std::path::PathBuf;
 use eval::montecarlo::{self, MonteCarloOptions, suite::SUITES};
 use team_file::DEFAULT_SCENARIO;
 
+use super::run::run_seconds;
 use super::{Failure, bad_input, load_team};
+
+/// The most runs per variant: ten thousand times the README's study, and a bound on
+/// the results held in memory (a few hundred bytes a run).
+const MAX_RUNS: i64 = 100_000;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -16,18 +21,18 @@ pub struct Args {
     /// A TOML scenario file instead.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Runs per variant.
-    #[arg(long, default_value_t = 20)]
-    pub runs: usize,
-    /// Seed of the first run; run k uses seed + k.
+    /// Runs per variant, 1 to 100 000.
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u32).range(1..=MAX_RUNS))]
+    pub runs: u32,
+    /// Seed of the first run; run k uses seed + k (the last must fit in 64 bits).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Simulated seconds per run (default: the scenario's).
-    #[arg(long, value_name = "SECONDS")]
+    /// Simulated seconds per run, at most 1e6 (default: the scenario's).
+    #[arg(long, value_name = "SECONDS", value_parser = run_seconds)]
     pub duration: Option<f64>,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    pub threads: Option<usize>,
+    /// Worker threads, 1 to 256 (default: all cores).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..=256))]
+    pub threads: Option<u16>,
     /// Also evaluate every variant the core offers.
     ///
     /// The re-anchoring strategy, the event-step reading, the event period and the
@@ -54,8 +59,13 @@ pub struct Args {
 
 pub fn run(args: &Args) -> Result<(), Failure> {
     let scenario = load_team(args.config.as_deref(), &args.scenario)?;
-    if args.runs == 0 {
-        return Err(bad_input("--runs 0: need at least one run".into()));
+    if args.seed.checked_add(u64::from(args.runs) - 1).is_none() {
+        return Err(bad_input(format!(
+            "--seed {} with --runs {}: the last run's seed would pass {}",
+            args.seed,
+            args.runs,
+            u64::MAX
+        )));
     }
     if let Some(duration) = args.duration {
         // Checked here too, so that a bad duration is the user's error (exit 2).
@@ -65,10 +75,10 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             .map_err(|reason| bad_input(format!("--duration {reason}")))?;
     }
     let options = MonteCarloOptions {
-        runs: args.runs,
+        runs: args.runs as usize,
         first_seed: args.seed,
         duration_s: args.duration,
-        threads: args.threads,
+        threads: args.threads.map(usize::from),
         variants: args.variants,
         suite: args.suite.clone(),
         output: args.output.clone().unwrap_or_else(|| {

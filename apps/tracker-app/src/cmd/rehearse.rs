@@ -8,7 +8,9 @@ use run_record::{OutputError, RunSink};
 use runner::rehearsal::{self, OracleKind, Rehearsal, SinkFactory};
 use team_file::DEFAULT_SCENARIO;
 
+use super::run::{probability, real_above};
 use super::{Failure, bad_input, load_team};
+use khepera_protocol::parse_baud;
 
 pub const EXAMPLE: &str = "Example, the README's harsh fault mix on 100 seeds:
 
@@ -23,38 +25,41 @@ pub struct Args {
     /// A scenario shipped with the program, by name, instead.
     #[arg(long, value_name = "NAME", default_value = DEFAULT_SCENARIO, conflicts_with = "config")]
     pub scenario: String,
-    /// Seed of the first run (the world's and the faults'); run k uses seed + k.
+    /// Seed of the first run (the world's and the faults'); run k uses seed + k (the
+    /// last must fit in 64 bits).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// How many seeds to run.
-    #[arg(long, default_value_t = 1)]
+    /// How many seeds to run, 1 to 10 000.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=10_000))]
     pub runs: u64,
-    /// Seconds of world time per run.
-    #[arg(long, value_name = "S", default_value_t = 60.0)]
+    /// Seconds of world time per run, more than 0 and at most 3600.
+    #[arg(long, value_name = "S", default_value_t = 60.0, value_parser = real_above(0.0, 3600.0, " s"))]
     pub duration: f64,
-    /// Wire speed the replies' timing follows.
-    #[arg(long, value_name = "N", default_value_t = 38_400)]
+    /// Wire speed the replies' timing follows: a Khepera II rate (9600, 19200, 38400,
+    /// 57600 or 115200).
+    #[arg(long, value_name = "N", default_value_t = 38_400, value_parser = parse_baud)]
     pub baud: u32,
-    /// Probability that a reply is garbled.
-    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    /// Probability that a reply is garbled, 0 to 1.
+    #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = probability)]
     pub garble: f64,
-    /// Probability that a reply is dropped.
-    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    /// Probability that a reply is dropped, 0 to 1.
+    #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = probability)]
     pub drop: f64,
-    /// Probability that a reply is delayed by --stall-ms.
-    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    /// Probability that a reply is delayed by --stall-ms, 0 to 1.
+    #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = probability)]
     pub stall: f64,
-    /// How long a stalled reply is delayed, in milliseconds.
-    #[arg(long, value_name = "N", default_value_t = khepera_firmware::faults::DEFAULT_STALL_MS)]
+    /// How long a stalled reply is delayed, 0 to 60 000 milliseconds.
+    #[arg(long, value_name = "N", default_value_t = khepera_firmware::faults::DEFAULT_STALL_MS,
+          value_parser = clap::value_parser!(u64).range(0..=60_000))]
     pub stall_ms: u64,
-    /// Probability that a reply is cut short.
-    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    /// Probability that a reply is cut short, 0 to 1.
+    #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = probability)]
     pub partial: f64,
-    /// Probability that a stale line comes before the reply.
-    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    /// Probability that a stale line comes before the reply, 0 to 1.
+    #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = probability)]
     pub interleave: f64,
-    /// Probability that the robot answers "Command not found".
-    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    /// Probability that the robot answers "Command not found", 0 to 1.
+    #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = probability)]
     pub not_found: f64,
     /// Random faults start with reply number N (from 0) of each robot.
     #[arg(long, value_name = "N", default_value_t = 0)]
@@ -85,20 +90,16 @@ pub struct Args {
 
 pub fn run(args: &Args) -> Result<(), Failure> {
     let team = load_team(args.config.as_deref(), &args.scenario)?;
-    let duration = match team_file::check_duration(args.duration) {
-        Ok(span) if args.duration <= 3600.0 => span,
-        _ => {
-            return Err(bad_input(format!(
-                "--duration {}: must be more than 0 and at most 3600 s",
-                args.duration
-            )));
-        }
-    };
-    if args.runs == 0 {
-        return Err(bad_input("--runs 0: need at least one run".into()));
-    }
-    if args.baud == 0 {
-        return Err(bad_input("--baud 0: the wire needs a speed".into()));
+    // In range by its parser; the team's control period is checked with the team.
+    let duration = team_file::check_duration(args.duration)
+        .map_err(|reason| bad_input(format!("--duration {reason}")))?;
+    if args.seed.checked_add(args.runs - 1).is_none() {
+        return Err(bad_input(format!(
+            "--seed {} with --runs {}: the last run's seed would pass {}",
+            args.seed,
+            args.runs,
+            u64::MAX
+        )));
     }
     let faults = khepera_firmware::FaultConfig {
         garble_probability: args.garble,
@@ -115,7 +116,8 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         .validate()
         .map_err(|e| bad_input(format!("the faults: {e}")))?;
     let mut shares = Vec::new();
-    for seed in (0..args.runs).map(|k| args.seed.wrapping_add(k)) {
+    let mut silent_seeds = Vec::new();
+    for seed in (0..args.runs).map(|k| args.seed + k) {
         // Each robot's run in `<output>/seed<N>/robot<id>`, as a hardware run writes it.
         let open_run = |header: &run_record::Header| -> Result<Box<dyn RunSink>, OutputError> {
             let base = args.output.as_deref().unwrap_or(Path::new("."));
@@ -160,7 +162,24 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         }
         println!("{}", outcome.seed_line(seed, &team));
         shares.push(outcome.all_in_view_share());
+        if outcome.no_robot_ran() {
+            silent_seeds.push(seed);
+        }
     }
     println!("{}", rehearsal::shares_line(&shares));
+    // Every robot's run failed on a seed (no Khepera II answered, say): its share is
+    // of a world that barely moved, not a result to pass as one.
+    if !silent_seeds.is_empty() {
+        return Err(Failure::Runtime(anyhow::anyhow!(
+            "no robot ran to the end on {} of {} seeds (seed {}): every robot's run failed, see its line",
+            silent_seeds.len(),
+            args.runs,
+            silent_seeds
+                .iter()
+                .map(u64::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
+    }
     Ok(())
 }

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use clap::ValueEnum;
-use team_file::{DEFAULT_SCENARIO, Team};
+use team_file::{DEFAULT_SCENARIO, MAX_DURATION_S, Team};
 
 use super::{Failure, bad_input};
 use khepera_protocol::parse_baud;
@@ -47,8 +47,8 @@ pub struct RunArgs {
     /// Seed of the simulation's random generators (default: the scenario's).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Seconds to run (default: the scenario's; khepera: until Ctrl-C).
-    #[arg(long, value_name = "SECONDS")]
+    /// Seconds to run, at most 1e6 (default: the scenario's; khepera: until Ctrl-C).
+    #[arg(long, value_name = "SECONDS", value_parser = run_seconds)]
     pub duration: Option<f64>,
     /// Directory for the run (default: `runs/<scenario>-seed<seed>` or
     /// `runs/<config>-robot<id>`; -2, -3 ... beside one that holds a run).
@@ -103,15 +103,102 @@ pub struct RunArgs {
     #[arg(long)]
     pub multicast_scouting: bool,
     /// zenoh: lose this share (0 to 1) of the frames received (seeded by the robot id).
-    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = probability)]
     pub radio_loss: f64,
     /// zenoh: delay each frame received by MS (at most 10 000).
-    #[arg(long, value_name = "MS", default_value_t = 0.0)]
+    #[arg(long, value_name = "MS", default_value_t = 0.0, value_parser = real(0.0, 10_000.0, ""))]
     pub radio_latency_ms: f64,
     /// Internal (khepera): run as the control loop, reaching the robot through the
     /// supervisor's relay at this socket. The supervisor passes it.
     #[arg(long, value_name = "SOCKET", hide = true)]
     pub relay: Option<PathBuf>,
+}
+
+impl RunArgs {
+    /// The options given that only a robot's run reads: refused with the simulator,
+    /// which would ignore them (the baud has a default, so it cannot be told given).
+    pub fn khepera_only_given(&self) -> Vec<&'static str> {
+        [
+            ("--port", self.port.is_some()),
+            ("--robot-id", self.robot_id.is_some()),
+            ("--journal", self.journal.is_some()),
+            ("--fresh", self.fresh),
+            ("--relay", self.relay.is_some()),
+            ("--radio zenoh", self.radio != RadioKind::Turret),
+            ("--connect", !self.connect.is_empty()),
+            ("--listen", !self.listen.is_empty()),
+            ("--multicast-scouting", self.multicast_scouting),
+            ("--radio-loss", self.radio_loss != 0.0),
+            ("--radio-latency-ms", self.radio_latency_ms != 0.0),
+        ]
+        .into_iter()
+        .filter_map(|(name, given)| given.then_some(name))
+        .collect()
+    }
+}
+
+/// Refuses a simulated run given options of a robot's run (exit 2): silently ignored,
+/// a `--port` would let a user believe a robot was driven.
+pub fn check_sim_options(cli: &RunArgs) -> Result<(), Failure> {
+    let given = cli.khepera_only_given();
+    if given.is_empty() {
+        return Ok(());
+    }
+    Err(bad_input(format!(
+        "{} {} for --backend khepera: the simulator runs the whole team in one process on its simulated radio",
+        given.join(", "),
+        if given.len() == 1 { "is" } else { "are" }
+    )))
+}
+
+/// A value parser of real numbers from `low` to `high` (both included), `unit` after
+/// the numbers in its message: clap names the option, the message its range.
+pub fn real(
+    low: f64,
+    high: f64,
+    unit: &'static str,
+) -> impl Fn(&str) -> Result<f64, String> + Clone + Send + Sync + 'static {
+    move |text| {
+        let value = number(text)?;
+        if (low..=high).contains(&value) {
+            Ok(value)
+        } else {
+            Err(format!("must be from {low} to {high}{unit}"))
+        }
+    }
+}
+
+/// A value parser of real numbers above `low` (excluded) and at most `high`.
+pub fn real_above(
+    low: f64,
+    high: f64,
+    unit: &'static str,
+) -> impl Fn(&str) -> Result<f64, String> + Clone + Send + Sync + 'static {
+    move |text| {
+        let value = number(text)?;
+        if value > low && value <= high {
+            Ok(value)
+        } else {
+            Err(format!("must be more than {low} and at most {high}{unit}"))
+        }
+    }
+}
+
+fn number(text: &str) -> Result<f64, String> {
+    text.trim()
+        .parse::<f64>()
+        .map_err(|_| "not a number".to_string())
+}
+
+/// A probability, 0 to 1.
+pub fn probability(text: &str) -> Result<f64, String> {
+    real(0.0, 1.0, "")(text)
+}
+
+/// A run's length: positive and at most [`MAX_DURATION_S`] (the team file's bound; the
+/// control period's lower bound needs the team, and is checked with it).
+pub fn run_seconds(text: &str) -> Result<f64, String> {
+    real_above(0.0, MAX_DURATION_S, " s")(text)
 }
 
 /// `--radio-key-file`, in place of the team file's key.

@@ -129,7 +129,8 @@ impl DesignProblem {
     /// The best place for one more robot beside `others`, and the bound with it.
     fn best_addition(&self, places: &[Place], others: &[Place]) -> Option<(Place, f64)> {
         let mut team: Vec<Place> = others.to_vec();
-        team.push(places[0]);
+        // No place holds (the margins leave no range): no addition, not a panic.
+        team.push(*places.first()?);
         let mut best: Option<(Place, f64)> = None;
         for place in places {
             if !others.iter().all(|o| self.compatible(o, place)) {
