@@ -10,10 +10,10 @@ use std::path::{Path, PathBuf};
 
 use hal_sim::target::TargetMotion;
 use team_file::{PoseConfig, StartConfig, Team, TeamError};
-use tracker_core::planning::Role;
 use tracker_core::planning::design::{
     Design, DesignError, DesignProblem, MAX_DESIGN_ROBOTS, Shape,
 };
+use tracker_core::planning::{MIN_SEPARATION_M, Role};
 
 /// The design's inputs besides the base scenario (its camera, noise and target).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -141,6 +141,14 @@ pub fn check_bounds(problem: &DesignProblem) -> Result<(), DesignAppError> {
     if !(max.is_finite() && max > 0.0 && max <= MAX_DESIGN_RANGE_M) {
         return Err(DesignAppError::Bounds(format!(
             "the camera reach to design for is {max} m (--max-range-m, or the scenario's camera max_range_m): it must be more than 0 and at most {MAX_DESIGN_RANGE_M} m"
+        )));
+    }
+    // The written scenario's formation is checked against two bodies' spacing: a
+    // design closer than that writes a file that does not load.
+    if problem.min_spacing_m.is_nan() || problem.min_spacing_m < MIN_SEPARATION_M - 1e-9 {
+        return Err(DesignAppError::Bounds(format!(
+            "--body-diameter-m + --clearance-m is {} m: a formation needs at least {MIN_SEPARATION_M} m between two robots",
+            problem.min_spacing_m
         )));
     }
     if !(min.is_finite() && min < max) {

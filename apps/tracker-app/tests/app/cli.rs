@@ -530,7 +530,8 @@ fn rehearse_runs_the_seeds_and_refuses_bad_faults() {
         text.contains("2 runs: mean 100.0 % in every view"),
         "{text}"
     );
-    // Stalls on every reply: the pair loses the target, and the numbers say so.
+    // Stalls on every reply: every robot's run fails, the numbers say so, and the
+    // exit status too (1), not a success.
     let stalled = tracker_app(&[
         "rehearse",
         "--config",
@@ -541,12 +542,17 @@ fn rehearse_runs_the_seeds_and_refuses_bad_faults() {
         "1",
     ]);
     let text = String::from_utf8_lossy(&stalled.stdout);
-    assert!(stalled.status.success(), "{}", stderr(&stalled));
+    assert_eq!(stalled.status.code(), Some(1), "{}", stderr(&stalled));
+    assert!(
+        stderr(&stalled).contains("no robot ran to the end"),
+        "{}",
+        stderr(&stalled)
+    );
     assert!(!text.contains("mean 100.0 %"), "{text}");
     let bad = tracker_app(&["rehearse", "--config", config, "--drop", "1.5"]);
     assert_eq!(bad.status.code(), Some(2));
     assert!(
-        stderr(&bad).contains("drop_probability"),
+        stderr(&bad).contains("for '--drop <P>': must be from 0 to 1"),
         "{}",
         stderr(&bad)
     );

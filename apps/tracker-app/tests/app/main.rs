@@ -2,6 +2,7 @@
 
 mod cli;
 mod emulated_robots;
+mod options;
 mod score;
 
 use std::sync::{Mutex, MutexGuard};
