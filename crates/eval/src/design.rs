@@ -10,10 +10,10 @@ use std::path::{Path, PathBuf};
 
 use hal_sim::target::TargetMotion;
 use team_file::{PoseConfig, StartConfig, Team, TeamError};
-use tracker_core::planning::Role;
 use tracker_core::planning::design::{
     Design, DesignError, DesignProblem, MAX_DESIGN_ROBOTS, Shape,
 };
+use tracker_core::planning::{MIN_SEPARATION_M, Role};
 
 /// The design's inputs besides the base scenario (its camera, noise and target).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -51,6 +51,11 @@ pub const DEFAULT_CLEARANCE_M: f64 = 0.01;
 pub const DEFAULT_FORMATION_ERROR_M: f64 = 0.01;
 pub const DEFAULT_HEADING_MARGIN_DEG: f64 = 1.0;
 
+/// The farthest camera reach a design is searched for, m: the farthest the camera is
+/// calibrated at (5 to 50 cm), and the search's time grows steeply with the reach (a
+/// few seconds at 0.25 m, minutes at 1 m, hours at 5 m).
+pub const MAX_DESIGN_RANGE_M: f64 = 0.5;
+
 impl DesignOptions {
     /// `robots` Khepera IIs with the default margins and the scenario's camera.
     pub fn khepera(robots: usize) -> Self {
@@ -85,6 +90,8 @@ pub enum DesignAppError {
         abreast_m: f64,
         arc_m: Option<f64>,
     },
+    #[error("{0}")]
+    Bounds(String),
     #[error("the written scenario does not load: {0}")]
     Scenario(#[from] TeamError),
     #[error("writing {}: {source}", .path.display())]
@@ -124,6 +131,32 @@ pub fn problem_of(base: &Team, options: &DesignOptions) -> DesignProblem {
         heading_margin_rad: options.heading_margin_rad,
         turn_radius_m: options.turn_radius_m.or_else(|| circle_radius(base)),
     }
+}
+
+/// The reach and the nearest range, from the options or the base scenario's camera,
+/// within what the search takes in reasonable time and memory (a reach of 1e300 m
+/// once grew to 24 GB; a nearest range beyond the reach once panicked).
+pub fn check_bounds(problem: &DesignProblem) -> Result<(), DesignAppError> {
+    let (min, max) = (problem.min_range_m, problem.max_range_m);
+    if !(max.is_finite() && max > 0.0 && max <= MAX_DESIGN_RANGE_M) {
+        return Err(DesignAppError::Bounds(format!(
+            "the camera reach to design for is {max} m (--max-range-m, or the scenario's camera max_range_m): it must be more than 0 and at most {MAX_DESIGN_RANGE_M} m"
+        )));
+    }
+    // The written scenario's formation is checked against two bodies' spacing: a
+    // design closer than that writes a file that does not load.
+    if problem.min_spacing_m.is_nan() || problem.min_spacing_m < MIN_SEPARATION_M - 1e-9 {
+        return Err(DesignAppError::Bounds(format!(
+            "--body-diameter-m + --clearance-m is {} m: a formation needs at least {MIN_SEPARATION_M} m between two robots",
+            problem.min_spacing_m
+        )));
+    }
+    if !(min.is_finite() && min < max) {
+        return Err(DesignAppError::Bounds(format!(
+            "the nearest range is {min} m (--min-range-m, or the scenario's camera min_range_m): it must be below the reach, {max} m"
+        )));
+    }
+    Ok(())
 }
 
 /// The radius of the base scenario's target circle, if it goes round one.
@@ -205,6 +238,7 @@ pub fn designed_scenario(
     name: &str,
 ) -> Result<(Design, String), DesignAppError> {
     let problem = problem_of(base, options);
+    check_bounds(&problem)?;
     let design = best_design(&problem, options.shapes)?;
     let scenario = scenario_text(base, &problem, &design, name)?;
     // What is written must run as it is: it is loaded back before it is kept.

@@ -236,7 +236,7 @@ pub fn decide(
     // frames cannot carry it) is refused here rather than failing at the first cycle.
     if let Err(why) = team_file::check_start_pose(&entry.pose) {
         return Start::Configured(Some(format!(
-            "the journal's last entry puts the robot at {why}, where no start may be"
+            "the journal's last entry puts the robot {why}, where no start may be"
         )));
     }
     let age = now - entry.time;

@@ -120,6 +120,23 @@ pub fn check_duration(duration_s: f64) -> Result<Span, String> {
     }
 }
 
+/// A run shorter than a control period takes no step, and its summary would report
+/// a perfect run of nothing: refused, naming the period it needs.
+fn check_one_period(duration_s: f64, trackers: &[CheckedConfig]) -> Result<(), String> {
+    let longest = trackers
+        .iter()
+        .map(|t| t.timing().control_period)
+        .max()
+        .unwrap_or(Span::ZERO);
+    if duration_s < longest.as_secs_f64() {
+        return Err(format!(
+            "{duration_s:?} s: shorter than one control period ({} s), the run would take no step",
+            longest.as_secs_f64()
+        ));
+    }
+    Ok(())
+}
+
 /// A scenario or team file, loaded and checked: every robot placed, every tracker's
 /// configuration checked against its robot, the world's and the link's values in
 /// range, and the target's path built.
@@ -226,6 +243,8 @@ impl Team {
                     .map_err(|e| invalid(format!("robot {}: {e}", robot.id)))
             })
             .collect::<Result<Vec<_>, _>>()?;
+        check_one_period(file.duration_s, &trackers)
+            .map_err(|e| invalid(format!("duration_s = {e}")))?;
         let radio_ids: Vec<u8> = file.robots.iter().map(|r| r.id).collect();
         file.world
             .validate(&radio_ids)
@@ -277,6 +296,7 @@ impl Team {
     /// the target stays inside the radio frame's positions for that long.
     pub fn set_duration(&mut self, duration_s: f64) -> Result<(), String> {
         let duration = check_duration(duration_s)?;
+        check_one_period(duration_s, &self.trackers)?;
         let previous = self.file.duration_s;
         self.file.duration_s = duration_s;
         if let Err(reason) = check_radio_range(&self.file, self.target.as_deref()) {
@@ -600,18 +620,31 @@ fn check_link(
 /// Whether a robot may start at `pose`: a finite pose inside the radio frame's
 /// +-[`RADIO_POSITION_LIMIT_M`] (its frames could not carry it beyond). The check of
 /// every configured start, and of a pose a restarted loop would resume from its
-/// journal. The reason reads after "starts at".
+/// journal. The reason reads after "starts" ("at (x, y) m, outside ...").
 pub fn check_start_pose(pose: &Pose) -> Result<(), String> {
     let limit = RADIO_POSITION_LIMIT_M;
-    if pose.heading.is_finite() && pose.x().abs() <= limit && pose.y().abs() <= limit {
-        Ok(())
-    } else {
-        Err(format!(
-            "({:.3}, {:.3}) m, outside the radio frame's +-{limit} m",
+    // A NaN heading is not a place: said as what it is, not as a position.
+    if !pose.heading.is_finite() {
+        return Err(format!(
+            "with heading_rad = {}: must be a finite number",
+            pose.heading
+        ));
+    }
+    if !(pose.x().is_finite() && pose.y().is_finite()) {
+        return Err(format!(
+            "at ({}, {}) m: x_m and y_m must be finite numbers",
             pose.x(),
             pose.y()
-        ))
+        ));
     }
+    if !(pose.x().abs() <= limit && pose.y().abs() <= limit) {
+        return Err(format!(
+            "at ({:.3}, {:.3}) m, outside the radio frame's +-{limit} m",
+            pose.x(),
+            pose.y()
+        ));
+    }
+    Ok(())
 }
 
 /// The radio frame carries positions within +-3.2767 m: the robots start inside it,
@@ -621,7 +654,7 @@ fn check_radio_range(file: &TeamFile, path: Option<&TargetPath>) -> Result<(), S
     let limit = RADIO_POSITION_LIMIT_M;
     for robot in &file.robots {
         check_start_pose(&robot.start_pose())
-            .map_err(|why| format!("robot {} starts at {why}", robot.id))?;
+            .map_err(|why| format!("robot {} starts {why}", robot.id))?;
     }
     let Some(path) = path else {
         return Ok(());

@@ -135,10 +135,11 @@ pub fn on_robot<R>(
         stop,
     } = ends;
     let guard = guard.as_ref();
+    // No robot answering on the port is the user's --port or --baud to correct (exit
+    // 2); a command that fails on a robot that answered is a run-time failure (exit 1).
     let mut robot = match runner::probe::connect(transport, baud, acquisition_period_id, stop) {
         Ok(robot) => robot,
-        Err(e) if e.is_bad_input() => return Err(blame(guard, Failure::BadInput(e.into()))),
-        Err(e) => return Err(blame(guard, Failure::Runtime(e.into()))),
+        Err(e) => return Err(blame(guard, Failure::BadInput(e.into()))),
     };
     let done = work(&mut robot).map_err(|failure| blame(guard, failure));
     let taken = guard.and_then(SupervisorGuard::took_over);
