@@ -219,6 +219,7 @@ impl Team {
             origin: origin.to_string(),
             reason,
         };
+        check_name(&file.name).map_err(invalid)?;
         let duration =
             check_duration(file.duration_s).map_err(|e| invalid(format!("duration_s = {e}")))?;
         let target = file
@@ -615,6 +616,20 @@ fn check_link(
         outage_budget: span("outage_budget_s", budget)?,
         wheels_refresh: span("wheels_refresh_s", refresh)?,
     })
+}
+
+/// A team's name is printed in summaries and logs and names its default output
+/// directory and journals: no control characters (a newline would forge a log line).
+fn check_name(name: &str) -> Result<(), String> {
+    if name.trim().is_empty() {
+        return Err(format!("name = {name:?}: must not be empty"));
+    }
+    match name.chars().find(|c| c.is_control()) {
+        Some(c) => Err(format!(
+            "name = {name:?}: holds the control character {c:?}; give a name of one line of text"
+        )),
+        None => Ok(()),
+    }
 }
 
 /// Whether a robot may start at `pose`: a finite pose inside the radio frame's

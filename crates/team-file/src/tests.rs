@@ -724,3 +724,25 @@ fn without_link(text: &str) -> String {
     let end = rest[1..].find("\n[").map_or(rest.len(), |i| i + 2);
     format!("{}{}", &text[..start + 1], &rest[end..])
 }
+
+#[test]
+fn a_name_with_a_control_character_is_refused_as_written() {
+    let shipped = BUILT_IN[0].1;
+    let first = shipped
+        .lines()
+        .find(|line| line.starts_with("name = "))
+        .expect("a name line");
+    for (name, shown) in [
+        (r#""a\nwarning: forged""#, r#"name = "a\nwarning: forged""#),
+        (r#""tab\there""#, r#"name = "tab\there""#),
+        (r#""  ""#, r#"name = "  ": must not be empty"#),
+    ] {
+        let text = shipped.replacen(first, &format!("name = {name}"), 1);
+        let error = Team::from_toml(&text, "named").expect_err(name);
+        let said = error.to_string();
+        assert!(said.contains(shown), "{said}");
+        assert!(!said.contains('\n'), "the message is one line: {said}");
+    }
+    let fine = shipped.replacen(first, "name = \"paper run, 2 robots\"", 1);
+    assert!(Team::from_toml(&fine, "named").is_ok());
+}
