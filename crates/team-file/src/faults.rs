@@ -12,7 +12,7 @@ pub use crate::attack::AttackTiming;
 pub use crate::fault_error::FaultConfigError;
 use tracker_core::time::Span;
 
-use crate::file::MAX_DURATION_S;
+use crate::limits::MAX_DURATION_S;
 
 /// The faults' times as spans, checked with them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

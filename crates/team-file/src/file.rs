@@ -153,8 +153,7 @@ impl TryFrom<StartSpec> for StartConfig {
     }
 }
 
-/// Longest simulated run accepted: 11.6 days of robot time, a few minutes of wall time.
-pub const MAX_DURATION_S: f64 = 1e6;
+pub use crate::limits::MAX_DURATION_S;
 /// Largest scenario or team file read: far above any real one, so a wrong path (a
 /// log, a device) is refused rather than read whole.
 pub const MAX_FILE_BYTES: u64 = 1 << 20;

@@ -19,6 +19,7 @@ pub mod camera;
 mod fault_error;
 pub mod faults;
 mod file;
+mod limits;
 pub mod target;
 pub mod world;
 
