@@ -51,10 +51,10 @@ pub const DEFAULT_CLEARANCE_M: f64 = 0.01;
 pub const DEFAULT_FORMATION_ERROR_M: f64 = 0.01;
 pub const DEFAULT_HEADING_MARGIN_DEG: f64 = 1.0;
 
-/// The farthest camera reach a design is searched for, m: the farthest the camera is
-/// calibrated at (5 to 50 cm), and the search's time grows steeply with the reach (a
-/// few seconds at 0.25 m, minutes at 1 m, hours at 5 m).
-pub const MAX_DESIGN_RANGE_M: f64 = 0.5;
+/// The farthest camera reach a design is searched for, m: a little past the shipped
+/// teams' 0.55 m, since the search's time grows steeply with the reach (a few seconds
+/// at 0.25 m, minutes at 1 m, hours at 5 m).
+pub const MAX_DESIGN_RANGE_M: f64 = 0.6;
 
 impl DesignOptions {
     /// `robots` Khepera IIs with the default margins and the scenario's camera.

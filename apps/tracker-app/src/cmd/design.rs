@@ -28,15 +28,15 @@ pub struct Args {
     /// A scenario file instead.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Camera reach to design for, more than 0 and at most 0.5 m (default: the
+    /// Camera reach to design for, more than 0 and at most 0.6 m (default: the
     /// scenario's).
     ///
     /// A team larger than the camera holds is refused with the least range it needs.
-    /// 0.5 m is the farthest the camera is calibrated at (`calibrate camera`), and
-    /// the search's time grows steeply with the reach.
+    /// The search's time grows steeply with the reach (minutes at 1 m): a scenario
+    /// whose camera reaches further (team-6, 0.85 m) is designed with --max-range-m.
     #[arg(long, value_name = "M", value_parser = real_above(0.0, design::MAX_DESIGN_RANGE_M, " m"))]
     pub max_range_m: Option<f64>,
-    /// The nearest a robot may stand to the target, 0 to 0.5 m and below the reach
+    /// The nearest a robot may stand to the target, 0 to 0.6 m and below the reach
     /// (default: the camera's minimum).
     #[arg(long, value_name = "M", value_parser = real(0.0, design::MAX_DESIGN_RANGE_M, " m"))]
     pub min_range_m: Option<f64>,
