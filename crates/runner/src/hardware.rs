@@ -82,7 +82,7 @@ pub enum HardwareError {
     Record(#[from] RecordError),
     #[error(transparent)]
     Journal(#[from] JournalError),
-    #[error("stopped (Ctrl-C or a signal) before the robot on {port} answered: nothing ran")]
+    #[error("stopped (Ctrl-C or a signal) before the run on {port} began: nothing ran")]
     StoppedConnecting { port: String },
     /// The loop's guard found the supervisor dead or frozen and stopped the wheels.
     #[error("{0}")]
@@ -209,7 +209,13 @@ pub fn run_hardware_with<T: Transport, C: Clock>(
 ) -> Result<PacedRun, HardwareError> {
     let index = run.config.index_of(run.robot_id)?;
     let id = run.robot_id;
-    let robot_error = |source| HardwareError::Robot { id, source };
+    // Before the cycles: a wait a stop cut short means nothing ran.
+    let robot_error = |source| match source {
+        KheperaError::Cancelled => HardwareError::StoppedConnecting {
+            port: run.port.to_string(),
+        },
+        source => HardwareError::Robot { id, source },
+    };
     let config = khepera_config(run.config, index, run.baud);
     let cancel = Some(run.stop.clone());
     let connected = KheperaRobot::connect_cancellable(transport, link_clock, config, cancel);

@@ -295,7 +295,14 @@ fn paced_cycles<R: Resync, C: Clock, S: Sink>(
         // its real time rather than by the slot it was meant for.
         let time = clock.now();
         let heard_before = robot.lines_heard();
-        let flushed = match robot_loop.cycle_stamped(robot, time, || clock.now(), sink) {
+        let cycled = robot_loop.cycle_stamped(robot, time, || clock.now(), sink);
+        if cycled.is_err() && stop.is_cancelled() {
+            // A stop cancels the link's waits: the cycle it cut short failed because
+            // of it, and the run ends as stopped, not as failed.
+            run.stopped = true;
+            break;
+        }
+        let flushed = match cycled {
             Err(error) if error.is_transient() => {
                 let down = Outage::begin(id, time, &error, sink)?;
                 let Some(back) = down.recover(robot, clock, stop, pacing, heard_before)? else {
@@ -725,6 +732,48 @@ mod tests {
             }
         );
         assert_eq!(clock.waits(), 3, "the third wait was cut short");
+    }
+
+    #[test]
+    fn a_cycle_cut_short_by_a_stop_ends_the_run_as_stopped_not_failed() {
+        // The third cycle's read fails as a cancelled wait does (not a link fault),
+        // and the stop is seen right after: checks 1 to 3 are the slots' waits.
+        let mut robot = TestRobot {
+            failing_reads: Some(3..=3),
+            failure: ErrorKind::Other,
+            ..TestRobot::default()
+        };
+        let mut entries = Vec::new();
+        let (run, ended) = run_paced(
+            &mut robot_loop(),
+            &mut robot,
+            &mut ManualClock::starting_at(Time::ZERO),
+            &CancelOnCheck::at(4),
+            Pacing {
+                slots: None,
+                ..PACING
+            },
+            &mut entries,
+        );
+        ended.expect("a stop, not a failure");
+        assert!(run.stopped);
+        assert_eq!(run.cycles, 2);
+        // Without the stop, the same failure ends the run with an error.
+        let mut robot = TestRobot {
+            failing_reads: Some(3..=3),
+            failure: ErrorKind::Other,
+            ..TestRobot::default()
+        };
+        let pacing = Pacing {
+            slots: Some(10),
+            ..PACING
+        };
+        let (_, ended, _) = paced_with(
+            &mut robot,
+            &mut ManualClock::starting_at(Time::ZERO),
+            pacing,
+        );
+        assert!(ended.is_err());
     }
 
     #[test]

@@ -638,7 +638,7 @@ camera_read = "brightest"
     }
     assert_eq!(status.code(), Some(1), "{said}");
     assert!(
-        said.contains("stopped (Ctrl-C or a signal) before the robot on"),
+        said.contains("stopped (Ctrl-C or a signal) before the run on"),
         "{said}"
     );
     // Within a second, with a margin for a loaded machine.
