@@ -161,10 +161,18 @@ fn the_supervisor_reads_the_notice_and_beats_on_its_period() {
     assert!(line.superseded(), "and stays so");
 }
 
-#[test]
-fn the_guard_stops_the_wheels_when_the_supervisor_dies() {
+/// A guard on the host's clock with a long watchdog, its beat line's other end, the
+/// robot's side of its port, and the run's stop.
+struct Watched {
+    supervisor_end: UnixStream,
+    robot_side: UnixStream,
+    stop: Arc<AtomicBool>,
+    guard: SupervisorGuard,
+}
+
+fn watched() -> Watched {
     let (supervisor_end, loop_end) = UnixStream::pair().expect("a socket pair");
-    let (port, mut robot_side) = UnixStream::pair().expect("a socket pair");
+    let (port, robot_side) = UnixStream::pair().expect("a socket pair");
     let stop = Arc::new(AtomicBool::new(false));
     let guard = SupervisorGuard::start(
         loop_end,
@@ -174,6 +182,22 @@ fn the_guard_stops_the_wheels_when_the_supervisor_dies() {
         crate::HostClock,
     )
     .expect("starts");
+    Watched {
+        supervisor_end,
+        robot_side,
+        stop,
+        guard,
+    }
+}
+
+#[test]
+fn the_guard_stops_the_wheels_when_the_supervisor_dies() {
+    let Watched {
+        supervisor_end,
+        mut robot_side,
+        stop,
+        guard,
+    } = watched();
     assert_eq!(guard.took_over(), None);
     drop(supervisor_end);
     let taken = guard
@@ -189,17 +213,12 @@ fn the_guard_stops_the_wheels_when_the_supervisor_dies() {
 
 #[test]
 fn a_disarmed_guard_leaves_the_port_alone() {
-    let (supervisor_end, loop_end) = UnixStream::pair().expect("a socket pair");
-    let (port, mut robot_side) = UnixStream::pair().expect("a socket pair");
-    let stop = Arc::new(AtomicBool::new(false));
-    let guard = SupervisorGuard::start(
-        loop_end,
-        port,
-        Span::from_secs(60),
-        stop.clone(),
-        crate::HostClock,
-    )
-    .expect("starts");
+    let Watched {
+        supervisor_end,
+        mut robot_side,
+        stop,
+        guard,
+    } = watched();
     assert_eq!(guard.disarm(), None);
     drop(supervisor_end);
     drop(guard);

@@ -626,24 +626,17 @@ fn a_killed_control_loop_has_its_wheels_stopped_and_a_restart_resumes_from_the_j
 #[test]
 fn a_stalled_control_loop_has_its_wheels_stopped_after_the_watchdog_period() {
     let _one_at_a_time = crate::serial_test_lock();
-    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/emulator-pair.toml");
-    let scenario = Team::load(&config).expect("config/emulator-pair.toml");
-    let watchdog_s = scenario.link.watchdog_s;
-    let emulator = start_emulator(&scenario);
-    let dir = tempfile::tempdir().expect("temp dir");
-    let mut supervisors = spawn_pair(&emulator, &config, dir.path(), 12.0);
+    let ShippedPair {
+        emulator,
+        dir: _outputs,
+        mut supervisors,
+        watchdog_s,
+    } = shipped_pair(12.0);
     let looping = control_loop_of(&supervisors[0]);
     wait_until_driving(&emulator, 0, 2.0);
     // Frozen, as a loop stuck in a computation or a swapped-out process would be: it
     // holds its socket open but sends nothing.
-    let signal = |name: &str| {
-        let sent = Command::new("kill")
-            .args([name, &looping.to_string()])
-            .status()
-            .expect("kill runs");
-        assert!(sent.success());
-    };
-    signal("-STOP");
+    signal(looping, "-STOP");
     let frozen = Instant::now();
     while emulator.with_world(|world| world.command(0)) != tracker_core::robot::WheelCommand::STOP {
         assert!(
@@ -654,7 +647,7 @@ fn a_stalled_control_loop_has_its_wheels_stopped_after_the_watchdog_period() {
         std::thread::sleep(Duration::from_millis(20));
     }
     let stopped_after = frozen.elapsed().as_secs_f64();
-    signal("-CONT");
+    signal(looping, "-CONT");
     // Not before the watchdog period: a loop merely slow for a moment is left alone.
     assert!(
         stopped_after > watchdog_s - 0.3,
@@ -672,6 +665,29 @@ fn a_stalled_control_loop_has_its_wheels_stopped_after_the_watchdog_period() {
         }
     }
     emulator.shutdown();
+}
+
+/// The shipped emulator pair's world on the emulator, both robots' supervisors
+/// started for `run_s` with their outputs in `dir`.
+struct ShippedPair {
+    emulator: Emulator,
+    dir: tempfile::TempDir,
+    supervisors: Vec<Child>,
+    watchdog_s: f64,
+}
+
+fn shipped_pair(run_s: f64) -> ShippedPair {
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/emulator-pair.toml");
+    let scenario = Team::load(&config).expect("config/emulator-pair.toml");
+    let emulator = start_emulator(&scenario);
+    let dir = tempfile::tempdir().expect("temp dir");
+    let supervisors = spawn_pair(&emulator, &config, dir.path(), run_s);
+    ShippedPair {
+        emulator,
+        dir,
+        supervisors,
+        watchdog_s: scenario.link.watchdog_s,
+    }
 }
 
 /// Sends `signal` (as `kill` names it, "-STOP") to process `pid`.
@@ -711,12 +727,12 @@ fn seconds_until_stopped(emulator: &Emulator, index: usize, limit_s: f64) -> f64
 #[test]
 fn a_killed_supervisor_has_its_wheels_stopped_by_the_control_loop() {
     let _one_at_a_time = crate::serial_test_lock();
-    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/emulator-pair.toml");
-    let scenario = Team::load(&config).expect("config/emulator-pair.toml");
-    let watchdog_s = scenario.link.watchdog_s;
-    let emulator = start_emulator(&scenario);
-    let dir = tempfile::tempdir().expect("temp dir");
-    let mut supervisors = spawn_pair(&emulator, &config, dir.path(), 12.0);
+    let ShippedPair {
+        emulator,
+        dir,
+        mut supervisors,
+        watchdog_s,
+    } = shipped_pair(12.0);
     wait_until_driving(&emulator, 0, 2.0);
     signal(supervisors[0].id(), "-KILL");
     // The loop's beat line closes with the supervisor: it stops the wheels at once.
@@ -752,12 +768,12 @@ fn a_killed_supervisor_has_its_wheels_stopped_by_the_control_loop() {
 #[test]
 fn a_frozen_supervisor_is_superseded_by_the_control_loop_and_leaves_the_port_alone() {
     let _one_at_a_time = crate::serial_test_lock();
-    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/emulator-pair.toml");
-    let scenario = Team::load(&config).expect("config/emulator-pair.toml");
-    let watchdog_s = scenario.link.watchdog_s;
-    let emulator = start_emulator(&scenario);
-    let dir = tempfile::tempdir().expect("temp dir");
-    let mut supervisors = spawn_pair(&emulator, &config, dir.path(), 12.0);
+    let ShippedPair {
+        emulator,
+        dir: _outputs,
+        mut supervisors,
+        watchdog_s,
+    } = shipped_pair(12.0);
     wait_until_driving(&emulator, 0, 2.0);
     let frozen = supervisors[0].id();
     signal(frozen, "-STOP");
