@@ -32,6 +32,9 @@ use tracker_core::time::{ReadClock, Span, Time};
 pub const BEAT_PERIOD: Span = Span::from_millis(100);
 /// How long one look at the beat line waits.
 const WATCH_POLL: Span = Span::from_millis(20);
+/// How long a loop whose relay failed waits for its guard's verdict
+/// ([`SupervisorGuard::verdict_after_failure`]).
+pub const VERDICT_WAIT: Duration = Duration::from_millis(300);
 /// The stop is sent this many times: nothing reads the robot's answer, and a lossy
 /// line may garble one.
 pub const STOP_REPEATS: usize = 3;
@@ -280,8 +283,15 @@ impl SupervisorGuard {
         self.lock().clone()
     }
 
-    /// Waits up to `limit` for the guard to take over: after the relay failed, its
-    /// cause may be a supervisor that died, which the guard sees a moment later.
+    /// What the guard did, for a loop whose relay just failed: a supervisor that died
+    /// closes the relay and the beat line at once, and the guard's look at its line
+    /// comes a moment after the loop's failed read, so this waits up to
+    /// [`VERDICT_WAIT`] for it.
+    pub fn verdict_after_failure(&self) -> Option<TakeOver> {
+        self.wait_for_take_over(VERDICT_WAIT)
+    }
+
+    /// Waits up to `limit` for the guard to take over.
     pub fn wait_for_take_over(&self, limit: Duration) -> Option<TakeOver> {
         let slot = self.lock();
         let (slot, _) = self

@@ -360,14 +360,14 @@ mod tests {
     enum Step {
         Send(&'static str),
         Quiet(u32),
-        /// Silence until the robot's port has failed a read.
-        UntilThePortFails,
+        /// Silence with the clock standing, for at most this many looks: a relay
+        /// that ends meanwhile (its port failed) does not get to the steps after.
+        SilentWhileTheRelayRuns(u32),
     }
 
     struct Loop {
         steps: std::collections::VecDeque<Step>,
         clock: SharedClock,
-        port: Arc<Mutex<Port>>,
     }
 
     impl Read for Loop {
@@ -385,10 +385,12 @@ mod tests {
                     self.clock.advance(POLL_SPAN);
                     Err(io::ErrorKind::WouldBlock.into())
                 }
-                Some(Step::UntilThePortFails) => {
-                    if self.port.lock().expect("port").failed_reads == 0 {
-                        self.steps.push_front(Step::UntilThePortFails);
+                Some(Step::SilentWhileTheRelayRuns(looks)) => {
+                    if looks > 1 {
+                        self.steps
+                            .push_front(Step::SilentWhileTheRelayRuns(looks - 1));
                     }
+                    // The relay's reading thread runs meanwhile.
                     std::thread::yield_now();
                     Err(io::ErrorKind::WouldBlock.into())
                 }
@@ -440,7 +442,6 @@ mod tests {
         let from_loop = Loop {
             steps: steps.into(),
             clock: clock.clone(),
-            port: port.clone(),
         };
         let config = RelayConfig {
             watchdog: Span::from_millis(100),
@@ -551,7 +552,7 @@ mod tests {
         // The loop would go on for ten seconds of polls.
         let steps = vec![
             Step::Send("D,5,5\n"),
-            Step::UntilThePortFails,
+            Step::SilentWhileTheRelayRuns(1_000_000),
             Step::Quiet(1000),
         ];
         let (report, writes) = relayed_on(steps, false, true, &mut NoLoopLine, &port);

@@ -135,16 +135,11 @@ pub struct HardwareRun<'a> {
     pub guard: Option<&'a SupervisorGuard>,
 }
 
-/// How long a loop whose relay failed waits for its guard's verdict: a supervisor
-/// that died closes the relay and the beat line at once, and the guard's look at its
-/// line comes a moment after the loop's failed read.
-const GUARD_VERDICT_WAIT: std::time::Duration = std::time::Duration::from_millis(300);
-
 /// What the guard did, once the run ended (`failed`: the guard may still be deciding).
 fn supervisor_lost(guard: Option<&SupervisorGuard>, failed: bool) -> Option<TakeOver> {
     let guard = guard?;
     if failed {
-        guard.wait_for_take_over(GUARD_VERDICT_WAIT)
+        guard.verdict_after_failure()
     } else {
         guard.took_over()
     }

@@ -160,8 +160,7 @@ pub fn on_robot<R>(
 
 /// A command's failure, or the guard's take-over if that is what caused it.
 pub fn blame(guard: Option<&SupervisorGuard>, failure: Failure) -> Failure {
-    const VERDICT_WAIT: std::time::Duration = std::time::Duration::from_millis(300);
-    match guard.and_then(|guard| guard.wait_for_take_over(VERDICT_WAIT)) {
+    match guard.and_then(SupervisorGuard::verdict_after_failure) {
         Some(taken) => Failure::Runtime(anyhow::anyhow!("{taken}")),
         None => failure,
     }
