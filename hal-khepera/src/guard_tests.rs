@@ -228,3 +228,34 @@ fn a_disarmed_guard_leaves_the_port_alone() {
     // The guard's end of the port is closed, with nothing written.
     assert_eq!(robot_side.read(&mut sent).expect("end of file"), 0);
 }
+
+#[test]
+fn the_reasons_say_which_way_the_supervisor_was_lost() {
+    assert_eq!(
+        SupervisorLost::Died.to_string(),
+        "the supervisor died (its beat line closed)"
+    );
+    let frozen = SupervisorLost::Frozen {
+        silent: Span::from_millis(2_540),
+    };
+    assert_eq!(
+        frozen.to_string(),
+        "the supervisor froze (no heartbeat for 2.5 s)"
+    );
+}
+
+#[test]
+fn a_socket_line_reads_silence_as_nothing_and_its_close_as_an_error() {
+    let (mut supervisor_end, mut loop_end) = UnixStream::pair().expect("a socket pair");
+    assert_eq!(
+        loop_end.read_beats(Span::from_millis(5)).expect("silence"),
+        0
+    );
+    supervisor_end.write_all(&[BEAT, BEAT]).expect("beats");
+    assert_eq!(loop_end.read_beats(Span::from_millis(5)).expect("beats"), 2);
+    drop(supervisor_end);
+    let closed = loop_end
+        .read_beats(Span::from_millis(5))
+        .expect_err("closed");
+    assert_eq!(closed.kind(), io::ErrorKind::UnexpectedEof);
+}
