@@ -77,6 +77,13 @@ pub struct World {
     now: Time,
     time_s: f64,
     steps: u64,
+    /// The targets' own clock, in seconds since they were released: a world can hold
+    /// its targets still while the robots already obey their commands (the emulator
+    /// waits for every tracker to start before the target moves). Scheduled faults
+    /// (occlusions) run on it too: they belong to the run, not to the robots' power-up.
+    target_time_s: f64,
+    /// The step at which the targets were released; None while they are held.
+    target_released_at: Option<u64>,
     bodies: Vec<Body>,
     ids: Vec<u8>,
     streams: Vec<RobotStreams>,
@@ -229,6 +236,8 @@ impl World {
             now: Time::ZERO,
             time_s: 0.0,
             steps: 0,
+            target_time_s: 0.0,
+            target_released_at: Some(0),
             config,
         })
     }
@@ -262,6 +271,32 @@ impl World {
         self.time_s
     }
 
+    /// Holds the targets (and the scheduled faults) at their time 0 until
+    /// [`World::release_targets`], while the robots' bodies go on obeying their
+    /// commands. A world is built with its targets released at time 0.
+    pub fn hold_targets(&mut self) {
+        self.target_released_at = None;
+        self.target_time_s = 0.0;
+    }
+
+    /// Starts the targets' clock now, if they are held.
+    pub fn release_targets(&mut self) {
+        if self.target_released_at.is_none() {
+            self.target_released_at = Some(self.steps);
+        }
+    }
+
+    /// Whether the targets move: released, or never held.
+    pub fn targets_released(&self) -> bool {
+        self.target_released_at.is_some()
+    }
+
+    /// The targets' clock, seconds since they were released (0 while held): the
+    /// world clock of a world that never held them.
+    pub fn target_time_s(&self) -> f64 {
+        self.target_time_s
+    }
+
     /// The physics step.
     pub fn physics_step(&self) -> Span {
         self.step
@@ -282,7 +317,7 @@ impl World {
 
     /// The position of the first target (the only one of a [`World::new`] world).
     pub fn target_position(&self) -> Point2<f64> {
-        self.targets[0].position(self.time_s)
+        self.targets[0].position(self.target_time_s)
     }
 
     pub fn target_count(&self) -> usize {
@@ -291,7 +326,7 @@ impl World {
 
     /// The position of the target robot `index`'s camera renders.
     pub fn robot_target_position(&self, index: usize) -> Point2<f64> {
-        self.targets[self.robot_targets[index]].position(self.time_s)
+        self.targets[self.robot_targets[index]].position(self.target_time_s)
     }
 
     pub fn encoders(&self, index: usize) -> EncoderCounts {
@@ -326,7 +361,7 @@ impl World {
             self.bodies.iter().enumerate().any(|(other, body)| {
                 other != index && blocks_sight(body.pose.position, lens, target)
             });
-        let occluded = faults.occluded(self.ids[index], self.time_s) || hidden_by_teammate;
+        let occluded = faults.occluded(self.ids[index], self.target_time_s) || hidden_by_teammate;
         let shown = if occluded {
             // Beyond the range in front of the camera: never drawn.
             pose.position + (2.0 * camera.max_range_m + 1.0) * pose.forward()
@@ -484,7 +519,7 @@ impl World {
         let Some(victim) = self.ids.iter().position(|&id| id == claimed) else {
             return;
         };
-        let target = self.targets[self.robot_targets[victim]].position(self.time_s);
+        let target = self.targets[self.robot_targets[victim]].position(self.target_time_s);
         let mount = self.config.camera.mount_offset_m;
         let frames = attacker.frames_due(self.now, self.bodies[victim].pose, target, mount);
         for payload in frames {
@@ -596,6 +631,13 @@ impl World {
         // Time from the step count, so thousands of steps do not accumulate rounding.
         self.now = Time::ZERO + self.step.times(self.steps as i64);
         self.time_s = self.now.as_secs_f64();
+        if let Some(released) = self.target_released_at {
+            // From the step count as the world clock is, so it is exact too.
+            self.target_time_s = self
+                .step
+                .times((self.steps - released) as i64)
+                .as_secs_f64();
+        }
         self.attack();
         for index in 0..self.bodies.len() {
             if let Some(period) = self.camera_periods[index]
@@ -702,6 +744,36 @@ mod tests {
             start: Pose::new(0.0, 0.0, 0.0),
         });
         World::new(config, &target, &robots, 4)
+    }
+
+    #[test]
+    fn held_targets_stand_while_the_robots_obey_and_start_from_their_beginning() {
+        let target = TargetMotion::Line {
+            start: [0.15, 0.0],
+            heading_rad: 0.0,
+            speed_mps: 0.1,
+        };
+        let robots = [1].map(|radio_id| RobotSpec {
+            radio_id,
+            start: Pose::new(0.0, 0.0, 0.0),
+        });
+        let mut world = World::new(WorldConfig::default(), &target, &robots, 4).expect("a world");
+        world.hold_targets();
+        world.set_command(0, WheelCommand { left: 5, right: 5 });
+        let one_second = Time::ZERO + Span::from_secs(1);
+        world.advance_to(one_second);
+        assert!(!world.targets_released());
+        assert_eq!(world.target_position(), Point2::new(0.15, 0.0));
+        assert!(world.true_pose(0).position.x > 0.02, "the robot drove");
+        world.release_targets();
+        world.advance_to(one_second + Span::from_secs(1));
+        // One second of the target's own time, not two of the world's.
+        assert!(
+            (world.target_time_s() - 1.0).abs() < 1e-9,
+            "{}",
+            world.target_time_s()
+        );
+        assert!((world.target_position().x - 0.25).abs() < 1e-9);
     }
 
     #[test]

@@ -1,9 +1,10 @@
 //! `khepera-emu`: runs a scenario's world in real time and presents each robot as a
 //! pseudo-terminal speaking the Khepera II protocol.
 //!
-//! Prints `robot <radio id>: <device path>` per robot on stdout. The world waits at
-//! time 0 until every robot's port has received a wheel command, `D` (`--start-now` starts it at
-//! once), then runs for `--duration` seconds or until Ctrl-C or SIGTERM. The ground
+//! Prints `robot <radio id>: <device path>` per robot on stdout. Each robot obeys its own
+//! commands at once; the target waits at its start until every robot's port has received a
+//! wheel command, `D` (`--start-now` starts it at once), then the run goes on for `--duration`
+//! seconds or until Ctrl-C or SIGTERM. The ground
 //! truth goes to `--truth` as it is sampled, a record of one block per sample. Exit status 0 on
 //! success, 2 for bad arguments or scenarios, 1 for failures while running.
 
@@ -45,12 +46,13 @@ struct Cli {
     /// Wire speed the reply timing follows.
     #[arg(long, value_name = "N", default_value_t = 9600, value_parser = parse_baud)]
     baud: u32,
-    /// Seconds of world time to run, from when the world starts
+    /// Seconds to run, from when the target starts
     /// [default: until Ctrl-C or SIGTERM]
     #[arg(verbatim_doc_comment, long, value_name = "S", value_parser = parse_duration)]
     duration: Option<f64>,
-    /// Start the world at once rather than when every robot's port has
-    /// received a wheel command (D)
+    /// Start the target at once rather than when every robot's port has
+    /// received a wheel command (D); the robots obey their commands at once
+    /// either way
     #[arg(verbatim_doc_comment, long)]
     start_now: bool,
     /// Write the ground truth here as it goes, a sample per 0.1 s of world
@@ -259,7 +261,7 @@ fn wait(emulator: &Emulator, duration: Option<f64>) -> &'static str {
                 if waiting_said.is_none_or(|at| at.elapsed() >= WAITING_NOTE) {
                     tracing::info!(
                         robots = ?emulator.silent_robots(),
-                        "the world waits at time 0 until these robots' ports receive a wheel command, D (--start-now starts it at once)"
+                        "the target waits at its start until these robots' ports receive a wheel command, D (--start-now starts it at once); the robots obey their commands already"
                     );
                     waiting_said = Some(Instant::now());
                 }

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use hal_khepera::{KheperaConfig, KheperaRobot, LinkConfig, SerialTransport};
 use run_record::{Entry, Header, RecordReader, Source, Truth};
-use tracker_core::robot::{LinearCamera, Wheels};
+use tracker_core::robot::{LinearCamera, WheelCommand, Wheels};
 use tracker_core::time::{Span, Time};
 
 const BIN: &str = env!("CARGO_BIN_EXE_khepera-emu");
@@ -108,11 +108,22 @@ fn cli_world_waits_for_every_port_and_a_killed_emulator_keeps_its_truth() {
     // waiting on that clock shows that it does not start (three truth periods).
     first.pause(Span::from_millis(300)).expect("a pause");
     assert!(truth_now(&truth).1.is_empty(), "started by a connection");
-    first.stop().expect("D");
+    // The first robot obeys its own command at once, as a robot does: only the
+    // target (and the truth, which starts with it) waits for the second.
+    let before = first.read_encoders().expect("H");
+    first
+        .set_wheel_speeds(WheelCommand { left: 5, right: 5 })
+        .expect("D");
     first.pause(Span::from_millis(500)).expect("a pause");
+    let after = first.read_encoders().expect("H");
+    assert!(
+        after.left - before.left > 100 && after.right - before.right > 100,
+        "the wheels turned: {before:?} -> {after:?}"
+    );
+    first.stop().expect("D");
     assert!(
         truth_now(&truth).0.is_none(),
-        "no header, no sample while the world waits"
+        "no header, no sample while the target waits"
     );
     assert!(
         child.try_wait().expect("status").is_none(),

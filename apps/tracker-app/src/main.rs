@@ -80,7 +80,7 @@ enum Commands {
     /// control-period slot it ran in, with the truth interpolated at the slot (linearly;
     /// headings the short way round). Cycles outside the truth's time are not scored,
     /// and the summary says how many. The summary is the simulator's, its times world
-    /// time (0 when the emulator's world started).
+    /// time (0 when the emulator's target started).
     #[command(after_long_help = cmd::score::EXAMPLE)]
     Score(cmd::score::Args),
     /// Seeded runs in parallel, summarised against the Cramer-Rao bound per variant.
@@ -110,8 +110,9 @@ enum Commands {
     /// against the emulator's firmware and serial faults, on a simulated clock instead
     /// of pseudo-terminals. A seed gives the same run every time, and a minute of robots
     /// takes a fraction of a second, so a change is judged on many seeds rather than on
-    /// wall-clock runs (which differ by tens of points from run to run). As the
-    /// emulator's, the world stands until every robot has sent its first wheel command.
+    /// wall-clock runs (which differ by tens of points from run to run). As on the
+    /// emulator, the robots obey their commands from the first, and the target stands
+    /// until every robot has sent its first wheel command.
     ///
     /// Prints, per seed, the share of the world's truth samples (every 0.1 s) with the
     /// target in every robot's view, then their mean.

@@ -36,9 +36,10 @@ pub struct EmulatorConfig {
     pub faults: FaultConfig,
     /// World time between two truth samples.
     pub truth_period_s: f64,
-    /// Hold the world at time 0 until every robot's port has received a wheel command
-    /// (`D`), so that trackers started one after the other, and slow to connect on a
-    /// faulty line, find the world as it began.
+    /// Hold the target at its start until every robot's port has received a wheel
+    /// command (`D`), so that trackers started one after the other, and slow to connect
+    /// on a faulty line, find it where it began. The robots' bodies obey their own
+    /// commands from the first byte either way.
     pub wait_for_ports: bool,
 }
 
@@ -78,8 +79,8 @@ pub struct Emulator {
     stop: Arc<AtomicBool>,
     /// Per robot: its port has received a wheel command.
     spoken: Arc<Vec<AtomicBool>>,
-    /// When world time 0 was, once the world runs: on this machine's clock, and on
-    /// the robots' clock.
+    /// When the target started (the run's time 0, where the truth starts): on this
+    /// machine's clock, and on the robots' clock.
     started: Arc<Mutex<Option<(Instant, Time)>>>,
     threads: Vec<JoinHandle<()>>,
     /// Held open so that a client closing its end does not hang up the master.
@@ -110,8 +111,9 @@ fn sleep_until(deadline: Instant, stop: &AtomicBool) -> bool {
 }
 
 impl Emulator {
-    /// Starts the world clock (world time 0 is now, or with `wait_for_ports` the moment
-    /// the last robot's port receives a command) and one pty per robot.
+    /// Starts the world clock (the robots obey from now; the target starts now, or with
+    /// `wait_for_ports` the moment the last robot's port receives a command) and one
+    /// pty per robot.
     pub fn start(world: World, config: EmulatorConfig) -> Result<Emulator, EmuError> {
         Self::start_recording(world, config, None)
     }
@@ -219,12 +221,12 @@ impl Emulator {
         self.radio_ids.clone()
     }
 
-    /// When world time 0 was: `None` while the world waits for the robots' ports.
+    /// When the target started: `None` while it waits for the robots' ports.
     pub fn started(&self) -> Option<Instant> {
         lock(&self.started).map(|(instant, _)| instant)
     }
 
-    /// When world time 0 was on the robots' clock, once the world runs.
+    /// When the target started on the robots' clock (the truth's start).
     pub fn world_start(&self) -> Option<Time> {
         lock(&self.started).map(|(_, clock)| clock)
     }
@@ -245,7 +247,7 @@ impl Emulator {
     }
 
     /// The truth recorded so far on the robots' clock, one sample per truth period
-    /// from world time 0 (none before the world starts).
+    /// from the target's start (none before it starts).
     pub fn truth(&self) -> Vec<Truth> {
         lock(&self.truth).clone()
     }
@@ -316,32 +318,17 @@ impl WorldClock {
     }
 
     fn step_until_stopped(&mut self) {
-        // Held at time 0 until every port has heard from its tracker.
-        while !self.spoken.iter().all(|s| s.load(Ordering::Relaxed)) {
-            if self.stop.load(Ordering::Relaxed) {
-                return;
-            }
-            thread::sleep(STOP_POLL);
-        }
         let start = Instant::now();
         // World time 0 on the trackers' clock, so the truth lines up with their records.
-        let unix_us = SystemTime::now()
-            .duration_since(UNIX_EPOCH)
-            .map_or(0, |d| i64::try_from(d.as_micros()).unwrap_or(i64::MAX));
-        let epoch_us = (ROBOT_CLOCK_EPOCH_UNIX_S as i64).saturating_mul(1_000_000);
-        let world_start = Time::from_micros(unix_us.saturating_sub(epoch_us));
-        *lock(&self.started) = Some((start, world_start));
-        if let Some(recording) = &mut self.truth_out
-            && let Err(error) = recording.start(world_start)
-        {
-            tracing::error!(%error, "cannot write the truth; it is kept in memory only");
-            self.truth_out = None;
-        }
-        let first = truth::truth_of(&lock(&self.world), world_start);
-        self.keep(first);
-        let step_s = lock(&self.world).physics_step().as_secs_f64();
+        let world_start = robot_clock_now();
+        let step = lock(&self.world).physics_step();
+        let step_s = step.as_secs_f64();
+        // Each robot's body obeys its own commands from the first byte, as a robot
+        // does; only the target waits for every port to hear from its tracker, so
+        // trackers started seconds apart find it where it began.
+        lock(&self.world).hold_targets();
         let mut steps: u64 = 0;
-        let mut next_truth = Time::ZERO + self.truth_period;
+        let mut next_truth: Option<Time> = None;
         loop {
             let deadline = start + Duration::from_secs_f64(step_s * (steps + 1) as f64);
             if !sleep_until(deadline, &self.stop) {
@@ -354,16 +341,56 @@ impl WorldClock {
             while steps < due {
                 world.step();
                 steps += 1;
-                if world.now() >= next_truth {
+                if next_truth.is_none() && self.spoken.iter().all(|s| s.load(Ordering::Relaxed)) {
+                    next_truth = Some(self.release(&mut world, start, world_start, step, steps));
+                }
+                if let Some(next) = next_truth.as_mut()
+                    && world.now() >= *next
+                {
                     let sample = truth::truth_of(&world, world_start + (world.now() - Time::ZERO));
                     self.keep(sample);
-                    while next_truth <= world.now() {
-                        next_truth = next_truth + self.truth_period;
+                    while *next <= world.now() {
+                        *next = *next + self.truth_period;
                     }
                 }
             }
         }
     }
+
+    /// Lets the target go at the world's current step: the run's time 0, where the
+    /// truth starts (its first sample now). Returns when the next sample is due.
+    fn release(
+        &mut self,
+        world: &mut World,
+        start: Instant,
+        world_start: Time,
+        step: Span,
+        steps: u64,
+    ) -> Time {
+        world.release_targets();
+        let released = world.now();
+        let on_robot_clock = world_start + (released - Time::ZERO);
+        let instant = start + Duration::from_micros(step.times(steps as i64).as_micros() as u64);
+        *lock(&self.started) = Some((instant, on_robot_clock));
+        if let Some(recording) = &mut self.truth_out
+            && let Err(error) = recording.start(on_robot_clock)
+        {
+            tracing::error!(%error, "cannot write the truth; it is kept in memory only");
+            self.truth_out = None;
+        }
+        let first = truth::truth_of(world, on_robot_clock);
+        self.keep(first);
+        released + self.truth_period
+    }
+}
+
+/// The robots' clock now (microseconds since [`ROBOT_CLOCK_EPOCH_UNIX_S`]).
+fn robot_clock_now() -> Time {
+    let unix_us = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| i64::try_from(d.as_micros()).unwrap_or(i64::MAX));
+    let epoch_us = (ROBOT_CLOCK_EPOCH_UNIX_S as i64).saturating_mul(1_000_000);
+    Time::from_micros(unix_us.saturating_sub(epoch_us))
 }
 
 impl WorldClock {

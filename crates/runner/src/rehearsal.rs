@@ -11,9 +11,10 @@
 //! waits until every other robot's clock has passed t. Reading a reply touches only
 //! the robot's own line, so it moves its clock and nothing else.
 //!
-//! As the emulator's does, the world stands still until every robot has sent its
-//! first wheel command (connecting over a faulty line may take seconds): world time 0
-//! is that moment, and the truth starts there.
+//! As on the emulator, each robot's body obeys its commands from the first, and the
+//! target stands still until every robot has sent its first wheel command (connecting
+//! over a faulty line may take seconds): the run's time 0 is that moment, and the truth
+//! starts there.
 
 use hal_sim::TeamWorld as _;
 use std::cell::Cell;
@@ -77,7 +78,7 @@ pub struct RehearsalOutcome {
     /// Per robot, in the team's order: its process's error, if the run failed.
     pub failures: Vec<Option<String>>,
     /// When, on the robots' clocks, the last robot's first wheel command started the
-    /// world; None if some robot never drove.
+    /// target; None if some robot never drove.
     pub world_start: Option<Duration>,
 }
 
@@ -94,7 +95,7 @@ impl RehearsalOutcome {
         self.failures.iter().all(Option::is_some)
     }
 
-    /// The seed's line of `tracker-app rehearse`: the share, when the world started,
+    /// The seed's line of `tracker-app rehearse`: the share, when the target started,
     /// and how each robot that failed ended.
     pub fn seed_line(&self, seed: u64, team: &Team) -> String {
         let ended: Vec<String> = team
@@ -108,8 +109,8 @@ impl RehearsalOutcome {
             })
             .collect();
         let started = self.world_start.map_or_else(
-            || "the world never started: a robot never drove".to_string(),
-            |t| format!("world started at {:.2} s", t.as_secs_f64()),
+            || "the target never started: a robot never drove".to_string(),
+            |t| format!("target started at {:.2} s", t.as_secs_f64()),
         );
         format!(
             "seed {seed}: target in every view {:.1} % of {} truth samples ({started}){}",
@@ -236,7 +237,7 @@ pub fn rehearse(rehearsal: &Rehearsal<'_>) -> Result<RehearsalOutcome, Rehearsal
         state.sample_truth_to(start + world_duration(rehearsal));
     }
     if state.truth.is_empty() {
-        // No robot ever drove: the world stood at its start the whole time.
+        // No robot ever drove: the target stood at its start the whole time.
         state.sample(Time::ZERO);
     }
     Ok(RehearsalOutcome {
@@ -349,7 +350,8 @@ struct LineState {
     waiting: Vec<bool>,
     /// Which robots have sent a wheel command.
     driven: Vec<bool>,
-    /// The robots' time at which the world started (world time 0), once all drove.
+    /// The robots' time at which the target started (the run's time 0), once all
+    /// drove. The world's clock is the robots' own: their bodies obey from the first.
     world_start: Option<Duration>,
     /// The truth is sampled up to this world time (the robots' last commands, the
     /// stops after their runs, still step the world).
@@ -359,10 +361,13 @@ struct LineState {
 }
 
 impl Line {
-    /// A line to each robot of `world`, the world started at `world_start` (None: once
-    /// every robot has driven) and its truth sampled for `world_duration`.
-    fn new(world: World, world_start: Option<Duration>, world_duration: Duration) -> Self {
+    /// A line to each robot of `world`, the target started at `world_start` (None: once
+    /// every robot has driven) and the truth sampled for `world_duration` from then.
+    fn new(mut world: World, world_start: Option<Duration>, world_duration: Duration) -> Self {
         let robots = world.robot_count();
+        if world_start != Some(Duration::ZERO) {
+            world.hold_targets();
+        }
         Line {
             state: Mutex::new(LineState {
                 world,
@@ -402,7 +407,7 @@ impl Line {
 
     /// Runs `f` on the world at robot `index`'s time, once every other robot's clock
     /// has passed it (ties go to the lower index), with the world stepped there.
-    /// `drives` says that this is a wheel command: the world starts once every robot
+    /// `drives` says that this is a wheel command: the target starts once every robot
     /// has sent one.
     fn with_world<R>(
         &self,
@@ -420,6 +425,8 @@ impl Line {
         if drives && state.world_start.is_none() {
             state.driven[index] = true;
             if state.driven.iter().all(|&d| d) {
+                state.world.advance_to(Time::ZERO + span(now));
+                state.world.release_targets();
                 state.world_start = Some(now);
             }
         }
@@ -440,29 +447,28 @@ impl LineState {
             .all(|(j, &t)| j == index || t > now || (t == now && j > index))
     }
 
-    /// World time at the robots' time `at`: 0 until the world starts.
-    fn world_time(&self, at: Duration) -> Duration {
+    /// The target's time at the robots' time `at`: 0 until it starts.
+    fn target_time(&self, at: Duration) -> Duration {
         self.world_start
             .map_or(Duration::ZERO, |start| at.saturating_sub(start))
     }
 
     /// Steps the world to robot time `to`, sampling the truth on the way at every
-    /// multiple of [`TRUTH_PERIOD`] of world time (none before the world starts).
+    /// multiple of [`TRUTH_PERIOD`] from the target's start (none before it).
     fn sample_truth_to(&mut self, to: Duration) {
-        if self.world_start.is_none() {
-            return;
-        }
-        let to = Time::ZERO + span(self.world_time(to));
-        let last = Time::ZERO + span(self.world_duration);
-        loop {
-            let next = Time::ZERO + span(TRUTH_PERIOD * self.truth.len() as u32);
-            if next > to || next > last {
-                break;
+        let to = Time::ZERO + span(to);
+        if let Some(start) = self.world_start {
+            let start = Time::ZERO + span(start);
+            let last = start + span(self.world_duration);
+            loop {
+                let next = start + span(TRUTH_PERIOD * self.truth.len() as u32);
+                if next > to || next > last {
+                    break;
+                }
+                self.world.advance_to(next);
+                // On the robots' clock, as the emulator's truth: records line up.
+                self.sample(next);
             }
-            self.world.advance_to(next);
-            // On the robots' clock, as the emulator's truth: records line up.
-            let start = Time::ZERO + span(self.world_start.unwrap_or_default());
-            self.sample(start + (next - Time::ZERO));
         }
         self.world.advance_to(to);
     }
@@ -615,11 +621,11 @@ struct Oracle {
 }
 
 impl Oracle {
-    fn world_seconds(&self, time: Time) -> f64 {
+    fn target_seconds(&self, time: Time) -> f64 {
         let micros = u64::try_from((time - Time::ZERO).as_micros()).unwrap_or(0);
         self.line
             .lock()
-            .world_time(Duration::from_micros(micros))
+            .target_time(Duration::from_micros(micros))
             .as_secs_f64()
     }
 }
@@ -661,7 +667,7 @@ impl TargetEstimator for Oracle {
 
     fn estimate_at(&self, time: Time) -> Option<TargetEstimate> {
         let path = self.path.as_ref()?;
-        let seconds = self.world_seconds(time);
+        let seconds = self.target_seconds(time);
         let nothing = Some(nalgebra::Matrix2::zeros());
         match self.kind {
             OracleKind::All => {

@@ -100,9 +100,10 @@ fn the_harsh_fault_mix_keeps_the_target_in_both_views_nine_tenths_of_the_time() 
 }
 
 #[test]
-fn the_world_waits_for_every_robot_s_first_wheel_command() {
+fn the_target_waits_for_every_robot_s_first_wheel_command_and_the_robots_do_not() {
     // Seed 5's harsh line keeps robot 2 connecting for over two seconds: the
-    // target must not walk off meanwhile, as the emulator's world does not.
+    // target must not walk off meanwhile, as the emulator's does not; robot 1,
+    // driving already, moves as a robot does.
     let clean = rehearsed(FaultConfig::default(), 5, 2.0);
     let harsh = rehearsed(harsh(), 5, 2.0);
     let clean_start = clean.world_start.expect("both drove");
@@ -112,12 +113,26 @@ fn the_world_waits_for_every_robot_s_first_wheel_command() {
     let team = emulator_pair();
     let world = team.build_world(5).expect("the world");
     for (outcome, start) in [(&clean, clean_start), (&harsh, harsh_start)] {
-        assert_eq!(outcome.truth.len(), 21, "0 to 2 s of world time");
-        // The world as it was built, stamped with the robots' clock of its start.
+        assert_eq!(outcome.truth.len(), 21, "0 to 2 s of the target's time");
+        // The target as it was built, stamped with the robots' clock of its start.
         let first = truth_of(&world, Time::ZERO + span(start));
-        assert_eq!(outcome.truth[0], first);
+        assert_eq!(outcome.truth[0].time, first.time);
+        assert_eq!(outcome.truth[0].target, first.target);
         assert_eq!(outcome.in_every_view.len(), outcome.truth.len());
     }
+    let moved = |outcome: &RehearsalOutcome, robot: usize| {
+        let now = outcome.truth[0].robots[robot];
+        let built = truth_of(&world, Time::ZERO).robots[robot];
+        (now[0] - built[0]).hypot(now[1] - built[1])
+    };
+    // The robot that connected first saw the target and crept towards it before its
+    // teammate spoke.
+    assert!(
+        moved(&harsh, 0) > 0.005,
+        "robot 1 moved {} m",
+        moved(&harsh, 0)
+    );
+    assert!(moved(&clean, 0) < moved(&harsh, 0));
 }
 
 #[test]
