@@ -69,8 +69,28 @@ pub const DEFAULT_ACQUISITION_PERIOD_ID: u8 = 0;
 /// sent with length 0); 0 is the base station's id, never a robot's.
 pub const NO_MESSAGE_SENDER: u8 = 0;
 
-/// Assumed: what an `I` (ADC) read returns; the world has no analogue inputs.
+/// Assumed: what `I,0` to `I,2` read. RoadNarrows says the base uses channels 0-2 for
+/// functions of its own (which is not stated), each a 10-bit reading of 0 to 4.096 V.
+/// The world has no analogue inputs, so each reads a fixed level inside the range,
+/// away from both rails, and a different one per channel so that a client that
+/// mixes channels up shows it.
+pub const BASE_ADC_VALUES: [i32; 3] = [620, 512, 410];
+
+/// Assumed: what `I,3` to `I,5` read: those channels are on the General I/O turret
+/// (RoadNarrows), which is not fitted.
 pub const ADC_VALUE: i32 = 0;
+
+/// What `k-team` prints: kMatlab's `kTeam` ("Display the list of members of the
+/// K-Team") reads it as a multi-line answer. The real list is in no source; these
+/// are the people the public sources name as K-Team's (the banner's ROM author,
+/// kMatlab's two authors), one per line under a heading. No line holds a banner
+/// marker, so a driver never takes the list for a reset.
+pub const K_TEAM_LINES: [&str; 4] = [
+    "Members of the K-Team:",
+    "  Edoardo Franzi",
+    "  Yves Piguet",
+    "  Skye Legon",
+];
 
 /// Assumed: what an `R` (extension bus) read returns; the world has no bus.
 pub const BUS_VALUE: i32 = 0;
@@ -198,7 +218,8 @@ impl Firmware {
     }
 
     /// Answers a text command with the lines the BIOS prints. `list` gets
-    /// `Command not found`: its real output is in no public source.
+    /// `Command not found`: its real output is in no public source (not even its
+    /// shape, unlike `k-team`'s).
     pub fn text_command(
         &mut self,
         world: &mut World,
@@ -210,6 +231,7 @@ impl Firmware {
             TextCommand::Process => encode_lines(&PROCESS_LINES),
             TextCommand::Memory => encode_lines(&MEMORY_LINES),
             TextCommand::List => Reply::CommandNotFound.encode(),
+            TextCommand::KTeam => encode_lines(&K_TEAM_LINES),
         }
     }
 
@@ -217,7 +239,8 @@ impl Firmware {
     ///
     /// `C` moves the wheels along the `J` profile and `K` reports the move. Not
     /// simulated, only acknowledged and remembered: `A` and `F` (PIDs), `P` (PWM),
-    /// `W` (bus write); `I` and `R` return [`ADC_VALUE`] and [`BUS_VALUE`].
+    /// `W` (bus write); `I` returns [`BASE_ADC_VALUES`] on the base's channels and
+    /// [`ADC_VALUE`] on the others, `R` [`BUS_VALUE`].
     pub fn handle(&mut self, world: &mut World, index: usize, command: &Command) -> Reply {
         match command {
             Command::Versions => Reply::Versions {
@@ -304,7 +327,12 @@ impl Firmware {
                 self.pwm = Some((*left, *right));
                 Reply::Ack(b'p')
             }
-            Command::ReadAdc { .. } => Reply::Adc(ADC_VALUE),
+            Command::ReadAdc { channel } => Reply::Adc(
+                BASE_ADC_VALUES
+                    .get(usize::from(*channel))
+                    .copied()
+                    .unwrap_or(ADC_VALUE),
+            ),
             Command::ReadBus { .. } => Reply::Bus(BUS_VALUE),
             Command::WriteBus { .. } => Reply::Ack(b'w'),
             Command::Camera(camera) => Reply::Camera(self.camera(world, index, *camera)),

@@ -365,6 +365,17 @@ fn text_commands_answer_as_the_bios_and_restart_resets() {
         firmware.text_command(&mut world, 0, TextCommand::List),
         Reply::CommandNotFound.encode()
     );
+    // kTeam reads a list, several lines, none of them a banner line.
+    let team = firmware.text_command(&mut world, 0, TextCommand::KTeam);
+    let team = String::from_utf8_lossy(&team).into_owned();
+    let lines: Vec<&str> = team.split_terminator("\r\n").collect();
+    assert_eq!(lines, K_TEAM_LINES);
+    assert!(lines.len() > 2);
+    assert!(
+        lines
+            .iter()
+            .all(|line| !khepera_protocol::boot::is_banner_line(line.as_bytes()))
+    );
 }
 
 #[test]
@@ -503,8 +514,17 @@ fn settings_that_are_not_simulated_are_remembered() {
     // 10 ms), has started to move them.
     assert_eq!(world.command(0), WheelCommand::STOP);
     assert!(world.motion_status(0)[0].position_mode);
+    // The base's channels read a level inside the 10-bit range, each its own; the
+    // General I/O turret's are not fitted.
+    for (channel, value) in BASE_ADC_VALUES.into_iter().enumerate() {
+        assert!((1..1023).contains(&value), "channel {channel}");
+        let line = format!("I,{channel}");
+        assert_eq!(ask(&mut firmware, &mut world, 0, &line), Reply::Adc(value));
+    }
+    assert_ne!(BASE_ADC_VALUES[0], BASE_ADC_VALUES[1]);
+    assert_ne!(BASE_ADC_VALUES[1], BASE_ADC_VALUES[2]);
     assert_eq!(
-        ask(&mut firmware, &mut world, 0, "I,1"),
+        ask(&mut firmware, &mut world, 0, "I,4"),
         Reply::Adc(ADC_VALUE)
     );
     assert_eq!(

@@ -10,6 +10,7 @@
 //! - [`firmware`]: what one robot answers to each command, against the world.
 //! - [`proximity`]: the assumed infrared model behind the proximity sensors.
 //! - [`session`]: one robot's byte stream: line framing, answers, injected faults.
+//! - [`quirks`]: a fake robot's variants of the answers, for the driver's tests.
 //! - [`faults`]: the faults, random (seeded) or scripted per reply.
 //! - [`emulator`]: the world in real time, one pty and thread per robot.
 //! - [`truth`]: the ground truth the emulator records, as a record.
@@ -21,6 +22,7 @@ pub mod faults;
 pub mod firmware;
 pub mod inbox;
 pub mod proximity;
+pub mod quirks;
 pub mod session;
 pub mod truth;
 
@@ -28,5 +30,6 @@ pub use emulator::{EmuError, Emulator, EmulatorConfig};
 pub use faults::{Fault, FaultConfig, FaultConfigError, FaultInjector};
 pub use firmware::Firmware;
 pub use inbox::TimedInbox;
+pub use quirks::Quirks;
 pub use session::{Output, Session};
 pub use truth::TruthRecording;

@@ -11,6 +11,7 @@ use khepera_protocol::{Command, MAX_LINE_LEN, PROTOCOL_ERROR_TEXT, Reply, TextCo
 
 use crate::faults::{Fault, FaultConfig, FaultInjector};
 use crate::firmware::{Firmware, parse_error_reply};
+use crate::quirks::Quirks;
 
 /// What the session asks its port to do, in order.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -45,11 +46,17 @@ pub struct Session {
     replies: u64,
     last_reply: Option<Reply>,
     closed: bool,
+    quirks: Quirks,
 }
 
 impl Session {
     /// The session of robot `index` (which seeds its random faults).
     pub fn new(faults: FaultConfig, index: usize) -> Self {
+        Self::with_quirks(faults, index, Quirks::default())
+    }
+
+    /// The session of a fake robot that answers with `quirks` (tests).
+    pub fn with_quirks(faults: FaultConfig, index: usize, quirks: Quirks) -> Self {
         Self {
             firmware: Firmware::new(),
             faults: FaultInjector::new(faults, index as u64),
@@ -57,6 +64,7 @@ impl Session {
             replies: 0,
             last_reply: None,
             closed: false,
+            quirks,
         }
     }
 
@@ -76,7 +84,8 @@ impl Session {
 
     /// Powers the robot up: the firmware at its defaults, and the boot banner to send.
     pub fn power_up(&mut self, world: &mut World, index: usize) -> Vec<Output> {
-        vec![Output::Bytes(self.firmware.power_up(world, index))]
+        let banner = self.firmware.power_up(world, index);
+        vec![Output::Bytes(self.quirks.text(banner))]
     }
 
     /// Takes bytes from the port and answers every line they complete. A line ends at
@@ -128,22 +137,27 @@ impl Session {
             return;
         }
         if fault == Some(Fault::Reset) {
-            out.push(Output::Bytes(self.firmware.reset(world, index)));
+            let banner = self.firmware.reset(world, index);
+            out.push(Output::Bytes(self.quirks.text(banner)));
             return;
         }
         if let Some(text) = line.and_then(TextCommand::parse) {
             let bytes = self.firmware.text_command(world, index, text);
-            out.push(Output::Bytes(bytes));
+            out.push(Output::Bytes(self.quirks.text(bytes)));
             return;
         }
         let command = line.map(Command::parse);
         let reply = match (&fault, line, &command) {
             (Some(Fault::CommandNotFound), _, _) => Reply::CommandNotFound,
-            (_, Some(_), Some(Ok(command))) => self.firmware.handle(world, index, command),
+            (_, Some(_), Some(Ok(command))) => match self.quirks.answer_instead(command) {
+                Some(reply) => reply,
+                None => self.firmware.handle(world, index, command),
+            },
             (_, Some(line), Some(Err(error))) => parse_error_reply(line, error),
             _ => Reply::Error(PROTOCOL_ERROR_TEXT.to_string()),
         };
-        let mut bytes = reply.encode();
+        let reply = self.quirks.adjust(reply);
+        let mut bytes = self.quirks.encode(&reply);
         match fault {
             None | Some(Fault::CommandNotFound) => out.push(Output::Bytes(bytes)),
             Some(Fault::Garble) => {
@@ -178,7 +192,8 @@ impl Session {
         let fallback = [Reply::Ack(b'l'), Reply::Ack(b'g')]
             .into_iter()
             .find(|r| !answers(r));
-        previous.or(fallback).unwrap_or(Reply::Ack(b'l')).encode()
+        let stale = previous.or(fallback).unwrap_or(Reply::Ack(b'l'));
+        self.quirks.encode(&stale)
     }
 }
 

@@ -14,6 +14,32 @@ pub const BANNER_LINES: [&str; 2] = [
     "Serial Communication Protocol",
 ];
 
+/// The same banner with the FAQ's first line split in three (a flattened line break
+/// may hide behind the comma after KHEPERA): the other shape a robot may print. No
+/// source shows it; the driver must recognise it all the same.
+pub const FOUR_LINE_BANNER_LINES: [&str; 4] = [
+    "ROM of minirobot KHEPERA",
+    "Edoardo Franzi K-Team S.A.",
+    "October 22, 1998 Rev. 5.01",
+    "Serial Communication Protocol",
+];
+
+/// Month names a banner's date line starts with ("October 22, 1998 Rev. 5.01").
+const MONTHS: [&str; 12] = [
+    "January",
+    "February",
+    "March",
+    "April",
+    "May",
+    "June",
+    "July",
+    "August",
+    "September",
+    "October",
+    "November",
+    "December",
+];
+
 /// The banner's first words, which iqr waits for after `restart`.
 pub const BANNER_START: &str = "ROM of minirobot";
 
@@ -29,7 +55,14 @@ pub fn is_banner_line(line: &[u8]) -> bool {
     let Ok(text) = std::str::from_utf8(line) else {
         return false;
     };
-    BANNER_MARKERS.iter().any(|marker| text.contains(marker))
+    BANNER_MARKERS.iter().any(|marker| text.contains(marker)) || is_date_line(text)
+}
+
+/// A banner's date and revision standing on a line of their own: a month name first
+/// and `Rev.` after it. `process` lines carry `Rev.` too, but start with `Process`.
+fn is_date_line(text: &str) -> bool {
+    let text = text.trim_start();
+    MONTHS.iter().any(|month| text.starts_with(month)) && text.contains("Rev.")
 }
 
 /// Whether a line is the banner's first line: the robot has just reset.
@@ -58,6 +91,9 @@ pub enum TextCommand {
     Memory,
     /// `list`: used in kMatlab's recorded sessions.
     List,
+    /// `k-team`: kMatlab's `kTeam` sends it and shows the answer, a list of the
+    /// members of K-Team, several lines.
+    KTeam,
 }
 
 impl TextCommand {
@@ -68,6 +104,7 @@ impl TextCommand {
             TextCommand::Process => "process",
             TextCommand::Memory => "memory",
             TextCommand::List => "list",
+            TextCommand::KTeam => "k-team",
         }
     }
 
@@ -90,6 +127,7 @@ impl TextCommand {
             TextCommand::Process,
             TextCommand::Memory,
             TextCommand::List,
+            TextCommand::KTeam,
         ]
         .into_iter()
         .find(|command| command.word().as_bytes() == body)
@@ -120,6 +158,21 @@ mod tests {
     }
 
     #[test]
+    fn every_line_of_the_four_line_banner_is_recognised() {
+        for line in FOUR_LINE_BANNER_LINES {
+            assert!(is_banner_line(line.as_bytes()), "{line}");
+            assert!(Reply::parse(line.as_bytes()).is_err(), "{line}");
+        }
+        assert!(is_banner_start(FOUR_LINE_BANNER_LINES[0].as_bytes()));
+        // The date line alone, with another date.
+        assert!(is_banner_line(b" March 3, 2002 Rev. 5.02"));
+        // `process` output mentions a revision but is no banner.
+        let process = "Process N. 00000000  IDLE process for the micro-kernell, EF-98: Rev. 1.00";
+        assert!(!is_banner_line(process.as_bytes()));
+        assert!(!is_banner_line(b"May the robot answer"));
+    }
+
+    #[test]
     fn replies_are_not_banner_lines() {
         for line in [
             "b,5.02,5.01",
@@ -138,6 +191,7 @@ mod tests {
             TextCommand::Process,
             TextCommand::Memory,
             TextCommand::List,
+            TextCommand::KTeam,
         ] {
             assert_eq!(TextCommand::parse(&command.encode()), Some(command));
         }

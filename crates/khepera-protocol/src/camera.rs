@@ -30,6 +30,11 @@ pub const ACQUISITION_PERIOD_IDS: RangeInclusive<u8> = 0..=7;
 /// They are not in order; a real K213 may differ.
 pub const SHORT_ACQUISITION_PERIODS_MS: [u32; 4] = [200, 50, 100, 150];
 
+/// One source (KiKS, a simulator): the whole line KiKS answers to `T,2,U,<id>`, without
+/// the `t,2,` every other turret reply has. [`crate::Reply::parse`] reads it as
+/// [`CameraReply::AcquisitionPeriodSet`], which is encoded `t,2,u` (NIC's form).
+pub const BARE_ACQUISITION_REPLY: &str = "u";
+
 /// The acquisition period an id selects, in milliseconds: ids 4 to 7 are 250 ms,
 /// 500 ms, 1 s and 5 s; ids 0 to 3 are [`SHORT_ACQUISITION_PERIODS_MS`].
 pub fn acquisition_period_ms(id: u8) -> Option<u32> {

@@ -25,7 +25,8 @@ pub struct ReceivedLayout {
     pub data: usize,
 }
 
-/// Assumed: `t,4,r,<sender>,<length>,<b1>,...,<b16>`.
+/// One source (KiKS's `demos/battle.m`, for simulated and real robots):
+/// `t,4,r,<sender>,<length>,<b1>,...,<b16>`, the data sliced by the length.
 pub const RECEIVED_LAYOUT: ReceivedLayout = ReceivedLayout {
     sender: 0,
     length: 1,

@@ -206,6 +206,11 @@ impl Reply {
         if let Some(message) = text.strip_prefix(ERROR_REPLY_PREFIX) {
             return Ok(Reply::Error(message.to_string()));
         }
+        // No base command answers `u` (it is not a reply letter), so KiKS's bare form
+        // of the acquisition reply can stand for nothing else.
+        if text == crate::camera::BARE_ACQUISITION_REPLY {
+            return Ok(Reply::Camera(CameraReply::AcquisitionPeriodSet));
+        }
         let (letter, rest) = line::split_letter(text);
         let fields = || Fields::after(rest, 1, 1);
         let sensors = |what| -> Result<[u16; SENSOR_COUNT], ParseError> {

@@ -213,6 +213,21 @@ fn error_lines() {
 }
 
 #[test]
+fn kiks_bare_u_is_the_acquisition_reply_and_answers_only_u() {
+    let set = Reply::Camera(CameraReply::AcquisitionPeriodSet);
+    for line in ["u", "u\r\n", "u\n"] {
+        assert_eq!(Reply::parse(line.as_bytes()), Ok(set.clone()), "{line:?}");
+    }
+    let u = Command::Camera(CameraCommand::AcquisitionPeriod { id: 1 });
+    assert!(set.answers(&u));
+    assert!(!set.answers(&Command::Versions));
+    // Written the way NIC expects it, never bare.
+    assert_eq!(set.encode(), b"t,2,u\r\n");
+    // Only the whole line: a `u` with fields is no reply.
+    assert!(Reply::parse(b"u,1").is_err());
+}
+
+#[test]
 fn any_terminator_or_none() {
     let position = Ok(Reply::Position { left: 1, right: -1 });
     for line in ["h,1,-1", "h,1,-1\n", "h,1,-1\r", "h,1,-1\r\n"] {
