@@ -1001,12 +1001,12 @@ fn memory_a_move_that_never_arrives_times_out_on_the_line_s_clock() {
         waited >= Span::from_secs(2) && waited < Span::from_millis(2100),
         "{waited:?} on the line's clock"
     );
-    // A K per poll period, and the stop after them.
+    // A K and an H per poll period (K never said on target), and the stop after them.
     let asked = replies(&robot) - polls;
     let period = hal_khepera::robot::ON_TARGET_POLL;
+    let polled = 2000 / period.as_millis() as u64;
     assert!(
-        asked >= (2000 / period.as_millis() as u64)
-            && asked <= 2000 / period.as_millis() as u64 + 3,
+        asked >= 2 * polled && asked <= 2 * polled + 3,
         "{asked} replies in 2 s of {period:?} polls"
     );
     assert_eq!(

@@ -149,7 +149,7 @@ impl<T: Transport> TeamRadio for KheperaRobot<T> {
                 true
             }
         };
-        let packet = self.read_radio(asked)?;
+        let packet = self.read_team_message(asked)?;
         self.radio_reads = match (self.radio_reads, &packet) {
             // Found empty: a later call (a test's; a cycle stops here) asks first.
             (_, None) => RadioReads::Ask,
@@ -161,42 +161,82 @@ impl<T: Transport> TeamRadio for KheperaRobot<T> {
     }
 }
 
+/// What one `T,4,R` found.
+enum RadioRead {
+    Empty,
+    Frame(RadioPacket),
+    /// A message shorter than the team's frame (KiKS's demos send text): not ours.
+    Foreign {
+        sender: u8,
+        len: usize,
+    },
+}
+
 impl<T: Transport> KheperaRobot<T> {
+    /// The next message that may be a team frame: messages shorter than a frame are
+    /// counted, the first warned about, and read past (a few per call at most).
+    fn read_team_message(&mut self, asked: bool) -> Result<Option<RadioPacket>, KheperaError> {
+        for _ in 0..=super::FOREIGN_READS_PER_CALL {
+            match self.read_radio(asked)? {
+                RadioRead::Empty => return Ok(None),
+                RadioRead::Frame(packet) => return Ok(Some(packet)),
+                RadioRead::Foreign { sender, len } => {
+                    self.radio_foreign_messages += 1;
+                    if self.radio_foreign_messages == 1 {
+                        tracing::warn!(
+                            sender,
+                            len,
+                            "a radio message of {len} bytes from {sender} is not a team frame ({RADIO_PAYLOAD_LEN} bytes): thrown away (later ones are counted, not warned about)"
+                        );
+                    } else {
+                        tracing::debug!(sender, len, "a radio message that is not a team frame");
+                    }
+                }
+            }
+        }
+        Ok(None)
+    }
+
     /// One `T,4,R`. `asked`: the status said a message waits, so a failed read
     /// certainly lost one.
-    fn read_radio(&mut self, asked: bool) -> Result<Option<RadioPacket>, KheperaError> {
+    fn read_radio(&mut self, asked: bool) -> Result<RadioRead, KheperaError> {
         let command = Command::Radio(RadioCommand::Read);
         // Reading empties the turret's buffer, so a retry would lose this message and
         // read the next one (or none) in its place: read once, and say so if it fails.
         let reply = match self.transact_once_on_the_line(&command)? {
             Ok(reply) => reply,
             // The reset emptied the turret's buffer: nothing to read.
-            Err(KheperaError::RobotReset { .. }) => return Ok(None),
+            Err(KheperaError::RobotReset { .. }) => return Ok(RadioRead::Empty),
             Err(error) if asked => {
                 tracing::warn!(%error, "a radio message was lost on the serial line");
                 self.radio_messages_lost += 1;
-                return Ok(None);
+                return Ok(RadioRead::Empty);
             }
             Err(error) => {
                 tracing::debug!(%error, "a radio read failed on the serial line");
                 self.radio_reads_failed += 1;
-                return Ok(None);
+                return Ok(RadioRead::Empty);
             }
         };
         match reply {
             // The assumed answer when nothing is waiting (status said otherwise, so the
             // message went between the two reads).
-            Reply::Radio(RadioReply::Received { data, .. }) if data.is_empty() => Ok(None),
+            Reply::Radio(RadioReply::Received { data, .. }) if data.is_empty() => {
+                Ok(RadioRead::Empty)
+            }
             Reply::Radio(RadioReply::Received { sender, data }) => {
-                // Shorter messages are not ours; padded, they fail the frame's check sum
-                // and are counted as rejected rather than lost without a word.
-                let mut payload = [0u8; RADIO_PAYLOAD_LEN];
-                let n = data.len().min(RADIO_PAYLOAD_LEN);
-                payload[..n].copy_from_slice(&data[..n]);
-                Ok(Some(RadioPacket {
-                    from: sender,
-                    payload,
-                }))
+                // The reply keeps the sent length (KiKS's battle demo slices by it):
+                // only a whole frame can be the team's.
+                match <[u8; RADIO_PAYLOAD_LEN]>::try_from(data.as_slice()) {
+                    Ok(payload) => Ok(RadioRead::Frame(RadioPacket {
+                        from: sender,
+                        payload,
+                    })),
+                    Err(_) => Ok(RadioRead::Foreign {
+                        sender,
+                        len: data.len(),
+                    }),
+                }
             }
             other => Err(Self::unexpected(&command, &other)),
         }

@@ -83,6 +83,25 @@ pub struct Versions {
 /// How often [`KheperaRobot::wait_on_target`] asks the motion controller (`K`).
 pub const ON_TARGET_POLL: Span = Span::from_millis(20);
 
+/// Assumed: how far (in pulses, each wheel) the counters may be from a `C` target for
+/// [`KheperaRobot::wait_on_target`] to take the move as done when `K` does not say so.
+/// A position controller holding its target may dither by a pulse or so.
+pub const ON_TARGET_TOLERANCE_PULSES: i32 = 2;
+
+/// Assumed: how much (in pulses, each wheel) the counters may move over
+/// [`ON_TARGET_SETTLE`] and still count as stopped.
+pub const STOPPED_PULSES: i32 = 1;
+
+/// Assumed: how long the counters must stand at the targets before the move counts
+/// as done without `K`. Longer than `K` takes to report the end of a profile, so a
+/// robot whose `K` works is never cut short by the counters (a wheel creeping the
+/// last pulse in stands within the tolerance already).
+pub const ON_TARGET_SETTLE: Span = Span::from_millis(100);
+
+/// Most messages that are not the team's (shorter than a frame) one radio read
+/// throws away before it gives up for this call.
+const FOREIGN_READS_PER_CALL: usize = 4;
+
 /// How a cycle reads the radio turret: a cycle's radio reads come before its send,
 /// which starts the next plan.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -109,6 +128,12 @@ pub struct KheperaRobot<T: Transport> {
     radio_sends_failed: u64,
     radio_sends_unconfirmed: u64,
     radio_reads: RadioReads,
+    /// Radio messages shorter than the team's frame: not ours, thrown away.
+    radio_foreign_messages: u64,
+    /// Moves `K` never reported on target that the counters showed done.
+    moves_done_by_counters: u64,
+    /// The robot's answer to `T,2,U` when it did not take the acquisition period.
+    acquisition_period_refused: Option<String>,
     /// Added to the firmware's counters so that they go on from where they were when
     /// the robot reset (which zeroes them): odometry sees no jump.
     counter_offset: EncoderCounts,
@@ -176,6 +201,9 @@ impl<T: Transport> KheperaRobot<T> {
 
             // The first read asks the status: a turret that cannot send shows at once.
             radio_reads: RadioReads::Ask,
+            radio_foreign_messages: 0,
+            moves_done_by_counters: 0,
+            acquisition_period_refused: None,
             counter_offset: EncoderCounts { left: 0, right: 0 },
             last_counts: None,
             resets: 0,
@@ -230,11 +258,7 @@ impl<T: Transport> KheperaRobot<T> {
     /// error, not a reason to start again.
     fn apply_settings(&mut self) -> Result<(), KheperaError> {
         if let Some(id) = self.config.acquisition_period_id {
-            let command = Command::Camera(CameraCommand::AcquisitionPeriod { id });
-            match self.link.transact(&command)? {
-                Reply::Camera(khepera_protocol::CameraReply::AcquisitionPeriodSet) => {}
-                other => return Err(Self::unexpected(&command, &other)),
-            }
+            self.set_acquisition_period(id)?;
         }
         if let Some((max_speed, acceleration)) = self.profile {
             let command = profile_command(max_speed, acceleration);
@@ -244,6 +268,41 @@ impl<T: Transport> KheperaRobot<T> {
             }
         }
         Ok(())
+    }
+
+    /// `T,2,U,<id>`. Only one source (KiKS, a simulator) shows an answer other than
+    /// `t,2,u` (a bare `u`, which the codec takes as the same), and no source shows a
+    /// real turret refusing an id: a refusal is worth a warning, not a run, since the
+    /// camera then simply keeps its own period.
+    fn set_acquisition_period(&mut self, id: u8) -> Result<(), KheperaError> {
+        let command = Command::Camera(CameraCommand::AcquisitionPeriod { id });
+        let answer = match self.link.transact(&command) {
+            Ok(Reply::Camera(khepera_protocol::CameraReply::AcquisitionPeriodSet)) => {
+                self.acquisition_period_refused = None;
+                return Ok(());
+            }
+            Ok(other) => return Err(Self::unexpected(&command, &other)),
+            Err(KheperaError::Rejected { message, .. }) => {
+                format!("{}{message}", khepera_protocol::ERROR_REPLY_PREFIX)
+            }
+            Err(KheperaError::CommandNotFound { .. }) => {
+                khepera_protocol::COMMAND_NOT_FOUND.to_string()
+            }
+            Err(error) => return Err(error),
+        };
+        tracing::warn!(
+            command = %describe(&command),
+            answer = %answer,
+            "the robot did not take the camera's acquisition period (it answered {answer:?}): the camera keeps its own period; carrying on"
+        );
+        self.acquisition_period_refused = Some(answer);
+        Ok(())
+    }
+
+    /// The robot's answer to the last `T,2,U` if it did not take the acquisition
+    /// period (`z,...` or `Command not found`): the camera then keeps its own.
+    pub fn acquisition_period_refused(&self) -> Option<&str> {
+        self.acquisition_period_refused.as_deref()
     }
 
     /// One command and its reply. A robot that reset while the command waited is set
@@ -513,16 +572,23 @@ impl<T: Transport> KheperaRobot<T> {
     }
 
     /// Polls `K` until both wheels are on target, or fails after `timeout` (the
-    /// wheels are then stopped). A robot that reset on the way is sent its target
-    /// again; one that left position mode without a banner (a reset whose banner was
-    /// lost) is an error at once.
+    /// wheels are then stopped). While `K` does not say so, the counters (`H`) are
+    /// read too: within [`ON_TARGET_TOLERANCE_PULSES`] of the move's targets and
+    /// stopped there (moved by at most [`STOPPED_PULSES`] over [`ON_TARGET_SETTLE`]),
+    /// the move is done. No source shows a real `K` after a finished move but one kMatlab
+    /// session; a flag that never comes must not cost a calibration. A robot that
+    /// reset on the way is sent its target again; one that left position mode
+    /// without a banner (a reset whose banner was lost) is an error at once.
     pub fn wait_on_target(&mut self, timeout: Span) -> Result<(), KheperaError> {
         let deadline = self.link.now() + timeout;
         let mut resets = self.resets;
+        // Counters at the targets, and since when they have stood there.
+        let mut standing: Option<(EncoderCounts, Time)> = None;
         loop {
             let (left, right) = self.motion_status()?;
             if self.resets != resets {
                 resets = self.resets;
+                standing = None;
                 if let Some(target) = self.move_target {
                     self.move_to(target)?;
                 }
@@ -539,6 +605,25 @@ impl<T: Transport> KheperaRobot<T> {
                     reply: "speed mode during a position move: did the robot reset?".into(),
                 });
             }
+            if let Some(target) = self.move_target {
+                let counts = self.read_encoders()?;
+                if self.resets != resets {
+                    // Handled at the top: the counters just read are the reset's.
+                    continue;
+                }
+                let now = self.link.now();
+                standing = match standing {
+                    _ if !at_target(counts, target) => None,
+                    Some((first, since)) if stopped(first, counts) => {
+                        if now - since >= ON_TARGET_SETTLE {
+                            self.move_done_by_counters(target);
+                            return Ok(());
+                        }
+                        Some((first, since))
+                    }
+                    _ => Some((counts, now)),
+                };
+            }
             if self.link.now() >= deadline {
                 self.stop()?;
                 return Err(KheperaError::MoveTimeout {
@@ -548,6 +633,31 @@ impl<T: Transport> KheperaRobot<T> {
             }
             self.link.pause(ON_TARGET_POLL)?;
         }
+    }
+
+    /// The counters say the move to `target` is done though `K` does not.
+    fn move_done_by_counters(&mut self, target: EncoderCounts) {
+        self.move_target = None;
+        self.moves_done_by_counters += 1;
+        if self.moves_done_by_counters == 1 {
+            tracing::warn!(
+                left = target.left,
+                right = target.right,
+                "K did not report the wheels on target, but H reads them there and still: the move is taken as done (later ones too, without this warning)"
+            );
+        }
+    }
+
+    /// Moves that `K` never reported on target and the counters showed done
+    /// ([`KheperaRobot::wait_on_target`]).
+    pub fn moves_done_by_counters(&self) -> u64 {
+        self.moves_done_by_counters
+    }
+
+    /// Radio messages read that were shorter than the team's 16-byte frame: not the
+    /// team's, thrown away (the first is warned about).
+    pub fn radio_foreign_messages(&self) -> u64 {
+        self.radio_foreign_messages
     }
 
     /// Waits `span` on the link's clock before the next command (a settle, a gap
@@ -705,6 +815,23 @@ impl<T: Transport> KheperaRobot<T> {
             other => Err(Self::unexpected(&command, &other)),
         }
     }
+}
+
+/// Whether both wheels are within `pulses` of each other's reading. The counters
+/// roll over: distances in wrapping arithmetic, never negated.
+fn within(a: EncoderCounts, b: EncoderCounts, pulses: i32) -> bool {
+    let close = |x: i32, y: i32| x.wrapping_sub(y).unsigned_abs() <= pulses.unsigned_abs();
+    close(a.left, b.left) && close(a.right, b.right)
+}
+
+/// Both wheels within [`ON_TARGET_TOLERANCE_PULSES`] of their targets.
+fn at_target(counts: EncoderCounts, target: EncoderCounts) -> bool {
+    within(counts, target, ON_TARGET_TOLERANCE_PULSES)
+}
+
+/// Both wheels within [`STOPPED_PULSES`] of where they first stood.
+fn stopped(first: EncoderCounts, counts: EncoderCounts) -> bool {
+    within(first, counts, STOPPED_PULSES)
 }
 
 /// `J` with the same profile for both wheels.
