@@ -23,6 +23,9 @@ struct InFlight {
     /// 0 for a frame, 1 for its duplicate: the last tie-breaker.
     copy: u8,
     packet: RadioPacket,
+    /// How many of the payload's bytes the sender gave (a turret message may be
+    /// shorter than the team's 16-byte frame; the rest is zeros).
+    len: usize,
 }
 
 /// A frame sent in the same instant is never delivered in it, whatever the latency.
@@ -112,6 +115,23 @@ impl SimRadio {
         now: Time,
         rng: &mut ChaCha8Rng,
     ) -> bool {
+        self.send_message_to(from_index, from_id, to_index, &payload, now, rng)
+    }
+
+    /// [`SimRadio::send_to`] for a message of `data.len()` bytes (at most 16; more
+    /// are cut), as the radio turret's `S` takes one: its length arrives with it.
+    pub fn send_message_to(
+        &mut self,
+        from_index: usize,
+        from_id: u8,
+        to_index: usize,
+        data: &[u8],
+        now: Time,
+        rng: &mut ChaCha8Rng,
+    ) -> bool {
+        let len = data.len().min(RADIO_PAYLOAD_LEN);
+        let mut payload = [0u8; RADIO_PAYLOAD_LEN];
+        payload[..len].copy_from_slice(&data[..len]);
         let serial = self.serials[from_index];
         self.serials[from_index] += 1;
         let lost = rng.random::<f64>() < self.config.loss_probability;
@@ -133,6 +153,7 @@ impl SimRadio {
                     from: from_id,
                     payload,
                 },
+                len,
             });
             return true;
         };
@@ -153,6 +174,7 @@ impl SimRadio {
                     from: from_id,
                     payload,
                 },
+                len,
             };
             if faults.reorder_jitter_s > 0.0 {
                 let jitter_s = faults.reorder_jitter_s * streams.jitter.random::<f64>();
@@ -183,6 +205,7 @@ impl SimRadio {
                 serial,
                 copy: 0,
                 packet,
+                len: RADIO_PAYLOAD_LEN,
             });
         }
     }
@@ -198,6 +221,12 @@ impl SimRadio {
     /// this same instant is never delivered in it, whatever the latency, so the order in
     /// which robots run within a tick cannot matter.
     pub fn receive(&mut self, to_index: usize, now: Time) -> Option<RadioPacket> {
+        self.receive_message(to_index, now)
+            .map(|(packet, _)| packet)
+    }
+
+    /// [`SimRadio::receive`] with the length its sender gave.
+    pub fn receive_message(&mut self, to_index: usize, now: Time) -> Option<(RadioPacket, usize)> {
         let queue = &mut self.queues[to_index];
         let position = queue
             .iter()
@@ -205,7 +234,8 @@ impl SimRadio {
             .filter(|(_, f)| deliverable(f, now))
             .min_by_key(|(_, f)| (f.deliver_at, f.from_index, f.serial, f.copy))
             .map(|(i, _)| i)?;
-        Some(queue.remove(position).packet)
+        let frame = queue.remove(position);
+        Some((frame.packet, frame.len))
     }
 }
 

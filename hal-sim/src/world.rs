@@ -485,6 +485,15 @@ impl World {
         destination: u8,
         payload: [u8; RADIO_PAYLOAD_LEN],
     ) -> bool {
+        self.send_radio_message_to(index, destination, &payload)
+    }
+
+    /// [`World::send_radio_to`] for a turret message of `data.len()` bytes (at most
+    /// 16): the receiver's turret reports that length ([`World::receive_radio_message`]).
+    pub fn send_radio_message_to(&mut self, index: usize, destination: u8, data: &[u8]) -> bool {
+        let mut payload = [0u8; RADIO_PAYLOAD_LEN];
+        let len = data.len().min(RADIO_PAYLOAD_LEN);
+        payload[..len].copy_from_slice(&data[..len]);
         let channel = self.channels[index];
         let Some(to) = self
             .ids
@@ -497,8 +506,14 @@ impl World {
         let id = self.ids[index];
         let now = self.now;
         self.overheard(id, payload);
-        self.radio
-            .send_to(index, id, to, payload, now, &mut self.streams[index].radio)
+        self.radio.send_message_to(
+            index,
+            id,
+            to,
+            &data[..len],
+            now,
+            &mut self.streams[index].radio,
+        )
     }
 
     /// The attacker hears every frame on the channel.
@@ -552,6 +567,11 @@ impl World {
 
     pub fn receive_radio(&mut self, index: usize) -> Option<RadioPacket> {
         self.radio.receive(index, self.now)
+    }
+
+    /// The next message for robot `index` and the length its sender gave.
+    pub fn receive_radio_message(&mut self, index: usize) -> Option<(RadioPacket, usize)> {
+        self.radio.receive_message(index, self.now)
     }
 
     /// Whether robot `index`'s serial link lets its loop run a cycle now. Ask once per

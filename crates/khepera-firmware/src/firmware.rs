@@ -390,12 +390,10 @@ impl Firmware {
     fn radio(&mut self, world: &mut World, index: usize, command: &RadioCommand) -> RadioReply {
         match command {
             RadioCommand::Send { destination, data } => {
-                // The turret always carries 16 bytes; the codec keeps only the message.
-                let mut payload = [0u8; RADIO_DATA_LEN];
-                for (slot, byte) in payload.iter_mut().zip(data) {
-                    *slot = *byte;
-                }
-                self.last_send_failed = !world.send_radio_to(index, *destination, payload);
+                // The message goes with its length: the receiver's `T,4,R` reports it
+                // (KiKS's battle.m slices the data by it).
+                let message = &data[..data.len().min(RADIO_DATA_LEN)];
+                self.last_send_failed = !world.send_radio_message_to(index, *destination, message);
                 RadioReply::Sent
             }
             RadioCommand::Status => RadioReply::Status(RadioStatus {
@@ -407,10 +405,10 @@ impl Firmware {
                 version: version(RADIO_VERSION.0),
                 revision: version(RADIO_VERSION.1),
             },
-            RadioCommand::Read => match world.receive_radio(index) {
-                Some(packet) => RadioReply::Received {
+            RadioCommand::Read => match world.receive_radio_message(index) {
+                Some((packet, len)) => RadioReply::Received {
                     sender: packet.from,
-                    data: packet.payload.to_vec(),
+                    data: packet.payload[..len].to_vec(),
                 },
                 None => RadioReply::Received {
                     sender: NO_MESSAGE_SENDER,

@@ -435,7 +435,7 @@ fn radio_message_reaches_the_other_robot_after_the_latency() {
 }
 
 #[test]
-fn short_messages_are_padded_and_failed_sends_are_reported() {
+fn short_messages_keep_their_length_and_failed_sends_are_reported() {
     let mut world = world();
     let mut sender = Firmware::new();
     let to_id = world.radio_id(1);
@@ -457,13 +457,13 @@ fn short_messages_are_padded_and_failed_sends_are_reported() {
     ask(&mut sender, &mut world, 0, &line);
     assert!(!sender.last_send_failed());
     world.advance_to(Time::from_millis(50));
-    let mut expected = vec![7, 8];
-    expected.resize(RADIO_DATA_LEN, 0);
+    // The two bytes sent, and the length 2 with them (KiKS's battle.m slices the
+    // data by it), not 16 with zeros.
     assert_eq!(
         Firmware::new().handle(&mut world, 1, &Command::Radio(RadioCommand::Read)),
         Reply::Radio(RadioReply::Received {
             sender: world.radio_id(0),
-            data: expected
+            data: vec![7, 8]
         })
     );
 }

@@ -406,7 +406,8 @@ const CHECKS: &[(&str, &str, Check)] = &[
                 let reply = other.ask("T,4,R")?;
                 let fields: Vec<&str> = reply.split(',').collect();
                 if fields.len() == 21 && fields[3] == "1" {
-                    return (fields[5..10] == ["1", "2", "3", "4", "5"])
+                    // Sender, the length sent (KiKS battle.m slices by it), the data.
+                    return (fields[4] == "5" && fields[5..10] == ["1", "2", "3", "4", "5"])
                         .then_some(())
                         .ok_or(format!("T,4,R on robot 2: {reply:?}"));
                 }
@@ -432,6 +433,13 @@ const CHECKS: &[(&str, &str, Check)] = &[
                 .ok_or(format!("X: {lines:?}"))
         },
     ),
+    ("k-team answers a list", "kMatlab kTeam", |r, _| {
+        r.send("k-team")?;
+        let lines = r.lines_until_quiet(Duration::from_millis(300));
+        (lines.len() > 1 && !lines.iter().any(|l| l.contains("Command not found")))
+            .then_some(())
+            .ok_or(format!("k-team: {lines:?}"))
+    }),
     (
         "process and memory text commands",
         "kMatlab readme",
