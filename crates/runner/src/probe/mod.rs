@@ -1,5 +1,11 @@
 //! `tracker-app probe`: checks a robot's link and shows what its sensors see, for
-//! setting a robot up.
+//! setting a robot up, and checks what the code assumes of its camera where the
+//! sources are thin: how often the image refreshes ([`refresh`]), and how the 4-bit
+//! image and the brightest pixel's index lay the image out ([`layout`]).
+
+pub mod checks;
+pub mod layout;
+pub mod refresh;
 
 use std::fmt::Write as _;
 
@@ -7,7 +13,8 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use hal_khepera::{HostClock, KheperaConfig, KheperaRobot, LinkConfig, Transport};
-use khepera_protocol::CameraCommand;
+use khepera_protocol::camera::acquisition_period_ms;
+use khepera_protocol::{CameraCommand, CameraReply};
 use tracker_core::bearing::BearingExtractor;
 use tracker_core::robot::{LinearCamera, Scan, Wheels};
 
@@ -39,9 +46,11 @@ pub fn connect<T: Transport>(
         .map_err(|source| HardwareError::Robot { id: 0, source })
 }
 
-/// Reads everything the probe shows and formats it.
+/// Reads everything the probe shows and formats it; the camera checks run with the
+/// K213's acquisition period set to `acquisition_period_id`.
 pub fn probe<T: Transport>(
     robot: &mut KheperaRobot<T>,
+    acquisition_period_id: u8,
 ) -> Result<String, hal_khepera::KheperaError> {
     let mut out = String::new();
     let versions = robot.versions()?;
@@ -53,7 +62,7 @@ pub fn probe<T: Transport>(
     // A turret that is missing or answers oddly is reported, not the end of the probe:
     // setting a robot up is when that is found out.
     let camera = match robot.camera(CameraCommand::Version) {
-        Ok(khepera_protocol::CameraReply::Version { version, revision }) => {
+        Ok(CameraReply::Version { version, revision }) => {
             let _ = writeln!(out, "K213:       version {version} revision {revision}");
             true
         }
@@ -66,10 +75,7 @@ pub fn probe<T: Transport>(
             false
         }
     };
-    if camera
-        && let khepera_protocol::CameraReply::LightLevel(level) =
-            robot.camera(CameraCommand::LightLevel)?
-    {
+    if camera && let CameraReply::LightLevel(level) = robot.camera(CameraCommand::LightLevel)? {
         let _ = writeln!(out, "light:      {level} (higher is darker)");
     }
     // KiKS answers T,4,B without its t,4, prefix.
@@ -130,7 +136,49 @@ pub fn probe<T: Transport>(
             let _ = writeln!(out, "bearing:    none: {reason}");
         }
     }
+    out.push_str(&camera_checks(robot, acquisition_period_id)?);
     Ok(finish(out, robot))
+}
+
+/// Sets the acquisition period, runs the camera checks, and formats their lines and
+/// summary. Only a port gone or a cancel is an error: a check that cannot tell says so.
+fn camera_checks<T: Transport>(
+    robot: &mut KheperaRobot<T>,
+    id: u8,
+) -> Result<String, hal_khepera::KheperaError> {
+    let mut out = String::new();
+    let expected_ms = acquisition_period_ms(id);
+    let period = expected_ms.map_or("not in KiKS's table".into(), |ms| {
+        format!("{ms} ms by KiKS's table")
+    });
+    // Whatever the reply, the period is measured: a reply of another shape may still
+    // have set it.
+    match robot.camera(CameraCommand::AcquisitionPeriod { id }) {
+        Ok(CameraReply::AcquisitionPeriodSet) => {
+            let _ = writeln!(out, "period:     T,2,U,{id} answered t,2,u ({period})");
+        }
+        Ok(other) => {
+            let _ = writeln!(out, "period:     T,2,U,{id} answered {other:?} ({period})");
+        }
+        Err(error) => {
+            let _ = writeln!(
+                out,
+                "period:     T,2,U,{id} not taken ({error}); the camera's own period is measured"
+            );
+        }
+    }
+    let reads = refresh::read_images(robot, refresh::window(expected_ms))?;
+    let rounds = layout::read_rounds(robot, id)?;
+    let checks = [
+        refresh::judge(&reads, id, expected_ms),
+        layout::judge_nibbles(&rounds),
+        layout::judge_index_base(&rounds),
+    ];
+    for check in &checks {
+        let _ = writeln!(out, "{}", check.line());
+    }
+    out.push_str(&checks::summary(&checks));
+    Ok(out)
 }
 
 /// The report with the link's counters at its end.
@@ -168,75 +216,4 @@ pub fn plot_scan(scan: &Scan) -> String {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A robot with no turrets fitted, answering as KiKS does for an absent turret.
-    #[derive(Default)]
-    struct BareRobot {
-        ready: Vec<u8>,
-    }
-
-    impl Transport for BareRobot {
-        fn write_all(&mut self, bytes: &[u8]) -> std::io::Result<()> {
-            let reply: &[u8] = match bytes.first() {
-                Some(b'B') => b"b,5.02,5.01\r\n",
-                Some(b'T') => b"z,Turret order not supported\r\n",
-                Some(b'H') => b"h,12,-3\r\n",
-                Some(b'E') => b"e,0,0\r\n",
-                Some(b'N') => b"n,1,2,3,4,5,6,7,8\r\n",
-                Some(b'O') => b"o,450,450,450,450,450,450,450,450\r\n",
-                _ => b"Command not found\r\n",
-            };
-            self.ready.extend_from_slice(reply);
-            Ok(())
-        }
-
-        fn read_timeout(
-            &mut self,
-            buf: &mut [u8],
-            _: tracker_core::time::Span,
-        ) -> std::io::Result<usize> {
-            let n = buf.len().min(self.ready.len());
-            buf[..n].copy_from_slice(&self.ready[..n]);
-            self.ready.drain(..n);
-            Ok(n)
-        }
-
-        fn discard_input(&mut self) -> std::io::Result<()> {
-            self.ready.clear();
-            Ok(())
-        }
-    }
-
-    #[test]
-    fn a_robot_without_turrets_is_probed_and_says_so() {
-        let config = KheperaConfig {
-            link: LinkConfig {
-                retries: 0,
-                drain_quiet_ms: 1,
-                boot_drain_ms: 1,
-                ..LinkConfig::default()
-            },
-            ..KheperaConfig::default()
-        };
-        let mut robot = KheperaRobot::connect(BareRobot::default(), config).expect("connects");
-        let report = probe(&mut robot).expect("a report");
-        assert!(report.contains("BIOS 5.02 protocol 5.01"), "{report}");
-        assert!(report.contains("K213:       no answer"), "{report}");
-        assert!(report.contains("Turret order not supported"), "{report}");
-        assert!(report.contains("radio:      no status"), "{report}");
-        assert!(report.contains("encoders:   left 12 right -3"), "{report}");
-        assert!(!report.contains("K213 scan"), "{report}");
-    }
-
-    #[test]
-    fn plot_shows_a_blob_where_it_is() {
-        let mut pixels = [30u8; 64];
-        pixels[10] = 250;
-        let plot = plot_scan(&Scan(pixels));
-        let top = plot.lines().nth(1).expect("top row");
-        assert_eq!(top.find('#'), Some(3 + 10));
-        assert_eq!(top.matches('#').count(), 1);
-    }
-}
+mod tests;
