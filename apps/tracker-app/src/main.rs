@@ -53,6 +53,12 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Commands {
     /// Check a robot's serial link: versions, sensors, and the K213 scan as a text plot.
+    ///
+    /// Then it checks what the code assumes of the K213: whether the image refreshes at
+    /// the acquisition period set, whether the 4-bit image (M) has the first pixel in
+    /// the high nibble, and whether the brightest pixel's index (O) counts from 0. Each
+    /// line says holds, FAILED or undecided; the last says what to do about those that
+    /// did not hold. Keep the target (or a bright stripe) in view.
     Probe(cmd::probe::Args),
     /// Draw the paper's figures (PNG and SVG) from a run directory; --animate draws a GIF.
     ///
