@@ -167,8 +167,9 @@ fn camera_checks<T: Transport>(
             );
         }
     }
-    let reads = refresh::read_images(robot, refresh::window(expected_ms))?;
+    // The layout first: the scene is the one the scan above just showed.
     let rounds = layout::read_rounds(robot, id)?;
+    let reads = refresh::read_images(robot, refresh::window(expected_ms))?;
     let checks = [
         refresh::judge(&reads, id, expected_ms),
         layout::judge_nibbles(&rounds),
