@@ -392,7 +392,7 @@ fn a_killed_calibration_has_its_wheels_stopped_by_its_supervisor() {
 }
 
 #[test]
-fn probe_reports_versions_sensors_and_the_scan() {
+fn probe_reports_versions_sensors_the_scan_and_the_camera_checks() {
     let scenario = Team::built_in("paper-simulation").expect("scenario");
     let emulator = start_emulator(&scenario);
     let port = emulator.device_paths()[0].display().to_string();
@@ -414,6 +414,11 @@ fn probe_reports_versions_sensors_and_the_scan() {
         "proximity",
         "K213 scan",
         "bearing:",
+        "period:     T,2,U,1 answered t,2,u",
+        "image rate: ",
+        "four-bit:   ",
+        "index base: ",
+        "checks:     ",
     ] {
         assert!(text.contains(needle), "probe output lacks {needle}: {text}");
     }
