@@ -84,6 +84,9 @@ struct Camera {
     low_nibble_first: bool,
     /// What `O` adds to the 0-based index.
     index_base: u8,
+    /// The bright stripe ends at the last pixel, brightest there (else it is at 30 to
+    /// 33, brightest at 31).
+    stripe_at_the_end: bool,
 }
 
 impl Camera {
@@ -92,6 +95,7 @@ impl Camera {
         period: Some(Span::from_millis(50)),
         low_nibble_first: false,
         index_base: 0,
+        stripe_at_the_end: false,
     };
 }
 
@@ -136,7 +140,11 @@ impl CameraRobot {
         for (i, pixel) in pixels.iter_mut().enumerate() {
             *pixel = 40 + ((acquisition * 7 + i as i64 * 3) % 5) as u8;
         }
-        pixels[30..34].copy_from_slice(&[120, 230, 180, 90]);
+        if self.camera.stripe_at_the_end {
+            pixels[60..64].copy_from_slice(&[90, 180, 120, 230]);
+        } else {
+            pixels[30..34].copy_from_slice(&[120, 230, 180, 90]);
+        }
         pixels
     }
 
@@ -257,6 +265,7 @@ fn a_frozen_camera_with_swapped_nibbles_and_one_based_index_fails_each_check() {
         period: None,
         low_nibble_first: true,
         index_base: 1,
+        stripe_at_the_end: false,
     });
     let report = probe(&mut robot, 1).expect("a report");
     assert!(
@@ -317,6 +326,22 @@ fn one_robot_world() -> hal_sim::World {
         start: tracker_core::geometry::Pose::new(0.0, 0.0, 0.0),
     };
     World::new(WorldConfig::default(), &motion, &[robot], 5).expect("a valid world")
+}
+
+#[test]
+fn a_one_based_index_past_the_assumed_range_is_still_judged() {
+    // The brightest pixel is the last: a 1-based camera answers `t,2,o,64`, which the
+    // assumed range does not parse.
+    let mut robot = CameraRobot::connect(Camera {
+        index_base: 1,
+        stripe_at_the_end: true,
+        ..Camera::ASSUMED
+    });
+    let report = probe(&mut robot, 1).expect("a report");
+    assert!(
+        line(&report, "index base:").contains("FAILED: O counts from 1"),
+        "{report}"
+    );
 }
 
 #[test]
