@@ -721,7 +721,7 @@ impl TeamWorld for team_file::Team {
             .iter()
             .map(|r| RobotSpec {
                 radio_id: r.id,
-                start: r.start_pose(),
+                start: r.true_start_pose(),
             })
             .collect()
     }
@@ -730,6 +730,34 @@ impl TeamWorld for team_file::Team {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_placement_error_moves_the_body_not_the_start_the_tracker_believes() {
+        let team = team_file::Team::built_in(team_file::DEFAULT_SCENARIO).expect("built in");
+        let mut file = team.file().clone();
+        let error = team_file::PoseConfig {
+            x_m: 0.01,
+            y_m: -0.008,
+            heading_rad: 0.05,
+        };
+        file.robots[0].placement_error = Some(error);
+        let misplaced = team_file::Team::new(file.clone(), "test").expect("within bounds");
+        let believed = misplaced.robots[0].start_pose();
+        assert_eq!(believed, team.robots[0].start_pose());
+        let body = misplaced.build_world(1).expect("a world").true_pose(0);
+        assert!((body.x() - believed.x() - 0.01).abs() < 1e-12);
+        assert!((body.y() - believed.y() + 0.008).abs() < 1e-12);
+        assert!((body.heading - believed.heading - 0.05).abs() < 1e-12);
+        for (x_m, heading_rad) in [(0.2, 0.0), (0.0, 1.0), (f64::NAN, 0.0)] {
+            file.robots[0].placement_error = Some(team_file::PoseConfig {
+                x_m,
+                y_m: 0.0,
+                heading_rad,
+            });
+            let refused = team_file::Team::new(file.clone(), "test").expect_err("out of bounds");
+            assert!(refused.to_string().contains("placement_error"), "{refused}");
+        }
+    }
 
     #[test]
     fn every_built_in_scenario_builds_its_world_and_a_team_without_a_target_none() {

@@ -120,6 +120,10 @@ pub struct Summary {
     pub all_in_view_from_s: Vec<f64>,
     /// The same, counted from convergence on ("tracks" needs 95%).
     pub all_in_view_after_convergence: Option<f64>,
+    /// The same, counted from the first tick with the target in every view on (the
+    /// placement suite's "tracks after acquisition"); None if that never came.
+    #[serde(default)]
+    pub all_in_view_after_acquisition: Option<f64>,
     /// Share of the ticks with truth at which the target lay inside every camera's
     /// view and range by the true poses, whether or not a cycle ran then: the
     /// measure for a link that stalls, where a robot whose loop waits takes no
@@ -289,6 +293,8 @@ pub struct SummaryBuilder {
     nees_by_tick: Vec<(f64, u32)>,
     all_in_view_from_s: Vec<f64>,
     all_seen_before: bool,
+    /// Ticks from the first with the target in every view on, and those with it so.
+    after_acquisition: (u64, u64),
     robots: Vec<RobotCounts>,
     /// The header says the record is a simulated world's.
     simulated: bool,
@@ -357,6 +363,7 @@ impl SummaryBuilder {
             hardware: false,
             all_in_view_from_s: Vec::new(),
             all_seen_before: false,
+            after_acquisition: (0, 0),
         }
     }
 
@@ -400,6 +407,10 @@ impl SummaryBuilder {
         if all_seen && !self.all_seen_before {
             let since_start = self.since_start(tick.time);
             self.all_in_view_from_s.push(since_start);
+        }
+        if !self.all_in_view_from_s.is_empty() {
+            self.after_acquisition.0 += 1;
+            self.after_acquisition.1 += u64::from(all_seen);
         }
         self.all_seen_before = all_seen;
         if let (Some(truth), Some(camera)) = (&tick.truth, &self.camera) {
@@ -527,6 +538,8 @@ impl SummaryBuilder {
             first_all_in_view_s: self.all_in_view_from_s.first().copied(),
             all_in_view_from_s: std::mem::take(&mut self.all_in_view_from_s),
             all_in_view_after_convergence,
+            all_in_view_after_acquisition: (self.after_acquisition.0 > 0)
+                .then(|| share(self.after_acquisition.1, self.after_acquisition.0)),
             truth_all_in_view_share: self
                 .camera
                 .filter(|_| self.truth_ticks > 0)
@@ -875,6 +888,36 @@ mod tests {
         max_range_m: 0.25,
         mount_offset_m: 0.0,
     };
+
+    #[test]
+    fn the_share_after_acquisition_counts_from_the_first_tick_in_every_view() {
+        // Ten ticks with robot 2 blind, then 30 with both seeing, then 10 with robot 2
+        // blind again: 30 of the 40 ticks from the acquisition on.
+        let mut entries = Vec::new();
+        for k in 0..50 {
+            let seen = (10..40).contains(&k);
+            entries.extend([
+                truth(k, 0.0),
+                cycle(k, 1, true, None),
+                cycle(k, 2, seen, None),
+            ]);
+        }
+        let summary = summarise(&entries);
+        let share = summary.all_in_view_after_acquisition.expect("acquired");
+        assert!((share - 0.75).abs() < 1e-12, "{share}");
+        assert!((summary.all_in_view_share - 0.6).abs() < 1e-12);
+        // Never every robot at once: no acquisition, no share.
+        let blind: Vec<Entry> = (0..20)
+            .flat_map(|k| {
+                [
+                    truth(k, 0.0),
+                    cycle(k, 1, true, None),
+                    cycle(k, 2, false, None),
+                ]
+            })
+            .collect();
+        assert_eq!(summarise(&blind).all_in_view_after_acquisition, None);
+    }
 
     #[test]
     fn a_hardware_run_counts_its_times_from_its_first_tick_and_keeps_the_clock() {

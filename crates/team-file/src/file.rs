@@ -82,12 +82,37 @@ pub struct RobotConfig {
     /// `tracker.camera.calibration_table` (`tracker-app calibrate camera` fits it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub calibration_table: Option<Vec<[f64; 2]>>,
+    /// Simulation only: how far from `start` the robot really stands (x and y in the
+    /// shared frame, heading), a placement error its tracker does not know: it
+    /// believes `start`. At most [`MAX_PLACEMENT_ERROR_M`] and
+    /// [`MAX_PLACEMENT_ERROR_RAD`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub placement_error: Option<PoseConfig>,
 }
+
+/// The largest placement error a robot may carry, each of x and y: a person setting
+/// robots down is off by centimetres, not by the formation's size.
+pub const MAX_PLACEMENT_ERROR_M: f64 = 0.05;
+/// ... and of heading (about 17 degrees).
+pub const MAX_PLACEMENT_ERROR_RAD: f64 = 0.3;
 
 impl RobotConfig {
     /// The start pose (every loaded configuration has one; see [`StartConfig`]).
     pub fn start_pose(&self) -> Pose {
         self.start.unwrap_or_default().into()
+    }
+
+    /// Where the robot really starts: its start with its placement error, if any.
+    pub fn true_start_pose(&self) -> Pose {
+        let start = self.start_pose();
+        match self.placement_error {
+            Some(error) => Pose::new(
+                start.x() + error.x_m,
+                start.y() + error.y_m,
+                start.heading + error.heading_rad,
+            ),
+            None => start,
+        }
     }
 
     /// The team's tracker configuration with this robot's own calibration in it.

@@ -39,7 +39,8 @@ use crate::target::TargetPath;
 pub use file::{
     BUILT_IN, DEFAULT_ACQUISITION_PERIOD_ID, DEFAULT_OUTAGE_BUDGET_S, DEFAULT_SCENARIO,
     LinkSection, MAX_ACQUISITION_PERIOD_ID, MAX_DURATION_S, MAX_FILE_BYTES, MAX_OUTAGE_BUDGET_S,
-    PoseConfig, RADIO_POSITION_LIMIT_M, RadioSection, RobotConfig, StartConfig, TeamFile,
+    MAX_PLACEMENT_ERROR_M, MAX_PLACEMENT_ERROR_RAD, PoseConfig, RADIO_POSITION_LIMIT_M,
+    RadioSection, RobotConfig, StartConfig, TeamFile,
 };
 
 #[derive(Debug, Error)]
@@ -663,6 +664,24 @@ pub fn check_start_pose(pose: &Pose) -> Result<(), String> {
     Ok(())
 }
 
+/// A placement error within its bounds (finite, at most
+/// [`file::MAX_PLACEMENT_ERROR_M`] each way and [`file::MAX_PLACEMENT_ERROR_RAD`]).
+fn check_placement_error(robot: &file::RobotConfig) -> Result<(), String> {
+    let Some(error) = robot.placement_error else {
+        return Ok(());
+    };
+    let (m, rad) = (file::MAX_PLACEMENT_ERROR_M, file::MAX_PLACEMENT_ERROR_RAD);
+    let within = |v: f64, limit: f64| v.is_finite() && v.abs() <= limit;
+    if within(error.x_m, m) && within(error.y_m, m) && within(error.heading_rad, rad) {
+        Ok(())
+    } else {
+        Err(format!(
+            "robot {}: placement_error ({}, {}, {}) must be finite, x_m and y_m within +-{m} m and heading_rad within +-{rad} rad",
+            robot.id, error.x_m, error.y_m, error.heading_rad
+        ))
+    }
+}
+
 /// The radio frame carries positions within +-3.2767 m: the robots start inside it,
 /// and the target keeps far enough inside it over the run that the formation
 /// following it does too.
@@ -671,6 +690,7 @@ fn check_radio_range(file: &TeamFile, path: Option<&TargetPath>) -> Result<(), S
     for robot in &file.robots {
         check_start_pose(&robot.start_pose())
             .map_err(|why| format!("robot {} starts {why}", robot.id))?;
+        check_placement_error(robot)?;
     }
     let Some(path) = path else {
         return Ok(());

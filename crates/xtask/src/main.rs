@@ -231,6 +231,7 @@ fn results_page(commit: &str) -> String {
         section("The default run", runs::DEFAULT_RUN, "sample-run"),
         section("Monte Carlo, 100 seeds", runs::MONTE_CARLO, "montecarlo"),
         section("The robustness suite", runs::ROBUSTNESS, "robustness"),
+        section("The placement suite", runs::PLACEMENT, "placement"),
         section(
             "The rehearsal with serial faults",
             runs::REHEARSAL,
@@ -294,6 +295,7 @@ mod tests {
             "sample-run",
             "montecarlo",
             "robustness",
+            "placement",
             "rehearsal",
             "design",
             "timings",

@@ -60,6 +60,8 @@ pub const MONTE_CARLO: &[&str] = &["montecarlo", "--runs", "100"];
 const MONTE_CARLO_DIR: &str = "runs/montecarlo-paper-simulation";
 pub const ROBUSTNESS: &[&str] = &["montecarlo", "--suite", "robustness", "--runs", "20"];
 const ROBUSTNESS_DIR: &str = "runs/montecarlo-robustness";
+pub const PLACEMENT: &[&str] = &["montecarlo", "--suite", "placement", "--runs", "20"];
+const PLACEMENT_DIR: &str = "runs/montecarlo-placement";
 pub const REHEARSAL: &[&str] = &[
     "rehearse", "--runs", "20", "--garble", "0.05", "--drop", "0.05", "--stall", "0.02",
 ];
@@ -136,6 +138,12 @@ pub fn generate(program: &Program) -> Result<Contents> {
         with_newline(&program.text(&format!("{ROBUSTNESS_DIR}/montecarlo.md"))?),
     );
     let robustness = program.json(&format!("{ROBUSTNESS_DIR}/montecarlo.json"))?;
+
+    program.run(&[PLACEMENT, &["--output", PLACEMENT_DIR]].concat())?;
+    contents.insert(
+        "placement".into(),
+        with_newline(&program.text(&format!("{PLACEMENT_DIR}/montecarlo.md"))?),
+    );
 
     let rehearsal = program.run(&[REHEARSAL, &["--output", "runs/rehearsal"]].concat())?;
     contents.insert("rehearsal".into(), fenced(&rehearsal));

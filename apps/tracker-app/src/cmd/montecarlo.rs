@@ -39,11 +39,15 @@ pub struct Args {
     /// estimator.
     #[arg(long, conflicts_with = "suite")]
     pub variants: bool,
-    /// Run a suite of generated cases instead of one scenario: `robustness`.
+    /// Run a suite of generated cases instead of one scenario: `robustness` or
+    /// `placement`.
     ///
     /// `robustness`: start errors up to 5 cm and 30 deg, random curves, circles both
-    /// ways, occlusions of every camera. Each seed generates its own case; runs last
-    /// 60 s unless --duration says otherwise.
+    /// ways, occlusions of every camera. `placement`: robots set down 12-35 cm from the
+    /// target at any heading, or 8 cm and 45 deg off the formation, each up to 1 cm and
+    /// 5 deg off where its tracker believes it is; judged by "acquired in 15 s" and
+    /// "tracks after". Each seed generates its own case; runs last 60 s unless
+    /// --duration says otherwise.
     #[arg(long, value_name = "NAME", conflicts_with_all = ["config", "scenario"])]
     pub suite: Option<String>,
     /// Directory for montecarlo.md and montecarlo.json (default:

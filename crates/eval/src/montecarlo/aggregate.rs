@@ -47,6 +47,12 @@ pub struct Aggregate {
     /// Of the runs with an occlusion of every robot, the share in which the whole team
     /// had the target in view again within [`ACQUIRE_WITHIN_S`] of its end.
     pub reacquired_share: Option<f64>,
+    /// Share of all runs in which the whole team had the target in view within
+    /// [`PLACEMENT_ACQUIRE_WITHIN_S`] (the placement suite's deadline)...
+    pub acquired_in_15_share: f64,
+    /// ...and of all runs, those that did and then had it in every view in at least
+    /// 95 % of the steps from then on ("tracks after acquisition").
+    pub acquired_then_tracks_share: f64,
     pub snapshot_rmse_mean_m: Option<f64>,
     pub snapshot_rmse_over_bound_mean: Option<f64>,
     pub snapshot_rmse_over_bound_max: Option<f64>,
@@ -95,6 +101,10 @@ impl RunResult {
 
 /// The suite's deadline for acquiring, and for reacquiring after an occlusion.
 pub const ACQUIRE_WITHIN_S: f64 = 10.0;
+
+/// The placement suite's deadline for acquiring: robots set down anywhere near the
+/// target may first have to find it.
+pub const PLACEMENT_ACQUIRE_WITHIN_S: f64 = 15.0;
 
 fn mean(values: impl IntoIterator<Item = f64>) -> Option<f64> {
     let (sum, count) = values
@@ -243,6 +253,27 @@ impl Aggregate {
                     .count();
                 (!occluded.is_empty()).then(|| back as f64 / occluded.len() as f64)
             },
+            acquired_in_15_share: share_of_runs(
+                results
+                    .iter()
+                    .filter(|r| {
+                        r.acquired_after_s
+                            .is_some_and(|t| t <= PLACEMENT_ACQUIRE_WITHIN_S)
+                    })
+                    .count(),
+            ),
+            acquired_then_tracks_share: share_of_runs(
+                results
+                    .iter()
+                    .filter(|r| {
+                        r.acquired_after_s
+                            .is_some_and(|t| t <= PLACEMENT_ACQUIRE_WITHIN_S)
+                            && r.summary.as_ref().is_some_and(|s| {
+                                s.all_in_view_after_acquisition.is_some_and(|v| v >= 0.95)
+                            })
+                    })
+                    .count(),
+            ),
             snapshot_rmse_mean_m: mean(finished.iter().filter_map(|s| s.snapshot_rmse_m)),
             snapshot_rmse_over_bound_mean: mean(ratios()),
             snapshot_rmse_over_bound_max: max(ratios()),
@@ -271,6 +302,8 @@ pub fn table_header() -> String {
         "tracks (%)",
         "acquired in 10 s and tracks (%)",
         "reacquired in 10 s after the occlusion (%)",
+        "acquired in 15 s (%)",
+        "acquired in 15 s and tracks after (%)",
         "snapshot RMSE (mm)",
         "RMSE / bound (mean / max)",
         "estimate RMSE (mm)",
@@ -317,6 +350,8 @@ pub fn table_row(name: &str, setting: &str, a: &Aggregate) -> String {
         cell(Some(a.tracks_share), 100.0, 1),
         cell(Some(a.acquired_and_tracks_share), 100.0, 1),
         cell(a.reacquired_share, 100.0, 1),
+        cell(Some(a.acquired_in_15_share), 100.0, 1),
+        cell(Some(a.acquired_then_tracks_share), 100.0, 1),
         cell(a.snapshot_rmse_mean_m, 1000.0, 2),
         pair(
             cell(a.snapshot_rmse_over_bound_mean, 1.0, 3),

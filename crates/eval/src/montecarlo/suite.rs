@@ -24,8 +24,9 @@ use tracker_core::geometry::Pose;
 
 use super::variants::{Scenario, Variant};
 
-/// Suites by name, for `--suite`.
-pub const SUITES: &[&str] = &["robustness"];
+/// Suites by name, for `--suite`: this module's, and the placement suite
+/// ([`super::placement`]).
+pub const SUITES: &[&str] = &["robustness", "placement"];
 
 /// Simulated seconds per run unless `--duration` says otherwise.
 pub const DURATION_S: f64 = 60.0;
@@ -34,16 +35,21 @@ const SMALL_HEADING_RAD: f64 = 4.0 * std::f64::consts::PI / 180.0;
 
 /// The cases of suite `name`, or None for a name no suite has.
 pub fn cases(name: &str) -> Option<Vec<Variant>> {
-    if name != "robustness" {
-        return None;
+    match name {
+        "robustness" => Some(robustness()),
+        "placement" => Some(super::placement::cases()),
+        _ => None,
     }
+}
+
+fn robustness() -> Vec<Variant> {
     let case = |name: &str, setting: &str, generate: fn(u64) -> Result<Team, String>| Variant {
         name: name.into(),
         setting: setting.into(),
         same_as_baseline: false,
         scenario: Scenario::Generated(generate),
     };
-    Some(vec![
+    vec![
         case(
             "start-errors",
             "paper circle; each robot <= 5 cm and 30 deg off, target within camera range",
@@ -70,15 +76,15 @@ pub fn cases(name: &str) -> Option<Vec<Variant>> {
             "random wander; every camera blind 3-5 s at 15-45 s",
             occlusion_on_curves,
         ),
-    ])
+    ]
 }
 
 /// The case's own random stream for this seed: every case draws independently.
-fn rng(seed: u64, case: u64) -> ChaCha8Rng {
+pub(super) fn rng(seed: u64, case: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed ^ case.wrapping_mul(0x9E37_79B9_7F4A_7C15))
 }
 
-fn default_file() -> Result<TeamFile, String> {
+pub(super) fn default_file() -> Result<TeamFile, String> {
     Team::built_in(DEFAULT_SCENARIO)
         .map(|team| team.file().clone())
         .map_err(|e| e.to_string())
@@ -141,7 +147,7 @@ fn start_errors(seed: u64) -> Result<Team, String> {
     place(default_file()?, seed, 0.05, 30f64.to_radians(), &mut rng)
 }
 
-fn random_wander(rng: &mut ChaCha8Rng) -> TargetMotion {
+pub(super) fn random_wander(rng: &mut ChaCha8Rng) -> TargetMotion {
     TargetMotion::RandomCurve {
         start: [0.4, 0.0],
         heading_rad: std::f64::consts::FRAC_PI_2,
