@@ -12,6 +12,7 @@
 //! summary with its seed) to the output directory.
 
 mod aggregate;
+mod generate;
 mod placement;
 pub mod suite;
 mod variants;

@@ -19,7 +19,7 @@ use rand::rngs::ChaCha8Rng;
 use team_file::{PoseConfig, StartConfig, Team, TeamFile};
 use tracker_core::geometry::Pose;
 
-use super::suite::{DURATION_S, default_file, random_wander, rng};
+use super::generate::{DURATION_S, default_file, random_wander, rng};
 use super::variants::{Scenario, Variant};
 
 /// How near and far from the target a robot is set down in the `around-target` cases.

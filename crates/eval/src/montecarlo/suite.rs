@@ -14,12 +14,12 @@
 //! Except for `start-errors`, robots start up to 1.5 cm and 4 degrees off the formation
 //! (the paper's experiment). Runs last 60 s unless `--duration` says otherwise.
 
+use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
-use rand::{RngExt, SeedableRng};
 
 use hal_sim::faults::Occlusion;
 use hal_sim::target::TargetMotion;
-use team_file::{DEFAULT_SCENARIO, PoseConfig, StartConfig, Team, TeamFile};
+use team_file::{PoseConfig, StartConfig, Team, TeamFile};
 use tracker_core::geometry::Pose;
 
 use super::variants::{Scenario, Variant};
@@ -28,8 +28,8 @@ use super::variants::{Scenario, Variant};
 /// ([`super::placement`]).
 pub const SUITES: &[&str] = &["robustness", "placement"];
 
-/// Simulated seconds per run unless `--duration` says otherwise.
-pub const DURATION_S: f64 = 60.0;
+pub use super::generate::DURATION_S;
+use super::generate::{default_file, random_wander, rng};
 const SMALL_OFFSET_M: f64 = 0.015;
 const SMALL_HEADING_RAD: f64 = 4.0 * std::f64::consts::PI / 180.0;
 
@@ -77,17 +77,6 @@ fn robustness() -> Vec<Variant> {
             occlusion_on_curves,
         ),
     ]
-}
-
-/// The case's own random stream for this seed: every case draws independently.
-pub(super) fn rng(seed: u64, case: u64) -> ChaCha8Rng {
-    ChaCha8Rng::seed_from_u64(seed ^ case.wrapping_mul(0x9E37_79B9_7F4A_7C15))
-}
-
-pub(super) fn default_file() -> Result<TeamFile, String> {
-    Team::built_in(DEFAULT_SCENARIO)
-        .map(|team| team.file().clone())
-        .map_err(|e| e.to_string())
 }
 
 /// Places every robot up to `offset_m` and `heading_rad` off its place in the
@@ -145,18 +134,6 @@ fn place(
 fn start_errors(seed: u64) -> Result<Team, String> {
     let mut rng = rng(seed, 1);
     place(default_file()?, seed, 0.05, 30f64.to_radians(), &mut rng)
-}
-
-pub(super) fn random_wander(rng: &mut ChaCha8Rng) -> TargetMotion {
-    TargetMotion::RandomCurve {
-        start: [0.4, 0.0],
-        heading_rad: std::f64::consts::FRAC_PI_2,
-        speed_mps: rng.random_range(0.03..=0.05),
-        // About two standard deviations under 0.15 rad/s.
-        turn_rate_std_rad_s: rng.random_range(0.03..=0.075),
-        correlation_time_s: 5.0,
-        seed: rng.random(),
-    }
 }
 
 fn random_curves(seed: u64) -> Result<Team, String> {
