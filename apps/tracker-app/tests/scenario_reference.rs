@@ -282,6 +282,11 @@ fn full_scenario() -> TeamFile {
     };
     s.robots[0].wheel_base_m = Some(0.0545);
     s.robots[0].calibration_table = Some(vec![[0.0, 0.33], [64.0, -0.3]]);
+    s.robots[0].placement_error = Some(team_file::PoseConfig {
+        x_m: 0.01,
+        y_m: -0.01,
+        heading_rad: 0.05,
+    });
     Team::new(s.clone(), "the full scenario").expect("the full scenario is valid");
     s
 }
