@@ -806,22 +806,25 @@ mod tests {
             start: Pose::new(0.0, 0.0, 0.0),
         });
         let mut world = World::new(WorldConfig::default(), &target, &robots, 4).expect("a world");
+        assert!(world.targets_released(), "built with its targets moving");
         world.hold_targets();
         world.set_command(0, WheelCommand { left: 5, right: 5 });
         let one_second = Time::ZERO + Span::from_secs(1);
         world.advance_to(one_second);
         assert!(!world.targets_released());
+        assert_eq!(world.target_time_s(), 0.0);
         assert_eq!(world.target_position(), Point2::new(0.15, 0.0));
         assert!(world.true_pose(0).position.x > 0.02, "the robot drove");
         world.release_targets();
-        world.advance_to(one_second + Span::from_secs(1));
-        // One second of the target's own time, not two of the world's.
+        assert!(world.targets_released());
+        world.advance_to(one_second + Span::from_millis(1500));
+        // 1.5 s of the target's own time, not 2.5 of the world's.
         assert!(
-            (world.target_time_s() - 1.0).abs() < 1e-9,
+            (world.target_time_s() - 1.5).abs() < 1e-9,
             "{}",
             world.target_time_s()
         );
-        assert!((world.target_position().x - 0.25).abs() < 1e-9);
+        assert!((world.target_position().x - 0.30).abs() < 1e-9);
     }
 
     #[test]
