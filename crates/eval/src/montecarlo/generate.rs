@@ -7,6 +7,8 @@ use rand::{RngExt, SeedableRng};
 use hal_sim::target::TargetMotion;
 use team_file::{DEFAULT_SCENARIO, Team, TeamFile};
 
+use super::variants::{Scenario, Variant};
+
 /// Simulated seconds per run unless `--duration` says otherwise.
 pub const DURATION_S: f64 = 60.0;
 
@@ -30,5 +32,19 @@ pub(super) fn random_wander(rng: &mut ChaCha8Rng) -> TargetMotion {
         turn_rate_std_rad_s: rng.random_range(0.03..=0.075),
         correlation_time_s: 5.0,
         seed: rng.random(),
+    }
+}
+
+/// A suite's case: its scenario drawn from each run's seed by `generate`.
+pub(super) fn generated(
+    name: &str,
+    setting: &str,
+    generate: fn(u64) -> Result<Team, String>,
+) -> Variant {
+    Variant {
+        name: name.into(),
+        setting: setting.into(),
+        same_as_baseline: false,
+        scenario: Scenario::Generated(generate),
     }
 }

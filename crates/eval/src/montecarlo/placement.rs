@@ -19,8 +19,8 @@ use rand::rngs::ChaCha8Rng;
 use team_file::{PoseConfig, StartConfig, Team, TeamFile};
 use tracker_core::geometry::Pose;
 
-use super::generate::{DURATION_S, default_file, random_wander, rng};
-use super::variants::{Scenario, Variant};
+use super::generate::{DURATION_S, default_file, generated, random_wander, rng};
+use super::variants::Variant;
 
 /// How near and far from the target a robot is set down in the `around-target` cases.
 const AROUND_MIN_M: f64 = 0.12;
@@ -34,12 +34,7 @@ const ERROR_RAD: f64 = 5.0 * std::f64::consts::PI / 180.0;
 
 /// The suite's cases.
 pub fn cases() -> Vec<Variant> {
-    let case = |name: &str, setting: &str, generate: fn(u64) -> Result<Team, String>| Variant {
-        name: name.into(),
-        setting: setting.into(),
-        same_as_baseline: false,
-        scenario: Scenario::Generated(generate),
-    };
+    let case = generated;
     vec![
         case(
             "around-target",

@@ -22,14 +22,14 @@ use hal_sim::target::TargetMotion;
 use team_file::{PoseConfig, StartConfig, Team, TeamFile};
 use tracker_core::geometry::Pose;
 
-use super::variants::{Scenario, Variant};
+use super::variants::Variant;
 
 /// Suites by name, for `--suite`: this module's, and the placement suite
 /// ([`super::placement`]).
 pub const SUITES: &[&str] = &["robustness", "placement"];
 
 pub use super::generate::DURATION_S;
-use super::generate::{default_file, random_wander, rng};
+use super::generate::{default_file, generated, random_wander, rng};
 const SMALL_OFFSET_M: f64 = 0.015;
 const SMALL_HEADING_RAD: f64 = 4.0 * std::f64::consts::PI / 180.0;
 
@@ -43,12 +43,7 @@ pub fn cases(name: &str) -> Option<Vec<Variant>> {
 }
 
 fn robustness() -> Vec<Variant> {
-    let case = |name: &str, setting: &str, generate: fn(u64) -> Result<Team, String>| Variant {
-        name: name.into(),
-        setting: setting.into(),
-        same_as_baseline: false,
-        scenario: Scenario::Generated(generate),
-    };
+    let case = generated;
     vec![
         case(
             "start-errors",
